@@ -1,0 +1,32 @@
+# omnitrack: top-level build. `make demo` runs the main job, `make test` runs every test.
+# Each part adds its targets in mk/*.mk; output is quiet unless V=1.
+
+.DEFAULT_GOAL := all
+SHELL  := /bin/bash
+BUILD  := build
+Q      := $(if $(V),,@)
+
+# Filled in by the fragments: things to build, and test steps to run before pytest.
+BUILD_TARGETS :=
+TEST_STEPS    :=
+
+include mk/deps.mk
+include mk/gains.mk
+-include mk/firmware.mk
+-include mk/hil.mk
+
+.PHONY: all demo test test-python clean
+all: deps $(BUILD_TARGETS)
+
+demo: deps $(BUILD_TARGETS)
+	$(Q)scripts/demo.sh
+
+# pytest runs last, over the whole of test/, against the built artifacts.
+test: deps $(BUILD_TARGETS) $(TEST_STEPS)
+	$(Q)$(MAKE) --no-print-directory test-python
+
+test-python: deps $(BUILD_TARGETS)
+	$(Q)$(PY) -m pytest -q test/
+
+clean:
+	rm -rf $(BUILD)

@@ -1,0 +1,1 @@
+# gains.mk: the committed gains header for each robot file, and its golden check.
