@@ -29,7 +29,7 @@ $(VENV_STAMP): host/requirements.lock pyproject.toml
 	@[ -x $(PY) ] || /usr/bin/python3 -m venv $(VENV)
 	@echo "deps: installing pinned Python packages into $(VENV)"
 	@$(PY) -m pip install -q --disable-pip-version-check -r host/requirements.lock
-	@$(PY) -m pip install -q --disable-pip-version-check --no-deps --no-build-isolation -e .
+	@$(PY) -m pip install -q --disable-pip-version-check --no-deps -e .
 	@touch $@
 
 # LCM multicast must never leave the machine: route its group to lo (DESIGN.md, Protocols).
