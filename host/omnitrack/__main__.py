@@ -1,0 +1,3 @@
+from omnitrack.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""One module per `omnitrack` subcommand group; each exposes add_parser(subparsers)."""

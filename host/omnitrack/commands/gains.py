@@ -1,0 +1,93 @@
+"""`omnitrack gains build|check`: robot file -> verified design -> fixed-point C header."""
+
+import json
+import sys
+
+import numpy as np
+
+from omnitrack import gains, header
+from omnitrack.robot import load_robot
+from omnitrack.util_io import atomic_outputs
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser("gains", help="compute the controller gains and emit the C header")
+    sub = parser.add_subparsers(dest="gains_command", required=True)
+    build = sub.add_parser("build", help="solve Eq. (23), verify, quantise and write the header")
+    build.add_argument("robot", help="robot description file (TOML)")
+    build.add_argument("-o", "--output", required=True, help="C header to write")
+    build.add_argument("--report", help="JSON report to write")
+    build.add_argument("--quiet", action="store_true", help="print nothing on success")
+    build.set_defaults(func=run_build)
+    check = sub.add_parser("check", help="say whether a header matches its robot file")
+    check.add_argument("robot")
+    check.add_argument("header")
+    check.set_defaults(func=run_check)
+
+
+def run_build(args):
+    gs = gains.build(load_robot(args.robot))
+    text = header.generate(gs)
+    targets = [args.output] + ([args.report] if args.report else [])
+    with atomic_outputs(targets) as temps:
+        with open(temps[0], "w") as f:
+            f.write(text)
+        if args.report:
+            with open(temps[1], "w") as f:
+                json.dump(gains.report(gs), f, indent=1)
+                f.write("\n")
+    if not args.quiet:
+        print_summary(gs, sys.stdout)
+        print(f"wrote {args.output}" + (f" and {args.report}" if args.report else ""))
+    return 0
+
+
+def run_check(args):
+    expected = header.generate(gains.build(load_robot(args.robot)))
+    try:
+        with open(args.header) as f:
+            actual = f.read()
+    except OSError as exc:
+        from omnitrack.errors import UserError
+        raise UserError(f"{args.header}: cannot read: {exc.strerror}") from None
+    if actual == expected:
+        print(f"{args.header}: matches {args.robot}")
+        return 0
+    first = next(i for i, (a, b) in enumerate(zip(actual.splitlines() + [""], expected.splitlines() + [""]))
+                 if a != b)
+    print(f"{args.header}: does not match {args.robot} (first difference at line {first + 1})",
+          file=sys.stderr)
+    return 1
+
+
+def _matrix(m, indent="    "):
+    return "\n".join(indent + " ".join(f"{v:9.5f}" for v in row) for row in np.atleast_2d(m))
+
+
+def print_summary(gs, out):
+    d, r = gs.design, gs.robot
+    w = out.write
+    w(f"robot {r.name} ({r.path}, sha256 {r.sha256[:12]}...), gamma = {r.gamma:g}\n\n")
+    w("checks:\n")
+    for c in d.checks:
+        w(f"  [{'ok' if c.passed else 'FAIL'}] {c.name}: {c.detail}\n")
+    w("\neigenvalues of P:\n    " + " ".join(f"{v:.5f}" for v in np.linalg.eigvalsh(d.P)) + "\n")
+    w("\nK_H = -R^-1 B1^T P (3x6):\n" + _matrix(d.K_H) + "\n")
+    eig = sorted(d.closed_loop_eigenvalues, key=lambda z: (z.real, z.imag))
+    w("\nclosed-loop poles of A - B1 R^-1 B1^T P:\n")
+    w("    " + ", ".join(f"{z.real:.4f}{z.imag:+.4f}j" for z in eig) + "\n")
+    w(f"\nM~1(theta): exact split M~1(0) Rz(-theta); worst error over theta after quantisation "
+      f"{gs.m1_split_error:.3e}\n")
+    w("\nquantisation:\n")
+    w(f"    {'constant':<18} {'format':<8} {'max |value|':>12} {'max |error|':>12} {'headroom':>9}\n")
+    for c in gs.constants:
+        head = "-" if not np.isfinite(c.headroom_bits) else f"{c.headroom_bits:.2f} b"
+        w(f"    {c.name:<18} {c.format:<8} {np.abs(c.value).max():12.6g} "
+          f"{np.abs(c.error).max():12.3e} {head:>9}\n")
+    f = gs.feasibility
+    w("\nfeasibility: peak |u| of the nominal feedforward (|u| <= 1 is the 12 V supply)\n")
+    w(f"    rose, t0 = 150 s      {f['peak_abs_u']['rose_t0_150s']:.3f}\n")
+    w(f"    astroid, t0 = 150 s   {f['peak_abs_u']['astroid_t0_150s']:.3f}\n")
+    w(f"    circle, Eq. (31)      {f['peak_abs_u']['circle_eq31']:.3f}\n")
+    w(f"    shortest t0 for |u| <= {f['u_max_feasible']}: rose {f['shortest_t0_s']['rose']:.1f} s, "
+      f"astroid {f['shortest_t0_s']['astroid']:.1f} s\n")

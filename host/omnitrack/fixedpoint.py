@@ -1,0 +1,62 @@
+"""Fixed-point formats for the header's constants (docs/interfaces.md, Fixed point).
+
+Each constant array gets one format: raw = round(value * 2^f) in an int32, with f the
+largest number of fractional bits that keeps max|value| * 2^f <= 2^30 (one bit of headroom
+for the firmware's sums), limited to 8 <= f <= 46.
+"""
+
+import dataclasses
+import math
+
+import numpy as np
+
+from omnitrack.errors import UserError
+
+HEADROOM_LIMIT = 2**30
+FRAC_MIN, FRAC_MAX = 8, 46
+INT32_MAX = 2**31 - 1
+
+
+@dataclasses.dataclass
+class Quantised:
+    name: str
+    frac: int
+    value: np.ndarray   # the real constant
+    raw: np.ndarray     # int64 array of the int32 raw values
+
+    @property
+    def quantised(self) -> np.ndarray:
+        return self.raw / 2.0**self.frac
+
+    @property
+    def error(self) -> np.ndarray:
+        return self.quantised - self.value
+
+    @property
+    def headroom_bits(self) -> float:
+        """log2 of INT32_MAX over the largest raw magnitude: how far the array sits from overflow."""
+        peak = np.abs(self.raw).max()
+        return math.inf if peak == 0 else math.log2(INT32_MAX / peak)
+
+    @property
+    def format(self) -> str:
+        return f"Q{31 - self.frac}.{self.frac}"
+
+
+def choose_frac(peak: float) -> int:
+    if peak == 0:
+        return 30
+    return min(FRAC_MAX, math.floor(math.log2(HEADROOM_LIMIT / peak)))
+
+
+def quantise(name: str, value, where: str) -> Quantised:
+    value = np.asarray(value, dtype=float)
+    peak = float(np.abs(value).max())
+    frac = choose_frac(peak)
+    if frac < FRAC_MIN:
+        raise UserError(f"{where}: constant {name} overflows its format: "
+                        f"max |value| = {peak:.6g} needs fewer than {FRAC_MIN} fractional bits")
+    raw = np.round(value * 2.0**frac).astype(np.int64)
+    if np.abs(raw).max() > INT32_MAX:
+        raise UserError(f"{where}: constant {name} overflows int32")
+    return Quantised(name, frac, value, raw)

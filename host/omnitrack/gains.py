@@ -1,0 +1,81 @@
+"""The gain design of one robot file: synthesis, firmware constants, quantisation, feasibility."""
+
+import dataclasses
+
+import numpy as np
+
+from omnitrack import __version__, feasibility, fixedpoint, model
+from omnitrack.synthesis import Design, synthesise
+
+THETA_SAMPLES = 3600
+
+
+@dataclasses.dataclass
+class GainSet:
+    robot: object
+    design: Design
+    constants: list          # [fixedpoint.Quantised], in header order
+    m1_split_error: float    # worst |M~1(theta) - OT_M1 Rz(-theta)| over theta, quantised
+    feasibility: dict
+
+    def constant(self, name):
+        return next(c for c in self.constants if c.name == name)
+
+
+def firmware_constants(robot, design) -> dict:
+    """Real values of every constant the firmware evaluates, named as in docs/interfaces.md."""
+    split = model.nominal_split(robot)
+    wheel_m_per_count = 2 * np.pi * robot.wheel_radius_m / robot.encoder_counts_per_rev
+    return {
+        "KP": robot.kp, "KD": robot.kd, "KH": design.K_H,
+        "M1": split["M1"], "M2V": split["M2V"], "M2W": split["M2W"],
+        "KIN": split["KIN"], "KIN_INV": split["KIN_INV"],
+        "WHEEL_M_PER_COUNT": np.array(wheel_m_per_count),
+    }
+
+
+def m1_split_error(robot, m1_quantised) -> float:
+    worst = 0.0
+    for theta in np.linspace(-np.pi, np.pi, THETA_SAMPLES, endpoint=False):
+        direct = model.m1(robot, theta)
+        worst = max(worst, float(np.abs(direct - m1_quantised @ model.rz(-theta)).max()))
+    return worst
+
+
+def build(robot) -> GainSet:
+    design = synthesise(robot)
+    where = robot.path
+    constants = [fixedpoint.quantise(name, value, where)
+                 for name, value in firmware_constants(robot, design).items()]
+    m1q = next(c for c in constants if c.name == "M1").quantised
+    return GainSet(robot, design, constants, m1_split_error(robot, m1q), feasibility.report(robot))
+
+
+def report(gs: GainSet) -> dict:
+    """The JSON report: the design, every check, every constant's quantisation, feasibility."""
+    d = gs.design
+    eig = d.closed_loop_eigenvalues
+    eig = eig[np.lexsort((eig.imag, eig.real))]
+    return {
+        "tool_version": __version__,
+        "robot_file": gs.robot.path,
+        "robot_sha256": gs.robot.sha256,
+        "gamma": gs.robot.gamma,
+        "P": d.P.tolist(),
+        "P_eigenvalues": np.linalg.eigvalsh(d.P).tolist(),
+        "K_H": d.K_H.tolist(),
+        "K_P": np.diag(gs.robot.kp).tolist(),
+        "K_D": np.diag(gs.robot.kd).tolist(),
+        "closed_loop_eigenvalues": [[float(z.real), float(z.imag)] for z in eig],
+        "riccati_residual": d.riccati_residual,
+        "checks": [{"name": c.name, "passed": bool(c.passed), "detail": c.detail} for c in d.checks],
+        "m1_form": "exact split: M1(theta) = M1(0) Rz(-theta)",
+        "m1_split_worst_error": gs.m1_split_error,
+        "constants": [{
+            "name": c.name, "format": c.format, "frac_bits": c.frac,
+            "value": c.value.tolist(), "raw": c.raw.tolist(), "quantised": c.quantised.tolist(),
+            "max_abs_error": float(np.abs(c.error).max()),
+            "headroom_bits": c.headroom_bits if np.isfinite(c.headroom_bits) else None,
+        } for c in gs.constants],
+        "feasibility": gs.feasibility,
+    }

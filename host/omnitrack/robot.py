@@ -1,0 +1,162 @@
+"""Robot description files: load a TOML file of the paper's Tables 1-4 and validate every key."""
+
+import dataclasses
+import hashlib
+import math
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from omnitrack.errors import UserError
+
+# (section, key, attribute, check) for every scalar; check names the condition a value must meet.
+POSITIVE, NON_NEGATIVE, ANY, POSITIVE_INT = "> 0", ">= 0", "finite", "a positive integer"
+_SCALARS = [
+    ("robot", "mass_kg", "mass_kg", POSITIVE),
+    ("robot", "inertia_kgm2", "inertia_kgm2", POSITIVE),
+    ("robot", "wheel_distance_m", "wheel_distance_m", POSITIVE),
+    ("robot", "width_m", "width_m", POSITIVE),
+    ("load", "mass_kg", "load_mass_kg", NON_NEGATIVE),
+    ("load", "offset_m", "load_offset_m", NON_NEGATIVE),
+    ("load", "angle_rad", "load_angle_rad", ANY),
+    ("motor", "armature_resistance_ohm", "armature_resistance_ohm", POSITIVE),
+    ("motor", "back_emf_v_s_per_rad", "back_emf_v_s_per_rad", POSITIVE),
+    ("motor", "torque_constant_nm_per_a", "torque_constant_nm_per_a", POSITIVE),
+    ("motor", "gear_ratio", "gear_ratio", POSITIVE),
+    ("motor", "wheel_inertia_kgm2", "wheel_inertia_kgm2", POSITIVE),
+    ("motor", "viscous_friction_nm_s_per_rad", "viscous_friction_nm_s_per_rad", NON_NEGATIVE),
+    ("motor", "supply_voltage_v", "supply_voltage_v", POSITIVE),
+    ("motor", "wheel_radius_m", "wheel_radius_m", POSITIVE),
+    ("controller", "gamma", "gamma", POSITIVE),
+    ("timing", "control_period_s", "control_period_s", POSITIVE),
+    ("hardware", "pwm_period_counts", "pwm_period_counts", POSITIVE_INT),
+    ("hardware", "encoder_counts_per_rev", "encoder_counts_per_rev", POSITIVE_INT),
+]
+
+
+@dataclasses.dataclass(frozen=True)
+class Robot:
+    """A validated robot description. Matrices are numpy arrays; units are in the names."""
+
+    path: str
+    sha256: str
+    name: str
+    mass_kg: float
+    inertia_kgm2: float
+    wheel_distance_m: float
+    width_m: float
+    load_mass_kg: float
+    load_offset_m: float
+    load_angle_rad: float
+    armature_resistance_ohm: float
+    back_emf_v_s_per_rad: float
+    torque_constant_nm_per_a: float
+    gear_ratio: float
+    wheel_inertia_kgm2: float
+    viscous_friction_nm_s_per_rad: float
+    supply_voltage_v: float
+    wheel_radius_m: float
+    gamma: float
+    control_period_s: float
+    pwm_period_counts: int
+    encoder_counts_per_rev: int
+    kp: np.ndarray  # diag of K_P, s^-2
+    kd: np.ndarray  # diag of K_D, s^-1
+    R: np.ndarray   # 3x3 weight of U_H
+    Q: np.ndarray   # 6x6 weight of chi
+
+    def replace(self, **changes) -> "Robot":
+        return dataclasses.replace(self, **changes)
+
+
+def _fail(path, key, condition):
+    raise UserError(f"{path}: {key}: {condition}")
+
+
+def _lookup(data, path, section, key):
+    table = data.get(section)
+    if not isinstance(table, dict):
+        _fail(path, section, "missing table" if table is None else "must be a table")
+    if key not in table:
+        _fail(path, f"{section}.{key}", "missing key")
+    return table[key]
+
+
+def _number(path, key, value, check):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        _fail(path, key, f"must be a number, got {type(value).__name__}")
+    if not math.isfinite(value):
+        _fail(path, key, "must be finite")
+    if check == POSITIVE and not value > 0:
+        _fail(path, key, f"must be > 0, got {value}")
+    if check == NON_NEGATIVE and not value >= 0:
+        _fail(path, key, f"must be >= 0, got {value}")
+    if check == POSITIVE_INT and (not isinstance(value, int) or value <= 0):
+        _fail(path, key, f"must be a positive integer, got {value!r}")
+    return value
+
+
+def _matrix(path, key, value, n):
+    """A weight given as a list of n numbers (its diagonal) or as an n x n nested list."""
+    if not isinstance(value, list) or len(value) != n:
+        _fail(path, key, f"must be a list of {n} numbers or an {n}x{n} matrix")
+    if all(isinstance(row, list) for row in value):
+        if any(len(row) != n for row in value):
+            _fail(path, key, f"must be an {n}x{n} matrix")
+        rows = [[_number(path, key, v, ANY) for v in row] for row in value]
+        return np.array(rows, dtype=float)
+    return np.diag([_number(path, key, v, ANY) for v in value]).astype(float)
+
+
+def _vector(path, key, value, n):
+    if not isinstance(value, list) or len(value) != n:
+        _fail(path, key, f"must be a list of {n} numbers")
+    return np.array([_number(path, key, v, POSITIVE) for v in value], dtype=float)
+
+
+def _is_spd(m):
+    return np.allclose(m, m.T, rtol=0, atol=1e-12 * max(1.0, np.abs(m).max())) and (
+        np.linalg.eigvalsh((m + m.T) / 2).min() > 0
+    )
+
+
+def parse_robot(text: bytes, path: str) -> Robot:
+    """Validates a robot file's bytes; every failure names the file, the key and the condition."""
+    try:
+        data = tomllib.loads(text.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise UserError(f"{path}: not valid TOML: {exc}") from None
+    fields = {}
+    for section, key, attr, check in _SCALARS:
+        fields[attr] = _number(path, f"{section}.{key}", _lookup(data, path, section, key), check)
+    name = _lookup(data, path, "robot", "name")
+    if not isinstance(name, str) or not name.isidentifier():
+        _fail(path, "robot.name", "must be a C identifier string")
+    kp = _vector(path, "controller.kp_per_s2", _lookup(data, path, "controller", "kp_per_s2"), 3)
+    kd = _vector(path, "controller.kd_per_s", _lookup(data, path, "controller", "kd_per_s"), 3)
+    R = _matrix(path, "controller.r_weight", _lookup(data, path, "controller", "r_weight"), 3)
+    Q = _matrix(path, "controller.q_weight", _lookup(data, path, "controller", "q_weight"), 6)
+    if not _is_spd(R):
+        _fail(path, "controller.r_weight", "R must be symmetric positive definite")
+    if not np.allclose(Q, Q.T):
+        _fail(path, "controller.q_weight", "Q must be symmetric")
+    if np.linalg.eigvalsh(Q - np.eye(6)).min() <= 0:
+        _fail(path, "controller.q_weight", "Q - I must be positive definite (Eq. 24)")
+    gamma = fields["gamma"]
+    if np.linalg.eigvalsh(2 * np.linalg.inv(R) - gamma**2 * np.eye(3)).min() <= 0:
+        limit = math.sqrt(2 / np.linalg.eigvalsh(R).max())
+        _fail(path, "controller.gamma",
+              f"gamma = {gamma} too large: 2 R^-1 - gamma^2 I must be positive definite "
+              f"(gamma < {limit:.6g})")
+    return Robot(path=path, sha256=hashlib.sha256(text).hexdigest(), name=name,
+                 kp=kp, kd=kd, R=R, Q=Q, **fields)
+
+
+def load_robot(path) -> Robot:
+    path = str(path)
+    try:
+        text = Path(path).read_bytes()
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read: {exc.strerror}") from None
+    return parse_robot(text, path)

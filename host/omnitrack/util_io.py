@@ -1,0 +1,35 @@
+"""Atomic file output: write to a temporary file beside the target, then rename over it."""
+
+import contextlib
+import os
+import tempfile
+
+from omnitrack.errors import UserError
+
+
+@contextlib.contextmanager
+def atomic_outputs(paths):
+    """Yields one temporary path per target; all are renamed into place only if the block succeeds."""
+    temps = []
+    try:
+        for path in paths:
+            directory = os.path.dirname(os.path.abspath(path))
+            if not os.path.isdir(directory):
+                raise UserError(f"{path}: directory {directory} does not exist")
+            fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", dir=directory)
+            os.close(fd)
+            temps.append(tmp)
+        yield temps
+        for tmp, path in zip(temps, paths):
+            os.replace(tmp, path)
+        temps = []
+    finally:
+        for tmp in temps:
+            with contextlib.suppress(FileNotFoundError):
+                os.unlink(tmp)
+
+
+def write_text_atomic(path, text):
+    with atomic_outputs([path]) as (tmp,):
+        with open(tmp, "w") as f:
+            f.write(text)
