@@ -12,6 +12,7 @@ from omnitrack import model, paths
 SAMPLES = 30001
 U_MAX_FEASIBLE = 0.8       # the margin below full duty that the feasible scenarios keep
 T0_RESOLUTION_S = 0.1
+T0_SEARCH_LIMIT_S = 1e6
 
 
 def _rotate_back(theta, vec):
@@ -35,13 +36,15 @@ def peak_u(robot, path: str, t0: float) -> float:
 
 
 def shortest_t0(robot, path: str, u_max: float = U_MAX_FEASIBLE) -> float:
-    """Smallest t0, rounded up to 0.1 s, whose feedforward keeps |u_i| <= u_max."""
+    """Smallest t0, rounded up to 0.1 s, whose feedforward keeps |u_i| <= u_max (None: beyond 1e6 s)."""
     if path == "circle":
         raise ValueError("the circle of Eq. (31) has no t0")
     f = lambda t0: peak_u(robot, path, t0) - u_max  # noqa: E731
     hi = 150.0
     while f(hi) > 0:
         hi *= 2
+        if hi > T0_SEARCH_LIMIT_S:
+            return None
     lo = hi / 2
     while f(lo) <= 0 and lo > 1.0:
         lo /= 2

@@ -51,12 +51,12 @@ def astroid(t, t0):
 
 
 def circle(t, t0=None):
-    """Eq. (31): centre (0, -1) as printed by the equation (the text says (0, 1)), radius 1."""
+    """Eq. (31) with the centre of the text, (0, 1), radius 1: it starts at (0, 0) (docs/paper-errata.md, 11)."""
     t = np.asarray(t, dtype=float)
     w = 0.05 * np.pi
     a = w * t - np.pi / 2
     x = (np.cos(a), -w * np.sin(a), -w**2 * np.cos(a))
-    y = (np.sin(a) - 1, w * np.cos(a), -w**2 * np.sin(a))
+    y = (np.sin(a) + 1, w * np.cos(a), -w**2 * np.sin(a))
     z = np.zeros_like(t)
     return _stack(x, y, (z, z, z))
 

@@ -5,6 +5,7 @@ algebraic Riccati equation with input matrix B1 and input weight (2 R^-1 - gamma
 """
 
 import dataclasses
+import warnings
 
 import numpy as np
 import scipy.linalg
@@ -60,7 +61,9 @@ def synthesise(robot) -> Design:
     if np.linalg.eigvalsh(weight).min() <= 0:
         raise UserError(f"{where}.gamma: 2 R^-1 - gamma^2 I is not positive definite")
     try:
-        P = scipy.linalg.solve_continuous_are(A, B1, robot.Q, np.linalg.inv(weight))
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            P = scipy.linalg.solve_continuous_are(A, B1, robot.Q, np.linalg.inv(weight))
     except (np.linalg.LinAlgError, ValueError) as exc:
         raise UserError(f"{where}: Eq. (23) has no stabilising solution ({exc})") from None
     if not np.all(np.isfinite(P)):

@@ -89,5 +89,5 @@ def print_summary(gs, out):
     w(f"    rose, t0 = 150 s      {f['peak_abs_u']['rose_t0_150s']:.3f}\n")
     w(f"    astroid, t0 = 150 s   {f['peak_abs_u']['astroid_t0_150s']:.3f}\n")
     w(f"    circle, Eq. (31)      {f['peak_abs_u']['circle_eq31']:.3f}\n")
-    w(f"    shortest t0 for |u| <= {f['u_max_feasible']}: rose {f['shortest_t0_s']['rose']:.1f} s, "
-      f"astroid {f['shortest_t0_s']['astroid']:.1f} s\n")
+    t0 = {k: "none below 1e6 s" if v is None else f"{v:.1f} s" for k, v in f["shortest_t0_s"].items()}
+    w(f"    shortest t0 for |u| <= {f['u_max_feasible']}: rose {t0['rose']}, astroid {t0['astroid']}\n")
