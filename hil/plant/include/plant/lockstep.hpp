@@ -1,0 +1,35 @@
+// The plant as an LCM process in lock-step with the firmware (DESIGN.md, Protocols):
+// publish the sensors of step k, wait for the command of step k, integrate one period.
+#pragma once
+
+#include <string>
+
+#include "plant/simulator.hpp"
+
+namespace plant {
+
+struct LockstepOptions {
+    std::string lcm_url;
+    std::string prefix;
+    bool realtime = false;          // pace steps to the wall clock, for a real MCU
+    double step_timeout_s = 5.0;    // no command within this after the sensors: the step is lost
+    double startup_timeout_s = 30.0;  // for the first command, while the firmware configures
+    double startup_resend_s = 0.1;  // the sensors of step 0 are repeated until answered
+    int progress_every = 1000;      // steps between progress lines on stdout
+};
+
+// Exit statuses of the plant process; the bench maps them to one-line causes.
+enum Status {
+    kOk = 0,
+    kUsage = 2,
+    kLcmError = 3,
+    kLostCommand = 4,
+    kOutOfOrder = 5,
+    kDiverged = 6,
+};
+
+// Runs all steps; prints progress and a final `result {...}` JSON line on stdout, and one
+// `error: ...` line on stderr when it fails.
+int run_lockstep(Simulator& sim, const LockstepOptions& opt);
+
+}  // namespace plant
