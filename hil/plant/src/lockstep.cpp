@@ -121,6 +121,10 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
                 return kOutOfOrder;
             }
         }
+        if (k == 0) {
+            std::printf("started\n");
+            std::fflush(stdout);
+        }
         sim.step(sim.applied_input(inbox.command));
         const std::string why = sim.divergence();
         if (!why.empty()) {

@@ -1,0 +1,280 @@
+"""One bench run: logger, firmware and plant in lock-step over LCM, then metrics and plots.
+
+The plant sets the pace; the bench only configures the run, watches the processes, shows
+progress and turns the log into DIR/metrics.json, DIR/timing.json and DIR/tracking.png.
+"""
+
+import dataclasses
+import json
+import os
+import queue
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import lcm
+
+from omnitrack import metrics as run_metrics
+from omnitrack.errors import UserError
+from omnitrack.hil import lcmtypes, paths, processes
+from omnitrack.hil.scenario import CONTROLLERS, Scenario
+
+LISTEN_TIMEOUT_S = 10.0
+RUN_REPEAT_S = 0.25
+_run_counter = 0
+
+
+@dataclasses.dataclass
+class Request:
+    scenario: Scenario
+    controller: str
+    plant: str
+    out_dir: Path
+    duration_s: float | None = None
+    firmware: Path | None = None
+    realtime: bool = False
+    quiet: bool = False
+    timeout_s: float | None = None
+    plot: bool = True
+
+
+class RunFailed(UserError):
+    def __init__(self, message):
+        super().__init__(message, status=1)
+
+
+def write_json_atomic(path: Path, data) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+
+
+def _prefix() -> str:
+    global _run_counter
+    _run_counter += 1
+    return f"OT{os.getpid()}R{_run_counter}_"
+
+
+def _bench_info(types, req: Request, steps: int):
+    sc, robot = req.scenario, req.scenario.robot
+    m = types.bench_info_t()
+    m.scenario, m.controller, m.plant = sc.name, req.controller, req.plant
+    m.seed, m.steps = sc.seed, steps
+    m.control_period_s, m.u_limit = robot.control_period_s, sc.u_limit
+    m.r_weight = [[float(v) for v in row] for row in robot.R]
+    m.divergence_error_m = sc.divergence_error_m
+    m.robot_width_m = robot.width_m
+    if sc.door is not None:
+        m.has_door = 1
+        m.door_centre = list(sc.door.centre)
+        m.door_heading, m.door_depth_m, m.door_width_m = (sc.door.heading_rad, sc.door.depth_m,
+                                                          sc.door.width_m)
+    return m
+
+
+def _run_control(types, req: Request, steps: int, command: int):
+    sc = req.scenario
+    m = types.run_control_t()
+    m.command = command
+    m.scenario = sc.name
+    m.robust = 1 if req.controller == "robust" else 0
+    m.trajectory = sc.trajectory_code
+    m.t0 = sc.t0_s
+    m.start_time = 0.0
+    m.u_limit = sc.u_limit
+    m.x0 = list(sc.start_pose)
+    m.steps = steps
+    return m
+
+
+def _plant_argv(req: Request, url: str, prefix: str, steps: int) -> list:
+    params = req.scenario.plant_params(req.plant)
+    params["steps"] = steps
+    argv = [paths.require_executable(paths.PLANT_BIN, "the plant emulator"),
+            "--lcm-url", url, "--prefix", prefix, "--progress-every", max(1, steps // 200)]
+    for key, value in sorted(params.items()):
+        text = ",".join(repr(float(v)) for v in value) if isinstance(value, list) else (
+            str(int(value)) if isinstance(value, bool) else repr(value))
+        argv += ["--set", f"{key}={text}"]
+    if req.realtime:
+        argv.append("--realtime")
+    return argv
+
+
+class _PlantOutput(threading.Thread):
+    """Reads the plant's stdout: `started`, `progress K N`, `result {...}`."""
+
+    def __init__(self, stream):
+        super().__init__(daemon=True)
+        self.stream = stream
+        self.started = threading.Event()
+        self.step = 0
+        self.result = None
+        self.events = queue.Queue()
+
+    def run(self):
+        for raw in self.stream:
+            line = raw.decode(errors="replace").strip()
+            if line == "started":
+                self.started.set()
+            elif line.startswith("progress "):
+                self.step = int(line.split()[1])
+                self.events.put(self.step)
+            elif line.startswith("result "):
+                self.result = json.loads(line[len("result "):])
+
+
+class _Progress:
+    def __init__(self, label: str, steps: int, quiet: bool):
+        self.label, self.steps, self.quiet = label, steps, quiet
+        self.tty = sys.stderr.isatty()
+        self.last_decile = -1
+
+    def show(self, step: int):
+        if self.quiet:
+            return
+        pct = 100.0 * step / self.steps
+        if self.tty:
+            print(f"\r  {self.label}: step {step}/{self.steps} ({pct:5.1f} %)", end="",
+                  file=sys.stderr, flush=True)
+        elif int(pct // 10) > self.last_decile:
+            self.last_decile = int(pct // 10)
+            print(f"  {self.label}: step {step}/{self.steps} ({pct:.0f} %)", file=sys.stderr,
+                  flush=True)
+
+    def done(self):
+        if not self.quiet and self.tty:
+            print(file=sys.stderr)
+
+
+def run(req: Request) -> dict:
+    """Runs one scenario; returns the metrics, or raises RunFailed with a one-line cause."""
+    if req.controller not in CONTROLLERS:
+        raise UserError(f"unknown controller '{req.controller}' (robust or nonrobust)")
+    sc = req.scenario
+    sc.plant_params(req.plant)  # names an unknown plant set before anything starts
+    steps = sc.steps(req.duration_s)
+    types = lcmtypes.load()
+    firmware = paths.require_executable(Path(req.firmware or paths.FIRMWARE_BIN), "the firmware")
+    logger = paths.logger_bin()
+    paths.require_executable(paths.PLANT_BIN, "the plant emulator")
+    out = Path(req.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    log_part, log_path = out / "run.lcmlog.part", out / "run.lcmlog"
+    for stale in (log_path, out / "metrics.json", out / "timing.json", out / "tracking.png"):
+        stale.unlink(missing_ok=True)
+
+    port = processes.free_udp_port()
+    url, prefix = processes.lcm_url(port), _prefix()
+    label = f"{sc.name} {req.controller}/{req.plant}"
+    children = []
+    wall0 = time.monotonic()
+    failure = None
+    plant = None
+    try:
+        log_child = processes.Child("lcm-logger", [logger, "-q", "-f", f"--lcm-url={url}",
+                                                   f"--channel={prefix}.*", log_part],
+                                    out / "lcm-logger.stderr.txt")
+        children.append(log_child)
+        if not processes.wait_listening(log_child.proc, port, LISTEN_TIMEOUT_S):
+            raise RunFailed(f"lcm-logger did not start: {log_child.last_error_line() or 'no socket'}")
+        fw = processes.Child("firmware", [firmware, "--lcm-url", url, "--prefix", prefix],
+                             out / "firmware.stderr.txt")
+        children.append(fw)
+        if not processes.wait_listening(fw.proc, port, LISTEN_TIMEOUT_S) and fw.poll() is not None:
+            raise RunFailed(f"the firmware {processes.describe_exit(fw.poll())} at start: "
+                            f"{fw.last_error_line()}")
+        bus = lcm.LCM(url)
+        bus.publish(prefix + "BENCH", _bench_info(types, req, steps).encode())
+        plant = processes.Child("plant", _plant_argv(req, url, prefix, steps),
+                                out / "plant.stderr.txt", stdout=subprocess.PIPE)
+        children.append(plant)
+        reader = _PlantOutput(plant.proc.stdout)
+        reader.start()
+        start_msg = _run_control(types, req, steps, 1).encode()
+        progress = _Progress(label, steps, req.quiet)
+        timeout = req.timeout_s or (60.0 + 3.0 * steps * sc.robot.control_period_s)
+        next_run = 0.0
+        while True:
+            now = time.monotonic()
+            if not reader.started.is_set() and now >= next_run:
+                bus.publish(prefix + "RUN", start_msg)
+                next_run = now + RUN_REPEAT_S
+            for child in (fw, log_child):
+                if child.poll() is not None:
+                    raise RunFailed(f"the {child.name} {processes.describe_exit(child.poll())} "
+                                    f"at step {reader.step} of {steps}"
+                                    + (f": {child.last_error_line()}" if child.last_error_line() else ""))
+            code = plant.poll()
+            if code is not None:
+                reader.join(timeout=2.0)
+                if code != 0:
+                    why = plant.last_error_line().removeprefix("error: ")
+                    raise RunFailed(f"the plant {processes.describe_exit(code)}"
+                                    + (f": {why}" if why else ""))
+                break
+            if now - wall0 > timeout:
+                raise RunFailed(f"timed out after {timeout:.0f} s at step {reader.step} of {steps}")
+            try:
+                progress.show(reader.events.get(timeout=0.02))
+            except queue.Empty:
+                pass
+        progress.show(steps)
+        progress.done()
+        bus.publish(prefix + "RUN", _run_control(types, req, steps, 2).encode())
+    except RunFailed as exc:
+        failure = exc
+    finally:
+        # Drain what is in flight, then close the log cleanly so it stays readable.
+        for child in reversed(children):
+            if child.name == "lcm-logger":
+                time.sleep(0.2)
+                child.stop(signal.SIGINT, grace_s=5.0)
+            else:
+                child.stop(signal.SIGTERM, grace_s=2.0)
+        if log_part.exists():
+            os.replace(log_part, log_path)
+    wall = time.monotonic() - wall0
+    if failure is not None:
+        raise failure
+
+    result = run_metrics.compute_metrics(log_path)
+    timing = {"wall_s": wall, "plant_loop_wall_s": (reader.result or {}).get("wall_s"),
+              "simulated_s": result["simulated_s"], "realtime_factor": result["realtime_factor"],
+              "stale_commands": (reader.result or {}).get("stale_commands")}
+    write_json_atomic(out / "metrics.json", result)
+    write_json_atomic(out / "timing.json", timing)
+    if req.plot:
+        from omnitrack.hil import plots
+        plots.tracking_png(log_path, out / "tracking.png", title=label)
+    if result["missing_steps"] > 0:
+        raise RunFailed(f"lost steps: the log holds {result['steps']} of {result['expected_steps']} "
+                        f"steps ({log_path})")
+    if result["diverged"]:
+        raise RunFailed(f"the run diverged: max position error "
+                        f"{max(result['max_abs_error'][:2]):.3g} m (limit {sc.divergence_error_m} m)")
+    return result
+
+
+def summary(result: dict, out_dir: Path) -> str:
+    m, x = result["mean_abs_error"], result["max_abs_error"]
+    lines = [
+        f"{result['scenario']}  controller={result['controller']}  plant={result['plant']}  "
+        f"steps={result['steps']} ({result['simulated_s']:.1f} s)",
+        f"  mean |e|   x {m[0]:.4g} m   y {m[1]:.4g} m   theta {m[2]:.4g} rad",
+        f"  max |e|    x {x[0]:.4g} m   y {x[1]:.4g} m   theta {x[2]:.4g} rad",
+        f"  energy     int U^T R U dt = {result['energy_uRu']:.4g}   electrical = "
+        f"{result['energy_electrical_J']:.4g} J",
+        f"  |u|        peak {result['peak_abs_u']:.3g}   saturated {100 * result['saturated_fraction']:.1f} % "
+        f"of steps (limit {result['u_limit']:g})",
+    ]
+    if "door" in result:
+        d = result["door"]
+        lines.append(f"  door frame max path error {d['max_path_error_m']:.4g} m "
+                     f"(clearance {d['clearance_m']:.3g} m): {'passes' if d['passes'] else 'COLLIDES'}")
+    lines.append(f"  real-time factor {result['realtime_factor']:.1f}x")
+    lines.append(f"  {'ok' if result['ok'] else 'NOT OK'}: {out_dir}/metrics.json, {out_dir}/tracking.png")
+    return "\n".join(lines)

@@ -1,0 +1,107 @@
+"""Run metrics from an LCM log, streamed step by step (the bench and `omnitrack log metrics`).
+
+Errors are those of the TRUE pose (plant_state_t) against X_d (telemetry_t), theta wrapped to
+[-pi, pi). Each sum runs over steps in seq order, so the same log always gives the same bits.
+"""
+
+import math
+
+from omnitrack.errors import UserError
+from omnitrack.hil.logsteps import RunLog
+
+# |u_i| above u_limit by more than this counts as saturated (one Q11.20 LSB is 1e-6).
+SATURATION_EPS = 1e-6
+
+
+def wrap_angle(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def compute_metrics(log_path) -> dict:
+    """Returns the metrics dict of the run recorded in `log_path`."""
+    log = RunLog(log_path)
+    sum_abs = [0.0, 0.0, 0.0]
+    max_abs = [0.0, 0.0, 0.0]
+    urU = 0.0
+    saturated = 0
+    peak_u = 0.0
+    door_max = 0.0
+    door_steps = 0
+    steps = 0
+    finite = True
+    info = None
+    for step in log.steps():
+        if info is None:
+            info = log.info
+            if info is None:
+                raise UserError(f"{log_path}: no bench_info_t before the first step")
+            period = info.control_period_s
+            r = info.r_weight
+            door = info.has_door
+            if door:
+                cx, cy = info.door_centre
+                ch, sh = math.cos(info.door_heading), math.sin(info.door_heading)
+        tel, pl = step.telemetry, step.plant
+        e = [tel.x_d[0] - pl.x[0], tel.x_d[1] - pl.x[1], wrap_angle(tel.x_d[2] - pl.x[2])]
+        for i in range(3):
+            a = abs(e[i])
+            sum_abs[i] += a
+            if a > max_abs[i] or a != a:
+                max_abs[i] = a
+        d = tel.duty
+        urU += period * sum(d[i] * r[i][j] * d[j] for i in range(3) for j in range(3))
+        u_abs = max(abs(tel.u[0]), abs(tel.u[1]), abs(tel.u[2]))
+        peak_u = max(peak_u, u_abs)
+        if u_abs > info.u_limit + SATURATION_EPS:
+            saturated += 1
+        if door:
+            dx, dy = pl.x[0] - cx, pl.x[1] - cy
+            along, lateral = dx * ch + dy * sh, -dx * sh + dy * ch
+            if abs(along) <= info.door_depth_m / 2:
+                # The desired path runs along the door's centre line through the frame, so the
+                # path error there is C's distance from that line: what the clearance bounds.
+                door_steps += 1
+                door_max = max(door_max, abs(lateral))
+        finite = finite and all(math.isfinite(v) for v in e) and math.isfinite(u_abs)
+        steps += 1
+    if info is None:
+        info = log.info
+        if info is None:
+            raise UserError(f"{log_path}: not a bench log: no bench_info_t")
+    final = log.final_plant
+    n = max(steps, 1)
+    position_error = math.hypot(max_abs[0], max_abs[1])
+    diverged = not finite or position_error > info.divergence_error_m
+    wall = (log.last_utime - log.first_utime) / 1e6 if steps > 1 else 0.0
+    metrics = {
+        "scenario": info.scenario,
+        "controller": info.controller,
+        "plant": info.plant,
+        "seed": info.seed,
+        "steps": steps,
+        "expected_steps": info.steps,
+        "missing_steps": info.steps - steps,
+        "duplicate_messages": log.duplicates,
+        "simulated_s": steps * info.control_period_s,
+        "mean_abs_error": [s / n for s in sum_abs],
+        "max_abs_error": max_abs,
+        "energy_uRu": urU,
+        "energy_electrical_J": final.energy_electrical_j if final is not None else float("nan"),
+        "saturated_fraction": saturated / n,
+        "peak_abs_u": peak_u,
+        "u_limit": info.u_limit,
+        "diverged": diverged,
+        # Simulated seconds per second of the logger's receive clock: the one figure here that
+        # depends on the machine, left out of determinism comparisons.
+        "realtime_factor": steps * info.control_period_s / wall if wall > 0 else 0.0,
+    }
+    if info.has_door:
+        clearance = (info.door_width_m - info.robot_width_m) / 2
+        metrics["door"] = {
+            "max_path_error_m": door_max,
+            "clearance_m": clearance,
+            "steps_in_frame": door_steps,
+            "passes": door_steps > 0 and door_max < clearance,
+        }
+    metrics["ok"] = steps == info.steps and not diverged and steps > 0
+    return metrics
