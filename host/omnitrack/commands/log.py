@@ -1,0 +1,162 @@
+"""`omnitrack log info|metrics|plot|export|compare`: inspect the LCM logs of any run.
+
+Every command streams the log once. A log that stops mid-event is read up to that point:
+the command reports what it read, prints a warning with the byte offset, and exits 3.
+"""
+
+import json
+import os
+import sys
+
+from omnitrack.errors import UserError
+
+TRUNCATED_STATUS = 3
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser("log", help="inspect LCM logs recorded by the bench or lcm-logger")
+    sub = parser.add_subparsers(dest="log_command", required=True)
+
+    p = sub.add_parser("info", help="channels, types, counts, rates, duration, sequence gaps")
+    p.add_argument("log")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=run_info)
+
+    p = sub.add_parser("metrics", help="recompute the run's tracking metrics from the log alone")
+    p.add_argument("log")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=run_metrics)
+
+    p = sub.add_parser("plot", help="path, errors and u against time")
+    p.add_argument("log")
+    p.add_argument("-o", "--output", required=True, help="FILE.png or FILE.svg")
+    p.add_argument("--channels", help="comma-separated channels to show (default: all telemetry and plant)")
+    p.add_argument("--t0", type=float, help="start time, s")
+    p.add_argument("--t1", type=float, help="end time, s")
+    p.set_defaults(func=run_plot)
+
+    p = sub.add_parser("export", help="one table per channel, one column per field")
+    p.add_argument("log")
+    p.add_argument("--format", choices=("csv", "parquet"), default="csv")
+    p.add_argument("-o", "--output", required=True, help="directory to write the tables into")
+    p.set_defaults(func=run_export)
+
+    p = sub.add_parser("compare", help="side-by-side metrics and overlaid paths of several runs")
+    p.add_argument("logs", nargs="+")
+    p.add_argument("-o", "--output", help="overlay plot, FILE.png or FILE.svg")
+    p.add_argument("--labels", help="comma-separated labels, one per log")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=run_compare)
+
+
+def _finish(events_list):
+    """Prints the truncation warnings; returns the exit status."""
+    status = 0
+    for events in events_list:
+        warning = events.warning()
+        if warning:
+            print(warning, file=sys.stderr)
+            status = TRUNCATED_STATUS
+    return status
+
+
+def _progress():
+    return sys.stderr.isatty()
+
+
+def run_info(args):
+    from omnitrack.logs import info
+    channels, events = info.log_info(args.log, progress=_progress())
+    result = info.as_dict(channels, events)
+    print(json.dumps(result, indent=1) if args.json else info.format_text(result))
+    return _finish([events])
+
+
+def _metrics(path):
+    from omnitrack.metrics import compute_metrics
+    from omnitrack.logs.reader import LogEvents
+    events = LogEvents(path)   # checks the file before the metrics pass, and finds truncation
+    result = compute_metrics(path)
+    for _ in events:
+        pass
+    return result, events
+
+
+def run_metrics(args):
+    result, events = _metrics(args.log)
+    if args.json:
+        print(json.dumps(result, indent=1))
+    else:
+        width = max(len(k) for k in result)
+        for key, value in result.items():
+            print(f"{key:<{width}}  {_show(value)}")
+    return _finish([events])
+
+
+def _show(value):
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_show(v) for v in value) + "]"
+    return str(value)
+
+
+def _channels(arg):
+    return None if not arg else {c.strip() for c in arg.split(",") if c.strip()}
+
+
+def run_plot(args):
+    from omnitrack.logs import plot, series
+    plot.check_output(args.output)
+    data, events = series.collect(args.log, _channels(args.channels), args.t0, args.t1, _progress())
+    if args.channels:
+        missing = _channels(args.channels) - set(data)
+        if missing:
+            raise UserError(f"{args.log}: no telemetry or plant channel named {', '.join(sorted(missing))}")
+    fig = plot.tracking_figure(data, os.path.basename(args.log))
+    plot.save(fig, args.output)
+    print(f"wrote {args.output}")
+    return _finish([events])
+
+
+def run_export(args):
+    from omnitrack.logs import export
+    tables, events = export.export(args.log, args.format, args.output, _progress(),
+                                   warn=lambda m: print(m, file=sys.stderr))
+    for channel, (path, rows) in tables.items():
+        print(f"{channel}: {rows} rows -> {path}")
+    return _finish([events])
+
+
+COMPARE_KEYS = ("mean_abs_error", "max_abs_error", "energy_uRu", "energy_electrical_J",
+                "saturated_fraction", "peak_abs_u", "steps")
+
+
+def run_compare(args):
+    from omnitrack.logs import plot, series
+    labels = args.labels.split(",") if args.labels else [os.path.basename(p) for p in args.logs]
+    if len(labels) != len(args.logs):
+        raise UserError(f"--labels has {len(labels)} labels for {len(args.logs)} logs")
+    if args.output:
+        plot.check_output(args.output)
+    results, all_events, runs = [], [], []
+    for path, label in zip(args.logs, labels):
+        m, events = _metrics(path)
+        results.append(m)
+        all_events.append(events)
+        if args.output:
+            data, _ = series.collect(path)
+            runs.append((label, data))
+    if args.json:
+        print(json.dumps(dict(zip(labels, results)), indent=1))
+    else:
+        keys = [k for k in COMPARE_KEYS if any(k in r for r in results)]
+        width = max(len(k) for k in keys) + 2
+        col = max(24, max(len(lb) for lb in labels) + 2)
+        print(" " * width + "".join(f"{lb:>{col}}" for lb in labels))
+        for k in keys:
+            print(f"{k:<{width}}" + "".join(f"{_show(r.get(k, '-')):>{col}}" for r in results))
+    if args.output:
+        plot.save(plot.overlay_figure(runs, " vs ".join(labels)), args.output)
+        print(f"wrote {args.output}")
+    return _finish(all_events)

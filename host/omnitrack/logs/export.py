@@ -1,0 +1,96 @@
+"""`omnitrack log export`: one CSV or Parquet table per channel, one column per field.
+
+Columns: log_time_s (the logger's receive time, from the first event), time_s (the message's
+own utime in seconds, where it has one), then every field, arrays flattened as name_i[_j].
+"""
+
+import contextlib
+import csv
+import os
+import re
+
+from omnitrack.errors import UserError
+from omnitrack.logs.reader import LogEvents
+from omnitrack.logs.registry import known_types
+from omnitrack.util_io import atomic_outputs
+
+PARQUET_BATCH = 8192
+
+
+def _file_name(channel, fmt):
+    return re.sub(r"[^A-Za-z0-9_.-]", "_", channel) + "." + fmt
+
+
+class _CsvTable:
+    def __init__(self, path, columns):
+        self.file = open(path, "w", newline="")
+        self.writer = csv.writer(self.file)
+        self.writer.writerow(columns)
+
+    def append(self, row):
+        self.writer.writerow([repr(v) if isinstance(v, float) else v for v in row])
+
+    def close(self):
+        self.file.close()
+
+
+class _ParquetTable:
+    def __init__(self, path, columns):
+        import pyarrow.parquet
+        self.pq = pyarrow.parquet
+        self.path, self.columns, self.rows, self.writer = path, columns, [], None
+
+    def append(self, row):
+        self.rows.append(row)
+        if len(self.rows) >= PARQUET_BATCH:
+            self._flush()
+
+    def _flush(self):
+        import pyarrow
+        if not self.rows:
+            return
+        table = pyarrow.table({c: [r[i] for r in self.rows] for i, c in enumerate(self.columns)})
+        if self.writer is None:
+            self.writer = self.pq.ParquetWriter(self.path, table.schema)
+        self.writer.write_table(table)
+        self.rows = []
+
+    def close(self):
+        self._flush()
+        if self.writer is not None:
+            self.writer.close()
+
+
+def export(path, fmt, out_dir, progress=False, warn=print):
+    """Writes the tables; returns {channel: (file, rows)}. Unknown types are skipped with a warning."""
+    if fmt not in ("csv", "parquet"):
+        raise UserError(f"unknown export format {fmt!r}: use csv or parquet")
+    os.makedirs(out_dir, exist_ok=True)
+    types = known_types()
+    events = LogEvents(path, progress=progress)
+    tables, skipped, first = {}, set(), None
+    # every table is written to a temporary file and renamed only when the whole log is read
+    with contextlib.ExitStack() as stack:
+        for event in events:
+            first = event.timestamp if first is None else first
+            table = tables.get(event.channel)
+            if table is None:
+                if event.channel in skipped:
+                    continue
+                mtype = types.get(event.data[:8])
+                if mtype is None:
+                    skipped.add(event.channel)
+                    warn(f"warning: {path}: channel {event.channel} has an unknown type; skipped")
+                    continue
+                target = os.path.join(out_dir, _file_name(event.channel, fmt))
+                (tmp,) = stack.enter_context(atomic_outputs([target]))
+                columns = ["log_time_s"] + (["time_s"] if mtype.has_seq else []) + mtype.columns()
+                writer = (_CsvTable if fmt == "csv" else _ParquetTable)(tmp, columns)
+                stack.callback(writer.close)
+                table = tables[event.channel] = [mtype, writer, target, 0]
+            mtype, writer = table[0], table[1]
+            msg = mtype.decode(event.data)
+            lead = [(event.timestamp - first) / 1e6] + ([msg.utime / 1e6] if mtype.has_seq else [])
+            writer.append(lead + mtype.row(msg))
+            table[3] += 1
+    return {ch: (t[2], t[3]) for ch, t in tables.items()}, events

@@ -1,0 +1,98 @@
+"""`omnitrack log info`: channels, types, counts, rates, duration, sequence gaps and reordering."""
+
+import dataclasses
+import struct
+
+from omnitrack.logs.reader import LogEvents
+from omnitrack.logs.registry import known_types
+
+_SEQ = struct.Struct(">i")
+MAX_LISTED_GAPS = 10
+
+
+@dataclasses.dataclass
+class ChannelStats:
+    channel: str
+    type_name: str            # "unknown" when no type of hil/msg has the fingerprint
+    count: int = 0
+    first_utime: int = 0
+    last_utime: int = 0
+    has_seq: bool = False
+    last_seq: int = None
+    missing: int = 0          # sequence numbers skipped
+    gaps: list = dataclasses.field(default_factory=list)   # first few (after, before) pairs
+    out_of_order: int = 0     # messages whose seq is not above the highest seen
+
+    @property
+    def rate_hz(self):
+        span = (self.last_utime - self.first_utime) / 1e6
+        return (self.count - 1) / span if self.count > 1 and span > 0 else 0.0
+
+    def add(self, utime, data):
+        if self.count == 0:
+            self.first_utime = utime
+        self.count += 1
+        self.last_utime = utime
+        if not self.has_seq or len(data) < 20:
+            return
+        seq = _SEQ.unpack_from(data, 16)[0]
+        if self.last_seq is None:
+            self.last_seq = seq
+        elif seq <= self.last_seq:
+            self.out_of_order += 1
+        else:
+            if seq > self.last_seq + 1:
+                self.missing += seq - self.last_seq - 1
+                if len(self.gaps) < MAX_LISTED_GAPS:
+                    self.gaps.append((self.last_seq, seq))
+            self.last_seq = seq
+
+
+def log_info(path, progress=False):
+    """One streamed pass; returns (stats by channel in order of appearance, LogEvents)."""
+    types = known_types()
+    events = LogEvents(path, progress=progress)
+    channels = {}
+    for event in events:
+        stats = channels.get(event.channel)
+        if stats is None:
+            mtype = types.get(event.data[:8])
+            stats = channels[event.channel] = ChannelStats(
+                event.channel, mtype.name if mtype else "unknown", has_seq=bool(mtype and mtype.has_seq))
+        stats.add(event.timestamp, event.data)
+    return channels, events
+
+
+def as_dict(channels, events):
+    first = min(c.first_utime for c in channels.values())
+    last = max(c.last_utime for c in channels.values())
+    return {
+        "path": events.path, "events": events.events, "bytes": events.size,
+        "duration_s": (last - first) / 1e6, "truncated_at": events.truncated_at,
+        "channels": [{
+            "channel": c.channel, "type": c.type_name, "count": c.count, "rate_hz": c.rate_hz,
+            "first_utime": c.first_utime, "last_utime": c.last_utime,
+            "missing_seq": c.missing if c.has_seq else None, "gaps": c.gaps,
+            "out_of_order": c.out_of_order if c.has_seq else None,
+        } for c in channels.values()],
+    }
+
+
+def format_text(info) -> str:
+    lines = [f"{info['path']}: {info['events']} events, {info['bytes']} bytes, "
+             f"duration {info['duration_s']:.3f} s"]
+    header = f"  {'channel':<24} {'type':<16} {'count':>9} {'rate Hz':>9} {'first s':>10} {'last s':>10}  sequence"
+    lines.append(header)
+    t0 = min(c["first_utime"] for c in info["channels"])
+    for c in info["channels"]:
+        if c["missing_seq"] is None:
+            seq = "-"
+        elif c["missing_seq"] == 0 and c["out_of_order"] == 0:
+            seq = "contiguous"
+        else:
+            seq = f"{c['missing_seq']} missing, {c['out_of_order']} out of order"
+            if c["gaps"]:
+                seq += "; gaps after " + ", ".join(f"{a}->{b}" for a, b in c["gaps"])
+        lines.append(f"  {c['channel']:<24} {c['type']:<16} {c['count']:>9} {c['rate_hz']:>9.1f} "
+                     f"{(c['first_utime'] - t0) / 1e6:>10.3f} {(c['last_utime'] - t0) / 1e6:>10.3f}  {seq}")
+    return "\n".join(lines)
