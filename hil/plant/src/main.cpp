@@ -10,7 +10,7 @@
 namespace {
 
 const char* kUsage =
-    "usage: omnitrack-plant --lcm-url URL --prefix PREFIX [--set KEY=VALUE]... [--realtime]\n"
+    "usage: omnitrack-plant --lcm-url URL --prefix PREFIX [--log FILE] [--set KEY=VALUE]... [--realtime]\n"
     "                       [--step-timeout S] [--startup-timeout S] [--progress-every N]\n"
     "       omnitrack-plant --open-loop U1,U2,U3 [--open-loop-hz F] [--set KEY=VALUE]...\n";
 
@@ -45,6 +45,8 @@ int main(int argc, char** argv) {
         double number = 0.0;
         if (arg == "--lcm-url") {
             opt.lcm_url = value;
+        } else if (arg == "--log") {
+            opt.log_path = value;
         } else if (arg == "--prefix") {
             opt.prefix = value;
         } else if (arg == "--set") {

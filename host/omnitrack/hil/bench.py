@@ -1,6 +1,6 @@
-"""One bench run: logger, firmware and plant in lock-step over LCM, then metrics and plots.
+"""One bench run: the plant and the firmware in lock-step over LCM, then metrics and plots.
 
-The plant sets the pace; the bench only configures the run, watches the processes, shows
+The plant sets the pace and records the log; the bench only configures the run, watches the processes, shows
 progress and turns the log into DIR/metrics.json, DIR/timing.json and DIR/tracking.png.
 """
 
@@ -90,11 +90,12 @@ def _run_control(types, req: Request, steps: int, command: int):
     return m
 
 
-def _plant_argv(req: Request, url: str, prefix: str, steps: int) -> list:
+def _plant_argv(req: Request, url: str, prefix: str, steps: int, log_path: Path) -> list:
     params = req.scenario.plant_params(req.plant)
     params["steps"] = steps
     argv = [paths.require_executable(paths.PLANT_BIN, "the plant emulator"),
-            "--lcm-url", url, "--prefix", prefix, "--progress-every", max(1, steps // 200)]
+            "--lcm-url", url, "--prefix", prefix, "--log", log_path,
+            "--progress-every", max(1, steps // 200)]
     for key, value in sorted(params.items()):
         text = ",".join(repr(float(v)) for v in value) if isinstance(value, list) else (
             str(int(value)) if isinstance(value, bool) else repr(value))
@@ -159,7 +160,6 @@ def run(req: Request) -> dict:
     steps = sc.steps(req.duration_s)
     types = lcmtypes.load()
     firmware = paths.require_executable(Path(req.firmware or paths.FIRMWARE_BIN), "the firmware")
-    logger = paths.logger_bin()
     paths.require_executable(paths.PLANT_BIN, "the plant emulator")
     out = Path(req.out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -174,26 +174,24 @@ def run(req: Request) -> dict:
     wall0 = time.monotonic()
     failure = None
     plant = None
+    cpu = processes.lockstep_cpu()
     try:
-        log_child = processes.Child("lcm-logger", [logger, "-q", "-f", f"--lcm-url={url}",
-                                                   f"--channel={prefix}.*", log_part],
-                                    out / "lcm-logger.stderr.txt")
-        children.append(log_child)
-        if not processes.wait_listening(log_child.proc, port, LISTEN_TIMEOUT_S):
-            raise RunFailed(f"lcm-logger did not start: {log_child.last_error_line() or 'no socket'}")
+        # The plant records the log, so it listens first and sees every message of the run.
+        plant = processes.Child("plant", _plant_argv(req, url, prefix, steps, log_part),
+                                out / "plant.stderr.txt", stdout=subprocess.PIPE, cpu=cpu)
+        children.append(plant)
+        reader = _PlantOutput(plant.proc.stdout)
+        reader.start()
+        if not processes.wait_listening(plant.proc, port, LISTEN_TIMEOUT_S):
+            raise RunFailed(f"the plant did not start: {plant.last_error_line() or 'no socket'}")
         fw = processes.Child("firmware", [firmware, "--lcm-url", url, "--prefix", prefix],
-                             out / "firmware.stderr.txt")
+                             out / "firmware.stderr.txt", cpu=cpu)
         children.append(fw)
         if not processes.wait_listening(fw.proc, port, LISTEN_TIMEOUT_S) and fw.poll() is not None:
             raise RunFailed(f"the firmware {processes.describe_exit(fw.poll())} at start: "
                             f"{fw.last_error_line()}")
         bus = lcm.LCM(url)
         bus.publish(prefix + "BENCH", _bench_info(types, req, steps).encode())
-        plant = processes.Child("plant", _plant_argv(req, url, prefix, steps),
-                                out / "plant.stderr.txt", stdout=subprocess.PIPE)
-        children.append(plant)
-        reader = _PlantOutput(plant.proc.stdout)
-        reader.start()
         start_msg = _run_control(types, req, steps, 1).encode()
         progress = _Progress(label, steps, req.quiet)
         timeout = req.timeout_s or (60.0 + 3.0 * steps * sc.robot.control_period_s)
@@ -203,7 +201,7 @@ def run(req: Request) -> dict:
             if not reader.started.is_set() and now >= next_run:
                 bus.publish(prefix + "RUN", start_msg)
                 next_run = now + RUN_REPEAT_S
-            for child in (fw, log_child):
+            for child in (fw,):
                 if child.poll() is not None:
                     raise RunFailed(f"the {child.name} {processes.describe_exit(child.poll())} "
                                     f"at step {reader.step} of {steps}"
@@ -228,13 +226,9 @@ def run(req: Request) -> dict:
     except RunFailed as exc:
         failure = exc
     finally:
-        # Drain what is in flight, then close the log cleanly so it stays readable.
+        # The plant closes its log on SIGTERM, so what was recorded stays readable.
         for child in reversed(children):
-            if child.name == "lcm-logger":
-                time.sleep(0.2)
-                child.stop(signal.SIGINT, grace_s=5.0)
-            else:
-                child.stop(signal.SIGTERM, grace_s=2.0)
+            child.stop(signal.SIGTERM, grace_s=5.0)
         if log_part.exists():
             os.replace(log_part, log_path)
     wall = time.monotonic() - wall0

@@ -1,4 +1,4 @@
-"""Child processes of one run (logger, firmware, plant) and the LCM address they share."""
+"""Child processes of one run (plant, firmware) and the LCM address they share."""
 
 import os
 import signal
@@ -18,7 +18,8 @@ def free_udp_port() -> int:
 
 
 def lcm_url(port: int) -> str:
-    return f"udpm://{GROUP}:{port}?ttl=0"
+    # A deep socket buffer absorbs the bursts while a receiver is descheduled.
+    return f"udpm://{GROUP}:{port}?ttl=0&recv_buf_size=4194304"
 
 
 def _socket_inodes(pid: int) -> set:
@@ -62,6 +63,21 @@ def wait_listening(proc: subprocess.Popen, port: int, timeout_s: float) -> bool:
     return False
 
 
+def lockstep_cpu() -> int | None:
+    """The core that the plant and the firmware share. Lock-step hands control back and forth
+    every step, and waking a process on the same core is several times cheaper than across
+    cores; other work is left the remaining cores."""
+    cpus = sorted(os.sched_getaffinity(0))
+    return cpus[-1] if len(cpus) > 1 else None
+
+
+def _lockstep_sched(cpu: int) -> None:
+    """Pins to `cpu`, under SCHED_BATCH: without wake-up preemption, a process that publishes
+    runs on until it blocks, so the receivers read its messages in one wake-up, not one each."""
+    os.sched_setaffinity(0, {cpu})
+    os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+
+
 def describe_exit(code: int) -> str:
     if code < 0:
         try:
@@ -74,13 +90,15 @@ def describe_exit(code: int) -> str:
 class Child:
     """A named child process whose stderr goes to a file in the run directory."""
 
-    def __init__(self, name: str, argv: list, err_path: Path, stdout=subprocess.DEVNULL):
+    def __init__(self, name: str, argv: list, err_path: Path, stdout=subprocess.DEVNULL,
+                 cpu: int | None = None):
         self.name = name
         self.argv = [str(a) for a in argv]
         self.err_path = err_path
         self._err = open(err_path, "wb")
         self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=stdout,
-                                     stderr=self._err)
+                                     stderr=self._err,
+                                     preexec_fn=(lambda: _lockstep_sched(cpu)) if cpu is not None else None)
 
     @property
     def pid(self) -> int:

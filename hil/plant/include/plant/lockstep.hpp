@@ -1,5 +1,7 @@
 // The plant as an LCM process in lock-step with the firmware (DESIGN.md, Protocols):
 // publish the sensors of step k, wait for the command of step k, integrate one period.
+// It also records every message of the run's prefix to an LCM log: it receives them all
+// anyway, and one process fewer on the bus is what keeps lock-step fast.
 #pragma once
 
 #include <string>
@@ -16,6 +18,8 @@ struct LockstepOptions {
     double startup_timeout_s = 30.0;  // for the first command, while the firmware configures
     double startup_resend_s = 0.1;  // the sensors of step 0 are repeated until answered
     int progress_every = 1000;      // steps between progress lines on stdout
+    std::string log_path;           // LCM event log of the run; empty: none
+    double drain_s = 0.05;          // after the last step, log until the bus is quiet this long
 };
 
 // Exit statuses of the plant process; the bench maps them to one-line causes.
@@ -26,6 +30,8 @@ enum Status {
     kLostCommand = 4,
     kOutOfOrder = 5,
     kDiverged = 6,
+    kStopped = 7,                   // SIGTERM or SIGINT: the log is closed cleanly first
+    kLogError = 8,
 };
 
 // Runs all steps; prints progress and a final `result {...}` JSON line on stdout, and one
