@@ -1,0 +1,96 @@
+/* ot_fixed.h: saturating fixed-point arithmetic on int32 values of any Q format, and 3x3 products.
+ * Formats: a suffix _i32 means "any int32 Q format, the caller passes the fractional bits";
+ * _q20 fixes Q11.20. Every product is widened to int64, rounded half up, then saturated. */
+#ifndef OT_FIXED_H
+#define OT_FIXED_H
+
+#include "ot_types.h"
+
+/* Clamp an int64 to the int32 range. */
+static inline int32_t ot_sat_i64_i32(int64_t x)
+{
+    if (x > INT32_MAX) { return INT32_MAX; }
+    if (x < INT32_MIN) { return INT32_MIN; }
+    return (int32_t)x;
+}
+
+/* True when a value sits on a rail of int32, i.e. a saturation has probably happened upstream. */
+static inline int ot_at_rail_i32(int32_t x)
+{
+    return (x == INT32_MAX) || (x <= INT32_MIN + 1);
+}
+
+/* round(x / 2^s), half up, for 1 <= s <= 62.
+ * Scaling and overflow: adding 2^(s-1) cannot overflow unless x is within 2^(s-1) of INT64_MAX;
+ * that case is clamped first. Relies on the arithmetic shift asserted in ot_types.h. */
+static inline int64_t ot_rshift_round_i64(int64_t x, unsigned s)
+{
+    const int64_t half = (int64_t)1 << (s - 1u);
+    if (x > INT64_MAX - half) { x = INT64_MAX - half; }
+    return (x + half) >> s;
+}
+
+/* a + b, saturated. Scaling: a, b and the result share one Q format; the sum is taken in int64. */
+static inline int32_t ot_add_sat_i32(int32_t a, int32_t b)
+{
+    return ot_sat_i64_i32((int64_t)a + (int64_t)b);
+}
+
+/* a - b, saturated. Same scaling as ot_add_sat_i32. */
+static inline int32_t ot_sub_sat_i32(int32_t a, int32_t b)
+{
+    return ot_sat_i64_i32((int64_t)a - (int64_t)b);
+}
+
+/* -a, saturated (-INT32_MIN gives INT32_MAX). */
+static inline int32_t ot_neg_sat_i32(int32_t a)
+{
+    return ot_sat_i64_i32(-(int64_t)a);
+}
+
+/* round(a * b / 2^s), saturated, 1 <= s <= 62.
+ * Scaling and overflow: Qa * Qb gives Q(fa + fb) in int64 (|a*b| <= 2^62, exact); shifting by s
+ * gives Q(fa + fb - s). Saturation happens only in the final narrowing to int32. */
+static inline int32_t ot_mul_sat_i32(int32_t a, int32_t b, unsigned s)
+{
+    return ot_sat_i64_i32(ot_rshift_round_i64((int64_t)a * (int64_t)b, s));
+}
+
+/* Q11.20 * Q11.20 -> Q11.20, saturated. */
+static inline q11_20_t ot_mul_q20(q11_20_t a, q11_20_t b)
+{
+    return ot_mul_sat_i32(a, b, OT_Q20_FRAC);
+}
+
+/* Q11.20 * Q1.30 -> Q11.20 (scaling by a sine or cosine), saturated. */
+static inline q11_20_t ot_mul_q20_q30(q11_20_t a, q1_30_t b)
+{
+    return ot_mul_sat_i32(a, b, OT_Q30_FRAC);
+}
+
+/* round(num * 2^s / den), half away from zero, saturated; 0 <= s <= 31.
+ * Scaling and overflow: num * 2^s < 2^62 fits int64, and the int64 quotient is narrowed with
+ * saturation. den == 0 gives the rail of num's sign (and INT32_MAX for 0/0), never a trap. */
+int32_t ot_div_sat_i32(int32_t num, int32_t den, unsigned s);
+
+/* round(num / den) for int64, half away from zero, den > 0; no overflow for |num| < 2^62. */
+int64_t ot_div_round_i64(int64_t num, int64_t den);
+
+/* y = round(M x / 2^frac), saturated per component. M holds Q(frac) constants with
+ * |M_ij| <= 2^30, x any int32 Q format; y has the format of x.
+ * Scaling and overflow: each product is < 2^61, the sum of three < 2^63, so the int64
+ * accumulator cannot overflow; saturation happens only in the final narrowing. 8 <= frac <= 46.
+ * y must not alias x. */
+void ot_mat3_vec_i32(const int32_t m[3][3], unsigned frac, const int32_t x[3], int32_t y[3]);
+
+/* y = round(M x / 2^frac) for a 3x6 M (K_H chi). Same scaling as ot_mat3_vec_i32; the six terms are
+ * summed as two rounded halves of three, so the accumulator stays below 2^63 (one extra LSB of rounding). */
+void ot_mat36_vec_i32(const int32_t m[3][6], unsigned frac, const int32_t x[6], int32_t y[3]);
+
+/* y_i = round(d_i x_i / 2^frac), saturated: a diagonal matrix times a vector. */
+void ot_diag3_vec_i32(const int32_t d[3], unsigned frac, const int32_t x[3], int32_t y[3]);
+
+/* y = a + b per component, saturated. y may alias a or b. */
+void ot_vec3_add_sat_i32(const int32_t a[3], const int32_t b[3], int32_t y[3]);
+
+#endif /* OT_FIXED_H */

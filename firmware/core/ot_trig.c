@@ -1,0 +1,103 @@
+/* ot_trig.c: table-driven sine/cosine, CORDIC atan2 and angle conversion. */
+#include "ot_trig.h"
+#include "ot_fixed.h"
+
+/* 8/pi in Q2.29 and pi/8 in Q0.32, rounded to nearest. */
+#define OT_8_OVER_PI_Q29 ((int64_t)1367130551)
+#define OT_PI_OVER_8_Q32 ((int64_t)1686629713)
+
+uq0_32_t ot_rad_to_turn_i32(int32_t theta, unsigned frac)
+{
+    const int64_t t = ot_rshift_round_i64((int64_t)theta * OT_8_OVER_PI_Q29, frac + 1u);
+    return (uq0_32_t)t;
+}
+
+q3_28_t ot_turn_to_rad_q28(uq0_32_t turn)
+{
+    /* Read the turn as a signed fraction in [-1/2, 1/2) without an implementation-defined cast. */
+    const int64_t s = (int64_t)turn - (((turn >> 31) != 0u) ? ((int64_t)1 << 32) : 0);
+    return (q3_28_t)ot_rshift_round_i64(s * OT_PI_OVER_8_Q32, 32u);
+}
+
+q3_28_t ot_wrap_q28(q3_28_t theta)
+{
+    return ot_turn_to_rad_q28(ot_rad_to_turn_i32(theta, OT_Q28_FRAC));
+}
+
+void ot_sincos_turn_q30(uq0_32_t turn, q1_30_t *s, q1_30_t *c)
+{
+    const uint32_t quadrant = turn >> 30;
+    const uint32_t within = turn & 0x3FFFFFFFu;
+    const uint32_t idx = within >> 23;             /* 7 bits: OT_SIN_SEGMENTS = 128 */
+    const uint32_t rest = within & 0x7FFFFFu;      /* 23 bits of a segment */
+    /* Residual angle in Q1.30 rad: rest turns/2^32 * 2 pi = rest * pi/2 / 2^30. */
+    const int64_t d = ot_rshift_round_i64((int64_t)rest * OT_HALF_PI_Q30, 30u);
+    const int64_t d2 = ot_rshift_round_i64(d * d, 30u);
+    const int64_t d3 = ot_rshift_round_i64(d2 * d, 30u);
+    const int64_t d4 = ot_rshift_round_i64(d2 * d2, 30u);
+    /* cos d = 1 - d^2/2 + d^4/24 and sin d = d - d^3/6 to well below 1 LSB for d < 0.0123. */
+    const int64_t cd = ((int64_t)1 << 30) - ot_rshift_round_i64(d2, 1u) + (d4 + 12) / 24;
+    const int64_t sd = d - (d3 + 3) / 6;
+    const int64_t ts = ot_sin_table_q30[idx];
+    const int64_t tc = ot_sin_table_q30[OT_SIN_SEGMENTS - idx];
+    const q1_30_t sa = (q1_30_t)ot_rshift_round_i64(ts * cd + tc * sd, 30u);
+    const q1_30_t ca = (q1_30_t)ot_rshift_round_i64(tc * cd - ts * sd, 30u);
+
+    switch (quadrant) {
+    case 0u: *s = sa; *c = ca; break;
+    case 1u: *s = ca; *c = -sa; break;
+    case 2u: *s = -sa; *c = -ca; break;
+    default: *s = -ca; *c = sa; break;
+    }
+}
+
+void ot_sincos_q30(q3_28_t theta, q1_30_t *s, q1_30_t *c)
+{
+    ot_sincos_turn_q30(ot_rad_to_turn_i32(theta, OT_Q28_FRAC), s, c);
+}
+
+q3_28_t ot_atan2_q28(int32_t y, int32_t x)
+{
+    if ((x == 0) && (y == 0)) {
+        return 0;
+    }
+    int64_t xx = x;
+    int64_t yy = y;
+    int64_t offset = 0;
+    if (xx < 0) {
+        /* Rotate by pi into the right half-plane, where CORDIC vectoring converges. */
+        xx = -xx;
+        yy = -yy;
+        offset = (y >= 0) ? OT_PI_Q28 : -(int64_t)OT_PI_Q28;
+    }
+    /* Normalise so that max(|x|, |y|) lies in [2^30, 2^31): full precision for small inputs. */
+    const int64_t ay = (yy < 0) ? -yy : yy;
+    int64_t m = (xx > ay) ? xx : ay;
+    unsigned shift = 0;
+    for (unsigned step = 16u; step > 0u; step >>= 1) {
+        if (m < ((int64_t)1 << (31u - step))) {
+            m <<= step;
+            shift += step;
+        }
+    }
+    xx *= (int64_t)1 << shift;
+    yy *= (int64_t)1 << shift;
+
+    int32_t z = 0;
+    for (unsigned i = 0; i < OT_ATAN_STEPS; i++) {
+        const int64_t dx = yy >> i;
+        const int64_t dy = xx >> i;
+        if (yy > 0) {
+            xx += dx;
+            yy -= dy;
+            z += ot_atan_table_q30[i];
+        } else {
+            xx -= dx;
+            yy += dy;
+            z -= ot_atan_table_q30[i];
+        }
+    }
+    const int64_t r = ot_rshift_round_i64(z, 2u) + offset;
+    /* +pi (y = 0, x < 0) is reported as -pi, the range being [-pi, pi). */
+    return (q3_28_t)((r >= OT_PI_Q28) ? r - 2 * (int64_t)OT_PI_Q28 : r);
+}
