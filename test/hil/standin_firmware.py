@@ -1,7 +1,10 @@
 """A stand-in for the firmware process in bench tests: the double-precision control law of
 docs/interfaces.md with encoder odometry, speaking the bench protocol over LCM.
 
-usage: python standin_firmware.py --lcm-url URL --prefix PREFIX
+usage: python standin_firmware.py --lcm-url URL --prefix PREFIX [--drop-step K] [--skip-ahead K]
+
+--drop-step K never answers step K (a lost command); --skip-ahead K answers step K with
+seq K + 1 (an out-of-order command).
 """
 
 import argparse
@@ -26,8 +29,9 @@ def rz_inv(theta):
 
 
 class Controller:
-    def __init__(self, robot, types, bus, prefix):
+    def __init__(self, robot, types, bus, prefix, drop_step=None, skip_ahead=None):
         self.robot, self.t, self.bus, self.prefix = robot, types, bus, prefix
+        self.drop_step, self.skip_ahead = drop_step, skip_ahead
         self.split = model.nominal_split(robot)
         self.k_h = synthesise(robot).K_H
         self.m_per_count = 2 * math.pi * robot.wheel_radius_m / robot.encoder_counts_per_rev
@@ -54,6 +58,8 @@ class Controller:
         if self.config is None:
             return
         msg = self.t.sensors_t.decode(data)
+        if msg.seq == self.drop_step:
+            return
         if msg.seq == self.last_seq:
             for ch, payload in self.last_reply:
                 self.bus.publish(ch, payload)
@@ -83,7 +89,7 @@ class Controller:
         duty = np.clip(u, -self.u_limit, self.u_limit)
         pwm = self.robot.pwm_period_counts
         act = self.t.actuators_t()
-        act.utime, act.seq = msg.utime, msg.seq
+        act.utime, act.seq = msg.utime, msg.seq + (msg.seq == self.skip_ahead)
         act.duty_q20 = [int(round(d * 2**20)) for d in duty]
         act.pwm_compare = [min(pwm, int(round(abs(d) * pwm))) for d in duty]
         act.direction = [int(np.sign(d)) for d in duty]
@@ -103,9 +109,12 @@ def main():
     ap.add_argument("--lcm-url", required=True)
     ap.add_argument("--prefix", required=True)
     ap.add_argument("--robot", default=str(REPO / "gains" / "paper_robot.toml"))
+    ap.add_argument("--drop-step", type=int)
+    ap.add_argument("--skip-ahead", type=int)
     args = ap.parse_args()
     bus = lcm.LCM(args.lcm_url)
-    ctl = Controller(load_robot(args.robot), lcmtypes.load(), bus, args.prefix)
+    ctl = Controller(load_robot(args.robot), lcmtypes.load(), bus, args.prefix,
+                     args.drop_step, args.skip_ahead)
     bus.subscribe(args.prefix + "RUN", ctl.on_run)
     bus.subscribe(args.prefix + "SENSORS", ctl.on_sensors)
     try:

@@ -35,6 +35,8 @@ def _common(p):
                    "(default: build/firmware/posix/omnitrack-fw)")
     p.add_argument("--realtime", action="store_true", help="pace steps to the wall clock")
     p.add_argument("--timeout", type=_positive, metavar="S", help="wall-clock limit of a run")
+    p.add_argument("--step-timeout", type=_positive, metavar="S", default=5.0,
+                   help="a step whose command takes longer is lost (default 5 s)")
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
@@ -54,7 +56,8 @@ def run_one(args):
     req = bench.Request(scenario=scenario, controller=args.controller,
                         plant=args.plant or scenario.default_plant, out_dir=Path(args.out),
                         duration_s=args.duration, firmware=args.firmware, realtime=args.realtime,
-                        quiet=args.quiet, timeout_s=args.timeout, plot=not args.bench)
+                        quiet=args.quiet, timeout_s=args.timeout,
+                        step_timeout_s=args.step_timeout, plot=not args.bench)
     result = bench.run(req)
     print(bench.summary(result, Path(args.out)))
     if args.bench:
@@ -66,5 +69,6 @@ def run_one(args):
 def run_table5(args):
     from omnitrack.hil import table5
     table5.run(Path(args.out), duration_s=args.duration, firmware=args.firmware,
-               realtime=args.realtime, quiet=args.quiet, timeout_s=args.timeout)
+               realtime=args.realtime, quiet=args.quiet, timeout_s=args.timeout,
+               step_timeout_s=args.step_timeout)
     return 0

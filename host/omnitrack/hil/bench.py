@@ -38,6 +38,7 @@ class Request:
     realtime: bool = False
     quiet: bool = False
     timeout_s: float | None = None
+    step_timeout_s: float = 5.0
     plot: bool = True
 
 
@@ -95,7 +96,7 @@ def _plant_argv(req: Request, url: str, prefix: str, steps: int, log_path: Path)
     params["steps"] = steps
     argv = [paths.require_executable(paths.PLANT_BIN, "the plant emulator"),
             "--lcm-url", url, "--prefix", prefix, "--log", log_path,
-            "--progress-every", max(1, steps // 200)]
+            "--progress-every", max(1, steps // 200), "--step-timeout", req.step_timeout_s]
     for key, value in sorted(params.items()):
         text = ",".join(repr(float(v)) for v in value) if isinstance(value, list) else (
             str(int(value)) if isinstance(value, bool) else repr(value))
