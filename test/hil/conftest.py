@@ -1,6 +1,7 @@
 """Fixtures of the closed-loop bench tests: built artifacts and the firmware under test."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -23,7 +24,10 @@ def plant_bin():
 
 @pytest.fixture(scope="session")
 def firmware():
-    """The real firmware process, as the bench runs it."""
+    """The real firmware process, as the bench runs it (OMNITRACK_TEST_FIRMWARE=standin swaps
+    in the Python stand-in, for work on the bench alone)."""
+    if os.environ.get("OMNITRACK_TEST_FIRMWARE") == "standin":
+        return STANDIN
     if not FIRMWARE.exists():
         pytest.fail(f"{FIRMWARE} is not built; run `make`")
     return FIRMWARE

@@ -1,0 +1,90 @@
+"""Closed-loop runs over LCM: plant and firmware as separate processes, scored from the log."""
+
+import json
+import math
+
+import pytest
+
+from conftest import SCENARIOS, hil_cli
+from omnitrack import metrics as run_metrics
+from omnitrack.hil import bench
+from omnitrack.hil.scenario import load_scenario
+
+ALL_SCENARIOS = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
+# Long enough to pass the door frame (hil/scenarios/doorway.toml), short elsewhere.
+SHORT_S = {"doorway": 62.0}
+
+
+def run(tmp_path, firmware, name, controller="robust", plant=None, duration=None, scenario=None):
+    sc = scenario or load_scenario(SCENARIOS / f"{name}.toml")
+    req = bench.Request(scenario=sc, controller=controller, plant=plant or sc.default_plant,
+                        out_dir=tmp_path / f"{sc.name}-{controller}-{plant}", duration_s=duration,
+                        firmware=firmware, quiet=True, plot=False)
+    return bench.run(req), req.out_dir
+
+
+def position_error(m):
+    return math.hypot(*m["mean_abs_error"][:2])
+
+
+@pytest.mark.parametrize("name", ALL_SCENARIOS)
+def test_every_scenario_completes_ok(tmp_path, firmware, name):
+    m, out = run(tmp_path, firmware, name, duration=SHORT_S.get(name, 3.0))
+    assert m["ok"], m
+    assert m["steps"] == m["expected_steps"] == round(SHORT_S.get(name, 3.0) / 0.001)
+    assert m["missing_steps"] == 0
+    assert all(math.isfinite(v) for v in m["mean_abs_error"] + m["max_abs_error"])
+    if name == "doorway":
+        assert m["door"]["steps_in_frame"] > 0
+
+
+@pytest.mark.parametrize("name", ["rose-paper", "astroid-paper"])
+def test_robust_beats_nonrobust_on_the_changed_plant(tmp_path, firmware, name):
+    robust, _ = run(tmp_path, firmware, name, "robust", "changed", duration=40.0)
+    nonrobust, _ = run(tmp_path, firmware, name, "nonrobust", "changed", duration=40.0)
+    assert robust["ok"] and nonrobust["ok"]
+    assert position_error(robust) < position_error(nonrobust)
+
+
+# Measured mean position error |(mean |e_x|, mean |e_y|)| of the first 60 s of rose-feasible,
+# robust controller, primitive plant; the bound allows 25 % above it.
+ROSE_FEASIBLE_MEASURED_M = None
+ROSE_FEASIBLE_BOUND_M = None
+
+
+def test_rose_feasible_tracks_within_bound_on_the_primitive_plant(tmp_path, firmware):
+    m, _ = run(tmp_path, firmware, "rose-feasible", "robust", "primitive", duration=60.0)
+    assert m["ok"]
+    assert m["saturated_fraction"] == 0.0
+    assert position_error(m) < ROSE_FEASIBLE_BOUND_M, m["mean_abs_error"]
+
+
+def _noisy_scenario(tmp_path, seed):
+    text = (SCENARIOS / "rose-feasible.toml").read_text()
+    text = text.replace("seed = 1", f"seed = {seed}") + "\n[sensing]\nencoder_noise_counts = 0.8\n"
+    path = tmp_path / f"noisy-{seed}.toml"
+    path.write_text(text)
+    return load_scenario(path)
+
+
+def test_same_seed_gives_identical_metrics(tmp_path, firmware):
+    """Every key but realtime_factor (wall-clock) must match bit for bit."""
+    a, _ = run(tmp_path / "a", firmware, None, scenario=_noisy_scenario(tmp_path, 7), duration=4.0)
+    b, _ = run(tmp_path / "b", firmware, None, scenario=_noisy_scenario(tmp_path, 7), duration=4.0)
+    c, _ = run(tmp_path / "c", firmware, None, scenario=_noisy_scenario(tmp_path, 8), duration=4.0)
+    strip = lambda m: {k: v for k, v in m.items() if k != "realtime_factor"}  # noqa: E731
+    assert strip(a) == strip(b)
+    # The seed does reach the noise: another seed gives other errors.
+    assert a["mean_abs_error"] != c["mean_abs_error"]
+
+
+def test_metrics_recomputed_from_the_log_agree(tmp_path, firmware):
+    m, out = run(tmp_path, firmware, "circle", duration=3.0)
+    saved = json.loads((out / "metrics.json").read_text())
+    again = run_metrics.compute_metrics(out / "run.lcmlog")
+    assert saved.keys() == again.keys() == m.keys()
+    for key in saved:
+        if isinstance(saved[key], float):
+            assert again[key] == pytest.approx(saved[key], rel=1e-9, abs=1e-12), key
+        else:
+            assert again[key] == saved[key], key

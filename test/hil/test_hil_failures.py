@@ -1,0 +1,105 @@
+"""Failure paths: each ends the run non-zero with a one-line cause, the log left readable."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import lcm
+import pytest
+
+from conftest import ROOT, SCENARIOS, STANDIN, hil_cli
+from omnitrack import metrics as run_metrics
+
+
+def _children(pid):
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+                cmdline = (entry / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                yield int(entry.name), [c.decode() for c in cmdline if c]
+
+
+def _one_error_line(stderr):
+    lines = [l for l in stderr.splitlines() if l.startswith("error: ")]
+    assert len(lines) == 1, stderr
+    return lines[0]
+
+
+def test_killing_the_firmware_mid_run_fails_with_a_readable_log(tmp_path, firmware):
+    out = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "omnitrack", "hil", "run",
+                             SCENARIOS / "rose-feasible.toml", "--out", out, "--duration", "120",
+                             "--firmware", firmware, "--quiet"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        part = out / "run.lcmlog.part"
+        deadline = time.monotonic() + 60
+        while not (part.exists() and part.stat().st_size > 300_000):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.01)
+        fw = [pid for pid, argv in _children(proc.pid)
+              if "--prefix" in argv and not argv[0].endswith("omnitrack-plant")]
+        assert len(fw) == 1
+        os.kill(fw[0], signal.SIGKILL)
+        stdout, stderr = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode != 0
+    line = _one_error_line(stderr)
+    assert "firmware was killed by SIGKILL at step" in line
+    assert not (out / "metrics.json").exists()
+    # The log up to the kill is complete event by event, and scores as an incomplete run.
+    events = sum(1 for _ in lcm.EventLog(str(out / "run.lcmlog"), "r"))
+    assert events > 1000
+    m = run_metrics.compute_metrics(out / "run.lcmlog")
+    assert 0 < m["steps"] < m["expected_steps"] and m["missing_steps"] > 0 and not m["ok"]
+
+
+@pytest.mark.parametrize("fault, cause", [
+    ("--drop-step 500", "lost the command of step 500: no actuators within"),
+    ("--skip-ahead 700", "out-of-order command: got seq 701 while waiting for 700"),
+])
+def test_lost_and_out_of_order_commands_end_the_run(tmp_path, fault, cause):
+    env = dict(os.environ, STANDIN_ARGS=fault)
+    proc = subprocess.run([sys.executable, "-m", "omnitrack", "hil", "run",
+                           SCENARIOS / "circle.toml", "--out", tmp_path, "--duration", "2",
+                           "--firmware", STANDIN, "--quiet", "--step-timeout", "0.5"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
+    assert proc.returncode != 0
+    assert cause in _one_error_line(proc.stderr)
+    assert sum(1 for _ in lcm.EventLog(str(tmp_path / "run.lcmlog"), "r")) > 0
+
+
+@pytest.mark.parametrize("edit, args, cause", [
+    (None, ["--plant", "heavy"], "unknown plant 'heavy'"),
+    (("kind = \"rose\"", "kind = \"spiral\""), [], "path.kind: must be one of"),
+    (("u_limit = 1.0", "u_limit = -1.0"), [], "actuator.u_limit: must be > 0"),
+    (("[paper]", "[plants.extra]\nmass_g = 3\n[paper]"), [], "plants.extra.mass_g: unknown plant parameter"),
+    (("t0_s = 279.6", "t0_s = [1"), [], "not valid TOML"),
+])
+def test_bad_scenarios_are_refused_in_one_line(tmp_path, edit, args, cause):
+    text = (SCENARIOS / "rose-feasible.toml").read_text()
+    if edit:
+        assert edit[0] in text
+        text = text.replace(edit[0], edit[1])
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    proc = hil_cli("run", path, "--out", tmp_path / "out", *args)
+    assert proc.returncode != 0
+    assert cause in _one_error_line(proc.stderr)
+    assert proc.stderr.count("\n") == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_missing_scenario_file(tmp_path):
+    proc = hil_cli("run", tmp_path / "nope.toml", "--out", tmp_path / "out")
+    assert proc.returncode != 0
+    assert "nope.toml: cannot read" in _one_error_line(proc.stderr)
