@@ -160,8 +160,9 @@ def load_scenario(path) -> Scenario:
     if kind == "waypoints":
         raw = p.get("waypoints")
         if not isinstance(raw, list) or len(raw) < 2:
-            _fail(path, "path.waypoints", "must list at least two [t, x, y, theta] points")
-        waypoints = [_numbers(path, "path.waypoints", w, 4) for w in raw]
+            _fail(path, "path.waypoints", "must list at least two [t, x, y, theta, xdot, ydot, "
+                  "thetadot] rows")
+        waypoints = [_numbers(path, "path.waypoints", w, 7) for w in raw]
         times = [w[0] for w in waypoints]
         if times[0] != 0.0 or any(b <= a for a, b in zip(times, times[1:])):
             _fail(path, "path.waypoints", "times must start at 0 and increase")
