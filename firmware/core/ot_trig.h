@@ -16,7 +16,7 @@ extern const q1_30_t ot_atan_table_q30[OT_ATAN_STEPS];
  * the narrowing to uint32 is the (well-defined) modulo-2^32 wrap. Error < 0.1 LSB of turns. */
 uq0_32_t ot_rad_to_turn_i32(int32_t theta, unsigned frac);
 
-/* Turns to radians in Q3.28, in [-pi, pi). Scaling: signed turn * round(pi/8 * 2^32) < 2^62,
+/* Turns to radians in Q3.28, in [-pi, pi) (magnitude at most OT_PI_Q28 - 1). Scaling: signed turn * round(pi/8 * 2^32) < 2^62,
  * shifted by 32. */
 q3_28_t ot_turn_to_rad_q28(uq0_32_t turn);
 

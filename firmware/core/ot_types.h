@@ -23,6 +23,7 @@ typedef uint32_t uq0_32_t;  /* turns * 2^32; unsigned so that wrap-around is def
 
 /* Signed right shift of a negative value is implementation-defined in C; the core needs
  * the arithmetic (flooring) shift every supported compiler gives, so refuse any other. */
+/* cppcheck-suppress shiftNegativeLHS ; this line is the check for that very behaviour */
 _Static_assert((-3 >> 1) == -2, "the core needs an arithmetic right shift");
 _Static_assert(sizeof(int64_t) == 8 && sizeof(int32_t) == 4, "exact-width integers");
 
