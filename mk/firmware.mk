@@ -126,13 +126,20 @@ $(FW_BENCH_BIN): $(FW_OUT)/host/tools/bench_step.o $(FW_LIB_host)
 	$(Q)$(FW_HOST_CC) -o $@ $^ -lm
 
 FW_BENCH_STEPS := 20000
+FW_BENCH_PARTS := bench_steps ot_odom_update_u32 ot_traj_eval ot_control_step_q20
+# Instructions per step from callgrind (each part collected on its own, inclusive), and the
+# Cortex-M4 footprint of the core.
 bench-firmware: $(FW_BENCH_BIN) $(FW_LIB_ARM)
-	$(Q)valgrind --tool=callgrind --callgrind-out-file=$(FW_OUT)/bench/callgrind.out \
-		--toggle-collect=bench_steps $(FW_BENCH_BIN) $(FW_BENCH_STEPS) > /dev/null 2> $(FW_OUT)/bench/callgrind.log
-	$(Q)ir=$$(callgrind_annotate $(FW_OUT)/bench/callgrind.out 2>/dev/null | awk '/PROGRAM TOTALS/ {gsub(",", "", $$1); print $$1}'); \
-		echo "host (x86-64, gcc -O2), callgrind: $$((ir / $(FW_BENCH_STEPS))) instructions per control step" \
-		"(odometry + trajectory + control law, mean over $(FW_BENCH_STEPS) steps of the rose)"
+	$(Q)echo "host (x86-64, gcc -O2), callgrind, instructions per control step, mean over $(FW_BENCH_STEPS) steps of the rose:"
+	$(Q)for f in $(FW_BENCH_PARTS); do \
+		valgrind --tool=callgrind --callgrind-out-file=$(FW_OUT)/bench/callgrind.$$f.out --toggle-collect=$$f \
+			$(FW_BENCH_BIN) $(FW_BENCH_STEPS) > /dev/null 2> $(FW_OUT)/bench/callgrind.$$f.log || exit 1; \
+		ir=$$(callgrind_annotate $(FW_OUT)/bench/callgrind.$$f.out 2>/dev/null | awk '/PROGRAM TOTALS/ {gsub(",", "", $$1); print $$1}'); \
+		printf "  %-22s %6d\n" "$$( [ $$f = bench_steps ] && echo 'whole step' || echo $$f)" $$((ir / $(FW_BENCH_STEPS))); \
+	done
 	$(Q)$(FW_ARM_SIZE) -t $(FW_OUT)/cortex-m4/libotcore.a | tail -1 | \
 		awk '{print "Cortex-M4 (arm-none-eabi-gcc -Os, soft float) core: text " $$1 " B, data " $$2 " B, bss " $$3 " B"}'
+	$(Q)$(FW_ARM_SIZE) -t $(FW_OUT)/cortex-m0plus/libotcore.a | tail -1 | \
+		awk '{print "Cortex-M0+ (arm-none-eabi-gcc -Os, soft float) core: text " $$1 " B, data " $$2 " B, bss " $$3 " B"}'
 
 -include $(shell find $(FW_OUT) -name '*.d' 2>/dev/null)
