@@ -88,3 +88,13 @@ def test_metrics_recomputed_from_the_log_agree(tmp_path, firmware):
             assert again[key] == pytest.approx(saved[key], rel=1e-9, abs=1e-12), key
         else:
             assert again[key] == saved[key], key
+
+
+def test_realtime_mode_paces_steps_to_the_wall_clock(tmp_path, firmware):
+    """With --realtime the plant never runs ahead of the wall clock."""
+    proc = hil_cli("run", SCENARIOS / "circle.toml", "--out", tmp_path, "--duration", "0.5",
+                   "--firmware", firmware, "--realtime", "--quiet")
+    assert proc.returncode == 0, proc.stderr
+    timing = json.loads((tmp_path / "timing.json").read_text())
+    assert timing["plant_loop_wall_s"] >= 0.499 - 0.001
+    assert json.loads((tmp_path / "metrics.json").read_text())["realtime_factor"] <= 0.5 / 0.499
