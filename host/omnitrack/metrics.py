@@ -23,6 +23,7 @@ def compute_metrics(log_path) -> dict:
     sum_abs = [0.0, 0.0, 0.0]
     max_abs = [0.0, 0.0, 0.0]
     urU = 0.0
+    uhRuh = 0.0
     saturated = 0
     peak_u = 0.0
     door_max = 0.0
@@ -50,6 +51,8 @@ def compute_metrics(log_path) -> dict:
                 max_abs[i] = a
         d = tel.duty
         urU += period * sum(d[i] * r[i][j] * d[j] for i in range(3) for j in range(3))
+        h = tel.u_h
+        uhRuh += period * sum(h[i] * r[i][j] * h[j] for i in range(3) for j in range(3))
         u_abs = max(abs(tel.u[0]), abs(tel.u[1]), abs(tel.u[2]))
         peak_u = max(peak_u, u_abs)
         if u_abs > info.u_limit + SATURATION_EPS:
@@ -85,7 +88,10 @@ def compute_metrics(log_path) -> dict:
         "simulated_s": steps * info.control_period_s,
         "mean_abs_error": [s / n for s in sum_abs],
         "max_abs_error": max_abs,
+        # Section 6's energy, with U the command sent to the bridges (normalised, not joules).
         "energy_uRu": urU,
+        # The U_H^T R U_H term of the cost of Eq. (26).
+        "energy_uhRuh": uhRuh,
         "energy_electrical_J": final.energy_electrical_j if final is not None else float("nan"),
         "saturated_fraction": saturated / n,
         "peak_abs_u": peak_u,

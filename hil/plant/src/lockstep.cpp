@@ -68,6 +68,7 @@ void fill_plant_state(const Simulator& sim, omnitrack::plant_state_t& m) {
         m.x[i] = s(i);
         m.v[i] = s(3 + i);
         m.wheel_speed[i] = w(i);
+        m.wheel_angle[i] = s(6 + i);
         m.current[i] = el.current(i);
         m.voltage[i] = el.voltage(i);
     }

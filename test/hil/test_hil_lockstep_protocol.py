@@ -1,0 +1,98 @@
+"""The plant's side of the lock-step protocol, driven by the test acting as the firmware:
+what the bridges apply (PWM quantisation, supply limit) and what the encoders report."""
+
+import math
+import subprocess
+
+import lcm
+import numpy as np
+import pytest
+
+from conftest import PLANT
+from omnitrack.hil import lcmtypes, processes
+
+PWM, CPR = 4096, 8192
+
+
+class FakeFirmware:
+    """Answers SENSORS k with command(k) and keeps every plant state and sensor reading."""
+
+    def __init__(self, url, prefix, command):
+        self.t = lcmtypes.load()
+        self.bus = lcm.LCM(url)
+        self.prefix, self.command = prefix, command
+        self.sensors, self.states = {}, {}
+        self.bus.subscribe(prefix + "SENSORS", self.on_sensors)
+        self.bus.subscribe(prefix + "PLANT", self.on_plant)
+
+    def on_sensors(self, _, data):
+        s = self.t.sensors_t.decode(data)
+        self.sensors[s.seq] = s
+        a = self.t.actuators_t()
+        a.utime, a.seq = s.utime, s.seq
+        a.duty_q20, a.pwm_compare, a.direction = self.command(s.seq)
+        self.bus.publish(self.prefix + "ACTUATORS", a.encode())
+
+    def on_plant(self, _, data):
+        m = self.t.plant_state_t.decode(data)
+        self.states[m.seq] = m
+
+
+def run_lockstep(command, steps=300, extra=()):
+    port = processes.free_udp_port()
+    url, prefix = processes.lcm_url(port), f"PROTO{port}_"
+    fw = FakeFirmware(url, prefix, command)
+    fw.bus.handle_timeout(0)   # opens the receive socket before the plant publishes
+    plant = subprocess.Popen([str(PLANT), "--lcm-url", url, "--prefix", prefix, "--progress-every", "0",
+                              "--set", f"steps={steps}", "--set", f"pwm_period_counts={PWM}",
+                              "--set", f"encoder_counts_per_rev={CPR}", *extra],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        while plant.poll() is None:
+            fw.bus.handle_timeout(50)
+        while fw.bus.handle_timeout(50) > 0:
+            pass
+    finally:
+        if plant.poll() is None:
+            plant.kill()
+    out, err = plant.communicate()
+    assert plant.returncode == 0, err
+    assert sorted(fw.states) == list(range(steps + 1))
+    return fw, out
+
+
+def test_bridges_apply_compare_over_period_within_the_supply():
+    cmd = lambda k: ([999999, 0, -5], [1000, 4096, 5000], [1, -1, -1])  # noqa: E731
+    fw, _ = run_lockstep(cmd)
+    for k in range(1, 300):
+        # Voltage held during step k-1: compare / period, direction, clamped to the period;
+        # duty_q20 is ignored within the supply limit.
+        np.testing.assert_array_equal(fw.states[k].voltage, [12.0 * 1000 / PWM, -12.0, -12.0])
+
+
+def test_lifted_limit_applies_the_duty_rounded_to_the_pwm_step():
+    duty = [int(1.5 * 2**20) + 77, -int(3.2 * 2**20), int(250 * 2**20)]
+    fw, _ = run_lockstep(lambda k: (duty, [4096, 4096, 4096], [1, -1, 1]),
+                         extra=["--set", "u_limit=100"])
+    expect = [12.0 * round(d / 2**20 * PWM) / PWM for d in duty[:2]] + [12.0 * 100]
+    np.testing.assert_allclose(fw.states[5].voltage, expect, rtol=0, atol=1e-12)
+
+
+def test_encoders_count_floor_of_the_wheel_angle_and_wrap_like_int32():
+    fw, _ = run_lockstep(lambda k: ([0] * 3, [2000, 700, 3000], [1, -1, 1]))
+    moved = 0
+    for k, s in fw.sensors.items():
+        angle = fw.states[k].wheel_angle
+        expect = [((math.floor(a * CPR / (2 * math.pi)) + 2**31) % 2**32) - 2**31 for a in angle]
+        assert list(s.encoder) == expect
+        moved = max(moved, max(abs(c) for c in s.encoder))
+    assert moved > 50
+
+
+def test_encoder_noise_has_the_set_deviation():
+    fw, _ = run_lockstep(lambda k: ([0] * 3, [0] * 3, [0] * 3), steps=2000,
+                         extra=["--set", "encoder_noise_counts=3.0", "--set", "seed=5"])
+    # At rest the angle stays 0: the readings are floor(noise).
+    readings = np.array([s.encoder for s in fw.sensors.values()], dtype=float) + 0.5
+    assert readings.std() == pytest.approx(3.0, rel=0.08)
+    assert abs(readings.mean()) < 0.3
