@@ -199,9 +199,12 @@ def run(req: Request) -> dict:
         next_run = 0.0
         while True:
             now = time.monotonic()
-            if not reader.started.is_set() and now >= next_run:
+            if bus is not None and not reader.started.is_set() and now >= next_run:
                 bus.publish(prefix + "RUN", start_msg)
                 next_run = now + RUN_REPEAT_S
+            if bus is not None and reader.started.is_set():
+                # An LCM instance also receives: drop it, or its socket takes every message.
+                bus = None
             for child in (fw,):
                 if child.poll() is not None:
                     raise RunFailed(f"the {child.name} {processes.describe_exit(child.poll())} "
@@ -223,7 +226,7 @@ def run(req: Request) -> dict:
                 pass
         progress.show(steps)
         progress.done()
-        bus.publish(prefix + "RUN", _run_control(types, req, steps, 2).encode())
+        lcm.LCM(url).publish(prefix + "RUN", _run_control(types, req, steps, 2).encode())
     except RunFailed as exc:
         failure = exc
     finally:

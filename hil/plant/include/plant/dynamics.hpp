@@ -50,8 +50,18 @@ public:
     const Params& params() const { return p_; }
 
 private:
+    // sin and cos of theta, theta +- pi/3 and theta + alpha, from one sincos.
+    struct Angles {
+        double s, c, s_p, c_p, s_m, c_m, s_a, c_a;
+    };
+    Angles angles(double theta) const;
+    static Mat3 kc_t(const Angles& a, double l);
+    Mat3 k_g(const Angles& a) const;
+
     Params p_;
     Mat3 m_g_;
+    Eigen::RowVector3d k_g_torque_;  // third row of K_G: constant, set by l, r0 and alpha
+    double sin_alpha_, cos_alpha_;
 };
 
 State initial_state(const Params& p);
