@@ -20,7 +20,7 @@ from omnitrack.hil.paths import REPO
 from omnitrack.robot import load_robot
 from omnitrack.synthesis import synthesise
 
-TRAJECTORIES = {0: "rose", 1: "astroid", 2: "circle"}
+TRAJECTORIES = {0: "rose", 1: "astroid", 2: "circle", 3: "waypoints"}
 
 
 def rz_inv(theta):
@@ -38,6 +38,7 @@ class Controller:
         self.config = None
         self.last_seq = None
         self.last_reply = None
+        self.segments = []
 
     def on_run(self, channel, data):
         msg = self.t.run_control_t.decode(data)
@@ -53,6 +54,26 @@ class Controller:
         self.v = np.zeros(3)
         self.counts = None
         self.last_seq = None
+
+    def on_path(self, channel, data):
+        m = self.t.path_t.decode(data)
+        self.segments = [(m.duration_us[k] * 1e-6,
+                          np.array([m.x_q20[k], m.y_q20[k], m.th_q20[k]], dtype=float) / 2**20)
+                         for k in range(m.n_segments)]
+
+    def path_point(self, t):
+        """X_d, Xdot_d, Xddot_d of the uploaded segments; at rest before and after them."""
+        begin = 0.0
+        for duration, c in self.segments:
+            if t < begin + duration:
+                u = max(0.0, (t - begin) / duration)
+                j = np.arange(6)
+                x = c @ u**j
+                v = c[:, 1:] @ (j[1:] * u ** (j[1:] - 1)) / duration
+                a = c[:, 2:] @ (j[2:] * (j[2:] - 1) * u ** (j[2:] - 2)) / duration**2
+                return x, v, a
+            begin += duration
+        return self.segments[-1][1].sum(axis=1), np.zeros(3), np.zeros(3)
 
     def on_sensors(self, channel, data):
         if self.config is None:
@@ -76,7 +97,10 @@ class Controller:
             self.x = self.x + self.v * period
         self.counts = counts
         t = msg.utime * 1e-6
-        xd, vd, ad = (a[0] for a in paths.evaluate(self.path, np.array([t]), self.t0))
+        if self.path == "waypoints":
+            xd, vd, ad = self.path_point(t)
+        else:
+            xd, vd, ad = (a[0] for a in paths.evaluate(self.path, np.array([t]), self.t0))
         e = xd - self.x
         e[2] = (e[2] + math.pi) % (2 * math.pi) - math.pi
         e_dot = vd - self.v
@@ -117,6 +141,7 @@ def main():
                      args.drop_step, args.skip_ahead)
     bus.subscribe(args.prefix + "RUN", ctl.on_run)
     bus.subscribe(args.prefix + "SENSORS", ctl.on_sensors)
+    bus.subscribe(args.prefix + "PATH", ctl.on_path)
     try:
         while True:
             bus.handle()

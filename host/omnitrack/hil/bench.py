@@ -91,6 +91,30 @@ def _run_control(types, req: Request, steps: int, command: int):
     return m
 
 
+Q20 = 1 << 20
+PATH_MAX_SEGMENTS = 32          # OT_PATH_MAX_SEGMENTS
+PATH_MIN_DURATION_US = 50000    # OT_PATH_MIN_DURATION_US
+
+
+def _path_message(types, sc: Scenario):
+    """path_t of the scenario's waypoints, in the firmware's Q11.20 (hil/msg/path_t.lcm)."""
+    from omnitrack.hil import waypoints
+    segments = waypoints.build(sc.waypoints).segments
+    if len(segments) > PATH_MAX_SEGMENTS:
+        raise UserError(f"{sc.path}: path.waypoints: {len(segments)} segments, the firmware holds "
+                        f"{PATH_MAX_SEGMENTS}")
+    m = types.path_t()
+    m.n_segments = len(segments)
+    m.duration_us = [int(round(seg.duration_s * 1e6)) for seg in segments]
+    if min(m.duration_us) < PATH_MIN_DURATION_US or max(m.duration_us) >= 2**31:
+        raise UserError(f"{sc.path}: path.waypoints: segments must last 0.05 s to 2147 s")
+    coeffs = [[[int(round(c * Q20)) for c in seg.coeff[k]] for seg in segments] for k in range(3)]
+    if max(abs(c) for axis in coeffs for row in axis for c in row) >= 2**31:
+        raise UserError(f"{sc.path}: path.waypoints: a segment's coefficients exceed Q11.20")
+    m.x_q20, m.y_q20, m.th_q20 = coeffs
+    return m
+
+
 def _plant_argv(req: Request, url: str, prefix: str, steps: int, log_path: Path) -> list:
     params = req.scenario.plant_params(req.plant)
     params["steps"] = steps
@@ -160,6 +184,8 @@ def run(req: Request) -> dict:
     sc.plant_params(req.plant)  # names an unknown plant set before anything starts
     steps = sc.steps(req.duration_s)
     types = lcmtypes.load()
+    # The path goes before each start, so the firmware holds it when the run selects it.
+    path_msg = _path_message(types, sc).encode() if sc.kind == "waypoints" else None
     firmware = paths.require_executable(Path(req.firmware or paths.FIRMWARE_BIN), "the firmware")
     paths.require_executable(paths.PLANT_BIN, "the plant emulator")
     out = Path(req.out_dir)
@@ -200,6 +226,8 @@ def run(req: Request) -> dict:
         while True:
             now = time.monotonic()
             if bus is not None and not reader.started.is_set() and now >= next_run:
+                if path_msg is not None:
+                    bus.publish(prefix + "PATH", path_msg)
                 bus.publish(prefix + "RUN", start_msg)
                 next_run = now + RUN_REPEAT_S
             if bus is not None and reader.started.is_set():
@@ -272,7 +300,7 @@ def summary(result: dict, out_dir: Path) -> str:
     if "door" in result:
         d = result["door"]
         lines.append(f"  door frame max path error {d['max_path_error_m']:.4g} m "
-                     f"(clearance {d['clearance_m']:.3g} m): {'passes' if d['passes'] else 'COLLIDES'}")
+                     f"(clearance {d['clearance_m']:.4g} m): {'passes' if d['passes'] else 'COLLIDES'}")
     lines.append(f"  real-time factor {result['realtime_factor']:.1f}x")
     lines.append(f"  {'ok' if result['ok'] else 'NOT OK'}: {out_dir}/metrics.json, {out_dir}/tracking.png")
     return "\n".join(lines)
