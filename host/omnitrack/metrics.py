@@ -29,6 +29,7 @@ def compute_metrics(log_path) -> dict:
     door_max = 0.0
     door_steps = 0
     steps = 0
+    first_utime = last_utime = None
     finite = True
     info = None
     for step in log.steps():
@@ -67,6 +68,9 @@ def compute_metrics(log_path) -> dict:
                 door_max = max(door_max, abs(lateral))
         finite = finite and all(math.isfinite(v) for v in e) and math.isfinite(u_abs)
         steps += 1
+        if first_utime is None:
+            first_utime = step.log_utime
+        last_utime = step.log_utime
     if info is None:
         info = log.info
         if info is None:
@@ -75,7 +79,8 @@ def compute_metrics(log_path) -> dict:
     n = max(steps, 1)
     position_error = math.hypot(max_abs[0], max_abs[1])
     diverged = not finite or position_error > info.divergence_error_m
-    wall = (log.last_utime - log.first_utime) / 1e6 if steps > 1 else 0.0
+    # From the first answered step to the last: start-up and shut-down are not stepping.
+    wall = (last_utime - first_utime) / 1e6 if steps > 1 else 0.0
     metrics = {
         "scenario": info.scenario,
         "controller": info.controller,
@@ -99,7 +104,7 @@ def compute_metrics(log_path) -> dict:
         "diverged": diverged,
         # Simulated seconds per second of the logger's receive clock: the one figure here that
         # depends on the machine, left out of determinism comparisons.
-        "realtime_factor": steps * info.control_period_s / wall if wall > 0 else 0.0,
+        "realtime_factor": (steps - 1) * info.control_period_s / wall if wall > 0 else 0.0,
     }
     if info.has_door:
         clearance = (info.door_width_m - info.robot_width_m) / 2

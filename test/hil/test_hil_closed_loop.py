@@ -46,10 +46,12 @@ def test_robust_beats_nonrobust_on_the_changed_plant(tmp_path, firmware, name):
     assert position_error(robust) < position_error(nonrobust)
 
 
-# Measured mean position error |(mean |e_x|, mean |e_y|)| of the first 60 s of rose-feasible,
-# robust controller, primitive plant; the bound allows 25 % above it.
-ROSE_FEASIBLE_MEASURED_M = None
-ROSE_FEASIBLE_BOUND_M = None
+# Mean position error |(mean |e_x|, mean |e_y|)| over the first 60 s of rose-feasible, robust
+# controller, primitive plant, as measured with the posix firmware: 1.90e-5 m. The bound is
+# 1.5 times that, rounded up; the plant matches the controller's nominal model here, so what
+# remains is encoder quantisation and the firmware's fixed-point arithmetic.
+ROSE_FEASIBLE_MEASURED_M = 1.90e-5
+ROSE_FEASIBLE_BOUND_M = 3.0e-5
 
 
 def test_rose_feasible_tracks_within_bound_on_the_primitive_plant(tmp_path, firmware):
@@ -96,5 +98,6 @@ def test_realtime_mode_paces_steps_to_the_wall_clock(tmp_path, firmware):
                    "--firmware", firmware, "--realtime", "--quiet")
     assert proc.returncode == 0, proc.stderr
     timing = json.loads((tmp_path / "timing.json").read_text())
-    assert timing["plant_loop_wall_s"] >= 0.499 - 0.001
-    assert json.loads((tmp_path / "metrics.json").read_text())["realtime_factor"] <= 0.5 / 0.499
+    # Step k is sent no earlier than k periods after step 0 was answered.
+    assert timing["plant_loop_wall_s"] >= 0.499
+    assert json.loads((tmp_path / "metrics.json").read_text())["realtime_factor"] <= 1.001

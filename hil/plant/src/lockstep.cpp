@@ -140,7 +140,7 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
         return status;
     };
 
-    const auto start = Clock::now();
+    auto stepping = Clock::now();
     fill_plant_state(sim, plant_msg);
     publish(lcm, inbox, ch_plant, plant_msg);
     publish_sensors();
@@ -169,6 +169,8 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
                 return fail(kLogError, "error: writing the log failed at step %d of %d\n", k, steps);
         }
         if (k == 0) {
+            // Stepping (and real-time pacing) starts once the firmware has answered step 0.
+            stepping = Clock::now();
             std::printf("started\n");
             std::fflush(stdout);
         }
@@ -182,7 +184,7 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
         publish(lcm, inbox, ch_plant, plant_msg);
         if (k + 1 < steps) {
             if (opt.realtime)
-                std::this_thread::sleep_until(start + std::chrono::duration_cast<Clock::duration>(
+                std::this_thread::sleep_until(stepping + std::chrono::duration_cast<Clock::duration>(
                                                           std::chrono::duration<double>((k + 1) * period)));
             publish_sensors();
         }
@@ -192,7 +194,7 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
             std::fflush(stdout);
         }
     }
-    const double loop_s = seconds_since(start);
+    const double loop_s = seconds_since(stepping);
     // The last telemetry and our own last messages are still in flight: log until quiet.
     const int quiet_ms = static_cast<int>(opt.drain_s * 1000);
     while (!g_stop && lcm.handleTimeout(quiet_ms) > 0) {}

@@ -18,7 +18,7 @@ class Step:
 
 
 class RunLog:
-    """One pass over a log: call steps() once; info, final_plant and counts are set as it goes."""
+    """One pass over a log: call steps() once; info, final_plant and duplicates are set as it goes."""
 
     def __init__(self, path):
         self.path = str(path)
@@ -29,8 +29,6 @@ class RunLog:
         self.types = lcmtypes.load()
         self.info = None            # bench_info_t
         self.final_plant = None     # plant_state_t with the highest seq
-        self.first_utime = None
-        self.last_utime = None
         self.duplicates = 0
 
     def steps(self):
@@ -55,9 +53,6 @@ class RunLog:
                     self.duplicates += 1
                     continue
                 seen[kind].add(msg.seq)
-                if self.first_utime is None:
-                    self.first_utime = event.timestamp
-                self.last_utime = event.timestamp
                 other = "PLANT" if kind == "TELEMETRY" else "TELEMETRY"
                 if msg.seq in pending[other]:
                     partner = pending[other].pop(msg.seq)
