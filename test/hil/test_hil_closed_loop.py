@@ -101,3 +101,14 @@ def test_realtime_mode_paces_steps_to_the_wall_clock(tmp_path, firmware):
     # Step k is sent no earlier than k periods after step 0 was answered.
     assert timing["plant_loop_wall_s"] >= 0.499
     assert json.loads((tmp_path / "metrics.json").read_text())["realtime_factor"] <= 1.001
+
+
+@pytest.mark.parametrize("name", ["circle", "astroid-paper", "doorway"])
+def test_firmware_tracks_like_the_double_precision_law(tmp_path, firmware, standin, name):
+    """The fixed-point firmware against the stand-in running the same law in doubles: the
+    same plant, so mean errors and effort agree to 1 % (plus 50 um for near-zero errors)."""
+    fixed, _ = run(tmp_path / "fw", firmware, name, duration=10.0)
+    double, _ = run(tmp_path / "double", standin, name, duration=10.0)
+    for a, b in zip(fixed["mean_abs_error"], double["mean_abs_error"]):
+        assert abs(a - b) <= 0.01 * b + 5e-5
+    assert fixed["energy_uRu"] == pytest.approx(double["energy_uRu"], rel=0.02)
