@@ -45,11 +45,13 @@ FW_TEST_BINS  := $(addprefix $(FW_OUT)/test/,$(FW_TEST_NAMES))
 FW_TEST_SAN_BINS := $(addprefix $(FW_OUT)/test-asan/,$(FW_TEST_NAMES))
 FW_BENCH_BIN  := $(FW_OUT)/bench/omnitrack-fw-bench
 
-BUILD_TARGETS += $(FW_TOOL_BINS) $(FW_LIB_ARM) $(FW_TEST_BINS) $(FW_TEST_SAN_BINS)
+FW_POSIX_BIN  := $(FW_OUT)/posix/omnitrack-fw
+
+BUILD_TARGETS += $(FW_TOOL_BINS) $(FW_LIB_ARM) $(FW_TEST_BINS) $(FW_TEST_SAN_BINS) $(FW_POSIX_BIN)
 TEST_STEPS    += fw-unit fw-unit-asan fw-cppcheck
 
 .PHONY: firmware fw-unit fw-unit-asan fw-cppcheck bench-firmware
-firmware: $(FW_TOOL_BINS) $(FW_LIB_ARM)
+firmware: $(FW_TOOL_BINS) $(FW_LIB_ARM) $(FW_POSIX_BIN)
 
 # --- core, three flavours ---------------------------------------------------------------
 $(FW_OUT)/host/core/%.o: $(FW_CORE_DIR)/%.c
@@ -112,12 +114,45 @@ fw-unit-asan: $(FW_TEST_SAN_BINS)
 	@echo "  fw-unit-asan: $(words $^) cmocka suites passed under ASan+UBSan"
 
 # --- static analysis -------------------------------------------------------------------------
-FW_CPPCHECK_SRC = $(FW_CORE_DIR) $(FW_TOOLS_DIR) firmware/port
+FW_CPPCHECK_SRC = $(FW_CORE_DIR) $(FW_TOOLS_DIR) firmware/app firmware/port
 fw-cppcheck:
 	$(Q)cppcheck --quiet --error-exitcode=1 --std=c11 --enable=warning,style,performance,portability \
-		--inline-suppr --suppress=missingIncludeSystem $(FW_CPPFLAGS) -Ifirmware/tools \
+		--inline-suppr --suppress=missingIncludeSystem $(FW_CPPFLAGS) -Ifirmware/tools -Ifirmware/app \
+		-Ifirmware/port/posix \
 		-DOT_PORT_POSIX $(FW_CPPCHECK_SRC)
 	@echo "  fw-cppcheck: clean"
+
+# --- posix port: the core as a bench process over LCM -------------------------------------
+# C code for the messages is generated here at build time, never committed.
+FW_LCM_OUT   := $(FW_OUT)/lcm
+FW_LCM_MSGS  := $(wildcard hil/msg/*.lcm)
+FW_LCM_SRC   := $(patsubst hil/msg/%.lcm,$(FW_LCM_OUT)/omnitrack_%.c,$(FW_LCM_MSGS))
+FW_LCM_OBJ   := $(FW_LCM_SRC:.c=.o)
+FW_LCM_STAMP := $(FW_LCM_OUT)/.stamp
+FW_POSIX_SRC := firmware/app/ot_app.c $(wildcard firmware/port/posix/*.c)
+FW_POSIX_OBJ := $(patsubst firmware/%.c,$(FW_OUT)/posix/obj/%.o,$(FW_POSIX_SRC))
+FW_POSIX_CPPFLAGS = $(FW_CPPFLAGS) -Ifirmware/app -Ifirmware/port/posix -DOT_PORT_POSIX \
+                    -isystem $(FW_LCM_OUT) -isystem $(LCM_PREFIX)/include
+
+$(FW_LCM_STAMP): $(FW_LCM_MSGS) | deps
+	@echo "  LCMGEN  $(FW_LCM_OUT)"
+	$(Q)rm -rf $(FW_LCM_OUT) && mkdir -p $(FW_LCM_OUT)
+	$(Q)$(LCM_GEN) --c --c-cpath $(FW_LCM_OUT) --c-hpath $(FW_LCM_OUT) $(FW_LCM_MSGS)
+	$(Q)touch $@
+$(FW_LCM_SRC): $(FW_LCM_STAMP)
+
+$(FW_LCM_OUT)/%.o: $(FW_LCM_OUT)/%.c
+	@echo "  CC      $@"
+	$(Q)$(FW_HOST_CC) -std=c11 -O2 -w $(LCM_CFLAGS) -I$(FW_LCM_OUT) -c $< -o $@
+
+$(FW_OUT)/posix/obj/%.o: firmware/%.c $(FW_LCM_STAMP)
+	@echo "  CC      $@"
+	@mkdir -p $(@D)
+	$(Q)$(FW_HOST_CC) $(FW_HOST_CFLAGS) $(FW_POSIX_CPPFLAGS) -c $< -o $@
+
+$(FW_POSIX_BIN): $(FW_POSIX_OBJ) $(FW_LCM_OBJ) $(FW_LIB_host)
+	@echo "  LD      $@"
+	$(Q)$(FW_HOST_CC) -o $@ $^ $(LCM_LDFLAGS) -lm
 
 # --- benchmark ---------------------------------------------------------------------------------
 $(FW_BENCH_BIN): $(FW_OUT)/host/tools/bench_step.o $(FW_LIB_host)

@@ -35,6 +35,7 @@ ot_err_t ot_traj_init(ot_traj_t *tr, ot_traj_kind_t kind, int64_t t0_us, int64_t
                       const ot_path_t *path)
 {
     OT_VERIFY_PTR(tr);
+    tr->valid = 0;
     OT_VERIFY((kind == OT_TRAJ_ROSE) || (kind == OT_TRAJ_ASTROID) || (kind == OT_TRAJ_CIRCLE)
               || (kind == OT_TRAJ_PATH), OT_ERR_ARG);
     if (kind == OT_TRAJ_PATH) {
@@ -63,6 +64,7 @@ ot_err_t ot_traj_init(ot_traj_t *tr, ot_traj_kind_t kind, int64_t t0_us, int64_t
             tr->c2 = (q11_20_t)ot_rshift_round_i64(ot_div_round_i64(r36 * US_PER_S, t0_us), 16u);
         }
     }
+    tr->valid = 1;
     return OT_OK;
 }
 
@@ -254,6 +256,7 @@ ot_err_t ot_traj_eval(ot_traj_t *tr, int64_t t_us, ot_traj_point_t *out)
 {
     OT_VERIFY_PTR(tr);
     OT_VERIFY_PTR(out);
+    OT_VERIFY(tr->valid, OT_ERR_STATE);
     OT_VERIFY((t_us > -((int64_t)1 << 60)) && (t_us < ((int64_t)1 << 60)), OT_ERR_RANGE);
     const int64_t tau = t_us - tr->start_us;
     ot_err_t err;

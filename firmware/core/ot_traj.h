@@ -43,6 +43,7 @@ typedef struct {
     q11_20_t c2;          /* rose, astroid: 8 pi / t0^2; circle: (2 pi / t0)^2 */
     const ot_path_t *path;
     uint16_t cursor;      /* current path segment */
+    uint8_t valid;        /* set by a successful ot_traj_init only */
 } ot_traj_t;
 
 /* Empties a path. */
@@ -52,7 +53,7 @@ void ot_path_clear(ot_path_t *p);
  * [OT_PATH_MIN_DURATION_US, 2^31) us. */
 ot_err_t ot_path_append(ot_path_t *p, const ot_path_segment_t *seg);
 
-/* Sets up a trajectory. t0 (rose, astroid: duration; circle: period) must lie in
+/* Sets up a trajectory; on failure the instance is left invalid and ot_traj_eval refuses it. t0 (rose, astroid: duration; circle: period) must lie in
  * [1 s, 2^31 us); path is used only by OT_TRAJ_PATH and must then hold a segment. */
 ot_err_t ot_traj_init(ot_traj_t *tr, ot_traj_kind_t kind, int64_t t0_us, int64_t start_us,
                       const ot_path_t *path);

@@ -21,6 +21,11 @@ static void test_init_limits(void **state)
     assert_int_equal(ot_traj_init(&tr, OT_TRAJ_PATH, 0, 0, NULL), OT_ERR_ARG);
     assert_int_equal(ot_traj_init(&tr, OT_TRAJ_PATH, 0, 0, &path), OT_ERR_STATE);
     assert_int_equal(ot_traj_init(&tr, OT_TRAJ_ROSE, 150 * S_US, 1LL << 61, NULL), OT_ERR_RANGE);
+    /* A failed set-up leaves nothing to evaluate (and nothing to divide by zero). */
+    ot_traj_point_t p;
+    assert_int_equal(ot_traj_eval(&tr, 0, &p), OT_ERR_STATE);
+    static ot_traj_t zeroed;
+    assert_int_equal(ot_traj_eval(&zeroed, 0, &p), OT_ERR_STATE);
 }
 
 static void test_rose_ends(void **state)

@@ -1,0 +1,55 @@
+/* main.c: omnitrack-fw, the firmware as a bench process.
+ * usage: omnitrack-fw --lcm-url URL --prefix PREFIX */
+#define _POSIX_C_SOURCE 200809L
+#include <stdio.h>
+#include <string.h>
+
+#include "ot_app.h"
+#include "ot_port_posix.h"
+
+static ot_app_t g_app;
+
+static void usage(FILE *to)
+{
+    fprintf(to,
+            "usage: omnitrack-fw --lcm-url URL --prefix PREFIX\n"
+            "Runs the firmware against the bench: <PREFIX>SENSORS, <PREFIX>RUN and <PREFIX>PATH in,\n"
+            "<PREFIX>ACTUATORS and <PREFIX>TELEMETRY out. Exits 0 on a stop command (run_control_t 2).\n");
+}
+
+int main(int argc, char **argv)
+{
+    const char *url = NULL;
+    const char *prefix = NULL;
+    for (int i = 1; i < argc; i++) {
+        if ((strcmp(argv[i], "-h") == 0) || (strcmp(argv[i], "--help") == 0)) {
+            usage(stdout);
+            return 0;
+        }
+        if (i + 1 >= argc) {
+            fprintf(stderr, "error: '%s' needs a value\n", argv[i]);
+            return 2;
+        }
+        if (strcmp(argv[i], "--lcm-url") == 0) {
+            url = argv[++i];
+        } else if (strcmp(argv[i], "--prefix") == 0) {
+            prefix = argv[++i];
+        } else {
+            fprintf(stderr, "error: unknown argument '%s'\n", argv[i]);
+            usage(stderr);
+            return 2;
+        }
+    }
+    if ((url == NULL) || (prefix == NULL)) {
+        fprintf(stderr, "error: --lcm-url and --prefix are required\n");
+        usage(stderr);
+        return 2;
+    }
+    ot_port_posix_configure(url, prefix);
+    const int rc = ot_app_run(&g_app);
+    if (ot_port_posix_failed()) {
+        fprintf(stderr, "error: some LCM messages could not be published\n");
+        return 1;
+    }
+    return rc;
+}
