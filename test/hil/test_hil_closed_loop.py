@@ -101,6 +101,8 @@ def test_realtime_mode_paces_steps_to_the_wall_clock(tmp_path, firmware):
     # Step k is sent no earlier than k periods after step 0 was answered.
     assert timing["plant_loop_wall_s"] >= 0.499
     assert json.loads((tmp_path / "metrics.json").read_text())["realtime_factor"] <= 1.001
+    assert (tmp_path / "tracking.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "real-time factor" in proc.stdout and "ok:" in proc.stdout
 
 
 @pytest.mark.parametrize("name", ["circle", "astroid-paper", "doorway"])

@@ -35,7 +35,12 @@ def _series(log_path):
                           wrap_angle(tel.x_d[2] - pl.x[2])))
         cols["u"].append(tuple(tel.u))
         cols["duty"].append(tuple(tel.duty))
-    return {k: np.asarray(v, dtype=float) for k, v in cols.items()}, log.info
+    out = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
+    if len(out["t"]):
+        # The firmware reports theta_d wrapped to [-pi, pi); the plant's theta is continuous.
+        out["xd"][:, 2] = np.unwrap(out["xd"][:, 2])
+        out["xd"][:, 2] += 2 * np.pi * np.round((out["x"][0, 2] - out["xd"][0, 2]) / (2 * np.pi))
+    return out, log.info
 
 
 def tracking_png(log_path, out_path: Path, title: str = "") -> None:
@@ -94,6 +99,7 @@ def tracking_png(log_path, out_path: Path, title: str = "") -> None:
 
 
 def _u_limits(u, limit):
-    peak = float(np.abs(u).max()) if u.size else 1.0
-    top = min(max(peak, 1e-3), 1.2 * limit) * 1.1
+    """The whole of u, and the limit too unless it is lifted far above u."""
+    peak = max(float(np.abs(u).max()) if u.size else 0.0, 1e-3)
+    top = 1.1 * (max(peak, limit) if limit < 3 * peak else peak)
     return -top, top
