@@ -6,7 +6,7 @@ import struct
 from omnitrack.logs.reader import LogEvents
 from omnitrack.logs.registry import known_types
 
-_SEQ = struct.Struct(">i")
+_UTIME_SEQ = struct.Struct(">qi")   # utime and seq follow the 8-byte fingerprint
 MAX_LISTED_GAPS = 10
 
 
@@ -21,12 +21,25 @@ class ChannelStats:
     last_seq: int = None
     missing: int = 0          # sequence numbers skipped
     gaps: list = dataclasses.field(default_factory=list)   # first few (after, before) pairs
-    out_of_order: int = 0     # messages whose seq is not above the highest seen
+    out_of_order: int = 0     # messages whose seq is below the highest seen
+    duplicates: int = 0       # messages repeating the highest seq seen
+    first_msg_utime: int = None   # the messages' own utime (simulated time on the bench)
+    last_msg_utime: int = None
 
     @property
     def rate_hz(self):
+        """Messages per second of the logger's clock."""
         span = (self.last_utime - self.first_utime) / 1e6
         return (self.count - 1) / span if self.count > 1 and span > 0 else 0.0
+
+    @property
+    def msg_rate_hz(self):
+        """Distinct steps per second of the messages' own time (simulated time on the bench)."""
+        if self.first_msg_utime is None:
+            return None
+        span = (self.last_msg_utime - self.first_msg_utime) / 1e6
+        steps = self.count - self.duplicates
+        return (steps - 1) / span if steps > 1 and span > 0 else 0.0
 
     def add(self, utime, data):
         if self.count == 0:
@@ -35,10 +48,15 @@ class ChannelStats:
         self.last_utime = utime
         if not self.has_seq or len(data) < 20:
             return
-        seq = _SEQ.unpack_from(data, 16)[0]
+        utime, seq = _UTIME_SEQ.unpack_from(data, 8)
+        if self.first_msg_utime is None:
+            self.first_msg_utime = utime
+        self.last_msg_utime = max(self.last_msg_utime or utime, utime)
         if self.last_seq is None:
             self.last_seq = seq
-        elif seq <= self.last_seq:
+        elif seq == self.last_seq:
+            self.duplicates += 1
+        elif seq < self.last_seq:
             self.out_of_order += 1
         else:
             if seq > self.last_seq + 1:
@@ -68,20 +86,33 @@ def as_dict(channels, events):
     last = max(c.last_utime for c in channels.values())
     return {
         "path": events.path, "events": events.events, "bytes": events.size,
-        "duration_s": (last - first) / 1e6, "truncated_at": events.truncated_at,
+        "duration_s": (last - first) / 1e6, "msg_span_s": _msg_span(channels),
+        "truncated_at": events.truncated_at,
         "channels": [{
             "channel": c.channel, "type": c.type_name, "count": c.count, "rate_hz": c.rate_hz,
             "first_utime": c.first_utime, "last_utime": c.last_utime,
+            "msg_rate_hz": c.msg_rate_hz, "first_msg_utime": c.first_msg_utime,
+            "last_msg_utime": c.last_msg_utime,
             "missing_seq": c.missing if c.has_seq else None, "gaps": c.gaps,
             "out_of_order": c.out_of_order if c.has_seq else None,
+            "duplicates": c.duplicates if c.has_seq else None,
         } for c in channels.values()],
     }
 
 
+def _msg_span(channels):
+    spans = [(c.first_msg_utime, c.last_msg_utime) for c in channels.values() if c.first_msg_utime is not None]
+    if not spans:
+        return None
+    return (max(b for _, b in spans) - min(a for a, _ in spans)) / 1e6
+
+
 def format_text(info) -> str:
     lines = [f"{info['path']}: {info['events']} events, {info['bytes']} bytes, "
-             f"duration {info['duration_s']:.3f} s"]
-    header = f"  {'channel':<24} {'type':<16} {'count':>9} {'rate Hz':>9} {'first s':>10} {'last s':>10}  sequence"
+             f"duration {info['duration_s']:.3f} s of log time"
+             + ("" if info["msg_span_s"] is None else f", {info['msg_span_s']:.3f} s of message time")]
+    header = (f"  {'channel':<24} {'type':<16} {'count':>9} {'rate Hz':>9} {'msg Hz':>8} "
+              f"{'first s':>9} {'last s':>9}  sequence")
     lines.append(header)
     t0 = min(c["first_utime"] for c in info["channels"])
     for c in info["channels"]:
@@ -91,8 +122,11 @@ def format_text(info) -> str:
             seq = "contiguous"
         else:
             seq = f"{c['missing_seq']} missing, {c['out_of_order']} out of order"
-            if c["gaps"]:
-                seq += "; gaps after " + ", ".join(f"{a}->{b}" for a, b in c["gaps"])
-        lines.append(f"  {c['channel']:<24} {c['type']:<16} {c['count']:>9} {c['rate_hz']:>9.1f} "
-                     f"{(c['first_utime'] - t0) / 1e6:>10.3f} {(c['last_utime'] - t0) / 1e6:>10.3f}  {seq}")
+        if c["duplicates"]:
+            seq += f", {c['duplicates']} repeated"
+        if c["missing_seq"] and c["gaps"]:
+            seq += "; gaps " + ", ".join(f"{a}->{b}" for a, b in c["gaps"])
+        msg_hz = "-" if c["msg_rate_hz"] is None else f"{c['msg_rate_hz']:.1f}"
+        lines.append(f"  {c['channel']:<24} {c['type']:<16} {c['count']:>9} {c['rate_hz']:>9.1f} {msg_hz:>8} "
+                     f"{(c['first_utime'] - t0) / 1e6:>9.3f} {(c['last_utime'] - t0) / 1e6:>9.3f}  {seq}")
     return "\n".join(lines)
