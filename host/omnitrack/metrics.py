@@ -89,7 +89,6 @@ def compute_metrics(log_path) -> dict:
         "steps": steps,
         "expected_steps": info.steps,
         "missing_steps": info.steps - steps,
-        "duplicate_messages": log.duplicates,
         "simulated_s": steps * info.control_period_s,
         "mean_abs_error": [s / n for s in sum_abs],
         "max_abs_error": max_abs,

@@ -153,8 +153,8 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
         while (!inbox.received) {
             if (g_stop) return fail(kStopped, "error: stopped by a signal at step %d of %d\n", k, steps);
             if (seconds_since(sent) > timeout)
-                return fail(kLostCommand, "error: lost the command of step %d: no actuators within %d s\n",
-                            k, static_cast<int>(timeout));
+                return fail(kLostCommand, "error: lost the command of step %d: no actuators within %d ms\n",
+                            k, static_cast<int>(timeout * 1000));
             // Until the firmware is configured nobody answers; repeat the same readings.
             if (k == 0 && seconds_since(last_send) > opt.startup_resend_s) {
                 publish(lcm, inbox, ch_sensors, sensors);
