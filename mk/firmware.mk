@@ -161,7 +161,7 @@ $(FW_BENCH_BIN): $(FW_OUT)/host/tools/bench_step.o $(FW_LIB_host)
 	$(Q)$(FW_HOST_CC) -o $@ $^ -lm
 
 FW_BENCH_STEPS := 20000
-FW_BENCH_PARTS := bench_steps ot_odom_update_u32 ot_traj_eval ot_control_step_q20
+FW_BENCH_PARTS := bench_steps ot_odom_update_u32 ot_traj_eval_q20 ot_control_step_q20
 # Instructions per step from callgrind (each part collected on its own, inclusive), and the
 # Cortex-M4 footprint of the core.
 bench-firmware: $(FW_BENCH_BIN) $(FW_LIB_ARM)

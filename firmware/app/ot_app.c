@@ -75,9 +75,9 @@ static void step(ot_app_t *app, const ot_hal_sensors_t *s)
     if (ot_odom_update_u32(&app->odom, s->encoder) != OT_OK) {
         flags |= OT_STATUS_ERR_ODOMETRY;
     }
-    ot_odom_pose(&app->odom, &in.x);
-    ot_odom_velocity(&app->odom, in.v);
-    if (ot_traj_eval(&app->traj, s->utime_us, &in.d) != OT_OK) {
+    ot_odom_pose_q20(&app->odom, &in.x);
+    ot_odom_velocity_q20(&app->odom, in.v);
+    if (ot_traj_eval_q20(&app->traj, s->utime_us, &in.d) != OT_OK) {
         flags |= OT_STATUS_ERR_TRAJ;
         in.d.pose = in.x;      /* hold still in telemetry; the bridges are off anyway */
         for (unsigned i = 0; i < 3u; i++) { in.d.vel[i] = 0; in.d.acc[i] = 0; }

@@ -169,7 +169,7 @@ ot_err_t ot_odom_update_u16(ot_odom_t *o, const uint16_t counts[3])
     return update(o, wide, 16u);
 }
 
-void ot_odom_pose(const ot_odom_t *o, ot_pose_q_t *x)
+void ot_odom_pose_q20(const ot_odom_t *o, ot_pose_q_t *x)
 {
     x->x = (q11_20_t)ot_rshift_round_i64(o->x_q32, 12u);
     x->y = (q11_20_t)ot_rshift_round_i64(o->y_q32, 12u);
@@ -177,7 +177,7 @@ void ot_odom_pose(const ot_odom_t *o, ot_pose_q_t *x)
     x->th = ot_turn_to_rad_q28((uq0_32_t)((o->th_turn64 + ((uint64_t)1 << 31)) >> 32));
 }
 
-void ot_odom_velocity(const ot_odom_t *o, q11_20_t v[3])
+void ot_odom_velocity_q20(const ot_odom_t *o, q11_20_t v[3])
 {
     v[0] = o->vel[0];
     v[1] = o->vel[1];

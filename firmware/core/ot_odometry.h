@@ -44,10 +44,10 @@ ot_err_t ot_odom_update_u32(ot_odom_t *o, const uint32_t counts[3]);
 ot_err_t ot_odom_update_u16(ot_odom_t *o, const uint16_t counts[3]);
 
 /* The current pose estimate X_C (heading wrapped to [-pi, pi)). */
-void ot_odom_pose(const ot_odom_t *o, ot_pose_q_t *x);
+void ot_odom_pose_q20(const ot_odom_t *o, ot_pose_q_t *x);
 
 /* The current velocity estimate Xdot_C: the mean over the window, rotated at the window's
  * middle heading; it lags the true velocity by half the window. */
-void ot_odom_velocity(const ot_odom_t *o, q11_20_t v[3]);
+void ot_odom_velocity_q20(const ot_odom_t *o, q11_20_t v[3]);
 
 #endif /* OT_ODOMETRY_H */

@@ -252,7 +252,7 @@ static ot_err_t eval_path(ot_traj_t *tr, int64_t tau, ot_traj_point_t *out)
     return OT_OK;
 }
 
-ot_err_t ot_traj_eval(ot_traj_t *tr, int64_t t_us, ot_traj_point_t *out)
+ot_err_t ot_traj_eval_q20(ot_traj_t *tr, int64_t t_us, ot_traj_point_t *out)
 {
     OT_VERIFY_PTR(tr);
     OT_VERIFY_PTR(out);

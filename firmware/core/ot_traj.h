@@ -53,7 +53,7 @@ void ot_path_clear(ot_path_t *p);
  * [OT_PATH_MIN_DURATION_US, 2^31) us. */
 ot_err_t ot_path_append(ot_path_t *p, const ot_path_segment_t *seg);
 
-/* Sets up a trajectory; on failure the instance is left invalid and ot_traj_eval refuses it. t0 (rose, astroid: duration; circle: period) must lie in
+/* Sets up a trajectory; on failure the instance is left invalid and ot_traj_eval_q20 refuses it. t0 (rose, astroid: duration; circle: period) must lie in
  * [1 s, 2^31 us); path is used only by OT_TRAJ_PATH and must then hold a segment. */
 ot_err_t ot_traj_init(ot_traj_t *tr, ot_traj_kind_t kind, int64_t t0_us, int64_t start_us,
                       const ot_path_t *path);
@@ -64,6 +64,6 @@ ot_err_t ot_traj_init(ot_traj_t *tr, ot_traj_kind_t kind, int64_t t0_us, int64_t
  * Scaling and overflow: the normalised time s = tau/t0 is Q2.30; every geometric term is formed
  * in int64 from Q1.30 sines (< 2^34) and rounded once to Q11.20; rate products are int64 and
  * saturate only when narrowed (that is reported as OT_ERR_OVERFLOW). */
-ot_err_t ot_traj_eval(ot_traj_t *tr, int64_t t_us, ot_traj_point_t *out);
+ot_err_t ot_traj_eval_q20(ot_traj_t *tr, int64_t t_us, ot_traj_point_t *out);
 
 #endif /* OT_TRAJ_H */

@@ -12,12 +12,13 @@ extern const q1_30_t ot_sin_table_q30[OT_SIN_SEGMENTS + 1];
 extern const q1_30_t ot_atan_table_q30[OT_ATAN_STEPS];
 
 /* Angle in radians, `frac` fractional bits (0 <= frac <= 30), to turns modulo one turn.
- * Scaling and overflow: theta * round(8/pi * 2^29) < 2^62 in int64, shifted by frac + 1 (turns * 2^32 = theta * 2^(32 - frac) / 2 pi);
- * the narrowing to uint32 is the (well-defined) modulo-2^32 wrap. Error < 0.1 LSB of turns. */
+ * Scaling and overflow: turns * 2^32 = theta * 2^(32 - frac) / 2 pi = theta * (8/pi in Q2.29)
+ * / 2^(frac + 1); the product is < 2^62 in int64, and the narrowing to uint32 is the
+ * (well-defined) modulo-2^32 wrap. Error < 0.1 LSB of turns. */
 uq0_32_t ot_rad_to_turn_i32(int32_t theta, unsigned frac);
 
-/* Turns to radians in Q3.28, in [-pi, pi) (magnitude at most OT_PI_Q28 - 1). Scaling: signed turn * round(pi/8 * 2^32) < 2^62,
- * shifted by 32. */
+/* Turns to radians in Q3.28, in [-pi, pi) (magnitude at most OT_PI_Q28 - 1).
+ * Scaling: signed turn * round(pi/8 * 2^32) < 2^62, shifted by 32. */
 q3_28_t ot_turn_to_rad_q28(uq0_32_t turn);
 
 /* Wrap a Q3.28 angle to [-pi, pi) (through turns; error <= 1 LSB). */

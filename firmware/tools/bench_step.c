@@ -22,9 +22,9 @@ __attribute__((noinline)) int32_t bench_steps(ot_odom_t *odom, ot_traj_t *tr, co
         ot_control_in_q20_t in;
         ot_control_out_q20_t out;
         (void)ot_odom_update_u32(odom, g_counts[k]);
-        ot_odom_pose(odom, &in.x);
-        ot_odom_velocity(odom, in.v);
-        (void)ot_traj_eval(tr, (int64_t)k * period_us, &in.d);
+        ot_odom_pose_q20(odom, &in.x);
+        ot_odom_velocity_q20(odom, in.v);
+        (void)ot_traj_eval_q20(tr, (int64_t)k * period_us, &in.d);
         (void)ot_control_step_q20(ctl, &in, &out);
         sink += out.duty[0] + (int32_t)out.compare[1] + out.direction[2];
     }

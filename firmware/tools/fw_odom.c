@@ -87,8 +87,8 @@ int main(int argc, char **argv)
         }
         ot_pose_q_t p;
         q11_20_t v[3];
-        ot_odom_pose(&odom, &p);
-        ot_odom_velocity(&odom, v);
+        ot_odom_pose_q20(&odom, &p);
+        ot_odom_velocity_q20(&odom, v);
         printf("%.9f,%.9f,%.9f,%.9f,%.9f,%.9f,%d\n", ot_host_from_q20(p.x), ot_host_from_q20(p.y),
                ot_host_from_q28(p.th), ot_host_from_q20(v[0]), ot_host_from_q20(v[1]), ot_host_from_q20(v[2]),
                (int)err);

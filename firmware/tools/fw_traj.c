@@ -116,7 +116,7 @@ int main(int argc, char **argv)
         const long long t_us = llround((from + (double)k * step) * 1e6);
         const double t = (double)t_us * 1e-6;
         ot_traj_point_t p;
-        if (ot_traj_eval(&tr, t_us, &p) != OT_OK) {
+        if (ot_traj_eval_q20(&tr, t_us, &p) != OT_OK) {
             fprintf(stderr, "error: evaluation failed at t = %.6f s\n", t);
             return 1;
         }

@@ -45,9 +45,9 @@ static void test_32bit_wrap_is_invisible(void **state)
     ot_pose_q_t pa;
     ot_pose_q_t pb;
     ot_pose_q_t pc;
-    ot_odom_pose(&a, &pa);
-    ot_odom_pose(&b, &pb);
-    ot_odom_pose(&c, &pc);
+    ot_odom_pose_q20(&a, &pa);
+    ot_odom_pose_q20(&b, &pb);
+    ot_odom_pose_q20(&c, &pc);
     assert_int_equal(pa.x, pb.x);
     assert_int_equal(pa.y, pb.y);
     assert_int_equal(pa.th, pb.th);
@@ -79,8 +79,8 @@ static void test_16bit_wrap_and_largest_step(void **state)
     }
     ot_pose_q_t pa;
     ot_pose_q_t pb;
-    ot_odom_pose(&a, &pa);
-    ot_odom_pose(&b, &pb);
+    ot_odom_pose_q20(&a, &pa);
+    ot_odom_pose_q20(&b, &pb);
     assert_int_equal(pa.x, pb.x);
     assert_int_equal(pa.y, pb.y);
     assert_int_equal(pa.th, pb.th);
@@ -108,8 +108,8 @@ static void test_straight_line_and_rotation(void **state)
     }
     ot_pose_q_t p;
     q11_20_t v[3];
-    ot_odom_pose(&o, &p);
-    ot_odom_velocity(&o, v);
+    ot_odom_pose_q20(&o, &p);
+    ot_odom_velocity_q20(&o, v);
     assert_true(fabs(t_q20(p.x) - (1.0 + cos(0.7))) < 1e-4);
     assert_true(fabs(t_q20(p.y) - (2.0 + sin(0.7))) < 1e-4);
     assert_true(fabs(t_q28(p.th) - 0.7) < 1e-4);
@@ -125,10 +125,10 @@ static void test_straight_line_and_rotation(void **state)
     for (int k = 1; k <= (int)(3.0 / dt); k++) {
         for (int i = 0; i < 3; i++) { cnt[i] = (uint32_t)(int32_t)floor(c[i] * k); }
         assert_int_equal(ot_odom_update_u32(&o, cnt), OT_OK);
-        ot_odom_pose(&o, &p);
+        ot_odom_pose_q20(&o, &p);
         assert_true((p.th >= -OT_PI_Q28) && (p.th < OT_PI_Q28));
     }
-    ot_odom_velocity(&o, v);
+    ot_odom_velocity_q20(&o, v);
     assert_true(fabs(t_wrap(t_q28(p.th) - (0.7 + 9.0))) < 1e-4);
     assert_true(fabs(t_q20(p.x) - 1.0) < 1e-5);
     assert_true(fabs(t_q20(p.y) - 2.0) < 1e-5);
@@ -151,7 +151,7 @@ static void test_errors(void **state)
     c[0] = 1u << 30;
     assert_int_equal(ot_odom_update_u32(&o, c), OT_ERR_OVERFLOW);
     ot_pose_q_t p;
-    ot_odom_pose(&o, &p);
+    ot_odom_pose_q20(&o, &p);
     assert_true(abs(p.x) < t_to_q20(2.0) && abs(p.y) < t_to_q20(2.0));
 }
 
