@@ -103,3 +103,22 @@ def test_missing_scenario_file(tmp_path):
     proc = hil_cli("run", tmp_path / "nope.toml", "--out", tmp_path / "out")
     assert proc.returncode != 0
     assert "nope.toml: cannot read" in _one_error_line(proc.stderr)
+
+
+def test_missing_firmware_executable(tmp_path):
+    proc = hil_cli("run", SCENARIOS / "circle.toml", "--out", tmp_path / "out",
+                   "--firmware", tmp_path / "no-such-fw")
+    assert proc.returncode != 0
+    assert "no firmware executable at" in _one_error_line(proc.stderr)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_firmware_that_dies_at_start_is_named(tmp_path):
+    fw = tmp_path / "broken-fw"
+    fw.write_text("#!/bin/sh\necho 'error: cannot open the bridges' >&2\nexit 3\n")
+    fw.chmod(0o755)
+    proc = hil_cli("run", SCENARIOS / "circle.toml", "--out", tmp_path / "out", "--firmware", fw,
+                   "--quiet")
+    assert proc.returncode != 0
+    line = _one_error_line(proc.stderr)
+    assert "firmware exited with status 3" in line and "cannot open the bridges" in line

@@ -118,7 +118,7 @@ def _path_message(types, sc: Scenario):
 def _plant_argv(req: Request, url: str, prefix: str, steps: int, log_path: Path) -> list:
     params = req.scenario.plant_params(req.plant)
     params["steps"] = steps
-    argv = [paths.require_executable(paths.PLANT_BIN, "the plant emulator"),
+    argv = [paths.require_executable(paths.PLANT_BIN, "plant emulator"),
             "--lcm-url", url, "--prefix", prefix, "--log", log_path,
             "--progress-every", max(1, steps // 200), "--step-timeout", req.step_timeout_s]
     for key, value in sorted(params.items()):
@@ -186,8 +186,8 @@ def run(req: Request) -> dict:
     types = lcmtypes.load()
     # The path goes before each start, so the firmware holds it when the run selects it.
     path_msg = _path_message(types, sc).encode() if sc.kind == "waypoints" else None
-    firmware = paths.require_executable(Path(req.firmware or paths.FIRMWARE_BIN), "the firmware")
-    paths.require_executable(paths.PLANT_BIN, "the plant emulator")
+    firmware = paths.require_executable(Path(req.firmware or paths.FIRMWARE_BIN), "firmware executable")
+    paths.require_executable(paths.PLANT_BIN, "plant emulator")
     out = Path(req.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     log_part, log_path = out / "run.lcmlog.part", out / "run.lcmlog"

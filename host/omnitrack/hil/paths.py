@@ -15,6 +15,6 @@ SCENARIOS = REPO / "hil" / "scenarios"
 
 def require_executable(path: Path, what: str) -> Path:
     if not (path.is_file() and os.access(path, os.X_OK)):
-        raise UserError(f"{what} not found at {path}; run `make` first")
+        raise UserError(f"no {what} at {path}; run `make` first")
     return path
 
