@@ -242,7 +242,7 @@ def run(req: Request) -> dict:
             if code is not None:
                 reader.join(timeout=2.0)
                 if code != 0:
-                    why = plant.last_error_line().removeprefix("error: ")
+                    why = plant.last_error_line()
                     raise RunFailed(f"the plant {processes.describe_exit(code)}"
                                     + (f": {why}" if why else ""))
                 break

@@ -113,7 +113,7 @@ class Child:
             lines = [l for l in self.err_path.read_text(errors="replace").splitlines() if l.strip()]
         except OSError:
             return ""
-        return lines[-1].strip() if lines else ""
+        return lines[-1].strip().removeprefix("error: ") if lines else ""
 
     def stop(self, sig=signal.SIGTERM, grace_s: float = 2.0) -> int:
         """Sends `sig` to this one process, then SIGKILL if it outlives `grace_s`."""
