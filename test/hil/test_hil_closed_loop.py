@@ -35,7 +35,10 @@ def test_every_scenario_completes_ok(tmp_path, firmware, name):
     assert m["missing_steps"] == 0
     assert all(math.isfinite(v) for v in m["mean_abs_error"] + m["max_abs_error"])
     if name == "doorway":
+        # The robot crosses the frame, and clears it (Section 6: 0.133 m each side).
         assert m["door"]["steps_in_frame"] > 0
+        assert m["door"]["clearance_m"] == pytest.approx(0.1335)
+        assert m["door"]["passes"] and m["door"]["max_path_error_m"] < 0.1335
 
 
 @pytest.mark.parametrize("name", ["rose-paper", "astroid-paper"])
