@@ -8,7 +8,9 @@
 #include "ot_odometry.h"
 #include "ot_traj.h"
 
-#define OT_APP_VEL_WINDOW 4u                 /* velocity estimate over 4 control periods */
+/* Velocity over one control period: in closed loop on the bench, the lag of a longer window
+ * costs more tracking accuracy than its smaller count quantisation gains. */
+#define OT_APP_VEL_WINDOW 1u
 #define OT_APP_CIRCLE_PERIOD_US 40000000LL   /* Eq. (31): 0.05 pi rad/s */
 
 /* The whole firmware state; static storage, no heap. */

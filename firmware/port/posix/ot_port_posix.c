@@ -20,7 +20,6 @@
 
 #define CHANNEL_MAX 160
 #define TX_MAX 1024
-#define WAIT_MS 1000
 
 static struct {
     lcm_t *lcm;
@@ -176,17 +175,17 @@ ot_err_t ot_hal_init(void)
 
 ot_err_t ot_hal_wait_event(ot_hal_event_t *ev)
 {
+    /* Block in lcm_handle: a timeout would cost one more select per message, and the process
+     * has nothing to do between messages (the bench ends it with a stop or a signal). */
     g.have_ev = 0;
-    const int r = lcm_handle_timeout(g.lcm, WAIT_MS);
-    if (r < 0) {
+    if (lcm_handle(g.lcm) != 0) {
         fprintf(stderr, "error: LCM receive failed\n");
         return OT_ERR_STATE;
     }
-    if ((r == 0) || !g.have_ev) {
-        ev->kind = OT_HAL_EV_NONE;
-        return OT_OK;
+    ev->kind = OT_HAL_EV_NONE;
+    if (g.have_ev) {
+        *ev = g.ev;
     }
-    *ev = g.ev;
     return OT_OK;
 }
 
