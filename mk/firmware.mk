@@ -114,7 +114,7 @@ fw-unit-asan: $(FW_TEST_SAN_BINS)
 	@echo "  fw-unit-asan: $(words $^) cmocka suites passed under ASan+UBSan"
 
 # --- static analysis -------------------------------------------------------------------------
-FW_CPPCHECK_SRC = $(FW_CORE_DIR) $(FW_TOOLS_DIR) firmware/app firmware/port
+FW_CPPCHECK_SRC = $(FW_CORE_DIR) $(FW_TOOLS_DIR) firmware/app firmware/port $(FW_TEST_DIR)
 fw-cppcheck:
 	$(Q)cppcheck --quiet --error-exitcode=1 --std=c11 --enable=warning,style,performance,portability \
 		--inline-suppr --suppress=missingIncludeSystem $(FW_CPPFLAGS) -Ifirmware/tools -Ifirmware/app \

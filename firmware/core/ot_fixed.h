@@ -20,14 +20,22 @@ static inline int ot_at_rail_i32(int32_t x)
     return (x == INT32_MAX) || (x <= INT32_MIN + 1);
 }
 
+/* floor(x / 2^s) for 0 <= s <= 63 and x > INT64_MIN. C leaves >> of a negative value to the
+ * implementation, so negative values are shifted as their complement (~x >= 0); compilers
+ * turn this back into one arithmetic shift. */
+static inline int64_t ot_asr_i64(int64_t x, unsigned s)
+{
+    return (x < 0) ? ~(~x >> s) : (x >> s);
+}
+
 /* round(x / 2^s), half up, for 1 <= s <= 62.
  * Scaling and overflow: adding 2^(s-1) cannot overflow unless x is within 2^(s-1) of INT64_MAX;
- * that case is clamped first. Relies on the arithmetic shift asserted in ot_types.h. */
+ * that case is clamped first. */
 static inline int64_t ot_rshift_round_i64(int64_t x, unsigned s)
 {
     const int64_t half = (int64_t)1 << (s - 1u);
     if (x > INT64_MAX - half) { x = INT64_MAX - half; }
-    return (x + half) >> s;
+    return ot_asr_i64(x + half, s);
 }
 
 /* a + b, saturated. Scaling: a, b and the result share one Q format; the sum is taken in int64. */

@@ -97,7 +97,7 @@ static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
      * heading and shortened by sinc(dth/2) ~ 1 - dth^2/24. */
     const int64_t dth = body[2];
     const int64_t dturn = dth * OT_TURNS_PER_RAD_Q32;          /* turns * 2^64, |.| < 2^61 */
-    const uint64_t mid = o->th_turn64 + (uint64_t)(dturn >> 1);
+    const uint64_t mid = o->th_turn64 + (uint64_t)ot_asr_i64(dturn, 1u);
     q1_30_t s;
     q1_30_t c;
     ot_sincos_turn_q30((uq0_32_t)(mid >> 32), &s, &c);

@@ -187,7 +187,7 @@ static ot_err_t eval_circle(const ot_traj_t *tr, int64_t tau, ot_traj_point_t *o
  * bit 20 so both partial products stay below 2^60. */
 static q11_20_t mul_q20_rate_q40(q11_20_t a, int64_t b)
 {
-    const int64_t hi = (int64_t)a * (b >> 20);
+    const int64_t hi = (int64_t)a * ot_asr_i64(b, 20u);
     const int64_t lo = (int64_t)a * (b & 0xFFFFF);
     return ot_sat_i64_i32(ot_rshift_round_i64(hi + ot_rshift_round_i64(lo, 20u), 20u));
 }

@@ -85,8 +85,8 @@ q3_28_t ot_atan2_q28(int32_t y, int32_t x)
 
     int32_t z = 0;
     for (unsigned i = 0; i < OT_ATAN_STEPS; i++) {
-        const int64_t dx = yy >> i;
-        const int64_t dy = xx >> i;
+        const int64_t dx = ot_asr_i64(yy, i);
+        const int64_t dy = ot_asr_i64(xx, i);
         if (yy > 0) {
             xx += dx;
             yy -= dy;

@@ -21,10 +21,6 @@ typedef uint32_t uq0_32_t;  /* turns * 2^32; unsigned so that wrap-around is def
 #define OT_PI_Q28 ((q3_28_t)843314857)
 #define OT_HALF_PI_Q30 ((q1_30_t)1686629713)
 
-/* Signed right shift of a negative value is implementation-defined in C; the core needs
- * the arithmetic (flooring) shift every supported compiler gives, so refuse any other. */
-/* cppcheck-suppress shiftNegativeLHS ; this line is the check for that very behaviour */
-_Static_assert((-3 >> 1) == -2, "the core needs an arithmetic right shift");
 _Static_assert(sizeof(int64_t) == 8 && sizeof(int32_t) == 4, "exact-width integers");
 
 /* Error codes returned by every fallible core function; 0 is success. */
