@@ -11,6 +11,9 @@ from omnitrack.hil.logsteps import RunLog
 
 # |u_i| above u_limit by more than this counts as saturated (one Q11.20 LSB is 1e-6).
 SATURATION_EPS = 1e-6
+# telemetry_t.status bits (firmware/core/ot_control.h, docs/interfaces.md).
+STATUS_ERR_MASK = 0x3F00
+STATUS_DISARMED = 1 << 15
 
 
 def wrap_angle(a: float) -> float:
@@ -29,6 +32,8 @@ def compute_metrics(log_path) -> dict:
     door_max = 0.0
     door_steps = 0
     steps = 0
+    disarmed = 0
+    status_errors = 0
     first_utime = last_utime = None
     finite = True
     info = None
@@ -67,6 +72,8 @@ def compute_metrics(log_path) -> dict:
                 door_steps += 1
                 door_max = max(door_max, abs(lateral))
         finite = finite and all(math.isfinite(v) for v in e) and math.isfinite(u_abs)
+        status_errors |= tel.status & STATUS_ERR_MASK
+        disarmed += bool(tel.status & STATUS_DISARMED)
         steps += 1
         if first_utime is None:
             first_utime = step.log_utime
@@ -101,6 +108,9 @@ def compute_metrics(log_path) -> dict:
         "peak_abs_u": peak_u,
         "u_limit": info.u_limit,
         "diverged": diverged,
+        # Steps the firmware answered with its bridges off, and the union of its error bits.
+        "disarmed_steps": disarmed,
+        "status_errors": status_errors,
         # Simulated seconds per second of the logger's receive clock: the one figure here that
         # depends on the machine, left out of determinism comparisons.
         "realtime_factor": (steps - 1) * info.control_period_s / wall if wall > 0 else 0.0,
@@ -113,5 +123,5 @@ def compute_metrics(log_path) -> dict:
             "steps_in_frame": door_steps,
             "passes": door_steps > 0 and door_max < clearance,
         }
-    metrics["ok"] = steps == info.steps and not diverged and steps > 0
+    metrics["ok"] = steps == info.steps and not diverged and steps > 0 and disarmed == 0
     return metrics

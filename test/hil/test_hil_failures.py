@@ -122,3 +122,18 @@ def test_a_firmware_that_dies_at_start_is_named(tmp_path):
     assert proc.returncode != 0
     line = _one_error_line(proc.stderr)
     assert "firmware exited with status 3" in line and "cannot open the bridges" in line
+
+
+def test_a_disarmed_firmware_fails_the_run(tmp_path, firmware):
+    """u_limit beyond Q11.20 is a configuration error: the firmware answers with its bridges
+    off (docs/interfaces.md), which the metrics see in the status bits."""
+    text = (SCENARIOS / "circle.toml").read_text()
+    assert "u_limit = 1.0" in text
+    path = tmp_path / "bad-limit.toml"
+    path.write_text(text.replace("u_limit = 1.0", "u_limit = 5000.0"))
+    proc = hil_cli("run", path, "--out", tmp_path / "out", "--duration", "0.5", "--firmware", firmware,
+                   "--quiet")
+    assert proc.returncode != 0
+    assert "disarmed the bridges in 500 of 500 steps" in _one_error_line(proc.stderr)
+    m = run_metrics.compute_metrics(tmp_path / "out" / "run.lcmlog")
+    assert not m["ok"] and m["status_errors"] & 0x0200

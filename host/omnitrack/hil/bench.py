@@ -279,6 +279,9 @@ def run(req: Request) -> dict:
     if result["missing_steps"] > 0:
         raise RunFailed(f"lost steps: the log holds {result['steps']} of {result['expected_steps']} "
                         f"steps ({log_path})")
+    if result["disarmed_steps"] > 0:
+        raise RunFailed(f"the firmware disarmed the bridges in {result['disarmed_steps']} of "
+                        f"{result['steps']} steps (status error bits 0x{result['status_errors']:04x})")
     if result["diverged"]:
         raise RunFailed(f"the run diverged: max position error "
                         f"{max(result['max_abs_error'][:2]):.3g} m (limit {sc.divergence_error_m} m)")
