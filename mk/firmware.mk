@@ -88,6 +88,8 @@ $(FW_OUT)/host/tools/%.o: $(FW_TOOLS_DIR)/%.c
 	@mkdir -p $(@D)
 	$(Q)$(FW_HOST_CC) $(FW_HOST_CFLAGS) $(FW_CPPFLAGS) -I$(FW_TOOLS_DIR) -c $< -o $@
 
+# Keep the tools' objects: as pattern-chain intermediates make would delete them after linking.
+.SECONDARY: $(patsubst omnitrack-fw-%,$(FW_OUT)/host/tools/fw_%.o,$(FW_TOOLS)) $(FW_TOOL_COMMON)
 $(HOST_BIN)/omnitrack-fw-%: $(FW_OUT)/host/tools/fw_%.o $(FW_TOOL_COMMON) $(FW_LIB_host)
 	@echo "  LD      $@"
 	@mkdir -p $(@D)
