@@ -96,15 +96,30 @@ $(HOST_BIN)/omnitrack-fw-%: $(FW_OUT)/host/tools/fw_%.o $(FW_TOOL_COMMON) $(FW_L
 	$(Q)$(FW_HOST_CC) -o $@ $^ -lm
 
 # --- unit tests (cmocka), natively and under ASan + UBSan --------------------------------
-$(FW_OUT)/test/%: $(FW_TEST_DIR)/%.c $(FW_LIB_host)
+# The application loop is built against the HAL's test port; only test_ot_app pulls it in.
+FW_TEST_CPPFLAGS := $(FW_CPPFLAGS) -Ifirmware/app -DOT_PORT_TEST
+$(FW_OUT)/host/app/ot_app.o: firmware/app/ot_app.c
+	@echo "  CC      $@"
+	@mkdir -p $(@D)
+	$(Q)$(FW_HOST_CC) $(FW_HOST_CFLAGS) $(FW_TEST_CPPFLAGS) -c $< -o $@
+$(FW_OUT)/asan/app/ot_app.o: firmware/app/ot_app.c
+	@echo "  CC      $@"
+	@mkdir -p $(@D)
+	$(Q)$(FW_HOST_CC) $(FW_SAN_CFLAGS) $(FW_TEST_CPPFLAGS) -c $< -o $@
+$(FW_OUT)/%/libotapp.a: $(FW_OUT)/%/app/ot_app.o
+	@echo "  AR      $@"
+	$(Q)rm -f $@ && ar rcs $@ $^
+.SECONDARY: $(FW_OUT)/host/app/ot_app.o $(FW_OUT)/asan/app/ot_app.o
+
+$(FW_OUT)/test/%: $(FW_TEST_DIR)/%.c $(FW_OUT)/host/libotapp.a $(FW_LIB_host)
 	@echo "  TEST    $@"
 	@mkdir -p $(@D)
-	$(Q)$(FW_HOST_CC) $(FW_HOST_CFLAGS) $(FW_CPPFLAGS) -o $@ $< $(FW_LIB_host) -lcmocka -lm
+	$(Q)$(FW_HOST_CC) $(FW_HOST_CFLAGS) $(FW_TEST_CPPFLAGS) -o $@ $< $(FW_OUT)/host/libotapp.a $(FW_LIB_host) -lcmocka -lm
 
-$(FW_OUT)/test-asan/%: $(FW_TEST_DIR)/%.c $(FW_LIB_asan)
+$(FW_OUT)/test-asan/%: $(FW_TEST_DIR)/%.c $(FW_OUT)/asan/libotapp.a $(FW_LIB_asan)
 	@echo "  TEST    $@ (asan+ubsan)"
 	@mkdir -p $(@D)
-	$(Q)$(FW_HOST_CC) $(FW_SAN_CFLAGS) $(FW_CPPFLAGS) -o $@ $< $(FW_LIB_asan) -lcmocka -lm
+	$(Q)$(FW_HOST_CC) $(FW_SAN_CFLAGS) $(FW_TEST_CPPFLAGS) -o $@ $< $(FW_OUT)/asan/libotapp.a $(FW_LIB_asan) -lcmocka -lm
 
 fw-unit: $(FW_TEST_BINS)
 	$(Q)for t in $^; do $$t > $$t.log 2>&1 || { cat $$t.log; echo "FAIL $$t"; exit 1; }; done

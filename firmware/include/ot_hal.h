@@ -10,6 +10,8 @@
 /* Exactly one port is compiled in; its build defines the macro. */
 #if defined(OT_PORT_POSIX)
 #define OT_PORT_NAME "posix"        /* a process on the bench, over LCM (port/posix) */
+#elif defined(OT_PORT_TEST)
+#define OT_PORT_NAME "test"         /* a recording stand-in for the unit tests (test/firmware) */
 #else
 #error "unknown or missing port: define OT_PORT_POSIX, or add the new port's macro here"
 #endif
