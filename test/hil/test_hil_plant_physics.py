@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import run_plant
+from conftest import SCENARIOS, run_plant
 
 CHANGED = ["--set", "load_mass_kg=26", "--set", "load_offset_m=0.3",
            "--set", f"load_angle_rad={math.pi / 3!r}", "--set", "armature_resistance_ohm=0.76"]
@@ -101,3 +101,29 @@ def test_bad_parameters_are_refused_in_one_line(plant_bin, arg, cause):
     assert proc.stderr.splitlines()[0].startswith("error: ")
     assert cause in proc.stderr.splitlines()[0]
     assert proc.stdout == ""
+
+
+@pytest.mark.parametrize("plant", ["primitive", "changed"])
+@pytest.mark.parametrize("state", [((1.0, 2.0, 0.7), (0.1, -0.05, 0.3)),
+                                   ((-3.0, 0.5, -2.9), (-0.2, 0.15, -0.8))])
+def test_acceleration_matches_eq11_of_the_host_model(plant_bin, plant, state):
+    """The C++ plant (Eq. 3-10) against omnitrack.model (Eq. 11, written separately):
+    M_1 Xdd + M_2 Xdot + D = U, with D = R_a r / (n k_t V_s) F_friction."""
+    from omnitrack import model
+    from omnitrack.hil.scenario import load_scenario
+
+    sc = load_scenario(SCENARIOS / "circle.toml")
+    params = sc.plant_params(plant)
+    robot = sc.robot.replace(**{k: params[k] for k in ("load_mass_kg", "load_offset_m",
+                                                        "load_angle_rad", "armature_resistance_ohm")})
+    (x, v), u = state, [0.3, -0.2, 0.5]
+    sets = [f"{k}={','.join(map(repr, val)) if isinstance(val, list) else repr(val)}"
+            for k, val in params.items() if k not in ("x0", "seed")]
+    out = run_plant("--derivative", ",".join(map(repr, u)), *sum((["--set", s] for s in sets), []),
+                    "--set", f"x0={x[0]!r},{x[1]!r},{x[2]!r}", "--set", f"v0={v[0]!r},{v[1]!r},{v[2]!r}")
+    rim = model.kc_t(x[2], robot.wheel_distance_m) @ np.array(v)
+    np.testing.assert_allclose(out["rim_speed"], rim, atol=1e-14)
+    friction = np.array(params["coulomb_friction_n"]) * np.sign(rim)   # |v| >> 1 mm/s here
+    d = model.input_gain(robot) * friction
+    lhs = model.m1(robot, x[2]) @ np.array(out["xddot"]) + model.m2(robot, x[2], v[2]) @ np.array(v) + d
+    np.testing.assert_allclose(lhs, u, rtol=0, atol=1e-12)

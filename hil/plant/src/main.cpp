@@ -12,7 +12,8 @@ namespace {
 const char* kUsage =
     "usage: omnitrack-plant --lcm-url URL --prefix PREFIX [--log FILE] [--set KEY=VALUE]... [--realtime]\n"
     "                       [--step-timeout S] [--startup-timeout S] [--progress-every N]\n"
-    "       omnitrack-plant --open-loop U1,U2,U3 [--open-loop-hz F] [--set KEY=VALUE]...\n";
+    "       omnitrack-plant --open-loop U1,U2,U3 [--open-loop-hz F] [--set KEY=VALUE]...\n"
+    "       omnitrack-plant --derivative U1,U2,U3 [--set KEY=VALUE]...\n";
 
 int usage_error(const std::string& message) {
     std::fprintf(stderr, "error: %s\n%s", message.c_str(), kUsage);
@@ -31,6 +32,7 @@ int main(int argc, char** argv) {
     plant::Params params;
     plant::LockstepOptions opt;
     bool open_loop = false;
+    bool derivative = false;
     plant::Vec3 amplitude = plant::Vec3::Zero();
     double hz = 0.0;
     for (int i = 1; i < argc; ++i) {
@@ -66,6 +68,12 @@ int main(int argc, char** argv) {
             if (!err.empty()) return usage_error("--open-loop needs three numbers");
             amplitude = plant::Vec3(scratch.x0[0], scratch.x0[1], scratch.x0[2]);
             open_loop = true;
+        } else if (arg == "--derivative") {
+            plant::Params scratch;
+            const std::string err = plant::set_param(scratch, "x0", value);
+            if (!err.empty()) return usage_error("--derivative needs three numbers");
+            amplitude = plant::Vec3(scratch.x0[0], scratch.x0[1], scratch.x0[2]);
+            derivative = true;
         } else if (arg == "--open-loop-hz" && parse_number(value, number) && number >= 0) {
             hz = number;
         } else {
@@ -75,6 +83,7 @@ int main(int argc, char** argv) {
     const std::string err = plant::validate(params);
     if (!err.empty()) return usage_error(err);
     plant::Simulator sim(params);
+    if (derivative) return plant::print_derivative(sim, amplitude);
     if (open_loop) return plant::run_open_loop(sim, amplitude, hz);
     if (opt.lcm_url.empty()) return usage_error("--lcm-url is required");
     return plant::run_lockstep(sim, opt);

@@ -47,4 +47,14 @@ int run_open_loop(Simulator& sim, const Vec3& amplitude, double hz) {
     return 0;
 }
 
+int print_derivative(const Simulator& sim, const Vec3& u) {
+    Electrical el;
+    const State d = sim.dynamics().derivative(sim.state(), u, &el);
+    std::printf("{");
+    print_vec("xddot", d.segment<3>(3), ", ");
+    print_vec("current", el.current, ", ");
+    print_vec("rim_speed", sim.dynamics().rim_speeds(sim.state()), "}\n");
+    return 0;
+}
+
 }  // namespace plant

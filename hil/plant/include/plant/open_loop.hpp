@@ -9,4 +9,8 @@ namespace plant {
 // period. Runs params.steps periods and prints one JSON object on stdout.
 int run_open_loop(Simulator& sim, const Vec3& amplitude, double hz);
 
+// Prints the state derivative at the initial state (x0, v0) for input u: Xddot_C and the
+// armature currents, for checks against Eq. (11) of the host model.
+int print_derivative(const Simulator& sim, const Vec3& u);
+
 }  // namespace plant
