@@ -14,6 +14,7 @@ include mk/deps.mk
 include mk/gains.mk
 -include mk/firmware.mk
 -include mk/hil.mk
+include mk/log.mk
 
 .PHONY: all demo test test-python clean
 all: deps $(BUILD_TARGETS)
