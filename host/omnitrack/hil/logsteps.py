@@ -36,7 +36,7 @@ class RunLog:
         decoders = {"TELEMETRY": t.telemetry_t.decode, "PLANT": t.plant_state_t.decode,
                     "BENCH": t.bench_info_t.decode}
         pending = {"TELEMETRY": {}, "PLANT": {}}
-        seen = {"TELEMETRY": set(), "PLANT": set()}
+        paired_max = -1     # steps complete in seq order: later copies of them are repeats
         try:
             for event in self._log:
                 kind = next((k for k in decoders if event.channel.endswith(k)), None)
@@ -49,15 +49,14 @@ class RunLog:
                     continue
                 if kind == "PLANT" and (self.final_plant is None or msg.seq > self.final_plant.seq):
                     self.final_plant = msg
-                if msg.seq in seen[kind]:
-                    self.duplicates += 1
-                    continue
-                seen[kind].add(msg.seq)
                 other = "PLANT" if kind == "TELEMETRY" else "TELEMETRY"
                 if msg.seq in pending[other]:
                     partner = pending[other].pop(msg.seq)
                     tel, plant = (msg, partner) if kind == "TELEMETRY" else (partner, msg)
+                    paired_max = max(paired_max, msg.seq)
                     yield Step(msg.seq, tel, plant, event.timestamp)
+                elif msg.seq in pending[kind] or msg.seq <= paired_max:
+                    self.duplicates += 1
                 else:
                     pending[kind][msg.seq] = msg
         except (ValueError, OSError) as exc:
