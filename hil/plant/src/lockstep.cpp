@@ -112,6 +112,8 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
             std::fprintf(stderr, "error: cannot write the log %s\n", opt.log_path.c_str());
             return kLogError;
         }
+        // About 700 bytes a step: a large buffer turns 4 KB writes into 1 MB ones.
+        std::setvbuf(log->getFilePtr(), nullptr, _IOFBF, 1 << 20);
     }
     Inbox inbox;
     inbox.actuators_channel = opt.prefix + "ACTUATORS";
