@@ -59,7 +59,7 @@ def run_one(args):
                         quiet=args.quiet, timeout_s=args.timeout,
                         step_timeout_s=args.step_timeout, plot=not args.bench)
     result = bench.run(req)
-    print(bench.summary(result, Path(args.out)))
+    print(bench.summary(result, Path(args.out), plot=not args.bench))
     if args.bench:
         print(f"bench-hil: {result['simulated_s']:.1f} s simulated at "
               f"{result['realtime_factor']:.1f}x real time")

@@ -288,7 +288,7 @@ def run(req: Request) -> dict:
     return result
 
 
-def summary(result: dict, out_dir: Path) -> str:
+def summary(result: dict, out_dir: Path, plot: bool = True) -> str:
     m, x = result["mean_abs_error"], result["max_abs_error"]
     lines = [
         f"{result['scenario']}  controller={result['controller']}  plant={result['plant']}  "
@@ -305,5 +305,6 @@ def summary(result: dict, out_dir: Path) -> str:
         lines.append(f"  door frame max path error {d['max_path_error_m']:.4g} m "
                      f"(clearance {d['clearance_m']:.4g} m): {'passes' if d['passes'] else 'COLLIDES'}")
     lines.append(f"  real-time factor {result['realtime_factor']:.1f}x")
-    lines.append(f"  {'ok' if result['ok'] else 'NOT OK'}: {out_dir}/metrics.json, {out_dir}/tracking.png")
+    files = [f"{out_dir}/metrics.json"] + ([f"{out_dir}/tracking.png"] if plot else [])
+    lines.append(f"  {'ok' if result['ok'] else 'NOT OK'}: {', '.join(files)}")
     return "\n".join(lines)
