@@ -30,7 +30,7 @@ def test_free_motion_keeps_kinetic_energy_and_momentum(plant_bin, wheel_inertia)
     assert out["electrical_j"] == 0.0
 
 
-@pytest.mark.parametrize("wheel_inertia", [0, 1])
+@pytest.mark.parametrize("wheel_inertia", ["0", "1.0"])   # scenario files give numbers
 def test_energy_balance_with_input_and_friction(plant_bin, wheel_inertia):
     out = run_plant("--open-loop", "0.6,0.8,-0.4", "--open-loop-hz", "0.4", "--set", "steps=20000",
                     "--set", "coulomb_friction_n=0.2,0.2,0.3",

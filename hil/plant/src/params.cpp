@@ -77,8 +77,9 @@ const std::map<std::string, Setter>& setters() {
         {"wheel_radius_m", scalar(&Params::wheel_radius_m)},
         {"include_wheel_inertia",
          [](Params& p, const std::string& v) -> std::string {
-             if (v != "0" && v != "1") return "must be 0 or 1, got '" + v + "'";
-             p.include_wheel_inertia = v == "1";
+             double d;
+             if (!parse_double(v, d) || (d != 0.0 && d != 1.0)) return "must be 0 or 1, got '" + v + "'";
+             p.include_wheel_inertia = d == 1.0;
              return "";
          }},
         {"coulomb_friction_n", vector3(&Params::coulomb_friction_n)},
