@@ -16,6 +16,7 @@ def add_parser(subparsers):
     run.add_argument("--plant", help="true parameter set: primitive, changed, or one the "
                      "scenario defines (default: the scenario's default_plant)")
     run.add_argument("--out", required=True, help="output directory")
+    run.add_argument("--seed", type=_seed, help="seed of the measurement noise (default: the scenario's)")
     _common(run)
     run.add_argument("--bench", action="store_true",
                      help="skip the plot and print the real-time factor (make bench-hil)")
@@ -51,8 +52,17 @@ def _positive(text):
     return value
 
 
+def _seed(text):
+    import argparse
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}")
+    return int(text)
+
+
 def run_one(args):
     scenario = load_scenario(args.scenario)
+    if args.seed is not None:
+        scenario.seed = args.seed
     req = bench.Request(scenario=scenario, controller=args.controller,
                         plant=args.plant or scenario.default_plant, out_dir=Path(args.out),
                         duration_s=args.duration, firmware=args.firmware, realtime=args.realtime,
