@@ -44,9 +44,11 @@ class Quantised:
 
 
 def choose_frac(peak: float) -> int:
+    """Largest f with peak * 2^f <= 2^30, capped at FRAC_MAX; exact for any finite peak."""
     if peak == 0:
         return 30
-    return min(FRAC_MAX, math.floor(math.log2(HEADROOM_LIMIT / peak)))
+    mantissa, exponent = math.frexp(peak)      # peak = mantissa * 2^exponent, 0.5 <= mantissa < 1
+    return min(FRAC_MAX, 30 - exponent + (1 if mantissa == 0.5 else 0))
 
 
 def quantise(name: str, value, where: str) -> Quantised:

@@ -111,3 +111,11 @@ def test_report_holds_design(tmp_path):
     feas = data["feasibility"]
     assert feas["peak_abs_u"]["rose_t0_150s"] > 1.0       # NOTES.md: the paper's paths exceed 12 V
     assert feas["peak_abs_u"]["astroid_t0_150s"] > 1.0
+
+
+def test_format_choice_is_the_largest_that_fits():
+    from omnitrack.fixedpoint import FRAC_MAX, choose_frac
+    for peak in (1e-311, 3.7e-9, 2.0**-20, 0.4857, 0.75, 1.0, 4.11, 2.0**23, 9.2e7, 1e300):
+        f = choose_frac(peak)
+        assert f == FRAC_MAX or peak * 2.0 ** (f + 1) > 2.0**30
+        assert peak * 2.0**f <= 2.0**30

@@ -1,7 +1,7 @@
 """Over random physical parameter sets, the tool either verifies its result or refuses clearly."""
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, example, given, settings, strategies as st
 
 from omnitrack.cli import main
 from omnitrack.robot import load_robot
@@ -55,8 +55,18 @@ params = st.fixed_dictionaries({
 })
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+PAPER_LIKE = {"mass": 40.0, "inertia": 0.68, "l": 0.423, "load": 6.0, "r0": 0.2, "alpha": 1.5708,
+              "ra": 0.56, "ke": 0.021, "kt": 0.028, "n": 1.0, "fv": 0.054, "vs": 12.0, "r": 0.017,
+              "kp": 1.3066, "kpt": 4.11, "kd": 1.64, "kdt": 2.11, "rx": 1.24, "rt": 0.84,
+              "q1": 1.57, "q2": 1.23, "q3": 1.13, "q4": 1.1, "gamma": 1.0, "cpr": 8192}
+
+
+# derandomize: CI explores the same examples every run; new seeds are explored by changing it.
+@settings(max_examples=60, deadline=None, derandomize=True, database=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(p=params)
+@example(p=PAPER_LIKE)
+@example(p={**PAPER_LIKE, "r0": 2.2e-311})     # a subnormal offset once overflowed the format choice
 def test_verified_header_or_clear_refusal(p, tmp_path, capsys):
     robot_file = tmp_path / "random_robot.toml"
     robot_file.write_text(ROBOT_TEMPLATE.format(**{k: repr(v) for k, v in p.items()}))
