@@ -132,9 +132,17 @@ COMPARE_KEYS = ("mean_abs_error", "max_abs_error", "energy_uRu", "energy_electri
                 "saturated_fraction", "peak_abs_u", "steps")
 
 
+def _default_labels(paths):
+    """File names, or parent/name where two logs share a name (each bench run writes run.lcmlog)."""
+    names = [os.path.basename(p) for p in paths]
+    if len(set(names)) == len(names):
+        return names
+    return [os.path.join(os.path.basename(os.path.dirname(os.path.abspath(p))), n) for p, n in zip(paths, names)]
+
+
 def run_compare(args):
     from omnitrack.logs import plot, series
-    labels = args.labels.split(",") if args.labels else [os.path.basename(p) for p in args.logs]
+    labels = args.labels.split(",") if args.labels else _default_labels(args.logs)
     if len(labels) != len(args.logs):
         raise UserError(f"--labels has {len(labels)} labels for {len(args.logs)} logs")
     if args.output:
