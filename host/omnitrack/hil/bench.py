@@ -6,6 +6,7 @@ progress and turns the log into DIR/metrics.json, DIR/timing.json and DIR/tracki
 
 import dataclasses
 import json
+import math
 import os
 import queue
 import signal
@@ -233,11 +234,10 @@ def run(req: Request) -> dict:
             if bus is not None and reader.started.is_set():
                 # An LCM instance also receives: drop it, or its socket takes every message.
                 bus = None
-            for child in (fw,):
-                if child.poll() is not None:
-                    raise RunFailed(f"the {child.name} {processes.describe_exit(child.poll())} "
-                                    f"at step {reader.step} of {steps}"
-                                    + (f": {child.last_error_line()}" if child.last_error_line() else ""))
+            if fw.poll() is not None:
+                why = fw.last_error_line()
+                raise RunFailed(f"the firmware {processes.describe_exit(fw.poll())} at step "
+                                f"{reader.step} of {steps}" + (f": {why}" if why else ""))
             code = plant.poll()
             if code is not None:
                 reader.join(timeout=2.0)
@@ -284,7 +284,8 @@ def run(req: Request) -> dict:
                         f"{result['steps']} steps (status error bits 0x{result['status_errors']:04x})")
     if result["diverged"]:
         raise RunFailed(f"the run diverged: max position error "
-                        f"{max(result['max_abs_error'][:2]):.3g} m (limit {sc.divergence_error_m} m)")
+                        f"{math.hypot(*result['max_abs_error'][:2]):.3g} m "
+                        f"(limit {sc.divergence_error_m} m)")
     return result
 
 
