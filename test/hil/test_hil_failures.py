@@ -1,5 +1,6 @@
 """Failure paths: each ends the run non-zero with a one-line cause, the log left readable."""
 
+import json
 import os
 import signal
 import subprocess
@@ -137,3 +138,19 @@ def test_a_disarmed_firmware_fails_the_run(tmp_path, firmware):
     assert "disarmed the bridges in 500 of 500 steps" in _one_error_line(proc.stderr)
     m = run_metrics.compute_metrics(tmp_path / "out" / "run.lcmlog")
     assert not m["ok"] and m["status_errors"] & 0x0200
+
+
+def test_a_path_beyond_the_actuators_is_reported_as_diverged(tmp_path, firmware):
+    """The rose in 30 s at |u| <= 0.3: the robot falls metres behind X_d."""
+    text = (SCENARIOS / "rose-paper.toml").read_text()
+    for old, new in [("t0_s = 150.0", "t0_s = 30.0"), ("duration_s = 150.0", "duration_s = 30.0"),
+                     ("u_limit = 100.0", "u_limit = 0.3")]:
+        assert old in text
+        text = text.replace(old, new)
+    path = tmp_path / "too-fast.toml"
+    path.write_text(text)
+    proc = hil_cli("run", path, "--out", tmp_path / "out", "--firmware", firmware, "--quiet")
+    assert proc.returncode != 0
+    assert "the run diverged: max position error" in _one_error_line(proc.stderr)
+    m = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert m["diverged"] and not m["ok"] and m["saturated_fraction"] > 0.5
