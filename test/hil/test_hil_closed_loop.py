@@ -51,7 +51,7 @@ def test_robust_beats_nonrobust_on_the_changed_plant(tmp_path, firmware, name):
 
 # Mean position error |(mean |e_x|, mean |e_y|)| over the first 60 s of rose-feasible, robust
 # controller, primitive plant, as measured with the posix firmware: 1.90e-5 m when the bound
-# was set (2.09e-5 m with the firmware's later odometry). The bound is 1.5 times the first
+# was set (2.09e-5 m with the current firmware). The bound is 1.5 times the first
 # figure, rounded up; the plant matches the controller's nominal model here, so what remains
 # is encoder quantisation and the firmware's fixed-point arithmetic.
 ROSE_FEASIBLE_MEASURED_M = 2.09e-5
