@@ -12,8 +12,8 @@ TEST_STEPS    :=
 
 include mk/deps.mk
 include mk/gains.mk
--include mk/firmware.mk
--include mk/hil.mk
+include mk/firmware.mk
+include mk/hil.mk
 include mk/log.mk
 
 .PHONY: all demo test test-python clean
