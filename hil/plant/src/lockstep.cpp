@@ -10,6 +10,7 @@
 
 #include "omnitrack/actuators_t.hpp"
 #include "omnitrack/plant_state_t.hpp"
+#include "omnitrack/run_control_t.hpp"
 #include "omnitrack/sensors_t.hpp"
 
 namespace plant {
@@ -23,6 +24,8 @@ void on_signal(int) { g_stop = 1; }
 // Every message of the run arrives here: it is logged, and the awaited command is taken.
 struct Inbox {
     std::string actuators_channel;
+    std::string run_channel;
+    bool stop_seen = false;  // the bench's stop command, which ends the run's log
     lcm::LogFile* log = nullptr;
     bool log_failed = false;
     int expected = 0;       // seq of the command being waited for
@@ -44,6 +47,11 @@ struct Inbox {
 
     void on_message(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
         record(rbuf->recv_utime, channel, rbuf->data, rbuf->data_size);
+        if (channel == run_channel) {
+            omnitrack::run_control_t run;
+            if (run.decode(rbuf->data, 0, rbuf->data_size) >= 0 && run.command == 2) stop_seen = true;
+            return;
+        }
         if (channel != actuators_channel) return;
         omnitrack::actuators_t msg;
         if (msg.decode(rbuf->data, 0, rbuf->data_size) < 0) return;
@@ -117,6 +125,7 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
     }
     Inbox inbox;
     inbox.actuators_channel = opt.prefix + "ACTUATORS";
+    inbox.run_channel = opt.prefix + "RUN";
     inbox.log = log.get();
     // Every channel of the run except the plant's own (docs/interfaces.md).
     lcm::Subscription* sub = lcm.subscribe(opt.prefix + "(ACTUATORS|TELEMETRY|RUN|BENCH|PATH)",
@@ -197,6 +206,12 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
         }
     }
     const double loop_s = seconds_since(stepping);
+    // Tell the bench the last step is done; its stop command belongs in the log, so wait for it.
+    std::printf("stepped %d\n", steps);
+    std::fflush(stdout);
+    const auto stop_deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
+                                                  std::chrono::duration<double>(opt.stop_wait_s));
+    while (!g_stop && !inbox.stop_seen && Clock::now() < stop_deadline) lcm.handleTimeout(20);
     // The last telemetry and our own last messages are still in flight: log until quiet.
     const int quiet_ms = static_cast<int>(opt.drain_s * 1000);
     while (!g_stop && lcm.handleTimeout(quiet_ms) > 0) {}

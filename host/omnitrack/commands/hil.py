@@ -17,6 +17,9 @@ def add_parser(subparsers):
                      "scenario defines (default: the scenario's default_plant)")
     run.add_argument("--out", required=True, help="output directory")
     run.add_argument("--seed", type=_seed, help="seed of the measurement noise (default: the scenario's)")
+    run.add_argument("--lcm-port", type=_port, metavar="PORT",
+                     help="UDP port of the run's LCM bus on the loopback group (default: a free one), "
+                     "for example to record it with lcm-logger as well")
     _common(run)
     run.add_argument("--bench", action="store_true",
                      help="skip the plot and print the real-time factor (make bench-hil)")
@@ -52,6 +55,13 @@ def _positive(text):
     return value
 
 
+def _port(text):
+    import argparse
+    if not text.isdigit() or not 1024 <= int(text) <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a port number in 1024..65535, got {text!r}")
+    return int(text)
+
+
 def _seed(text):
     import argparse
     if not text.isdigit():
@@ -67,7 +77,8 @@ def run_one(args):
                         plant=args.plant or scenario.default_plant, out_dir=Path(args.out),
                         duration_s=args.duration, firmware=args.firmware, realtime=args.realtime,
                         quiet=args.quiet, timeout_s=args.timeout,
-                        step_timeout_s=args.step_timeout, plot=not args.bench)
+                        step_timeout_s=args.step_timeout, plot=not args.bench,
+                        lcm_port=args.lcm_port)
     result = bench.run(req)
     print(bench.summary(result, Path(args.out), plot=not args.bench))
     if args.bench:

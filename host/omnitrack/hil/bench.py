@@ -41,6 +41,7 @@ class Request:
     timeout_s: float | None = None
     step_timeout_s: float = 5.0
     plot: bool = True
+    lcm_port: int | None = None     # None: a free port of its own
 
 
 class RunFailed(UserError):
@@ -138,6 +139,7 @@ class _PlantOutput(threading.Thread):
         super().__init__(daemon=True)
         self.stream = stream
         self.started = threading.Event()
+        self.stepped = threading.Event()   # the plant has run the last step
         self.step = 0
         self.result = None
         self.events = queue.Queue()
@@ -150,6 +152,8 @@ class _PlantOutput(threading.Thread):
             elif line.startswith("progress "):
                 self.step = int(line.split()[1])
                 self.events.put(self.step)
+            elif line.startswith("stepped "):
+                self.stepped.set()
             elif line.startswith("result "):
                 self.result = json.loads(line[len("result "):])
 
@@ -195,7 +199,7 @@ def run(req: Request) -> dict:
     for stale in (log_path, out / "metrics.json", out / "timing.json", out / "tracking.png"):
         stale.unlink(missing_ok=True)
 
-    port = processes.free_udp_port()
+    port = req.lcm_port or processes.free_udp_port()
     url, prefix = processes.lcm_url(port), _prefix()
     label = f"{sc.name} {req.controller}/{req.plant}"
     children = []
@@ -224,8 +228,13 @@ def run(req: Request) -> dict:
         progress = _Progress(label, steps, req.quiet)
         timeout = req.timeout_s or (60.0 + 3.0 * steps * sc.robot.control_period_s)
         next_run = 0.0
+        stop_msg, stop_sent = _run_control(types, req, steps, 2).encode(), False
         while True:
             now = time.monotonic()
+            if reader.stepped.is_set() and not stop_sent:
+                # sent while the plant still records, so the log holds the end of the run
+                lcm.LCM(url).publish(prefix + "RUN", stop_msg)
+                stop_sent = True
             if bus is not None and not reader.started.is_set() and now >= next_run:
                 if path_msg is not None:
                     bus.publish(prefix + "PATH", path_msg)
@@ -234,7 +243,7 @@ def run(req: Request) -> dict:
             if bus is not None and reader.started.is_set():
                 # An LCM instance also receives: drop it, or its socket takes every message.
                 bus = None
-            if fw.poll() is not None:
+            if fw.poll() is not None and not (stop_sent and fw.poll() == 0):
                 why = fw.last_error_line()
                 raise RunFailed(f"the firmware {processes.describe_exit(fw.poll())} at step "
                                 f"{reader.step} of {steps}" + (f": {why}" if why else ""))
@@ -254,7 +263,8 @@ def run(req: Request) -> dict:
                 pass
         progress.show(steps)
         progress.done()
-        lcm.LCM(url).publish(prefix + "RUN", _run_control(types, req, steps, 2).encode())
+        if not stop_sent:
+            lcm.LCM(url).publish(prefix + "RUN", stop_msg)
     except RunFailed as exc:
         failure = exc
     finally:

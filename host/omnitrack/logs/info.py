@@ -18,7 +18,8 @@ class ChannelStats:
     first_utime: int = 0
     last_utime: int = 0
     has_seq: bool = False
-    last_seq: int = None
+    first_seq: int = None
+    last_seq: int = None      # the highest seq seen
     missing: int = 0          # sequence numbers skipped
     gaps: list = dataclasses.field(default_factory=list)   # first few (after, before) pairs
     out_of_order: int = 0     # messages whose seq is below the highest seen
@@ -53,7 +54,7 @@ class ChannelStats:
             self.first_msg_utime = utime
         self.last_msg_utime = max(self.last_msg_utime or utime, utime)
         if self.last_seq is None:
-            self.last_seq = seq
+            self.first_seq = self.last_seq = seq
         elif seq == self.last_seq:
             self.duplicates += 1
         elif seq < self.last_seq:
@@ -93,6 +94,7 @@ def as_dict(channels, events):
             "first_utime": c.first_utime, "last_utime": c.last_utime,
             "msg_rate_hz": c.msg_rate_hz, "first_msg_utime": c.first_msg_utime,
             "last_msg_utime": c.last_msg_utime,
+            "first_seq": c.first_seq, "last_seq": c.last_seq,
             "missing_seq": c.missing if c.has_seq else None, "gaps": c.gaps,
             "out_of_order": c.out_of_order if c.has_seq else None,
             "duplicates": c.duplicates if c.has_seq else None,

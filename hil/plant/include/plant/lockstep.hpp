@@ -20,6 +20,7 @@ struct LockstepOptions {
     int progress_every = 1000;      // steps between progress lines on stdout
     std::string log_path;           // LCM event log of the run; empty: none
     double drain_s = 0.05;          // after the last step, log until the bus is quiet this long
+    double stop_wait_s = 2.0;       // after the last step, wait this long for the bench's stop command
 };
 
 // Exit statuses of the plant process; the bench maps them to one-line causes.
