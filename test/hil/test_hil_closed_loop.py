@@ -5,7 +5,7 @@ import math
 
 import pytest
 
-from conftest import SCENARIOS, hil_cli
+from hil_support import SCENARIOS, hil_cli
 from omnitrack import metrics as run_metrics
 from omnitrack.hil import bench
 from omnitrack.hil.scenario import load_scenario

@@ -11,7 +11,7 @@ from pathlib import Path
 import lcm
 import pytest
 
-from conftest import ROOT, SCENARIOS, STANDIN, hil_cli
+from hil_support import ROOT, SCENARIOS, STANDIN, hil_cli
 from omnitrack import metrics as run_metrics
 
 

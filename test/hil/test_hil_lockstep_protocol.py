@@ -8,7 +8,7 @@ import lcm
 import numpy as np
 import pytest
 
-from conftest import PLANT
+from hil_support import PLANT
 from omnitrack.hil import lcmtypes, processes
 
 PWM, CPR = 4096, 8192

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import SCENARIOS, run_plant
+from hil_support import SCENARIOS, run_plant
 
 CHANGED = ["--set", "load_mass_kg=26", "--set", "load_offset_m=0.3",
            "--set", f"load_angle_rad={math.pi / 3!r}", "--set", "armature_resistance_ohm=0.76"]

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import SCENARIOS
+from hil_support import SCENARIOS
 from omnitrack import feasibility
 from omnitrack.hil import waypoints
 from omnitrack.hil.scenario import load_scenario

@@ -2,7 +2,7 @@
 
 import json
 
-from conftest import hil_cli
+from hil_support import hil_cli
 
 
 def test_table5_writes_the_measured_errors_beside_the_papers(tmp_path, firmware):

@@ -7,7 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import PAPER_HEADER, PAPER_ROBOT, ROOT
+from host_support import PAPER_HEADER, PAPER_ROBOT, ROOT
 from omnitrack.cli import main
 
 BAD_CASES = [

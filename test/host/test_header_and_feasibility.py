@@ -5,7 +5,7 @@ import re
 import numpy as np
 import pytest
 
-from conftest import PAPER_HEADER, PAPER_ROBOT
+from host_support import PAPER_HEADER, PAPER_ROBOT
 from omnitrack import feasibility, model, paths
 from omnitrack.robot import load_robot
 from test_synthesis import hamiltonian_solution

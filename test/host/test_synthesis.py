@@ -5,7 +5,7 @@ import pytest
 
 from omnitrack.robot import load_robot
 from omnitrack.synthesis import error_dynamics, riccati_residual, synthesise
-from conftest import PAPER_ROBOT
+from host_support import PAPER_ROBOT
 
 
 def hamiltonian_solution(robot):

@@ -7,7 +7,7 @@ import math
 import lcm
 import pytest
 
-from conftest import ROOT, omnitrack
+from log_support import ROOT, omnitrack
 from omnitrack.hil import lcmtypes
 
 SCENARIO = ROOT / "hil" / "scenarios" / "rose-paper.toml"

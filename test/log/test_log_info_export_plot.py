@@ -8,7 +8,7 @@ import lcm
 import numpy as np
 import pyarrow.parquet as pq
 
-from conftest import omnitrack, write_log
+from log_support import omnitrack, write_log
 from omnitrack.hil import lcmtypes
 from omnitrack.logs import plot, series
 

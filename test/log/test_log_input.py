@@ -2,7 +2,7 @@
 
 import pytest
 
-from conftest import omnitrack, write_log
+from log_support import omnitrack, write_log
 
 COMMANDS = [["info"], ["metrics"], ["export", "-o", "{out}"], ["plot", "-o", "{out}/p.png"]]
 

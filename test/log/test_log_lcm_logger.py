@@ -9,7 +9,7 @@ from pathlib import Path
 
 import lcm
 
-from conftest import ROOT, omnitrack
+from log_support import ROOT, omnitrack
 from omnitrack.hil import processes
 
 LCM_LOGGER = Path(lcm.LCM_BIN_DIR).resolve() / "lcm-logger"

@@ -74,12 +74,9 @@ def run_info(args):
 
 def _metrics(path):
     from omnitrack.metrics import compute_metrics
-    from omnitrack.logs.reader import LogEvents
-    events = LogEvents(path)   # checks the file before the metrics pass, and finds truncation
-    result = compute_metrics(path)
-    for _ in events:
-        pass
-    return result, events
+    logs = []
+    result = compute_metrics(path, progress=_progress(), on_log=logs.append)
+    return result, logs[0].events
 
 
 def run_metrics(args):

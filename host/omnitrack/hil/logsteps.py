@@ -3,10 +3,8 @@ with the plant's true state at t_k. Memory stays bounded: only unpaired messages
 
 import dataclasses
 
-import lcm
-
-from omnitrack.errors import UserError
 from omnitrack.hil import lcmtypes
+from omnitrack.logs.reader import LogEvents
 
 
 @dataclasses.dataclass
@@ -20,12 +18,9 @@ class Step:
 class RunLog:
     """One pass over a log: call steps() once; info, final_plant and duplicates are set as it goes."""
 
-    def __init__(self, path):
+    def __init__(self, path, progress=False):
         self.path = str(path)
-        try:
-            self._log = lcm.EventLog(self.path, "r")
-        except (OSError, IOError) as exc:
-            raise UserError(f"{self.path}: cannot open LCM log: {exc}") from None
+        self.events = LogEvents(self.path, progress=progress)   # truncated_at is known after steps()
         self.types = lcmtypes.load()
         self.info = None            # bench_info_t
         self.final_plant = None     # plant_state_t with the highest seq
@@ -33,33 +28,29 @@ class RunLog:
 
     def steps(self):
         t = self.types
-        decoders = {"TELEMETRY": t.telemetry_t.decode, "PLANT": t.plant_state_t.decode,
-                    "BENCH": t.bench_info_t.decode}
+        # messages are told apart by their type's fingerprint, so any channel names will do
+        decoders = {cls._get_packed_fingerprint(): (kind, cls.decode) for kind, cls in
+                    (("TELEMETRY", t.telemetry_t), ("PLANT", t.plant_state_t), ("BENCH", t.bench_info_t))}
         pending = {"TELEMETRY": {}, "PLANT": {}}
         paired_max = -1     # steps complete in seq order: later copies of them are repeats
-        try:
-            for event in self._log:
-                kind = next((k for k in decoders if event.channel.endswith(k)), None)
-                if kind is None:
-                    continue
-                msg = decoders[kind](event.data)
-                if kind == "BENCH":
-                    if self.info is None:
-                        self.info = msg
-                    continue
-                if kind == "PLANT" and (self.final_plant is None or msg.seq > self.final_plant.seq):
-                    self.final_plant = msg
-                other = "PLANT" if kind == "TELEMETRY" else "TELEMETRY"
-                if msg.seq in pending[other]:
-                    partner = pending[other].pop(msg.seq)
-                    tel, plant = (msg, partner) if kind == "TELEMETRY" else (partner, msg)
-                    paired_max = max(paired_max, msg.seq)
-                    yield Step(msg.seq, tel, plant, event.timestamp)
-                elif msg.seq in pending[kind] or msg.seq <= paired_max:
-                    self.duplicates += 1
-                else:
-                    pending[kind][msg.seq] = msg
-        except (ValueError, OSError) as exc:
-            raise UserError(f"{self.path}: unreadable LCM log: {exc}") from None
-        finally:
-            self._log.close()
+        for event in self.events:
+            kind, decode = decoders.get(event.data[:8], (None, None))
+            if kind is None:
+                continue
+            msg = decode(event.data)
+            if kind == "BENCH":
+                if self.info is None:
+                    self.info = msg
+                continue
+            if kind == "PLANT" and (self.final_plant is None or msg.seq > self.final_plant.seq):
+                self.final_plant = msg
+            other = "PLANT" if kind == "TELEMETRY" else "TELEMETRY"
+            if msg.seq in pending[other]:
+                partner = pending[other].pop(msg.seq)
+                tel, plant = (msg, partner) if kind == "TELEMETRY" else (partner, msg)
+                paired_max = max(paired_max, msg.seq)
+                yield Step(msg.seq, tel, plant, event.timestamp)
+            elif msg.seq in pending[kind] or msg.seq <= paired_max:
+                self.duplicates += 1
+            else:
+                pending[kind][msg.seq] = msg
