@@ -1,6 +1,7 @@
 """The `omnitrack` command: dispatches to the subcommand modules in omnitrack.commands."""
 
 import argparse
+import os
 import sys
 import traceback
 
@@ -44,6 +45,10 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader went away (`omnitrack log info LOG | head`): end quietly, as a shell tool does
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":

@@ -75,3 +75,16 @@ def test_compare_prints_side_by_side_and_overlays(bench_runs, tmp_path):
     data = json.loads(proc.stdout)
     assert list(data) == [f"{p.parent.name}/run.lcmlog" for p in logs]
     assert [d["controller"] for d in data.values()] == ["robust", "nonrobust"]
+
+
+def test_metrics_of_a_truncated_bench_log(bench_runs, tmp_path):
+    data = (bench_runs["robust"] / "run.lcmlog").read_bytes()
+    cut = tmp_path / "cut.lcmlog"
+    cut.write_bytes(data[: len(data) // 2 + 11])
+    proc = omnitrack("log", "metrics", "--json", cut)
+    assert proc.returncode == 3
+    assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("warning: ") and "at byte" in proc.stderr
+    got = json.loads(proc.stdout)
+    assert 1500 < got["steps"] < 2500      # about half of the 4000 steps were read
+    full = json.loads((bench_runs["robust"] / "metrics.json").read_text())
+    assert got["max_abs_error"] == full["max_abs_error"]   # the largest error is at the start
