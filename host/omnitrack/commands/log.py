@@ -156,11 +156,12 @@ def run_compare(args):
         print(json.dumps(dict(zip(labels, results)), indent=1))
     else:
         keys = [k for k in COMPARE_KEYS if any(k in r for r in results)]
+        cells = [[_show(r.get(k, "-")) for r in results] for k in keys]
         width = max(len(k) for k in keys) + 2
-        col = max(24, max(len(lb) for lb in labels) + 2)
+        col = max(len(c) for c in [*labels, *(c for row in cells for c in row)]) + 3
         print(" " * width + "".join(f"{lb:>{col}}" for lb in labels))
-        for k in keys:
-            print(f"{k:<{width}}" + "".join(f"{_show(r.get(k, '-')):>{col}}" for r in results))
+        for k, row in zip(keys, cells):
+            print(f"{k:<{width}}" + "".join(f"{c:>{col}}" for c in row))
     if args.output:
         plot.save(plot.overlay_figure(runs, " vs ".join(labels)), args.output)
         print(f"wrote {args.output}")
