@@ -7,26 +7,14 @@ import subprocess
 import numpy as np
 import pytest
 
-from fw_testlib import PAPER_ROBOT, parse_csv, run_csv, tool
+from fw_testlib import parse_csv, run_csv, tool
 
 from omnitrack import control
-from omnitrack.robot import load_robot
-from omnitrack.synthesis import synthesise
 
 COLUMNS = ["x", "y", "th", "vx", "vy", "w", "xd", "yd", "thd", "vxd", "vyd", "wd",
            "axd", "ayd", "alphad", "robust"]
 N_RANDOM = 12000
 MAX_ABS_DU = 5e-4
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot(PAPER_ROBOT)
-
-
-@pytest.fixture(scope="module")
-def k_h(robot):
-    return synthesise(robot).K_H
 
 
 def envelope_rows(rng, n):

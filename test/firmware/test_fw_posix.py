@@ -14,12 +14,10 @@ import lcm
 import numpy as np
 import pytest
 
-from fw_testlib import FW_BUILD, PAPER_ROBOT, ROOT
+from fw_testlib import FW_BUILD, ROOT
 
 from omnitrack import control, paths
 from omnitrack.hil.processes import free_udp_port, lcm_url, wait_listening
-from omnitrack.robot import load_robot
-from omnitrack.synthesis import synthesise
 
 FW = FW_BUILD / "posix" / "omnitrack-fw"
 REPLY_TIMEOUT_S = 10.0       # liveness only: a lost reply fails, a slow one does not
@@ -39,16 +37,6 @@ def types(tmp_path_factory):
     sys.modules["fw_lcm_omnitrack"] = mod
     spec.loader.exec_module(mod)
     return mod
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return load_robot(PAPER_ROBOT)
-
-
-@pytest.fixture(scope="module")
-def k_h(robot):
-    return synthesise(robot).K_H
 
 
 class Bench:

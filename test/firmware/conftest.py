@@ -1,0 +1,17 @@
+"""Fixtures shared by the firmware comparisons: the paper robot and its synthesised K_H."""
+
+import pytest
+
+from fw_testlib import PAPER_ROBOT
+from omnitrack.robot import load_robot
+from omnitrack.synthesis import synthesise
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return load_robot(PAPER_ROBOT)
+
+
+@pytest.fixture(scope="module")
+def k_h(robot):
+    return synthesise(robot).K_H
