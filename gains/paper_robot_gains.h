@@ -8,7 +8,7 @@
 #include <stdint.h>
 
 #define OT_GAINS_ROBOT_FILE "paper_robot.toml"
-#define OT_GAINS_ROBOT_SHA256 "58f73c631b1d531a3bae9dd04f118d78dac92d46fee9b4ef981d9dc070d088f2"
+#define OT_GAINS_ROBOT_SHA256 "b30c541fc6c9a8dbb81697dd6c89fe17f7a182c56002e2ac6bd2ce8019c0714a"
 #define OT_GAINS_TOOL_VERSION "0.1.0"
 #define OT_GAINS_CONTROL_PERIOD_US 1000
 #define OT_GAINS_PWM_PERIOD 4096

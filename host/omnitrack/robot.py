@@ -12,11 +12,15 @@ from omnitrack.errors import UserError
 
 # (section, key, attribute, check) for every scalar; check names the condition a value must meet.
 POSITIVE, NON_NEGATIVE, ANY, POSITIVE_INT = "> 0", ">= 0", "finite", "a positive integer"
+GAMMA_DEFAULT = 1.0   # erratum 5: the paper never gives gamma
 _SCALARS = [
     ("robot", "mass_kg", "mass_kg", POSITIVE),
     ("robot", "inertia_kgm2", "inertia_kgm2", POSITIVE),
     ("robot", "wheel_distance_m", "wheel_distance_m", POSITIVE),
     ("robot", "width_m", "width_m", POSITIVE),
+    ("robot", "length_m", "length_m", POSITIVE),
+    ("robot", "height_m", "height_m", POSITIVE),
+    ("robot", "max_load_kg", "max_load_kg", POSITIVE),
     ("load", "mass_kg", "load_mass_kg", NON_NEGATIVE),
     ("load", "offset_m", "load_offset_m", NON_NEGATIVE),
     ("load", "angle_rad", "load_angle_rad", ANY),
@@ -28,7 +32,6 @@ _SCALARS = [
     ("motor", "viscous_friction_nm_s_per_rad", "viscous_friction_nm_s_per_rad", NON_NEGATIVE),
     ("motor", "supply_voltage_v", "supply_voltage_v", POSITIVE),
     ("motor", "wheel_radius_m", "wheel_radius_m", POSITIVE),
-    ("controller", "gamma", "gamma", POSITIVE),
     ("timing", "control_period_s", "control_period_s", POSITIVE),
     ("hardware", "pwm_period_counts", "pwm_period_counts", POSITIVE_INT),
     ("hardware", "encoder_counts_per_rev", "encoder_counts_per_rev", POSITIVE_INT),
@@ -46,6 +49,9 @@ class Robot:
     inertia_kgm2: float
     wheel_distance_m: float
     width_m: float
+    length_m: float
+    height_m: float
+    max_load_kg: float
     load_mass_kg: float
     load_offset_m: float
     load_angle_rad: float
@@ -130,6 +136,9 @@ def parse_robot(text: bytes, path: str) -> Robot:
     fields = {}
     for section, key, attr, check in _SCALARS:
         fields[attr] = _number(path, f"{section}.{key}", _lookup(data, path, section, key), check)
+    controller = data.get("controller")
+    gamma = controller.get("gamma", GAMMA_DEFAULT) if isinstance(controller, dict) else GAMMA_DEFAULT
+    fields["gamma"] = _number(path, "controller.gamma", gamma, POSITIVE)
     name = _lookup(data, path, "robot", "name")
     if not isinstance(name, str) or not name.isidentifier():
         _fail(path, "robot.name", "must be a C identifier string")

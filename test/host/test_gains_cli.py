@@ -119,3 +119,10 @@ def test_format_choice_is_the_largest_that_fits():
         f = choose_frac(peak)
         assert f == FRAC_MAX or peak * 2.0 ** (f + 1) > 2.0**30
         assert peak * 2.0**f <= 2.0**30
+
+
+def test_gamma_defaults_to_one(tmp_path, paper_text):
+    from omnitrack.robot import load_robot
+    robot = tmp_path / "no_gamma.toml"
+    robot.write_text("\n".join(ln for ln in paper_text.splitlines() if not ln.startswith("gamma =")))
+    assert load_robot(robot).gamma == 1.0

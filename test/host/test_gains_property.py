@@ -17,6 +17,9 @@ mass_kg = {mass}
 inertia_kgm2 = {inertia}
 wheel_distance_m = {l}
 width_m = 0.7
+length_m = 0.6
+height_m = 0.3
+max_load_kg = 40
 [load]
 mass_kg = {load}
 offset_m = {r0}
