@@ -109,7 +109,7 @@ $(FW_OUT)/asan/app/ot_app.o: firmware/app/ot_app.c
 $(FW_OUT)/%/libotapp.a: $(FW_OUT)/%/app/ot_app.o
 	@echo "  AR      $@"
 	$(Q)rm -f $@ && ar rcs $@ $^
-.SECONDARY: $(FW_OUT)/host/app/ot_app.o $(FW_OUT)/asan/app/ot_app.o
+.SECONDARY: $(FW_OUT)/host/app/ot_app.o $(FW_OUT)/asan/app/ot_app.o $(FW_OUT)/host/libotapp.a $(FW_OUT)/asan/libotapp.a
 
 $(FW_OUT)/test/%: $(FW_TEST_DIR)/%.c $(FW_OUT)/host/libotapp.a $(FW_LIB_host)
 	@echo "  TEST    $@"
