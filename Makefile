@@ -15,6 +15,7 @@ include mk/gains.mk
 include mk/firmware.mk
 include mk/hil.mk
 include mk/log.mk
+include mk/strong.mk
 
 .PHONY: all demo test test-python clean
 all: deps $(BUILD_TARGETS)

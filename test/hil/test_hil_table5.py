@@ -22,3 +22,11 @@ def test_table5_writes_the_measured_errors_beside_the_papers(tmp_path, firmware)
         assert r["energy_electrical_J"] == measured["energy_electrical_J"] > 0
         for v in r["mean_abs_error"] + r["paper_mean_abs_error"]:
             assert f"{v:.4g}" in md
+
+
+def test_table5_names_the_gains_compiled_into_the_firmware(tmp_path):
+    from omnitrack.hil import paths, table5
+    assert table5._compiled_gains(paths.FIRMWARE_BIN) == "gains/paper_robot.toml"
+    stranger = tmp_path / "fw"
+    stranger.write_bytes(b"\x7fELF no robot file's hash in here")
+    assert table5._compiled_gains(stranger) == "unknown"

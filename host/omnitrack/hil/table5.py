@@ -1,10 +1,11 @@
 """`omnitrack hil table5`: the paper's four simulations of Table 5 on the bench, measured
 values beside the printed ones. The plant and the metric are those of every other run."""
 
+import hashlib
 import json
 from pathlib import Path
 
-from omnitrack.hil import bench
+from omnitrack.hil import bench, paths
 from omnitrack.hil.paths import SCENARIOS
 from omnitrack.hil.scenario import load_scenario
 
@@ -12,6 +13,19 @@ RUNS = [("rose-paper", "nonrobust"), ("rose-paper", "robust"),
         ("astroid-paper", "nonrobust"), ("astroid-paper", "robust")]
 PLANT = "changed"
 AXES = [("x position", "m"), ("y position", "m"), ("orientation θ", "rad")]
+
+
+def _compiled_gains(firmware: Path) -> str:
+    """The robot file whose header the firmware was built with: the header embeds the robot
+    file's SHA-256 (OT_GAINS_ROBOT_SHA256), which the binary carries as a string."""
+    try:
+        data = firmware.read_bytes()
+    except OSError:
+        return "unknown"
+    for robot in sorted((paths.REPO / "gains").glob("*.toml")):
+        if hashlib.sha256(robot.read_bytes()).hexdigest().encode() in data:
+            return f"gains/{robot.name}"
+    return "unknown"
 
 
 def run(out: Path, duration_s=None, firmware=None, realtime=False, quiet=False, timeout_s=None,
@@ -37,7 +51,8 @@ def run(out: Path, duration_s=None, firmware=None, realtime=False, quiet=False, 
             "peak_abs_u": m["peak_abs_u"], "saturated_fraction": m["saturated_fraction"],
             "ok": m["ok"], "metrics": str(req.out_dir / "metrics.json"),
         })
-    result = {"plant": PLANT, "runs": rows}
+    fw = Path(firmware) if firmware else paths.FIRMWARE_BIN
+    result = {"plant": PLANT, "firmware": str(fw), "gains": _compiled_gains(fw), "runs": rows}
     bench.write_json_atomic(out / "table5.json", result)
     text = render(result)
     tmp = out / "table5.md.tmp"
@@ -71,6 +86,7 @@ def render(result: dict) -> str:
              "firmware in the loop against the plant emulator: t0 = 150 s, actuator limit lifted "
              f"(u_limit = {rows[0]['u_limit']:g}), {', '.join(f'{s:g}' for s in sim)} s simulated. "
              "Errors are the mean over the run of |X_d - X| for the true pose (theta wrapped).",
+             "", f"Firmware: `{result['firmware']}`, compiled with the gains of `{result['gains']}`.",
              "", "".join(head), "".join(rule)]
     for i, (name, unit) in enumerate(AXES):
         cells = [f"| {name} ({unit}) |"]
