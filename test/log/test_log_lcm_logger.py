@@ -45,7 +45,9 @@ def test_info_on_lcm_logger_log_lists_the_bench_channels(tmp_path):
         assert c["type"] == bench[channel]["type"]
         assert c["count"] == counted[channel]
         if c["missing_seq"] is None:
-            assert c["count"] == bench[channel]["count"]
+            # no sequence numbers to account for a drop: the run's first message of the
+            # channel precedes any stepping traffic, so it is always there
+            assert 1 <= c["count"] <= bench[channel]["count"]
         else:
             # lcm-logger keeps a short subscription queue and can drop a burst when it is
             # descheduled; info must account for every dropped step as a sequence gap.
