@@ -18,9 +18,6 @@ class GainSet:
     m1_split_error: float    # worst |M~1(theta) - OT_M1 Rz(-theta)| over theta, quantised
     feasibility: dict
 
-    def constant(self, name):
-        return next(c for c in self.constants if c.name == name)
-
 
 def firmware_constants(robot, design) -> dict:
     """Real values of every constant the firmware evaluates, named as in docs/interfaces.md."""

@@ -6,6 +6,7 @@ Errors are those of the TRUE pose (plant_state_t) against X_d (telemetry_t), the
 
 import math
 
+from omnitrack.control import wrap_angle
 from omnitrack.errors import UserError
 from omnitrack.hil.logsteps import RunLog
 
@@ -15,9 +16,6 @@ SATURATION_EPS = 1e-6
 STATUS_ERR_MASK = 0x3F00
 STATUS_DISARMED = 1 << 15
 
-
-def wrap_angle(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def compute_metrics(log_path, progress=False, on_log=None) -> dict:

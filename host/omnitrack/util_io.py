@@ -1,6 +1,7 @@
 """Atomic file output: write to a temporary file beside the target, then rename over it."""
 
 import contextlib
+import json
 import os
 import tempfile
 
@@ -27,6 +28,10 @@ def atomic_outputs(paths):
         for tmp in temps:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(tmp)
+
+
+def write_json_atomic(path, data):
+    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
 
 
 def write_text_atomic(path, text):

@@ -2,21 +2,17 @@
 its replies must echo the sample they answer, carry the core's control law (checked against
 control.reference_u and paths.py in double precision) and follow the run configuration."""
 
-import importlib.util
-import math
 import subprocess
-import sys
-import sysconfig
 import time
-from pathlib import Path
 
 import lcm
 import numpy as np
 import pytest
 
-from fw_testlib import FW_BUILD, ROOT
+from fw_testlib import FW_BUILD
 
 from omnitrack import control, paths
+from omnitrack.hil import lcmtypes
 from omnitrack.hil.processes import free_udp_port, lcm_url, wait_listening
 
 FW = FW_BUILD / "posix" / "omnitrack-fw"
@@ -25,18 +21,8 @@ RESEND_MS = 100              # the first messages may precede the firmware's mul
 
 
 @pytest.fixture(scope="module")
-def types(tmp_path_factory):
-    out = tmp_path_factory.mktemp("lcmtypes")
-    gen = Path(sysconfig.get_paths()["purelib"]) / "bin" / "lcm-gen"
-    subprocess.run([str(gen), "--python", "--ppath", str(out), *sorted((ROOT / "hil" / "msg").glob("*.lcm"))],
-                   check=True)
-    # The generated package is called omnitrack, like the host package: load it under another name.
-    spec = importlib.util.spec_from_file_location("fw_lcm_omnitrack", out / "omnitrack" / "__init__.py",
-                                                  submodule_search_locations=[str(out / "omnitrack")])
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["fw_lcm_omnitrack"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+def types():
+    return lcmtypes.load()     # the Python code lcm-gen wrote into build/ from hil/msg
 
 
 class Bench:

@@ -6,6 +6,7 @@ import sys
 import numpy as np
 
 from omnitrack import gains, header
+from omnitrack.errors import UserError
 from omnitrack.robot import load_robot
 from omnitrack.util_io import atomic_outputs
 
@@ -48,7 +49,6 @@ def run_check(args):
         with open(args.header) as f:
             actual = f.read()
     except OSError as exc:
-        from omnitrack.errors import UserError
         raise UserError(f"{args.header}: cannot read: {exc.strerror}") from None
     if actual == expected:
         print(f"{args.header}: matches {args.robot}")

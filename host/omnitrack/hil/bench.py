@@ -22,6 +22,7 @@ from omnitrack import metrics as run_metrics
 from omnitrack.errors import UserError
 from omnitrack.hil import lcmtypes, paths, processes
 from omnitrack.hil.scenario import CONTROLLERS, Scenario
+from omnitrack.util_io import write_json_atomic
 
 LISTEN_TIMEOUT_S = 10.0
 RUN_REPEAT_S = 0.25
@@ -47,12 +48,6 @@ class Request:
 class RunFailed(UserError):
     def __init__(self, message):
         super().__init__(message, status=1)
-
-
-def write_json_atomic(path: Path, data) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, path)
 
 
 def _prefix() -> str:

@@ -8,6 +8,7 @@ from pathlib import Path
 from omnitrack.hil import bench, paths
 from omnitrack.hil.paths import SCENARIOS
 from omnitrack.hil.scenario import load_scenario
+from omnitrack.util_io import write_json_atomic
 
 RUNS = [("rose-paper", "nonrobust"), ("rose-paper", "robust"),
         ("astroid-paper", "nonrobust"), ("astroid-paper", "robust")]
@@ -53,7 +54,7 @@ def run(out: Path, duration_s=None, firmware=None, realtime=False, quiet=False, 
         })
     fw = Path(firmware) if firmware else paths.FIRMWARE_BIN
     result = {"plant": PLANT, "firmware": str(fw), "gains": _compiled_gains(fw), "runs": rows}
-    bench.write_json_atomic(out / "table5.json", result)
+    write_json_atomic(out / "table5.json", result)
     text = render(result)
     tmp = out / "table5.md.tmp"
     tmp.write_text(text)
