@@ -24,6 +24,7 @@ def reference_u(robot, x, v, xd, vd, ad, robust, k_h=None):
     x, v, xd, vd, ad = (np.asarray(a, dtype=float) for a in (x, v, xd, vd, ad))
     if k_h is None:
         from omnitrack.synthesis import synthesise
+
         k_h = synthesise(robot).K_H
     e = xd - x
     e[2] = wrap_angle(e[2])

@@ -10,7 +10,7 @@ import scipy.optimize
 from omnitrack import model, paths
 
 SAMPLES = 30001
-U_MAX_FEASIBLE = 0.8       # the margin below full duty that the feasible scenarios keep
+U_MAX_FEASIBLE = 0.8  # the margin below full duty that the feasible scenarios keep
 T0_RESOLUTION_S = 0.1
 T0_SEARCH_LIMIT_S = 1e6
 
@@ -18,15 +18,20 @@ T0_SEARCH_LIMIT_S = 1e6
 def _rotate_back(theta, vec):
     """Rz(-theta) applied row-wise to (N, 3) vectors."""
     c, s = np.cos(theta), np.sin(theta)
-    return np.stack([c * vec[:, 0] + s * vec[:, 1], -s * vec[:, 0] + c * vec[:, 1], vec[:, 2]], axis=1)
+    return np.stack(
+        [c * vec[:, 0] + s * vec[:, 1], -s * vec[:, 0] + c * vec[:, 1], vec[:, 2]], axis=1
+    )
 
 
 def feedforward(robot, X, V, A) -> np.ndarray:
     """U_ff for (N, 3) desired pose, velocity and acceleration, via the exact split of M~1, M~2."""
     split = model.nominal_split(robot)
     th = X[:, 2]
-    return (_rotate_back(th, A) @ split["M1"].T + _rotate_back(th, V) @ split["M2V"].T
-            + np.outer(V[:, 2] ** 2, split["M2W"]))
+    return (
+        _rotate_back(th, A) @ split["M1"].T
+        + _rotate_back(th, V) @ split["M2V"].T
+        + np.outer(V[:, 2] ** 2, split["M2W"])
+    )
 
 
 def peak_u(robot, path: str, t0: float) -> float:

@@ -21,8 +21,8 @@ INT32_MAX = 2**31 - 1
 class Quantised:
     name: str
     frac: int
-    value: np.ndarray   # the real constant
-    raw: np.ndarray     # int64 array of the int32 raw values
+    value: np.ndarray  # the real constant
+    raw: np.ndarray  # int64 array of the int32 raw values
 
     @property
     def quantised(self) -> np.ndarray:
@@ -47,7 +47,7 @@ def choose_frac(peak: float) -> int:
     """Largest f with peak * 2^f <= 2^30, capped at FRAC_MAX; exact for any finite peak."""
     if peak == 0:
         return 30
-    mantissa, exponent = math.frexp(peak)      # peak = mantissa * 2^exponent, 0.5 <= mantissa < 1
+    mantissa, exponent = math.frexp(peak)  # peak = mantissa * 2^exponent, 0.5 <= mantissa < 1
     return min(FRAC_MAX, 30 - exponent + (1 if mantissa == 0.5 else 0))
 
 
@@ -56,8 +56,10 @@ def quantise(name: str, value, where: str) -> Quantised:
     peak = float(np.abs(value).max())
     frac = choose_frac(peak)
     if frac < FRAC_MIN:
-        raise UserError(f"{where}: constant {name} overflows its format: "
-                        f"max |value| = {peak:.6g} needs fewer than {FRAC_MIN} fractional bits")
+        raise UserError(
+            f"{where}: constant {name} overflows its format: "
+            f"max |value| = {peak:.6g} needs fewer than {FRAC_MIN} fractional bits"
+        )
     raw = np.round(value * 2.0**frac).astype(np.int64)
     if np.abs(raw).max() > INT32_MAX:
         raise UserError(f"{where}: constant {name} overflows int32")

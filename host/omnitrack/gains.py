@@ -14,8 +14,8 @@ THETA_SAMPLES = 3600
 class GainSet:
     robot: object
     design: Design
-    constants: list          # [fixedpoint.Quantised], in header order
-    m1_split_error: float    # worst |M~1(theta) - OT_M1 Rz(-theta)| over theta, quantised
+    constants: list  # [fixedpoint.Quantised], in header order
+    m1_split_error: float  # worst |M~1(theta) - OT_M1 Rz(-theta)| over theta, quantised
     feasibility: dict
 
 
@@ -24,9 +24,14 @@ def firmware_constants(robot, design) -> dict:
     split = model.nominal_split(robot)
     wheel_m_per_count = 2 * np.pi * robot.wheel_radius_m / robot.encoder_counts_per_rev
     return {
-        "KP": robot.kp, "KD": robot.kd, "KH": design.K_H,
-        "M1": split["M1"], "M2V": split["M2V"], "M2W": split["M2W"],
-        "KIN": split["KIN"], "KIN_INV": split["KIN_INV"],
+        "KP": robot.kp,
+        "KD": robot.kd,
+        "KH": design.K_H,
+        "M1": split["M1"],
+        "M2V": split["M2V"],
+        "M2W": split["M2W"],
+        "KIN": split["KIN"],
+        "KIN_INV": split["KIN_INV"],
         "WHEEL_M_PER_COUNT": np.array(wheel_m_per_count),
     }
 
@@ -42,8 +47,10 @@ def m1_split_error(robot, m1_quantised) -> float:
 def build(robot) -> GainSet:
     design = synthesise(robot)
     where = robot.path
-    constants = [fixedpoint.quantise(name, value, where)
-                 for name, value in firmware_constants(robot, design).items()]
+    constants = [
+        fixedpoint.quantise(name, value, where)
+        for name, value in firmware_constants(robot, design).items()
+    ]
     m1q = next(c for c in constants if c.name == "M1").quantised
     return GainSet(robot, design, constants, m1_split_error(robot, m1q), feasibility.report(robot))
 
@@ -65,14 +72,23 @@ def report(gs: GainSet) -> dict:
         "K_D": np.diag(gs.robot.kd).tolist(),
         "closed_loop_eigenvalues": [[float(z.real), float(z.imag)] for z in eig],
         "riccati_residual": d.riccati_residual,
-        "checks": [{"name": c.name, "passed": bool(c.passed), "detail": c.detail} for c in d.checks],
+        "checks": [
+            {"name": c.name, "passed": bool(c.passed), "detail": c.detail} for c in d.checks
+        ],
         "m1_form": "exact split: M1(theta) = M1(0) Rz(-theta)",
         "m1_split_worst_error": gs.m1_split_error,
-        "constants": [{
-            "name": c.name, "format": c.format, "frac_bits": c.frac,
-            "value": c.value.tolist(), "raw": c.raw.tolist(), "quantised": c.quantised.tolist(),
-            "max_abs_error": float(np.abs(c.error).max()),
-            "headroom_bits": c.headroom_bits if np.isfinite(c.headroom_bits) else None,
-        } for c in gs.constants],
+        "constants": [
+            {
+                "name": c.name,
+                "format": c.format,
+                "frac_bits": c.frac,
+                "value": c.value.tolist(),
+                "raw": c.raw.tolist(),
+                "quantised": c.quantised.tolist(),
+                "max_abs_error": float(np.abs(c.error).max()),
+                "headroom_bits": c.headroom_bits if np.isfinite(c.headroom_bits) else None,
+            }
+            for c in gs.constants
+        ],
         "feasibility": gs.feasibility,
     }

@@ -17,12 +17,11 @@ STATUS_ERR_MASK = 0x3F00
 STATUS_DISARMED = 1 << 15
 
 
-
 def compute_metrics(log_path, progress=False, on_log=None) -> dict:
     """Returns the metrics dict of the run recorded in `log_path`."""
     log = RunLog(log_path, progress=progress)
     if on_log is not None:
-        on_log(log)     # the caller can read log.events.truncated_at afterwards
+        on_log(log)  # the caller can read log.events.truncated_at afterwards
     sum_abs = [0.0, 0.0, 0.0]
     max_abs = [0.0, 0.0, 0.0]
     urU = 0.0

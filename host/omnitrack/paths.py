@@ -8,7 +8,7 @@ atan2(ydot, xdot) equals atan2(y'(sigma), x'(sigma)) and stays defined at t = 0 
 import numpy as np
 
 PATHS = ("rose", "astroid", "circle")
-CIRCLE_DURATION_S = 60.0   # Section 6: the experiment's 60 s
+CIRCLE_DURATION_S = 60.0  # Section 6: the experiment's 60 s
 
 
 def sigma(t, t0):
@@ -55,8 +55,8 @@ def circle(t, t0=None):
     t = np.asarray(t, dtype=float)
     w = 0.05 * np.pi
     a = w * t - np.pi / 2
-    x = (np.cos(a), -w * np.sin(a), -w**2 * np.cos(a))
-    y = (np.sin(a) + 1, w * np.cos(a), -w**2 * np.sin(a))
+    x = (np.cos(a), -w * np.sin(a), -(w**2) * np.cos(a))
+    y = (np.sin(a) + 1, w * np.cos(a), -(w**2) * np.sin(a))
     z = np.zeros_like(t)
     return _stack(x, y, (z, z, z))
 

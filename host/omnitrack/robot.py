@@ -12,7 +12,7 @@ from omnitrack.errors import UserError
 
 # (section, key, attribute, check) for every scalar; check names the condition a value must meet.
 POSITIVE, NON_NEGATIVE, ANY, POSITIVE_INT = "> 0", ">= 0", "finite", "a positive integer"
-GAMMA_DEFAULT = 1.0   # erratum 5: the paper never gives gamma
+GAMMA_DEFAULT = 1.0  # erratum 5: the paper never gives gamma
 _SCALARS = [
     ("robot", "mass_kg", "mass_kg", POSITIVE),
     ("robot", "inertia_kgm2", "inertia_kgm2", POSITIVE),
@@ -69,8 +69,8 @@ class Robot:
     encoder_counts_per_rev: int
     kp: np.ndarray  # diag of K_P, s^-2
     kd: np.ndarray  # diag of K_D, s^-1
-    R: np.ndarray   # 3x3 weight of U_H
-    Q: np.ndarray   # 6x6 weight of chi
+    R: np.ndarray  # 3x3 weight of U_H
+    Q: np.ndarray  # 6x6 weight of chi
 
     def replace(self, **changes) -> "Robot":
         return dataclasses.replace(self, **changes)
@@ -137,7 +137,9 @@ def parse_robot(text: bytes, path: str) -> Robot:
     for section, key, attr, check in _SCALARS:
         fields[attr] = _number(path, f"{section}.{key}", _lookup(data, path, section, key), check)
     controller = data.get("controller")
-    gamma = controller.get("gamma", GAMMA_DEFAULT) if isinstance(controller, dict) else GAMMA_DEFAULT
+    gamma = (
+        controller.get("gamma", GAMMA_DEFAULT) if isinstance(controller, dict) else GAMMA_DEFAULT
+    )
     fields["gamma"] = _number(path, "controller.gamma", gamma, POSITIVE)
     name = _lookup(data, path, "robot", "name")
     if not isinstance(name, str) or not name.isidentifier():
@@ -155,11 +157,22 @@ def parse_robot(text: bytes, path: str) -> Robot:
     gamma = fields["gamma"]
     if np.linalg.eigvalsh(2 * np.linalg.inv(R) - gamma**2 * np.eye(3)).min() <= 0:
         limit = math.sqrt(2 / np.linalg.eigvalsh(R).max())
-        _fail(path, "controller.gamma",
-              f"gamma = {gamma} too large: 2 R^-1 - gamma^2 I must be positive definite "
-              f"(gamma < {limit:.6g})")
-    return Robot(path=path, sha256=hashlib.sha256(text).hexdigest(), name=name,
-                 kp=kp, kd=kd, R=R, Q=Q, **fields)
+        _fail(
+            path,
+            "controller.gamma",
+            f"gamma = {gamma} too large: 2 R^-1 - gamma^2 I must be positive definite "
+            f"(gamma < {limit:.6g})",
+        )
+    return Robot(
+        path=path,
+        sha256=hashlib.sha256(text).hexdigest(),
+        name=name,
+        kp=kp,
+        kd=kd,
+        R=R,
+        Q=Q,
+        **fields,
+    )
 
 
 def load_robot(path) -> Robot:

@@ -75,15 +75,29 @@ def synthesise(robot) -> Design:
     residual = riccati_residual(robot, A, B1, P)
     asym = float(np.abs(P - P.T).max() / np.abs(P).max())
     checks = [
-        Check("P = P^T > 0", asym < 1e-12 and eig_p.min() > 0,
-              f"asymmetry {asym:.1e}, min eigenvalue {eig_p.min():.6g}"),
-        Check("relative residual of Eq. (23) <= 1e-9", residual <= RESIDUAL_LIMIT, f"{residual:.3e}"),
-        Check("Q - I > 0 (Eq. 24)", np.linalg.eigvalsh(robot.Q - np.eye(6)).min() > 0,
-              f"min eigenvalue {np.linalg.eigvalsh(robot.Q - np.eye(6)).min():.6g}"),
-        Check("2 R^-1 - gamma^2 I > 0", np.linalg.eigvalsh(weight).min() > 0,
-              f"min eigenvalue {np.linalg.eigvalsh(weight).min():.6g}"),
-        Check("A - B1 R^-1 B1^T P is Hurwitz", eig_cl.real.max() < 0,
-              f"max real part {eig_cl.real.max():.6g}"),
+        Check(
+            "P = P^T > 0",
+            asym < 1e-12 and eig_p.min() > 0,
+            f"asymmetry {asym:.1e}, min eigenvalue {eig_p.min():.6g}",
+        ),
+        Check(
+            "relative residual of Eq. (23) <= 1e-9", residual <= RESIDUAL_LIMIT, f"{residual:.3e}"
+        ),
+        Check(
+            "Q - I > 0 (Eq. 24)",
+            np.linalg.eigvalsh(robot.Q - np.eye(6)).min() > 0,
+            f"min eigenvalue {np.linalg.eigvalsh(robot.Q - np.eye(6)).min():.6g}",
+        ),
+        Check(
+            "2 R^-1 - gamma^2 I > 0",
+            np.linalg.eigvalsh(weight).min() > 0,
+            f"min eigenvalue {np.linalg.eigvalsh(weight).min():.6g}",
+        ),
+        Check(
+            "A - B1 R^-1 B1^T P is Hurwitz",
+            eig_cl.real.max() < 0,
+            f"max real part {eig_cl.real.max():.6g}",
+        ),
     ]
     design = Design(A, B1, P, K_H, eig_cl, residual, checks)
     failed = [c for c in checks if not c.passed]

@@ -12,8 +12,8 @@ HOST_BIN = BUILD / "host" / "bin"
 FW_BUILD = BUILD / "firmware"
 PAPER_ROBOT = ROOT / "gains" / "paper_robot.toml"
 
-Q20 = 2.0**-20   # one LSB of Q11.20
-Q28 = 2.0**-28   # one LSB of Q3.28
+Q20 = 2.0**-20  # one LSB of Q11.20
+Q28 = 2.0**-28  # one LSB of Q3.28
 
 
 def tool(name: str) -> Path:
@@ -27,7 +27,9 @@ def run_csv(cmd, header, rows, check=True):
     buf = io.StringIO()
     buf.write(",".join(header) + "\n")
     np.savetxt(buf, np.asarray(rows, dtype=float), delimiter=",", fmt="%.17g")
-    res = subprocess.run([str(c) for c in cmd], input=buf.getvalue(), capture_output=True, text=True)
+    res = subprocess.run(
+        [str(c) for c in cmd], input=buf.getvalue(), capture_output=True, text=True
+    )
     if check:
         assert res.returncode == 0, res.stderr
     return res
@@ -36,6 +38,9 @@ def run_csv(cmd, header, rows, check=True):
 def parse_csv(text: str):
     lines = text.strip().splitlines()
     names = lines[0].split(",")
-    data = np.loadtxt(io.StringIO("\n".join(lines[1:])), delimiter=",", ndmin=2) if len(lines) > 1 \
+    data = (
+        np.loadtxt(io.StringIO("\n".join(lines[1:])), delimiter=",", ndmin=2)
+        if len(lines) > 1
         else np.zeros((0, len(names)))
+    )
     return names, data

@@ -11,8 +11,24 @@ from fw_testlib import parse_csv, run_csv, tool
 
 from omnitrack import control
 
-COLUMNS = ["x", "y", "th", "vx", "vy", "w", "xd", "yd", "thd", "vxd", "vyd", "wd",
-           "axd", "ayd", "alphad", "robust"]
+COLUMNS = [
+    "x",
+    "y",
+    "th",
+    "vx",
+    "vy",
+    "w",
+    "xd",
+    "yd",
+    "thd",
+    "vxd",
+    "vyd",
+    "wd",
+    "axd",
+    "ayd",
+    "alphad",
+    "robust",
+]
 N_RANDOM = 12000
 MAX_ABS_DU = 5e-4
 
@@ -20,10 +36,12 @@ MAX_ABS_DU = 5e-4
 def envelope_rows(rng, n):
     """Rows from the operating envelope: |x|,|y| <= 10 m, any theta, |v| <= (2, 2, 3),
     |Xdd_d| <= (3, 3, 6), |e| <= 1 m, |e_theta| <= pi, |e_dot| <= 2."""
+
     def u(lo, hi, size=n):
         return rng.uniform(lo, hi, size)
+
     x, y = u(-10, 10), u(-10, 10)
-    th = u(-3 * math.pi, 3 * math.pi)            # any theta, also unwrapped values
+    th = u(-3 * math.pi, 3 * math.pi)  # any theta, also unwrapped values
     v = np.stack([u(-2, 2), u(-2, 2), u(-3, 3)], axis=1)
     e = np.stack([u(-1, 1), u(-1, 1), u(-math.pi, math.pi)], axis=1)
     e_dot = np.stack([u(-2, 2), u(-2, 2), u(-2, 2)], axis=1)
@@ -57,7 +75,9 @@ def corner_rows():
 def reference(robot, k_h, rows):
     u = np.empty((len(rows), 3))
     for i, r in enumerate(rows):
-        u[i], _ = control.reference_u(robot, r[0:3], r[3:6], r[6:9], r[9:12], r[12:15], bool(r[15]), k_h=k_h)
+        u[i], _ = control.reference_u(
+            robot, r[0:3], r[3:6], r[6:9], r[9:12], r[12:15], bool(r[15]), k_h=k_h
+        )
     return u
 
 
@@ -77,8 +97,10 @@ def test_matches_double_precision_model(robot, k_h):
     u_ref = reference(robot, k_h, rows)
     du = np.abs(u_fw - u_ref)
     worst = np.unravel_index(np.argmax(du), du.shape)
-    print(f"\nfw-eval vs control.reference_u over {len(rows)} rows: max |du| = {du.max():.3e}, "
-          f"99.9th percentile = {np.percentile(du, 99.9):.3e}, largest |u| = {np.abs(u_ref).max():.2f}")
+    print(
+        f"\nfw-eval vs control.reference_u over {len(rows)} rows: max |du| = {du.max():.3e}, "
+        f"99.9th percentile = {np.percentile(du, 99.9):.3e}, largest |u| = {np.abs(u_ref).max():.2f}"
+    )
     assert du.max() <= MAX_ABS_DU, f"row {worst[0]}: {rows[worst[0]]}"
     # The robust term must matter in this envelope, or the comparison would not test Eq. (22).
     assert np.abs(u_ref[rows[:, 15] == 1]).max() > 1.0
@@ -113,27 +135,43 @@ def test_baseline_drops_only_u_h(robot, k_h):
     u_rob, _ = evaluate(rows)
     rows[:, 15] = 0
     u_base, _ = evaluate(rows)
-    u_h = np.array([control.reference_u(robot, r[0:3], r[3:6], r[6:9], r[9:12], r[12:15], True, k_h=k_h)[1]
-                    for r in rows])
+    u_h = np.array(
+        [
+            control.reference_u(robot, r[0:3], r[3:6], r[6:9], r[9:12], r[12:15], True, k_h=k_h)[1]
+            for r in rows
+        ]
+    )
     assert np.abs(u_h).max() > 0.1
     np.testing.assert_allclose(u_rob - u_base, u_h, atol=2 * MAX_ABS_DU)
 
 
-@pytest.mark.parametrize("body, message", [
-    ("1,2,3\n", "line 2: expected 16 fields, got 3"),
-    ("0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,1\n0,0,0,0,0,0,0,0,0,abc,0,0,0,0,0,1\n", "line 3: column 'vxd'"),
-    ("0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,2\n", "line 2: column 'robust'"),
-    ("0,0,0,0,0,0,0,0,0,0,0,0,0,0,nan,0\n", "line 2: column 'alphad'"),
-    ("0,0,0,0,0,0,5000,0,0,0,0,0,0,0,0,0\n", "line 2: column 'xd'"),
-])
+@pytest.mark.parametrize(
+    "body, message",
+    [
+        ("1,2,3\n", "line 2: expected 16 fields, got 3"),
+        (
+            "0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,1\n0,0,0,0,0,0,0,0,0,abc,0,0,0,0,0,1\n",
+            "line 3: column 'vxd'",
+        ),
+        ("0,0,0,0,0,0,0,0,0,0,0,0,0,0,0,2\n", "line 2: column 'robust'"),
+        ("0,0,0,0,0,0,0,0,0,0,0,0,0,0,nan,0\n", "line 2: column 'alphad'"),
+        ("0,0,0,0,0,0,5000,0,0,0,0,0,0,0,0,0\n", "line 2: column 'xd'"),
+    ],
+)
 def test_malformed_row_names_the_line(body, message):
-    res = subprocess.run([str(tool("omnitrack-fw-eval"))], input=",".join(COLUMNS) + "\n" + body,
-                         capture_output=True, text=True)
+    res = subprocess.run(
+        [str(tool("omnitrack-fw-eval"))],
+        input=",".join(COLUMNS) + "\n" + body,
+        capture_output=True,
+        text=True,
+    )
     assert res.returncode != 0
     assert message in res.stderr
     assert res.stderr.startswith("error: ")
 
 
 def test_wrong_header_is_refused():
-    res = subprocess.run([str(tool("omnitrack-fw-eval"))], input="a,b\n1,2\n", capture_output=True, text=True)
+    res = subprocess.run(
+        [str(tool("omnitrack-fw-eval"))], input="a,b\n1,2\n", capture_output=True, text=True
+    )
     assert res.returncode != 0 and "line 1" in res.stderr

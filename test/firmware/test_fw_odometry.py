@@ -13,7 +13,7 @@ from fw_testlib import PAPER_ROBOT, run_csv, parse_csv, tool
 from omnitrack import model
 from omnitrack.robot import load_robot
 
-SUB = 16          # integration points per control period
+SUB = 16  # integration points per control period
 DURATION_S = 20.0
 
 
@@ -22,7 +22,10 @@ def motion(t):
     x = 1.5 * np.sin(0.5 * t) + 0.3 * t + 5.0
     y = 0.8 * (1 - np.cos(0.7 * t)) - 1.0
     th = 0.2 + 1.2 * np.sin(0.4 * t) + 0.9 * t
-    v = np.stack([0.75 * np.cos(0.5 * t) + 0.3, 0.56 * np.sin(0.7 * t), 0.48 * np.cos(0.4 * t) + 0.9], axis=-1)
+    v = np.stack(
+        [0.75 * np.cos(0.5 * t) + 0.3, 0.56 * np.sin(0.7 * t), 0.48 * np.cos(0.4 * t) + 0.9],
+        axis=-1,
+    )
     return np.stack([x, y, th], axis=-1), v
 
 
@@ -46,15 +49,26 @@ def run(robot, bits, offset, window=4):
     dt = robot.control_period_s
     n = int(round(DURATION_S / dt))
     fine = np.linspace(0.0, n * dt, n * SUB + 1)
-    travel = wheel_travel(robot, fine)[::SUB]                  # at each control step
+    travel = wheel_travel(robot, fine)[::SUB]  # at each control step
     m_per_count = 2 * math.pi * robot.wheel_radius_m / robot.encoder_counts_per_rev
     counts = np.floor(travel / m_per_count).astype(np.int64) + np.asarray(offset, dtype=np.int64)
-    raw = counts % (1 << bits)                                 # what a free-running counter shows
+    raw = counts % (1 << bits)  # what a free-running counter shows
     if bits == 32:
-        raw = np.where(raw >= 1 << 31, raw - (1 << 32), raw)   # int32 as carried in sensors_t
+        raw = np.where(raw >= 1 << 31, raw - (1 << 32), raw)  # int32 as carried in sensors_t
     x0 = motion(np.array([0.0]))[0][0]
-    res = run_csv([tool("omnitrack-fw-odom"), "--bits", str(bits), "--window", str(window),
-                   "--x0", ",".join(f"{v:.12f}" for v in x0)], ["c1", "c2", "c3"], raw)
+    res = run_csv(
+        [
+            tool("omnitrack-fw-odom"),
+            "--bits",
+            str(bits),
+            "--window",
+            str(window),
+            "--x0",
+            ",".join(f"{v:.12f}" for v in x0),
+        ],
+        ["c1", "c2", "c3"],
+        raw,
+    )
     names, out = parse_csv(res.stdout)
     assert names == ["x", "y", "th", "vx", "vy", "w", "status"]
     t = np.arange(n + 1) * dt
@@ -65,23 +79,28 @@ def wrap(a):
     return (a + np.pi) % (2 * np.pi) - np.pi
 
 
-@pytest.mark.parametrize("bits, offset", [(32, [2**31 - 40000, -2**31 + 5, 2**32 - 7]),
-                                          (16, [65000, 10, 32767])])
+@pytest.mark.parametrize(
+    "bits, offset", [(32, [2**31 - 40000, -(2**31) + 5, 2**32 - 7]), (16, [65000, 10, 32767])]
+)
 def test_pose_follows_the_exact_integral(robot, bits, offset):
     t, out, raw, m_per_count = run(robot, bits, offset)
     assert np.all(out[:, 6] == 0), "odometry reported an error"
     # The counters do wrap during the run, or the test would not cover it.
     assert np.any(np.abs(np.diff(raw, axis=0)) > (1 << (bits - 1)))
     exact, v = motion(t)
-    path_len = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(exact[:, :2], axis=0), axis=1))])
+    path_len = np.concatenate(
+        [[0.0], np.cumsum(np.linalg.norm(np.diff(exact[:, :2], axis=0), axis=1))]
+    )
     # Physics bound: each wheel's count is within one count of its travel, so the heading is known
     # to three counts through KIN_INV's last row (0.788 / m each), and that heading error acts
     # along the path length.
     th_res = 3 * 0.79 * m_per_count
     err_pos = np.linalg.norm(out[:, :2] - exact[:, :2], axis=1)
     err_th = np.abs(wrap(out[:, 2] - exact[:, 2]))
-    print(f"\n{bits}-bit counters: max pose error {err_pos.max():.2e} m over {path_len[-1]:.1f} m, "
-          f"heading {err_th.max():.2e} rad")
+    print(
+        f"\n{bits}-bit counters: max pose error {err_pos.max():.2e} m over {path_len[-1]:.1f} m, "
+        f"heading {err_th.max():.2e} rad"
+    )
     assert np.all(err_th <= th_res + 1e-7)
     assert np.all(err_pos <= 3 * m_per_count + th_res * path_len)
     assert np.all(np.abs(out[:, 2]) <= math.pi)
@@ -98,12 +117,14 @@ def test_velocity_is_the_window_mean(robot):
     tol = 1.4 * 2 * m_per_count / (window * dt) + 1e-4
     print(f"\nvelocity: max error {err.max():.2e} (tolerance {tol:.2e})")
     assert err.max() <= tol
-    assert np.abs(out[:, 5]).max() > 1.0           # it does turn
+    assert np.abs(out[:, 5]).max() > 1.0  # it does turn
 
 
 def test_standstill_after_wrap_moves_nothing(robot):
     rows = np.array([[65535, 0, 65534], [0, 65535, 65535], [0, 65535, 65535], [0, 65535, 65535]])
-    res = run_csv([tool("omnitrack-fw-odom"), "--bits", "16", "--x0", "1,2,3"], ["c1", "c2", "c3"], rows)
+    res = run_csv(
+        [tool("omnitrack-fw-odom"), "--bits", "16", "--x0", "1,2,3"], ["c1", "c2", "c3"], rows
+    )
     _, out = parse_csv(res.stdout)
     # The second row is one count forward on wheel 1 and back on wheel 2, one forward on 3.
     assert np.abs(out[1, :3] - [1, 2, 3]).max() > 1e-6

@@ -16,13 +16,13 @@ from omnitrack.hil import lcmtypes
 from omnitrack.hil.processes import free_udp_port, lcm_url, wait_listening
 
 FW = FW_BUILD / "posix" / "omnitrack-fw"
-REPLY_TIMEOUT_S = 10.0       # liveness only: a lost reply fails, a slow one does not
-RESEND_MS = 100              # the first messages may precede the firmware's multicast join
+REPLY_TIMEOUT_S = 10.0  # liveness only: a lost reply fails, a slow one does not
+RESEND_MS = 100  # the first messages may precede the firmware's multicast join
 
 
 @pytest.fixture(scope="module")
 def types():
-    return lcmtypes.load()     # the Python code lcm-gen wrote into build/ from hil/msg
+    return lcmtypes.load()  # the Python code lcm-gen wrote into build/ from hil/msg
 
 
 class Bench:
@@ -36,11 +36,15 @@ class Bench:
         self.prefix = f"FWTEST{self.port}_"
         self.lc = lcm.LCM(self.url)
         self.act, self.tel = {}, {}
-        self.pending = []        # configuration messages not yet known to have arrived
+        self.pending = []  # configuration messages not yet known to have arrived
         self.lc.subscribe(self.prefix + "ACTUATORS", self._on_act)
         self.lc.subscribe(self.prefix + "TELEMETRY", self._on_tel)
-        self.proc = subprocess.Popen([str(FW), "--lcm-url", self.url, "--prefix", self.prefix],
-                                     stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        self.proc = subprocess.Popen(
+            [str(FW), "--lcm-url", self.url, "--prefix", self.prefix],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         assert wait_listening(self.proc, self.port, 10.0), "firmware did not subscribe"
 
     def _on_act(self, ch, data):
@@ -51,7 +55,16 @@ class Bench:
         m = self.t.telemetry_t.decode(data)
         self.tel.setdefault(m.seq, []).append(m)
 
-    def run(self, trajectory=0, t0=150.0, start=0.0, robust=1, u_limit=1.0, x0=(0.0, 0.0, 0.0), scenario="t"):
+    def run(
+        self,
+        trajectory=0,
+        t0=150.0,
+        start=0.0,
+        robust=1,
+        u_limit=1.0,
+        x0=(0.0, 0.0, 0.0),
+        scenario="t",
+    ):
         m = self.t.run_control_t()
         m.command, m.scenario, m.robust, m.trajectory = 1, scenario, robust, trajectory
         m.t0, m.start_time, m.u_limit, m.x0, m.steps = t0, start, u_limit, list(x0), 1000
@@ -121,23 +134,27 @@ def settle(bench):
 
 
 def check_law(robot, k_h, tel, act, robust, u_limit):
-    u_ref, uh_ref = control.reference_u(robot, tel.x_est, tel.v_est, tel.x_d, tel.v_d, tel.a_d, robust, k_h=k_h)
+    u_ref, uh_ref = control.reference_u(
+        robot, tel.x_est, tel.v_est, tel.x_d, tel.v_d, tel.a_d, robust, k_h=k_h
+    )
     assert np.abs(np.array(tel.u) - u_ref).max() <= 5e-4
     assert np.abs(np.array(tel.u_h) - uh_ref).max() <= 5e-4
     duty = np.array(act.duty_q20) / 2**20
     np.testing.assert_array_equal(duty, np.array(tel.duty))
     np.testing.assert_allclose(duty, np.clip(tel.u, -u_limit, u_limit), atol=2**-20)
     period = robot.pwm_period_counts
-    np.testing.assert_array_equal(act.pwm_compare, np.minimum(period, np.round(np.abs(duty) * period)))
+    np.testing.assert_array_equal(
+        act.pwm_compare, np.minimum(period, np.round(np.abs(duty) * period))
+    )
     np.testing.assert_array_equal(act.direction, np.sign(duty))
 
 
 def test_rose_run_answers_every_sample_with_the_control_law(bench, robot, k_h):
-    x0 = (5.0, -1.0, 0.0)                      # erratum 9: the rose starts off the path
+    x0 = (5.0, -1.0, 0.0)  # erratum 9: the rose starts off the path
     bench.run(trajectory=0, t0=150.0, robust=1, x0=x0)
     settle(bench)
     rng = np.random.default_rng(1)
-    counts = np.array([2**31 - 300, -2**31 + 7, 12345], dtype=np.int64)
+    counts = np.array([2**31 - 300, -(2**31) + 7, 12345], dtype=np.int64)
     t_ms = 0
     for seq in range(300):
         act, tel = bench.step(seq, t_ms * 1000, counts)
@@ -147,13 +164,13 @@ def test_rose_run_answers_every_sample_with_the_control_law(bench, robot, k_h):
         np.testing.assert_allclose(tel.x_d, xd, atol=1e-5)
         np.testing.assert_allclose(tel.v_d, vd, atol=1e-5)
         np.testing.assert_allclose(tel.a_d, ad, atol=3e-5)
-        assert act.status & (1 << 15) == 0             # armed
+        assert act.status & (1 << 15) == 0  # armed
         if seq == 0:
             np.testing.assert_allclose(tel.x_est, x0, atol=1e-6)
         # Wheels turning, counters wrapping through the int32 limits.
         counts = ((counts + rng.integers(-40, 41, 3) + 2**31) % 2**32) - 2**31
         t_ms += 1
-    assert abs(np.array(bench.tel[299][0].x_est) - x0).max() > 1e-4   # the odometry moved
+    assert abs(np.array(bench.tel[299][0].x_est) - x0).max() > 1e-4  # the odometry moved
 
 
 def test_repeated_sample_gets_the_same_reply_and_repeated_run_is_ignored(bench):
@@ -161,15 +178,15 @@ def test_repeated_sample_gets_the_same_reply_and_repeated_run_is_ignored(bench):
     settle(bench)
     bench.step(0, 0, [0, 0, 0])
     a1, _ = bench.step(1, 1000, [50, -20, 10])
-    bench.run(trajectory=1, t0=150.0, x0=(3.0, -1.0, 0.0))   # the bench repeats RUN: no reset
+    bench.run(trajectory=1, t0=150.0, x0=(3.0, -1.0, 0.0))  # the bench repeats RUN: no reset
     settle(bench)
     a1b, _ = bench.step(1, 1000, [50, -20, 10])
-    assert bench.act[1][0][1] == bench.act[1][1][1]          # byte-identical
+    assert bench.act[1][0][1] == bench.act[1][1][1]  # byte-identical
     a2, t2 = bench.step(2, 2000, [100, -40, 20])
-    assert t2.status & (1 << 13) == 0                        # no sequence gap
-    _, t4 = bench.step(4, 4000, [200, -80, 40])              # seq 3 lost
+    assert t2.status & (1 << 13) == 0  # no sequence gap
+    _, t4 = bench.step(4, 4000, [200, -80, 40])  # seq 3 lost
     assert t4.status & (1 << 13)
-    assert t4.status & (1 << 15) == 0                        # reported, not disarmed
+    assert t4.status & (1 << 15) == 0  # reported, not disarmed
 
 
 def test_baseline_and_lifted_limit(bench, robot, k_h):
@@ -187,8 +204,10 @@ def test_baseline_and_lifted_limit(bench, robot, k_h):
 def test_uploaded_path(bench, robot, k_h):
     # One straight 2 s segment from (1, 2) to (3, 2) with heading 0 -> 1 rad, then a 1 s hold.
     q = 2**20
-    coeff = [[[1 * q, 2 * q, 0, 0, 0, 0], [2 * q, 0, 0, 0, 0, 0], [0, q, 0, 0, 0, 0]],
-             [[3 * q, 0, 0, 0, 0, 0], [2 * q, 0, 0, 0, 0, 0], [q, 0, 0, 0, 0, 0]]]
+    coeff = [
+        [[1 * q, 2 * q, 0, 0, 0, 0], [2 * q, 0, 0, 0, 0, 0], [0, q, 0, 0, 0, 0]],
+        [[3 * q, 0, 0, 0, 0, 0], [2 * q, 0, 0, 0, 0, 0], [q, 0, 0, 0, 0, 0]],
+    ]
     bench.path([2_000_000, 1_000_000], coeff)
     settle(bench)
     bench.run(trajectory=3, start=0.5, x0=(1.0, 2.0, 0.0))
@@ -206,7 +225,7 @@ def test_waypoints_without_a_path_are_refused(bench):
     bench.run(trajectory=3, x0=(0.0, 0.0, 0.0))
     settle(bench)
     act, tel = bench.step(0, 0, [0, 0, 0], armed=False)
-    assert act.status & (1 << 15)                  # disarmed
+    assert act.status & (1 << 15)  # disarmed
     assert list(act.duty_q20) == [0, 0, 0] and list(act.pwm_compare) == [0, 0, 0]
 
 
@@ -215,7 +234,7 @@ def test_path_after_its_run_takes_effect(bench):
     bench.run(trajectory=3, x0=(0.0, 0.0, 0.0))
     settle(bench)
     act, _ = bench.step(0, 0, [0, 0, 0], armed=False)
-    assert act.status & (1 << 15)                  # no path yet: disarmed
+    assert act.status & (1 << 15)  # no path yet: disarmed
     bench.path([1_000_000], [[[0, q, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0]]])
     settle(bench)
     act, tel = bench.step(1, 500_000, [0, 0, 0])

@@ -19,8 +19,21 @@ TOL_TH = 4e-8
 
 
 def sample(kind, t0, start, t_from, t_to, step, path=None):
-    cmd = [str(tool("omnitrack-fw-traj")), "--traj", kind, "--t0", str(float(t0)), "--start", str(float(start)),
-           "--from", str(float(t_from)), "--to", str(float(t_to)), "--step", str(float(step))]
+    cmd = [
+        str(tool("omnitrack-fw-traj")),
+        "--traj",
+        kind,
+        "--t0",
+        str(float(t0)),
+        "--start",
+        str(float(start)),
+        "--from",
+        str(float(t_from)),
+        "--to",
+        str(float(t_to)),
+        "--step",
+        str(float(step)),
+    ]
     if path is not None:
         cmd += ["--path", str(path)]
     res = subprocess.run(cmd, capture_output=True, text=True)
@@ -45,7 +58,7 @@ def symbolic(kind, t0):
         if kind == "rose":
             xs = 4 * sp.cos(s) ** 2 + 2 * sp.cos(s)
             ys = 4 * sp.cos(s) * sp.sin(s) + 2 * sp.sin(s)
-            ths = sp.atan2(sp.diff(ys, s), sp.diff(xs, s))   # theta_d = atan2(y'(sigma), x'(sigma))
+            ths = sp.atan2(sp.diff(ys, s), sp.diff(xs, s))  # theta_d = atan2(y'(sigma), x'(sigma))
         else:
             xs = 4 * sp.cos(s) ** 3
             ys = 4 * sp.sin(s) ** 3
@@ -77,8 +90,11 @@ def compare(data, ref, label, tol_th=TOL_TH, rel=0.0):
     err_th = np.abs(wrap(data[:, 3] - ref[:, 2])).max()
     err_vel = np.abs(data[:, 4:7] - ref[:, 3:6]) - rel * np.abs(ref[:, 3:6])
     err_acc = np.abs(data[:, 7:10] - ref[:, 6:9]) - rel * np.abs(ref[:, 6:9])
-    print(f"\n{label}: max error pos {err_pos:.2e} m, theta {err_th:.2e} rad, "
-          f"vel {err_vel.max():.2e}, acc {err_acc.max():.2e}" + (f" (beyond {rel:g} |ref|)" if rel else ""))
+    print(
+        f"\n{label}: max error pos {err_pos:.2e} m, theta {err_th:.2e} rad, "
+        f"vel {err_vel.max():.2e}, acc {err_acc.max():.2e}"
+        + (f" (beyond {rel:g} |ref|)" if rel else "")
+    )
     assert err_pos <= TOL_POS
     assert err_th <= tol_th
     assert err_vel.max() <= TOL_VEL
@@ -91,7 +107,7 @@ def test_sigma_paths_match_symbolic_derivatives(kind, t0, start):
     step = t0 / 20000
     data = sample(kind, t0, start, start, start + t0, step)
     tau = data[:, 0] - start
-    assert abs(tau[0]) < 1e-9 and abs(tau[-1] - t0) < 1e-6   # the whole path, both ends included
+    assert abs(tau[0]) < 1e-9 and abs(tau[-1] - t0) < 1e-6  # the whole path, both ends included
     ref = evaluate_symbolic(symbolic(kind, t0), tau, t0)
     compare(data, ref, f"{kind} t0={t0}")
     # The path really moves and turns: a constant output would not be a test.
@@ -112,10 +128,10 @@ def test_rests_outside_the_run(kind):
 
 
 def test_circle_matches_symbolic_derivatives():
-    t0 = 40.0                          # Eq. (31): 0.05 pi rad/s
+    t0 = 40.0  # Eq. (31): 0.05 pi rad/s
     tau = sp.symbols("tau", real=True)
     phase = 2 * sp.pi / t0 * tau - sp.pi / 2
-    exprs = [sp.cos(phase), sp.sin(phase) + 1, sp.Integer(0)]   # centre (0, 1): errata 11
+    exprs = [sp.cos(phase), sp.sin(phase) + 1, sp.Integer(0)]  # centre (0, 1): errata 11
     data = sample("circle", t0, 1.0, 1.0, 1.0 + 2.5 * t0, 0.005)
     tt = data[:, 0] - 1.0
     ref = np.zeros((len(tt), 9))
@@ -124,14 +140,16 @@ def test_circle_matches_symbolic_derivatives():
             f = sp.lambdify(tau, sp.diff(e, tau, order), "numpy")
             ref[:, 3 * order + i] = np.broadcast_to(f(tt), tt.shape)
     compare(data, ref, "circle")
-    np.testing.assert_allclose(data[0, 1:3], [0.0, 0.0], atol=TOL_POS)   # starts at the robot's start
+    np.testing.assert_allclose(
+        data[0, 1:3], [0.0, 0.0], atol=TOL_POS
+    )  # starts at the robot's start
 
 
 def test_waypoint_path_matches_polynomial_derivatives(tmp_path):
     rng = np.random.default_rng(5)
     durations = np.array([2.0, 0.75, 5.0, 1.25, 3.0])
     coeff = np.round(rng.uniform(-3, 3, (len(durations), 3, 6)) * 2**20) / 2**20
-    coeff[:, 2, 0] += 9.0                       # headings beyond pi exercise the wrap
+    coeff[:, 2, 0] += 9.0  # headings beyond pi exercise the wrap
     rows = [np.concatenate([[d], c.ravel()]) for d, c in zip(durations, coeff)]
     header = "duration_s," + ",".join(f"{a}{j}" for a in ("x", "y", "th") for j in range(6))
     seg_file = tmp_path / "segments.csv"

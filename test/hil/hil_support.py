@@ -49,5 +49,10 @@ def run_plant(*args, check=True):
 
 
 def hil_cli(*args, timeout=600):
-    return subprocess.run([sys.executable, "-m", "omnitrack", "hil", *map(str, args)],
-                          capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, "-m", "omnitrack", "hil", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=ROOT,
+    )

@@ -44,7 +44,15 @@ class Controller:
         msg = self.t.run_control_t.decode(data)
         if msg.command == 2:
             raise SystemExit(0)
-        key = (msg.scenario, msg.robust, msg.trajectory, msg.t0, msg.u_limit, tuple(msg.x0), msg.steps)
+        key = (
+            msg.scenario,
+            msg.robust,
+            msg.trajectory,
+            msg.t0,
+            msg.u_limit,
+            tuple(msg.x0),
+            msg.steps,
+        )
         if self.config == key:
             return
         self.config = key
@@ -57,9 +65,13 @@ class Controller:
 
     def on_path(self, channel, data):
         m = self.t.path_t.decode(data)
-        self.segments = [(m.duration_us[k] * 1e-6,
-                          np.array([m.x_q20[k], m.y_q20[k], m.th_q20[k]], dtype=float) / 2**20)
-                         for k in range(m.n_segments)]
+        self.segments = [
+            (
+                m.duration_us[k] * 1e-6,
+                np.array([m.x_q20[k], m.y_q20[k], m.th_q20[k]], dtype=float) / 2**20,
+            )
+            for k in range(m.n_segments)
+        ]
 
     def path_point(self, t):
         """X_d, Xdot_d, Xddot_d of the uploaded segments; at rest before and after them."""
@@ -91,9 +103,13 @@ class Controller:
         if self.counts is not None:
             delta = ((counts - self.counts + 2**31) % 2**32) - 2**31
             rim = delta * self.m_per_count / period
-            self.v = np.array([[math.cos(self.x[2]), -math.sin(self.x[2]), 0],
-                               [math.sin(self.x[2]), math.cos(self.x[2]), 0],
-                               [0, 0, 1]]) @ (self.split["KIN_INV"] @ rim)
+            self.v = np.array(
+                [
+                    [math.cos(self.x[2]), -math.sin(self.x[2]), 0],
+                    [math.sin(self.x[2]), math.cos(self.x[2]), 0],
+                    [0, 0, 1],
+                ]
+            ) @ (self.split["KIN_INV"] @ rim)
             self.x = self.x + self.v * period
         self.counts = counts
         t = msg.utime * 1e-6
@@ -108,8 +124,12 @@ class Controller:
         acc = ad + self.robot.kd * e_dot + self.robot.kp * e
         back = rz_inv(self.x[2])
         u_h = self.split["M1"] @ back @ (self.k_h @ chi) if self.robust else np.zeros(3)
-        u = (self.split["M1"] @ back @ acc + self.split["M2V"] @ back @ self.v
-             + self.split["M2W"] * self.v[2] ** 2 + u_h)
+        u = (
+            self.split["M1"] @ back @ acc
+            + self.split["M2V"] @ back @ self.v
+            + self.split["M2W"] * self.v[2] ** 2
+            + u_h
+        )
         duty = np.clip(u, -self.u_limit, self.u_limit)
         pwm = self.robot.pwm_period_counts
         act = self.t.actuators_t()
@@ -122,8 +142,10 @@ class Controller:
         tel.x_d, tel.v_d, tel.a_d = list(xd), list(vd), list(ad)
         tel.x_est, tel.v_est, tel.e = list(self.x), list(self.v), list(e)
         tel.u, tel.u_h, tel.duty = list(u), list(u_h), list(duty)
-        self.last_reply = [(self.prefix + "ACTUATORS", act.encode()),
-                           (self.prefix + "TELEMETRY", tel.encode())]
+        self.last_reply = [
+            (self.prefix + "ACTUATORS", act.encode()),
+            (self.prefix + "TELEMETRY", tel.encode()),
+        ]
         for ch, payload in self.last_reply:
             self.bus.publish(ch, payload)
 
@@ -137,8 +159,9 @@ def main():
     ap.add_argument("--skip-ahead", type=int)
     args = ap.parse_args()
     bus = lcm.LCM(args.lcm_url)
-    ctl = Controller(load_robot(args.robot), lcmtypes.load(), bus, args.prefix,
-                     args.drop_step, args.skip_ahead)
+    ctl = Controller(
+        load_robot(args.robot), lcmtypes.load(), bus, args.prefix, args.drop_step, args.skip_ahead
+    )
     bus.subscribe(args.prefix + "RUN", ctl.on_run)
     bus.subscribe(args.prefix + "SENSORS", ctl.on_sensors)
     bus.subscribe(args.prefix + "PATH", ctl.on_path)

@@ -17,9 +17,16 @@ SHORT_S = {"doorway": 62.0}
 
 def run(tmp_path, firmware, name, controller="robust", plant=None, duration=None, scenario=None):
     sc = scenario or load_scenario(SCENARIOS / f"{name}.toml")
-    req = bench.Request(scenario=sc, controller=controller, plant=plant or sc.default_plant,
-                        out_dir=tmp_path / f"{sc.name}-{controller}-{plant}", duration_s=duration,
-                        firmware=firmware, quiet=True, plot=False)
+    req = bench.Request(
+        scenario=sc,
+        controller=controller,
+        plant=plant or sc.default_plant,
+        out_dir=tmp_path / f"{sc.name}-{controller}-{plant}",
+        duration_s=duration,
+        firmware=firmware,
+        quiet=True,
+        plot=False,
+    )
     return bench.run(req), req.out_dir
 
 
@@ -98,8 +105,18 @@ def test_metrics_recomputed_from_the_log_agree(tmp_path, firmware):
 
 def test_realtime_mode_paces_steps_to_the_wall_clock(tmp_path, firmware):
     """With --realtime the plant never runs ahead of the wall clock."""
-    proc = hil_cli("run", SCENARIOS / "circle.toml", "--out", tmp_path, "--duration", "0.5",
-                   "--firmware", firmware, "--realtime", "--quiet")
+    proc = hil_cli(
+        "run",
+        SCENARIOS / "circle.toml",
+        "--out",
+        tmp_path,
+        "--duration",
+        "0.5",
+        "--firmware",
+        firmware,
+        "--realtime",
+        "--quiet",
+    )
     assert proc.returncode == 0, proc.stderr
     timing = json.loads((tmp_path / "timing.json").read_text())
     # Step k is sent no earlier than k periods after step 0 was answered.

@@ -35,18 +35,38 @@ def _one_error_line(stderr):
 
 def test_killing_the_firmware_mid_run_fails_with_a_readable_log(tmp_path, firmware):
     out = tmp_path / "run"
-    proc = subprocess.Popen([sys.executable, "-m", "omnitrack", "hil", "run",
-                             SCENARIOS / "rose-feasible.toml", "--out", out, "--duration", "120",
-                             "--firmware", firmware, "--quiet"],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "omnitrack",
+            "hil",
+            "run",
+            SCENARIOS / "rose-feasible.toml",
+            "--out",
+            out,
+            "--duration",
+            "120",
+            "--firmware",
+            firmware,
+            "--quiet",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         part = out / "run.lcmlog.part"
         deadline = time.monotonic() + 60
         while not (part.exists() and part.stat().st_size > 300_000):
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
             time.sleep(0.01)
-        fw = [pid for pid, argv in _children(proc.pid)
-              if "--prefix" in argv and not argv[0].endswith("omnitrack-plant")]
+        fw = [
+            pid
+            for pid, argv in _children(proc.pid)
+            if "--prefix" in argv and not argv[0].endswith("omnitrack-plant")
+        ]
         assert len(fw) == 1
         os.kill(fw[0], signal.SIGKILL)
         stdout, stderr = proc.communicate(timeout=60)
@@ -64,28 +84,58 @@ def test_killing_the_firmware_mid_run_fails_with_a_readable_log(tmp_path, firmwa
     assert 0 < m["steps"] < m["expected_steps"] and m["missing_steps"] > 0 and not m["ok"]
 
 
-@pytest.mark.parametrize("fault, cause", [
-    ("--drop-step 500", "lost the command of step 500: no actuators within"),
-    ("--skip-ahead 700", "out-of-order command: got seq 701 while waiting for 700"),
-])
+@pytest.mark.parametrize(
+    "fault, cause",
+    [
+        ("--drop-step 500", "lost the command of step 500: no actuators within"),
+        ("--skip-ahead 700", "out-of-order command: got seq 701 while waiting for 700"),
+    ],
+)
 def test_lost_and_out_of_order_commands_end_the_run(tmp_path, fault, cause):
     env = dict(os.environ, STANDIN_ARGS=fault)
-    proc = subprocess.run([sys.executable, "-m", "omnitrack", "hil", "run",
-                           SCENARIOS / "circle.toml", "--out", tmp_path, "--duration", "2",
-                           "--firmware", STANDIN, "--quiet", "--step-timeout", "0.5"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=120, env=env)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "omnitrack",
+            "hil",
+            "run",
+            SCENARIOS / "circle.toml",
+            "--out",
+            tmp_path,
+            "--duration",
+            "2",
+            "--firmware",
+            STANDIN,
+            "--quiet",
+            "--step-timeout",
+            "0.5",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     assert proc.returncode != 0
     assert cause in _one_error_line(proc.stderr)
     assert sum(1 for _ in lcm.EventLog(str(tmp_path / "run.lcmlog"), "r")) > 0
 
 
-@pytest.mark.parametrize("edit, args, cause", [
-    (None, ["--plant", "heavy"], "unknown plant 'heavy'"),
-    (("kind = \"rose\"", "kind = \"spiral\""), [], "path.kind: must be one of"),
-    (("u_limit = 1.0", "u_limit = -1.0"), [], "actuator.u_limit: must be > 0"),
-    (("[paper]", "[plants.extra]\nmass_g = 3\n[paper]"), [], "plants.extra.mass_g: unknown plant parameter"),
-    (("t0_s = 279.6", "t0_s = [1"), [], "not valid TOML"),
-])
+@pytest.mark.parametrize(
+    "edit, args, cause",
+    [
+        (None, ["--plant", "heavy"], "unknown plant 'heavy'"),
+        (('kind = "rose"', 'kind = "spiral"'), [], "path.kind: must be one of"),
+        (("u_limit = 1.0", "u_limit = -1.0"), [], "actuator.u_limit: must be > 0"),
+        (
+            ("[paper]", "[plants.extra]\nmass_g = 3\n[paper]"),
+            [],
+            "plants.extra.mass_g: unknown plant parameter",
+        ),
+        (("t0_s = 279.6", "t0_s = [1"), [], "not valid TOML"),
+    ],
+)
 def test_bad_scenarios_are_refused_in_one_line(tmp_path, edit, args, cause):
     text = (SCENARIOS / "rose-feasible.toml").read_text()
     if edit:
@@ -107,8 +157,14 @@ def test_missing_scenario_file(tmp_path):
 
 
 def test_missing_firmware_executable(tmp_path):
-    proc = hil_cli("run", SCENARIOS / "circle.toml", "--out", tmp_path / "out",
-                   "--firmware", tmp_path / "no-such-fw")
+    proc = hil_cli(
+        "run",
+        SCENARIOS / "circle.toml",
+        "--out",
+        tmp_path / "out",
+        "--firmware",
+        tmp_path / "no-such-fw",
+    )
     assert proc.returncode != 0
     assert "no firmware executable at" in _one_error_line(proc.stderr)
     assert not (tmp_path / "out").exists()
@@ -118,8 +174,9 @@ def test_a_firmware_that_dies_at_start_is_named(tmp_path):
     fw = tmp_path / "broken-fw"
     fw.write_text("#!/bin/sh\necho 'error: cannot open the bridges' >&2\nexit 3\n")
     fw.chmod(0o755)
-    proc = hil_cli("run", SCENARIOS / "circle.toml", "--out", tmp_path / "out", "--firmware", fw,
-                   "--quiet")
+    proc = hil_cli(
+        "run", SCENARIOS / "circle.toml", "--out", tmp_path / "out", "--firmware", fw, "--quiet"
+    )
     assert proc.returncode != 0
     line = _one_error_line(proc.stderr)
     assert "firmware exited with status 3" in line and "cannot open the bridges" in line
@@ -132,8 +189,17 @@ def test_a_disarmed_firmware_fails_the_run(tmp_path, firmware):
     assert "u_limit = 1.0" in text
     path = tmp_path / "bad-limit.toml"
     path.write_text(text.replace("u_limit = 1.0", "u_limit = 5000.0"))
-    proc = hil_cli("run", path, "--out", tmp_path / "out", "--duration", "0.5", "--firmware", firmware,
-                   "--quiet")
+    proc = hil_cli(
+        "run",
+        path,
+        "--out",
+        tmp_path / "out",
+        "--duration",
+        "0.5",
+        "--firmware",
+        firmware,
+        "--quiet",
+    )
     assert proc.returncode != 0
     assert "disarmed the bridges in 500 of 500 steps" in _one_error_line(proc.stderr)
     m = run_metrics.compute_metrics(tmp_path / "out" / "run.lcmlog")
@@ -143,8 +209,11 @@ def test_a_disarmed_firmware_fails_the_run(tmp_path, firmware):
 def test_a_path_beyond_the_actuators_is_reported_as_diverged(tmp_path, firmware):
     """The rose in 30 s at |u| <= 0.3: the robot falls metres behind X_d."""
     text = (SCENARIOS / "rose-paper.toml").read_text()
-    for old, new in [("t0_s = 150.0", "t0_s = 30.0"), ("duration_s = 150.0", "duration_s = 30.0"),
-                     ("u_limit = 100.0", "u_limit = 0.3")]:
+    for old, new in [
+        ("t0_s = 150.0", "t0_s = 30.0"),
+        ("duration_s = 150.0", "duration_s = 30.0"),
+        ("u_limit = 100.0", "u_limit = 0.3"),
+    ]:
         assert old in text
         text = text.replace(old, new)
     path = tmp_path / "too-fast.toml"

@@ -42,11 +42,28 @@ def run_lockstep(command, steps=300, extra=()):
     port = processes.free_udp_port()
     url, prefix = processes.lcm_url(port), f"PROTO{port}_"
     fw = FakeFirmware(url, prefix, command)
-    fw.bus.handle_timeout(0)   # opens the receive socket before the plant publishes
-    plant = subprocess.Popen([str(PLANT), "--lcm-url", url, "--prefix", prefix, "--progress-every", "0",
-                              "--set", f"steps={steps}", "--set", f"pwm_period_counts={PWM}",
-                              "--set", f"encoder_counts_per_rev={CPR}", *extra],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    fw.bus.handle_timeout(0)  # opens the receive socket before the plant publishes
+    plant = subprocess.Popen(
+        [
+            str(PLANT),
+            "--lcm-url",
+            url,
+            "--prefix",
+            prefix,
+            "--progress-every",
+            "0",
+            "--set",
+            f"steps={steps}",
+            "--set",
+            f"pwm_period_counts={PWM}",
+            "--set",
+            f"encoder_counts_per_rev={CPR}",
+            *extra,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         while plant.poll() is None:
             fw.bus.handle_timeout(50)
@@ -72,8 +89,9 @@ def test_bridges_apply_compare_over_period_within_the_supply():
 
 def test_lifted_limit_applies_the_duty_rounded_to_the_pwm_step():
     duty = [int(1.5 * 2**20) + 77, -int(3.2 * 2**20), int(250 * 2**20)]
-    fw, _ = run_lockstep(lambda k: (duty, [4096, 4096, 4096], [1, -1, 1]),
-                         extra=["--set", "u_limit=100"])
+    fw, _ = run_lockstep(
+        lambda k: (duty, [4096, 4096, 4096], [1, -1, 1]), extra=["--set", "u_limit=100"]
+    )
     expect = [12.0 * round(d / 2**20 * PWM) / PWM for d in duty[:2]] + [12.0 * 100]
     np.testing.assert_allclose(fw.states[5].voltage, expect, rtol=0, atol=1e-12)
 
@@ -90,8 +108,11 @@ def test_encoders_count_floor_of_the_wheel_angle_and_wrap_like_int32():
 
 
 def test_encoder_noise_has_the_set_deviation():
-    fw, _ = run_lockstep(lambda k: ([0] * 3, [0] * 3, [0] * 3), steps=2000,
-                         extra=["--set", "encoder_noise_counts=3.0", "--set", "seed=5"])
+    fw, _ = run_lockstep(
+        lambda k: ([0] * 3, [0] * 3, [0] * 3),
+        steps=2000,
+        extra=["--set", "encoder_noise_counts=3.0", "--set", "seed=5"],
+    )
     # At rest the angle stays 0: the readings are floor(noise).
     readings = np.array([s.encoder for s in fw.sensors.values()], dtype=float) + 0.5
     assert readings.std() == pytest.approx(3.0, rel=0.08)

@@ -21,7 +21,9 @@ def test_each_scenario_states_its_source_and_the_papers_numbers(path):
     assert sc.paper, "a [paper] table with the numbers to compare against"
 
 
-@pytest.mark.parametrize("name, start", [("rose-paper", (5.0, -1.0, 0.0)), ("astroid-paper", (3.0, -1.0, 0.0))])
+@pytest.mark.parametrize(
+    "name, start", [("rose-paper", (5.0, -1.0, 0.0)), ("astroid-paper", (3.0, -1.0, 0.0))]
+)
 def test_paper_scenarios_follow_erratum_9_and_lift_the_limit(name, start):
     sc = load_scenario(SCENARIOS / f"{name}.toml")
     assert sc.t0_s == sc.duration_s == 150.0
@@ -39,13 +41,19 @@ def test_feasible_scenarios_use_the_shortest_feasible_t0(name):
     assert sc.duration_s == sc.t0_s
     # Starts on the path.
     from omnitrack import paths
+
     x0 = paths.evaluate(sc.kind, np.array([0.0]), sc.t0_s)[0][0]
     np.testing.assert_allclose(sc.start_pose, x0, atol=1e-12)
 
 
 def test_circle_is_the_experiment():
     sc = load_scenario(SCENARIOS / "circle.toml")
-    assert (sc.kind, sc.duration_s, sc.start_pose, sc.u_limit) == ("circle", 60.0, (0.0, 0.0, 0.0), 1.0)
+    assert (sc.kind, sc.duration_s, sc.start_pose, sc.u_limit) == (
+        "circle",
+        60.0,
+        (0.0, 0.0, 0.0),
+        1.0,
+    )
 
 
 def test_doorway_crosses_the_frame_on_a_straight_line_within_the_supply():
@@ -60,8 +68,13 @@ def test_doorway_crosses_the_frame_on_a_straight_line_within_the_supply():
     lateral = -(x[:, 0] - cx) * math.sin(h) + (x[:, 1] - cy) * math.cos(h)
     inside = np.abs(along) <= sc.door.depth_m / 2
     assert inside.any() and np.abs(lateral[inside]).max() < 1e-12
-    loaded = sc.robot.replace(**{k: v for k, v in sc.plants["loaded"].items()
-                                 if k in ("load_mass_kg", "load_offset_m", "load_angle_rad")})
+    loaded = sc.robot.replace(
+        **{
+            k: v
+            for k, v in sc.plants["loaded"].items()
+            if k in ("load_mass_kg", "load_offset_m", "load_angle_rad")
+        }
+    )
     for robot in (sc.robot, loaded):
         assert np.abs(feasibility.feedforward(robot, x, v, a)).max() <= 0.8
     assert sc.plants["loaded"]["load_mass_kg"] == 10.0 and sc.plants["loaded"]["load_offset_m"] > 0

@@ -15,26 +15,64 @@ BAD_CASES = [
     ("missing-key", ("mass_kg = 40.0", "# no mass"), "robot.mass_kg", "missing key"),
     ("wrong-type", ("mass_kg = 40.0", 'mass_kg = "heavy"'), "robot.mass_kg", "must be a number"),
     ("zero-mass", ("mass_kg = 40.0", "mass_kg = 0.0"), "robot.mass_kg", "must be > 0"),
-    ("negative-inertia", ("inertia_kgm2 = 0.68", "inertia_kgm2 = -0.68"), "robot.inertia_kgm2", "> 0"),
-    ("zero-resistance", ("armature_resistance_ohm = 0.56", "armature_resistance_ohm = 0"),
-     "motor.armature_resistance_ohm", "> 0"),
-    ("negative-wheel-radius", ("wheel_radius_m = 0.017", "wheel_radius_m = -0.017"),
-     "motor.wheel_radius_m", "> 0"),
-    ("zero-supply", ("supply_voltage_v = 12.0", "supply_voltage_v = 0.0"), "motor.supply_voltage_v", "> 0"),
-    ("r-not-symmetric", ("r_weight = [1.24, 1.24, 0.84]",
-                         "r_weight = [[1.24, 0.5, 0], [0, 1.24, 0], [0, 0, 0.84]]"),
-     "controller.r_weight", "symmetric positive definite"),
-    ("r-not-definite", ("r_weight = [1.24, 1.24, 0.84]", "r_weight = [1.24, -1.24, 0.84]"),
-     "controller.r_weight", "symmetric positive definite"),
+    (
+        "negative-inertia",
+        ("inertia_kgm2 = 0.68", "inertia_kgm2 = -0.68"),
+        "robot.inertia_kgm2",
+        "> 0",
+    ),
+    (
+        "zero-resistance",
+        ("armature_resistance_ohm = 0.56", "armature_resistance_ohm = 0"),
+        "motor.armature_resistance_ohm",
+        "> 0",
+    ),
+    (
+        "negative-wheel-radius",
+        ("wheel_radius_m = 0.017", "wheel_radius_m = -0.017"),
+        "motor.wheel_radius_m",
+        "> 0",
+    ),
+    (
+        "zero-supply",
+        ("supply_voltage_v = 12.0", "supply_voltage_v = 0.0"),
+        "motor.supply_voltage_v",
+        "> 0",
+    ),
+    (
+        "r-not-symmetric",
+        (
+            "r_weight = [1.24, 1.24, 0.84]",
+            "r_weight = [[1.24, 0.5, 0], [0, 1.24, 0], [0, 0, 0.84]]",
+        ),
+        "controller.r_weight",
+        "symmetric positive definite",
+    ),
+    (
+        "r-not-definite",
+        ("r_weight = [1.24, 1.24, 0.84]", "r_weight = [1.24, -1.24, 0.84]"),
+        "controller.r_weight",
+        "symmetric positive definite",
+    ),
     ("q-minus-i", ("1.13, 1.13, 1.10]", "1.13, 1.13, 0.92]"), "controller.q_weight", "Q - I"),
     ("gamma-too-large", ("gamma = 1.0 ", "gamma = 1.3 "), "controller.gamma", "2 R^-1 - gamma^2 I"),
-    ("no-stabilising-solution", ("q_weight = [1.57, 1.57, 1.23, 1.13, 1.13, 1.10]",
-                                 "q_weight = [1e300, 1e300, 1e300, 1e300, 1e300, 1e300]"),
-     "controller", "no stabilising solution"),
+    (
+        "no-stabilising-solution",
+        (
+            "q_weight = [1.57, 1.57, 1.23, 1.13, 1.13, 1.10]",
+            "q_weight = [1e300, 1e300, 1e300, 1e300, 1e300, 1e300]",
+        ),
+        "controller",
+        "no stabilising solution",
+    ),
     ("constant-overflow", ("wheel_radius_m = 0.017", "wheel_radius_m = 1e-9"), "M2V", "overflows"),
     ("not-toml", ("[robot]", "[robot"), "", "not valid TOML"),
-    ("pwm-not-integer", ("pwm_period_counts = 4096", "pwm_period_counts = 4096.5"),
-     "hardware.pwm_period_counts", "positive integer"),
+    (
+        "pwm-not-integer",
+        ("pwm_period_counts = 4096", "pwm_period_counts = 4096.5"),
+        "hardware.pwm_period_counts",
+        "positive integer",
+    ),
 ]
 
 
@@ -45,8 +83,11 @@ def test_bad_input_exits_2_naming_the_key(case, tmp_path, paper_text, omnitrack_
     robot = tmp_path / "bad.toml"
     robot.write_text(paper_text.replace(old, new, 1))
     header, report = tmp_path / "out.h", tmp_path / "out.json"
-    proc = subprocess.run(omnitrack_cmd + ["gains", "build", str(robot), "-o", str(header),
-                                           "--report", str(report)], capture_output=True, text=True)
+    proc = subprocess.run(
+        omnitrack_cmd + ["gains", "build", str(robot), "-o", str(header), "--report", str(report)],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1, proc.stderr
@@ -56,8 +97,12 @@ def test_bad_input_exits_2_naming_the_key(case, tmp_path, paper_text, omnitrack_
 
 
 def test_missing_robot_file(tmp_path, omnitrack_cmd):
-    proc = subprocess.run(omnitrack_cmd + ["gains", "build", str(tmp_path / "none.toml"), "-o",
-                                           str(tmp_path / "x.h")], capture_output=True, text=True)
+    proc = subprocess.run(
+        omnitrack_cmd
+        + ["gains", "build", str(tmp_path / "none.toml"), "-o", str(tmp_path / "x.h")],
+        capture_output=True,
+        text=True,
+    )
     assert proc.returncode == 2 and "cannot read" in proc.stderr
     assert not (tmp_path / "x.h").exists()
 
@@ -74,7 +119,9 @@ def test_failed_build_keeps_existing_header(tmp_path, paper_text):
 
 def test_committed_header_regenerates_byte_for_byte(tmp_path):
     out = tmp_path / "paper_robot_gains.h"
-    assert main(["gains", "build", str(PAPER_ROBOT.relative_to(ROOT)), "-o", str(out), "--quiet"]) == 0
+    assert (
+        main(["gains", "build", str(PAPER_ROBOT.relative_to(ROOT)), "-o", str(out), "--quiet"]) == 0
+    )
     assert out.read_bytes() == PAPER_HEADER.read_bytes()
 
 
@@ -89,15 +136,30 @@ def test_build_is_deterministic(tmp_path):
 def test_check_accepts_match_and_rejects_edit(tmp_path, capsys):
     assert main(["gains", "check", str(PAPER_ROBOT.relative_to(ROOT)), str(PAPER_HEADER)]) == 0
     edited = tmp_path / "edited.h"
-    edited.write_text(PAPER_HEADER.read_text().replace("#define OT_KP_FRAC", "#define OT_KP_FRAC 1 //"))
+    edited.write_text(
+        PAPER_HEADER.read_text().replace("#define OT_KP_FRAC", "#define OT_KP_FRAC 1 //")
+    )
     assert main(["gains", "check", str(PAPER_ROBOT), str(edited)]) == 1
     assert "does not match" in capsys.readouterr().err
 
 
 def test_report_holds_design(tmp_path):
     report = tmp_path / "r.json"
-    assert main(["gains", "build", str(PAPER_ROBOT), "-o", str(tmp_path / "h.h"),
-                 "--report", str(report), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "gains",
+                "build",
+                str(PAPER_ROBOT),
+                "-o",
+                str(tmp_path / "h.h"),
+                "--report",
+                str(report),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     data = json.loads(report.read_text())
     P, K_H = np.array(data["P"]), np.array(data["K_H"])
     assert P.shape == (6, 6) and K_H.shape == (3, 6)
@@ -109,12 +171,13 @@ def test_report_holds_design(tmp_path):
         assert c["max_abs_error"] <= 2.0 ** -(c["frac_bits"] + 1) * (1 + 1e-9)
     assert data["m1_split_worst_error"] < 1e-8
     feas = data["feasibility"]
-    assert feas["peak_abs_u"]["rose_t0_150s"] > 1.0       # NOTES.md: the paper's paths exceed 12 V
+    assert feas["peak_abs_u"]["rose_t0_150s"] > 1.0  # NOTES.md: the paper's paths exceed 12 V
     assert feas["peak_abs_u"]["astroid_t0_150s"] > 1.0
 
 
 def test_format_choice_is_the_largest_that_fits():
     from omnitrack.fixedpoint import FRAC_MAX, choose_frac
+
     for peak in (1e-311, 3.7e-9, 2.0**-20, 0.4857, 0.75, 1.0, 4.11, 2.0**23, 9.2e7, 1e300):
         f = choose_frac(peak)
         assert f == FRAC_MAX or peak * 2.0 ** (f + 1) > 2.0**30
@@ -123,6 +186,9 @@ def test_format_choice_is_the_largest_that_fits():
 
 def test_gamma_defaults_to_one(tmp_path, paper_text):
     from omnitrack.robot import load_robot
+
     robot = tmp_path / "no_gamma.toml"
-    robot.write_text("\n".join(ln for ln in paper_text.splitlines() if not ln.startswith("gamma =")))
+    robot.write_text(
+        "\n".join(ln for ln in paper_text.splitlines() if not ln.startswith("gamma ="))
+    )
     assert load_robot(robot).gamma == 1.0

@@ -46,30 +46,77 @@ pwm_period_counts = 4096
 encoder_counts_per_rev = {cpr}
 """
 
-params = st.fixed_dictionaries({
-    "mass": positive(0.5, 500), "inertia": positive(0.01, 50), "l": positive(0.05, 2),
-    "load": positive(0, 100), "r0": positive(0, 0.5), "alpha": positive(-3.2, 3.2),
-    "ra": positive(0.05, 10), "ke": positive(0.001, 1), "kt": positive(0.001, 1), "n": positive(1, 100),
-    "fv": positive(0, 1), "vs": positive(3, 60), "r": positive(0.005, 0.3),
-    "kp": positive(0.1, 50), "kpt": positive(0.1, 50), "kd": positive(0.1, 50), "kdt": positive(0.1, 50),
-    "rx": positive(0.05, 10), "rt": positive(0.05, 10),
-    "q1": positive(0.5, 100), "q2": positive(0.5, 100), "q3": positive(0.5, 100), "q4": positive(0.5, 100),
-    "gamma": positive(0.01, 5), "cpr": st.integers(16, 1 << 20),
-})
+params = st.fixed_dictionaries(
+    {
+        "mass": positive(0.5, 500),
+        "inertia": positive(0.01, 50),
+        "l": positive(0.05, 2),
+        "load": positive(0, 100),
+        "r0": positive(0, 0.5),
+        "alpha": positive(-3.2, 3.2),
+        "ra": positive(0.05, 10),
+        "ke": positive(0.001, 1),
+        "kt": positive(0.001, 1),
+        "n": positive(1, 100),
+        "fv": positive(0, 1),
+        "vs": positive(3, 60),
+        "r": positive(0.005, 0.3),
+        "kp": positive(0.1, 50),
+        "kpt": positive(0.1, 50),
+        "kd": positive(0.1, 50),
+        "kdt": positive(0.1, 50),
+        "rx": positive(0.05, 10),
+        "rt": positive(0.05, 10),
+        "q1": positive(0.5, 100),
+        "q2": positive(0.5, 100),
+        "q3": positive(0.5, 100),
+        "q4": positive(0.5, 100),
+        "gamma": positive(0.01, 5),
+        "cpr": st.integers(16, 1 << 20),
+    }
+)
 
 
-PAPER_LIKE = {"mass": 40.0, "inertia": 0.68, "l": 0.423, "load": 6.0, "r0": 0.2, "alpha": 1.5708,
-              "ra": 0.56, "ke": 0.021, "kt": 0.028, "n": 1.0, "fv": 0.054, "vs": 12.0, "r": 0.017,
-              "kp": 1.3066, "kpt": 4.11, "kd": 1.64, "kdt": 2.11, "rx": 1.24, "rt": 0.84,
-              "q1": 1.57, "q2": 1.23, "q3": 1.13, "q4": 1.1, "gamma": 1.0, "cpr": 8192}
+PAPER_LIKE = {
+    "mass": 40.0,
+    "inertia": 0.68,
+    "l": 0.423,
+    "load": 6.0,
+    "r0": 0.2,
+    "alpha": 1.5708,
+    "ra": 0.56,
+    "ke": 0.021,
+    "kt": 0.028,
+    "n": 1.0,
+    "fv": 0.054,
+    "vs": 12.0,
+    "r": 0.017,
+    "kp": 1.3066,
+    "kpt": 4.11,
+    "kd": 1.64,
+    "kdt": 2.11,
+    "rx": 1.24,
+    "rt": 0.84,
+    "q1": 1.57,
+    "q2": 1.23,
+    "q3": 1.13,
+    "q4": 1.1,
+    "gamma": 1.0,
+    "cpr": 8192,
+}
 
 
 # derandomize: CI explores the same examples every run; new seeds are explored by changing it.
-@settings(max_examples=60, deadline=None, derandomize=True, database=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@settings(
+    max_examples=60,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture],
+)
 @given(p=params)
 @example(p=PAPER_LIKE)
-@example(p={**PAPER_LIKE, "r0": 2.2e-311})     # a subnormal offset once overflowed the format choice
+@example(p={**PAPER_LIKE, "r0": 2.2e-311})  # a subnormal offset once overflowed the format choice
 def test_verified_header_or_clear_refusal(p, tmp_path, capsys):
     robot_file = tmp_path / "random_robot.toml"
     robot_file.write_text(ROBOT_TEMPLATE.format(**{k: repr(v) for k, v in p.items()}))

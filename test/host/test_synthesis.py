@@ -54,8 +54,12 @@ def test_riccati_equation_23_holds_as_printed(paper):
 def test_every_check_holds_for_paper_robot(paper):
     robot, design = paper
     assert [c.name for c in design.checks] == [
-        "P = P^T > 0", "relative residual of Eq. (23) <= 1e-9", "Q - I > 0 (Eq. 24)",
-        "2 R^-1 - gamma^2 I > 0", "A - B1 R^-1 B1^T P is Hurwitz"]
+        "P = P^T > 0",
+        "relative residual of Eq. (23) <= 1e-9",
+        "Q - I > 0 (Eq. 24)",
+        "2 R^-1 - gamma^2 I > 0",
+        "A - B1 R^-1 B1^T P is Hurwitz",
+    ]
     assert all(c.passed for c in design.checks)
     P = design.P
     assert np.array_equal(P, P.T) or np.abs(P - P.T).max() < 1e-14
@@ -70,8 +74,9 @@ def test_gain_and_closed_loop_follow_from_p(paper):
     assert np.linalg.eigvals(A).real.max() < 0
     np.testing.assert_allclose(design.K_H, -np.linalg.inv(robot.R) @ B1.T @ design.P)
     a_cl = A + B1 @ design.K_H
-    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(a_cl)),
-                               np.sort_complex(design.closed_loop_eigenvalues))
+    np.testing.assert_allclose(
+        np.sort_complex(np.linalg.eigvals(a_cl)), np.sort_complex(design.closed_loop_eigenvalues)
+    )
     assert design.closed_loop_eigenvalues.real.max() < 0
     # the compensator must make the loop faster than the bare feedback of Eq. (14)
     assert design.closed_loop_eigenvalues.real.max() < np.linalg.eigvals(A).real.max()

@@ -12,8 +12,12 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def omnitrack(*args):
-    return subprocess.run([sys.executable, "-m", "omnitrack", *map(str, args)], capture_output=True,
-                          text=True, cwd=ROOT)
+    return subprocess.run(
+        [sys.executable, "-m", "omnitrack", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
 
 
 def write_log(path, steps=1000, skip=(), reorder=(), unknown=False):

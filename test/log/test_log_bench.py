@@ -18,8 +18,20 @@ def bench_runs(tmp_path_factory):
     runs = {}
     for controller in ("robust", "nonrobust"):
         out = tmp_path_factory.mktemp(controller)
-        proc = omnitrack("hil", "run", SCENARIO, "--controller", controller, "--plant", "changed",
-                         "--duration", "4", "--out", out, "--quiet")
+        proc = omnitrack(
+            "hil",
+            "run",
+            SCENARIO,
+            "--controller",
+            controller,
+            "--plant",
+            "changed",
+            "--duration",
+            "4",
+            "--out",
+            out,
+            "--quiet",
+        )
         assert proc.returncode == 0, proc.stderr
         runs[controller] = out
     return runs
@@ -38,7 +50,9 @@ def test_metrics_agree_with_metrics_json(bench_runs):
             if isinstance(value, (int, float)) and not isinstance(value, bool):
                 assert math.isclose(got[key], value, rel_tol=0, abs_tol=1e-9), key
             elif isinstance(value, list):
-                assert all(math.isclose(a, b, rel_tol=0, abs_tol=1e-9) for a, b in zip(got[key], value)), key
+                assert all(
+                    math.isclose(a, b, rel_tol=0, abs_tol=1e-9) for a, b in zip(got[key], value)
+                ), key
             else:
                 assert got[key] == value, key
 
@@ -48,15 +62,23 @@ def test_csv_export_round_trips_bench_telemetry(bench_runs, tmp_path):
     proc = omnitrack("log", "export", log, "-o", tmp_path)
     assert proc.returncode == 0, proc.stderr
     t = lcmtypes.load()
-    tel_channel = next(e.channel for e in lcm.EventLog(str(log), "r") if e.channel.endswith("TELEMETRY"))
-    msgs = [t.telemetry_t.decode(e.data) for e in lcm.EventLog(str(log), "r") if e.channel == tel_channel]
+    tel_channel = next(
+        e.channel for e in lcm.EventLog(str(log), "r") if e.channel.endswith("TELEMETRY")
+    )
+    msgs = [
+        t.telemetry_t.decode(e.data)
+        for e in lcm.EventLog(str(log), "r")
+        if e.channel == tel_channel
+    ]
     with open(tmp_path / f"{tel_channel}.csv") as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == len(msgs) == 4000
     for row, msg in zip(rows, msgs):
         assert int(row["seq"]) == msg.seq and float(row["time_s"]) == msg.utime / 1e6
         for field in ("x_d", "x_est", "e", "u", "u_h", "duty"):
-            assert [float(row[f"{field}_{i}"]) for i in range(3)] == list(getattr(msg, field)), field
+            assert [float(row[f"{field}_{i}"]) for i in range(3)] == list(getattr(msg, field)), (
+                field
+            )
 
 
 def test_compare_prints_side_by_side_and_overlays(bench_runs, tmp_path):
@@ -83,8 +105,12 @@ def test_metrics_of_a_truncated_bench_log(bench_runs, tmp_path):
     cut.write_bytes(data[: len(data) // 2 + 11])
     proc = omnitrack("log", "metrics", "--json", cut)
     assert proc.returncode == 3
-    assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("warning: ") and "at byte" in proc.stderr
+    assert (
+        proc.stderr.count("\n") == 1
+        and proc.stderr.startswith("warning: ")
+        and "at byte" in proc.stderr
+    )
     got = json.loads(proc.stdout)
-    assert 1500 < got["steps"] < 2500      # about half of the 4000 steps were read
+    assert 1500 < got["steps"] < 2500  # about half of the 4000 steps were read
     full = json.loads((bench_runs["robust"] / "metrics.json").read_text())
-    assert got["max_abs_error"] == full["max_abs_error"]   # the largest error is at the start
+    assert got["max_abs_error"] == full["max_abs_error"]  # the largest error is at the start

@@ -27,7 +27,7 @@ def test_info_counts_gaps_and_reordering(tmp_path):
     assert set(by) == {"R_SENSORS", "R_TELEMETRY", "R_PLANT"}
     for c in by.values():
         assert c["count"] == 396
-        assert c["missing_seq"] == 4 + 1        # 100-102, 250, and 300 arrives after 301
+        assert c["missing_seq"] == 4 + 1  # 100-102, 250, and 300 arrives after 301
         assert [tuple(g) for g in c["gaps"][:2]] == [(99, 103), (249, 251)]
         assert c["out_of_order"] == 1
         assert math.isclose(c["rate_hz"], 395 / 0.399, rel_tol=1e-9)
@@ -76,12 +76,20 @@ def test_plot_is_png_of_expected_size(synthetic_log, tmp_path):
 def test_plotted_data_equals_log(synthetic_log):
     data, _ = series.collect(synthetic_log, t0=0.2, t1=0.7)
     fig = plot.tracking_figure(data, "t")
-    tel = [m for m in decoded(synthetic_log, "R_TELEMETRY", "telemetry_t") if 0.2 <= m.utime / 1e6 <= 0.7]
-    pl = [m for m in decoded(synthetic_log, "R_PLANT", "plant_state_t") if 0.2 <= m.utime / 1e6 <= 0.7]
+    tel = [
+        m
+        for m in decoded(synthetic_log, "R_TELEMETRY", "telemetry_t")
+        if 0.2 <= m.utime / 1e6 <= 0.7
+    ]
+    pl = [
+        m for m in decoded(synthetic_log, "R_PLANT", "plant_state_t") if 0.2 <= m.utime / 1e6 <= 0.7
+    ]
     lines = {ln.get_label(): ln.get_xydata() for ax in fig.axes for ln in ax.lines}
     np.testing.assert_array_equal(lines["desired (R_TELEMETRY)"], [m.x_d[:2] for m in tel])
     np.testing.assert_array_equal(lines["actual (R_PLANT)"], [m.x[:2] for m in pl])
-    np.testing.assert_array_equal(lines["e_y (R_TELEMETRY)"], [(m.utime / 1e6, m.e[1]) for m in tel])
+    np.testing.assert_array_equal(
+        lines["e_y (R_TELEMETRY)"], [(m.utime / 1e6, m.e[1]) for m in tel]
+    )
     np.testing.assert_array_equal(lines["u2 (R_TELEMETRY)"], [(m.utime / 1e6, m.u[1]) for m in tel])
 
 

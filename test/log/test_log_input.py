@@ -59,10 +59,11 @@ def test_truncated_log_reports_what_it_read(tmp_path):
     offset = int(warning[0].split("at byte ")[1].split()[0])
     assert 0 < offset < len(data) * 2 // 3 + 17
     import json
+
     info = json.loads(proc.stdout)
     assert info["truncated_at"] == offset
     counts = {c["channel"]: c["count"] for c in info["channels"]}
-    assert 190 <= counts["R_TELEMETRY"] <= 210    # two thirds of 300 steps were read
+    assert 190 <= counts["R_TELEMETRY"] <= 210  # two thirds of 300 steps were read
     for cmd in (["export", "-o", str(tmp_path / "exp")], ["plot", "-o", str(tmp_path / "p.png")]):
         proc = omnitrack("log", cmd[0], cut, *cmd[1:])
         assert proc.returncode == 3 and f"at byte {offset}" in proc.stderr
@@ -78,8 +79,13 @@ def test_unknown_type_listed_in_info_and_skipped_in_export(tmp_path):
     assert proc.returncode == 0
     assert "R_MYSTERY has an unknown type; skipped" in proc.stderr
     assert sorted(p.name for p in (tmp_path / "exp").iterdir()) == [
-        "R_PLANT.csv", "R_SENSORS.csv", "R_TELEMETRY.csv"]
+        "R_PLANT.csv",
+        "R_SENSORS.csv",
+        "R_TELEMETRY.csv",
+    ]
 
 
 def test_bad_plot_extension(synthetic_log, tmp_path):
-    _one_line_error(omnitrack("log", "plot", synthetic_log, "-o", tmp_path / "p.jpg"), ".png or .svg")
+    _one_line_error(
+        omnitrack("log", "plot", synthetic_log, "-o", tmp_path / "p.jpg"), ".png or .svg"
+    )

@@ -18,15 +18,27 @@ LCM_LOGGER = Path(lcm.LCM_BIN_DIR).resolve() / "lcm-logger"
 def test_info_on_lcm_logger_log_lists_the_bench_channels(tmp_path):
     port = processes.free_udp_port()
     ours = tmp_path / "lcm-logger.lcmlog"
-    logger = subprocess.Popen([str(LCM_LOGGER), "-q", "-f", f"--lcm-url={processes.lcm_url(port)}",
-                               str(ours)])
+    logger = subprocess.Popen(
+        [str(LCM_LOGGER), "-q", "-f", f"--lcm-url={processes.lcm_url(port)}", str(ours)]
+    )
     try:
         assert processes.wait_listening(logger, port, 10.0), "lcm-logger did not subscribe"
         # --realtime paces the run to the wall clock, so a second subscriber keeps up
-        proc = omnitrack("hil", "run", ROOT / "hil" / "scenarios" / "circle.toml", "--duration", "1.5",
-                         "--realtime", "--lcm-port", port, "--out", tmp_path / "run", "--quiet")
+        proc = omnitrack(
+            "hil",
+            "run",
+            ROOT / "hil" / "scenarios" / "circle.toml",
+            "--duration",
+            "1.5",
+            "--realtime",
+            "--lcm-port",
+            port,
+            "--out",
+            tmp_path / "run",
+            "--quiet",
+        )
         assert proc.returncode == 0, proc.stderr
-        time.sleep(0.5)   # the last messages and the logger's flush interval
+        time.sleep(0.5)  # the last messages and the logger's flush interval
     finally:
         logger.send_signal(signal.SIGINT)
         logger.wait(timeout=10)
@@ -54,6 +66,15 @@ def test_info_on_lcm_logger_log_lists_the_bench_channels(tmp_path):
             b = bench[channel]
             assert b["missing_seq"] == 0
             outside = (c["first_seq"] - b["first_seq"]) + (b["last_seq"] - c["last_seq"])
-            assert c["count"] - c["duplicates"] + c["missing_seq"] + outside == b["count"] - b["duplicates"]
-    assert {c["type"] for c in bench.values()} >= {"sensors_t", "actuators_t", "telemetry_t",
-                                                    "plant_state_t", "run_control_t", "bench_info_t"}
+            assert (
+                c["count"] - c["duplicates"] + c["missing_seq"] + outside
+                == b["count"] - b["duplicates"]
+            )
+    assert {c["type"] for c in bench.values()} >= {
+        "sensors_t",
+        "actuators_t",
+        "telemetry_t",
+        "plant_state_t",
+        "run_control_t",
+        "bench_info_t",
+    }

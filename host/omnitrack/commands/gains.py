@@ -12,7 +12,9 @@ from omnitrack.util_io import atomic_outputs
 
 
 def add_parser(subparsers):
-    parser = subparsers.add_parser("gains", help="compute the controller gains and emit the C header")
+    parser = subparsers.add_parser(
+        "gains", help="compute the controller gains and emit the C header"
+    )
     sub = parser.add_subparsers(dest="gains_command", required=True)
     build = sub.add_parser("build", help="solve Eq. (23), verify, quantise and write the header")
     build.add_argument("robot", help="robot description file (TOML)")
@@ -53,10 +55,15 @@ def run_check(args):
     if actual == expected:
         print(f"{args.header}: matches {args.robot}")
         return 0
-    first = next(i for i, (a, b) in enumerate(zip(actual.splitlines() + [""], expected.splitlines() + [""]))
-                 if a != b)
-    print(f"{args.header}: does not match {args.robot} (first difference at line {first + 1})",
-          file=sys.stderr)
+    first = next(
+        i
+        for i, (a, b) in enumerate(zip(actual.splitlines() + [""], expected.splitlines() + [""]))
+        if a != b
+    )
+    print(
+        f"{args.header}: does not match {args.robot} (first difference at line {first + 1})",
+        file=sys.stderr,
+    )
     return 1
 
 
@@ -76,18 +83,28 @@ def print_summary(gs, out):
     eig = sorted(d.closed_loop_eigenvalues, key=lambda z: (z.real, z.imag))
     w("\nclosed-loop poles of A - B1 R^-1 B1^T P:\n")
     w("    " + ", ".join(f"{z.real:.4f}{z.imag:+.4f}j" for z in eig) + "\n")
-    w(f"\nM~1(theta): exact split M~1(0) Rz(-theta); worst error over theta after quantisation "
-      f"{gs.m1_split_error:.3e}\n")
+    w(
+        f"\nM~1(theta): exact split M~1(0) Rz(-theta); worst error over theta after quantisation "
+        f"{gs.m1_split_error:.3e}\n"
+    )
     w("\nquantisation:\n")
-    w(f"    {'constant':<18} {'format':<8} {'max |value|':>12} {'max |error|':>12} {'headroom':>9}\n")
+    w(
+        f"    {'constant':<18} {'format':<8} {'max |value|':>12} {'max |error|':>12} {'headroom':>9}\n"
+    )
     for c in gs.constants:
         head = "-" if not np.isfinite(c.headroom_bits) else f"{c.headroom_bits:.2f} b"
-        w(f"    {c.name:<18} {c.format:<8} {np.abs(c.value).max():12.6g} "
-          f"{np.abs(c.error).max():12.3e} {head:>9}\n")
+        w(
+            f"    {c.name:<18} {c.format:<8} {np.abs(c.value).max():12.6g} "
+            f"{np.abs(c.error).max():12.3e} {head:>9}\n"
+        )
     f = gs.feasibility
     w("\nfeasibility: peak |u| of the nominal feedforward (|u| <= 1 is the 12 V supply)\n")
     w(f"    rose, t0 = 150 s      {f['peak_abs_u']['rose_t0_150s']:.3f}\n")
     w(f"    astroid, t0 = 150 s   {f['peak_abs_u']['astroid_t0_150s']:.3f}\n")
     w(f"    circle, Eq. (31)      {f['peak_abs_u']['circle_eq31']:.3f}\n")
-    t0 = {k: "none below 1e6 s" if v is None else f"{v:.1f} s" for k, v in f["shortest_t0_s"].items()}
-    w(f"    shortest t0 for |u| <= {f['u_max_feasible']}: rose {t0['rose']}, astroid {t0['astroid']}\n")
+    t0 = {
+        k: "none below 1e6 s" if v is None else f"{v:.1f} s" for k, v in f["shortest_t0_s"].items()
+    }
+    w(
+        f"    shortest t0 for |u| <= {f['u_max_feasible']}: rose {t0['rose']}, astroid {t0['astroid']}\n"
+    )

@@ -14,7 +14,9 @@ TRUNCATED_STATUS = 3
 
 
 def add_parser(subparsers):
-    parser = subparsers.add_parser("log", help="inspect LCM logs recorded by the bench or lcm-logger")
+    parser = subparsers.add_parser(
+        "log", help="inspect LCM logs recorded by the bench or lcm-logger"
+    )
     sub = parser.add_subparsers(dest="log_command", required=True)
 
     p = sub.add_parser("info", help="channels, types, counts, rates, duration, sequence gaps")
@@ -30,7 +32,9 @@ def add_parser(subparsers):
     p = sub.add_parser("plot", help="path, errors and u against time")
     p.add_argument("log")
     p.add_argument("-o", "--output", required=True, help="FILE.png or FILE.svg")
-    p.add_argument("--channels", help="comma-separated channels to show (default: all telemetry and plant)")
+    p.add_argument(
+        "--channels", help="comma-separated channels to show (default: all telemetry and plant)"
+    )
     p.add_argument("--t0", type=float, help="start time, s")
     p.add_argument("--t1", type=float, help="end time, s")
     p.set_defaults(func=run_plot)
@@ -66,6 +70,7 @@ def _progress():
 
 def run_info(args):
     from omnitrack.logs import info
+
     channels, events = info.log_info(args.log, progress=_progress())
     result = info.as_dict(channels, events)
     print(json.dumps(result, indent=1) if args.json else info.format_text(result))
@@ -74,6 +79,7 @@ def run_info(args):
 
 def _metrics(path):
     from omnitrack.metrics import compute_metrics
+
     logs = []
     result = compute_metrics(path, progress=_progress(), on_log=logs.append)
     return result, logs[0].events
@@ -104,12 +110,15 @@ def _channels(arg):
 
 def run_plot(args):
     from omnitrack.logs import plot, series
+
     plot.check_output(args.output)
     data, events = series.collect(args.log, _channels(args.channels), args.t0, args.t1, _progress())
     if args.channels:
         missing = _channels(args.channels) - set(data)
         if missing:
-            raise UserError(f"{args.log}: no telemetry or plant channel named {', '.join(sorted(missing))}")
+            raise UserError(
+                f"{args.log}: no telemetry or plant channel named {', '.join(sorted(missing))}"
+            )
     fig = plot.tracking_figure(data, os.path.basename(args.log))
     plot.save(fig, args.output)
     print(f"wrote {args.output}")
@@ -118,15 +127,24 @@ def run_plot(args):
 
 def run_export(args):
     from omnitrack.logs import export
-    tables, events = export.export(args.log, args.format, args.output, _progress(),
-                                   warn=lambda m: print(m, file=sys.stderr))
+
+    tables, events = export.export(
+        args.log, args.format, args.output, _progress(), warn=lambda m: print(m, file=sys.stderr)
+    )
     for channel, (path, rows) in tables.items():
         print(f"{channel}: {rows} rows -> {path}")
     return _finish([events])
 
 
-COMPARE_KEYS = ("mean_abs_error", "max_abs_error", "energy_uRu", "energy_electrical_J",
-                "saturated_fraction", "peak_abs_u", "steps")
+COMPARE_KEYS = (
+    "mean_abs_error",
+    "max_abs_error",
+    "energy_uRu",
+    "energy_electrical_J",
+    "saturated_fraction",
+    "peak_abs_u",
+    "steps",
+)
 
 
 def _default_labels(paths):
@@ -134,11 +152,15 @@ def _default_labels(paths):
     names = [os.path.basename(p) for p in paths]
     if len(set(names)) == len(names):
         return names
-    return [os.path.join(os.path.basename(os.path.dirname(os.path.abspath(p))), n) for p, n in zip(paths, names)]
+    return [
+        os.path.join(os.path.basename(os.path.dirname(os.path.abspath(p))), n)
+        for p, n in zip(paths, names)
+    ]
 
 
 def run_compare(args):
     from omnitrack.logs import plot, series
+
     labels = args.labels.split(",") if args.labels else _default_labels(args.logs)
     if len(labels) != len(args.logs):
         raise UserError(f"--labels has {len(labels)} labels for {len(args.logs)} logs")

@@ -42,7 +42,7 @@ class Request:
     timeout_s: float | None = None
     step_timeout_s: float = 5.0
     plot: bool = True
-    lcm_port: int | None = None     # None: a free port of its own
+    lcm_port: int | None = None  # None: a free port of its own
 
 
 class RunFailed(UserError):
@@ -68,8 +68,11 @@ def _bench_info(types, req: Request, steps: int):
     if sc.door is not None:
         m.has_door = 1
         m.door_centre = list(sc.door.centre)
-        m.door_heading, m.door_depth_m, m.door_width_m = (sc.door.heading_rad, sc.door.depth_m,
-                                                          sc.door.width_m)
+        m.door_heading, m.door_depth_m, m.door_width_m = (
+            sc.door.heading_rad,
+            sc.door.depth_m,
+            sc.door.width_m,
+        )
     return m
 
 
@@ -89,17 +92,20 @@ def _run_control(types, req: Request, steps: int, command: int):
 
 
 Q20 = 1 << 20
-PATH_MAX_SEGMENTS = 32          # OT_PATH_MAX_SEGMENTS
-PATH_MIN_DURATION_US = 50000    # OT_PATH_MIN_DURATION_US
+PATH_MAX_SEGMENTS = 32  # OT_PATH_MAX_SEGMENTS
+PATH_MIN_DURATION_US = 50000  # OT_PATH_MIN_DURATION_US
 
 
 def _path_message(types, sc: Scenario):
     """path_t of the scenario's waypoints, in the firmware's Q11.20 (hil/msg/path_t.lcm)."""
     from omnitrack.hil import waypoints
+
     segments = waypoints.build(sc.waypoints).segments
     if len(segments) > PATH_MAX_SEGMENTS:
-        raise UserError(f"{sc.path}: path.waypoints: {len(segments)} segments, the firmware holds "
-                        f"{PATH_MAX_SEGMENTS}")
+        raise UserError(
+            f"{sc.path}: path.waypoints: {len(segments)} segments, the firmware holds "
+            f"{PATH_MAX_SEGMENTS}"
+        )
     m = types.path_t()
     m.n_segments = len(segments)
     m.duration_us = [int(round(seg.duration_s * 1e6)) for seg in segments]
@@ -115,12 +121,25 @@ def _path_message(types, sc: Scenario):
 def _plant_argv(req: Request, url: str, prefix: str, steps: int, log_path: Path) -> list:
     params = req.scenario.plant_params(req.plant)
     params["steps"] = steps
-    argv = [paths.require_executable(paths.PLANT_BIN, "plant emulator"),
-            "--lcm-url", url, "--prefix", prefix, "--log", log_path,
-            "--progress-every", max(1, steps // 200), "--step-timeout", req.step_timeout_s]
+    argv = [
+        paths.require_executable(paths.PLANT_BIN, "plant emulator"),
+        "--lcm-url",
+        url,
+        "--prefix",
+        prefix,
+        "--log",
+        log_path,
+        "--progress-every",
+        max(1, steps // 200),
+        "--step-timeout",
+        req.step_timeout_s,
+    ]
     for key, value in sorted(params.items()):
-        text = ",".join(repr(float(v)) for v in value) if isinstance(value, list) else (
-            str(int(value)) if isinstance(value, bool) else repr(value))
+        text = (
+            ",".join(repr(float(v)) for v in value)
+            if isinstance(value, list)
+            else (str(int(value)) if isinstance(value, bool) else repr(value))
+        )
         argv += ["--set", f"{key}={text}"]
     if req.realtime:
         argv.append("--realtime")
@@ -134,7 +153,7 @@ class _PlantOutput(threading.Thread):
         super().__init__(daemon=True)
         self.stream = stream
         self.started = threading.Event()
-        self.stepped = threading.Event()   # the plant has run the last step
+        self.stepped = threading.Event()  # the plant has run the last step
         self.step = 0
         self.result = None
         self.events = queue.Queue()
@@ -150,7 +169,7 @@ class _PlantOutput(threading.Thread):
             elif line.startswith("stepped "):
                 self.stepped.set()
             elif line.startswith("result "):
-                self.result = json.loads(line[len("result "):])
+                self.result = json.loads(line[len("result ") :])
 
 
 class _Progress:
@@ -164,12 +183,19 @@ class _Progress:
             return
         pct = 100.0 * step / self.steps
         if self.tty:
-            print(f"\r  {self.label}: step {step}/{self.steps} ({pct:5.1f} %)", end="",
-                  file=sys.stderr, flush=True)
+            print(
+                f"\r  {self.label}: step {step}/{self.steps} ({pct:5.1f} %)",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
         elif int(pct // 10) > self.last_decile:
             self.last_decile = int(pct // 10)
-            print(f"  {self.label}: step {step}/{self.steps} ({pct:.0f} %)", file=sys.stderr,
-                  flush=True)
+            print(
+                f"  {self.label}: step {step}/{self.steps} ({pct:.0f} %)",
+                file=sys.stderr,
+                flush=True,
+            )
 
     def done(self):
         if not self.quiet and self.tty:
@@ -186,7 +212,9 @@ def run(req: Request) -> dict:
     types = lcmtypes.load()
     # The path goes before each start, so the firmware holds it when the run selects it.
     path_msg = _path_message(types, sc).encode() if sc.kind == "waypoints" else None
-    firmware = paths.require_executable(Path(req.firmware or paths.FIRMWARE_BIN), "firmware executable")
+    firmware = paths.require_executable(
+        Path(req.firmware or paths.FIRMWARE_BIN), "firmware executable"
+    )
     paths.require_executable(paths.PLANT_BIN, "plant emulator")
     out = Path(req.out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -204,19 +232,30 @@ def run(req: Request) -> dict:
     cpu = processes.lockstep_cpu()
     try:
         # The plant records the log, so it listens first and sees every message of the run.
-        plant = processes.Child("plant", _plant_argv(req, url, prefix, steps, log_part),
-                                out / "plant.stderr.txt", stdout=subprocess.PIPE, cpu=cpu)
+        plant = processes.Child(
+            "plant",
+            _plant_argv(req, url, prefix, steps, log_part),
+            out / "plant.stderr.txt",
+            stdout=subprocess.PIPE,
+            cpu=cpu,
+        )
         children.append(plant)
         reader = _PlantOutput(plant.proc.stdout)
         reader.start()
         if not processes.wait_listening(plant.proc, port, LISTEN_TIMEOUT_S):
             raise RunFailed(f"the plant did not start: {plant.last_error_line() or 'no socket'}")
-        fw = processes.Child("firmware", [firmware, "--lcm-url", url, "--prefix", prefix],
-                             out / "firmware.stderr.txt", cpu=cpu)
+        fw = processes.Child(
+            "firmware",
+            [firmware, "--lcm-url", url, "--prefix", prefix],
+            out / "firmware.stderr.txt",
+            cpu=cpu,
+        )
         children.append(fw)
         if not processes.wait_listening(fw.proc, port, LISTEN_TIMEOUT_S) and fw.poll() is not None:
-            raise RunFailed(f"the firmware {processes.describe_exit(fw.poll())} at start: "
-                            f"{fw.last_error_line()}")
+            raise RunFailed(
+                f"the firmware {processes.describe_exit(fw.poll())} at start: "
+                f"{fw.last_error_line()}"
+            )
         bus = lcm.LCM(url)
         bus.publish(prefix + "BENCH", _bench_info(types, req, steps).encode())
         start_msg = _run_control(types, req, steps, 1).encode()
@@ -240,15 +279,18 @@ def run(req: Request) -> dict:
                 bus = None
             if fw.poll() is not None and not (stop_sent and fw.poll() == 0):
                 why = fw.last_error_line()
-                raise RunFailed(f"the firmware {processes.describe_exit(fw.poll())} at step "
-                                f"{reader.step} of {steps}" + (f": {why}" if why else ""))
+                raise RunFailed(
+                    f"the firmware {processes.describe_exit(fw.poll())} at step "
+                    f"{reader.step} of {steps}" + (f": {why}" if why else "")
+                )
             code = plant.poll()
             if code is not None:
                 reader.join(timeout=2.0)
                 if code != 0:
                     why = plant.last_error_line()
-                    raise RunFailed(f"the plant {processes.describe_exit(code)}"
-                                    + (f": {why}" if why else ""))
+                    raise RunFailed(
+                        f"the plant {processes.describe_exit(code)}" + (f": {why}" if why else "")
+                    )
                 break
             if now - wall0 > timeout:
                 raise RunFailed(f"timed out after {timeout:.0f} s at step {reader.step} of {steps}")
@@ -273,24 +315,35 @@ def run(req: Request) -> dict:
         raise failure
 
     result = run_metrics.compute_metrics(log_path)
-    timing = {"wall_s": wall, "plant_loop_wall_s": (reader.result or {}).get("wall_s"),
-              "simulated_s": result["simulated_s"], "realtime_factor": result["realtime_factor"],
-              "stale_commands": (reader.result or {}).get("stale_commands")}
+    timing = {
+        "wall_s": wall,
+        "plant_loop_wall_s": (reader.result or {}).get("wall_s"),
+        "simulated_s": result["simulated_s"],
+        "realtime_factor": result["realtime_factor"],
+        "stale_commands": (reader.result or {}).get("stale_commands"),
+    }
     write_json_atomic(out / "metrics.json", result)
     write_json_atomic(out / "timing.json", timing)
     if req.plot:
         from omnitrack.hil import plots
+
         plots.tracking_png(log_path, out / "tracking.png", title=label)
     if result["missing_steps"] > 0:
-        raise RunFailed(f"lost steps: the log holds {result['steps']} of {result['expected_steps']} "
-                        f"steps ({log_path})")
+        raise RunFailed(
+            f"lost steps: the log holds {result['steps']} of {result['expected_steps']} "
+            f"steps ({log_path})"
+        )
     if result["disarmed_steps"] > 0:
-        raise RunFailed(f"the firmware disarmed the bridges in {result['disarmed_steps']} of "
-                        f"{result['steps']} steps (status error bits 0x{result['status_errors']:04x})")
+        raise RunFailed(
+            f"the firmware disarmed the bridges in {result['disarmed_steps']} of "
+            f"{result['steps']} steps (status error bits 0x{result['status_errors']:04x})"
+        )
     if result["diverged"]:
-        raise RunFailed(f"the run diverged: max position error "
-                        f"{math.hypot(*result['max_abs_error'][:2]):.3g} m "
-                        f"(limit {sc.divergence_error_m} m)")
+        raise RunFailed(
+            f"the run diverged: max position error "
+            f"{math.hypot(*result['max_abs_error'][:2]):.3g} m "
+            f"(limit {sc.divergence_error_m} m)"
+        )
     return result
 
 
@@ -308,8 +361,10 @@ def summary(result: dict, out_dir: Path, plot: bool = True) -> str:
     ]
     if "door" in result:
         d = result["door"]
-        lines.append(f"  door frame max path error {d['max_path_error_m']:.4g} m "
-                     f"(clearance {d['clearance_m']:.4g} m): {'passes' if d['passes'] else 'COLLIDES'}")
+        lines.append(
+            f"  door frame max path error {d['max_path_error_m']:.4g} m "
+            f"(clearance {d['clearance_m']:.4g} m): {'passes' if d['passes'] else 'COLLIDES'}"
+        )
     lines.append(f"  real-time factor {result['realtime_factor']:.1f}x")
     files = [f"{out_dir}/metrics.json"] + ([f"{out_dir}/tracking.png"] if plot else [])
     lines.append(f"  {'ok' if result['ok'] else 'NOT OK'}: {', '.join(files)}")

@@ -10,9 +10,9 @@ from omnitrack.logs.reader import LogEvents
 @dataclasses.dataclass
 class Step:
     seq: int
-    telemetry: object      # telemetry_t of step seq
-    plant: object          # plant_state_t at t_seq
-    log_utime: int         # logger's receive time of the later of the two, microseconds
+    telemetry: object  # telemetry_t of step seq
+    plant: object  # plant_state_t at t_seq
+    log_utime: int  # logger's receive time of the later of the two, microseconds
 
 
 class RunLog:
@@ -20,19 +20,25 @@ class RunLog:
 
     def __init__(self, path, progress=False):
         self.path = str(path)
-        self.events = LogEvents(self.path, progress=progress)   # truncated_at is known after steps()
+        self.events = LogEvents(self.path, progress=progress)  # truncated_at is known after steps()
         self.types = lcmtypes.load()
-        self.info = None            # bench_info_t
-        self.final_plant = None     # plant_state_t with the highest seq
+        self.info = None  # bench_info_t
+        self.final_plant = None  # plant_state_t with the highest seq
         self.duplicates = 0
 
     def steps(self):
         t = self.types
         # messages are told apart by their type's fingerprint, so any channel names will do
-        decoders = {cls._get_packed_fingerprint(): (kind, cls.decode) for kind, cls in
-                    (("TELEMETRY", t.telemetry_t), ("PLANT", t.plant_state_t), ("BENCH", t.bench_info_t))}
+        decoders = {
+            cls._get_packed_fingerprint(): (kind, cls.decode)
+            for kind, cls in (
+                ("TELEMETRY", t.telemetry_t),
+                ("PLANT", t.plant_state_t),
+                ("BENCH", t.bench_info_t),
+            )
+        }
         pending = {"TELEMETRY": {}, "PLANT": {}}
-        paired_max = -1     # steps complete in seq order: later copies of them are repeats
+        paired_max = -1  # steps complete in seq order: later copies of them are repeats
         for event in self.events:
             kind, decode = decoders.get(event.data[:8], (None, None))
             if kind is None:

@@ -17,4 +17,3 @@ def require_executable(path: Path, what: str) -> Path:
     if not (path.is_file() and os.access(path, os.X_OK)):
         raise UserError(f"no {what} at {path}; run `make` first")
     return path
-

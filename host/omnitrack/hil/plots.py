@@ -31,8 +31,9 @@ def _series(log_path):
         cols["t"].append(step.seq * period)
         cols["xd"].append(tuple(tel.x_d))
         cols["x"].append(tuple(pl.x))
-        cols["e"].append((tel.x_d[0] - pl.x[0], tel.x_d[1] - pl.x[1],
-                          wrap_angle(tel.x_d[2] - pl.x[2])))
+        cols["e"].append(
+            (tel.x_d[0] - pl.x[0], tel.x_d[1] - pl.x[1], wrap_angle(tel.x_d[2] - pl.x[2]))
+        )
         cols["u"].append(tuple(tel.u))
         cols["duty"].append(tuple(tel.duty))
     out = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
@@ -57,8 +58,12 @@ def tracking_png(log_path, out_path: Path, title: str = "") -> None:
         h, half = info.door_heading, info.door_width_m / 2
         nx, ny = -math.sin(h), math.cos(h)
         for side in (-1, 1):
-            ax.plot([cx + side * half * nx, cx + side * 2 * half * nx],
-                    [cy + side * half * ny, cy + side * 2 * half * ny], "r", lw=3)
+            ax.plot(
+                [cx + side * half * nx, cx + side * 2 * half * nx],
+                [cy + side * half * ny, cy + side * 2 * half * ny],
+                "r",
+                lw=3,
+            )
     ax.set_aspect("equal", "datalim")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")

@@ -90,15 +90,25 @@ def describe_exit(code: int) -> str:
 class Child:
     """A named child process whose stderr goes to a file in the run directory."""
 
-    def __init__(self, name: str, argv: list, err_path: Path, stdout=subprocess.DEVNULL,
-                 cpu: int | None = None):
+    def __init__(
+        self,
+        name: str,
+        argv: list,
+        err_path: Path,
+        stdout=subprocess.DEVNULL,
+        cpu: int | None = None,
+    ):
         self.name = name
         self.argv = [str(a) for a in argv]
         self.err_path = err_path
         self._err = open(err_path, "wb")
-        self.proc = subprocess.Popen(self.argv, stdin=subprocess.DEVNULL, stdout=stdout,
-                                     stderr=self._err,
-                                     preexec_fn=(lambda: _lockstep_sched(cpu)) if cpu is not None else None)
+        self.proc = subprocess.Popen(
+            self.argv,
+            stdin=subprocess.DEVNULL,
+            stdout=stdout,
+            stderr=self._err,
+            preexec_fn=(lambda: _lockstep_sched(cpu)) if cpu is not None else None,
+        )
 
     @property
     def pid(self) -> int:

@@ -19,16 +19,32 @@ CONTROLLERS = ("robust", "nonrobust")
 
 # Plant parameters taken from the robot file (same names in the plant's --set interface).
 ROBOT_KEYS = (
-    "mass_kg", "load_mass_kg", "load_offset_m", "load_angle_rad", "inertia_kgm2",
-    "wheel_distance_m", "armature_resistance_ohm", "back_emf_v_s_per_rad",
-    "torque_constant_nm_per_a", "gear_ratio", "wheel_inertia_kgm2",
-    "viscous_friction_nm_s_per_rad", "supply_voltage_v", "wheel_radius_m", "control_period_s",
-    "pwm_period_counts", "encoder_counts_per_rev",
+    "mass_kg",
+    "load_mass_kg",
+    "load_offset_m",
+    "load_angle_rad",
+    "inertia_kgm2",
+    "wheel_distance_m",
+    "armature_resistance_ohm",
+    "back_emf_v_s_per_rad",
+    "torque_constant_nm_per_a",
+    "gear_ratio",
+    "wheel_inertia_kgm2",
+    "viscous_friction_nm_s_per_rad",
+    "supply_voltage_v",
+    "wheel_radius_m",
+    "control_period_s",
+    "pwm_period_counts",
+    "encoder_counts_per_rev",
 )
 # Keys a plant set or [sensing] may give besides those.
 PLANT_ONLY_KEYS = {
-    "coulomb_friction_n": 3, "coulomb_smoothing_mps": 0, "include_wheel_inertia": 0,
-    "substeps": 0, "encoder_noise_counts": 0, "divergence_radius_m": 0,
+    "coulomb_friction_n": 3,
+    "coulomb_smoothing_mps": 0,
+    "include_wheel_inertia": 0,
+    "substeps": 0,
+    "encoder_noise_counts": 0,
+    "divergence_radius_m": 0,
 }
 
 
@@ -71,7 +87,9 @@ class Scenario:
     def plant_params(self, plant: str) -> dict:
         """The full set of true parameters for the plant set `plant`, as plant --set values."""
         if plant not in self.plants:
-            raise UserError(f"{self.path}: unknown plant '{plant}' (known: {', '.join(sorted(self.plants))})")
+            raise UserError(
+                f"{self.path}: unknown plant '{plant}' (known: {', '.join(sorted(self.plants))})"
+            )
         params = {key: getattr(self.robot, key) for key in ROBOT_KEYS}
         params.update(self.plants[plant])
         params.update(self.sensing)
@@ -160,8 +178,11 @@ def load_scenario(path) -> Scenario:
     if kind == "waypoints":
         raw = p.get("waypoints")
         if not isinstance(raw, list) or len(raw) < 2:
-            _fail(path, "path.waypoints", "must list at least two [t, x, y, theta, xdot, ydot, "
-                  "thetadot] rows")
+            _fail(
+                path,
+                "path.waypoints",
+                "must list at least two [t, x, y, theta, xdot, ydot, thetadot] rows",
+            )
         waypoints = [_numbers(path, "path.waypoints", w, 7) for w in raw]
         times = [w[0] for w in waypoints]
         if times[0] != 0.0 or any(b <= a for a, b in zip(times, times[1:])):
@@ -184,17 +205,34 @@ def load_scenario(path) -> Scenario:
         _fail(path, "scenario.default_plant", f"unknown plant '{default_plant}'")
 
     limits = _table(data, path, "limits", required=False)
-    divergence = _number(path, "limits.divergence_error_m", limits.get("divergence_error_m", 3.0),
-                         positive=True)
+    divergence = _number(
+        path, "limits.divergence_error_m", limits.get("divergence_error_m", 3.0), positive=True
+    )
     door = None
     if "door" in data:
         d = _table(data, path, "door")
-        door = Door(centre=_numbers(path, "door.centre", d.get("centre"), 2),
-                    heading_rad=_number(path, "door.heading_rad", d.get("heading_rad")),
-                    depth_m=_number(path, "door.depth_m", d.get("depth_m"), positive=True),
-                    width_m=_number(path, "door.width_m", d.get("width_m"), positive=True))
-    return Scenario(path=path, name=head["name"], source=head["source"], robot=robot,
-                    default_plant=default_plant, kind=kind, t0_s=t0, duration_s=duration,
-                    start_pose=start, u_limit=u_limit, seed=seed, sensing=sensing, plants=plants,
-                    divergence_error_m=divergence, door=door, waypoints=waypoints,
-                    paper=_table(data, path, "paper", required=False))
+        door = Door(
+            centre=_numbers(path, "door.centre", d.get("centre"), 2),
+            heading_rad=_number(path, "door.heading_rad", d.get("heading_rad")),
+            depth_m=_number(path, "door.depth_m", d.get("depth_m"), positive=True),
+            width_m=_number(path, "door.width_m", d.get("width_m"), positive=True),
+        )
+    return Scenario(
+        path=path,
+        name=head["name"],
+        source=head["source"],
+        robot=robot,
+        default_plant=default_plant,
+        kind=kind,
+        t0_s=t0,
+        duration_s=duration,
+        start_pose=start,
+        u_limit=u_limit,
+        seed=seed,
+        sensing=sensing,
+        plants=plants,
+        divergence_error_m=divergence,
+        door=door,
+        waypoints=waypoints,
+        paper=_table(data, path, "paper", required=False),
+    )

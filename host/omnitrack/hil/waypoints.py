@@ -18,13 +18,13 @@ COEFFS = 6  # quintic: matches OT_PATH_COEFFS
 @dataclasses.dataclass
 class Segment:
     duration_s: float
-    coeff: np.ndarray   # (3, 6): p_k(u) = sum_j coeff[k, j] u^j, u = tau / duration in [0, 1]
+    coeff: np.ndarray  # (3, 6): p_k(u) = sum_j coeff[k, j] u^j, u = tau / duration in [0, 1]
 
 
 @dataclasses.dataclass
 class WaypointPath:
     times: np.ndarray
-    poly: list          # one scipy BPoly per axis (x, y, theta)
+    poly: list  # one scipy BPoly per axis (x, y, theta)
     segments: list
 
     def evaluate(self, t):
@@ -39,12 +39,18 @@ class WaypointPath:
 def build(waypoints) -> WaypointPath:
     w = np.asarray(waypoints, dtype=float)
     if w.ndim != 2 or w.shape[1] != 7 or len(w) < 2:
-        raise UserError("a waypoint path needs at least two [t, x, y, theta, xdot, ydot, thetadot] rows")
+        raise UserError(
+            "a waypoint path needs at least two [t, x, y, theta, xdot, ydot, thetadot] rows"
+        )
     times = w[:, 0]
     if times[0] != 0.0 or np.any(np.diff(times) <= 0):
         raise UserError("waypoint times must start at 0 and increase")
-    poly = [scipy.interpolate.BPoly.from_derivatives(
-        times, [[w[i, 1 + k], w[i, 4 + k], 0.0] for i in range(len(w))]) for k in range(3)]
+    poly = [
+        scipy.interpolate.BPoly.from_derivatives(
+            times, [[w[i, 1 + k], w[i, 4 + k], 0.0] for i in range(len(w))]
+        )
+        for k in range(3)
+    ]
     segments = []
     for i in range(len(w) - 1):
         duration = times[i + 1] - times[i]
@@ -52,7 +58,7 @@ def build(waypoints) -> WaypointPath:
         for k in range(3):
             # Power basis in tau = t - t_i, then in u = tau / duration: c_j duration^j.
             pp = scipy.interpolate.PPoly.from_bernstein_basis(poly[k])
-            c = pp.c[::-1, i]                     # ascending powers of tau
-            coeff[k, :len(c)] = c * duration ** np.arange(len(c))
+            c = pp.c[::-1, i]  # ascending powers of tau
+            coeff[k, : len(c)] = c * duration ** np.arange(len(c))
         segments.append(Segment(duration, coeff))
     return WaypointPath(times, poly, segments)

@@ -37,6 +37,7 @@ class _CsvTable:
 class _ParquetTable:
     def __init__(self, path, columns):
         import pyarrow.parquet
+
         self.pq = pyarrow.parquet
         self.path, self.columns, self.rows, self.writer = path, columns, [], None
 
@@ -47,6 +48,7 @@ class _ParquetTable:
 
     def _flush(self):
         import pyarrow
+
         if not self.rows:
             return
         table = pyarrow.table({c: [r[i] for r in self.rows] for i, c in enumerate(self.columns)})

@@ -6,25 +6,25 @@ import struct
 from omnitrack.logs.reader import LogEvents
 from omnitrack.logs.registry import known_types
 
-_UTIME_SEQ = struct.Struct(">qi")   # utime and seq follow the 8-byte fingerprint
+_UTIME_SEQ = struct.Struct(">qi")  # utime and seq follow the 8-byte fingerprint
 MAX_LISTED_GAPS = 10
 
 
 @dataclasses.dataclass
 class ChannelStats:
     channel: str
-    type_name: str            # "unknown" when no type of hil/msg has the fingerprint
+    type_name: str  # "unknown" when no type of hil/msg has the fingerprint
     count: int = 0
     first_utime: int = 0
     last_utime: int = 0
     has_seq: bool = False
     first_seq: int = None
-    last_seq: int = None      # the highest seq seen
-    missing: int = 0          # sequence numbers skipped
-    gaps: list = dataclasses.field(default_factory=list)   # first few (after, before) pairs
-    out_of_order: int = 0     # messages whose seq is below the highest seen
-    duplicates: int = 0       # messages repeating the highest seq seen
-    first_msg_utime: int = None   # the messages' own utime (simulated time on the bench)
+    last_seq: int = None  # the highest seq seen
+    missing: int = 0  # sequence numbers skipped
+    gaps: list = dataclasses.field(default_factory=list)  # first few (after, before) pairs
+    out_of_order: int = 0  # messages whose seq is below the highest seen
+    duplicates: int = 0  # messages repeating the highest seq seen
+    first_msg_utime: int = None  # the messages' own utime (simulated time on the bench)
     last_msg_utime: int = None
 
     @property
@@ -77,7 +77,10 @@ def log_info(path, progress=False):
         if stats is None:
             mtype = types.get(event.data[:8])
             stats = channels[event.channel] = ChannelStats(
-                event.channel, mtype.name if mtype else "unknown", has_seq=bool(mtype and mtype.has_seq))
+                event.channel,
+                mtype.name if mtype else "unknown",
+                has_seq=bool(mtype and mtype.has_seq),
+            )
         stats.add(event.timestamp, event.data)
     return channels, events
 
@@ -86,35 +89,56 @@ def as_dict(channels, events):
     first = min(c.first_utime for c in channels.values())
     last = max(c.last_utime for c in channels.values())
     return {
-        "path": events.path, "events": events.events, "bytes": events.size,
-        "duration_s": (last - first) / 1e6, "msg_span_s": _msg_span(channels),
+        "path": events.path,
+        "events": events.events,
+        "bytes": events.size,
+        "duration_s": (last - first) / 1e6,
+        "msg_span_s": _msg_span(channels),
         "truncated_at": events.truncated_at,
-        "channels": [{
-            "channel": c.channel, "type": c.type_name, "count": c.count, "rate_hz": c.rate_hz,
-            "first_utime": c.first_utime, "last_utime": c.last_utime,
-            "msg_rate_hz": c.msg_rate_hz, "first_msg_utime": c.first_msg_utime,
-            "last_msg_utime": c.last_msg_utime,
-            "first_seq": c.first_seq, "last_seq": c.last_seq,
-            "missing_seq": c.missing if c.has_seq else None, "gaps": c.gaps,
-            "out_of_order": c.out_of_order if c.has_seq else None,
-            "duplicates": c.duplicates if c.has_seq else None,
-        } for c in channels.values()],
+        "channels": [
+            {
+                "channel": c.channel,
+                "type": c.type_name,
+                "count": c.count,
+                "rate_hz": c.rate_hz,
+                "first_utime": c.first_utime,
+                "last_utime": c.last_utime,
+                "msg_rate_hz": c.msg_rate_hz,
+                "first_msg_utime": c.first_msg_utime,
+                "last_msg_utime": c.last_msg_utime,
+                "first_seq": c.first_seq,
+                "last_seq": c.last_seq,
+                "missing_seq": c.missing if c.has_seq else None,
+                "gaps": c.gaps,
+                "out_of_order": c.out_of_order if c.has_seq else None,
+                "duplicates": c.duplicates if c.has_seq else None,
+            }
+            for c in channels.values()
+        ],
     }
 
 
 def _msg_span(channels):
-    spans = [(c.first_msg_utime, c.last_msg_utime) for c in channels.values() if c.first_msg_utime is not None]
+    spans = [
+        (c.first_msg_utime, c.last_msg_utime)
+        for c in channels.values()
+        if c.first_msg_utime is not None
+    ]
     if not spans:
         return None
     return (max(b for _, b in spans) - min(a for a, _ in spans)) / 1e6
 
 
 def format_text(info) -> str:
-    lines = [f"{info['path']}: {info['events']} events, {info['bytes']} bytes, "
-             f"duration {info['duration_s']:.3f} s of log time"
-             + ("" if info["msg_span_s"] is None else f", {info['msg_span_s']:.3f} s of message time")]
-    header = (f"  {'channel':<24} {'type':<16} {'count':>9} {'rate Hz':>9} {'msg Hz':>8} "
-              f"{'first s':>9} {'last s':>9}  sequence")
+    lines = [
+        f"{info['path']}: {info['events']} events, {info['bytes']} bytes, "
+        f"duration {info['duration_s']:.3f} s of log time"
+        + ("" if info["msg_span_s"] is None else f", {info['msg_span_s']:.3f} s of message time")
+    ]
+    header = (
+        f"  {'channel':<24} {'type':<16} {'count':>9} {'rate Hz':>9} {'msg Hz':>8} "
+        f"{'first s':>9} {'last s':>9}  sequence"
+    )
     lines.append(header)
     t0 = min(c["first_utime"] for c in info["channels"])
     for c in info["channels"]:
@@ -129,6 +153,8 @@ def format_text(info) -> str:
         if c["missing_seq"] and c["gaps"]:
             seq += "; gaps " + ", ".join(f"{a}->{b}" for a, b in c["gaps"])
         msg_hz = "-" if c["msg_rate_hz"] is None else f"{c['msg_rate_hz']:.1f}"
-        lines.append(f"  {c['channel']:<24} {c['type']:<16} {c['count']:>9} {c['rate_hz']:>9.1f} {msg_hz:>8} "
-                     f"{(c['first_utime'] - t0) / 1e6:>9.3f} {(c['last_utime'] - t0) / 1e6:>9.3f}  {seq}")
+        lines.append(
+            f"  {c['channel']:<24} {c['type']:<16} {c['count']:>9} {c['rate_hz']:>9.1f} {msg_hz:>8} "
+            f"{(c['first_utime'] - t0) / 1e6:>9.3f} {(c['last_utime'] - t0) / 1e6:>9.3f}  {seq}"
+        )
     return "\n".join(lines)

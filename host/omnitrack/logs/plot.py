@@ -37,7 +37,9 @@ def tracking_figure(series, title):
     for s in tel:
         path_ax.plot(s["x_d"][:, 0], s["x_d"][:, 1], "k--", lw=1, label=f"desired ({s.channel})")
         if not plant:
-            path_ax.plot(s["x_est"][:, 0], s["x_est"][:, 1], lw=1.2, label=f"estimated ({s.channel})")
+            path_ax.plot(
+                s["x_est"][:, 0], s["x_est"][:, 1], lw=1.2, label=f"estimated ({s.channel})"
+            )
         t = s.t()
         for i, name in enumerate(("e_x", "e_y")):
             err_ax.plot(t, s["e"][:, i], lw=1, label=f"{name} ({s.channel})")
@@ -73,7 +75,9 @@ def overlay_figure(runs, title):
         if plant:
             ax.plot(plant[0]["x"][:, 0], plant[0]["x"][:, 1], lw=1.2, label=label)
         elif tel:
-            ax.plot(tel[0]["x_est"][:, 0], tel[0]["x_est"][:, 1], lw=1.2, label=f"{label} (estimate)")
+            ax.plot(
+                tel[0]["x_est"][:, 0], tel[0]["x_est"][:, 1], lw=1.2, label=f"{label} (estimate)"
+            )
     ax.set(xlabel="x (m)", ylabel="y (m)", title=title)
     ax.set_aspect("equal", adjustable="datalim")
     ax.grid(True, alpha=0.3)

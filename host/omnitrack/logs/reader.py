@@ -12,7 +12,7 @@ import lcm
 
 from omnitrack.errors import UserError
 
-LCM_SYNC = bytes.fromhex("EDA1DA01")   # the word that opens every event of an LCM log
+LCM_SYNC = bytes.fromhex("EDA1DA01")  # the word that opens every event of an LCM log
 
 
 class LogEvents:
@@ -40,7 +40,7 @@ class LogEvents:
     def __iter__(self):
         log = lcm.EventLog(self.path, "r")
         shown = time.monotonic()
-        position = 0   # end of the last complete event
+        position = 0  # end of the last complete event
         try:
             while True:
                 event = log.read_next_event()
@@ -50,7 +50,9 @@ class LogEvents:
                 self.events += 1
                 if self.progress and self.events % 65536 == 0 and time.monotonic() - shown > 0.5:
                     shown = time.monotonic()
-                    print(f"\r  {log.tell() / self.size:6.1%} of {self.path}", end="", file=sys.stderr)
+                    print(
+                        f"\r  {log.tell() / self.size:6.1%} of {self.path}", end="", file=sys.stderr
+                    )
                 yield event
         finally:
             log.close()
@@ -65,5 +67,7 @@ class LogEvents:
         """The one-line warning for a log that stopped early, or None."""
         if self.truncated_at is None:
             return None
-        return (f"warning: {self.path}: truncated or corrupt event at byte {self.truncated_at} "
-                f"of {self.size}; read {self.events} complete events before it")
+        return (
+            f"warning: {self.path}: truncated or corrupt event at byte {self.truncated_at} "
+            f"of {self.size}; read {self.events} complete events before it"
+        )

@@ -13,7 +13,10 @@ class MessageType:
         self.name = cls.__name__
         self.fields = list(zip(cls.__slots__, cls.__typenames__, cls.__dimensions__))
         # our messages open with int64 utime then int32 seq: seq sits at bytes 16..20
-        self.has_seq = [f[:2] for f in self.fields[:2]] == [("utime", "int64_t"), ("seq", "int32_t")]
+        self.has_seq = [f[:2] for f in self.fields[:2]] == [
+            ("utime", "int64_t"),
+            ("seq", "int32_t"),
+        ]
 
     def decode(self, data):
         return self.cls.decode(data)
@@ -26,7 +29,7 @@ class MessageType:
             elif all(isinstance(d, int) for d in dims):
                 names.extend(f"{name}_{'_'.join(map(str, i))}" for i in np.ndindex(*dims))
             else:
-                names.append(name)   # variable length: one column holding the list
+                names.append(name)  # variable length: one column holding the list
         return names
 
     def row(self, msg):

@@ -43,8 +43,11 @@ def collect(path, channels=None, t0=None, t1=None, progress=False):
             if event.channel in ignored:
                 continue
             mtype = types.get(event.data[:8])
-            if (mtype is None or mtype.name not in wanted
-                    or (channels is not None and event.channel not in channels)):
+            if (
+                mtype is None
+                or mtype.name not in wanted
+                or (channels is not None and event.channel not in channels)
+            ):
                 ignored.add(event.channel)
                 continue
             s = out[event.channel] = Series(event.channel, mtype.name, wanted[mtype.name])
