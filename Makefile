@@ -12,6 +12,7 @@ TEST_STEPS    :=
 
 include mk/deps.mk
 include mk/gains.mk
+include mk/messages.mk
 include mk/firmware.mk
 include mk/hil.mk
 include mk/log.mk

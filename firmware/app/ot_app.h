@@ -1,43 +1,59 @@
-/* ot_app.h: the target-independent firmware loop: per sample, odometry -> trajectory -> control
- * law -> bridges and telemetry, through ot_hal.h. Formats: those of the core (Q11.20, Q3.28). */
+/* ot_app.h: the application: per control period, odometry -> trajectory -> control law -> bridges.
+ * Formats: those of the core (Q11.20, Q3.28); encoders raw counts, times in microseconds. */
 #ifndef OT_APP_H
 #define OT_APP_H
 
 #include "ot_control.h"
-#include "ot_hal.h"
+#include "ot_msg.h"
 #include "ot_odometry.h"
 #include "ot_traj.h"
 
 /* Velocity over one control period: in closed loop on the bench, the lag of a longer window
  * costs more tracking accuracy than its smaller count quantisation gains. */
 #define OT_APP_VEL_WINDOW 1u
-#define OT_APP_CIRCLE_PERIOD_US 40000000LL   /* Eq. (31): 0.05 pi rad/s */
 
-/* The whole firmware state; static storage, no heap. */
+/* A validated run configuration in the core's formats. */
+typedef struct {
+    uint8_t robust;           /* 1: U_H on; 0: the baseline */
+    ot_traj_kind_t trajectory;
+    int64_t t0_us;
+    int64_t start_us;
+    q11_20_t u_limit;
+    ot_pose_q_t x0;           /* heading wrapped to [-pi, pi) */
+} ot_app_config_t;
+
+/* What one step produced: the bridge command and the telemetry (seq left to the caller). */
+typedef struct {
+    ot_msg_bridges_t cmd;
+    ot_msg_telemetry_t tel;
+} ot_app_out_t;
+
+/* The whole application state; static storage, no heap. */
 typedef struct {
     ot_odom_t odom;
     ot_traj_t traj;
     ot_control_q20_t ctl;
     ot_path_t path;
-    ot_hal_bridges_t last_cmd;
-    ot_hal_telemetry_t last_tel;
-    ot_hal_run_t run;         /* the current configuration */
+    ot_app_config_t config;
     uint32_t config_error;    /* OT_STATUS_* bits that keep the bridges off for this run */
-    int32_t last_seq;
     uint8_t configured;
-    uint8_t have_last;
+    ot_app_out_t out;         /* the last step's result */
 } ot_app_t;
 
-/* Binds the compiled gains; nothing runs until a configuration arrives. */
+/* Binds the compiled gains; the bridges stay off until a configuration arrives. */
 ot_err_t ot_app_init(ot_app_t *app);
 
-/* Handles one event. Returns 1 when the application should stop, else 0.
- * A repeated sample (same seq) is answered with the stored reply; an older one is ignored.
- * A path that arrives while a waypoint run is configured replaces that run's path (so a path
- * that trails its run_control_t still takes effect). */
-int ot_app_handle(ot_app_t *app, const ot_hal_event_t *ev);
+/* Starts a run: resets odometry and controller, selects the trajectory. A configuration the
+ * core refuses keeps the bridges off for the run (OT_STATUS_ERR_ARG or _ERR_TRAJ). */
+void ot_app_configure(ot_app_t *app, const ot_app_config_t *cfg);
 
-/* init, then wait and handle events until a stop; the bridges are off on return. */
-int ot_app_run(ot_app_t *app);
+/* Replaces the waypoint path (empty: no path); a configured path run re-selects its trajectory. */
+void ot_app_set_path(ot_app_t *app, const ot_path_t *path);
+
+/* One control period from the encoder counts at now_us: writes the bridges through ot_board.h
+ * and returns the step's result. Unconfigured, the bridges are switched off and the result
+ * says OT_STATUS_ERR_STATE | OT_STATUS_DISARMED.
+ * Calling context: once per period, from the control tick or a lock-step link's sample. */
+const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_t now_us);
 
 #endif /* OT_APP_H */

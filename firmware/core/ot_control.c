@@ -38,8 +38,6 @@ void ot_control_disarm_q20(ot_control_out_q20_t *out, uint32_t status)
 {
     for (unsigned i = 0; i < 3u; i++) {
         out->duty[i] = 0;
-        out->compare[i] = 0;
-        out->direction[i] = 0;
     }
     out->status = (out->status & ~OT_STATUS_ERR_MASK) | status | OT_STATUS_DISARMED;
 }
@@ -139,12 +137,6 @@ ot_err_t ot_control_step_q20(const ot_control_q20_t *c, const ot_control_in_q20_
             out->status |= OT_STATUS_SAT_U1 << i;
         }
         out->duty[i] = d;
-        const int64_t mag = (d < 0) ? -(int64_t)d : (int64_t)d;
-        /* |duty| (Q11.20) * period, rounded; a lifted limit still cannot exceed 100 % on the timer. */
-        uint64_t cmp = (uint64_t)ot_rshift_round_i64(mag * (int64_t)g->pwm_period, 20u);
-        if (cmp > g->pwm_period) { cmp = g->pwm_period; }
-        out->compare[i] = (uint32_t)cmp;
-        out->direction[i] = (int8_t)((d > 0) ? 1 : ((d < 0) ? -1 : 0));
     }
     return OT_OK;
 }

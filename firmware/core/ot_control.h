@@ -1,24 +1,15 @@
 /* ot_control.h: the robust tracking law, Eq. (14) in the stable sign convention plus U_H of Eq. (22),
- * and its mapping to three H-bridges. Formats: all vectors Q11.20 (u: 1.0 = full supply), heading Q3.28. */
+ * ending at a duty per wheel. Formats: all vectors Q11.20 (u, duty: 1.0 = full supply), heading Q3.28. */
 #ifndef OT_CONTROL_H
 #define OT_CONTROL_H
 
 #include "ot_gains.h"
+#include "ot_protocol.h"
 #include "ot_types.h"
 
-/* Status bits reported by every step (and carried in actuators_t.status, telemetry_t.status). */
-#define OT_STATUS_SAT_U1        (1u << 0)   /* |u_1| exceeded the limit: duty clipped */
-#define OT_STATUS_SAT_U2        (1u << 1)
-#define OT_STATUS_SAT_U3        (1u << 2)
-#define OT_STATUS_ROBUST        (1u << 4)   /* U_H was applied */
-#define OT_STATUS_ERR_OVERFLOW  (1u << 8)   /* an intermediate saturated: the result is not trusted */
-#define OT_STATUS_ERR_ARG       (1u << 9)   /* bad argument or configuration */
-#define OT_STATUS_ERR_STATE     (1u << 10)  /* not initialised, or not configured */
-#define OT_STATUS_ERR_ODOMETRY  (1u << 11)  /* set by the caller: odometry overflowed */
-#define OT_STATUS_ERR_TRAJ      (1u << 12)  /* set by the caller: trajectory evaluation failed */
-#define OT_STATUS_ERR_SEQ       (1u << 13)  /* set by the caller: sensor data lost or out of order */
-#define OT_STATUS_DISARMED      (1u << 15)  /* an error forced every bridge off */
-#define OT_STATUS_ERR_MASK      (0x3F00u)
+/* The OT_STATUS_* bits reported by every step (actuators_t.status, telemetry_t.status) come from
+ * the shared source, hil/msg/protocol.toml. ERR_ODOMETRY, ERR_TRAJ and ERR_SEQ are set by the
+ * caller; DISARMED means an error forced every bridge off. */
 
 /* Controller instance (CMSIS style): init binds gains, reset restores the defaults, step is pure. */
 typedef struct {
@@ -37,9 +28,7 @@ typedef struct {
     q11_20_t e[3];          /* X_d - X_C, e_theta wrapped to [-pi, pi) */
     q11_20_t u[3];          /* unsaturated normalised input U (Eq. 14) */
     q11_20_t u_h[3];        /* robust compensation U_H (Eq. 22); 0 in the baseline */
-    q11_20_t duty[3];       /* u clipped to +-u_limit; 0 when disarmed */
-    uint32_t compare[3];    /* PWM compare value, 0..pwm_period (|duty| above 1 gives pwm_period) */
-    int8_t direction[3];    /* +1 forward, -1 reverse, 0 off */
+    q11_20_t duty[3];       /* u clipped to +-u_limit; 0 when disarmed (the board maps it to PWM) */
     uint32_t status;        /* OT_STATUS_* */
 } ot_control_out_q20_t;
 

@@ -14,7 +14,6 @@ const ot_gains_t ot_gains_compiled = {
     .m2v_frac = OT_M2V_FRAC, .m2w_frac = OT_M2W_FRAC, .kin_frac = OT_KIN_FRAC,
     .kin_inv_frac = OT_KIN_INV_FRAC, .wheel_frac = OT_WHEEL_M_PER_COUNT_FRAC,
     .control_period_us = OT_GAINS_CONTROL_PERIOD_US,
-    .pwm_period = OT_GAINS_PWM_PERIOD,
     .encoder_cpr = OT_GAINS_ENCODER_CPR,
     .robot_sha256 = OT_GAINS_ROBOT_SHA256,
     .tool_version = OT_GAINS_TOOL_VERSION,
@@ -48,7 +47,7 @@ ot_err_t ot_gains_check(const ot_gains_t *g)
               && all_within(&g->m1[0][0], 9u) && all_within(&g->m2v[0][0], 9u) && all_within(g->m2w, 3u)
               && all_within(&g->kin[0][0], 9u) && all_within(&g->kin_inv[0][0], 9u)
               && all_within(g->wheel_m_per_count, 1u), OT_ERR_RANGE);
-    OT_VERIFY((g->control_period_us > 0u) && (g->pwm_period > 0u) && (g->pwm_period <= (1u << 20)),
+    OT_VERIFY(g->control_period_us > 0u,
               OT_ERR_RANGE);
     return OT_OK;
 }

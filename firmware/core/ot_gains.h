@@ -20,7 +20,6 @@ typedef struct {
     uint8_t kp_frac, kd_frac, kh_frac, m1_frac, m2v_frac, m2w_frac, kin_frac, kin_inv_frac;
     uint8_t wheel_frac;
     uint32_t control_period_us;
-    uint32_t pwm_period;           /* compare value at 100 % duty */
     uint32_t encoder_cpr;
     const char *robot_sha256;
     const char *tool_version;

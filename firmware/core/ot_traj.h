@@ -3,21 +3,12 @@
 #ifndef OT_TRAJ_H
 #define OT_TRAJ_H
 
+#include "ot_protocol.h"
 #include "ot_types.h"
 
-#ifndef OT_PATH_MAX_SEGMENTS
-#define OT_PATH_MAX_SEGMENTS 32u
-#endif
-#define OT_PATH_COEFFS 6u          /* quintic segments */
-#define OT_PATH_MIN_DURATION_US 50000u   /* keeps 1/T^2 inside Q11.20 */
-
-/* Numbering shared with run_control_t.trajectory. */
-typedef enum {
-    OT_TRAJ_ROSE = 0,
-    OT_TRAJ_ASTROID = 1,
-    OT_TRAJ_CIRCLE = 2,
-    OT_TRAJ_PATH = 3
-} ot_traj_kind_t;
+/* OT_PATH_MAX_SEGMENTS, OT_PATH_COEFFS (quintic segments), OT_PATH_MIN_DURATION_US (keeps 1/T^2
+ * inside Q11.20) and the OT_TRAJ_* codes come from the shared source, hil/msg/protocol.toml. */
+typedef int32_t ot_traj_kind_t;   /* one of OT_TRAJ_* */
 
 /* One path segment: p_k(u) = sum_j coeff[k][j] u^j for u = tau / duration in [0, 1], for
  * k = x (m), y (m), theta (rad, unwrapped within the segment). Coefficients in Q11.20. */

@@ -1,13 +1,15 @@
 /* bench_step.c: omnitrack-fw-bench runs N control steps of the core (odometry update, rose
- * trajectory, robust control law) so callgrind can count the instructions of bench_steps(). */
+ * trajectory, robust control law, PWM mapping) so callgrind can count the instructions of bench_steps(). */
 #include <stdio.h>
 #include <stdlib.h>
 
 #include "ot_control.h"
 #include "ot_odometry.h"
+#include "ot_pwm.h"
 #include "ot_traj.h"
 
 #define MAX_STEPS 200000
+#define BENCH_PWM_PERIOD 4096u   /* a 12-bit timer, as on the bench board */
 
 static uint32_t g_counts[MAX_STEPS][3];
 
@@ -26,7 +28,9 @@ __attribute__((noinline)) int32_t bench_steps(ot_odom_t *odom, ot_traj_t *tr, co
         ot_odom_velocity_q20(odom, in.v);
         (void)ot_traj_eval_q20(tr, (int64_t)k * period_us, &in.d);
         (void)ot_control_step_q20(ctl, &in, &out);
-        sink += out.duty[0] + (int32_t)out.compare[1] + out.direction[2];
+        ot_bridges_t b;
+        ot_pwm_map_q20(out.duty, BENCH_PWM_PERIOD, &b);
+        sink += out.duty[0] + (int32_t)b.compare[1] + b.direction[2];
     }
     return sink;
 }

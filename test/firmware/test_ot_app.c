@@ -1,170 +1,309 @@
-/* test_ot_app.c: the application loop against a recording stand-in of ot_hal.h: replies echo
- * their sample, repeats and stale samples, sequence gaps, configuration errors that disarm,
- * a path that trails its run, and the stop. */
+/* test_ot_app.c: the application through both ways of driving it, against the recording test
+ * port: the lock-step event loop (replies echo their sample, repeats and stale samples, gaps,
+ * configuration errors that disarm, the repeat filter, all-or-nothing paths, the stop) and the
+ * timer-driven tick (ot_app_step on the board's encoders), and the two agreeing step for step. */
 #include <string.h>
 
 #include "ot_test_util.h"
-#include "ot_app.h"
+#include "ot_loop.h"
+#include "ot_pwm.h"
+#include "ot_test_port.h"
 
-#define MAX_OUT 64
 #define DISARMED(s) (((s) & OT_STATUS_DISARMED) != 0u)
 
-static struct {
-    ot_hal_bridges_t cmd[MAX_OUT];
-    ot_hal_telemetry_t tel[MAX_OUT];
-    int n_cmd, n_tel, n_off, n_init, n_deinit;
-    const ot_hal_event_t *script;
-    int n_script, next;
-} hal;
-
-ot_err_t ot_hal_init(void) { hal.n_init++; return OT_OK; }
-void ot_hal_deinit(void) { hal.n_deinit++; }
-void ot_hal_bridges_off(void) { hal.n_off++; }
-void ot_hal_bridges_write(const ot_hal_bridges_t *cmd) { assert_true(hal.n_cmd < MAX_OUT); hal.cmd[hal.n_cmd++] = *cmd; }
-void ot_hal_telemetry_send(const ot_hal_telemetry_t *t) { assert_true(hal.n_tel < MAX_OUT); hal.tel[hal.n_tel++] = *t; }
-ot_err_t ot_hal_wait_event(ot_hal_event_t *ev)
-{
-    assert_true(hal.next < hal.n_script);       /* the loop must stop at the scripted stop */
-    *ev = hal.script[hal.next++];
-    return OT_OK;
-}
-
-static ot_app_t app;
+static ot_loop_t loop;
 
 static int setup(void **state)
 {
     (void)state;
-    memset(&hal, 0, sizeof hal);
-    memset(&app, 0, sizeof app);
-    return ot_app_init(&app) == OT_OK ? 0 : -1;
+    tp_reset();
+    memset(&loop, 0, sizeof loop);
+    if ((ot_app_init(&loop.app) != OT_OK) || (ot_proto_init(&loop.proto, &loop.app) != OT_OK)) {
+        return -1;
+    }
+    return 0;
 }
 
-static ot_hal_event_t run_ev(uint8_t trajectory, q11_20_t u_limit)
+static ot_msg_t config_msg(int32_t trajectory, q11_20_t u_limit)
 {
-    ot_hal_event_t ev;
-    memset(&ev, 0, sizeof ev);
-    ev.kind = OT_HAL_EV_RUN;
-    ev.u.run.robust = 1;
-    ev.u.run.trajectory = trajectory;
-    ev.u.run.t0_us = 150000000;
-    ev.u.run.u_limit = u_limit;
-    return ev;
+    ot_msg_t m;
+    memset(&m, 0, sizeof m);
+    m.kind = OT_MSG_CONFIG;
+    m.u.config.robust = 1;
+    m.u.config.trajectory = trajectory;
+    m.u.config.t0_us = 150000000;
+    m.u.config.u_limit = u_limit;
+    m.u.config.steps = 1000;
+    return m;
 }
 
-static ot_hal_event_t sample(int32_t seq, uint32_t c0)
+static ot_msg_t sample(int32_t seq, uint32_t c0)
 {
-    ot_hal_event_t ev;
-    memset(&ev, 0, sizeof ev);
-    ev.kind = OT_HAL_EV_SENSORS;
-    ev.u.sensors.seq = seq;
-    ev.u.sensors.utime_us = (int64_t)seq * 1000;
-    ev.u.sensors.encoder[0] = c0;
-    ev.u.sensors.encoder[1] = 0u - c0;
-    ev.u.sensors.encoder[2] = 2u * c0;
-    return ev;
+    ot_msg_t m;
+    memset(&m, 0, sizeof m);
+    m.kind = OT_MSG_SAMPLE;
+    m.u.sample.seq = seq;
+    m.u.sample.utime_us = (int64_t)seq * 1000;
+    m.u.sample.encoder[0] = c0;
+    m.u.sample.encoder[1] = 0u - c0;
+    m.u.sample.encoder[2] = 2u * c0;
+    return m;
 }
 
-static void handle(const ot_hal_event_t ev) { assert_int_equal(ot_app_handle(&app, &ev), 0); }
+static ot_msg_t kind_msg(ot_msg_kind_t kind)
+{
+    ot_msg_t m;
+    memset(&m, 0, sizeof m);
+    m.kind = kind;
+    return m;
+}
+
+static void handle(const ot_msg_t m) { assert_int_equal(ot_proto_handle(&loop.proto, &m), OT_PROTO_CONTINUE); }
+
+/* A path upload announcing `announced` segments, sending `sent` (x = 2u over 1 s each); the one
+ * at bad_index is too short. */
+static void upload(int32_t announced, int32_t sent, int32_t bad_index)
+{
+    ot_msg_t m = kind_msg(OT_MSG_PATH_BEGIN);
+    m.u.path_begin.n_segments = announced;
+    handle(m);
+    for (int32_t k = 0; k < sent; k++) {
+        m = kind_msg(OT_MSG_PATH_SEGMENT);
+        m.u.path_segment.index = k;
+        m.u.path_segment.duration_us = (k == bad_index) ? 10 : 1000000;   /* 10 us: too short */
+        m.u.path_segment.coeff[0][0] = t_to_q20(2.0 * k);
+        m.u.path_segment.coeff[0][1] = t_to_q20(2.0);
+        handle(m);
+    }
+    handle(kind_msg(OT_MSG_PATH_END));
+}
 
 static void test_samples_before_configuration_get_no_answer(void **state)
 {
     (void)state;
     handle(sample(0, 0));
-    assert_int_equal(hal.n_cmd, 0);
-    assert_int_equal(hal.n_tel, 0);
+    assert_int_equal(tp.n_cmd, 0);
+    assert_int_equal(tp.n_tel, 0);
+    assert_int_equal(tp.n_bridges, 0);
 }
 
 static void test_reply_echoes_repeat_and_stale(void **state)
 {
     (void)state;
-    handle(run_ev(OT_TRAJ_CIRCLE, OT_Q20_ONE));
+    handle(config_msg(OT_TRAJ_CIRCLE, OT_Q20_ONE));
     handle(sample(0, 0));
     handle(sample(1, 40));
-    assert_int_equal(hal.n_cmd, 2);
-    assert_int_equal(hal.cmd[1].seq, 1);
-    assert_int_equal(hal.cmd[1].utime_us, 1000);
-    assert_int_equal(hal.tel[1].seq, 1);
-    assert_false(DISARMED(hal.cmd[1].status));
+    assert_int_equal(tp.n_cmd, 2);
+    assert_int_equal(tp.cmd[1].seq, 1);
+    assert_int_equal(tp.cmd[1].utime_us, 1000);
+    assert_int_equal(tp.tel[1].seq, 1);
+    assert_false(DISARMED(tp.cmd[1].status));
+    /* The bridges the board was given are the command the link sent. */
+    assert_int_equal(tp.n_bridges, 2);
+    assert_memory_equal(&tp.bridges[1], &tp.cmd[1].bridges, sizeof tp.bridges[1]);
     /* The same seq again, even with other counts: the stored reply, byte for byte. */
     handle(sample(1, 4000));
-    assert_int_equal(hal.n_cmd, 3);
-    assert_memory_equal(&hal.cmd[2], &hal.cmd[1], sizeof hal.cmd[1]);
-    assert_memory_equal(&hal.tel[2], &hal.tel[1], sizeof hal.tel[1]);
+    assert_int_equal(tp.n_cmd, 3);
+    assert_memory_equal(&tp.cmd[2], &tp.cmd[1], sizeof tp.cmd[1]);
+    assert_memory_equal(&tp.tel[2], &tp.tel[1], sizeof tp.tel[1]);
+    assert_int_equal(tp.n_bridges, 2);         /* nothing was computed again */
     /* An older seq is ignored. */
     handle(sample(0, 0));
-    assert_int_equal(hal.n_cmd, 3);
+    assert_int_equal(tp.n_cmd, 3);
     /* A gap is reported and the run goes on. */
     handle(sample(3, 120));
-    assert_int_equal(hal.n_cmd, 4);
-    assert_true(hal.cmd[3].status & OT_STATUS_ERR_SEQ);
-    assert_false(DISARMED(hal.cmd[3].status));
+    assert_int_equal(tp.n_cmd, 4);
+    assert_true(tp.cmd[3].status & OT_STATUS_ERR_SEQ);
+    assert_false(DISARMED(tp.cmd[3].status));
     handle(sample(4, 160));
-    assert_false(hal.cmd[4].status & OT_STATUS_ERR_SEQ);
+    assert_false(tp.cmd[4].status & OT_STATUS_ERR_SEQ);
     /* The telemetry carries the command. */
-    for (int i = 0; i < 3; i++) { assert_int_equal(hal.tel[4].duty[i], hal.cmd[4].duty[i]); }
+    for (int i = 0; i < 3; i++) { assert_int_equal(tp.tel[4].duty[i], tp.cmd[4].duty[i]); }
+    /* A gap across the int32 wrap is computed without overflow. */
+    handle(sample(INT32_MAX, 200));
+    assert_true(tp.cmd[5].status & OT_STATUS_ERR_SEQ);
+}
+
+static void test_bridges_use_the_board_pwm_period(void **state)
+{
+    (void)state;
+    tp.pwm_period = 8400u;                     /* another board's timer */
+    handle(config_msg(OT_TRAJ_ROSE, OT_Q20_ONE));
+    handle(sample(0, 0));
+    handle(sample(1, 25));
+    ot_bridges_t expect;
+    ot_pwm_map_q20(tp.cmd[1].duty, 8400u, &expect);
+    assert_memory_equal(&tp.cmd[1].bridges, &expect, sizeof expect);
+    assert_true(tp.cmd[1].bridges.compare[0] > 0u);
 }
 
 static void test_configuration_errors_disarm(void **state)
 {
     (void)state;
-    handle(run_ev(OT_TRAJ_ROSE, 0));            /* |u| limit 0: refused */
+    handle(config_msg(OT_TRAJ_ROSE, 0));        /* |u| limit 0: refused */
     handle(sample(0, 0));
-    assert_true(DISARMED(hal.cmd[0].status));
-    assert_true(hal.cmd[0].status & OT_STATUS_ERR_ARG);
-    for (int i = 0; i < 3; i++) { assert_int_equal(hal.cmd[0].duty[i], 0); }
-    handle(run_ev(9, OT_Q20_ONE));               /* no such trajectory */
+    assert_true(DISARMED(tp.cmd[0].status));
+    assert_true(tp.cmd[0].status & OT_STATUS_ERR_ARG);
+    for (int i = 0; i < 3; i++) {
+        assert_int_equal(tp.cmd[0].duty[i], 0);
+        assert_int_equal(tp.cmd[0].bridges.compare[i], 0);
+    }
+    assert_int_equal(tp.n_bridges, 0);          /* switched off, never written */
+    assert_true(tp.n_off >= 1);
+    handle(config_msg(9, OT_Q20_ONE));          /* no such trajectory */
     handle(sample(0, 0));
-    assert_true(hal.cmd[1].status & OT_STATUS_ERR_TRAJ);
-    assert_true(DISARMED(hal.cmd[1].status));
-    handle(run_ev(OT_TRAJ_ROSE, OT_Q20_ONE));   /* a good configuration clears them */
+    assert_true(tp.cmd[1].status & OT_STATUS_ERR_TRAJ);
+    assert_true(DISARMED(tp.cmd[1].status));
+    handle(config_msg(OT_TRAJ_ROSE, OT_Q20_ONE));   /* a good configuration clears them */
     handle(sample(0, 0));
-    assert_false(DISARMED(hal.cmd[2].status));
+    assert_false(DISARMED(tp.cmd[2].status));
     /* A wheel jumping 2^30 counts in one period: odometry overflow, disarmed. */
     handle(sample(1, 1u << 30));
-    assert_true(hal.cmd[3].status & OT_STATUS_ERR_ODOMETRY);
-    assert_true(DISARMED(hal.cmd[3].status));
+    assert_true(tp.cmd[3].status & OT_STATUS_ERR_ODOMETRY);
+    assert_true(DISARMED(tp.cmd[3].status));
 }
 
-static void test_path_after_its_run(void **state)
+static void test_repeated_configuration_is_filtered(void **state)
 {
     (void)state;
-    static ot_path_segment_t seg[2];
-    memset(seg, 0, sizeof seg);
-    seg[0].duration_us = 1000000;
-    seg[0].coeff[0][1] = t_to_q20(2.0);          /* x = 2u over 1 s */
-    seg[1].duration_us = 10;                     /* too short: the whole upload is refused */
-    handle(run_ev(OT_TRAJ_PATH, OT_Q20_ONE));
+    ot_msg_t cfg = config_msg(OT_TRAJ_CIRCLE, OT_Q20_ONE);
+    handle(cfg);
     handle(sample(0, 0));
-    assert_true(DISARMED(hal.cmd[0].status));
-    ot_hal_event_t ev = { .kind = OT_HAL_EV_PATH };
-    ev.u.path.seg = seg;
-    ev.u.path.n = 2;
-    handle(ev);
-    handle(sample(1, 0));
-    assert_true(DISARMED(hal.cmd[1].status));
-    ev.u.path.n = 1;
-    handle(ev);
-    handle(sample(1, 0));                        /* the same seq is recomputed with the new path */
-    assert_false(DISARMED(hal.cmd[2].status));
-    assert_true(abs(hal.tel[2].d.pose.x - t_to_q20(0.002)) <= 2);
-    assert_true(abs(hal.tel[2].d.vel[0] - t_to_q20(2.0)) <= 2);
+    handle(sample(1, 500));
+    handle(cfg);                                /* a repeat: the run goes on */
+    handle(sample(1, 500));
+    assert_int_equal(tp.n_cmd, 3);
+    assert_memory_equal(&tp.cmd[2], &tp.cmd[1], sizeof tp.cmd[1]);
+    cfg.u.config.tag = 7u;                      /* another run: reset, a seq of 1 is computed afresh */
+    handle(cfg);
+    handle(sample(1, 500));
+    assert_int_equal(tp.n_cmd, 4);
+    assert_true(tp.tel[3].x.x != tp.tel[1].x.x || tp.tel[3].x.y != tp.tel[1].x.y);
 }
 
-static void test_run_loop_stops(void **state)
+static void test_path_is_all_or_nothing(void **state)
 {
     (void)state;
-    const ot_hal_event_t script[] = {
-        run_ev(OT_TRAJ_ASTROID, OT_Q20_ONE), sample(0, 0), { .kind = OT_HAL_EV_NONE }, sample(1, 3),
-        { .kind = OT_HAL_EV_STOP }, sample(2, 6),
+    handle(config_msg(OT_TRAJ_PATH, OT_Q20_ONE));
+    handle(sample(0, 0));
+    assert_true(DISARMED(tp.cmd[0].status));    /* no path yet */
+    upload(2, 2, 1);                            /* the second segment is refused: nothing loads */
+    handle(sample(1, 0));
+    assert_true(DISARMED(tp.cmd[1].status));
+    upload(3, 2, -1);                           /* announced 3, sent 2: nothing loads */
+    handle(sample(1, 0));
+    assert_true(DISARMED(tp.cmd[2].status));
+    upload((int32_t)OT_PATH_MAX_SEGMENTS + 1, 0, -1);   /* more than the firmware holds */
+    handle(sample(1, 0));
+    assert_true(DISARMED(tp.cmd[3].status));
+    ot_msg_t seg = kind_msg(OT_MSG_PATH_SEGMENT);       /* a segment outside an upload is ignored */
+    seg.u.path_segment.duration_us = 1000000;
+    handle(seg);
+    handle(kind_msg(OT_MSG_PATH_END));
+    upload(2, 2, -1);                           /* a whole path: the same seq is recomputed with it */
+    handle(sample(1, 0));
+    assert_false(DISARMED(tp.cmd[4].status));
+    assert_true(abs(tp.tel[4].d.pose.x - t_to_q20(0.002)) <= 2);
+    assert_true(abs(tp.tel[4].d.vel[0] - t_to_q20(2.0)) <= 2);
+}
+
+static void test_lockstep_loop_stops(void **state)
+{
+    (void)state;
+    const ot_msg_t script[] = {
+        config_msg(OT_TRAJ_ASTROID, OT_Q20_ONE), sample(0, 0), kind_msg(OT_MSG_NONE), sample(1, 3),
+        kind_msg(OT_MSG_STOP), sample(2, 6),
     };
-    hal.script = script;
-    hal.n_script = (int)(sizeof script / sizeof script[0]);
-    assert_int_equal(ot_app_run(&app), 0);
-    assert_int_equal(hal.next, 5);               /* nothing read after the stop */
-    assert_int_equal(hal.n_cmd, 2);
-    assert_int_equal(hal.n_init, 1);
-    assert_int_equal(hal.n_deinit, 1);
-    assert_true(hal.n_off >= 1);
+    tp.script = script;
+    tp.n_script = (int)(sizeof script / sizeof script[0]);
+    assert_int_equal(ot_loop_lockstep(&loop), 0);
+    assert_int_equal(tp.next, 5);               /* nothing read after the stop */
+    assert_int_equal(tp.n_cmd, 2);
+    assert_int_equal(tp.n_board_init, 1);
+    assert_int_equal(tp.n_link_init, 1);
+    assert_int_equal(tp.n_link_deinit, 1);
+    assert_true(tp.n_off >= 2);                 /* off at start-up and at the stop */
+}
+
+static void test_app_step_unconfigured_keeps_bridges_off(void **state)
+{
+    (void)state;
+    const uint32_t enc[3] = { 10u, 20u, 30u };
+    const ot_app_out_t *o = ot_app_step(&loop.app, enc, 0);
+    assert_true(DISARMED(o->cmd.status));
+    assert_true(o->cmd.status & OT_STATUS_ERR_STATE);
+    assert_int_equal(tp.n_bridges, 0);
+    assert_int_equal(tp.n_off, 1);
+}
+
+static void test_timer_tick_runs_the_law(void **state)
+{
+    (void)state;
+    const ot_msg_t script[] = { config_msg(OT_TRAJ_ROSE, OT_Q20_ONE) };
+    tp.script = script;
+    tp.n_script = 1;
+    tp.end_is_none = 1;
+    assert_int_equal(ot_loop_timer_init(&loop), OT_OK);
+    assert_int_equal(ot_board_tick_start(1000u, ot_loop_tick, &loop), OT_OK);
+    for (int k = 0; k < 5; k++) {
+        tp.now_us = (uint64_t)k * 1000u;
+        tp.encoder[0] = (uint32_t)k * 7u;
+        tp.encoder[1] = 0u - (uint32_t)k * 5u;
+        tp.encoder[2] = (uint32_t)k * 3u;
+        tp.tick_fn(tp.tick_ctx);
+    }
+    assert_int_equal(tp.n_bridges, 5);
+    assert_int_equal(tp.n_tel, 5);
+    assert_int_equal(tp.n_cmd, 0);              /* a timer board drives its bridges itself */
+    for (int k = 0; k < 5; k++) {
+        assert_int_equal(tp.tel[k].seq, k);
+        assert_int_equal(tp.tel[k].utime_us, (int64_t)k * 1000);
+        assert_false(DISARMED(tp.tel[k].status));
+    }
+    const ot_msg_t stop[] = { kind_msg(OT_MSG_STOP) };
+    tp.script = stop;
+    tp.n_script = 1;
+    tp.next = 0;
+    const int off = tp.n_off;
+    tp.tick_fn(tp.tick_ctx);
+    assert_true(loop.stopped);
+    assert_true(tp.n_off > off);
+    assert_int_equal(tp.n_bridges, 5);          /* no step after the stop */
+    tp.tick_fn(tp.tick_ctx);
+    assert_int_equal(tp.n_bridges, 5);
+}
+
+static void test_timer_and_lockstep_agree(void **state)
+{
+    (void)state;
+    /* The same encoder counts at the same times, once as lock-step samples and once on the tick:
+     * the same duties and bridges, step for step. */
+    enum { N = 40 };
+    static ot_msg_t script[N + 1];
+    script[0] = config_msg(OT_TRAJ_ROSE, OT_Q20_ONE);
+    for (int k = 0; k < N; k++) {
+        script[k + 1] = sample(k, (uint32_t)(k * k) / 3u);
+    }
+    for (int k = 0; k <= N; k++) { handle(script[k]); }
+    assert_int_equal(tp.n_cmd, N);
+    static ot_msg_bridges_t lockstep[N];
+    memcpy(lockstep, tp.cmd, sizeof lockstep);
+
+    assert_int_equal(setup(NULL), 0);
+    tp.script = script;
+    tp.n_script = 1;
+    tp.end_is_none = 1;
+    assert_int_equal(ot_loop_timer_init(&loop), OT_OK);
+    for (int k = 0; k < N; k++) {
+        tp.now_us = (uint64_t)script[k + 1].u.sample.utime_us;
+        memcpy(tp.encoder, script[k + 1].u.sample.encoder, sizeof tp.encoder);
+        ot_loop_tick(&loop);
+    }
+    assert_int_equal(tp.n_bridges, N);
+    for (int k = 0; k < N; k++) {
+        assert_memory_equal(tp.tel[k].duty, lockstep[k].duty, sizeof lockstep[k].duty);
+        assert_memory_equal(&tp.bridges[k], &lockstep[k].bridges, sizeof tp.bridges[k]);
+    }
 }
 
 int main(void)
@@ -172,9 +311,14 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup(test_samples_before_configuration_get_no_answer, setup),
         cmocka_unit_test_setup(test_reply_echoes_repeat_and_stale, setup),
+        cmocka_unit_test_setup(test_bridges_use_the_board_pwm_period, setup),
         cmocka_unit_test_setup(test_configuration_errors_disarm, setup),
-        cmocka_unit_test_setup(test_path_after_its_run, setup),
-        cmocka_unit_test_setup(test_run_loop_stops, setup),
+        cmocka_unit_test_setup(test_repeated_configuration_is_filtered, setup),
+        cmocka_unit_test_setup(test_path_is_all_or_nothing, setup),
+        cmocka_unit_test_setup(test_lockstep_loop_stops, setup),
+        cmocka_unit_test_setup(test_app_step_unconfigured_keeps_bridges_off, setup),
+        cmocka_unit_test_setup(test_timer_tick_runs_the_law, setup),
+        cmocka_unit_test_setup(test_timer_and_lockstep_agree, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -1,5 +1,5 @@
 /* test_ot_control.c: the control step against the law of docs/interfaces.md evaluated in double
- * from the same constants, the saturation corners of the duty, PWM and direction mapping, and
+ * from the same constants, the saturation corners of the duty, and
  * the error paths that disarm the bridges. */
 #include <string.h>
 
@@ -132,19 +132,12 @@ static void test_saturation_corners(void **state)
     assert_int_equal(o.duty[0], one);
     assert_int_equal(o.duty[1], -one);
     assert_int_equal(o.status & (OT_STATUS_SAT_U1 | OT_STATUS_SAT_U2 | OT_STATUS_SAT_U3), 0);
-    assert_int_equal(o.compare[0], g.pwm_period);
-    assert_int_equal(o.compare[1], g.pwm_period);
-    assert_int_equal(o.direction[0], 1);
-    assert_int_equal(o.direction[1], -1);
-    assert_int_equal(o.direction[2], 0);
-    assert_int_equal(o.compare[2], 0);
     o = step_acc(&c, one + 1, -one - 1, t_to_q20(0.5), OT_OK);
     assert_int_equal(o.u[0], one + 1);            /* u stays unsaturated */
     assert_int_equal(o.duty[0], one);
     assert_int_equal(o.duty[1], -one);
     assert_int_equal(o.duty[2], t_to_q20(0.5));
     assert_int_equal(o.status & 7u, OT_STATUS_SAT_U1 | OT_STATUS_SAT_U2);
-    assert_int_equal(o.compare[2], g.pwm_period / 2);
     assert_int_equal(o.status & OT_STATUS_ERR_MASK, 0);
     /* Far beyond, in every wheel. */
     o = step_acc(&c, t_to_q20(1000.0), t_to_q20(-1000.0), t_to_q20(1.5), OT_OK);
@@ -166,8 +159,6 @@ static void test_lifted_limit(void **state)
     assert_int_equal(o.duty[0], t_to_q20(2.5));      /* above 1 only because the bench asked */
     assert_int_equal(o.duty[1], t_to_q20(-3.0));
     assert_int_equal(o.status & 7u, OT_STATUS_SAT_U2);
-    assert_int_equal(o.compare[0], g.pwm_period);    /* the timer still stops at 100 % */
-    assert_int_equal(o.compare[2], g.pwm_period / 4);
     ot_control_reset_q20(&c);
     o = step_acc(&c, t_to_q20(2.5), 0, 0, OT_OK);
     assert_int_equal(o.duty[0], OT_Q20_ONE);
@@ -184,8 +175,6 @@ static void test_overflow_disarms(void **state)
     assert_true(o.status & OT_STATUS_DISARMED);
     for (int i = 0; i < 3; i++) {
         assert_int_equal(o.duty[i], 0);
-        assert_int_equal(o.compare[i], 0);
-        assert_int_equal(o.direction[i], 0);
     }
     /* An overflow inside the products, not at the input: a huge M1. */
     ot_gains_t big = g;
@@ -248,7 +237,7 @@ static void test_errors(void **state)
     g.kh_frac = 47;
     assert_int_equal(ot_control_init_q20(&c, &g), OT_ERR_RANGE);
     g = ot_gains_compiled;
-    g.pwm_period = 0;
+    g.control_period_us = 0;
     assert_int_equal(ot_control_init_q20(&c, &g), OT_ERR_RANGE);
     assert_int_equal(ot_gains_check(&ot_gains_compiled), OT_OK);
 }

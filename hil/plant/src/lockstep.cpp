@@ -12,6 +12,7 @@
 #include "omnitrack/plant_state_t.hpp"
 #include "omnitrack/run_control_t.hpp"
 #include "omnitrack/sensors_t.hpp"
+#include "ot_protocol.h"
 
 namespace plant {
 namespace {
@@ -49,7 +50,7 @@ struct Inbox {
         record(rbuf->recv_utime, channel, rbuf->data, rbuf->data_size);
         if (channel == run_channel) {
             omnitrack::run_control_t run;
-            if (run.decode(rbuf->data, 0, rbuf->data_size) >= 0 && run.command == 2) stop_seen = true;
+            if (run.decode(rbuf->data, 0, rbuf->data_size) >= 0 && run.command == OT_CMD_STOP) stop_seen = true;
             return;
         }
         if (channel != actuators_channel) return;

@@ -1,8 +1,9 @@
-/* ot_port_posix.c: ot_hal.h for a process on the bench. Samples and commands arrive over LCM
- * (sensors_t, run_control_t, path_t) and the replies leave over LCM (actuators_t, telemetry_t).
- * Host-side: doubles appear only in converting run_control_t and telemetry_t. */
+/* ot_link_lcm.c: ot_link.h over LCM for the bench. Samples and commands arrive as sensors_t,
+ * run_control_t and path_t; the replies leave as actuators_t and telemetry_t. This is a host
+ * process: the bench's messages carry SI doubles, and only this file converts them, by rounding
+ * to the integer records of ot_msg.h; the protocol layer validates what it gets. */
 #define _POSIX_C_SOURCE 200809L
-#include "ot_port_posix.h"
+#include "ot_link_lcm.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -15,8 +16,9 @@
 #include "omnitrack_run_control_t.h"
 #include "omnitrack_sensors_t.h"
 #include "omnitrack_telemetry_t.h"
-#include "ot_hal.h"
-#include "ot_trig.h"
+#include "ot_link.h"
+#include "ot_protocol.h"
+#include "ot_verify.h"
 
 #define CHANNEL_MAX 160
 #define TX_MAX 1024
@@ -25,24 +27,26 @@ static struct {
     lcm_t *lcm;
     char ch_sensors[CHANNEL_MAX], ch_actuators[CHANNEL_MAX], ch_telemetry[CHANNEL_MAX];
     char ch_run[CHANNEL_MAX], ch_path[CHANNEL_MAX];
-    ot_hal_event_t ev;            /* the event the last lcm_handle produced */
-    int have_ev;
+    ot_msg_t msg;                 /* the message the last lcm_handle produced */
+    int have_msg;
     int failed;
-    omnitrack_run_control_t last_run; /* to drop the bench's repeats of one configuration */
-    char last_scenario[256];
-    int have_run;
-    ot_path_segment_t seg[OT_PATH_MAX_SEGMENTS];
+    /* A path_t becomes PATH_BEGIN, one PATH_SEGMENT each, PATH_END, handed out in turn. */
+    ot_msg_path_segment_t seg[OT_PATH_MAX_SEGMENTS];
+    int32_t path_n;               /* segments held in seg[] */
+    int32_t path_next;            /* -1: begin is due; path_n: end is due; -2: nothing pending */
     uint8_t tx[TX_MAX];           /* encode buffer: no allocation per step */
-} g;
+} g = {.path_next = -2};
 
 static const char *g_url;
 static const char *g_prefix;
 
-void ot_port_posix_configure(const char *lcm_url, const char *prefix)
+void ot_link_lcm_configure(const char *lcm_url, const char *prefix)
 {
     g_url = lcm_url;
     g_prefix = prefix;
 }
+
+const char *ot_link_name(void) { return "lcm"; }
 
 static int channel(char *dst, const char *suffix)
 {
@@ -62,8 +66,8 @@ static q11_20_t to_q20(double v)
 static q3_28_t to_q28_angle(double rad)
 {
     if (!isfinite(rad)) { return 0; }
-    const double w = remainder(rad, 2.0 * 3.14159265358979323846);   /* [-pi, pi] */
-    return ot_wrap_q28((q3_28_t)llround(w * 268435456.0));
+    const double w = remainder(rad, 2.0 * 3.14159265358979323846);   /* [-pi, pi]: fits Q3.28 */
+    return (q3_28_t)llround(w * 268435456.0);
 }
 
 static int64_t to_us(double s)
@@ -74,6 +78,16 @@ static int64_t to_us(double s)
 static double from_q20(q11_20_t v) { return (double)v / (double)OT_Q20_ONE; }
 static double from_q28(q3_28_t v) { return (double)v / 268435456.0; }
 
+/* FNV-1a of the scenario name: a repeat of one configuration must name the same scenario. */
+static uint32_t tag_of(const char *s)
+{
+    uint32_t h = 2166136261u;
+    for (; (s != NULL) && (*s != '\0'); s++) {
+        h = (h ^ (uint8_t)*s) * 16777619u;
+    }
+    return h;
+}
+
 static void on_sensors(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
 {
     (void)ch;
@@ -82,21 +96,13 @@ static void on_sensors(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
     if (omnitrack_sensors_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0) {
         return;
     }
-    g.ev.kind = OT_HAL_EV_SENSORS;
-    g.ev.u.sensors.seq = m.seq;
-    g.ev.u.sensors.utime_us = m.utime;
+    g.msg.kind = OT_MSG_SAMPLE;
+    g.msg.u.sample.seq = m.seq;
+    g.msg.u.sample.utime_us = m.utime;
     for (int i = 0; i < 3; i++) {
-        g.ev.u.sensors.encoder[i] = (uint32_t)m.encoder[i];   /* modular: two's-complement counters */
+        g.msg.u.sample.encoder[i] = (uint32_t)m.encoder[i];   /* modular: two's-complement counters */
     }
-    g.have_ev = 1;
-}
-
-static int same_run(const omnitrack_run_control_t *a, const omnitrack_run_control_t *b, const char *b_scenario)
-{
-    return (a->command == b->command) && (a->robust == b->robust) && (a->trajectory == b->trajectory)
-        && (a->t0 == b->t0) && (a->start_time == b->start_time) && (a->u_limit == b->u_limit)
-        && (a->x0[0] == b->x0[0]) && (a->x0[1] == b->x0[1]) && (a->x0[2] == b->x0[2])
-        && (a->steps == b->steps) && (strcmp(a->scenario, b_scenario) == 0);
+    g.have_msg = 1;
 }
 
 static void on_run(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
@@ -107,25 +113,23 @@ static void on_run(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
     if (omnitrack_run_control_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0) {
         return;
     }
-    if (m.command == 2) {
-        g.ev.kind = OT_HAL_EV_STOP;
-        g.have_ev = 1;
-    } else if ((m.command == 1) && !(g.have_run && same_run(&m, &g.last_run, g.last_scenario))) {
-        g.last_run = m;
-        snprintf(g.last_scenario, sizeof g.last_scenario, "%s", m.scenario);
-        g.last_run.scenario = NULL;
-        g.have_run = 1;
-        ot_hal_run_t *r = &g.ev.u.run;
-        r->robust = (m.robust != 0) ? 1u : 0u;
-        r->trajectory = (uint8_t)m.trajectory;
-        r->t0_us = to_us(m.t0);
-        r->start_us = to_us(m.start_time);
-        r->u_limit = to_q20(m.u_limit);
-        r->x0.x = to_q20(m.x0[0]);
-        r->x0.y = to_q20(m.x0[1]);
-        r->x0.th = to_q28_angle(m.x0[2]);
-        g.ev.kind = OT_HAL_EV_RUN;
-        g.have_ev = 1;
+    if (m.command == OT_CMD_STOP) {
+        g.msg.kind = OT_MSG_STOP;
+        g.have_msg = 1;
+    } else if (m.command == OT_CMD_RUN) {
+        ot_msg_config_t *c = &g.msg.u.config;
+        c->tag = tag_of(m.scenario);
+        c->steps = m.steps;
+        c->robust = m.robust;
+        c->trajectory = m.trajectory;
+        c->t0_us = to_us(m.t0);
+        c->start_us = to_us(m.start_time);
+        c->u_limit = to_q20(m.u_limit);
+        c->x0.x = to_q20(m.x0[0]);
+        c->x0.y = to_q20(m.x0[1]);
+        c->x0.th = to_q28_angle(m.x0[2]);
+        g.msg.kind = OT_MSG_CONFIG;
+        g.have_msg = 1;
     }
     omnitrack_run_control_t_decode_cleanup(&m);
 }
@@ -138,10 +142,12 @@ static void on_path(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
     if (omnitrack_path_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0) {
         return;
     }
-    /* An oversized or empty upload becomes an empty path, which the run then refuses. */
+    /* More segments than the firmware holds: announce the count, send none; the protocol voids it. */
+    g.path_n = m.n_segments;
     const int n = ((m.n_segments >= 1) && (m.n_segments <= (int)OT_PATH_MAX_SEGMENTS)) ? m.n_segments : 0;
     for (int k = 0; k < n; k++) {
-        g.seg[k].duration_us = (m.duration_us[k] > 0) ? (uint32_t)m.duration_us[k] : 0u;
+        g.seg[k].index = k;
+        g.seg[k].duration_us = m.duration_us[k];
         for (int j = 0; j < (int)OT_PATH_COEFFS; j++) {
             g.seg[k].coeff[0][j] = m.x_q20[k][j];
             g.seg[k].coeff[1][j] = m.y_q20[k][j];
@@ -149,13 +155,32 @@ static void on_path(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
         }
     }
     omnitrack_path_t_decode_cleanup(&m);
-    g.ev.kind = OT_HAL_EV_PATH;
-    g.ev.u.path.seg = g.seg;
-    g.ev.u.path.n = (uint16_t)n;
-    g.have_ev = 1;
+    g.path_next = -1;
 }
 
-ot_err_t ot_hal_init(void)
+/* The next record of a pending path upload, if any. */
+static int next_path_record(ot_msg_t *msg)
+{
+    if (g.path_next == -2) {
+        return 0;
+    }
+    const int32_t held = ((g.path_n >= 1) && (g.path_n <= (int32_t)OT_PATH_MAX_SEGMENTS)) ? g.path_n : 0;
+    if (g.path_next == -1) {
+        msg->kind = OT_MSG_PATH_BEGIN;
+        msg->u.path_begin.n_segments = g.path_n;
+        g.path_next = 0;
+    } else if (g.path_next < held) {
+        msg->kind = OT_MSG_PATH_SEGMENT;
+        msg->u.path_segment = g.seg[g.path_next];
+        g.path_next++;
+    } else {
+        msg->kind = OT_MSG_PATH_END;
+        g.path_next = -2;
+    }
+    return 1;
+}
+
+ot_err_t ot_link_init(void)
 {
     OT_VERIFY_PTR(g_url);
     OT_VERIFY_PTR(g_prefix);
@@ -173,18 +198,24 @@ ot_err_t ot_hal_init(void)
     return OT_OK;
 }
 
-ot_err_t ot_hal_wait_event(ot_hal_event_t *ev)
+ot_err_t ot_link_receive(ot_msg_t *msg)
 {
+    if (next_path_record(msg)) {
+        return OT_OK;
+    }
     /* Block in lcm_handle: a timeout would cost one more select per message, and the process
      * has nothing to do between messages (the bench ends it with a stop or a signal). */
-    g.have_ev = 0;
+    g.have_msg = 0;
     if (lcm_handle(g.lcm) != 0) {
         fprintf(stderr, "error: LCM receive failed\n");
         return OT_ERR_STATE;
     }
-    ev->kind = OT_HAL_EV_NONE;
-    if (g.have_ev) {
-        *ev = g.ev;
+    if (next_path_record(msg)) {
+        return OT_OK;
+    }
+    msg->kind = OT_MSG_NONE;
+    if (g.have_msg) {
+        *msg = g.msg;
     }
     return OT_OK;
 }
@@ -196,27 +227,21 @@ static void publish(const char *ch, int len)
     }
 }
 
-void ot_hal_bridges_write(const ot_hal_bridges_t *cmd)
+void ot_link_send_bridges(const ot_msg_bridges_t *cmd)
 {
     omnitrack_actuators_t m;
     m.utime = cmd->utime_us;
     m.seq = cmd->seq;
     for (int i = 0; i < 3; i++) {
         m.duty_q20[i] = cmd->duty[i];
-        m.pwm_compare[i] = (int32_t)cmd->compare[i];
-        m.direction[i] = cmd->direction[i];
+        m.pwm_compare[i] = (int32_t)cmd->bridges.compare[i];
+        m.direction[i] = cmd->bridges.direction[i];
     }
     m.status = (int32_t)cmd->status;
     publish(g.ch_actuators, omnitrack_actuators_t_encode(g.tx, 0, TX_MAX, &m));
 }
 
-void ot_hal_bridges_off(void)
-{
-    /* On the bench there is no bridge to switch: the plant holds the last command until the
-     * next one, and a run only ends after its last step. */
-}
-
-void ot_hal_telemetry_send(const ot_hal_telemetry_t *t)
+void ot_link_send_telemetry(const ot_msg_telemetry_t *t)
 {
     omnitrack_telemetry_t m;
     m.utime = t->utime_us;
@@ -240,7 +265,7 @@ void ot_hal_telemetry_send(const ot_hal_telemetry_t *t)
     publish(g.ch_telemetry, omnitrack_telemetry_t_encode(g.tx, 0, TX_MAX, &m));
 }
 
-void ot_hal_deinit(void)
+void ot_link_deinit(void)
 {
     if (g.lcm != NULL) {
         lcm_destroy(g.lcm);
@@ -248,7 +273,7 @@ void ot_hal_deinit(void)
     }
 }
 
-int ot_port_posix_failed(void)
+int ot_link_lcm_failed(void)
 {
     return g.failed;
 }

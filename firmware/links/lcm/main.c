@@ -1,20 +1,24 @@
-/* main.c: omnitrack-fw, the firmware as a bench process.
+/* main.c: omnitrack-fw, the firmware on the posix board over the LCM link, as a bench process.
  * usage: omnitrack-fw --lcm-url URL --prefix PREFIX */
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>
 #include <string.h>
 
-#include "ot_app.h"
-#include "ot_port_posix.h"
+#include "ot_link_lcm.h"
+#include "ot_loop.h"
+#include "ot_protocol.h"
 
-static ot_app_t g_app;
+#define STR_(x) #x
+#define STR(x) STR_(x)
+
+static ot_loop_t g_loop;
 
 static void usage(FILE *to)
 {
     fprintf(to,
             "usage: omnitrack-fw --lcm-url URL --prefix PREFIX\n"
             "Runs the firmware against the bench: <PREFIX>SENSORS, <PREFIX>RUN and <PREFIX>PATH in,\n"
-            "<PREFIX>ACTUATORS and <PREFIX>TELEMETRY out. Exits 0 on a stop command (run_control_t 2).\n");
+            "<PREFIX>ACTUATORS and <PREFIX>TELEMETRY out. Exits 0 on a stop command (run_control_t command " STR(OT_CMD_STOP) ").\n");
 }
 
 int main(int argc, char **argv)
@@ -45,9 +49,9 @@ int main(int argc, char **argv)
         usage(stderr);
         return 2;
     }
-    ot_port_posix_configure(url, prefix);
-    const int rc = ot_app_run(&g_app);
-    if (ot_port_posix_failed()) {
+    ot_link_lcm_configure(url, prefix);
+    const int rc = ot_loop_lockstep(&g_loop);
+    if (ot_link_lcm_failed()) {
         fprintf(stderr, "error: some LCM messages could not be published\n");
         return 1;
     }

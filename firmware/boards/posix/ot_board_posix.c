@@ -1,0 +1,50 @@
+/* ot_board_posix.c: ot_board.h for a process on the bench. The plant owns the encoders and the
+ * bridges and reaches them through the link, so this board has only a clock. */
+#define _POSIX_C_SOURCE 200809L
+#include <time.h>
+
+#include "ot_board.h"
+#include "ot_board_config.h"
+
+ot_err_t ot_board_init(void) { return OT_OK; }
+
+const char *ot_board_name(void) { return OT_BOARD_NAME; }
+
+uint64_t ot_board_time_us(void)
+{
+    struct timespec ts;
+    if (clock_gettime(CLOCK_MONOTONIC, &ts) != 0) {
+        return 0u;
+    }
+    return ((uint64_t)ts.tv_sec * 1000000u) + ((uint64_t)ts.tv_nsec / 1000u);
+}
+
+void ot_board_encoders_read(uint32_t count[3])
+{
+    /* Lock-step: the counters arrive in each sample, not from a timer of this board. */
+    count[0] = 0u;
+    count[1] = 0u;
+    count[2] = 0u;
+}
+
+void ot_board_bridges_write(const ot_bridges_t *b)
+{
+    (void)b;   /* the link's bridge command is what the plant applies */
+}
+
+void ot_board_bridges_off(void)
+{
+    /* The plant holds the last command until the next one, and a run ends only after its last step. */
+}
+
+uint32_t ot_board_pwm_period(void) { return OT_BOARD_PWM_PERIOD; }
+
+ot_err_t ot_board_tick_start(uint32_t period_us, ot_board_tick_fn fn, void *ctx)
+{
+    (void)period_us;
+    (void)fn;
+    (void)ctx;
+    return OT_ERR_STATE;   /* the link's samples pace the law */
+}
+
+void ot_board_tick_stop(void) {}

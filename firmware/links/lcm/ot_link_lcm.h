@@ -1,0 +1,13 @@
+/* ot_link_lcm.h: what the LCM link needs before ot_link_init: the LCM URL and channel prefix.
+ * No fixed-point formats of its own; it carries the records of ot_msg.h. */
+#ifndef OT_LINK_LCM_H
+#define OT_LINK_LCM_H
+
+/* Stores the LCM URL (e.g. udpm://239.255.76.67:7667?ttl=0) and the channel prefix; both
+ * strings must outlive the run. */
+void ot_link_lcm_configure(const char *lcm_url, const char *prefix);
+
+/* Nonzero if any publish failed during the run. */
+int ot_link_lcm_failed(void);
+
+#endif /* OT_LINK_LCM_H */

@@ -1,0 +1,81 @@
+/* ot_loop.c: the lock-step event loop and the timer-driven control tick. */
+#include "ot_loop.h"
+
+#include "ot_board.h"
+#include "ot_link.h"
+#include "ot_verify.h"
+
+static ot_err_t bring_up(ot_loop_t *l)
+{
+    OT_VERIFY_PTR(l);
+    l->stopped = 0;
+    l->tick_seq = 0;
+    OT_VERIFY_OK(ot_board_init());
+    ot_board_bridges_off();
+    OT_VERIFY_OK(ot_link_init());
+    OT_VERIFY_OK(ot_app_init(&l->app));
+    return ot_proto_init(&l->proto, &l->app);
+}
+
+int ot_loop_lockstep(ot_loop_t *l)
+{
+    if (bring_up(l) != OT_OK) {
+        ot_board_bridges_off();
+        ot_link_deinit();
+        return 1;
+    }
+    int rc = 0;
+    for (;;) {
+        ot_msg_t m;
+        if (ot_link_receive(&m) != OT_OK) {
+            rc = 1;
+            break;
+        }
+        if (ot_proto_handle(&l->proto, &m) == OT_PROTO_STOP) {
+            break;
+        }
+    }
+    ot_board_bridges_off();
+    ot_link_deinit();
+    return rc;
+}
+
+ot_err_t ot_loop_timer_init(ot_loop_t *l)
+{
+    const ot_err_t err = bring_up(l);
+    if (err != OT_OK) {
+        ot_board_bridges_off();
+    }
+    return err;
+}
+
+void ot_loop_tick(void *ctx)
+{
+    ot_loop_t *l = (ot_loop_t *)ctx;
+    if (l->stopped) {
+        ot_board_bridges_off();
+        return;
+    }
+    for (unsigned n = 0; n < OT_LOOP_MSGS_PER_TICK; n++) {
+        ot_msg_t m;
+        if ((ot_link_receive(&m) != OT_OK) || (m.kind == OT_MSG_NONE)) {
+            break;
+        }
+        if (m.kind == OT_MSG_CONFIG) {
+            l->tick_seq = 0;
+        }
+        if (ot_proto_handle(&l->proto, &m) == OT_PROTO_STOP) {
+            l->stopped = 1;
+            return;
+        }
+    }
+    uint32_t enc[3];
+    ot_board_encoders_read(enc);
+    const ot_app_out_t *o = ot_app_step(&l->app, enc, (int64_t)ot_board_time_us());
+    if (l->app.configured) {
+        ot_msg_telemetry_t tel = o->tel;
+        tel.seq = l->tick_seq;
+        l->tick_seq = (l->tick_seq < INT32_MAX) ? (l->tick_seq + 1) : l->tick_seq;
+        ot_link_send_telemetry(&tel);
+    }
+}

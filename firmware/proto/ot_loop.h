@@ -1,0 +1,31 @@
+/* ot_loop.h: the two ways to drive the application: a lock-step link's event loop, and the
+ * control tick of a board whose timer runs the law. Formats: those of ot_msg.h. */
+#ifndef OT_LOOP_H
+#define OT_LOOP_H
+
+#include "ot_proto.h"
+
+/* Most link messages handled per tick, so a flooded bus cannot starve the law. */
+#define OT_LOOP_MSGS_PER_TICK 8u
+
+typedef struct {
+    ot_app_t app;
+    ot_proto_t proto;
+    int32_t tick_seq;         /* steps run by the tick since the run's configuration */
+    volatile uint8_t stopped; /* set by the tick on a stop; read by the main loop */
+} ot_loop_t;
+
+/* Lock-step: init board, link and application, then answer each sample as it arrives until a
+ * stop. The bridges are off on return. Returns 0 after a stop, 1 if anything failed. */
+int ot_loop_lockstep(ot_loop_t *l);
+
+/* Timer-driven: init board, link and application; the caller then starts the board's tick with
+ * ot_loop_tick. Returns OT_OK, or an error with the bridges off. */
+ot_err_t ot_loop_timer_init(ot_loop_t *l);
+
+/* One control tick: handles what the link has received (at most OT_LOOP_MSGS_PER_TICK
+ * messages), then runs ot_app_step on the board's encoders and time and sends the telemetry.
+ * Calling context: the board's tick interrupt (ot_board_tick_fn), with ctx = the ot_loop_t. */
+void ot_loop_tick(void *ctx);
+
+#endif /* OT_LOOP_H */

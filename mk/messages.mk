@@ -1,0 +1,26 @@
+# messages.mk: everything generated from hil/msg/: the LCM types (C for the firmware's LCM link,
+# C++ for the plant, Python for the bench), once per language, and the shared constants of
+# hil/msg/protocol.toml (a C header for firmware and plant, a Python module for the bench).
+
+LCM_MSGS      := $(wildcard hil/msg/*.lcm)
+LCM_OUT       ?= $(BUILD)/lcm
+LCM_STAMP     := $(LCM_OUT)/.stamp
+GEN           ?= $(BUILD)/gen
+PROTOCOL_SRC  := hil/msg/protocol.toml
+PROTOCOL_H    := $(GEN)/include/ot_protocol.h
+PROTOCOL_PY   := $(GEN)/python/omnitrack_protocol.py
+
+BUILD_TARGETS += $(LCM_STAMP) $(PROTOCOL_H) $(PROTOCOL_PY)
+
+# Python goes under the package omnitrack_lcm, since `omnitrack` is the host package.
+$(LCM_STAMP): $(LCM_MSGS) | deps
+	@echo "  LCMGEN  $(LCM_OUT)"
+	$(Q)rm -rf $(LCM_OUT) && mkdir -p $(LCM_OUT)/c $(LCM_OUT)/cpp $(LCM_OUT)/python
+	$(Q)$(LCM_GEN) --c --c-cpath $(LCM_OUT)/c --c-hpath $(LCM_OUT)/c $(LCM_MSGS)
+	$(Q)$(LCM_GEN) --cpp --cpp-std c++11 --cpp-hpath $(LCM_OUT)/cpp $(LCM_MSGS)
+	$(Q)$(LCM_GEN) --python --ppath $(LCM_OUT)/python --package-prefix omnitrack_lcm $(LCM_MSGS)
+	$(Q)touch $@
+
+$(PROTOCOL_H) $(PROTOCOL_PY) &: $(PROTOCOL_SRC) scripts/gen_protocol.py scripts/genio.py | deps
+	@echo "  GEN     $(PROTOCOL_H) $(PROTOCOL_PY)"
+	$(Q)$(PY) scripts/gen_protocol.py $(PROTOCOL_SRC) --c $(PROTOCOL_H) --python $(PROTOCOL_PY)

@@ -1,0 +1,65 @@
+"""Generates a board's C configuration header and its JSON description from board.toml.
+
+usage: gen_board.py BOARD.toml --c OUT.h --json OUT.json
+The header gives the firmware the board's constants; the JSON sits beside the firmware binary,
+where the bench reads the PWM period that the plant must apply. Outputs are written atomically.
+"""
+
+import argparse
+import json
+import os
+import sys
+import tomllib
+
+from genio import write_atomic
+
+
+class BoardError(Exception):
+    pass
+
+
+def load(path: str) -> dict:
+    try:
+        with open(path, "rb") as f:
+            doc = tomllib.load(f)
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise BoardError(f"{path}: {exc}") from None
+    name = doc.get("board", {}).get("name")
+    if not (isinstance(name, str) and name.isidentifier()):
+        raise BoardError(f"{path}: board.name: an identifier")
+    period = doc.get("pwm", {}).get("period_counts")
+    if not (isinstance(period, int) and not isinstance(period, bool) and 1 <= period <= 1 << 20):
+        raise BoardError(f"{path}: pwm.period_counts: an integer 1..2^20")
+    return {"board": name, "pwm_period_counts": period}
+
+
+def c_header(board: dict, source: str) -> str:
+    return "\n".join([
+        f"/* ot_board_config.h: the constants of board '{board['board']}', generated from {source}.",
+        " * Formats: PWM compare counts; do not edit. */",
+        "#ifndef OT_BOARD_CONFIG_H", "#define OT_BOARD_CONFIG_H", "",
+        f"#define OT_BOARD_NAME \"{board['board']}\"",
+        f"#define OT_BOARD_PWM_PERIOD {board['pwm_period_counts']}u   /* compare value at 100 % duty */",
+        "", "#endif /* OT_BOARD_CONFIG_H */", ""])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("source")
+    parser.add_argument("--c", dest="c_out")
+    parser.add_argument("--json", dest="json_out")
+    args = parser.parse_args(argv)
+    try:
+        board = load(args.source)
+    except BoardError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.c_out:
+        write_atomic(args.c_out, c_header(board, os.path.relpath(args.source)))
+    if args.json_out:
+        write_atomic(args.json_out, json.dumps(board, indent=2) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
