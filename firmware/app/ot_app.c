@@ -81,8 +81,11 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
     ot_odom_velocity_q20(&app->odom, in.v);
     if (ot_traj_eval_q20(&app->traj, now_us, &in.d) != OT_OK) {
         flags |= OT_STATUS_ERR_TRAJ;
-        in.d.pose = in.x;      /* hold still in telemetry; the bridges are off anyway */
-        for (unsigned i = 0; i < 3u; i++) { in.d.vel[i] = 0; in.d.acc[i] = 0; }
+        in.d.pose = in.x; /* hold still in telemetry; the bridges are off anyway */
+        for (unsigned i = 0; i < 3u; i++) {
+            in.d.vel[i] = 0;
+            in.d.acc[i] = 0;
+        }
     }
     (void)ot_control_step_q20(&app->ctl, &in, &out);
     if (flags != 0u) {

@@ -14,12 +14,12 @@
 
 /* A validated run configuration in the core's formats. */
 typedef struct {
-    uint8_t robust;           /* 1: U_H on; 0: the baseline */
+    uint8_t robust; /* 1: U_H on; 0: the baseline */
     ot_traj_kind_t trajectory;
     int64_t t0_us;
     int64_t start_us;
     q11_20_t u_limit;
-    ot_pose_q_t x0;           /* heading wrapped to [-pi, pi) */
+    ot_pose_q_t x0; /* heading wrapped to [-pi, pi) */
 } ot_app_config_t;
 
 /* What one step produced: the bridge command and the telemetry (seq left to the caller). */
@@ -35,9 +35,9 @@ typedef struct {
     ot_control_q20_t ctl;
     ot_path_t path;
     ot_app_config_t config;
-    uint32_t config_error;    /* OT_STATUS_* bits that keep the bridges off for this run */
+    uint32_t config_error; /* OT_STATUS_* bits that keep the bridges off for this run */
     uint8_t configured;
-    ot_app_out_t out;         /* the last step's result */
+    ot_app_out_t out; /* the last step's result */
 } ot_app_t;
 
 /* Binds the compiled gains; the bridges stay off until a configuration arrives. */

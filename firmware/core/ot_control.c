@@ -120,8 +120,8 @@ ot_err_t ot_control_step_q20(const ot_control_q20_t *c, const ot_control_in_q20_
     out->e[0] = chi[0];
     out->e[1] = chi[1];
     out->e[2] = chi[2];
-    if (any_rail(chi, 6u) || any_rail(a, 3u) || any_rail(u0, 3u) || any_rail(h, 3u)
-        || any_rail(out->u_h, 3u) || any_rail(out->u, 3u) || any_rail(&w2, 1u)) {
+    if (any_rail(chi, 6u) || any_rail(a, 3u) || any_rail(u0, 3u) || any_rail(h, 3u) || any_rail(out->u_h, 3u)
+        || any_rail(out->u, 3u) || any_rail(&w2, 1u)) {
         ot_control_disarm_q20(out, OT_STATUS_ERR_OVERFLOW);
         return OT_ERR_OVERFLOW;
     }

@@ -14,22 +14,22 @@
 /* Controller instance (CMSIS style): init binds gains, reset restores the defaults, step is pure. */
 typedef struct {
     const ot_gains_t *g;
-    q11_20_t u_limit;    /* |duty_i| <= u_limit; 1.0 is the supply limit */
-    uint8_t robust;      /* 1: U_H of Eq. (22); 0: the paper's non-robust baseline, U_H = 0 */
+    q11_20_t u_limit; /* |duty_i| <= u_limit; 1.0 is the supply limit */
+    uint8_t robust;   /* 1: U_H of Eq. (22); 0: the paper's non-robust baseline, U_H = 0 */
 } ot_control_q20_t;
 
 typedef struct {
-    ot_pose_q_t x;          /* estimated X_C */
-    q11_20_t v[3];          /* estimated Xdot_C */
-    ot_traj_point_t d;      /* X_d, Xdot_d, Xddot_d */
+    ot_pose_q_t x;     /* estimated X_C */
+    q11_20_t v[3];     /* estimated Xdot_C */
+    ot_traj_point_t d; /* X_d, Xdot_d, Xddot_d */
 } ot_control_in_q20_t;
 
 typedef struct {
-    q11_20_t e[3];          /* X_d - X_C, e_theta wrapped to [-pi, pi) */
-    q11_20_t u[3];          /* unsaturated normalised input U (Eq. 14) */
-    q11_20_t u_h[3];        /* robust compensation U_H (Eq. 22); 0 in the baseline */
-    q11_20_t duty[3];       /* u clipped to +-u_limit; 0 when disarmed (the board maps it to PWM) */
-    uint32_t status;        /* OT_STATUS_* */
+    q11_20_t e[3];    /* X_d - X_C, e_theta wrapped to [-pi, pi) */
+    q11_20_t u[3];    /* unsaturated normalised input U (Eq. 14) */
+    q11_20_t u_h[3];  /* robust compensation U_H (Eq. 22); 0 in the baseline */
+    q11_20_t duty[3]; /* u clipped to +-u_limit; 0 when disarmed (the board maps it to PWM) */
+    uint32_t status;  /* OT_STATUS_* */
 } ot_control_out_q20_t;
 
 /* Binds and checks the gains (ot_gains_check), then resets. */

@@ -17,7 +17,10 @@ int32_t ot_div_sat_i32(int32_t num, int32_t den, unsigned s)
     }
     int64_t n = (int64_t)num * ((int64_t)1 << s);
     int64_t d = den;
-    if (d < 0) { n = -n; d = -d; }
+    if (d < 0) {
+        n = -n;
+        d = -d;
+    }
     return ot_sat_i64_i32(ot_div_round_i64(n, d));
 }
 

@@ -9,8 +9,12 @@
 /* Clamp an int64 to the int32 range. */
 static inline int32_t ot_sat_i64_i32(int64_t x)
 {
-    if (x > INT32_MAX) { return INT32_MAX; }
-    if (x < INT32_MIN) { return INT32_MIN; }
+    if (x > INT32_MAX) {
+        return INT32_MAX;
+    }
+    if (x < INT32_MIN) {
+        return INT32_MIN;
+    }
     return (int32_t)x;
 }
 
@@ -34,7 +38,9 @@ static inline int64_t ot_asr_i64(int64_t x, unsigned s)
 static inline int64_t ot_rshift_round_i64(int64_t x, unsigned s)
 {
     const int64_t half = (int64_t)1 << (s - 1u);
-    if (x > INT64_MAX - half) { x = INT64_MAX - half; }
+    if (x > INT64_MAX - half) {
+        x = INT64_MAX - half;
+    }
     return ot_asr_i64(x + half, s);
 }
 

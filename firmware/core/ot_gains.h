@@ -8,14 +8,14 @@
 /* Pointers into the generated static const arrays (a struct of copies could not be a
  * constant initializer in C). Tests build their own instances to reach saturation corners. */
 typedef struct {
-    const int32_t *kp;             /* K_P diagonal, s^-2 */
-    const int32_t *kd;             /* K_D diagonal, s^-1 */
-    const int32_t (*kh)[6];        /* K_H (3x6) on chi = [e; e_dot] */
-    const int32_t (*m1)[3];        /* M~1(0); M~1(theta) = M1 Rz(-theta) */
-    const int32_t (*m2v)[3];       /* velocity part of M~2 in the body frame */
-    const int32_t *m2w;            /* centripetal part of M~2, times thetadot^2 */
-    const int32_t (*kin)[3];       /* K_C^T(0): wheel rim speeds from body velocity (Eq. 1) */
-    const int32_t (*kin_inv)[3];   /* its inverse */
+    const int32_t *kp;                /* K_P diagonal, s^-2 */
+    const int32_t *kd;                /* K_D diagonal, s^-1 */
+    const int32_t (*kh)[6];           /* K_H (3x6) on chi = [e; e_dot] */
+    const int32_t (*m1)[3];           /* M~1(0); M~1(theta) = M1 Rz(-theta) */
+    const int32_t (*m2v)[3];          /* velocity part of M~2 in the body frame */
+    const int32_t *m2w;               /* centripetal part of M~2, times thetadot^2 */
+    const int32_t (*kin)[3];          /* K_C^T(0): wheel rim speeds from body velocity (Eq. 1) */
+    const int32_t (*kin_inv)[3];      /* its inverse */
     const int32_t *wheel_m_per_count; /* rim travel per encoder count, m */
     uint8_t kp_frac, kd_frac, kh_frac, m1_frac, m2v_frac, m2w_frac, kin_frac, kin_inv_frac;
     uint8_t wheel_frac;

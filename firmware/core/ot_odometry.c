@@ -6,7 +6,7 @@
 #include "ot_verify.h"
 
 /* 2^32 / (2 pi): radians in Q32 times this, shifted by 32, give turns * 2^32. */
-#define OT_TURNS_PER_RAD_Q32 ((int64_t)683565276)
+#define OT_TURNS_PER_RAD_Q32  ((int64_t)683565276)
 /* Positions are kept inside the Q11.20 output range. */
 #define OT_ODOM_POS_LIMIT_Q32 ((int64_t)2047 << 32)
 
@@ -59,7 +59,7 @@ static int32_t counter_delta(uint32_t now, uint32_t before, unsigned bits)
 /* Encoder counts -> rim travel in Q0.32 m, saturated at +-0.5 m. */
 static int32_t travel_q32(const ot_gains_t *g, int32_t counts, int *ovf)
 {
-    int64_t p = (int64_t)counts * *g->wheel_m_per_count;   /* Q(wheel_frac), < 2^61 */
+    int64_t p = (int64_t)counts * *g->wheel_m_per_count; /* Q(wheel_frac), < 2^61 */
     if (g->wheel_frac >= 32u) {
         p = (g->wheel_frac > 32u) ? ot_rshift_round_i64(p, g->wheel_frac - 32u) : p;
     } else {
@@ -68,14 +68,22 @@ static int32_t travel_q32(const ot_gains_t *g, int32_t counts, int *ovf)
         p *= (int64_t)1 << (32u - g->wheel_frac);
     }
     const int32_t t = ot_sat_i64_i32(p);
-    if (ot_at_rail_i32(t)) { *ovf = 1; }
+    if (ot_at_rail_i32(t)) {
+        *ovf = 1;
+    }
     return t;
 }
 
 static int64_t clamp_pos(int64_t p, int *ovf)
 {
-    if (p > OT_ODOM_POS_LIMIT_Q32) { *ovf = 1; return OT_ODOM_POS_LIMIT_Q32; }
-    if (p < -OT_ODOM_POS_LIMIT_Q32) { *ovf = 1; return -OT_ODOM_POS_LIMIT_Q32; }
+    if (p > OT_ODOM_POS_LIMIT_Q32) {
+        *ovf = 1;
+        return OT_ODOM_POS_LIMIT_Q32;
+    }
+    if (p < -OT_ODOM_POS_LIMIT_Q32) {
+        *ovf = 1;
+        return -OT_ODOM_POS_LIMIT_Q32;
+    }
     return p;
 }
 
@@ -91,17 +99,19 @@ static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
     /* Body-frame displacement over the period (m, m, rad; Q0.32). */
     ot_mat3_vec_i32(g->kin_inv, g->kin_inv_frac, ds, body);
     for (unsigned i = 0; i < 3u; i++) {
-        if (ot_at_rail_i32(body[i])) { ovf = 1; }
+        if (ot_at_rail_i32(body[i])) {
+            ovf = 1;
+        }
     }
     /* Constant twist over the period: the chord is the body displacement rotated by the middle
      * heading and shortened by sinc(dth/2) ~ 1 - dth^2/24. */
     const int64_t dth = body[2];
-    const int64_t dturn = dth * OT_TURNS_PER_RAD_Q32;          /* turns * 2^64, |.| < 2^61 */
+    const int64_t dturn = dth * OT_TURNS_PER_RAD_Q32; /* turns * 2^64, |.| < 2^61 */
     const uint64_t mid = o->th_turn64 + (uint64_t)ot_asr_i64(dturn, 1u);
     q1_30_t s;
     q1_30_t c;
     ot_sincos_turn_q30((uq0_32_t)(mid >> 32), &s, &c);
-    const int64_t shrink = ot_rshift_round_i64(dth * dth, 32u) / 24;   /* Q32, < 2^28 */
+    const int64_t shrink = ot_rshift_round_i64(dth * dth, 32u) / 24; /* Q32, < 2^28 */
     body[0] = (int32_t)(body[0] - ot_rshift_round_i64((int64_t)body[0] * shrink, 32u));
     body[1] = (int32_t)(body[1] - ot_rshift_round_i64((int64_t)body[1] * shrink, 32u));
     int32_t world[3];

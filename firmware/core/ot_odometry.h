@@ -7,7 +7,7 @@
 #include "ot_types.h"
 
 #ifndef OT_ODOM_WINDOW_MAX
-#define OT_ODOM_WINDOW_MAX 16u   /* longest velocity window, control periods */
+#define OT_ODOM_WINDOW_MAX 16u /* longest velocity window, control periods */
 #endif
 
 /* Odometry instance. Counters may be 16 or 32 bits wide; differences are taken modulo
@@ -15,14 +15,14 @@
  * less than half the counter range per control period. */
 typedef struct {
     const ot_gains_t *g;
-    int64_t x_q32;                 /* m, Q31.32 */
+    int64_t x_q32; /* m, Q31.32 */
     int64_t y_q32;
-    uint64_t th_turn64;            /* heading, turns * 2^64: wraps for free */
+    uint64_t th_turn64;                      /* heading, turns * 2^64: wraps for free */
     int32_t hist_q32[OT_ODOM_WINDOW_MAX][3]; /* wheel travel per period, m, Q0.32 */
-    int64_t sum_q32[3];            /* travel over the window */
-    int64_t rate_q16;              /* 1 / window duration, s^-1, Q16 */
-    q11_20_t vel[3];               /* world-frame velocity estimate */
-    uint32_t last[3];              /* previous raw counts */
+    int64_t sum_q32[3];                      /* travel over the window */
+    int64_t rate_q16;                        /* 1 / window duration, s^-1, Q16 */
+    q11_20_t vel[3];                         /* world-frame velocity estimate */
+    uint32_t last[3];                        /* previous raw counts */
     uint8_t window;
     uint8_t head;
     uint8_t primed;

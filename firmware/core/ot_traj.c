@@ -4,7 +4,7 @@
 #include "ot_trig.h"
 #include "ot_verify.h"
 
-#define US_PER_S ((int64_t)1000000)
+#define US_PER_S    ((int64_t)1000000)
 #define HALF_PI_Q28 ((q3_28_t)421657428)
 
 void ot_path_clear(ot_path_t *p)
@@ -17,7 +17,8 @@ ot_err_t ot_path_append(ot_path_t *p, const ot_path_segment_t *seg)
     OT_VERIFY_PTR(p);
     OT_VERIFY_PTR(seg);
     OT_VERIFY(p->n < OT_PATH_MAX_SEGMENTS, OT_ERR_RANGE);
-    OT_VERIFY((seg->duration_us >= OT_PATH_MIN_DURATION_US) && (seg->duration_us < 0x80000000u), OT_ERR_RANGE);
+    OT_VERIFY((seg->duration_us >= OT_PATH_MIN_DURATION_US) && (seg->duration_us < 0x80000000u),
+              OT_ERR_RANGE);
     const uint16_t k = p->n;
     p->seg[k] = *seg;
     p->begin_us[k] = (k == 0u) ? 0 : p->begin_us[k - 1u] + p->seg[k - 1u].duration_us;
@@ -37,7 +38,8 @@ ot_err_t ot_traj_init(ot_traj_t *tr, ot_traj_kind_t kind, int64_t t0_us, int64_t
     OT_VERIFY_PTR(tr);
     tr->valid = 0;
     OT_VERIFY((kind == OT_TRAJ_ROSE) || (kind == OT_TRAJ_ASTROID) || (kind == OT_TRAJ_CIRCLE)
-              || (kind == OT_TRAJ_PATH), OT_ERR_ARG);
+                  || (kind == OT_TRAJ_PATH),
+              OT_ERR_ARG);
     if (kind == OT_TRAJ_PATH) {
         OT_VERIFY_PTR(path);
         OT_VERIFY(path->n > 0u, OT_ERR_STATE);
@@ -56,7 +58,7 @@ ot_err_t ot_traj_init(ot_traj_t *tr, ot_traj_kind_t kind, int64_t t0_us, int64_t
         /* 8 pi / t0 in Q2.36 (rad/s); 8 * pi_q28 * 2^8 * 10^6 < 1.8e18 fits int64. */
         const int64_t r36 = ot_div_round_i64((int64_t)OT_PI_Q28 * 8 * 256 * US_PER_S, t0_us);
         if (kind == OT_TRAJ_CIRCLE) {
-            const int64_t w36 = r36 / 4;                      /* 2 pi / t0 */
+            const int64_t w36 = r36 / 4; /* 2 pi / t0 */
             tr->c1 = (q11_20_t)ot_rshift_round_i64(w36, 16u);
             tr->c2 = (q11_20_t)ot_rshift_round_i64((int64_t)tr->c1 * w36, 36u);
         } else {
@@ -75,8 +77,8 @@ static q11_20_t q30_to_q20(int64_t v)
 }
 
 /* f'(sigma) sdot and f''(sigma) sdot^2 + f'(sigma) sddot, one rounding each. */
-static void chain(q11_20_t f1, q11_20_t f2, q11_20_t sd, q11_20_t sd2, q11_20_t sdd,
-                  q11_20_t *vel, q11_20_t *acc)
+static void chain(q11_20_t f1, q11_20_t f2, q11_20_t sd, q11_20_t sd2, q11_20_t sdd, q11_20_t *vel,
+                  q11_20_t *acc)
 {
     *vel = ot_mul_q20(f1, sd);
     *acc = ot_sat_i64_i32(ot_rshift_round_i64((int64_t)f2 * sd2 + (int64_t)f1 * sdd, 20u));
@@ -86,12 +88,12 @@ static void chain(q11_20_t f1, q11_20_t f2, q11_20_t sd, q11_20_t sd2, q11_20_t 
 static void sigma(const ot_traj_t *tr, int64_t tau, uq0_32_t *turn, q11_20_t *sd, q11_20_t *sdd)
 {
     if ((tau < 0) || (tau > tr->t0_us)) {
-        *turn = 0u;      /* sigma = 0 before the start, 2 pi (one whole turn) after t0 */
+        *turn = 0u; /* sigma = 0 before the start, 2 pi (one whole turn) after t0 */
         *sd = 0;
         *sdd = 0;
         return;
     }
-    const int64_t s = ot_div_round_i64(tau << 30, tr->t0_us);   /* Q2.30, in [0, 1] */
+    const int64_t s = ot_div_round_i64(tau << 30, tr->t0_us); /* Q2.30, in [0, 1] */
     if (2 * tau <= tr->t0_us) {
         /* sigma / 2 pi = 2 s^2 */
         *turn = (uq0_32_t)ot_rshift_round_i64(s * s, 27u);
@@ -129,7 +131,7 @@ static ot_err_t eval_rose(const ot_traj_t *tr, int64_t tau, ot_traj_point_t *out
     /* |x'|, |y'| <= 6, so Q3.28 holds them; x'^2 + y'^2 = 20 + 16 cos >= 4, never (0, 0). */
     out->pose.th = ot_atan2_q28((int32_t)ot_rshift_round_i64(yp, 2u), (int32_t)ot_rshift_round_i64(xp, 2u));
     /* Curvature in sigma: kappa = (9 + 6 cos)/(5 + 4 cos), dkappa/dsigma = 6 sin/(5 + 4 cos)^2. */
-    const int64_t den30 = 5 * one + 4 * (int64_t)c1;                  /* in [2^30, 9 * 2^30] */
+    const int64_t den30 = 5 * one + 4 * (int64_t)c1; /* in [2^30, 9 * 2^30] */
     const int64_t kappa = ot_div_round_i64((9 * one + 6 * (int64_t)c1) * ((int64_t)1 << 20), den30);
     const int64_t den20 = ot_rshift_round_i64(den30, 10u);
     const int64_t dkappa = ot_div_round_i64(6 * (int64_t)s1 * ((int64_t)1 << 30), den20 * den20);
@@ -151,10 +153,10 @@ static ot_err_t eval_astroid(const ot_traj_t *tr, int64_t tau, ot_traj_point_t *
     const q11_20_t sd2 = ot_mul_q20(sd, sd);
     out->pose.x = q30_to_q20(3 * (int64_t)c1 + c3);
     out->pose.y = q30_to_q20(3 * (int64_t)s1 - s3);
-    chain(q30_to_q20(-3 * (int64_t)s1 - 3 * (int64_t)s3), q30_to_q20(-3 * (int64_t)c1 - 9 * (int64_t)c3),
-          sd, sd2, sdd, &out->vel[0], &out->acc[0]);
-    chain(q30_to_q20(3 * (int64_t)c1 - 3 * (int64_t)c3), q30_to_q20(-3 * (int64_t)s1 + 9 * (int64_t)s3),
-          sd, sd2, sdd, &out->vel[1], &out->acc[1]);
+    chain(q30_to_q20(-3 * (int64_t)s1 - 3 * (int64_t)s3), q30_to_q20(-3 * (int64_t)c1 - 9 * (int64_t)c3), sd,
+          sd2, sdd, &out->vel[0], &out->acc[0]);
+    chain(q30_to_q20(3 * (int64_t)c1 - 3 * (int64_t)c3), q30_to_q20(-3 * (int64_t)s1 + 9 * (int64_t)s3), sd,
+          sd2, sdd, &out->vel[1], &out->acc[1]);
     out->pose.th = HALF_PI_Q28;
     out->vel[2] = 0;
     out->acc[2] = 0;
@@ -231,7 +233,7 @@ static ot_err_t eval_path(ot_traj_t *tr, int64_t tau, ot_traj_point_t *out)
         }
         const int64_t local = tau - p->begin_us[tr->cursor];
         if (local >= (int64_t)p->seg[tr->cursor].duration_us) {
-            u = (int64_t)1 << 30;      /* past the end: rest at the last point */
+            u = (int64_t)1 << 30; /* past the end: rest at the last point */
             moving = 0;
         } else {
             u = ot_div_round_i64(local << 30, p->seg[tr->cursor].duration_us);
@@ -261,14 +263,21 @@ ot_err_t ot_traj_eval_q20(ot_traj_t *tr, int64_t t_us, ot_traj_point_t *out)
     const int64_t tau = t_us - tr->start_us;
     ot_err_t err;
     switch (tr->kind) {
-    case OT_TRAJ_ROSE: err = eval_rose(tr, tau, out); break;
-    case OT_TRAJ_ASTROID: err = eval_astroid(tr, tau, out); break;
-    case OT_TRAJ_CIRCLE: err = eval_circle(tr, tau, out); break;
+    case OT_TRAJ_ROSE:
+        err = eval_rose(tr, tau, out);
+        break;
+    case OT_TRAJ_ASTROID:
+        err = eval_astroid(tr, tau, out);
+        break;
+    case OT_TRAJ_CIRCLE:
+        err = eval_circle(tr, tau, out);
+        break;
     case OT_TRAJ_PATH:
         OT_VERIFY((tr->path != 0) && (tr->path->n > 0u), OT_ERR_STATE);
         err = eval_path(tr, tau, out);
         break;
-    default: return OT_ERR_ARG;
+    default:
+        return OT_ERR_ARG;
     }
     OT_VERIFY_OK(err);
     for (unsigned i = 0; i < 3u; i++) {

@@ -8,7 +8,7 @@
 
 /* OT_PATH_MAX_SEGMENTS, OT_PATH_COEFFS (quintic segments), OT_PATH_MIN_DURATION_US (keeps 1/T^2
  * inside Q11.20) and the OT_TRAJ_* codes come from the shared source, hil/msg/protocol.toml. */
-typedef int32_t ot_traj_kind_t;   /* one of OT_TRAJ_* */
+typedef int32_t ot_traj_kind_t; /* one of OT_TRAJ_* */
 
 /* One path segment: p_k(u) = sum_j coeff[k][j] u^j for u = tau / duration in [0, 1], for
  * k = x (m), y (m), theta (rad, unwrapped within the segment). Coefficients in Q11.20. */
@@ -20,21 +20,22 @@ typedef struct {
 /* A waypoint path: segments played back to back from the trajectory's start time. */
 typedef struct {
     ot_path_segment_t seg[OT_PATH_MAX_SEGMENTS];
-    int64_t begin_us[OT_PATH_MAX_SEGMENTS];   /* start of each segment, from the path start */
-    int64_t inv_t_q40[OT_PATH_MAX_SEGMENTS];  /* 1 / duration, s^-1, Q40 (Q20 is too coarse for long segments) */
+    int64_t begin_us[OT_PATH_MAX_SEGMENTS]; /* start of each segment, from the path start */
+    int64_t
+        inv_t_q40[OT_PATH_MAX_SEGMENTS]; /* 1 / duration, s^-1, Q40 (Q20 is too coarse for long segments) */
     int64_t inv_t2_q40[OT_PATH_MAX_SEGMENTS]; /* 1 / duration^2, s^-2, Q40 */
     uint16_t n;
 } ot_path_t;
 
 typedef struct {
     ot_traj_kind_t kind;
-    int64_t start_us;     /* the trajectory starts (sigma = 0) at this time */
-    int64_t t0_us;        /* Eq. 28/30: duration t0; circle: period (Eq. 31 has 40 s) */
-    q11_20_t c1;          /* rose, astroid: 8 pi / t0; circle: 2 pi / t0 */
-    q11_20_t c2;          /* rose, astroid: 8 pi / t0^2; circle: (2 pi / t0)^2 */
+    int64_t start_us; /* the trajectory starts (sigma = 0) at this time */
+    int64_t t0_us;    /* Eq. 28/30: duration t0; circle: period (Eq. 31 has 40 s) */
+    q11_20_t c1;      /* rose, astroid: 8 pi / t0; circle: 2 pi / t0 */
+    q11_20_t c2;      /* rose, astroid: 8 pi / t0^2; circle: (2 pi / t0)^2 */
     const ot_path_t *path;
-    uint16_t cursor;      /* current path segment */
-    uint8_t valid;        /* set by a successful ot_traj_init only */
+    uint16_t cursor; /* current path segment */
+    uint8_t valid;   /* set by a successful ot_traj_init only */
 } ot_traj_t;
 
 /* Empties a path. */

@@ -28,8 +28,8 @@ void ot_sincos_turn_q30(uq0_32_t turn, q1_30_t *s, q1_30_t *c)
 {
     const uint32_t quadrant = turn >> 30;
     const uint32_t within = turn & 0x3FFFFFFFu;
-    const uint32_t idx = within >> 23;             /* 7 bits: OT_SIN_SEGMENTS = 128 */
-    const uint32_t rest = within & 0x7FFFFFu;      /* 23 bits of a segment */
+    const uint32_t idx = within >> 23;        /* 7 bits: OT_SIN_SEGMENTS = 128 */
+    const uint32_t rest = within & 0x7FFFFFu; /* 23 bits of a segment */
     /* Residual angle in Q1.30 rad: rest turns/2^32 * 2 pi = rest * pi/2 / 2^30. */
     const int64_t d = ot_rshift_round_i64((int64_t)rest * OT_HALF_PI_Q30, 30u);
     const int64_t d2 = ot_rshift_round_i64(d * d, 30u);
@@ -44,10 +44,22 @@ void ot_sincos_turn_q30(uq0_32_t turn, q1_30_t *s, q1_30_t *c)
     const q1_30_t ca = (q1_30_t)ot_rshift_round_i64(tc * cd - ts * sd, 30u);
 
     switch (quadrant) {
-    case 0u: *s = sa; *c = ca; break;
-    case 1u: *s = ca; *c = -sa; break;
-    case 2u: *s = -sa; *c = -ca; break;
-    default: *s = -ca; *c = sa; break;
+    case 0u:
+        *s = sa;
+        *c = ca;
+        break;
+    case 1u:
+        *s = ca;
+        *c = -sa;
+        break;
+    case 2u:
+        *s = -sa;
+        *c = -ca;
+        break;
+    default:
+        *s = -ca;
+        *c = sa;
+        break;
     }
 }
 

@@ -5,8 +5,8 @@
 
 #include "ot_types.h"
 
-#define OT_SIN_SEGMENTS 128  /* table points per quarter turn (generated; gen_trig_tables.py) */
-#define OT_ATAN_STEPS 30     /* CORDIC iterations; atan(2^-29) is 2 LSB of Q1.30 */
+#define OT_SIN_SEGMENTS 128 /* table points per quarter turn (generated; gen_trig_tables.py) */
+#define OT_ATAN_STEPS   30  /* CORDIC iterations; atan(2^-29) is 2 LSB of Q1.30 */
 
 extern const q1_30_t ot_sin_table_q30[OT_SIN_SEGMENTS + 1];
 extern const q1_30_t ot_atan_table_q30[OT_ATAN_STEPS];

@@ -6,19 +6,19 @@
 
 #include <stdint.h>
 
-typedef int32_t q11_20_t;   /* value * 2^20, range +-2048 */
-typedef int32_t q3_28_t;    /* value * 2^28, range +-8 */
-typedef int32_t q1_30_t;    /* value * 2^30, range +-2 */
-typedef uint32_t uq0_32_t;  /* turns * 2^32; unsigned so that wrap-around is defined */
+typedef int32_t q11_20_t;  /* value * 2^20, range +-2048 */
+typedef int32_t q3_28_t;   /* value * 2^28, range +-8 */
+typedef int32_t q1_30_t;   /* value * 2^30, range +-2 */
+typedef uint32_t uq0_32_t; /* turns * 2^32; unsigned so that wrap-around is defined */
 
 #define OT_Q20_FRAC 20
 #define OT_Q28_FRAC 28
 #define OT_Q30_FRAC 30
-#define OT_Q20_ONE ((q11_20_t)1 << OT_Q20_FRAC)
-#define OT_Q30_ONE ((q1_30_t)1 << OT_Q30_FRAC)
+#define OT_Q20_ONE  ((q11_20_t)1 << OT_Q20_FRAC)
+#define OT_Q30_ONE  ((q1_30_t)1 << OT_Q30_FRAC)
 
 /* pi in Q3.28 and Q1.30, rounded to nearest (pi * 2^28 = 843314856.53). */
-#define OT_PI_Q28 ((q3_28_t)843314857)
+#define OT_PI_Q28      ((q3_28_t)843314857)
 #define OT_HALF_PI_Q30 ((q1_30_t)1686629713)
 
 _Static_assert(sizeof(int64_t) == 8 && sizeof(int32_t) == 4, "exact-width integers");
@@ -26,17 +26,17 @@ _Static_assert(sizeof(int64_t) == 8 && sizeof(int32_t) == 4, "exact-width intege
 /* Error codes returned by every fallible core function; 0 is success. */
 typedef enum {
     OT_OK = 0,
-    OT_ERR_ARG = -1,       /* null pointer or argument out of its documented range */
-    OT_ERR_RANGE = -2,     /* a constant or input outside the range its format allows */
-    OT_ERR_OVERFLOW = -3,  /* an intermediate result saturated */
-    OT_ERR_STATE = -4      /* call out of order (not initialised, nothing loaded) */
+    OT_ERR_ARG = -1,      /* null pointer or argument out of its documented range */
+    OT_ERR_RANGE = -2,    /* a constant or input outside the range its format allows */
+    OT_ERR_OVERFLOW = -3, /* an intermediate result saturated */
+    OT_ERR_STATE = -4     /* call out of order (not initialised, nothing loaded) */
 } ot_err_t;
 
 /* Pose of the geometric centre C in the world frame. */
 typedef struct {
-    q11_20_t x;   /* m */
-    q11_20_t y;   /* m */
-    q3_28_t th;   /* rad, [-pi, pi) */
+    q11_20_t x; /* m */
+    q11_20_t y; /* m */
+    q3_28_t th; /* rad, [-pi, pi) */
 } ot_pose_q_t;
 
 /* One sample of a desired trajectory: X_d, Xdot_d, Xddot_d.

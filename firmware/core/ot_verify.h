@@ -6,14 +6,23 @@
 #include "ot_types.h"
 
 /* Return err from the calling function unless cond holds. */
-#define OT_VERIFY(cond, err) \
-    do { if (!(cond)) { return (err); } } while (0)
+#define OT_VERIFY(cond, err)                                                                                 \
+    do {                                                                                                     \
+        if (!(cond)) {                                                                                       \
+            return (err);                                                                                    \
+        }                                                                                                    \
+    } while (0)
 
 /* Return OT_ERR_ARG unless the pointer is non-null. */
 #define OT_VERIFY_PTR(p) OT_VERIFY((p) != 0, OT_ERR_ARG)
 
 /* Evaluate a call returning ot_err_t and pass any failure up. */
-#define OT_VERIFY_OK(call) \
-    do { ot_err_t ot_verify_err_ = (call); if (ot_verify_err_ != OT_OK) { return ot_verify_err_; } } while (0)
+#define OT_VERIFY_OK(call)                                                                                   \
+    do {                                                                                                     \
+        ot_err_t ot_verify_err_ = (call);                                                                    \
+        if (ot_verify_err_ != OT_OK) {                                                                       \
+            return ot_verify_err_;                                                                           \
+        }                                                                                                    \
+    } while (0)
 
 #endif /* OT_VERIFY_H */

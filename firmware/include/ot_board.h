@@ -7,21 +7,23 @@
 
 /* One command for the three H-bridges, in the board's own PWM counts. */
 typedef struct {
-    uint32_t compare[3];    /* 0..ot_board_pwm_period() */
-    int8_t direction[3];    /* +1 forward, -1 reverse, 0 off */
+    uint32_t compare[3]; /* 0..ot_board_pwm_period() */
+    int8_t direction[3]; /* +1 forward, -1 reverse, 0 off */
 } ot_bridges_t;
 
 typedef void (*ot_board_tick_fn)(void *ctx);
 
 /* Each board implements exactly this set; the build compiles in one board (firmware/boards/). */
-ot_err_t ot_board_init(void);                              /* clocks, timers, encoders, bridges; the bridges start off */
-const char *ot_board_name(void);                           /* the board folder's name */
-uint64_t ot_board_time_us(void);                           /* monotonic time of the board's own clock */
-void ot_board_encoders_read(uint32_t count[3]);            /* the three free-running counters (wrapping) */
-void ot_board_bridges_write(const ot_bridges_t *b);        /* compare value and direction of each bridge */
-void ot_board_bridges_off(void);                           /* all bridges off at once; safe from any context */
-uint32_t ot_board_pwm_period(void);                        /* the compare value at 100 % duty */
-ot_err_t ot_board_tick_start(uint32_t period_us, ot_board_tick_fn fn, void *ctx); /* fn from the control tick; OT_ERR_STATE where a lock-step link paces the law */
-void ot_board_tick_stop(void);                             /* no tick after it returns */
+ot_err_t ot_board_init(void);                   /* clocks, timers, encoders, bridges; the bridges start off */
+const char *ot_board_name(void);                /* the board folder's name */
+uint64_t ot_board_time_us(void);                /* monotonic time of the board's own clock */
+void ot_board_encoders_read(uint32_t count[3]); /* the three free-running counters (wrapping) */
+void ot_board_bridges_write(const ot_bridges_t *b); /* compare value and direction of each bridge */
+void ot_board_bridges_off(void);                    /* all bridges off at once; safe from any context */
+uint32_t ot_board_pwm_period(void);                 /* the compare value at 100 % duty */
+ot_err_t ot_board_tick_start(
+    uint32_t period_us, ot_board_tick_fn fn,
+    void *ctx); /* fn from the control tick; OT_ERR_STATE where a lock-step link paces the law */
+void ot_board_tick_stop(void); /* no tick after it returns */
 
 #endif /* OT_BOARD_H */

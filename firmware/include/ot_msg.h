@@ -8,41 +8,41 @@
 #include "ot_types.h"
 
 typedef enum {
-    OT_MSG_NONE = 0,          /* nothing arrived before the link's wait ended */
-    OT_MSG_CONFIG,            /* u.config: configure a run (repeats are filtered by the protocol) */
-    OT_MSG_PATH_BEGIN,        /* u.path_begin: a path upload of n segments starts */
-    OT_MSG_PATH_SEGMENT,      /* u.path_segment: segment `index` of the upload */
-    OT_MSG_PATH_END,          /* the upload is complete: it becomes the path, all or nothing */
-    OT_MSG_SAMPLE,            /* u.sample: one control period's measurement (lock-step links) */
-    OT_MSG_STOP               /* the run is over: bridges off, the loop returns */
+    OT_MSG_NONE = 0,     /* nothing arrived before the link's wait ended */
+    OT_MSG_CONFIG,       /* u.config: configure a run (repeats are filtered by the protocol) */
+    OT_MSG_PATH_BEGIN,   /* u.path_begin: a path upload of n segments starts */
+    OT_MSG_PATH_SEGMENT, /* u.path_segment: segment `index` of the upload */
+    OT_MSG_PATH_END,     /* the upload is complete: it becomes the path, all or nothing */
+    OT_MSG_SAMPLE,       /* u.sample: one control period's measurement (lock-step links) */
+    OT_MSG_STOP          /* the run is over: bridges off, the loop returns */
 } ot_msg_kind_t;
 
 /* A run's configuration, unvalidated: the protocol checks every field. */
 typedef struct {
-    uint32_t tag;             /* the link's digest of what else the message carried; part of "same configuration" */
-    int32_t steps;            /* the run's length in steps, as announced */
-    int32_t robust;           /* nonzero: U_H on; 0: the baseline */
-    int32_t trajectory;       /* OT_TRAJ_* */
-    int64_t t0_us;            /* Eq. 28/30 duration (the circle keeps Eq. 31's period) */
-    int64_t start_us;         /* trajectory start time */
-    q11_20_t u_limit;         /* |u_i| limit, 1.0 = supply */
-    ot_pose_q_t x0;           /* initial pose of the odometry; the heading need not be wrapped */
+    uint32_t tag;       /* the link's digest of what else the message carried; part of "same configuration" */
+    int32_t steps;      /* the run's length in steps, as announced */
+    int32_t robust;     /* nonzero: U_H on; 0: the baseline */
+    int32_t trajectory; /* OT_TRAJ_* */
+    int64_t t0_us;      /* Eq. 28/30 duration (the circle keeps Eq. 31's period) */
+    int64_t start_us;   /* trajectory start time */
+    q11_20_t u_limit;   /* |u_i| limit, 1.0 = supply */
+    ot_pose_q_t x0;     /* initial pose of the odometry; the heading need not be wrapped */
 } ot_msg_config_t;
 
 typedef struct {
-    int32_t n_segments;       /* 1..OT_PATH_MAX_SEGMENTS */
+    int32_t n_segments; /* 1..OT_PATH_MAX_SEGMENTS */
 } ot_msg_path_begin_t;
 
 typedef struct {
-    int32_t index;            /* 0..n_segments-1, in order */
-    int64_t duration_us;      /* OT_PATH_MIN_DURATION_US..2^31-1 */
+    int32_t index;       /* 0..n_segments-1, in order */
+    int64_t duration_us; /* OT_PATH_MIN_DURATION_US..2^31-1 */
     q11_20_t coeff[3][OT_PATH_COEFFS];
 } ot_msg_path_segment_t;
 
 typedef struct {
-    int32_t seq;              /* control step k, from 0 */
-    int64_t utime_us;         /* time of the sample */
-    uint32_t encoder[3];      /* free-running counters (any width up to 32 bits, wrapping) */
+    int32_t seq;         /* control step k, from 0 */
+    int64_t utime_us;    /* time of the sample */
+    uint32_t encoder[3]; /* free-running counters (any width up to 32 bits, wrapping) */
 } ot_msg_sample_t;
 
 typedef struct {
@@ -59,17 +59,17 @@ typedef struct {
 typedef struct {
     int32_t seq;
     int64_t utime_us;
-    q11_20_t duty[3];         /* the control law's saturated duty */
-    ot_bridges_t bridges;     /* duty in the board's PWM counts */
-    uint32_t status;          /* OT_STATUS_* */
+    q11_20_t duty[3];     /* the control law's saturated duty */
+    ot_bridges_t bridges; /* duty in the board's PWM counts */
+    uint32_t status;      /* OT_STATUS_* */
 } ot_msg_bridges_t;
 
 /* What the controller saw and computed in one step. */
 typedef struct {
     int32_t seq;
     int64_t utime_us;
-    ot_traj_point_t d;        /* X_d, Xdot_d, Xddot_d */
-    ot_pose_q_t x;            /* odometry estimate */
+    ot_traj_point_t d; /* X_d, Xdot_d, Xddot_d */
+    ot_pose_q_t x;     /* odometry estimate */
     q11_20_t v[3];
     q11_20_t e[3];
     q11_20_t u[3];

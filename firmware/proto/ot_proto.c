@@ -25,10 +25,10 @@ ot_err_t ot_proto_init(ot_proto_t *p, ot_app_t *app)
 void ot_proto_config_to_app(const ot_msg_config_t *m, ot_app_config_t *cfg)
 {
     cfg->robust = (m->robust != 0) ? 1u : 0u;
-    cfg->trajectory = m->trajectory;      /* the core refuses an unknown code */
+    cfg->trajectory = m->trajectory; /* the core refuses an unknown code */
     cfg->t0_us = m->t0_us;
     cfg->start_us = m->start_us;
-    cfg->u_limit = m->u_limit;            /* the core refuses a limit outside (0, 2047] */
+    cfg->u_limit = m->u_limit; /* the core refuses a limit outside (0, 2047] */
     cfg->x0.x = m->x0.x;
     cfg->x0.y = m->x0.y;
     cfg->x0.th = ot_wrap_q28(m->x0.th);
@@ -37,15 +37,15 @@ void ot_proto_config_to_app(const ot_msg_config_t *m, ot_app_config_t *cfg)
 static int same_config(const ot_msg_config_t *a, const ot_msg_config_t *b)
 {
     return (a->tag == b->tag) && (a->steps == b->steps) && (a->robust == b->robust)
-        && (a->trajectory == b->trajectory) && (a->t0_us == b->t0_us) && (a->start_us == b->start_us)
-        && (a->u_limit == b->u_limit) && (a->x0.x == b->x0.x) && (a->x0.y == b->x0.y)
-        && (a->x0.th == b->x0.th);
+           && (a->trajectory == b->trajectory) && (a->t0_us == b->t0_us) && (a->start_us == b->start_us)
+           && (a->u_limit == b->u_limit) && (a->x0.x == b->x0.x) && (a->x0.y == b->x0.y)
+           && (a->x0.th == b->x0.th);
 }
 
 static void on_config(ot_proto_t *p, const ot_msg_config_t *m)
 {
     if (p->have_config && same_config(m, &p->last_config)) {
-        return;   /* the bench repeats its configuration until the run starts */
+        return; /* the bench repeats its configuration until the run starts */
     }
     p->last_config = *m;
     p->have_config = 1;
@@ -70,8 +70,8 @@ static void on_path_segment(ot_proto_t *p, const ot_msg_path_segment_t *m)
     if (!p->staging || p->staged_bad) {
         return;
     }
-    if ((m->index != p->staged_next) || (m->index >= p->staged_n)
-        || (m->duration_us < 0) || (m->duration_us > (int64_t)UINT32_MAX)) {
+    if ((m->index != p->staged_next) || (m->index >= p->staged_n) || (m->duration_us < 0)
+        || (m->duration_us > (int64_t)UINT32_MAX)) {
         p->staged_bad = 1;
         return;
     }
@@ -82,7 +82,7 @@ static void on_path_segment(ot_proto_t *p, const ot_msg_path_segment_t *m)
             seg.coeff[k][j] = m->coeff[k][j];
         }
     }
-    if (ot_path_append(&p->staged, &seg) != OT_OK) {   /* the core checks duration and count */
+    if (ot_path_append(&p->staged, &seg) != OT_OK) { /* the core checks duration and count */
         p->staged_bad = 1;
         return;
     }
@@ -96,18 +96,18 @@ static void on_path_end(ot_proto_t *p)
     }
     p->staging = 0;
     if (p->staged_bad || (p->staged_next != p->staged_n)) {
-        ot_path_clear(&p->staged);   /* all or nothing: a partial path is not the path */
+        ot_path_clear(&p->staged); /* all or nothing: a partial path is not the path */
     }
     ot_app_set_path(p->app, &p->staged);
     if (p->app->configured && (p->app->config.trajectory == OT_TRAJ_PATH)) {
-        p->have_last = 0;            /* a repeated sample is computed afresh with the new path */
+        p->have_last = 0; /* a repeated sample is computed afresh with the new path */
     }
 }
 
 static void on_sample(ot_proto_t *p, const ot_msg_sample_t *s)
 {
     if (!p->app->configured) {
-        return;   /* nothing to answer before a configuration */
+        return; /* nothing to answer before a configuration */
     }
     if (p->have_last && (s->seq == p->last_seq)) {
         /* The plant asked again (a reply was lost): answer identically, compute nothing. */
@@ -116,7 +116,7 @@ static void on_sample(ot_proto_t *p, const ot_msg_sample_t *s)
         return;
     }
     if (p->have_last && (s->seq < p->last_seq)) {
-        return;   /* stale */
+        return; /* stale */
     }
     /* A skipped sample is reported but does not disarm: the counters are absolute. */
     const uint32_t seq_gap =
@@ -137,11 +137,21 @@ static void on_sample(ot_proto_t *p, const ot_msg_sample_t *s)
 ot_proto_result_t ot_proto_handle(ot_proto_t *p, const ot_msg_t *m)
 {
     switch (m->kind) {
-    case OT_MSG_CONFIG: on_config(p, &m->u.config); break;
-    case OT_MSG_PATH_BEGIN: on_path_begin(p, &m->u.path_begin); break;
-    case OT_MSG_PATH_SEGMENT: on_path_segment(p, &m->u.path_segment); break;
-    case OT_MSG_PATH_END: on_path_end(p); break;
-    case OT_MSG_SAMPLE: on_sample(p, &m->u.sample); break;
+    case OT_MSG_CONFIG:
+        on_config(p, &m->u.config);
+        break;
+    case OT_MSG_PATH_BEGIN:
+        on_path_begin(p, &m->u.path_begin);
+        break;
+    case OT_MSG_PATH_SEGMENT:
+        on_path_segment(p, &m->u.path_segment);
+        break;
+    case OT_MSG_PATH_END:
+        on_path_end(p);
+        break;
+    case OT_MSG_SAMPLE:
+        on_sample(p, &m->u.sample);
+        break;
     case OT_MSG_STOP:
         ot_board_bridges_off();
         return OT_PROTO_STOP;

@@ -8,14 +8,14 @@
 
 typedef struct {
     ot_app_t *app;
-    ot_msg_config_t last_config;  /* to drop the bench's repeats of one configuration */
+    ot_msg_config_t last_config; /* to drop the bench's repeats of one configuration */
     uint8_t have_config;
-    ot_path_t staged;             /* the path being uploaded */
-    int32_t staged_n;             /* segments announced */
-    int32_t staged_next;          /* index of the next expected segment */
-    uint8_t staging;              /* an upload is open */
-    uint8_t staged_bad;           /* a segment was refused or out of order: the upload is void */
-    ot_msg_bridges_t last_cmd;    /* the last reply, for a repeated sample */
+    ot_path_t staged;          /* the path being uploaded */
+    int32_t staged_n;          /* segments announced */
+    int32_t staged_next;       /* index of the next expected segment */
+    uint8_t staging;           /* an upload is open */
+    uint8_t staged_bad;        /* a segment was refused or out of order: the upload is void */
+    ot_msg_bridges_t last_cmd; /* the last reply, for a repeated sample */
     ot_msg_telemetry_t last_tel;
     int32_t last_seq;
     uint8_t have_last;
@@ -23,7 +23,7 @@ typedef struct {
 
 typedef enum {
     OT_PROTO_CONTINUE = 0,
-    OT_PROTO_STOP = 1             /* a stop arrived: the bridges are off */
+    OT_PROTO_STOP = 1 /* a stop arrived: the bridges are off */
 } ot_proto_result_t;
 
 /* Binds the application (initialised by the caller); nothing is configured yet. */

@@ -8,8 +8,8 @@
 #include "ot_pwm.h"
 #include "ot_traj.h"
 
-#define MAX_STEPS 200000
-#define BENCH_PWM_PERIOD 4096u   /* a 12-bit timer, as on the bench board */
+#define MAX_STEPS        200000
+#define BENCH_PWM_PERIOD 4096u /* a 12-bit timer, as on the bench board */
 
 static uint32_t g_counts[MAX_STEPS][3];
 

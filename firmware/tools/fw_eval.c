@@ -35,19 +35,20 @@ static int parse_row(const ot_csv_t *csv, ot_control_in_q20_t *in, int *robust)
         }
     }
     int ok = ot_csv_q20(csv, v[0], "x", &in->x.x) && ot_csv_q20(csv, v[1], "y", &in->x.y)
-          && ot_csv_q20(csv, v[3], "vx", &in->v[0]) && ot_csv_q20(csv, v[4], "vy", &in->v[1])
-          && ot_csv_q20(csv, v[5], "w", &in->v[2]) && ot_csv_q20(csv, v[6], "xd", &in->d.pose.x)
-          && ot_csv_q20(csv, v[7], "yd", &in->d.pose.y) && ot_csv_q20(csv, v[9], "vxd", &in->d.vel[0])
-          && ot_csv_q20(csv, v[10], "vyd", &in->d.vel[1]) && ot_csv_q20(csv, v[11], "wd", &in->d.vel[2])
-          && ot_csv_q20(csv, v[12], "axd", &in->d.acc[0]) && ot_csv_q20(csv, v[13], "ayd", &in->d.acc[1])
-          && ot_csv_q20(csv, v[14], "alphad", &in->d.acc[2]);
+             && ot_csv_q20(csv, v[3], "vx", &in->v[0]) && ot_csv_q20(csv, v[4], "vy", &in->v[1])
+             && ot_csv_q20(csv, v[5], "w", &in->v[2]) && ot_csv_q20(csv, v[6], "xd", &in->d.pose.x)
+             && ot_csv_q20(csv, v[7], "yd", &in->d.pose.y) && ot_csv_q20(csv, v[9], "vxd", &in->d.vel[0])
+             && ot_csv_q20(csv, v[10], "vyd", &in->d.vel[1]) && ot_csv_q20(csv, v[11], "wd", &in->d.vel[2])
+             && ot_csv_q20(csv, v[12], "axd", &in->d.acc[0]) && ot_csv_q20(csv, v[13], "ayd", &in->d.acc[1])
+             && ot_csv_q20(csv, v[14], "alphad", &in->d.acc[2]);
     if (!ok) {
         return 0;
     }
     in->x.th = ot_host_angle_q28(v[2]);
     in->d.pose.th = ot_host_angle_q28(v[8]);
     if ((v[15] != 0.0) && (v[15] != 1.0)) {
-        fprintf(stderr, "error: line %ld: column 'robust': must be 0 or 1, got '%s'\n", csv->lineno, csv->field[15]);
+        fprintf(stderr, "error: line %ld: column 'robust': must be 0 or 1, got '%s'\n", csv->lineno,
+                csv->field[15]);
         return 0;
     }
     *robust = (v[15] == 1.0);
@@ -103,8 +104,8 @@ int main(int argc, char **argv)
         ot_control_set_robust_q20(&ctl, robust);
         ot_control_out_q20_t out;
         if (ot_control_step_q20(&ctl, &in, &out) != OT_OK) {
-            fprintf(stderr, "error: line %ld: the control step failed (status 0x%04x)\n",
-                    csv.lineno, (unsigned)out.status);
+            fprintf(stderr, "error: line %ld: the control step failed (status 0x%04x)\n", csv.lineno,
+                    (unsigned)out.status);
             rc = 1;
             break;
         }

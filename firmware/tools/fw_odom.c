@@ -11,10 +11,9 @@
 
 static void usage(FILE *to)
 {
-    fprintf(to,
-            "usage: omnitrack-fw-odom [--bits 16|32] [--window N] [--x0 X,Y,TH] < counts.csv\n"
-            "counts.csv: header c1,c2,c3; each row the raw counter values (taken modulo 2^bits).\n"
-            "Writes x,y,th,vx,vy,w after each row; the first row primes the counters.\n");
+    fprintf(to, "usage: omnitrack-fw-odom [--bits 16|32] [--window N] [--x0 X,Y,TH] < counts.csv\n"
+                "counts.csv: header c1,c2,c3; each row the raw counter values (taken modulo 2^bits).\n"
+                "Writes x,y,th,vx,vy,w after each row; the first row primes the counters.\n");
 }
 
 int main(int argc, char **argv)

@@ -13,11 +13,10 @@ static ot_path_t g_path;
 
 static void usage(FILE *to)
 {
-    fprintf(to,
-            "usage: omnitrack-fw-traj --traj rose|astroid|circle|path [--t0 S] [--start S]\n"
-            "                         [--path SEGMENTS.csv] --from S --to S --step S\n"
-            "Writes t,xd,yd,thd,vxd,vyd,wd,axd,ayd,alphad (SI units) for t = from, from+step, ..., to.\n"
-            "SEGMENTS.csv: header duration_s,x0..x5,y0..y5,th0..th5; p(u) = sum c_j u^j, u = tau/T.\n");
+    fprintf(to, "usage: omnitrack-fw-traj --traj rose|astroid|circle|path [--t0 S] [--start S]\n"
+                "                         [--path SEGMENTS.csv] --from S --to S --step S\n"
+                "Writes t,xd,yd,thd,vxd,vyd,wd,axd,ayd,alphad (SI units) for t = from, from+step, ..., to.\n"
+                "SEGMENTS.csv: header duration_s,x0..x5,y0..y5,th0..th5; p(u) = sum c_j u^j, u = tau/T.\n");
 }
 
 static int number(const char *s, double *out)
@@ -35,8 +34,8 @@ static int load_path(const char *file)
         return 0;
     }
     static const char *const cols[19] = {
-        "duration_s", "x0", "x1", "x2", "x3", "x4", "x5", "y0", "y1", "y2", "y3", "y4", "y5",
-        "th0", "th1", "th2", "th3", "th4", "th5",
+        "duration_s", "x0", "x1", "x2",  "x3",  "x4",  "x5",  "y0",  "y1",  "y2",
+        "y3",         "y4", "y5", "th0", "th1", "th2", "th3", "th4", "th5",
     };
     ot_csv_t csv = { 0 };
     int ok = ot_csv_next(&csv, f) && ot_csv_expect_header(&csv, cols, 19);
@@ -52,10 +51,12 @@ static int load_path(const char *file)
         ok = ot_csv_double(&csv, 0, cols[0], &v);
         seg.duration_us = (uint32_t)llround(v * 1e6);
         for (int k = 0; ok && (k < 18); k++) {
-            ok = ot_csv_double(&csv, k + 1, cols[k + 1], &v) && ot_csv_q20(&csv, v, cols[k + 1], &seg.coeff[k / 6][k % 6]);
+            ok = ot_csv_double(&csv, k + 1, cols[k + 1], &v)
+                 && ot_csv_q20(&csv, v, cols[k + 1], &seg.coeff[k / 6][k % 6]);
         }
         if (ok && (ot_path_append(&g_path, &seg) != OT_OK)) {
-            fprintf(stderr, "error: line %ld: segment refused (duration or count out of range)\n", csv.lineno);
+            fprintf(stderr, "error: line %ld: segment refused (duration or count out of range)\n",
+                    csv.lineno);
             ok = 0;
         }
     }
@@ -73,15 +74,26 @@ int main(int argc, char **argv)
         const char *a = argv[i];
         const char *val = (i + 1 < argc) ? argv[i + 1] : NULL;
         int ok = (val != NULL);
-        if (strcmp(a, "--traj") == 0) { kind_name = val; }
-        else if (strcmp(a, "--path") == 0) { path_file = val; }
-        else if (strcmp(a, "--t0") == 0) { ok = ok && number(val, &t0); }
-        else if (strcmp(a, "--start") == 0) { ok = ok && number(val, &start); }
-        else if (strcmp(a, "--from") == 0) { ok = ok && number(val, &from); }
-        else if (strcmp(a, "--to") == 0) { ok = ok && number(val, &to); }
-        else if (strcmp(a, "--step") == 0) { ok = ok && number(val, &step); }
-        else if ((strcmp(a, "-h") == 0) || (strcmp(a, "--help") == 0)) { usage(stdout); return 0; }
-        else { ok = 0; }
+        if (strcmp(a, "--traj") == 0) {
+            kind_name = val;
+        } else if (strcmp(a, "--path") == 0) {
+            path_file = val;
+        } else if (strcmp(a, "--t0") == 0) {
+            ok = ok && number(val, &t0);
+        } else if (strcmp(a, "--start") == 0) {
+            ok = ok && number(val, &start);
+        } else if (strcmp(a, "--from") == 0) {
+            ok = ok && number(val, &from);
+        } else if (strcmp(a, "--to") == 0) {
+            ok = ok && number(val, &to);
+        } else if (strcmp(a, "--step") == 0) {
+            ok = ok && number(val, &step);
+        } else if ((strcmp(a, "-h") == 0) || (strcmp(a, "--help") == 0)) {
+            usage(stdout);
+            return 0;
+        } else {
+            ok = 0;
+        }
         if (!ok) {
             fprintf(stderr, "error: bad or incomplete argument '%s'\n", a);
             usage(stderr);
@@ -90,18 +102,29 @@ int main(int argc, char **argv)
         i++;
     }
     ot_traj_kind_t kind;
-    if (kind_name == NULL) { fprintf(stderr, "error: --traj is required\n"); return 2; }
-    else if (strcmp(kind_name, "rose") == 0) { kind = OT_TRAJ_ROSE; }
-    else if (strcmp(kind_name, "astroid") == 0) { kind = OT_TRAJ_ASTROID; }
-    else if (strcmp(kind_name, "circle") == 0) { kind = OT_TRAJ_CIRCLE; }
-    else if (strcmp(kind_name, "path") == 0) { kind = OT_TRAJ_PATH; }
-    else { fprintf(stderr, "error: unknown trajectory '%s'\n", kind_name); return 2; }
+    if (kind_name == NULL) {
+        fprintf(stderr, "error: --traj is required\n");
+        return 2;
+    } else if (strcmp(kind_name, "rose") == 0) {
+        kind = OT_TRAJ_ROSE;
+    } else if (strcmp(kind_name, "astroid") == 0) {
+        kind = OT_TRAJ_ASTROID;
+    } else if (strcmp(kind_name, "circle") == 0) {
+        kind = OT_TRAJ_CIRCLE;
+    } else if (strcmp(kind_name, "path") == 0) {
+        kind = OT_TRAJ_PATH;
+    } else {
+        fprintf(stderr, "error: unknown trajectory '%s'\n", kind_name);
+        return 2;
+    }
     if (!(step > 0.0) || !(to >= from)) {
         fprintf(stderr, "error: need --from, --to >= from and --step > 0\n");
         return 2;
     }
     if ((kind == OT_TRAJ_PATH) && ((path_file == NULL) || !load_path(path_file))) {
-        if (path_file == NULL) { fprintf(stderr, "error: --traj path needs --path FILE\n"); }
+        if (path_file == NULL) {
+            fprintf(stderr, "error: --traj path needs --path FILE\n");
+        }
         return 1;
     }
     ot_traj_t tr;

@@ -28,7 +28,7 @@ int ot_csv_next(ot_csv_t *csv, FILE *in)
         csv->n = 0;
         for (char *p = s;;) {
             if (csv->n == OT_CSV_MAX_FIELDS) {
-                csv->n++;      /* reported as a wrong field count */
+                csv->n++; /* reported as a wrong field count */
                 break;
             }
             csv->field[csv->n++] = p;
@@ -81,7 +81,7 @@ q3_28_t ot_host_angle_q28(double rad)
     w -= OT_HOST_PI;
     long long q = llround(w * (double)(1 << 28));
     if (q >= OT_PI_Q28) {
-        q -= 2LL * OT_PI_Q28;   /* keep [-pi, pi) after rounding */
+        q -= 2LL * OT_PI_Q28; /* keep [-pi, pi) after rounding */
     }
     return (q3_28_t)q;
 }

@@ -13,11 +13,11 @@
 
 /* One CSV line split in place into fields. */
 typedef struct {
-    char *line;          /* owned buffer (getline) */
+    char *line; /* owned buffer (getline) */
     size_t cap;
     char *field[OT_CSV_MAX_FIELDS];
     int n;
-    long lineno;         /* 1-based line number of the last line read */
+    long lineno; /* 1-based line number of the last line read */
 } ot_csv_t;
 
 /* Reads the next non-empty line; returns 1 on a line, 0 at end of file. */

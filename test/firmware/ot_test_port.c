@@ -15,17 +15,36 @@ void tp_reset(void)
     tp.pwm_period = 4096u;
 }
 
-ot_err_t ot_board_init(void) { tp.n_board_init++; return OT_OK; }
-const char *ot_board_name(void) { return "test"; }
-uint64_t ot_board_time_us(void) { return tp.now_us; }
-void ot_board_encoders_read(uint32_t count[3]) { memcpy(count, tp.encoder, sizeof tp.encoder); }
+ot_err_t ot_board_init(void)
+{
+    tp.n_board_init++;
+    return OT_OK;
+}
+const char *ot_board_name(void)
+{
+    return "test";
+}
+uint64_t ot_board_time_us(void)
+{
+    return tp.now_us;
+}
+void ot_board_encoders_read(uint32_t count[3])
+{
+    memcpy(count, tp.encoder, sizeof tp.encoder);
+}
 void ot_board_bridges_write(const ot_bridges_t *b)
 {
     assert_true(tp.n_bridges < TP_MAX_OUT);
     tp.bridges[tp.n_bridges++] = *b;
 }
-void ot_board_bridges_off(void) { tp.n_off++; }
-uint32_t ot_board_pwm_period(void) { return tp.pwm_period; }
+void ot_board_bridges_off(void)
+{
+    tp.n_off++;
+}
+uint32_t ot_board_pwm_period(void)
+{
+    return tp.pwm_period;
+}
 ot_err_t ot_board_tick_start(uint32_t period_us, ot_board_tick_fn fn, void *ctx)
 {
     tp.tick_period_us = period_us;
@@ -33,15 +52,28 @@ ot_err_t ot_board_tick_start(uint32_t period_us, ot_board_tick_fn fn, void *ctx)
     tp.tick_ctx = ctx;
     return OT_OK;
 }
-void ot_board_tick_stop(void) { tp.tick_fn = NULL; }
+void ot_board_tick_stop(void)
+{
+    tp.tick_fn = NULL;
+}
 
-ot_err_t ot_link_init(void) { tp.n_link_init++; return OT_OK; }
-const char *ot_link_name(void) { return "test"; }
-void ot_link_deinit(void) { tp.n_link_deinit++; }
+ot_err_t ot_link_init(void)
+{
+    tp.n_link_init++;
+    return OT_OK;
+}
+const char *ot_link_name(void)
+{
+    return "test";
+}
+void ot_link_deinit(void)
+{
+    tp.n_link_deinit++;
+}
 ot_err_t ot_link_receive(ot_msg_t *msg)
 {
     if (tp.next >= tp.n_script) {
-        assert_true(tp.end_is_none);   /* a lock-step loop must stop at the scripted stop */
+        assert_true(tp.end_is_none); /* a lock-step loop must stop at the scripted stop */
         msg->kind = OT_MSG_NONE;
         return OT_OK;
     }

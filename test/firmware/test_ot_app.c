@@ -9,7 +9,7 @@
 #include "ot_pwm.h"
 #include "ot_test_port.h"
 
-#define DISARMED(s) (((s) & OT_STATUS_DISARMED) != 0u)
+#define DISARMED(s) (((s)&OT_STATUS_DISARMED) != 0u)
 
 static ot_loop_t loop;
 
@@ -58,7 +58,10 @@ static ot_msg_t kind_msg(ot_msg_kind_t kind)
     return m;
 }
 
-static void handle(const ot_msg_t m) { assert_int_equal(ot_proto_handle(&loop.proto, &m), OT_PROTO_CONTINUE); }
+static void handle(const ot_msg_t m)
+{
+    assert_int_equal(ot_proto_handle(&loop.proto, &m), OT_PROTO_CONTINUE);
+}
 
 /* A path upload announcing `announced` segments, sending `sent` (x = 2u over 1 s each); the one
  * at bad_index is too short. */
@@ -70,7 +73,7 @@ static void upload(int32_t announced, int32_t sent, int32_t bad_index)
     for (int32_t k = 0; k < sent; k++) {
         m = kind_msg(OT_MSG_PATH_SEGMENT);
         m.u.path_segment.index = k;
-        m.u.path_segment.duration_us = (k == bad_index) ? 10 : 1000000;   /* 10 us: too short */
+        m.u.path_segment.duration_us = (k == bad_index) ? 10 : 1000000; /* 10 us: too short */
         m.u.path_segment.coeff[0][0] = t_to_q20(2.0 * k);
         m.u.path_segment.coeff[0][1] = t_to_q20(2.0);
         handle(m);
@@ -106,7 +109,7 @@ static void test_reply_echoes_repeat_and_stale(void **state)
     assert_int_equal(tp.n_cmd, 3);
     assert_memory_equal(&tp.cmd[2], &tp.cmd[1], sizeof tp.cmd[1]);
     assert_memory_equal(&tp.tel[2], &tp.tel[1], sizeof tp.tel[1]);
-    assert_int_equal(tp.n_bridges, 2);         /* nothing was computed again */
+    assert_int_equal(tp.n_bridges, 2); /* nothing was computed again */
     /* An older seq is ignored. */
     handle(sample(0, 0));
     assert_int_equal(tp.n_cmd, 3);
@@ -118,7 +121,9 @@ static void test_reply_echoes_repeat_and_stale(void **state)
     handle(sample(4, 160));
     assert_false(tp.cmd[4].status & OT_STATUS_ERR_SEQ);
     /* The telemetry carries the command. */
-    for (int i = 0; i < 3; i++) { assert_int_equal(tp.tel[4].duty[i], tp.cmd[4].duty[i]); }
+    for (int i = 0; i < 3; i++) {
+        assert_int_equal(tp.tel[4].duty[i], tp.cmd[4].duty[i]);
+    }
     /* A gap across the int32 wrap is computed without overflow. */
     handle(sample(INT32_MAX, 200));
     assert_true(tp.cmd[5].status & OT_STATUS_ERR_SEQ);
@@ -127,7 +132,7 @@ static void test_reply_echoes_repeat_and_stale(void **state)
 static void test_bridges_use_the_board_pwm_period(void **state)
 {
     (void)state;
-    tp.pwm_period = 8400u;                     /* another board's timer */
+    tp.pwm_period = 8400u; /* another board's timer */
     handle(config_msg(OT_TRAJ_ROSE, OT_Q20_ONE));
     handle(sample(0, 0));
     handle(sample(1, 25));
@@ -140,7 +145,7 @@ static void test_bridges_use_the_board_pwm_period(void **state)
 static void test_configuration_errors_disarm(void **state)
 {
     (void)state;
-    handle(config_msg(OT_TRAJ_ROSE, 0));        /* |u| limit 0: refused */
+    handle(config_msg(OT_TRAJ_ROSE, 0)); /* |u| limit 0: refused */
     handle(sample(0, 0));
     assert_true(DISARMED(tp.cmd[0].status));
     assert_true(tp.cmd[0].status & OT_STATUS_ERR_ARG);
@@ -148,13 +153,13 @@ static void test_configuration_errors_disarm(void **state)
         assert_int_equal(tp.cmd[0].duty[i], 0);
         assert_int_equal(tp.cmd[0].bridges.compare[i], 0);
     }
-    assert_int_equal(tp.n_bridges, 0);          /* switched off, never written */
+    assert_int_equal(tp.n_bridges, 0); /* switched off, never written */
     assert_true(tp.n_off >= 1);
-    handle(config_msg(9, OT_Q20_ONE));          /* no such trajectory */
+    handle(config_msg(9, OT_Q20_ONE)); /* no such trajectory */
     handle(sample(0, 0));
     assert_true(tp.cmd[1].status & OT_STATUS_ERR_TRAJ);
     assert_true(DISARMED(tp.cmd[1].status));
-    handle(config_msg(OT_TRAJ_ROSE, OT_Q20_ONE));   /* a good configuration clears them */
+    handle(config_msg(OT_TRAJ_ROSE, OT_Q20_ONE)); /* a good configuration clears them */
     handle(sample(0, 0));
     assert_false(DISARMED(tp.cmd[2].status));
     /* A wheel jumping 2^30 counts in one period: odometry overflow, disarmed. */
@@ -170,11 +175,11 @@ static void test_repeated_configuration_is_filtered(void **state)
     handle(cfg);
     handle(sample(0, 0));
     handle(sample(1, 500));
-    handle(cfg);                                /* a repeat: the run goes on */
+    handle(cfg); /* a repeat: the run goes on */
     handle(sample(1, 500));
     assert_int_equal(tp.n_cmd, 3);
     assert_memory_equal(&tp.cmd[2], &tp.cmd[1], sizeof tp.cmd[1]);
-    cfg.u.config.tag = 7u;                      /* another run: reset, a seq of 1 is computed afresh */
+    cfg.u.config.tag = 7u; /* another run: reset, a seq of 1 is computed afresh */
     handle(cfg);
     handle(sample(1, 500));
     assert_int_equal(tp.n_cmd, 4);
@@ -186,21 +191,21 @@ static void test_path_is_all_or_nothing(void **state)
     (void)state;
     handle(config_msg(OT_TRAJ_PATH, OT_Q20_ONE));
     handle(sample(0, 0));
-    assert_true(DISARMED(tp.cmd[0].status));    /* no path yet */
-    upload(2, 2, 1);                            /* the second segment is refused: nothing loads */
+    assert_true(DISARMED(tp.cmd[0].status)); /* no path yet */
+    upload(2, 2, 1);                         /* the second segment is refused: nothing loads */
     handle(sample(1, 0));
     assert_true(DISARMED(tp.cmd[1].status));
-    upload(3, 2, -1);                           /* announced 3, sent 2: nothing loads */
+    upload(3, 2, -1); /* announced 3, sent 2: nothing loads */
     handle(sample(1, 0));
     assert_true(DISARMED(tp.cmd[2].status));
-    upload((int32_t)OT_PATH_MAX_SEGMENTS + 1, 0, -1);   /* more than the firmware holds */
+    upload((int32_t)OT_PATH_MAX_SEGMENTS + 1, 0, -1); /* more than the firmware holds */
     handle(sample(1, 0));
     assert_true(DISARMED(tp.cmd[3].status));
-    ot_msg_t seg = kind_msg(OT_MSG_PATH_SEGMENT);       /* a segment outside an upload is ignored */
+    ot_msg_t seg = kind_msg(OT_MSG_PATH_SEGMENT); /* a segment outside an upload is ignored */
     seg.u.path_segment.duration_us = 1000000;
     handle(seg);
     handle(kind_msg(OT_MSG_PATH_END));
-    upload(2, 2, -1);                           /* a whole path: the same seq is recomputed with it */
+    upload(2, 2, -1); /* a whole path: the same seq is recomputed with it */
     handle(sample(1, 0));
     assert_false(DISARMED(tp.cmd[4].status));
     assert_true(abs(tp.tel[4].d.pose.x - t_to_q20(0.002)) <= 2);
@@ -211,18 +216,22 @@ static void test_lockstep_loop_stops(void **state)
 {
     (void)state;
     const ot_msg_t script[] = {
-        config_msg(OT_TRAJ_ASTROID, OT_Q20_ONE), sample(0, 0), kind_msg(OT_MSG_NONE), sample(1, 3),
-        kind_msg(OT_MSG_STOP), sample(2, 6),
+        config_msg(OT_TRAJ_ASTROID, OT_Q20_ONE),
+        sample(0, 0),
+        kind_msg(OT_MSG_NONE),
+        sample(1, 3),
+        kind_msg(OT_MSG_STOP),
+        sample(2, 6),
     };
     tp.script = script;
     tp.n_script = (int)(sizeof script / sizeof script[0]);
     assert_int_equal(ot_loop_lockstep(&loop), 0);
-    assert_int_equal(tp.next, 5);               /* nothing read after the stop */
+    assert_int_equal(tp.next, 5); /* nothing read after the stop */
     assert_int_equal(tp.n_cmd, 2);
     assert_int_equal(tp.n_board_init, 1);
     assert_int_equal(tp.n_link_init, 1);
     assert_int_equal(tp.n_link_deinit, 1);
-    assert_true(tp.n_off >= 2);                 /* off at start-up and at the stop */
+    assert_true(tp.n_off >= 2); /* off at start-up and at the stop */
 }
 
 static void test_app_step_unconfigured_keeps_bridges_off(void **state)
@@ -254,7 +263,7 @@ static void test_timer_tick_runs_the_law(void **state)
     }
     assert_int_equal(tp.n_bridges, 5);
     assert_int_equal(tp.n_tel, 5);
-    assert_int_equal(tp.n_cmd, 0);              /* a timer board drives its bridges itself */
+    assert_int_equal(tp.n_cmd, 0); /* a timer board drives its bridges itself */
     for (int k = 0; k < 5; k++) {
         assert_int_equal(tp.tel[k].seq, k);
         assert_int_equal(tp.tel[k].utime_us, (int64_t)k * 1000);
@@ -268,7 +277,7 @@ static void test_timer_tick_runs_the_law(void **state)
     tp.tick_fn(tp.tick_ctx);
     assert_true(loop.stopped);
     assert_true(tp.n_off > off);
-    assert_int_equal(tp.n_bridges, 5);          /* no step after the stop */
+    assert_int_equal(tp.n_bridges, 5); /* no step after the stop */
     tp.tick_fn(tp.tick_ctx);
     assert_int_equal(tp.n_bridges, 5);
 }
@@ -284,7 +293,9 @@ static void test_timer_and_lockstep_agree(void **state)
     for (int k = 0; k < N; k++) {
         script[k + 1] = sample(k, (uint32_t)(k * k) / 3u);
     }
-    for (int k = 0; k <= N; k++) { handle(script[k]); }
+    for (int k = 0; k <= N; k++) {
+        handle(script[k]);
+    }
     assert_int_equal(tp.n_cmd, N);
     static ot_msg_bridges_t lockstep[N];
     memcpy(lockstep, tp.cmd, sizeof lockstep);

@@ -20,7 +20,9 @@ static void reference(const ot_gains_t *g, const double x[3], const double v[3],
     double h[3] = { 0, 0, 0 };
     for (int i = 0; i < 3; i++) {
         a[i] = ad[i] + t_frac(g->kd[i], g->kd_frac) * chi[3 + i] + t_frac(g->kp[i], g->kp_frac) * chi[i];
-        for (int j = 0; robust && (j < 6); j++) { h[i] += t_frac(g->kh[i][j], g->kh_frac) * chi[j]; }
+        for (int j = 0; robust && (j < 6); j++) {
+            h[i] += t_frac(g->kh[i][j], g->kh_frac) * chi[j];
+        }
     }
     const double c = cos(x[2]);
     const double s = sin(x[2]);
@@ -64,16 +66,26 @@ static void test_matches_double_law(void **state)
     for (int k = 0; k < 20001; k++) {
         double x[3] = { t_uniform(&s, -10, 10), t_uniform(&s, -10, 10), t_uniform(&s, -T_PI, T_PI) };
         double v[3] = { t_uniform(&s, -2, 2), t_uniform(&s, -2, 2), t_uniform(&s, -3, 3) };
-        double xd[3] = { x[0] + t_uniform(&s, -1, 1), x[1] + t_uniform(&s, -1, 1), x[2] + t_uniform(&s, -T_PI, T_PI) };
-        double vd[3] = { v[0] + t_uniform(&s, -2, 2), v[1] + t_uniform(&s, -2, 2), v[2] + t_uniform(&s, -2, 2) };
+        double xd[3] = { x[0] + t_uniform(&s, -1, 1), x[1] + t_uniform(&s, -1, 1),
+                         x[2] + t_uniform(&s, -T_PI, T_PI) };
+        double vd[3] = { v[0] + t_uniform(&s, -2, 2), v[1] + t_uniform(&s, -2, 2),
+                         v[2] + t_uniform(&s, -2, 2) };
         double ad[3] = { t_uniform(&s, -3, 3), t_uniform(&s, -3, 3), t_uniform(&s, -6, 6) };
         const int robust = k & 1;
         ot_control_in_q20_t in;
         set_input(&in, x, v, xd, vd, ad);
         /* The reference sees exactly the quantised inputs. */
-        x[0] = t_q20(in.x.x); x[1] = t_q20(in.x.y); x[2] = t_q28(in.x.th);
-        xd[0] = t_q20(in.d.pose.x); xd[1] = t_q20(in.d.pose.y); xd[2] = t_q28(in.d.pose.th);
-        for (int i = 0; i < 3; i++) { v[i] = t_q20(in.v[i]); vd[i] = t_q20(in.d.vel[i]); ad[i] = t_q20(in.d.acc[i]); }
+        x[0] = t_q20(in.x.x);
+        x[1] = t_q20(in.x.y);
+        x[2] = t_q28(in.x.th);
+        xd[0] = t_q20(in.d.pose.x);
+        xd[1] = t_q20(in.d.pose.y);
+        xd[2] = t_q28(in.d.pose.th);
+        for (int i = 0; i < 3; i++) {
+            v[i] = t_q20(in.v[i]);
+            vd[i] = t_q20(in.d.vel[i]);
+            ad[i] = t_q20(in.d.acc[i]);
+        }
         ot_control_set_robust_q20(&c, robust);
         ot_control_out_q20_t out;
         assert_int_equal(ot_control_step_q20(&c, &in, &out), OT_OK);
@@ -100,15 +112,23 @@ static const int32_t ONE_COUNT = 1 << 20;
 static ot_gains_t pass_through(void)
 {
     ot_gains_t g = ot_gains_compiled;
-    g.kp = Z; g.kd = Z; g.kh = Z36; g.m1 = I3; g.m2v = Z3; g.m2w = Z;
-    g.kin = I3; g.kin_inv = I3; g.wheel_m_per_count = &ONE_COUNT;
+    g.kp = Z;
+    g.kd = Z;
+    g.kh = Z36;
+    g.m1 = I3;
+    g.m2v = Z3;
+    g.m2w = Z;
+    g.kin = I3;
+    g.kin_inv = I3;
+    g.wheel_m_per_count = &ONE_COUNT;
     g.kp_frac = g.kd_frac = g.kh_frac = g.m2v_frac = g.m2w_frac = 20;
     g.m1_frac = g.kin_frac = g.kin_inv_frac = 30;
     g.wheel_frac = 20;
     return g;
 }
 
-static ot_control_out_q20_t step_acc(const ot_control_q20_t *c, q11_20_t a0, q11_20_t a1, q11_20_t a2, ot_err_t want)
+static ot_control_out_q20_t step_acc(const ot_control_q20_t *c, q11_20_t a0, q11_20_t a1, q11_20_t a2,
+                                     ot_err_t want)
 {
     ot_control_in_q20_t in;
     memset(&in, 0, sizeof in);
@@ -133,7 +153,7 @@ static void test_saturation_corners(void **state)
     assert_int_equal(o.duty[1], -one);
     assert_int_equal(o.status & (OT_STATUS_SAT_U1 | OT_STATUS_SAT_U2 | OT_STATUS_SAT_U3), 0);
     o = step_acc(&c, one + 1, -one - 1, t_to_q20(0.5), OT_OK);
-    assert_int_equal(o.u[0], one + 1);            /* u stays unsaturated */
+    assert_int_equal(o.u[0], one + 1); /* u stays unsaturated */
     assert_int_equal(o.duty[0], one);
     assert_int_equal(o.duty[1], -one);
     assert_int_equal(o.duty[2], t_to_q20(0.5));
@@ -156,7 +176,7 @@ static void test_lifted_limit(void **state)
     assert_int_equal(ot_control_set_limit_q20(&c, INT32_MAX), OT_ERR_ARG);
     assert_int_equal(ot_control_set_limit_q20(&c, t_to_q20(3.0)), OT_OK);
     ot_control_out_q20_t o = step_acc(&c, t_to_q20(2.5), t_to_q20(-3.5), t_to_q20(0.25), OT_OK);
-    assert_int_equal(o.duty[0], t_to_q20(2.5));      /* above 1 only because the bench asked */
+    assert_int_equal(o.duty[0], t_to_q20(2.5)); /* above 1 only because the bench asked */
     assert_int_equal(o.duty[1], t_to_q20(-3.0));
     assert_int_equal(o.status & 7u, OT_STATUS_SAT_U2);
     ot_control_reset_q20(&c);
@@ -180,11 +200,11 @@ static void test_overflow_disarms(void **state)
     ot_gains_t big = g;
     static const int32_t HUGE3[3][3] = { { 1 << 30, 0, 0 }, { 0, 1 << 30, 0 }, { 0, 0, 1 << 30 } };
     big.m1 = HUGE3;
-    big.m1_frac = 8;                              /* 4.2e6 per m/s^2 */
+    big.m1_frac = 8; /* 4.2e6 per m/s^2 */
     assert_int_equal(ot_control_init_q20(&c, &big), OT_OK);
     o = step_acc(&c, t_to_q20(1.0), 0, 0, OT_ERR_OVERFLOW);
     assert_true(o.status & OT_STATUS_DISARMED);
-    o = step_acc(&c, 0, 0, 0, OT_OK);             /* and recovers when the input is sane */
+    o = step_acc(&c, 0, 0, 0, OT_OK); /* and recovers when the input is sane */
     assert_int_equal(o.status & OT_STATUS_DISARMED, 0);
 }
 
@@ -219,7 +239,7 @@ static void test_errors(void **state)
     memset(&in, 0, sizeof in);
     assert_int_equal(ot_control_init_q20(NULL, &ot_gains_compiled), OT_ERR_ARG);
     assert_int_equal(ot_control_init_q20(&c, NULL), OT_ERR_ARG);
-    assert_int_equal(ot_control_step_q20(&c, &in, &o), OT_ERR_STATE);   /* failed init left it unbound */
+    assert_int_equal(ot_control_step_q20(&c, &in, &o), OT_ERR_STATE); /* failed init left it unbound */
     assert_true(o.status & OT_STATUS_ERR_STATE);
     assert_true(o.status & OT_STATUS_DISARMED);
     assert_int_equal(ot_control_step_q20(NULL, &in, &o), OT_ERR_ARG);
@@ -245,12 +265,9 @@ static void test_errors(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_matches_double_law),
-        cmocka_unit_test(test_saturation_corners),
-        cmocka_unit_test(test_lifted_limit),
-        cmocka_unit_test(test_overflow_disarms),
-        cmocka_unit_test(test_baseline_has_no_u_h),
-        cmocka_unit_test(test_errors),
+        cmocka_unit_test(test_matches_double_law),  cmocka_unit_test(test_saturation_corners),
+        cmocka_unit_test(test_lifted_limit),        cmocka_unit_test(test_overflow_disarms),
+        cmocka_unit_test(test_baseline_has_no_u_h), cmocka_unit_test(test_errors),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -5,8 +5,12 @@
 
 static int32_t ref_sat(__int128 v)
 {
-    if (v > INT32_MAX) { return INT32_MAX; }
-    if (v < INT32_MIN) { return INT32_MIN; }
+    if (v > INT32_MAX) {
+        return INT32_MAX;
+    }
+    if (v < INT32_MIN) {
+        return INT32_MIN;
+    }
     return (int32_t)v;
 }
 
@@ -16,7 +20,9 @@ static __int128 ref_round_shift(__int128 v, unsigned s)
     __int128 d = (__int128)1 << s;
     __int128 n = v + (d >> 1);
     __int128 q = n / d;
-    if ((n % d != 0) && (n < 0)) { q -= 1; }
+    if ((n % d != 0) && (n < 0)) {
+        q -= 1;
+    }
     return q;
 }
 
@@ -37,9 +43,9 @@ static void test_add_sub_neg_saturate(void **state)
 static void test_rounding_shift_is_half_up(void **state)
 {
     (void)state;
-    assert_int_equal(ot_rshift_round_i64(3, 1), 2);      /* 1.5 -> 2 */
-    assert_int_equal(ot_rshift_round_i64(-3, 1), -1);    /* -1.5 -> -1 */
-    assert_int_equal(ot_rshift_round_i64(-5, 2), -1);    /* -1.25 -> -1 */
+    assert_int_equal(ot_rshift_round_i64(3, 1), 2);   /* 1.5 -> 2 */
+    assert_int_equal(ot_rshift_round_i64(-3, 1), -1); /* -1.5 -> -1 */
+    assert_int_equal(ot_rshift_round_i64(-5, 2), -1); /* -1.25 -> -1 */
     /* Near INT64_MAX the addend is clamped: no overflow, and within one of the exact 2^62. */
     assert_true(((int64_t)1 << 62) - ot_rshift_round_i64(INT64_MAX, 1) <= 1);
     uint64_t s = 1;
@@ -77,15 +83,17 @@ static void test_divide_corners_and_random(void **state)
     assert_int_equal(ot_div_sat_i32(0, 0, 20), INT32_MAX);
     assert_int_equal(ot_div_sat_i32(INT32_MIN, -1, 0), INT32_MAX);
     assert_int_equal(ot_div_sat_i32(INT32_MIN, 1, 31), INT32_MIN);
-    assert_int_equal(ot_div_sat_i32(t_to_q20(1.0), t_to_q20(3.0), 20), 349525);   /* 1/3, rounded */
+    assert_int_equal(ot_div_sat_i32(t_to_q20(1.0), t_to_q20(3.0), 20), 349525); /* 1/3, rounded */
     assert_int_equal(ot_div_sat_i32(-t_to_q20(1.0), t_to_q20(3.0), 20), -349525);
-    assert_int_equal(ot_div_sat_i32(5, 2, 0), 3);     /* half away from zero */
+    assert_int_equal(ot_div_sat_i32(5, 2, 0), 3); /* half away from zero */
     assert_int_equal(ot_div_sat_i32(-5, 2, 0), -3);
     uint64_t s = 3;
     for (int k = 0; k < 20000; k++) {
         const int32_t n = (int32_t)(uint32_t)t_rand_u64(&s);
         int32_t d = (int32_t)(uint32_t)t_rand_u64(&s) >> (t_rand_u64(&s) % 31u);
-        if (d == 0) { d = 7; }
+        if (d == 0) {
+            d = 7;
+        }
         const unsigned sh = (unsigned)(t_rand_u64(&s) % 32u);
         const double exact = ldexp((double)n, (int)sh) / (double)d;
         const double r = (double)ot_div_sat_i32(n, d, sh);
@@ -101,7 +109,8 @@ static void test_matrix_products_at_full_scale(void **state)
 {
     (void)state;
     /* |M_ij| = 2^30 and |x_i| = 2^31: the largest the contract allows, no int64 overflow. */
-    const int32_t m[3][3] = { { 1 << 30, 1 << 30, 1 << 30 }, { -(1 << 30), -(1 << 30), -(1 << 30) },
+    const int32_t m[3][3] = { { 1 << 30, 1 << 30, 1 << 30 },
+                              { -(1 << 30), -(1 << 30), -(1 << 30) },
                               { 1 << 30, -(1 << 30), 0 } };
     const int32_t x[3] = { INT32_MIN, INT32_MIN, INT32_MIN };
     int32_t y[3];
@@ -114,19 +123,24 @@ static void test_matrix_products_at_full_scale(void **state)
                                { 1, 0, 0, 0, 0, 0 } };
     const int32_t x6[6] = { INT32_MIN, INT32_MIN, INT32_MIN, INT32_MIN, INT32_MIN, INT32_MIN };
     ot_mat36_vec_i32(m6, 46, x6, y);
-    assert_int_equal(y[0], (int32_t)(-6 * ((int64_t)1 << 15)));   /* 6 * 2^30 * 2^31 / 2^46 */
+    assert_int_equal(y[0], (int32_t)(-6 * ((int64_t)1 << 15))); /* 6 * 2^30 * 2^31 / 2^46 */
     assert_int_equal(y[1], (int32_t)(6 * ((int64_t)1 << 15)));
     assert_int_equal(y[2], 0);
     uint64_t s = 4;
     for (int k = 0; k < 5000; k++) {
         int32_t a[3][3];
         int32_t v[3];
-        for (int i = 0; i < 9; i++) { a[i / 3][i % 3] = (int32_t)((int64_t)(t_rand_u64(&s) % (1u << 31)) - (1 << 30)); }
-        for (int i = 0; i < 3; i++) { v[i] = (int32_t)(uint32_t)t_rand_u64(&s); }
+        for (int i = 0; i < 9; i++) {
+            a[i / 3][i % 3] = (int32_t)((int64_t)(t_rand_u64(&s) % (1u << 31)) - (1 << 30));
+        }
+        for (int i = 0; i < 3; i++) {
+            v[i] = (int32_t)(uint32_t)t_rand_u64(&s);
+        }
         const unsigned f = 8u + (unsigned)(t_rand_u64(&s) % 39u);
         ot_mat3_vec_i32((const int32_t(*)[3])a, f, v, y);
         for (int i = 0; i < 3; i++) {
-            const __int128 acc = (__int128)a[i][0] * v[0] + (__int128)a[i][1] * v[1] + (__int128)a[i][2] * v[2];
+            const __int128 acc =
+                (__int128)a[i][0] * v[0] + (__int128)a[i][1] * v[1] + (__int128)a[i][2] * v[2];
             assert_int_equal(y[i], ref_sat(ref_round_shift(acc, f)));
         }
     }

@@ -25,7 +25,9 @@ static void test_body_to_wheel_matches_eq1(void **state)
         double v[3];
         ot_kin_body_to_wheel_q20(&ot_gains_compiled, t_to_q28(th), xq, vq);
         eq1(th, xd, v);
-        for (int i = 0; i < 3; i++) { worst = fmax(worst, fabs(t_q20(vq[i]) - v[i])); }
+        for (int i = 0; i < 3; i++) {
+            worst = fmax(worst, fabs(t_q20(vq[i]) - v[i]));
+        }
     }
     print_message("Eq. (1): worst error %.2f LSB\n", worst * 1048576.0);
     assert_true(worst <= 4.0 / 1048576.0);
@@ -43,7 +45,9 @@ static void test_round_trip(void **state)
         q11_20_t back[3];
         ot_kin_body_to_wheel_q20(&ot_gains_compiled, th, xq, v);
         ot_kin_wheel_to_body_q20(&ot_gains_compiled, th, v, back);
-        for (int i = 0; i < 3; i++) { assert_true(abs(back[i] - xq[i]) <= 6); }
+        for (int i = 0; i < 3; i++) {
+            assert_true(abs(back[i] - xq[i]) <= 6);
+        }
     }
 }
 

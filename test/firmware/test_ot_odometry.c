@@ -14,7 +14,9 @@ static void counts_for(const double d[3], double c[3])
 {
     for (int i = 0; i < 3; i++) {
         double v = 0;
-        for (int j = 0; j < 3; j++) { v += t_m3(ot_gains_compiled.kin, ot_gains_compiled.kin_frac, i, j) * d[j]; }
+        for (int j = 0; j < 3; j++) {
+            v += t_m3(ot_gains_compiled.kin, ot_gains_compiled.kin_frac, i, j) * d[j];
+        }
         c[i] = v / m_per_count();
     }
 }
@@ -24,7 +26,9 @@ static void run_u32(ot_odom_t *o, uint32_t start, const int32_t step[3], int n)
     uint32_t c[3] = { start, start, start };
     assert_int_equal(ot_odom_update_u32(o, c), OT_OK);
     for (int k = 0; k < n; k++) {
-        for (int i = 0; i < 3; i++) { c[i] += (uint32_t)step[i]; }   /* unsigned: wraps */
+        for (int i = 0; i < 3; i++) {
+            c[i] += (uint32_t)step[i];
+        } /* unsigned: wraps */
         assert_int_equal(ot_odom_update_u32(o, c), OT_OK);
     }
 }
@@ -38,10 +42,10 @@ static void test_32bit_wrap_is_invisible(void **state)
     assert_int_equal(ot_odom_init(&a, &ot_gains_compiled, 4), OT_OK);
     assert_int_equal(ot_odom_init(&b, &ot_gains_compiled, 4), OT_OK);
     run_u32(&a, 1000000u, step, 3000);
-    run_u32(&b, 0xFFFFFFFFu - 150000u, step, 3000);    /* crosses 0 on the way */
+    run_u32(&b, 0xFFFFFFFFu - 150000u, step, 3000); /* crosses 0 on the way */
     ot_odom_t c;
     assert_int_equal(ot_odom_init(&c, &ot_gains_compiled, 4), OT_OK);
-    run_u32(&c, 0x7FFFFFFFu - 200000u, step, 3000);    /* crosses 2^31 (int32 sign) */
+    run_u32(&c, 0x7FFFFFFFu - 200000u, step, 3000); /* crosses 2^31 (int32 sign) */
     ot_pose_q_t pa;
     ot_pose_q_t pb;
     ot_pose_q_t pc;
@@ -53,7 +57,7 @@ static void test_32bit_wrap_is_invisible(void **state)
     assert_int_equal(pa.th, pb.th);
     assert_int_equal(pa.x, pc.x);
     assert_int_equal(pa.th, pc.th);
-    assert_true(abs(pa.x) + abs(pa.y) > 1000);          /* it moved */
+    assert_true(abs(pa.x) + abs(pa.y) > 1000); /* it moved */
 }
 
 static void test_16bit_wrap_and_largest_step(void **state)
@@ -103,7 +107,9 @@ static void test_straight_line_and_rotation(void **state)
     uint32_t cnt[3] = { 0, 0, 0 };
     assert_int_equal(ot_odom_update_u32(&o, cnt), OT_OK);
     for (int k = 1; k <= n; k++) {
-        for (int i = 0; i < 3; i++) { cnt[i] = (uint32_t)(int32_t)floor(c[i] * k); }
+        for (int i = 0; i < 3; i++) {
+            cnt[i] = (uint32_t)(int32_t)floor(c[i] * k);
+        }
         assert_int_equal(ot_odom_update_u32(&o, cnt), OT_OK);
     }
     ot_pose_q_t p;
@@ -119,11 +125,15 @@ static void test_straight_line_and_rotation(void **state)
     /* Spin in place at 3 rad/s for 3 s: 9 rad, the heading passes +-pi and stays wrapped. */
     const double r[3] = { 0.0, 0.0, 3.0 * dt };
     counts_for(r, c);
-    for (int i = 0; i < 3; i++) { cnt[i] = 0; }
+    for (int i = 0; i < 3; i++) {
+        cnt[i] = 0;
+    }
     ot_odom_reset(&o, &x0);
     assert_int_equal(ot_odom_update_u32(&o, cnt), OT_OK);
     for (int k = 1; k <= (int)(3.0 / dt); k++) {
-        for (int i = 0; i < 3; i++) { cnt[i] = (uint32_t)(int32_t)floor(c[i] * k); }
+        for (int i = 0; i < 3; i++) {
+            cnt[i] = (uint32_t)(int32_t)floor(c[i] * k);
+        }
         assert_int_equal(ot_odom_update_u32(&o, cnt), OT_OK);
         ot_odom_pose_q20(&o, &p);
         assert_true((p.th >= -OT_PI_Q28) && (p.th < OT_PI_Q28));

@@ -18,7 +18,7 @@ static void test_matches_double_rounding(void **state)
         for (int k = 0; k < 2001; k++) {
             q11_20_t duty[3];
             for (int i = 0; i < 3; i++) {
-                duty[i] = (int32_t)(t_rand_u64(&seed) >> 32) >> (k % 13);   /* all magnitudes */
+                duty[i] = (int32_t)(t_rand_u64(&seed) >> 32) >> (k % 13); /* all magnitudes */
             }
             ot_bridges_t b;
             ot_pwm_map_q20(duty, periods[p], &b);

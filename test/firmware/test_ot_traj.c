@@ -64,7 +64,7 @@ static void test_circle_repeats(void **state)
     ot_traj_point_t b;
     assert_int_equal(ot_traj_init(&tr, OT_TRAJ_CIRCLE, 40 * S_US, 0, NULL), OT_OK);
     assert_int_equal(ot_traj_eval_q20(&tr, 7 * S_US + 123, &a), OT_OK);
-    assert_int_equal(ot_traj_eval_q20(&tr, 1207 * S_US + 123, &b), OT_OK);   /* 30 periods later */
+    assert_int_equal(ot_traj_eval_q20(&tr, 1207 * S_US + 123, &b), OT_OK); /* 30 periods later */
     assert_true(abs(a.pose.x - b.pose.x) <= 1 && abs(a.pose.y - b.pose.y) <= 1);
     assert_true(abs(a.vel[0] - b.vel[0]) <= 1 && abs(a.acc[1] - b.acc[1]) <= 1);
     /* Quarter period: phase 0, the point (1, 1), moving in +y at 0.05 pi m/s. */
@@ -90,7 +90,7 @@ static void test_path_upload_limits(void **state)
         seg.coeff[0][1] = t_to_q20(1.0);
         assert_int_equal(ot_path_append(&path, &seg), OT_OK);
     }
-    assert_int_equal(ot_path_append(&path, &seg), OT_ERR_RANGE);   /* full */
+    assert_int_equal(ot_path_append(&path, &seg), OT_ERR_RANGE); /* full */
     ot_traj_t tr;
     ot_traj_point_t p;
     assert_int_equal(ot_traj_init(&tr, OT_TRAJ_PATH, 0, 0, &path), OT_OK);
@@ -114,7 +114,7 @@ static void test_path_overflow_is_reported(void **state)
     ot_path_segment_t seg = { 0 };
     ot_path_clear(&path);
     seg.duration_us = OT_PATH_MIN_DURATION_US;
-    seg.coeff[1][5] = INT32_MAX;        /* y'' = 20 * 2048 / 0.05^2: beyond Q11.20 */
+    seg.coeff[1][5] = INT32_MAX; /* y'' = 20 * 2048 / 0.05^2: beyond Q11.20 */
     assert_int_equal(ot_path_append(&path, &seg), OT_OK);
     ot_traj_t tr;
     ot_traj_point_t p;

@@ -65,12 +65,12 @@ static void test_wrap_at_plus_minus_pi(void **state)
             assert_true(fabs(t_q28(w) - real) <= 1.0 / 268435456.0 || fabs(fabs(real) - T_PI) < 3e-9);
         }
     }
-    assert_true(ot_wrap_q28(OT_PI_Q28) < 0);            /* past +pi: the negative end */
-    assert_true(ot_wrap_q28(-OT_PI_Q28) > 0);           /* past -pi: the positive end */
+    assert_true(ot_wrap_q28(OT_PI_Q28) < 0);  /* past +pi: the negative end */
+    assert_true(ot_wrap_q28(-OT_PI_Q28) > 0); /* past -pi: the positive end */
     assert_int_equal(ot_wrap_q28(OT_PI_Q28 - 2), OT_PI_Q28 - 2);
     assert_int_equal(ot_wrap_q28(-OT_PI_Q28 + 2), -OT_PI_Q28 + 2);
     assert_int_equal(ot_wrap_q28(0), 0);
-    assert_true(ot_turn_to_rad_q28(0x80000000u) <= -OT_PI_Q28 + 1);   /* half a turn: the bottom */
+    assert_true(ot_turn_to_rad_q28(0x80000000u) <= -OT_PI_Q28 + 1); /* half a turn: the bottom */
     assert_true(ot_turn_to_rad_q28(0x7FFFFFFFu) >= OT_PI_Q28 - 2);
     for (double a = -7.99; a < 7.99; a += 0.00731) {
         const q3_28_t w = ot_wrap_q28(t_to_q28(a));
@@ -89,7 +89,7 @@ static void test_turn_conversion_other_formats(void **state)
     const double a = 2047.5;
     const uq0_32_t t = ot_rad_to_turn_i32(t_to_q20(a), 20);
     const double expect = fmod(a / (2.0 * T_PI), 1.0) * 4294967296.0;
-    assert_true(fabs((double)t - expect) < 4096.0);   /* Q11.20 input resolution: 1e-6 rad */
+    assert_true(fabs((double)t - expect) < 4096.0); /* Q11.20 input resolution: 1e-6 rad */
     assert_true(ot_rad_to_turn_i32(t_to_q28(T_PI / 2.0), 28) - 0x40000000u + 2u <= 4u);
 }
 
@@ -102,9 +102,13 @@ static void test_atan2_all_quadrants(void **state)
             const double r = (mag == 0) ? 3.0 : (mag == 1) ? 1e3 : (mag == 2) ? 2e5 : 2.1e9;
             const int32_t y = (int32_t)llround(r * sin(a));
             const int32_t x = (int32_t)llround(r * cos(a));
-            if ((x == 0) && (y == 0)) { continue; }
+            if ((x == 0) && (y == 0)) {
+                continue;
+            }
             const double err = fabs(t_wrap(t_q28(ot_atan2_q28(y, x)) - atan2((double)y, (double)x)));
-            if (mag >= 2) { worst = fmax(worst, err); }
+            if (mag >= 2) {
+                worst = fmax(worst, err);
+            }
             assert_true(err <= 2e-8 + 1.0 / r);
         }
     }
@@ -119,12 +123,12 @@ static void test_atan2_axes_and_corners(void **state)
     assert_true(abs(ot_atan2_q28(0, 5)) <= 4);
     assert_true(abs(ot_atan2_q28(5, 0) - (OT_PI_Q28 / 2)) <= 8);
     assert_true(abs(ot_atan2_q28(-5, 0) + (OT_PI_Q28 / 2)) <= 8);
-    assert_true(ot_atan2_q28(0, -5) <= -OT_PI_Q28 + 2);             /* [-pi, pi): +pi is -pi */
+    assert_true(ot_atan2_q28(0, -5) <= -OT_PI_Q28 + 2); /* [-pi, pi): +pi is -pi */
     /* Just either side of the cut at pi: the right angle modulo 2 pi, inside the range. */
     assert_true(fabs(t_wrap(t_q28(ot_atan2_q28(-1, -INT32_MAX)) - atan2(-1.0, -(double)INT32_MAX))) < 1e-8);
     assert_true(fabs(t_wrap(t_q28(ot_atan2_q28(1, -INT32_MAX)) - atan2(1.0, -(double)INT32_MAX))) < 1e-8);
     assert_true(ot_atan2_q28(1, -INT32_MAX) < OT_PI_Q28);
-    const q3_28_t q = ot_atan2_q28(INT32_MIN, INT32_MIN);          /* -3 pi / 4 */
+    const q3_28_t q = ot_atan2_q28(INT32_MIN, INT32_MIN); /* -3 pi / 4 */
     assert_true(fabs(t_q28(q) + 0.75 * T_PI) < 2e-8);
     assert_true(fabs(t_q28(ot_atan2_q28(INT32_MAX, INT32_MIN)) - 0.75 * T_PI) < 2e-8);
     assert_true(fabs(t_q28(ot_atan2_q28(1, 1)) - 0.25 * T_PI) < 2e-8);
@@ -133,12 +137,9 @@ static void test_atan2_axes_and_corners(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_sincos_against_libm),
-        cmocka_unit_test(test_sincos_of_radians_any_range),
-        cmocka_unit_test(test_wrap_at_plus_minus_pi),
-        cmocka_unit_test(test_turn_conversion_other_formats),
-        cmocka_unit_test(test_atan2_all_quadrants),
-        cmocka_unit_test(test_atan2_axes_and_corners),
+        cmocka_unit_test(test_sincos_against_libm),   cmocka_unit_test(test_sincos_of_radians_any_range),
+        cmocka_unit_test(test_wrap_at_plus_minus_pi), cmocka_unit_test(test_turn_conversion_other_formats),
+        cmocka_unit_test(test_atan2_all_quadrants),   cmocka_unit_test(test_atan2_axes_and_corners),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

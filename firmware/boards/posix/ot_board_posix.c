@@ -6,9 +6,15 @@
 #include "ot_board.h"
 #include "ot_board_config.h"
 
-ot_err_t ot_board_init(void) { return OT_OK; }
+ot_err_t ot_board_init(void)
+{
+    return OT_OK;
+}
 
-const char *ot_board_name(void) { return OT_BOARD_NAME; }
+const char *ot_board_name(void)
+{
+    return OT_BOARD_NAME;
+}
 
 uint64_t ot_board_time_us(void)
 {
@@ -29,7 +35,7 @@ void ot_board_encoders_read(uint32_t count[3])
 
 void ot_board_bridges_write(const ot_bridges_t *b)
 {
-    (void)b;   /* the link's bridge command is what the plant applies */
+    (void)b; /* the link's bridge command is what the plant applies */
 }
 
 void ot_board_bridges_off(void)
@@ -37,14 +43,17 @@ void ot_board_bridges_off(void)
     /* The plant holds the last command until the next one, and a run ends only after its last step. */
 }
 
-uint32_t ot_board_pwm_period(void) { return OT_BOARD_PWM_PERIOD; }
+uint32_t ot_board_pwm_period(void)
+{
+    return OT_BOARD_PWM_PERIOD;
+}
 
 ot_err_t ot_board_tick_start(uint32_t period_us, ot_board_tick_fn fn, void *ctx)
 {
     (void)period_us;
     (void)fn;
     (void)ctx;
-    return OT_ERR_STATE;   /* the link's samples pace the law */
+    return OT_ERR_STATE; /* the link's samples pace the law */
 }
 
 void ot_board_tick_stop(void) {}

@@ -9,16 +9,18 @@
 #include "ot_protocol.h"
 
 #define STR_(x) #x
-#define STR(x) STR_(x)
+#define STR(x)  STR_(x)
 
 static ot_loop_t g_loop;
 
 static void usage(FILE *to)
 {
-    fprintf(to,
-            "usage: omnitrack-fw --lcm-url URL --prefix PREFIX\n"
-            "Runs the firmware against the bench: <PREFIX>SENSORS, <PREFIX>RUN and <PREFIX>PATH in,\n"
-            "<PREFIX>ACTUATORS and <PREFIX>TELEMETRY out. Exits 0 on a stop command (run_control_t command " STR(OT_CMD_STOP) ").\n");
+    fprintf(
+        to,
+        "usage: omnitrack-fw --lcm-url URL --prefix PREFIX\n"
+        "Runs the firmware against the bench: <PREFIX>SENSORS, <PREFIX>RUN and <PREFIX>PATH in,\n"
+        "<PREFIX>ACTUATORS and <PREFIX>TELEMETRY out. Exits 0 on a stop command (run_control_t command " STR(
+            OT_CMD_STOP) ").\n");
 }
 
 int main(int argc, char **argv)

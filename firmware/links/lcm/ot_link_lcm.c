@@ -21,21 +21,21 @@
 #include "ot_verify.h"
 
 #define CHANNEL_MAX 160
-#define TX_MAX 1024
+#define TX_MAX      1024
 
 static struct {
     lcm_t *lcm;
     char ch_sensors[CHANNEL_MAX], ch_actuators[CHANNEL_MAX], ch_telemetry[CHANNEL_MAX];
     char ch_run[CHANNEL_MAX], ch_path[CHANNEL_MAX];
-    ot_msg_t msg;                 /* the message the last lcm_handle produced */
+    ot_msg_t msg; /* the message the last lcm_handle produced */
     int have_msg;
     int failed;
     /* A path_t becomes PATH_BEGIN, one PATH_SEGMENT each, PATH_END, handed out in turn. */
     ot_msg_path_segment_t seg[OT_PATH_MAX_SEGMENTS];
-    int32_t path_n;               /* segments held in seg[] */
-    int32_t path_next;            /* -1: begin is due; path_n: end is due; -2: nothing pending */
-    uint8_t tx[TX_MAX];           /* encode buffer: no allocation per step */
-} g = {.path_next = -2};
+    int32_t path_n;     /* segments held in seg[] */
+    int32_t path_next;  /* -1: begin is due; path_n: end is due; -2: nothing pending */
+    uint8_t tx[TX_MAX]; /* encode buffer: no allocation per step */
+} g = { .path_next = -2 };
 
 static const char *g_url;
 static const char *g_prefix;
@@ -46,7 +46,10 @@ void ot_link_lcm_configure(const char *lcm_url, const char *prefix)
     g_prefix = prefix;
 }
 
-const char *ot_link_name(void) { return "lcm"; }
+const char *ot_link_name(void)
+{
+    return "lcm";
+}
 
 static int channel(char *dst, const char *suffix)
 {
@@ -56,17 +59,25 @@ static int channel(char *dst, const char *suffix)
 
 static q11_20_t to_q20(double v)
 {
-    if (!isfinite(v)) { return 0; }
+    if (!isfinite(v)) {
+        return 0;
+    }
     const double s = v * (double)OT_Q20_ONE;
-    if (s > 2147483647.0) { return INT32_MAX; }
-    if (s < -2147483648.0) { return INT32_MIN; }
+    if (s > 2147483647.0) {
+        return INT32_MAX;
+    }
+    if (s < -2147483648.0) {
+        return INT32_MIN;
+    }
     return (q11_20_t)llround(s);
 }
 
 static q3_28_t to_q28_angle(double rad)
 {
-    if (!isfinite(rad)) { return 0; }
-    const double w = remainder(rad, 2.0 * 3.14159265358979323846);   /* [-pi, pi]: fits Q3.28 */
+    if (!isfinite(rad)) {
+        return 0;
+    }
+    const double w = remainder(rad, 2.0 * 3.14159265358979323846); /* [-pi, pi]: fits Q3.28 */
     return (q3_28_t)llround(w * 268435456.0);
 }
 
@@ -75,8 +86,14 @@ static int64_t to_us(double s)
     return (isfinite(s) && (fabs(s) < 1e12)) ? (int64_t)llround(s * 1e6) : INT64_MIN / 2;
 }
 
-static double from_q20(q11_20_t v) { return (double)v / (double)OT_Q20_ONE; }
-static double from_q28(q3_28_t v) { return (double)v / 268435456.0; }
+static double from_q20(q11_20_t v)
+{
+    return (double)v / (double)OT_Q20_ONE;
+}
+static double from_q28(q3_28_t v)
+{
+    return (double)v / 268435456.0;
+}
 
 /* FNV-1a of the scenario name: a repeat of one configuration must name the same scenario. */
 static uint32_t tag_of(const char *s)
@@ -100,7 +117,7 @@ static void on_sensors(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
     g.msg.u.sample.seq = m.seq;
     g.msg.u.sample.utime_us = m.utime;
     for (int i = 0; i < 3; i++) {
-        g.msg.u.sample.encoder[i] = (uint32_t)m.encoder[i];   /* modular: two's-complement counters */
+        g.msg.u.sample.encoder[i] = (uint32_t)m.encoder[i]; /* modular: two's-complement counters */
     }
     g.have_msg = 1;
 }
@@ -185,7 +202,8 @@ ot_err_t ot_link_init(void)
     OT_VERIFY_PTR(g_url);
     OT_VERIFY_PTR(g_prefix);
     OT_VERIFY(channel(g.ch_sensors, "SENSORS") && channel(g.ch_actuators, "ACTUATORS")
-              && channel(g.ch_telemetry, "TELEMETRY") && channel(g.ch_run, "RUN") && channel(g.ch_path, "PATH"),
+                  && channel(g.ch_telemetry, "TELEMETRY") && channel(g.ch_run, "RUN")
+                  && channel(g.ch_path, "PATH"),
               OT_ERR_ARG);
     g.lcm = lcm_create(g_url);
     if (g.lcm == NULL) {

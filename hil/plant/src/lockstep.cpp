@@ -14,50 +14,69 @@
 #include "omnitrack/sensors_t.hpp"
 #include "ot_protocol.h"
 
-namespace plant {
-namespace {
+namespace plant
+{
+namespace
+{
 
 using Clock = std::chrono::steady_clock;
 
 volatile std::sig_atomic_t g_stop = 0;
-void on_signal(int) { g_stop = 1; }
+void on_signal(int)
+{
+    g_stop = 1;
+}
 
 // Every message of the run arrives here: it is logged, and the awaited command is taken.
 struct Inbox {
     std::string actuators_channel;
     std::string run_channel;
-    bool stop_seen = false;  // the bench's stop command, which ends the run's log
-    lcm::LogFile* log = nullptr;
+    bool stop_seen = false; // the bench's stop command, which ends the run's log
+    lcm::LogFile *log = nullptr;
     bool log_failed = false;
-    int expected = 0;       // seq of the command being waited for
+    int expected = 0; // seq of the command being waited for
     bool received = false;
     bool out_of_order = false;
-    int stale = 0;          // answers to earlier steps (repeated step-0 sensors)
+    int stale = 0; // answers to earlier steps (repeated step-0 sensors)
     int bad_seq = 0;
     Command command;
 
-    void record(std::int64_t utime, const std::string& channel, const void* data, unsigned size) {
-        if (!log) return;
+    void record(std::int64_t utime, const std::string &channel, const void *data, unsigned size)
+    {
+        if (!log)
+            return;
         lcm::LogEvent ev;
         ev.timestamp = utime;
         ev.channel = channel;
         ev.datalen = size;
-        ev.data = const_cast<void*>(data);
-        if (log->writeEvent(&ev) != 0) log_failed = true;
+        ev.data = const_cast<void *>(data);
+        if (log->writeEvent(&ev) != 0)
+            log_failed = true;
     }
 
-    void on_message(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+    void on_message(const lcm::ReceiveBuffer *rbuf, const std::string &channel)
+    {
         record(rbuf->recv_utime, channel, rbuf->data, rbuf->data_size);
         if (channel == run_channel) {
             omnitrack::run_control_t run;
-            if (run.decode(rbuf->data, 0, rbuf->data_size) >= 0 && run.command == OT_CMD_STOP) stop_seen = true;
+            if (run.decode(rbuf->data, 0, rbuf->data_size) >= 0 && run.command == OT_CMD_STOP)
+                stop_seen = true;
             return;
         }
-        if (channel != actuators_channel) return;
+        if (channel != actuators_channel)
+            return;
         omnitrack::actuators_t msg;
-        if (msg.decode(rbuf->data, 0, rbuf->data_size) < 0) return;
-        if (received || msg.seq < expected) { ++stale; return; }
-        if (msg.seq > expected) { out_of_order = true; bad_seq = msg.seq; return; }
+        if (msg.decode(rbuf->data, 0, rbuf->data_size) < 0)
+            return;
+        if (received || msg.seq < expected) {
+            ++stale;
+            return;
+        }
+        if (msg.seq > expected) {
+            out_of_order = true;
+            bad_seq = msg.seq;
+            return;
+        }
         for (int i = 0; i < 3; ++i) {
             command.duty_q20[i] = msg.duty_q20[i];
             command.pwm_compare[i] = msg.pwm_compare[i];
@@ -67,9 +86,10 @@ struct Inbox {
     }
 };
 
-void fill_plant_state(const Simulator& sim, omnitrack::plant_state_t& m) {
-    const State& s = sim.state();
-    const Electrical& el = sim.last_electrical();
+void fill_plant_state(const Simulator &sim, omnitrack::plant_state_t &m)
+{
+    const State &s = sim.state();
+    const Electrical &el = sim.last_electrical();
     m.utime = sim.utime();
     m.seq = static_cast<int32_t>(sim.step_index());
     const Vec3 w = sim.dynamics().rim_speeds(s) / sim.dynamics().params().wheel_radius_m;
@@ -85,28 +105,32 @@ void fill_plant_state(const Simulator& sim, omnitrack::plant_state_t& m) {
     m.kinetic_energy_j = sim.dynamics().kinetic_energy(s);
 }
 
-std::int64_t wall_utime() {
+std::int64_t wall_utime()
+{
     return std::chrono::duration_cast<std::chrono::microseconds>(
-               std::chrono::system_clock::now().time_since_epoch()).count();
+               std::chrono::system_clock::now().time_since_epoch())
+        .count();
 }
 
 // Publishes and logs one of the plant's own messages; the plant does not subscribe to its
 // own channels, so the loopback copy costs no dispatch.
-template <class Msg>
-void publish(lcm::LCM& lcm, Inbox& inbox, const std::string& channel, const Msg& msg) {
+template <class Msg> void publish(lcm::LCM &lcm, Inbox &inbox, const std::string &channel, const Msg &msg)
+{
     std::uint8_t buf[512];
     const int size = msg.encode(buf, 0, sizeof buf);
     lcm.publish(channel, buf, static_cast<unsigned>(size));
     inbox.record(wall_utime(), channel, buf, static_cast<unsigned>(size));
 }
 
-double seconds_since(Clock::time_point t) {
+double seconds_since(Clock::time_point t)
+{
     return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
-}  // namespace
+} // namespace
 
-int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
+int run_lockstep(Simulator &sim, const LockstepOptions &opt)
+{
     std::signal(SIGTERM, on_signal);
     std::signal(SIGINT, on_signal);
     lcm::LCM lcm(opt.lcm_url);
@@ -129,9 +153,9 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
     inbox.run_channel = opt.prefix + "RUN";
     inbox.log = log.get();
     // Every channel of the run except the plant's own (docs/interfaces.md).
-    lcm::Subscription* sub = lcm.subscribe(opt.prefix + "(ACTUATORS|TELEMETRY|RUN|BENCH|PATH)",
-                                           &Inbox::on_message, &inbox);
-    sub->setQueueCapacity(1 << 20);  // never drop a message the log should hold
+    lcm::Subscription *sub =
+        lcm.subscribe(opt.prefix + "(ACTUATORS|TELEMETRY|RUN|BENCH|PATH)", &Inbox::on_message, &inbox);
+    sub->setQueueCapacity(1 << 20); // never drop a message the log should hold
     const std::string ch_sensors = opt.prefix + "SENSORS", ch_plant = opt.prefix + "PLANT";
     const int steps = sim.dynamics().params().steps;
     const double period = sim.dynamics().params().control_period_s;
@@ -142,11 +166,12 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
         sensors.utime = sim.utime();
         sensors.seq = static_cast<int32_t>(sim.step_index());
         const auto counts = sim.encoder_counts();
-        for (int i = 0; i < 3; ++i) sensors.encoder[i] = counts[i];
+        for (int i = 0; i < 3; ++i)
+            sensors.encoder[i] = counts[i];
         publish(lcm, inbox, ch_sensors, sensors);
     };
     // Every exit closes the log (the LogFile destructor), so what was recorded stays readable.
-    auto fail = [&](int status, const char* fmt, int a, int b) {
+    auto fail = [&](int status, const char *fmt, int a, int b) {
         std::fprintf(stderr, fmt, a, b);
         std::fflush(stderr);
         return status;
@@ -163,7 +188,8 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
         const auto sent = Clock::now();
         auto last_send = sent;
         while (!inbox.received) {
-            if (g_stop) return fail(kStopped, "error: stopped by a signal at step %d of %d\n", k, steps);
+            if (g_stop)
+                return fail(kStopped, "error: stopped by a signal at step %d of %d\n", k, steps);
             if (seconds_since(sent) > timeout)
                 return fail(kLostCommand, "error: lost the command of step %d: no actuators within %d ms\n",
                             k, static_cast<int>(timeout * 1000));
@@ -196,12 +222,14 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
         publish(lcm, inbox, ch_plant, plant_msg);
         if (k + 1 < steps) {
             if (opt.realtime)
-                std::this_thread::sleep_until(stepping + std::chrono::duration_cast<Clock::duration>(
-                                                          std::chrono::duration<double>((k + 1) * period)));
+                std::this_thread::sleep_until(stepping
+                                              + std::chrono::duration_cast<Clock::duration>(
+                                                  std::chrono::duration<double>((k + 1) * period)));
             publish_sensors();
         }
         if (opt.progress_every > 0 && (k + 1) % opt.progress_every == 0) {
-            if (log) std::fflush(log->getFilePtr());
+            if (log)
+                std::fflush(log->getFilePtr());
             std::printf("progress %d %d\n", k + 1, steps);
             std::fflush(stdout);
         }
@@ -210,9 +238,11 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
     // Tell the bench the last step is done; its stop command belongs in the log, so wait for it.
     std::printf("stepped %d\n", steps);
     std::fflush(stdout);
-    const auto stop_deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(
-                                                  std::chrono::duration<double>(opt.stop_wait_s));
-    while (!g_stop && !inbox.stop_seen && Clock::now() < stop_deadline) lcm.handleTimeout(20);
+    const auto stop_deadline =
+        Clock::now()
+        + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(opt.stop_wait_s));
+    while (!g_stop && !inbox.stop_seen && Clock::now() < stop_deadline)
+        lcm.handleTimeout(20);
     // The last telemetry and our own last messages are still in flight: log until quiet.
     const int quiet_ms = static_cast<int>(opt.drain_s * 1000);
     while (!g_stop && lcm.handleTimeout(quiet_ms) > 0) {}
@@ -223,4 +253,4 @@ int run_lockstep(Simulator& sim, const LockstepOptions& opt) {
     return inbox.log_failed ? kLogError : kOk;
 }
 
-}  // namespace plant
+} // namespace plant

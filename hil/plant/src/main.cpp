@@ -7,28 +7,32 @@
 #include "plant/lockstep.hpp"
 #include "plant/open_loop.hpp"
 
-namespace {
+namespace
+{
 
-const char* kUsage =
+const char *kUsage =
     "usage: omnitrack-plant --lcm-url URL --prefix PREFIX [--log FILE] [--set KEY=VALUE]... [--realtime]\n"
     "                       [--step-timeout S] [--startup-timeout S] [--progress-every N]\n"
     "       omnitrack-plant --open-loop U1,U2,U3 [--open-loop-hz F] [--set KEY=VALUE]...\n"
     "       omnitrack-plant --derivative U1,U2,U3 [--set KEY=VALUE]...\n";
 
-int usage_error(const std::string& message) {
+int usage_error(const std::string &message)
+{
     std::fprintf(stderr, "error: %s\n%s", message.c_str(), kUsage);
     return plant::kUsage;
 }
 
-bool parse_number(const char* text, double& out) {
-    char* end = nullptr;
+bool parse_number(const char *text, double &out)
+{
+    char *end = nullptr;
     out = std::strtod(text, &end);
     return *text != '\0' && *end == '\0';
 }
 
-}  // namespace
+} // namespace
 
-int main(int argc, char** argv) {
+int main(int argc, char **argv)
+{
     plant::Params params;
     plant::LockstepOptions opt;
     bool open_loop = false;
@@ -41,9 +45,13 @@ int main(int argc, char** argv) {
             std::fputs(kUsage, stdout);
             return 0;
         }
-        if (arg == "--realtime") { opt.realtime = true; continue; }
-        if (i + 1 >= argc) return usage_error("missing value after " + arg);
-        const char* value = argv[++i];
+        if (arg == "--realtime") {
+            opt.realtime = true;
+            continue;
+        }
+        if (i + 1 >= argc)
+            return usage_error("missing value after " + arg);
+        const char *value = argv[++i];
         double number = 0.0;
         if (arg == "--lcm-url") {
             opt.lcm_url = value;
@@ -52,10 +60,12 @@ int main(int argc, char** argv) {
         } else if (arg == "--prefix") {
             opt.prefix = value;
         } else if (arg == "--set") {
-            const char* eq = std::strchr(value, '=');
-            if (!eq) return usage_error(std::string("--set needs KEY=VALUE, got '") + value + "'");
+            const char *eq = std::strchr(value, '=');
+            if (!eq)
+                return usage_error(std::string("--set needs KEY=VALUE, got '") + value + "'");
             const std::string err = plant::set_param(params, std::string(value, eq), eq + 1);
-            if (!err.empty()) return usage_error(err);
+            if (!err.empty())
+                return usage_error(err);
         } else if (arg == "--step-timeout" && parse_number(value, number) && number > 0) {
             opt.step_timeout_s = number;
         } else if (arg == "--startup-timeout" && parse_number(value, number) && number > 0) {
@@ -65,13 +75,15 @@ int main(int argc, char** argv) {
         } else if (arg == "--open-loop") {
             plant::Params scratch;
             const std::string err = plant::set_param(scratch, "x0", value);
-            if (!err.empty()) return usage_error("--open-loop needs three numbers");
+            if (!err.empty())
+                return usage_error("--open-loop needs three numbers");
             amplitude = plant::Vec3(scratch.x0[0], scratch.x0[1], scratch.x0[2]);
             open_loop = true;
         } else if (arg == "--derivative") {
             plant::Params scratch;
             const std::string err = plant::set_param(scratch, "x0", value);
-            if (!err.empty()) return usage_error("--derivative needs three numbers");
+            if (!err.empty())
+                return usage_error("--derivative needs three numbers");
             amplitude = plant::Vec3(scratch.x0[0], scratch.x0[1], scratch.x0[2]);
             derivative = true;
         } else if (arg == "--open-loop-hz" && parse_number(value, number) && number >= 0) {
@@ -81,10 +93,14 @@ int main(int argc, char** argv) {
         }
     }
     const std::string err = plant::validate(params);
-    if (!err.empty()) return usage_error(err);
+    if (!err.empty())
+        return usage_error(err);
     plant::Simulator sim(params);
-    if (derivative) return plant::print_derivative(sim, amplitude);
-    if (open_loop) return plant::run_open_loop(sim, amplitude, hz);
-    if (opt.lcm_url.empty()) return usage_error("--lcm-url is required");
+    if (derivative)
+        return plant::print_derivative(sim, amplitude);
+    if (open_loop)
+        return plant::run_open_loop(sim, amplitude, hz);
+    if (opt.lcm_url.empty())
+        return usage_error("--lcm-url is required");
     return plant::run_lockstep(sim, opt);
 }

@@ -1,4 +1,4 @@
-// The plant as an LCM process in lock-step with the firmware (DESIGN.md, Protocols):
+// The plant as an LCM process in lock-step with the firmware (docs/interfaces.md, "One run, step by step"):
 // publish the sensors of step k, wait for the command of step k, integrate one period.
 // It also records every message of the run's prefix to an LCM log: it receives them all
 // anyway, and one process fewer on the bus is what keeps lock-step fast.
@@ -8,19 +8,20 @@
 
 #include "plant/simulator.hpp"
 
-namespace plant {
+namespace plant
+{
 
 struct LockstepOptions {
     std::string lcm_url;
     std::string prefix;
-    bool realtime = false;          // pace steps to the wall clock, for a real MCU
-    double step_timeout_s = 5.0;    // no command within this after the sensors: the step is lost
-    double startup_timeout_s = 30.0;  // for the first command, while the firmware configures
-    double startup_resend_s = 0.1;  // the sensors of step 0 are repeated until answered
-    int progress_every = 1000;      // steps between progress lines on stdout
-    std::string log_path;           // LCM event log of the run; empty: none
-    double drain_s = 0.05;          // after the last step, log until the bus is quiet this long
-    double stop_wait_s = 2.0;       // after the last step, wait this long for the bench's stop command
+    bool realtime = false;           // pace steps to the wall clock, for a real MCU
+    double step_timeout_s = 5.0;     // no command within this after the sensors: the step is lost
+    double startup_timeout_s = 30.0; // for the first command, while the firmware configures
+    double startup_resend_s = 0.1;   // the sensors of step 0 are repeated until answered
+    int progress_every = 1000;       // steps between progress lines on stdout
+    std::string log_path;            // LCM event log of the run; empty: none
+    double drain_s = 0.05;           // after the last step, log until the bus is quiet this long
+    double stop_wait_s = 2.0;        // after the last step, wait this long for the bench's stop command
 };
 
 // Exit statuses of the plant process; the bench maps them to one-line causes.
@@ -31,12 +32,12 @@ enum Status {
     kLostCommand = 4,
     kOutOfOrder = 5,
     kDiverged = 6,
-    kStopped = 7,                   // SIGTERM or SIGINT: the log is closed cleanly first
+    kStopped = 7, // SIGTERM or SIGINT: the log is closed cleanly first
     kLogError = 8,
 };
 
 // Runs all steps; prints progress and a final `result {...}` JSON line on stdout, and one
 // `error: ...` line on stderr when it fails.
-int run_lockstep(Simulator& sim, const LockstepOptions& opt);
+int run_lockstep(Simulator &sim, const LockstepOptions &opt);
 
-}  // namespace plant
+} // namespace plant

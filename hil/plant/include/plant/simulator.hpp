@@ -8,26 +8,28 @@
 
 #include "plant/dynamics.hpp"
 
-namespace plant {
+namespace plant
+{
 
 // What the firmware sent for one step, as the H-bridges and the bench see it.
 struct Command {
-    std::array<std::int32_t, 3> duty_q20{};     // saturated u, Q11.20
-    std::array<std::int32_t, 3> pwm_compare{};  // 0..pwm_period
-    std::array<std::int8_t, 3> direction{};     // +1, -1, 0
+    std::array<std::int32_t, 3> duty_q20{};    // saturated u, Q11.20
+    std::array<std::int32_t, 3> pwm_compare{}; // 0..pwm_period
+    std::array<std::int8_t, 3> direction{};    // +1, -1, 0
 };
 
-class Simulator {
-public:
-    explicit Simulator(const Params& p);
+class Simulator
+{
+  public:
+    explicit Simulator(const Params &p);
 
     // The normalised input the bridges apply. Within the supply limit (u_limit <= 1) it is
     // direction * compare / period, clamped to the period. With the limit lifted the duty
     // itself is applied, quantised to the PWM step and clamped to +-u_limit.
-    Vec3 applied_input(const Command& c) const;
+    Vec3 applied_input(const Command &c) const;
 
     // Integrates one control period with `substeps` RK4 steps, u held.
-    void step(const Vec3& u);
+    void step(const Vec3 &u);
 
     // Free-running wheel counters: floor(angle * cpr / 2 pi + noise), wrapped to int32.
     std::array<std::int32_t, 3> encoder_counts();
@@ -35,20 +37,32 @@ public:
     // Empty while the state is finite and within the divergence radius; else the reason.
     std::string divergence() const;
 
-    const State& state() const { return s_; }
-    const Dynamics& dynamics() const { return dyn_; }
-    const Electrical& last_electrical() const { return el_; }
-    std::int64_t step_index() const { return k_; }
+    const State &state() const
+    {
+        return s_;
+    }
+    const Dynamics &dynamics() const
+    {
+        return dyn_;
+    }
+    const Electrical &last_electrical() const
+    {
+        return el_;
+    }
+    std::int64_t step_index() const
+    {
+        return k_;
+    }
     std::int64_t utime() const;
 
-private:
+  private:
     Params p_;
     Dynamics dyn_;
     State s_;
     Electrical el_;
     std::int64_t k_ = 0;
     std::mt19937_64 rng_;
-    std::normal_distribution<double> noise_{0.0, 1.0};
+    std::normal_distribution<double> noise_{ 0.0, 1.0 };
 };
 
-}  // namespace plant
+} // namespace plant
