@@ -15,7 +15,12 @@ LCM_CFLAGS   = -I$(LCM_PREFIX)/include
 LCM_LDFLAGS  = -L$(LCM_PREFIX)/lib -Wl,-rpath,$(LCM_PREFIX)/lib -llcm
 
 .PHONY: deps deps-apt deps-net
+# A recursive make of this build passes DEPS_DONE=1: the set-up ran once, in the make that called it.
+ifdef DEPS_DONE
+deps: ;
+else
 deps: deps-apt $(VENV_STAMP) deps-net
+endif
 
 deps-apt:
 	@missing=$$(for p in $(APT_PACKAGES); do \
@@ -32,6 +37,6 @@ $(VENV_STAMP): host/requirements.lock pyproject.toml
 	@$(PY) -m pip install -q --disable-pip-version-check --no-deps -e .
 	@touch $@
 
-# LCM multicast must never leave the machine: route its group to lo (DESIGN.md, Protocols).
+# LCM multicast must never leave the machine: route its group to lo (docs/interfaces.md).
 deps-net:
 	@scripts/lcm-loopback.sh
