@@ -36,3 +36,9 @@ hil: $(LCM_STAMP) $(PLANT_BIN)
 bench-hil: deps $(BUILD_TARGETS)
 	$(Q)$(PY) -m omnitrack hil run hil/scenarios/rose-paper.toml --controller robust \
 		--plant changed --out $(BUILD)/bench-hil --bench
+
+# Behaviour against another revision: the same scenarios, run by run (scripts/compare-rev.sh).
+.PHONY: compare-rev
+compare-rev: deps $(BUILD_TARGETS)
+	$(Q)[ -n "$(REV)" ] || { echo "usage: make compare-rev REV=<revision>" >&2; exit 2; }
+	$(Q)scripts/compare-rev.sh $(REV)

@@ -1,0 +1,79 @@
+"""Compares two sets of bench runs, run by run: metrics.json equal except realtime_factor, and the
+ACTUATORS payloads of run.lcmlog byte for byte, in order.
+
+usage: compare_runs.py DIR_A DIR_B
+Each DIR holds one sub-folder per run (as written by `omnitrack hil run --out` or `hil table5`);
+the runs are paired by their relative path. Exit 0 if every pair agrees, 1 if one differs, 2 for
+bad input. A run that exists on one side only is a difference.
+"""
+
+import json
+import sys
+from pathlib import Path
+
+import lcm
+
+IGNORED = {"realtime_factor"}
+
+
+def runs(root: Path) -> dict:
+    return {p.parent.relative_to(root): p.parent for p in sorted(root.rglob("metrics.json"))}
+
+
+def actuators(log: Path) -> list:
+    events = lcm.EventLog(str(log), "r")
+    try:
+        return [e.data for e in events if e.channel.endswith("ACTUATORS")]
+    finally:
+        events.close()
+
+
+def compare(a: Path, b: Path) -> list:
+    why = []
+    ma, mb = (json.loads((d / "metrics.json").read_text()) for d in (a, b))
+    for key in sorted((set(ma) | set(mb)) - IGNORED):
+        if ma.get(key) != mb.get(key):
+            why.append(f"metrics.json {key}: {ma.get(key)!r} != {mb.get(key)!r}")
+    pa, pb = actuators(a / "run.lcmlog"), actuators(b / "run.lcmlog")
+    if not pa:
+        why.append("no ACTUATORS in the log: nothing to compare")
+    if pa != pb:
+        first = next((k for k, (x, y) in enumerate(zip(pa, pb)) if x != y), min(len(pa), len(pb)))
+        why.append(f"ACTUATORS differ: {len(pa)} vs {len(pb)} messages, first difference at #{first}")
+    return why
+
+
+def main(argv) -> int:
+    if len(argv) != 3:
+        print(__doc__.strip().splitlines()[2], file=sys.stderr)
+        return 2
+    left, right = Path(argv[1]), Path(argv[2])
+    for d in (left, right):
+        if not d.is_dir():
+            print(f"error: {d}: not a folder", file=sys.stderr)
+            return 2
+    ra, rb = runs(left), runs(right)
+    if not ra:
+        print(f"error: {left}: no runs (no metrics.json below it)", file=sys.stderr)
+        return 2
+    bad = 0
+    for name in sorted(set(ra) | set(rb)):
+        if name not in ra or name not in rb:
+            print(f"DIFF {name}: only in {left if name in ra else right}")
+            bad += 1
+            continue
+        try:
+            why = compare(ra[name], rb[name])
+        except (OSError, ValueError) as exc:
+            why = [f"unreadable: {exc}"]
+        n = len(actuators(ra[name] / "run.lcmlog")) if not why else 0
+        print(f"{'same' if not why else 'DIFF'} {name}" + (f" ({n} ACTUATORS identical)" if n else ""))
+        for line in why:
+            print(f"    {line}")
+        bad += bool(why)
+    print(f"{len(set(ra) | set(rb)) - bad} same, {bad} differ")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
