@@ -8,10 +8,9 @@
 #include <stdint.h>
 
 #define OT_GAINS_ROBOT_FILE "paper_robot.toml"
-#define OT_GAINS_ROBOT_SHA256 "b30c541fc6c9a8dbb81697dd6c89fe17f7a182c56002e2ac6bd2ce8019c0714a"
+#define OT_GAINS_ROBOT_SHA256 "254535f86d8d31293b39793e52d7566e103cf8c1b8096337509cd7a0d6b38f0a"
 #define OT_GAINS_TOOL_VERSION "0.1.0"
 #define OT_GAINS_CONTROL_PERIOD_US 1000
-#define OT_GAINS_PWM_PERIOD 4096
 #define OT_GAINS_ENCODER_CPR 8192
 /* gamma = 1; Riccati residual 6.175e-16 */
 

@@ -8,10 +8,9 @@
 #include <stdint.h>
 
 #define OT_GAINS_ROBOT_FILE "paper_robot_strong.toml"
-#define OT_GAINS_ROBOT_SHA256 "3bd6f5f036134f1dc86541e8641f5576efb197cca986f2d1356e9e232cf43844"
+#define OT_GAINS_ROBOT_SHA256 "01deabe4fac964afc162a22015e5d7accc1104849eed93ae5bef088909d54345"
 #define OT_GAINS_TOOL_VERSION "0.1.0"
 #define OT_GAINS_CONTROL_PERIOD_US 1000
-#define OT_GAINS_PWM_PERIOD 4096
 #define OT_GAINS_ENCODER_CPR 8192
 /* gamma = 1; Riccati residual 4.023e-14 */
 

@@ -1,54 +1,62 @@
-"""The `omnitrack` command: dispatches to the subcommand modules in omnitrack.commands."""
+"""The `omnitrack` command: dispatches to the subcommand modules in omnitrack.commands, and is
+the one place where errors become an `error: ...` line and an exit status."""
 
 import argparse
 import os
 import sys
 import traceback
 
-from omnitrack import __version__
-from omnitrack.errors import UserError
+from omnitrack import __version__, builddir
+from omnitrack.commands import gains, hil, log
+from omnitrack.errors import InputError, OmnitrackError
 
-
-def _subcommand_modules():
-    from omnitrack.commands import gains
-
-    modules = [gains]
-    for name in ("hil", "log"):
-        try:
-            modules.append(__import__(f"omnitrack.commands.{name}", fromlist=["add_parser"]))
-        except ModuleNotFoundError as exc:
-            if exc.name != f"omnitrack.commands.{name}":
-                raise
-    return modules
+# Exit statuses (`omnitrack log` adds 3 for a log read up to a cut).
+EXIT_FAILED = 1  # a run, a check or a comparison that failed
+EXIT_BAD_INPUT = 2  # bad input: nothing was done
+EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="omnitrack", description=__doc__)
     parser.add_argument("--version", action="version", version=f"omnitrack {__version__}")
     parser.add_argument("--debug", action="store_true", help="show the traceback on errors")
+    parser.add_argument(
+        "--build-dir",
+        metavar="DIR",
+        help=f"the build directory, with the plant, the firmware and the generated code "
+        f"(default: ${builddir.ENV_VAR}, else ./{builddir.DEFAULT})",
+    )
     subparsers = parser.add_subparsers(dest="command", required=True)
-    for module in _subcommand_modules():
+    for module in (gains, hil, log):
         module.add_parser(subparsers)
     return parser
+
+
+def exit_status(exc: OmnitrackError) -> int:
+    return EXIT_BAD_INPUT if isinstance(exc, InputError) else EXIT_FAILED
 
 
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.build_dir:
+        # through the environment, so that the processes of a run see the same directory
+        os.environ[builddir.ENV_VAR] = os.path.abspath(args.build_dir)
     try:
         return args.func(args) or 0
-    except UserError as exc:
+    except OmnitrackError as exc:
         if args.debug:
             traceback.print_exc()
         print(f"error: {exc}", file=sys.stderr)
-        return exc.status
+        return exit_status(exc)
     except KeyboardInterrupt:
         print("error: interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
     except BrokenPipeError:
         # the reader went away (`omnitrack log info LOG | head`): end quietly, as a shell tool does
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
-        return 141
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":

@@ -1,9 +1,14 @@
-"""The one exception type that reaches the user as a single `error: ...` line."""
+"""The errors of omnitrack. Each message names its cause in one line; the `omnitrack` command
+(omnitrack.cli) alone turns them into an `error: ...` line and an exit status."""
 
 
-class UserError(Exception):
-    """Bad input or a failed run; the message names the cause. Exit status 2 by default."""
+class OmnitrackError(Exception):
+    """Base of every error that the tools report to the user."""
 
-    def __init__(self, message: str, status: int = 2):
-        super().__init__(message)
-        self.status = status
+
+class InputError(OmnitrackError):
+    """Bad input: a file, a key, an argument, or a build artefact that is missing."""
+
+
+class RunError(OmnitrackError):
+    """A bench run that started and then failed: a process died, a step was lost, it diverged."""

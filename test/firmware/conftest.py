@@ -3,8 +3,8 @@
 import pytest
 
 from fw_testlib import PAPER_ROBOT
-from omnitrack.robot import load_robot
-from omnitrack.synthesis import synthesise
+from omnitrack.design.robot import load_robot
+from omnitrack.design.synthesis import synthesise
 
 
 @pytest.fixture(scope="module")

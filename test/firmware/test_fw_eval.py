@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from fw_testlib import parse_csv, run_csv, tool
-
-from omnitrack import control
+from omnitrack.design import control
 
 COLUMNS = [
     "x",
@@ -99,7 +98,8 @@ def test_matches_double_precision_model(robot, k_h):
     worst = np.unravel_index(np.argmax(du), du.shape)
     print(
         f"\nfw-eval vs control.reference_u over {len(rows)} rows: max |du| = {du.max():.3e}, "
-        f"99.9th percentile = {np.percentile(du, 99.9):.3e}, largest |u| = {np.abs(u_ref).max():.2f}"
+        f"99.9th percentile = {np.percentile(du, 99.9):.3e}, "
+        f"largest |u| = {np.abs(u_ref).max():.2f}"
     )
     assert du.max() <= MAX_ABS_DU, f"row {worst[0]}: {rows[worst[0]]}"
     # The robust term must matter in this envelope, or the comparison would not test Eq. (22).

@@ -8,10 +8,9 @@ import numpy as np
 import pytest
 from scipy.integrate import cumulative_simpson
 
-from fw_testlib import PAPER_ROBOT, run_csv, parse_csv, tool
-
-from omnitrack import model
-from omnitrack.robot import load_robot
+from fw_testlib import PAPER_ROBOT, parse_csv, run_csv, tool
+from omnitrack.design import model
+from omnitrack.design.robot import load_robot
 
 SUB = 16  # integration points per control period
 DURATION_S = 20.0

@@ -1,6 +1,6 @@
 """The posix port (build/firmware/posix/omnitrack-fw) driven over LCM like the bench drives it:
 its replies must echo the sample they answer, carry the core's control law (checked against
-control.reference_u and paths.py in double precision) and follow the run configuration."""
+control.reference_u and trajectories.py in double precision) and follow the run configuration."""
 
 import subprocess
 import time
@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from fw_testlib import FW_BUILD
-
-from omnitrack import control, paths
-from omnitrack.hil import lcmtypes
-from omnitrack.hil.processes import free_udp_port, lcm_url, wait_listening
+from omnitrack.design import control, trajectories
+from omnitrack.hil.board import beside
+from omnitrack.hil.lcm_transport import free_udp_port, lcm_url, wait_listening
+from omnitrack.messages import lcmtypes, protocol
 
 FW = FW_BUILD / "posix" / "omnitrack-fw"
 REPLY_TIMEOUT_S = 10.0  # liveness only: a lost reply fails, a slow one does not
@@ -57,7 +57,7 @@ class Bench:
 
     def run(
         self,
-        trajectory=0,
+        trajectory=None,
         t0=150.0,
         start=0.0,
         robust=1,
@@ -65,8 +65,11 @@ class Bench:
         x0=(0.0, 0.0, 0.0),
         scenario="t",
     ):
+        if trajectory is None:
+            trajectory = protocol.TRAJ_ROSE
         m = self.t.run_control_t()
-        m.command, m.scenario, m.robust, m.trajectory = 1, scenario, robust, trajectory
+        m.command, m.scenario, m.robust = protocol.CMD_RUN, scenario, robust
+        m.trajectory = trajectory
         m.t0, m.start_time, m.u_limit, m.x0, m.steps = t0, start, u_limit, list(x0), 1000
         self._configure("RUN", m.encode())
 
@@ -98,7 +101,7 @@ class Bench:
                 if self.lc.handle_timeout(RESEND_MS) == 0:
                     break
             got = len(self.act.get(seq, [])) > n_act and len(self.tel.get(seq, [])) > n_tel
-            if got and (not armed or not self.act[seq][-1][0].status & (1 << 15)):
+            if got and (not armed or not self.act[seq][-1][0].status & protocol.STATUS_DISARMED):
                 break
             assert time.monotonic() < deadline, f"no armed reply to seq {seq}"
             for ch, payload in self.pending:
@@ -110,7 +113,7 @@ class Bench:
 
     def stop(self):
         m = self.t.run_control_t()
-        m.command, m.scenario, m.x0 = 2, "", [0.0, 0.0, 0.0]
+        m.command, m.scenario, m.x0 = protocol.CMD_STOP, "", [0.0, 0.0, 0.0]
         self.lc.publish(self.prefix + "RUN", m.encode())
         return self.proc.wait(timeout=10)
 
@@ -142,7 +145,7 @@ def check_law(robot, k_h, tel, act, robust, u_limit):
     duty = np.array(act.duty_q20) / 2**20
     np.testing.assert_array_equal(duty, np.array(tel.duty))
     np.testing.assert_allclose(duty, np.clip(tel.u, -u_limit, u_limit), atol=2**-20)
-    period = robot.pwm_period_counts
+    period = beside(FW).pwm_period_counts
     np.testing.assert_array_equal(
         act.pwm_compare, np.minimum(period, np.round(np.abs(duty) * period))
     )
@@ -151,7 +154,7 @@ def check_law(robot, k_h, tel, act, robust, u_limit):
 
 def test_rose_run_answers_every_sample_with_the_control_law(bench, robot, k_h):
     x0 = (5.0, -1.0, 0.0)  # erratum 9: the rose starts off the path
-    bench.run(trajectory=0, t0=150.0, robust=1, x0=x0)
+    bench.run(trajectory=protocol.TRAJ_ROSE, t0=150.0, robust=1, x0=x0)
     settle(bench)
     rng = np.random.default_rng(1)
     counts = np.array([2**31 - 300, -(2**31) + 7, 12345], dtype=np.int64)
@@ -160,11 +163,11 @@ def test_rose_run_answers_every_sample_with_the_control_law(bench, robot, k_h):
         act, tel = bench.step(seq, t_ms * 1000, counts)
         assert act.seq == seq and act.utime == t_ms * 1000 and tel.seq == seq
         check_law(robot, k_h, tel, act, True, 1.0)
-        xd, vd, ad = (a[0] for a in paths.rose(np.array([t_ms * 1e-3]), 150.0))
+        xd, vd, ad = (a[0] for a in trajectories.rose(np.array([t_ms * 1e-3]), 150.0))
         np.testing.assert_allclose(tel.x_d, xd, atol=1e-5)
         np.testing.assert_allclose(tel.v_d, vd, atol=1e-5)
         np.testing.assert_allclose(tel.a_d, ad, atol=3e-5)
-        assert act.status & (1 << 15) == 0  # armed
+        assert act.status & protocol.STATUS_DISARMED == 0  # armed
         if seq == 0:
             np.testing.assert_allclose(tel.x_est, x0, atol=1e-6)
         # Wheels turning, counters wrapping through the int32 limits.
@@ -174,23 +177,25 @@ def test_rose_run_answers_every_sample_with_the_control_law(bench, robot, k_h):
 
 
 def test_repeated_sample_gets_the_same_reply_and_repeated_run_is_ignored(bench):
-    bench.run(trajectory=1, t0=150.0, x0=(3.0, -1.0, 0.0))
+    bench.run(trajectory=protocol.TRAJ_ASTROID, t0=150.0, x0=(3.0, -1.0, 0.0))
     settle(bench)
     bench.step(0, 0, [0, 0, 0])
     a1, _ = bench.step(1, 1000, [50, -20, 10])
-    bench.run(trajectory=1, t0=150.0, x0=(3.0, -1.0, 0.0))  # the bench repeats RUN: no reset
+    bench.run(
+        trajectory=protocol.TRAJ_ASTROID, t0=150.0, x0=(3.0, -1.0, 0.0)
+    )  # the bench repeats RUN: no reset
     settle(bench)
     a1b, _ = bench.step(1, 1000, [50, -20, 10])
     assert bench.act[1][0][1] == bench.act[1][1][1]  # byte-identical
     a2, t2 = bench.step(2, 2000, [100, -40, 20])
-    assert t2.status & (1 << 13) == 0  # no sequence gap
+    assert t2.status & protocol.STATUS_ERR_SEQ == 0  # no sequence gap
     _, t4 = bench.step(4, 4000, [200, -80, 40])  # seq 3 lost
-    assert t4.status & (1 << 13)
-    assert t4.status & (1 << 15) == 0  # reported, not disarmed
+    assert t4.status & protocol.STATUS_ERR_SEQ
+    assert t4.status & protocol.STATUS_DISARMED == 0  # reported, not disarmed
 
 
 def test_baseline_and_lifted_limit(bench, robot, k_h):
-    bench.run(trajectory=0, t0=150.0, robust=0, u_limit=3.0, x0=(5.0, -1.0, 0.0))
+    bench.run(trajectory=protocol.TRAJ_ROSE, t0=150.0, robust=0, u_limit=3.0, x0=(5.0, -1.0, 0.0))
     settle(bench)
     saw_over_one = False
     for seq in range(50):
@@ -210,7 +215,7 @@ def test_uploaded_path(bench, robot, k_h):
     ]
     bench.path([2_000_000, 1_000_000], coeff)
     settle(bench)
-    bench.run(trajectory=3, start=0.5, x0=(1.0, 2.0, 0.0))
+    bench.run(trajectory=protocol.TRAJ_PATH, start=0.5, x0=(1.0, 2.0, 0.0))
     settle(bench)
     for seq, t in enumerate([0.0, 0.5, 1.5, 2.5, 3.0]):
         act, tel = bench.step(seq, int(t * 1e6), [0, 0, 0])
@@ -222,23 +227,23 @@ def test_uploaded_path(bench, robot, k_h):
 
 
 def test_waypoints_without_a_path_are_refused(bench):
-    bench.run(trajectory=3, x0=(0.0, 0.0, 0.0))
+    bench.run(trajectory=protocol.TRAJ_PATH, x0=(0.0, 0.0, 0.0))
     settle(bench)
     act, tel = bench.step(0, 0, [0, 0, 0], armed=False)
-    assert act.status & (1 << 15)  # disarmed
+    assert act.status & protocol.STATUS_DISARMED  # disarmed
     assert list(act.duty_q20) == [0, 0, 0] and list(act.pwm_compare) == [0, 0, 0]
 
 
 def test_path_after_its_run_takes_effect(bench):
     q = 2**20
-    bench.run(trajectory=3, x0=(0.0, 0.0, 0.0))
+    bench.run(trajectory=protocol.TRAJ_PATH, x0=(0.0, 0.0, 0.0))
     settle(bench)
     act, _ = bench.step(0, 0, [0, 0, 0], armed=False)
-    assert act.status & (1 << 15)  # no path yet: disarmed
+    assert act.status & protocol.STATUS_DISARMED  # no path yet: disarmed
     bench.path([1_000_000], [[[0, q, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0], [0, 0, 0, 0, 0, 0]]])
     settle(bench)
     act, tel = bench.step(1, 500_000, [0, 0, 0])
-    assert act.status & (1 << 15) == 0
+    assert act.status & protocol.STATUS_DISARMED == 0
     np.testing.assert_allclose(tel.x_d, [0.5, 0.0, 0.0], atol=2e-6)
 
 

@@ -1,7 +1,6 @@
 """The core's trajectories (omnitrack-fw-traj) against derivatives of Eq. (28), (30) and (31) taken
 symbolically with sympy, and the waypoint path against numpy's polynomial derivatives."""
 
-import math
 import subprocess
 
 import numpy as np

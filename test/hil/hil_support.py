@@ -8,9 +8,12 @@ from pathlib import Path
 
 import pytest
 
+from omnitrack.hil.bench import plant_executable
+from omnitrack.hil.target import posix_firmware
+
 ROOT = Path(__file__).resolve().parents[2]
-PLANT = ROOT / "build" / "hil" / "omnitrack-plant"
-FIRMWARE = ROOT / "build" / "firmware" / "posix" / "omnitrack-fw"
+PLANT = plant_executable()
+FIRMWARE = posix_firmware()
 STANDIN = Path(__file__).resolve().parent / "standin-fw"
 SCENARIOS = ROOT / "hil" / "scenarios"
 
@@ -23,20 +26,14 @@ def plant_bin():
 
 
 @pytest.fixture(scope="session")
-def firmware():
-    """The real firmware process, as the bench runs it (OMNITRACK_TEST_FIRMWARE=standin swaps
-    in the Python stand-in, for work on the bench alone)."""
+def target():
+    """The bench target under test: the posix firmware, as the bench runs it
+    (OMNITRACK_TEST_FIRMWARE=standin swaps in the Python stand-in, for work on the bench alone)."""
     if os.environ.get("OMNITRACK_TEST_FIRMWARE") == "standin":
-        return STANDIN
+        return "standin"
     if not FIRMWARE.exists():
         pytest.fail(f"{FIRMWARE} is not built; run `make`")
-    return FIRMWARE
-
-
-@pytest.fixture(scope="session")
-def standin():
-    """A Python controller speaking the bench protocol, for tests of the plant and bench alone."""
-    return STANDIN
+    return "posix"
 
 
 def run_plant(*args, check=True):
@@ -56,3 +53,16 @@ def hil_cli(*args, timeout=600):
         timeout=timeout,
         cwd=ROOT,
     )
+
+
+def children(pid):
+    """(pid, argv) of each child process of `pid`."""
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+                cmdline = (entry / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                yield int(entry.name), [c.decode() for c in cmdline if c]

@@ -10,17 +10,29 @@ seq K + 1 (an out-of-order command).
 import argparse
 import math
 import sys
+from pathlib import Path
 
 import lcm
 import numpy as np
 
-from omnitrack import model, paths
-from omnitrack.hil import lcmtypes
-from omnitrack.hil.paths import REPO
-from omnitrack.robot import load_robot
-from omnitrack.synthesis import synthesise
+from omnitrack.design import model, trajectories
+from omnitrack.design.robot import load_robot
+from omnitrack.design.synthesis import synthesise
+from omnitrack.hil.board import Board
+from omnitrack.hil.target import StandinTarget
+from omnitrack.messages import lcmtypes, protocol
 
-TRAJECTORIES = {0: "rose", 1: "astroid", 2: "circle", 3: "waypoints"}
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def path_names():
+    """run_control_t.trajectory -> path name."""
+    return {
+        protocol.TRAJ_ROSE: "rose",
+        protocol.TRAJ_ASTROID: "astroid",
+        protocol.TRAJ_CIRCLE: "circle",
+        protocol.TRAJ_PATH: "waypoints",
+    }
 
 
 def rz_inv(theta):
@@ -29,8 +41,10 @@ def rz_inv(theta):
 
 
 class Controller:
-    def __init__(self, robot, types, bus, prefix, drop_step=None, skip_ahead=None):
+    def __init__(self, robot, board: Board, types, bus, prefix, drop_step=None, skip_ahead=None):
         self.robot, self.t, self.bus, self.prefix = robot, types, bus, prefix
+        self.pwm = board.pwm_period_counts
+        self.path_names = path_names()
         self.drop_step, self.skip_ahead = drop_step, skip_ahead
         self.split = model.nominal_split(robot)
         self.k_h = synthesise(robot).K_H
@@ -42,7 +56,7 @@ class Controller:
 
     def on_run(self, channel, data):
         msg = self.t.run_control_t.decode(data)
-        if msg.command == 2:
+        if msg.command == protocol.CMD_STOP:
             raise SystemExit(0)
         key = (
             msg.scenario,
@@ -56,7 +70,7 @@ class Controller:
         if self.config == key:
             return
         self.config = key
-        self.robust, self.path, self.t0 = bool(msg.robust), TRAJECTORIES[msg.trajectory], msg.t0
+        self.robust, self.path, self.t0 = bool(msg.robust), self.path_names[msg.trajectory], msg.t0
         self.u_limit = msg.u_limit
         self.x = np.array(msg.x0, dtype=float)
         self.v = np.zeros(3)
@@ -116,7 +130,7 @@ class Controller:
         if self.path == "waypoints":
             xd, vd, ad = self.path_point(t)
         else:
-            xd, vd, ad = (a[0] for a in paths.evaluate(self.path, np.array([t]), self.t0))
+            xd, vd, ad = (a[0] for a in trajectories.evaluate(self.path, np.array([t]), self.t0))
         e = xd - self.x
         e[2] = (e[2] + math.pi) % (2 * math.pi) - math.pi
         e_dot = vd - self.v
@@ -131,7 +145,7 @@ class Controller:
             + u_h
         )
         duty = np.clip(u, -self.u_limit, self.u_limit)
-        pwm = self.robot.pwm_period_counts
+        pwm = self.pwm
         act = self.t.actuators_t()
         act.utime, act.seq = msg.utime, msg.seq + (msg.seq == self.skip_ahead)
         act.duty_q20 = [int(round(d * 2**20)) for d in duty]
@@ -154,13 +168,19 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--lcm-url", required=True)
     ap.add_argument("--prefix", required=True)
-    ap.add_argument("--robot", default=str(REPO / "gains" / "paper_robot.toml"))
+    ap.add_argument("--robot", default=str(ROOT / "gains" / "paper_robot.toml"))
     ap.add_argument("--drop-step", type=int)
     ap.add_argument("--skip-ahead", type=int)
     args = ap.parse_args()
     bus = lcm.LCM(args.lcm_url)
     ctl = Controller(
-        load_robot(args.robot), lcmtypes.load(), bus, args.prefix, args.drop_step, args.skip_ahead
+        load_robot(args.robot),
+        StandinTarget().board(),
+        lcmtypes.load(),
+        bus,
+        args.prefix,
+        args.drop_step,
+        args.skip_ahead,
     )
     bus.subscribe(args.prefix + "RUN", ctl.on_run)
     bus.subscribe(args.prefix + "SENSORS", ctl.on_sensors)

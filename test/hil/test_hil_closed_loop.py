@@ -6,16 +6,16 @@ import math
 import pytest
 
 from hil_support import SCENARIOS, hil_cli
-from omnitrack import metrics as run_metrics
 from omnitrack.hil import bench
 from omnitrack.hil.scenario import load_scenario
+from omnitrack.logs import metrics as run_metrics
 
 ALL_SCENARIOS = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
 # Long enough to pass the door frame (hil/scenarios/doorway.toml), short elsewhere.
 SHORT_S = {"doorway": 62.0}
 
 
-def run(tmp_path, firmware, name, controller="robust", plant=None, duration=None, scenario=None):
+def run(tmp_path, target, name, controller="robust", plant=None, duration=None, scenario=None):
     sc = scenario or load_scenario(SCENARIOS / f"{name}.toml")
     req = bench.Request(
         scenario=sc,
@@ -23,11 +23,12 @@ def run(tmp_path, firmware, name, controller="robust", plant=None, duration=None
         plant=plant or sc.default_plant,
         out_dir=tmp_path / f"{sc.name}-{controller}-{plant}",
         duration_s=duration,
-        firmware=firmware,
-        quiet=True,
+        target=target,
         plot=False,
     )
-    return bench.run(req), req.out_dir
+    result = bench.run(req)
+    assert result.ok, result.message
+    return result.metrics, req.out_dir
 
 
 def position_error(m):
@@ -35,8 +36,8 @@ def position_error(m):
 
 
 @pytest.mark.parametrize("name", ALL_SCENARIOS)
-def test_every_scenario_completes_ok(tmp_path, firmware, name):
-    m, out = run(tmp_path, firmware, name, duration=SHORT_S.get(name, 3.0))
+def test_every_scenario_completes_ok(tmp_path, target, name):
+    m, out = run(tmp_path, target, name, duration=SHORT_S.get(name, 3.0))
     assert m["ok"], m
     assert m["steps"] == m["expected_steps"] == round(SHORT_S.get(name, 3.0) / 0.001)
     assert m["missing_steps"] == 0
@@ -49,9 +50,9 @@ def test_every_scenario_completes_ok(tmp_path, firmware, name):
 
 
 @pytest.mark.parametrize("name", ["rose-paper", "astroid-paper"])
-def test_robust_beats_nonrobust_on_the_changed_plant(tmp_path, firmware, name):
-    robust, _ = run(tmp_path, firmware, name, "robust", "changed", duration=40.0)
-    nonrobust, _ = run(tmp_path, firmware, name, "nonrobust", "changed", duration=40.0)
+def test_robust_beats_nonrobust_on_the_changed_plant(tmp_path, target, name):
+    robust, _ = run(tmp_path, target, name, "robust", "changed", duration=40.0)
+    nonrobust, _ = run(tmp_path, target, name, "nonrobust", "changed", duration=40.0)
     assert robust["ok"] and nonrobust["ok"]
     assert position_error(robust) < position_error(nonrobust)
 
@@ -65,8 +66,8 @@ ROSE_FEASIBLE_MEASURED_M = 2.09e-5
 ROSE_FEASIBLE_BOUND_M = 3.0e-5
 
 
-def test_rose_feasible_tracks_within_bound_on_the_primitive_plant(tmp_path, firmware):
-    m, _ = run(tmp_path, firmware, "rose-feasible", "robust", "primitive", duration=60.0)
+def test_rose_feasible_tracks_within_bound_on_the_primitive_plant(tmp_path, target):
+    m, _ = run(tmp_path, target, "rose-feasible", "robust", "primitive", duration=60.0)
     assert m["ok"]
     assert m["saturated_fraction"] == 0.0
     assert position_error(m) < ROSE_FEASIBLE_BOUND_M, m["mean_abs_error"]
@@ -80,19 +81,19 @@ def _noisy_scenario(tmp_path, seed):
     return load_scenario(path)
 
 
-def test_same_seed_gives_identical_metrics(tmp_path, firmware):
+def test_same_seed_gives_identical_metrics(tmp_path, target):
     """Every key but realtime_factor (wall-clock) must match bit for bit."""
-    a, _ = run(tmp_path / "a", firmware, None, scenario=_noisy_scenario(tmp_path, 7), duration=4.0)
-    b, _ = run(tmp_path / "b", firmware, None, scenario=_noisy_scenario(tmp_path, 7), duration=4.0)
-    c, _ = run(tmp_path / "c", firmware, None, scenario=_noisy_scenario(tmp_path, 8), duration=4.0)
+    a, _ = run(tmp_path / "a", target, None, scenario=_noisy_scenario(tmp_path, 7), duration=4.0)
+    b, _ = run(tmp_path / "b", target, None, scenario=_noisy_scenario(tmp_path, 7), duration=4.0)
+    c, _ = run(tmp_path / "c", target, None, scenario=_noisy_scenario(tmp_path, 8), duration=4.0)
     strip = lambda m: {k: v for k, v in m.items() if k != "realtime_factor"}  # noqa: E731
     assert strip(a) == strip(b)
     # The seed does reach the noise: another seed gives other errors.
     assert a["mean_abs_error"] != c["mean_abs_error"]
 
 
-def test_metrics_recomputed_from_the_log_agree(tmp_path, firmware):
-    m, out = run(tmp_path, firmware, "circle", duration=3.0)
+def test_metrics_recomputed_from_the_log_agree(tmp_path, target):
+    m, out = run(tmp_path, target, "circle", duration=3.0)
     saved = json.loads((out / "metrics.json").read_text())
     again = run_metrics.compute_metrics(out / "run.lcmlog")
     assert saved.keys() == again.keys() == m.keys()
@@ -103,7 +104,7 @@ def test_metrics_recomputed_from_the_log_agree(tmp_path, firmware):
             assert again[key] == saved[key], key
 
 
-def test_realtime_mode_paces_steps_to_the_wall_clock(tmp_path, firmware):
+def test_realtime_mode_paces_steps_to_the_wall_clock(tmp_path, target):
     """With --realtime the plant never runs ahead of the wall clock."""
     proc = hil_cli(
         "run",
@@ -112,8 +113,8 @@ def test_realtime_mode_paces_steps_to_the_wall_clock(tmp_path, firmware):
         tmp_path,
         "--duration",
         "0.5",
-        "--firmware",
-        firmware,
+        "--target",
+        target,
         "--realtime",
         "--quiet",
     )
@@ -127,11 +128,11 @@ def test_realtime_mode_paces_steps_to_the_wall_clock(tmp_path, firmware):
 
 
 @pytest.mark.parametrize("name", ["circle", "astroid-paper", "doorway"])
-def test_firmware_tracks_like_the_double_precision_law(tmp_path, firmware, standin, name):
+def test_firmware_tracks_like_the_double_precision_law(tmp_path, target, name):
     """The fixed-point firmware against the stand-in running the same law in doubles: the
     same plant, so mean errors and effort agree to 1 % (plus 50 um for near-zero errors)."""
-    fixed, _ = run(tmp_path / "fw", firmware, name, duration=10.0)
-    double, _ = run(tmp_path / "double", standin, name, duration=10.0)
+    fixed, _ = run(tmp_path / "fw", target, name, duration=10.0)
+    double, _ = run(tmp_path / "double", "standin", name, duration=10.0)
     for a, b in zip(fixed["mean_abs_error"], double["mean_abs_error"]):
         assert abs(a - b) <= 0.01 * b + 5e-5
     assert fixed["energy_uRu"] == pytest.approx(double["energy_uRu"], rel=0.02)

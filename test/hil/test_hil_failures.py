@@ -6,34 +6,22 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import lcm
 import pytest
 
-from hil_support import ROOT, SCENARIOS, STANDIN, hil_cli
-from omnitrack import metrics as run_metrics
-
-
-def _children(pid):
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-                cmdline = (entry / "cmdline").read_bytes().split(b"\0")
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                yield int(entry.name), [c.decode() for c in cmdline if c]
+from hil_support import FIRMWARE, ROOT, SCENARIOS, children, hil_cli
+from omnitrack.logs import metrics as run_metrics
+from omnitrack.messages import protocol
 
 
 def _one_error_line(stderr):
-    lines = [l for l in stderr.splitlines() if l.startswith("error: ")]
+    lines = [ln for ln in stderr.splitlines() if ln.startswith("error: ")]
     assert len(lines) == 1, stderr
     return lines[0]
 
 
-def test_killing_the_firmware_mid_run_fails_with_a_readable_log(tmp_path, firmware):
+def test_killing_the_firmware_mid_run_fails_with_a_readable_log(tmp_path, target):
     out = tmp_path / "run"
     proc = subprocess.Popen(
         [
@@ -47,8 +35,8 @@ def test_killing_the_firmware_mid_run_fails_with_a_readable_log(tmp_path, firmwa
             out,
             "--duration",
             "120",
-            "--firmware",
-            firmware,
+            "--target",
+            target,
             "--quiet",
         ],
         cwd=ROOT,
@@ -64,7 +52,7 @@ def test_killing_the_firmware_mid_run_fails_with_a_readable_log(tmp_path, firmwa
             time.sleep(0.01)
         fw = [
             pid
-            for pid, argv in _children(proc.pid)
+            for pid, argv in children(proc.pid)
             if "--prefix" in argv and not argv[0].endswith("omnitrack-plant")
         ]
         assert len(fw) == 1
@@ -73,7 +61,7 @@ def test_killing_the_firmware_mid_run_fails_with_a_readable_log(tmp_path, firmwa
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode != 0
+    assert proc.returncode == 1
     line = _one_error_line(stderr)
     assert "firmware was killed by SIGKILL at step" in line
     assert not (out / "metrics.json").exists()
@@ -105,8 +93,8 @@ def test_lost_and_out_of_order_commands_end_the_run(tmp_path, fault, cause):
             tmp_path,
             "--duration",
             "2",
-            "--firmware",
-            STANDIN,
+            "--target",
+            "standin",
             "--quiet",
             "--step-timeout",
             "0.5",
@@ -144,7 +132,7 @@ def test_bad_scenarios_are_refused_in_one_line(tmp_path, edit, args, cause):
     path = tmp_path / "bad.toml"
     path.write_text(text)
     proc = hil_cli("run", path, "--out", tmp_path / "out", *args)
-    assert proc.returncode != 0
+    assert proc.returncode == 2
     assert cause in _one_error_line(proc.stderr)
     assert proc.stderr.count("\n") == 1
     assert not (tmp_path / "out").exists()
@@ -152,7 +140,7 @@ def test_bad_scenarios_are_refused_in_one_line(tmp_path, edit, args, cause):
 
 def test_missing_scenario_file(tmp_path):
     proc = hil_cli("run", tmp_path / "nope.toml", "--out", tmp_path / "out")
-    assert proc.returncode != 0
+    assert proc.returncode == 2
     assert "nope.toml: cannot read" in _one_error_line(proc.stderr)
 
 
@@ -165,24 +153,83 @@ def test_missing_firmware_executable(tmp_path):
         "--firmware",
         tmp_path / "no-such-fw",
     )
-    assert proc.returncode != 0
+    assert proc.returncode == 2
     assert "no firmware executable at" in _one_error_line(proc.stderr)
     assert not (tmp_path / "out").exists()
 
 
-def test_a_firmware_that_dies_at_start_is_named(tmp_path):
-    fw = tmp_path / "broken-fw"
-    fw.write_text("#!/bin/sh\necho 'error: cannot open the bridges' >&2\nexit 3\n")
+def _firmware(tmp_path, script, board=None):
+    """An executable with the posix board's description beside it, or `board` as its text."""
+    fw = tmp_path / "fw" / "broken-fw"
+    fw.parent.mkdir()
+    fw.write_text(script)
     fw.chmod(0o755)
+    if board is not False:
+        posix = (FIRMWARE.parent / "board.json").read_text()
+        (fw.parent / "board.json").write_text(posix if board is None else board)
+    return fw
+
+
+def test_a_firmware_that_dies_at_start_is_named(tmp_path):
+    fw = _firmware(tmp_path, "#!/bin/sh\necho 'error: cannot open the bridges' >&2\nexit 3\n")
     proc = hil_cli(
         "run", SCENARIOS / "circle.toml", "--out", tmp_path / "out", "--firmware", fw, "--quiet"
     )
-    assert proc.returncode != 0
+    assert proc.returncode == 1
     line = _one_error_line(proc.stderr)
     assert "firmware exited with status 3" in line and "cannot open the bridges" in line
 
 
-def test_a_disarmed_firmware_fails_the_run(tmp_path, firmware):
+def test_a_firmware_that_cannot_be_executed_is_named(tmp_path):
+    fw = _firmware(tmp_path, "not a program\n")
+    proc = hil_cli(
+        "run", SCENARIOS / "circle.toml", "--out", tmp_path / "out", "--firmware", fw, "--quiet"
+    )
+    assert proc.returncode == 1
+    assert "the firmware could not be started: Exec format error" in _one_error_line(proc.stderr)
+    assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    "board, cause",
+    [
+        (False, "no board description at"),
+        ("{not json", "board.json: not valid JSON"),
+        ('{"board": "posix", "pwm_period_counts": 0}', "pwm_period_counts: must be a positive"),
+        ('["posix", 4096]', "board.json: must be a JSON object"),
+    ],
+)
+def test_a_firmware_without_a_good_board_description_is_refused(tmp_path, board, cause):
+    fw = _firmware(tmp_path, "#!/bin/sh\nexit 0\n", board)
+    proc = hil_cli("run", SCENARIOS / "circle.toml", "--out", tmp_path / "out", "--firmware", fw)
+    assert proc.returncode == 2
+    assert cause in _one_error_line(proc.stderr)
+    assert proc.stderr.count("\n") == 1
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "args, cause",
+    [
+        (["--set", "mass_g=3"], "plant override: mass_g: unknown plant parameter"),
+        (["--set", "coulomb_friction_n=0.1,0.2"], "coulomb_friction_n: must be a list of 3"),
+        (["--set", "pwm_period_counts=100"], "pwm_period_counts: unknown plant parameter"),
+        (["--set", "mass_kg"], "must be KEY=VALUE"),
+        (["--set", "mass_kg=heavy"], "not a number"),
+        (["--seed", "-1"], "--seed"),
+        (["--target", "qemu"], "--target: invalid choice"),
+        (["--transport", "fake"], "--transport: invalid choice"),
+    ],
+)
+def test_bad_run_options_are_refused_in_one_line(tmp_path, args, cause):
+    proc = hil_cli("run", SCENARIOS / "circle.toml", "--out", tmp_path / "out", *args)
+    assert proc.returncode == 2
+    assert cause in proc.stderr.strip().splitlines()[-1]
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_disarmed_firmware_fails_the_run(tmp_path, target):
     """u_limit beyond Q11.20 is a configuration error: the firmware answers with its bridges
     off (docs/interfaces.md), which the metrics see in the status bits."""
     text = (SCENARIOS / "circle.toml").read_text()
@@ -196,17 +243,17 @@ def test_a_disarmed_firmware_fails_the_run(tmp_path, firmware):
         tmp_path / "out",
         "--duration",
         "0.5",
-        "--firmware",
-        firmware,
+        "--target",
+        target,
         "--quiet",
     )
-    assert proc.returncode != 0
+    assert proc.returncode == 1
     assert "disarmed the bridges in 500 of 500 steps" in _one_error_line(proc.stderr)
     m = run_metrics.compute_metrics(tmp_path / "out" / "run.lcmlog")
-    assert not m["ok"] and m["status_errors"] & 0x0200
+    assert not m["ok"] and m["status_errors"] & protocol.STATUS_ERR_ARG
 
 
-def test_a_path_beyond_the_actuators_is_reported_as_diverged(tmp_path, firmware):
+def test_a_path_beyond_the_actuators_is_reported_as_diverged(tmp_path, target):
     """The rose in 30 s at |u| <= 0.3: the robot falls metres behind X_d."""
     text = (SCENARIOS / "rose-paper.toml").read_text()
     for old, new in [
@@ -218,8 +265,8 @@ def test_a_path_beyond_the_actuators_is_reported_as_diverged(tmp_path, firmware)
         text = text.replace(old, new)
     path = tmp_path / "too-fast.toml"
     path.write_text(text)
-    proc = hil_cli("run", path, "--out", tmp_path / "out", "--firmware", firmware, "--quiet")
-    assert proc.returncode != 0
+    proc = hil_cli("run", path, "--out", tmp_path / "out", "--target", target, "--quiet")
+    assert proc.returncode == 1
     assert "the run diverged: max position error" in _one_error_line(proc.stderr)
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert m["diverged"] and not m["ok"] and m["saturated_fraction"] > 0.5

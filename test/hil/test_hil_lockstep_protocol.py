@@ -8,10 +8,16 @@ import lcm
 import numpy as np
 import pytest
 
-from hil_support import PLANT
-from omnitrack.hil import lcmtypes, processes
+from hil_support import PLANT, ROOT
+from omnitrack.design.robot import load_robot
+from omnitrack.hil import lcm_transport
+from omnitrack.hil.board import beside
+from omnitrack.hil.target import posix_firmware
+from omnitrack.messages import lcmtypes
 
-PWM, CPR = 4096, 8192
+# The posix board's PWM period and the paper robot's encoder, as the bench gives them.
+PWM = beside(posix_firmware()).pwm_period_counts
+CPR = load_robot(ROOT / "gains" / "paper_robot.toml").encoder_counts_per_rev
 
 
 class FakeFirmware:
@@ -39,8 +45,8 @@ class FakeFirmware:
 
 
 def run_lockstep(command, steps=300, extra=()):
-    port = processes.free_udp_port()
-    url, prefix = processes.lcm_url(port), f"PROTO{port}_"
+    port = lcm_transport.free_udp_port()
+    url, prefix = lcm_transport.lcm_url(port), f"PROTO{port}_"
     fw = FakeFirmware(url, prefix, command)
     fw.bus.handle_timeout(0)  # opens the receive socket before the plant publishes
     plant = subprocess.Popen(
@@ -79,7 +85,7 @@ def run_lockstep(command, steps=300, extra=()):
 
 
 def test_bridges_apply_compare_over_period_within_the_supply():
-    cmd = lambda k: ([999999, 0, -5], [1000, 4096, 5000], [1, -1, -1])  # noqa: E731
+    cmd = lambda k: ([999999, 0, -5], [1000, PWM, PWM + 904], [1, -1, -1])  # noqa: E731
     fw, _ = run_lockstep(cmd)
     for k in range(1, 300):
         # Voltage held during step k-1: compare / period, direction, clamped to the period;
@@ -90,7 +96,7 @@ def test_bridges_apply_compare_over_period_within_the_supply():
 def test_lifted_limit_applies_the_duty_rounded_to_the_pwm_step():
     duty = [int(1.5 * 2**20) + 77, -int(3.2 * 2**20), int(250 * 2**20)]
     fw, _ = run_lockstep(
-        lambda k: (duty, [4096, 4096, 4096], [1, -1, 1]), extra=["--set", "u_limit=100"]
+        lambda k: (duty, [PWM, PWM, PWM], [1, -1, 1]), extra=["--set", "u_limit=100"]
     )
     expect = [12.0 * round(d / 2**20 * PWM) / PWM for d in duty[:2]] + [12.0 * 100]
     np.testing.assert_allclose(fw.states[5].voltage, expect, rtol=0, atol=1e-12)

@@ -166,13 +166,16 @@ def test_bad_parameters_are_refused_in_one_line(plant_bin, arg, cause):
     "state", [((1.0, 2.0, 0.7), (0.1, -0.05, 0.3)), ((-3.0, 0.5, -2.9), (-0.2, 0.15, -0.8))]
 )
 def test_acceleration_matches_eq11_of_the_host_model(plant_bin, plant, state):
-    """The C++ plant (Eq. 3-10) against omnitrack.model (Eq. 11, written separately):
+    """The C++ plant (Eq. 3-10) against omnitrack.design.model (Eq. 11, written separately):
     M_1 Xdd + M_2 Xdot + D = U, with D = R_a r / (n k_t V_s) F_friction."""
-    from omnitrack import model
+    from omnitrack.design import model
+    from omnitrack.hil.board import beside
     from omnitrack.hil.scenario import load_scenario
+    from omnitrack.hil.target import posix_firmware
 
     sc = load_scenario(SCENARIOS / "circle.toml")
-    params = sc.plant_params(plant)
+    pwm = beside(posix_firmware()).pwm_period_counts
+    params = sc.plant_params(plant, pwm_period_counts=pwm)
     robot = sc.robot.replace(
         **{
             k: params[k]

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from hil_support import SCENARIOS
-from omnitrack import feasibility
-from omnitrack.hil import waypoints
+from omnitrack.design import feasibility, waypoints
 from omnitrack.hil.scenario import load_scenario
 
 ALL = sorted(SCENARIOS.glob("*.toml"))
@@ -40,9 +39,9 @@ def test_feasible_scenarios_use_the_shortest_feasible_t0(name):
     assert sc.t0_s == feasibility.shortest_t0(sc.robot, sc.kind, u_max=0.8)
     assert sc.duration_s == sc.t0_s
     # Starts on the path.
-    from omnitrack import paths
+    from omnitrack.design import trajectories
 
-    x0 = paths.evaluate(sc.kind, np.array([0.0]), sc.t0_s)[0][0]
+    x0 = trajectories.evaluate(sc.kind, np.array([0.0]), sc.t0_s)[0][0]
     np.testing.assert_allclose(sc.start_pose, x0, atol=1e-12)
 
 

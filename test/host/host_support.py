@@ -20,6 +20,5 @@ def omnitrack_cmd():
 
 
 @pytest.fixture(autouse=True)
-def in_repository_root(monkeypatch):
-    monkeypatch.chdir(ROOT)
+def fixed_hash_seed():
     os.environ.setdefault("PYTHONHASHSEED", "0")

@@ -1,4 +1,5 @@
-"""`omnitrack gains build|check`: bad input exits 2 with one line naming the key, writing nothing."""
+"""`omnitrack gains build|check`: bad input exits 2 with one line naming the key, writing
+nothing."""
 
 import json
 import re
@@ -68,10 +69,23 @@ BAD_CASES = [
     ("constant-overflow", ("wheel_radius_m = 0.017", "wheel_radius_m = 1e-9"), "M2V", "overflows"),
     ("not-toml", ("[robot]", "[robot"), "", "not valid TOML"),
     (
-        "pwm-not-integer",
-        ("pwm_period_counts = 4096", "pwm_period_counts = 4096.5"),
-        "hardware.pwm_period_counts",
+        "encoder-counts-not-integer",
+        ("counts_per_rev = 8192", "counts_per_rev = 8192.5"),
+        "encoder.counts_per_rev",
         "positive integer",
+    ),
+    (
+        "pwm-period-in-robot-file",
+        ("[encoder]", "[hardware]\npwm_period_counts = 4096\n[encoder]"),
+        "hardware",
+        "no longer in the robot file: the PWM period is the board's",
+    ),
+    ("unknown-table", ("[encoder]", "[wheels]\nn = 3\n[encoder]"), "wheels", "unknown table"),
+    (
+        "unknown-key",
+        ("mass_kg = 40.0", "mass_kg = 40.0\nmass_lb = 88"),
+        "robot.mass_lb",
+        "unknown key",
     ),
 ]
 
@@ -176,7 +190,7 @@ def test_report_holds_design(tmp_path):
 
 
 def test_format_choice_is_the_largest_that_fits():
-    from omnitrack.fixedpoint import FRAC_MAX, choose_frac
+    from omnitrack.design.fixedpoint import FRAC_MAX, choose_frac
 
     for peak in (1e-311, 3.7e-9, 2.0**-20, 0.4857, 0.75, 1.0, 4.11, 2.0**23, 9.2e7, 1e300):
         f = choose_frac(peak)
@@ -185,7 +199,7 @@ def test_format_choice_is_the_largest_that_fits():
 
 
 def test_gamma_defaults_to_one(tmp_path, paper_text):
-    from omnitrack.robot import load_robot
+    from omnitrack.design.robot import load_robot
 
     robot = tmp_path / "no_gamma.toml"
     robot.write_text(

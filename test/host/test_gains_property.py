@@ -1,10 +1,11 @@
 """Over random physical parameter sets, the tool either verifies its result or refuses clearly."""
 
 import numpy as np
-from hypothesis import HealthCheck, example, given, settings, strategies as st
+from hypothesis import HealthCheck, example, given, settings
+from hypothesis import strategies as st
 
 from omnitrack.cli import main
-from omnitrack.robot import load_robot
+from omnitrack.design.robot import load_robot
 from test_header_and_feasibility import parse_header
 from test_synthesis import hamiltonian_solution
 
@@ -41,9 +42,8 @@ q_weight = [{q1}, {q1}, {q2}, {q3}, {q3}, {q4}]
 gamma = {gamma}
 [timing]
 control_period_s = 0.001
-[hardware]
-pwm_period_counts = 4096
-encoder_counts_per_rev = {cpr}
+[encoder]
+counts_per_rev = {cpr}
 """
 
 params = st.fixed_dictionaries(

@@ -1,4 +1,5 @@
-"""The header's constants decode to the double-precision model; feasibility from Eq. (11) directly."""
+"""The header's constants decode to the double-precision model; feasibility from Eq. (11)
+directly."""
 
 import re
 
@@ -6,8 +7,8 @@ import numpy as np
 import pytest
 
 from host_support import PAPER_HEADER, PAPER_ROBOT
-from omnitrack import feasibility, model, paths
-from omnitrack.robot import load_robot
+from omnitrack.design import feasibility, model, trajectories
+from omnitrack.design.robot import load_robot
 from test_synthesis import hamiltonian_solution
 
 
@@ -59,8 +60,8 @@ def test_header_constants_decode_to_model(robot):
 
 def direct_peak(robot, name, t0, n=6001):
     """Peak |M~1 Xdd + M~2 Xdot| with M~1, M~2 evaluated from Eq. (11) at every sample."""
-    duration = paths.CIRCLE_DURATION_S if name == "circle" else t0
-    X, V, A = paths.evaluate(name, np.linspace(0, duration, n), t0)
+    duration = trajectories.CIRCLE_DURATION_S if name == "circle" else t0
+    X, V, A = trajectories.evaluate(name, np.linspace(0, duration, n), t0)
     return max(
         np.abs(model.m1(robot, x[2]) @ a + model.m2(robot, x[2], v[2]) @ v).max()
         for x, v, a in zip(X, V, A)

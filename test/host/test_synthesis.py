@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from omnitrack.robot import load_robot
-from omnitrack.synthesis import error_dynamics, riccati_residual, synthesise
 from host_support import PAPER_ROBOT
+from omnitrack.design.robot import load_robot
+from omnitrack.design.synthesis import error_dynamics, riccati_residual, synthesise
 
 
 def hamiltonian_solution(robot):

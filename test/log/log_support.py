@@ -6,7 +6,7 @@ from pathlib import Path
 import lcm
 import pytest
 
-from omnitrack.hil import lcmtypes
+from omnitrack.messages import lcmtypes
 
 ROOT = Path(__file__).resolve().parents[2]
 

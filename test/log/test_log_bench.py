@@ -8,7 +8,7 @@ import lcm
 import pytest
 
 from log_support import ROOT, omnitrack
-from omnitrack.hil import lcmtypes
+from omnitrack.messages import lcmtypes
 
 SCENARIO = ROOT / "hil" / "scenarios" / "rose-paper.toml"
 

@@ -9,8 +9,8 @@ import numpy as np
 import pyarrow.parquet as pq
 
 from log_support import omnitrack, write_log
-from omnitrack.hil import lcmtypes
 from omnitrack.logs import plot, series
+from omnitrack.messages import lcmtypes
 
 
 def decoded(log, channel, type_name):

@@ -1,4 +1,5 @@
-"""`omnitrack log` on bad input: one-line errors, non-zero exits, no traceback; truncation warned."""
+"""`omnitrack log` on bad input: one-line errors, non-zero exits, no traceback; truncation
+warned."""
 
 import pytest
 

@@ -1,4 +1,5 @@
-"""`omnitrack log info` on a log that lcm-logger (from the lcm package) recorded beside the bench."""
+"""`omnitrack log info` on a log that lcm-logger (from the lcm package) recorded beside the
+bench."""
 
 import json
 import signal
@@ -10,19 +11,19 @@ from pathlib import Path
 import lcm
 
 from log_support import ROOT, omnitrack
-from omnitrack.hil import processes
+from omnitrack.hil import lcm_transport
 
 LCM_LOGGER = Path(lcm.LCM_BIN_DIR).resolve() / "lcm-logger"
 
 
 def test_info_on_lcm_logger_log_lists_the_bench_channels(tmp_path):
-    port = processes.free_udp_port()
+    port = lcm_transport.free_udp_port()
     ours = tmp_path / "lcm-logger.lcmlog"
     logger = subprocess.Popen(
-        [str(LCM_LOGGER), "-q", "-f", f"--lcm-url={processes.lcm_url(port)}", str(ours)]
+        [str(LCM_LOGGER), "-q", "-f", f"--lcm-url={lcm_transport.lcm_url(port)}", str(ours)]
     )
     try:
-        assert processes.wait_listening(logger, port, 10.0), "lcm-logger did not subscribe"
+        assert lcm_transport.wait_listening(logger, port, 10.0), "lcm-logger did not subscribe"
         # --realtime paces the run to the wall clock, so a second subscriber keeps up
         proc = omnitrack(
             "hil",

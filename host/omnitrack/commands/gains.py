@@ -5,10 +5,10 @@ import sys
 
 import numpy as np
 
-from omnitrack import gains, header
-from omnitrack.errors import UserError
-from omnitrack.robot import load_robot
-from omnitrack.util_io import atomic_outputs
+from omnitrack.atomic_files import atomic_outputs
+from omnitrack.design import gains, header
+from omnitrack.design.robot import load_robot
+from omnitrack.errors import InputError, RunError
 
 
 def add_parser(subparsers):
@@ -51,7 +51,7 @@ def run_check(args):
         with open(args.header) as f:
             actual = f.read()
     except OSError as exc:
-        raise UserError(f"{args.header}: cannot read: {exc.strerror}") from None
+        raise InputError(f"{args.header}: cannot read: {exc.strerror}") from None
     if actual == expected:
         print(f"{args.header}: matches {args.robot}")
         return 0
@@ -60,11 +60,9 @@ def run_check(args):
         for i, (a, b) in enumerate(zip(actual.splitlines() + [""], expected.splitlines() + [""]))
         if a != b
     )
-    print(
-        f"{args.header}: does not match {args.robot} (first difference at line {first + 1})",
-        file=sys.stderr,
+    raise RunError(
+        f"{args.header}: does not match {args.robot} (first difference at line {first + 1})"
     )
-    return 1
 
 
 def _matrix(m, indent="    "):
@@ -88,9 +86,8 @@ def print_summary(gs, out):
         f"{gs.m1_split_error:.3e}\n"
     )
     w("\nquantisation:\n")
-    w(
-        f"    {'constant':<18} {'format':<8} {'max |value|':>12} {'max |error|':>12} {'headroom':>9}\n"
-    )
+    w(f"    {'constant':<18} {'format':<8} {'max |value|':>12} ")
+    w(f"{'max |error|':>12} {'headroom':>9}\n")
     for c in gs.constants:
         head = "-" if not np.isfinite(c.headroom_bits) else f"{c.headroom_bits:.2f} b"
         w(
@@ -105,6 +102,5 @@ def print_summary(gs, out):
     t0 = {
         k: "none below 1e6 s" if v is None else f"{v:.1f} s" for k, v in f["shortest_t0_s"].items()
     }
-    w(
-        f"    shortest t0 for |u| <= {f['u_max_feasible']}: rose {t0['rose']}, astroid {t0['astroid']}\n"
-    )
+    w(f"    shortest t0 for |u| <= {f['u_max_feasible']}: ")
+    w(f"rose {t0['rose']}, astroid {t0['astroid']}\n")

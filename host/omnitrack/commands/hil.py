@@ -1,9 +1,15 @@
-"""`omnitrack hil run|table5`: closed-loop runs of the firmware against the plant emulator."""
+"""`omnitrack hil run|table5`: closed-loop runs of a target against the plant emulator."""
 
+import argparse
+import math
 from pathlib import Path
 
-from omnitrack.hil import bench
-from omnitrack.hil.scenario import CONTROLLERS, load_scenario
+from omnitrack.commands.progress import ProgressDisplay
+from omnitrack.commands.summary import summary
+from omnitrack.errors import InputError, RunError
+from omnitrack.hil import bench, processes, table5, target, transport
+from omnitrack.hil.request import Request, Result
+from omnitrack.hil.scenario import CONTROLLERS, SEED_MAX, load_scenario
 
 
 def add_parser(subparsers):
@@ -23,6 +29,16 @@ def add_parser(subparsers):
         "--seed", type=_seed, help="seed of the measurement noise (default: the scenario's)"
     )
     run.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        type=_override,
+        metavar="KEY=VALUE",
+        help="override one true plant parameter for this run, e.g. mass_kg=45 or "
+        "coulomb_friction_n=0.1,0.1,0.2 (repeatable)",
+    )
+    run.add_argument(
         "--lcm-port",
         type=_port,
         metavar="PORT",
@@ -39,6 +55,20 @@ def add_parser(subparsers):
 
     t5 = sub.add_parser("table5", help="the paper's four Table 5 runs, measured beside the paper")
     t5.add_argument("--out", required=True, help="output directory")
+    t5.add_argument(
+        "--scenarios",
+        type=Path,
+        default=table5.SCENARIOS_DIR,
+        metavar="DIR",
+        help=f"folder of rose-paper.toml and astroid-paper.toml (default: {table5.SCENARIOS_DIR})",
+    )
+    t5.add_argument(
+        "--jobs",
+        type=_jobs,
+        metavar="N",
+        help="runs at a time, each pinned to a core of its own "
+        "(default: one per core, at most four)",
+    )
     _common(t5)
     t5.set_defaults(func=run_table5)
 
@@ -51,10 +81,24 @@ def _common(p):
         help="simulate only the first S seconds (default: the scenario's duration)",
     )
     p.add_argument(
+        "--target",
+        choices=target.names(),
+        default="posix",
+        help="what runs the controller: the posix firmware, or the tests' double-precision "
+        "stand-in (default: posix)",
+    )
+    p.add_argument(
         "--firmware",
         metavar="EXE",
-        help="firmware executable speaking the bench protocol "
-        "(default: build/firmware/posix/omnitrack-fw)",
+        type=Path,
+        help="the target's executable, speaking the bench protocol, with its board.json "
+        "beside it (default: the target's own, build/firmware/posix/omnitrack-fw for posix)",
+    )
+    p.add_argument(
+        "--transport",
+        choices=transport.names(links_processes=True),
+        default="lcm",
+        help="the bus between the bench, the plant and the target (default: lcm)",
     )
     p.add_argument("--realtime", action="store_true", help="pace steps to the wall clock")
     p.add_argument("--timeout", type=_positive, metavar="S", help="wall-clock limit of a run")
@@ -69,71 +113,120 @@ def _common(p):
 
 
 def _positive(text):
-    import argparse
-
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text}")
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
     return value
 
 
 def _port(text):
-    import argparse
-
     if not text.isdigit() or not 1024 <= int(text) <= 65535:
         raise argparse.ArgumentTypeError(f"must be a port number in 1024..65535, got {text!r}")
     return int(text)
 
 
 def _seed(text):
-    import argparse
-
-    if not text.isdigit():
-        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}")
+    if not text.isdigit() or int(text) > SEED_MAX:
+        raise argparse.ArgumentTypeError(f"must be an integer in 0..{SEED_MAX}, got {text!r}")
     return int(text)
+
+
+def _jobs(text):
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return int(text)
+
+
+def _override(text):
+    """KEY=VALUE, VALUE a number or a comma-separated list; the bench checks the keys."""
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"must be KEY=VALUE, got {text!r}")
+    try:
+        numbers = [float(v) for v in value.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{key}: not a number or list of numbers: {value!r}"
+        ) from None
+    return key.strip(), numbers[0] if len(numbers) == 1 else numbers
+
+
+def _shared(args) -> dict:
+    """The Request fields that `run` and `table5` take from the same options."""
+    return {
+        "duration_s": args.duration,
+        "target": args.target,
+        "firmware": args.firmware,
+        "transport": args.transport,
+        "realtime": args.realtime,
+        "timeout_s": args.timeout,
+        "step_timeout_s": args.step_timeout,
+    }
+
+
+def _raise_if_failed(result: Result) -> None:
+    if not result.ok:
+        raise RunError(result.message or "the run failed")
 
 
 def run_one(args):
     scenario = load_scenario(args.scenario)
-    if args.seed is not None:
-        scenario.seed = args.seed
-    req = bench.Request(
+    overrides = dict(args.overrides)
+    if len(overrides) != len(args.overrides):
+        raise InputError("--set: a key is given twice")
+    options = {}
+    if args.lcm_port is not None:
+        if args.transport != "lcm":
+            raise InputError(f"--lcm-port: the transport is {args.transport}, not lcm")
+        options["port"] = args.lcm_port
+    req = Request(
         scenario=scenario,
         controller=args.controller,
         plant=args.plant or scenario.default_plant,
         out_dir=Path(args.out),
-        duration_s=args.duration,
-        firmware=args.firmware,
-        realtime=args.realtime,
-        quiet=args.quiet,
-        timeout_s=args.timeout,
-        step_timeout_s=args.step_timeout,
+        seed=args.seed,
+        plant_overrides=overrides,
+        transport_options=options,
         plot=not args.bench,
-        lcm_port=args.lcm_port,
+        **_shared(args),
     )
-    result = bench.run(req)
-    print(bench.summary(result, Path(args.out), plot=not args.bench))
-    if args.bench:
+    display = ProgressDisplay(enabled=not args.quiet)
+    try:
+        result = bench.run(req, on_progress=display.show)
+    finally:
+        display.finish()
+    if result.metrics is not None:
+        print(summary(result.metrics, req.out_dir, plot=not args.bench))
+    _raise_if_failed(result)
+    if args.bench and result.metrics is not None:
         print(
-            f"bench-hil: {result['simulated_s']:.1f} s simulated at "
-            f"{result['realtime_factor']:.1f}x real time"
+            f"bench-hil: {result.metrics['simulated_s']:.1f} s simulated at "
+            f"{result.metrics['realtime_factor']:.1f}x real time"
         )
-    return 0 if result["ok"] else 1
+    return 0
 
 
 def run_table5(args):
-    from omnitrack.hil import table5
+    out = Path(args.out)
+    reqs = table5.requests(out, args.scenarios, **_shared(args))
+    jobs = args.jobs or min(len(reqs), len(processes.LOCKSTEP_CPUS.cpus))
+    display = ProgressDisplay(enabled=not args.quiet)
 
-    table5.run(
-        Path(args.out),
-        duration_s=args.duration,
-        firmware=args.firmware,
-        realtime=args.realtime,
-        quiet=args.quiet,
-        timeout_s=args.timeout,
-        step_timeout_s=args.step_timeout,
-    )
+    def finished(result: Result) -> None:
+        display.finish(result.label)
+        if not args.quiet and result.metrics is not None:
+            print(summary(result.metrics, result.out_dir), flush=True)
+
+    try:
+        outcome = table5.run(reqs, out, jobs=jobs, on_progress=display.show, on_result=finished)
+    finally:
+        display.finish()
+    if outcome.table is None:
+        raise RunError(outcome.message or "a run of table 5 failed")
+    if not args.quiet:
+        print(table5.render(outcome.table))
+        print(f"wrote {out / 'table5.md'} and {out / 'table5.json'}")
     return 0

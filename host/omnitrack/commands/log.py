@@ -8,7 +8,7 @@ import json
 import os
 import sys
 
-from omnitrack.errors import UserError
+from omnitrack.errors import InputError
 
 TRUNCATED_STATUS = 3
 
@@ -78,9 +78,9 @@ def run_info(args):
 
 
 def _metrics(path):
-    from omnitrack.metrics import compute_metrics
+    from omnitrack.logs.metrics import compute_metrics
 
-    logs = []
+    logs: list = []
     result = compute_metrics(path, progress=_progress(), on_log=logs.append)
     return result, logs[0].events
 
@@ -116,7 +116,7 @@ def run_plot(args):
     if args.channels:
         missing = _channels(args.channels) - set(data)
         if missing:
-            raise UserError(
+            raise InputError(
                 f"{args.log}: no telemetry or plant channel named {', '.join(sorted(missing))}"
             )
     fig = plot.tracking_figure(data, os.path.basename(args.log))
@@ -163,7 +163,7 @@ def run_compare(args):
 
     labels = args.labels.split(",") if args.labels else _default_labels(args.logs)
     if len(labels) != len(args.logs):
-        raise UserError(f"--labels has {len(labels)} labels for {len(args.logs)} logs")
+        raise InputError(f"--labels has {len(labels)} labels for {len(args.logs)} logs")
     if args.output:
         plot.check_output(args.output)
     results, all_events, runs = [], [], []

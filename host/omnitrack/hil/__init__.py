@@ -1,2 +1,2 @@
-"""The HIL bench: runs the plant emulator and the firmware in lock-step over LCM, records the
-run, and turns the log into metrics and plots (hil/README.md)."""
+"""The HIL bench: runs the plant emulator and a target (the firmware) in lock-step over a
+transport, records the run, and scores it from its log (hil/README.md)."""

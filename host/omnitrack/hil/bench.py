@@ -1,132 +1,51 @@
-"""One bench run: the plant and the firmware in lock-step over LCM, then metrics and plots.
+"""One bench run: the plant and the target in lock-step over a transport, then metrics and plots.
 
-The plant sets the pace and records the log; the bench only configures the run, watches the processes, shows
-progress and turns the log into DIR/metrics.json, DIR/timing.json and DIR/tracking.png.
+The plant sets the pace and records the log; the bench configures the run, watches the
+processes, reports progress to the caller's callback and turns the log into DIR/metrics.json,
+DIR/timing.json and DIR/tracking.png. bench.run prints nothing and raises only for bad input,
+before anything starts: a run that starts comes back as a Result with a status.
 """
 
-import dataclasses
+import itertools
 import json
 import math
 import os
 import queue
 import signal
 import subprocess
-import sys
 import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
-import lcm
+from omnitrack import builddir
+from omnitrack.atomic_files import write_json_atomic
+from omnitrack.errors import InputError, OmnitrackError, RunError
+from omnitrack.hil import processes, target, transport
+from omnitrack.hil.request import Progress, Request, Result, Status
+from omnitrack.hil.scenario import CONTROLLERS, check_overrides, check_seed
+from omnitrack.hil.session import Session
+from omnitrack.logs.metrics import compute_metrics
+from omnitrack.messages import lcmtypes
 
-from omnitrack import metrics as run_metrics
-from omnitrack.errors import UserError
-from omnitrack.hil import lcmtypes, paths, processes
-from omnitrack.hil.scenario import CONTROLLERS, Scenario
-from omnitrack.util_io import write_json_atomic
+__all__ = ["Progress", "Request", "Result", "Status", "plant_executable", "run"]
 
 LISTEN_TIMEOUT_S = 10.0
-RUN_REPEAT_S = 0.25
-_run_counter = 0
+_runs = itertools.count(1)  # numbers the runs of this process, for their channel prefixes
 
 
-@dataclasses.dataclass
-class Request:
-    scenario: Scenario
-    controller: str
-    plant: str
-    out_dir: Path
-    duration_s: float | None = None
-    firmware: Path | None = None
-    realtime: bool = False
-    quiet: bool = False
-    timeout_s: float | None = None
-    step_timeout_s: float = 5.0
-    plot: bool = True
-    lcm_port: int | None = None  # None: a free port of its own
-
-
-class RunFailed(UserError):
-    def __init__(self, message):
-        super().__init__(message, status=1)
+def plant_executable() -> Path:
+    return builddir.path("hil", "omnitrack-plant")
 
 
 def _prefix() -> str:
-    global _run_counter
-    _run_counter += 1
-    return f"OT{os.getpid()}R{_run_counter}_"
+    return f"OT{os.getpid()}R{next(_runs)}_"
 
 
-def _bench_info(types, req: Request, steps: int):
-    sc, robot = req.scenario, req.scenario.robot
-    m = types.bench_info_t()
-    m.scenario, m.controller, m.plant = sc.name, req.controller, req.plant
-    m.seed, m.steps = sc.seed, steps
-    m.control_period_s, m.u_limit = robot.control_period_s, sc.u_limit
-    m.r_weight = [[float(v) for v in row] for row in robot.R]
-    m.divergence_error_m = sc.divergence_error_m
-    m.robot_width_m = robot.width_m
-    if sc.door is not None:
-        m.has_door = 1
-        m.door_centre = list(sc.door.centre)
-        m.door_heading, m.door_depth_m, m.door_width_m = (
-            sc.door.heading_rad,
-            sc.door.depth_m,
-            sc.door.width_m,
-        )
-    return m
-
-
-def _run_control(types, req: Request, steps: int, command: int):
-    sc = req.scenario
-    m = types.run_control_t()
-    m.command = command
-    m.scenario = sc.name
-    m.robust = 1 if req.controller == "robust" else 0
-    m.trajectory = sc.trajectory_code
-    m.t0 = sc.t0_s
-    m.start_time = 0.0
-    m.u_limit = sc.u_limit
-    m.x0 = list(sc.start_pose)
-    m.steps = steps
-    return m
-
-
-Q20 = 1 << 20
-PATH_MAX_SEGMENTS = 32  # OT_PATH_MAX_SEGMENTS
-PATH_MIN_DURATION_US = 50000  # OT_PATH_MIN_DURATION_US
-
-
-def _path_message(types, sc: Scenario):
-    """path_t of the scenario's waypoints, in the firmware's Q11.20 (hil/msg/path_t.lcm)."""
-    from omnitrack.hil import waypoints
-
-    segments = waypoints.build(sc.waypoints).segments
-    if len(segments) > PATH_MAX_SEGMENTS:
-        raise UserError(
-            f"{sc.path}: path.waypoints: {len(segments)} segments, the firmware holds "
-            f"{PATH_MAX_SEGMENTS}"
-        )
-    m = types.path_t()
-    m.n_segments = len(segments)
-    m.duration_us = [int(round(seg.duration_s * 1e6)) for seg in segments]
-    if min(m.duration_us) < PATH_MIN_DURATION_US or max(m.duration_us) >= 2**31:
-        raise UserError(f"{sc.path}: path.waypoints: segments must last 0.05 s to 2147 s")
-    coeffs = [[[int(round(c * Q20)) for c in seg.coeff[k]] for seg in segments] for k in range(3)]
-    if max(abs(c) for axis in coeffs for row in axis for c in row) >= 2**31:
-        raise UserError(f"{sc.path}: path.waypoints: a segment's coefficients exceed Q11.20")
-    m.x_q20, m.y_q20, m.th_q20 = coeffs
-    return m
-
-
-def _plant_argv(req: Request, url: str, prefix: str, steps: int, log_path: Path) -> list:
-    params = req.scenario.plant_params(req.plant)
-    params["steps"] = steps
+def _plant_argv(exe, join_args, params: dict, steps: int, log_path, req: Request) -> list:
     argv = [
-        paths.require_executable(paths.PLANT_BIN, "plant emulator"),
-        "--lcm-url",
-        url,
-        "--prefix",
-        prefix,
+        exe,
+        *join_args,
         "--log",
         log_path,
         "--progress-every",
@@ -156,7 +75,7 @@ class _PlantOutput(threading.Thread):
         self.stepped = threading.Event()  # the plant has run the last step
         self.step = 0
         self.result = None
-        self.events = queue.Queue()
+        self.events: queue.Queue[int] = queue.Queue()
 
     def run(self):
         for raw in self.stream:
@@ -172,69 +91,65 @@ class _PlantOutput(threading.Thread):
                 self.result = json.loads(line[len("result ") :])
 
 
-class _Progress:
-    def __init__(self, label: str, steps: int, quiet: bool):
-        self.label, self.steps, self.quiet = label, steps, quiet
-        self.tty = sys.stderr.isatty()
-        self.last_decile = -1
-
-    def show(self, step: int):
-        if self.quiet:
-            return
-        pct = 100.0 * step / self.steps
-        if self.tty:
-            print(
-                f"\r  {self.label}: step {step}/{self.steps} ({pct:5.1f} %)",
-                end="",
-                file=sys.stderr,
-                flush=True,
-            )
-        elif int(pct // 10) > self.last_decile:
-            self.last_decile = int(pct // 10)
-            print(
-                f"  {self.label}: step {step}/{self.steps} ({pct:.0f} %)",
-                file=sys.stderr,
-                flush=True,
-            )
-
-    def done(self):
-        if not self.quiet and self.tty:
-            print(file=sys.stderr)
-
-
-def run(req: Request) -> dict:
-    """Runs one scenario; returns the metrics, or raises RunFailed with a one-line cause."""
-    if req.controller not in CONTROLLERS:
-        raise UserError(f"unknown controller '{req.controller}' (robust or nonrobust)")
+def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> Result:
+    """Runs one scenario. Bad input raises InputError before anything starts; once the run
+    starts, failures come back as a Result with status FAILED and a one-line message."""
     sc = req.scenario
-    sc.plant_params(req.plant)  # names an unknown plant set before anything starts
+    if req.controller not in CONTROLLERS:
+        raise InputError(f"unknown controller '{req.controller}' (robust or nonrobust)")
+    sc.check_plant(req.plant)
+    seed = sc.seed if req.seed is None else check_seed(req.seed)
+    overrides = check_overrides(dict(req.plant_overrides))
+    link_type = transport.backend(req.transport)
+    if not link_type.links_processes:
+        raise InputError(
+            f"transport {req.transport} cannot link the plant and the target processes "
+            f"(use one of: {', '.join(transport.names(links_processes=True))})"
+        )
     steps = sc.steps(req.duration_s)
     types = lcmtypes.load()
-    # The path goes before each start, so the firmware holds it when the run selects it.
-    path_msg = _path_message(types, sc).encode() if sc.kind == "waypoints" else None
-    firmware = paths.require_executable(
-        Path(req.firmware or paths.FIRMWARE_BIN), "firmware executable"
+    tgt = target.create(req.target, req.firmware)
+    tgt.check()
+    board = tgt.board()
+    plant_exe = builddir.require_executable(plant_executable(), "plant emulator")
+    params = sc.plant_params(
+        req.plant, pwm_period_counts=board.pwm_period_counts, seed=seed, overrides=overrides
     )
-    paths.require_executable(paths.PLANT_BIN, "plant emulator")
-    out = Path(req.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    params["steps"] = steps
+    link = transport.create(req.transport, **dict(req.transport_options))
+    try:
+        prefix = _prefix()
+        session = Session(link, prefix, types, req, steps, seed)
+        out = Path(req.out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        cpu = processes.LOCKSTEP_CPUS.acquire()
+        try:
+            return _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu)
+        finally:
+            processes.LOCKSTEP_CPUS.release(cpu)
+    finally:
+        link.close()
+
+
+def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu) -> Result:
+    sc, label = req.scenario, req.label
     log_part, log_path = out / "run.lcmlog.part", out / "run.lcmlog"
     for stale in (log_path, out / "metrics.json", out / "timing.json", out / "tracking.png"):
         stale.unlink(missing_ok=True)
 
-    port = req.lcm_port or processes.free_udp_port()
-    url, prefix = processes.lcm_url(port), _prefix()
-    label = f"{sc.name} {req.controller}/{req.plant}"
+    def failed(message, metrics=None, timing=None):
+        return Result(Status.FAILED, label, out, message, metrics, timing, cpu)
+
+    join_args = link.join_args(session.prefix)
     children = []
     wall0 = time.monotonic()
     failure = None
-    plant = None
-    cpu = processes.lockstep_cpu()
+    reader = None
     try:
         # The plant records the log, so it listens first and sees every message of the run.
         plant = processes.Child(
             "plant",
-            _plant_argv(req, url, prefix, steps, log_part),
+            _plant_argv(plant_exe, join_args, params, steps, log_part, req),
             out / "plant.stderr.txt",
             stdout=subprocess.PIPE,
             cpu=cpu,
@@ -242,44 +157,25 @@ def run(req: Request) -> dict:
         children.append(plant)
         reader = _PlantOutput(plant.proc.stdout)
         reader.start()
-        if not processes.wait_listening(plant.proc, port, LISTEN_TIMEOUT_S):
-            raise RunFailed(f"the plant did not start: {plant.last_error_line() or 'no socket'}")
+        if not link.wait_joined(plant.proc, LISTEN_TIMEOUT_S):
+            raise RunError(f"the plant did not start: {plant.last_error_line() or 'no socket'}")
         fw = processes.Child(
-            "firmware",
-            [firmware, "--lcm-url", url, "--prefix", prefix],
-            out / "firmware.stderr.txt",
-            cpu=cpu,
+            "firmware", tgt.command(join_args), out / "firmware.stderr.txt", cpu=cpu
         )
         children.append(fw)
-        if not processes.wait_listening(fw.proc, port, LISTEN_TIMEOUT_S) and fw.poll() is not None:
-            raise RunFailed(
+        if not link.wait_joined(fw.proc, LISTEN_TIMEOUT_S) and fw.poll() is not None:
+            raise RunError(
                 f"the firmware {processes.describe_exit(fw.poll())} at start: "
                 f"{fw.last_error_line()}"
             )
-        bus = lcm.LCM(url)
-        bus.publish(prefix + "BENCH", _bench_info(types, req, steps).encode())
-        start_msg = _run_control(types, req, steps, 1).encode()
-        progress = _Progress(label, steps, req.quiet)
+        session.begin()
         timeout = req.timeout_s or (60.0 + 3.0 * steps * sc.robot.control_period_s)
-        next_run = 0.0
-        stop_msg, stop_sent = _run_control(types, req, steps, 2).encode(), False
         while True:
             now = time.monotonic()
-            if reader.stepped.is_set() and not stop_sent:
-                # sent while the plant still records, so the log holds the end of the run
-                lcm.LCM(url).publish(prefix + "RUN", stop_msg)
-                stop_sent = True
-            if bus is not None and not reader.started.is_set() and now >= next_run:
-                if path_msg is not None:
-                    bus.publish(prefix + "PATH", path_msg)
-                bus.publish(prefix + "RUN", start_msg)
-                next_run = now + RUN_REPEAT_S
-            if bus is not None and reader.started.is_set():
-                # An LCM instance also receives: drop it, or its socket takes every message.
-                bus = None
-            if fw.poll() is not None and not (stop_sent and fw.poll() == 0):
+            session.tick(now, reader.started.is_set(), reader.stepped.is_set())
+            if fw.poll() is not None and not (session.stop_sent and fw.poll() == 0):
                 why = fw.last_error_line()
-                raise RunFailed(
+                raise RunError(
                     f"the firmware {processes.describe_exit(fw.poll())} at step "
                     f"{reader.step} of {steps}" + (f": {why}" if why else "")
                 )
@@ -288,21 +184,22 @@ def run(req: Request) -> dict:
                 reader.join(timeout=2.0)
                 if code != 0:
                     why = plant.last_error_line()
-                    raise RunFailed(
+                    raise RunError(
                         f"the plant {processes.describe_exit(code)}" + (f": {why}" if why else "")
                     )
                 break
             if now - wall0 > timeout:
-                raise RunFailed(f"timed out after {timeout:.0f} s at step {reader.step} of {steps}")
+                raise RunError(f"timed out after {timeout:.0f} s at step {reader.step} of {steps}")
             try:
-                progress.show(reader.events.get(timeout=0.02))
+                step = reader.events.get(timeout=0.02)
             except queue.Empty:
-                pass
-        progress.show(steps)
-        progress.done()
-        if not stop_sent:
-            lcm.LCM(url).publish(prefix + "RUN", stop_msg)
-    except RunFailed as exc:
+                continue
+            if on_progress is not None:
+                on_progress(Progress(label, step, steps))
+        if on_progress is not None:
+            on_progress(Progress(label, steps, steps))
+        session.end()
+    except RunError as exc:
         failure = exc
     finally:
         # The plant closes its log on SIGTERM, so what was recorded stays readable.
@@ -312,60 +209,47 @@ def run(req: Request) -> dict:
             os.replace(log_part, log_path)
     wall = time.monotonic() - wall0
     if failure is not None:
-        raise failure
+        return failed(str(failure))
 
-    result = run_metrics.compute_metrics(log_path)
+    try:
+        metrics = compute_metrics(log_path)
+    except OmnitrackError as exc:
+        return failed(f"the run's log cannot be scored: {exc}")
+    plant_result = (reader.result if reader is not None else None) or {}
     timing = {
         "wall_s": wall,
-        "plant_loop_wall_s": (reader.result or {}).get("wall_s"),
-        "simulated_s": result["simulated_s"],
-        "realtime_factor": result["realtime_factor"],
-        "stale_commands": (reader.result or {}).get("stale_commands"),
+        "plant_loop_wall_s": plant_result.get("wall_s"),
+        "simulated_s": metrics["simulated_s"],
+        "realtime_factor": metrics["realtime_factor"],
+        "stale_commands": plant_result.get("stale_commands"),
+        "cpu": cpu,
     }
-    write_json_atomic(out / "metrics.json", result)
+    write_json_atomic(out / "metrics.json", metrics)
     write_json_atomic(out / "timing.json", timing)
     if req.plot:
-        from omnitrack.hil import plots
+        from omnitrack.logs import plot  # matplotlib loads only for a run that draws
 
-        plots.tracking_png(log_path, out / "tracking.png", title=label)
-    if result["missing_steps"] > 0:
-        raise RunFailed(
-            f"lost steps: the log holds {result['steps']} of {result['expected_steps']} "
-            f"steps ({log_path})"
+        plot.tracking_png(log_path, out / "tracking.png", title=label)
+    if metrics["missing_steps"] > 0:
+        return failed(
+            f"lost steps: the log holds {metrics['steps']} of {metrics['expected_steps']} "
+            f"steps ({log_path})",
+            metrics,
+            timing,
         )
-    if result["disarmed_steps"] > 0:
-        raise RunFailed(
-            f"the firmware disarmed the bridges in {result['disarmed_steps']} of "
-            f"{result['steps']} steps (status error bits 0x{result['status_errors']:04x})"
+    if metrics["disarmed_steps"] > 0:
+        return failed(
+            f"the firmware disarmed the bridges in {metrics['disarmed_steps']} of "
+            f"{metrics['steps']} steps (status error bits 0x{metrics['status_errors']:04x})",
+            metrics,
+            timing,
         )
-    if result["diverged"]:
-        raise RunFailed(
+    if metrics["diverged"]:
+        return failed(
             f"the run diverged: max position error "
-            f"{math.hypot(*result['max_abs_error'][:2]):.3g} m "
-            f"(limit {sc.divergence_error_m} m)"
+            f"{math.hypot(*metrics['max_abs_error'][:2]):.3g} m "
+            f"(limit {sc.divergence_error_m} m)",
+            metrics,
+            timing,
         )
-    return result
-
-
-def summary(result: dict, out_dir: Path, plot: bool = True) -> str:
-    m, x = result["mean_abs_error"], result["max_abs_error"]
-    lines = [
-        f"{result['scenario']}  controller={result['controller']}  plant={result['plant']}  "
-        f"steps={result['steps']} ({result['simulated_s']:.1f} s)",
-        f"  mean |e|   x {m[0]:.4g} m   y {m[1]:.4g} m   theta {m[2]:.4g} rad",
-        f"  max |e|    x {x[0]:.4g} m   y {x[1]:.4g} m   theta {x[2]:.4g} rad",
-        f"  energy     int U^T R U dt = {result['energy_uRu']:.4g}   electrical = "
-        f"{result['energy_electrical_J']:.4g} J",
-        f"  |u|        peak {result['peak_abs_u']:.3g}   saturated {100 * result['saturated_fraction']:.1f} % "
-        f"of steps (limit {result['u_limit']:g})",
-    ]
-    if "door" in result:
-        d = result["door"]
-        lines.append(
-            f"  door frame max path error {d['max_path_error_m']:.4g} m "
-            f"(clearance {d['clearance_m']:.4g} m): {'passes' if d['passes'] else 'COLLIDES'}"
-        )
-    lines.append(f"  real-time factor {result['realtime_factor']:.1f}x")
-    files = [f"{out_dir}/metrics.json"] + ([f"{out_dir}/tracking.png"] if plot else [])
-    lines.append(f"  {'ok' if result['ok'] else 'NOT OK'}: {', '.join(files)}")
-    return "\n".join(lines)
+    return Result(Status.OK, label, out, None, metrics, timing, cpu)

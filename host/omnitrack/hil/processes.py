@@ -1,81 +1,55 @@
-"""Child processes of one run (plant, firmware) and the LCM address they share."""
+"""The child processes of a run (plant, firmware) and the cores they run on."""
 
 import os
 import signal
-import socket
 import subprocess
-import time
+import threading
 from pathlib import Path
 
-GROUP = "239.255.76.67"
+from omnitrack.errors import RunError
 
 
-def free_udp_port() -> int:
-    """A UDP port no socket holds now; with the run's own prefix, parallel runs never cross."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("", 0))
-        return s.getsockname()[1]
+class CpuPool:
+    """Hands each lock-step run a core of its own. A run's plant and firmware share that core:
+    lock-step hands control back and forth every step, and waking a process on the same core
+    is several times cheaper than across cores. Parallel runs get distinct cores while there
+    are enough; beyond that, the least used core is shared."""
+
+    def __init__(self, cpus=None):
+        self.cpus = sorted(os.sched_getaffinity(0) if cpus is None else cpus)
+        self._users = dict.fromkeys(self.cpus, 0)
+        self._lock = threading.Lock()
+
+    def acquire(self) -> int | None:
+        """A core for one run, or None on a single-core machine (no pinning)."""
+        if len(self.cpus) <= 1:
+            return None
+        with self._lock:
+            # the highest-numbered of the least used: a single run gets the last core, as
+            # the rest of the machine tends to start on the first ones
+            cpu = min(reversed(self.cpus), key=lambda c: self._users[c])
+            self._users[cpu] += 1
+            return cpu
+
+    def release(self, cpu: int | None) -> None:
+        if cpu is not None:
+            with self._lock:
+                self._users[cpu] -= 1
 
 
-def lcm_url(port: int) -> str:
-    # A deep socket buffer absorbs the bursts while a receiver is descheduled.
-    return f"udpm://{GROUP}:{port}?ttl=0&recv_buf_size=4194304"
+LOCKSTEP_CPUS = CpuPool()
 
 
-def _socket_inodes(pid: int) -> set:
-    inodes = set()
+def pin(pid: int, cpu: int) -> None:
+    """Pins a process to `cpu`, under SCHED_BATCH: without wake-up preemption, a process that
+    publishes runs on until it blocks, so the receivers read its messages in one wake-up, not
+    one each. Done from the parent once the child runs: a preexec_fn is not safe while other
+    threads (parallel runs) exist."""
     try:
-        for fd in os.listdir(f"/proc/{pid}/fd"):
-            try:
-                link = os.readlink(f"/proc/{pid}/fd/{fd}")
-            except OSError:
-                continue
-            if link.startswith("socket:["):
-                inodes.add(link[8:-1])
-    except OSError:
-        pass
-    return inodes
-
-
-def _udp_inodes_on(port: int) -> set:
-    inodes = set()
-    try:
-        with open("/proc/net/udp") as f:
-            next(f)
-            for line in f:
-                cols = line.split()
-                if int(cols[1].split(":")[1], 16) == port:
-                    inodes.add(cols[9])
-    except OSError:
-        pass
-    return inodes
-
-
-def wait_listening(proc: subprocess.Popen, port: int, timeout_s: float) -> bool:
-    """True once `proc` holds a UDP socket bound to `port` (its LCM subscription is live)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            return False
-        if _socket_inodes(proc.pid) & _udp_inodes_on(port):
-            return True
-        time.sleep(0.005)
-    return False
-
-
-def lockstep_cpu() -> int | None:
-    """The core that the plant and the firmware share. Lock-step hands control back and forth
-    every step, and waking a process on the same core is several times cheaper than across
-    cores; other work is left the remaining cores."""
-    cpus = sorted(os.sched_getaffinity(0))
-    return cpus[-1] if len(cpus) > 1 else None
-
-
-def _lockstep_sched(cpu: int) -> None:
-    """Pins to `cpu`, under SCHED_BATCH: without wake-up preemption, a process that publishes
-    runs on until it blocks, so the receivers read its messages in one wake-up, not one each."""
-    os.sched_setaffinity(0, {cpu})
-    os.sched_setscheduler(0, os.SCHED_BATCH, os.sched_param(0))
+        os.sched_setaffinity(pid, {cpu})
+        os.sched_setscheduler(pid, os.SCHED_BATCH, os.sched_param(0))
+    except ProcessLookupError:
+        pass  # it has exited already; its exit status tells why
 
 
 def describe_exit(code: int) -> str:
@@ -102,13 +76,15 @@ class Child:
         self.argv = [str(a) for a in argv]
         self.err_path = err_path
         self._err = open(err_path, "wb")
-        self.proc = subprocess.Popen(
-            self.argv,
-            stdin=subprocess.DEVNULL,
-            stdout=stdout,
-            stderr=self._err,
-            preexec_fn=(lambda: _lockstep_sched(cpu)) if cpu is not None else None,
-        )
+        try:
+            self.proc = subprocess.Popen(
+                self.argv, stdin=subprocess.DEVNULL, stdout=stdout, stderr=self._err
+            )
+        except OSError as exc:
+            self._err.close()
+            raise RunError(f"the {name} could not be started: {exc.strerror}") from None
+        if cpu is not None:
+            pin(self.proc.pid, cpu)
 
     @property
     def pid(self) -> int:
@@ -120,7 +96,9 @@ class Child:
     def last_error_line(self) -> str:
         self._err.flush()
         try:
-            lines = [l for l in self.err_path.read_text(errors="replace").splitlines() if l.strip()]
+            lines = [
+                ln for ln in self.err_path.read_text(errors="replace").splitlines() if ln.strip()
+            ]
         except OSError:
             return ""
         return lines[-1].strip().removeprefix("error: ") if lines else ""

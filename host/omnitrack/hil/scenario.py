@@ -1,7 +1,10 @@
 """Scenario files (hil/scenarios/*.toml): the path, its limits, and the true plant of a run.
 
 A run's true parameters are the robot file's values, overridden by the chosen plant set
-(hil/plants.toml, or [plants.NAME] in the scenario), then by the scenario's [sensing].
+(hil/plants.toml, or [plants.NAME] in the scenario), then by the scenario's [sensing], then by
+the run's own overrides; the PWM period is the target board's. A relative path in a scenario
+(its robot file) and the shared plant sets, hil/plants.toml, are taken from the current
+directory, as a path on the command line is.
 """
 
 import dataclasses
@@ -9,13 +12,15 @@ import math
 import tomllib
 from pathlib import Path
 
-from omnitrack import robot as robot_file
-from omnitrack.errors import UserError
-from omnitrack.hil.paths import REPO
+from omnitrack.design import robot as robot_file
+from omnitrack.design.robot import Robot
+from omnitrack.errors import InputError
+from omnitrack.messages import protocol
 
-PLANTS_FILE = REPO / "hil" / "plants.toml"
-TRAJECTORY_CODES = {"rose": 0, "astroid": 1, "circle": 2, "waypoints": 3}
+PLANTS_FILE = Path("hil", "plants.toml")
+KINDS = ("rose", "astroid", "circle", "waypoints")
 CONTROLLERS = ("robust", "nonrobust")
+SEED_MAX = 2**31 - 1  # bench_info_t.seed is an int32
 
 # Plant parameters taken from the robot file (same names in the plant's --set interface).
 ROBOT_KEYS = (
@@ -34,7 +39,6 @@ ROBOT_KEYS = (
     "supply_voltage_v",
     "wheel_radius_m",
     "control_period_s",
-    "pwm_period_counts",
     "encoder_counts_per_rev",
 )
 # Keys a plant set or [sensing] may give besides those.
@@ -48,7 +52,7 @@ PLANT_ONLY_KEYS = {
 }
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
 class Door:
     centre: tuple
     heading_rad: float
@@ -56,12 +60,14 @@ class Door:
     width_m: float
 
 
-@dataclasses.dataclass
+@dataclasses.dataclass(frozen=True)
 class Scenario:
+    """A loaded scenario. A run never changes it: its seed and plant overrides are the run's."""
+
     path: Path
     name: str
     source: str
-    robot: object
+    robot: Robot
     default_plant: str
     kind: str
     t0_s: float
@@ -78,29 +84,56 @@ class Scenario:
 
     @property
     def trajectory_code(self) -> int:
-        return TRAJECTORY_CODES[self.kind]
+        """run_control_t.trajectory for this path (protocol TRAJ_*)."""
+        return {
+            "rose": protocol.TRAJ_ROSE,
+            "astroid": protocol.TRAJ_ASTROID,
+            "circle": protocol.TRAJ_CIRCLE,
+            "waypoints": protocol.TRAJ_PATH,
+        }[self.kind]
 
     def steps(self, duration_s=None) -> int:
         duration = self.duration_s if duration_s is None else duration_s
         return max(1, int(round(duration / self.robot.control_period_s)))
 
-    def plant_params(self, plant: str) -> dict:
-        """The full set of true parameters for the plant set `plant`, as plant --set values."""
+    def check_plant(self, plant: str) -> None:
         if plant not in self.plants:
-            raise UserError(
+            raise InputError(
                 f"{self.path}: unknown plant '{plant}' (known: {', '.join(sorted(self.plants))})"
             )
+
+    def plant_params(
+        self, plant: str, *, pwm_period_counts: int, seed: int | None = None, overrides=None
+    ) -> dict:
+        """The full set of true parameters of a run on the plant set `plant`, as the plant's
+        --set values; `overrides` (from check_overrides) come last."""
+        self.check_plant(plant)
         params = {key: getattr(self.robot, key) for key in ROBOT_KEYS}
         params.update(self.plants[plant])
         params.update(self.sensing)
+        params.update(overrides or {})
+        params["pwm_period_counts"] = pwm_period_counts
         params["x0"] = list(self.start_pose)
         params["u_limit"] = self.u_limit
-        params["seed"] = self.seed
+        params["seed"] = self.seed if seed is None else seed
         return params
 
 
+def check_seed(seed, where: str = "seed") -> int:
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
+        raise InputError(f"{where}: must be an integer in 0..{SEED_MAX}, got {seed!r}")
+    return seed
+
+
+def check_overrides(overrides) -> dict:
+    """A run's plant overrides {key: number or list}, checked as a plant set's keys are."""
+    if not isinstance(overrides, dict):
+        raise InputError(f"plant overrides must be a mapping of keys to values, got {overrides!r}")
+    return _plant_values("plant override", "", overrides)
+
+
 def _fail(path, key, why):
-    raise UserError(f"{path}: {key}: {why}")
+    raise InputError(f"{path}: {key}: {why}")
 
 
 def _table(data, path, key, required=True):
@@ -131,9 +164,13 @@ def _numbers(path, key, value, n):
 def _plant_set(path, name, table):
     if not isinstance(table, dict):
         _fail(path, f"plants.{name}", "must be a table")
+    return _plant_values(path, f"plants.{name}.", table)
+
+
+def _plant_values(path, prefix, table):
     out = {}
     for key, value in table.items():
-        where = f"plants.{name}.{key}"
+        where = f"{prefix}{key}"
         if key in PLANT_ONLY_KEYS and PLANT_ONLY_KEYS[key]:
             out[key] = list(_numbers(path, where, value, PLANT_ONLY_KEYS[key]))
         elif key in PLANT_ONLY_KEYS or key in ROBOT_KEYS:
@@ -147,30 +184,29 @@ def _load_toml(path: Path) -> dict:
     try:
         return tomllib.loads(path.read_text(encoding="utf-8"))
     except OSError as exc:
-        raise UserError(f"{path}: cannot read: {exc.strerror}") from None
+        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: not valid TOML: {exc}") from None
+        raise InputError(f"{path}: not valid TOML: {exc}") from None
 
 
-def shared_plants() -> dict:
-    data = _load_toml(PLANTS_FILE)
-    return {name: _plant_set(PLANTS_FILE, name, table) for name, table in data.items()}
+def shared_plants(plants_file: Path = PLANTS_FILE) -> dict:
+    data = _load_toml(plants_file)
+    return {name: _plant_set(plants_file, name, table) for name, table in data.items()}
 
 
-def load_scenario(path) -> Scenario:
+def load_scenario(path, plants_file: Path = PLANTS_FILE) -> Scenario:
     path = Path(path)
     data = _load_toml(path)
     head = _table(data, path, "scenario")
     for key in ("name", "source", "robot"):
         if not isinstance(head.get(key), str):
             _fail(path, f"scenario.{key}", "must be a string")
-    robot_path = Path(head["robot"])
-    robot = robot_file.load_robot(robot_path if robot_path.is_absolute() else REPO / robot_path)
+    robot = robot_file.load_robot(head["robot"])
 
     p = _table(data, path, "path")
     kind = p.get("kind")
-    if kind not in TRAJECTORY_CODES:
-        _fail(path, "path.kind", f"must be one of {', '.join(TRAJECTORY_CODES)}, got {kind!r}")
+    if kind not in KINDS:
+        _fail(path, "path.kind", f"must be one of {', '.join(KINDS)}, got {kind!r}")
     duration = _number(path, "path.duration_s", p.get("duration_s"), positive=True)
     t0 = _number(path, "path.t0_s", p.get("t0_s", duration), positive=True)
     start = _numbers(path, "path.start_pose", p.get("start_pose"), 3)
@@ -193,11 +229,9 @@ def load_scenario(path) -> Scenario:
 
     sensing = _table(data, path, "sensing", required=False)
     sensing = _plant_set(path, "sensing", sensing) if sensing else {}
-    seed = head.get("seed", 1)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        _fail(path, "scenario.seed", "must be a non-negative integer")
+    seed = check_seed(head.get("seed", 1), f"{path}: scenario.seed")
 
-    plants = shared_plants()
+    plants = shared_plants(plants_file)
     for name, table in _table(data, path, "plants", required=False).items():
         plants[name] = _plant_set(path, name, table)
     default_plant = head.get("default_plant", "changed")

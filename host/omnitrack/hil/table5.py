@@ -1,15 +1,21 @@
 """`omnitrack hil table5`: the paper's four simulations of Table 5 on the bench, measured
-values beside the printed ones. The plant and the metric are those of every other run."""
+values beside the printed ones. The plant and the metric are those of every other run; the
+four runs may go in parallel, each pinned to a core of its own."""
 
+import concurrent.futures
+import dataclasses
 import hashlib
 import json
+from collections.abc import Callable
 from pathlib import Path
 
-from omnitrack.hil import bench, paths
-from omnitrack.hil.paths import SCENARIOS
+from omnitrack.atomic_files import write_json_atomic, write_text_atomic
+from omnitrack.errors import InputError
+from omnitrack.hil import bench, target
+from omnitrack.hil.request import Progress, Request, Result, Status
 from omnitrack.hil.scenario import load_scenario
-from omnitrack.util_io import write_json_atomic
 
+SCENARIOS_DIR = Path("hil", "scenarios")
 RUNS = [
     ("rose-paper", "nonrobust"),
     ("rose-paper", "robust"),
@@ -20,57 +26,95 @@ PLANT = "changed"
 AXES = [("x position", "m"), ("y position", "m"), ("orientation θ", "rad")]
 
 
-def _compiled_gains(firmware: Path) -> str:
+@dataclasses.dataclass(frozen=True)
+class Table5:
+    status: Status
+    results: list  # [Result] of the runs that ended, in the order of RUNS
+    table: dict | None  # what table5.json holds; None when a run failed
+    message: str | None = None  # the first failed run and its cause
+
+
+def compiled_gains(executable: Path, robot_files) -> str:
     """The robot file whose header the firmware was built with: the header embeds the robot
     file's SHA-256 (OT_GAINS_ROBOT_SHA256), which the binary carries as a string."""
     try:
-        data = firmware.read_bytes()
+        data = Path(executable).read_bytes()
     except OSError:
         return "unknown"
-    for robot in sorted((paths.REPO / "gains").glob("*.toml")):
-        if hashlib.sha256(robot.read_bytes()).hexdigest().encode() in data:
-            return f"gains/{robot.name}"
+    for robot in sorted(robot_files):
+        if hashlib.sha256(Path(robot).read_bytes()).hexdigest().encode() in data:
+            return str(robot)
     return "unknown"
 
 
-def run(
-    out: Path,
-    duration_s=None,
-    firmware=None,
-    realtime=False,
-    quiet=False,
-    timeout_s=None,
-    step_timeout_s=5.0,
-) -> dict:
-    out.mkdir(parents=True, exist_ok=True)
-    rows = []
+def requests(out: Path, scenarios_dir: Path = SCENARIOS_DIR, **options) -> list[Request]:
+    """The four runs; `options` are the Request fields they share (duration_s, target, ...)."""
+    reqs = []
     for name, controller in RUNS:
-        scenario = load_scenario(SCENARIOS / f"{name}.toml")
-        req = bench.Request(
-            scenario=scenario,
-            controller=controller,
-            plant=PLANT,
-            out_dir=out / f"{name}-{controller}",
-            duration_s=duration_s,
-            firmware=firmware,
-            realtime=realtime,
-            quiet=quiet,
-            timeout_s=timeout_s,
-            step_timeout_s=step_timeout_s,
+        scenario = load_scenario(Path(scenarios_dir) / f"{name}.toml")
+        key = f"mean_abs_error_{controller}"
+        paper = scenario.paper.get(key)
+        if not (isinstance(paper, list) and len(paper) == 3):
+            raise InputError(f"{scenario.path}: paper.{key}: must list the paper's three errors")
+        reqs.append(
+            Request(
+                scenario=scenario,
+                controller=controller,
+                plant=PLANT,
+                out_dir=Path(out) / f"{name}-{controller}",
+                **options,
+            )
         )
-        m = bench.run(req)
-        if not quiet:
-            print(bench.summary(m, req.out_dir))
+    return reqs
+
+
+def run(
+    reqs: list[Request],
+    out: Path,
+    jobs: int = 1,
+    on_progress: Callable[[Progress], None] | None = None,
+    on_result: Callable[[Result], None] | None = None,
+) -> Table5:
+    """Runs the requests, `jobs` at a time; writes table5.json and table5.md once all are ok."""
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise InputError(f"jobs: must be a positive integer, got {jobs!r}")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    results: list[Result | None] = [None] * len(reqs)
+    failure = None
+    with concurrent.futures.ThreadPoolExecutor(max_workers=jobs) as pool:
+        futures = {pool.submit(bench.run, r, on_progress): i for i, r in enumerate(reqs)}
+        try:
+            for future in concurrent.futures.as_completed(futures):
+                res = future.result()
+                results[futures[future]] = res
+                if on_result is not None:
+                    on_result(res)
+                if not res.ok and failure is None:
+                    failure = res
+                    for other in futures:
+                        other.cancel()  # those not yet started; the running ones finish
+        except BaseException:
+            for other in futures:
+                other.cancel()
+            raise
+    done = [r for r in results if r is not None]
+    if failure is not None:
+        return Table5(Status.FAILED, done, None, f"{failure.label}: {failure.message}")
+
+    rows = []
+    for req, res in zip(reqs, done):
+        m, sc = res.metrics or {}, req.scenario
         rows.append(
             {
-                "scenario": name,
-                "controller": controller,
-                "plant": PLANT,
+                "scenario": sc.name,
+                "controller": req.controller,
+                "plant": req.plant,
                 "simulated_s": m["simulated_s"],
-                "t0_s": scenario.t0_s,
-                "u_limit": scenario.u_limit,
+                "t0_s": sc.t0_s,
+                "u_limit": sc.u_limit,
                 "mean_abs_error": m["mean_abs_error"],
-                "paper_mean_abs_error": scenario.paper[f"mean_abs_error_{controller}"],
+                "paper_mean_abs_error": sc.paper[f"mean_abs_error_{req.controller}"],
                 "max_abs_error": m["max_abs_error"],
                 "energy_uRu": m["energy_uRu"],
                 "energy_electrical_J": m["energy_electrical_J"],
@@ -80,17 +124,20 @@ def run(
                 "metrics": str(req.out_dir / "metrics.json"),
             }
         )
-    fw = Path(firmware) if firmware else paths.FIRMWARE_BIN
-    result = {"plant": PLANT, "firmware": str(fw), "gains": _compiled_gains(fw), "runs": rows}
-    write_json_atomic(out / "table5.json", result)
-    text = render(result)
-    tmp = out / "table5.md.tmp"
-    tmp.write_text(text)
-    tmp.replace(out / "table5.md")
-    if not quiet:
-        print(text)
-        print(f"wrote {out / 'table5.md'} and {out / 'table5.json'}")
-    return result
+    first = reqs[0]
+    exe = target.create(first.target, first.firmware).executable
+    robot_dirs = {Path(r.scenario.robot.path).parent for r in reqs}
+    candidates = [p for d in robot_dirs for p in d.glob("*.toml")]
+    table = {
+        "plant": PLANT,
+        "target": first.target,
+        "firmware": str(exe),
+        "gains": compiled_gains(exe, candidates),
+        "runs": rows,
+    }
+    write_json_atomic(out / "table5.json", table)
+    write_text_atomic(out / "table5.md", render(table))
+    return Table5(Status.OK, done, table)
 
 
 def _ratio(rows, scenario, axis):
@@ -110,7 +157,8 @@ def render(result: dict) -> str:
     head = ["| Mean tracking error (changed plant) |"]
     rule = ["|---|"]
     for r in rows:
-        label = f"{r['scenario'].split('-')[0]}, {'robust' if r['controller'] == 'robust' else 'non-robust'}"
+        flavour = "robust" if r["controller"] == "robust" else "non-robust"
+        label = f"{r['scenario'].split('-')[0]}, {flavour}"
         head.append(f" {label}: paper | measured |")
         rule.append("---:|---:|")
     lines = [

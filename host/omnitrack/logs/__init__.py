@@ -1,1 +1,2 @@
-"""Reading LCM logs: streamed events, message types by fingerprint, and the `omnitrack log` tools."""
+"""Reading LCM logs: streamed events, the steps of a run paired, series, metrics and figures,
+and the `omnitrack log` tools."""

@@ -7,7 +7,7 @@ import sys
 import time
 
 from omnitrack.logs import info
-from omnitrack.metrics import compute_metrics
+from omnitrack.logs.metrics import compute_metrics
 
 
 def _best(fn, repeats):

@@ -9,10 +9,10 @@ import csv
 import os
 import re
 
-from omnitrack.errors import UserError
+from omnitrack.atomic_files import atomic_outputs
+from omnitrack.errors import InputError
 from omnitrack.logs.reader import LogEvents
-from omnitrack.logs.registry import known_types
-from omnitrack.util_io import atomic_outputs
+from omnitrack.messages.registry import known_types
 
 PARQUET_BATCH = 8192
 
@@ -64,13 +64,16 @@ class _ParquetTable:
 
 
 def export(path, fmt, out_dir, progress=False, warn=print):
-    """Writes the tables; returns {channel: (file, rows)}. Unknown types are skipped with a warning."""
+    """Writes the tables; returns {channel: (file, rows)}. Unknown types are skipped with a
+    warning."""
     if fmt not in ("csv", "parquet"):
-        raise UserError(f"unknown export format {fmt!r}: use csv or parquet")
+        raise InputError(f"unknown export format {fmt!r}: use csv or parquet")
     os.makedirs(out_dir, exist_ok=True)
     types = known_types()
     events = LogEvents(path, progress=progress)
-    tables, skipped, first = {}, set(), None
+    tables: dict[str, list] = {}  # channel -> [type, writer, file, rows]
+    skipped: set[str] = set()
+    first = None
     # every table is written to a temporary file and renamed only when the whole log is read
     with contextlib.ExitStack() as stack:
         for event in events:

@@ -4,7 +4,7 @@ import dataclasses
 import struct
 
 from omnitrack.logs.reader import LogEvents
-from omnitrack.logs.registry import known_types
+from omnitrack.messages.registry import known_types
 
 _UTIME_SEQ = struct.Struct(">qi")  # utime and seq follow the 8-byte fingerprint
 MAX_LISTED_GAPS = 10
@@ -18,14 +18,14 @@ class ChannelStats:
     first_utime: int = 0
     last_utime: int = 0
     has_seq: bool = False
-    first_seq: int = None
-    last_seq: int = None  # the highest seq seen
+    first_seq: int | None = None
+    last_seq: int | None = None  # the highest seq seen
     missing: int = 0  # sequence numbers skipped
     gaps: list = dataclasses.field(default_factory=list)  # first few (after, before) pairs
     out_of_order: int = 0  # messages whose seq is below the highest seen
     duplicates: int = 0  # messages repeating the highest seq seen
-    first_msg_utime: int = None  # the messages' own utime (simulated time on the bench)
-    last_msg_utime: int = None
+    first_msg_utime: int | None = None  # the messages' own utime (simulated time on the bench)
+    last_msg_utime: int | None = None
 
     @property
     def rate_hz(self):
@@ -36,7 +36,7 @@ class ChannelStats:
     @property
     def msg_rate_hz(self):
         """Distinct steps per second of the messages' own time (simulated time on the bench)."""
-        if self.first_msg_utime is None:
+        if self.first_msg_utime is None or self.last_msg_utime is None:
             return None
         span = (self.last_msg_utime - self.first_msg_utime) / 1e6
         steps = self.count - self.duplicates
@@ -71,7 +71,7 @@ def log_info(path, progress=False):
     """One streamed pass; returns (stats by channel in order of appearance, LogEvents)."""
     types = known_types()
     events = LogEvents(path, progress=progress)
-    channels = {}
+    channels: dict[str, ChannelStats] = {}
     for event in events:
         stats = channels.get(event.channel)
         if stats is None:
@@ -154,7 +154,8 @@ def format_text(info) -> str:
             seq += "; gaps " + ", ".join(f"{a}->{b}" for a, b in c["gaps"])
         msg_hz = "-" if c["msg_rate_hz"] is None else f"{c['msg_rate_hz']:.1f}"
         lines.append(
-            f"  {c['channel']:<24} {c['type']:<16} {c['count']:>9} {c['rate_hz']:>9.1f} {msg_hz:>8} "
+            f"  {c['channel']:<24} {c['type']:<16} {c['count']:>9} "
+            f"{c['rate_hz']:>9.1f} {msg_hz:>8} "
             f"{(c['first_utime'] - t0) / 1e6:>9.3f} {(c['last_utime'] - t0) / 1e6:>9.3f}  {seq}"
         )
     return "\n".join(lines)

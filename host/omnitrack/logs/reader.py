@@ -10,7 +10,7 @@ import time
 
 import lcm
 
-from omnitrack.errors import UserError
+from omnitrack.errors import InputError
 
 LCM_SYNC = bytes.fromhex("EDA1DA01")  # the word that opens every event of an LCM log
 
@@ -29,13 +29,13 @@ class LogEvents:
             with open(self.path, "rb") as f:
                 head = f.read(4)
         except FileNotFoundError:
-            raise UserError(f"{self.path}: no such file") from None
+            raise InputError(f"{self.path}: no such file") from None
         except OSError as exc:
-            raise UserError(f"{self.path}: cannot read: {exc.strerror}") from None
+            raise InputError(f"{self.path}: cannot read: {exc.strerror}") from None
         if self.size == 0:
-            raise UserError(f"{self.path}: empty file, not an LCM log")
+            raise InputError(f"{self.path}: empty file, not an LCM log")
         if head != LCM_SYNC:
-            raise UserError(f"{self.path}: not an LCM log (no event sync word at byte 0)")
+            raise InputError(f"{self.path}: not an LCM log (no event sync word at byte 0)")
 
     def __iter__(self):
         log = lcm.EventLog(self.path, "r")
@@ -59,7 +59,7 @@ class LogEvents:
             if self.progress and self.size > 0:
                 print("\r" + " " * (len(self.path) + 14) + "\r", end="", file=sys.stderr)
         if self.events == 0:
-            raise UserError(f"{self.path}: not an LCM log (no complete event)")
+            raise InputError(f"{self.path}: not an LCM log (no complete event)")
         if position < self.size:
             self.truncated_at = position
 

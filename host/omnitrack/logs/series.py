@@ -1,11 +1,12 @@
 """Time series of the tracking signals, streamed from a log into compact float arrays."""
 
 import array
+from collections.abc import Callable
 
 import numpy as np
 
 from omnitrack.logs.reader import LogEvents
-from omnitrack.logs.registry import known_types
+from omnitrack.messages.registry import known_types
 
 TELEMETRY_FIELDS = ("x_d", "x_est", "e", "u", "u_h", "duty")
 PLANT_FIELDS = ("x",)
@@ -36,7 +37,9 @@ def collect(path, channels=None, t0=None, t1=None, progress=False):
     types = known_types()
     wanted = {"telemetry_t": TELEMETRY_FIELDS, "plant_state_t": PLANT_FIELDS}
     events = LogEvents(path, progress=progress)
-    out, ignored = {}, set()
+    out: dict[str, Series] = {}
+    decoders: dict[str, Callable] = {}
+    ignored: set[str] = set()
     for event in events:
         s = out.get(event.channel)
         if s is None:
@@ -51,8 +54,8 @@ def collect(path, channels=None, t0=None, t1=None, progress=False):
                 ignored.add(event.channel)
                 continue
             s = out[event.channel] = Series(event.channel, mtype.name, wanted[mtype.name])
-            s.decode = mtype.decode
-        msg = s.decode(event.data)
+            decoders[event.channel] = mtype.decode
+        msg = decoders[event.channel](event.data)
         t = msg.utime / 1e6
         if (t0 is None or t >= t0) and (t1 is None or t <= t1):
             s.add(msg)

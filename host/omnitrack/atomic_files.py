@@ -5,18 +5,19 @@ import json
 import os
 import tempfile
 
-from omnitrack.errors import UserError
+from omnitrack.errors import InputError
 
 
 @contextlib.contextmanager
 def atomic_outputs(paths):
-    """Yields one temporary path per target; all are renamed into place only if the block succeeds."""
+    """Yields one temporary path per target; all are renamed into place only if the block
+    succeeds."""
     temps = []
     try:
         for path in paths:
             directory = os.path.dirname(os.path.abspath(path))
             if not os.path.isdir(directory):
-                raise UserError(f"{path}: directory {directory} does not exist")
+                raise InputError(f"{path}: directory {directory} does not exist")
             fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", dir=directory)
             os.close(fd)
             temps.append(tmp)

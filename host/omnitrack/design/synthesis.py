@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 import scipy.linalg
 
-from omnitrack.errors import UserError
+from omnitrack.errors import InputError
 
 RESIDUAL_LIMIT = 1e-9
 
@@ -53,21 +53,21 @@ def riccati_residual(robot, A, B1, P) -> float:
 
 
 def synthesise(robot) -> Design:
-    """Solves Eq. (23) and runs every check of the design; raises UserError if one fails."""
+    """Solves Eq. (23) and runs every check of the design; raises InputError if one fails."""
     A, B1 = error_dynamics(robot)
     r_inv = np.linalg.inv(robot.R)
     weight = 2 * r_inv - robot.gamma**2 * np.eye(3)
     where = f"{robot.path}: controller"
     if np.linalg.eigvalsh(weight).min() <= 0:
-        raise UserError(f"{where}.gamma: 2 R^-1 - gamma^2 I is not positive definite")
+        raise InputError(f"{where}.gamma: 2 R^-1 - gamma^2 I is not positive definite")
     try:
         with warnings.catch_warnings(), np.errstate(all="ignore"):
             warnings.simplefilter("ignore")
             P = scipy.linalg.solve_continuous_are(A, B1, robot.Q, np.linalg.inv(weight))
     except (np.linalg.LinAlgError, ValueError) as exc:
-        raise UserError(f"{where}: Eq. (23) has no stabilising solution ({exc})") from None
+        raise InputError(f"{where}: Eq. (23) has no stabilising solution ({exc})") from None
     if not np.all(np.isfinite(P)):
-        raise UserError(f"{where}: Eq. (23) has no stabilising solution (non-finite P)")
+        raise InputError(f"{where}: Eq. (23) has no stabilising solution (non-finite P)")
     K_H = -r_inv @ B1.T @ P
     a_cl = A - B1 @ r_inv @ B1.T @ P
     eig_cl = np.linalg.eigvals(a_cl)
@@ -102,5 +102,5 @@ def synthesise(robot) -> Design:
     design = Design(A, B1, P, K_H, eig_cl, residual, checks)
     failed = [c for c in checks if not c.passed]
     if failed:
-        raise UserError(f"{where}: design check failed: {failed[0].name} ({failed[0].detail})")
+        raise InputError(f"{where}: design check failed: {failed[0].name} ({failed[0].detail})")
     return design

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from omnitrack.errors import UserError
+from omnitrack.errors import InputError
 
 # (section, key, attribute, check) for every scalar; check names the condition a value must meet.
 POSITIVE, NON_NEGATIVE, ANY, POSITIVE_INT = "> 0", ">= 0", "finite", "a positive integer"
@@ -33,9 +33,18 @@ _SCALARS = [
     ("motor", "supply_voltage_v", "supply_voltage_v", POSITIVE),
     ("motor", "wheel_radius_m", "wheel_radius_m", POSITIVE),
     ("timing", "control_period_s", "control_period_s", POSITIVE),
-    ("hardware", "pwm_period_counts", "pwm_period_counts", POSITIVE_INT),
-    ("hardware", "encoder_counts_per_rev", "encoder_counts_per_rev", POSITIVE_INT),
+    ("encoder", "counts_per_rev", "encoder_counts_per_rev", POSITIVE_INT),
 ]
+# Keys that are not scalars of _SCALARS.
+_OTHER_KEYS = {
+    "robot": {"name"},
+    "controller": {"kp_per_s2", "kd_per_s", "r_weight", "q_weight", "gamma"},
+}
+# Tables that moved out of the robot file, and where they went.
+_MOVED = {
+    "hardware": "the PWM period is the board's (firmware/boards/<board>/board.toml) and the "
+    "encoder's counts per revolution are [encoder] counts_per_rev",
+}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,7 +74,6 @@ class Robot:
     wheel_radius_m: float
     gamma: float
     control_period_s: float
-    pwm_period_counts: int
     encoder_counts_per_rev: int
     kp: np.ndarray  # diag of K_P, s^-2
     kd: np.ndarray  # diag of K_D, s^-1
@@ -77,7 +85,25 @@ class Robot:
 
 
 def _fail(path, key, condition):
-    raise UserError(f"{path}: {key}: {condition}")
+    raise InputError(f"{path}: {key}: {condition}")
+
+
+def _refuse_unknown(data: dict, path: str) -> None:
+    """A key the tool does not read is a typo or a stale file: refused, not silently ignored."""
+    known: dict[str, set] = {}
+    for section, key, _, _ in _SCALARS:
+        known.setdefault(section, set()).add(key)
+    for section, keys in _OTHER_KEYS.items():
+        known.setdefault(section, set()).update(keys)
+    for section, table in data.items():
+        if section in _MOVED:
+            _fail(path, section, f"no longer in the robot file: {_MOVED[section]}")
+        if section not in known:
+            _fail(path, section, "unknown table")
+        if isinstance(table, dict):
+            for key in table:
+                if key not in known[section]:
+                    _fail(path, f"{section}.{key}", "unknown key")
 
 
 def _lookup(data, path, section, key):
@@ -132,7 +158,8 @@ def parse_robot(text: bytes, path: str) -> Robot:
     try:
         data = tomllib.loads(text.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise UserError(f"{path}: not valid TOML: {exc}") from None
+        raise InputError(f"{path}: not valid TOML: {exc}") from None
+    _refuse_unknown(data, path)
     fields = {}
     for section, key, attr, check in _SCALARS:
         fields[attr] = _number(path, f"{section}.{key}", _lookup(data, path, section, key), check)
@@ -180,5 +207,5 @@ def load_robot(path) -> Robot:
     try:
         text = Path(path).read_bytes()
     except OSError as exc:
-        raise UserError(f"{path}: cannot read: {exc.strerror}") from None
+        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
     return parse_robot(text, path)

@@ -4,15 +4,17 @@ import dataclasses
 
 import numpy as np
 
-from omnitrack import __version__, feasibility, fixedpoint, model
-from omnitrack.synthesis import Design, synthesise
+from omnitrack import __version__
+from omnitrack.design import feasibility, fixedpoint, model
+from omnitrack.design.robot import Robot
+from omnitrack.design.synthesis import Design, synthesise
 
 THETA_SAMPLES = 3600
 
 
 @dataclasses.dataclass
 class GainSet:
-    robot: object
+    robot: Robot
     design: Design
     constants: list  # [fixedpoint.Quantised], in header order
     m1_split_error: float  # worst |M~1(theta) - OT_M1 Rz(-theta)| over theta, quantised

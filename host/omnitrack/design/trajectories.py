@@ -1,4 +1,5 @@
-"""The paper's desired trajectories in double precision: rose (Eq. 28), astroid (Eq. 30), circle (Eq. 31).
+"""The paper's desired trajectories in double precision: rose (Eq. 28), astroid (Eq. 30) and
+circle (Eq. 31).
 
 Each returns X_d, Xdot_d and Xddot_d as (N, 3) arrays for a vector of times. The rose and the
 astroid run along sigma(t), whose rate is never negative, so the rose's heading
@@ -51,7 +52,8 @@ def astroid(t, t0):
 
 
 def circle(t, t0=None):
-    """Eq. (31) with the centre of the text, (0, 1), radius 1: it starts at (0, 0) (docs/paper-errata.md, 11)."""
+    """Eq. (31) with the centre of the text, (0, 1), radius 1: it starts at (0, 0)
+    (docs/paper-errata.md, 11)."""
     t = np.asarray(t, dtype=float)
     w = 0.05 * np.pi
     a = w * t - np.pi / 2

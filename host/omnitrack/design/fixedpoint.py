@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from omnitrack.errors import UserError
+from omnitrack.errors import InputError
 
 HEADROOM_LIMIT = 2**30
 FRAC_MIN, FRAC_MAX = 8, 46
@@ -34,7 +34,7 @@ class Quantised:
 
     @property
     def headroom_bits(self) -> float:
-        """log2 of INT32_MAX over the largest raw magnitude: how far the array sits from overflow."""
+        """log2 of INT32_MAX over the largest raw magnitude: how far the array is from overflow."""
         peak = np.abs(self.raw).max()
         return math.inf if peak == 0 else math.log2(INT32_MAX / peak)
 
@@ -56,11 +56,11 @@ def quantise(name: str, value, where: str) -> Quantised:
     peak = float(np.abs(value).max())
     frac = choose_frac(peak)
     if frac < FRAC_MIN:
-        raise UserError(
+        raise InputError(
             f"{where}: constant {name} overflows its format: "
             f"max |value| = {peak:.6g} needs fewer than {FRAC_MIN} fractional bits"
         )
     raw = np.round(value * 2.0**frac).astype(np.int64)
     if np.abs(raw).max() > INT32_MAX:
-        raise UserError(f"{where}: constant {name} overflows int32")
+        raise InputError(f"{where}: constant {name} overflows int32")
     return Quantised(name, frac, value, raw)

@@ -7,7 +7,7 @@ thetadot_d) Xdot_d. Where that exceeds 1, no controller can follow the path on t
 import numpy as np
 import scipy.optimize
 
-from omnitrack import model, paths
+from omnitrack.design import model, trajectories
 
 SAMPLES = 30001
 U_MAX_FEASIBLE = 0.8  # the margin below full duty that the feasible scenarios keep
@@ -35,13 +35,14 @@ def feedforward(robot, X, V, A) -> np.ndarray:
 
 
 def peak_u(robot, path: str, t0: float) -> float:
-    duration = paths.CIRCLE_DURATION_S if path == "circle" else t0
+    duration = trajectories.CIRCLE_DURATION_S if path == "circle" else t0
     t = np.linspace(0.0, duration, SAMPLES)
-    return float(np.abs(feedforward(robot, *paths.evaluate(path, t, t0))).max())
+    return float(np.abs(feedforward(robot, *trajectories.evaluate(path, t, t0))).max())
 
 
-def shortest_t0(robot, path: str, u_max: float = U_MAX_FEASIBLE) -> float:
-    """Smallest t0, rounded up to 0.1 s, whose feedforward keeps |u_i| <= u_max (None: beyond 1e6 s)."""
+def shortest_t0(robot, path: str, u_max: float = U_MAX_FEASIBLE) -> float | None:
+    """Smallest t0, rounded up to 0.1 s, whose feedforward keeps |u_i| <= u_max (None: beyond
+    1e6 s)."""
     if path == "circle":
         raise ValueError("the circle of Eq. (31) has no t0")
     f = lambda t0: peak_u(robot, path, t0) - u_max  # noqa: E731

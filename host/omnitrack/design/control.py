@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from omnitrack import model
+from omnitrack.design import model
 
 
 def wrap_angle(a: float) -> float:
@@ -23,7 +23,7 @@ def reference_u(robot, x, v, xd, vd, ad, robust, k_h=None):
     """
     x, v, xd, vd, ad = (np.asarray(a, dtype=float) for a in (x, v, xd, vd, ad))
     if k_h is None:
-        from omnitrack.synthesis import synthesise
+        from omnitrack.design.synthesis import synthesise
 
         k_h = synthesise(robot).K_H
     e = xd - x

@@ -10,9 +10,9 @@ import dataclasses
 import numpy as np
 import scipy.interpolate
 
-from omnitrack.errors import UserError
+from omnitrack.errors import InputError
 
-COEFFS = 6  # quintic: matches OT_PATH_COEFFS
+COEFFS = 6  # quintic: the coefficients per axis of a segment
 
 
 @dataclasses.dataclass
@@ -39,12 +39,12 @@ class WaypointPath:
 def build(waypoints) -> WaypointPath:
     w = np.asarray(waypoints, dtype=float)
     if w.ndim != 2 or w.shape[1] != 7 or len(w) < 2:
-        raise UserError(
+        raise InputError(
             "a waypoint path needs at least two [t, x, y, theta, xdot, ydot, thetadot] rows"
         )
     times = w[:, 0]
     if times[0] != 0.0 or np.any(np.diff(times) <= 0):
-        raise UserError("waypoint times must start at 0 and increase")
+        raise InputError("waypoint times must start at 0 and increase")
     poly = [
         scipy.interpolate.BPoly.from_derivatives(
             times, [[w[i, 1 + k], w[i, 4 + k], 0.0] for i in range(len(w))]

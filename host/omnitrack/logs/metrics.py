@@ -6,20 +6,20 @@ Errors are those of the TRUE pose (plant_state_t) against X_d (telemetry_t), the
 
 import math
 
-from omnitrack.control import wrap_angle
-from omnitrack.errors import UserError
-from omnitrack.hil.logsteps import RunLog
+from omnitrack.design.control import wrap_angle
+from omnitrack.errors import InputError
+from omnitrack.logs.steps import RunLog
+from omnitrack.messages import protocol
 
 # |u_i| above u_limit by more than this counts as saturated (one Q11.20 LSB is 1e-6).
 SATURATION_EPS = 1e-6
-# telemetry_t.status bits (firmware/core/ot_control.h, docs/interfaces.md).
-STATUS_ERR_MASK = 0x3F00
-STATUS_DISARMED = 1 << 15
 
 
 def compute_metrics(log_path, progress=False, on_log=None) -> dict:
     """Returns the metrics dict of the run recorded in `log_path`."""
     log = RunLog(log_path, progress=progress)
+    # telemetry_t.status bits, bound once: the loop below runs once per step
+    err_mask, disarmed_bit = protocol.STATUS_ERR_MASK, protocol.STATUS_DISARMED
     if on_log is not None:
         on_log(log)  # the caller can read log.events.truncated_at afterwards
     sum_abs = [0.0, 0.0, 0.0]
@@ -33,14 +33,15 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
     steps = 0
     disarmed = 0
     status_errors = 0
-    first_utime = last_utime = None
+    first_utime: int | None = None
+    last_utime = 0
     finite = True
     info = None
     for step in log.steps():
         if info is None:
             info = log.info
             if info is None:
-                raise UserError(f"{log_path}: no bench_info_t before the first step")
+                raise InputError(f"{log_path}: no bench_info_t before the first step")
             period = info.control_period_s
             r = info.r_weight
             door = info.has_door
@@ -71,8 +72,8 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
                 door_steps += 1
                 door_max = max(door_max, abs(lateral))
         finite = finite and all(math.isfinite(v) for v in e) and math.isfinite(u_abs)
-        status_errors |= tel.status & STATUS_ERR_MASK
-        disarmed += bool(tel.status & STATUS_DISARMED)
+        status_errors |= tel.status & err_mask
+        disarmed += bool(tel.status & disarmed_bit)
         steps += 1
         if first_utime is None:
             first_utime = step.log_utime
@@ -80,13 +81,13 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
     if info is None:
         info = log.info
         if info is None:
-            raise UserError(f"{log_path}: not a bench log: no bench_info_t")
+            raise InputError(f"{log_path}: not a bench log: no bench_info_t")
     final = log.final_plant
     n = max(steps, 1)
     position_error = math.hypot(max_abs[0], max_abs[1])
     diverged = not finite or position_error > info.divergence_error_m
     # From the first answered step to the last: start-up and shut-down are not stepping.
-    wall = (last_utime - first_utime) / 1e6 if steps > 1 else 0.0
+    wall = (last_utime - first_utime) / 1e6 if steps > 1 and first_utime is not None else 0.0
     metrics = {
         "scenario": info.scenario,
         "controller": info.controller,

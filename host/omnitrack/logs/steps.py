@@ -3,8 +3,8 @@ with the plant's true state at t_k. Memory stays bounded: only unpaired messages
 
 import dataclasses
 
-from omnitrack.hil import lcmtypes
 from omnitrack.logs.reader import LogEvents
+from omnitrack.messages import lcmtypes
 
 
 @dataclasses.dataclass
@@ -16,7 +16,8 @@ class Step:
 
 
 class RunLog:
-    """One pass over a log: call steps() once; info, final_plant and duplicates are set as it goes."""
+    """One pass over a log: call steps() once; info, final_plant and duplicates are set as it
+    goes."""
 
     def __init__(self, path, progress=False):
         self.path = str(path)
@@ -37,12 +38,13 @@ class RunLog:
                 ("BENCH", t.bench_info_t),
             )
         }
-        pending = {"TELEMETRY": {}, "PLANT": {}}
+        pending: dict[str, dict] = {"TELEMETRY": {}, "PLANT": {}}
         paired_max = -1  # steps complete in seq order: later copies of them are repeats
         for event in self.events:
-            kind, decode = decoders.get(event.data[:8], (None, None))
-            if kind is None:
+            entry = decoders.get(event.data[:8])
+            if entry is None:
                 continue
+            kind, decode = entry
             msg = decode(event.data)
             if kind == "BENCH":
                 if self.info is None:

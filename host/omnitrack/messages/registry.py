@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from omnitrack.hil import lcmtypes
+from omnitrack.messages import lcmtypes
 
 
 class MessageType:

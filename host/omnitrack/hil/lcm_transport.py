@@ -1,0 +1,95 @@
+"""The LCM transport: every run on a UDP port of its own on the multicast group 239.255.76.67,
+ttl=0 and routed to the loopback device, with its own channel prefix (docs/interfaces.md)."""
+
+import os
+import socket
+import subprocess
+import time
+
+import lcm
+
+from omnitrack.errors import InputError
+from omnitrack.hil.transport import Transport
+
+GROUP = "239.255.76.67"
+
+
+def free_udp_port() -> int:
+    """A UDP port no socket holds now; with the run's own prefix, parallel runs never cross."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("", 0))
+        return s.getsockname()[1]
+
+
+def lcm_url(port: int) -> str:
+    # A deep socket buffer absorbs the bursts while a receiver is descheduled.
+    return f"udpm://{GROUP}:{port}?ttl=0&recv_buf_size=4194304"
+
+
+def _socket_inodes(pid: int) -> set:
+    inodes = set()
+    try:
+        for fd in os.listdir(f"/proc/{pid}/fd"):
+            try:
+                link = os.readlink(f"/proc/{pid}/fd/{fd}")
+            except OSError:
+                continue
+            if link.startswith("socket:["):
+                inodes.add(link[8:-1])
+    except OSError:
+        pass
+    return inodes
+
+
+def _udp_inodes_on(port: int) -> set:
+    inodes = set()
+    try:
+        with open("/proc/net/udp") as f:
+            next(f)
+            for line in f:
+                cols = line.split()
+                if int(cols[1].split(":")[1], 16) == port:
+                    inodes.add(cols[9])
+    except OSError:
+        pass
+    return inodes
+
+
+def wait_listening(proc: subprocess.Popen, port: int, timeout_s: float) -> bool:
+    """True once `proc` holds a UDP socket bound to `port` (its LCM subscription is live)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            return False
+        if _socket_inodes(proc.pid) & _udp_inodes_on(port):
+            return True
+        time.sleep(0.005)
+    return False
+
+
+class LcmTransport(Transport):
+    name = "lcm"
+
+    def __init__(self, port: int | None = None):
+        if port is not None and (
+            isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535
+        ):
+            raise InputError(f"transport lcm: port must be a UDP port number, got {port!r}")
+        self.port = port or free_udp_port()
+        self.url = lcm_url(self.port)
+        self._lc: lcm.LCM | None = None
+
+    def join_args(self, prefix: str) -> list[str]:
+        return ["--lcm-url", self.url, "--prefix", prefix]
+
+    def wait_joined(self, proc: subprocess.Popen, timeout_s: float) -> bool:
+        return wait_listening(proc, self.port, timeout_s)
+
+    def publish(self, channel: str, data: bytes) -> None:
+        if self._lc is None:
+            self._lc = lcm.LCM(self.url)
+        self._lc.publish(channel, data)
+
+    def release(self) -> None:
+        # An LCM instance also receives: dropped, its socket no longer takes every message.
+        self._lc = None

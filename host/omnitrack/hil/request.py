@@ -1,0 +1,64 @@
+"""What a bench run is asked to do, and what it gives back."""
+
+import dataclasses
+import enum
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from omnitrack.hil.scenario import Scenario
+
+
+@dataclasses.dataclass(frozen=True)
+class Request:
+    """One run: the scenario, the controller and the true plant, and where and on what it runs.
+    The seed and the plant overrides are the run's own; the scenario is left as loaded."""
+
+    scenario: Scenario
+    controller: str
+    plant: str
+    out_dir: Path
+    duration_s: float | None = None  # None: the scenario's
+    seed: int | None = None  # None: the scenario's
+    plant_overrides: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    target: str = "posix"
+    firmware: Path | None = None  # the target's executable; None: the target's own
+    transport: str = "lcm"
+    transport_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    realtime: bool = False
+    timeout_s: float | None = None  # None: 60 s plus three times the simulated time
+    step_timeout_s: float = 5.0
+    plot: bool = True
+
+    @property
+    def label(self) -> str:
+        return f"{self.scenario.name} {self.controller}/{self.plant}"
+
+
+class Status(enum.Enum):
+    OK = "ok"
+    FAILED = "failed"
+
+
+@dataclasses.dataclass(frozen=True)
+class Result:
+    status: Status
+    label: str
+    out_dir: Path
+    message: str | None = None  # the one-line cause of a failed run
+    metrics: dict | None = None  # None when the run ended before its log could be scored
+    timing: dict | None = None
+    cpu: int | None = None  # the core the run's plant and target were pinned to
+
+    @property
+    def ok(self) -> bool:
+        return self.status is Status.OK
+
+
+@dataclasses.dataclass(frozen=True)
+class Progress:
+    """Sent to the caller's callback as the plant steps: step of steps done."""
+
+    label: str
+    step: int
+    steps: int

@@ -1,0 +1,94 @@
+"""The bench's messages of one run and when it sends them (docs/interfaces.md, One run): BENCH
+once before step 0; PATH (waypoint runs) and RUN start, repeated every RUN_REPEAT_S until the
+plant reports step 0 answered; RUN stop once the plant has run the last step, while it still
+records, so that the log holds the end of the run."""
+
+from omnitrack.hil.request import Request
+from omnitrack.hil.transport import Transport
+from omnitrack.messages import protocol
+from omnitrack.messages.path_message import path_message
+
+RUN_REPEAT_S = 0.25
+
+
+def bench_info(types, req: Request, steps: int, seed: int):
+    sc, robot = req.scenario, req.scenario.robot
+    m = types.bench_info_t()
+    m.scenario, m.controller, m.plant = sc.name, req.controller, req.plant
+    m.seed, m.steps = seed, steps
+    m.control_period_s, m.u_limit = robot.control_period_s, sc.u_limit
+    m.r_weight = [[float(v) for v in row] for row in robot.R]
+    m.divergence_error_m = sc.divergence_error_m
+    m.robot_width_m = robot.width_m
+    if sc.door is not None:
+        m.has_door = 1
+        m.door_centre = list(sc.door.centre)
+        m.door_heading, m.door_depth_m, m.door_width_m = (
+            sc.door.heading_rad,
+            sc.door.depth_m,
+            sc.door.width_m,
+        )
+    return m
+
+
+def run_control(types, req: Request, steps: int, command: int):
+    sc = req.scenario
+    m = types.run_control_t()
+    m.command = command
+    m.scenario = sc.name
+    m.robust = 1 if req.controller == "robust" else 0
+    m.trajectory = sc.trajectory_code
+    m.t0 = sc.t0_s
+    m.start_time = 0.0
+    m.u_limit = sc.u_limit
+    m.x0 = list(sc.start_pose)
+    m.steps = steps
+    return m
+
+
+class Session:
+    """Publishes one run's configuration on its transport, driven by tick() from the bench's
+    loop. The messages are encoded once, so every repeat carries the same bytes."""
+
+    def __init__(
+        self, transport: Transport, prefix: str, types, req: Request, steps: int, seed: int
+    ):
+        self.transport, self.prefix = transport, prefix
+        self.bench = bench_info(types, req, steps, seed).encode()
+        self.start = run_control(types, req, steps, protocol.CMD_RUN).encode()
+        self.stop = run_control(types, req, steps, protocol.CMD_STOP).encode()
+        sc = req.scenario
+        # the path goes before each start, so the firmware holds it when the run selects it
+        self.path = (
+            path_message(types, sc.waypoints, f"{sc.path}: path.waypoints").encode()
+            if sc.kind == "waypoints"
+            else None
+        )
+        self.next_start = 0.0
+        self.configuring = False  # between begin() and the plant's first step
+        self.stop_sent = False
+
+    def begin(self) -> None:
+        self.transport.publish(self.prefix + "BENCH", self.bench)
+        self.configuring = True
+
+    def tick(self, now: float, started: bool, stepped: bool) -> None:
+        """`started`: the plant has seen step 0 answered; `stepped`: it has run the last step."""
+        if stepped and not self.stop_sent:
+            self.end()
+        if self.configuring and not started and now >= self.next_start:
+            if self.path is not None:
+                self.transport.publish(self.prefix + "PATH", self.path)
+            self.transport.publish(self.prefix + "RUN", self.start)
+            self.next_start = now + RUN_REPEAT_S
+        if self.configuring and started:
+            self.configuring = False
+            self.transport.release()
+
+    def end(self) -> None:
+        """Sends the stop, once."""
+        if not self.stop_sent:
+            self.transport.publish(self.prefix + "RUN", self.stop)
+            self.stop_sent = True
+            if not self.configuring:
+                self.transport.release()

@@ -1,0 +1,91 @@
+"""What the bench runs the controller on: one base class and a registry of targets by name.
+`posix` is the firmware as a process on this machine, `standin` the tests' double-precision
+stand-in; QEMU and a serial-attached MCU come later, as targets of their own.
+"""
+
+import abc
+from pathlib import Path
+from typing import ClassVar
+
+from omnitrack import builddir
+from omnitrack.errors import InputError
+from omnitrack.hil.board import Board, beside
+
+
+def posix_firmware() -> Path:
+    return builddir.path("firmware", "posix", "omnitrack-fw")
+
+
+class Target(abc.ABC):
+    """A controller speaking the bench protocol (docs/interfaces.md, The firmware process),
+    started as `executable JOIN_ARGS`, on a board whose description the plant must match."""
+
+    name: ClassVar[str]
+
+    def __init__(self, executable: Path | None = None):
+        self.given = executable is not None
+        self.executable = Path(executable) if executable is not None else self.default_executable()
+
+    @classmethod
+    @abc.abstractmethod
+    def default_executable(cls) -> Path:
+        """The executable when none is given."""
+
+    @abc.abstractmethod
+    def board(self) -> Board:
+        """The board description the plant must match (its PWM period)."""
+
+    def check(self) -> None:
+        """Refuses a target that cannot start, before anything else does."""
+        hint = None if self.given else builddir.MAKE_HINT
+        builddir.require_executable(self.executable, "firmware executable", hint)
+
+    def command(self, join_args: list[str]) -> list[str]:
+        return [str(self.executable), *join_args]
+
+
+class PosixTarget(Target):
+    """The posix build of the firmware, or another build of it given as its executable; its
+    board description is the board.json beside that executable."""
+
+    name = "posix"
+
+    @classmethod
+    def default_executable(cls) -> Path:
+        return posix_firmware()
+
+    def board(self) -> Board:
+        return beside(self.executable)
+
+
+class StandinTarget(Target):
+    """The tests' stand-in firmware, test/hil/standin-fw: the control law in double precision,
+    on the posix board's values."""
+
+    name = "standin"
+
+    @classmethod
+    def default_executable(cls) -> Path:
+        return Path("test", "hil", "standin-fw").absolute()
+
+    def board(self) -> Board:
+        return beside(posix_firmware())
+
+
+TARGETS: dict[str, type[Target]] = {cls.name: cls for cls in (PosixTarget, StandinTarget)}
+
+
+def register(cls: type[Target]) -> type[Target]:
+    """Adds a target class under its name (usable as a decorator)."""
+    TARGETS[cls.name] = cls
+    return cls
+
+
+def names() -> list[str]:
+    return sorted(TARGETS)
+
+
+def create(name: str, executable: Path | None = None) -> Target:
+    if name not in TARGETS:
+        raise InputError(f"unknown target '{name}' (known: {', '.join(names())})")
+    return TARGETS[name](executable)

@@ -1,0 +1,80 @@
+"""The bus of a run, between the bench, the plant and the target: one base class and backends
+chosen by name, as python-can does it. `lcm` links processes on this machine; `fake` is an
+in-process bus for tests; CAN comes next.
+"""
+
+import abc
+import importlib
+import subprocess
+from typing import Any, ClassVar
+
+from omnitrack.errors import InputError
+
+# name -> (module, class); imported on first use, so that a backend's library loads only when
+# a run asks for it
+BACKENDS: dict[str, tuple[str, str]] = {
+    "lcm": ("omnitrack.hil.lcm_transport", "LcmTransport"),
+    "fake": ("omnitrack.hil.fake_transport", "FakeTransport"),
+}
+
+
+class Transport(abc.ABC):
+    """One run's bus. The bench publishes the run's configuration on it; the plant and the
+    target join it through the command-line arguments of join_args."""
+
+    name: ClassVar[str]
+    # False for a bus that only objects of this process can use: no plant or target joins it
+    links_processes: ClassVar[bool] = True
+
+    @abc.abstractmethod
+    def join_args(self, prefix: str) -> list[str]:
+        """The arguments that put a plant or firmware process on this bus, on channels named
+        `prefix` + NAME."""
+
+    @abc.abstractmethod
+    def wait_joined(self, proc: subprocess.Popen, timeout_s: float) -> bool:
+        """True once `proc` listens on the bus; False if it exits or `timeout_s` passes first."""
+
+    @abc.abstractmethod
+    def publish(self, channel: str, data: bytes) -> None:
+        """Sends one message."""
+
+    def release(self) -> None:  # noqa: B027 (most transports hold nothing between messages)
+        """Lets go of what the transport holds open between messages."""
+
+    def close(self) -> None:
+        self.release()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def register(name: str, module: str, cls: str) -> None:
+    """Adds a backend: `cls` in `module`, a subclass of Transport."""
+    BACKENDS[name] = (module, cls)
+
+
+def backend(name: str) -> type[Transport]:
+    if name not in BACKENDS:
+        raise InputError(f"unknown transport '{name}' (known: {', '.join(sorted(BACKENDS))})")
+    module, cls = BACKENDS[name]
+    found = getattr(importlib.import_module(module), cls)
+    if not (isinstance(found, type) and issubclass(found, Transport)):
+        raise InputError(f"transport '{name}': {module}.{cls} is not a Transport")
+    return found
+
+
+def names(links_processes: bool = False) -> list[str]:
+    """The registered backends; with links_processes, only those a plant process can join."""
+    return sorted(n for n in BACKENDS if not links_processes or backend(n).links_processes)
+
+
+def create(name: str, **options: Any) -> Transport:
+    cls = backend(name)
+    try:
+        return cls(**options)
+    except TypeError as exc:
+        raise InputError(f"transport {name}: {exc}") from None
