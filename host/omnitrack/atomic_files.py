@@ -31,6 +31,14 @@ def atomic_outputs(paths):
                 os.unlink(tmp)
 
 
+def make_dir(path) -> None:
+    """Creates a directory and its parents; an output path that cannot be one is bad input."""
+    try:
+        os.makedirs(path, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{path}: cannot create the directory: {exc.strerror}") from None
+
+
 def write_json_atomic(path, data):
     write_text_atomic(path, json.dumps(data, indent=2, sort_keys=True) + "\n")
 

@@ -234,3 +234,18 @@ def test_parallel_runs_get_cores_of_their_own():
     for cpu in got:
         pool.release(cpu)
     assert processes.CpuPool([5]).acquire() is None  # one core: nothing to pin
+
+
+@pytest.mark.parametrize(
+    "fields, cause",
+    [
+        ({"duration_s": 0.0}, "duration_s: must be a finite number of seconds > 0"),
+        ({"duration_s": float("nan")}, "duration_s: must be a finite"),
+        ({"step_timeout_s": -1}, "step_timeout_s: must be a finite"),
+        ({"duration_s": 1e9}, "more than a run counts"),
+    ],
+)
+def test_bad_durations_are_refused(tmp_path, fields, cause):
+    with pytest.raises(InputError, match=cause):
+        bench.run(_request("circle", tmp_path / "out", **fields))
+    assert not (tmp_path / "out").exists()

@@ -270,3 +270,12 @@ def test_a_path_beyond_the_actuators_is_reported_as_diverged(tmp_path, target):
     assert "the run diverged: max position error" in _one_error_line(proc.stderr)
     m = json.loads((tmp_path / "out" / "metrics.json").read_text())
     assert m["diverged"] and not m["ok"] and m["saturated_fraction"] > 0.5
+
+
+def test_an_output_directory_that_cannot_be_made_is_refused(tmp_path):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a directory\n")
+    proc = hil_cli("run", SCENARIOS / "circle.toml", "--out", blocker / "run")
+    assert proc.returncode == 2
+    assert "cannot create the directory" in _one_error_line(proc.stderr)
+    assert "Traceback" not in proc.stderr

@@ -19,7 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from omnitrack import builddir
-from omnitrack.atomic_files import write_json_atomic
+from omnitrack.atomic_files import make_dir, write_json_atomic
 from omnitrack.errors import InputError, OmnitrackError, RunError
 from omnitrack.hil import processes, target, transport
 from omnitrack.hil.request import Progress, Request, Result, Status
@@ -31,6 +31,7 @@ from omnitrack.messages import lcmtypes
 __all__ = ["Progress", "Request", "Result", "Status", "plant_executable", "run"]
 
 LISTEN_TIMEOUT_S = 10.0
+MAX_STEPS = 2**31 - 1  # the messages count steps in int32
 _runs = itertools.count(1)  # numbers the runs of this process, for their channel prefixes
 
 
@@ -106,7 +107,13 @@ def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> 
             f"transport {req.transport} cannot link the plant and the target processes "
             f"(use one of: {', '.join(transport.names(links_processes=True))})"
         )
+    for name in ("duration_s", "timeout_s", "step_timeout_s"):
+        value = getattr(req, name)
+        if value is not None and not (isinstance(value, (int, float)) and 0 < value < math.inf):
+            raise InputError(f"{name}: must be a finite number of seconds > 0, got {value!r}")
     steps = sc.steps(req.duration_s)
+    if steps > MAX_STEPS:
+        raise InputError(f"{sc.path}: {steps} steps, more than a run counts ({MAX_STEPS})")
     types = lcmtypes.load()
     tgt = target.create(req.target, req.firmware)
     tgt.check()
@@ -121,7 +128,7 @@ def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> 
         prefix = _prefix()
         session = Session(link, prefix, types, req, steps, seed)
         out = Path(req.out_dir)
-        out.mkdir(parents=True, exist_ok=True)
+        make_dir(out)
         cpu = processes.LOCKSTEP_CPUS.acquire()
         try:
             return _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu)

@@ -9,7 +9,7 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
-from omnitrack.atomic_files import write_json_atomic, write_text_atomic
+from omnitrack.atomic_files import make_dir, write_json_atomic, write_text_atomic
 from omnitrack.errors import InputError
 from omnitrack.hil import bench, target
 from omnitrack.hil.request import Progress, Request, Result, Status
@@ -79,7 +79,7 @@ def run(
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise InputError(f"jobs: must be a positive integer, got {jobs!r}")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    make_dir(out)
     results: list[Result | None] = [None] * len(reqs)
     failure = None
     with concurrent.futures.ThreadPoolExecutor(max_workers=jobs) as pool:

@@ -9,7 +9,7 @@ import csv
 import os
 import re
 
-from omnitrack.atomic_files import atomic_outputs
+from omnitrack.atomic_files import atomic_outputs, make_dir
 from omnitrack.errors import InputError
 from omnitrack.logs.reader import LogEvents
 from omnitrack.messages.registry import known_types
@@ -68,7 +68,7 @@ def export(path, fmt, out_dir, progress=False, warn=print):
     warning."""
     if fmt not in ("csv", "parquet"):
         raise InputError(f"unknown export format {fmt!r}: use csv or parquet")
-    os.makedirs(out_dir, exist_ok=True)
+    make_dir(out_dir)
     types = known_types()
     events = LogEvents(path, progress=progress)
     tables: dict[str, list] = {}  # channel -> [type, writer, file, rows]
