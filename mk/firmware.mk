@@ -10,17 +10,10 @@ FW_TEST_DIR   := test/firmware
 FW_GAINS_DIR    ?= gains
 FW_GAINS_HEADER ?= paper_robot_gains.h
 
-# A build picks one board (firmware/boards/NAME) and one link (firmware/links/NAME).
-FW_BOARD ?= posix
-FW_LINK  ?= lcm
-FW_BOARDS := $(notdir $(patsubst %/,%,$(dir $(wildcard firmware/boards/*/board.toml))))
-FW_LINKS  := $(notdir $(patsubst %/,%,$(dir $(wildcard firmware/links/*/ot_link_*.c))))
-$(if $(filter $(FW_BOARD),$(FW_BOARDS)),,$(error unknown board '$(FW_BOARD)': one of $(FW_BOARDS)))
-$(if $(filter $(FW_LINK),$(FW_LINKS)),,$(error unknown link '$(FW_LINK)': one of $(FW_LINKS)))
-
 # The portable parts: core (no I/O), application, protocol and the boards' shared PWM mapping.
 FW_CORE_SRC  := $(wildcard firmware/core/*.c)
 FW_APP_SRC   := $(wildcard firmware/app/*.c firmware/proto/*.c firmware/boards/common/*.c)
+FW_CAN_SRC   := $(wildcard firmware/can/*.c) $(CAN_GEN_C)
 FW_TOOLS_SRC := $(wildcard firmware/tools/*.c)
 FW_TEST_SRC  := $(wildcard $(FW_TEST_DIR)/test_*.c)
 FW_TEST_NAMES := $(notdir $(FW_TEST_SRC:.c=))
@@ -29,7 +22,7 @@ FW_TESTPORT_SRC := $(FW_TEST_DIR)/ot_test_port.c
 FW_WARN     := -Wall -Wextra -Werror -Wshadow -Wstrict-prototypes -Wmissing-prototypes -Wundef \
                -Wpointer-arith -Wcast-align -fno-common
 FW_INCLUDES := -Ifirmware/core -Ifirmware/include -Ifirmware/app -Ifirmware/proto \
-               -Ifirmware/boards/common -I$(GEN)/include -I$(FW_GAINS_DIR)
+               -Ifirmware/boards/common -Ifirmware/can -I$(GEN)/include -I$(GEN)/can -I$(FW_GAINS_DIR)
 FW_CPPFLAGS := $(FW_INCLUDES) -DOT_GAINS_HEADER='"$(FW_GAINS_HEADER)"'
 FW_HOST_CC  ?= gcc
 FW_CFLAGS_host := -std=c11 -O2 -g $(FW_WARN) -MMD -MP
@@ -48,43 +41,45 @@ obj_of = $(patsubst %.c,$(FW_OUT)/$(1)/obj/%.o,$(2))
 
 # --- one template for the host and sanitizer flavours: core, app and test-port libraries ----
 define FW_HOST_RULES
-$(FW_OUT)/$(1)/obj/%.o: %.c | $(PROTOCOL_H)
+$(FW_OUT)/$(1)/obj/%.o: %.c | $(PROTOCOL_H) $(CAN_GEN_H)
 	@echo "  CC      $$@"
 	@mkdir -p $$(@D)
 	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_$(1)) $(FW_CPPFLAGS) -c $$< -o $$@
 
 $(FW_OUT)/$(1)/libotcore.a: $(call obj_of,$(1),$(FW_CORE_SRC))
 $(FW_OUT)/$(1)/libotapp.a: $(call obj_of,$(1),$(FW_APP_SRC))
+$(FW_OUT)/$(1)/libotcan.a: $(call obj_of,$(1),$(FW_CAN_SRC))
 $(FW_OUT)/$(1)/libottestport.a: $(call obj_of,$(1),$(FW_TESTPORT_SRC))
-$(FW_OUT)/$(1)/libotcore.a $(FW_OUT)/$(1)/libotapp.a $(FW_OUT)/$(1)/libottestport.a:
+$(FW_OUT)/$(1)/libotcore.a $(FW_OUT)/$(1)/libotapp.a $(FW_OUT)/$(1)/libotcan.a $(FW_OUT)/$(1)/libottestport.a:
 	@echo "  AR      $$@"
 	$(Q)rm -f $$@ && ar rcs $$@ $$^
 
 # The unit tests link the real libraries; only test_ot_app and test_ot_loop pull in the test port.
-$(FW_OUT)/test-$(1)/%: $(FW_TEST_DIR)/%.c $(FW_OUT)/$(1)/libottestport.a $(FW_OUT)/$(1)/libotapp.a $(FW_OUT)/$(1)/libotcore.a
+$(FW_OUT)/test-$(1)/%: $(FW_TEST_DIR)/%.c $(FW_OUT)/$(1)/libottestport.a $(FW_OUT)/$(1)/libotcan.a $(FW_OUT)/$(1)/libotapp.a $(FW_OUT)/$(1)/libotcore.a
 	@echo "  TEST    $$@"
 	@mkdir -p $$(@D)
 	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_$(1)) $(FW_CPPFLAGS) -I$(FW_TEST_DIR) -o $$@ $$< \
-		$(FW_OUT)/$(1)/libottestport.a $(FW_OUT)/$(1)/libotapp.a $(FW_OUT)/$(1)/libotcore.a -lcmocka -lm
+		$(FW_OUT)/$(1)/libottestport.a $(FW_OUT)/$(1)/libotcan.a $(FW_OUT)/$(1)/libotapp.a $(FW_OUT)/$(1)/libotcore.a -lcmocka -lm
 endef
 $(foreach f,host asan,$(eval $(call FW_HOST_RULES,$(f))))
 
 define FW_ARM_RULES
-$(FW_OUT)/$(1)/obj/%.o: %.c | $(PROTOCOL_H)
+$(FW_OUT)/$(1)/obj/%.o: %.c | $(PROTOCOL_H) $(CAN_GEN_H)
 	@echo "  ARMCC   $$@"
 	@mkdir -p $$(@D)
 	$(Q)$(FW_ARM_CC) $(FW_ARM_CFLAGS) $(FW_CPU_$(1)) $(FW_CPPFLAGS) -c $$< -o $$@
 
 $(FW_OUT)/$(1)/libotcore.a: $(call obj_of,$(1),$(FW_CORE_SRC))
 $(FW_OUT)/$(1)/libotapp.a: $(call obj_of,$(1),$(FW_APP_SRC))
-$(FW_OUT)/$(1)/libotcore.a $(FW_OUT)/$(1)/libotapp.a:
+$(FW_OUT)/$(1)/libotcan.a: $(call obj_of,$(1),$(FW_CAN_SRC))
+$(FW_OUT)/$(1)/libotcore.a $(FW_OUT)/$(1)/libotapp.a $(FW_OUT)/$(1)/libotcan.a:
 	@echo "  ARMAR   $$@"
 	$(Q)rm -f $$@ && $(FW_ARM_AR) rcs $$@ $$^
 endef
 $(foreach t,$(FW_ARM_TARGETS),$(eval $(call FW_ARM_RULES,$(t))))
 
 FW_LIB_host   := $(FW_OUT)/host/libotcore.a
-FW_LIB_ARM    := $(foreach t,$(FW_ARM_TARGETS),$(FW_OUT)/$(t)/libotcore.a $(FW_OUT)/$(t)/libotapp.a)
+FW_LIB_ARM    := $(foreach t,$(FW_ARM_TARGETS),$(FW_OUT)/$(t)/libotcore.a $(FW_OUT)/$(t)/libotapp.a $(FW_OUT)/$(t)/libotcan.a)
 FW_TEST_BINS  := $(addprefix $(FW_OUT)/test-host/,$(FW_TEST_NAMES))
 FW_TEST_SAN_BINS := $(addprefix $(FW_OUT)/test-asan/,$(FW_TEST_NAMES))
 
@@ -93,49 +88,69 @@ FW_TOOLS       := omnitrack-fw-eval omnitrack-fw-traj omnitrack-fw-odom
 FW_TOOL_BINS   := $(addprefix $(HOST_BIN)/,$(FW_TOOLS))
 FW_TOOL_COMMON := $(FW_OUT)/host/obj/firmware/tools/ot_csv.o
 # Keep the tools' objects: as pattern-chain intermediates make would delete them after linking.
-.SECONDARY: $(call obj_of,host,$(FW_TOOLS_SRC) $(FW_CORE_SRC) $(FW_APP_SRC) $(FW_TESTPORT_SRC)) \
-            $(call obj_of,asan,$(FW_CORE_SRC) $(FW_APP_SRC) $(FW_TESTPORT_SRC))
+.SECONDARY: $(call obj_of,host,$(FW_TOOLS_SRC) $(FW_CORE_SRC) $(FW_APP_SRC) $(FW_CAN_SRC) $(FW_TESTPORT_SRC)) \
+            $(call obj_of,asan,$(FW_CORE_SRC) $(FW_APP_SRC) $(FW_CAN_SRC) $(FW_TESTPORT_SRC))
 $(HOST_BIN)/omnitrack-fw-%: $(FW_OUT)/host/obj/firmware/tools/fw_%.o $(FW_TOOL_COMMON) $(FW_LIB_host)
 	@echo "  LD      $@"
 	@mkdir -p $(@D)
 	$(Q)$(FW_HOST_CC) -o $@ $^ -lm
 
-# --- the bench executable: the portable parts, one board and one link ------------------------
-# Its board description sits beside it as board.json, where the bench reads the PWM period.
-FW_EXE_DIR    := $(FW_OUT)/$(FW_BOARD)
-FW_POSIX_BIN  := $(FW_EXE_DIR)/omnitrack-fw
-FW_BOARD_JSON := $(FW_EXE_DIR)/board.json
-FW_BOARD_H    := $(FW_EXE_DIR)/include/ot_board_config.h
-FW_BOARD_TOML := firmware/boards/$(FW_BOARD)/board.toml
-FW_EXE_SRC    := $(wildcard firmware/boards/$(FW_BOARD)/*.c firmware/links/$(FW_LINK)/*.c)
-FW_EXE_OBJ    := $(patsubst %.c,$(FW_EXE_DIR)/obj/%.o,$(FW_EXE_SRC))
-FW_EXE_CPPFLAGS = $(FW_CPPFLAGS) -I$(FW_EXE_DIR)/include -Ifirmware/links/$(FW_LINK) \
-                  -isystem $(LCM_OUT)/c -isystem $(LCM_PREFIX)/include
-FW_LCM_OBJ    := $(patsubst hil/msg/%.lcm,$(FW_OUT)/lcm/omnitrack_%.o,$(LCM_MSGS))
+# The DBC's messages by name over the generated codec, for the test that compares it with cantools.
+CAN_TABLE_C  := $(GEN)/can-table/ot_can_table.c
+CAN_PACK_BIN := $(HOST_BIN)/omnitrack-can-pack
+$(CAN_TABLE_C): $(CAN_DBC) scripts/gen_can_table.py scripts/genio.py | deps
+	@echo "  GEN     $@"
+	$(Q)$(PY) scripts/gen_can_table.py $(CAN_DBC) $@
+$(CAN_PACK_BIN): firmware/tools/can_pack.c $(CAN_TABLE_C) $(FW_OUT)/host/libotcan.a
+	@echo "  LD      $@"
+	@mkdir -p $(@D)
+	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_host) $(FW_CPPFLAGS) -Ifirmware/tools -o $@ firmware/tools/can_pack.c \
+		$(CAN_TABLE_C) $(FW_OUT)/host/libotcan.a
 
-$(FW_BOARD_H) $(FW_BOARD_JSON) &: $(FW_BOARD_TOML) scripts/gen_board.py scripts/genio.py | deps
-	@echo "  GEN     $(FW_BOARD_H) $(FW_BOARD_JSON)"
-	$(Q)$(PY) scripts/gen_board.py $(FW_BOARD_TOML) --c $(FW_BOARD_H) --json $(FW_BOARD_JSON)
-
+# --- the bench executables: the portable parts, one board and one link each ------------------
+# Each sits in its own folder with its board description beside it as board.json, where the
+# bench reads the PWM period. posix + lcm is build/firmware/posix/, posix + can build/firmware/posix-can/.
+FW_LCM_OBJ := $(patsubst hil/msg/%.lcm,$(FW_OUT)/lcm/omnitrack_%.o,$(LCM_MSGS))
 $(FW_OUT)/lcm/%.o: $(LCM_STAMP)
 	@echo "  CC      $@"
 	@mkdir -p $(@D)
 	$(Q)$(FW_HOST_CC) -std=c11 -O2 -w $(LCM_CFLAGS) -I$(LCM_OUT)/c -c $(LCM_OUT)/c/$*.c -o $@
 
-$(FW_EXE_DIR)/obj/%.o: %.c $(LCM_STAMP) $(FW_BOARD_H) | $(PROTOCOL_H)
-	@echo "  CC      $@"
-	@mkdir -p $(@D)
-	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_host) $(FW_EXE_CPPFLAGS) -c $< -o $@
+FW_LINK_LIBS_lcm  := $(FW_LCM_OBJ)
+FW_LINK_LDLIBS_lcm = $(LCM_LDFLAGS)
+FW_LINK_LIBS_can  := $(FW_OUT)/host/libotcan.a
+FW_LINK_LDLIBS_can :=
 
-$(FW_POSIX_BIN): $(FW_EXE_OBJ) $(FW_OUT)/host/libotapp.a $(FW_LCM_OBJ) $(FW_LIB_host) | $(FW_BOARD_JSON)
-	@echo "  LD      $@"
-	$(Q)$(FW_HOST_CC) -o $@ $(FW_EXE_OBJ) $(FW_OUT)/host/libotapp.a $(FW_LCM_OBJ) $(FW_LIB_host) $(LCM_LDFLAGS) -lm
+# FW_EXE_RULES(board, link, folder)
+define FW_EXE_RULES
+$(FW_OUT)/$(3)/include/ot_board_config.h $(FW_OUT)/$(3)/board.json &: firmware/boards/$(1)/board.toml scripts/gen_board.py scripts/genio.py | deps
+	@echo "  GEN     $(FW_OUT)/$(3)/board.json"
+	$(Q)$(PY) scripts/gen_board.py $$< --c $(FW_OUT)/$(3)/include/ot_board_config.h --json $(FW_OUT)/$(3)/board.json
 
-BUILD_TARGETS += $(FW_TOOL_BINS) $(FW_LIB_ARM) $(FW_TEST_BINS) $(FW_TEST_SAN_BINS) $(FW_POSIX_BIN) $(FW_BOARD_JSON)
+$(FW_OUT)/$(3)/obj/%.o: %.c $(LCM_STAMP) $(CAN_GEN_H) $(FW_OUT)/$(3)/include/ot_board_config.h | $(PROTOCOL_H)
+	@echo "  CC      $$@"
+	@mkdir -p $$(@D)
+	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_host) $(FW_CPPFLAGS) -I$(FW_OUT)/$(3)/include -Ifirmware/links/$(2) \
+		-isystem $(LCM_OUT)/c -isystem $(LCM_PREFIX)/include -c $$< -o $$@
+
+FW_EXE_OBJ_$(3) := $(patsubst %.c,$(FW_OUT)/$(3)/obj/%.o,$(wildcard firmware/boards/$(1)/*.c firmware/links/$(2)/*.c))
+$(FW_OUT)/$(3)/omnitrack-fw: $$(FW_EXE_OBJ_$(3)) $(FW_OUT)/host/libotapp.a $(FW_LINK_LIBS_$(2)) $(FW_LIB_host) | $(FW_OUT)/$(3)/board.json
+	@echo "  LD      $$@"
+	$(Q)$(FW_HOST_CC) -o $$@ $$(FW_EXE_OBJ_$(3)) $(FW_OUT)/host/libotapp.a $(FW_LINK_LIBS_$(2)) $(FW_LIB_host) \
+		$(FW_LINK_LDLIBS_$(2)) -lm
+FW_EXES += $(FW_OUT)/$(3)/omnitrack-fw $(FW_OUT)/$(3)/board.json
+endef
+FW_EXES :=
+$(eval $(call FW_EXE_RULES,posix,lcm,posix))
+$(eval $(call FW_EXE_RULES,posix,can,posix-can))
+FW_POSIX_BIN     := $(FW_OUT)/posix/omnitrack-fw
+FW_POSIX_CAN_BIN := $(FW_OUT)/posix-can/omnitrack-fw
+
+BUILD_TARGETS += $(FW_TOOL_BINS) $(CAN_PACK_BIN) $(FW_LIB_ARM) $(FW_TEST_BINS) $(FW_TEST_SAN_BINS) $(FW_EXES)
 TEST_STEPS    += fw-unit fw-unit-asan fw-cppcheck
 
 .PHONY: firmware fw-unit fw-unit-asan fw-cppcheck bench-firmware
-firmware: $(FW_TOOL_BINS) $(FW_LIB_ARM) $(FW_POSIX_BIN) $(FW_BOARD_JSON)
+firmware: $(FW_TOOL_BINS) $(FW_LIB_ARM) $(FW_EXES)
 
 # --- unit tests (cmocka), natively and under ASan + UBSan --------------------------------
 fw-unit: $(FW_TEST_BINS)
@@ -148,10 +163,10 @@ fw-unit-asan: $(FW_TEST_SAN_BINS)
 	@echo "  fw-unit-asan: $(words $^) cmocka suites passed under ASan+UBSan"
 
 # --- static analysis -------------------------------------------------------------------------
-fw-cppcheck: $(PROTOCOL_H) $(FW_BOARD_H)
+fw-cppcheck: $(PROTOCOL_H) $(CAN_GEN_H) $(FW_OUT)/posix/include/ot_board_config.h
 	$(Q)cppcheck --quiet --error-exitcode=1 --std=c11 --enable=warning,style,performance,portability \
 		--inline-suppr --suppress=missingIncludeSystem $(FW_CPPFLAGS) -Ifirmware/tools \
-		-I$(FW_EXE_DIR)/include -Ifirmware/links/$(FW_LINK) -I$(FW_TEST_DIR) \
+		-I$(FW_OUT)/posix/include -Ifirmware/links/lcm -Ifirmware/links/can -I$(FW_TEST_DIR) \
 		firmware $(FW_TEST_DIR)
 	@echo "  fw-cppcheck: clean"
 

@@ -24,3 +24,17 @@ $(LCM_STAMP): $(LCM_MSGS) | deps
 $(PROTOCOL_H) $(PROTOCOL_PY) &: $(PROTOCOL_SRC) scripts/gen_protocol.py scripts/genio.py | deps
 	@echo "  GEN     $(PROTOCOL_H) $(PROTOCOL_PY)"
 	$(Q)$(PY) scripts/gen_protocol.py $(PROTOCOL_SRC) --c $(PROTOCOL_H) --python $(PROTOCOL_PY)
+
+# The CAN protocol: one DBC. The firmware's pack and unpack come from cantools, integer-only
+# (--no-floating-point-numbers); the host uses cantools' database on the same file.
+CAN_DBC   := hil/msg/omnitrack.dbc
+CAN_GEN_C := $(GEN)/can/ot_can.c
+CAN_GEN_H := $(GEN)/can/ot_can.h
+BUILD_TARGETS += $(CAN_GEN_C)
+
+$(CAN_GEN_C) $(CAN_GEN_H) &: $(CAN_DBC) | deps
+	@echo "  CANGEN  $(GEN)/can"
+	$(Q)rm -rf $(GEN)/can.tmp && mkdir -p $(GEN)/can.tmp
+	$(Q)$(VENV)/bin/cantools generate_c_source --no-floating-point-numbers --database-name ot_can \
+		-o $(GEN)/can.tmp $(CAN_DBC) > /dev/null
+	$(Q)rm -rf $(GEN)/can && mv $(GEN)/can.tmp $(GEN)/can

@@ -12,7 +12,7 @@ typedef enum {
     OT_MSG_CONFIG,       /* u.config: configure a run (repeats are filtered by the protocol) */
     OT_MSG_PATH_BEGIN,   /* u.path_begin: a path upload of n segments starts */
     OT_MSG_PATH_SEGMENT, /* u.path_segment: segment `index` of the upload */
-    OT_MSG_PATH_END,     /* the upload is complete: it becomes the path, all or nothing */
+    OT_MSG_PATH_END,     /* u.path_end: the upload is complete; it becomes the path, all or nothing */
     OT_MSG_SAMPLE,       /* u.sample: one control period's measurement (lock-step links) */
     OT_MSG_STOP          /* the run is over: bridges off, the loop returns */
 } ot_msg_kind_t;
@@ -40,6 +40,10 @@ typedef struct {
 } ot_msg_path_segment_t;
 
 typedef struct {
+    uint8_t intact; /* 0: the link saw a chunk lost or a checksum fail: the upload is void */
+} ot_msg_path_end_t;
+
+typedef struct {
     int32_t seq;         /* control step k, from 0 */
     int64_t utime_us;    /* time of the sample */
     uint32_t encoder[3]; /* free-running counters (any width up to 32 bits, wrapping) */
@@ -51,6 +55,7 @@ typedef struct {
         ot_msg_config_t config;
         ot_msg_path_begin_t path_begin;
         ot_msg_path_segment_t path_segment;
+        ot_msg_path_end_t path_end;
         ot_msg_sample_t sample;
     } u;
 } ot_msg_t;

@@ -89,13 +89,13 @@ static void on_path_segment(ot_proto_t *p, const ot_msg_path_segment_t *m)
     p->staged_next++;
 }
 
-static void on_path_end(ot_proto_t *p)
+static void on_path_end(ot_proto_t *p, const ot_msg_path_end_t *m)
 {
     if (!p->staging) {
         return;
     }
     p->staging = 0;
-    if (p->staged_bad || (p->staged_next != p->staged_n)) {
+    if (p->staged_bad || !m->intact || (p->staged_next != p->staged_n)) {
         ot_path_clear(&p->staged); /* all or nothing: a partial path is not the path */
     }
     ot_app_set_path(p->app, &p->staged);
@@ -147,7 +147,7 @@ ot_proto_result_t ot_proto_handle(ot_proto_t *p, const ot_msg_t *m)
         on_path_segment(p, &m->u.path_segment);
         break;
     case OT_MSG_PATH_END:
-        on_path_end(p);
+        on_path_end(p, &m->u.path_end);
         break;
     case OT_MSG_SAMPLE:
         on_sample(p, &m->u.sample);

@@ -135,13 +135,15 @@ LAYERS = {
     "app": {"core", "gen", "include", "app", "boards/common"},
     "boards/common": {"core", "gen", "include", "boards/common"},
     "proto": {"core", "gen", "include", "app", "boards/common", "proto"},
+    "can": {"core", "gen", "include", "can", "cangen"},
     "boards/posix": {"core", "gen", "include", "board-config"},
     "links/lcm": {"core", "gen", "include", "proto", "app", "boards/common", "links/lcm", "lcm"},
+    "links/can": {"core", "gen", "include", "proto", "app", "boards/common", "can", "links/can"},
 }
 
 
 def header_homes():
-    homes = {"ot_protocol.h": "gen", "ot_board_config.h": "board-config"}
+    homes = {"ot_protocol.h": "gen", "ot_board_config.h": "board-config", "ot_can.h": "cangen"}
     for h in (ROOT / "firmware").rglob("*.h"):
         homes[h.name] = str(h.parent.relative_to(ROOT / "firmware"))
     return homes
@@ -162,7 +164,7 @@ def test_firmware_layers_include_only_downward():
     assert checked > 30
 
 
-PORTABLE = ("core", "app", "proto", "boards/common")
+PORTABLE = ("core", "app", "proto", "boards/common", "can")
 
 
 def test_portable_firmware_has_no_floating_point_or_heap():
@@ -183,3 +185,25 @@ def test_arm_application_and_protocol_reference_no_float_helper(cpu):
     undefined = {line.split()[-1] for line in out.splitlines() if line.strip().startswith("U")}
     assert "ot_board_bridges_write" in undefined and "ot_link_send_bridges" in undefined
     assert [s for s in undefined if FLOAT_HELPER.match(s)] == []
+
+
+CAN_ENTRY_POINTS = ("ot_can_codec_init", "ot_can_decode", "ot_can_encode_bridges", "ot_can_encode_telemetry",
+                    "ot_can_encode_heartbeat", "ot_slcan_init", "ot_slcan_feed", "ot_slcan_format")
+
+
+@pytest.mark.parametrize("cpu", ["cortex-m4", "cortex-m0plus"])
+def test_arm_can_codec_links_without_floating_point(cpu, tmp_path):
+    # cantools emits an is_in_phys_range(double) per signal whatever its options; the firmware
+    # calls none, and the linker drops them. What counts is the linked image, so link one.
+    lib = FW_BUILD / cpu / "libotcan.a"
+    assert lib.exists(), f"{lib} is not built"
+    image = tmp_path / "can.elf"
+    entry = [f"-Wl,-u,{name}" for name in CAN_ENTRY_POINTS]
+    subprocess.run(["arm-none-eabi-gcc", f"-mcpu={cpu}", "-mthumb", "-mfloat-abi=soft", "-nostartfiles",
+                    "-Wl,--gc-sections", "-Wl,-e,ot_can_decode", *entry, "-o", str(image), str(lib),
+                    "-lc", "-lgcc"], check=True, capture_output=True)
+    symbols = subprocess.run(["arm-none-eabi-nm", str(image)], capture_output=True, text=True,
+                             check=True).stdout.split()
+    assert "ot_can_decode" in symbols and "ot_slcan_feed" in symbols
+    assert [s for s in symbols if FLOAT_HELPER.match(s)] == []
+    assert not any(s.endswith("_is_in_phys_range") for s in symbols)

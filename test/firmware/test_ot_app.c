@@ -64,8 +64,8 @@ static void handle(const ot_msg_t m)
 }
 
 /* A path upload announcing `announced` segments, sending `sent` (x = 2u over 1 s each); the one
- * at bad_index is too short. */
-static void upload(int32_t announced, int32_t sent, int32_t bad_index)
+ * at bad_index is too short; the link's end says whether it saw the upload intact. */
+static void upload(int32_t announced, int32_t sent, int32_t bad_index, uint8_t intact)
 {
     ot_msg_t m = kind_msg(OT_MSG_PATH_BEGIN);
     m.u.path_begin.n_segments = announced;
@@ -78,7 +78,9 @@ static void upload(int32_t announced, int32_t sent, int32_t bad_index)
         m.u.path_segment.coeff[0][1] = t_to_q20(2.0);
         handle(m);
     }
-    handle(kind_msg(OT_MSG_PATH_END));
+    m = kind_msg(OT_MSG_PATH_END);
+    m.u.path_end.intact = intact;
+    handle(m);
 }
 
 static void test_samples_before_configuration_get_no_answer(void **state)
@@ -192,24 +194,27 @@ static void test_path_is_all_or_nothing(void **state)
     handle(config_msg(OT_TRAJ_PATH, OT_Q20_ONE));
     handle(sample(0, 0));
     assert_true(DISARMED(tp.cmd[0].status)); /* no path yet */
-    upload(2, 2, 1);                         /* the second segment is refused: nothing loads */
+    upload(2, 2, 1, 1u);                         /* the second segment is refused: nothing loads */
     handle(sample(1, 0));
     assert_true(DISARMED(tp.cmd[1].status));
-    upload(3, 2, -1); /* announced 3, sent 2: nothing loads */
+    upload(3, 2, -1, 1u); /* announced 3, sent 2: nothing loads */
     handle(sample(1, 0));
     assert_true(DISARMED(tp.cmd[2].status));
-    upload((int32_t)OT_PATH_MAX_SEGMENTS + 1, 0, -1); /* more than the firmware holds */
+    upload((int32_t)OT_PATH_MAX_SEGMENTS + 1, 0, -1, 1u); /* more than the firmware holds */
     handle(sample(1, 0));
     assert_true(DISARMED(tp.cmd[3].status));
     ot_msg_t seg = kind_msg(OT_MSG_PATH_SEGMENT); /* a segment outside an upload is ignored */
     seg.u.path_segment.duration_us = 1000000;
     handle(seg);
     handle(kind_msg(OT_MSG_PATH_END));
-    upload(2, 2, -1); /* a whole path: the same seq is recomputed with it */
+    upload(2, 2, -1, 0u); /* whole, but the link saw a checksum fail: nothing loads */
     handle(sample(1, 0));
-    assert_false(DISARMED(tp.cmd[4].status));
-    assert_true(abs(tp.tel[4].d.pose.x - t_to_q20(0.002)) <= 2);
-    assert_true(abs(tp.tel[4].d.vel[0] - t_to_q20(2.0)) <= 2);
+    assert_true(DISARMED(tp.cmd[4].status));
+    upload(2, 2, -1, 1u); /* a whole path: the same seq is recomputed with it */
+    handle(sample(1, 0));
+    assert_false(DISARMED(tp.cmd[5].status));
+    assert_true(abs(tp.tel[5].d.pose.x - t_to_q20(0.002)) <= 2);
+    assert_true(abs(tp.tel[5].d.vel[0] - t_to_q20(2.0)) <= 2);
 }
 
 static void test_lockstep_loop_stops(void **state)

@@ -192,6 +192,7 @@ static int next_path_record(ot_msg_t *msg)
         g.path_next++;
     } else {
         msg->kind = OT_MSG_PATH_END;
+        msg->u.path_end.intact = 1u;
         g.path_next = -2;
     }
     return 1;

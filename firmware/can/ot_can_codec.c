@@ -1,0 +1,347 @@
+/* ot_can_codec.c: frames to records and back; all bit packing is the generated ot_can code. */
+#include "ot_can_codec.h"
+
+#include <string.h>
+
+#include "ot_can.h"
+#include "ot_can_e2e.h"
+
+enum { CFG_A = 1, CFG_B = 2, CFG_C = 4, CFG_D = 8, CFG_ALL = 15 };
+
+void ot_can_codec_init(ot_can_codec_t *c, uint8_t node, uint16_t tel_every, uint32_t period_us)
+{
+    memset(c, 0, sizeof *c);
+    c->period_us = period_us;
+    c->node = (node <= OT_CAN_NODE_MAX) ? node : 0u;
+    c->tel_every = tel_every;
+}
+
+static int refuse(ot_can_codec_t *c, ot_can_refusal_t why)
+{
+    if (c->refused < UINT32_MAX) {
+        c->refused++;
+    }
+    if (c->refused_by[why] < UINT32_MAX) {
+        c->refused_by[why]++;
+    }
+    c->last_refusal = (uint8_t)why;
+    return 0;
+}
+
+static unsigned expected_length(uint16_t cmd)
+{
+    switch (cmd) {
+    case OT_CAN_STOP_FRAME_ID: return OT_CAN_STOP_LENGTH;
+    case OT_CAN_ARM_FRAME_ID: return OT_CAN_ARM_LENGTH;
+    case OT_CAN_SENSORS_FRAME_ID: return OT_CAN_SENSORS_LENGTH;
+    case OT_CAN_CONFIG_A_FRAME_ID: return OT_CAN_CONFIG_A_LENGTH;
+    case OT_CAN_CONFIG_B_FRAME_ID: return OT_CAN_CONFIG_B_LENGTH;
+    case OT_CAN_CONFIG_C_FRAME_ID: return OT_CAN_CONFIG_C_LENGTH;
+    case OT_CAN_CONFIG_D_FRAME_ID: return OT_CAN_CONFIG_D_LENGTH;
+    case OT_CAN_PATH_BEGIN_FRAME_ID: return OT_CAN_PATH_BEGIN_LENGTH;
+    case OT_CAN_PATH_DATA_FRAME_ID: return OT_CAN_PATH_DATA_LENGTH;
+    case OT_CAN_PATH_END_FRAME_ID: return OT_CAN_PATH_END_LENGTH;
+    default: return 0u;   /* not a frame this node receives */
+    }
+}
+
+/* The alive counter of the frames that carry one besides SENSORS, whose step is the counter. */
+static uint8_t counter_of(uint16_t cmd, const uint8_t *d)
+{
+    switch (cmd) {
+    case OT_CAN_STOP_FRAME_ID: return (uint8_t)(d[0] & 0x0Fu);
+    case OT_CAN_ARM_FRAME_ID:
+    case OT_CAN_PATH_END_FRAME_ID: return (uint8_t)(d[2] & 0x0Fu);
+    default: return (uint8_t)(d[6] & 0x0Fu);
+    }
+}
+
+static int counter_accepted(ot_can_codec_t *c, uint16_t cmd, uint8_t counter)
+{
+    const uint32_t bit = 1u << cmd;
+    if (((c->have_counter & bit) != 0u) && !ot_can_counter_fresh(c->last_counter[cmd], counter)) {
+        return 0;
+    }
+    c->have_counter |= bit;
+    c->last_counter[cmd] = counter;
+    return 1;
+}
+
+static int on_sensors(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
+{
+    struct ot_can_sensors_t s;
+    (void)ot_can_sensors_unpack(&s, f->data, f->len);
+    const uint16_t enc[3] = { s.encoder0, s.encoder1, s.encoder2 };
+    if (!c->have_sample) {
+        /* The counters start near zero: sign-extending the first reading gives the 32-bit value. */
+        c->seq = (int32_t)s.step;
+        for (unsigned i = 0; i < 3u; i++) {
+            c->enc[i] = (uint32_t)(int32_t)(int16_t)enc[i];
+        }
+        c->have_sample = 1;
+    } else {
+        const int8_t step_delta = (int8_t)(uint8_t)(s.step - c->last_step);
+        if (step_delta <= 0) {
+            /* a repeat (the stored reply) or an older sample (ignored): the counters stay */
+            msg->kind = OT_MSG_SAMPLE;
+            msg->u.sample.seq = (int32_t)((int64_t)c->seq + step_delta);
+            msg->u.sample.utime_us = (int64_t)msg->u.sample.seq * c->period_us;
+            memcpy(msg->u.sample.encoder, c->enc, sizeof c->enc);
+            return 1;
+        }
+        c->seq = ((int64_t)c->seq + step_delta > INT32_MAX) ? INT32_MAX : c->seq + step_delta;
+        for (unsigned i = 0; i < 3u; i++) {
+            c->enc[i] += (uint32_t)(int32_t)(int16_t)(uint16_t)(enc[i] - c->last_enc[i]);
+        }
+    }
+    c->last_step = s.step;
+    memcpy(c->last_enc, enc, sizeof enc);
+    msg->kind = OT_MSG_SAMPLE;
+    msg->u.sample.seq = c->seq;
+    /* The lock-step time base is the step: t_k = k * period, as the plant's clock. */
+    msg->u.sample.utime_us = (int64_t)c->seq * c->period_us;
+    memcpy(msg->u.sample.encoder, c->enc, sizeof c->enc);
+    return 1;
+}
+
+static int on_arm(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
+{
+    struct ot_can_arm_t a;
+    (void)ot_can_arm_unpack(&a, f->data, f->len);
+    if ((c->cfg_have != CFG_ALL) || (a.tag != c->cfg_tag)) {
+        return refuse(c, OT_CAN_REFUSED_RANGE);   /* armed before its configuration was whole */
+    }
+    if (!c->armed || (a.tag != c->armed_tag)) {
+        c->have_sample = 0;                       /* a new run: its counters start again */
+    }
+    c->armed = 1;
+    c->armed_tag = a.tag;
+    c->cfg_have = 0;                              /* each ARM needs its own four CONFIG frames */
+    c->cfg.tag = a.tag;
+    msg->kind = OT_MSG_CONFIG;
+    msg->u.config = c->cfg;
+    return 1;
+}
+
+static int on_config(ot_can_codec_t *c, uint16_t cmd, const ot_can_frame_t *f)
+{
+    switch (cmd) {
+    case OT_CAN_CONFIG_A_FRAME_ID: {
+        struct ot_can_config_a_t m;
+        (void)ot_can_config_a_unpack(&m, f->data, f->len);
+        c->cfg.trajectory = m.trajectory;
+        c->cfg.robust = m.robust;
+        c->cfg.u_limit = m.u_limit;
+        c->cfg_have |= CFG_A;
+        break;
+    }
+    case OT_CAN_CONFIG_B_FRAME_ID: {
+        struct ot_can_config_b_t m;
+        (void)ot_can_config_b_unpack(&m, f->data, f->len);
+        c->cfg.t0_us = (int64_t)m.t0;
+        c->cfg.start_us = (int64_t)m.start * 1000;
+        c->cfg_have |= CFG_B;
+        break;
+    }
+    case OT_CAN_CONFIG_C_FRAME_ID: {
+        struct ot_can_config_c_t m;
+        (void)ot_can_config_c_unpack(&m, f->data, f->len);
+        c->cfg.x0.x = m.x0_x;
+        c->cfg.x0.y = m.x0_y;
+        c->cfg_have |= CFG_C;
+        break;
+    }
+    default: {
+        struct ot_can_config_d_t m;
+        (void)ot_can_config_d_unpack(&m, f->data, f->len);
+        c->cfg.x0.th = m.x0_th;
+        c->cfg_tag = m.tag;
+        c->cfg.steps = 0;
+        c->cfg_have |= CFG_D;
+        break;
+    }
+    }
+    return 0;
+}
+
+static int path_end_message(ot_can_codec_t *c, ot_msg_t *msg, uint8_t intact)
+{
+    c->path_open = 0;
+    msg->kind = OT_MSG_PATH_END;
+    msg->u.path_end.intact = intact;
+    return 1;
+}
+
+static int on_path(ot_can_codec_t *c, uint16_t cmd, const ot_can_frame_t *f, ot_msg_t *msg)
+{
+    if (cmd == OT_CAN_PATH_BEGIN_FRAME_ID) {
+        struct ot_can_path_begin_t m;
+        (void)ot_can_path_begin_unpack(&m, f->data, f->len);
+        c->path_open = 1;
+        c->path_broken = 0;
+        c->path_n = m.n_segments;
+        c->path_crc_expect = m.path_crc;
+        c->path_crc = OT_CAN_CRC32_INIT;
+        c->next_chunk = 0;
+        msg->kind = OT_MSG_PATH_BEGIN;
+        msg->u.path_begin.n_segments = m.n_segments;
+        return 1;
+    }
+    if (!c->path_open) {
+        return refuse(c, OT_CAN_REFUSED_RANGE);
+    }
+    if (cmd == OT_CAN_PATH_END_FRAME_ID) {
+        struct ot_can_path_end_t m;
+        (void)ot_can_path_end_unpack(&m, f->data, f->len);
+        const int32_t words = c->path_n * (int32_t)OT_CAN_WORDS_PER_SEGMENT;
+        const uint8_t intact = (!c->path_broken) && (m.n_chunks == (uint32_t)c->next_chunk)
+                               && (c->next_chunk == words)
+                               && (OT_CAN_CRC32_FINAL(c->path_crc) == c->path_crc_expect);
+        return path_end_message(c, msg, intact);
+    }
+    struct ot_can_path_data_t m;
+    (void)ot_can_path_data_unpack(&m, f->data, f->len);
+    if (c->path_broken) {
+        return 0;
+    }
+    if ((int32_t)m.chunk != c->next_chunk
+        || (c->next_chunk >= c->path_n * (int32_t)OT_CAN_WORDS_PER_SEGMENT)) {
+        c->path_broken = 1;   /* a lost or repeated chunk: nothing of this upload is used */
+        return refuse(c, OT_CAN_REFUSED_RANGE);
+    }
+    c->path_crc = ot_can_crc32_word(c->path_crc, (uint32_t)m.word);
+    const unsigned w = (unsigned)c->next_chunk % OT_CAN_WORDS_PER_SEGMENT;
+    if (w == 0u) {
+        c->seg.index = c->next_chunk / (int32_t)OT_CAN_WORDS_PER_SEGMENT;
+        c->seg.duration_us = (int64_t)(uint32_t)m.word;
+    } else {
+        const unsigned k = (w - 1u) / OT_PATH_COEFFS;
+        const unsigned j = (w - 1u) % OT_PATH_COEFFS;
+        c->seg.coeff[k][j] = m.word;
+    }
+    c->next_chunk++;
+    if (w + 1u == OT_CAN_WORDS_PER_SEGMENT) {
+        msg->kind = OT_MSG_PATH_SEGMENT;
+        msg->u.path_segment = c->seg;
+        return 1;
+    }
+    return 0;
+}
+
+int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
+{
+    if ((f->id > OT_CAN_ID_MAX) || (ot_can_node_of(f->id) != c->node)) {
+        return 0;   /* another node's frame: not ours to judge */
+    }
+    const uint16_t cmd = ot_can_cmd_of(f->id);
+    const unsigned len = expected_length(cmd);
+    if (len == 0u) {
+        return refuse(c, OT_CAN_REFUSED_ID);
+    }
+    if (f->len != len) {
+        return refuse(c, OT_CAN_REFUSED_LENGTH);
+    }
+    if (!ot_can_e2e_intact(f)) {
+        return refuse(c, OT_CAN_REFUSED_CRC);
+    }
+    if (cmd == OT_CAN_SENSORS_FRAME_ID) {
+        return on_sensors(c, f, msg);   /* its step is its counter: the protocol judges repeats */
+    }
+    if (!counter_accepted(c, cmd, counter_of(cmd, f->data))) {
+        return refuse(c, OT_CAN_REFUSED_COUNTER);
+    }
+    switch (cmd) {
+    case OT_CAN_STOP_FRAME_ID:
+        msg->kind = OT_MSG_STOP;
+        return 1;
+    case OT_CAN_ARM_FRAME_ID:
+        return on_arm(c, f, msg);
+    case OT_CAN_PATH_BEGIN_FRAME_ID:
+    case OT_CAN_PATH_DATA_FRAME_ID:
+    case OT_CAN_PATH_END_FRAME_ID:
+        return on_path(c, cmd, f, msg);
+    default:
+        return on_config(c, cmd, f);
+    }
+}
+
+static int16_t sat_i16(int64_t v)
+{
+    return (int16_t)((v > INT16_MAX) ? INT16_MAX : ((v < INT16_MIN) ? INT16_MIN : v));
+}
+
+static int32_t sat_i24(int32_t v)
+{
+    return (v > 0x7FFFFF) ? 0x7FFFFF : ((v < -0x800000) ? -0x800000 : v);
+}
+
+/* Q11.20 to Q4.11 (and Q3.28 to Q3.12): rounded, saturated to the 16-bit field. */
+static int16_t q20_to_q11(int32_t v)
+{
+    return sat_i16(((int64_t)v + (1 << 8)) >> 9);
+}
+
+static int16_t q28_to_q12(int32_t v)
+{
+    return sat_i16(((int64_t)v + (1 << 15)) >> 16);
+}
+
+static void frame(ot_can_frame_t *f, uint8_t node, uint16_t cmd, unsigned len)
+{
+    memset(f, 0, sizeof *f);
+    f->id = ot_can_id(node, cmd);
+    f->len = (uint8_t)len;
+}
+
+void ot_can_encode_bridges(const ot_can_codec_t *c, const ot_msg_bridges_t *cmd, uint32_t pwm_period,
+                           ot_can_frame_t *out)
+{
+    int16_t cmp[3];
+    for (unsigned i = 0; i < 3u; i++) {
+        const int64_t d = cmd->duty[i];
+        const int64_t mag = (d < 0) ? -d : d;
+        const int64_t counts = (mag * (int64_t)pwm_period + (1 << 19)) >> 20;
+        cmp[i] = sat_i16((d < 0) ? -counts : counts);
+    }
+    struct ot_can_bridges_t m = { .compare0 = cmp[0], .compare1 = cmp[1], .compare2 = cmp[2],
+                                  .step = (uint8_t)cmd->seq, .crc = 0u };
+    frame(out, c->node, OT_CAN_BRIDGES_FRAME_ID, OT_CAN_BRIDGES_LENGTH);
+    (void)ot_can_bridges_pack(out->data, &m, sizeof out->data);
+    ot_can_e2e_seal(out);
+}
+
+static void pose_frame(ot_can_frame_t *f, uint8_t node, uint16_t cmd, const ot_pose_q_t *p)
+{
+    frame(f, node, cmd, OT_CAN_TEL_DESIRED_LENGTH);
+    struct ot_can_tel_desired_t m = { .x = sat_i24(p->x), .y = sat_i24(p->y), .th = q28_to_q12(p->th) };
+    (void)ot_can_tel_desired_pack(f->data, &m, sizeof f->data);
+}
+
+unsigned ot_can_encode_telemetry(const ot_can_codec_t *c, const ot_msg_telemetry_t *t, ot_can_frame_t out[4])
+{
+    unsigned n = 0;
+    if ((c->tel_every != 0u) && (t->seq >= 0) && ((t->seq % (int32_t)c->tel_every) == 0)) {
+        pose_frame(&out[n++], c->node, OT_CAN_TEL_DESIRED_FRAME_ID, &t->d.pose);
+        pose_frame(&out[n++], c->node, OT_CAN_TEL_ESTIMATE_FRAME_ID, &t->x);
+        frame(&out[n], c->node, OT_CAN_TEL_U_FRAME_ID, OT_CAN_TEL_U_LENGTH);
+        struct ot_can_tel_u_t u = { .u0 = q20_to_q11(t->u[0]), .u1 = q20_to_q11(t->u[1]),
+                                    .u2 = q20_to_q11(t->u[2]), .step = (uint16_t)t->seq };
+        (void)ot_can_tel_u_pack(out[n++].data, &u, sizeof out[0].data);
+    }
+    frame(&out[n], c->node, OT_CAN_TEL_STEP_FRAME_ID, OT_CAN_TEL_STEP_LENGTH);
+    struct ot_can_tel_step_t s = { .u_h0 = q20_to_q11(t->u_h[0]), .u_h1 = q20_to_q11(t->u_h[1]),
+                                   .u_h2 = q20_to_q11(t->u_h[2]), .status = (uint16_t)t->status };
+    (void)ot_can_tel_step_pack(out[n++].data, &s, sizeof out[0].data);
+    return n;
+}
+
+void ot_can_encode_heartbeat(ot_can_codec_t *c, uint8_t state, uint32_t status, ot_can_frame_t *out)
+{
+    frame(out, c->node, OT_CAN_HEARTBEAT_FRAME_ID, OT_CAN_HEARTBEAT_LENGTH);
+    struct ot_can_heartbeat_t m = { .state = state, .status = (uint16_t)status,
+                                    .refused = (uint16_t)((c->refused > 0xFFFFu) ? 0xFFFFu : c->refused),
+                                    .last_refusal = c->last_refusal, .counter = c->tx_counter, .crc = 0u };
+    c->tx_counter = (uint8_t)((c->tx_counter + 1u) & 0x0Fu);
+    (void)ot_can_heartbeat_pack(out->data, &m, sizeof out->data);
+    ot_can_e2e_seal(out);
+}

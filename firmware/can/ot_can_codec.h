@@ -1,0 +1,76 @@
+/* ot_can_codec.h: the CAN frames of hil/msg/omnitrack.dbc to and from the records of ot_msg.h,
+ * through the generated ot_can pack/unpack, with every control frame's CRC and alive counter
+ * checked. Formats: those of the DBC (Q11.20, Q3.28, Q4.11, Q3.12, microseconds, raw counts). */
+#ifndef OT_CAN_CODEC_H
+#define OT_CAN_CODEC_H
+
+#include "ot_can_frame.h"
+#include "ot_msg.h"
+
+/* Words of one path segment in PATH_DATA: duration_us, then 6 coefficients of x, y, theta. */
+#define OT_CAN_WORDS_PER_SEGMENT (1u + 3u * OT_PATH_COEFFS)
+
+/* Why a frame was refused; HEARTBEAT.last_refusal carries it. */
+typedef enum {
+    OT_CAN_REFUSED_NONE = 0,
+    OT_CAN_REFUSED_LENGTH = 1,   /* the DLC is not the frame's */
+    OT_CAN_REFUSED_ID = 2,       /* our node, but no frame we receive */
+    OT_CAN_REFUSED_CRC = 3,
+    OT_CAN_REFUSED_COUNTER = 4,  /* stale alive counter */
+    OT_CAN_REFUSED_RANGE = 5,    /* a value out of range, or out of order (ARM before CONFIG) */
+    OT_CAN_REFUSED_REASONS = 6
+} ot_can_refusal_t;
+
+typedef struct {
+    uint8_t node;                 /* 0..OT_CAN_NODE_MAX */
+    uint16_t tel_every;           /* slow telemetry every N steps; 0: none */
+    uint32_t period_us;           /* the control period: a sample's time is its step times it */
+    /* receive */
+    uint8_t last_counter[32];     /* per command: the last accepted alive counter */
+    uint32_t have_counter;        /* bit per command */
+    uint8_t cfg_have;             /* bits: CONFIG_A, _B, _C, _D since the last ARM */
+    ot_msg_config_t cfg;
+    uint16_t cfg_tag;
+    uint16_t armed_tag;
+    uint8_t armed;
+    uint8_t path_open;
+    uint8_t path_broken;          /* a chunk was lost or refused: the upload ends void */
+    int32_t path_n;
+    uint32_t path_crc_expect;
+    uint32_t path_crc;
+    int32_t next_chunk;
+    ot_msg_path_segment_t seg;
+    uint8_t have_sample;
+    uint8_t last_step;
+    int32_t seq;
+    uint16_t last_enc[3];
+    uint32_t enc[3];
+    /* what was refused */
+    uint32_t refused;
+    uint32_t refused_by[OT_CAN_REFUSED_REASONS];
+    uint8_t last_refusal;
+    /* transmit */
+    uint8_t tx_counter;           /* HEARTBEAT's alive counter */
+} ot_can_codec_t;
+
+void ot_can_codec_init(ot_can_codec_t *c, uint8_t node, uint16_t tel_every, uint32_t period_us);
+
+/* A frame from the bus. Returns 1 with *msg when the frame completes a message, else 0: another
+ * node's frame, a part of a configuration or path, or a refused frame (counted, not acted on).
+ * SENSORS carry 16-bit counters and an 8-bit step; they become 32-bit counters and a 32-bit seq
+ * by adding the wrapped differences, exact while a wheel moves under 2^15 counts a period. */
+int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg);
+
+/* BRIDGES for a command: compare_i = round(|duty_i| * period), beyond the period when the bench
+ * lifts the limit, saturated to int16, with the sign of the direction. */
+void ot_can_encode_bridges(const ot_can_codec_t *c, const ot_msg_bridges_t *cmd, uint32_t pwm_period,
+                           ot_can_frame_t *out);
+
+/* The telemetry of one step: TEL_DESIRED, TEL_ESTIMATE and TEL_U on every tel_every-th step,
+ * then TEL_STEP (U_H and status). Returns the number of frames written to out[0..3]. */
+unsigned ot_can_encode_telemetry(const ot_can_codec_t *c, const ot_msg_telemetry_t *t, ot_can_frame_t out[4]);
+
+/* HEARTBEAT: state (0 idle, 1 configured, 2 running, 3 stopped), status and the refusals. */
+void ot_can_encode_heartbeat(ot_can_codec_t *c, uint8_t state, uint32_t status, ot_can_frame_t *out);
+
+#endif /* OT_CAN_CODEC_H */

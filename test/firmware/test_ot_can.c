@@ -1,0 +1,365 @@
+/* test_ot_can.c: the CAN link's portable parts: CRC-8 SAE J1850 and CRC-32 against their check
+ * values, the SLCAN parser on good, malformed and overlong lines, the frame codec's refusals
+ * (length, identifier, CRC, stale counter, order), configuration and path assembly, the 16-bit
+ * counters extended over their wrap against 32-bit truth, and 10^6 random inputs each to the
+ * parser and the decoder without a crash (this suite also runs under ASan and UBSan). */
+#include <string.h>
+
+#include "ot_test_util.h"
+#include "ot_can.h"
+#include "ot_can_codec.h"
+#include "ot_can_e2e.h"
+#include "ot_slcan.h"
+
+#define NODE 1u
+
+static ot_can_codec_t codec;
+static uint8_t counters[32];
+
+static int setup(void **state)
+{
+    (void)state;
+    ot_can_codec_init(&codec, NODE, 10u, 1000u);
+    memset(counters, 0, sizeof counters);
+    return 0;
+}
+
+/* A sealed control frame of `cmd` with its generated packing, the next alive counter set. */
+static ot_can_frame_t sealed(uint16_t cmd, unsigned len, const uint8_t *payload)
+{
+    ot_can_frame_t f;
+    memset(&f, 0, sizeof f);
+    f.id = ot_can_id(NODE, cmd);
+    f.len = (uint8_t)len;
+    memcpy(f.data, payload, len);
+    ot_can_e2e_seal(&f);
+    return f;
+}
+
+static int feed(const ot_can_frame_t *f, ot_msg_t *m)
+{
+    return ot_can_decode(&codec, f, m);
+}
+
+static ot_can_frame_t config_a(uint8_t traj, int32_t limit)
+{
+    struct ot_can_config_a_t m = { .trajectory = traj, .robust = 1, .u_limit = limit,
+                                   .counter = (uint8_t)(++counters[8] & 15u), .crc = 0 };
+    uint8_t d[8];
+    (void)ot_can_config_a_pack(d, &m, sizeof d);
+    return sealed(OT_CAN_CONFIG_A_FRAME_ID, 8u, d);
+}
+
+static void send_config(uint16_t tag, ot_msg_t *m)
+{
+    uint8_t d[8];
+    ot_can_frame_t f = config_a(2, 1 << 20);
+    assert_int_equal(feed(&f, m), 0);
+    struct ot_can_config_b_t b = { .t0 = 150000000u, .start = 0, .counter = (uint8_t)(++counters[9] & 15u), .crc = 0 };
+    (void)ot_can_config_b_pack(d, &b, sizeof d);
+    f = sealed(OT_CAN_CONFIG_B_FRAME_ID, 8u, d);
+    assert_int_equal(feed(&f, m), 0);
+    struct ot_can_config_c_t c = { .x0_x = -5 * (1 << 20), .x0_y = 1 << 20, .counter = (uint8_t)(++counters[10] & 15u), .crc = 0 };
+    (void)ot_can_config_c_pack(d, &c, sizeof d);
+    f = sealed(OT_CAN_CONFIG_C_FRAME_ID, 8u, d);
+    assert_int_equal(feed(&f, m), 0);
+    struct ot_can_config_d_t dd = { .x0_th = -3, .tag = tag, .counter = (uint8_t)(++counters[11] & 15u), .crc = 0 };
+    (void)ot_can_config_d_pack(d, &dd, sizeof d);
+    f = sealed(OT_CAN_CONFIG_D_FRAME_ID, 8u, d);
+    assert_int_equal(feed(&f, m), 0);
+}
+
+static int send_arm(uint16_t tag, ot_msg_t *m)
+{
+    uint8_t d[8];
+    struct ot_can_arm_t a = { .tag = tag, .counter = (uint8_t)(++counters[1] & 15u), .crc = 0 };
+    (void)ot_can_arm_pack(d, &a, sizeof d);
+    const ot_can_frame_t f = sealed(OT_CAN_ARM_FRAME_ID, 4u, d);
+    return feed(&f, m);
+}
+
+static ot_can_frame_t sensors(uint8_t step, const uint32_t enc[3])
+{
+    struct ot_can_sensors_t s = { .encoder0 = (uint16_t)enc[0], .encoder1 = (uint16_t)enc[1],
+                                  .encoder2 = (uint16_t)enc[2], .step = step, .crc = 0 };
+    uint8_t d[8];
+    (void)ot_can_sensors_pack(d, &s, sizeof d);
+    return sealed(OT_CAN_SENSORS_FRAME_ID, 8u, d);
+}
+
+static void test_crc_check_values(void **state)
+{
+    (void)state;
+    /* "123456789": its first two bytes are the identifier, little-endian. */
+    const uint8_t rest[] = { '3', '4', '5', '6', '7', '8', '9' };
+    assert_int_equal(ot_can_crc8(0x3231u, rest, sizeof rest), 0x4Bu);
+    /* zlib.crc32(b"12345678") */
+    uint32_t c = OT_CAN_CRC32_INIT;
+    c = ot_can_crc32_word(c, 0x34333231u);
+    c = ot_can_crc32_word(c, 0x38373635u);
+    assert_int_equal(OT_CAN_CRC32_FINAL(c), 0x9AE0DAAFu);
+    assert_true(ot_can_counter_fresh(3, 4));
+    assert_true(ot_can_counter_fresh(15, 0));
+    assert_false(ot_can_counter_fresh(4, 4));
+    assert_false(ot_can_counter_fresh(4, 3));
+}
+
+static ot_slcan_event_t feed_line(ot_slcan_parser_t *p, const char *text, ot_can_frame_t *f)
+{
+    ot_slcan_event_t ev = OT_SLCAN_NONE;
+    for (const char *c = text; *c != '\0'; c++) {
+        const ot_slcan_event_t e = ot_slcan_feed(p, (uint8_t)*c, f);
+        if (e != OT_SLCAN_NONE) {
+            ev = e;
+        }
+    }
+    return ev;
+}
+
+static void test_slcan_lines(void **state)
+{
+    (void)state;
+    ot_slcan_parser_t p;
+    ot_slcan_init(&p);
+    ot_can_frame_t f;
+    assert_int_equal(feed_line(&p, "t12330A0bFF\r", &f), OT_SLCAN_FRAME);
+    assert_int_equal(f.id, 0x123);
+    assert_int_equal(f.len, 3);
+    assert_int_equal(f.data[0], 0x0A);
+    assert_int_equal(f.data[2], 0xFF);
+    assert_int_equal(feed_line(&p, "t7FF0\r", &f), OT_SLCAN_FRAME);
+    assert_int_equal(f.len, 0);
+    char text[OT_SLCAN_FRAME_TEXT_MAX];
+    const ot_can_frame_t g = { .id = 0x2A5, .len = 8, .data = { 1, 2, 3, 4, 5, 6, 7, 0xFE } };
+    const size_t n = ot_slcan_format(&g, text, sizeof text);
+    assert_int_equal(n, 22);
+    assert_memory_equal(text, "t2A5801020304050607FE\r", n);
+    assert_int_equal(ot_slcan_format(&g, text, 21), 0);   /* no room: nothing written */
+    static const char *bad[] = { "t1230\r\0", "t12390011223344556677889\r", "t1232001\r", "t12G1AA\r",
+                                 "t8001AA\r", "T123456780\r", "r1230\r", "d1231AA\r", "Q\r", "O1\r", "t12\r" };
+    for (unsigned k = 0; k < sizeof bad / sizeof bad[0]; k++) {
+        const uint32_t before = p.refused;
+        const ot_slcan_event_t ev = feed_line(&p, bad[k], &f);
+        if (k == 0) {
+            assert_int_equal(ev, OT_SLCAN_FRAME);   /* the control case: well formed */
+            continue;
+        }
+        assert_int_equal(ev, OT_SLCAN_REFUSED);
+        assert_int_equal(p.refused, before + 1u);
+    }
+    /* A line of 10^5 bytes is refused whole, and the next line parses. */
+    for (unsigned k = 0; k < 100000u; k++) {
+        assert_int_equal(ot_slcan_feed(&p, (uint8_t)'A', &f), OT_SLCAN_NONE);
+    }
+    assert_int_equal(ot_slcan_feed(&p, (uint8_t)'\r', &f), OT_SLCAN_REFUSED);
+    assert_int_equal(p.why, OT_SLCAN_WHY_TOO_LONG);
+    assert_int_equal(feed_line(&p, "O\rS8\rV\rN\r", &f), OT_SLCAN_SERIAL);
+    assert_int_equal(feed_line(&p, "t0011AB\r", &f), OT_SLCAN_FRAME);
+    assert_int_equal(f.id, 1);
+}
+
+static void test_refusals(void **state)
+{
+    (void)state;
+    ot_msg_t m;
+    uint32_t enc[3] = { 0 };
+    ot_can_frame_t f = sensors(0, enc);
+    f.data[7] ^= 1u;                                   /* bad CRC */
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_CRC], 1);
+    f = sensors(0, enc);
+    f.len = 7;                                         /* wrong length */
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_LENGTH], 1);
+    f = sensors(0, enc);
+    f.id = ot_can_id(NODE, 5);                         /* our node, no such frame */
+    ot_can_e2e_seal(&f);
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_ID], 1);
+    f = sensors(0, enc);
+    f.id = ot_can_id(NODE + 1u, OT_CAN_SENSORS_FRAME_ID);   /* another node: not ours, not refused */
+    ot_can_e2e_seal(&f);
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(codec.refused, 3);
+    /* ARM before its configuration is whole */
+    assert_int_equal(send_arm(7, &m), 0);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_RANGE], 1);
+    /* a repeated alive counter is stale */
+    f = config_a(2, 1 << 20);
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_COUNTER], 1);
+    assert_int_equal(codec.refused, 5);
+}
+
+static void test_configuration_is_armed_whole(void **state)
+{
+    (void)state;
+    ot_msg_t m;
+    send_config(42, &m);
+    assert_int_equal(send_arm(41, &m), 0); /* arms another configuration: refused, nothing changes */
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_RANGE], 1);
+    assert_int_equal(send_arm(42, &m), 1);
+    assert_int_equal(m.kind, OT_MSG_CONFIG);
+    assert_int_equal(m.u.config.trajectory, 2);
+    assert_int_equal(m.u.config.robust, 1);
+    assert_int_equal(m.u.config.u_limit, 1 << 20);
+    assert_int_equal(m.u.config.t0_us, 150000000);
+    assert_int_equal(m.u.config.x0.x, -5 * (1 << 20));
+    assert_int_equal(m.u.config.x0.y, 1 << 20);
+    assert_int_equal(m.u.config.x0.th, -3);
+    assert_int_equal(m.u.config.tag, 42);
+    assert_int_equal(send_arm(42, &m), 0);            /* each ARM needs its own configuration */
+}
+
+static void test_counters_extend_over_their_wrap(void **state)
+{
+    (void)state;
+    ot_msg_t m;
+    uint32_t truth[3] = { 0xFFFFFFF0u, 70000u, 5u };  /* near zero, as a run starts: -16 */
+    uint64_t seed = 7;
+    for (int k = 0; k < 3000; k++) {
+        const ot_can_frame_t f = sensors((uint8_t)k, truth);
+        assert_int_equal(feed(&f, &m), 1);
+        assert_int_equal(m.kind, OT_MSG_SAMPLE);
+        assert_int_equal(m.u.sample.seq, k);
+        assert_int_equal(m.u.sample.utime_us, (int64_t)k * 1000);
+        if (k == 0) {
+            truth[1] = 70000u & 0xFFFFu;              /* the first reading is taken as a small value */
+            assert_int_equal(m.u.sample.encoder[1], truth[1]);
+        }
+        for (int i = 0; i < 3; i++) {
+            assert_int_equal(m.u.sample.encoder[i], truth[i]);
+            truth[i] += (uint32_t)((int32_t)(t_rand_u64(&seed) % 60001u) - 30000);   /* under 2^15 */
+        }
+    }
+    /* a repeat of the last step: the same seq and counters */
+    uint32_t other[3] = { 1, 2, 3 };
+    ot_can_frame_t f = sensors((uint8_t)2999, other);
+    assert_int_equal(feed(&f, &m), 1);
+    assert_int_equal(m.u.sample.seq, 2999);
+    /* a gap of three steps */
+    f = sensors((uint8_t)3002, truth);
+    assert_int_equal(feed(&f, &m), 1);
+    assert_int_equal(m.u.sample.seq, 3002);
+}
+
+static void path_word(int32_t chunk, int32_t word, ot_msg_t *m, int expect)
+{
+    uint8_t d[8];
+    struct ot_can_path_data_t p = { .chunk = (uint16_t)chunk, .word = word, .counter = (uint8_t)(++counters[13] & 15u), .crc = 0 };
+    (void)ot_can_path_data_pack(d, &p, sizeof d);
+    const ot_can_frame_t f = sealed(OT_CAN_PATH_DATA_FRAME_ID, 8u, d);
+    assert_int_equal(feed(&f, m), expect);
+}
+
+static int upload(int32_t n, int skip_chunk, int corrupt_crc, ot_msg_t *m)
+{
+    uint32_t crc = OT_CAN_CRC32_INIT;
+    const int32_t words = n * (int32_t)OT_CAN_WORDS_PER_SEGMENT;
+    for (int32_t w = 0; w < words; w++) {
+        crc = ot_can_crc32_word(crc, (uint32_t)(w == 0 ? 1000000 : w * 3));
+    }
+    uint8_t d[8];
+    struct ot_can_path_begin_t b = { .n_segments = (uint8_t)n, .path_crc = OT_CAN_CRC32_FINAL(crc) ^ (uint32_t)corrupt_crc,
+                                     .counter = (uint8_t)(++counters[12] & 15u), .crc = 0 };
+    (void)ot_can_path_begin_pack(d, &b, sizeof d);
+    ot_can_frame_t f = sealed(OT_CAN_PATH_BEGIN_FRAME_ID, 8u, d);
+    assert_int_equal(feed(&f, m), 1);
+    assert_int_equal(m->kind, OT_MSG_PATH_BEGIN);
+    int segments = 0;
+    for (int32_t w = 0; w < words; w++) {
+        if (w == skip_chunk) {
+            continue;
+        }
+        const int last = (w % (int32_t)OT_CAN_WORDS_PER_SEGMENT) == (int32_t)OT_CAN_WORDS_PER_SEGMENT - 1;
+        const int expect = (skip_chunk >= 0 && w > skip_chunk) ? 0 : last;
+        path_word(w, w == 0 ? 1000000 : w * 3, m, expect);
+        if (expect) {
+            assert_int_equal(m->kind, OT_MSG_PATH_SEGMENT);
+            assert_int_equal(m->u.path_segment.index, segments);
+            assert_int_equal(m->u.path_segment.coeff[2][5], (w) * 3);
+            segments++;
+        }
+    }
+    struct ot_can_path_end_t e = { .n_chunks = (uint16_t)words, .counter = (uint8_t)(++counters[14] & 15u), .crc = 0 };
+    (void)ot_can_path_end_pack(d, &e, sizeof d);
+    f = sealed(OT_CAN_PATH_END_FRAME_ID, 4u, d);
+    assert_int_equal(feed(&f, m), 1);
+    assert_int_equal(m->kind, OT_MSG_PATH_END);
+    return m->u.path_end.intact;
+}
+
+static void test_path_upload(void **state)
+{
+    (void)state;
+    ot_msg_t m;
+    assert_int_equal(upload(2, -1, 0, &m), 1);
+    assert_int_equal(upload(2, 25, 0, &m), 0);        /* a missing chunk */
+    assert_int_equal(upload(2, -1, 1, &m), 0);        /* a bad path CRC */
+    assert_int_equal(upload(3, -1, 0, &m), 1);
+}
+
+static void test_random_inputs_never_crash(void **state)
+{
+    (void)state;
+    uint64_t seed = 0x1234567u;
+    ot_slcan_parser_t p;
+    ot_slcan_init(&p);
+    ot_can_frame_t f;
+    ot_msg_t m;
+    unsigned frames = 0, decoded = 0;
+    /* 10^6 lines: well-formed frames, then each mutated, cut, extended or replaced by noise. */
+    for (unsigned k = 0; k < 1000000u; k++) {
+        const uint64_t r = t_rand_u64(&seed);
+        ot_can_frame_t g = { .id = (uint16_t)(r & 0x7FFu), .len = (uint8_t)((r >> 11) % 9u), .data = { 0 } };
+        memcpy(g.data, &seed, 8);
+        char line[64];
+        size_t n = ot_slcan_format(&g, line, sizeof line);
+        switch ((r >> 16) % 6u) {
+        case 0: break;
+        case 1: line[(r >> 24) % n] = (char)(r >> 32); break;   /* one byte changed */
+        case 2: n = (size_t)((r >> 24) % n); line[n++] = '\r'; break;   /* cut short */
+        case 3: line[n - 1u] = (char)(r >> 32); line[n++] = 'A'; line[n++] = '\r'; break;
+        case 4: for (size_t i = 0; i + 1u < n; i++) { line[i] = (char)(t_rand_u64(&seed) >> 7); } break;
+        default: line[0] = "TrRdDbBxOCS"[(r >> 24) % 11u]; break;
+        }
+        for (size_t i = 0; i < n; i++) {
+            if (ot_slcan_feed(&p, (uint8_t)line[i], &f) == OT_SLCAN_FRAME) {
+                assert_true(f.id <= OT_CAN_ID_MAX && f.len <= 8u);
+                frames++;
+            }
+        }
+    }
+    for (unsigned k = 0; k < 1000000u; k++) {
+        const uint64_t r = t_rand_u64(&seed);
+        const uint64_t r2 = t_rand_u64(&seed);
+        memset(&f, 0, sizeof f);
+        f.id = (uint16_t)((r & 1u) ? ot_can_id(NODE, (uint16_t)(r >> 1)) : (r >> 1) & 0xFFFFu);
+        f.len = (uint8_t)((r >> 20) % 12u);
+        memcpy(f.data, &r2, 8);
+        if ((r >> 40) & 1u) {
+            ot_can_e2e_seal(&f);                      /* half of them pass the CRC */
+        }
+        if (ot_can_decode(&codec, &f, &m)) {
+            assert_true(ot_can_e2e_intact(&f));
+            decoded++;
+        }
+    }
+    assert_true(frames > 100000u);                    /* the streams did reach the frame parser */
+    assert_true(decoded > 1000u);                     /* and the decoder's accepting paths */
+}
+
+int main(void)
+{
+    const struct CMUnitTest tests[] = {
+        cmocka_unit_test(test_crc_check_values),
+        cmocka_unit_test(test_slcan_lines),
+        cmocka_unit_test_setup(test_refusals, setup),
+        cmocka_unit_test_setup(test_configuration_is_armed_whole, setup),
+        cmocka_unit_test_setup(test_counters_extend_over_their_wrap, setup),
+        cmocka_unit_test_setup(test_path_upload, setup),
+        cmocka_unit_test_setup(test_random_inputs_never_crash, setup),
+    };
+    return cmocka_run_group_tests(tests, NULL, NULL);
+}
