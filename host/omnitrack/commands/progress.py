@@ -1,6 +1,7 @@
 """Draws the progress of bench runs on stderr: one line rewritten in place on a terminal (all
 runs on it when they go in parallel), a line per tenth of a run otherwise (a log file)."""
 
+import shutil
 import sys
 import threading
 
@@ -9,6 +10,10 @@ from omnitrack.hil.request import Progress
 
 def _text(p: Progress) -> str:
     return f"{p.label}: step {p.step}/{p.steps} ({100.0 * p.step / max(p.steps, 1):5.1f} %)"
+
+
+def _short(p: Progress) -> str:
+    return f"{p.label} {100.0 * p.step / max(p.steps, 1):3.0f} %"
 
 
 class ProgressDisplay:
@@ -28,7 +33,10 @@ class ProgressDisplay:
             pct = 100.0 * p.step / max(p.steps, 1)
             if self.tty:
                 self._runs[p.label] = p
-                line = "  " + " | ".join(_text(r) for r in self._runs.values())
+                runs = list(self._runs.values())
+                line = "  " + (_text(runs[0]) if len(runs) == 1 else " | ".join(map(_short, runs)))
+                # one terminal line, or the carriage return no longer redraws it
+                line = line[: shutil.get_terminal_size().columns - 1]
                 self.stream.write("\r" + line.ljust(self._width))
                 self._width = len(line)
             elif int(pct // 10) > self._deciles.get(p.label, -1):
