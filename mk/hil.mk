@@ -10,11 +10,12 @@ PLANT_MAIN_OBJ := $(PLANT_OBJ_DIR)/main.o
 
 HIL_CXX      ?= g++
 HIL_CXXFLAGS := -std=c++17 -O2 -DNDEBUG -Wall -Wextra -Werror -Wshadow -MMD -MP \
-	-I$(PLANT_DIR)/include -isystem /usr/include/eigen3 -isystem $(LCM_OUT)/cpp -I$(GEN)/include
+	-I$(PLANT_DIR)/include -isystem /usr/include/eigen3 -isystem $(LCM_OUT)/cpp -I$(GEN)/include \
+	-Ifirmware/can -I$(GEN)/can
 
 BUILD_TARGETS += $(PLANT_BIN)
 
-$(PLANT_OBJ_DIR)/%.o: $(PLANT_DIR)/src/%.cpp $(LCM_STAMP) $(PROTOCOL_H)
+$(PLANT_OBJ_DIR)/%.o: $(PLANT_DIR)/src/%.cpp $(LCM_STAMP) $(PROTOCOL_H) $(CAN_GEN_H)
 	@mkdir -p $(@D)
 	@echo "  CXX     $<"
 	$(Q)$(HIL_CXX) $(HIL_CXXFLAGS) $(LCM_CFLAGS) -c $< -o $@
@@ -23,7 +24,8 @@ $(PLANT_LIB): $(PLANT_LIB_OBJ)
 	@echo "  AR      $@"
 	$(Q)rm -f $@ && ar rcs $@ $^
 
-$(PLANT_BIN): $(PLANT_MAIN_OBJ) $(PLANT_LIB)
+# The plant speaks CAN through the firmware's own generated codec, SLCAN and CRC code.
+$(PLANT_BIN): $(PLANT_MAIN_OBJ) $(PLANT_LIB) $(FW_OUT)/host/libotcan.a
 	@echo "  LINK    $@"
 	$(Q)$(HIL_CXX) $^ -o $@ $(LCM_LDFLAGS)
 

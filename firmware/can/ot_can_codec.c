@@ -31,17 +31,28 @@ static int refuse(ot_can_codec_t *c, ot_can_refusal_t why)
 static unsigned expected_length(uint16_t cmd)
 {
     switch (cmd) {
-    case OT_CAN_STOP_FRAME_ID: return OT_CAN_STOP_LENGTH;
-    case OT_CAN_ARM_FRAME_ID: return OT_CAN_ARM_LENGTH;
-    case OT_CAN_SENSORS_FRAME_ID: return OT_CAN_SENSORS_LENGTH;
-    case OT_CAN_CONFIG_A_FRAME_ID: return OT_CAN_CONFIG_A_LENGTH;
-    case OT_CAN_CONFIG_B_FRAME_ID: return OT_CAN_CONFIG_B_LENGTH;
-    case OT_CAN_CONFIG_C_FRAME_ID: return OT_CAN_CONFIG_C_LENGTH;
-    case OT_CAN_CONFIG_D_FRAME_ID: return OT_CAN_CONFIG_D_LENGTH;
-    case OT_CAN_PATH_BEGIN_FRAME_ID: return OT_CAN_PATH_BEGIN_LENGTH;
-    case OT_CAN_PATH_DATA_FRAME_ID: return OT_CAN_PATH_DATA_LENGTH;
-    case OT_CAN_PATH_END_FRAME_ID: return OT_CAN_PATH_END_LENGTH;
-    default: return 0u;   /* not a frame this node receives */
+    case OT_CAN_STOP_FRAME_ID:
+        return OT_CAN_STOP_LENGTH;
+    case OT_CAN_ARM_FRAME_ID:
+        return OT_CAN_ARM_LENGTH;
+    case OT_CAN_SENSORS_FRAME_ID:
+        return OT_CAN_SENSORS_LENGTH;
+    case OT_CAN_CONFIG_A_FRAME_ID:
+        return OT_CAN_CONFIG_A_LENGTH;
+    case OT_CAN_CONFIG_B_FRAME_ID:
+        return OT_CAN_CONFIG_B_LENGTH;
+    case OT_CAN_CONFIG_C_FRAME_ID:
+        return OT_CAN_CONFIG_C_LENGTH;
+    case OT_CAN_CONFIG_D_FRAME_ID:
+        return OT_CAN_CONFIG_D_LENGTH;
+    case OT_CAN_PATH_BEGIN_FRAME_ID:
+        return OT_CAN_PATH_BEGIN_LENGTH;
+    case OT_CAN_PATH_DATA_FRAME_ID:
+        return OT_CAN_PATH_DATA_LENGTH;
+    case OT_CAN_PATH_END_FRAME_ID:
+        return OT_CAN_PATH_END_LENGTH;
+    default:
+        return 0u; /* not a frame this node receives */
     }
 }
 
@@ -49,10 +60,13 @@ static unsigned expected_length(uint16_t cmd)
 static uint8_t counter_of(uint16_t cmd, const uint8_t *d)
 {
     switch (cmd) {
-    case OT_CAN_STOP_FRAME_ID: return (uint8_t)(d[0] & 0x0Fu);
+    case OT_CAN_STOP_FRAME_ID:
+        return (uint8_t)(d[0] & 0x0Fu);
     case OT_CAN_ARM_FRAME_ID:
-    case OT_CAN_PATH_END_FRAME_ID: return (uint8_t)(d[2] & 0x0Fu);
-    default: return (uint8_t)(d[6] & 0x0Fu);
+    case OT_CAN_PATH_END_FRAME_ID:
+        return (uint8_t)(d[2] & 0x0Fu);
+    default:
+        return (uint8_t)(d[6] & 0x0Fu);
     }
 }
 
@@ -109,14 +123,14 @@ static int on_arm(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
     struct ot_can_arm_t a;
     (void)ot_can_arm_unpack(&a, f->data, f->len);
     if ((c->cfg_have != CFG_ALL) || (a.tag != c->cfg_tag)) {
-        return refuse(c, OT_CAN_REFUSED_RANGE);   /* armed before its configuration was whole */
+        return refuse(c, OT_CAN_REFUSED_RANGE); /* armed before its configuration was whole */
     }
     if (!c->armed || (a.tag != c->armed_tag)) {
-        c->have_sample = 0;                       /* a new run: its counters start again */
+        c->have_sample = 0; /* a new run: its counters start again */
     }
     c->armed = 1;
     c->armed_tag = a.tag;
-    c->cfg_have = 0;                              /* each ARM needs its own four CONFIG frames */
+    c->cfg_have = 0; /* each ARM needs its own four CONFIG frames */
     c->cfg.tag = a.tag;
     msg->kind = OT_MSG_CONFIG;
     msg->u.config = c->cfg;
@@ -206,7 +220,7 @@ static int on_path(ot_can_codec_t *c, uint16_t cmd, const ot_can_frame_t *f, ot_
     }
     if ((int32_t)m.chunk != c->next_chunk
         || (c->next_chunk >= c->path_n * (int32_t)OT_CAN_WORDS_PER_SEGMENT)) {
-        c->path_broken = 1;   /* a lost or repeated chunk: nothing of this upload is used */
+        c->path_broken = 1; /* a lost or repeated chunk: nothing of this upload is used */
         return refuse(c, OT_CAN_REFUSED_RANGE);
     }
     c->path_crc = ot_can_crc32_word(c->path_crc, (uint32_t)m.word);
@@ -231,7 +245,7 @@ static int on_path(ot_can_codec_t *c, uint16_t cmd, const ot_can_frame_t *f, ot_
 int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
 {
     if ((f->id > OT_CAN_ID_MAX) || (ot_can_node_of(f->id) != c->node)) {
-        return 0;   /* another node's frame: not ours to judge */
+        return 0; /* another node's frame: not ours to judge */
     }
     const uint16_t cmd = ot_can_cmd_of(f->id);
     const unsigned len = expected_length(cmd);
@@ -245,7 +259,7 @@ int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
         return refuse(c, OT_CAN_REFUSED_CRC);
     }
     if (cmd == OT_CAN_SENSORS_FRAME_ID) {
-        return on_sensors(c, f, msg);   /* its step is its counter: the protocol judges repeats */
+        return on_sensors(c, f, msg); /* its step is its counter: the protocol judges repeats */
     }
     if (!counter_accepted(c, cmd, counter_of(cmd, f->data))) {
         return refuse(c, OT_CAN_REFUSED_COUNTER);
@@ -303,8 +317,9 @@ void ot_can_encode_bridges(const ot_can_codec_t *c, const ot_msg_bridges_t *cmd,
         const int64_t counts = (mag * (int64_t)pwm_period + (1 << 19)) >> 20;
         cmp[i] = sat_i16((d < 0) ? -counts : counts);
     }
-    struct ot_can_bridges_t m = { .compare0 = cmp[0], .compare1 = cmp[1], .compare2 = cmp[2],
-                                  .step = (uint8_t)cmd->seq, .crc = 0u };
+    struct ot_can_bridges_t m = {
+        .compare0 = cmp[0], .compare1 = cmp[1], .compare2 = cmp[2], .step = (uint8_t)cmd->seq, .crc = 0u
+    };
     frame(out, c->node, OT_CAN_BRIDGES_FRAME_ID, OT_CAN_BRIDGES_LENGTH);
     (void)ot_can_bridges_pack(out->data, &m, sizeof out->data);
     ot_can_e2e_seal(out);
@@ -324,13 +339,17 @@ unsigned ot_can_encode_telemetry(const ot_can_codec_t *c, const ot_msg_telemetry
         pose_frame(&out[n++], c->node, OT_CAN_TEL_DESIRED_FRAME_ID, &t->d.pose);
         pose_frame(&out[n++], c->node, OT_CAN_TEL_ESTIMATE_FRAME_ID, &t->x);
         frame(&out[n], c->node, OT_CAN_TEL_U_FRAME_ID, OT_CAN_TEL_U_LENGTH);
-        struct ot_can_tel_u_t u = { .u0 = q20_to_q11(t->u[0]), .u1 = q20_to_q11(t->u[1]),
-                                    .u2 = q20_to_q11(t->u[2]), .step = (uint16_t)t->seq };
+        struct ot_can_tel_u_t u = { .u0 = q20_to_q11(t->u[0]),
+                                    .u1 = q20_to_q11(t->u[1]),
+                                    .u2 = q20_to_q11(t->u[2]),
+                                    .step = (uint16_t)t->seq };
         (void)ot_can_tel_u_pack(out[n++].data, &u, sizeof out[0].data);
     }
     frame(&out[n], c->node, OT_CAN_TEL_STEP_FRAME_ID, OT_CAN_TEL_STEP_LENGTH);
-    struct ot_can_tel_step_t s = { .u_h0 = q20_to_q11(t->u_h[0]), .u_h1 = q20_to_q11(t->u_h[1]),
-                                   .u_h2 = q20_to_q11(t->u_h[2]), .status = (uint16_t)t->status };
+    struct ot_can_tel_step_t s = { .u_h0 = q20_to_q11(t->u_h[0]),
+                                   .u_h1 = q20_to_q11(t->u_h[1]),
+                                   .u_h2 = q20_to_q11(t->u_h[2]),
+                                   .status = (uint16_t)t->status };
     (void)ot_can_tel_step_pack(out[n++].data, &s, sizeof out[0].data);
     return n;
 }
@@ -338,9 +357,12 @@ unsigned ot_can_encode_telemetry(const ot_can_codec_t *c, const ot_msg_telemetry
 void ot_can_encode_heartbeat(ot_can_codec_t *c, uint8_t state, uint32_t status, ot_can_frame_t *out)
 {
     frame(out, c->node, OT_CAN_HEARTBEAT_FRAME_ID, OT_CAN_HEARTBEAT_LENGTH);
-    struct ot_can_heartbeat_t m = { .state = state, .status = (uint16_t)status,
+    struct ot_can_heartbeat_t m = { .state = state,
+                                    .status = (uint16_t)status,
                                     .refused = (uint16_t)((c->refused > 0xFFFFu) ? 0xFFFFu : c->refused),
-                                    .last_refusal = c->last_refusal, .counter = c->tx_counter, .crc = 0u };
+                                    .last_refusal = c->last_refusal,
+                                    .counter = c->tx_counter,
+                                    .crc = 0u };
     c->tx_counter = (uint8_t)((c->tx_counter + 1u) & 0x0Fu);
     (void)ot_can_heartbeat_pack(out->data, &m, sizeof out->data);
     ot_can_e2e_seal(out);

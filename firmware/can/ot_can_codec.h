@@ -13,28 +13,28 @@
 /* Why a frame was refused; HEARTBEAT.last_refusal carries it. */
 typedef enum {
     OT_CAN_REFUSED_NONE = 0,
-    OT_CAN_REFUSED_LENGTH = 1,   /* the DLC is not the frame's */
-    OT_CAN_REFUSED_ID = 2,       /* our node, but no frame we receive */
+    OT_CAN_REFUSED_LENGTH = 1, /* the DLC is not the frame's */
+    OT_CAN_REFUSED_ID = 2,     /* our node, but no frame we receive */
     OT_CAN_REFUSED_CRC = 3,
-    OT_CAN_REFUSED_COUNTER = 4,  /* stale alive counter */
-    OT_CAN_REFUSED_RANGE = 5,    /* a value out of range, or out of order (ARM before CONFIG) */
+    OT_CAN_REFUSED_COUNTER = 4, /* stale alive counter */
+    OT_CAN_REFUSED_RANGE = 5,   /* a value out of range, or out of order (ARM before CONFIG) */
     OT_CAN_REFUSED_REASONS = 6
 } ot_can_refusal_t;
 
 typedef struct {
-    uint8_t node;                 /* 0..OT_CAN_NODE_MAX */
-    uint16_t tel_every;           /* slow telemetry every N steps; 0: none */
-    uint32_t period_us;           /* the control period: a sample's time is its step times it */
+    uint8_t node;       /* 0..OT_CAN_NODE_MAX */
+    uint16_t tel_every; /* slow telemetry every N steps; 0: none */
+    uint32_t period_us; /* the control period: a sample's time is its step times it */
     /* receive */
-    uint8_t last_counter[32];     /* per command: the last accepted alive counter */
-    uint32_t have_counter;        /* bit per command */
-    uint8_t cfg_have;             /* bits: CONFIG_A, _B, _C, _D since the last ARM */
+    uint8_t last_counter[32]; /* per command: the last accepted alive counter */
+    uint32_t have_counter;    /* bit per command */
+    uint8_t cfg_have;         /* bits: CONFIG_A, _B, _C, _D since the last ARM */
     ot_msg_config_t cfg;
     uint16_t cfg_tag;
     uint16_t armed_tag;
     uint8_t armed;
     uint8_t path_open;
-    uint8_t path_broken;          /* a chunk was lost or refused: the upload ends void */
+    uint8_t path_broken; /* a chunk was lost or refused: the upload ends void */
     int32_t path_n;
     uint32_t path_crc_expect;
     uint32_t path_crc;
@@ -50,7 +50,7 @@ typedef struct {
     uint32_t refused_by[OT_CAN_REFUSED_REASONS];
     uint8_t last_refusal;
     /* transmit */
-    uint8_t tx_counter;           /* HEARTBEAT's alive counter */
+    uint8_t tx_counter; /* HEARTBEAT's alive counter */
 } ot_can_codec_t;
 
 void ot_can_codec_init(ot_can_codec_t *c, uint8_t node, uint16_t tel_every, uint32_t period_us);

@@ -31,7 +31,8 @@ void ot_can_e2e_seal(ot_can_frame_t *f)
 
 int ot_can_e2e_intact(const ot_can_frame_t *f)
 {
-    return (f->len >= 1u) && (f->len <= 8u) && (f->data[f->len - 1u] == ot_can_crc8(f->id, f->data, f->len - 1u));
+    return (f->len >= 1u) && (f->len <= 8u)
+           && (f->data[f->len - 1u] == ot_can_crc8(f->id, f->data, f->len - 1u));
 }
 
 int ot_can_counter_fresh(uint8_t last, uint8_t now)

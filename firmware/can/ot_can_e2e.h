@@ -21,7 +21,7 @@ int ot_can_counter_fresh(uint8_t last, uint8_t now);
 
 /* CRC-32 (IEEE 802.3, reflected, as zlib's crc32) continued over four little-endian bytes. */
 uint32_t ot_can_crc32_word(uint32_t crc, uint32_t word);
-#define OT_CAN_CRC32_INIT 0xFFFFFFFFu
+#define OT_CAN_CRC32_INIT     0xFFFFFFFFu
 #define OT_CAN_CRC32_FINAL(c) ((c) ^ 0xFFFFFFFFu)
 
 #endif /* OT_CAN_E2E_H */

@@ -5,14 +5,14 @@
 
 #include <stdint.h>
 
-#define OT_CAN_ID_MAX      0x7FFu
-#define OT_CAN_NODE_SHIFT  5u
-#define OT_CAN_CMD_MASK    0x1Fu
-#define OT_CAN_NODE_MAX    63u
+#define OT_CAN_ID_MAX     0x7FFu
+#define OT_CAN_NODE_SHIFT 5u
+#define OT_CAN_CMD_MASK   0x1Fu
+#define OT_CAN_NODE_MAX   63u
 
 typedef struct {
-    uint16_t id;      /* 11-bit identifier */
-    uint8_t len;      /* 0..8 */
+    uint16_t id; /* 11-bit identifier */
+    uint8_t len; /* 0..8 */
     uint8_t data[8];
 } ot_can_frame_t;
 

@@ -85,7 +85,7 @@ static ot_slcan_event_t parse_line(ot_slcan_parser_t *p, ot_can_frame_t *frame)
         return (p->n == 1u) ? OT_SLCAN_CLOSE : refuse(p, OT_SLCAN_WHY_SYNTAX);
     case 'S':
         return ((p->n == 2u) && (p->line[1] >= '0') && (p->line[1] <= '8')) ? OT_SLCAN_SETUP
-                                                                             : refuse(p, OT_SLCAN_WHY_SYNTAX);
+                                                                            : refuse(p, OT_SLCAN_WHY_SYNTAX);
     case 's':
         return (p->n == 5u) ? OT_SLCAN_SETUP : refuse(p, OT_SLCAN_WHY_SYNTAX);
     case 'V':
@@ -101,7 +101,7 @@ static ot_slcan_event_t parse_line(ot_slcan_parser_t *p, ot_can_frame_t *frame)
     case 'm':
         return OT_SLCAN_OK_OTHER;
     default:
-        return refuse(p, OT_SLCAN_WHY_UNSUPPORTED);   /* T, r, R, d, D, b, B and the unknown */
+        return refuse(p, OT_SLCAN_WHY_UNSUPPORTED); /* T, r, R, d, D, b, B and the unknown */
     }
 }
 

@@ -23,10 +23,26 @@ static void store(unsigned char *base, const ot_can_sig_desc_t *s, long long v)
 {
     unsigned char *p = base + s->offset;
     switch (s->size) {
-    case 1: { const uint8_t x = (uint8_t)v; memcpy(p, &x, 1); break; }
-    case 2: { const uint16_t x = (uint16_t)v; memcpy(p, &x, 2); break; }
-    case 4: { const uint32_t x = (uint32_t)v; memcpy(p, &x, 4); break; }
-    default: { const uint64_t x = (uint64_t)v; memcpy(p, &x, 8); break; }
+    case 1: {
+        const uint8_t x = (uint8_t)v;
+        memcpy(p, &x, 1);
+        break;
+    }
+    case 2: {
+        const uint16_t x = (uint16_t)v;
+        memcpy(p, &x, 2);
+        break;
+    }
+    case 4: {
+        const uint32_t x = (uint32_t)v;
+        memcpy(p, &x, 4);
+        break;
+    }
+    default: {
+        const uint64_t x = (uint64_t)v;
+        memcpy(p, &x, 8);
+        break;
+    }
     }
 }
 
@@ -34,10 +50,26 @@ static long long load(const unsigned char *base, const ot_can_sig_desc_t *s)
 {
     const unsigned char *p = base + s->offset;
     switch (s->size) {
-    case 1: { uint8_t x; memcpy(&x, p, 1); return s->is_signed ? (long long)(int8_t)x : (long long)x; }
-    case 2: { uint16_t x; memcpy(&x, p, 2); return s->is_signed ? (long long)(int16_t)x : (long long)x; }
-    case 4: { uint32_t x; memcpy(&x, p, 4); return s->is_signed ? (long long)(int32_t)x : (long long)x; }
-    default: { uint64_t x; memcpy(&x, p, 8); return s->is_signed ? (long long)(int64_t)x : (long long)x; }
+    case 1: {
+        uint8_t x;
+        memcpy(&x, p, 1);
+        return s->is_signed ? (long long)(int8_t)x : (long long)x;
+    }
+    case 2: {
+        uint16_t x;
+        memcpy(&x, p, 2);
+        return s->is_signed ? (long long)(int16_t)x : (long long)x;
+    }
+    case 4: {
+        uint32_t x;
+        memcpy(&x, p, 4);
+        return s->is_signed ? (long long)(int32_t)x : (long long)x;
+    }
+    default: {
+        uint64_t x;
+        memcpy(&x, p, 8);
+        return s->is_signed ? (long long)(int64_t)x : (long long)x;
+    }
     }
 }
 

@@ -8,8 +8,8 @@
 
 typedef struct {
     const char *name;
-    size_t offset;       /* in the message's generated struct */
-    uint8_t size;        /* bytes of the struct field */
+    size_t offset; /* in the message's generated struct */
+    uint8_t size;  /* bytes of the struct field */
     uint8_t is_signed;
 } ot_can_sig_desc_t;
 

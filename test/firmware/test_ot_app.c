@@ -194,7 +194,7 @@ static void test_path_is_all_or_nothing(void **state)
     handle(config_msg(OT_TRAJ_PATH, OT_Q20_ONE));
     handle(sample(0, 0));
     assert_true(DISARMED(tp.cmd[0].status)); /* no path yet */
-    upload(2, 2, 1, 1u);                         /* the second segment is refused: nothing loads */
+    upload(2, 2, 1, 1u);                     /* the second segment is refused: nothing loads */
     handle(sample(1, 0));
     assert_true(DISARMED(tp.cmd[1].status));
     upload(3, 2, -1, 1u); /* announced 3, sent 2: nothing loads */

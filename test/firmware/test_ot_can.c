@@ -43,8 +43,9 @@ static int feed(const ot_can_frame_t *f, ot_msg_t *m)
 
 static ot_can_frame_t config_a(uint8_t traj, int32_t limit)
 {
-    struct ot_can_config_a_t m = { .trajectory = traj, .robust = 1, .u_limit = limit,
-                                   .counter = (uint8_t)(++counters[8] & 15u), .crc = 0 };
+    struct ot_can_config_a_t m = {
+        .trajectory = traj, .robust = 1, .u_limit = limit, .counter = (uint8_t)(++counters[8] & 15u), .crc = 0
+    };
     uint8_t d[8];
     (void)ot_can_config_a_pack(d, &m, sizeof d);
     return sealed(OT_CAN_CONFIG_A_FRAME_ID, 8u, d);
@@ -55,15 +56,21 @@ static void send_config(uint16_t tag, ot_msg_t *m)
     uint8_t d[8];
     ot_can_frame_t f = config_a(2, 1 << 20);
     assert_int_equal(feed(&f, m), 0);
-    struct ot_can_config_b_t b = { .t0 = 150000000u, .start = 0, .counter = (uint8_t)(++counters[9] & 15u), .crc = 0 };
+    struct ot_can_config_b_t b = {
+        .t0 = 150000000u, .start = 0, .counter = (uint8_t)(++counters[9] & 15u), .crc = 0
+    };
     (void)ot_can_config_b_pack(d, &b, sizeof d);
     f = sealed(OT_CAN_CONFIG_B_FRAME_ID, 8u, d);
     assert_int_equal(feed(&f, m), 0);
-    struct ot_can_config_c_t c = { .x0_x = -5 * (1 << 20), .x0_y = 1 << 20, .counter = (uint8_t)(++counters[10] & 15u), .crc = 0 };
+    struct ot_can_config_c_t c = {
+        .x0_x = -5 * (1 << 20), .x0_y = 1 << 20, .counter = (uint8_t)(++counters[10] & 15u), .crc = 0
+    };
     (void)ot_can_config_c_pack(d, &c, sizeof d);
     f = sealed(OT_CAN_CONFIG_C_FRAME_ID, 8u, d);
     assert_int_equal(feed(&f, m), 0);
-    struct ot_can_config_d_t dd = { .x0_th = -3, .tag = tag, .counter = (uint8_t)(++counters[11] & 15u), .crc = 0 };
+    struct ot_can_config_d_t dd = {
+        .x0_th = -3, .tag = tag, .counter = (uint8_t)(++counters[11] & 15u), .crc = 0
+    };
     (void)ot_can_config_d_pack(d, &dd, sizeof d);
     f = sealed(OT_CAN_CONFIG_D_FRAME_ID, 8u, d);
     assert_int_equal(feed(&f, m), 0);
@@ -80,8 +87,11 @@ static int send_arm(uint16_t tag, ot_msg_t *m)
 
 static ot_can_frame_t sensors(uint8_t step, const uint32_t enc[3])
 {
-    struct ot_can_sensors_t s = { .encoder0 = (uint16_t)enc[0], .encoder1 = (uint16_t)enc[1],
-                                  .encoder2 = (uint16_t)enc[2], .step = step, .crc = 0 };
+    struct ot_can_sensors_t s = { .encoder0 = (uint16_t)enc[0],
+                                  .encoder1 = (uint16_t)enc[1],
+                                  .encoder2 = (uint16_t)enc[2],
+                                  .step = step,
+                                  .crc = 0 };
     uint8_t d[8];
     (void)ot_can_sensors_pack(d, &s, sizeof d);
     return sealed(OT_CAN_SENSORS_FRAME_ID, 8u, d);
@@ -134,14 +144,18 @@ static void test_slcan_lines(void **state)
     const size_t n = ot_slcan_format(&g, text, sizeof text);
     assert_int_equal(n, 22);
     assert_memory_equal(text, "t2A5801020304050607FE\r", n);
-    assert_int_equal(ot_slcan_format(&g, text, 21), 0);   /* no room: nothing written */
-    static const char *bad[] = { "t1230\r\0", "t12390011223344556677889\r", "t1232001\r", "t12G1AA\r",
-                                 "t8001AA\r", "T123456780\r", "r1230\r", "d1231AA\r", "Q\r", "O1\r", "t12\r" };
+    assert_int_equal(ot_slcan_format(&g, text, 21), 0); /* no room: nothing written */
+    static const char *bad[] = { "t1230\r\0",  "t12390011223344556677889\r",
+                                 "t1232001\r", "t12G1AA\r",
+                                 "t8001AA\r",  "T123456780\r",
+                                 "r1230\r",    "d1231AA\r",
+                                 "Q\r",        "O1\r",
+                                 "t12\r" };
     for (unsigned k = 0; k < sizeof bad / sizeof bad[0]; k++) {
         const uint32_t before = p.refused;
         const ot_slcan_event_t ev = feed_line(&p, bad[k], &f);
         if (k == 0) {
-            assert_int_equal(ev, OT_SLCAN_FRAME);   /* the control case: well formed */
+            assert_int_equal(ev, OT_SLCAN_FRAME); /* the control case: well formed */
             continue;
         }
         assert_int_equal(ev, OT_SLCAN_REFUSED);
@@ -164,20 +178,20 @@ static void test_refusals(void **state)
     ot_msg_t m;
     uint32_t enc[3] = { 0 };
     ot_can_frame_t f = sensors(0, enc);
-    f.data[7] ^= 1u;                                   /* bad CRC */
+    f.data[7] ^= 1u; /* bad CRC */
     assert_int_equal(feed(&f, &m), 0);
     assert_int_equal(codec.refused_by[OT_CAN_REFUSED_CRC], 1);
     f = sensors(0, enc);
-    f.len = 7;                                         /* wrong length */
+    f.len = 7; /* wrong length */
     assert_int_equal(feed(&f, &m), 0);
     assert_int_equal(codec.refused_by[OT_CAN_REFUSED_LENGTH], 1);
     f = sensors(0, enc);
-    f.id = ot_can_id(NODE, 5);                         /* our node, no such frame */
+    f.id = ot_can_id(NODE, 5); /* our node, no such frame */
     ot_can_e2e_seal(&f);
     assert_int_equal(feed(&f, &m), 0);
     assert_int_equal(codec.refused_by[OT_CAN_REFUSED_ID], 1);
     f = sensors(0, enc);
-    f.id = ot_can_id(NODE + 1u, OT_CAN_SENSORS_FRAME_ID);   /* another node: not ours, not refused */
+    f.id = ot_can_id(NODE + 1u, OT_CAN_SENSORS_FRAME_ID); /* another node: not ours, not refused */
     ot_can_e2e_seal(&f);
     assert_int_equal(feed(&f, &m), 0);
     assert_int_equal(codec.refused, 3);
@@ -209,14 +223,14 @@ static void test_configuration_is_armed_whole(void **state)
     assert_int_equal(m.u.config.x0.y, 1 << 20);
     assert_int_equal(m.u.config.x0.th, -3);
     assert_int_equal(m.u.config.tag, 42);
-    assert_int_equal(send_arm(42, &m), 0);            /* each ARM needs its own configuration */
+    assert_int_equal(send_arm(42, &m), 0); /* each ARM needs its own configuration */
 }
 
 static void test_counters_extend_over_their_wrap(void **state)
 {
     (void)state;
     ot_msg_t m;
-    uint32_t truth[3] = { 0xFFFFFFF0u, 70000u, 5u };  /* near zero, as a run starts: -16 */
+    uint32_t truth[3] = { 0xFFFFFFF0u, 70000u, 5u }; /* near zero, as a run starts: -16 */
     uint64_t seed = 7;
     for (int k = 0; k < 3000; k++) {
         const ot_can_frame_t f = sensors((uint8_t)k, truth);
@@ -225,12 +239,12 @@ static void test_counters_extend_over_their_wrap(void **state)
         assert_int_equal(m.u.sample.seq, k);
         assert_int_equal(m.u.sample.utime_us, (int64_t)k * 1000);
         if (k == 0) {
-            truth[1] = 70000u & 0xFFFFu;              /* the first reading is taken as a small value */
+            truth[1] = 70000u & 0xFFFFu; /* the first reading is taken as a small value */
             assert_int_equal(m.u.sample.encoder[1], truth[1]);
         }
         for (int i = 0; i < 3; i++) {
             assert_int_equal(m.u.sample.encoder[i], truth[i]);
-            truth[i] += (uint32_t)((int32_t)(t_rand_u64(&seed) % 60001u) - 30000);   /* under 2^15 */
+            truth[i] += (uint32_t)((int32_t)(t_rand_u64(&seed) % 60001u) - 30000); /* under 2^15 */
         }
     }
     /* a repeat of the last step: the same seq and counters */
@@ -247,7 +261,9 @@ static void test_counters_extend_over_their_wrap(void **state)
 static void path_word(int32_t chunk, int32_t word, ot_msg_t *m, int expect)
 {
     uint8_t d[8];
-    struct ot_can_path_data_t p = { .chunk = (uint16_t)chunk, .word = word, .counter = (uint8_t)(++counters[13] & 15u), .crc = 0 };
+    struct ot_can_path_data_t p = {
+        .chunk = (uint16_t)chunk, .word = word, .counter = (uint8_t)(++counters[13] & 15u), .crc = 0
+    };
     (void)ot_can_path_data_pack(d, &p, sizeof d);
     const ot_can_frame_t f = sealed(OT_CAN_PATH_DATA_FRAME_ID, 8u, d);
     assert_int_equal(feed(&f, m), expect);
@@ -261,8 +277,10 @@ static int upload(int32_t n, int skip_chunk, int corrupt_crc, ot_msg_t *m)
         crc = ot_can_crc32_word(crc, (uint32_t)(w == 0 ? 1000000 : w * 3));
     }
     uint8_t d[8];
-    struct ot_can_path_begin_t b = { .n_segments = (uint8_t)n, .path_crc = OT_CAN_CRC32_FINAL(crc) ^ (uint32_t)corrupt_crc,
-                                     .counter = (uint8_t)(++counters[12] & 15u), .crc = 0 };
+    struct ot_can_path_begin_t b = { .n_segments = (uint8_t)n,
+                                     .path_crc = OT_CAN_CRC32_FINAL(crc) ^ (uint32_t)corrupt_crc,
+                                     .counter = (uint8_t)(++counters[12] & 15u),
+                                     .crc = 0 };
     (void)ot_can_path_begin_pack(d, &b, sizeof d);
     ot_can_frame_t f = sealed(OT_CAN_PATH_BEGIN_FRAME_ID, 8u, d);
     assert_int_equal(feed(&f, m), 1);
@@ -278,11 +296,13 @@ static int upload(int32_t n, int skip_chunk, int corrupt_crc, ot_msg_t *m)
         if (expect) {
             assert_int_equal(m->kind, OT_MSG_PATH_SEGMENT);
             assert_int_equal(m->u.path_segment.index, segments);
-            assert_int_equal(m->u.path_segment.coeff[2][5], (w) * 3);
+            assert_int_equal(m->u.path_segment.coeff[2][5], (w)*3);
             segments++;
         }
     }
-    struct ot_can_path_end_t e = { .n_chunks = (uint16_t)words, .counter = (uint8_t)(++counters[14] & 15u), .crc = 0 };
+    struct ot_can_path_end_t e = { .n_chunks = (uint16_t)words,
+                                   .counter = (uint8_t)(++counters[14] & 15u),
+                                   .crc = 0 };
     (void)ot_can_path_end_pack(d, &e, sizeof d);
     f = sealed(OT_CAN_PATH_END_FRAME_ID, 4u, d);
     assert_int_equal(feed(&f, m), 1);
@@ -295,8 +315,8 @@ static void test_path_upload(void **state)
     (void)state;
     ot_msg_t m;
     assert_int_equal(upload(2, -1, 0, &m), 1);
-    assert_int_equal(upload(2, 25, 0, &m), 0);        /* a missing chunk */
-    assert_int_equal(upload(2, -1, 1, &m), 0);        /* a bad path CRC */
+    assert_int_equal(upload(2, 25, 0, &m), 0); /* a missing chunk */
+    assert_int_equal(upload(2, -1, 1, &m), 0); /* a bad path CRC */
     assert_int_equal(upload(3, -1, 0, &m), 1);
 }
 
@@ -317,12 +337,28 @@ static void test_random_inputs_never_crash(void **state)
         char line[64];
         size_t n = ot_slcan_format(&g, line, sizeof line);
         switch ((r >> 16) % 6u) {
-        case 0: break;
-        case 1: line[(r >> 24) % n] = (char)(r >> 32); break;   /* one byte changed */
-        case 2: n = (size_t)((r >> 24) % n); line[n++] = '\r'; break;   /* cut short */
-        case 3: line[n - 1u] = (char)(r >> 32); line[n++] = 'A'; line[n++] = '\r'; break;
-        case 4: for (size_t i = 0; i + 1u < n; i++) { line[i] = (char)(t_rand_u64(&seed) >> 7); } break;
-        default: line[0] = "TrRdDbBxOCS"[(r >> 24) % 11u]; break;
+        case 0:
+            break;
+        case 1:
+            line[(r >> 24) % n] = (char)(r >> 32);
+            break; /* one byte changed */
+        case 2:
+            n = (size_t)((r >> 24) % n);
+            line[n++] = '\r';
+            break; /* cut short */
+        case 3:
+            line[n - 1u] = (char)(r >> 32);
+            line[n++] = 'A';
+            line[n++] = '\r';
+            break;
+        case 4:
+            for (size_t i = 0; i + 1u < n; i++) {
+                line[i] = (char)(t_rand_u64(&seed) >> 7);
+            }
+            break;
+        default:
+            line[0] = "TrRdDbBxOCS"[(r >> 24) % 11u];
+            break;
         }
         for (size_t i = 0; i < n; i++) {
             if (ot_slcan_feed(&p, (uint8_t)line[i], &f) == OT_SLCAN_FRAME) {
@@ -339,15 +375,15 @@ static void test_random_inputs_never_crash(void **state)
         f.len = (uint8_t)((r >> 20) % 12u);
         memcpy(f.data, &r2, 8);
         if ((r >> 40) & 1u) {
-            ot_can_e2e_seal(&f);                      /* half of them pass the CRC */
+            ot_can_e2e_seal(&f); /* half of them pass the CRC */
         }
         if (ot_can_decode(&codec, &f, &m)) {
             assert_true(ot_can_e2e_intact(&f));
             decoded++;
         }
     }
-    assert_true(frames > 100000u);                    /* the streams did reach the frame parser */
-    assert_true(decoded > 1000u);                     /* and the decoder's accepting paths */
+    assert_true(frames > 100000u); /* the streams did reach the frame parser */
+    assert_true(decoded > 1000u);  /* and the decoder's accepting paths */
 }
 
 int main(void)

@@ -13,10 +13,12 @@ static ot_loop_t g_loop;
 
 static void usage(FILE *to)
 {
-    fprintf(to, "usage: omnitrack-fw-can (--slcan-listen PORT | --socketcan IFACE) [--node N] [--telemetry-every N]\n"
-                "Runs the firmware against the bench over CAN (hil/msg/omnitrack.dbc): as an SLCAN device on\n"
-                "127.0.0.1:PORT (0: any free port, announced on stdout as 'listening 127.0.0.1:PORT'), or on a\n"
-                "SocketCAN interface. Node 1 and slow telemetry every 10 steps unless told. Exits 0 on STOP.\n");
+    fprintf(
+        to,
+        "usage: omnitrack-fw-can (--slcan-listen PORT | --socketcan IFACE) [--node N] [--telemetry-every N]\n"
+        "Runs the firmware against the bench over CAN (hil/msg/omnitrack.dbc): as an SLCAN device on\n"
+        "127.0.0.1:PORT (0: any free port, announced on stdout as 'listening 127.0.0.1:PORT'), or on a\n"
+        "SocketCAN interface. Node 1 and slow telemetry every 10 steps unless told. Exits 0 on STOP.\n");
 }
 
 /* A whole decimal number in [lo, hi], or -1. */
@@ -29,8 +31,9 @@ static long number(const char *text, long lo, long hi)
 
 int main(int argc, char **argv)
 {
-    ot_link_can_options_t opt = { .slcan_port = 0, .socketcan = NULL, .node = 1, .telemetry_every = 10,
-                                  .announce_fd = STDOUT_FILENO };
+    ot_link_can_options_t opt = {
+        .slcan_port = 0, .socketcan = NULL, .node = 1, .telemetry_every = 10, .announce_fd = STDOUT_FILENO
+    };
     int have_transport = 0;
     for (int i = 1; i < argc; i++) {
         if ((strcmp(argv[i], "-h") == 0) || (strcmp(argv[i], "--help") == 0)) {

@@ -26,8 +26,8 @@
 #include "ot_link.h"
 #include "ot_slcan.h"
 
-#define MAX_CLIENTS 4
-#define RX_BUF 4096
+#define MAX_CLIENTS  4
+#define RX_BUF       4096
 #define HEARTBEAT_US 100000
 
 typedef struct {
@@ -43,7 +43,7 @@ static struct {
     int can_fd;
     client_t client[MAX_CLIENTS];
     ot_can_codec_t codec;
-    uint8_t state;              /* HEARTBEAT.state */
+    uint8_t state; /* HEARTBEAT.state */
     uint32_t last_status;
     int64_t last_heartbeat_us;
     uint64_t frames_in, frames_out, tx_dropped;
@@ -79,9 +79,10 @@ static ot_err_t open_slcan(void)
     struct sockaddr_in addr;
     memset(&addr, 0, sizeof addr);
     addr.sin_family = AF_INET;
-    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);   /* never reachable from another machine */
+    addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK); /* never reachable from another machine */
     addr.sin_port = htons(g.opt.slcan_port);
-    if ((bind(g.listen_fd, (struct sockaddr *)&addr, sizeof addr) != 0) || (listen(g.listen_fd, MAX_CLIENTS) != 0)) {
+    if ((bind(g.listen_fd, (struct sockaddr *)&addr, sizeof addr) != 0)
+        || (listen(g.listen_fd, MAX_CLIENTS) != 0)) {
         fprintf(stderr, "error: cannot serve SLCAN on 127.0.0.1:%u: %s\n", g.opt.slcan_port, strerror(errno));
         return OT_ERR_STATE;
     }
@@ -112,7 +113,8 @@ static ot_err_t open_socketcan(void)
     }
     /* The kernel passes only this node's standard frames. */
     struct can_filter filter = { .can_id = (canid_t)g.opt.node << OT_CAN_NODE_SHIFT,
-                                 .can_mask = CAN_EFF_FLAG | CAN_RTR_FLAG | (OT_CAN_ID_MAX & ~OT_CAN_CMD_MASK) };
+                                 .can_mask =
+                                     CAN_EFF_FLAG | CAN_RTR_FLAG | (OT_CAN_ID_MAX & ~OT_CAN_CMD_MASK) };
     (void)setsockopt(g.can_fd, SOL_CAN_RAW, CAN_RAW_FILTER, &filter, sizeof filter);
     struct sockaddr_can addr;
     memset(&addr, 0, sizeof addr);
@@ -163,7 +165,7 @@ static void accept_client(void)
             return;
         }
     }
-    (void)close(fd);   /* the bus is full */
+    (void)close(fd); /* the bus is full */
 }
 
 /* Writes all of text to one client, or drops it: a client that does not read must not stall the law. */
@@ -220,7 +222,9 @@ static void heartbeat(void)
 static void note_message(const ot_msg_t *m)
 {
     switch (m->kind) {
-    case OT_MSG_CONFIG: g.state = 1; break;
+    case OT_MSG_CONFIG:
+        g.state = 1;
+        break;
     case OT_MSG_SAMPLE:
         g.state = 2;
         if (m->u.sample.utime_us - g.last_heartbeat_us >= HEARTBEAT_US) {
@@ -232,7 +236,8 @@ static void note_message(const ot_msg_t *m)
         g.state = 3;
         heartbeat();
         break;
-    default: break;
+    default:
+        break;
     }
 }
 
@@ -245,7 +250,7 @@ static int drain_client(client_t *c, ot_msg_t *msg)
         switch (ev) {
         case OT_SLCAN_FRAME:
             g.frames_in++;
-            {   /* one bus: the other clients hear what this one sent */
+            { /* one bus: the other clients hear what this one sent */
                 char text[OT_SLCAN_FRAME_TEXT_MAX];
                 const size_t n = ot_slcan_format(&f, text, sizeof text);
                 for (int i = 0; i < MAX_CLIENTS; i++) {
@@ -259,19 +264,26 @@ static int drain_client(client_t *c, ot_msg_t *msg)
                 return 1;
             }
             break;
-        case OT_SLCAN_VERSION: write_client(c, "V1013\r", 6u); break;
-        case OT_SLCAN_SERIAL: write_client(c, "NOT01\r", 6u); break;
+        case OT_SLCAN_VERSION:
+            write_client(c, "V1013\r", 6u);
+            break;
+        case OT_SLCAN_SERIAL:
+            write_client(c, "NOT01\r", 6u);
+            break;
         case OT_SLCAN_OPEN:
         case OT_SLCAN_CLOSE:
         case OT_SLCAN_SETUP:
-        case OT_SLCAN_OK_OTHER: write_client(c, "\r", 1u); break;
+        case OT_SLCAN_OK_OTHER:
+            write_client(c, "\r", 1u);
+            break;
         case OT_SLCAN_REFUSED:
             g.slcan_refused++;
             write_client(c, "\a", 1u);
             break;
         case OT_SLCAN_EMPTY:
         case OT_SLCAN_NONE:
-        default: break;
+        default:
+            break;
         }
     }
     c->head = c->tail = 0;
@@ -291,7 +303,7 @@ static int read_socketcan(ot_msg_t *msg)
     }
     ot_can_frame_t f = { .id = (uint16_t)(cf.can_id & CAN_SFF_MASK), .len = cf.can_dlc, .data = { 0 } };
     if (f.len > 8u) {
-        f.len = 9u;   /* refused by the codec as a wrong length */
+        f.len = 9u; /* refused by the codec as a wrong length */
     } else {
         memcpy(f.data, cf.data, f.len);
     }
@@ -311,7 +323,8 @@ ot_err_t ot_link_receive(ot_msg_t *msg)
     }
     struct pollfd pfd[MAX_CLIENTS + 1];
     int n = 0;
-    pfd[n++] = (struct pollfd){ .fd = (g.can_fd >= 0) ? g.can_fd : g.listen_fd, .events = POLLIN, .revents = 0 };
+    pfd[n++] =
+        (struct pollfd){ .fd = (g.can_fd >= 0) ? g.can_fd : g.listen_fd, .events = POLLIN, .revents = 0 };
     for (int i = 0; i < MAX_CLIENTS; i++) {
         pfd[n++] = (struct pollfd){ .fd = g.client[i].fd, .events = POLLIN, .revents = 0 };
     }
@@ -400,8 +413,9 @@ void ot_link_can_report(void)
     fprintf(stderr,
             "can: %llu frames in, %llu out, %llu dropped on send; refused: %u SLCAN lines, %u frames "
             "(length %u, identifier %u, crc %u, counter %u, range %u)\n",
-            (unsigned long long)g.frames_in, (unsigned long long)g.frames_out, (unsigned long long)g.tx_dropped,
-            g.slcan_refused, g.codec.refused, g.codec.refused_by[OT_CAN_REFUSED_LENGTH],
-            g.codec.refused_by[OT_CAN_REFUSED_ID], g.codec.refused_by[OT_CAN_REFUSED_CRC],
-            g.codec.refused_by[OT_CAN_REFUSED_COUNTER], g.codec.refused_by[OT_CAN_REFUSED_RANGE]);
+            (unsigned long long)g.frames_in, (unsigned long long)g.frames_out,
+            (unsigned long long)g.tx_dropped, g.slcan_refused, g.codec.refused,
+            g.codec.refused_by[OT_CAN_REFUSED_LENGTH], g.codec.refused_by[OT_CAN_REFUSED_ID],
+            g.codec.refused_by[OT_CAN_REFUSED_CRC], g.codec.refused_by[OT_CAN_REFUSED_COUNTER],
+            g.codec.refused_by[OT_CAN_REFUSED_RANGE]);
 }

@@ -13,6 +13,7 @@ namespace
 const char *kUsage =
     "usage: omnitrack-plant --lcm-url URL --prefix PREFIX [--log FILE] [--set KEY=VALUE]... [--realtime]\n"
     "                       [--step-timeout S] [--startup-timeout S] [--progress-every N]\n"
+    "                       [--can slcan:127.0.0.1:PORT|socketcan:IFACE [--can-log FILE] [--node N]]\n"
     "       omnitrack-plant --open-loop U1,U2,U3 [--open-loop-hz F] [--set KEY=VALUE]...\n"
     "       omnitrack-plant --derivative U1,U2,U3 [--set KEY=VALUE]...\n";
 
@@ -59,6 +60,13 @@ int main(int argc, char **argv)
             opt.log_path = value;
         } else if (arg == "--prefix") {
             opt.prefix = value;
+        } else if (arg == "--can") {
+            opt.can = value;
+        } else if (arg == "--can-log") {
+            opt.can_log = value;
+        } else if (arg == "--node" && parse_number(value, number) && number >= 0 && number <= 63
+                   && number == static_cast<int>(number)) {
+            opt.can_node = static_cast<int>(number);
         } else if (arg == "--set") {
             const char *eq = std::strchr(value, '=');
             if (!eq)

@@ -25,7 +25,8 @@ Vec3 Simulator::applied_input(const Command &c) const
             u(i) = std::max(u(i), -p_.u_limit);
         } else {
             const double duty = c.duty_q20[i] / 1048576.0;
-            u(i) = std::clamp(std::round(duty * period) / period, -p_.u_limit, p_.u_limit);
+            const double counts = c.signed_compare ? c.compare_signed[i] : std::round(duty * period);
+            u(i) = std::clamp(counts / period, -p_.u_limit, p_.u_limit);
         }
     }
     return u;

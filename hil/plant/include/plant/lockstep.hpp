@@ -1,4 +1,4 @@
-// The plant as an LCM process in lock-step with the firmware (docs/interfaces.md, "One run, step by step"):
+// The plant as an LCM (or CAN) process in lock-step with the firmware (docs/interfaces.md, "One run, step by step"):
 // publish the sensors of step k, wait for the command of step k, integrate one period.
 // It also records every message of the run's prefix to an LCM log: it receives them all
 // anyway, and one process fewer on the bus is what keeps lock-step fast.
@@ -22,6 +22,11 @@ struct LockstepOptions {
     std::string log_path;            // LCM event log of the run; empty: none
     double drain_s = 0.05;           // after the last step, log until the bus is quiet this long
     double stop_wait_s = 2.0;        // after the last step, wait this long for the bench's stop command
+    // A CAN run: the firmware's commands come over CAN (hil/msg/omnitrack.dbc), not LCM; the
+    // bench's own messages still arrive over LCM and the log holds the same channels.
+    std::string can;     // "slcan:127.0.0.1:PORT" or "socketcan:IFACE"; empty: LCM
+    std::string can_log; // candump log of every frame; empty: none
+    int can_node = 1;    // the controller's node id
 };
 
 // Exit statuses of the plant process; the bench maps them to one-line causes.
@@ -34,6 +39,7 @@ enum Status {
     kDiverged = 6,
     kStopped = 7, // SIGTERM or SIGINT: the log is closed cleanly first
     kLogError = 8,
+    kCanError = 9,
 };
 
 // Runs all steps; prints progress and a final `result {...}` JSON line on stdout, and one
