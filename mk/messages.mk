@@ -38,3 +38,9 @@ $(CAN_GEN_C) $(CAN_GEN_H) &: $(CAN_DBC) | deps
 	$(Q)$(VENV)/bin/cantools generate_c_source --no-floating-point-numbers --database-name ot_can \
 		-o $(GEN)/can.tmp $(CAN_DBC) > /dev/null
 	$(Q)rm -rf $(GEN)/can && mv $(GEN)/can.tmp $(GEN)/can
+
+# The host reads the DBC from the build directory, like everything else the build provides.
+CAN_DBC_COPY := $(GEN)/can/omnitrack.dbc
+BUILD_TARGETS += $(CAN_DBC_COPY)
+$(CAN_DBC_COPY): $(CAN_DBC) $(CAN_GEN_C)
+	$(Q)cp $(CAN_DBC) $@.tmp && mv $@.tmp $@

@@ -7,6 +7,7 @@
 #include <netinet/in.h>
 #include <netinet/tcp.h>
 #include <sys/socket.h>
+#include <thread>
 #include <unistd.h>
 
 #include <linux/can.h>
@@ -35,10 +36,21 @@ std::unique_ptr<CanPort> CanPort::open(const std::string &spec, const std::strin
             return nullptr;
         }
         addr.sin_port = htons(static_cast<std::uint16_t>(port));
-        p->fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
-        if (p->fd_ < 0 || ::connect(p->fd_, reinterpret_cast<sockaddr *>(&addr), sizeof addr) != 0) {
-            *err = "cannot connect to the SLCAN device at " + rest + ": " + std::strerror(errno);
-            return nullptr;
+        // The device may still be starting: try for a few seconds.
+        const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+        for (;;) {
+            p->fd_ = ::socket(AF_INET, SOCK_STREAM, 0);
+            if (p->fd_ >= 0 && ::connect(p->fd_, reinterpret_cast<sockaddr *>(&addr), sizeof addr) == 0)
+                break;
+            const int why = errno;
+            if (p->fd_ >= 0)
+                ::close(p->fd_);
+            p->fd_ = -1;
+            if (std::chrono::steady_clock::now() > deadline) {
+                *err = "cannot connect to the SLCAN device at " + rest + ": " + std::strerror(why);
+                return nullptr;
+            }
+            std::this_thread::sleep_for(std::chrono::milliseconds(10));
         }
         const int one = 1;
         ::setsockopt(p->fd_, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);

@@ -1,0 +1,148 @@
+"""The CAN frames of hil/msg/omnitrack.dbc as the bench builds and reads them, through cantools'
+database: a run's configuration (CONFIG_A..D, then ARM), a waypoint path (PATH_BEGIN, PATH_DATA,
+PATH_END), STOP, and the decoding of any frame. Control frames get their alive counter and their
+CRC-8 (SAE J1850, over the identifier's two bytes and the payload) here; no bit is packed by hand.
+
+The configuration's numbers are rounded exactly as the firmware's LCM link rounds run_control_t,
+so that a run gives the same commands over either link.
+"""
+
+import math
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cantools
+from crccheck.crc import Crc8SaeJ1850
+
+from omnitrack import builddir
+from omnitrack.errors import InputError
+
+NODE_SHIFT = 5
+CMD_MASK = 0x1F
+Q20 = 1 << 20
+Q28 = 1 << 28
+S24 = 1 << 23
+WORDS_PER_SEGMENT = 19  # duration_us, then 6 coefficients of x, y and theta
+CONTROL = ("STOP", "ARM", "SENSORS", "BRIDGES", "CONFIG_A", "CONFIG_B", "CONFIG_C", "CONFIG_D",
+           "PATH_BEGIN", "PATH_DATA", "PATH_END", "HEARTBEAT")
+_databases: dict[Path, cantools.database.can.Database] = {}
+
+
+def dbc_path() -> Path:
+    return builddir.path("gen", "can", "omnitrack.dbc")
+
+
+def database() -> cantools.database.can.Database:
+    path = dbc_path()
+    db = _databases.get(path)
+    if db is None:
+        if not path.is_file():
+            raise InputError(f"no CAN database at {path}; {builddir.MAKE_HINT}")
+        db = _databases[path] = cantools.database.load_file(str(path))
+    return db
+
+
+def frame_id(node: int, message: str) -> int:
+    return (node << NODE_SHIFT) | database().get_message_by_name(message).frame_id
+
+
+def crc8(frame_id_: int, payload: bytes) -> int:
+    return Crc8SaeJ1850.calc(bytes([frame_id_ & 0xFF, frame_id_ >> 8]) + payload)
+
+
+def llround(x: float) -> int:
+    """C's llround: to nearest, halves away from zero, exactly (x - floor(x) is exact here)."""
+    r = math.floor(abs(x))
+    r += 1 if abs(x) - r >= 0.5 else 0
+    return -r if x < 0 else r
+
+
+def to_q20(v: float) -> int:
+    if not math.isfinite(v):
+        return 0
+    s = v * Q20
+    return 2**31 - 1 if s > 2147483647.0 else (-(2**31) if s < -2147483648.0 else llround(s))
+
+
+def to_q28_angle(rad: float) -> int:
+    return llround(math.remainder(rad, 2.0 * 3.14159265358979323846) * Q28) if math.isfinite(rad) else 0
+
+
+def to_us(s: float) -> int:
+    return llround(s * 1e6) if math.isfinite(s) and abs(s) < 1e12 else -(2**63) // 2
+
+
+@dataclass
+class Encoder:
+    """Builds the bench's frames for one node, each control frame with the next alive counter."""
+
+    node: int = 1
+    counters: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if not (isinstance(self.node, int) and 0 <= self.node <= 63):
+            raise InputError(f"CAN node id must be 0..63, got {self.node!r}")
+
+    def frame(self, message: str, **signals) -> tuple[int, bytes]:
+        m = database().get_message_by_name(message)
+        fid = (self.node << NODE_SHIFT) | m.frame_id
+        names = {s.name for s in m.signals}
+        if "counter" in names:
+            self.counters[message] = (self.counters.get(message, 0) + 1) & 0x0F
+            signals["counter"] = self.counters[message]
+        if "crc" in names:
+            signals["crc"] = 0
+        data = bytearray(m.encode(signals, scaling=False, strict=True))
+        if "crc" in names:
+            data[-1] = crc8(fid, bytes(data[:-1]))
+        return fid, bytes(data)
+
+    def configuration(self, *, robust: bool, trajectory: int, t0_s: float, start_s: float,
+                      u_limit: float, x0, tag: int, where: str) -> list[tuple[int, bytes]]:
+        """CONFIG_A..D and ARM for a run, refusing what the frames cannot carry."""
+        t0_us, start_us = to_us(t0_s), to_us(start_s)
+        x, y, th = to_q20(x0[0]), to_q20(x0[1]), to_q28_angle(x0[2])
+        if not 0 <= t0_us < 2**32:
+            raise InputError(f"{where}: t0 of {t0_s} s does not fit CONFIG_B (0 to 4294 s)")
+        if start_us % 1000 or not -(2**15) <= start_us // 1000 < 2**15:
+            raise InputError(f"{where}: a start time of {start_s} s does not fit CONFIG_B (whole ms, 32 s)")
+        if not (-S24 <= x < S24 and -S24 <= y < S24):
+            raise InputError(f"{where}: a start pose beyond 8 m does not fit CONFIG_C")
+        return [
+            self.frame("CONFIG_A", trajectory=trajectory, robust=int(robust), u_limit=to_q20(u_limit)),
+            self.frame("CONFIG_B", t0=t0_us, start=start_us // 1000),
+            self.frame("CONFIG_C", x0_x=x, x0_y=y),
+            self.frame("CONFIG_D", x0_th=th, tag=tag),
+            self.frame("ARM", tag=tag),
+        ]
+
+    def path(self, path_msg) -> list[tuple[int, bytes]]:
+        """PATH_BEGIN, one PATH_DATA per word and PATH_END for a path_t, with its CRC-32."""
+        words = []
+        for k in range(path_msg.n_segments):
+            words.append(path_msg.duration_us[k])
+            for axis in (path_msg.x_q20, path_msg.y_q20, path_msg.th_q20):
+                words.extend(axis[k])
+        crc = zlib.crc32(b"".join((w & 0xFFFFFFFF).to_bytes(4, "little") for w in words))
+        frames = [self.frame("PATH_BEGIN", n_segments=path_msg.n_segments, path_crc=crc)]
+        frames += [self.frame("PATH_DATA", chunk=i, word=w) for i, w in enumerate(words)]
+        frames.append(self.frame("PATH_END", n_chunks=len(words)))
+        return frames
+
+    def stop(self) -> tuple[int, bytes]:
+        return self.frame("STOP", reason=0)
+
+
+def decode(frame_id_: int, data: bytes) -> tuple[str, int, dict] | None:
+    """(message name, node, raw signals) of a frame of the DBC, or None for one it does not
+    know or whose length or CRC is wrong."""
+    try:
+        m = database().get_message_by_frame_id(frame_id_ & CMD_MASK)
+    except KeyError:
+        return None
+    if len(data) != m.length:
+        return None
+    if m.name in CONTROL and data[-1] != crc8(frame_id_, bytes(data[:-1])):
+        return None
+    return m.name, frame_id_ >> NODE_SHIFT, m.decode(bytes(data), scaling=False)
