@@ -12,6 +12,7 @@ import pytest
 
 from hil_support import ROOT, children, hil_cli
 from omnitrack.hil import table5
+from omnitrack.hil.request import Status
 from omnitrack.hil.target import posix_firmware
 
 
@@ -85,3 +86,23 @@ def test_table5_names_the_gains_compiled_into_the_firmware(tmp_path):
     stranger = tmp_path / "fw"
     stranger.write_bytes(b"\x7fELF no robot file's hash in here")
     assert table5.compiled_gains(stranger, robots) == "unknown"
+
+
+def test_a_failed_run_ends_table5_with_its_cause(tmp_path):
+    fw = tmp_path / "fw" / "dies"
+    fw.parent.mkdir()
+    fw.write_text("#!/bin/sh\necho 'error: no bridges here' >&2\nexit 4\n")
+    fw.chmod(0o755)
+    (fw.parent / "board.json").write_text((posix_firmware().parent / "board.json").read_text())
+    out = tmp_path / "t5"
+    outcome = table5.run(table5.requests(out, duration_s=0.5, firmware=fw), out, jobs=1)
+    assert outcome.status is Status.FAILED and outcome.table is None
+    assert outcome.message == (
+        "rose-paper nonrobust/changed: the firmware exited with status 4 at start: no bridges here"
+    )
+    assert 1 <= len(outcome.results) < len(table5.RUNS)  # those not yet started are not
+    assert not (out / "table5.json").exists()
+    proc = hil_cli("table5", "--out", out, "--duration", "0.5", "--firmware", fw, "--jobs", "2")
+    errors = [ln for ln in proc.stderr.splitlines() if ln.startswith("error: ")]
+    assert proc.returncode == 1 and len(errors) == 1 and "Traceback" not in proc.stderr
+    assert "the firmware exited with status 4 at start: no bridges here" in errors[0]

@@ -86,6 +86,8 @@ def run(
         futures = {pool.submit(bench.run, r, on_progress): i for i, r in enumerate(reqs)}
         try:
             for future in concurrent.futures.as_completed(futures):
+                if future.cancelled():
+                    continue  # not started after a failure
                 res = future.result()
                 results[futures[future]] = res
                 if on_result is not None:
