@@ -249,3 +249,32 @@ def test_bad_durations_are_refused(tmp_path, fields, cause):
     with pytest.raises(InputError, match=cause):
         bench.run(_request("circle", tmp_path / "out", **fields))
     assert not (tmp_path / "out").exists()
+
+
+def test_an_lcm_watch_sees_a_channel_and_sends_nothing():
+    """The bench's watch for the plant's first message: a bare socket in the group."""
+    import lcm
+
+    with transport.create("lcm") as link, link.watch("W_PLANT") as watch:
+        bus = lcm.LCM(link.url)
+        heard = []
+        bus.subscribe("W_.*", lambda ch, data: heard.append(ch))
+        bus.publish("W_SENSORS", b"x")
+        assert not watch.wait(None, 0.2)  # another channel
+        bus.publish("W_PLANT", b"y" * 3000)  # fragmented: the channel is in the first part
+        assert watch.wait(None, 2.0)
+        while bus.handle_timeout(50) > 0:
+            pass
+        assert heard == ["W_SENSORS", "W_PLANT"]  # the watch itself published nothing
+
+
+def test_a_fake_watch_sees_what_the_bus_carried():
+    a, b = FakeTransport("watch"), FakeTransport("watch")
+    try:
+        w = b.watch("Z_PLANT")
+        assert not w.wait(None, 0.0)
+        a.publish("Z_PLANT", b"1")
+        assert w.wait(None, 0.0)
+    finally:
+        a.close()
+        b.close()

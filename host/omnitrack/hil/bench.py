@@ -153,19 +153,26 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
     failure = None
     reader = None
     try:
-        # The plant records the log, so it listens first and sees every message of the run.
-        plant = processes.Child(
-            "plant",
-            _plant_argv(plant_exe, join_args, params, steps, log_part, req),
-            out / "plant.stderr.txt",
-            stdout=subprocess.PIPE,
-            cpu=cpu,
-        )
-        children.append(plant)
-        reader = _PlantOutput(plant.proc.stdout)
-        reader.start()
-        if not link.wait_joined(plant.proc, LISTEN_TIMEOUT_S):
-            raise RunError(f"the plant did not start: {plant.last_error_line() or 'no socket'}")
+        # The plant records the log, so it listens first and sees every message of the run. It
+        # listens once it has sent its first PLANT: before, its LCM instance may be in the
+        # self-test that drops every other message (the BENCH, sent once, would be lost).
+        with link.watch(session.prefix + "PLANT") as first_plant:
+            plant = processes.Child(
+                "plant",
+                _plant_argv(plant_exe, join_args, params, steps, log_part, req),
+                out / "plant.stderr.txt",
+                stdout=subprocess.PIPE,
+                cpu=cpu,
+            )
+            children.append(plant)
+            reader = _PlantOutput(plant.proc.stdout)
+            reader.start()
+            if not (
+                link.wait_joined(plant.proc, LISTEN_TIMEOUT_S)
+                and first_plant.wait(plant.proc, LISTEN_TIMEOUT_S)
+            ):
+                why = plant.last_error_line() or "it never listened"
+                raise RunError(f"the plant did not start: {why}")
         fw = processes.Child(
             "firmware", tgt.command(join_args), out / "firmware.stderr.txt", cpu=cpu
         )

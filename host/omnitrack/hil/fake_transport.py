@@ -6,10 +6,20 @@ import subprocess
 import threading
 
 from omnitrack.errors import InputError
-from omnitrack.hil.transport import Transport
+from omnitrack.hil.transport import Transport, Watch
 
 _buses: dict[str, list["FakeTransport"]] = {}
 _buses_lock = threading.Lock()
+
+
+class _FakeWatch(Watch):
+    def __init__(self, transport: "FakeTransport", channel: str):
+        self.transport, self.channel = transport, channel
+        self.start = len(transport.heard)
+
+    def wait(self, proc, timeout_s: float) -> bool:
+        # in-process: what was published is already here
+        return any(ch == self.channel for ch, _ in self.transport.heard[self.start :])
 
 
 class FakeTransport(Transport):
@@ -21,6 +31,7 @@ class FakeTransport(Transport):
         self.receive_own_messages = receive_own_messages
         self.published: list[tuple[str, bytes]] = []  # everything this one sent, in order
         self._inbox: collections.deque[tuple[str, bytes]] = collections.deque()
+        self.heard: list[tuple[str, bytes]] = []  # everything on the bus since it joined
         self._closed = False
         with _buses_lock:
             _buses.setdefault(channel, []).append(self)
@@ -38,8 +49,12 @@ class FakeTransport(Transport):
         with _buses_lock:
             peers = list(_buses.get(self.channel, []))
         for peer in peers:
+            peer.heard.append((channel, bytes(data)))
             if peer is not self or self.receive_own_messages:
                 peer._inbox.append((channel, bytes(data)))
+
+    def watch(self, channel: str) -> Watch:
+        return _FakeWatch(self, channel)
 
     def receive(self) -> tuple[str, bytes] | None:
         """The oldest message not yet received, or None."""

@@ -3,13 +3,14 @@ ttl=0 and routed to the loopback device, with its own channel prefix (docs/inter
 
 import os
 import socket
+import struct
 import subprocess
 import time
 
 import lcm
 
 from omnitrack.errors import InputError
-from omnitrack.hil.transport import Transport
+from omnitrack.hil.transport import Transport, Watch
 
 GROUP = "239.255.76.67"
 
@@ -56,7 +57,8 @@ def _udp_inodes_on(port: int) -> set:
 
 
 def wait_listening(proc: subprocess.Popen, port: int, timeout_s: float) -> bool:
-    """True once `proc` holds a UDP socket bound to `port` (its LCM subscription is live)."""
+    """True once `proc` holds a UDP socket bound to `port`. Its LCM instance may still be in its
+    self-test then, which drops every other message it receives."""
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if proc.poll() is not None:
@@ -65,6 +67,55 @@ def wait_listening(proc: subprocess.Popen, port: int, timeout_s: float) -> bool:
             return True
         time.sleep(0.005)
     return False
+
+
+LCM_SHORT, LCM_FRAGMENT = b"LC02", b"LC03"  # the magic words of LCM's UDP packets
+
+
+def channel_of(packet: bytes) -> bytes | None:
+    """The channel of an LCM UDP packet (a message, or the first fragment of one), else None."""
+    if packet[:4] == LCM_SHORT:
+        start = 8  # magic, sequence number
+    elif packet[:4] == LCM_FRAGMENT and packet[16:18] == b"\0\0":
+        start = 20  # magic, sequence number, size, offset, fragment 0, fragment count
+    else:
+        return None
+    end = packet.find(b"\0", start)
+    return packet[start:end] if end >= 0 else None
+
+
+class _LcmWatch(Watch):
+    """A bare UDP socket in the run's group: it receives what the bus carries, but it is no LCM
+    instance, so it sends nothing (an LCM instance sends a self-test message when it starts)."""
+
+    def __init__(self, port: int, channel: str):
+        self.channel = channel.encode()
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM, socket.IPPROTO_UDP)
+        try:
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            self.sock.bind((GROUP, port))
+            group = struct.pack("4s4s", socket.inet_aton(GROUP), socket.inet_aton("0.0.0.0"))
+            self.sock.setsockopt(socket.IPPROTO_IP, socket.IP_ADD_MEMBERSHIP, group)
+        except OSError:
+            self.sock.close()
+            raise
+
+    def wait(self, proc, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while (left := deadline - time.monotonic()) > 0:
+            if proc is not None and proc.poll() is not None:
+                return False
+            self.sock.settimeout(min(left, 0.05))
+            try:
+                packet = self.sock.recv(65536)
+            except TimeoutError:
+                continue
+            if channel_of(packet) == self.channel:
+                return True
+        return False
+
+    def close(self) -> None:
+        self.sock.close()
 
 
 class LcmTransport(Transport):
@@ -89,6 +140,9 @@ class LcmTransport(Transport):
         if self._lc is None:
             self._lc = lcm.LCM(self.url)
         self._lc.publish(channel, data)
+
+    def watch(self, channel: str) -> Watch:
+        return _LcmWatch(self.port, channel)
 
     def release(self) -> None:
         # An LCM instance also receives: dropped, its socket no longer takes every message.

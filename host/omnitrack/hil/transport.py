@@ -18,6 +18,29 @@ BACKENDS: dict[str, tuple[str, str]] = {
 }
 
 
+class Watch(abc.ABC):
+    """Waits for a message on one channel of a bus, sending nothing."""
+
+    @abc.abstractmethod
+    def wait(self, proc: subprocess.Popen | None, timeout_s: float) -> bool:
+        """True once a message on the channel has passed since the watch began; False if `proc`
+        exits or `timeout_s` passes first."""
+
+    def close(self) -> None:  # noqa: B027 (a watch may hold nothing)
+        """Stops watching."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+class _PassingWatch(Watch):
+    def wait(self, proc, timeout_s: float) -> bool:
+        return True
+
+
 class Transport(abc.ABC):
     """One run's bus. The bench publishes the run's configuration on it; the plant and the
     target join it through the command-line arguments of join_args."""
@@ -38,6 +61,12 @@ class Transport(abc.ABC):
     @abc.abstractmethod
     def publish(self, channel: str, data: bytes) -> None:
         """Sends one message."""
+
+    def watch(self, channel: str) -> Watch:
+        """Begins to watch for messages on `channel`; begun before the process that sends them
+        starts, it sees the first one. A transport that cannot watch its bus says so with a
+        watch that passes at once: join_args and wait_joined are then all the bench has."""
+        return _PassingWatch()
 
     def release(self) -> None:  # noqa: B027 (most transports hold nothing between messages)
         """Lets go of what the transport holds open between messages."""
