@@ -193,3 +193,12 @@ bench-firmware: $(FW_BENCH_BIN) $(FW_LIB_ARM)
 		awk -v t=$$t '{print t " (arm-none-eabi-gcc -Os, soft float) core + app + protocol: text " $$1 " B, data " $$2 " B, bss " $$3 " B"}'; done
 
 -include $(shell find $(FW_OUT) -name '*.d' 2>/dev/null)
+
+# --- lint: the C style (.clang-format, check mode) and cppcheck ------------------------------
+FW_FORMAT_SRC = $(filter-out firmware/core/ot_trig_tables.c,$(shell git ls-files 'firmware/*.c' 'firmware/*.h' \
+                'test/firmware/*.c' 'test/firmware/*.h' 'hil/plant/*.cpp' 'hil/plant/*.hpp' 2>/dev/null))
+LINT_STEPS += lint-c
+.PHONY: lint-c
+lint-c: fw-cppcheck
+	@echo "  FORMAT  firmware test/firmware hil/plant"
+	$(Q)clang-format --dry-run -Werror $(FW_FORMAT_SRC)

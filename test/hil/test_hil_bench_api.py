@@ -20,14 +20,14 @@ from omnitrack.messages import lcmtypes, protocol
 
 
 def test_transports_are_chosen_by_name():
-    assert transport.names() == ["fake", "lcm"]
-    assert transport.names(links_processes=True) == ["lcm"]
+    assert transport.names() == ["can", "fake", "lcm"]
+    assert transport.names(links_processes=True) == ["can", "lcm"]
     with transport.create("lcm", port=17667) as link:
         assert isinstance(link, LcmTransport) and link.port == 17667
         assert link.join_args("P_") == ["--lcm-url", link.url, "--prefix", "P_"]
         assert ":17667?" in link.url and "ttl=0" in link.url
-    with pytest.raises(InputError, match=r"unknown transport 'can' \(known: fake, lcm\)"):
-        transport.create("can")
+    with pytest.raises(InputError, match=r"unknown transport 'ethercat' \(known: can, fake, lcm\)"):
+        transport.create("ethercat")
     with pytest.raises(InputError, match="transport lcm: .*colour"):
         transport.create("lcm", colour="red")
     with pytest.raises(InputError, match="port must be a UDP port"):
@@ -200,7 +200,7 @@ def test_progress_reaches_the_callback_and_seed_and_overrides_leave_the_scenario
             "plant override: mass_kg: must be a finite number",
         ),
         ({"target": "serial"}, "unknown target 'serial'"),
-        ({"transport": "can"}, "unknown transport 'can'"),
+        ({"transport": "ethercat"}, "unknown transport 'ethercat'"),
         ({"controller": "pid"}, "unknown controller 'pid'"),
         ({"plant": "heavy"}, "unknown plant 'heavy'"),
     ],

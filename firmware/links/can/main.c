@@ -46,7 +46,7 @@ int main(int argc, char **argv)
         }
         const char *flag = argv[i];
         const char *value = argv[++i];
-        long v = 0;
+        long v;
         if (strcmp(flag, "--slcan-listen") == 0) {
             if ((v = number(value, 0, 65535)) < 0) {
                 fprintf(stderr, "error: --slcan-listen: a port 0..65535, got '%s'\n", value);

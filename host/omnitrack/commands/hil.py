@@ -95,10 +95,27 @@ def _common(p):
         "beside it (default: the target's own, build/firmware/posix/omnitrack-fw for posix)",
     )
     p.add_argument(
+        "--link",
         "--transport",
+        dest="transport",
         choices=transport.names(links_processes=True),
-        default="lcm",
-        help="the bus between the bench, the plant and the target (default: lcm)",
+        help="the bus between the plant and the target: lcm, or can (the firmware's CAN build "
+        "over SLCAN or SocketCAN) (default: the scenario's link, else lcm)",
+    )
+    p.add_argument(
+        "--can-interface",
+        choices=("slcan", "socketcan"),
+        help="with --link can: slcan (the firmware as an SLCAN device on 127.0.0.1, the default) "
+        "or socketcan",
+    )
+    p.add_argument(
+        "--can-channel", help="with --can-interface socketcan: the interface, e.g. vcan0"
+    )
+    p.add_argument(
+        "--telemetry-every",
+        type=_steps,
+        metavar="N",
+        help="with --link can: the slow telemetry every N steps (default 10; 0: none)",
     )
     p.add_argument("--realtime", action="store_true", help="pace steps to the wall clock")
     p.add_argument("--timeout", type=_positive, metavar="S", help="wall-clock limit of a run")
@@ -134,6 +151,12 @@ def _seed(text):
     return int(text)
 
 
+def _steps(text):
+    if not text.isdigit() or int(text) > 65535:
+        raise argparse.ArgumentTypeError(f"must be a whole number of steps 0..65535, got {text!r}")
+    return int(text)
+
+
 def _jobs(text):
     if not text.isdigit() or int(text) < 1:
         raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
@@ -154,13 +177,26 @@ def _override(text):
     return key.strip(), numbers[0] if len(numbers) == 1 else numbers
 
 
-def _shared(args) -> dict:
+def _link_options(args, link: str) -> dict:
+    """The transport's options from --can-*; refused for a link that takes none."""
+    given = {
+        "interface": args.can_interface,
+        "channel": args.can_channel,
+        "telemetry_every": args.telemetry_every,
+    }
+    given = {k: v for k, v in given.items() if v is not None}
+    if given and link != "can":
+        raise InputError(f"--can-* and --telemetry-every need --link can, not {link}")
+    return given
+
+
+def _shared(args, link: str = "lcm") -> dict:
     """The Request fields that `run` and `table5` take from the same options."""
     return {
         "duration_s": args.duration,
         "target": args.target,
         "firmware": args.firmware,
-        "transport": args.transport,
+        "transport": link,
         "realtime": args.realtime,
         "timeout_s": args.timeout,
         "step_timeout_s": args.step_timeout,
@@ -177,10 +213,11 @@ def run_one(args):
     overrides = dict(args.overrides)
     if len(overrides) != len(args.overrides):
         raise InputError("--set: a key is given twice")
-    options = {}
+    link = args.transport or scenario.link
+    options = _link_options(args, link)
     if args.lcm_port is not None:
-        if args.transport != "lcm":
-            raise InputError(f"--lcm-port: the transport is {args.transport}, not lcm")
+        if link not in ("lcm", "can"):
+            raise InputError(f"--lcm-port: the transport is {link}, which has no LCM bus")
         options["port"] = args.lcm_port
     req = Request(
         scenario=scenario,
@@ -191,7 +228,7 @@ def run_one(args):
         plant_overrides=overrides,
         transport_options=options,
         plot=not args.bench,
-        **_shared(args),
+        **_shared(args, link),
     )
     display = ProgressDisplay(enabled=not args.quiet)
     try:
@@ -211,7 +248,10 @@ def run_one(args):
 
 def run_table5(args):
     out = Path(args.out)
-    reqs = table5.requests(out, args.scenarios, **_shared(args))
+    link = args.transport or "lcm"
+    reqs = table5.requests(
+        out, args.scenarios, transport_options=_link_options(args, link), **_shared(args, link)
+    )
     jobs = args.jobs or min(len(reqs), len(processes.LOCKSTEP_CPUS.cpus))
     display = ProgressDisplay(enabled=not args.quiet)
 

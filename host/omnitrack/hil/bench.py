@@ -115,7 +115,7 @@ def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> 
     if steps > MAX_STEPS:
         raise InputError(f"{sc.path}: {steps} steps, more than a run counts ({MAX_STEPS})")
     types = lcmtypes.load()
-    tgt = target.create(req.target, req.firmware)
+    tgt = target.create(req.target, req.firmware, variant=link_type.firmware_variant)
     tgt.check()
     board = tgt.board()
     plant_exe = builddir.require_executable(plant_executable(), "plant emulator")
@@ -147,19 +147,36 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
     def failed(message, metrics=None, timing=None):
         return Result(Status.FAILED, label, out, message, metrics, timing, cpu)
 
-    join_args = link.join_args(session.prefix)
+    link.prepare(out)
+    plant_args, target_args = link.plant_args(session.prefix), link.target_args(session.prefix)
     children = []
     wall0 = time.monotonic()
     failure = None
     reader = None
+    fw = None
+
+    def start_target():
+        child = processes.Child(
+            "firmware", tgt.command(target_args), out / "firmware.stderr.txt", cpu=cpu
+        )
+        children.append(child)
+        if not link.wait_target_joined(child.proc, LISTEN_TIMEOUT_S) and child.poll() is not None:
+            raise RunError(
+                f"the firmware {processes.describe_exit(child.poll())} at start: "
+                f"{child.last_error_line()}"
+            )
+        return child
+
     try:
+        if link.target_first:
+            fw = start_target()
         # The plant records the log, so it listens first and sees every message of the run. It
         # listens once it has sent its first PLANT: before, its LCM instance may be in the
         # self-test that drops every other message (the BENCH, sent once, would be lost).
         with link.watch(session.prefix + "PLANT") as first_plant:
             plant = processes.Child(
                 "plant",
-                _plant_argv(plant_exe, join_args, params, steps, log_part, req),
+                _plant_argv(plant_exe, plant_args, params, steps, log_part, req),
                 out / "plant.stderr.txt",
                 stdout=subprocess.PIPE,
                 cpu=cpu,
@@ -173,15 +190,8 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
             ):
                 why = plant.last_error_line() or "it never listened"
                 raise RunError(f"the plant did not start: {why}")
-        fw = processes.Child(
-            "firmware", tgt.command(join_args), out / "firmware.stderr.txt", cpu=cpu
-        )
-        children.append(fw)
-        if not link.wait_joined(fw.proc, LISTEN_TIMEOUT_S) and fw.poll() is not None:
-            raise RunError(
-                f"the firmware {processes.describe_exit(fw.poll())} at start: "
-                f"{fw.last_error_line()}"
-            )
+        if fw is None:
+            fw = start_target()
         session.begin()
         timeout = req.timeout_s or (60.0 + 3.0 * steps * sc.robot.control_period_s)
         while True:

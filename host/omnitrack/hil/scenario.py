@@ -52,6 +52,9 @@ PLANT_ONLY_KEYS = {
 }
 
 
+LINKS = ("lcm", "can")  # the transports a scenario may name
+
+
 @dataclasses.dataclass(frozen=True)
 class Door:
     centre: tuple
@@ -81,6 +84,7 @@ class Scenario:
     door: Door | None
     waypoints: list
     paper: dict
+    link: str = "lcm"  # the bus a run takes unless told otherwise (scenario.link)
 
     @property
     def trajectory_code(self) -> int:
@@ -234,6 +238,9 @@ def load_scenario(path, plants_file: Path = PLANTS_FILE) -> Scenario:
     plants = shared_plants(plants_file)
     for name, table in _table(data, path, "plants", required=False).items():
         plants[name] = _plant_set(path, name, table)
+    link = head.get("link", "lcm")
+    if link not in LINKS:
+        _fail(path, "scenario.link", f"must be one of {', '.join(LINKS)}, got {link!r}")
     default_plant = head.get("default_plant", "changed")
     if default_plant not in plants:
         _fail(path, "scenario.default_plant", f"unknown plant '{default_plant}'")
@@ -269,4 +276,5 @@ def load_scenario(path, plants_file: Path = PLANTS_FILE) -> Scenario:
         door=door,
         waypoints=waypoints,
         paper=_table(data, path, "paper", required=False),
+        link=link,
     )

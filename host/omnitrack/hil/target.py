@@ -12,8 +12,9 @@ from omnitrack.errors import InputError
 from omnitrack.hil.board import Board, beside
 
 
-def posix_firmware() -> Path:
-    return builddir.path("firmware", "posix", "omnitrack-fw")
+def posix_firmware(variant: str = "posix") -> Path:
+    """posix: the LCM build; posix-can: the CAN build."""
+    return builddir.path("firmware", variant, "omnitrack-fw")
 
 
 class Target(abc.ABC):
@@ -22,13 +23,23 @@ class Target(abc.ABC):
 
     name: ClassVar[str]
 
-    def __init__(self, executable: Path | None = None):
+    # the firmware builds this target can run: the transport picks one
+    variants: ClassVar[tuple[str, ...]] = ("posix",)
+
+    def __init__(self, executable: Path | None = None, variant: str = "posix"):
+        if variant not in self.variants:
+            raise InputError(
+                f"target {self.name} does not speak over this transport (it needs {variant})"
+            )
         self.given = executable is not None
-        self.executable = Path(executable) if executable is not None else self.default_executable()
+        self.variant = variant
+        self.executable = (
+            Path(executable) if executable is not None else self.default_executable(variant)
+        )
 
     @classmethod
     @abc.abstractmethod
-    def default_executable(cls) -> Path:
+    def default_executable(cls, variant: str = "posix") -> Path:
         """The executable when none is given."""
 
     @abc.abstractmethod
@@ -49,10 +60,11 @@ class PosixTarget(Target):
     board description is the board.json beside that executable."""
 
     name = "posix"
+    variants = ("posix", "posix-can")
 
     @classmethod
-    def default_executable(cls) -> Path:
-        return posix_firmware()
+    def default_executable(cls, variant: str = "posix") -> Path:
+        return posix_firmware(variant)
 
     def board(self) -> Board:
         return beside(self.executable)
@@ -65,7 +77,7 @@ class StandinTarget(Target):
     name = "standin"
 
     @classmethod
-    def default_executable(cls) -> Path:
+    def default_executable(cls, variant: str = "posix") -> Path:
         return Path("test", "hil", "standin-fw").absolute()
 
     def board(self) -> Board:
@@ -85,7 +97,7 @@ def names() -> list[str]:
     return sorted(TARGETS)
 
 
-def create(name: str, executable: Path | None = None) -> Target:
+def create(name: str, executable: Path | None = None, variant: str = "posix") -> Target:
     if name not in TARGETS:
         raise InputError(f"unknown target '{name}' (known: {', '.join(names())})")
-    return TARGETS[name](executable)
+    return TARGETS[name](executable, variant)

@@ -15,6 +15,7 @@ from omnitrack.errors import InputError
 BACKENDS: dict[str, tuple[str, str]] = {
     "lcm": ("omnitrack.hil.lcm_transport", "LcmTransport"),
     "fake": ("omnitrack.hil.fake_transport", "FakeTransport"),
+    "can": ("omnitrack.hil.can_transport", "CanTransport"),
 }
 
 
@@ -53,6 +54,23 @@ class Transport(abc.ABC):
     def join_args(self, prefix: str) -> list[str]:
         """The arguments that put a plant or firmware process on this bus, on channels named
         `prefix` + NAME."""
+
+    # the firmware build a posix target runs over this bus (build/firmware/<variant>/)
+    firmware_variant: ClassVar[str] = "posix"
+    # the target starts before the plant: the plant connects to it (an SLCAN device)
+    target_first: ClassVar[bool] = False
+
+    def prepare(self, out_dir) -> None:  # noqa: B027 (most transports write no file of their own)
+        """Told the run's output folder before anything starts."""
+
+    def plant_args(self, prefix: str) -> list[str]:
+        return self.join_args(prefix)
+
+    def target_args(self, prefix: str) -> list[str]:
+        return self.join_args(prefix)
+
+    def wait_target_joined(self, proc: subprocess.Popen, timeout_s: float) -> bool:
+        return self.wait_joined(proc, timeout_s)
 
     @abc.abstractmethod
     def wait_joined(self, proc: subprocess.Popen, timeout_s: float) -> bool:
