@@ -44,3 +44,8 @@ bench-hil: deps $(BUILD_TARGETS)
 compare-rev: deps $(BUILD_TARGETS)
 	$(Q)[ -n "$(REV)" ] || { echo "usage: make compare-rev REV=<revision>" >&2; exit 2; }
 	$(Q)scripts/compare-rev.sh $(REV)
+
+# The CAN link beside LCM on the paper's rose: real-time factors, frames per second, bus load.
+.PHONY: bench-can
+bench-can: deps $(BUILD_TARGETS)
+	$(Q)$(PY) scripts/bench_can.py $(BUILD)/bench-can

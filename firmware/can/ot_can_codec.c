@@ -310,16 +310,23 @@ static void frame(ot_can_frame_t *f, uint8_t node, uint16_t cmd, unsigned len)
 void ot_can_encode_bridges(const ot_can_codec_t *c, const ot_msg_bridges_t *cmd, uint32_t pwm_period,
                            ot_can_frame_t *out)
 {
-    int16_t cmp[3];
+    uint16_t cmp[3];
+    int8_t dir[3];
     for (unsigned i = 0; i < 3u; i++) {
         const int64_t d = cmd->duty[i];
         const int64_t mag = (d < 0) ? -d : d;
         const int64_t counts = (mag * (int64_t)pwm_period + (1 << 19)) >> 20;
-        cmp[i] = sat_i16((d < 0) ? -counts : counts);
+        cmp[i] = (uint16_t)((counts > OT_CAN_COMPARE_MAX) ? OT_CAN_COMPARE_MAX : counts);
+        dir[i] = (int8_t)((d > 0) ? 1 : ((d < 0) ? -1 : 0));
     }
-    struct ot_can_bridges_t m = {
-        .compare0 = cmp[0], .compare1 = cmp[1], .compare2 = cmp[2], .step = (uint8_t)cmd->seq, .crc = 0u
-    };
+    struct ot_can_bridges_t m = { .compare0 = cmp[0],
+                                  .direction0 = dir[0],
+                                  .compare1 = cmp[1],
+                                  .direction1 = dir[1],
+                                  .compare2 = cmp[2],
+                                  .direction2 = dir[2],
+                                  .step = (uint8_t)cmd->seq,
+                                  .crc = 0u };
     frame(out, c->node, OT_CAN_BRIDGES_FRAME_ID, OT_CAN_BRIDGES_LENGTH);
     (void)ot_can_bridges_pack(out->data, &m, sizeof out->data);
     ot_can_e2e_seal(out);

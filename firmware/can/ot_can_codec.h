@@ -61,8 +61,11 @@ void ot_can_codec_init(ot_can_codec_t *c, uint8_t node, uint16_t tel_every, uint
  * by adding the wrapped differences, exact while a wheel moves under 2^15 counts a period. */
 int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg);
 
+/* The largest compare value BRIDGES carries (14 bits): four times a 12-bit period. */
+#define OT_CAN_COMPARE_MAX 16383
+
 /* BRIDGES for a command: compare_i = round(|duty_i| * period), beyond the period when the bench
- * lifts the limit, saturated to int16, with the sign of the direction. */
+ * lifts the limit, saturated to OT_CAN_COMPARE_MAX, and direction_i = sign(duty_i). */
 void ot_can_encode_bridges(const ot_can_codec_t *c, const ot_msg_bridges_t *cmd, uint32_t pwm_period,
                            ot_can_frame_t *out);
 

@@ -148,16 +148,18 @@ struct CanInbox {
             }
             return;
         }
-        const std::int16_t c[3] = { b.compare0, b.compare1, b.compare2 };
+        const std::int32_t c[3] = { b.compare0, b.compare1, b.compare2 };
+        const std::int8_t dir[3] = { b.direction0, b.direction1, b.direction2 };
         Command &cmd = inbox->command;
-        cmd.signed_compare = true;
+        cmd.counts_given = true;
         act.utime = utime;
         act.seq = expected;
         for (int i = 0; i < 3; ++i) {
-            cmd.compare_signed[i] = c[i];
-            cmd.pwm_compare[i] = std::min<std::int32_t>(std::abs(c[i]), static_cast<std::int32_t>(period));
-            cmd.direction[i] = static_cast<std::int8_t>(c[i] > 0 ? 1 : (c[i] < 0 ? -1 : 0));
-            cmd.duty_q20[i] = static_cast<std::int32_t>(std::llround(c[i] * 1048576.0 / period));
+            cmd.compare_counts[i] = c[i];
+            cmd.pwm_compare[i] = std::min<std::int32_t>(c[i], static_cast<std::int32_t>(period));
+            cmd.direction[i] = dir[i];
+            // the duty as the bridges apply it: the firmware's own is not on the bus
+            cmd.duty_q20[i] = static_cast<std::int32_t>(std::llround(dir[i] * c[i] * 1048576.0 / period));
             act.duty_q20[i] = cmd.duty_q20[i];
             act.pwm_compare[i] = cmd.pwm_compare[i];
             act.direction[i] = cmd.direction[i];
@@ -187,7 +189,7 @@ struct CanInbox {
             t.u[i] = slow ? u[i] : nan;
             t.v_d[i] = t.a_d[i] = t.v_est[i] = nan;
             t.u_h[i] = uh[i] / 2048.0;
-            t.duty[i] = inbox->command.compare_signed[i] / period;
+            t.duty[i] = inbox->command.direction[i] * inbox->command.compare_counts[i] / period;
             t.e[i] = slow ? x_d[i] - x_est[i] : nan;
         }
         if (slow)

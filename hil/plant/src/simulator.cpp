@@ -25,7 +25,9 @@ Vec3 Simulator::applied_input(const Command &c) const
             u(i) = std::max(u(i), -p_.u_limit);
         } else {
             const double duty = c.duty_q20[i] / 1048576.0;
-            const double counts = c.signed_compare ? c.compare_signed[i] : std::round(duty * period);
+            // direction times magnitude keeps the sign of a duty that rounds to 0 (a -0.0)
+            const double dir = c.direction[i] > 0 ? 1.0 : (c.direction[i] < 0 ? -1.0 : 0.0);
+            const double counts = c.counts_given ? dir * c.compare_counts[i] : std::round(duty * period);
             u(i) = std::clamp(counts / period, -p_.u_limit, p_.u_limit);
         }
     }

@@ -8,6 +8,7 @@ import json
 import os
 import sys
 
+from omnitrack.atomic_files import make_dir
 from omnitrack.errors import InputError
 
 TRUNCATED_STATUS = 3
@@ -41,8 +42,16 @@ def add_parser(subparsers):
 
     p = sub.add_parser("export", help="one table per channel, one column per field")
     p.add_argument("log")
-    p.add_argument("--format", choices=("csv", "parquet"), default="csv")
-    p.add_argument("-o", "--output", required=True, help="directory to write the tables into")
+    p.add_argument(
+        "--format",
+        choices=("csv", "parquet", "mcap"),
+        default="csv",
+        help="csv or parquet: one table per channel; mcap: one MCAP file for Foxglove and "
+        "PlotJuggler (the log may be an LCM log, or a candump, ASC or BLF CAN log)",
+    )
+    p.add_argument(
+        "-o", "--output", required=True, help="directory to write the tables into (mcap: FILE.mcap)"
+    )
     p.set_defaults(func=run_export)
 
     p = sub.add_parser("compare", help="side-by-side metrics and overlaid paths of several runs")
@@ -69,8 +78,14 @@ def _progress():
 
 
 def run_info(args):
-    from omnitrack.logs import info
+    from omnitrack.logs import can_log, info
 
+    if can_log.is_can_log(args.log):
+        result, can_events = can_log.info(args.log)
+        print(json.dumps(result, indent=1) if args.json else can_log.format_info(result))
+        if can_events.warning():
+            print(can_events.warning(), file=sys.stderr)
+        return 0
     channels, events = info.log_info(args.log, progress=_progress())
     result = info.as_dict(channels, events)
     print(json.dumps(result, indent=1) if args.json else info.format_text(result))
@@ -128,6 +143,24 @@ def run_plot(args):
 def run_export(args):
     from omnitrack.logs import export
 
+    if args.format == "mcap":
+        from omnitrack.logs.mcap_export import export_mcap
+
+        counts = export_mcap(
+            args.log, args.output, _progress(), warn=lambda m: print(m, file=sys.stderr)
+        )
+        print(f"{sum(counts.values())} messages on {len(counts)} topics -> {args.output}")
+        return 0
+    from omnitrack.logs import can_log
+
+    if can_log.is_can_log(args.log):
+        make_dir(args.output)
+        tables = export.export_can(
+            args.log, args.format, args.output, warn=lambda m: print(m, file=sys.stderr)
+        )
+        for channel, (path, rows) in tables.items():
+            print(f"{channel}: {rows} rows -> {path}")
+        return 0
     tables, events = export.export(
         args.log, args.format, args.output, _progress(), warn=lambda m: print(m, file=sys.stderr)
     )

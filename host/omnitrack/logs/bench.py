@@ -1,9 +1,12 @@
-"""`make bench-log`: events per second of `log info` and `log metrics` on one log.
+"""`make bench-log`: events per second of `log info` and `log metrics` on one log, and the MB/s
+of its conversion to MCAP (`log export --format mcap`).
 
 Usage: python -m omnitrack.logs.bench LOG [REPEATS]
 """
 
+import os
 import sys
+import tempfile
 import time
 
 from omnitrack.logs import info
@@ -30,6 +33,16 @@ def main(argv):
     t_metrics = _best(lambda: compute_metrics(path), repeats)
     print(f"log info:    {n / t_info:12,.0f} events/s  ({t_info:.2f} s, best of {repeats})")
     print(f"log metrics: {n / t_metrics:12,.0f} events/s  ({t_metrics:.2f} s, best of {repeats})")
+    from omnitrack.logs.mcap_export import export_mcap
+
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "run.mcap")
+        t_mcap = _best(lambda: export_mcap(path, out, warn=lambda m: None), 1)
+        mcap_mb = os.path.getsize(out) / 1e6
+    print(
+        f"log export --format mcap: {events.size / 1e6 / t_mcap:8.1f} MB/s of LCM log "
+        f"({t_mcap:.2f} s, {mcap_mb:.1f} MB of MCAP)"
+    )
     return 0
 
 

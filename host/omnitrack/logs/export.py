@@ -63,6 +63,32 @@ class _ParquetTable:
             self.writer.close()
 
 
+def export_can(path, fmt, out_dir, warn=print):
+    """The tables of a CAN log: one per node and message, log_time_s then the raw signals."""
+    from omnitrack.logs.can_log import CanEvents
+
+    events = CanEvents(path)
+    tables: dict[str, list] = {}
+    first = None
+    with contextlib.ExitStack() as stack:
+        for t, channel, _, signals in events:
+            first = t if first is None else first
+            table = tables.get(channel)
+            if table is None:
+                target = os.path.join(out_dir, _file_name(channel, fmt))
+                (tmp,) = stack.enter_context(atomic_outputs([target]))
+                writer = (_CsvTable if fmt == "csv" else _ParquetTable)(
+                    tmp, ["log_time_s", *signals]
+                )
+                stack.callback(writer.close)
+                table = tables[channel] = [writer, target, 0]
+            table[0].append([(t - first) / 1e6, *signals.values()])
+            table[2] += 1
+    if events.warning():
+        warn(events.warning())
+    return {ch: (t[1], t[2]) for ch, t in tables.items()}
+
+
 def export(path, fmt, out_dir, progress=False, warn=print):
     """Writes the tables; returns {channel: (file, rows)}. Unknown types are skipped with a
     warning."""

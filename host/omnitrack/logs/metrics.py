@@ -36,6 +36,7 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
     first_utime: int | None = None
     last_utime = 0
     finite = True
+    n_err = n_u = 0  # steps whose telemetry carried X_d, and u
     info = None
     for step in log.steps():
         if info is None:
@@ -49,20 +50,28 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
                 cx, cy = info.door_centre
                 ch, sh = math.cos(info.door_heading), math.sin(info.door_heading)
         tel, pl = step.telemetry, step.plant
+        # A link that carries X_d and u only on some steps (CAN's slow telemetry) leaves them
+        # NaN on the others: those steps are not sampled; the firmware never sends a NaN.
+        sampled = all(v == v for v in tel.x_d)
         e = [tel.x_d[0] - pl.x[0], tel.x_d[1] - pl.x[1], wrap_angle(tel.x_d[2] - pl.x[2])]
-        for i in range(3):
-            a = abs(e[i])
-            sum_abs[i] += a
-            if a > max_abs[i] or a != a:
-                max_abs[i] = a
+        if sampled:
+            n_err += 1
+            for i in range(3):
+                a = abs(e[i])
+                sum_abs[i] += a
+                if a > max_abs[i] or a != a:
+                    max_abs[i] = a
         d = tel.duty
         urU += period * sum(d[i] * r[i][j] * d[j] for i in range(3) for j in range(3))
         h = tel.u_h
         uhRuh += period * sum(h[i] * r[i][j] * h[j] for i in range(3) for j in range(3))
         u_abs = max(abs(tel.u[0]), abs(tel.u[1]), abs(tel.u[2]))
-        peak_u = max(peak_u, u_abs)
-        if u_abs > info.u_limit + SATURATION_EPS:
-            saturated += 1
+        u_sampled = all(v == v for v in tel.u)
+        if u_sampled:
+            n_u += 1
+            peak_u = max(peak_u, u_abs)
+            if u_abs > info.u_limit + SATURATION_EPS:
+                saturated += 1
         if door:
             dx, dy = pl.x[0] - cx, pl.x[1] - cy
             along, lateral = dx * ch + dy * sh, -dx * sh + dy * ch
@@ -71,7 +80,11 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
                 # path error there is C's distance from that line: what the clearance bounds.
                 door_steps += 1
                 door_max = max(door_max, abs(lateral))
-        finite = finite and all(math.isfinite(v) for v in e) and math.isfinite(u_abs)
+        finite = (
+            finite
+            and all(math.isfinite(v) for v in (e if sampled else pl.x))
+            and (math.isfinite(u_abs) or not u_sampled)
+        )
         status_errors |= tel.status & err_mask
         disarmed += bool(tel.status & disarmed_bit)
         steps += 1
@@ -83,7 +96,6 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
         if info is None:
             raise InputError(f"{log_path}: not a bench log: no bench_info_t")
     final = log.final_plant
-    n = max(steps, 1)
     position_error = math.hypot(max_abs[0], max_abs[1])
     diverged = not finite or position_error > info.divergence_error_m
     # From the first answered step to the last: start-up and shut-down are not stepping.
@@ -97,14 +109,14 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
         "expected_steps": info.steps,
         "missing_steps": info.steps - steps,
         "simulated_s": steps * info.control_period_s,
-        "mean_abs_error": [s / n for s in sum_abs],
+        "mean_abs_error": [s / max(n_err, 1) for s in sum_abs],
         "max_abs_error": max_abs,
         # Section 6's energy, with U the command sent to the bridges (normalised, not joules).
         "energy_uRu": urU,
         # The U_H^T R U_H term of the cost of Eq. (26).
         "energy_uhRuh": uhRuh,
         "energy_electrical_J": final.energy_electrical_j if final is not None else float("nan"),
-        "saturated_fraction": saturated / n,
+        "saturated_fraction": saturated / max(n_u, 1),
         "peak_abs_u": peak_u,
         "u_limit": info.u_limit,
         "diverged": diverged,

@@ -114,9 +114,10 @@ def _run_series(log_path):
                 raise InputError(f"{log_path}: no bench_info_t before the first step")
             stride = max(1, log.info.steps // MAX_POINTS)
             period = log.info.control_period_s
-        if step.seq % stride:
-            continue
         tel, pl = step.telemetry, step.plant
+        # steps whose telemetry the link did not carry in full (CAN's slow telemetry) are left out
+        if step.seq % stride or tel.x_d[0] != tel.x_d[0]:
+            continue
         cols["t"].append(step.seq * period)
         cols["xd"].append(tuple(tel.x_d))
         cols["x"].append(tuple(pl.x))
@@ -194,6 +195,6 @@ def tracking_png(log_path, out_path: Path, title: str = "") -> None:
 
 def _u_limits(u, limit):
     """The whole of u, and the limit too unless it is lifted far above u."""
-    peak = max(float(np.abs(u).max()) if u.size else 0.0, 1e-3)
+    peak = max(float(np.nanmax(np.abs(u))) if np.isfinite(u).any() else 0.0, 1e-3)
     top = 1.1 * (max(peak, limit) if limit < 3 * peak else peak)
     return -top, top

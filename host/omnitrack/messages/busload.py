@@ -62,12 +62,19 @@ def table(loop_hz: float, telemetry_every: int, bitrate: int) -> str:
     total = 0.0
     for r in rows(loop_hz, telemetry_every):
         total += r.bits_per_s
-        lines.append(f"{r.name:<14}{r.length:>6}{r.bits:>6}{r.rate_hz:>10.1f}{100 * r.bits_per_s / bitrate:>9.2f}")
+        lines.append(
+            f"{r.name:<14}{r.length:>6}{r.bits:>6}{r.rate_hz:>10.1f}"
+            f"{100 * r.bits_per_s / bitrate:>9.2f}"
+        )
     lines.append(f"{'total':<14}{'':>6}{'':>6}{'':>10}{100 * total / bitrate:>9.2f}")
-    lines.append(f"worst case at {bitrate / 1e6:g} Mbit/s, {loop_hz:g} Hz loop, slow telemetry every "
-                 f"{telemetry_every} steps: {100 * total / bitrate:.1f} % of the bus")
+    lines.append(
+        f"worst case at {bitrate / 1e6:g} Mbit/s, {loop_hz:g} Hz loop, slow telemetry every "
+        f"{telemetry_every} steps: {100 * total / bitrate:.1f} % of the bus"
+    )
     return "\n".join(lines)
 
 
-def total_fraction(loop_hz: float = 1000.0, telemetry_every: int = 10, bitrate: int = 1_000_000) -> float:
+def total_fraction(
+    loop_hz: float = 1000.0, telemetry_every: int = 10, bitrate: int = 1_000_000
+) -> float:
     return sum(r.bits_per_s for r in rows(loop_hz, telemetry_every)) / bitrate

@@ -11,9 +11,10 @@ import math
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import cantools
-from crccheck.crc import Crc8SaeJ1850
+from crccheck.crc import Crc8SaeJ1850  # type: ignore[import-untyped]
 
 from omnitrack import builddir
 from omnitrack.errors import InputError
@@ -24,16 +25,28 @@ Q20 = 1 << 20
 Q28 = 1 << 28
 S24 = 1 << 23
 WORDS_PER_SEGMENT = 19  # duration_us, then 6 coefficients of x, y and theta
-CONTROL = ("STOP", "ARM", "SENSORS", "BRIDGES", "CONFIG_A", "CONFIG_B", "CONFIG_C", "CONFIG_D",
-           "PATH_BEGIN", "PATH_DATA", "PATH_END", "HEARTBEAT")
-_databases: dict[Path, cantools.database.can.Database] = {}
+CONTROL = (
+    "STOP",
+    "ARM",
+    "SENSORS",
+    "BRIDGES",
+    "CONFIG_A",
+    "CONFIG_B",
+    "CONFIG_C",
+    "CONFIG_D",
+    "PATH_BEGIN",
+    "PATH_DATA",
+    "PATH_END",
+    "HEARTBEAT",
+)
+_databases: dict[Path, Any] = {}
 
 
 def dbc_path() -> Path:
     return builddir.path("gen", "can", "omnitrack.dbc")
 
 
-def database() -> cantools.database.can.Database:
+def database() -> Any:
     path = dbc_path()
     db = _databases.get(path)
     if db is None:
@@ -66,7 +79,11 @@ def to_q20(v: float) -> int:
 
 
 def to_q28_angle(rad: float) -> int:
-    return llround(math.remainder(rad, 2.0 * 3.14159265358979323846) * Q28) if math.isfinite(rad) else 0
+    return (
+        llround(math.remainder(rad, 2.0 * 3.14159265358979323846) * Q28)
+        if math.isfinite(rad)
+        else 0
+    )
 
 
 def to_us(s: float) -> int:
@@ -98,19 +115,33 @@ class Encoder:
             data[-1] = crc8(fid, bytes(data[:-1]))
         return fid, bytes(data)
 
-    def configuration(self, *, robust: bool, trajectory: int, t0_s: float, start_s: float,
-                      u_limit: float, x0, tag: int, where: str) -> list[tuple[int, bytes]]:
+    def configuration(
+        self,
+        *,
+        robust: bool,
+        trajectory: int,
+        t0_s: float,
+        start_s: float,
+        u_limit: float,
+        x0,
+        tag: int,
+        where: str,
+    ) -> list[tuple[int, bytes]]:
         """CONFIG_A..D and ARM for a run, refusing what the frames cannot carry."""
         t0_us, start_us = to_us(t0_s), to_us(start_s)
         x, y, th = to_q20(x0[0]), to_q20(x0[1]), to_q28_angle(x0[2])
         if not 0 <= t0_us < 2**32:
             raise InputError(f"{where}: t0 of {t0_s} s does not fit CONFIG_B (0 to 4294 s)")
         if start_us % 1000 or not -(2**15) <= start_us // 1000 < 2**15:
-            raise InputError(f"{where}: a start time of {start_s} s does not fit CONFIG_B (whole ms, 32 s)")
+            raise InputError(
+                f"{where}: a start time of {start_s} s does not fit CONFIG_B (whole ms, 32 s)"
+            )
         if not (-S24 <= x < S24 and -S24 <= y < S24):
             raise InputError(f"{where}: a start pose beyond 8 m does not fit CONFIG_C")
         return [
-            self.frame("CONFIG_A", trajectory=trajectory, robust=int(robust), u_limit=to_q20(u_limit)),
+            self.frame(
+                "CONFIG_A", trajectory=trajectory, robust=int(robust), u_limit=to_q20(u_limit)
+            ),
             self.frame("CONFIG_B", t0=t0_us, start=start_us // 1000),
             self.frame("CONFIG_C", x0_x=x, x0_y=y),
             self.frame("CONFIG_D", x0_th=th, tag=tag),
@@ -145,4 +176,5 @@ def decode(frame_id_: int, data: bytes) -> tuple[str, int, dict] | None:
         return None
     if m.name in CONTROL and data[-1] != crc8(frame_id_, bytes(data[:-1])):
         return None
-    return m.name, frame_id_ >> NODE_SHIFT, m.decode(bytes(data), scaling=False)
+    signals: dict = dict(m.decode(bytes(data), scaling=False))
+    return m.name, frame_id_ >> NODE_SHIFT, signals

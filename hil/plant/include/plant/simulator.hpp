@@ -16,10 +16,11 @@ struct Command {
     std::array<std::int32_t, 3> duty_q20{};    // saturated u, Q11.20
     std::array<std::int32_t, 3> pwm_compare{}; // 0..pwm_period
     std::array<std::int8_t, 3> direction{};    // +1, -1, 0
-    // Over CAN the command is the signed compare value, round(duty * period), which may exceed
-    // the period when the limit is lifted; it is then what the bridges apply.
-    bool signed_compare = false;
-    std::array<std::int32_t, 3> compare_signed{};
+    // Over CAN the command is the compare value and the direction, without the duty: the
+    // compare, round(|duty| * period), may then exceed the period when the limit is lifted,
+    // and it is what the bridges apply.
+    bool counts_given = false;
+    std::array<std::int32_t, 3> compare_counts{};
 };
 
 class Simulator

@@ -1,0 +1,125 @@
+"""`omnitrack can busload|bridge`: the CAN protocol's worst-case bus load, and a gateway that
+shows a CAN-attached controller on LCM."""
+
+import signal
+
+from omnitrack.errors import InputError
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser("can", help="the CAN protocol (hil/msg/omnitrack.dbc)")
+    sub = parser.add_subparsers(dest="can_command", required=True)
+
+    p = sub.add_parser("busload", help="worst-case bus load per frame and in total, from the DBC")
+    p.add_argument(
+        "--loop-hz", type=_positive, default=1000.0, help="control loop rate (default 1000)"
+    )
+    p.add_argument(
+        "--telemetry-every",
+        type=_count,
+        default=10,
+        help="slow telemetry every N steps, as the firmware's option (default 10; 0: none)",
+    )
+    p.add_argument("--bitrate", type=_count, default=1_000_000, help="bit/s (default 1000000)")
+    p.set_defaults(func=run_busload)
+
+    p = sub.add_parser("bridge", help="mirror a CAN-attached controller's frames to LCM and back")
+    p.add_argument("--can-interface", choices=("slcan", "socketcan"), required=True)
+    p.add_argument(
+        "--can-channel",
+        required=True,
+        help="socket://127.0.0.1:PORT or a serial port for slcan, an interface for socketcan",
+    )
+    p.add_argument(
+        "--lcm-url",
+        default="udpm://239.255.76.67:7667?ttl=0",
+        help="the LCM bus (default udpm://239.255.76.67:7667?ttl=0, routed to lo)",
+    )
+    p.add_argument("--prefix", default="", help="channel prefix of the LCM side")
+    p.add_argument("--node", type=_node, default=1, help="the controller's node id (default 1)")
+    p.add_argument(
+        "--pwm-period",
+        type=_count,
+        default=4096,
+        help="the controller's PWM period, to turn compares into duties (default 4096)",
+    )
+    p.add_argument("--duration", type=_positive, help="stop after S seconds (default: at Ctrl-C)")
+    p.set_defaults(func=run_bridge)
+
+
+def _number(text, kind, check, what):
+    import argparse
+
+    try:
+        value = kind(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not check(value):
+        raise argparse.ArgumentTypeError(f"must be {what}, got {text}")
+    return value
+
+
+def _positive(text):
+    return _number(text, float, lambda v: 0 < v < float("inf"), "> 0")
+
+
+def _count(text):
+    return _number(text, int, lambda v: v >= 0, "a whole number >= 0")
+
+
+def _node(text):
+    return _number(text, int, lambda v: 0 <= v <= 63, "a node id 0..63")
+
+
+def run_busload(args):
+    from omnitrack.messages import busload
+
+    if args.bitrate == 0:
+        raise InputError("--bitrate must be > 0")
+    print(busload.table(args.loop_hz, args.telemetry_every, args.bitrate))
+    return 0
+
+
+def _check_local(args):
+    url = args.lcm_url
+    if not (url.startswith("udpm://239.") and "ttl=0" in url) and not url.startswith("memq://"):
+        raise InputError(
+            f"--lcm-url must be a multicast group with ttl=0 (routed to lo), got {url!r}"
+        )
+    ch = args.can_channel
+    if (
+        args.can_interface == "slcan"
+        and ch.startswith("socket://")
+        and not ch.startswith("socket://127.")
+    ):
+        raise InputError(f"--can-channel: SLCAN over TCP stays on 127.0.0.1, got {ch!r}")
+
+
+def run_bridge(args):
+    import can
+
+    from omnitrack.hil.can_bridge import CanBridge
+
+    _check_local(args)
+    try:
+        if args.can_interface == "slcan":
+            bus = can.Bus(
+                interface="slcan", channel=args.can_channel, bitrate=1_000_000, sleep_after_open=0
+            )
+        else:
+            bus = can.Bus(interface="socketcan", channel=args.can_channel)
+    except (can.CanError, OSError, ValueError) as exc:
+        raise InputError(f"cannot open {args.can_interface} {args.can_channel}: {exc}") from None
+    try:
+        bridge = CanBridge(
+            bus, args.lcm_url, args.prefix, node=args.node, pwm_period=args.pwm_period
+        )
+        signal.signal(signal.SIGTERM, lambda *_: bridge.stop())
+        counts = bridge.run(args.duration)
+    finally:
+        bus.shutdown()
+    print(
+        f"bridge: {counts['to_lcm']} messages to LCM, {counts['to_can']} frames to CAN, "
+        f"{counts['bad_frames']} refused"
+    )
+    return 0

@@ -1,0 +1,150 @@
+"""A gateway between a CAN-attached controller and LCM (`omnitrack can bridge`): what the
+controller sends (BRIDGES, TEL_*) appears as the bench's LCM channels <prefix>ACTUATORS and
+<prefix>TELEMETRY, so lcm-spy, lcm-logger and `omnitrack log` watch a real MCU live; what a bench
+publishes on LCM (<prefix>RUN, <prefix>PATH, <prefix>SENSORS) goes to the controller as frames.
+So the LCM plant can drive a controller on a CAN bus, through one more hop per step.
+"""
+
+import math
+import threading
+import time
+
+import lcm
+
+from omnitrack.errors import InputError
+from omnitrack.messages import can_frames, lcmtypes, protocol
+
+Q11 = 2048.0
+Q12 = 4096.0
+NAN = float("nan")
+
+
+class CanBridge:
+    def __init__(self, bus, lcm_url: str, prefix: str, node: int = 1, pwm_period: int = 4096):
+        if not (isinstance(pwm_period, int) and pwm_period > 0):
+            raise InputError(f"the PWM period must be a positive integer, got {pwm_period!r}")
+        self.bus, self.prefix, self.node, self.period = bus, prefix, node, pwm_period
+        self.lc = lcm.LCM(lcm_url)
+        self.types = lcmtypes.load()
+        self.encoder = can_frames.Encoder(node=node)
+        self.counts = {"to_lcm": 0, "to_can": 0, "bad_frames": 0}
+        self._stop = threading.Event()
+        self._act = None  # the last BRIDGES as actuators_t, waiting for its TEL_STEP
+        self._compare = [0, 0, 0]
+        self._seq = 0  # the last SENSORS seq sent: BRIDGES carry its low 8 bits
+        self._slow: dict = {}
+        for name in ("RUN", "PATH", "SENSORS"):
+            self.lc.subscribe(prefix + name, self._from_lcm)
+
+    def _send(self, frames) -> None:
+        import can
+
+        for fid, data in frames:
+            self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+            self.counts["to_can"] += 1
+
+    def _from_lcm(self, channel: str, data: bytes) -> None:
+        name = channel[len(self.prefix) :]
+        try:
+            if name == "RUN":
+                m = self.types.run_control_t.decode(data)
+                if m.command == protocol.CMD_RUN:
+                    self._send(
+                        self.encoder.configuration(
+                            robust=bool(m.robust),
+                            trajectory=m.trajectory,
+                            t0_s=m.t0,
+                            start_s=m.start_time,
+                            u_limit=m.u_limit,
+                            x0=m.x0,
+                            tag=m.steps & 0xFFFF,
+                            where=channel,
+                        )
+                    )
+                elif m.command == protocol.CMD_STOP:
+                    self._send([self.encoder.stop()])
+            elif name == "PATH":
+                self._send(self.encoder.path(self.types.path_t.decode(data)))
+            else:
+                m = self.types.sensors_t.decode(data)
+                self._seq = m.seq
+                enc = [e & 0xFFFF for e in m.encoder]
+                self._send(
+                    [
+                        self.encoder.frame(
+                            "SENSORS",
+                            encoder0=enc[0],
+                            encoder1=enc[1],
+                            encoder2=enc[2],
+                            step=m.seq & 0xFF,
+                        )
+                    ]
+                )
+        except (ValueError, InputError):
+            self.counts["bad_frames"] += 1  # a message that does not decode or fit is dropped
+
+    def _publish(self, name: str, msg) -> None:
+        self.lc.publish(self.prefix + name, msg.encode())
+        self.counts["to_lcm"] += 1
+
+    def _from_can(self, frame_id: int, data: bytes) -> None:
+        decoded = can_frames.decode(frame_id, data)
+        if decoded is None:
+            self.counts["bad_frames"] += 1
+            return
+        name, node, sig = decoded
+        if node != self.node:
+            return
+        if name == "BRIDGES":
+            a = self.types.actuators_t()
+            mag = [sig["compare0"], sig["compare1"], sig["compare2"]]
+            d = [sig["direction0"], sig["direction1"], sig["direction2"]]
+            c = [di * m for di, m in zip(d, mag)]
+            a.utime, a.seq = 0, (self._seq & ~0xFF) | sig["step"]
+            a.duty_q20 = [round(v * 1048576 / self.period) for v in c]
+            a.pwm_compare = [min(m, self.period) for m in mag]
+            a.direction = d
+            self._act, self._compare = a, c
+        elif name in ("TEL_DESIRED", "TEL_ESTIMATE"):
+            self._slow[name] = [sig["x"] / 1048576, sig["y"] / 1048576, sig["th"] / Q12]
+        elif name == "TEL_U":
+            self._slow["u"] = [sig["u0"] / Q11, sig["u1"] / Q11, sig["u2"] / Q11]
+            self._slow["step"] = sig["step"]
+        elif name == "TEL_STEP" and self._act is not None:
+            a, self._act = self._act, None
+            a.status = sig["status"]
+            self._publish("ACTUATORS", a)
+            t = self.types.telemetry_t()
+            t.utime, t.seq, t.status = a.utime, a.seq, sig["status"]
+            slow = self._slow.get("step") == (a.seq & 0xFFFF)
+            t.x_d = self._slow.get("TEL_DESIRED", [NAN] * 3) if slow else [NAN] * 3
+            t.x_est = self._slow.get("TEL_ESTIMATE", [NAN] * 3) if slow else [NAN] * 3
+            t.u = self._slow.get("u", [NAN] * 3) if slow else [NAN] * 3
+            t.v_d = t.a_d = t.v_est = [NAN] * 3
+            t.e = [d - x for d, x in zip(t.x_d, t.x_est)]
+            if slow:
+                t.e[2] = math.remainder(t.e[2], 2 * math.pi)
+            t.u_h = [sig["u_h0"] / Q11, sig["u_h1"] / Q11, sig["u_h2"] / Q11]
+            t.duty = [v / self.period for v in self._compare]
+            self._publish("TELEMETRY", t)
+            self._slow = {}
+
+    def run(self, duration_s: float | None = None) -> dict:
+        """Bridges until stop() or duration_s; returns the counts."""
+        lcm_thread = threading.Thread(target=self._lcm_loop, daemon=True)
+        lcm_thread.start()
+        end = None if duration_s is None else time.monotonic() + duration_s
+        while not self._stop.is_set() and (end is None or time.monotonic() < end):
+            msg = self.bus.recv(0.05)
+            if msg is not None and not (msg.is_extended_id or msg.is_remote_frame):
+                self._from_can(msg.arbitration_id, bytes(msg.data))
+        self._stop.set()
+        lcm_thread.join(timeout=1.0)
+        return dict(self.counts)
+
+    def _lcm_loop(self) -> None:
+        while not self._stop.is_set():
+            self.lc.handle_timeout(50)
+
+    def stop(self) -> None:
+        self._stop.set()

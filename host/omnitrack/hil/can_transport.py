@@ -1,0 +1,222 @@
+"""The CAN transport: the firmware's commands travel between it and the plant as the frames of
+hil/msg/omnitrack.dbc; the bench's own messages reach the plant over LCM as in an LCM run, so the
+log holds the same channels. What the bench says to the firmware (the run's configuration, a
+path, the stop) it sends as CAN frames through python-can.
+
+Interfaces:
+- `slcan` (the default): the firmware is an SLCAN device on a TCP port of 127.0.0.1, which
+  the plant and python-can's slcan interface (socket://127.0.0.1:PORT) both connect to; every
+  connection is a node of the one bus. This needs no kernel support, so CI uses it.
+- `socketcan`: a SocketCAN interface (vcan0, can0) that the firmware, the plant and python-can
+  all open.
+"""
+
+import socket
+import subprocess
+import threading
+import time
+import zlib
+from pathlib import Path
+from typing import Any
+
+from omnitrack.errors import InputError
+from omnitrack.hil.lcm_transport import LcmTransport
+from omnitrack.hil.transport import Transport
+from omnitrack.messages import can_frames, lcmtypes, protocol
+
+INTERFACES = ("slcan", "socketcan")
+
+
+def free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _listening_on(pid: int, port: int) -> bool:
+    """True once a TCP socket of `pid` listens on `port` (/proc/net/tcp state 0A)."""
+    from omnitrack.hil.lcm_transport import _socket_inodes
+
+    inodes = _socket_inodes(pid)
+    try:
+        with open("/proc/net/tcp") as f:
+            next(f)
+            for line in f:
+                cols = line.split()
+                if int(cols[1].split(":")[1], 16) == port and cols[3] == "0A" and cols[9] in inodes:
+                    return True
+    except OSError:
+        pass
+    return False
+
+
+class CanTransport(Transport):
+    name = "can"
+    firmware_variant = "posix-can"
+    target_first = True
+
+    def __init__(
+        self,
+        interface: str = "slcan",
+        channel: str | None = None,
+        node: int = 1,
+        telemetry_every: int = 10,
+        port: int | None = None,
+    ):
+        if interface not in INTERFACES:
+            raise InputError(
+                f"transport can: interface must be one of {', '.join(INTERFACES)}, "
+                f"got {interface!r}"
+            )
+        if not (isinstance(node, int) and not isinstance(node, bool) and 0 <= node <= 63):
+            raise InputError(f"transport can: node must be 0..63, got {node!r}")
+        if not (isinstance(telemetry_every, int) and 0 <= telemetry_every <= 65535):
+            raise InputError(
+                f"transport can: telemetry_every must be 0..65535, got {telemetry_every!r}"
+            )
+        self.interface, self.node, self.telemetry_every = interface, node, telemetry_every
+        if interface == "slcan":
+            if channel is not None:
+                raise InputError(
+                    "transport can: slcan takes no channel: the firmware serves it on 127.0.0.1"
+                )
+            self.port: int | None = free_tcp_port()
+            self.channel = f"socket://127.0.0.1:{self.port}"
+        else:
+            if not channel or len(channel) > 15:
+                raise InputError(
+                    "transport can: socketcan needs --can-channel, an interface such as vcan0"
+                )
+            self.port, self.channel = None, channel
+        self.lcm = LcmTransport(port)
+        self.encoder = can_frames.Encoder(node=node)
+        self.can_log: Path | None = None
+        self._bus: Any = None
+        self._reader: threading.Thread | None = None
+        self._stop_reading = threading.Event()
+        self.seen = {"frames": 0, "heartbeats": 0, "refused": 0, "last_refusal": 0, "bad_frames": 0}
+        self._types: Any = None
+
+    def prepare(self, out_dir: Path) -> None:
+        self.can_log = Path(out_dir) / "run.can.log"
+
+    def plant_args(self, prefix: str) -> list[str]:
+        spec = (
+            f"slcan:127.0.0.1:{self.port}"
+            if self.interface == "slcan"
+            else f"socketcan:{self.channel}"
+        )
+        args = [*self.lcm.join_args(prefix), "--can", spec, "--node", str(self.node)]
+        return args + (["--can-log", str(self.can_log)] if self.can_log else [])
+
+    def target_args(self, prefix: str) -> list[str]:
+        where = (
+            ["--slcan-listen", str(self.port)]
+            if self.interface == "slcan"
+            else ["--socketcan", self.channel]
+        )
+        return [*where, "--node", str(self.node), "--telemetry-every", str(self.telemetry_every)]
+
+    def join_args(self, prefix: str) -> list[str]:
+        return self.plant_args(prefix)
+
+    def wait_joined(self, proc: subprocess.Popen, timeout_s: float) -> bool:
+        return self.lcm.wait_joined(proc, timeout_s)
+
+    def watch(self, channel: str):
+        return self.lcm.watch(channel)
+
+    def wait_target_joined(self, proc: subprocess.Popen, timeout_s: float) -> bool:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if proc.poll() is not None:
+                return False
+            if self.port is None or _listening_on(proc.pid, self.port):
+                return True
+            time.sleep(0.005)
+        return False
+
+    def _open_bus(self):
+        if self._bus is None:
+            import can
+
+            try:
+                if self.interface == "slcan":
+                    self._bus = can.Bus(
+                        interface="slcan",
+                        channel=self.channel,
+                        bitrate=1_000_000,
+                        sleep_after_open=0,
+                    )
+                else:
+                    self._bus = can.Bus(interface="socketcan", channel=self.channel)
+            except (can.CanError, OSError, ValueError) as exc:
+                raise InputError(
+                    f"transport can: cannot open {self.interface} {self.channel}: {exc}"
+                ) from None
+            self._reader = threading.Thread(target=self._read, daemon=True)
+            self._reader.start()
+        return self._bus
+
+    def _read(self) -> None:
+        """Drains the bus for the run (a client that does not read loses frames), keeping what
+        the firmware's heartbeats say."""
+        while not self._stop_reading.is_set():
+            try:
+                msg = self._bus.recv(0.1)
+            except Exception:  # the bus was shut down under the reader
+                return
+            if msg is None:
+                continue
+            self.seen["frames"] += 1
+            decoded = can_frames.decode(msg.arbitration_id, bytes(msg.data))
+            if decoded is None:
+                self.seen["bad_frames"] += 1
+            elif decoded[0] == "HEARTBEAT" and decoded[1] == self.node:
+                self.seen["heartbeats"] += 1
+                self.seen["refused"] = decoded[2]["refused"]
+                self.seen["last_refusal"] = decoded[2]["last_refusal"]
+
+    def _send(self, frames) -> None:
+        import can
+
+        bus = self._open_bus()
+        for fid, data in frames:
+            bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+
+    def publish(self, channel: str, data: bytes) -> None:
+        self.lcm.publish(channel, data)
+        if self._types is None:
+            self._types = lcmtypes.load()
+        if channel.endswith("RUN"):
+            m = self._types.run_control_t.decode(data)
+            if m.command == protocol.CMD_RUN:
+                tag = zlib.crc32(channel.encode()) & 0xFFFF
+                self._send(
+                    self.encoder.configuration(
+                        robust=bool(m.robust),
+                        trajectory=m.trajectory,
+                        t0_s=m.t0,
+                        start_s=m.start_time,
+                        u_limit=m.u_limit,
+                        x0=m.x0,
+                        tag=tag,
+                        where=f"scenario {m.scenario}",
+                    )
+                )
+            elif m.command == protocol.CMD_STOP:
+                self._send([self.encoder.stop()])
+        elif channel.endswith("PATH"):
+            self._send(self.encoder.path(self._types.path_t.decode(data)))
+
+    def release(self) -> None:
+        self.lcm.release()
+
+    def close(self) -> None:
+        self._stop_reading.set()
+        if self._reader is not None:
+            self._reader.join(timeout=1.0)
+        if self._bus is not None:
+            self._bus.shutdown()
+            self._bus = None
+        self.lcm.close()

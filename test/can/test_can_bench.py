@@ -1,0 +1,180 @@
+"""A bench run over CAN against the same run over LCM: the same physics step for step (the
+plant's true state, byte for byte), the same bridge commands, the same metrics but for the keys
+that need telemetry the bus carries only every tenth step; and the files a CAN run writes."""
+
+import json
+import math
+import subprocess
+import sys
+
+import can
+import lcm
+import pytest
+from can_support import ROOT
+
+from omnitrack.hil import bench
+from omnitrack.hil.request import Request
+from omnitrack.hil.scenario import load_scenario
+from omnitrack.messages import lcmtypes
+
+DURATION_S = 20.0
+# The keys that depend on telemetry CAN carries only on some steps, or in fewer bits: X_d and u
+# (TEL_DESIRED, TEL_U) every tenth step, U_H in Q4.11, and the duty as the PWM compare value.
+APPROXIMATE_KEYS = {
+    "mean_abs_error",
+    "max_abs_error",
+    "energy_uRu",
+    "energy_uhRuh",
+    "saturated_fraction",
+    "peak_abs_u",
+}
+MACHINE_KEYS = {"realtime_factor"}
+
+
+def run(scenario, link, out):
+    req = Request(
+        scenario=load_scenario(ROOT / "hil" / "scenarios" / f"{scenario}.toml"),
+        controller="robust",
+        plant="changed",
+        out_dir=out,
+        duration_s=DURATION_S,
+        transport=link,
+        plot=False,
+    )
+    result = bench.run(req)
+    assert result.metrics is not None, result.message
+    return result
+
+
+def channels(out):
+    found: dict[str, list[bytes]] = {}
+    for e in lcm.EventLog(str(out / "run.lcmlog"), "r"):
+        found.setdefault(e.channel.split("_", 1)[1], []).append(e.data)
+    return found
+
+
+@pytest.fixture(scope="module", params=["circle", "rose-feasible"])
+def pair(request, tmp_path_factory):
+    base = tmp_path_factory.mktemp(request.param)
+    return (
+        request.param,
+        run(request.param, "lcm", base / "lcm"),
+        run(request.param, "can", base / "can"),
+    )
+
+
+def test_the_same_physics_and_commands_over_either_link(pair):
+    name, a, b = pair
+    ca, cb = channels(a.out_dir), channels(b.out_dir)
+    steps = int(DURATION_S * 1000)
+    assert len(ca["PLANT"]) == len(cb["PLANT"]) == steps + 1
+    # the plant applied the same input at every step: its true states are identical
+    assert ca["PLANT"] == cb["PLANT"]
+    types = lcmtypes.load()
+
+    def applied(msgs):
+        out = []
+        for m in map(types.actuators_t.decode, msgs):
+            out.append((m.seq, tuple(m.pwm_compare), tuple(m.direction), m.status))
+        return out
+
+    assert applied(ca["ACTUATORS"]) == applied(cb["ACTUATORS"])
+    assert len(ca["ACTUATORS"]) == steps
+
+
+def test_the_same_metrics_but_the_named_keys(pair):
+    name, a, b = pair
+    ma, mb = a.metrics, b.metrics
+    for key in set(ma) - APPROXIMATE_KEYS - MACHINE_KEYS:
+        assert ma[key] == mb[key], key
+    # the sampled figures stay close to the full-rate ones
+    for i in range(3):
+        assert mb["mean_abs_error"][i] == pytest.approx(ma["mean_abs_error"][i], rel=0.02, abs=1e-4)
+    assert mb["energy_uRu"] == pytest.approx(ma["energy_uRu"], rel=1e-4)
+    assert mb["energy_uhRuh"] == pytest.approx(ma["energy_uhRuh"], rel=1e-2, abs=1e-5)
+    assert mb["saturated_fraction"] == pytest.approx(ma["saturated_fraction"], abs=0.02)
+
+
+def test_a_can_run_writes_its_frames_as_a_candump_log(pair):
+    name, a, b = pair
+    log = b.out_dir / "run.can.log"
+    frames = list(can.LogReader(str(log)))
+    bridges = [f for f in frames if f.arbitration_id == (1 << 5) | 3]
+    assert len(bridges) == int(DURATION_S * 1000)
+    assert not (a.out_dir / "run.can.log").exists()
+
+
+def omnitrack(*args):
+    return subprocess.run(
+        [sys.executable, "-m", "omnitrack", *map(str, args)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
+
+
+def test_log_tools_read_a_can_log(pair):
+    name, a, b = pair
+    res = omnitrack("log", "info", b.out_dir / "run.can.log", "--json")
+    assert res.returncode == 0, res.stderr
+    info = json.loads(res.stdout)
+    counts = {c["channel"]: c["count"] for c in info["channels"]}
+    assert counts["can/1/BRIDGES"] == int(DURATION_S * 1000)
+    # the decoded LCM log of a CAN run reads like an LCM run's
+    res = omnitrack("log", "metrics", b.out_dir / "run.lcmlog", "--json")
+    assert res.returncode == 0, res.stderr
+    assert json.loads(res.stdout)["steps"] == b.metrics["steps"]
+
+
+def test_mcap_export_round_trips(pair, tmp_path):
+    from mcap.reader import make_reader
+
+    name, a, b = pair
+    out = tmp_path / "run.mcap"
+    res = omnitrack("log", "export", a.out_dir / "run.lcmlog", "--format", "mcap", "-o", out)
+    assert res.returncode == 0, res.stderr
+    types = {
+        t.cls._get_packed_fingerprint(): t
+        for t in __import__("omnitrack.messages.registry", fromlist=["known_types"])
+        .known_types()
+        .values()
+    }
+    source = [
+        (e.channel, e.timestamp, types[e.data[:8]].decode(e.data))
+        for e in lcm.EventLog(str(a.out_dir / "run.lcmlog"), "r")
+    ]
+    with open(out, "rb") as f:
+        read = [
+            (ch.topic, msg.log_time, json.loads(msg.data))
+            for _, ch, msg in make_reader(f).iter_messages(log_time_order=False)
+        ]
+    poses = [r for r in read if r[0].startswith("/pose/")]
+    read = [r for r in read if not r[0].startswith("/pose/")]
+    assert len(read) == len(source)
+    for (ch, ts, msg), (topic, log_ns, data) in zip(source, read):
+        assert topic == ch and log_ns == ts * 1000
+        for field in msg.__slots__:
+            want = getattr(msg, field)
+            got = data[field]
+            flat_w = list(_flatten(want))
+            flat_g = list(_flatten(got))
+            assert len(flat_w) == len(flat_g), field
+            for w, g in zip(flat_w, flat_g):
+                assert (g is None and isinstance(w, float) and not math.isfinite(w)) or g == w, (
+                    field
+                )
+    assert {p[0] for p in poses} == {"/pose/true", "/pose/estimate", "/pose/desired"}
+    # CAN logs convert too, decoded with the DBC
+    res = omnitrack(
+        "log", "export", b.out_dir / "run.can.log", "--format", "mcap", "-o", tmp_path / "c.mcap"
+    )
+    assert res.returncode == 0, res.stderr
+
+
+def _flatten(v):
+    if isinstance(v, (list, tuple)):
+        for x in v:
+            yield from _flatten(x)
+    else:
+        yield v

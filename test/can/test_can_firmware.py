@@ -1,0 +1,240 @@
+"""The firmware's CAN build met as a user meets it on the bus: configured, armed and stepped by
+python-can over SLCAN; every kind of bad input refused, counted in HEARTBEAT and never acted on;
+and the same commands as the LCM build for the same samples."""
+
+import socket
+import subprocess
+import time
+
+import pytest
+from can_support import NODE, SlcanDevice, receive_until, send
+
+from omnitrack.messages import can_frames
+
+
+@pytest.fixture
+def device():
+    d = SlcanDevice()
+    yield d
+    d.stop()
+
+
+def heartbeat(bus):
+    _, hb = receive_until(bus, "HEARTBEAT", timeout_s=1.0)
+    assert hb is not None, "no heartbeat within 1 s"
+    return hb[2]
+
+
+def configure(enc, bus, trajectory=2, tag=7):
+    send(
+        bus,
+        enc.configuration(
+            robust=True,
+            trajectory=trajectory,
+            t0_s=150.0,
+            start_s=0.0,
+            u_limit=1.0,
+            x0=(0.0, 0.0, 0.0),
+            tag=tag,
+            where="test",
+        ),
+    )
+
+
+def step(enc, bus, k, counts=(0, 0, 0)):
+    send(
+        bus,
+        [
+            enc.frame(
+                "SENSORS",
+                encoder0=counts[0] & 0xFFFF,
+                encoder1=counts[1] & 0xFFFF,
+                encoder2=counts[2] & 0xFFFF,
+                step=k & 0xFF,
+            )
+        ],
+    )
+    _, bridges = receive_until(bus, "BRIDGES", timeout_s=1.0)
+    return bridges
+
+
+def test_a_configured_run_is_answered_and_stopped(device):
+    bus = device.bus()
+    enc = can_frames.Encoder(node=NODE)
+    assert step(enc, bus, 0) is None  # nothing before a configuration
+    configure(enc, bus)
+    for k in range(5):
+        b = step(enc, bus, k, (7 * k, -5 * k, 3 * k))
+        assert b is not None and b[2]["step"] == k
+    assert heartbeat(bus)["refused"] == 0
+    send(bus, [enc.stop()])
+    bus.shutdown()
+    code, err = device.stop()
+    assert code == 0, err
+    assert "0 frames (length 0, identifier 0, crc 0, counter 0, range 0)" in err
+
+
+def test_bad_frames_are_counted_and_never_acted_on(device):
+    bus = device.bus()
+    enc = can_frames.Encoder(node=NODE)
+    fid, good = enc.frame("CONFIG_A", trajectory=2, robust=1, u_limit=1 << 20)
+    bad = [
+        (fid, good[:-1]),  # wrong length
+        ((NODE << 5) | 0x1F, bytes(8)),  # our node, unknown identifier
+        (fid, good[:-1] + bytes([good[-1] ^ 0xFF])),  # bad CRC
+    ]
+    send(bus, bad)
+    send(bus, [(fid, good), (fid, good)])  # the repeat has a stale counter
+    # a forged configuration with a bad CRC does not configure: a sample gets no answer
+    frames = enc.configuration(
+        robust=True,
+        trajectory=2,
+        t0_s=150.0,
+        start_s=0.0,
+        u_limit=1.0,
+        x0=(0, 0, 0),
+        tag=9,
+        where="test",
+    )
+    arm_id, arm = frames[-1]
+    send(bus, frames[:-1] + [(arm_id, arm[:-1] + bytes([arm[-1] ^ 1]))])
+    assert step(enc, bus, 0) is None
+    hb = heartbeat(bus)
+    assert hb["refused"] == 5
+    # and the firmware still works for good frames
+    configure(enc, bus, tag=10)
+    assert step(enc, bus, 0) is not None
+    send(bus, [enc.stop()])
+    bus.shutdown()
+    code, err = device.stop()
+    assert code == 0
+    assert (
+        "refused: 0 SLCAN lines, 5 frames (length 1, identifier 1, crc 2, counter 1, range 0)"
+        in err
+    )
+
+
+def test_a_broken_path_upload_is_refused_whole(device):
+    from omnitrack.messages import lcmtypes
+
+    bus = device.bus()
+    enc = can_frames.Encoder(node=NODE)
+    types = lcmtypes.load()
+    path = types.path_t()
+    path.n_segments, path.duration_us = 1, [1_000_000]
+    path.x_q20 = [[0, 2 << 20, 0, 0, 0, 0]]
+    path.y_q20 = [[0] * 6]
+    path.th_q20 = [[0] * 6]
+    frames = enc.path(path)
+    send(bus, frames[:5] + frames[6:])  # a missing chunk
+    configure(enc, bus, trajectory=3)
+    b = step(enc, bus, 0)
+    assert b is not None and (b[2]["compare0"], b[2]["compare1"], b[2]["compare2"]) == (0, 0, 0)
+    assert (b[2]["direction0"], b[2]["direction1"], b[2]["direction2"]) == (0, 0, 0)
+    frames = enc.path(path)
+    fid, data = frames[0]
+    frames[0] = enc.frame("PATH_BEGIN", n_segments=1, path_crc=1)  # a bad path CRC
+    send(bus, frames)
+    configure(enc, bus, trajectory=3, tag=8)
+    _, tel = receive_until(bus, "TEL_STEP", timeout_s=0.2)
+    b = step(enc, bus, 0)
+    assert b is not None
+    _, tel = receive_until(bus, "TEL_STEP", timeout_s=1.0)
+    assert tel[2]["status"] & 0x8000  # disarmed: no path
+    send(bus, enc.path(path))  # the whole path takes effect
+    configure(enc, bus, trajectory=3, tag=11)
+    step(enc, bus, 0)
+    _, tel = receive_until(bus, "TEL_STEP", timeout_s=1.0)
+    assert not tel[2]["status"] & 0x8000
+    bus.shutdown()
+
+
+def test_malformed_slcan_lines_a_long_line_and_a_flood(device):
+    raw = socket.create_connection(("127.0.0.1", device.port))
+    lines = [
+        b"t12\r",
+        b"tZZZ0\r",
+        b"t0229" + b"00" * 9 + b"\r",
+        b"T0000002200\r",
+        b"r0220\r",
+        b"Q\r",
+    ]
+    raw.sendall(b"".join(lines))
+    raw.sendall(b"A" * 100_000 + b"\r")
+    # 10^5 frames in one burst, each with a bad CRC
+    flood = b"t0228" + b"00" * 8 + b"\r"
+    raw.sendall(flood * 100_000)
+    # Every node hears every frame: join once the flood has gone by, not to read 10^5 of them.
+    time.sleep(1.0)
+    bus = device.bus()
+    enc = can_frames.Encoder(node=NODE)
+    configure(enc, bus)
+    assert step(enc, bus, 0) is not None  # still serving
+    send(bus, [enc.stop()])
+    bus.shutdown()
+    raw.close()
+    code, err = device.stop()
+    assert code == 0
+    assert "refused: 7 SLCAN lines, 100000 frames" in err, err
+
+
+def test_same_commands_as_the_lcm_build(device):
+    """The same configuration and samples to both builds: the same bridge commands."""
+    import lcm
+
+    from omnitrack.hil.lcm_transport import free_udp_port, lcm_url
+    from omnitrack.hil.target import posix_firmware
+    from omnitrack.messages import lcmtypes
+
+    types = lcmtypes.load()
+    url, prefix = lcm_url(free_udp_port()), "CMP_"
+    fw = subprocess.Popen([str(posix_firmware()), "--lcm-url", url, "--prefix", prefix])
+    lc = lcm.LCM(url)
+    replies = []
+    lc.subscribe(
+        prefix + "ACTUATORS", lambda ch, data: replies.append(types.actuators_t.decode(data))
+    )
+    time.sleep(0.3)
+    run = types.run_control_t()
+    run.command, run.scenario, run.robust, run.trajectory = 1, "cmp", 1, 0
+    run.t0, run.start_time, run.u_limit, run.x0, run.steps = 150.0, 0.0, 1.0, [5.0, -1.0, 0.0], 50
+    lc.publish(prefix + "RUN", run.encode())
+    bus = device.bus()
+    enc = can_frames.Encoder(node=NODE)
+    send(
+        bus,
+        enc.configuration(
+            robust=True,
+            trajectory=0,
+            t0_s=150.0,
+            start_s=0.0,
+            u_limit=1.0,
+            x0=(5.0, -1.0, 0.0),
+            tag=3,
+            where="test",
+        ),
+    )
+    over_can = []
+    for k in range(50):
+        counts = [(k * k * 3) & 0xFFFFFFFF, (-k * 11) & 0xFFFFFFFF, (k * 5) & 0xFFFFFFFF]
+        s = types.sensors_t()
+        s.utime, s.seq, s.encoder = (
+            k * 1000,
+            k,
+            [c - (1 << 32) if c >= 1 << 31 else c for c in counts],
+        )
+        lc.publish(prefix + "SENSORS", s.encode())
+        deadline = time.monotonic() + 1.0
+        while len(replies) <= k and time.monotonic() < deadline:
+            lc.handle_timeout(20)
+        over_can.append(step(enc, bus, k, counts))
+    run.command = 2
+    lc.publish(prefix + "RUN", run.encode())
+    fw.wait(timeout=5)
+    bus.shutdown()
+    assert len(replies) == 50
+    for a, b in zip(replies, over_can):
+        assert list(a.pwm_compare) == [b[2]["compare0"], b[2]["compare1"], b[2]["compare2"]], a.seq
+        assert list(a.direction) == [b[2]["direction0"], b[2]["direction1"], b[2]["direction2"]], (
+            a.seq
+        )
