@@ -187,8 +187,16 @@ def test_arm_application_and_protocol_reference_no_float_helper(cpu):
     assert [s for s in undefined if FLOAT_HELPER.match(s)] == []
 
 
-CAN_ENTRY_POINTS = ("ot_can_codec_init", "ot_can_decode", "ot_can_encode_bridges", "ot_can_encode_telemetry",
-                    "ot_can_encode_heartbeat", "ot_slcan_init", "ot_slcan_feed", "ot_slcan_format")
+CAN_ENTRY_POINTS = (
+    "ot_can_codec_init",
+    "ot_can_decode",
+    "ot_can_encode_bridges",
+    "ot_can_encode_telemetry",
+    "ot_can_encode_heartbeat",
+    "ot_slcan_init",
+    "ot_slcan_feed",
+    "ot_slcan_format",
+)
 
 
 @pytest.mark.parametrize("cpu", ["cortex-m4", "cortex-m0plus"])
@@ -199,11 +207,28 @@ def test_arm_can_codec_links_without_floating_point(cpu, tmp_path):
     assert lib.exists(), f"{lib} is not built"
     image = tmp_path / "can.elf"
     entry = [f"-Wl,-u,{name}" for name in CAN_ENTRY_POINTS]
-    subprocess.run(["arm-none-eabi-gcc", f"-mcpu={cpu}", "-mthumb", "-mfloat-abi=soft", "-nostartfiles",
-                    "-Wl,--gc-sections", "-Wl,-e,ot_can_decode", *entry, "-o", str(image), str(lib),
-                    "-lc", "-lgcc"], check=True, capture_output=True)
-    symbols = subprocess.run(["arm-none-eabi-nm", str(image)], capture_output=True, text=True,
-                             check=True).stdout.split()
+    subprocess.run(
+        [
+            "arm-none-eabi-gcc",
+            f"-mcpu={cpu}",
+            "-mthumb",
+            "-mfloat-abi=soft",
+            "-nostartfiles",
+            "-Wl,--gc-sections",
+            "-Wl,-e,ot_can_decode",
+            *entry,
+            "-o",
+            str(image),
+            str(lib),
+            "-lc",
+            "-lgcc",
+        ],
+        check=True,
+        capture_output=True,
+    )
+    symbols = subprocess.run(
+        ["arm-none-eabi-nm", str(image)], capture_output=True, text=True, check=True
+    ).stdout.split()
     assert "ot_can_decode" in symbols and "ot_slcan_feed" in symbols
     assert [s for s in symbols if FLOAT_HELPER.match(s)] == []
     assert not any(s.endswith("_is_in_phys_range") for s in symbols)
