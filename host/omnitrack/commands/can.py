@@ -120,6 +120,6 @@ def run_bridge(args):
         bus.shutdown()
     print(
         f"bridge: {counts['to_lcm']} messages to LCM, {counts['to_can']} frames to CAN, "
-        f"{counts['bad_frames']} refused"
+        f"{counts['bad_frames']} refused" + (", the CAN link closed" if bridge.closed else "")
     )
     return 0

@@ -247,6 +247,7 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
         "realtime_factor": metrics["realtime_factor"],
         "stale_commands": plant_result.get("stale_commands"),
         "cpu": cpu,
+        **link.report(),
     }
     write_json_atomic(out / "metrics.json", metrics)
     write_json_atomic(out / "timing.json", timing)

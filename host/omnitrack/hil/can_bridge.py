@@ -27,7 +27,8 @@ class CanBridge:
         self.lc = lcm.LCM(lcm_url)
         self.types = lcmtypes.load()
         self.encoder = can_frames.Encoder(node=node)
-        self.counts = {"to_lcm": 0, "to_can": 0, "bad_frames": 0}
+        self.counts = {"to_lcm": 0, "to_can": 0, "bad_frames": 0, "send_failed": 0}
+        self.closed = False  # the CAN side closed the link (a controller that stopped)
         self._stop = threading.Event()
         self._act = None  # the last BRIDGES as actuators_t, waiting for its TEL_STEP
         self._compare = [0, 0, 0]
@@ -40,7 +41,12 @@ class CanBridge:
         import can
 
         for fid, data in frames:
-            self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+            try:
+                self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+            except can.CanError:
+                self.counts["send_failed"] += 1  # the controller went away; run() ends
+                self._stop.set()
+                return
             self.counts["to_can"] += 1
 
     def _from_lcm(self, channel: str, data: bytes) -> None:
@@ -134,8 +140,14 @@ class CanBridge:
         lcm_thread = threading.Thread(target=self._lcm_loop, daemon=True)
         lcm_thread.start()
         end = None if duration_s is None else time.monotonic() + duration_s
+        import can
+
         while not self._stop.is_set() and (end is None or time.monotonic() < end):
-            msg = self.bus.recv(0.05)
+            try:
+                msg = self.bus.recv(0.05)
+            except can.CanError:
+                self.closed = True  # an SLCAN device that exits closes its end
+                break
             if msg is not None and not (msg.is_extended_id or msg.is_remote_frame):
                 self._from_can(msg.arbitration_id, bytes(msg.data))
         self._stop.set()

@@ -209,6 +209,10 @@ class CanTransport(Transport):
         elif channel.endswith("PATH"):
             self._send(self.encoder.path(self._types.path_t.decode(data)))
 
+    def report(self) -> dict:
+        """The CAN traffic the bench heard, and the refusals the firmware's heartbeats reported."""
+        return {"can": dict(self.seen)}
+
     def release(self) -> None:
         self.lcm.release()
 

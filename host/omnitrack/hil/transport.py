@@ -63,6 +63,10 @@ class Transport(abc.ABC):
     def prepare(self, out_dir) -> None:  # noqa: B027 (most transports write no file of their own)
         """Told the run's output folder before anything starts."""
 
+    def report(self) -> dict:
+        """What the transport saw of the run, for timing.json (nothing by default)."""
+        return {}
+
     def plant_args(self, prefix: str) -> list[str]:
         return self.join_args(prefix)
 

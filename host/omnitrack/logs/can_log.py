@@ -3,6 +3,8 @@ DBC, one channel per node and message (`can/<node>/<MESSAGE>`), for `omnitrack l
 `omnitrack log export`. Frames the DBC does not know, or with a bad length or CRC, are counted.
 """
 
+import struct
+import zlib
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -50,7 +52,16 @@ class CanEvents:
                     continue
                 name, node, signals = decoded
                 yield int(round(frame.timestamp * 1e6)), f"can/{node}/{name}", name, signals
-        except (ValueError, IndexError, KeyError, OSError, UnicodeDecodeError) as exc:
+        except (
+            ValueError,
+            IndexError,
+            KeyError,
+            OSError,
+            UnicodeDecodeError,
+            struct.error,
+            EOFError,
+            zlib.error,
+        ) as exc:
             raise InputError(
                 f"{self.path}: malformed CAN log after {self.frames} frames: {exc}"
             ) from None

@@ -1,0 +1,226 @@
+"""The other ways onto the bus: SocketCAN where a vcan interface can be made, the gateway that
+shows a CAN controller on LCM, a scenario that names its link, and CAN logs in ASC and BLF."""
+
+import json
+import subprocess
+import sys
+import time
+
+import can
+import lcm
+import pytest
+from can_support import NODE, ROOT, SlcanDevice
+
+from omnitrack.hil import bench
+from omnitrack.hil.lcm_transport import free_udp_port, lcm_url
+from omnitrack.hil.request import Request
+from omnitrack.hil.scenario import load_scenario
+from omnitrack.messages import lcmtypes
+
+
+def _vcan() -> str | None:
+    """vcan0 if it exists or can be made here, else None."""
+    if subprocess.run(["ip", "link", "show", "vcan0"], capture_output=True).returncode == 0:
+        return "vcan0"
+    made = subprocess.run(
+        ["ip", "link", "add", "dev", "vcan0", "type", "vcan"], capture_output=True
+    )
+    if made.returncode != 0:
+        return None
+    subprocess.run(["ip", "link", "set", "up", "vcan0"], capture_output=True)
+    return "vcan0"
+
+
+def test_socketcan_run_matches_lcm(tmp_path):
+    iface = _vcan()
+    if iface is None:
+        pytest.skip(
+            "no SocketCAN here: `ip link add dev vcan0 type vcan` failed (no vcan module); "
+            "the SLCAN tests cover the CAN link"
+        )
+    sc = load_scenario(ROOT / "hil" / "scenarios" / "circle.toml")
+    runs = {}
+    for link, options in (("lcm", {}), ("can", {"interface": "socketcan", "channel": iface})):
+        req = Request(
+            scenario=sc,
+            controller="robust",
+            plant="changed",
+            out_dir=tmp_path / link,
+            duration_s=5.0,
+            transport=link,
+            transport_options=options,
+            plot=False,
+        )
+        runs[link] = bench.run(req)
+        assert runs[link].ok, runs[link].message
+    for key in ("steps", "energy_electrical_J", "disarmed_steps"):
+        assert runs["lcm"].metrics[key] == runs["can"].metrics[key]
+
+
+def test_the_gateway_shows_a_can_controller_on_lcm():
+    """An LCM bench drives the CAN firmware through `omnitrack can bridge`: RUN and SENSORS
+    in, ACTUATORS out, with the commands the LCM firmware gives for the same samples."""
+    device = SlcanDevice()
+    url, prefix = lcm_url(free_udp_port()), "GW_"
+    bridge = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "omnitrack",
+            "can",
+            "bridge",
+            "--can-interface",
+            "slcan",
+            "--can-channel",
+            device.url,
+            "--lcm-url",
+            url,
+            "--prefix",
+            prefix,
+            "--duration",
+            "8",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    types = lcmtypes.load()
+    lc = lcm.LCM(url)
+    got = []
+    lc.subscribe(prefix + "ACTUATORS", lambda ch, data: got.append(types.actuators_t.decode(data)))
+    time.sleep(1.0)
+    run = types.run_control_t()
+    run.command, run.scenario, run.robust, run.trajectory = 1, "gw", 1, 2
+    run.t0, run.start_time, run.u_limit, run.x0, run.steps = 150.0, 0.0, 1.0, [0.0, 0.0, 0.0], 20
+    lc.publish(prefix + "RUN", run.encode())
+    time.sleep(0.2)
+    for k in range(20):
+        s = types.sensors_t()
+        s.utime, s.seq, s.encoder = k * 1000, k, [7 * k, -5 * k, 3 * k]
+        lc.publish(prefix + "SENSORS", s.encode())
+        deadline = time.monotonic() + 1.0
+        while len(got) <= k and time.monotonic() < deadline:
+            lc.handle_timeout(20)
+    run.command = 2
+    lc.publish(prefix + "RUN", run.encode())
+    out, err = bridge.communicate(timeout=20)
+    code, _ = device.stop()
+    assert bridge.returncode == 0, err
+    assert [a.seq for a in got] == list(range(20))
+    assert "messages to LCM" in out
+    assert all(a.status & 0x8000 == 0 for a in got)
+    assert any(any(c > 0 for c in a.pwm_compare) for a in got)
+
+
+def test_a_scenario_names_its_link(tmp_path):
+    text = (ROOT / "hil" / "scenarios" / "circle.toml").read_text()
+    assert "\nlink" not in text
+    scenario = tmp_path / "circle-can.toml"
+    scenario.write_text(text.replace("[scenario]\n", '[scenario]\nlink = "can"\n', 1))
+    res = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "omnitrack",
+            "hil",
+            "run",
+            scenario,
+            "--duration",
+            "2",
+            "--out",
+            tmp_path / "out",
+            "--quiet",
+            "--bench",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "out" / "run.can.log").exists()
+    timing = json.loads((tmp_path / "out" / "timing.json").read_text())
+    assert timing["can"]["refused"] == 0 and timing["can"]["heartbeats"] >= 1
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("[scenario]\n", '[scenario]\nlink = "ethercat"\n', 1))
+    res = subprocess.run(
+        [sys.executable, "-m", "omnitrack", "hil", "run", bad, "--out", tmp_path / "x"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "scenario.link" in res.stderr
+
+
+@pytest.mark.parametrize("suffix", [".asc", ".blf"])
+def test_log_tools_read_asc_and_blf(tmp_path, suffix):
+    # Frames of a real run, written by python-can's own writers, read back by the log tools.
+    device = SlcanDevice()
+    from can_support import send
+
+    from omnitrack.messages import can_frames
+
+    bus = device.bus()
+    enc = can_frames.Encoder(node=NODE)
+    send(
+        bus,
+        enc.configuration(
+            robust=True,
+            trajectory=2,
+            t0_s=150.0,
+            start_s=0.0,
+            u_limit=1.0,
+            x0=(0, 0, 0),
+            tag=1,
+            where="test",
+        ),
+    )
+    path = tmp_path / f"frames{suffix}"
+    writer = can.Logger(str(path))
+    for k in range(10):
+        send(bus, [enc.frame("SENSORS", encoder0=k, encoder1=0, encoder2=0, step=k)])
+        deadline = time.monotonic() + 1.0
+        while time.monotonic() < deadline:
+            msg = bus.recv(0.1)
+            if msg is None:
+                break
+            writer.on_message_received(msg)
+            if msg.arbitration_id == (NODE << 5) | 4:
+                break
+    writer.stop()
+    bus.shutdown()
+    device.stop()
+    res = subprocess.run(
+        [sys.executable, "-m", "omnitrack", "log", "info", path, "--json"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr
+    counts = {c["channel"]: c["count"] for c in json.loads(res.stdout)["channels"]}
+    assert counts["can/1/BRIDGES"] == 10 and counts["can/1/TEL_STEP"] == 10
+    res = subprocess.run(
+        [sys.executable, "-m", "omnitrack", "log", "export", path, "-o", tmp_path / "t"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "t" / "can_1_BRIDGES.csv").read_text().count("\n") == 11
+
+
+def test_bad_can_logs_are_one_line_errors(tmp_path):
+    cases = {"empty.log": b"", "garbage.log": b"(12.5) can0 ZZZ#GG\n", "binary.blf": b"\x00" * 64}
+    for name, data in cases.items():
+        p = tmp_path / name
+        p.write_bytes(data)
+        res = subprocess.run(
+            [sys.executable, "-m", "omnitrack", "log", "info", p],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+        )
+        assert res.returncode == 2, (name, res.stdout, res.stderr)
+        assert res.stderr.startswith("error: ") and res.stderr.count("\n") == 1, (name, res.stderr)
