@@ -12,7 +12,7 @@ import time
 import lcm
 
 from omnitrack.errors import InputError
-from omnitrack.messages import can_frames, lcmtypes, protocol
+from omnitrack.messages import can_frames, lcmtypes
 
 Q11 = 2048.0
 Q12 = 4096.0
@@ -54,21 +54,8 @@ class CanBridge:
         try:
             if name == "RUN":
                 m = self.types.run_control_t.decode(data)
-                if m.command == protocol.CMD_RUN:
-                    self._send(
-                        self.encoder.configuration(
-                            robust=bool(m.robust),
-                            trajectory=m.trajectory,
-                            t0_s=m.t0,
-                            start_s=m.start_time,
-                            u_limit=m.u_limit,
-                            x0=m.x0,
-                            tag=m.steps & 0xFFFF,
-                            where=channel,
-                        )
-                    )
-                elif m.command == protocol.CMD_STOP:
-                    self._send([self.encoder.stop()])
+                frames = self.encoder.run_control(m, m.steps & 0xFFFF)
+                self._send(frames)
             elif name == "PATH":
                 self._send(self.encoder.path(self.types.path_t.decode(data)))
             else:

@@ -22,7 +22,7 @@ from typing import Any
 from omnitrack.errors import InputError
 from omnitrack.hil.lcm_transport import LcmTransport
 from omnitrack.hil.transport import Transport
-from omnitrack.messages import can_frames, lcmtypes, protocol
+from omnitrack.messages import can_frames, lcmtypes
 
 INTERFACES = ("slcan", "socketcan")
 
@@ -190,22 +190,8 @@ class CanTransport(Transport):
             self._types = lcmtypes.load()
         if channel.endswith("RUN"):
             m = self._types.run_control_t.decode(data)
-            if m.command == protocol.CMD_RUN:
-                tag = zlib.crc32(channel.encode()) & 0xFFFF
-                self._send(
-                    self.encoder.configuration(
-                        robust=bool(m.robust),
-                        trajectory=m.trajectory,
-                        t0_s=m.t0,
-                        start_s=m.start_time,
-                        u_limit=m.u_limit,
-                        x0=m.x0,
-                        tag=tag,
-                        where=f"scenario {m.scenario}",
-                    )
-                )
-            elif m.command == protocol.CMD_STOP:
-                self._send([self.encoder.stop()])
+            tag = zlib.crc32(channel.encode()) & 0xFFFF
+            self._send(self.encoder.run_control(m, tag))
         elif channel.endswith("PATH"):
             self._send(self.encoder.path(self._types.path_t.decode(data)))
 

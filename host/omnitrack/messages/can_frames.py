@@ -18,6 +18,7 @@ from crccheck.crc import Crc8SaeJ1850  # type: ignore[import-untyped]
 
 from omnitrack import builddir
 from omnitrack.errors import InputError
+from omnitrack.messages import protocol
 
 NODE_SHIFT = 5
 CMD_MASK = 0x1F
@@ -147,6 +148,22 @@ class Encoder:
             self.frame("CONFIG_D", x0_th=th, tag=tag),
             self.frame("ARM", tag=tag),
         ]
+
+    def run_control(self, m, tag: int) -> list[tuple[int, bytes]]:
+        """The frames of a decoded run_control_t: the configuration and ARM for a start, STOP
+        for a stop, none for another command."""
+        if m.command == protocol.CMD_RUN:
+            return self.configuration(
+                robust=bool(m.robust),
+                trajectory=m.trajectory,
+                t0_s=m.t0,
+                start_s=m.start_time,
+                u_limit=m.u_limit,
+                x0=m.x0,
+                tag=tag,
+                where=f"scenario {m.scenario}",
+            )
+        return [self.stop()] if m.command == protocol.CMD_STOP else []
 
     def path(self, path_msg) -> list[tuple[int, bytes]]:
         """PATH_BEGIN, one PATH_DATA per word and PATH_END for a path_t, with its CRC-32."""
