@@ -190,15 +190,16 @@ def test_same_commands_as_the_lcm_build(device):
     url, prefix = lcm_url(free_udp_port()), "CMP_"
     fw = subprocess.Popen([str(posix_firmware()), "--lcm-url", url, "--prefix", prefix])
     lc = lcm.LCM(url)
-    replies = []
+    replies: dict = {}  # by seq: a repeated first sample is answered again, identically
     lc.subscribe(
-        prefix + "ACTUATORS", lambda ch, data: replies.append(types.actuators_t.decode(data))
+        prefix + "ACTUATORS",
+        lambda ch, data: replies.setdefault(
+            types.actuators_t.decode(data).seq, types.actuators_t.decode(data)
+        ),
     )
-    time.sleep(0.3)
     run = types.run_control_t()
     run.command, run.scenario, run.robust, run.trajectory = 1, "cmp", 1, 0
     run.t0, run.start_time, run.u_limit, run.x0, run.steps = 150.0, 0.0, 1.0, [5.0, -1.0, 0.0], 50
-    lc.publish(prefix + "RUN", run.encode())
     bus = device.bus()
     enc = can_frames.Encoder(node=NODE)
     send(
@@ -223,17 +224,21 @@ def test_same_commands_as_the_lcm_build(device):
             k,
             [c - (1 << 32) if c >= 1 << 31 else c for c in counts],
         )
-        lc.publish(prefix + "SENSORS", s.encode())
-        deadline = time.monotonic() + 1.0
+        # Until the firmware's LCM is up nothing answers: repeat the start and the first
+        # sample, as the plant does (a repeated start is filtered, a repeated sample replayed).
+        deadline = time.monotonic() + (5.0 if k == 0 else 1.0)
         while len(replies) <= k and time.monotonic() < deadline:
-            lc.handle_timeout(20)
+            if k == 0:
+                lc.publish(prefix + "RUN", run.encode())
+            lc.publish(prefix + "SENSORS", s.encode())
+            lc.handle_timeout(100)
         over_can.append(step(enc, bus, k, counts))
     run.command = 2
     lc.publish(prefix + "RUN", run.encode())
     fw.wait(timeout=5)
     bus.shutdown()
-    assert len(replies) == 50
-    for a, b in zip(replies, over_can):
+    assert sorted(replies) == list(range(50))
+    for a, b in zip((replies[k] for k in range(50)), over_can):
         assert list(a.pwm_compare) == [b[2]["compare0"], b[2]["compare1"], b[2]["compare2"]], a.seq
         assert list(a.direction) == [b[2]["direction0"], b[2]["direction1"], b[2]["direction2"]], (
             a.seq
