@@ -9,7 +9,7 @@ import time
 import pytest
 from can_support import NODE, SlcanDevice, receive_until, send
 
-from omnitrack.messages import can_frames
+from omnitrack.messages import can_frames, protocol
 
 
 @pytest.fixture
@@ -101,9 +101,15 @@ def test_bad_frames_are_counted_and_never_acted_on(device):
     assert step(enc, bus, 0) is None
     hb = heartbeat(bus)
     assert hb["refused"] == 5
-    # and the firmware still works for good frames
+    # and the firmware still works for good frames; the first step's status flags the refusals
     configure(enc, bus, tag=10)
     assert step(enc, bus, 0) is not None
+    _, tel = receive_until(bus, "TEL_STEP", timeout_s=1.0)
+    assert tel[2]["status"] & protocol.STATUS_LINK_REFUSED
+    assert not tel[2]["status"] & protocol.STATUS_DISARMED
+    step(enc, bus, 1)
+    _, tel = receive_until(bus, "TEL_STEP", timeout_s=1.0)
+    assert not tel[2]["status"] & protocol.STATUS_LINK_REFUSED
     send(bus, [enc.stop()])
     bus.shutdown()
     code, err = device.stop()

@@ -185,7 +185,7 @@ def test_report_holds_design(tmp_path):
         assert c["max_abs_error"] <= 2.0 ** -(c["frac_bits"] + 1) * (1 + 1e-9)
     assert data["m1_split_worst_error"] < 1e-8
     feas = data["feasibility"]
-    assert feas["peak_abs_u"]["rose_t0_150s"] > 1.0  # NOTES.md: the paper's paths exceed 12 V
+    assert feas["peak_abs_u"]["rose_t0_150s"] > 1.0  # docs/paper-errata.md, erratum 18: beyond 12 V
     assert feas["peak_abs_u"]["astroid_t0_150s"] > 1.0
 
 

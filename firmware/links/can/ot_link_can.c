@@ -24,6 +24,7 @@
 #include "ot_can_codec.h"
 #include "ot_gains.h"
 #include "ot_link.h"
+#include "ot_protocol.h"
 #include "ot_slcan.h"
 
 #define MAX_CLIENTS  4
@@ -48,6 +49,7 @@ static struct {
     int64_t last_heartbeat_us;
     uint64_t frames_in, frames_out, tx_dropped;
     uint32_t slcan_refused;
+    uint32_t refused_reported; /* refusals already flagged in a TEL_STEP status */
 } g = { .listen_fd = -1, .can_fd = -1 };
 
 void ot_link_can_configure(const ot_link_can_options_t *opt)
@@ -388,8 +390,15 @@ void ot_link_send_bridges(const ot_msg_bridges_t *cmd)
 
 void ot_link_send_telemetry(const ot_msg_telemetry_t *t)
 {
+    /* A refused frame is never acted on, but the status says one came since the last step. */
+    ot_msg_telemetry_t tel = *t;
+    const uint32_t refused = g.codec.refused + g.slcan_refused;
+    if (refused != g.refused_reported) {
+        tel.status |= OT_STATUS_LINK_REFUSED;
+        g.refused_reported = refused;
+    }
     ot_can_frame_t f[4];
-    const unsigned n = ot_can_encode_telemetry(&g.codec, t, f);
+    const unsigned n = ot_can_encode_telemetry(&g.codec, &tel, f);
     send_frames(f, n, NULL);
 }
 

@@ -1,4 +1,5 @@
-"""Feasibility of a path: the peak |u| that its nominal feedforward needs (NOTES.md, first finding).
+"""Feasibility of a path: the peak |u| that its nominal feedforward needs
+(docs/paper-errata.md, erratum 18).
 
 Along a perfectly tracked path, Eq. (14) reduces to U = M~1(theta_d) Xdd_d + M~2(theta_d,
 thetadot_d) Xdot_d. Where that exceeds 1, no controller can follow the path on the 12 V supply.
