@@ -53,6 +53,10 @@ int main(int argc, char **argv)
     }
     ot_link_lcm_configure(url, prefix);
     const int rc = ot_loop_lockstep(&g_loop);
+    if (ot_link_lcm_refused() > 0u) {
+        fprintf(stderr, "lcm: %u messages refused before decoding (size or length fields)\n",
+                (unsigned)ot_link_lcm_refused());
+    }
     if (ot_link_lcm_failed()) {
         fprintf(stderr, "error: some LCM messages could not be published\n");
         return 1;

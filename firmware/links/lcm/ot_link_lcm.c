@@ -30,6 +30,7 @@ static struct {
     ot_msg_t msg; /* the message the last lcm_handle produced */
     int have_msg;
     int failed;
+    uint32_t refused; /* messages refused before decoding: wrong size or length fields */
     /* A path_t becomes PATH_BEGIN, one PATH_SEGMENT each, PATH_END, handed out in turn. */
     ot_msg_path_segment_t seg[OT_PATH_MAX_SEGMENTS];
     int32_t path_n;     /* segments held in seg[] */
@@ -105,12 +106,55 @@ static uint32_t tag_of(const char *s)
     return h;
 }
 
+/* Every message is sized before a generated decoder sees it: lcm-gen's decoders trust the
+ * lengths inside a message (a count of 2^31-1 wraps their bounds check, a negative string
+ * length reaches malloc), so a hostile packet could crash or steer the firmware. */
+#define FINGERPRINT_BYTES  8u
+#define SENSORS_BYTES      (FINGERPRINT_BYTES + 8u + 4u + 12u)
+#define PATH_HEAD_BYTES    (FINGERPRINT_BYTES + 8u + 4u)
+#define PATH_SEGMENT_BYTES (4u + 3u * 6u * 4u)
+#define RUN_FIXED_BYTES    (FINGERPRINT_BYTES + 8u + 1u + 4u + 1u + 1u + 8u + 8u + 8u + 24u + 4u)
+#define SCENARIO_MAX       256
+
+static int32_t be_i32(const uint8_t *p)
+{
+    return (int32_t)(((uint32_t)p[0] << 24) | ((uint32_t)p[1] << 16) | ((uint32_t)p[2] << 8)
+                     | (uint32_t)p[3]);
+}
+
+static int refuse(void)
+{
+    g.refused++;
+    return 0;
+}
+
+static int sensors_size_ok(const lcm_recv_buf_t *rbuf)
+{
+    return (rbuf->data_size == SENSORS_BYTES) ? 1 : refuse();
+}
+
+/* run_control_t: utime, command, then the scenario string (int32 length with its NUL). */
+static int run_size_ok(const lcm_recv_buf_t *rbuf)
+{
+    const uint8_t *d = (const uint8_t *)rbuf->data;
+    const unsigned at = FINGERPRINT_BYTES + 8u + 1u;
+    if (rbuf->data_size < RUN_FIXED_BYTES) {
+        return refuse();
+    }
+    const int32_t len = be_i32(d + at);
+    if ((len < 1) || (len > SCENARIO_MAX) || (rbuf->data_size != RUN_FIXED_BYTES + (uint32_t)len)
+        || (d[at + 4u + (uint32_t)len - 1u] != 0u)) {
+        return refuse();
+    }
+    return 1;
+}
+
 static void on_sensors(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
 {
     (void)ch;
     (void)user;
     omnitrack_sensors_t m;
-    if (omnitrack_sensors_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0) {
+    if (!sensors_size_ok(rbuf) || (omnitrack_sensors_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0)) {
         return;
     }
     g.msg.kind = OT_MSG_SAMPLE;
@@ -127,7 +171,7 @@ static void on_run(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
     (void)ch;
     (void)user;
     omnitrack_run_control_t m;
-    if (omnitrack_run_control_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0) {
+    if (!run_size_ok(rbuf) || (omnitrack_run_control_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0)) {
         return;
     }
     if (m.command == OT_CMD_STOP) {
@@ -155,8 +199,21 @@ static void on_path(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
 {
     (void)ch;
     (void)user;
+    if (rbuf->data_size < PATH_HEAD_BYTES) {
+        (void)refuse();
+        return;
+    }
+    const int32_t announced = be_i32((const uint8_t *)rbuf->data + FINGERPRINT_BYTES + 8u);
+    if ((announced < 1) || (announced > (int32_t)OT_PATH_MAX_SEGMENTS)) {
+        /* Not decoded at all: announced, it ends the upload void, as a path the firmware cannot hold. */
+        g.path_n = announced;
+        g.path_next = -1;
+        return;
+    }
     omnitrack_path_t m;
-    if (omnitrack_path_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0) {
+    if ((rbuf->data_size != PATH_HEAD_BYTES + (uint32_t)announced * PATH_SEGMENT_BYTES)
+        || (omnitrack_path_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0)) {
+        (void)refuse();
         return;
     }
     /* More segments than the firmware holds: announce the count, send none; the protocol voids it. */
@@ -295,4 +352,9 @@ void ot_link_deinit(void)
 int ot_link_lcm_failed(void)
 {
     return g.failed;
+}
+
+uint32_t ot_link_lcm_refused(void)
+{
+    return g.refused;
 }

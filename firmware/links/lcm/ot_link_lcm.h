@@ -3,11 +3,16 @@
 #ifndef OT_LINK_LCM_H
 #define OT_LINK_LCM_H
 
+#include <stdint.h>
+
 /* Stores the LCM URL (e.g. udpm://239.255.76.67:7667?ttl=0) and the channel prefix; both
  * strings must outlive the run. */
 void ot_link_lcm_configure(const char *lcm_url, const char *prefix);
 
 /* Nonzero if any publish failed during the run. */
 int ot_link_lcm_failed(void);
+
+/* Messages refused before decoding (a size or a length field that does not add up). */
+uint32_t ot_link_lcm_refused(void);
 
 #endif /* OT_LINK_LCM_H */
