@@ -3,6 +3,7 @@ the one place where errors become an `error: ...` line and an exit status."""
 
 import argparse
 import os
+import signal
 import sys
 import traceback
 
@@ -33,6 +34,10 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def exit_status(exc: OmnitrackError) -> int:
     return EXIT_BAD_INPUT if isinstance(exc, InputError) else EXIT_FAILED
 
@@ -43,6 +48,8 @@ def main(argv=None) -> int:
     if args.build_dir:
         # through the environment, so that the processes of a run see the same directory
         os.environ[builddir.ENV_VAR] = os.path.abspath(args.build_dir)
+    # SIGTERM unwinds like Ctrl-C, so that a run stops its processes and closes its files.
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         return args.func(args) or 0
     except OmnitrackError as exc:

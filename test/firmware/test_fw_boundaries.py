@@ -136,9 +136,29 @@ LAYERS = {
     "boards/common": {"core", "gen", "include", "boards/common"},
     "proto": {"core", "gen", "include", "app", "boards/common", "proto"},
     "can": {"core", "gen", "include", "can", "cangen"},
-    "boards/posix": {"core", "gen", "include", "board-config"},
-    "links/lcm": {"core", "gen", "include", "proto", "app", "boards/common", "links/lcm", "lcm"},
-    "links/can": {"core", "gen", "include", "proto", "app", "boards/common", "can", "links/can"},
+    "boards/posix": {"core", "gen", "include", "board-config", "boards/posix"},
+    "links/lcm": {
+        "core",
+        "gen",
+        "include",
+        "proto",
+        "app",
+        "boards/common",
+        "boards/posix",
+        "links/lcm",
+        "lcm",
+    },
+    "links/can": {
+        "core",
+        "gen",
+        "include",
+        "proto",
+        "app",
+        "boards/common",
+        "boards/posix",
+        "can",
+        "links/can",
+    },
 }
 
 

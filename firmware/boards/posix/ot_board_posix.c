@@ -1,10 +1,14 @@
 /* ot_board_posix.c: ot_board.h for a process on the bench. The plant owns the encoders and the
  * bridges and reaches them through the link, so this board has only a clock. */
 #define _POSIX_C_SOURCE 200809L
+#include <signal.h>
+#include <sys/prctl.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "ot_board.h"
 #include "ot_board_config.h"
+#include "ot_board_posix.h"
 
 ot_err_t ot_board_init(void)
 {
@@ -57,3 +61,11 @@ ot_err_t ot_board_tick_start(uint32_t period_us, ot_board_tick_fn fn, void *ctx)
 }
 
 void ot_board_tick_stop(void) {}
+
+void ot_board_posix_die_with_parent(void)
+{
+    const pid_t parent = getppid();
+    if ((prctl(PR_SET_PDEATHSIG, SIGTERM) != 0) || (getppid() != parent)) {
+        _exit(1);
+    }
+}

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include "ot_link_can.h"
+#include "ot_board_posix.h"
 #include "ot_loop.h"
 
 static ot_loop_t g_loop;
@@ -31,6 +32,7 @@ static long number(const char *text, long lo, long hi)
 
 int main(int argc, char **argv)
 {
+    ot_board_posix_die_with_parent();
     ot_link_can_options_t opt = {
         .slcan_port = 0, .socketcan = NULL, .node = 1, .telemetry_every = 10, .announce_fd = STDOUT_FILENO
     };

@@ -3,8 +3,10 @@
 #define _POSIX_C_SOURCE 200809L
 #include <stdio.h>
 #include <string.h>
+#include <unistd.h>
 
 #include "ot_link_lcm.h"
+#include "ot_board_posix.h"
 #include "ot_loop.h"
 #include "ot_protocol.h"
 
@@ -25,6 +27,7 @@ static void usage(FILE *to)
 
 int main(int argc, char **argv)
 {
+    ot_board_posix_die_with_parent();
     const char *url = NULL;
     const char *prefix = NULL;
     for (int i = 1; i < argc; i++) {

@@ -1,8 +1,11 @@
 // omnitrack-plant: the HIL plant emulator. Lock-step over LCM by default; --open-loop for checks.
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <string>
+#include <sys/prctl.h>
+#include <unistd.h>
 
 #include "plant/lockstep.hpp"
 #include "plant/open_loop.hpp"
@@ -34,6 +37,11 @@ bool parse_number(const char *text, double &out)
 
 int main(int argc, char **argv)
 {
+    // The plant dies with the bench that started it, even one killed with SIGKILL; its SIGTERM
+    // handler still closes the log.
+    const pid_t parent = getppid();
+    if (prctl(PR_SET_PDEATHSIG, SIGTERM) != 0 || getppid() != parent)
+        return plant::kStopped;
     plant::Params params;
     plant::LockstepOptions opt;
     bool open_loop = false;
