@@ -131,13 +131,13 @@ $(FW_OUT)/$(3)/obj/%.o: %.c $(LCM_STAMP) $(CAN_GEN_H) $(FW_OUT)/$(3)/include/ot_
 	@echo "  CC      $$@"
 	@mkdir -p $$(@D)
 	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_host) $(FW_CPPFLAGS) -I$(FW_OUT)/$(3)/include -Ifirmware/links/$(2) -Ifirmware/boards/$(1) \
-		-isystem $(LCM_OUT)/c -isystem $(LCM_PREFIX)/include -c $$< -o $$@
+		-isystem $(LCM_OUT)/c -isystem $$(LCM_PREFIX)/include -c $$< -o $$@
 
 FW_EXE_OBJ_$(3) := $(patsubst %.c,$(FW_OUT)/$(3)/obj/%.o,$(wildcard firmware/boards/$(1)/*.c firmware/links/$(2)/*.c))
 $(FW_OUT)/$(3)/omnitrack-fw: $$(FW_EXE_OBJ_$(3)) $(FW_OUT)/host/libotapp.a $(FW_LINK_LIBS_$(2)) $(FW_LIB_host) | $(FW_OUT)/$(3)/board.json
 	@echo "  LD      $$@"
 	$(Q)$(FW_HOST_CC) -o $$@ $$(FW_EXE_OBJ_$(3)) $(FW_OUT)/host/libotapp.a $(FW_LINK_LIBS_$(2)) $(FW_LIB_host) \
-		$(FW_LINK_LDLIBS_$(2)) -lm
+		$$(FW_LINK_LDLIBS_$(2)) -lm
 FW_EXES += $(FW_OUT)/$(3)/omnitrack-fw $(FW_OUT)/$(3)/board.json
 endef
 FW_EXES :=
