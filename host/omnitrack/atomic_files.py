@@ -18,10 +18,18 @@ def atomic_outputs(paths):
             directory = os.path.dirname(os.path.abspath(path))
             if not os.path.isdir(directory):
                 raise InputError(f"{path}: directory {directory} does not exist")
-            fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", dir=directory)
+            if os.path.isdir(path):
+                raise InputError(f"{path}: is a directory, not a file to write")
+            try:
+                fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", dir=directory)
+            except OSError as exc:
+                raise InputError(f"{path}: cannot write in {directory}: {exc.strerror}") from None
+            # mkstemp makes the file 0600; an output takes the mode the umask gives
+            os.fchmod(fd, 0o666 & ~_umask())
             os.close(fd)
             temps.append(tmp)
         yield temps
+        # every target was checked above, so the renames do not stop half-way on a folder in the way
         for tmp, path in zip(temps, paths):
             os.replace(tmp, path)
         temps = []
@@ -29,6 +37,12 @@ def atomic_outputs(paths):
         for tmp in temps:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(tmp)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def make_dir(path) -> None:
