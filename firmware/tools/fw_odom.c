@@ -18,18 +18,22 @@ static void usage(FILE *to)
 
 int main(int argc, char **argv)
 {
-    int bits = 32;
-    int window = 4;
+    long bits = 32;
+    long window = 4;
     double x0[3] = { 0.0, 0.0, 0.0 };
     for (int i = 1; i < argc; i++) {
         const char *val = (i + 1 < argc) ? argv[i + 1] : NULL;
         if ((strcmp(argv[i], "--bits") == 0) && (val != NULL)) {
-            bits = atoi(val);
+            if (!ot_arg_long("--bits", val, 16, 32, &bits)) {
+                return 2;
+            }
         } else if ((strcmp(argv[i], "--window") == 0) && (val != NULL)) {
-            window = atoi(val);
+            if (!ot_arg_long("--window", val, 1, (long)OT_ODOM_WINDOW_MAX, &window)) {
+                return 2;
+            }
         } else if ((strcmp(argv[i], "--x0") == 0) && (val != NULL)) {
-            if (sscanf(val, "%lf,%lf,%lf", &x0[0], &x0[1], &x0[2]) != 3) {
-                fprintf(stderr, "error: --x0 needs X,Y,TH\n");
+            /* the pose must fit Q11.20 */
+            if (!ot_arg_doubles("--x0", val, 2047.0, x0, 3)) {
                 return 2;
             }
         } else if ((strcmp(argv[i], "-h") == 0) || (strcmp(argv[i], "--help") == 0)) {

@@ -118,3 +118,36 @@ void ot_csv_free(ot_csv_t *csv)
     csv->line = NULL;
     csv->cap = 0;
 }
+
+int ot_arg_long(const char *flag, const char *text, long lo, long hi, long *out)
+{
+    char *end = NULL;
+    errno = 0;
+    const long v = strtol(text, &end, 10);
+    if ((end == text) || (*end != '\0') || (errno == ERANGE) || (v < lo) || (v > hi)) {
+        fprintf(stderr, "error: %s must be a whole number in %ld..%ld, got '%s'\n", flag, lo, hi, text);
+        return 0;
+    }
+    *out = v;
+    return 1;
+}
+
+int ot_arg_doubles(const char *flag, const char *text, double bound, double *out, int n)
+{
+    const char *p = text;
+    for (int k = 0; k < n; k++) {
+        char *end = NULL;
+        errno = 0;
+        out[k] = strtod(p, &end);
+        const char want = (k + 1 < n) ? ',' : '\0';
+        if ((end == p) || (*end != want) || (errno == ERANGE) || !isfinite(out[k])
+            || !(fabs(out[k]) < bound)) {
+            fprintf(stderr,
+                    "error: %s needs %d comma-separated finite numbers below %g in magnitude, got '%s'\n",
+                    flag, n, bound, text);
+            return 0;
+        }
+        p = end + 1;
+    }
+    return 1;
+}

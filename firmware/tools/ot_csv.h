@@ -42,4 +42,12 @@ int ot_csv_expect_header(const ot_csv_t *csv, const char *const *names, int n);
 
 void ot_csv_free(ot_csv_t *csv);
 
+/* A whole decimal number in [lo, hi] for a flag, all of the text; else an error naming the flag
+ * and 0. */
+int ot_arg_long(const char *flag, const char *text, long lo, long hi, long *out);
+
+/* n comma-separated finite numbers, each of magnitude below `bound`, for a flag; else an error
+ * naming the flag and 0. */
+int ot_arg_doubles(const char *flag, const char *text, double bound, double *out, int n);
+
 #endif /* OT_CSV_H */
