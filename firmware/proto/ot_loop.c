@@ -10,11 +10,16 @@ static ot_err_t bring_up(ot_loop_t *l)
     OT_VERIFY_PTR(l);
     l->stopped = 0;
     l->tick_seq = 0;
+    l->failed = OT_LOOP_FAILED_BOARD;
     OT_VERIFY_OK(ot_board_init());
     ot_board_bridges_off();
+    l->failed = OT_LOOP_FAILED_LINK;
     OT_VERIFY_OK(ot_link_init());
+    l->failed = OT_LOOP_FAILED_APP;
     OT_VERIFY_OK(ot_app_init(&l->app));
-    return ot_proto_init(&l->proto, &l->app);
+    OT_VERIFY_OK(ot_proto_init(&l->proto, &l->app));
+    l->failed = OT_LOOP_FAILED_NONE;
+    return OT_OK;
 }
 
 int ot_loop_lockstep(ot_loop_t *l)
@@ -28,6 +33,7 @@ int ot_loop_lockstep(ot_loop_t *l)
     for (;;) {
         ot_msg_t m;
         if (ot_link_receive(&m) != OT_OK) {
+            l->failed = OT_LOOP_FAILED_RECEIVE;
             rc = 1;
             break;
         }

@@ -8,11 +8,21 @@
 /* Most link messages handled per tick, so a flooded bus cannot starve the law. */
 #define OT_LOOP_MSGS_PER_TICK 8u
 
+/* The part that did not start, for the port to report (the loop itself has no I/O). */
+typedef enum {
+    OT_LOOP_FAILED_NONE = 0,
+    OT_LOOP_FAILED_BOARD,
+    OT_LOOP_FAILED_LINK,
+    OT_LOOP_FAILED_APP,    /* the compiled gains fail their check */
+    OT_LOOP_FAILED_RECEIVE /* the link failed while the run was on */
+} ot_loop_failed_t;
+
 typedef struct {
     ot_app_t app;
     ot_proto_t proto;
     int32_t tick_seq;         /* steps run by the tick since the run's configuration */
     volatile uint8_t stopped; /* set by the tick on a stop; read by the main loop */
+    ot_loop_failed_t failed;  /* why ot_loop_lockstep returned 1, or ot_loop_timer_init failed */
 } ot_loop_t;
 
 /* Lock-step: init board, link and application, then answer each sample as it arrives until a

@@ -2,6 +2,7 @@
  * bridges and reaches them through the link, so this board has only a clock. */
 #define _POSIX_C_SOURCE 200809L
 #include <signal.h>
+#include <stdio.h>
 #include <sys/prctl.h>
 #include <time.h>
 #include <unistd.h>
@@ -68,4 +69,13 @@ void ot_board_posix_die_with_parent(void)
     if ((prctl(PR_SET_PDEATHSIG, SIGTERM) != 0) || (getppid() != parent)) {
         _exit(1);
     }
+}
+
+void ot_board_posix_report_failure(int failed_part)
+{
+    static const char *const part[] = { "nothing", "the board", "the link",
+                                        "the controller (its compiled gains fail their check)",
+                                        "the link, while the run was on" };
+    const unsigned k = ((failed_part >= 0) && (failed_part < 5)) ? (unsigned)failed_part : 0u;
+    fprintf(stderr, "error: the firmware stopped: %s failed\n", part[k]);
 }

@@ -89,6 +89,9 @@ int main(int argc, char **argv)
     setvbuf(stdout, NULL, _IOLBF, 0);
     ot_link_can_configure(&opt);
     const int rc = ot_loop_lockstep(&g_loop);
+    if (rc != 0) {
+        ot_board_posix_report_failure((int)g_loop.failed);
+    }
     ot_link_can_report();
     return rc;
 }

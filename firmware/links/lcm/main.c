@@ -56,6 +56,9 @@ int main(int argc, char **argv)
     }
     ot_link_lcm_configure(url, prefix);
     const int rc = ot_loop_lockstep(&g_loop);
+    if (rc != 0) {
+        ot_board_posix_report_failure((int)g_loop.failed);
+    }
     if (ot_link_lcm_refused() > 0u) {
         fprintf(stderr, "lcm: %u messages refused before decoding (size or length fields)\n",
                 (unsigned)ot_link_lcm_refused());

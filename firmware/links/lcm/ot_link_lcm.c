@@ -259,10 +259,12 @@ ot_err_t ot_link_init(void)
 {
     OT_VERIFY_PTR(g_url);
     OT_VERIFY_PTR(g_prefix);
-    OT_VERIFY(channel(g.ch_sensors, "SENSORS") && channel(g.ch_actuators, "ACTUATORS")
-                  && channel(g.ch_telemetry, "TELEMETRY") && channel(g.ch_run, "RUN")
-                  && channel(g.ch_path, "PATH"),
-              OT_ERR_ARG);
+    if (!(channel(g.ch_sensors, "SENSORS") && channel(g.ch_actuators, "ACTUATORS")
+          && channel(g.ch_telemetry, "TELEMETRY") && channel(g.ch_run, "RUN")
+          && channel(g.ch_path, "PATH"))) {
+        fprintf(stderr, "error: --prefix is too long: channel names hold %d characters\n", CHANNEL_MAX - 1);
+        return OT_ERR_ARG;
+    }
     g.lcm = lcm_create(g_url);
     if (g.lcm == NULL) {
         fprintf(stderr, "error: cannot open LCM at '%s'\n", g_url);

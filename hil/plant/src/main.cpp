@@ -20,9 +20,11 @@ const char *kUsage =
     "       omnitrack-plant --open-loop U1,U2,U3 [--open-loop-hz F] [--set KEY=VALUE]...\n"
     "       omnitrack-plant --derivative U1,U2,U3 [--set KEY=VALUE]...\n";
 
+// One line, the cause last: the bench reports a plant's last stderr line as why it did not start.
 int usage_error(const std::string &message)
 {
-    std::fprintf(stderr, "error: %s\n%s", message.c_str(), kUsage);
+    std::fprintf(stderr, "%s", kUsage);
+    std::fprintf(stderr, "error: %s\n", message.c_str());
     return plant::kUsage;
 }
 

@@ -13,6 +13,8 @@ import lcm
 from omnitrack.errors import InputError
 
 LCM_SYNC = bytes.fromhex("EDA1DA01")  # the word that opens every event of an LCM log
+# sync word, event number, timestamp, channel length, data length
+EVENT_HEADER_BYTES = 4 + 8 + 8 + 4 + 4
 
 
 class LogEvents:
@@ -46,7 +48,8 @@ class LogEvents:
                 event = log.read_next_event()
                 if event is None:
                     break
-                position = log.tell()
+                # counted from the events themselves: lcm's tell() may stand past a partial header
+                position += EVENT_HEADER_BYTES + len(event.channel.encode()) + len(event.data)
                 self.events += 1
                 if self.progress and self.events % 65536 == 0 and time.monotonic() - shown > 0.5:
                     shown = time.monotonic()
