@@ -17,6 +17,7 @@ include mk/firmware.mk
 include mk/hil.mk
 include mk/log.mk
 include mk/strong.mk
+include mk/fuzz.mk
 include mk/lint.mk
 
 .PHONY: all demo test test-python clean

@@ -196,7 +196,7 @@ bench-firmware: $(FW_BENCH_BIN) $(FW_LIB_ARM)
 
 # --- lint: the C style (.clang-format, check mode) and cppcheck ------------------------------
 FW_FORMAT_SRC = $(filter-out firmware/core/ot_trig_tables.c,$(shell git ls-files 'firmware/*.c' 'firmware/*.h' \
-                'test/firmware/*.c' 'test/firmware/*.h' 'hil/plant/*.cpp' 'hil/plant/*.hpp' 2>/dev/null))
+                'test/firmware/*.c' 'test/firmware/*.h' 'test/fuzz/*.c' 'hil/plant/*.cpp' 'hil/plant/*.hpp' 2>/dev/null))
 LINT_STEPS += lint-c
 .PHONY: lint-c
 lint-c: fw-cppcheck

@@ -13,7 +13,32 @@ ot_err_t ot_app_init(ot_app_t *app)
     ot_path_clear(&app->path);
     app->configured = 0;
     app->config_error = 0;
+    app->latched = 0;
+    /* counts = rim travel in one period / travel per count, rounded up.
+     * Scaling: travel in um (< 2^32) shifted by the count's frac (<= 46) stays below 2^63. */
+    const ot_gains_t *g = &ot_gains_compiled;
+    const int64_t travel_um = ((int64_t)OT_APP_MAX_RIM_SPEED_UM_S * (int64_t)g->control_period_us) / 1000000;
+    const int64_t per_count = (int64_t)*g->wheel_m_per_count * 1000000;
+    OT_VERIFY(per_count > 0, OT_ERR_RANGE);
+    const int64_t counts = ((travel_um << g->wheel_frac) + per_count - 1) / per_count;
+    app->max_step_counts = (counts > (int64_t)INT32_MAX) ? (uint32_t)INT32_MAX : (uint32_t)counts;
     return OT_OK;
+}
+
+/* A counter step beyond what the wheel can turn in one period is a glitch or a forgery. */
+static int encoders_plausible(const ot_app_t *app, const uint32_t encoder[3])
+{
+    if (!app->odom.primed) {
+        return 1;
+    }
+    for (unsigned i = 0; i < 3u; i++) {
+        const int32_t d = (int32_t)(encoder[i] - app->odom.last[i]);
+        const uint32_t mag = (d < 0) ? (uint32_t)0 - (uint32_t)d : (uint32_t)d;
+        if (mag > app->max_step_counts) {
+            return 0;
+        }
+    }
+    return 1;
 }
 
 static void select_traj(ot_app_t *app)
@@ -31,6 +56,7 @@ void ot_app_configure(ot_app_t *app, const ot_app_config_t *cfg)
 {
     app->config = *cfg;
     app->config_error = 0;
+    app->latched = 0; /* a new configuration is the explicit re-arm */
     ot_odom_reset(&app->odom, &cfg->x0);
     ot_control_reset_q20(&app->ctl);
     ot_control_set_robust_q20(&app->ctl, cfg->robust);
@@ -71,12 +97,15 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
         disarmed_result(o, now_us, OT_STATUS_ERR_STATE);
         return o;
     }
-    uint32_t flags = app->config_error;
+    uint32_t flags = 0u;
     ot_control_in_q20_t in;
     ot_control_out_q20_t out;
-    if (ot_odom_update_u32(&app->odom, encoder) != OT_OK) {
+    if (!encoders_plausible(app, encoder)) {
+        app->latched |= OT_STATUS_ERR_ENCODER; /* not believed: the pose is kept */
+    } else if (ot_odom_update_u32(&app->odom, encoder) != OT_OK) {
         flags |= OT_STATUS_ERR_ODOMETRY;
     }
+    flags |= app->config_error | app->latched;
     ot_odom_pose_q20(&app->odom, &in.x);
     ot_odom_velocity_q20(&app->odom, in.v);
     if (ot_traj_eval_q20(&app->traj, now_us, &in.d) != OT_OK) {

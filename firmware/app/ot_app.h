@@ -8,6 +8,10 @@
 #include "ot_odometry.h"
 #include "ot_traj.h"
 
+/* The fastest a wheel rim can move, µm/s: beyond it a counter step is a glitch, not motion.
+ * Two and a half times the paper's top speed (1.96 m/s, Section 2). */
+#define OT_APP_MAX_RIM_SPEED_UM_S 5000000
+
 /* Velocity over one control period: in closed loop on the bench, the lag of a longer window
  * costs more tracking accuracy than its smaller count quantisation gains. */
 #define OT_APP_VEL_WINDOW 1u
@@ -35,7 +39,9 @@ typedef struct {
     ot_control_q20_t ctl;
     ot_path_t path;
     ot_app_config_t config;
-    uint32_t config_error; /* OT_STATUS_* bits that keep the bridges off for this run */
+    uint32_t config_error;    /* OT_STATUS_* bits that keep the bridges off for this run */
+    uint32_t latched;         /* faults that keep the bridges off until the next configuration */
+    uint32_t max_step_counts; /* the largest plausible counter step in one period */
     uint8_t configured;
     ot_app_out_t out; /* the last step's result */
 } ot_app_t;

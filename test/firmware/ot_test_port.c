@@ -34,6 +34,9 @@ void ot_board_encoders_read(uint32_t count[3])
 }
 void ot_board_bridges_write(const ot_bridges_t *b)
 {
+    if (tp.wrap && (tp.n_bridges >= TP_MAX_OUT)) {
+        tp.n_bridges = 0;
+    }
     assert_true(tp.n_bridges < TP_MAX_OUT);
     tp.bridges[tp.n_bridges++] = *b;
 }
@@ -82,11 +85,17 @@ ot_err_t ot_link_receive(ot_msg_t *msg)
 }
 void ot_link_send_bridges(const ot_msg_bridges_t *cmd)
 {
+    if (tp.wrap && (tp.n_cmd >= TP_MAX_OUT)) {
+        tp.n_cmd = 0;
+    }
     assert_true(tp.n_cmd < TP_MAX_OUT);
     tp.cmd[tp.n_cmd++] = *cmd;
 }
 void ot_link_send_telemetry(const ot_msg_telemetry_t *t)
 {
+    if (tp.wrap && (tp.n_tel >= TP_MAX_OUT)) {
+        tp.n_tel = 0;
+    }
     assert_true(tp.n_tel < TP_MAX_OUT);
     tp.tel[tp.n_tel++] = *t;
 }

@@ -22,6 +22,7 @@ typedef struct {
     const ot_msg_t *script;
     int n_script, next;
     int end_is_none; /* past the script: OT_MSG_NONE (a timer board) or a test failure */
+    int wrap;        /* a full record starts again at 0 (the fuzzers), else a test failure */
     ot_msg_bridges_t cmd[TP_MAX_OUT];
     ot_msg_telemetry_t tel[TP_MAX_OUT];
     int n_cmd, n_tel, n_link_init, n_link_deinit;

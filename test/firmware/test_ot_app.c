@@ -164,10 +164,38 @@ static void test_configuration_errors_disarm(void **state)
     handle(config_msg(OT_TRAJ_ROSE, OT_Q20_ONE)); /* a good configuration clears them */
     handle(sample(0, 0));
     assert_false(DISARMED(tp.cmd[2].status));
-    /* A wheel jumping 2^30 counts in one period: odometry overflow, disarmed. */
+    /* A wheel jumping 2^30 counts in one period cannot be motion: disarmed. */
     handle(sample(1, 1u << 30));
-    assert_true(tp.cmd[3].status & OT_STATUS_ERR_ODOMETRY);
+    assert_true(tp.cmd[3].status & OT_STATUS_ERR_ENCODER);
     assert_true(DISARMED(tp.cmd[3].status));
+}
+
+static void test_an_encoder_glitch_is_not_believed_and_latches(void **state)
+{
+    (void)state;
+    const uint32_t max = loop.app.max_step_counts;
+    /* 5 m/s of rim travel in 1 ms, in counts of the compiled encoder: a few hundred */
+    assert_true(max > 100u && max < 2000u);
+    handle(config_msg(OT_TRAJ_CIRCLE, OT_Q20_ONE));
+    handle(sample(0, 0));
+    handle(sample(1, max / 2u)); /* the third wheel moves twice as far: at the limit, believed */
+    assert_false(DISARMED(tp.cmd[1].status));
+    const ot_pose_q_t before = tp.tel[1].x;
+    handle(sample(2, max / 2u + 20000u)); /* a glitch of 20,000 counts */
+    assert_true(DISARMED(tp.cmd[2].status));
+    assert_true(tp.cmd[2].status & OT_STATUS_ERR_ENCODER);
+    assert_memory_equal(&tp.tel[2].x, &before, sizeof before); /* the pose did not jump */
+    for (int k = 3; k < 6; k++) {
+        handle(sample(k, max / 2u)); /* plausible again, but the fault latches */
+        assert_true(DISARMED(tp.cmd[k].status));
+        for (int i = 0; i < 3; i++) {
+            assert_int_equal(tp.cmd[k].bridges.compare[i], 0);
+        }
+    }
+    handle(config_msg(OT_TRAJ_CIRCLE, 2 * OT_Q20_ONE)); /* re-armed by a new configuration */
+    handle(sample(0, 0));
+    handle(sample(1, 10));
+    assert_false(DISARMED(tp.cmd[7].status));
 }
 
 static void test_repeated_configuration_is_filtered(void **state)
@@ -176,14 +204,14 @@ static void test_repeated_configuration_is_filtered(void **state)
     ot_msg_t cfg = config_msg(OT_TRAJ_CIRCLE, OT_Q20_ONE);
     handle(cfg);
     handle(sample(0, 0));
-    handle(sample(1, 500));
+    handle(sample(1, 100));
     handle(cfg); /* a repeat: the run goes on */
-    handle(sample(1, 500));
+    handle(sample(1, 100));
     assert_int_equal(tp.n_cmd, 3);
     assert_memory_equal(&tp.cmd[2], &tp.cmd[1], sizeof tp.cmd[1]);
     cfg.u.config.tag = 7u; /* another run: reset, a seq of 1 is computed afresh */
     handle(cfg);
-    handle(sample(1, 500));
+    handle(sample(1, 100));
     assert_int_equal(tp.n_cmd, 4);
     assert_true(tp.tel[3].x.x != tp.tel[1].x.x || tp.tel[3].x.y != tp.tel[1].x.y);
 }
@@ -329,6 +357,7 @@ int main(void)
         cmocka_unit_test_setup(test_reply_echoes_repeat_and_stale, setup),
         cmocka_unit_test_setup(test_bridges_use_the_board_pwm_period, setup),
         cmocka_unit_test_setup(test_configuration_errors_disarm, setup),
+        cmocka_unit_test_setup(test_an_encoder_glitch_is_not_believed_and_latches, setup),
         cmocka_unit_test_setup(test_repeated_configuration_is_filtered, setup),
         cmocka_unit_test_setup(test_path_is_all_or_nothing, setup),
         cmocka_unit_test_setup(test_lockstep_loop_stops, setup),

@@ -40,7 +40,7 @@ def test_a_bad_plant_parameter_names_itself(tmp_path, override, cause):
     assert res.returncode != 0
     last = res.stderr.strip().splitlines()[-1]
     assert last.startswith("error: ") and cause in last, res.stderr
-    assert "usage" not in last
+    assert "--lcm-url URL" not in last  # the cause, not the usage text
 
 
 def test_a_firmware_that_cannot_start_says_why():

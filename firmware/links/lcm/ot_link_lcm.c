@@ -300,6 +300,9 @@ ot_err_t ot_link_receive(ot_msg_t *msg)
 
 static void publish(const char *ch, int len)
 {
+    if (g.lcm == NULL) {
+        return; /* no bus: a message injected without one (ot_link_lcm_inject) has no reply */
+    }
     if ((len > 0) && (lcm_publish(g.lcm, ch, g.tx, (unsigned)len) != 0)) {
         g.failed = 1;
     }
@@ -359,4 +362,33 @@ int ot_link_lcm_failed(void)
 uint32_t ot_link_lcm_refused(void)
 {
     return g.refused;
+}
+
+void ot_link_lcm_inject(const char *suffix, const void *data, uint32_t size)
+{
+    lcm_recv_buf_t rbuf;
+    memset(&rbuf, 0, sizeof rbuf);
+    rbuf.data = (void *)(uintptr_t)data;
+    rbuf.data_size = size;
+    g.have_msg = 0;
+    if (strcmp(suffix, "SENSORS") == 0) {
+        on_sensors(&rbuf, suffix, NULL);
+    } else if (strcmp(suffix, "RUN") == 0) {
+        on_run(&rbuf, suffix, NULL);
+    } else if (strcmp(suffix, "PATH") == 0) {
+        on_path(&rbuf, suffix, NULL);
+    }
+}
+
+int ot_link_lcm_take(ot_msg_t *msg)
+{
+    if (next_path_record(msg)) {
+        return 1;
+    }
+    if (g.have_msg) {
+        g.have_msg = 0;
+        *msg = g.msg;
+        return 1;
+    }
+    return 0;
 }

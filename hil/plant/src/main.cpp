@@ -20,11 +20,10 @@ const char *kUsage =
     "       omnitrack-plant --open-loop U1,U2,U3 [--open-loop-hz F] [--set KEY=VALUE]...\n"
     "       omnitrack-plant --derivative U1,U2,U3 [--set KEY=VALUE]...\n";
 
-// One line, the cause last: the bench reports a plant's last stderr line as why it did not start.
+// One line naming the cause: the bench reports a plant's last stderr line as why it did not start.
 int usage_error(const std::string &message)
 {
-    std::fprintf(stderr, "%s", kUsage);
-    std::fprintf(stderr, "error: %s\n", message.c_str());
+    std::fprintf(stderr, "error: %s (omnitrack-plant --help gives the usage)\n", message.c_str());
     return plant::kUsage;
 }
 

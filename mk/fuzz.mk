@@ -1,0 +1,52 @@
+# fuzz.mk: libFuzzer harnesses (test/fuzz/) for every decoder that takes outside input: the
+# LCM messages of the posix link, SLCAN and the CAN frames, the protocol layer's records (path
+# assembly), and the host tools' CSV reader. Built with clang under ASan and UBSan.
+# `make fuzz` runs each for FUZZ_SECONDS on the committed seed corpus (test/fuzz/corpus/NAME)
+# and prints its executions; `make test` runs each for FUZZ_SMOKE_RUNS inputs.
+
+FUZZ_CC      ?= clang
+FUZZ_OUT     := $(BUILD)/fuzz
+FUZZ_SECONDS ?= 60
+FUZZ_SMOKE_RUNS ?= 20000
+FUZZ_NAMES   := fuzz_can fuzz_frames fuzz_proto fuzz_csv fuzz_lcm
+FUZZ_BINS    := $(addprefix $(FUZZ_OUT)/,$(FUZZ_NAMES))
+FUZZ_CFLAGS  := -std=c11 -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all \
+                -Wall -Wextra -Werror -Wno-unused-command-line-argument
+FUZZ_PORTABLE := $(FW_CORE_SRC) $(FW_APP_SRC)
+FUZZ_TESTPORT := test/firmware/ot_test_port.c
+
+FUZZ_SRC_fuzz_can    := $(FUZZ_PORTABLE) $(FW_CAN_SRC) $(FUZZ_TESTPORT)
+FUZZ_SRC_fuzz_frames := $(FUZZ_PORTABLE) $(FW_CAN_SRC) $(FUZZ_TESTPORT)
+FUZZ_SRC_fuzz_proto  := $(FUZZ_PORTABLE) $(FUZZ_TESTPORT)
+FUZZ_SRC_fuzz_csv    := firmware/tools/ot_csv.c $(FW_CORE_SRC)
+FUZZ_SRC_fuzz_lcm    := $(FUZZ_PORTABLE) firmware/boards/posix/ot_board_posix.c firmware/links/lcm/ot_link_lcm.c \
+                        $(patsubst hil/msg/%.lcm,$(LCM_OUT)/c/omnitrack_%.c,$(LCM_MSGS))
+FUZZ_LIBS_fuzz_lcm    = $(LCM_LDFLAGS)
+
+$(FUZZ_OUT)/%: test/fuzz/%.c $(LCM_STAMP) $(CAN_GEN_H) $(FW_OUT)/posix/include/ot_board_config.h | $(PROTOCOL_H)
+	@echo "  FUZZCC  $@"
+	@mkdir -p $(@D)
+	$(Q)$(FUZZ_CC) $(FUZZ_CFLAGS) $(FW_CPPFLAGS) -Ifirmware/tools -I$(FW_TEST_DIR) -I$(FW_OUT)/posix/include \
+		-Ifirmware/boards/posix -Ifirmware/links/lcm -isystem $(LCM_OUT)/c -isystem $(LCM_PREFIX)/include \
+		-o $@ $< $(FUZZ_SRC_$*) $(FUZZ_LIBS_$*) -lcmocka -lm
+
+.PHONY: fuzz fuzz-smoke
+# Each harness on its seed corpus, briefly: a crash or a sanitizer report fails make test.
+fuzz-smoke: $(FUZZ_BINS)
+	$(Q)for f in $(FUZZ_NAMES); do \
+		$(FUZZ_OUT)/$$f -runs=$(FUZZ_SMOKE_RUNS) -seed=1 test/fuzz/corpus/$$f > $(FUZZ_OUT)/$$f.smoke.log 2>&1 \
+			|| { tail -30 $(FUZZ_OUT)/$$f.smoke.log; echo "FAIL $$f"; exit 1; }; \
+	done
+	@echo "  fuzz-smoke: $(words $(FUZZ_NAMES)) harnesses, $(FUZZ_SMOKE_RUNS) inputs each, no finding"
+
+# The long runs: new inputs go to build/fuzz/corpus/NAME, the committed corpus stays as it is.
+fuzz: $(FUZZ_BINS)
+	$(Q)for f in $(FUZZ_NAMES); do \
+		mkdir -p $(FUZZ_OUT)/corpus/$$f; \
+		$(FUZZ_OUT)/$$f -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 $(FUZZ_OUT)/corpus/$$f \
+			test/fuzz/corpus/$$f > $(FUZZ_OUT)/$$f.log 2>&1 || { tail -40 $(FUZZ_OUT)/$$f.log; echo "FAIL $$f"; exit 1; }; \
+		printf "  %-12s %12s executions in %s s, no finding\n" $$f \
+			$$(awk '/stat::number_of_executed_units/ {print $$2}' $(FUZZ_OUT)/$$f.log) $(FUZZ_SECONDS); \
+	done
+
+TEST_STEPS += fuzz-smoke
