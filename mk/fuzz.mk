@@ -20,10 +20,12 @@ FUZZ_SRC_fuzz_frames := $(FUZZ_PORTABLE) $(FW_CAN_SRC) $(FUZZ_TESTPORT)
 FUZZ_SRC_fuzz_proto  := $(FUZZ_PORTABLE) $(FUZZ_TESTPORT)
 FUZZ_SRC_fuzz_csv    := firmware/tools/ot_csv.c $(FW_CORE_SRC)
 FUZZ_SRC_fuzz_lcm    := $(FUZZ_PORTABLE) firmware/boards/posix/ot_board_posix.c firmware/links/lcm/ot_link_lcm.c \
-                        $(patsubst hil/msg/%.lcm,$(LCM_OUT)/c/omnitrack_%.c,$(LCM_MSGS))
+                        $(LCM_C_SRC)
 FUZZ_LIBS_fuzz_lcm    = $(LCM_LDFLAGS)
 
-$(FUZZ_OUT)/%: test/fuzz/%.c $(LCM_STAMP) $(CAN_GEN_H) $(FW_OUT)/posix/include/ot_board_config.h | $(PROTOCOL_H)
+# Each harness is rebuilt when any source it compiles changes.
+.SECONDEXPANSION:
+$(FUZZ_OUT)/%: test/fuzz/%.c $$(FUZZ_SRC_$$*) $(LCM_STAMP) $(CAN_GEN_H) $(FW_OUT)/posix/include/ot_board_config.h | $(PROTOCOL_H)
 	@echo "  FUZZCC  $@"
 	@mkdir -p $(@D)
 	$(Q)$(FUZZ_CC) $(FUZZ_CFLAGS) $(FW_CPPFLAGS) -Ifirmware/tools -I$(FW_TEST_DIR) -I$(FW_OUT)/posix/include \
@@ -34,7 +36,8 @@ $(FUZZ_OUT)/%: test/fuzz/%.c $(LCM_STAMP) $(CAN_GEN_H) $(FW_OUT)/posix/include/o
 # Each harness on its seed corpus, briefly: a crash or a sanitizer report fails make test.
 fuzz-smoke: $(FUZZ_BINS)
 	$(Q)for f in $(FUZZ_NAMES); do \
-		$(FUZZ_OUT)/$$f -runs=$(FUZZ_SMOKE_RUNS) -seed=1 test/fuzz/corpus/$$f > $(FUZZ_OUT)/$$f.smoke.log 2>&1 \
+		$(FUZZ_OUT)/$$f -runs=$(FUZZ_SMOKE_RUNS) -seed=1 -artifact_prefix=$(FUZZ_OUT)/$$f- test/fuzz/corpus/$$f \
+			> $(FUZZ_OUT)/$$f.smoke.log 2>&1 \
 			|| { tail -30 $(FUZZ_OUT)/$$f.smoke.log; echo "FAIL $$f"; exit 1; }; \
 	done
 	@echo "  fuzz-smoke: $(words $(FUZZ_NAMES)) harnesses, $(FUZZ_SMOKE_RUNS) inputs each, no finding"
@@ -43,7 +46,8 @@ fuzz-smoke: $(FUZZ_BINS)
 fuzz: $(FUZZ_BINS)
 	$(Q)for f in $(FUZZ_NAMES); do \
 		mkdir -p $(FUZZ_OUT)/corpus/$$f; \
-		$(FUZZ_OUT)/$$f -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 $(FUZZ_OUT)/corpus/$$f \
+		$(FUZZ_OUT)/$$f -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 -artifact_prefix=$(FUZZ_OUT)/$$f- \
+			$(FUZZ_OUT)/corpus/$$f \
 			test/fuzz/corpus/$$f > $(FUZZ_OUT)/$$f.log 2>&1 || { tail -40 $(FUZZ_OUT)/$$f.log; echo "FAIL $$f"; exit 1; }; \
 		printf "  %-12s %12s executions in %s s, no finding\n" $$f \
 			$$(awk '/stat::number_of_executed_units/ {print $$2}' $(FUZZ_OUT)/$$f.log) $(FUZZ_SECONDS); \

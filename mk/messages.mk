@@ -21,6 +21,10 @@ $(LCM_STAMP): $(LCM_MSGS) | deps
 	$(Q)$(LCM_GEN) --python --ppath $(LCM_OUT)/python --package-prefix omnitrack_lcm $(LCM_MSGS)
 	$(Q)touch $@
 
+# The C sources come with the stamp (for the rules that name them, as the fuzzers do).
+LCM_C_SRC := $(patsubst hil/msg/%.lcm,$(LCM_OUT)/c/omnitrack_%.c,$(LCM_MSGS))
+$(LCM_C_SRC): $(LCM_STAMP) ;
+
 $(PROTOCOL_H) $(PROTOCOL_PY) &: $(PROTOCOL_SRC) scripts/gen_protocol.py scripts/genio.py | deps
 	@echo "  GEN     $(PROTOCOL_H) $(PROTOCOL_PY)"
 	$(Q)$(PY) scripts/gen_protocol.py $(PROTOCOL_SRC) --c $(PROTOCOL_H) --python $(PROTOCOL_PY)

@@ -28,7 +28,9 @@ int ot_csv_next(ot_csv_t *csv, FILE *in)
         csv->n = 0;
         for (char *p = s;;) {
             if (csv->n == OT_CSV_MAX_FIELDS) {
-                csv->n++; /* reported as a wrong field count */
+                /* the rest of the line as one more field: a count the callers report as wrong,
+                 * and every field below n is still a string */
+                csv->field[csv->n++] = p;
                 break;
             }
             csv->field[csv->n++] = p;

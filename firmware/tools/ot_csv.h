@@ -15,7 +15,7 @@
 typedef struct {
     char *line; /* owned buffer (getline) */
     size_t cap;
-    char *field[OT_CSV_MAX_FIELDS];
+    char *field[OT_CSV_MAX_FIELDS + 1]; /* one more: the rest of a line with too many */
     int n;
     long lineno; /* 1-based line number of the last line read */
 } ot_csv_t;
