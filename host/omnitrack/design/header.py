@@ -19,6 +19,17 @@ _DESCRIPTIONS = {
 }
 
 
+def _c_string(text: str) -> str:
+    """The body of a C string literal for text: quotes, backslashes and anything not printable
+    ASCII as octal escapes, so any file name gives a header that compiles."""
+    return "".join(
+        c
+        if (c.isascii() and c.isprintable() and c not in '"\\?')
+        else "".join(f"\\{b:03o}" for b in c.encode())
+        for c in text
+    )
+
+
 def _fmt(x: float) -> str:
     # 12 digits: enough to read, and stable against last-bit differences between LAPACK builds.
     x = float(x)
@@ -56,7 +67,7 @@ def generate(gs) -> str:
         "",
         "#include <stdint.h>",
         "",
-        f'#define OT_GAINS_ROBOT_FILE "{os.path.basename(robot.path)}"',
+        f'#define OT_GAINS_ROBOT_FILE "{_c_string(os.path.basename(robot.path))}"',
         f'#define OT_GAINS_ROBOT_SHA256 "{robot.sha256}"',
         f'#define OT_GAINS_TOOL_VERSION "{__version__}"',
         f"#define OT_GAINS_CONTROL_PERIOD_US {round(robot.control_period_s * 1e6)}",

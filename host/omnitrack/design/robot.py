@@ -181,6 +181,23 @@ def parse_robot(text: bytes, path: str) -> Robot:
         _fail(path, "controller.q_weight", "Q must be symmetric")
     if np.linalg.eigvalsh(Q - np.eye(6)).min() <= 0:
         _fail(path, "controller.q_weight", "Q - I must be positive definite (Eq. 24)")
+    # The firmware's own limits (firmware/core/ot_odometry.c, ot_gains.h): a period of whole
+    # microseconds from 100 us to 1 s, a counter resolution that fits its uint32.
+    period_us = fields["control_period_s"] * 1e6
+    if not (100 <= period_us <= 1_000_000 and abs(period_us - round(period_us)) < 1e-6):
+        _fail(
+            path,
+            "timing.control_period_s",
+            "must be whole microseconds from 100 us to 1 s "
+            f"(the firmware's range), got {fields['control_period_s']!r}",
+        )
+    if fields["encoder_counts_per_rev"] >= 2**31:
+        _fail(
+            path,
+            "encoder.counts_per_rev",
+            "must be below 2^31 (the firmware counts in 32 bits), "
+            f"got {fields['encoder_counts_per_rev']}",
+        )
     gamma = fields["gamma"]
     if np.linalg.eigvalsh(2 * np.linalg.inv(R) - gamma**2 * np.eye(3)).min() <= 0:
         limit = math.sqrt(2 / np.linalg.eigvalsh(R).max())

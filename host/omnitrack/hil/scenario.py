@@ -53,6 +53,8 @@ PLANT_ONLY_KEYS = {
 
 
 LINKS = ("lcm", "can")  # the transports a scenario may name
+U_LIMIT_MAX = 2047.0  # |u| limits the firmware takes: (0, 2047] in Q11.20
+T0_MIN_S, T0_MAX_S = 1.0, 2**31 / 1e6  # t0 of the rose and astroid: [1 s, 2^31 us)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -230,6 +232,20 @@ def load_scenario(path, plants_file: Path = PLANTS_FILE) -> Scenario:
 
     act = _table(data, path, "actuator")
     u_limit = _number(path, "actuator.u_limit", act.get("u_limit"), positive=True)
+    # The firmware's own limits (ot_control_set_limit_q20, ot_traj_init): refused here, not as
+    # a run that answers every step disarmed.
+    if u_limit > U_LIMIT_MAX:
+        _fail(
+            path,
+            "actuator.u_limit",
+            f"must be at most {U_LIMIT_MAX} (the firmware's range), got {u_limit}",
+        )
+    if kind in ("rose", "astroid") and not (T0_MIN_S <= t0 < T0_MAX_S):
+        _fail(
+            path,
+            "path.t0_s",
+            f"must lie in [{T0_MIN_S:g}, {T0_MAX_S:g}) s (the firmware's range), got {t0}",
+        )
 
     sensing = _table(data, path, "sensing", required=False)
     sensing = _plant_set(path, "sensing", sensing) if sensing else {}
