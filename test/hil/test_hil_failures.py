@@ -230,15 +230,17 @@ def test_bad_run_options_are_refused_in_one_line(tmp_path, args, cause):
 
 
 def test_a_disarmed_firmware_fails_the_run(tmp_path, target):
-    """u_limit beyond Q11.20 is a configuration error: the firmware answers with its bridges
-    off (docs/interfaces.md), which the metrics see in the status bits."""
-    text = (SCENARIOS / "circle.toml").read_text()
-    assert "u_limit = 1.0" in text
-    path = tmp_path / "bad-limit.toml"
-    path.write_text(text.replace("u_limit = 1.0", "u_limit = 5000.0"))
+    """Encoder readings that jump farther than a wheel can turn are a fault: the firmware
+    answers with its bridges off from then on (docs/interfaces.md), which the metrics see in
+    the status bits, and the run fails. (A u_limit beyond the firmware's range no longer gets
+    this far: the scenario is refused on reading.)"""
+    if target != "posix":
+        pytest.skip("the stand-in has no encoder plausibility check")
     proc = hil_cli(
         "run",
-        path,
+        SCENARIOS / "circle.toml",
+        "--set",
+        "encoder_noise_counts=100000",
         "--out",
         tmp_path / "out",
         "--duration",
@@ -248,9 +250,10 @@ def test_a_disarmed_firmware_fails_the_run(tmp_path, target):
         "--quiet",
     )
     assert proc.returncode == 1
-    assert "disarmed the bridges in 500 of 500 steps" in _one_error_line(proc.stderr)
+    assert "disarmed the bridges in" in _one_error_line(proc.stderr)
     m = run_metrics.compute_metrics(tmp_path / "out" / "run.lcmlog")
-    assert not m["ok"] and m["status_errors"] & protocol.STATUS_ERR_ARG
+    assert not m["ok"] and m["status_errors"] & protocol.STATUS_ERR_ENCODER
+    assert m["disarmed_steps"] >= m["steps"] - 2
 
 
 def test_a_path_beyond_the_actuators_is_reported_as_diverged(tmp_path, target):
