@@ -33,11 +33,13 @@ $(FUZZ_OUT)/%: test/fuzz/%.c $$(FUZZ_SRC_$$*) $(LCM_STAMP) $(CAN_GEN_H) $(FW_OUT
 		-o $@ $< $(FUZZ_SRC_$*) $(FUZZ_LIBS_$*) -lcmocka -lm
 
 .PHONY: fuzz fuzz-smoke
-# Each harness on its seed corpus, briefly: a crash or a sanitizer report fails make test.
+# Each harness on its seed corpus, briefly: a crash or a sanitizer report fails make test. New
+# inputs go to build/fuzz/smoke/NAME (libFuzzer writes into its first corpus folder).
 fuzz-smoke: $(FUZZ_BINS)
 	$(Q)for f in $(FUZZ_NAMES); do \
-		$(FUZZ_OUT)/$$f -runs=$(FUZZ_SMOKE_RUNS) -seed=1 -artifact_prefix=$(FUZZ_OUT)/$$f- test/fuzz/corpus/$$f \
-			> $(FUZZ_OUT)/$$f.smoke.log 2>&1 \
+		rm -rf $(FUZZ_OUT)/smoke/$$f && mkdir -p $(FUZZ_OUT)/smoke/$$f; \
+		$(FUZZ_OUT)/$$f -runs=$(FUZZ_SMOKE_RUNS) -seed=1 -artifact_prefix=$(FUZZ_OUT)/$$f- \
+			$(FUZZ_OUT)/smoke/$$f test/fuzz/corpus/$$f > $(FUZZ_OUT)/$$f.smoke.log 2>&1 \
 			|| { tail -30 $(FUZZ_OUT)/$$f.smoke.log; echo "FAIL $$f"; exit 1; }; \
 	done
 	@echo "  fuzz-smoke: $(words $(FUZZ_NAMES)) harnesses, $(FUZZ_SMOKE_RUNS) inputs each, no finding"
