@@ -44,3 +44,12 @@ def parse_csv(text: str):
         else np.zeros((0, len(names)))
     )
     return names, data
+
+
+def arm_undefined(lib: Path) -> set:
+    """The symbols an ARM archive references but does not define (arm-none-eabi-nm -u)."""
+    assert lib.exists(), f"{lib} is not built"
+    out = subprocess.run(
+        ["arm-none-eabi-nm", "-u", str(lib)], capture_output=True, text=True, check=True
+    ).stdout
+    return {line.split()[-1] for line in out.splitlines() if line.strip().startswith("U")}

@@ -8,7 +8,7 @@ import tomllib
 
 import pytest
 
-from fw_testlib import FW_BUILD, ROOT
+from fw_testlib import FW_BUILD, ROOT, arm_undefined
 from test_fw_tables_and_arm import FLOAT_HELPER
 
 SOURCE = ROOT / "hil" / "msg" / "protocol.toml"
@@ -197,12 +197,7 @@ def test_portable_firmware_has_no_floating_point_or_heap():
 
 @pytest.mark.parametrize("cpu", ["cortex-m4", "cortex-m0plus"])
 def test_arm_application_and_protocol_reference_no_float_helper(cpu):
-    lib = FW_BUILD / cpu / "libotapp.a"
-    assert lib.exists(), f"{lib} is not built"
-    out = subprocess.run(
-        ["arm-none-eabi-nm", "-u", str(lib)], capture_output=True, text=True, check=True
-    ).stdout
-    undefined = {line.split()[-1] for line in out.splitlines() if line.strip().startswith("U")}
+    undefined = arm_undefined(FW_BUILD / cpu / "libotapp.a")
     assert "ot_board_bridges_write" in undefined and "ot_link_send_bridges" in undefined
     assert [s for s in undefined if FLOAT_HELPER.match(s)] == []
 

@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from fw_testlib import FW_BUILD, ROOT
+from fw_testlib import FW_BUILD, ROOT, arm_undefined
 
 CORE = ROOT / "firmware" / "core"
 
@@ -63,13 +63,7 @@ def test_the_float_pattern_catches_float_helpers():
 @pytest.mark.parametrize("cpu", ["cortex-m4", "cortex-m0plus"])
 def test_arm_core_references_no_float_helper(cpu):
     lib = FW_BUILD / cpu / "libotcore.a"
-    assert lib.exists(), f"{lib} is not built"
-    out = subprocess.run(
-        ["arm-none-eabi-nm", "-u", str(lib)], capture_output=True, text=True, check=True
-    ).stdout
-    undefined = sorted(
-        {line.split()[-1] for line in out.splitlines() if line.strip().startswith("U")}
-    )
+    undefined = sorted(arm_undefined(lib))
     assert undefined, "nm listed no undefined symbols at all: the check would be vacuous"
     assert (
         "__aeabi_lmul" in undefined or cpu == "cortex-m4"

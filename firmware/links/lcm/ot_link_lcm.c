@@ -278,22 +278,17 @@ ot_err_t ot_link_init(void)
 
 ot_err_t ot_link_receive(ot_msg_t *msg)
 {
-    if (next_path_record(msg)) {
+    if (ot_link_lcm_take(msg)) {
         return OT_OK;
     }
     /* Block in lcm_handle: a timeout would cost one more select per message, and the process
      * has nothing to do between messages (the bench ends it with a stop or a signal). */
-    g.have_msg = 0;
     if (lcm_handle(g.lcm) != 0) {
         fprintf(stderr, "error: LCM receive failed\n");
         return OT_ERR_STATE;
     }
-    if (next_path_record(msg)) {
-        return OT_OK;
-    }
-    msg->kind = OT_MSG_NONE;
-    if (g.have_msg) {
-        *msg = g.msg;
+    if (!ot_link_lcm_take(msg)) {
+        msg->kind = OT_MSG_NONE;
     }
     return OT_OK;
 }
