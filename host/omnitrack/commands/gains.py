@@ -6,7 +6,7 @@ import sys
 import numpy as np
 
 from omnitrack.atomic_files import atomic_outputs
-from omnitrack.design import gains, header
+from omnitrack.design import gains, header, sampling
 from omnitrack.design.robot import load_robot
 from omnitrack.errors import InputError, RunError
 
@@ -28,8 +28,15 @@ def add_parser(subparsers):
     check.set_defaults(func=run_check)
 
 
+def _warn(gs):
+    """A design the control period follows only loosely is written, with one line on stderr."""
+    if gs.sampled.warning:
+        print(f"warning: {gs.sampled.warning}", file=sys.stderr)
+
+
 def run_build(args):
     gs = gains.build(load_robot(args.robot))
+    _warn(gs)
     text = header.generate(gs)
     targets = [args.output] + ([args.report] if args.report else [])
     with atomic_outputs(targets) as temps:
@@ -46,7 +53,9 @@ def run_build(args):
 
 
 def run_check(args):
-    expected = header.generate(gains.build(load_robot(args.robot)))
+    gs = gains.build(load_robot(args.robot))
+    _warn(gs)
+    expected = header.generate(gs)
     try:
         with open(args.header) as f:
             actual = f.read()
@@ -81,6 +90,13 @@ def print_summary(gs, out):
     eig = sorted(d.closed_loop_eigenvalues, key=lambda z: (z.real, z.imag))
     w("\nclosed-loop poles of A - B1 R^-1 B1^T P:\n")
     w("    " + ", ".join(f"{z.real:.4f}{z.imag:+.4f}j" for z in eig) + "\n")
+    s = gs.sampled
+    w(
+        f"\nsampled at T = {s.period_s * 1e3:g} ms, command one period late: fastest pole "
+        f"{sampling.pole_text(s.fastest_pole)}, |p|T = {s.pole_times_period:.3g} "
+        f"(warned above {sampling.PT_WARN:g}, refused above {sampling.PT_REFUSE:g}), "
+        f"spectral radius {s.spectral_radius:.5f}\n"
+    )
     w(
         f"\nM~1(theta): exact split M~1(0) Rz(-theta); worst error over theta after quantisation "
         f"{gs.m1_split_error:.3e}\n"

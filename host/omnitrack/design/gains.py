@@ -5,9 +5,10 @@ import dataclasses
 import numpy as np
 
 from omnitrack import __version__
-from omnitrack.design import feasibility, fixedpoint, model
+from omnitrack.design import feasibility, fixedpoint, model, sampling
 from omnitrack.design.robot import Robot
 from omnitrack.design.synthesis import Design, synthesise
+from omnitrack.errors import InputError
 
 THETA_SAMPLES = 3600
 
@@ -19,6 +20,7 @@ class GainSet:
     constants: list  # [fixedpoint.Quantised], in header order
     m1_split_error: float  # worst |M~1(theta) - OT_M1 Rz(-theta)| over theta, quantised
     feasibility: dict
+    sampled: sampling.SampledLoop  # the loop at the control period; may carry a warning
 
 
 def firmware_constants(robot, design) -> dict:
@@ -47,14 +49,26 @@ def m1_split_error(robot, m1_quantised) -> float:
 
 
 def build(robot) -> GainSet:
+    """Raises InputError for a design that fails a check or that the control period cannot
+    follow (omnitrack.design.sampling)."""
     design = synthesise(robot)
+    sampled = sampling.analyse(robot, design)
+    if sampled.refusal:
+        raise InputError(sampled.refusal)
     where = robot.path
     constants = [
         fixedpoint.quantise(name, value, where)
         for name, value in firmware_constants(robot, design).items()
     ]
     m1q = next(c for c in constants if c.name == "M1").quantised
-    return GainSet(robot, design, constants, m1_split_error(robot, m1q), feasibility.report(robot))
+    return GainSet(
+        robot,
+        design,
+        constants,
+        m1_split_error(robot, m1q),
+        feasibility.report(robot),
+        sampled,
+    )
 
 
 def report(gs: GainSet) -> dict:
@@ -93,4 +107,5 @@ def report(gs: GainSet) -> dict:
             for c in gs.constants
         ],
         "feasibility": gs.feasibility,
+        "sampling": sampling.report(gs.sampled),
     }
