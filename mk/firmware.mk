@@ -130,10 +130,10 @@ $(FW_OUT)/$(3)/include/ot_board_config.h $(FW_OUT)/$(3)/board.json &: firmware/b
 $(FW_OUT)/$(3)/obj/%.o: %.c $(LCM_STAMP) $(CAN_GEN_H) $(FW_OUT)/$(3)/include/ot_board_config.h | $(PROTOCOL_H)
 	@echo "  CC      $$@"
 	@mkdir -p $$(@D)
-	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_host) $(FW_CPPFLAGS) -I$(FW_OUT)/$(3)/include -Ifirmware/links/$(2) -Ifirmware/boards/$(1) \
+	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_host) $(FW_CPPFLAGS) -I$(FW_OUT)/$(3)/include -Ifirmware/links/$(2) -Ifirmware/links/posix -Ifirmware/boards/$(1) \
 		-isystem $(LCM_OUT)/c -isystem $$(LCM_PREFIX)/include -c $$< -o $$@
 
-FW_EXE_OBJ_$(3) := $(patsubst %.c,$(FW_OUT)/$(3)/obj/%.o,$(wildcard firmware/boards/$(1)/*.c firmware/links/$(2)/*.c))
+FW_EXE_OBJ_$(3) := $(patsubst %.c,$(FW_OUT)/$(3)/obj/%.o,$(wildcard firmware/boards/$(1)/*.c firmware/links/$(1)/*.c firmware/links/$(2)/*.c))
 $(FW_OUT)/$(3)/omnitrack-fw: $$(FW_EXE_OBJ_$(3)) $(FW_OUT)/host/libotapp.a $(FW_LINK_LIBS_$(2)) $(FW_LIB_host) | $(FW_OUT)/$(3)/board.json
 	@echo "  LD      $$@"
 	$(Q)$(FW_HOST_CC) -o $$@ $$(FW_EXE_OBJ_$(3)) $(FW_OUT)/host/libotapp.a $(FW_LINK_LIBS_$(2)) $(FW_LIB_host) \
@@ -166,7 +166,7 @@ fw-unit-asan: $(FW_TEST_SAN_BINS)
 fw-cppcheck: $(PROTOCOL_H) $(CAN_GEN_H) $(FW_OUT)/posix/include/ot_board_config.h
 	$(Q)cppcheck --quiet --error-exitcode=1 --std=c11 --enable=warning,style,performance,portability \
 		--inline-suppr --suppress=missingIncludeSystem $(FW_CPPFLAGS) -Ifirmware/tools \
-		-I$(FW_OUT)/posix/include -Ifirmware/links/lcm -Ifirmware/links/can -Ifirmware/boards/posix -I$(FW_TEST_DIR) \
+		-I$(FW_OUT)/posix/include -Ifirmware/links/lcm -Ifirmware/links/can -Ifirmware/links/posix -Ifirmware/boards/posix -I$(FW_TEST_DIR) \
 		firmware $(FW_TEST_DIR)
 	@echo "  fw-cppcheck: clean"
 

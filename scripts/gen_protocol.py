@@ -44,8 +44,8 @@ def load(path: str) -> list[tuple[str, int, str]]:
                     raise SourceError(f"{path}: status_masks.{key}: a list of [status] names")
                 out.append(("STATUS_" + key.upper(), sum(1 << bits[v] for v in value), "+".join(value)))
             else:
-                if not (isinstance(value, int) and not isinstance(value, bool) and 0 <= value < 2**31):
-                    raise SourceError(f"{path}: {section}.{key}: an integer 0..2^31-1")
+                if not (isinstance(value, int) and not isinstance(value, bool) and -(2**31) <= value < 2**31):
+                    raise SourceError(f"{path}: {section}.{key}: an integer -2^31..2^31-1")
                 out.append((name, value, ""))
     names = [n for n, _, _ in out]
     if len(set(names)) != len(names):
@@ -59,8 +59,13 @@ def c_header(consts, source: str) -> str:
              "#ifndef OT_PROTOCOL_H", "#define OT_PROTOCOL_H", ""]
     for name, value, note in consts:
         # Codes stay int (they are compared with enum-like fields); counts and masks are unsigned.
-        code = name.startswith(("CMD_", "TRAJ_"))
-        text = f"0x{value:04X}u" if name.startswith("STATUS_") else f"{value}{'' if code else 'u'}"
+        code = name.startswith(("CMD_", "TRAJ_", "SAFE_")) or value < 0
+        if name.startswith("STATUS_"):
+            text = f"0x{value:04X}u"
+        elif value < 0:
+            text = f"({value})"
+        else:
+            text = f"{value}{'' if code else 'u'}"
         lines.append(f"#define OT_{name} {text}" + (f"   /* {note} */" if note else ""))
     lines += ["", "#endif /* OT_PROTOCOL_H */", ""]
     return "\n".join(lines)

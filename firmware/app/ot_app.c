@@ -13,7 +13,6 @@ ot_err_t ot_app_init(ot_app_t *app)
     ot_path_clear(&app->path);
     app->configured = 0;
     app->config_error = 0;
-    app->latched = 0;
     /* counts = rim travel in one period / travel per count, rounded up.
      * Scaling: travel in um (< 2^32) shifted by the count's frac (<= 46) stays below 2^63. */
     const ot_gains_t *g = &ot_gains_compiled;
@@ -22,9 +21,25 @@ ot_err_t ot_app_init(ot_app_t *app)
     OT_VERIFY(per_count > 0, OT_ERR_RANGE);
     const int64_t counts = ((travel_um << g->wheel_frac) + per_count - 1) / per_count;
     app->max_step_counts = (counts > (int64_t)INT32_MAX) ? (uint32_t)INT32_MAX : (uint32_t)counts;
-    return OT_OK;
+    ot_safety_config_t cfg;
+    ot_app_safety_defaults(app, &cfg);
+    return ot_safety_init(&app->safety, &cfg);
 }
 
+void ot_app_safety_defaults(const ot_app_t *app, ot_safety_config_t *cfg)
+{
+    cfg->link_timeout_us = OT_APP_LINK_TIMEOUT_US;
+    cfg->stall_time_us = OT_APP_STALL_TIME_US;
+    cfg->stall_max_counts = app->max_step_counts / 100u;
+    cfg->track_error_limit = OT_APP_TRACK_ERROR_LIMIT_Q20;
+    cfg->safe_state = OT_SAFE_BRAKE;
+}
+
+ot_err_t ot_app_set_safety(ot_app_t *app, const ot_safety_config_t *cfg)
+{
+    OT_VERIFY_PTR(app);
+    return ot_safety_init(&app->safety, cfg);
+}
 /* A counter step beyond what the wheel can turn in one period is a glitch or a forgery. */
 static int encoders_plausible(const ot_app_t *app, const uint32_t encoder[3])
 {
@@ -56,7 +71,7 @@ void ot_app_configure(ot_app_t *app, const ot_app_config_t *cfg)
 {
     app->config = *cfg;
     app->config_error = 0;
-    app->latched = 0; /* a new configuration is the explicit re-arm */
+    ot_safety_rearm(&app->safety); /* a new configuration is the explicit re-arm */
     ot_odom_reset(&app->odom, &cfg->x0);
     ot_control_reset_q20(&app->ctl);
     ot_control_set_robust_q20(&app->ctl, cfg->robust);
@@ -89,6 +104,44 @@ static void disarmed_result(ot_app_out_t *o, int64_t now_us, uint32_t status)
     o->tel.status = o->cmd.status;
 }
 
+static void safe_command(ot_app_t *app, ot_app_out_t *o, ot_control_out_q20_t *out, uint32_t flags)
+{
+    ot_control_disarm_q20(out, flags);
+    ot_safety_bridges(&app->safety, ot_board_pwm_period(), &o->cmd.bridges);
+}
+
+int ot_app_poll(ot_app_t *app, uint64_t now_us)
+{
+    if (!app->configured) {
+        return 0;
+    }
+    ot_pose_q_t pose;
+    ot_odom_pose_q20(&app->odom, &pose);
+    if (!ot_safety_poll(&app->safety, now_us, &pose)) {
+        return 0;
+    }
+    /* No sample to run the law on: brake or coast now; a timer board's next tick may hold. */
+    ot_msg_bridges_t *cmd = &app->out.cmd;
+    ot_safety_bridges(&app->safety, ot_board_pwm_period(), &cmd->bridges);
+    for (unsigned i = 0; i < 3u; i++) {
+        cmd->duty[i] = 0;
+    }
+    cmd->status = (cmd->status & ~OT_STATUS_ERR_MASK) | app->config_error | app->safety.tripped
+                  | OT_STATUS_FAILSAFE | OT_STATUS_DISARMED;
+    app->out.tel.status = cmd->status;
+    ot_board_bridges_write(&cmd->bridges);
+    return 1;
+}
+
+static void hold_point(const ot_safety_t *s, ot_traj_point_t *d)
+{
+    d->pose = s->hold;
+    for (unsigned i = 0; i < 3u; i++) {
+        d->vel[i] = 0;
+        d->acc[i] = 0;
+    }
+}
+
 const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_t now_us)
 {
     ot_app_out_t *o = &app->out;
@@ -100,12 +153,21 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
     uint32_t flags = 0u;
     ot_control_in_q20_t in;
     ot_control_out_q20_t out;
-    if (!encoders_plausible(app, encoder)) {
-        app->latched |= OT_STATUS_ERR_ENCODER; /* not believed: the pose is kept */
+    int32_t step[3] = { 0, 0, 0 };
+    const int believed = encoders_plausible(app, encoder);
+    if (app->odom.primed) {
+        for (unsigned i = 0; i < 3u; i++) {
+            step[i] = (int32_t)(encoder[i] - app->odom.last[i]); /* modular: any counter width */
+        }
+    }
+    ot_odom_pose_q20(&app->odom, &in.x);
+    if (!believed) {
+        /* Not believed: the pose is kept, and the supervisor trips. */
+        ot_safety_trip(&app->safety, OT_STATUS_ERR_ENCODER, (uint64_t)now_us, &in.x);
     } else if (ot_odom_update_u32(&app->odom, encoder) != OT_OK) {
         flags |= OT_STATUS_ERR_ODOMETRY;
     }
-    flags |= app->config_error | app->latched;
+    flags |= app->config_error;
     ot_odom_pose_q20(&app->odom, &in.x);
     ot_odom_velocity_q20(&app->odom, in.v);
     if (ot_traj_eval_q20(&app->traj, now_us, &in.d) != OT_OK) {
@@ -116,12 +178,35 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
             in.d.acc[i] = 0;
         }
     }
-    (void)ot_control_step_q20(&app->ctl, &in, &out);
-    if (flags != 0u) {
-        ot_control_disarm_q20(&out, flags);
+    ot_safety_t *s = &app->safety;
+    if (ot_safety_holding(s)) {
+        hold_point(s, &in.d);
     }
+    (void)ot_control_step_q20(&app->ctl, &in, &out);
+    if ((flags == 0u) && (s->tripped == 0u)) {
+        const uint32_t sat = out.status & (OT_STATUS_SAT_U1 | OT_STATUS_SAT_U2 | OT_STATUS_SAT_U3);
+        const uint32_t fresh =
+            ot_safety_check_step(s, sat, step, out.e, app->ctl.g->control_period_us, (uint64_t)now_us, &in.x);
+        if ((fresh != 0u) && ot_safety_holding(s)) {
+            hold_point(s, &in.d); /* the law is stateless: this step already steers to the hold */
+            (void)ot_control_step_q20(&app->ctl, &in, &out);
+        }
+    }
+    const int tripped = (s->tripped != 0u);
+    const int holding = ot_safety_holding(s);
     ot_msg_bridges_t *cmd = &o->cmd;
     ot_msg_telemetry_t *tel = &o->tel;
+    if (tripped && !holding) {
+        safe_command(app, o, &out, flags | s->tripped | OT_STATUS_FAILSAFE);
+    } else if (flags != 0u) {
+        ot_control_disarm_q20(&out, flags | (tripped ? (s->tripped | OT_STATUS_FAILSAFE) : 0u));
+        ot_pwm_map_q20(out.duty, ot_board_pwm_period(), &cmd->bridges);
+    } else {
+        if (tripped) {
+            out.status |= s->tripped | OT_STATUS_FAILSAFE;
+        }
+        ot_pwm_map_q20(out.duty, ot_board_pwm_period(), &cmd->bridges);
+    }
     cmd->utime_us = now_us;
     tel->utime_us = now_us;
     tel->d = in.d;
@@ -134,10 +219,11 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
         tel->u_h[i] = out.u_h[i];
         tel->duty[i] = out.duty[i];
     }
-    ot_pwm_map_q20(out.duty, ot_board_pwm_period(), &cmd->bridges);
     cmd->status = out.status;
     tel->status = out.status;
-    if ((out.status & OT_STATUS_DISARMED) != 0u) {
+    if (tripped && !holding) {
+        ot_board_bridges_write(&cmd->bridges); /* the safe state: brake or coast */
+    } else if ((out.status & OT_STATUS_DISARMED) != 0u) {
         ot_board_bridges_off();
     } else {
         ot_board_bridges_write(&cmd->bridges);

@@ -6,6 +6,7 @@
 #include "ot_control.h"
 #include "ot_msg.h"
 #include "ot_odometry.h"
+#include "ot_safety.h"
 #include "ot_traj.h"
 
 /* The fastest a wheel rim can move, µm/s: beyond it a counter step is a glitch, not motion.
@@ -15,6 +16,17 @@
 /* Velocity over one control period: in closed loop on the bench, the lag of a longer window
  * costs more tracking accuracy than its smaller count quantisation gains. */
 #define OT_APP_VEL_WINDOW 1u
+
+/* The supervisor's defaults (ot_app_init); a board or the run's options may set others.
+ * 20 ms without a sample is 20 lost periods at 1 kHz: no lock-step bench stalls that long. */
+#define OT_APP_LINK_TIMEOUT_US       20000u
+/* A timer-driven board hears the bench's heartbeat instead, sent every 20 ms or so: 100 ms is
+ * five lost in a row. */
+#define OT_APP_HEARTBEAT_TIMEOUT_US  100000u
+/* A wheel pushed at the limit for a quarter second without turning is blocked. */
+#define OT_APP_STALL_TIME_US         250000u
+/* The path is lost 0.5 m off it: half a door's width (hil/scenarios/doorway.toml). */
+#define OT_APP_TRACK_ERROR_LIMIT_Q20 (OT_Q20_ONE / 2)
 
 /* A validated run configuration in the core's formats. */
 typedef struct {
@@ -40,17 +52,30 @@ typedef struct {
     ot_path_t path;
     ot_app_config_t config;
     uint32_t config_error;    /* OT_STATUS_* bits that keep the bridges off for this run */
-    uint32_t latched;         /* faults that keep the bridges off until the next configuration */
+    ot_safety_t safety;       /* faults latch here until the next configuration */
     uint32_t max_step_counts; /* the largest plausible counter step in one period */
     uint8_t configured;
     ot_app_out_t out; /* the last step's result */
 } ot_app_t;
 
-/* Binds the compiled gains; the bridges stay off until a configuration arrives. */
+/* Binds the compiled gains and the supervisor's defaults; the bridges stay off until a
+ * configuration arrives. */
 ot_err_t ot_app_init(ot_app_t *app);
 
-/* Starts a run: resets odometry and controller, selects the trajectory. A configuration the
- * core refuses keeps the bridges off for the run (OT_STATUS_ERR_ARG or _ERR_TRAJ). */
+/* The supervisor's defaults for these gains: OT_APP_* above, a still wheel at 1 % of the
+ * plausible counter step, the brake as the safe state. */
+void ot_app_safety_defaults(const ot_app_t *app, ot_safety_config_t *cfg);
+
+/* Replaces the supervisor's configuration (OT_ERR_ARG if it is invalid); it takes effect now. */
+ot_err_t ot_app_set_safety(ot_app_t *app, const ot_safety_config_t *cfg);
+
+/* The link watchdog at board time now_us. On the call that trips it the bridges go to the safe
+ * state and it returns 1, with the safe command in app->out.cmd for the link to report. */
+int ot_app_poll(ot_app_t *app, uint64_t now_us);
+
+/* Starts a run: resets odometry and controller, selects the trajectory, and re-arms the
+ * supervisor (the only way to clear a latched fault). A configuration the core refuses keeps
+ * the bridges off for the run (OT_STATUS_ERR_ARG or _ERR_TRAJ). */
 void ot_app_configure(ot_app_t *app, const ot_app_config_t *cfg);
 
 /* Replaces the waypoint path (empty: no path); a configured path run re-selects its trajectory. */
@@ -58,7 +83,8 @@ void ot_app_set_path(ot_app_t *app, const ot_path_t *path);
 
 /* One control period from the encoder counts at now_us: writes the bridges through ot_board.h
  * and returns the step's result. Unconfigured, the bridges are switched off and the result
- * says OT_STATUS_ERR_STATE | OT_STATUS_DISARMED.
+ * says OT_STATUS_ERR_STATE | OT_STATUS_DISARMED. Tripped, the result says OT_STATUS_FAILSAFE
+ * and its causes, and the bridges are in the safe state: the hold law, or else brake or coast.
  * Calling context: once per period, from the control tick or a lock-step link's sample. */
 const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_t now_us);
 

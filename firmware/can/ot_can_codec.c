@@ -35,6 +35,8 @@ static unsigned expected_length(uint16_t cmd)
         return OT_CAN_STOP_LENGTH;
     case OT_CAN_ARM_FRAME_ID:
         return OT_CAN_ARM_LENGTH;
+    case OT_CAN_BENCH_ALIVE_FRAME_ID:
+        return OT_CAN_BENCH_ALIVE_LENGTH;
     case OT_CAN_SENSORS_FRAME_ID:
         return OT_CAN_SENSORS_LENGTH;
     case OT_CAN_CONFIG_A_FRAME_ID:
@@ -61,6 +63,7 @@ static uint8_t counter_of(uint16_t cmd, const uint8_t *d)
 {
     switch (cmd) {
     case OT_CAN_STOP_FRAME_ID:
+    case OT_CAN_BENCH_ALIVE_FRAME_ID:
         return (uint8_t)(d[0] & 0x0Fu);
     case OT_CAN_ARM_FRAME_ID:
     case OT_CAN_PATH_END_FRAME_ID:
@@ -247,6 +250,7 @@ int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
     if ((f->id > OT_CAN_ID_MAX) || (ot_can_node_of(f->id) != c->node)) {
         return 0; /* another node's frame: not ours to judge */
     }
+    msg->session = c->session; /* every frame that passes has passed the session's CRC */
     const uint16_t cmd = ot_can_cmd_of(f->id);
     const unsigned len = expected_length(cmd);
     if (len == 0u) {
@@ -255,8 +259,8 @@ int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
     if (f->len != len) {
         return refuse(c, OT_CAN_REFUSED_LENGTH);
     }
-    if (!ot_can_e2e_intact(f)) {
-        return refuse(c, OT_CAN_REFUSED_CRC);
+    if (!ot_can_e2e_intact_session(f, c->session)) {
+        return refuse(c, OT_CAN_REFUSED_CRC); /* corrupted, or from another run */
     }
     if (cmd == OT_CAN_SENSORS_FRAME_ID) {
         return on_sensors(c, f, msg); /* its step is its counter: the protocol judges repeats */
@@ -267,6 +271,9 @@ int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
     switch (cmd) {
     case OT_CAN_STOP_FRAME_ID:
         msg->kind = OT_MSG_STOP;
+        return 1;
+    case OT_CAN_BENCH_ALIVE_FRAME_ID:
+        msg->kind = OT_MSG_HEARTBEAT; /* the watchdog's contact on a timer-driven board */
         return 1;
     case OT_CAN_ARM_FRAME_ID:
         return on_arm(c, f, msg);
@@ -329,7 +336,7 @@ void ot_can_encode_bridges(const ot_can_codec_t *c, const ot_msg_bridges_t *cmd,
                                   .crc = 0u };
     frame(out, c->node, OT_CAN_BRIDGES_FRAME_ID, OT_CAN_BRIDGES_LENGTH);
     (void)ot_can_bridges_pack(out->data, &m, sizeof out->data);
-    ot_can_e2e_seal(out);
+    ot_can_e2e_seal_session(out, c->session);
 }
 
 static void pose_frame(ot_can_frame_t *f, uint8_t node, uint16_t cmd, const ot_pose_q_t *p)
@@ -372,5 +379,5 @@ void ot_can_encode_heartbeat(ot_can_codec_t *c, uint8_t state, uint32_t status, 
                                     .crc = 0u };
     c->tx_counter = (uint8_t)((c->tx_counter + 1u) & 0x0Fu);
     (void)ot_can_heartbeat_pack(out->data, &m, sizeof out->data);
-    ot_can_e2e_seal(out);
+    ot_can_e2e_seal_session(out, c->session);
 }

@@ -25,6 +25,7 @@ typedef struct {
     uint8_t node;       /* 0..OT_CAN_NODE_MAX */
     uint16_t tel_every; /* slow telemetry every N steps; 0: none */
     uint32_t period_us; /* the control period: a sample's time is its step times it */
+    uint32_t session;   /* the run's session (low 32 bits), folded into every CRC; 0: none */
     /* receive */
     uint8_t last_counter[32]; /* per command: the last accepted alive counter */
     uint32_t have_counter;    /* bit per command */

@@ -13,7 +13,17 @@ static uint8_t crc8_byte(uint8_t crc, uint8_t b)
 
 uint8_t ot_can_crc8(uint16_t id, const uint8_t *data, unsigned n)
 {
+    return ot_can_crc8_session(0u, id, data, n);
+}
+
+uint8_t ot_can_crc8_session(uint32_t session, uint16_t id, const uint8_t *data, unsigned n)
+{
     uint8_t crc = 0xFFu;
+    if (session != 0u) {
+        for (unsigned k = 0; k < 4u; k++) {
+            crc = crc8_byte(crc, (uint8_t)((session >> (8u * k)) & 0xFFu));
+        }
+    }
     crc = crc8_byte(crc, (uint8_t)(id & 0xFFu));
     crc = crc8_byte(crc, (uint8_t)(id >> 8));
     for (unsigned i = 0; i < n; i++) {
@@ -24,15 +34,25 @@ uint8_t ot_can_crc8(uint16_t id, const uint8_t *data, unsigned n)
 
 void ot_can_e2e_seal(ot_can_frame_t *f)
 {
-    if ((f->len >= 1u) && (f->len <= 8u)) {
-        f->data[f->len - 1u] = ot_can_crc8(f->id, f->data, f->len - 1u);
-    }
+    ot_can_e2e_seal_session(f, 0u);
 }
 
 int ot_can_e2e_intact(const ot_can_frame_t *f)
 {
+    return ot_can_e2e_intact_session(f, 0u);
+}
+
+void ot_can_e2e_seal_session(ot_can_frame_t *f, uint32_t session)
+{
+    if ((f->len >= 1u) && (f->len <= 8u)) {
+        f->data[f->len - 1u] = ot_can_crc8_session(session, f->id, f->data, f->len - 1u);
+    }
+}
+
+int ot_can_e2e_intact_session(const ot_can_frame_t *f, uint32_t session)
+{
     return (f->len >= 1u) && (f->len <= 8u)
-           && (f->data[f->len - 1u] == ot_can_crc8(f->id, f->data, f->len - 1u));
+           && (f->data[f->len - 1u] == ot_can_crc8_session(session, f->id, f->data, f->len - 1u));
 }
 
 int ot_can_counter_fresh(uint8_t last, uint8_t now)

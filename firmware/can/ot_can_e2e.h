@@ -11,9 +11,16 @@
  * two bytes, little-endian, then data[0..n-1]: a frame moved to another identifier fails. */
 uint8_t ot_can_crc8(uint16_t id, const uint8_t *data, unsigned n);
 
+/* The same, first over a run's session identifier (four bytes, little-endian), as AUTOSAR's
+ * E2E profiles fold in a data ID: a frame of another run fails the check. Session 0 adds
+ * nothing: ot_can_crc8. */
+uint8_t ot_can_crc8_session(uint32_t session, uint16_t id, const uint8_t *data, unsigned n);
+
 /* The CRC byte is the frame's last one; the CRC covers every byte before it. */
 void ot_can_e2e_seal(ot_can_frame_t *f);
 int ot_can_e2e_intact(const ot_can_frame_t *f);
+void ot_can_e2e_seal_session(ot_can_frame_t *f, uint32_t session);
+int ot_can_e2e_intact_session(const ot_can_frame_t *f, uint32_t session);
 
 /* A counter that moved on by 1..14 since the last accepted one; 0 (a repeat) or 15 (one lost in
  * each direction at once cannot be told from a replay) is stale. */

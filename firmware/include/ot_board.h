@@ -5,10 +5,12 @@
 
 #include "ot_types.h"
 
-/* One command for the three H-bridges, in the board's own PWM counts. */
+/* One command for the three H-bridges, in the board's own PWM counts. Direction 0 is off: with
+ * compare 0 every switch is open (coast); with compare > 0 both low sides conduct for compare
+ * counts of each period (brake). */
 typedef struct {
     uint32_t compare[3]; /* 0..ot_board_pwm_period() */
-    int8_t direction[3]; /* +1 forward, -1 reverse, 0 off */
+    int8_t direction[3]; /* +1 forward, -1 reverse, 0 off (coast or brake, as above) */
 } ot_bridges_t;
 
 typedef void (*ot_board_tick_fn)(void *ctx);

@@ -8,8 +8,9 @@
 /* Each link implements exactly this set; the build compiles in one link (firmware/links/). */
 ot_err_t ot_link_init(void);    /* open the transport; nothing is sent */
 const char *ot_link_name(void); /* the link folder's name */
-ot_err_t
-ot_link_receive(ot_msg_t *msg); /* the next message; OT_MSG_NONE if none came before the link's wait ended */
+ot_err_t ot_link_receive(
+    ot_msg_t *msg,
+    uint32_t wait_us); /* the next message; OT_MSG_NONE if none came within wait_us of board time */
 void ot_link_send_bridges(const ot_msg_bridges_t *cmd); /* the command that answers cmd->seq */
 void ot_link_send_telemetry(
     const ot_msg_telemetry_t *t); /* one step's report; may drop it, must not block long */

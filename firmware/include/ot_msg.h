@@ -14,7 +14,8 @@ typedef enum {
     OT_MSG_PATH_SEGMENT, /* u.path_segment: segment `index` of the upload */
     OT_MSG_PATH_END,     /* u.path_end: the upload is complete; it becomes the path, all or nothing */
     OT_MSG_SAMPLE,       /* u.sample: one control period's measurement (lock-step links) */
-    OT_MSG_STOP          /* the run is over: bridges off, the loop returns */
+    OT_MSG_STOP,         /* the run is over: bridges off, the loop returns */
+    OT_MSG_HEARTBEAT     /* the bench is alive (timer-driven boards: the link watchdog's contact) */
 } ot_msg_kind_t;
 
 /* A run's configuration, unvalidated: the protocol checks every field. */
@@ -51,6 +52,8 @@ typedef struct {
 
 typedef struct {
     ot_msg_kind_t kind;
+    uint64_t session; /* the run's identifier as the message carried it; a link without one fills
+                         in the session it checked (CAN: the CRC covers it) */
     union {
         ot_msg_config_t config;
         ot_msg_path_begin_t path_begin;
@@ -60,7 +63,8 @@ typedef struct {
     } u;
 } ot_msg_t;
 
-/* The command for the three H-bridges, with the step it answers. */
+/* The command for the three H-bridges, with the step it answers (OT_ACTUATORS_UNSOLICITED_SEQ:
+ * none; the supervisor tripped between samples and this is the safe state). */
 typedef struct {
     int32_t seq;
     int64_t utime_us;

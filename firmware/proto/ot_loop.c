@@ -5,7 +5,7 @@
 #include "ot_link.h"
 #include "ot_verify.h"
 
-static ot_err_t bring_up(ot_loop_t *l)
+static ot_err_t bring_up(ot_loop_t *l, int timer)
 {
     OT_VERIFY_PTR(l);
     l->stopped = 0;
@@ -17,22 +17,35 @@ static ot_err_t bring_up(ot_loop_t *l)
     OT_VERIFY_OK(ot_link_init());
     l->failed = OT_LOOP_FAILED_APP;
     OT_VERIFY_OK(ot_app_init(&l->app));
+    if (l->safety_given) {
+        OT_VERIFY_OK(ot_app_set_safety(&l->app, &l->safety));
+    } else if (timer) {
+        ot_safety_config_t cfg;
+        ot_app_safety_defaults(&l->app, &cfg);
+        cfg.link_timeout_us = OT_APP_HEARTBEAT_TIMEOUT_US;
+        OT_VERIFY_OK(ot_app_set_safety(&l->app, &cfg));
+    }
     OT_VERIFY_OK(ot_proto_init(&l->proto, &l->app));
+    if (l->session_given) {
+        ot_proto_set_session(&l->proto, l->session);
+    }
     l->failed = OT_LOOP_FAILED_NONE;
     return OT_OK;
 }
 
 int ot_loop_lockstep(ot_loop_t *l)
 {
-    if (bring_up(l) != OT_OK) {
+    if (bring_up(l, 0) != OT_OK) {
         ot_board_bridges_off();
         ot_link_deinit();
         return 1;
     }
     int rc = 0;
+    /* Waiting at most a period, the watchdog trips within two of its timeout. */
+    const uint32_t wait_us = l->app.ctl.g->control_period_us;
     for (;;) {
         ot_msg_t m;
-        if (ot_link_receive(&m) != OT_OK) {
+        if (ot_link_receive(&m, wait_us) != OT_OK) {
             l->failed = OT_LOOP_FAILED_RECEIVE;
             rc = 1;
             break;
@@ -40,6 +53,7 @@ int ot_loop_lockstep(ot_loop_t *l)
         if (ot_proto_handle(&l->proto, &m) == OT_PROTO_STOP) {
             break;
         }
+        ot_proto_poll(&l->proto);
     }
     ot_board_bridges_off();
     ot_link_deinit();
@@ -48,7 +62,7 @@ int ot_loop_lockstep(ot_loop_t *l)
 
 ot_err_t ot_loop_timer_init(ot_loop_t *l)
 {
-    const ot_err_t err = bring_up(l);
+    const ot_err_t err = bring_up(l, 1);
     if (err != OT_OK) {
         ot_board_bridges_off();
     }
@@ -64,20 +78,28 @@ void ot_loop_tick(void *ctx)
     }
     for (unsigned n = 0; n < OT_LOOP_MSGS_PER_TICK; n++) {
         ot_msg_t m;
-        if ((ot_link_receive(&m) != OT_OK) || (m.kind == OT_MSG_NONE)) {
+        if ((ot_link_receive(&m, 0u) != OT_OK) || (m.kind == OT_MSG_NONE)) {
             break;
         }
-        if (m.kind == OT_MSG_CONFIG) {
-            l->tick_seq = 0;
-        }
+        const uint32_t runs = l->proto.configurations;
         if (ot_proto_handle(&l->proto, &m) == OT_PROTO_STOP) {
             l->stopped = 1;
             return;
         }
+        if (l->proto.configurations != runs) {
+            l->tick_seq = 0; /* a new run, not a repeat of the configuration */
+        }
+        if ((m.kind == OT_MSG_CONFIG) && l->app.configured) {
+            /* The bench is alive from its configuration on: a bench that dies before its
+             * first heartbeat still trips the watchdog. */
+            ot_safety_contact(&l->app.safety, ot_board_time_us());
+        }
     }
+    const uint64_t now = ot_board_time_us();
+    (void)ot_app_poll(&l->app, now); /* the heartbeat watchdog; the step below holds the safe state */
     uint32_t enc[3];
     ot_board_encoders_read(enc);
-    const ot_app_out_t *o = ot_app_step(&l->app, enc, (int64_t)ot_board_time_us());
+    const ot_app_out_t *o = ot_app_step(&l->app, enc, (int64_t)now);
     if (l->app.configured) {
         ot_msg_telemetry_t tel = o->tel;
         tel.seq = l->tick_seq;

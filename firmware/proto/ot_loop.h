@@ -18,6 +18,11 @@ typedef enum {
 } ot_loop_failed_t;
 
 typedef struct {
+    /* Set by the port before the loop starts; the defaults apply when not given. */
+    ot_safety_config_t safety; /* the supervisor's configuration (ot_app_safety_defaults) */
+    uint8_t safety_given;
+    uint64_t session; /* the run's identifier, when the port knows it in advance */
+    uint8_t session_given;
     ot_app_t app;
     ot_proto_t proto;
     int32_t tick_seq;         /* steps run by the tick since the run's configuration */
@@ -26,7 +31,8 @@ typedef struct {
 } ot_loop_t;
 
 /* Lock-step: init board, link and application, then answer each sample as it arrives until a
- * stop. The bridges are off on return. Returns 0 after a stop, 1 if anything failed. */
+ * stop, polling the link watchdog at least once per control period of board time. The bridges
+ * are off on return. Returns 0 after a stop, 1 if anything failed. */
 int ot_loop_lockstep(ot_loop_t *l);
 
 /* Timer-driven: init board, link and application; the caller then starts the board's tick with
@@ -34,7 +40,8 @@ int ot_loop_lockstep(ot_loop_t *l);
 ot_err_t ot_loop_timer_init(ot_loop_t *l);
 
 /* One control tick: handles what the link has received (at most OT_LOOP_MSGS_PER_TICK
- * messages), then runs ot_app_step on the board's encoders and time and sends the telemetry.
+ * messages), polls the heartbeat watchdog, then runs ot_app_step on the board's encoders and
+ * time and sends the telemetry.
  * Calling context: the board's tick interrupt (ot_board_tick_fn), with ctx = the ot_loop_t. */
 void ot_loop_tick(void *ctx);
 

@@ -19,7 +19,34 @@ ot_err_t ot_proto_init(ot_proto_t *p, ot_app_t *app)
     ot_path_clear(&p->staged);
     p->have_last = 0;
     p->last_seq = 0;
+    p->last_utime_us = 0;
+    p->session = 0u;
+    p->session_pinned = 0;
+    p->have_session = 0;
+    p->foreign = 0u;
+    p->stale = 0u;
+    p->foreign_since = 0;
+    p->configurations = 0u;
     return OT_OK;
+}
+
+void ot_proto_set_session(ot_proto_t *p, uint64_t session)
+{
+    p->session = session;
+    p->session_pinned = 1;
+    p->have_session = 1;
+}
+
+static void count_foreign(ot_proto_t *p)
+{
+    p->foreign = (p->foreign < UINT32_MAX) ? (p->foreign + 1u) : p->foreign;
+    p->foreign_since = 1;
+}
+
+/* Live: the last reply drove the bridges. Only then is a change of configuration or path refused. */
+static int live(const ot_proto_t *p)
+{
+    return p->have_last && ((p->last_cmd.status & OT_STATUS_DISARMED) == 0u);
 }
 
 void ot_proto_config_to_app(const ot_msg_config_t *m, ot_app_config_t *cfg)
@@ -47,16 +74,26 @@ static void on_config(ot_proto_t *p, const ot_msg_config_t *m)
     if (p->have_config && same_config(m, &p->last_config)) {
         return; /* the bench repeats its configuration until the run starts */
     }
+    if (live(p)) {
+        count_foreign(p); /* a run is changed only while disarmed */
+        return;
+    }
     p->last_config = *m;
     p->have_config = 1;
     ot_app_config_t cfg;
     ot_proto_config_to_app(m, &cfg);
     ot_app_configure(p->app, &cfg);
+    p->configurations++;
     p->have_last = 0;
 }
 
 static void on_path_begin(ot_proto_t *p, const ot_msg_path_begin_t *m)
 {
+    if (live(p)) {
+        count_foreign(p); /* the path of a live run is not replaced */
+        p->staging = 0;
+        return;
+    }
     ot_path_clear(&p->staged);
     p->staging = 1;
     p->staged_next = 0;
@@ -104,20 +141,47 @@ static void on_path_end(ot_proto_t *p, const ot_msg_path_end_t *m)
     }
 }
 
+static int same_counters(const uint32_t a[3], const uint32_t b[3])
+{
+    return (a[0] == b[0]) && (a[1] == b[1]) && (a[2] == b[2]);
+}
+
+static void reply(ot_proto_t *p)
+{
+    if (p->foreign_since) {
+        p->last_cmd.status |= OT_STATUS_FOREIGN;
+        p->last_tel.status |= OT_STATUS_FOREIGN;
+        p->foreign_since = 0;
+    }
+    ot_link_send_bridges(&p->last_cmd);
+    ot_link_send_telemetry(&p->last_tel);
+}
+
 static void on_sample(ot_proto_t *p, const ot_msg_sample_t *s)
 {
     if (!p->app->configured) {
         return; /* nothing to answer before a configuration */
     }
+    ot_safety_t *safety = &p->app->safety;
     if (p->have_last && (s->seq == p->last_seq)) {
+        if (!same_counters(s->encoder, p->last_encoder)) {
+            /* Two different samples for one step: someone else speaks for the plant. */
+            count_foreign(p);
+            ot_pose_q_t pose;
+            ot_odom_pose_q20(&p->app->odom, &pose);
+            ot_safety_trip(safety, OT_STATUS_FAULT_CONFLICT, ot_board_time_us(), &pose);
+            return;
+        }
         /* The plant asked again (a reply was lost): answer identically, compute nothing. */
-        ot_link_send_bridges(&p->last_cmd);
-        ot_link_send_telemetry(&p->last_tel);
+        ot_safety_contact(safety, ot_board_time_us());
+        reply(p);
         return;
     }
     if (p->have_last && (s->seq < p->last_seq)) {
-        return; /* stale */
+        p->stale = (p->stale < UINT32_MAX) ? (p->stale + 1u) : p->stale;
+        return;
     }
+    ot_safety_contact(safety, ot_board_time_us());
     /* A skipped sample is reported but does not disarm: the counters are absolute. */
     const uint32_t seq_gap =
         (p->have_last && ((int64_t)s->seq != (int64_t)p->last_seq + 1)) ? OT_STATUS_ERR_SEQ : 0u;
@@ -129,13 +193,68 @@ static void on_sample(ot_proto_t *p, const ot_msg_sample_t *s)
     p->last_cmd.status |= seq_gap;
     p->last_tel.status |= seq_gap;
     p->last_seq = s->seq;
+    p->last_utime_us = s->utime_us;
+    for (unsigned i = 0; i < 3u; i++) {
+        p->last_encoder[i] = s->encoder[i];
+    }
     p->have_last = 1;
-    ot_link_send_bridges(&p->last_cmd);
-    ot_link_send_telemetry(&p->last_tel);
+    if ((p->last_config.steps > 0) && (s->seq >= p->last_config.steps - 1)) {
+        safety->watching = 0u; /* the run's last step: the silence until the stop is expected */
+    }
+    reply(p);
+}
+
+void ot_proto_poll(ot_proto_t *p)
+{
+    ot_app_t *app = p->app;
+    const uint64_t now = ot_board_time_us();
+    const uint64_t since = now - app->safety.last_contact_us;
+    if (!ot_app_poll(app, now)) {
+        return;
+    }
+    ot_msg_bridges_t cmd = app->out.cmd;
+    cmd.seq = OT_ACTUATORS_UNSOLICITED_SEQ;
+    /* The time the firmware's clock reached since the last sample, in the samples' time base. */
+    cmd.utime_us = p->last_utime_us + (int64_t)((since > (uint64_t)INT32_MAX) ? (uint64_t)INT32_MAX : since);
+    if (p->foreign_since) {
+        cmd.status |= OT_STATUS_FOREIGN;
+    }
+    ot_link_send_bridges(&cmd);
+    if (p->have_last) {
+        p->last_cmd.status |= cmd.status; /* a repeat of the last sample now hears of the trip */
+    }
+}
+
+static int session_ok(ot_proto_t *p, const ot_msg_t *m)
+{
+    if (m->kind == OT_MSG_NONE) {
+        return 1;
+    }
+    if (p->have_session) {
+        if (m->session == p->session) {
+            return 1;
+        }
+        /* Unpinned, a configuration while disarmed may open a new session (an MCU's re-arm). */
+        if (!p->session_pinned && (m->kind == OT_MSG_CONFIG) && !live(p)) {
+            p->session = m->session;
+            return 1;
+        }
+        count_foreign(p);
+        return 0;
+    }
+    if (m->kind == OT_MSG_CONFIG) {
+        p->session = m->session;
+        p->have_session = 1;
+        return 1;
+    }
+    return 1; /* no session yet: only a configuration can start a run, and it sets one */
 }
 
 ot_proto_result_t ot_proto_handle(ot_proto_t *p, const ot_msg_t *m)
 {
+    if (!session_ok(p, m)) {
+        return OT_PROTO_CONTINUE;
+    }
     switch (m->kind) {
     case OT_MSG_CONFIG:
         on_config(p, &m->u.config);
@@ -151,6 +270,9 @@ ot_proto_result_t ot_proto_handle(ot_proto_t *p, const ot_msg_t *m)
         break;
     case OT_MSG_SAMPLE:
         on_sample(p, &m->u.sample);
+        break;
+    case OT_MSG_HEARTBEAT:
+        ot_safety_contact(&p->app->safety, ot_board_time_us());
         break;
     case OT_MSG_STOP:
         ot_board_bridges_off();

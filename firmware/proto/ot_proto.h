@@ -17,8 +17,17 @@ typedef struct {
     uint8_t staged_bad;        /* a segment was refused or out of order: the upload is void */
     ot_msg_bridges_t last_cmd; /* the last reply, for a repeated sample */
     ot_msg_telemetry_t last_tel;
+    uint32_t last_encoder[3]; /* the answered sample's counters: a different repeat is a second sender */
     int32_t last_seq;
+    int64_t last_utime_us; /* the answered sample's time, for the supervisor's unsolicited command */
     uint8_t have_last;
+    uint64_t session;       /* the run's identifier; messages with another are foreign */
+    uint8_t session_pinned; /* set by the port (ot_proto_set_session): never adopted from a message */
+    uint8_t have_session;
+    uint32_t foreign;        /* messages refused: another session, a second sender, or a change mid-run */
+    uint32_t stale;          /* samples older than the last answered one (reordered or repeated late) */
+    uint8_t foreign_since;   /* a foreign message came since the last reply: report it once */
+    uint32_t configurations; /* configurations accepted (repeats not counted): runs started */
 } ot_proto_t;
 
 typedef enum {
@@ -29,11 +38,24 @@ typedef enum {
 /* Binds the application (initialised by the caller); nothing is configured yet. */
 ot_err_t ot_proto_init(ot_proto_t *p, ot_app_t *app);
 
+/* Fixes the run's session identifier (the bench chose it at random). Without it, the first
+ * configuration accepted while disarmed sets the session. */
+void ot_proto_set_session(ot_proto_t *p, uint64_t session);
+
+/* The link watchdog, between messages: at board time, trips when no sample came for the link
+ * timeout, and reports the safe state at once as an unsolicited bridge command
+ * (seq OT_ACTUATORS_UNSOLICITED_SEQ, utime the sample time the firmware's own clock reached). */
+void ot_proto_poll(ot_proto_t *p);
+
 /* Handles one message from the link; replies to a sample go out through ot_link.h.
- * A repeated sample (same seq) is answered with the stored reply; an older one is ignored; a
- * gap is reported (OT_STATUS_ERR_SEQ) without disarming, since the counters are absolute.
- * A path that arrives while a waypoint run is configured replaces that run's path (so a path
- * that trails its configuration still takes effect). */
+ * A message of another session is refused and counted (OT_STATUS_FOREIGN on the next reply).
+ * A repeated sample (same seq, same counters) is answered with the stored reply; the same seq
+ * with other counters is a second sender on the sensor path, and trips the supervisor
+ * (OT_STATUS_FAULT_CONFLICT); an older one is ignored; a gap is reported (OT_STATUS_ERR_SEQ)
+ * without disarming, since the counters are absolute.
+ * A configuration or path changes the run only while it is disarmed: before its first live
+ * step, or after a fault. A path that arrives while a waypoint run is configured and not yet
+ * live replaces that run's path (so a path that trails its configuration still takes effect). */
 ot_proto_result_t ot_proto_handle(ot_proto_t *p, const ot_msg_t *m);
 
 /* The configuration of a message in the core's formats (heading wrapped, robust 0 or 1). */

@@ -194,7 +194,9 @@ def test_same_commands_as_the_lcm_build(device):
 
     types = lcmtypes.load()
     url, prefix = lcm_url(free_udp_port()), "CMP_"
-    fw = subprocess.Popen([str(posix_firmware()), "--lcm-url", url, "--prefix", prefix])
+    fw = subprocess.Popen(  # paced by hand: no link watchdog
+        [str(posix_firmware()), "--lcm-url", url, "--prefix", prefix, "--link-timeout-ms", "0"]
+    )
     lc = lcm.LCM(url)
     replies: dict = {}  # by seq: a repeated first sample is answered again, identically
     lc.subscribe(

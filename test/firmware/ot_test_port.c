@@ -73,7 +73,7 @@ void ot_link_deinit(void)
 {
     tp.n_link_deinit++;
 }
-ot_err_t ot_link_receive(ot_msg_t *msg)
+ot_err_t ot_link_receive(ot_msg_t *msg, uint32_t wait_us)
 {
     if (tp.next >= tp.n_script) {
         assert_true(tp.end_is_none); /* a lock-step loop must stop at the scripted stop */
@@ -81,6 +81,9 @@ ot_err_t ot_link_receive(ot_msg_t *msg)
         return OT_OK;
     }
     *msg = tp.script[tp.next++];
+    if (msg->kind == OT_MSG_NONE) {
+        tp.now_us += wait_us; /* a scripted silence lasts the whole wait, in board time */
+    }
     return OT_OK;
 }
 void ot_link_send_bridges(const ot_msg_bridges_t *cmd)

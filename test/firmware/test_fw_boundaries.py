@@ -53,7 +53,7 @@ def test_generated_code_is_what_the_source_gives(tmp_path):
     )
     assert (GEN / "include" / "ot_protocol.h").read_text() == (tmp_path / "p.h").read_text()
     assert (GEN / "python" / "omnitrack_protocol.py").read_text() == (tmp_path / "p.py").read_text()
-    c_defs = dict(re.findall(r"#define OT_(\w+) (\w+)", (tmp_path / "p.h").read_text()))
+    c_defs = dict(re.findall(r"#define OT_(\w+) \(?(-?\w+)\)?", (tmp_path / "p.h").read_text()))
     py_defs = {}
     exec((tmp_path / "p.py").read_text(), py_defs)
     for name, value in source_constants().items():
@@ -110,7 +110,7 @@ def test_message_comments_and_docs_state_the_source_values():
 def test_generator_refuses_bad_sources(tmp_path):
     cases = {
         "not toml": "[cmd\n",
-        "negative": "[cmd]\nrun = -1\n",
+        "beyond int32": "[cmd]\nrun = -2147483649\n",
         "bit out of range": "[status]\nx = 32\n",
         "mask of unknown bit": '[status]\na = 1\n[status_masks]\nm = ["b"]\n',
         "float": "[path]\nmax_segments = 3.5\n",
@@ -137,6 +137,7 @@ LAYERS = {
     "proto": {"core", "gen", "include", "app", "boards/common", "proto"},
     "can": {"core", "gen", "include", "can", "cangen"},
     "boards/posix": {"core", "gen", "include", "board-config", "boards/posix"},
+    "links/posix": {"core", "gen", "include", "proto", "app", "boards/common", "boards/posix", "links/posix"},
     "links/lcm": {
         "core",
         "gen",
@@ -145,6 +146,7 @@ LAYERS = {
         "app",
         "boards/common",
         "boards/posix",
+        "links/posix",
         "links/lcm",
         "lcm",
     },
@@ -156,6 +158,7 @@ LAYERS = {
         "app",
         "boards/common",
         "boards/posix",
+        "links/posix",
         "can",
         "links/can",
     },

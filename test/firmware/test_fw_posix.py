@@ -25,6 +25,9 @@ def types():
     return lcmtypes.load()  # the Python code lcm-gen wrote into build/ from hil/msg
 
 
+NO_SUPERVISOR = ("--link-timeout-ms", "0", "--stall-ms", "0", "--track-error-mm", "0")
+
+
 class Bench:
     """A minimal lock-step partner: sends samples and collects the firmware's replies."""
 
@@ -40,7 +43,9 @@ class Bench:
         self.lc.subscribe(self.prefix + "ACTUATORS", self._on_act)
         self.lc.subscribe(self.prefix + "TELEMETRY", self._on_tel)
         self.proc = subprocess.Popen(
-            [str(FW), "--lcm-url", self.url, "--prefix", self.prefix],
+            # Samples paced by hand, from wheels that never turn: no link watchdog, and no
+            # stall or tracking bound (the supervisor's own tests are test_ot_safety.c, test/faults).
+            [str(FW), "--lcm-url", self.url, "--prefix", self.prefix, *NO_SUPERVISOR],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,

@@ -106,8 +106,8 @@ static void test_reply_echoes_repeat_and_stale(void **state)
     /* The bridges the board was given are the command the link sent. */
     assert_int_equal(tp.n_bridges, 2);
     assert_memory_equal(&tp.bridges[1], &tp.cmd[1].bridges, sizeof tp.bridges[1]);
-    /* The same seq again, even with other counts: the stored reply, byte for byte. */
-    handle(sample(1, 4000));
+    /* The same seq again with the same counts: the stored reply, byte for byte. */
+    handle(sample(1, 40));
     assert_int_equal(tp.n_cmd, 3);
     assert_memory_equal(&tp.cmd[2], &tp.cmd[1], sizeof tp.cmd[1]);
     assert_memory_equal(&tp.tel[2], &tp.tel[1], sizeof tp.tel[1]);
@@ -188,9 +188,14 @@ static void test_an_encoder_glitch_is_not_believed_and_latches(void **state)
     for (int k = 3; k < 6; k++) {
         handle(sample(k, max / 2u)); /* plausible again, but the fault latches */
         assert_true(DISARMED(tp.cmd[k].status));
+        assert_true(tp.cmd[k].status & OT_STATUS_FAILSAFE);
         for (int i = 0; i < 3; i++) {
-            assert_int_equal(tp.cmd[k].bridges.compare[i], 0);
+            /* the default safe state, the brake: both low sides on, the whole period */
+            assert_int_equal(tp.cmd[k].bridges.compare[i], tp.pwm_period);
+            assert_int_equal(tp.cmd[k].bridges.direction[i], 0);
+            assert_int_equal(tp.cmd[k].duty[i], 0);
         }
+        assert_memory_equal(&tp.bridges[tp.n_bridges - 1], &tp.cmd[k].bridges, sizeof tp.cmd[k].bridges);
     }
     handle(config_msg(OT_TRAJ_CIRCLE, 2 * OT_Q20_ONE)); /* re-armed by a new configuration */
     handle(sample(0, 0));
@@ -209,11 +214,23 @@ static void test_repeated_configuration_is_filtered(void **state)
     handle(sample(1, 100));
     assert_int_equal(tp.n_cmd, 3);
     assert_memory_equal(&tp.cmd[2], &tp.cmd[1], sizeof tp.cmd[1]);
-    cfg.u.config.tag = 7u; /* another run: reset, a seq of 1 is computed afresh */
+    cfg.u.config.tag = 7u; /* another run while this one is live: refused, and reported */
     handle(cfg);
-    handle(sample(1, 100));
+    assert_int_equal(loop.proto.foreign, 1);
+    handle(sample(2, 200));
     assert_int_equal(tp.n_cmd, 4);
-    assert_true(tp.tel[3].x.x != tp.tel[1].x.x || tp.tel[3].x.y != tp.tel[1].x.y);
+    assert_true(tp.cmd[3].status & OT_STATUS_FOREIGN);
+    assert_false(DISARMED(tp.cmd[3].status)); /* the run goes on as configured */
+    handle(sample(3, 300));
+    assert_false(tp.cmd[4].status & OT_STATUS_FOREIGN); /* reported once */
+    handle(sample(4, 300u + 1000000u));                 /* a glitch trips the supervisor: disarmed */
+    assert_true(DISARMED(tp.cmd[5].status));
+    handle(cfg); /* disarmed, the new run is taken: reset, a seq of 1 is computed afresh */
+    assert_int_equal(loop.proto.configurations, 2);
+    handle(sample(1, 100));
+    assert_int_equal(tp.n_cmd, 7);
+    assert_false(DISARMED(tp.cmd[6].status));
+    assert_true(tp.tel[6].x.x != tp.tel[1].x.x || tp.tel[6].x.y != tp.tel[1].x.y);
 }
 
 static void test_path_is_all_or_nothing(void **state)

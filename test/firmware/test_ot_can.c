@@ -186,7 +186,7 @@ static void test_refusals(void **state)
     assert_int_equal(feed(&f, &m), 0);
     assert_int_equal(codec.refused_by[OT_CAN_REFUSED_LENGTH], 1);
     f = sensors(0, enc);
-    f.id = ot_can_id(NODE, 5); /* our node, no such frame */
+    f.id = ot_can_id(NODE, 6); /* our node, no such frame */
     ot_can_e2e_seal(&f);
     assert_int_equal(feed(&f, &m), 0);
     assert_int_equal(codec.refused_by[OT_CAN_REFUSED_ID], 1);
@@ -204,6 +204,36 @@ static void test_refusals(void **state)
     assert_int_equal(feed(&f, &m), 0);
     assert_int_equal(codec.refused_by[OT_CAN_REFUSED_COUNTER], 1);
     assert_int_equal(codec.refused, 5);
+}
+
+static void test_session_is_in_every_crc(void **state)
+{
+    (void)state;
+    ot_msg_t m;
+    /* CRC-8 over the session's four bytes, then id and payload, is one CRC over their concatenation. */
+    const uint8_t joined[] = { 0x78u, 0x56u, 0x34u, 0x12u, 0x31u, 0x32u, '3', '4', '5', '6', '7', '8', '9' };
+    const uint8_t rest[] = { '3', '4', '5', '6', '7', '8', '9' };
+    assert_int_equal(
+        ot_can_crc8_session(0x12345678u, 0x3231u, rest, sizeof rest),
+        ot_can_crc8_session(0u, (uint16_t)(joined[0] | (joined[1] << 8)), joined + 2, sizeof joined - 2u));
+    codec.session = 0xCAFEF00Du;
+    uint8_t d[2] = { 1u, 0u };
+    ot_can_frame_t f = sealed(OT_CAN_BENCH_ALIVE_FRAME_ID, 2u, d); /* sealed without the session */
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_CRC], 1);
+    ot_can_e2e_seal_session(&f, 0xCAFEF00Eu); /* another run's session */
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_CRC], 2);
+    ot_can_e2e_seal_session(&f, 0xCAFEF00Du);
+    assert_int_equal(feed(&f, &m), 1);
+    assert_int_equal(m.kind, OT_MSG_HEARTBEAT);
+    assert_int_equal(m.session, 0xCAFEF00Du);
+    /* The firmware's own frames carry it too: the bench checks them with it. */
+    ot_msg_bridges_t cmd;
+    memset(&cmd, 0, sizeof cmd);
+    ot_can_encode_bridges(&codec, &cmd, 4096u, &f);
+    assert_true(ot_can_e2e_intact_session(&f, 0xCAFEF00Du));
+    assert_false(ot_can_e2e_intact(&f));
 }
 
 static void test_configuration_is_armed_whole(void **state)
@@ -392,6 +422,7 @@ int main(void)
         cmocka_unit_test(test_crc_check_values),
         cmocka_unit_test(test_slcan_lines),
         cmocka_unit_test_setup(test_refusals, setup),
+        cmocka_unit_test_setup(test_session_is_in_every_crc, setup),
         cmocka_unit_test_setup(test_configuration_is_armed_whole, setup),
         cmocka_unit_test_setup(test_counters_extend_over_their_wrap, setup),
         cmocka_unit_test_setup(test_path_upload, setup),

@@ -21,13 +21,42 @@ const char *ot_board_name(void)
     return OT_BOARD_NAME;
 }
 
-uint64_t ot_board_time_us(void)
+static uint32_t g_clock_scale = 1u;
+
+int ot_board_posix_set_clock_scale(uint32_t scale)
+{
+    if ((scale < 1u) || (scale > OT_BOARD_POSIX_CLOCK_SCALE_MAX)) {
+        return 0;
+    }
+    g_clock_scale = scale;
+    return 1;
+}
+
+uint64_t ot_board_posix_host_us(uint32_t board_us)
+{
+    const uint64_t host = (uint64_t)board_us / g_clock_scale;
+    return ((host == 0u) && (board_us != 0u)) ? 1u : host;
+}
+
+static uint64_t host_ns(void)
 {
     struct timespec ts;
     if (clock_gettime(CLOCK_MONOTONIC, &ts) != 0) {
         return 0u;
     }
-    return ((uint64_t)ts.tv_sec * 1000000u) + ((uint64_t)ts.tv_nsec / 1000u);
+    return ((uint64_t)ts.tv_sec * 1000000000u) + (uint64_t)ts.tv_nsec;
+}
+
+uint64_t ot_board_time_us(void)
+{
+    /* Counted from the first reading: scaled nanoseconds then stay below 2^64 for 213 days at
+     * the largest scale. */
+    static uint64_t start_ns;
+    const uint64_t now = host_ns();
+    if (start_ns == 0u) {
+        start_ns = now;
+    }
+    return ((now - start_ns) * g_clock_scale) / 1000u;
 }
 
 void ot_board_encoders_read(uint32_t count[3])

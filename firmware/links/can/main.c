@@ -9,17 +9,19 @@
 #include "ot_link_can.h"
 #include "ot_board_posix.h"
 #include "ot_loop.h"
+#include "ot_run_options.h"
 
 static ot_loop_t g_loop;
 
 static void usage(FILE *to)
 {
-    fprintf(
-        to,
-        "usage: omnitrack-fw-can (--slcan-listen PORT | --socketcan IFACE) [--node N] [--telemetry-every N]\n"
-        "Runs the firmware against the bench over CAN (hil/msg/omnitrack.dbc): as an SLCAN device on\n"
-        "127.0.0.1:PORT (0: any free port, announced on stdout as 'listening 127.0.0.1:PORT'), or on a\n"
-        "SocketCAN interface. Node 1 and slow telemetry every 10 steps unless told. Exits 0 on STOP.\n");
+    fprintf(to,
+            "usage: omnitrack-fw-can (--slcan-listen PORT | --socketcan IFACE) [--node N] [--telemetry-every "
+            "N]\n%s"
+            "Runs the firmware against the bench over CAN (hil/msg/omnitrack.dbc): as an SLCAN device on\n"
+            "127.0.0.1:PORT (0: any free port, announced on stdout as 'listening 127.0.0.1:PORT'), or on a\n"
+            "SocketCAN interface. Node 1 and slow telemetry every 10 steps unless told. Exits 0 on STOP.\n",
+            ot_run_options_usage);
 }
 
 /* A whole decimal number in [lo, hi], or -1. */
@@ -37,6 +39,7 @@ int main(int argc, char **argv)
         .slcan_port = 0, .socketcan = NULL, .node = 1, .telemetry_every = 10, .announce_fd = STDOUT_FILENO
     };
     int have_transport = 0;
+    (void)ot_run_options_begin(&g_loop); /* failing gains are reported by the loop */
     for (int i = 1; i < argc; i++) {
         if ((strcmp(argv[i], "-h") == 0) || (strcmp(argv[i], "--help") == 0)) {
             usage(stdout);
@@ -49,6 +52,13 @@ int main(int argc, char **argv)
         const char *flag = argv[i];
         const char *value = argv[++i];
         long v;
+        const int shared = ot_run_option(&g_loop, flag, value);
+        if (shared < 0) {
+            return 2;
+        }
+        if (shared > 0) {
+            continue;
+        }
         if (strcmp(flag, "--slcan-listen") == 0) {
             if ((v = number(value, 0, 65535)) < 0) {
                 fprintf(stderr, "error: --slcan-listen: a port 0..65535, got '%s'\n", value);
@@ -86,6 +96,14 @@ int main(int argc, char **argv)
         usage(stderr);
         return 2;
     }
+    if (ot_run_options_session(&g_loop) < 0) {
+        return 2;
+    }
+    if (g_loop.session_given) {
+        /* CAN carries the low 32 bits, in the CRCs: those are the session the protocol sees. */
+        g_loop.session &= 0xFFFFFFFFu;
+        opt.session = (uint32_t)g_loop.session;
+    }
     setvbuf(stdout, NULL, _IOLBF, 0);
     ot_link_can_configure(&opt);
     const int rc = ot_loop_lockstep(&g_loop);
@@ -93,5 +111,15 @@ int main(int argc, char **argv)
         ot_board_posix_report_failure((int)g_loop.failed);
     }
     ot_link_can_report();
+    if (g_loop.proto.foreign > 0u) {
+        fprintf(
+            stderr,
+            "firmware: %u foreign messages refused (another session, a second sender, or a change mid-run)\n",
+            (unsigned)g_loop.proto.foreign);
+    }
+    if (g_loop.app.safety.tripped != 0u) {
+        fprintf(stderr, "firmware: the failsafe tripped (status 0x%05x)\n",
+                (unsigned)g_loop.app.safety.tripped);
+    }
     return rc;
 }

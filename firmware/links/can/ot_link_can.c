@@ -2,7 +2,7 @@
  * TCP connections to 127.0.0.1 (the firmware is the SLCAN device; every connection is a node of
  * one bus, so what one client sends the others see too), or a raw SocketCAN socket. The frames
  * themselves are the portable codec's (firmware/can). */
-#define _DEFAULT_SOURCE
+#define _GNU_SOURCE /* ppoll: a wait shorter than a millisecond at a fast board clock */
 #include "ot_link_can.h"
 
 #include <errno.h>
@@ -13,6 +13,7 @@
 #include <stdio.h>
 #include <string.h>
 #include <sys/socket.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <linux/can.h>
@@ -21,6 +22,7 @@
 #include <sys/ioctl.h>
 
 #include "ot_board.h"
+#include "ot_board_posix.h"
 #include "ot_can_codec.h"
 #include "ot_gains.h"
 #include "ot_link.h"
@@ -47,6 +49,7 @@ static struct {
     uint8_t state; /* HEARTBEAT.state */
     uint32_t last_status;
     int64_t last_heartbeat_us;
+    uint64_t last_idle_heartbeat_us; /* board time */
     uint64_t frames_in, frames_out, tx_dropped;
     uint32_t slcan_refused;
     uint32_t refused_reported; /* refusals already flagged in a TEL_STEP status */
@@ -138,6 +141,7 @@ ot_err_t ot_link_init(void)
         return OT_ERR_ARG;
     }
     ot_can_codec_init(&g.codec, g.opt.node, g.opt.telemetry_every, ot_gains_compiled.control_period_us);
+    g.codec.session = g.opt.session;
     return (g.opt.socketcan != NULL) ? open_socketcan() : open_slcan();
 }
 
@@ -217,7 +221,9 @@ static void send_frames(const ot_can_frame_t *f, unsigned n, const client_t *exc
 static void heartbeat(void)
 {
     ot_can_frame_t f;
-    ot_can_encode_heartbeat(&g.codec, g.state, g.last_status, &f);
+    /* state 4: the supervisor holds the bridges in the safe state (the cause is in status). */
+    const uint8_t state = ((g.last_status & OT_STATUS_FAILSAFE) != 0u) ? 4u : g.state;
+    ot_can_encode_heartbeat(&g.codec, state, g.last_status, &f);
     send_frames(&f, 1u, NULL);
 }
 
@@ -316,7 +322,7 @@ static int read_socketcan(ot_msg_t *msg)
     return 0;
 }
 
-ot_err_t ot_link_receive(ot_msg_t *msg)
+ot_err_t ot_link_receive(ot_msg_t *msg, uint32_t wait_us)
 {
     for (int i = 0; i < MAX_CLIENTS; i++) {
         if ((g.client[i].fd >= 0) && drain_client(&g.client[i], msg)) {
@@ -330,8 +336,11 @@ ot_err_t ot_link_receive(ot_msg_t *msg)
     for (int i = 0; i < MAX_CLIENTS; i++) {
         pfd[n++] = (struct pollfd){ .fd = g.client[i].fd, .events = POLLIN, .revents = 0 };
     }
-    /* Idle, the link still says it is alive: one heartbeat per poll timeout. */
-    const int ready = poll(pfd, (nfds_t)n, HEARTBEAT_US / 1000);
+    /* Wait at most wait_us of board time, so the watchdog runs between samples. */
+    const uint64_t host_us = ot_board_posix_host_us(wait_us);
+    const struct timespec ts = { .tv_sec = (time_t)(host_us / 1000000u),
+                                 .tv_nsec = (long)((host_us % 1000000u) * 1000u) };
+    const int ready = ppoll(pfd, (nfds_t)n, &ts, NULL);
     if (ready < 0) {
         if (errno == EINTR) {
             msg->kind = OT_MSG_NONE;
@@ -342,7 +351,12 @@ ot_err_t ot_link_receive(ot_msg_t *msg)
     }
     msg->kind = OT_MSG_NONE;
     if (ready == 0) {
-        heartbeat();
+        /* Idle, the link still says it is alive: a heartbeat every HEARTBEAT_US of board time. */
+        const uint64_t now = ot_board_time_us();
+        if (now - g.last_idle_heartbeat_us >= HEARTBEAT_US) {
+            g.last_idle_heartbeat_us = now;
+            heartbeat();
+        }
         return OT_OK;
     }
     if ((pfd[0].revents & POLLIN) != 0) {
@@ -384,8 +398,13 @@ void ot_link_send_bridges(const ot_msg_bridges_t *cmd)
 {
     ot_can_frame_t f;
     ot_can_encode_bridges(&g.codec, cmd, ot_board_pwm_period(), &f);
+    const int tripped_now =
+        ((cmd->status & OT_STATUS_FAILSAFE) != 0u) && ((g.last_status & OT_STATUS_FAILSAFE) == 0u);
     g.last_status = cmd->status;
     send_frames(&f, 1u, NULL);
+    if (tripped_now) {
+        heartbeat(); /* the bench hears of a trip at once */
+    }
 }
 
 void ot_link_send_telemetry(const ot_msg_telemetry_t *t)

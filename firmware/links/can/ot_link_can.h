@@ -11,6 +11,7 @@ typedef struct {
     uint8_t node;             /* 0..63 */
     uint16_t telemetry_every; /* slow telemetry every N steps; 0: none */
     int announce_fd;          /* where "listening 127.0.0.1:PORT" is written once bound; -1: nowhere */
+    uint32_t session;         /* the run's session (low 32 bits) in every CRC; 0: none */
 } ot_link_can_options_t;
 
 void ot_link_can_configure(const ot_link_can_options_t *opt);

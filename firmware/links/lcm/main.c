@@ -9,6 +9,7 @@
 #include "ot_board_posix.h"
 #include "ot_loop.h"
 #include "ot_protocol.h"
+#include "ot_run_options.h"
 
 #define STR_(x) #x
 #define STR(x)  STR_(x)
@@ -19,10 +20,11 @@ static void usage(FILE *to)
 {
     fprintf(
         to,
-        "usage: omnitrack-fw --lcm-url URL --prefix PREFIX\n"
+        "usage: omnitrack-fw --lcm-url URL --prefix PREFIX\n%s"
         "Runs the firmware against the bench: <PREFIX>SENSORS, <PREFIX>RUN and <PREFIX>PATH in,\n"
         "<PREFIX>ACTUATORS and <PREFIX>TELEMETRY out. Exits 0 on a stop command (run_control_t command " STR(
-            OT_CMD_STOP) ").\n");
+            OT_CMD_STOP) ").\n",
+        ot_run_options_usage);
 }
 
 int main(int argc, char **argv)
@@ -30,6 +32,7 @@ int main(int argc, char **argv)
     ot_board_posix_die_with_parent();
     const char *url = NULL;
     const char *prefix = NULL;
+    (void)ot_run_options_begin(&g_loop); /* failing gains are reported by the loop */
     for (int i = 1; i < argc; i++) {
         if ((strcmp(argv[i], "-h") == 0) || (strcmp(argv[i], "--help") == 0)) {
             usage(stdout);
@@ -39,7 +42,13 @@ int main(int argc, char **argv)
             fprintf(stderr, "error: '%s' needs a value\n", argv[i]);
             return 2;
         }
-        if (strcmp(argv[i], "--lcm-url") == 0) {
+        const int shared = ot_run_option(&g_loop, argv[i], argv[i + 1]);
+        if (shared < 0) {
+            return 2;
+        }
+        if (shared > 0) {
+            i++;
+        } else if (strcmp(argv[i], "--lcm-url") == 0) {
             url = argv[++i];
         } else if (strcmp(argv[i], "--prefix") == 0) {
             prefix = argv[++i];
@@ -54,10 +63,26 @@ int main(int argc, char **argv)
         usage(stderr);
         return 2;
     }
+    if (ot_run_options_session(&g_loop) < 0) {
+        return 2;
+    }
+    if (g_loop.session_given) {
+        ot_link_lcm_set_session(g_loop.session);
+    }
     ot_link_lcm_configure(url, prefix);
     const int rc = ot_loop_lockstep(&g_loop);
     if (rc != 0) {
         ot_board_posix_report_failure((int)g_loop.failed);
+    }
+    if (g_loop.proto.foreign > 0u) {
+        fprintf(
+            stderr,
+            "firmware: %u foreign messages refused (another session, a second sender, or a change mid-run)\n",
+            (unsigned)g_loop.proto.foreign);
+    }
+    if (g_loop.app.safety.tripped != 0u) {
+        fprintf(stderr, "firmware: the failsafe tripped (status 0x%05x)\n",
+                (unsigned)g_loop.app.safety.tripped);
     }
     if (ot_link_lcm_refused() > 0u) {
         fprintf(stderr, "lcm: %u messages refused before decoding (size or length fields)\n",

@@ -2,12 +2,15 @@
  * run_control_t and path_t; the replies leave as actuators_t and telemetry_t. This is a host
  * process: the bench's messages carry SI doubles, and only this file converts them, by rounding
  * to the integer records of ot_msg.h; the protocol layer validates what it gets. */
-#define _POSIX_C_SOURCE 200809L
+#define _GNU_SOURCE /* ppoll: a wait shorter than a millisecond at a fast board clock */
 #include "ot_link_lcm.h"
 
+#include <errno.h>
 #include <math.h>
+#include <poll.h>
 #include <stdio.h>
 #include <string.h>
+#include <time.h>
 
 #include <lcm/lcm.h>
 
@@ -16,6 +19,7 @@
 #include "omnitrack_run_control_t.h"
 #include "omnitrack_sensors_t.h"
 #include "omnitrack_telemetry_t.h"
+#include "ot_board_posix.h"
 #include "ot_link.h"
 #include "ot_protocol.h"
 #include "ot_verify.h"
@@ -33,12 +37,21 @@ static struct {
     uint32_t refused; /* messages refused before decoding: wrong size or length fields */
     /* A path_t becomes PATH_BEGIN, one PATH_SEGMENT each, PATH_END, handed out in turn. */
     ot_msg_path_segment_t seg[OT_PATH_MAX_SEGMENTS];
-    int32_t path_n;     /* segments held in seg[] */
-    int32_t path_next;  /* -1: begin is due; path_n: end is due; -2: nothing pending */
+    int32_t path_n;    /* segments held in seg[] */
+    int32_t path_next; /* -1: begin is due; path_n: end is due; -2: nothing pending */
+    uint64_t path_session;
+    uint64_t session;   /* stamped on every message sent */
+    int session_pinned; /* else the session of the last run_control_t is stamped */
     uint8_t tx[TX_MAX]; /* encode buffer: no allocation per step */
 } g = { .path_next = -2 };
 
 static const char *g_url;
+
+void ot_link_lcm_set_session(uint64_t session)
+{
+    g.session = session;
+    g.session_pinned = 1;
+}
 static const char *g_prefix;
 
 void ot_link_lcm_configure(const char *lcm_url, const char *prefix)
@@ -110,16 +123,21 @@ static uint32_t tag_of(const char *s)
  * lengths inside a message (a count of 2^31-1 wraps their bounds check, a negative string
  * length reaches malloc), so a hostile packet could crash or steer the firmware. */
 #define FINGERPRINT_BYTES  8u
-#define SENSORS_BYTES      (FINGERPRINT_BYTES + 8u + 4u + 12u)
-#define PATH_HEAD_BYTES    (FINGERPRINT_BYTES + 8u + 4u)
+#define SENSORS_BYTES      (FINGERPRINT_BYTES + 8u + 8u + 4u + 12u)
+#define PATH_HEAD_BYTES    (FINGERPRINT_BYTES + 8u + 8u + 4u)
 #define PATH_SEGMENT_BYTES (4u + 3u * 6u * 4u)
-#define RUN_FIXED_BYTES    (FINGERPRINT_BYTES + 8u + 1u + 4u + 1u + 1u + 8u + 8u + 8u + 24u + 4u)
+#define RUN_FIXED_BYTES    (FINGERPRINT_BYTES + 8u + 8u + 1u + 4u + 1u + 1u + 8u + 8u + 8u + 24u + 4u)
 #define SCENARIO_MAX       256
 
 static int32_t be_i32(const uint8_t *p)
 {
     return (int32_t)(((uint32_t)p[0] << 24) | ((uint32_t)p[1] << 16) | ((uint32_t)p[2] << 8)
                      | (uint32_t)p[3]);
+}
+
+static uint64_t be_u64(const uint8_t *p)
+{
+    return ((uint64_t)(uint32_t)be_i32(p) << 32) | (uint64_t)(uint32_t)be_i32(p + 4);
 }
 
 static int refuse(void)
@@ -137,7 +155,7 @@ static int sensors_size_ok(const lcm_recv_buf_t *rbuf)
 static int run_size_ok(const lcm_recv_buf_t *rbuf)
 {
     const uint8_t *d = (const uint8_t *)rbuf->data;
-    const unsigned at = FINGERPRINT_BYTES + 8u + 1u;
+    const unsigned at = FINGERPRINT_BYTES + 8u + 8u + 1u;
     if (rbuf->data_size < RUN_FIXED_BYTES) {
         return refuse();
     }
@@ -158,6 +176,7 @@ static void on_sensors(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
         return;
     }
     g.msg.kind = OT_MSG_SAMPLE;
+    g.msg.session = (uint64_t)m.session;
     g.msg.u.sample.seq = m.seq;
     g.msg.u.sample.utime_us = m.utime;
     for (int i = 0; i < 3; i++) {
@@ -173,6 +192,10 @@ static void on_run(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
     omnitrack_run_control_t m;
     if (!run_size_ok(rbuf) || (omnitrack_run_control_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0)) {
         return;
+    }
+    g.msg.session = (uint64_t)m.session;
+    if (!g.session_pinned) {
+        g.session = (uint64_t)m.session;
     }
     if (m.command == OT_CMD_STOP) {
         g.msg.kind = OT_MSG_STOP;
@@ -203,11 +226,12 @@ static void on_path(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
         (void)refuse();
         return;
     }
-    const int32_t announced = be_i32((const uint8_t *)rbuf->data + FINGERPRINT_BYTES + 8u);
+    const int32_t announced = be_i32((const uint8_t *)rbuf->data + FINGERPRINT_BYTES + 16u);
     if ((announced < 1) || (announced > (int32_t)OT_PATH_MAX_SEGMENTS)) {
         /* Not decoded at all: announced, it ends the upload void, as a path the firmware cannot hold. */
         g.path_n = announced;
         g.path_next = -1;
+        g.path_session = be_u64((const uint8_t *)rbuf->data + FINGERPRINT_BYTES + 8u);
         return;
     }
     omnitrack_path_t m;
@@ -228,6 +252,7 @@ static void on_path(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
             g.seg[k].coeff[2][j] = m.th_q20[k][j];
         }
     }
+    g.path_session = (uint64_t)m.session;
     omnitrack_path_t_decode_cleanup(&m);
     g.path_next = -1;
 }
@@ -239,6 +264,7 @@ static int next_path_record(ot_msg_t *msg)
         return 0;
     }
     const int32_t held = ((g.path_n >= 1) && (g.path_n <= (int32_t)OT_PATH_MAX_SEGMENTS)) ? g.path_n : 0;
+    msg->session = g.path_session;
     if (g.path_next == -1) {
         msg->kind = OT_MSG_PATH_BEGIN;
         msg->u.path_begin.n_segments = g.path_n;
@@ -276,13 +302,25 @@ ot_err_t ot_link_init(void)
     return OT_OK;
 }
 
-ot_err_t ot_link_receive(ot_msg_t *msg)
+ot_err_t ot_link_receive(ot_msg_t *msg, uint32_t wait_us)
 {
     if (ot_link_lcm_take(msg)) {
         return OT_OK;
     }
-    /* Block in lcm_handle: a timeout would cost one more select per message, and the process
-     * has nothing to do between messages (the bench ends it with a stop or a signal). */
+    /* Wait at most wait_us of board time, so the watchdog runs between samples. */
+    const uint64_t host_us = ot_board_posix_host_us(wait_us);
+    const struct timespec ts = { .tv_sec = (time_t)(host_us / 1000000u),
+                                 .tv_nsec = (long)((host_us % 1000000u) * 1000u) };
+    struct pollfd pfd = { .fd = lcm_get_fileno(g.lcm), .events = POLLIN, .revents = 0 };
+    const int ready = ppoll(&pfd, 1, &ts, NULL);
+    if ((ready < 0) && (errno != EINTR)) {
+        fprintf(stderr, "error: LCM receive failed: %s\n", strerror(errno));
+        return OT_ERR_STATE;
+    }
+    if (ready <= 0) {
+        msg->kind = OT_MSG_NONE;
+        return OT_OK;
+    }
     if (lcm_handle(g.lcm) != 0) {
         fprintf(stderr, "error: LCM receive failed\n");
         return OT_ERR_STATE;
@@ -307,6 +345,7 @@ void ot_link_send_bridges(const ot_msg_bridges_t *cmd)
 {
     omnitrack_actuators_t m;
     m.utime = cmd->utime_us;
+    m.session = (int64_t)g.session;
     m.seq = cmd->seq;
     for (int i = 0; i < 3; i++) {
         m.duty_q20[i] = cmd->duty[i];
@@ -321,6 +360,7 @@ void ot_link_send_telemetry(const ot_msg_telemetry_t *t)
 {
     omnitrack_telemetry_t m;
     m.utime = t->utime_us;
+    m.session = (int64_t)g.session;
     m.seq = t->seq;
     m.x_d[0] = from_q20(t->d.pose.x);
     m.x_d[1] = from_q20(t->d.pose.y);

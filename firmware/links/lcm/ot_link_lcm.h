@@ -17,6 +17,9 @@ int ot_link_lcm_failed(void);
 /* Messages refused before decoding (a size or a length field that does not add up). */
 uint32_t ot_link_lcm_refused(void);
 
+/* The session stamped on every message sent; unset, that of the last run_control_t. */
+void ot_link_lcm_set_session(uint64_t session);
+
 /* Hands one raw message to the handler of <prefix>`suffix` (SENSORS, RUN or PATH) as
  * lcm_handle would, without a bus: for the fuzzer. ot_link_lcm_take then gives, without
  * blocking, each record it produced; 0 when there is none. */
