@@ -1,12 +1,14 @@
 # fuzz.mk: libFuzzer harnesses (test/fuzz/) for every decoder that takes outside input: the
 # LCM messages of the posix link, SLCAN and the CAN frames, the protocol layer's records (path
 # assembly), and the host tools' CSV reader. Built with clang under ASan and UBSan.
-# `make fuzz` runs each for FUZZ_SECONDS on the committed seed corpus (test/fuzz/corpus/NAME)
-# and prints its executions; `make test` runs each for FUZZ_SMOKE_RUNS inputs.
+# `make fuzz` runs each for FUZZ_SECONDS (or, given FUZZ_RUNS, for that many executions) on the
+# committed seed corpus (test/fuzz/corpus/NAME) and prints its executions and seconds;
+# `make test` runs each for FUZZ_SMOKE_RUNS inputs.
 
 FUZZ_CC      ?= clang
 FUZZ_OUT     := $(BUILD)/fuzz
 FUZZ_SECONDS ?= 60
+FUZZ_RUNS    ?=
 FUZZ_SMOKE_RUNS ?= 20000
 FUZZ_NAMES   := fuzz_can fuzz_frames fuzz_proto fuzz_csv fuzz_lcm
 FUZZ_BINS    := $(addprefix $(FUZZ_OUT)/,$(FUZZ_NAMES))
@@ -45,14 +47,16 @@ fuzz-smoke: $(FUZZ_BINS)
 	@echo "  fuzz-smoke: $(words $(FUZZ_NAMES)) harnesses, $(FUZZ_SMOKE_RUNS) inputs each, no finding"
 
 # The long runs: new inputs go to build/fuzz/corpus/NAME, the committed corpus stays as it is.
+FUZZ_LIMIT = $(if $(FUZZ_RUNS),-runs=$(FUZZ_RUNS),-max_total_time=$(FUZZ_SECONDS))
 fuzz: $(FUZZ_BINS)
 	$(Q)for f in $(FUZZ_NAMES); do \
 		mkdir -p $(FUZZ_OUT)/corpus/$$f; \
-		$(FUZZ_OUT)/$$f -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 -artifact_prefix=$(FUZZ_OUT)/$$f- \
+		t0=$$(date +%s); \
+		$(FUZZ_OUT)/$$f $(FUZZ_LIMIT) -print_final_stats=1 -artifact_prefix=$(FUZZ_OUT)/$$f- \
 			$(FUZZ_OUT)/corpus/$$f \
 			test/fuzz/corpus/$$f > $(FUZZ_OUT)/$$f.log 2>&1 || { tail -40 $(FUZZ_OUT)/$$f.log; echo "FAIL $$f"; exit 1; }; \
 		printf "  %-12s %12s executions in %s s, no finding\n" $$f \
-			$$(awk '/stat::number_of_executed_units/ {print $$2}' $(FUZZ_OUT)/$$f.log) $(FUZZ_SECONDS); \
+			$$(awk '/stat::number_of_executed_units/ {print $$2}' $(FUZZ_OUT)/$$f.log) $$(( $$(date +%s) - t0 )); \
 	done
 
 TEST_STEPS += fuzz-smoke

@@ -1,5 +1,7 @@
-"""Compares two sets of bench runs, run by run: metrics.json equal except realtime_factor, and the
-ACTUATORS payloads of run.lcmlog byte for byte, in order.
+"""Compares two sets of bench runs, run by run: the metrics.json keys both sides have, equal
+except realtime_factor, and the commands of run.lcmlog's ACTUATORS byte for byte, in order:
+every field but the type's fingerprint and the session, which each run draws at random (a
+revision from before sessions has neither the field nor its fingerprint).
 
 usage: compare_runs.py DIR_A DIR_B
 Each DIR holds one sub-folder per run (as written by `omnitrack hil run --out` or `hil table5`);
@@ -20,10 +22,23 @@ def runs(root: Path) -> dict:
     return {p.parent.relative_to(root): p.parent for p in sorted(root.rglob("metrics.json"))}
 
 
+# actuators_t: fingerprint 8, utime 8, [session 8,] seq 4, duty 12, compare 12, direction 3, status 4
+WITHOUT_SESSION = 8 + 8 + 4 + 12 + 12 + 3 + 4
+WITH_SESSION = WITHOUT_SESSION + 8
+
+
+def command(data: bytes) -> bytes:
+    if len(data) == WITH_SESSION:
+        return data[8:16] + data[24:]
+    if len(data) == WITHOUT_SESSION:
+        return data[8:]
+    raise ValueError(f"an ACTUATORS message of {len(data)} bytes")
+
+
 def actuators(log: Path) -> list:
     events = lcm.EventLog(str(log), "r")
     try:
-        return [e.data for e in events if e.channel.endswith("ACTUATORS")]
+        return [command(e.data) for e in events if e.channel.endswith("ACTUATORS")]
     finally:
         events.close()
 
@@ -31,7 +46,8 @@ def actuators(log: Path) -> list:
 def compare(a: Path, b: Path) -> list:
     why = []
     ma, mb = (json.loads((d / "metrics.json").read_text()) for d in (a, b))
-    for key in sorted((set(ma) | set(mb)) - IGNORED):
+    # A key only one side has is a metric added or removed between the revisions, not a result.
+    for key in sorted((set(ma) & set(mb)) - IGNORED):
         if ma.get(key) != mb.get(key):
             why.append(f"metrics.json {key}: {ma.get(key)!r} != {mb.get(key)!r}")
     pa, pb = actuators(a / "run.lcmlog"), actuators(b / "run.lcmlog")
@@ -39,7 +55,9 @@ def compare(a: Path, b: Path) -> list:
         why.append("no ACTUATORS in the log: nothing to compare")
     if pa != pb:
         first = next((k for k, (x, y) in enumerate(zip(pa, pb)) if x != y), min(len(pa), len(pb)))
-        why.append(f"ACTUATORS differ: {len(pa)} vs {len(pb)} messages, first difference at #{first}")
+        why.append(
+            f"ACTUATORS differ: {len(pa)} vs {len(pb)} messages, first difference at #{first}"
+        )
     return why
 
 
@@ -67,7 +85,9 @@ def main(argv) -> int:
         except (OSError, ValueError) as exc:
             why = [f"unreadable: {exc}"]
         n = len(actuators(ra[name] / "run.lcmlog")) if not why else 0
-        print(f"{'same' if not why else 'DIFF'} {name}" + (f" ({n} ACTUATORS identical)" if n else ""))
+        print(
+            f"{'same' if not why else 'DIFF'} {name}" + (f" ({n} ACTUATORS identical)" if n else "")
+        )
         for line in why:
             print(f"    {line}")
         bad += bool(why)

@@ -68,9 +68,18 @@ def test_the_same_physics_and_commands_over_either_link(pair):
     ca, cb = channels(a.out_dir), channels(b.out_dir)
     steps = int(DURATION_S * 1000)
     assert len(ca["PLANT"]) == len(cb["PLANT"]) == steps + 1
-    # the plant applied the same input at every step: its true states are identical
-    assert ca["PLANT"] == cb["PLANT"]
     types = lcmtypes.load()
+
+    # the plant applied the same input at every step: its true states are identical, but for
+    # the session each run draws
+    def unsessioned(msgs):
+        out = []
+        for m in map(types.plant_state_t.decode, msgs):
+            m.session = 0
+            out.append(m.encode())
+        return out
+
+    assert unsessioned(ca["PLANT"]) == unsessioned(cb["PLANT"])
 
     def applied(msgs):
         out = []

@@ -156,6 +156,7 @@ class Controller:
         tel.x_d, tel.v_d, tel.a_d = list(xd), list(vd), list(ad)
         tel.x_est, tel.v_est, tel.e = list(self.x), list(self.v), list(e)
         tel.u, tel.u_h, tel.duty = list(u), list(u_h), list(duty)
+        act.session = tel.session = msg.session  # the run's, as the plant stamped it
         self.last_reply = [
             (self.prefix + "ACTUATORS", act.encode()),
             (self.prefix + "TELEMETRY", tel.encode()),

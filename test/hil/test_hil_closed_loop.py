@@ -37,7 +37,13 @@ def position_error(m):
 
 @pytest.mark.parametrize("name", ALL_SCENARIOS)
 def test_every_scenario_completes_ok(tmp_path, target, name):
-    m, out = run(tmp_path, target, name, duration=SHORT_S.get(name, 3.0))
+    # A fault scenario runs whole: its faults' outcomes are what make it ok (test_hil_faults.py).
+    faults = name.startswith("faults-")
+    duration = None if faults else SHORT_S.get(name, 3.0)
+    m, out = run(tmp_path, target, name, duration=duration)
+    if faults:
+        assert m["faults"] and all(f["passed"] for f in m["faults"]), m["faults"]
+        return
     assert m["ok"], m
     assert m["steps"] == m["expected_steps"] == round(SHORT_S.get(name, 3.0) / 0.001)
     assert m["missing_steps"] == 0

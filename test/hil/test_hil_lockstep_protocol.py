@@ -35,7 +35,7 @@ class FakeFirmware:
         s = self.t.sensors_t.decode(data)
         self.sensors[s.seq] = s
         a = self.t.actuators_t()
-        a.utime, a.seq = s.utime, s.seq
+        a.utime, a.seq, a.session = s.utime, s.seq, s.session
         a.duty_q20, a.pwm_compare, a.direction = self.command(s.seq)
         self.bus.publish(self.prefix + "ACTUATORS", a.encode())
 

@@ -118,6 +118,14 @@ def _common(p):
         help="with --link can: the slow telemetry every N steps (default 10; 0: none)",
     )
     p.add_argument("--realtime", action="store_true", help="pace steps to the wall clock")
+    p.add_argument(
+        "--pace",
+        type=_pace,
+        metavar="N",
+        default=0,
+        help="pace steps at N times real time, the firmware's clock with them (default 0: as "
+        "fast as lock-step goes)",
+    )
     p.add_argument("--timeout", type=_positive, metavar="S", help="wall-clock limit of a run")
     p.add_argument(
         "--step-timeout",
@@ -154,6 +162,12 @@ def _seed(text):
 def _steps(text):
     if not text.isdigit() or int(text) > 65535:
         raise argparse.ArgumentTypeError(f"must be a whole number of steps 0..65535, got {text!r}")
+    return int(text)
+
+
+def _pace(text):
+    if not text.isdigit() or int(text) > 1000:
+        raise argparse.ArgumentTypeError(f"must be a whole factor 0..1000, got {text!r}")
     return int(text)
 
 
@@ -198,6 +212,7 @@ def _shared(args, link: str = "lcm") -> dict:
         "firmware": args.firmware,
         "transport": link,
         "realtime": args.realtime,
+        "pace": args.pace,
         "timeout_s": args.timeout,
         "step_timeout_s": args.step_timeout,
     }

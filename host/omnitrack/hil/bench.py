@@ -11,6 +11,7 @@ import json
 import math
 import os
 import queue
+import secrets
 import signal
 import subprocess
 import threading
@@ -26,13 +27,20 @@ from omnitrack.hil.request import Progress, Request, Result, Status
 from omnitrack.hil.scenario import CONTROLLERS, check_overrides, check_seed
 from omnitrack.hil.session import Session
 from omnitrack.logs.metrics import compute_metrics
+from omnitrack.logs.outcome import outcomes
 from omnitrack.messages import lcmtypes
 
 __all__ = ["Progress", "Request", "Result", "Status", "plant_executable", "run"]
 
 LISTEN_TIMEOUT_S = 10.0
 MAX_STEPS = 2**31 - 1  # the messages count steps in int32
+PACE_MAX = 1000  # the posix board's clock runs at most this many times real time
+SESSION_ENV = "OMNITRACK_SESSION"  # how the firmware and the plant learn the run's session
 _runs = itertools.count(1)  # numbers the runs of this process, for their channel prefixes
+
+
+def board_pwm_period(params: dict) -> int:
+    return int(params["pwm_period_counts"])
 
 
 def plant_executable() -> Path:
@@ -61,13 +69,16 @@ def _plant_argv(exe, join_args, params: dict, steps: int, log_path, req: Request
             else (str(int(value)) if isinstance(value, bool) else repr(value))
         )
         argv += ["--set", f"{key}={text}"]
-    if req.realtime:
-        argv.append("--realtime")
+    pace = 1 if req.realtime else req.pace
+    if pace:
+        argv += ["--pace", pace]
+    for fault in req.scenario.faults:
+        argv += ["--fault", fault.plant_arg()]
     return argv
 
 
 class _PlantOutput(threading.Thread):
-    """Reads the plant's stdout: `started`, `progress K N`, `result {...}`."""
+    """Reads the plant's stdout: `started`, `progress K N`, `fault KIND 1|0 SEQ`, `result {...}`."""
 
     def __init__(self, stream):
         super().__init__(daemon=True)
@@ -77,6 +88,8 @@ class _PlantOutput(threading.Thread):
         self.step = 0
         self.result = None
         self.events: queue.Queue[int] = queue.Queue()
+        self.kill = threading.Event()  # a firmware_kill fault began: kill the firmware
+        self.restart = threading.Event()  # and ended: start it again
 
     def run(self):
         for raw in self.stream:
@@ -88,6 +101,8 @@ class _PlantOutput(threading.Thread):
                 self.events.put(self.step)
             elif line.startswith("stepped "):
                 self.stepped.set()
+            elif line.startswith("fault firmware_kill "):
+                (self.kill if line.split()[2] == "1" else self.restart).set()
             elif line.startswith("result "):
                 self.result = json.loads(line[len("result ") :])
 
@@ -107,6 +122,14 @@ def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> 
             f"transport {req.transport} cannot link the plant and the target processes "
             f"(use one of: {', '.join(transport.names(links_processes=True))})"
         )
+    if isinstance(req.pace, bool) or not isinstance(req.pace, int) or not 0 <= req.pace <= PACE_MAX:
+        raise InputError(f"pace: a whole factor of real time 0..{PACE_MAX}, got {req.pace!r}")
+    if req.session is not None and (
+        isinstance(req.session, bool)
+        or not isinstance(req.session, int)
+        or not 1 <= req.session < 2**63
+    ):
+        raise InputError(f"session: an integer 1..2^63-1, got {req.session!r}")
     for name in ("duration_s", "timeout_s", "step_timeout_s"):
         value = getattr(req, name)
         if value is not None and not (isinstance(value, (int, float)) and 0 < value < math.inf):
@@ -126,7 +149,10 @@ def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> 
     link = transport.create(req.transport, **dict(req.transport_options))
     try:
         prefix = _prefix()
-        session = Session(link, prefix, types, req, steps, seed)
+        # Random, so that no other run's or forger's messages pass for this run's by chance.
+        session_id = req.session if req.session is not None else secrets.randbits(63) or 1
+        link.set_session(session_id)
+        session = Session(link, prefix, types, req, steps, seed, session_id)
         out = Path(req.out_dir)
         make_dir(out)
         cpu = processes.LOCKSTEP_CPUS.acquire()
@@ -149,16 +175,19 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
 
     link.prepare(out)
     plant_args, target_args = link.plant_args(session.prefix), link.target_args(session.prefix)
+    pace = 1 if req.realtime else req.pace
+    target_args = [*target_args, *tgt.run_args(sc.failsafe.firmware_args(), max(pace, 1))]
+    # The environment, unlike the command line, is readable only by this user's processes.
+    env = {**os.environ, SESSION_ENV: f"{session.session:016x}"}
     children = []
     wall0 = time.monotonic()
     failure = None
     reader = None
     fw = None
 
-    def start_target():
-        child = processes.Child(
-            "firmware", tgt.command(target_args), out / "firmware.stderr.txt", cpu=cpu
-        )
+    def start_target(restart=False):
+        err = out / ("firmware-restarted.stderr.txt" if restart else "firmware.stderr.txt")
+        child = processes.Child("firmware", tgt.command(target_args), err, cpu=cpu, env=env)
         children.append(child)
         if not link.wait_target_joined(child.proc, LISTEN_TIMEOUT_S) and child.poll() is not None:
             raise RunError(
@@ -180,6 +209,7 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
                 out / "plant.stderr.txt",
                 stdout=subprocess.PIPE,
                 cpu=cpu,
+                env=env,
             )
             children.append(plant)
             reader = _PlantOutput(plant.proc.stdout)
@@ -194,10 +224,19 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
             fw = start_target()
         session.begin()
         timeout = req.timeout_s or (60.0 + 3.0 * steps * sc.robot.control_period_s)
+        killed = False  # the firmware_kill fault's window: the firmware is down on purpose
         while True:
             now = time.monotonic()
             session.tick(now, reader.started.is_set(), reader.stepped.is_set())
-            if fw.poll() is not None and not (session.stop_sent and fw.poll() == 0):
+            if reader.kill.is_set() and not killed:
+                fw.proc.kill()  # as a reset or a crash would: no chance to tidy up
+                fw.proc.wait()
+                killed = True
+            if reader.restart.is_set() and killed:
+                reader.restart.clear()
+                fw = start_target(restart=True)
+                killed = False
+            if not killed and fw.poll() is not None and not (session.stop_sent and fw.poll() == 0):
                 why = fw.last_error_line()
                 raise RunError(
                     f"the firmware {processes.describe_exit(fw.poll())} at step "
@@ -237,9 +276,16 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
 
     try:
         metrics = compute_metrics(log_path)
+        if sc.faults:
+            metrics["faults"] = outcomes(
+                log_path, sc.faults, board_pwm_period(params), session.session
+            )
     except OmnitrackError as exc:
         return failed(f"the run's log cannot be scored: {exc}")
     plant_result = (reader.result if reader is not None else None) or {}
+    for key in ("foreign", "conflicts", "safe_commands", "free_run_steps"):
+        if key in plant_result:
+            metrics.setdefault("plant", {})[key] = plant_result[key]
     timing = {
         "wall_s": wall,
         "plant_loop_wall_s": plant_result.get("wall_s"),
@@ -255,6 +301,34 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
         from omnitrack.logs import plot  # matplotlib loads only for a run that draws
 
         plot.tracking_png(log_path, out / "tracking.png", title=label)
+    foreign = (
+        metrics["foreign_messages"]
+        + metrics["foreign_reported_steps"]
+        + metrics.get("plant", {}).get("foreign", 0)
+    )
+    conflicts = metrics["conflicting_messages"] + metrics.get("plant", {}).get("conflicts", 0)
+    if foreign or conflicts:
+        return failed(
+            f"not this run's messages on its channels: {foreign} of another session, "
+            f"{conflicts} from a second sender (docs/security.md)",
+            metrics,
+            timing,
+        )
+    if sc.faults:
+        missed = [f for f in metrics["faults"] if not f["passed"]]
+        if missed:
+            f = missed[0]
+            measured = (
+                f"tripped after {f['trip_ms']} ms (bound {f['bound_ms']} ms)"
+                if f.get("trip_ms") is not None
+                else f"recovered after {f['recover_s']:.3g} s (bound {f['bound_s']} s)"
+                if "recover_s" in f
+                else ""
+            )
+            why = "; ".join(x for x in (f.get("note"), measured) if x)
+            return failed(f"fault {f['kind']} at {f['start_s']} s: {why}", metrics, timing)
+        # A fault's expected outcome excuses the lost and the disarmed steps it causes.
+        return Result(Status.OK, label, out, None, metrics, timing, cpu)
     if metrics["missing_steps"] > 0:
         return failed(
             f"lost steps: the log holds {metrics['steps']} of {metrics['expected_steps']} "

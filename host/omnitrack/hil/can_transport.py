@@ -90,12 +90,17 @@ class CanTransport(Transport):
             self.port, self.channel = None, channel
         self.lcm = LcmTransport(port)
         self.encoder = can_frames.Encoder(node=node)
+        self.session = 0
         self.can_log: Path | None = None
         self._bus: Any = None
         self._reader: threading.Thread | None = None
         self._stop_reading = threading.Event()
         self.seen = {"frames": 0, "heartbeats": 0, "refused": 0, "last_refusal": 0, "bad_frames": 0}
         self._types: Any = None
+
+    def set_session(self, session: int) -> None:
+        self.session = session & 0xFFFFFFFF  # the frames carry the low 32 bits, in their CRCs
+        self.encoder.session = self.session
 
     def prepare(self, out_dir: Path) -> None:
         self.can_log = Path(out_dir) / "run.can.log"
@@ -169,7 +174,7 @@ class CanTransport(Transport):
             if msg is None:
                 continue
             self.seen["frames"] += 1
-            decoded = can_frames.decode(msg.arbitration_id, bytes(msg.data))
+            decoded = can_frames.decode(msg.arbitration_id, bytes(msg.data), self.session)
             if decoded is None:
                 self.seen["bad_frames"] += 1
             elif decoded[0] == "HEARTBEAT" and decoded[1] == self.node:

@@ -71,6 +71,7 @@ class Child:
         err_path: Path,
         stdout=subprocess.DEVNULL,
         cpu: int | None = None,
+        env: dict | None = None,
     ):
         self.name = name
         self.argv = [str(a) for a in argv]
@@ -78,7 +79,7 @@ class Child:
         self._err = open(err_path, "wb")
         try:
             self.proc = subprocess.Popen(
-                self.argv, stdin=subprocess.DEVNULL, stdout=stdout, stderr=self._err
+                self.argv, stdin=subprocess.DEVNULL, stdout=stdout, stderr=self._err, env=env
             )
         except OSError as exc:
             self._err.close()

@@ -25,7 +25,9 @@ class Request:
     firmware: Path | None = None  # the target's executable; None: the target's own
     transport: str = "lcm"
     transport_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
-    realtime: bool = False
+    realtime: bool = False  # the same as pace=1
+    pace: int = 0  # N times real time; 0: as fast as lock-step goes
+    session: int | None = None  # the run's identifier; None: drawn at random
     timeout_s: float | None = None  # None: 60 s plus three times the simulated time
     step_timeout_s: float = 5.0
     plot: bool = True

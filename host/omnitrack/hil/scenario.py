@@ -15,6 +15,7 @@ from pathlib import Path
 from omnitrack.design import robot as robot_file
 from omnitrack.design.robot import Robot
 from omnitrack.errors import InputError
+from omnitrack.hil.faults import Failsafe, Fault, parse_failsafe, parse_faults
 from omnitrack.messages import protocol
 
 PLANTS_FILE = Path("hil", "plants.toml")
@@ -87,6 +88,8 @@ class Scenario:
     waypoints: list
     paper: dict
     link: str = "lcm"  # the bus a run takes unless told otherwise (scenario.link)
+    faults: tuple[Fault, ...] = ()  # [[faults]]: injected, with their expected outcomes
+    failsafe: Failsafe = Failsafe()  # [failsafe]: the supervisor's settings for the run
 
     @property
     def trajectory_code(self) -> int:
@@ -293,4 +296,6 @@ def load_scenario(path, plants_file: Path = PLANTS_FILE) -> Scenario:
         waypoints=waypoints,
         paper=_table(data, path, "paper", required=False),
         link=link,
+        faults=parse_faults(path, data.get("faults")),
+        failsafe=parse_failsafe(path, data.get("failsafe")),
     )

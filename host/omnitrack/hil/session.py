@@ -51,16 +51,29 @@ class Session:
     loop. The messages are encoded once, so every repeat carries the same bytes."""
 
     def __init__(
-        self, transport: Transport, prefix: str, types, req: Request, steps: int, seed: int
+        self,
+        transport: Transport,
+        prefix: str,
+        types,
+        req: Request,
+        steps: int,
+        seed: int,
+        session: int = 0,
     ):
         self.transport, self.prefix = transport, prefix
-        self.bench = bench_info(types, req, steps, seed).encode()
-        self.start = run_control(types, req, steps, protocol.CMD_RUN).encode()
-        self.stop = run_control(types, req, steps, protocol.CMD_STOP).encode()
+        self.session = session
+
+        def stamped(m):
+            m.session = session
+            return m.encode()
+
+        self.bench = stamped(bench_info(types, req, steps, seed))
+        self.start = stamped(run_control(types, req, steps, protocol.CMD_RUN))
+        self.stop = stamped(run_control(types, req, steps, protocol.CMD_STOP))
         sc = req.scenario
         # the path goes before each start, so the firmware holds it when the run selects it
         self.path = (
-            path_message(types, sc.waypoints, f"{sc.path}: path.waypoints").encode()
+            stamped(path_message(types, sc.waypoints, f"{sc.path}: path.waypoints"))
             if sc.kind == "waypoints"
             else None
         )

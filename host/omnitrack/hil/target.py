@@ -54,6 +54,11 @@ class Target(abc.ABC):
     def command(self, join_args: list[str]) -> list[str]:
         return [str(self.executable), *join_args]
 
+    def run_args(self, failsafe_args: list[str], clock_scale: int) -> list[str]:
+        """The firmware's options for one run: the supervisor's settings and the board clock's
+        scale (the posix build's ot_run_options); a target without them takes none."""
+        return []
+
 
 class PosixTarget(Target):
     """The posix build of the firmware, or another build of it given as its executable; its
@@ -68,6 +73,9 @@ class PosixTarget(Target):
 
     def board(self) -> Board:
         return beside(self.executable)
+
+    def run_args(self, failsafe_args: list[str], clock_scale: int) -> list[str]:
+        return [*failsafe_args, "--clock-scale", str(clock_scale)]
 
 
 class StandinTarget(Target):

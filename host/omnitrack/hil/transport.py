@@ -63,6 +63,9 @@ class Transport(abc.ABC):
     def prepare(self, out_dir) -> None:  # noqa: B027 (most transports write no file of their own)
         """Told the run's output folder before anything starts."""
 
+    def set_session(self, session: int) -> None:  # noqa: B027 (LCM carries it in the messages)
+        """Told the run's session identifier before anything starts (CAN: folded into CRCs)."""
+
     def report(self) -> dict:
         """What the transport saw of the run, for timing.json (nothing by default)."""
         return {}

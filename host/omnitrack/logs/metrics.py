@@ -33,6 +33,11 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
     steps = 0
     disarmed = 0
     status_errors = 0
+    failsafe_bit, fault_mask = protocol.STATUS_FAILSAFE, protocol.STATUS_FAULT_MASK
+    failsafe_step = None  # the first step answered in the safe state
+    foreign_bit = protocol.STATUS_FOREIGN
+    foreign_reported = 0  # steps whose reply says the firmware refused a foreign message
+    fault_causes = 0
     first_utime: int | None = None
     last_utime = 0
     finite = True
@@ -87,6 +92,11 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
         )
         status_errors |= tel.status & err_mask
         disarmed += bool(tel.status & disarmed_bit)
+        foreign_reported += bool(tel.status & foreign_bit)
+        if tel.status & failsafe_bit:
+            fault_causes |= tel.status & fault_mask
+            if failsafe_step is None:
+                failsafe_step = step.seq
         steps += 1
         if first_utime is None:
             first_utime = step.log_utime
@@ -135,5 +145,27 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
             "steps_in_frame": door_steps,
             "passes": door_steps > 0 and door_max < clearance,
         }
-    metrics["ok"] = steps == info.steps and not diverged and steps > 0 and disarmed == 0
+    first_safe = log.unsolicited[0] if log.unsolicited else None
+    if first_safe is not None:
+        fault_causes |= first_safe.status & fault_mask
+    metrics["failsafe"] = {
+        # the supervisor's first safe-state reply, and its unsolicited command between samples
+        "tripped": failsafe_step is not None or first_safe is not None,
+        "first_step": failsafe_step,
+        "unsolicited_utime_us": first_safe.utime if first_safe is not None else None,
+        "causes": fault_causes,
+    }
+    # Messages of another session, and second messages for a step that differ from the first.
+    metrics["foreign_messages"] = log.foreign
+    metrics["conflicting_messages"] = log.conflicts
+    metrics["foreign_reported_steps"] = foreign_reported
+    metrics["ok"] = (
+        steps == info.steps
+        and not diverged
+        and steps > 0
+        and disarmed == 0
+        and log.foreign == 0
+        and log.conflicts == 0
+        and foreign_reported == 0
+    )
     return metrics

@@ -4,7 +4,10 @@ with the plant's true state at t_k. Memory stays bounded: only unpaired messages
 import dataclasses
 
 from omnitrack.logs.reader import LogEvents
-from omnitrack.messages import lcmtypes
+from omnitrack.messages import lcmtypes, protocol
+
+SAFE_SEQ = protocol.ACTUATORS_UNSOLICITED_SEQ
+WINDOW = 4096  # steps whose first messages are kept to tell a replay from a second sender
 
 
 @dataclasses.dataclass
@@ -25,7 +28,12 @@ class RunLog:
         self.types = lcmtypes.load()
         self.info = None  # bench_info_t
         self.final_plant = None  # plant_state_t with the highest seq
-        self.duplicates = 0
+        self.duplicates = 0  # identical repeats: a replayed answer
+        # Messages of another session (not this run's: ignored), and second messages for one
+        # step that differ from the first (a second sender): either makes the run not ok.
+        self.foreign = 0
+        self.conflicts = 0
+        self.unsolicited = []  # the supervisor's actuators_t sent between samples (seq -1)
 
     def steps(self):
         t = self.types
@@ -36,10 +44,13 @@ class RunLog:
                 ("TELEMETRY", t.telemetry_t),
                 ("PLANT", t.plant_state_t),
                 ("BENCH", t.bench_info_t),
+                ("ACTUATORS", t.actuators_t),
             )
         }
         pending: dict[str, dict] = {"TELEMETRY": {}, "PLANT": {}}
         paired_max = -1  # steps complete in seq order: later copies of them are repeats
+        # the bytes of each step's first message per kind, for the last WINDOW steps
+        first: dict[str, dict[int, bytes]] = {"TELEMETRY": {}, "PLANT": {}, "ACTUATORS": {}}
         for event in self.events:
             entry = decoders.get(event.data[:8])
             if entry is None:
@@ -49,6 +60,32 @@ class RunLog:
             if kind == "BENCH":
                 if self.info is None:
                     self.info = msg
+                elif msg.session != self.info.session:
+                    self.foreign += 1
+                continue
+            # Before the bench's own message (only the plant's first state precedes it) the
+            # session is not known yet; that state is checked when it pairs.
+            if self.info is not None and msg.session != self.info.session:
+                self.foreign += 1
+                continue
+            if kind == "ACTUATORS" and msg.seq == SAFE_SEQ:
+                self.unsolicited.append(msg)
+                continue
+            seen = first[kind]
+            body = event.data
+            if msg.seq in seen:
+                if seen[msg.seq] != body:
+                    self.conflicts += 1
+                continue_pairing = False
+            else:
+                seen[msg.seq] = body
+                if len(seen) > WINDOW:
+                    seen.pop(next(iter(seen)))
+                continue_pairing = True
+            if kind == "ACTUATORS":
+                continue
+            if not continue_pairing:
+                self.duplicates += 1
                 continue
             if kind == "PLANT" and (self.final_plant is None or msg.seq > self.final_plant.seq):
                 self.final_plant = msg
@@ -57,6 +94,9 @@ class RunLog:
                 partner = pending[other].pop(msg.seq)
                 tel, plant = (msg, partner) if kind == "TELEMETRY" else (partner, msg)
                 paired_max = max(paired_max, msg.seq)
+                if self.info is not None and plant.session != self.info.session:
+                    self.foreign += 1  # a state that preceded the bench's message
+                    continue
                 yield Step(msg.seq, tel, plant, event.timestamp)
             elif msg.seq in pending[kind] or msg.seq <= paired_max:
                 self.duplicates += 1

@@ -29,6 +29,7 @@ WORDS_PER_SEGMENT = 19  # duration_us, then 6 coefficients of x, y and theta
 CONTROL = (
     "STOP",
     "ARM",
+    "BENCH_ALIVE",
     "SENSORS",
     "BRIDGES",
     "CONFIG_A",
@@ -61,8 +62,11 @@ def frame_id(node: int, message: str) -> int:
     return (node << NODE_SHIFT) | database().get_message_by_name(message).frame_id
 
 
-def crc8(frame_id_: int, payload: bytes) -> int:
-    return Crc8SaeJ1850.calc(bytes([frame_id_ & 0xFF, frame_id_ >> 8]) + payload)
+def crc8(frame_id_: int, payload: bytes, session: int = 0) -> int:
+    """CRC-8 SAE J1850 over the run's session (low 32 bits, little-endian; none for 0), the
+    identifier and the payload: a frame of another run fails it (firmware/can/ot_can_e2e.h)."""
+    data_id = (session & 0xFFFFFFFF).to_bytes(4, "little") if session & 0xFFFFFFFF else b""
+    return Crc8SaeJ1850.calc(data_id + bytes([frame_id_ & 0xFF, frame_id_ >> 8]) + payload)
 
 
 def llround(x: float) -> int:
@@ -97,6 +101,7 @@ class Encoder:
 
     node: int = 1
     counters: dict = field(default_factory=dict)
+    session: int = 0  # the run's identifier, folded into every CRC
 
     def __post_init__(self):
         if not (isinstance(self.node, int) and 0 <= self.node <= 63):
@@ -113,7 +118,7 @@ class Encoder:
             signals["crc"] = 0
         data = bytearray(m.encode(signals, scaling=False, strict=True))
         if "crc" in names:
-            data[-1] = crc8(fid, bytes(data[:-1]))
+            data[-1] = crc8(fid, bytes(data[:-1]), self.session)
         return fid, bytes(data)
 
     def configuration(
@@ -181,17 +186,21 @@ class Encoder:
     def stop(self) -> tuple[int, bytes]:
         return self.frame("STOP", reason=0)
 
+    def alive(self) -> tuple[int, bytes]:
+        """The bench's heartbeat, which a timer-driven board's link watchdog waits for."""
+        return self.frame("BENCH_ALIVE")
 
-def decode(frame_id_: int, data: bytes) -> tuple[str, int, dict] | None:
+
+def decode(frame_id_: int, data: bytes, session: int = 0) -> tuple[str, int, dict] | None:
     """(message name, node, raw signals) of a frame of the DBC, or None for one it does not
-    know or whose length or CRC is wrong."""
+    know or whose length or CRC (for the run's session) is wrong."""
     try:
         m = database().get_message_by_frame_id(frame_id_ & CMD_MASK)
     except KeyError:
         return None
     if len(data) != m.length:
         return None
-    if m.name in CONTROL and data[-1] != crc8(frame_id_, bytes(data[:-1])):
+    if m.name in CONTROL and data[-1] != crc8(frame_id_, bytes(data[:-1]), session):
         return None
     signals: dict = dict(m.decode(bytes(data), scaling=False))
     return m.name, frame_id_ >> NODE_SHIFT, signals

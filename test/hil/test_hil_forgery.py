@@ -1,0 +1,155 @@
+"""Forged traffic during a run, from a process that reads the run's channels off the process
+list as any user can: blind forgeries (without the session) are ignored, counted and leave the
+physics exactly as in a clean run; forgeries that copy the session from the bus are caught as
+second senders; either way the run is not reported ok (docs/security.md)."""
+
+import re
+import threading
+import time
+
+import lcm
+
+from hil_support import ROOT
+from omnitrack.hil import bench
+from omnitrack.hil.scenario import load_scenario
+from omnitrack.messages import lcmtypes, protocol
+
+SCENARIO = ROOT / "hil" / "scenarios" / "rose-feasible.toml"
+
+
+def find_run(timeout_s=20.0):
+    """The plant's LCM URL and channel prefix, from /proc, as an attacker on the host sees them."""
+    import os
+
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for pid in os.listdir("/proc"):
+            if not pid.isdigit():
+                continue
+            try:
+                argv = open(f"/proc/{pid}/cmdline", "rb").read().split(b"\0")
+            except OSError:
+                continue
+            if argv and argv[0].endswith(b"omnitrack-plant") and b"--prefix" in argv:
+                url = argv[argv.index(b"--lcm-url") + 1].decode()
+                prefix = argv[argv.index(b"--prefix") + 1].decode()
+                return url, prefix
+        time.sleep(0.01)
+    raise AssertionError("no run to attack")
+
+
+def run_with(tmp_path, name, attack, duration=2.0):
+    sc = load_scenario(SCENARIO)
+    req = bench.Request(
+        scenario=sc,
+        controller="robust",
+        plant="changed",
+        out_dir=tmp_path / name,
+        duration_s=duration,
+        plot=False,
+    )
+    done = threading.Event()
+    errors = []
+
+    def attacker():
+        try:
+            attack(*find_run(), done)
+        except Exception as exc:  # surfaced by the test, not lost in the thread
+            errors.append(exc)
+
+    t = threading.Thread(target=attacker, daemon=True)
+    t.start()
+    result = bench.run(req)
+    done.set()
+    t.join(timeout=10)
+    assert not errors, errors
+    return result
+
+
+def plant_states(out):
+    types = lcmtypes.load()
+    return [
+        tuple(types.plant_state_t.decode(e.data).x)
+        for e in lcm.EventLog(str(out / "run.lcmlog"), "r")
+        if e.channel.endswith("_PLANT")
+    ]
+
+
+def sniff_session(lc, prefix, done):
+    types = lcmtypes.load()
+    got = []
+    sub = lc.subscribe(prefix + "SENSORS", lambda c, d: got.append(types.sensors_t.decode(d)))
+    while not got and not done.is_set():
+        lc.handle_timeout(20)
+    lc.unsubscribe(sub)
+    return got[-1] if got else None
+
+
+def full_duty_stream(session_of):
+    """Publishes full-duty ACTUATORS for the steps ahead and a RUN with the lifted limit."""
+
+    def attack(url, prefix, done):
+        types = lcmtypes.load()
+        lc = lcm.LCM(url)
+        s = sniff_session(lc, prefix, done)
+        session = session_of(s)
+        run = types.run_control_t()
+        run.command, run.scenario, run.trajectory, run.robust = (
+            protocol.CMD_RUN,
+            "forged",
+            protocol.TRAJ_CIRCLE,
+            1,
+        )
+        run.u_limit, run.t0, run.x0, run.steps, run.session = (
+            2047.0,
+            150.0,
+            [0.0, 0.0, 0.0],
+            1000,
+            session,
+        )
+        seq = s.seq if s else 0
+        while not done.is_set():
+            seq += 1
+            a = types.actuators_t()
+            a.seq, a.session = seq, session
+            a.duty_q20, a.pwm_compare, a.direction = [2**20] * 3, [4096] * 3, [1, 1, 1]
+            lc.publish(prefix + "ACTUATORS", a.encode())
+            t = types.telemetry_t()
+            t.seq, t.session = seq + 50, session
+            lc.publish(prefix + "TELEMETRY", t.encode())
+            if seq % 50 == 0:
+                lc.publish(prefix + "RUN", run.encode())
+            time.sleep(0.0005)
+
+    return attack
+
+
+def test_a_blind_forger_is_ignored_counted_and_reported(tmp_path):
+    clean = bench.run(
+        bench.Request(
+            scenario=load_scenario(SCENARIO),
+            controller="robust",
+            plant="changed",
+            out_dir=tmp_path / "clean",
+            duration_s=2.0,
+            plot=False,
+        )
+    )
+    assert clean.ok, clean.message
+    forged = run_with(tmp_path, "blind", full_duty_stream(lambda s: 12345))
+    assert not forged.ok
+    assert "another session" in forged.message
+    assert forged.metrics["foreign_messages"] > 0 or forged.metrics["plant"]["foreign"] > 0
+    # nothing the forger sent was acted on: the physics is the clean run's, bit for bit
+    assert plant_states(forged.out_dir) == plant_states(clean.out_dir)
+
+
+def test_a_forger_that_copies_the_session_is_caught_as_a_second_sender(tmp_path):
+    forged = run_with(tmp_path, "sniffed", full_duty_stream(lambda s: s.session))
+    assert not forged.ok
+    assert re.search(r"second sender|foreign|disarmed|failsafe|conflict", forged.message), (
+        forged.message
+    )
+    m = forged.metrics or {}
+    caught = m.get("conflicting_messages", 0) + m.get("plant", {}).get("conflicts", 0)
+    assert caught > 0 or m.get("foreign_messages", 0) > 0, m
