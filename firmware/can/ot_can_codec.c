@@ -37,6 +37,8 @@ static unsigned expected_length(uint16_t cmd)
         return OT_CAN_ARM_LENGTH;
     case OT_CAN_BENCH_ALIVE_FRAME_ID:
         return OT_CAN_BENCH_ALIVE_LENGTH;
+    case OT_CAN_TICK_FRAME_ID:
+        return OT_CAN_TICK_LENGTH;
     case OT_CAN_SENSORS_FRAME_ID:
         return OT_CAN_SENSORS_LENGTH;
     case OT_CAN_CONFIG_A_FRAME_ID:
@@ -67,6 +69,7 @@ static uint8_t counter_of(uint16_t cmd, const uint8_t *d)
         return (uint8_t)(d[0] & 0x0Fu);
     case OT_CAN_ARM_FRAME_ID:
     case OT_CAN_PATH_END_FRAME_ID:
+    case OT_CAN_TICK_FRAME_ID:
         return (uint8_t)(d[2] & 0x0Fu);
     default:
         return (uint8_t)(d[6] & 0x0Fu);
@@ -118,6 +121,27 @@ static int on_sensors(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
     /* The lock-step time base is the step: t_k = k * period, as the plant's clock. */
     msg->u.sample.utime_us = (int64_t)c->seq * c->period_us;
     memcpy(msg->u.sample.encoder, c->enc, sizeof c->enc);
+    return 1;
+}
+
+/* A clock tick in place of a sample: its 16-bit step, extended around the last sample's, moves
+ * the step count on (so a long run of lost samples does not confuse the 8-bit step of the next
+ * one) and gives the board's time; the counters are not touched. */
+static int on_tick(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
+{
+    struct ot_can_tick_t t;
+    (void)ot_can_tick_unpack(&t, f->data, f->len);
+    const int16_t delta = (int16_t)(uint16_t)(t.step - (uint16_t)c->seq);
+    const int64_t seq = (int64_t)c->seq + delta;
+    if ((seq < 0) || (seq > INT32_MAX)) {
+        return refuse(c, OT_CAN_REFUSED_RANGE);
+    }
+    if (c->have_sample && (delta > 0)) {
+        c->seq = (int32_t)seq;
+        c->last_step = (uint8_t)seq;
+    }
+    msg->kind = OT_MSG_TICK;
+    msg->u.tick.utime_us = seq * (int64_t)c->period_us;
     return 1;
 }
 
@@ -275,6 +299,8 @@ int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
     case OT_CAN_BENCH_ALIVE_FRAME_ID:
         msg->kind = OT_MSG_HEARTBEAT; /* the watchdog's contact on a timer-driven board */
         return 1;
+    case OT_CAN_TICK_FRAME_ID:
+        return on_tick(c, f, msg);
     case OT_CAN_ARM_FRAME_ID:
         return on_arm(c, f, msg);
     case OT_CAN_PATH_BEGIN_FRAME_ID:

@@ -19,6 +19,9 @@ typedef void (*ot_board_tick_fn)(void *ctx);
 ot_err_t ot_board_init(void);                   /* clocks, timers, encoders, bridges; the bridges start off */
 const char *ot_board_name(void);                /* the board folder's name */
 uint64_t ot_board_time_us(void);                /* monotonic time of the board's own clock */
+void ot_board_time_follow(int64_t utime_us);    /* a lock-step board's clock is the samples' time (the
+                                                plant's): it moves on to utime_us; a board with a
+                                                timer of its own ignores it */
 void ot_board_encoders_read(uint32_t count[3]); /* the three free-running counters (wrapping) */
 void ot_board_bridges_write(const ot_bridges_t *b); /* compare value and direction of each bridge */
 void ot_board_bridges_off(void);                    /* all bridges off at once; safe from any context */

@@ -15,7 +15,8 @@ typedef enum {
     OT_MSG_PATH_END,     /* u.path_end: the upload is complete; it becomes the path, all or nothing */
     OT_MSG_SAMPLE,       /* u.sample: one control period's measurement (lock-step links) */
     OT_MSG_STOP,         /* the run is over: bridges off, the loop returns */
-    OT_MSG_HEARTBEAT     /* the bench is alive (timer-driven boards: the link watchdog's contact) */
+    OT_MSG_HEARTBEAT,    /* the bench is alive (timer-driven boards: the link watchdog's contact) */
+    OT_MSG_TICK          /* u.tick: a lock-step board's clock reached utime_us; no readings */
 } ot_msg_kind_t;
 
 /* A run's configuration, unvalidated: the protocol checks every field. */
@@ -51,6 +52,10 @@ typedef struct {
 } ot_msg_sample_t;
 
 typedef struct {
+    int64_t utime_us; /* the simulated time of the step the sample would have been */
+} ot_msg_tick_t;
+
+typedef struct {
     ot_msg_kind_t kind;
     uint64_t session; /* the run's identifier as the message carried it; a link without one fills
                          in the session it checked (CAN: the CRC covers it) */
@@ -60,6 +65,7 @@ typedef struct {
         ot_msg_path_segment_t path_segment;
         ot_msg_path_end_t path_end;
         ot_msg_sample_t sample;
+        ot_msg_tick_t tick;
     } u;
 } ot_msg_t;
 

@@ -181,6 +181,7 @@ static void on_sample(ot_proto_t *p, const ot_msg_sample_t *s)
         p->stale = (p->stale < UINT32_MAX) ? (p->stale + 1u) : p->stale;
         return;
     }
+    ot_board_time_follow(s->utime_us);
     ot_safety_contact(safety, ot_board_time_us());
     /* A skipped sample is reported but does not disarm: the counters are absolute. */
     const uint32_t seq_gap =
@@ -204,6 +205,23 @@ static void on_sample(ot_proto_t *p, const ot_msg_sample_t *s)
     reply(p);
 }
 
+/* A clock tick: the board's time moves on without a reading. The watchdog looks, and the
+ * tick is answered with the bridges as the board now drives them, the safe state after a trip. */
+static void on_tick(ot_proto_t *p, const ot_msg_tick_t *t)
+{
+    ot_board_time_follow(t->utime_us);
+    ot_app_t *app = p->app;
+    (void)ot_app_poll(app, ot_board_time_us());
+    ot_msg_bridges_t cmd = app->out.cmd;
+    cmd.seq = OT_ACTUATORS_UNSOLICITED_SEQ;
+    cmd.utime_us = t->utime_us;
+    if (p->foreign_since) {
+        cmd.status |= OT_STATUS_FOREIGN;
+        p->foreign_since = 0;
+    }
+    ot_link_send_bridges(&cmd); /* a repeat of the last sample still gets its stored reply */
+}
+
 void ot_proto_poll(ot_proto_t *p)
 {
     ot_app_t *app = p->app;
@@ -220,9 +238,6 @@ void ot_proto_poll(ot_proto_t *p)
         cmd.status |= OT_STATUS_FOREIGN;
     }
     ot_link_send_bridges(&cmd);
-    if (p->have_last) {
-        p->last_cmd.status |= cmd.status; /* a repeat of the last sample now hears of the trip */
-    }
 }
 
 static int session_ok(ot_proto_t *p, const ot_msg_t *m)
@@ -273,6 +288,9 @@ ot_proto_result_t ot_proto_handle(ot_proto_t *p, const ot_msg_t *m)
         break;
     case OT_MSG_HEARTBEAT:
         ot_safety_contact(&p->app->safety, ot_board_time_us());
+        break;
+    case OT_MSG_TICK:
+        on_tick(p, &m->u.tick);
         break;
     case OT_MSG_STOP:
         ot_board_bridges_off();

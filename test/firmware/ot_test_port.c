@@ -24,6 +24,12 @@ const char *ot_board_name(void)
 {
     return "test";
 }
+void ot_board_time_follow(int64_t utime_us)
+{
+    if (tp.follow && (utime_us > 0) && ((uint64_t)utime_us > tp.now_us)) {
+        tp.now_us = (uint64_t)utime_us; /* as the posix board: the samples' time */
+    }
+}
 uint64_t ot_board_time_us(void)
 {
     return tp.now_us;

@@ -11,6 +11,7 @@
 typedef struct {
     /* board */
     uint64_t now_us;
+    int follow; /* 1: the clock follows the samples' and ticks' time (a lock-step board) */
     uint32_t encoder[3];
     uint32_t pwm_period;
     ot_bridges_t bridges[TP_MAX_OUT];

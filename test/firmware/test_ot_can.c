@@ -186,7 +186,7 @@ static void test_refusals(void **state)
     assert_int_equal(feed(&f, &m), 0);
     assert_int_equal(codec.refused_by[OT_CAN_REFUSED_LENGTH], 1);
     f = sensors(0, enc);
-    f.id = ot_can_id(NODE, 6); /* our node, no such frame */
+    f.id = ot_can_id(NODE, 7); /* our node, no such frame */
     ot_can_e2e_seal(&f);
     assert_int_equal(feed(&f, &m), 0);
     assert_int_equal(codec.refused_by[OT_CAN_REFUSED_ID], 1);
@@ -234,6 +234,40 @@ static void test_session_is_in_every_crc(void **state)
     ot_can_encode_bridges(&codec, &cmd, 4096u, &f);
     assert_true(ot_can_e2e_intact_session(&f, 0xCAFEF00Du));
     assert_false(ot_can_e2e_intact(&f));
+}
+
+static ot_can_frame_t tick(uint16_t step, uint8_t counter)
+{
+    struct ot_can_tick_t t = { .step = step, .counter = counter, .crc = 0 };
+    uint8_t d[4];
+    (void)ot_can_tick_pack(d, &t, sizeof d);
+    return sealed(OT_CAN_TICK_FRAME_ID, 4u, d);
+}
+
+static void test_ticks_carry_the_time_across_lost_samples(void **state)
+{
+    (void)state;
+    ot_msg_t m;
+    uint32_t enc[3] = { 10u, 20u, 30u };
+    ot_can_frame_t f = sensors(5, enc);
+    assert_int_equal(feed(&f, &m), 1);
+    assert_int_equal(m.u.sample.seq, 5);
+    /* 295 samples lost, ticks in their place: far past the 8-bit step's reach */
+    for (uint16_t k = 6; k <= 300; k++) {
+        f = tick(k, (uint8_t)(k & 15u));
+        assert_int_equal(feed(&f, &m), 1);
+        assert_int_equal(m.kind, OT_MSG_TICK);
+        assert_int_equal(m.u.tick.utime_us, (int64_t)k * 1000);
+    }
+    enc[0] = 500u;
+    f = sensors((uint8_t)301u, enc);
+    assert_int_equal(feed(&f, &m), 1);
+    assert_int_equal(m.kind, OT_MSG_SAMPLE);
+    assert_int_equal(m.u.sample.seq, 301); /* not 301 - 256 */
+    assert_int_equal(m.u.sample.encoder[0], 500u);
+    f = tick(302, (uint8_t)(300u & 15u)); /* the last tick's alive counter again: stale */
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_COUNTER], 1);
 }
 
 static void test_configuration_is_armed_whole(void **state)
@@ -423,6 +457,7 @@ int main(void)
         cmocka_unit_test(test_slcan_lines),
         cmocka_unit_test_setup(test_refusals, setup),
         cmocka_unit_test_setup(test_session_is_in_every_crc, setup),
+        cmocka_unit_test_setup(test_ticks_carry_the_time_across_lost_samples, setup),
         cmocka_unit_test_setup(test_configuration_is_armed_whole, setup),
         cmocka_unit_test_setup(test_counters_extend_over_their_wrap, setup),
         cmocka_unit_test_setup(test_path_upload, setup),

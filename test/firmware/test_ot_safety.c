@@ -120,6 +120,46 @@ static void test_link_watchdog_trips_within_two_periods(void **state)
     assert_int_equal(loop.app.safety.trip_us - loop.app.safety.last_contact_us, (uint64_t)late);
 }
 
+static void test_clock_ticks_drive_a_lock_step_board_and_are_answered(void **state)
+{
+    (void)state;
+    /* A lock-step board's clock is the samples' time; in place of lost samples the plant sends
+     * clock ticks, each answered with the bridges as driven: held, then the safe state. */
+    tp.follow = 1;
+    tp.wrap = 1;
+    handle(config_msg(OT_TRAJ_CIRCLE, OT_Q20_ONE));
+    for (int k = 0; k < 10; k++) {
+        handle(sample(k, 3u * (uint32_t)k, 0u, 0u));
+    }
+    const ot_msg_bridges_t held = loop.proto.last_cmd;
+    int tripped_at = -1;
+    for (int k = 10; k < 40; k++) {
+        ot_msg_t t = msg(OT_MSG_TICK);
+        t.u.tick.utime_us = (int64_t)k * PERIOD_US;
+        const int before = tp.n_cmd;
+        handle(t);
+        ot_proto_poll(&loop.proto);             /* the loop polls after each message: nothing more to send */
+        assert_int_equal(tp.n_cmd, before + 1); /* exactly one answer per tick */
+        const ot_msg_bridges_t *c = &tp.cmd[(tp.n_cmd - 1) % TP_MAX_OUT];
+        assert_int_equal(c->seq, OT_ACTUATORS_UNSOLICITED_SEQ);
+        assert_int_equal(c->utime_us, t.u.tick.utime_us);
+        if (FAILSAFE(c->status)) {
+            if (tripped_at < 0) {
+                tripped_at = k;
+            }
+            assert_brake(&c->bridges);
+        } else {
+            assert_memory_equal(&c->bridges, &held.bridges, sizeof held.bridges);
+        }
+    }
+    /* The last sample was step 9 (9 ms): 20 ms later, at the tick of step 29, exactly. */
+    assert_int_equal(tripped_at, 29);
+    assert_true(loop.app.safety.tripped & OT_STATUS_FAULT_LINK);
+    /* Samples after the cut are answered in the safe state, latched. */
+    handle(sample(40, 120u, 0u, 0u));
+    assert_true(FAILSAFE(loop.proto.last_cmd.status) && DISARMED(loop.proto.last_cmd.status));
+}
+
 static void test_the_watchdog_counts_board_time_not_messages(void **state)
 {
     (void)state;
@@ -437,6 +477,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup(test_link_watchdog_trips_within_two_periods, setup),
+        cmocka_unit_test_setup(test_clock_ticks_drive_a_lock_step_board_and_are_answered, setup),
         cmocka_unit_test_setup(test_the_watchdog_counts_board_time_not_messages, setup),
         cmocka_unit_test_setup(test_faults_latch_until_a_new_configuration, setup),
         cmocka_unit_test_setup(test_safe_states_coast_brake_and_hold_fallback, setup),

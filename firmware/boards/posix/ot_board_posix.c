@@ -4,7 +4,6 @@
 #include <signal.h>
 #include <stdio.h>
 #include <sys/prctl.h>
-#include <time.h>
 #include <unistd.h>
 
 #include "ot_board.h"
@@ -21,42 +20,21 @@ const char *ot_board_name(void)
     return OT_BOARD_NAME;
 }
 
-static uint32_t g_clock_scale = 1u;
+/* The board's clock is the simulation's: it follows the time of the plant's samples and clock
+ * ticks, so a timeout lasts the same simulated time at any pace of the bench, and a host that
+ * stalls stalls the plant's time with it. */
+static uint64_t g_time_us;
 
-int ot_board_posix_set_clock_scale(uint32_t scale)
+void ot_board_time_follow(int64_t utime_us)
 {
-    if ((scale < 1u) || (scale > OT_BOARD_POSIX_CLOCK_SCALE_MAX)) {
-        return 0;
+    if ((utime_us > 0) && ((uint64_t)utime_us > g_time_us)) {
+        g_time_us = (uint64_t)utime_us;
     }
-    g_clock_scale = scale;
-    return 1;
-}
-
-uint64_t ot_board_posix_host_us(uint32_t board_us)
-{
-    const uint64_t host = (uint64_t)board_us / g_clock_scale;
-    return ((host == 0u) && (board_us != 0u)) ? 1u : host;
-}
-
-static uint64_t host_ns(void)
-{
-    struct timespec ts;
-    if (clock_gettime(CLOCK_MONOTONIC, &ts) != 0) {
-        return 0u;
-    }
-    return ((uint64_t)ts.tv_sec * 1000000000u) + (uint64_t)ts.tv_nsec;
 }
 
 uint64_t ot_board_time_us(void)
 {
-    /* Counted from the first reading: scaled nanoseconds then stay below 2^64 for 213 days at
-     * the largest scale. */
-    static uint64_t start_ns;
-    const uint64_t now = host_ns();
-    if (start_ns == 0u) {
-        start_ns = now;
-    }
-    return ((now - start_ns) * g_clock_scale) / 1000u;
+    return g_time_us;
 }
 
 void ot_board_encoders_read(uint32_t count[3])

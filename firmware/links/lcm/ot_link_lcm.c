@@ -2,7 +2,7 @@
  * run_control_t and path_t; the replies leave as actuators_t and telemetry_t. This is a host
  * process: the bench's messages carry SI doubles, and only this file converts them, by rounding
  * to the integer records of ot_msg.h; the protocol layer validates what it gets. */
-#define _GNU_SOURCE /* ppoll: a wait shorter than a millisecond at a fast board clock */
+#define _GNU_SOURCE /* ppoll: a wait of a control period, shorter than poll's millisecond */
 #include "ot_link_lcm.h"
 
 #include <errno.h>
@@ -19,7 +19,6 @@
 #include "omnitrack_run_control_t.h"
 #include "omnitrack_sensors_t.h"
 #include "omnitrack_telemetry_t.h"
-#include "ot_board_posix.h"
 #include "ot_link.h"
 #include "ot_protocol.h"
 #include "ot_verify.h"
@@ -175,8 +174,14 @@ static void on_sensors(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
     if (!sensors_size_ok(rbuf) || (omnitrack_sensors_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0)) {
         return;
     }
-    g.msg.kind = OT_MSG_SAMPLE;
     g.msg.session = (uint64_t)m.session;
+    if (m.seq == OT_SENSORS_TICK_SEQ) {
+        g.msg.kind = OT_MSG_TICK; /* the board's clock, without readings */
+        g.msg.u.tick.utime_us = m.utime;
+        g.have_msg = 1;
+        return;
+    }
+    g.msg.kind = OT_MSG_SAMPLE;
     g.msg.u.sample.seq = m.seq;
     g.msg.u.sample.utime_us = m.utime;
     for (int i = 0; i < 3; i++) {
@@ -307,8 +312,9 @@ ot_err_t ot_link_receive(ot_msg_t *msg, uint32_t wait_us)
     if (ot_link_lcm_take(msg)) {
         return OT_OK;
     }
-    /* Wait at most wait_us of board time, so the watchdog runs between samples. */
-    const uint64_t host_us = ot_board_posix_host_us(wait_us);
+    /* Wait at most wait_us: the board's clock moves with the plant's messages, so a wait
+     * bounds only how long the loop goes without looking. */
+    const uint64_t host_us = wait_us;
     const struct timespec ts = { .tv_sec = (time_t)(host_us / 1000000u),
                                  .tv_nsec = (long)((host_us % 1000000u) * 1000u) };
     struct pollfd pfd = { .fd = lcm_get_fileno(g.lcm), .events = POLLIN, .revents = 0 };

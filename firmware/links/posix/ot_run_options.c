@@ -6,13 +6,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "ot_board_posix.h"
 #include "ot_protocol.h"
 
 const char ot_run_options_usage[] =
     "       [--safe-state coast|brake|hold] [--link-timeout-ms N] [--stall-ms N] [--track-error-mm N]\n"
-    "       [--clock-scale N]   (0 turns a timeout or a bound off; the session comes from "
-    "$" OT_RUN_SESSION_ENV ")\n";
+    "       (0 turns a timeout or a bound off; the session comes from $" OT_RUN_SESSION_ENV ")\n";
 
 /* A whole decimal number in [lo, hi], or -1. */
 static long long whole(const char *text, long long lo, long long hi)
@@ -67,11 +65,6 @@ int ot_run_option(ot_loop_t *l, const char *flag, const char *value)
             return bad(flag, "millimetres 0..100000", value);
         }
         c->track_error_limit = (q11_20_t)((v * (long long)OT_Q20_ONE) / 1000);
-    } else if (strcmp(flag, "--clock-scale") == 0) {
-        if (((v = whole(value, 1, OT_BOARD_POSIX_CLOCK_SCALE_MAX)) < 0)
-            || !ot_board_posix_set_clock_scale((uint32_t)v)) {
-            return bad(flag, "a whole factor 1..1000", value);
-        }
     } else {
         return 0;
     }

@@ -1,5 +1,5 @@
 /* ot_run_options.h: the options every bench executable on the posix board shares: the safety
- * supervisor's settings, the board clock's scale and the run's session. Formats: ms, mm, hex. */
+ * supervisor's settings and the run's session. Formats: ms, mm, hex. */
 #ifndef OT_RUN_OPTIONS_H
 #define OT_RUN_OPTIONS_H
 

@@ -123,8 +123,7 @@ def _common(p):
         type=_pace,
         metavar="N",
         default=0,
-        help="pace steps at N times real time, the firmware's clock with them (default 0: as "
-        "fast as lock-step goes)",
+        help="pace steps at N times real time (default 0: as fast as lock-step goes)",
     )
     p.add_argument("--timeout", type=_positive, metavar="S", help="wall-clock limit of a run")
     p.add_argument(

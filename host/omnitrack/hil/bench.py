@@ -34,7 +34,7 @@ __all__ = ["Progress", "Request", "Result", "Status", "plant_executable", "run"]
 
 LISTEN_TIMEOUT_S = 10.0
 MAX_STEPS = 2**31 - 1  # the messages count steps in int32
-PACE_MAX = 1000  # the posix board's clock runs at most this many times real time
+PACE_MAX = 1000  # the plant's pacing, in times real time
 SESSION_ENV = "OMNITRACK_SESSION"  # how the firmware and the plant learn the run's session
 _runs = itertools.count(1)  # numbers the runs of this process, for their channel prefixes
 
@@ -175,8 +175,7 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
 
     link.prepare(out)
     plant_args, target_args = link.plant_args(session.prefix), link.target_args(session.prefix)
-    pace = 1 if req.realtime else req.pace
-    target_args = [*target_args, *tgt.run_args(sc.failsafe.firmware_args(), max(pace, 1))]
+    target_args = [*target_args, *tgt.run_args(sc.failsafe.firmware_args())]
     # The environment, unlike the command line, is readable only by this user's processes.
     env = {**os.environ, SESSION_ENV: f"{session.session:016x}"}
     children = []
@@ -285,7 +284,7 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
     plant_result = (reader.result if reader is not None else None) or {}
     for key in ("foreign", "conflicts", "safe_commands", "free_run_steps"):
         if key in plant_result:
-            metrics.setdefault("plant", {})[key] = plant_result[key]
+            metrics.setdefault("plant_saw", {})[key] = plant_result[key]
     timing = {
         "wall_s": wall,
         "plant_loop_wall_s": plant_result.get("wall_s"),
@@ -304,9 +303,9 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
     foreign = (
         metrics["foreign_messages"]
         + metrics["foreign_reported_steps"]
-        + metrics.get("plant", {}).get("foreign", 0)
+        + metrics.get("plant_saw", {}).get("foreign", 0)
     )
-    conflicts = metrics["conflicting_messages"] + metrics.get("plant", {}).get("conflicts", 0)
+    conflicts = metrics["conflicting_messages"] + metrics.get("plant_saw", {}).get("conflicts", 0)
     if foreign or conflicts:
         return failed(
             f"not this run's messages on its channels: {foreign} of another session, "

@@ -54,9 +54,9 @@ class Target(abc.ABC):
     def command(self, join_args: list[str]) -> list[str]:
         return [str(self.executable), *join_args]
 
-    def run_args(self, failsafe_args: list[str], clock_scale: int) -> list[str]:
-        """The firmware's options for one run: the supervisor's settings and the board clock's
-        scale (the posix build's ot_run_options); a target without them takes none."""
+    def run_args(self, failsafe_args: list[str]) -> list[str]:
+        """The firmware's options for one run: the supervisor's settings (the posix build's
+        ot_run_options); a target without them takes none."""
         return []
 
 
@@ -74,8 +74,8 @@ class PosixTarget(Target):
     def board(self) -> Board:
         return beside(self.executable)
 
-    def run_args(self, failsafe_args: list[str], clock_scale: int) -> list[str]:
-        return [*failsafe_args, "--clock-scale", str(clock_scale)]
+    def run_args(self, failsafe_args: list[str]) -> list[str]:
+        return list(failsafe_args)
 
 
 class StandinTarget(Target):

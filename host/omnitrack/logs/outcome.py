@@ -131,6 +131,13 @@ def outcomes(log_path, faults, pwm_period: int, session: int | None = None) -> l
                 row.update(trip_ms=None, passed=False, note="the failsafe never tripped")
             else:
                 row["trip_ms"] = (trip - begin) / 1000.0
+                last = max(
+                    (c.utime for c in run.commands if c.seq != SAFE_SEQ and c.utime < begin),
+                    default=None,
+                )
+                if last is not None:
+                    # the watchdog counts from the last sample the firmware answered
+                    row["after_last_sample_ms"] = (trip - last) / 1000.0
                 row["held"] = held
                 row["passed"] = row["trip_ms"] <= fault.trip_within_ms and held
                 if not held:

@@ -30,6 +30,7 @@ CONTROL = (
     "STOP",
     "ARM",
     "BENCH_ALIVE",
+    "TICK",
     "SENSORS",
     "BRIDGES",
     "CONFIG_A",
