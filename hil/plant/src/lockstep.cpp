@@ -1,10 +1,11 @@
 #include "plant/lockstep.hpp"
 
+#include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
-#include <limits>
 #include <memory>
 #include <poll.h>
 #include <thread>
@@ -12,13 +13,12 @@
 
 #include <lcm/lcm-cpp.hpp>
 
-#include "omnitrack/actuators_t.hpp"
+#include "omnitrack/fault_t.hpp"
 #include "omnitrack/plant_state_t.hpp"
-#include "omnitrack/run_control_t.hpp"
 #include "omnitrack/sensors_t.hpp"
-#include "omnitrack/telemetry_t.hpp"
 #include "ot_protocol.h"
 #include "plant/can_port.hpp"
+#include "plant/inbox.hpp"
 
 extern "C" {
 #include "ot_can.h"
@@ -38,206 +38,12 @@ void on_signal(int)
     g_stop = 1;
 }
 
-// Every message of the run arrives here: it is logged, and the awaited command is taken.
-struct Inbox {
-    std::string actuators_channel;
-    std::string run_channel;
-    bool stop_seen = false; // the bench's stop command, which ends the run's log
-    lcm::LogFile *log = nullptr;
-    bool log_failed = false;
-    int expected = 0; // seq of the command being waited for
-    bool received = false;
-    bool out_of_order = false;
-    int stale = 0; // answers to earlier steps (repeated step-0 sensors)
-    int bad_seq = 0;
-    Command command;
-
-    void record(std::int64_t utime, const std::string &channel, const void *data, unsigned size)
-    {
-        if (!log)
-            return;
-        lcm::LogEvent ev;
-        ev.timestamp = utime;
-        ev.channel = channel;
-        ev.datalen = size;
-        ev.data = const_cast<void *>(data);
-        if (log->writeEvent(&ev) != 0)
-            log_failed = true;
-    }
-
-    void on_message(const lcm::ReceiveBuffer *rbuf, const std::string &channel)
-    {
-        record(rbuf->recv_utime, channel, rbuf->data, rbuf->data_size);
-        if (channel == run_channel) {
-            omnitrack::run_control_t run;
-            if (run.decode(rbuf->data, 0, rbuf->data_size) >= 0 && run.command == OT_CMD_STOP)
-                stop_seen = true;
-            return;
-        }
-        if (channel != actuators_channel)
-            return;
-        omnitrack::actuators_t msg;
-        if (msg.decode(rbuf->data, 0, rbuf->data_size) < 0)
-            return;
-        if (received || msg.seq < expected) {
-            ++stale;
-            return;
-        }
-        if (msg.seq > expected) {
-            out_of_order = true;
-            bad_seq = msg.seq;
-            return;
-        }
-        for (int i = 0; i < 3; ++i) {
-            command.duty_q20[i] = msg.duty_q20[i];
-            command.pwm_compare[i] = msg.pwm_compare[i];
-            command.direction[i] = msg.direction[i];
-        }
-        received = true;
-    }
-};
-
-// A CAN run's frames from the firmware: BRIDGES is the awaited command; TEL_STEP, which follows
-// it, completes the step's ACTUATORS and TELEMETRY for the log, decoded to the LCM run's channels.
-// Slow telemetry (TEL_DESIRED, TEL_ESTIMATE, TEL_U) fills those fields on the steps it covers;
-// the others are NaN, since the bus does not carry them at full rate.
-struct CanInbox {
-    Inbox *inbox = nullptr;
-    int node = 1;
-    double period = 4096.0;
-    std::string ch_actuators, ch_telemetry;
-    int refused = 0; // frames from the firmware with a bad length or CRC
-    bool pending = false;
-    omnitrack::actuators_t act;
-    int slow_step = -1; // low 16 bits of the step the slow frames describe
-    double x_d[3], x_est[3], u[3];
-
-    CanInbox()
-    {
-        clear_slow();
-    }
-    void clear_slow()
-    {
-        const double nan = std::numeric_limits<double>::quiet_NaN();
-        for (int i = 0; i < 3; ++i)
-            x_d[i] = x_est[i] = u[i] = nan;
-        slow_step = -1;
-    }
-
-    template <class Msg> void record(const std::string &channel, const Msg &m)
-    {
-        std::uint8_t buf[1024];
-        const int size = m.encode(buf, 0, sizeof buf);
-        inbox->record(std::chrono::duration_cast<std::chrono::microseconds>(
-                          std::chrono::system_clock::now().time_since_epoch())
-                          .count(),
-                      channel, buf, static_cast<unsigned>(size));
-    }
-
-    void on_bridges(const ot_can_frame_t &f, std::int64_t utime)
-    {
-        struct ot_can_bridges_t b;
-        ot_can_bridges_unpack(&b, f.data, f.len);
-        const int expected = inbox->expected;
-        if (inbox->received || b.step != static_cast<std::uint8_t>(expected)) {
-            if (inbox->received || b.step == static_cast<std::uint8_t>(expected - 1)) {
-                ++inbox->stale;
-            } else {
-                inbox->out_of_order = true;
-                inbox->bad_seq = (expected & ~0xFF) | b.step;
-            }
-            return;
-        }
-        const std::int32_t c[3] = { b.compare0, b.compare1, b.compare2 };
-        const std::int8_t dir[3] = { b.direction0, b.direction1, b.direction2 };
-        Command &cmd = inbox->command;
-        cmd.counts_given = true;
-        act.utime = utime;
-        act.seq = expected;
-        for (int i = 0; i < 3; ++i) {
-            cmd.compare_counts[i] = c[i];
-            cmd.pwm_compare[i] = std::min<std::int32_t>(c[i], static_cast<std::int32_t>(period));
-            cmd.direction[i] = dir[i];
-            // the duty as the bridges apply it: the firmware's own is not on the bus
-            cmd.duty_q20[i] = static_cast<std::int32_t>(std::llround(dir[i] * c[i] * 1048576.0 / period));
-            act.duty_q20[i] = cmd.duty_q20[i];
-            act.pwm_compare[i] = cmd.pwm_compare[i];
-            act.direction[i] = cmd.direction[i];
-        }
-        act.status = 0;
-        pending = true;
-        inbox->received = true;
-    }
-
-    void on_tel_step(const ot_can_frame_t &f)
-    {
-        if (!pending)
-            return;
-        struct ot_can_tel_step_t s;
-        ot_can_tel_step_unpack(&s, f.data, f.len);
-        act.status = s.status;
-        record(ch_actuators, act);
-        omnitrack::telemetry_t t;
-        const double nan = std::numeric_limits<double>::quiet_NaN();
-        const bool slow = slow_step == (act.seq & 0xFFFF);
-        t.utime = act.utime;
-        t.seq = act.seq;
-        const std::int16_t uh[3] = { s.u_h0, s.u_h1, s.u_h2 };
-        for (int i = 0; i < 3; ++i) {
-            t.x_d[i] = slow ? x_d[i] : nan;
-            t.x_est[i] = slow ? x_est[i] : nan;
-            t.u[i] = slow ? u[i] : nan;
-            t.v_d[i] = t.a_d[i] = t.v_est[i] = nan;
-            t.u_h[i] = uh[i] / 2048.0;
-            t.duty[i] = inbox->command.direction[i] * inbox->command.compare_counts[i] / period;
-            t.e[i] = slow ? x_d[i] - x_est[i] : nan;
-        }
-        if (slow)
-            t.e[2] = std::remainder(t.e[2], 2.0 * M_PI);
-        t.status = s.status;
-        record(ch_telemetry, t);
-        pending = false;
-        clear_slow();
-    }
-
-    void on_frame(const ot_can_frame_t &f, std::int64_t utime)
-    {
-        if (ot_can_node_of(f.id) != node || f.len != 8)
-            return; // the bench's frames and other nodes' are in the candump log only
-        const std::uint16_t cmd = ot_can_cmd_of(f.id);
-        if (cmd == OT_CAN_BRIDGES_FRAME_ID || cmd == OT_CAN_HEARTBEAT_FRAME_ID) {
-            if (!ot_can_e2e_intact(&f)) {
-                ++refused;
-                return;
-            }
-        }
-        if (cmd == OT_CAN_BRIDGES_FRAME_ID) {
-            on_bridges(f, utime);
-        } else if (cmd == OT_CAN_TEL_STEP_FRAME_ID) {
-            on_tel_step(f);
-        } else if (cmd == OT_CAN_TEL_DESIRED_FRAME_ID || cmd == OT_CAN_TEL_ESTIMATE_FRAME_ID) {
-            struct ot_can_tel_desired_t p;
-            ot_can_tel_desired_unpack(&p, f.data, f.len);
-            double *dst = cmd == OT_CAN_TEL_DESIRED_FRAME_ID ? x_d : x_est;
-            dst[0] = p.x / 1048576.0;
-            dst[1] = p.y / 1048576.0;
-            dst[2] = p.th / 4096.0;
-        } else if (cmd == OT_CAN_TEL_U_FRAME_ID) {
-            struct ot_can_tel_u_t m;
-            ot_can_tel_u_unpack(&m, f.data, f.len);
-            u[0] = m.u0 / 2048.0;
-            u[1] = m.u1 / 2048.0;
-            u[2] = m.u2 / 2048.0;
-            slow_step = m.step;
-        }
-    }
-};
-
-void fill_plant_state(const Simulator &sim, omnitrack::plant_state_t &m)
+void fill_plant_state(const Simulator &sim, std::int64_t session, omnitrack::plant_state_t &m)
 {
     const State &s = sim.state();
     const Electrical &el = sim.last_electrical();
     m.utime = sim.utime();
+    m.session = session;
     m.seq = static_cast<int32_t>(sim.step_index());
     const Vec3 w = sim.dynamics().rim_speeds(s) / sim.dynamics().params().wheel_radius_m;
     for (int i = 0; i < 3; ++i) {
@@ -259,206 +65,492 @@ std::int64_t wall_utime()
         .count();
 }
 
-// Publishes and logs one of the plant's own messages; the plant does not subscribe to its
-// own channels, so the loopback copy costs no dispatch.
-template <class Msg> void publish(lcm::LCM &lcm, Inbox &inbox, const std::string &channel, const Msg &msg)
-{
-    std::uint8_t buf[512];
-    const int size = msg.encode(buf, 0, sizeof buf);
-    lcm.publish(channel, buf, static_cast<unsigned>(size));
-    inbox.record(wall_utime(), channel, buf, static_cast<unsigned>(size));
-}
-
 double seconds_since(Clock::time_point t)
 {
     return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
-} // namespace
-
-int run_lockstep(Simulator &sim, const LockstepOptions &opt)
+Clock::duration seconds(double s)
 {
-    std::signal(SIGTERM, on_signal);
-    std::signal(SIGINT, on_signal);
-    lcm::LCM lcm(opt.lcm_url);
-    if (!lcm.good()) {
-        std::fprintf(stderr, "error: cannot open LCM at %s\n", opt.lcm_url.c_str());
+    return std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(s));
+}
+
+// One step's sensor sample as it goes out: the LCM encoding, or the CAN frame.
+struct Sample {
+    omnitrack::sensors_t msg;
+    std::vector<std::uint8_t> bytes;
+    ot_can_frame_t frame{};
+};
+
+// One run in lock-step with the firmware. A step whose sample reaches the firmware intact waits
+// for its reply. A step whose sample a fault withholds or damages also sends a clock tick and
+// waits for the tick's reply (the bridges as the firmware drives them), so the firmware's clock
+// keeps to the simulated one whatever the pace. Once the firmware is dead a step sends and waits
+// for nothing: it runs free for a control period of wall time. The last two are free-running
+// steps: no sample is answered.
+class Lockstep
+{
+  public:
+    Lockstep(Simulator &sim, const LockstepOptions &opt, FaultSchedule &faults)
+        : sim_(sim), opt_(opt), faults_(faults), lcm_(opt.lcm_url)
+    {
+    }
+    int run();
+
+  private:
+    int open();
+    int pump(std::int64_t timeout_us);
+    int pump_until(Clock::time_point deadline);
+    template <class Msg> void publish(const std::string &channel, const Msg &msg);
+    void publish_events(const std::vector<FaultEvent> &events);
+    enum class Due { kNothing, kSampleReply, kTickReply };
+    void make_sample(int k);
+    bool transmit(const Sample &s, bool intact);
+    bool send_tick(int k);
+    bool send_sample(int k, const StepFaults &sf, Due &due);
+    int wait_reply(int k);
+    int free_run(int k);
+    void choose_command(const StepFaults &sf, bool tick);
+    int check(int k);
+    int fail(int status, const char *fmt, int a, int b);
+
+    Simulator &sim_;
+    const LockstepOptions &opt_;
+    FaultSchedule &faults_;
+    lcm::LCM lcm_;
+    std::unique_ptr<lcm::LogFile> log_;
+    std::unique_ptr<CanPort> can_;
+    Inbox inbox_;
+    CanInbox can_inbox_;
+    std::vector<ot_can_frame_t> frames_;
+    std::string ch_sensors_, ch_plant_, ch_fault_;
+    Sample sample_, previous_;
+    bool have_previous_ = false;
+    Command held_; // the command the bridges apply until another is taken
+    DelayLine delay_;
+    bool dead_ = false; // firmware_kill: nothing is sent to it or awaited until the end of the run
+    int free_run_steps_ = 0;
+    int last_free_step_ = -2;      // the free-running step before, if it was k - 1
+    Clock::time_point free_until_; // the wall-clock end of the last free-running step
+    unsigned ticks_ = 0;           // clock ticks sent: the CAN TICK frame's alive counter
+};
+
+int Lockstep::fail(int status, const char *fmt, int a, int b)
+{
+    // Every exit closes the log (the LogFile destructor), so what was recorded stays readable.
+    std::fprintf(stderr, fmt, a, b);
+    std::fflush(stderr);
+    return status;
+}
+
+int Lockstep::open()
+{
+    if (!lcm_.good()) {
+        std::fprintf(stderr, "error: cannot open LCM at %s\n", opt_.lcm_url.c_str());
         return kLcmError;
     }
-    std::unique_ptr<lcm::LogFile> log;
-    if (!opt.log_path.empty()) {
-        log = std::make_unique<lcm::LogFile>(opt.log_path, "w");
-        if (!log->good()) {
-            std::fprintf(stderr, "error: cannot write the log %s\n", opt.log_path.c_str());
+    if (!opt_.log_path.empty()) {
+        log_ = std::make_unique<lcm::LogFile>(opt_.log_path, "w");
+        if (!log_->good()) {
+            std::fprintf(stderr, "error: cannot write the log %s\n", opt_.log_path.c_str());
             return kLogError;
         }
         // About 700 bytes a step: a large buffer turns 4 KB writes into 1 MB ones.
-        std::setvbuf(log->getFilePtr(), nullptr, _IOFBF, 1 << 20);
+        std::setvbuf(log_->getFilePtr(), nullptr, _IOFBF, 1 << 20);
     }
-    Inbox inbox;
-    inbox.actuators_channel = opt.prefix + "ACTUATORS";
-    inbox.run_channel = opt.prefix + "RUN";
-    inbox.log = log.get();
-    std::unique_ptr<CanPort> can;
-    CanInbox can_inbox;
-    if (!opt.can.empty()) {
+    inbox_.actuators_channel = opt_.prefix + "ACTUATORS";
+    inbox_.telemetry_channel = opt_.prefix + "TELEMETRY";
+    inbox_.run_channel = opt_.prefix + "RUN";
+    inbox_.session = static_cast<std::int64_t>(opt_.session);
+    inbox_.log = log_.get();
+    if (!opt_.can.empty()) {
         std::string err;
-        can = CanPort::open(opt.can, opt.can_log, &err);
-        if (!can) {
+        can_ = CanPort::open(opt_.can, opt_.can_log, &err);
+        if (!can_) {
             std::fprintf(stderr, "error: %s\n", err.c_str());
             return kCanError;
         }
-        can_inbox.inbox = &inbox;
-        can_inbox.node = opt.can_node;
-        can_inbox.period = sim.dynamics().params().pwm_period_counts;
-        can_inbox.ch_actuators = opt.prefix + "ACTUATORS";
-        can_inbox.ch_telemetry = opt.prefix + "TELEMETRY";
+        can_inbox_.bind(&inbox_, opt_.can_node, sim_.dynamics().params().pwm_period_counts, opt_.prefix);
     }
-    std::vector<ot_can_frame_t> frames;
-    // Waits up to timeout_ms for LCM or CAN traffic and handles it: >0 handled, 0 quiet, <0 failed.
-    auto pump = [&](int timeout_ms) -> int {
-        if (!can)
-            return lcm.handleTimeout(timeout_ms);
-        pollfd fds[2] = { { lcm.getFileno(), POLLIN, 0 }, { can->fd(), POLLIN, 0 } };
-        const int ready = ::poll(fds, 2, timeout_ms);
-        if (ready <= 0)
-            return ready < 0 && errno != EINTR ? -1 : 0;
-        if ((fds[0].revents & POLLIN) && lcm.handle() != 0)
-            return -1;
-        if (fds[1].revents & (POLLIN | POLLHUP | POLLERR)) {
-            frames.clear();
-            if (!can->receive(frames))
-                return -1;
-            for (const auto &f : frames)
-                can_inbox.on_frame(f, sim.utime());
-        }
-        return 1;
-    };
     // Every channel of the run except the plant's own (docs/interfaces.md).
     lcm::Subscription *sub =
-        lcm.subscribe(opt.prefix + "(ACTUATORS|TELEMETRY|RUN|BENCH|PATH)", &Inbox::on_message, &inbox);
+        lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|RUN|BENCH|PATH)", &Inbox::on_message, &inbox_);
     sub->setQueueCapacity(1 << 20); // never drop a message the log should hold
-    const std::string ch_sensors = opt.prefix + "SENSORS", ch_plant = opt.prefix + "PLANT";
-    const int steps = sim.dynamics().params().steps;
-    const double period = sim.dynamics().params().control_period_s;
+    ch_sensors_ = opt_.prefix + "SENSORS";
+    ch_plant_ = opt_.prefix + "PLANT";
+    ch_fault_ = opt_.prefix + "FAULT";
+    return kOk;
+}
 
-    omnitrack::sensors_t sensors;
-    omnitrack::plant_state_t plant_msg;
-    ot_can_frame_t sensors_frame{};
-    auto send_sensors = [&]() {
-        if (!can) {
-            publish(lcm, inbox, ch_sensors, sensors);
-            return true;
-        }
+// Waits up to timeout_us for LCM or CAN traffic and handles it: >0 handled, 0 quiet, <0 failed.
+int Lockstep::pump(std::int64_t timeout_us)
+{
+    pollfd fds[2] = { { lcm_.getFileno(), POLLIN, 0 }, { can_ ? can_->fd() : -1, POLLIN, 0 } };
+    const timespec ts = { static_cast<time_t>(timeout_us / 1000000),
+                          static_cast<long>(timeout_us % 1000000) * 1000 };
+    const int ready = ::ppoll(fds, can_ ? 2 : 1, &ts, nullptr);
+    if (ready <= 0)
+        return ready < 0 && errno != EINTR ? -1 : 0;
+    if ((fds[0].revents & POLLIN) && lcm_.handle() != 0)
+        return -1;
+    if (can_ && (fds[1].revents & (POLLIN | POLLHUP | POLLERR))) {
+        frames_.clear();
+        if (!can_->receive(frames_))
+            return -1;
+        for (const auto &f : frames_)
+            can_inbox_.on_frame(f, sim_.utime());
+    }
+    return 1;
+}
+
+// Handles traffic until the deadline, however much arrives (what is waiting, if it has passed).
+int Lockstep::pump_until(Clock::time_point deadline)
+{
+    if (Clock::now() >= deadline)
+        return pump(0) < 0 && !g_stop ? -1 : 0;
+    while (!g_stop) {
+        const auto left =
+            std::chrono::duration_cast<std::chrono::microseconds>(deadline - Clock::now()).count();
+        if (left <= 0)
+            break;
+        if (pump(left) < 0 && !g_stop)
+            return -1;
+    }
+    return 0;
+}
+
+// Publishes and logs one of the plant's own messages; the plant does not subscribe to its
+// own channels, so the loopback copy costs no dispatch.
+template <class Msg> void Lockstep::publish(const std::string &channel, const Msg &msg)
+{
+    std::uint8_t buf[512];
+    const int size = msg.encode(buf, 0, sizeof buf);
+    lcm_.publish(channel, buf, static_cast<unsigned>(size));
+    inbox_.record(wall_utime(), channel, buf, static_cast<unsigned>(size));
+}
+
+void Lockstep::publish_events(const std::vector<FaultEvent> &events)
+{
+    for (const FaultEvent &e : events) {
+        const FaultSpec &f = faults_.specs()[e.index];
+        omnitrack::fault_t m;
+        m.utime = sim_.utime();
+        m.session = inbox_.session;
+        m.seq = static_cast<int32_t>(sim_.step_index());
+        m.kind = fault_kind_name(f.kind);
+        m.active = e.active ? 1 : 0;
+        m.wheel = f.message_wheel();
+        m.value = f.message_value();
+        publish(ch_fault_, m);
+        // The bench acts on some (it kills the firmware at firmware_kill's start): also on stdout.
+        std::printf("fault %s %d %d\n", m.kind.c_str(), m.active, m.seq);
+        std::fflush(stdout);
+    }
+}
+
+void Lockstep::make_sample(int k)
+{
+    // The readings are taken every step, sent or not, so the noise streams do not depend on the link.
+    const auto counts = faults_.sense(sim_.encoder_readings());
+    omnitrack::sensors_t &m = sample_.msg;
+    m.utime = sim_.utime();
+    m.session = inbox_.session;
+    m.seq = k;
+    for (int i = 0; i < 3; ++i)
+        m.encoder[i] = counts[i];
+    if (!can_) {
+        sample_.bytes.resize(static_cast<std::size_t>(m.getEncodedSize()));
+        m.encode(sample_.bytes.data(), 0, static_cast<int>(sample_.bytes.size()));
+        return;
+    }
+    struct ot_can_sensors_t s = { static_cast<std::uint16_t>(counts[0]),
+                                  static_cast<std::uint16_t>(counts[1]),
+                                  static_cast<std::uint16_t>(counts[2]), static_cast<std::uint8_t>(k), 0 };
+    ot_can_frame_t &f = sample_.frame;
+    f.id = ot_can_id(static_cast<std::uint8_t>(opt_.can_node), OT_CAN_SENSORS_FRAME_ID);
+    f.len = OT_CAN_SENSORS_LENGTH;
+    ot_can_sensors_pack(f.data, &s, sizeof f.data);
+    ot_can_e2e_seal_session(&f, static_cast<std::uint32_t>(opt_.session));
+}
+
+// Sends one sample as it is; the LCM log holds what the bus carried (for CAN, the frames the
+// firmware can take; a damaged frame is in the candump log).
+bool Lockstep::transmit(const Sample &s, bool intact)
+{
+    if (!can_) {
+        const auto size = static_cast<unsigned>(s.bytes.size());
+        lcm_.publish(ch_sensors_, s.bytes.data(), size);
+        inbox_.record(wall_utime(), ch_sensors_, s.bytes.data(), size);
+        return true;
+    }
+    if (intact) {
         std::uint8_t buf[128];
-        const int size = sensors.encode(buf, 0, sizeof buf);
-        inbox.record(wall_utime(), ch_sensors, buf, static_cast<unsigned>(size));
-        return can->send(sensors_frame);
-    };
-    auto publish_sensors = [&]() {
-        sensors.utime = sim.utime();
-        sensors.seq = static_cast<int32_t>(sim.step_index());
-        const auto counts = sim.encoder_counts();
-        for (int i = 0; i < 3; ++i)
-            sensors.encoder[i] = counts[i];
-        if (can) {
-            struct ot_can_sensors_t s = { static_cast<std::uint16_t>(counts[0]),
-                                          static_cast<std::uint16_t>(counts[1]),
-                                          static_cast<std::uint16_t>(counts[2]),
-                                          static_cast<std::uint8_t>(sensors.seq), 0 };
-            sensors_frame.id = ot_can_id(static_cast<std::uint8_t>(opt.can_node), OT_CAN_SENSORS_FRAME_ID);
-            sensors_frame.len = OT_CAN_SENSORS_LENGTH;
-            ot_can_sensors_pack(sensors_frame.data, &s, sizeof sensors_frame.data);
-            ot_can_e2e_seal(&sensors_frame);
-        }
-        return send_sensors();
-    };
-    // Every exit closes the log (the LogFile destructor), so what was recorded stays readable.
-    auto fail = [&](int status, const char *fmt, int a, int b) {
-        std::fprintf(stderr, fmt, a, b);
-        std::fflush(stderr);
-        return status;
-    };
+        const int size = s.msg.encode(buf, 0, sizeof buf);
+        inbox_.record(wall_utime(), ch_sensors_, buf, static_cast<unsigned>(size));
+    }
+    return can_->send(s.frame);
+}
 
-    auto stepping = Clock::now();
-    fill_plant_state(sim, plant_msg);
-    publish(lcm, inbox, ch_plant, plant_msg);
-    if (!publish_sensors())
-        return fail(kCanError, "error: CAN send failed at step %d of %d\n", 0, steps);
-    for (int k = 0; k < steps; ++k) {
-        inbox.expected = k;
-        inbox.received = false;
-        const double timeout = k == 0 ? opt.startup_timeout_s : opt.step_timeout_s;
-        const auto sent = Clock::now();
-        auto last_send = sent;
-        while (!inbox.received) {
-            if (g_stop)
-                return fail(kStopped, "error: stopped by a signal at step %d of %d\n", k, steps);
-            if (seconds_since(sent) > timeout)
-                return fail(kLostCommand, "error: lost the command of step %d: no actuators within %d ms\n",
-                            k, static_cast<int>(timeout * 1000));
-            // Until the firmware is configured nobody answers; repeat the same readings.
-            if (k == 0 && seconds_since(last_send) > opt.startup_resend_s) {
-                send_sensors();
-                last_send = Clock::now();
-            }
-            if (pump(k == 0 ? 20 : 200) < 0 && !g_stop)
-                return fail(can ? kCanError : kLcmError,
-                            can ? "error: CAN receive failed at step %d of %d\n"
-                                : "error: LCM receive failed at step %d of %d\n",
-                            k, steps);
-            if (inbox.out_of_order)
-                return fail(kOutOfOrder, "error: out-of-order command: got seq %d while waiting for %d\n",
-                            inbox.bad_seq, k);
-            if (inbox.log_failed)
-                return fail(kLogError, "error: writing the log failed at step %d of %d\n", k, steps);
+// A clock tick in place of a sample a fault keeps from the firmware, as an MCU's own timer would
+// go on counting: the posix board's clock follows the samples' and the ticks' time
+// (docs/interfaces.md), so its timeouts fall at the same simulated time at any pace.
+bool Lockstep::send_tick(int k)
+{
+    omnitrack::sensors_t m;
+    m.utime = sim_.utime();
+    m.session = inbox_.session;
+    m.seq = OT_SENSORS_TICK_SEQ;
+    for (int i = 0; i < 3; ++i)
+        m.encoder[i] = 0; // no readings
+    std::uint8_t buf[128];
+    const int size = m.encode(buf, 0, sizeof buf);
+    inbox_.record(wall_utime(), ch_sensors_, buf, static_cast<unsigned>(size));
+    if (!can_) {
+        lcm_.publish(ch_sensors_, buf, static_cast<unsigned>(size));
+        return true;
+    }
+    // The alive counter counts the ticks, so two ticks far apart are never taken for a repeat.
+    ++ticks_;
+    struct ot_can_tick_t t = { static_cast<std::uint16_t>(k), static_cast<std::uint8_t>(ticks_ & 0x0Fu), 0 };
+    ot_can_frame_t f{};
+    f.id = ot_can_id(static_cast<std::uint8_t>(opt_.can_node), OT_CAN_TICK_FRAME_ID);
+    f.len = OT_CAN_TICK_LENGTH;
+    ot_can_tick_pack(f.data, &t, sizeof f.data);
+    ot_can_e2e_seal_session(&f, static_cast<std::uint32_t>(opt_.session));
+    return can_->send(f);
+}
+
+// Sends step k's sample as the link faults shape it, and a clock tick where none reaches the
+// firmware intact. due: the reply the step waits for, if any (none once the firmware is dead).
+bool Lockstep::send_sample(int k, const StepFaults &sf, Due &due)
+{
+    make_sample(k);
+    due = Due::kNothing;
+    bool ok = true;
+    // A killed firmware reads nothing, and the restarted one is not configured: none is sent, so
+    // that a firmware the bench has not stopped yet cannot answer past the kill.
+    if (!sf.withhold && !dead_) {
+        const Sample *out = &sample_;
+        Sample damaged;
+        if (sf.corrupt) {
+            // LCM: a bit of the type fingerprint, so the message decodes as no type; CAN: of the CRC.
+            damaged = sample_;
+            const auto flip = static_cast<std::uint8_t>(1u << (sf.corrupt_bit % 8));
+            if (!can_)
+                damaged.bytes[static_cast<std::size_t>(sf.corrupt_bit / 8)] ^= flip;
+            else
+                damaged.frame.data[damaged.frame.len - 1] ^= flip;
+            out = &damaged;
         }
+        ok = transmit(*out, !sf.corrupt);
+        if (ok && sf.duplicate)
+            ok = transmit(*out, !sf.corrupt);
+        // Late, out-of-order delivery of the previous sample, which the firmware must ignore.
+        if (ok && sf.reorder && have_previous_)
+            ok = transmit(previous_, true);
+        if (!sf.corrupt && !dead_)
+            due = Due::kSampleReply;
+    }
+    if (ok && (sf.withhold || sf.corrupt) && !dead_) {
+        ok = send_tick(k);
+        due = Due::kTickReply;
+    }
+    previous_ = sample_;
+    have_previous_ = true;
+    return ok;
+}
+
+int Lockstep::check(int k)
+{
+    if (inbox_.out_of_order)
+        return fail(kOutOfOrder, "error: out-of-order command: got seq %d while waiting for %d\n",
+                    inbox_.bad_seq, k);
+    if (inbox_.log_failed)
+        return fail(kLogError, "error: writing the log failed at step %d of %d\n", k,
+                    sim_.dynamics().params().steps);
+    return kOk;
+}
+
+int Lockstep::wait_reply(int k)
+{
+    const int steps = sim_.dynamics().params().steps;
+    const double timeout = k == 0 ? opt_.startup_timeout_s : opt_.step_timeout_s;
+    const auto sent = Clock::now();
+    auto last_send = sent;
+    while (!inbox_.received) {
+        if (g_stop)
+            return fail(kStopped, "error: stopped by a signal at step %d of %d\n", k, steps);
+        if (seconds_since(sent) > timeout)
+            return fail(kLostCommand, "error: lost the command of step %d: no actuators within %d ms\n", k,
+                        static_cast<int>(timeout * 1000));
+        // Until the firmware is configured nobody answers; repeat the same readings.
+        if (k == 0 && seconds_since(last_send) > opt_.startup_resend_s) {
+            transmit(sample_, true);
+            last_send = Clock::now();
+        }
+        if (pump(k == 0 ? 20000 : 200000) < 0 && !g_stop)
+            return fail(can_ ? kCanError : kLcmError,
+                        can_ ? "error: CAN receive failed at step %d of %d\n"
+                             : "error: LCM receive failed at step %d of %d\n",
+                        k, steps);
+        if (const int status = check(k))
+            return status;
+    }
+    return kOk;
+}
+
+int Lockstep::free_run(int k)
+{
+    const int steps = sim_.dynamics().params().steps;
+    const double wall = sim_.dynamics().params().control_period_s / (opt_.pace > 0 ? opt_.pace : 1);
+    // Nothing will answer: the step lasts a control period of wall time (over the pace), so that
+    // the bench, which kills and restarts the firmware in wall time, sees the window's length.
+    // A stretch keeps to one schedule: the time spent outside the pump (integrating, publishing,
+    // waiting for the CPU) does not add up.
+    free_until_ = (last_free_step_ == k - 1 ? free_until_ : Clock::now()) + seconds(wall);
+    last_free_step_ = k;
+    if (pump_until(free_until_) < 0)
+        return fail(can_ ? kCanError : kLcmError,
+                    can_ ? "error: CAN receive failed at step %d of %d\n"
+                         : "error: LCM receive failed at step %d of %d\n",
+                    k, steps);
+    if (g_stop)
+        return fail(kStopped, "error: stopped by a signal at step %d of %d\n", k, steps);
+    return check(k);
+}
+
+// The command of this step's integration: the sample's reply (through the delay line), the
+// tick's reply, or the one held; an unsolicited command replaces whichever came before it.
+void Lockstep::choose_command(const StepFaults &sf, bool tick)
+{
+    const bool pending = inbox_.unsolicited_pending;
+    const bool last = pending && inbox_.unsolicited_after_reply;
+    if (pending && !last)
+        held_ = inbox_.unsolicited;
+    Command c;
+    if (inbox_.received && tick)
+        held_ = inbox_.command;
+    else if (inbox_.received && delay_.process(sf.delay_steps, inbox_.command, c))
+        held_ = c;
+    if (last)
+        held_ = inbox_.unsolicited;
+    inbox_.unsolicited_pending = false;
+}
+
+int Lockstep::run()
+{
+    std::signal(SIGTERM, on_signal);
+    std::signal(SIGINT, on_signal);
+    if (const int status = open())
+        return status;
+    const int steps = sim_.dynamics().params().steps;
+    const double period = sim_.dynamics().params().control_period_s;
+    omnitrack::plant_state_t plant_msg;
+    auto stepping = Clock::now();
+    fill_plant_state(sim_, inbox_.session, plant_msg);
+    publish(ch_plant_, plant_msg);
+    StepFaults sf;
+    std::vector<FaultEvent> events;
+    Conditions conditions = sim_.dynamics().conditions();
+    for (int k = 0; k < steps; ++k) {
+        events.clear();
+        faults_.enter(k, sim_.utime(), sf, events);
+        publish_events(events);
+        inbox_.expected = k;
+        inbox_.received = false;
+        inbox_.sim_utime = sim_.utime();
+        if (sf.kill) {
+            // The bench kills the firmware here: a reset MCU's outputs are off until it commands again.
+            dead_ = true;
+            held_ = Command{};
+        }
+        inbox_.tick_utime = sim_.utime();
+        Due due = Due::kNothing;
+        if (!send_sample(k, sf, due))
+            return fail(kCanError, "error: CAN send failed at step %d of %d\n", k, steps);
+        inbox_.awaiting = due == Due::kSampleReply;
+        inbox_.awaiting_tick = due == Due::kTickReply;
+        if (due != Due::kSampleReply)
+            ++free_run_steps_;
+        if (const int status = due == Due::kNothing ? free_run(k) : wait_reply(k))
+            return status;
         if (k == 0) {
-            // Stepping (and real-time pacing) starts once the firmware has answered step 0.
+            // Stepping (and pacing) starts once the firmware has answered step 0.
             stepping = Clock::now();
             std::printf("started\n");
             std::fflush(stdout);
         }
-        sim.step(sim.applied_input(inbox.command));
-        const std::string why = sim.divergence();
+        choose_command(sf, due == Due::kTickReply);
+        if (!(sf.conditions == conditions)) {
+            conditions = sf.conditions;
+            sim_.set_conditions(conditions);
+        }
+        sim_.step(sim_.applied_input(held_));
+        const std::string why = sim_.divergence();
         if (!why.empty()) {
             std::fprintf(stderr, "error: the plant diverged at step %d: %s\n", k, why.c_str());
             return kDiverged;
         }
-        fill_plant_state(sim, plant_msg);
-        publish(lcm, inbox, ch_plant, plant_msg);
-        if (k + 1 < steps) {
-            if (opt.realtime)
-                std::this_thread::sleep_until(stepping
-                                              + std::chrono::duration_cast<Clock::duration>(
-                                                  std::chrono::duration<double>((k + 1) * period)));
-            if (!publish_sensors())
-                return fail(kCanError, "error: CAN send failed at step %d of %d\n", k + 1, steps);
-        }
-        if (opt.progress_every > 0 && (k + 1) % opt.progress_every == 0) {
-            if (log)
-                std::fflush(log->getFilePtr());
+        fill_plant_state(sim_, inbox_.session, plant_msg);
+        publish(ch_plant_, plant_msg);
+        if (k + 1 < steps && opt_.pace > 0)
+            std::this_thread::sleep_until(stepping + seconds((k + 1) * period / opt_.pace));
+        if (opt_.progress_every > 0 && (k + 1) % opt_.progress_every == 0) {
+            if (log_)
+                std::fflush(log_->getFilePtr());
             std::printf("progress %d %d\n", k + 1, steps);
             std::fflush(stdout);
         }
     }
     const double loop_s = seconds_since(stepping);
+    // A window still open when the run ends is closed at the last plant state.
+    events.clear();
+    faults_.close(events);
+    publish_events(events);
+    inbox_.expected = steps;
+    inbox_.awaiting = inbox_.awaiting_tick = false;
+    inbox_.sim_utime = sim_.utime();
     // Tell the bench the last step is done; its stop command belongs in the log, so wait for it.
     std::printf("stepped %d\n", steps);
     std::fflush(stdout);
-    const auto stop_deadline =
-        Clock::now()
-        + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(opt.stop_wait_s));
-    while (!g_stop && !inbox.stop_seen && Clock::now() < stop_deadline)
-        pump(20);
-    // The last telemetry and our own last messages are still in flight: log until quiet.
-    const int quiet_ms = static_cast<int>(opt.drain_s * 1000);
-    while (!g_stop && pump(quiet_ms) > 0) {}
-    std::printf("result {\"steps\": %d, \"stale_commands\": %d, \"wall_s\": %.6f, "
-                "\"energy_electrical_j\": %.17g, \"can_refused\": %d}\n",
-                steps, inbox.stale, loop_s, sim.state()(9 + kElectrical), can_inbox.refused);
+    const auto stop_deadline = Clock::now() + seconds(opt_.stop_wait_s);
+    while (!g_stop && !inbox_.stop_seen && Clock::now() < stop_deadline)
+        pump(20000);
+    // The last telemetry and our own last messages are still in flight: log until the run's
+    // own traffic has been quiet for drain_s. Another session's does not keep the run open,
+    // nor, beyond drain_cap_s, a flood of this session's.
+    const auto cap = Clock::now() + seconds(opt_.drain_cap_s);
+    auto quiet_since = Clock::now();
+    auto own = inbox_.own;
+    while (!g_stop) {
+        const auto until = std::min(quiet_since + seconds(opt_.drain_s), cap);
+        const auto left = std::chrono::duration_cast<std::chrono::microseconds>(until - Clock::now()).count();
+        if (left <= 0 || pump(left) < 0)
+            break;
+        if (inbox_.own != own) {
+            own = inbox_.own;
+            quiet_since = Clock::now();
+        }
+    }
+    if (can_)
+        can_inbox_.flush();
+    std::printf(
+        "result {\"steps\": %d, \"stale_commands\": %d, \"wall_s\": %.6f, "
+        "\"energy_electrical_j\": %.17g, \"can_refused\": %d, \"foreign\": %d, \"conflicts\": %d, "
+        "\"safe_commands\": %d, \"first_safe_utime\": %lld, \"free_run_steps\": %d, \"faults\": %s}\n",
+        steps, inbox_.stale, loop_s, sim_.state()(9 + kElectrical), can_inbox_.refused, inbox_.foreign,
+        inbox_.conflicts, inbox_.safe_commands, static_cast<long long>(inbox_.first_safe_utime),
+        free_run_steps_, faults_.result_json().c_str());
     std::fflush(stdout);
-    return inbox.log_failed ? kLogError : kOk;
+    return inbox_.log_failed ? kLogError : kOk;
+}
+
+} // namespace
+
+int run_lockstep(Simulator &sim, const LockstepOptions &opt, FaultSchedule &faults)
+{
+    Lockstep run(sim, opt, faults);
+    return run.run();
 }
 
 } // namespace plant

@@ -1,4 +1,5 @@
 // omnitrack-plant: the HIL plant emulator. Lock-step over LCM by default; --open-loop for checks.
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
@@ -7,23 +8,46 @@
 #include <sys/prctl.h>
 #include <unistd.h>
 
+#include <vector>
+
+#include "plant/faults.hpp"
 #include "plant/lockstep.hpp"
 #include "plant/open_loop.hpp"
+#include "plant/session.hpp"
 
 namespace
 {
 
 const char *kUsage =
-    "usage: omnitrack-plant --lcm-url URL --prefix PREFIX [--log FILE] [--set KEY=VALUE]... [--realtime]\n"
-    "                       [--step-timeout S] [--startup-timeout S] [--progress-every N]\n"
+    "usage: omnitrack-plant --lcm-url URL --prefix PREFIX [--log FILE] [--set KEY=VALUE]... [--pace N | "
+    "--realtime]\n"
+    "                       [--step-timeout S] [--startup-timeout S] [--progress-every N] [--fault SPEC]...\n"
     "                       [--can slcan:127.0.0.1:PORT|socketcan:IFACE [--can-log FILE] [--node N]]\n"
-    "       omnitrack-plant --open-loop U1,U2,U3 [--open-loop-hz F] [--set KEY=VALUE]...\n"
-    "       omnitrack-plant --derivative U1,U2,U3 [--set KEY=VALUE]...\n";
+    "       omnitrack-plant --open-loop U1,U2,U3 [--open-loop-hz F] [--open-loop-trace] [--set "
+    "KEY=VALUE]...\n"
+    "                       [--fault SPEC]...\n"
+    "       omnitrack-plant --derivative U1,U2,U3 [--set KEY=VALUE]... [--fault SPEC]...\n"
+    "\n"
+    "  --pace N    N times real time, 0..1000 (0: as fast as lock-step allows; --realtime is 1)\n"
+    "  --fault KIND:START_S:DURATION_S[:key=value[,key=value...]]   active for t in [START, START+DURATION)\n"
+    "      link (lock-step only, never step 0): drop (p=1), delay (ms=5), duplicate (p=1),\n"
+    "          reorder (p=1), corrupt (p=1), cut, firmware_kill\n"
+    "      encoders: encoder_stuck (wheel=0), encoder_glitch (wheel=0, counts=20000),\n"
+    "          encoder_noise (wheel=-1: all, sigma=20)\n"
+    "      physics: slip (wheel=0, grip=0.2), stall (wheel=0), supply_sag (volts=9), load_step (kg=20)\n"
+    "  The session comes from $OMNITRACK_SESSION (1 to 16 hex digits; unset: 0).\n";
 
 // One line naming the cause: the bench reports a plant's last stderr line as why it did not start.
 int usage_error(const std::string &message)
 {
     std::fprintf(stderr, "error: %s (omnitrack-plant --help gives the usage)\n", message.c_str());
+    return plant::kUsage;
+}
+
+// A bad --fault is named as given, then why: "error: --fault SPEC: cause".
+int fault_error(const std::string &spec, const std::string &cause)
+{
+    std::fprintf(stderr, "error: --fault %s: %s\n", spec.c_str(), cause.c_str());
     return plant::kUsage;
 }
 
@@ -49,6 +73,14 @@ int main(int argc, char **argv)
     bool derivative = false;
     plant::Vec3 amplitude = plant::Vec3::Zero();
     double hz = 0.0;
+    bool trace = false;
+    std::vector<plant::FaultSpec> faults;
+    // Read before the options, as the firmware does: a bench that sets a bad one fails at once.
+    const char *session_text = std::getenv(plant::kSessionEnv);
+    if (!plant::parse_session(session_text, opt.session)) {
+        std::fprintf(stderr, "error: $%s: 1 to 16 hex digits\n", plant::kSessionEnv);
+        return plant::kUsage;
+    }
     for (int i = 1; i < argc; ++i) {
         const std::string arg = argv[i];
         if (arg == "-h" || arg == "--help") {
@@ -56,7 +88,11 @@ int main(int argc, char **argv)
             return 0;
         }
         if (arg == "--realtime") {
-            opt.realtime = true;
+            opt.pace = 1;
+            continue;
+        }
+        if (arg == "--open-loop-trace") {
+            trace = true;
             continue;
         }
         if (i + 1 >= argc)
@@ -83,6 +119,16 @@ int main(int argc, char **argv)
             const std::string err = plant::set_param(params, std::string(value, eq), eq + 1);
             if (!err.empty())
                 return usage_error(err);
+        } else if (arg == "--pace") {
+            if (!parse_number(value, number) || number < 0 || number > 1000 || number != std::floor(number))
+                return usage_error(std::string("--pace: a whole factor 0..1000, got '") + value + "'");
+            opt.pace = static_cast<int>(number);
+        } else if (arg == "--fault") {
+            plant::FaultSpec f;
+            const std::string err = plant::parse_fault(value, f);
+            if (!err.empty())
+                return fault_error(value, err);
+            faults.push_back(f);
         } else if (arg == "--step-timeout" && parse_number(value, number) && number > 0) {
             opt.step_timeout_s = number;
         } else if (arg == "--startup-timeout" && parse_number(value, number) && number > 0) {
@@ -112,12 +158,18 @@ int main(int argc, char **argv)
     const std::string err = plant::validate(params);
     if (!err.empty())
         return usage_error(err);
-    plant::Simulator sim(params);
-    if (derivative)
-        return plant::print_derivative(sim, amplitude);
-    if (open_loop)
-        return plant::run_open_loop(sim, amplitude, hz);
-    if (opt.lcm_url.empty())
+    if (open_loop || derivative)
+        for (const auto &f : faults)
+            if (plant::fault_on_link(f.kind))
+                return fault_error(f.text,
+                                   "a link fault needs the lock-step, not --open-loop or --derivative");
+    if (!open_loop && !derivative && opt.lcm_url.empty())
         return usage_error("--lcm-url is required");
-    return plant::run_lockstep(sim, opt);
+    plant::Simulator sim(params);
+    plant::FaultSchedule schedule(faults, params);
+    if (derivative)
+        return plant::print_derivative(sim, amplitude, schedule);
+    if (open_loop)
+        return plant::run_open_loop(sim, amplitude, hz, schedule, trace);
+    return plant::run_lockstep(sim, opt, schedule);
 }

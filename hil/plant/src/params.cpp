@@ -15,12 +15,7 @@ namespace
 
 bool parse_double(const std::string &text, double &out)
 {
-    if (text.empty())
-        return false;
-    char *end = nullptr;
-    errno = 0;
-    out = std::strtod(text.c_str(), &end);
-    return errno == 0 && end == text.c_str() + text.size() && std::isfinite(out);
+    return parse_finite(text, out);
 }
 
 bool parse_list(const std::string &text, std::vector<double> &out)
@@ -123,6 +118,16 @@ const std::map<std::string, Setter> &setters()
 }
 
 } // namespace
+
+bool parse_finite(const std::string &text, double &out)
+{
+    if (text.empty())
+        return false;
+    char *end = nullptr;
+    errno = 0;
+    out = std::strtod(text.c_str(), &end);
+    return errno == 0 && end == text.c_str() + text.size() && std::isfinite(out);
+}
 
 std::string set_param(Params &p, const std::string &key, const std::string &value)
 {

@@ -4,8 +4,10 @@
 // anyway, and one process fewer on the bus is what keeps lock-step fast.
 #pragma once
 
+#include <cstdint>
 #include <string>
 
+#include "plant/faults.hpp"
 #include "plant/simulator.hpp"
 
 namespace plant
@@ -14,13 +16,17 @@ namespace plant
 struct LockstepOptions {
     std::string lcm_url;
     std::string prefix;
-    bool realtime = false;           // pace steps to the wall clock, for a real MCU
+    // Simulated time per wall-clock time: 0 as fast as lock-step allows, 1 real time (a real
+    // MCU), N N times real time.
+    int pace = 0;
+    std::uint64_t session = 0;       // stamped on what the plant sends; other sessions' messages are foreign
     double step_timeout_s = 5.0;     // no command within this after the sensors: the step is lost
     double startup_timeout_s = 30.0; // for the first command, while the firmware configures
     double startup_resend_s = 0.1;   // the sensors of step 0 are repeated until answered
     int progress_every = 1000;       // steps between progress lines on stdout
     std::string log_path;            // LCM event log of the run; empty: none
-    double drain_s = 0.05;           // after the last step, log until the bus is quiet this long
+    double drain_s = 0.05;           // after the last step, log until the run's traffic is quiet this long
+    double drain_cap_s = 1.0;        // but no longer than this: a flood must not keep the run open
     double stop_wait_s = 2.0;        // after the last step, wait this long for the bench's stop command
     // A CAN run: the firmware's commands come over CAN (hil/msg/omnitrack.dbc), not LCM; the
     // bench's own messages still arrive over LCM and the log holds the same channels.
@@ -42,8 +48,8 @@ enum Status {
     kCanError = 9,
 };
 
-// Runs all steps; prints progress and a final `result {...}` JSON line on stdout, and one
-// `error: ...` line on stderr when it fails.
-int run_lockstep(Simulator &sim, const LockstepOptions &opt);
+// Runs all steps with the faults' schedule; prints progress and a final `result {...}` JSON
+// line on stdout, and one `error: ...` line on stderr when it fails.
+int run_lockstep(Simulator &sim, const LockstepOptions &opt, FaultSchedule &faults);
 
 } // namespace plant

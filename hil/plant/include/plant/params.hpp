@@ -54,4 +54,7 @@ std::string set_param(Params &p, const std::string &key, const std::string &valu
 // Checks the values a run cannot start with; returns an error message, empty if fine.
 std::string validate(const Params &p);
 
+// The whole of `text` as a finite number (strtod's syntax); false for anything else.
+bool parse_finite(const std::string &text, double &out);
+
 } // namespace plant

@@ -28,14 +28,30 @@ class Simulator
   public:
     explicit Simulator(const Params &p);
 
-    // The normalised input the bridges apply. Within the supply limit (u_limit <= 1) it is
-    // direction * compare / period, clamped to the period. With the limit lifted the duty
-    // itself is applied, quantised to the PWM step and clamped to +-u_limit.
-    Vec3 applied_input(const Command &c) const;
+    // What the bridges apply. A driven bridge (direction +-1) within the supply limit
+    // (u_limit <= 1) applies u = direction * compare / period, clamped to the period; with the
+    // limit lifted the duty itself, quantised to the PWM step and clamped to +-u_limit. A bridge
+    // that is off (direction 0) applies no voltage and conducts for compare / period of the
+    // cycle: 0 coasts, more brakes (firmware/include/ot_board.h).
+    Drive applied_input(const Command &c) const;
 
-    // Integrates one control period with `substeps` RK4 steps, u held.
-    void step(const Vec3 &u);
+    // Integrates one control period with `substeps` RK4 steps, the drive held.
+    void step(const Drive &d);
+    void step(const Vec3 &u)
+    {
+        step(Drive(u));
+    }
 
+    // The robot's condition from now on (fault windows).
+    void set_conditions(const Conditions &c)
+    {
+        dyn_.set_conditions(c);
+    }
+
+    // What the counters would read before the floor: angle * cpr / 2 pi + the reading noise.
+    std::array<double, 3> encoder_readings();
+    // A reading as the free-running counter gives it: floor, wrapped to int32.
+    static std::int32_t counter(double reading);
     // Free-running wheel counters: floor(angle * cpr / 2 pi + noise), wrapped to int32.
     std::array<std::int32_t, 3> encoder_counts();
 
