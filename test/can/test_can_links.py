@@ -12,7 +12,7 @@ import pytest
 from can_support import NODE, ROOT, SlcanDevice
 
 from omnitrack.hil import bench
-from omnitrack.hil.lcm_transport import free_udp_port, lcm_url
+from omnitrack.hil.lcm_transport import free_udp_port, lcm_url, wait_listening
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
 from omnitrack.messages import lcmtypes
@@ -89,7 +89,11 @@ def test_the_gateway_shows_a_can_controller_on_lcm():
     lc = lcm.LCM(url)
     got = []
     lc.subscribe(prefix + "ACTUATORS", lambda ch, data: got.append(types.actuators_t.decode(data)))
-    time.sleep(1.0)
+    # the gateway listens once its LCM socket is bound, and past LCM's start-up self-test
+    assert wait_listening(bridge, int(url.split(":")[2].split("?")[0]), 30.0), (
+        "the gateway never listened"
+    )
+    time.sleep(0.5)
     run = types.run_control_t()
     run.command, run.scenario, run.robust, run.trajectory = 1, "gw", 1, 2
     run.t0, run.start_time, run.u_limit, run.x0, run.steps = 150.0, 0.0, 1.0, [0.0, 0.0, 0.0], 20

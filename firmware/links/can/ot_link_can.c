@@ -48,7 +48,7 @@ static struct {
     uint8_t state; /* HEARTBEAT.state */
     uint32_t last_status;
     int64_t last_heartbeat_us;
-    uint64_t last_idle_heartbeat_us; /* board time */
+    uint64_t last_idle_heartbeat_us; /* the host's monotonic time */
     uint64_t frames_in, frames_out, tx_dropped;
     uint32_t slcan_refused;
     uint32_t refused_reported; /* refusals already flagged in a TEL_STEP status */
@@ -217,6 +217,15 @@ static void send_frames(const ot_can_frame_t *f, unsigned n, const client_t *exc
     g.frames_out += n;
 }
 
+static uint64_t host_us_now(void)
+{
+    struct timespec ts;
+    if (clock_gettime(CLOCK_MONOTONIC, &ts) != 0) {
+        return 0u;
+    }
+    return ((uint64_t)ts.tv_sec * 1000000u) + ((uint64_t)ts.tv_nsec / 1000u);
+}
+
 static void heartbeat(void)
 {
     ot_can_frame_t f;
@@ -351,8 +360,9 @@ ot_err_t ot_link_receive(ot_msg_t *msg, uint32_t wait_us)
     }
     msg->kind = OT_MSG_NONE;
     if (ready == 0) {
-        /* Idle, the link still says it is alive: a heartbeat every HEARTBEAT_US of board time. */
-        const uint64_t now = ot_board_time_us();
+        /* Idle, the link still says it is alive: a heartbeat every HEARTBEAT_US of the host's
+         * time (the board's clock stands still while no sample comes). */
+        const uint64_t now = host_us_now();
         if (now - g.last_idle_heartbeat_us >= HEARTBEAT_US) {
             g.last_idle_heartbeat_us = now;
             heartbeat();
@@ -402,8 +412,10 @@ void ot_link_send_bridges(const ot_msg_bridges_t *cmd)
         ((cmd->status & OT_STATUS_FAILSAFE) != 0u) && ((g.last_status & OT_STATUS_FAILSAFE) == 0u);
     g.last_status = cmd->status;
     send_frames(&f, 1u, NULL);
-    if (tripped_now) {
-        heartbeat(); /* the bench hears of a trip at once */
+    if (tripped_now || (cmd->seq == OT_ACTUATORS_UNSOLICITED_SEQ)) {
+        /* The bench hears of a trip at once; and a command that answers no sample (a clock
+         * tick's) has no TEL_STEP after it, so its status follows in the heartbeat. */
+        heartbeat();
     }
 }
 

@@ -12,7 +12,7 @@ import time
 import lcm
 
 from omnitrack.errors import InputError
-from omnitrack.messages import can_frames, lcmtypes
+from omnitrack.messages import can_frames, lcmtypes, protocol
 
 Q11 = 2048.0
 Q12 = 4096.0
@@ -34,7 +34,11 @@ class CanBridge:
         self._compare = [0, 0, 0]
         self._seq = 0  # the last SENSORS seq sent: BRIDGES carry its low 8 bits
         self._slow: dict = {}
-        for name in ("RUN", "PATH", "SENSORS"):
+        self._tick = None  # a clock tick sent: its BRIDGES answer waits for the HEARTBEAT after it
+        self.period_us = 1000  # the control period, from the bench's BENCH message
+        # The run's session: the bench's RUN carries it; the frames carry it in their CRCs.
+        self.session = 0
+        for name in ("RUN", "PATH", "SENSORS", "BENCH"):
             self.lc.subscribe(prefix + name, self._from_lcm)
 
     def _send(self, frames) -> None:
@@ -52,14 +56,25 @@ class CanBridge:
     def _from_lcm(self, channel: str, data: bytes) -> None:
         name = channel[len(self.prefix) :]
         try:
-            if name == "RUN":
+            if name == "BENCH":
+                info = self.types.bench_info_t.decode(data)
+                if math.isfinite(info.control_period_s) and 0 < info.control_period_s < 10:
+                    self.period_us = max(1, round(info.control_period_s * 1e6))
+            elif name == "RUN":
                 m = self.types.run_control_t.decode(data)
+                self.session = m.session
+                self.encoder.session = m.session & 0xFFFFFFFF
                 frames = self.encoder.run_control(m, m.steps & 0xFFFF)
                 self._send(frames)
             elif name == "PATH":
                 self._send(self.encoder.path(self.types.path_t.decode(data)))
             else:
                 m = self.types.sensors_t.decode(data)
+                if m.seq == protocol.SENSORS_TICK_SEQ:
+                    step = max(0, round(m.utime / self.period_us))
+                    self._tick = m.utime
+                    self._send([self.encoder.frame("TICK", step=step & 0xFFFF)])
+                    return
                 self._seq = m.seq
                 enc = [e & 0xFFFF for e in m.encoder]
                 self._send(
@@ -77,11 +92,12 @@ class CanBridge:
             self.counts["bad_frames"] += 1  # a message that does not decode or fit is dropped
 
     def _publish(self, name: str, msg) -> None:
+        msg.session = self.session
         self.lc.publish(self.prefix + name, msg.encode())
         self.counts["to_lcm"] += 1
 
     def _from_can(self, frame_id: int, data: bytes) -> None:
-        decoded = can_frames.decode(frame_id, data)
+        decoded = can_frames.decode(frame_id, data, self.session)
         if decoded is None:
             self.counts["bad_frames"] += 1
             return
@@ -97,7 +113,14 @@ class CanBridge:
             a.duty_q20 = [round(v * 1048576 / self.period) for v in c]
             a.pwm_compare = [min(m, self.period) for m in mag]
             a.direction = d
+            if self._tick is not None:
+                a.utime, a.seq = self._tick, protocol.ACTUATORS_UNSOLICITED_SEQ
             self._act, self._compare = a, c
+        elif name == "HEARTBEAT" and self._act is not None and self._tick is not None:
+            # a tick's answer: the firmware's status follows it in a HEARTBEAT, not a TEL_STEP
+            a, self._act, self._tick = self._act, None, None
+            a.status = sig["status"]
+            self._publish("ACTUATORS", a)
         elif name in ("TEL_DESIRED", "TEL_ESTIMATE"):
             self._slow[name] = [sig["x"] / 1048576, sig["y"] / 1048576, sig["th"] / Q12]
         elif name == "TEL_U":

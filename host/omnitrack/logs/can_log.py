@@ -9,9 +9,26 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from omnitrack.errors import InputError
-from omnitrack.messages import can_frames
+from omnitrack.logs.reader import LogEvents
+from omnitrack.messages import can_frames, lcmtypes
 
 SUFFIXES = (".log", ".asc", ".blf")
+
+
+def session_beside(path: Path) -> int | None:
+    """The session of the bench run whose LCM log, run.lcmlog, sits beside the CAN log."""
+    beside = path.parent / "run.lcmlog"
+    if not beside.is_file():
+        return None
+    bench = lcmtypes.load().bench_info_t
+    fingerprint = bench._get_packed_fingerprint()
+    try:
+        for event in LogEvents(str(beside)):
+            if event.data[:8] == fingerprint:
+                return bench.decode(event.data).session
+    except (InputError, ValueError):
+        return None
+    return None
 
 
 def is_can_log(path) -> bool:
@@ -26,6 +43,9 @@ class CanEvents:
         self.path = Path(path)
         self.frames = 0
         self.refused = 0
+        # The CRCs fold in the run's session, which the LCM log beside a bench run's CAN log
+        # holds; without it the CRCs cannot be checked.
+        self.session = session_beside(self.path)
         self.truncated_at = None
         try:
             size = self.path.stat().st_size
@@ -46,7 +66,9 @@ class CanEvents:
                 self.frames += 1
                 decoded = None
                 if not (frame.is_extended_id or frame.is_remote_frame or frame.is_error_frame):
-                    decoded = can_frames.decode(frame.arbitration_id, bytes(frame.data))
+                    decoded = can_frames.decode(
+                        frame.arbitration_id, bytes(frame.data), self.session
+                    )
                 if decoded is None:
                     self.refused += 1
                     continue
@@ -69,6 +91,16 @@ class CanEvents:
             raise InputError(f"{self.path}: no CAN frame in it")
 
     def warning(self):
+        if self.session is None:
+            return (
+                f"warning: {self.path}: CRCs not checked: no run.lcmlog beside it gives the "
+                "run's session"
+                + (
+                    f"; {self.refused} frames not in the DBC, or with a bad length"
+                    if self.refused
+                    else ""
+                )
+            )
         if self.refused == 0:
             return None
         return (

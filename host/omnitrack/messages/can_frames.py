@@ -192,16 +192,21 @@ class Encoder:
         return self.frame("BENCH_ALIVE")
 
 
-def decode(frame_id_: int, data: bytes, session: int = 0) -> tuple[str, int, dict] | None:
+def decode(frame_id_: int, data: bytes, session: int | None = 0) -> tuple[str, int, dict] | None:
     """(message name, node, raw signals) of a frame of the DBC, or None for one it does not
-    know or whose length or CRC (for the run's session) is wrong."""
+    know or whose length or CRC (for the run's session) is wrong. session None: the CRC is not
+    checked (a log whose run is unknown)."""
     try:
         m = database().get_message_by_frame_id(frame_id_ & CMD_MASK)
     except KeyError:
         return None
     if len(data) != m.length:
         return None
-    if m.name in CONTROL and data[-1] != crc8(frame_id_, bytes(data[:-1]), session):
+    if (
+        session is not None
+        and m.name in CONTROL
+        and data[-1] != crc8(frame_id_, bytes(data[:-1]), session)
+    ):
         return None
     signals: dict = dict(m.decode(bytes(data), scaling=False))
     return m.name, frame_id_ >> NODE_SHIFT, signals
