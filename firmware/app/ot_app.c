@@ -30,7 +30,9 @@ void ot_app_safety_defaults(const ot_app_t *app, ot_safety_config_t *cfg)
 {
     cfg->link_timeout_us = OT_APP_LINK_TIMEOUT_US;
     cfg->stall_time_us = OT_APP_STALL_TIME_US;
-    cfg->stall_max_counts = app->max_step_counts / 100u;
+    /* Still: a count a period at most (13 mm/s of rim at 1 kHz with the paper's encoder); a
+     * wheel the limit drives slowly, on a low u_limit, still turns faster than that. */
+    cfg->stall_max_counts = (app->max_step_counts / 400u > 1u) ? app->max_step_counts / 400u : 1u;
     cfg->track_error_limit = OT_APP_TRACK_ERROR_LIMIT_Q20;
     cfg->safe_state = OT_SAFE_BRAKE;
 }

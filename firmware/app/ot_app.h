@@ -62,8 +62,8 @@ typedef struct {
  * configuration arrives. */
 ot_err_t ot_app_init(ot_app_t *app);
 
-/* The supervisor's defaults for these gains: OT_APP_* above, a still wheel at 1 % of the
- * plausible counter step, the brake as the safe state. */
+/* The supervisor's defaults for these gains: OT_APP_* above, a still wheel at 1/400 of the
+ * plausible counter step (at least one count), the brake as the safe state. */
 void ot_app_safety_defaults(const ot_app_t *app, ot_safety_config_t *cfg);
 
 /* Replaces the supervisor's configuration (OT_ERR_ARG if it is invalid); it takes effect now. */

@@ -348,7 +348,9 @@ void ot_can_encode_bridges(const ot_can_codec_t *c, const ot_msg_bridges_t *cmd,
     for (unsigned i = 0; i < 3u; i++) {
         const int64_t d = cmd->duty[i];
         const int64_t mag = (d < 0) ? -d : d;
-        const int64_t counts = (mag * (int64_t)pwm_period + (1 << 19)) >> 20;
+        /* A bridge that is off sends its own compare: 0 coasts, > 0 brakes (ot_board.h). */
+        const int64_t counts =
+            (d == 0) ? (int64_t)cmd->bridges.compare[i] : ((mag * (int64_t)pwm_period + (1 << 19)) >> 20);
         cmp[i] = (uint16_t)((counts > OT_CAN_COMPARE_MAX) ? OT_CAN_COMPARE_MAX : counts);
         dir[i] = (int8_t)((d > 0) ? 1 : ((d < 0) ? -1 : 0));
     }

@@ -230,9 +230,9 @@ def test_bad_run_options_are_refused_in_one_line(tmp_path, args, cause):
 
 
 def test_a_disarmed_firmware_fails_the_run(tmp_path, target):
-    """Encoder readings that jump farther than a wheel can turn are a fault: the firmware
-    answers with its bridges off from then on (docs/interfaces.md), which the metrics see in
-    the status bits, and the run fails. (A u_limit beyond the firmware's range no longer gets
+    """Encoder readings that jump farther than a wheel can turn are a fault: the failsafe trips
+    and holds the bridges in the safe state from then on (docs/interfaces.md), which the metrics
+    see in the status bits, and the run fails naming the cause. (A u_limit beyond the firmware's range no longer gets
     this far: the scenario is refused on reading.)"""
     if target != "posix":
         pytest.skip("the stand-in has no encoder plausibility check")
@@ -250,7 +250,8 @@ def test_a_disarmed_firmware_fails_the_run(tmp_path, target):
         "--quiet",
     )
     assert proc.returncode == 1
-    assert "disarmed the bridges in" in _one_error_line(proc.stderr)
+    line = _one_error_line(proc.stderr)
+    assert "the failsafe tripped at step" in line and "an encoder step no wheel can make" in line
     m = run_metrics.compute_metrics(tmp_path / "out" / "run.lcmlog")
     assert not m["ok"] and m["status_errors"] & protocol.STATUS_ERR_ENCODER
     assert m["disarmed_steps"] >= m["steps"] - 2

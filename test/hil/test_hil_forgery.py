@@ -139,7 +139,7 @@ def test_a_blind_forger_is_ignored_counted_and_reported(tmp_path):
     forged = run_with(tmp_path, "blind", full_duty_stream(lambda s: 12345))
     assert not forged.ok
     assert "another session" in forged.message
-    assert forged.metrics["foreign_messages"] > 0 or forged.metrics["plant"]["foreign"] > 0
+    assert forged.metrics["foreign_messages"] > 0 or forged.timing["plant_saw"]["foreign"] > 0
     # nothing the forger sent was acted on: the physics is the clean run's, bit for bit
     assert plant_states(forged.out_dir) == plant_states(clean.out_dir)
 
@@ -147,9 +147,9 @@ def test_a_blind_forger_is_ignored_counted_and_reported(tmp_path):
 def test_a_forger_that_copies_the_session_is_caught_as_a_second_sender(tmp_path):
     forged = run_with(tmp_path, "sniffed", full_duty_stream(lambda s: s.session))
     assert not forged.ok
-    assert re.search(r"second sender|foreign|disarmed|failsafe|conflict", forged.message), (
-        forged.message
-    )
-    m = forged.metrics or {}
-    caught = m.get("conflicting_messages", 0) + m.get("plant", {}).get("conflicts", 0)
-    assert caught > 0 or m.get("foreign_messages", 0) > 0, m
+    # caught either way: as a second sender, or as a command ahead of its step (out of order)
+    assert re.search(r"second sender|another session|out-of-order", forged.message), forged.message
+    if forged.metrics is not None:
+        saw = forged.timing["plant_saw"]
+        caught = forged.metrics["conflicting_messages"] + saw.get("conflicts", 0)
+        assert caught > 0 or forged.metrics["foreign_reported_steps"] > 0, forged.metrics

@@ -21,7 +21,33 @@ def summary(metrics: dict, out_dir: Path, plot: bool = True) -> str:
             f"  door frame max path error {d['max_path_error_m']:.4g} m "
             f"(clearance {d['clearance_m']:.4g} m): {'passes' if d['passes'] else 'COLLIDES'}"
         )
+    for f in metrics.get("faults", []):
+        lines.append(f"  fault {f['kind']} at {f['start_s']:g} s: {fault_outcome(f)}")
+    if metrics.get("failsafe", {}).get("tripped") and not metrics.get("faults"):
+        lines.append(f"  failsafe tripped (causes 0x{metrics['failsafe']['causes']:05x})")
     lines.append(f"  real-time factor {metrics['realtime_factor']:.1f}x")
     files = [f"{out_dir}/metrics.json"] + ([f"{out_dir}/tracking.png"] if plot else [])
-    lines.append(f"  {'ok' if metrics['ok'] else 'NOT OK'}: {', '.join(files)}")
+    # a fault run is ok when each fault has its stated outcome (its disarmed steps are expected)
+    ok = all(f["passed"] for f in metrics["faults"]) if metrics.get("faults") else metrics["ok"]
+    lines.append(f"  {'ok' if ok else 'NOT OK'}: {', '.join(files)}")
     return "\n".join(lines)
+
+
+def fault_outcome(f: dict) -> str:
+    """One fault's measured outcome against its bound, as a phrase."""
+    verdict = "as stated" if f["passed"] else "NOT as stated"
+    if f["expect"] == "failsafe":
+        if f.get("trip_ms") is None:
+            return f"failsafe expected within {f['bound_ms']:g} ms: {f.get('note', 'no trip')}"
+        return (
+            f"failsafe in {f['trip_ms']:g} ms (bound {f['bound_ms']:g} ms), "
+            f"{'held' if f.get('held') else 'NOT held'}: {verdict}"
+        )
+    if "recover_s" not in f:
+        return f.get("note", "not measured")
+    return (
+        f"peak error {1000 * f['peak_error_m']:.3g} mm, back within "
+        f"{1000 * f['error_bound_m']:g} mm after {f['recover_s']:.3g} s (bound {f['bound_s']:g} s)"
+        + (f", {f['note']}" if f.get("note") else "")
+        + f": {verdict}"
+    )

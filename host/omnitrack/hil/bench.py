@@ -28,7 +28,7 @@ from omnitrack.hil.scenario import CONTROLLERS, check_overrides, check_seed
 from omnitrack.hil.session import Session
 from omnitrack.logs.metrics import compute_metrics
 from omnitrack.logs.outcome import outcomes
-from omnitrack.messages import lcmtypes
+from omnitrack.messages import lcmtypes, protocol
 
 __all__ = ["Progress", "Request", "Result", "Status", "plant_executable", "run"]
 
@@ -37,6 +37,18 @@ MAX_STEPS = 2**31 - 1  # the messages count steps in int32
 PACE_MAX = 1000  # the plant's pacing, in times real time
 SESSION_ENV = "OMNITRACK_SESSION"  # how the firmware and the plant learn the run's session
 _runs = itertools.count(1)  # numbers the runs of this process, for their channel prefixes
+
+
+def _causes(bits: int) -> str:
+    names = {
+        protocol.STATUS_ERR_ENCODER: "an encoder step no wheel can make",
+        protocol.STATUS_FAULT_LINK: "no sample within the link timeout",
+        protocol.STATUS_FAULT_STALL: "a wheel at the duty limit without turning",
+        protocol.STATUS_FAULT_TRACKING: "the position error beyond its bound",
+        protocol.STATUS_FAULT_CONFLICT: "two different samples for one step",
+    }
+    found = [text for bit, text in names.items() if bits & bit]
+    return "; ".join(found) or f"status 0x{bits:05x}"
 
 
 def board_pwm_period(params: dict) -> int:
@@ -282,15 +294,19 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
     except OmnitrackError as exc:
         return failed(f"the run's log cannot be scored: {exc}")
     plant_result = (reader.result if reader is not None else None) or {}
-    for key in ("foreign", "conflicts", "safe_commands", "free_run_steps"):
-        if key in plant_result:
-            metrics.setdefault("plant_saw", {})[key] = plant_result[key]
+    # What the plant counted: not in the log, so in timing.json, beside the other run facts.
+    plant_saw = {
+        key: plant_result[key]
+        for key in ("foreign", "conflicts", "safe_commands", "free_run_steps")
+        if key in plant_result
+    }
     timing = {
         "wall_s": wall,
         "plant_loop_wall_s": plant_result.get("wall_s"),
         "simulated_s": metrics["simulated_s"],
         "realtime_factor": metrics["realtime_factor"],
         "stale_commands": plant_result.get("stale_commands"),
+        "plant_saw": plant_saw,
         "cpu": cpu,
         **link.report(),
     }
@@ -303,9 +319,9 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
     foreign = (
         metrics["foreign_messages"]
         + metrics["foreign_reported_steps"]
-        + metrics.get("plant_saw", {}).get("foreign", 0)
+        + plant_saw.get("foreign", 0)
     )
-    conflicts = metrics["conflicting_messages"] + metrics.get("plant_saw", {}).get("conflicts", 0)
+    conflicts = metrics["conflicting_messages"] + plant_saw.get("conflicts", 0)
     if foreign or conflicts:
         return failed(
             f"not this run's messages on its channels: {foreign} of another session, "
@@ -332,6 +348,14 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
         return failed(
             f"lost steps: the log holds {metrics['steps']} of {metrics['expected_steps']} "
             f"steps ({log_path})",
+            metrics,
+            timing,
+        )
+    if metrics["failsafe"]["tripped"]:
+        fs = metrics["failsafe"]
+        return failed(
+            f"the failsafe tripped at step {fs['first_step']} ({_causes(fs['causes'])}) and held "
+            f"the bridges in the safe state",
             metrics,
             timing,
         )

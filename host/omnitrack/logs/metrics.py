@@ -145,7 +145,8 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
             "steps_in_frame": door_steps,
             "passes": door_steps > 0 and door_max < clearance,
         }
-    first_safe = log.unsolicited[0] if log.unsolicited else None
+    # the clock ticks' answers are unsolicited too: only one in the safe state is a trip
+    first_safe = next((c for c in log.unsolicited if c.status & failsafe_bit), None)
     if first_safe is not None:
         fault_causes |= first_safe.status & fault_mask
     metrics["failsafe"] = {

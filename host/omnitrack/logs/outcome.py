@@ -99,9 +99,12 @@ def _failsafe(run, fault, begin_us, pwm_period):
 
 
 def outcomes(log_path, faults, pwm_period: int, session: int | None = None) -> list[dict]:
-    """One dict per fault of the scenario, in its order: measured outcome and whether it holds."""
+    """One dict per fault of the scenario, in its order: measured outcome and whether it holds.
+    A fault is judged up to the start of the next one (or the run's end): what a later fault
+    does is that fault's."""
     run = _Run(log_path, session)
-    early = next((c for c in run.commands if c.status & protocol.STATUS_FAILSAFE), None)
+    run_end = max(run.plant) * run.period_us if run.plant else 0
+    starts = sorted(round(f.start_s * 1e6) for f in faults)
     out = []
     used = set()
     for fault in faults:
@@ -120,12 +123,18 @@ def outcomes(log_path, faults, pwm_period: int, session: int | None = None) -> l
             continue
         used.add(idx)
         _, begin, end = run.windows[idx]
-        end = end if end is not None else max(run.plant) * run.period_us
+        end = end if end is not None else run_end
+        horizon = min([s for s in starts if s > round(fault.start_s * 1e6)] + [run_end + 1])
+        trips = [
+            c.utime
+            for c in run.commands
+            if c.status & protocol.STATUS_FAILSAFE and c.utime < horizon
+        ]
         row["injected"] = True
         if fault.expect == "failsafe":
             trip, held = _failsafe(run, fault, begin, pwm_period)
             row["bound_ms"] = fault.trip_within_ms
-            if early is not None and early.utime < begin:
+            if trips and trips[0] < begin:
                 row.update(passed=False, note="the failsafe tripped before the fault")
             elif trip is None:
                 row.update(trip_ms=None, passed=False, note="the failsafe never tripped")
@@ -145,22 +154,29 @@ def outcomes(log_path, faults, pwm_period: int, session: int | None = None) -> l
         else:
             row["bound_s"] = fault.recover_within_s
             row["error_bound_m"] = fault.recover_error_m
-            tripped = early is not None
+            tripped = any(t >= round(fault.start_s * 1e6) for t in trips) or (
+                trips and trips[0] < begin
+            )
             last_bad = None
+            peak = 0.0
             for seq in sorted(run.plant):
                 t = seq * run.period_us
-                if t < end:
+                if t < begin or t >= horizon:
                     continue
                 e = _error(run, seq)
-                if e is not None and e > fault.recover_error_m:
+                if e is None:
+                    continue
+                peak = max(peak, e)
+                if t >= end and e > fault.recover_error_m:
                     last_bad = t
             recover = 0.0 if last_bad is None else (last_bad + run.period_us - end) / 1e6
             row["recover_s"] = recover
-            long_enough = max(run.plant) * run.period_us >= end + fault.recover_within_s * 1e6
+            row["peak_error_m"] = peak
+            long_enough = min(horizon, run_end) >= end + fault.recover_within_s * 1e6
             row["passed"] = (not tripped) and long_enough and recover <= fault.recover_within_s
             if tripped:
                 row["note"] = "the failsafe tripped"
             elif not long_enough:
-                row["note"] = "the run ends before the recovery bound"
+                row["note"] = "the next fault or the run's end comes before the recovery bound"
         out.append(row)
     return out
