@@ -21,7 +21,7 @@ class SlcanDevice:
         if not FIRMWARE_CAN.exists():
             pytest.fail(f"{FIRMWARE_CAN} is not built; run `make`")
         self.proc = subprocess.Popen(
-            # Frames paced by hand: no link watchdog (its own tests are in test/faults).
+            # Frames paced by hand: no link watchdog (its own tests: test/hil/test_hil_faults.py).
             [str(FIRMWARE_CAN), "--slcan-listen", "0", "--link-timeout-ms", "0", *extra],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,

@@ -137,7 +137,16 @@ LAYERS = {
     "proto": {"core", "gen", "include", "app", "boards/common", "proto"},
     "can": {"core", "gen", "include", "can", "cangen"},
     "boards/posix": {"core", "gen", "include", "board-config", "boards/posix"},
-    "links/posix": {"core", "gen", "include", "proto", "app", "boards/common", "boards/posix", "links/posix"},
+    "links/posix": {
+        "core",
+        "gen",
+        "include",
+        "proto",
+        "app",
+        "boards/common",
+        "boards/posix",
+        "links/posix",
+    },
     "links/lcm": {
         "core",
         "gen",

@@ -40,7 +40,7 @@ def test_hostile_messages_neither_crash_nor_steer_the_firmware():
     types = lcmtypes.load()
     url, prefix = lcm_url(free_udp_port()), "HOSTILE_"
     fw = subprocess.Popen(
-        # Samples paced by hand: no link watchdog (its own tests are in test/faults).
+        # Samples paced by hand: no link watchdog (its own tests: test/hil/test_hil_faults.py).
         [str(posix_firmware()), "--lcm-url", url, "--prefix", prefix, "--link-timeout-ms", "0"],
         stderr=subprocess.PIPE,
         text=True,

@@ -44,7 +44,8 @@ class Bench:
         self.lc.subscribe(self.prefix + "TELEMETRY", self._on_tel)
         self.proc = subprocess.Popen(
             # Samples paced by hand, from wheels that never turn: no link watchdog, and no
-            # stall or tracking bound (the supervisor's own tests are test_ot_safety.c, test/faults).
+            # stall or tracking bound (the supervisor's own tests: test_ot_safety.c,
+            # test/hil/test_hil_faults.py).
             [str(FW), "--lcm-url", self.url, "--prefix", self.prefix, *NO_SUPERVISOR],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,

@@ -232,8 +232,8 @@ def test_bad_run_options_are_refused_in_one_line(tmp_path, args, cause):
 def test_a_disarmed_firmware_fails_the_run(tmp_path, target):
     """Encoder readings that jump farther than a wheel can turn are a fault: the failsafe trips
     and holds the bridges in the safe state from then on (docs/interfaces.md), which the metrics
-    see in the status bits, and the run fails naming the cause. (A u_limit beyond the firmware's range no longer gets
-    this far: the scenario is refused on reading.)"""
+    see in the status bits, and the run fails naming the cause. (A u_limit beyond the
+    firmware's range no longer gets this far: the scenario is refused on reading.)"""
     if target != "posix":
         pytest.skip("the stand-in has no encoder plausibility check")
     proc = hil_cli(

@@ -22,7 +22,7 @@ default_plant = "primitive"   # the nominal plant: what changes is the fault's d
 seed = {seed}
 
 [path]
-kind = "waypoints"         # a straight run at 0.06 m/s, well within the drive: the wheels turn while the faults act
+kind = "waypoints"   # a straight run at 0.06 m/s, within the drive: the wheels turn
 duration_s = {duration}
 start_pose = [0.0, 0.0, 0.0]
 waypoints = [
@@ -113,7 +113,12 @@ def clean_scenario(tmp_path, duration):
 
 def run(tmp_path, sc, name, **kw):
     req = bench.Request(
-        scenario=sc, controller="robust", plant="primitive", out_dir=tmp_path / name, plot=False, **kw
+        scenario=sc,
+        controller="robust",
+        plant="primitive",
+        out_dir=tmp_path / name,
+        plot=False,
+        **kw,
     )
     return bench.run(req)
 

@@ -6,7 +6,8 @@ import struct
 from omnitrack.logs.reader import LogEvents
 from omnitrack.messages.registry import known_types
 
-_UTIME_SEQ = struct.Struct(">qi")  # utime and seq follow the 8-byte fingerprint
+_UTIME = struct.Struct(">q")  # utime follows the 8-byte fingerprint
+_SEQ = struct.Struct(">i")
 MAX_LISTED_GAPS = 10
 
 
@@ -18,6 +19,7 @@ class ChannelStats:
     first_utime: int = 0
     last_utime: int = 0
     has_seq: bool = False
+    seq_offset: int = 16  # where seq sits (omnitrack.messages.registry)
     first_seq: int | None = None
     last_seq: int | None = None  # the highest seq seen
     missing: int = 0  # sequence numbers skipped
@@ -47,9 +49,12 @@ class ChannelStats:
             self.first_utime = utime
         self.count += 1
         self.last_utime = utime
-        if not self.has_seq or len(data) < 20:
+        if not self.has_seq or len(data) < self.seq_offset + 4:
             return
-        utime, seq = _UTIME_SEQ.unpack_from(data, 8)
+        utime = _UTIME.unpack_from(data, 8)[0]
+        seq = _SEQ.unpack_from(data, self.seq_offset)[0]
+        if seq < 0:
+            return  # a clock tick or its answer: no step of the run's sequence
         if self.first_msg_utime is None:
             self.first_msg_utime = utime
         self.last_msg_utime = max(self.last_msg_utime or utime, utime)
@@ -80,6 +85,7 @@ def log_info(path, progress=False):
                 event.channel,
                 mtype.name if mtype else "unknown",
                 has_seq=bool(mtype and mtype.has_seq),
+                seq_offset=(mtype.seq_offset or 16) if mtype else 16,
             )
         stats.add(event.timestamp, event.data)
     return channels, events

@@ -7,6 +7,7 @@ The plant records every fault's begin and end (fault_t), the firmware's status a
 """
 
 import math
+from typing import Any
 
 from omnitrack.logs.reader import LogEvents
 from omnitrack.messages import lcmtypes, protocol
@@ -32,8 +33,8 @@ class _Run:
         }
         decoders = {cls._get_packed_fingerprint(): (k, cls.decode) for cls, k in kinds.items()}
         self.commands = []  # (utime, actuators_t) in log order, unsolicited ones included
-        self.x_d = {}  # seq -> desired pose
-        self.plant = {}  # seq -> plant_state_t
+        self.x_d: dict[int, list] = {}  # seq -> desired pose
+        self.plant: dict[int, Any] = {}  # seq -> plant_state_t
         self.windows = []  # (kind, begin utime, end utime or None)
         self.period_us = 1000
         for event in LogEvents(str(path)):

@@ -12,11 +12,16 @@ class MessageType:
         self.cls = cls
         self.name = cls.__name__
         self.fields = list(zip(cls.__slots__, cls.__typenames__, cls.__dimensions__))
-        # our messages open with int64 utime then int32 seq: seq sits at bytes 16..20
-        self.has_seq = [f[:2] for f in self.fields[:2]] == [
-            ("utime", "int64_t"),
-            ("seq", "int32_t"),
-        ]
+        # our messages open with int64 utime, then int64 session (from when runs had one), then
+        # int32 seq: seq sits at bytes 24..28 after the fingerprint, or 16..20 without a session
+        head = [f[:2] for f in self.fields[:3]]
+        if head[:2] == [("utime", "int64_t"), ("seq", "int32_t")]:
+            self.seq_offset: int | None = 16
+        elif head == [("utime", "int64_t"), ("session", "int64_t"), ("seq", "int32_t")]:
+            self.seq_offset = 24
+        else:
+            self.seq_offset = None
+        self.has_seq = self.seq_offset is not None
 
     def decode(self, data):
         return self.cls.decode(data)
