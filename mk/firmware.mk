@@ -178,16 +178,17 @@ $(FW_BENCH_BIN): $(FW_OUT)/host/obj/firmware/tools/bench_step.o $(FW_OUT)/host/l
 	$(Q)$(FW_HOST_CC) -o $@ $^ -lm
 
 FW_BENCH_STEPS := 20000
-FW_BENCH_PARTS := bench_steps ot_odom_update_u32 ot_traj_eval_q20 ot_control_step_q20
+FW_BENCH_PARTS := bench_steps ot_odom_update_u32 ot_traj_eval_q20 ot_control_step_q20 bench_app_steps
 # Instructions per step from callgrind (each part collected on its own, inclusive), and the
 # Cortex-M4 footprint of the core.
 bench-firmware: $(FW_BENCH_BIN) $(FW_LIB_ARM)
 	$(Q)echo "host (x86-64, gcc -O2), callgrind, instructions per control step, mean over $(FW_BENCH_STEPS) steps of the rose:"
 	$(Q)for f in $(FW_BENCH_PARTS); do \
 		valgrind --tool=callgrind --callgrind-out-file=$(FW_OUT)/bench/callgrind.$$f.out --toggle-collect=$$f \
-			$(FW_BENCH_BIN) $(FW_BENCH_STEPS) > /dev/null 2> $(FW_OUT)/bench/callgrind.$$f.log || exit 1; \
+			$(FW_BENCH_BIN) $(FW_BENCH_STEPS) $$( [ $$f = bench_app_steps ] && echo app ) > /dev/null \
+			2> $(FW_OUT)/bench/callgrind.$$f.log || exit 1; \
 		ir=$$(callgrind_annotate $(FW_OUT)/bench/callgrind.$$f.out 2>/dev/null | awk '/PROGRAM TOTALS/ {gsub(",", "", $$1); print $$1}'); \
-		printf "  %-22s %6d\n" "$$( [ $$f = bench_steps ] && echo 'whole step' || echo $$f)" $$((ir / $(FW_BENCH_STEPS))); \
+		printf "  %-22s %6d\n" "$$( [ $$f = bench_steps ] && echo 'whole step' || { [ $$f = bench_app_steps ] && echo 'ot_app_step' || echo $$f; })" $$((ir / $(FW_BENCH_STEPS))); \
 	done
 	$(Q)for t in $(FW_ARM_TARGETS); do $(FW_ARM_SIZE) -t $(FW_OUT)/$$t/libotcore.a $(FW_OUT)/$$t/libotapp.a | tail -1 | \
 		awk -v t=$$t '{print t " (arm-none-eabi-gcc -Os, soft float) core + app + protocol: text " $$1 " B, data " $$2 " B, bss " $$3 " B"}'; done

@@ -1,10 +1,14 @@
 /* bench_step.c: omnitrack-fw-bench runs N control steps of the core (odometry update, rose
- * trajectory, robust control law, PWM mapping) so callgrind can count the instructions of bench_steps(). */
+ * trajectory, robust control law, PWM mapping) so callgrind can count the instructions of
+ * bench_steps(), and N steps of the whole application (ot_app_step: the encoder check and the
+ * safety supervisor besides) in bench_app_steps(), on a board that only records. */
 #include <stdio.h>
 #include <stdlib.h>
+#include <string.h>
 
 #include "ot_control.h"
 #include "ot_odometry.h"
+#include "ot_app.h"
 #include "ot_pwm.h"
 #include "ot_traj.h"
 
@@ -35,6 +39,59 @@ __attribute__((noinline)) int32_t bench_steps(ot_odom_t *odom, ot_traj_t *tr, co
     return sink;
 }
 
+/* The board of this measurement: it drives nothing. */
+static ot_bridges_t g_bridges;
+ot_err_t ot_board_init(void)
+{
+    return OT_OK;
+}
+const char *ot_board_name(void)
+{
+    return "bench";
+}
+uint64_t ot_board_time_us(void)
+{
+    return 0u;
+}
+void ot_board_time_follow(int64_t utime_us)
+{
+    (void)utime_us;
+}
+void ot_board_encoders_read(uint32_t count[3])
+{
+    count[0] = count[1] = count[2] = 0u;
+}
+void ot_board_bridges_write(const ot_bridges_t *b)
+{
+    g_bridges = *b;
+}
+void ot_board_bridges_off(void) {}
+uint32_t ot_board_pwm_period(void)
+{
+    return BENCH_PWM_PERIOD;
+}
+ot_err_t ot_board_tick_start(uint32_t period_us, ot_board_tick_fn fn, void *ctx)
+{
+    (void)period_us;
+    (void)fn;
+    (void)ctx;
+    return OT_ERR_STATE;
+}
+void ot_board_tick_stop(void) {}
+
+static ot_app_t g_app;
+
+__attribute__((noinline)) int32_t bench_app_steps(ot_app_t *app, int n, uint32_t period_us);
+__attribute__((noinline)) int32_t bench_app_steps(ot_app_t *app, int n, uint32_t period_us)
+{
+    int32_t sink = 0;
+    for (int k = 0; k < n; k++) {
+        const ot_app_out_t *o = ot_app_step(app, g_counts[k], (int64_t)k * period_us);
+        sink += o->cmd.duty[0] + (int32_t)o->cmd.bridges.compare[1] + (int32_t)o->cmd.status;
+    }
+    return sink;
+}
+
 int main(int argc, char **argv)
 {
     const int n = (argc > 1) ? atoi(argv[1]) : 10000;
@@ -59,6 +116,22 @@ int main(int argc, char **argv)
         return 1;
     }
     ot_odom_reset(&odom, &x0);
+    if ((argc > 2) && (strcmp(argv[2], "app") == 0)) {
+        /* the whole application, alone in this process, so each part is counted once a step */
+        if (ot_app_init(&g_app) != OT_OK) {
+            fprintf(stderr, "error: the compiled gains fail their check\n");
+            return 1;
+        }
+        const ot_app_config_t cfg = { .robust = 1u,
+                                      .trajectory = OT_TRAJ_ROSE,
+                                      .t0_us = 150000000,
+                                      .start_us = 0,
+                                      .u_limit = OT_Q20_ONE,
+                                      .x0 = x0 };
+        ot_app_configure(&g_app, &cfg);
+        printf("%d\n", (int)bench_app_steps(&g_app, n, ot_gains_compiled.control_period_us));
+        return 0;
+    }
     printf("%d\n", (int)bench_steps(&odom, &tr, &ctl, n, ot_gains_compiled.control_period_us));
     return 0;
 }
