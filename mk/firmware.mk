@@ -203,3 +203,51 @@ LINT_STEPS += lint-c
 lint-c: fw-cppcheck
 	@echo "  FORMAT  firmware test/firmware hil/plant"
 	$(Q)clang-format --dry-run -Werror $(FW_FORMAT_SRC)
+
+# --- the STM32F405 image: the portable parts, the stm32f405 board and the uart-slcan link ------
+# Every object is built again with -fstack-usage and -fcallgraph-info (the .su and .ci files
+# beside it), so `make size` can sum the worst-case stack over the call graph.
+FW_STM32_OUT    := $(FW_OUT)/stm32f405
+FW_STM32_BOARD  := firmware/boards/stm32f405
+FW_STM32_LD     := $(FW_STM32_BOARD)/stm32f405.ld
+FW_STM32_SRC    := $(FW_CORE_SRC) $(FW_APP_SRC) $(FW_CAN_SRC) \
+                   $(wildcard $(FW_STM32_BOARD)/*.c firmware/links/uart-slcan/*.c)
+FW_STM32_OBJ    := $(patsubst %.c,$(FW_STM32_OUT)/obj/%.o,$(FW_STM32_SRC))
+FW_STM32_CFLAGS := $(FW_ARM_CFLAGS) $(FW_CPU_cortex-m4) -fstack-usage -fcallgraph-info=su
+FW_STM32_ELF    := $(FW_STM32_OUT)/omnitrack-fw.elf
+FW_STM32_IMAGES := $(FW_STM32_ELF) $(FW_STM32_ELF:.elf=.bin) $(FW_STM32_ELF:.elf=.hex) $(FW_STM32_OUT)/board.json
+# Budgets (firmware/boards/stm32f405/README.md): flash and SRAM+CCM in bytes, and the worst-case
+# stack against the 8 KB the linker script reserves in the CCM.
+FW_STM32_BUDGET_FLASH := 65536
+FW_STM32_BUDGET_RAM   := 32768
+FW_STM32_BUDGET_STACK := 4096
+
+$(FW_STM32_OUT)/include/ot_board_config.h $(FW_STM32_OUT)/board.json &: $(FW_STM32_BOARD)/board.toml scripts/gen_board.py scripts/genio.py | deps
+	@echo "  GEN     $(FW_STM32_OUT)/board.json"
+	$(Q)$(PY) scripts/gen_board.py $< --c $(FW_STM32_OUT)/include/ot_board_config.h --json $(FW_STM32_OUT)/board.json
+
+$(FW_STM32_OUT)/obj/%.o: %.c $(CAN_GEN_H) $(FW_STM32_OUT)/include/ot_board_config.h | $(PROTOCOL_H)
+	@echo "  ARMCC   $@"
+	@mkdir -p $(@D)
+	$(Q)$(FW_ARM_CC) $(FW_STM32_CFLAGS) $(FW_CPPFLAGS) -I$(FW_STM32_OUT)/include -I$(FW_STM32_BOARD) \
+		-Ifirmware/links/uart-slcan -c $< -o $@
+
+$(FW_STM32_ELF): $(FW_STM32_OBJ) $(FW_STM32_LD)
+	@echo "  ARMLD   $@"
+	$(Q)$(FW_ARM_CC) $(FW_ARM_CFLAGS) $(FW_CPU_cortex-m4) -nostartfiles --specs=nano.specs -Wl,--gc-sections \
+		-Wl,--no-warn-rwx-segments -T $(FW_STM32_LD) -Wl,-Map=$(@:.elf=.map) -o $@ $(FW_STM32_OBJ) -lc -lgcc
+$(FW_STM32_ELF:.elf=.bin): $(FW_STM32_ELF)
+	@echo "  BIN     $@"
+	$(Q)arm-none-eabi-objcopy -O binary $< $@
+$(FW_STM32_ELF:.elf=.hex): $(FW_STM32_ELF)
+	@echo "  HEX     $@"
+	$(Q)arm-none-eabi-objcopy -O ihex $< $@
+
+BUILD_TARGETS += $(FW_STM32_IMAGES)
+firmware: $(FW_STM32_IMAGES)
+
+.PHONY: size
+size: $(FW_STM32_IMAGES)
+	$(Q)$(PY) $(FW_STM32_BOARD)/image_size.py $(FW_STM32_ELF) --obj $(FW_STM32_OUT)/obj \
+		--flash-budget $(FW_STM32_BUDGET_FLASH) --ram-budget $(FW_STM32_BUDGET_RAM) \
+		--stack-budget $(FW_STM32_BUDGET_STACK)

@@ -171,6 +171,18 @@ LAYERS = {
         "can",
         "links/can",
     },
+    "boards/stm32f405": {"core", "gen", "include", "board-config", "boards/stm32f405"},
+    "links/uart-slcan": {
+        "core",
+        "gen",
+        "include",
+        "proto",
+        "app",
+        "boards/common",
+        "boards/stm32f405",
+        "can",
+        "links/uart-slcan",
+    },
 }
 
 
