@@ -232,10 +232,10 @@ $(FW_STM32_OUT)/obj/%.o: %.c $(CAN_GEN_H) $(FW_STM32_OUT)/include/ot_board_confi
 	$(Q)$(FW_ARM_CC) $(FW_STM32_CFLAGS) $(FW_CPPFLAGS) -I$(FW_STM32_OUT)/include -I$(FW_STM32_BOARD) \
 		-Ifirmware/links/uart-slcan -c $< -o $@
 
-$(FW_STM32_ELF): $(FW_STM32_OBJ) $(FW_STM32_LD)
+$(FW_STM32_ELF): $(FW_STM32_OBJ) $(FW_STM32_LD) $(FW_STM32_BOARD)/stm32f405_sections.ld
 	@echo "  ARMLD   $@"
 	$(Q)$(FW_ARM_CC) $(FW_ARM_CFLAGS) $(FW_CPU_cortex-m4) -nostartfiles --specs=nano.specs -Wl,--gc-sections \
-		-Wl,--no-warn-rwx-segments -T $(FW_STM32_LD) -Wl,-Map=$(@:.elf=.map) -o $@ $(FW_STM32_OBJ) -lc -lgcc
+		-Wl,--no-warn-rwx-segments -L$(FW_STM32_BOARD) -T $(FW_STM32_LD) -Wl,-Map=$(@:.elf=.map) -o $@ $(FW_STM32_OBJ) -lc -lgcc
 $(FW_STM32_ELF:.elf=.bin): $(FW_STM32_ELF)
 	@echo "  BIN     $@"
 	$(Q)arm-none-eabi-objcopy -O binary $< $@

@@ -186,3 +186,37 @@ def test_stack_analysis_fails_over_budget():
         text=True,
     )
     assert res.returncode == 1 and "OVER BUDGET" in res.stdout
+
+
+def test_the_sram_variant_links_the_same_objects_with_the_stack_in_sram(tmp_path):
+    # stm32f405_sram.ld, for a machine that models no CCM, keeps every section but moves HOT.
+    image = tmp_path / "sram.elf"
+    objs = sorted(str(p) for p in (OUT / "obj").rglob("*.o"))
+    subprocess.run(
+        [
+            "arm-none-eabi-gcc",
+            "-mcpu=cortex-m4",
+            "-mthumb",
+            "-mfloat-abi=soft",
+            "-nostartfiles",
+            "--specs=nano.specs",
+            "-Wl,--gc-sections",
+            "-Wl,--no-warn-rwx-segments",
+            f"-L{BOARD}",
+            "-T",
+            str(BOARD / "stm32f405_sram.ld"),
+            "-o",
+            str(image),
+            *objs,
+            "-lc",
+            "-lgcc",
+        ],
+        check=True,
+    )
+    nm = dict(
+        (p[2], int(p[0], 16))
+        for p in (line.split() for line in run("arm-none-eabi-nm", str(image)).splitlines())
+        if len(p) == 3
+    )
+    assert nm["_estack"] in SRAM and nm["g_loop"] in SRAM
+    assert nm["ot_stm32_vectors"] == 0x08000000

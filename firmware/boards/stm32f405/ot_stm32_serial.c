@@ -59,6 +59,22 @@ int ot_stm32_serial_getc(void)
     return c;
 }
 
+/* Sends what the data register takes at once, with the USART2 interrupt held off so the ring has
+ * one reader at a time. On the chip that is a byte or two (TXE clears until the shift register
+ * frees it); on a model that sends at once and raises no TXE interrupt (QEMU's), it is the whole
+ * ring, so the bytes go out there too. At most TX_SIZE bytes: bounded. */
+static void kick_tx(void)
+{
+    stm_usart_t *const u = STM_USART2;
+    STM_NVIC->ICER[STM_IRQ_USART2 / 32u] = 1u << (STM_IRQ_USART2 % 32u);
+    __asm volatile("dsb\n isb" ::: "memory"); /* the mask is in effect before the ring is read */
+    for (uint32_t k = 0; (k < TX_SIZE) && (s.tx_tail != s.tx_head) && ((u->SR & USART_SR_TXE) != 0u); k++) {
+        u->DR = s.tx[s.tx_tail];
+        s.tx_tail = (s.tx_tail + 1u) & (TX_SIZE - 1u);
+    }
+    STM_NVIC->ISER[STM_IRQ_USART2 / 32u] = 1u << (STM_IRQ_USART2 % 32u);
+}
+
 size_t ot_stm32_serial_write(const char *p, size_t n)
 {
     const uint32_t head = s.tx_head;
@@ -70,7 +86,8 @@ size_t ot_stm32_serial_write(const char *p, size_t n)
         s.tx[(head + k) & (TX_SIZE - 1u)] = (uint8_t)p[k];
     }
     s.tx_head = (head + (uint32_t)n) & (TX_SIZE - 1u);
-    STM_USART2->CR1 |= USART_CR1_TXEIE; /* the interrupt sends it */
+    kick_tx();
+    STM_USART2->CR1 |= USART_CR1_TXEIE; /* the interrupt sends the rest */
     return n;
 }
 
