@@ -232,8 +232,10 @@ void ot_proto_poll(ot_proto_t *p)
     }
     ot_msg_bridges_t cmd = app->out.cmd;
     cmd.seq = OT_ACTUATORS_UNSOLICITED_SEQ;
-    /* The time the firmware's clock reached since the last sample, in the samples' time base. */
-    cmd.utime_us = p->last_utime_us + (int64_t)((since > (uint64_t)INT32_MAX) ? (uint64_t)INT32_MAX : since);
+    /* The time the firmware's clock reached since the last sample, in the samples' time base;
+     * saturated, since a sample's time is whatever the link delivered. */
+    const int64_t later = (int64_t)((since > (uint64_t)INT32_MAX) ? (uint64_t)INT32_MAX : since);
+    cmd.utime_us = (p->last_utime_us > INT64_MAX - later) ? INT64_MAX : p->last_utime_us + later;
     if (p->foreign_since) {
         cmd.status |= OT_STATUS_FOREIGN;
     }
