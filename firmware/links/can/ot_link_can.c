@@ -2,7 +2,7 @@
  * TCP connections to 127.0.0.1 (the firmware is the SLCAN device; every connection is a node of
  * one bus, so what one client sends the others see too), or a raw SocketCAN socket. The frames
  * themselves are the portable codec's (firmware/can). */
-#define _GNU_SOURCE /* ppoll: a wait of a control period, shorter than poll's millisecond */
+#define _DEFAULT_SOURCE
 #include "ot_link_can.h"
 
 #include <errno.h>
@@ -344,12 +344,11 @@ ot_err_t ot_link_receive(ot_msg_t *msg, uint32_t wait_us)
     for (int i = 0; i < MAX_CLIENTS; i++) {
         pfd[n++] = (struct pollfd){ .fd = g.client[i].fd, .events = POLLIN, .revents = 0 };
     }
-    /* Wait at most wait_us: the board's clock moves with the plant's messages, so a wait
-     * bounds only how long the loop goes without looking. */
-    const uint64_t host_us = wait_us;
-    const struct timespec ts = { .tv_sec = (time_t)(host_us / 1000000u),
-                                 .tv_nsec = (long)((host_us % 1000000u) * 1000u) };
-    const int ready = ppoll(pfd, (nfds_t)n, &ts, NULL);
+    /* The posix board's clock moves only with the plant's frames (samples and clock ticks),
+     * so no timeout falls due between them: wait up to a heartbeat period of the host's time,
+     * after which the idle link says it is alive. */
+    (void)wait_us;
+    const int ready = poll(pfd, (nfds_t)n, HEARTBEAT_US / 1000);
     if (ready < 0) {
         if (errno == EINTR) {
             msg->kind = OT_MSG_NONE;

@@ -2,15 +2,12 @@
  * run_control_t and path_t; the replies leave as actuators_t and telemetry_t. This is a host
  * process: the bench's messages carry SI doubles, and only this file converts them, by rounding
  * to the integer records of ot_msg.h; the protocol layer validates what it gets. */
-#define _GNU_SOURCE /* ppoll: a wait of a control period, shorter than poll's millisecond */
+#define _POSIX_C_SOURCE 200809L
 #include "ot_link_lcm.h"
 
-#include <errno.h>
 #include <math.h>
-#include <poll.h>
 #include <stdio.h>
 #include <string.h>
-#include <time.h>
 
 #include <lcm/lcm.h>
 
@@ -312,21 +309,10 @@ ot_err_t ot_link_receive(ot_msg_t *msg, uint32_t wait_us)
     if (ot_link_lcm_take(msg)) {
         return OT_OK;
     }
-    /* Wait at most wait_us: the board's clock moves with the plant's messages, so a wait
-     * bounds only how long the loop goes without looking. */
-    const uint64_t host_us = wait_us;
-    const struct timespec ts = { .tv_sec = (time_t)(host_us / 1000000u),
-                                 .tv_nsec = (long)((host_us % 1000000u) * 1000u) };
-    struct pollfd pfd = { .fd = lcm_get_fileno(g.lcm), .events = POLLIN, .revents = 0 };
-    const int ready = ppoll(&pfd, 1, &ts, NULL);
-    if ((ready < 0) && (errno != EINTR)) {
-        fprintf(stderr, "error: LCM receive failed: %s\n", strerror(errno));
-        return OT_ERR_STATE;
-    }
-    if (ready <= 0) {
-        msg->kind = OT_MSG_NONE;
-        return OT_OK;
-    }
+    /* Block in lcm_handle: the posix board's clock moves only with the plant's messages
+     * (samples and clock ticks), so no timeout can fall due between them, and a wait would
+     * cost one more system call per message. */
+    (void)wait_us;
     if (lcm_handle(g.lcm) != 0) {
         fprintf(stderr, "error: LCM receive failed\n");
         return OT_ERR_STATE;

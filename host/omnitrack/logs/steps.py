@@ -2,12 +2,14 @@
 with the plant's true state at t_k. Memory stays bounded: only unpaired messages are held."""
 
 import dataclasses
+import struct
 
 from omnitrack.logs.reader import LogEvents
 from omnitrack.messages import lcmtypes, protocol
 
 SAFE_SEQ = protocol.ACTUATORS_UNSOLICITED_SEQ
 WINDOW = 4096  # steps whose first messages are kept to tell a replay from a second sender
+_SESSION_SEQ = struct.Struct(">qi")  # actuators_t: session and seq after fingerprint and utime
 
 
 @dataclasses.dataclass
@@ -56,6 +58,23 @@ class RunLog:
             if entry is None:
                 continue
             kind, decode = entry
+            if kind == "ACTUATORS":
+                # Most of a log: judged from its header alone (utime, session, seq), and its
+                # bytes; decoded only when it answers no sample.
+                session, seq = _SESSION_SEQ.unpack_from(event.data, 16)
+                if self.info is not None and session != self.info.session:
+                    self.foreign += 1
+                    continue
+                if seq == SAFE_SEQ:
+                    self.unsolicited.append(decode(event.data))
+                    continue
+                seen = first[kind]
+                if seq in seen:
+                    self.conflicts += seen[seq] != event.data
+                else:
+                    seen[seq] = event.data
+                    seen.pop(seq - WINDOW, None)  # steps come in order: forget the old ones
+                continue
             msg = decode(event.data)
             if kind == "BENCH":
                 if self.info is None:
@@ -68,9 +87,6 @@ class RunLog:
             if self.info is not None and msg.session != self.info.session:
                 self.foreign += 1
                 continue
-            if kind == "ACTUATORS" and msg.seq == SAFE_SEQ:
-                self.unsolicited.append(msg)
-                continue
             seen = first[kind]
             body = event.data
             if msg.seq in seen:
@@ -79,11 +95,8 @@ class RunLog:
                 continue_pairing = False
             else:
                 seen[msg.seq] = body
-                if len(seen) > WINDOW:
-                    seen.pop(next(iter(seen)))
+                seen.pop(msg.seq - WINDOW, None)
                 continue_pairing = True
-            if kind == "ACTUATORS":
-                continue
             if not continue_pairing:
                 self.duplicates += 1
                 continue
