@@ -18,6 +18,7 @@ include mk/hil.mk
 include mk/log.mk
 include mk/strong.mk
 include mk/fuzz.mk
+include mk/flash.mk
 include mk/lint.mk
 
 .PHONY: all demo test test-python clean
