@@ -63,6 +63,7 @@ int ot_loop_lockstep(ot_loop_t *l)
 ot_err_t ot_loop_timer_init(ot_loop_t *l)
 {
     const ot_err_t err = bring_up(l, 1);
+    l->proto.heartbeat_contact = 1u; /* the bench's heartbeat is this board's contact */
     if (err != OT_OK) {
         ot_board_bridges_off();
     }

@@ -27,6 +27,7 @@ ot_err_t ot_proto_init(ot_proto_t *p, ot_app_t *app)
     p->stale = 0u;
     p->foreign_since = 0;
     p->configurations = 0u;
+    p->heartbeat_contact = 0;
     return OT_OK;
 }
 
@@ -289,7 +290,9 @@ ot_proto_result_t ot_proto_handle(ot_proto_t *p, const ot_msg_t *m)
         on_sample(p, &m->u.sample);
         break;
     case OT_MSG_HEARTBEAT:
-        ot_safety_contact(&p->app->safety, ot_board_time_us());
+        if (p->heartbeat_contact) {
+            ot_safety_contact(&p->app->safety, ot_board_time_us());
+        }
         break;
     case OT_MSG_TICK:
         on_tick(p, &m->u.tick);

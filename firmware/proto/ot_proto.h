@@ -24,10 +24,12 @@ typedef struct {
     uint64_t session;       /* the run's identifier; messages with another are foreign */
     uint8_t session_pinned; /* set by the port (ot_proto_set_session): never adopted from a message */
     uint8_t have_session;
-    uint32_t foreign;        /* messages refused: another session, a second sender, or a change mid-run */
-    uint32_t stale;          /* samples older than the last answered one (reordered or repeated late) */
-    uint8_t foreign_since;   /* a foreign message came since the last reply: report it once */
-    uint32_t configurations; /* configurations accepted (repeats not counted): runs started */
+    uint32_t foreign;          /* messages refused: another session, a second sender, or a change mid-run */
+    uint32_t stale;            /* samples older than the last answered one (reordered or repeated late) */
+    uint8_t foreign_since;     /* a foreign message came since the last reply: report it once */
+    uint32_t configurations;   /* configurations accepted (repeats not counted): runs started */
+    uint8_t heartbeat_contact; /* a heartbeat feeds the watchdog: a timer board's (lock-step
+                                  watches the samples, which a heartbeat must not stand in for) */
 } ot_proto_t;
 
 typedef enum {

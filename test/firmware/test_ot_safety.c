@@ -160,6 +160,28 @@ static void test_clock_ticks_drive_a_lock_step_board_and_are_answered(void **sta
     assert_true(FAILSAFE(loop.proto.last_cmd.status) && DISARMED(loop.proto.last_cmd.status));
 }
 
+static void test_heartbeats_do_not_stand_in_for_samples_in_lock_step(void **state)
+{
+    (void)state;
+    /* A lock-step board watches the samples: the bench's heartbeats go on during a cut, and
+     * the watchdog still trips 20 ms after the last sample. */
+    tp.follow = 1;
+    tp.wrap = 1;
+    handle(config_msg(OT_TRAJ_CIRCLE, OT_Q20_ONE));
+    handle(sample(0, 0u, 0u, 0u));
+    int tripped_at = -1;
+    for (int k = 1; (k < 40) && (tripped_at < 0); k++) {
+        handle(msg(OT_MSG_HEARTBEAT));
+        ot_msg_t t = msg(OT_MSG_TICK);
+        t.u.tick.utime_us = (int64_t)k * PERIOD_US;
+        handle(t);
+        if (loop.app.safety.tripped & OT_STATUS_FAULT_LINK) {
+            tripped_at = k;
+        }
+    }
+    assert_int_equal(tripped_at, 20);
+}
+
 static void test_the_watchdog_counts_board_time_not_messages(void **state)
 {
     (void)state;
@@ -478,6 +500,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test_setup(test_link_watchdog_trips_within_two_periods, setup),
         cmocka_unit_test_setup(test_clock_ticks_drive_a_lock_step_board_and_are_answered, setup),
+        cmocka_unit_test_setup(test_heartbeats_do_not_stand_in_for_samples_in_lock_step, setup),
         cmocka_unit_test_setup(test_the_watchdog_counts_board_time_not_messages, setup),
         cmocka_unit_test_setup(test_faults_latch_until_a_new_configuration, setup),
         cmocka_unit_test_setup(test_safe_states_coast_brake_and_hold_fallback, setup),
