@@ -206,21 +206,28 @@ static void on_sample(ot_proto_t *p, const ot_msg_sample_t *s)
     reply(p);
 }
 
+/* The bridges as the board now drives them, as a command that answers no sample; a foreign
+ * message since the last reply is reported in it, once. A repeat of the last sample still
+ * gets its stored reply. */
+static void send_unsolicited(ot_proto_t *p, int64_t utime_us)
+{
+    ot_msg_bridges_t cmd = p->app->out.cmd;
+    cmd.seq = OT_ACTUATORS_UNSOLICITED_SEQ;
+    cmd.utime_us = utime_us;
+    if (p->foreign_since) {
+        cmd.status |= OT_STATUS_FOREIGN;
+        p->foreign_since = 0;
+    }
+    ot_link_send_bridges(&cmd);
+}
+
 /* A clock tick: the board's time moves on without a reading. The watchdog looks, and the
  * tick is answered with the bridges as the board now drives them, the safe state after a trip. */
 static void on_tick(ot_proto_t *p, const ot_msg_tick_t *t)
 {
     ot_board_time_follow(t->utime_us);
-    ot_app_t *app = p->app;
-    (void)ot_app_poll(app, ot_board_time_us());
-    ot_msg_bridges_t cmd = app->out.cmd;
-    cmd.seq = OT_ACTUATORS_UNSOLICITED_SEQ;
-    cmd.utime_us = t->utime_us;
-    if (p->foreign_since) {
-        cmd.status |= OT_STATUS_FOREIGN;
-        p->foreign_since = 0;
-    }
-    ot_link_send_bridges(&cmd); /* a repeat of the last sample still gets its stored reply */
+    (void)ot_app_poll(p->app, ot_board_time_us());
+    send_unsolicited(p, t->utime_us);
 }
 
 void ot_proto_poll(ot_proto_t *p)
@@ -231,16 +238,10 @@ void ot_proto_poll(ot_proto_t *p)
     if (!ot_app_poll(app, now)) {
         return;
     }
-    ot_msg_bridges_t cmd = app->out.cmd;
-    cmd.seq = OT_ACTUATORS_UNSOLICITED_SEQ;
     /* The time the firmware's clock reached since the last sample, in the samples' time base;
      * saturated, since a sample's time is whatever the link delivered. */
     const int64_t later = (int64_t)((since > (uint64_t)INT32_MAX) ? (uint64_t)INT32_MAX : since);
-    cmd.utime_us = (p->last_utime_us > INT64_MAX - later) ? INT64_MAX : p->last_utime_us + later;
-    if (p->foreign_since) {
-        cmd.status |= OT_STATUS_FOREIGN;
-    }
-    ot_link_send_bridges(&cmd);
+    send_unsolicited(p, (p->last_utime_us > INT64_MAX - later) ? INT64_MAX : p->last_utime_us + later);
 }
 
 static int session_ok(ot_proto_t *p, const ot_msg_t *m)

@@ -111,15 +111,6 @@ int main(int argc, char **argv)
         ot_board_posix_report_failure((int)g_loop.failed);
     }
     ot_link_can_report();
-    if (g_loop.proto.foreign > 0u) {
-        fprintf(
-            stderr,
-            "firmware: %u foreign messages refused (another session, a second sender, or a change mid-run)\n",
-            (unsigned)g_loop.proto.foreign);
-    }
-    if (g_loop.app.safety.tripped != 0u) {
-        fprintf(stderr, "firmware: the failsafe tripped (status 0x%05x)\n",
-                (unsigned)g_loop.app.safety.tripped);
-    }
+    ot_run_options_report(&g_loop);
     return rc;
 }

@@ -74,16 +74,7 @@ int main(int argc, char **argv)
     if (rc != 0) {
         ot_board_posix_report_failure((int)g_loop.failed);
     }
-    if (g_loop.proto.foreign > 0u) {
-        fprintf(
-            stderr,
-            "firmware: %u foreign messages refused (another session, a second sender, or a change mid-run)\n",
-            (unsigned)g_loop.proto.foreign);
-    }
-    if (g_loop.app.safety.tripped != 0u) {
-        fprintf(stderr, "firmware: the failsafe tripped (status 0x%05x)\n",
-                (unsigned)g_loop.app.safety.tripped);
-    }
+    ot_run_options_report(&g_loop);
     if (ot_link_lcm_refused() > 0u) {
         fprintf(stderr, "lcm: %u messages refused before decoding (size or length fields)\n",
                 (unsigned)ot_link_lcm_refused());

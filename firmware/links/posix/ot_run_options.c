@@ -99,3 +99,16 @@ int ot_run_options_session(ot_loop_t *l)
     l->session_given = 1;
     return 1;
 }
+
+void ot_run_options_report(const ot_loop_t *l)
+{
+    if (l->proto.foreign > 0u) {
+        fprintf(
+            stderr,
+            "firmware: %u foreign messages refused (another session, a second sender, or a change mid-run)\n",
+            (unsigned)l->proto.foreign);
+    }
+    if (l->app.safety.tripped != 0u) {
+        fprintf(stderr, "firmware: the failsafe tripped (status 0x%05x)\n", (unsigned)l->app.safety.tripped);
+    }
+}

@@ -23,4 +23,7 @@ int ot_run_option(ot_loop_t *l, const char *flag, const char *value);
 /* The session from OT_RUN_SESSION_ENV, if set: 1 taken, 0 absent, -1 malformed (one line). */
 int ot_run_options_session(ot_loop_t *l);
 
+/* After the run, on stderr: the foreign messages refused and the failsafe's causes, if any. */
+void ot_run_options_report(const ot_loop_t *l);
+
 #endif /* OT_RUN_OPTIONS_H */
