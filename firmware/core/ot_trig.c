@@ -27,21 +27,26 @@ q3_28_t ot_wrap_q28(q3_28_t theta)
 void ot_sincos_turn_q30(uq0_32_t turn, q1_30_t *s, q1_30_t *c)
 {
     const uint32_t quadrant = turn >> 30;
-    const uint32_t within = turn & 0x3FFFFFFFu;
-    const uint32_t idx = within >> 23;        /* 7 bits: OT_SIN_SEGMENTS = 128 */
-    const uint32_t rest = within & 0x7FFFFFu; /* 23 bits of a segment */
-    /* Residual angle in Q1.30 rad: rest turns/2^32 * 2 pi = rest * pi/2 / 2^30. */
-    const int64_t d = ot_rshift_round_i64((int64_t)rest * OT_HALF_PI_Q30, 30u);
-    const int64_t d2 = ot_rshift_round_i64(d * d, 30u);
-    const int64_t d3 = ot_rshift_round_i64(d2 * d, 30u);
-    const int64_t d4 = ot_rshift_round_i64(d2 * d2, 30u);
+    const uint32_t idx = (turn >> 23) & 0x7Fu; /* 7 bits: OT_SIN_SEGMENTS = 128 */
+    const uint32_t rest = turn & 0x7FFFFFu;    /* 23 bits of a segment */
+    /* Every term of the residual is non-negative and narrow, so it is formed in unsigned 32-bit
+     * words with 32 x 32 -> 64 products: round(x / 2^30) half up is (x + 2^29) >> 30, and the
+     * constant divisions are 32-bit. This is the rounding of ot_rshift_round_i64, whose clamp
+     * cannot act on these magnitudes, and the division of int64, on values >= 0. Residual angle
+     * in Q1.30 rad: rest turns/2^32 * 2 pi = rest * pi/2 / 2^30, below 13176795 (< 2^24). */
+    const uint32_t half = 1u << 29;
+    const uint32_t d = (uint32_t)(((uint64_t)rest * (uint32_t)OT_HALF_PI_Q30 + half) >> 30);
+    const uint32_t d2 = (uint32_t)(((uint64_t)d * d + half) >> 30);   /* < 161712 */
+    const uint32_t d3 = (uint32_t)(((uint64_t)d2 * d + half) >> 30);  /* < 1985 */
+    const uint32_t d4 = (uint32_t)(((uint64_t)d2 * d2 + half) >> 30); /* < 25 */
     /* cos d = 1 - d^2/2 + d^4/24 and sin d = d - d^3/6 to well below 1 LSB for d < 0.0123. */
-    const int64_t cd = ((int64_t)1 << 30) - ot_rshift_round_i64(d2, 1u) + (d4 + 12) / 24;
-    const int64_t sd = d - (d3 + 3) / 6;
-    const int64_t ts = ot_sin_table_q30[idx];
-    const int64_t tc = ot_sin_table_q30[OT_SIN_SEGMENTS - idx];
-    const q1_30_t sa = (q1_30_t)ot_rshift_round_i64(ts * cd + tc * sd, 30u);
-    const q1_30_t ca = (q1_30_t)ot_rshift_round_i64(tc * cd - ts * sd, 30u);
+    const int32_t cd = (int32_t)((1u << 30) - ((d2 + 1u) >> 1) + (d4 + 12u) / 24u);
+    const int32_t sd = (int32_t)(d - (d3 + 3u) / 6u);
+    const int32_t ts = ot_sin_table_q30[idx];
+    const int32_t tc = ot_sin_table_q30[OT_SIN_SEGMENTS - idx];
+    /* |ts cd + tc sd| < 2^61: half up by one floor shift, as ot_rshift_round_i64 does. */
+    const q1_30_t sa = (q1_30_t)ot_asr_i64((int64_t)ts * cd + (int64_t)tc * sd + half, 30u);
+    const q1_30_t ca = (q1_30_t)ot_asr_i64((int64_t)tc * cd - (int64_t)ts * sd + half, 30u);
 
     switch (quadrant) {
     case 0u:

@@ -1,8 +1,106 @@
-/* test_ot_trig.c: sine/cosine and atan2 against libm, and angle wrapping at +-pi. */
+/* test_ot_trig.c: sine/cosine and atan2 against libm, and angle wrapping at +-pi; the fast
+ * sine/cosine against the formula it replaced, bit for bit. */
 #include "ot_test_util.h"
 #include "ot_trig.h"
 
 #define LSB30 (1.0 / 1073741824.0)
+
+/* The reference formulas: the original int64 code, with its own copies of the rounding
+ * helpers so that a change to ot_fixed.h cannot move the reference with the code under test. */
+static int64_t ref_asr_i64(int64_t x, unsigned s)
+{
+    return (x < 0) ? ~(~x >> s) : (x >> s);
+}
+
+static int64_t ref_rshift_round_i64(int64_t x, unsigned s)
+{
+    const int64_t half = (int64_t)1 << (s - 1u);
+    if (x > INT64_MAX - half) {
+        x = INT64_MAX - half;
+    }
+    return ref_asr_i64(x + half, s);
+}
+
+static void ref_sincos_turn_q30(uq0_32_t turn, q1_30_t *s, q1_30_t *c)
+{
+    const uint32_t quadrant = turn >> 30;
+    const uint32_t within = turn & 0x3FFFFFFFu;
+    const uint32_t idx = within >> 23;
+    const uint32_t rest = within & 0x7FFFFFu;
+    const int64_t d = ref_rshift_round_i64((int64_t)rest * OT_HALF_PI_Q30, 30u);
+    const int64_t d2 = ref_rshift_round_i64(d * d, 30u);
+    const int64_t d3 = ref_rshift_round_i64(d2 * d, 30u);
+    const int64_t d4 = ref_rshift_round_i64(d2 * d2, 30u);
+    const int64_t cd = ((int64_t)1 << 30) - ref_rshift_round_i64(d2, 1u) + (d4 + 12) / 24;
+    const int64_t sd = d - (d3 + 3) / 6;
+    const int64_t ts = ot_sin_table_q30[idx];
+    const int64_t tc = ot_sin_table_q30[OT_SIN_SEGMENTS - idx];
+    const q1_30_t sa = (q1_30_t)ref_rshift_round_i64(ts * cd + tc * sd, 30u);
+    const q1_30_t ca = (q1_30_t)ref_rshift_round_i64(tc * cd - ts * sd, 30u);
+    switch (quadrant) {
+    case 0u:
+        *s = sa;
+        *c = ca;
+        break;
+    case 1u:
+        *s = ca;
+        *c = -sa;
+        break;
+    case 2u:
+        *s = -sa;
+        *c = -ca;
+        break;
+    default:
+        *s = -ca;
+        *c = sa;
+        break;
+    }
+}
+
+static unsigned g_sincos_mismatches;
+static void sincos_same(uq0_32_t t)
+{
+    q1_30_t s;
+    q1_30_t c;
+    q1_30_t rs;
+    q1_30_t rc;
+    ot_sincos_turn_q30(t, &s, &c);
+    ref_sincos_turn_q30(t, &rs, &rc);
+    if ((s != rs) || (c != rc)) {
+        if (g_sincos_mismatches++ < 5u) {
+            print_error("turn 0x%08x: %d %d, reference %d %d\n", t, s, c, rs, rc);
+        }
+    }
+}
+
+static void test_sincos_matches_reference(void **state)
+{
+    (void)state;
+    g_sincos_mismatches = 0;
+    /* Every residual within a segment (the 23 low bits, which alone feed the polynomial),
+     * twice, each time on a different segment and quadrant, so the combination with the table
+     * sees every segment too. */
+    for (uint32_t rest = 0; rest < (1u << 23); rest++) {
+        const uint32_t seg = (rest * 37u + (rest >> 7)) & 0x1FFu;
+        sincos_same((seg << 23) | rest);
+        sincos_same((((seg + 0x155u) & 0x1FFu) << 23) | rest);
+    }
+    /* Every segment of every quadrant at the residual's ends and at random residuals. */
+    uint64_t rng = 0x5EED5EEDull;
+    for (uint32_t seg = 0; seg < 512u; seg++) {
+        const uint32_t ends[4] = { 0u, 1u, 0x400000u, 0x7FFFFFu };
+        for (unsigned e = 0; e < 4u; e++) {
+            sincos_same((seg << 23) | ends[e]);
+        }
+        for (unsigned k = 0; k < 256u; k++) {
+            sincos_same((seg << 23) | ((uint32_t)t_rand_u64(&rng) & 0x7FFFFFu));
+        }
+    }
+    for (unsigned k = 0; k < (1u << 22); k++) {
+        sincos_same((uq0_32_t)t_rand_u64(&rng));
+    }
+    assert_int_equal(g_sincos_mismatches, 0);
+}
 
 static void test_sincos_against_libm(void **state)
 {
@@ -137,9 +235,10 @@ static void test_atan2_axes_and_corners(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_sincos_against_libm),   cmocka_unit_test(test_sincos_of_radians_any_range),
-        cmocka_unit_test(test_wrap_at_plus_minus_pi), cmocka_unit_test(test_turn_conversion_other_formats),
-        cmocka_unit_test(test_atan2_all_quadrants),   cmocka_unit_test(test_atan2_axes_and_corners),
+        cmocka_unit_test(test_sincos_against_libm),      cmocka_unit_test(test_sincos_of_radians_any_range),
+        cmocka_unit_test(test_wrap_at_plus_minus_pi),    cmocka_unit_test(test_turn_conversion_other_formats),
+        cmocka_unit_test(test_atan2_all_quadrants),      cmocka_unit_test(test_atan2_axes_and_corners),
+        cmocka_unit_test(test_sincos_matches_reference),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
