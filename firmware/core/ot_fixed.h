@@ -32,6 +32,12 @@ static inline int64_t ot_asr_i64(int64_t x, unsigned s)
     return (x < 0) ? ~(~x >> s) : (x >> s);
 }
 
+/* floor(x / 2^s) for int32 and 0 <= s <= 31, the same way: one arithmetic shift in practice. */
+static inline int32_t ot_asr_i32(int32_t x, unsigned s)
+{
+    return (x < 0) ? ~(~x >> s) : (x >> s);
+}
+
 /* round(x / 2^s), half up, for 1 <= s <= 62.
  * Scaling and overflow: adding 2^(s-1) cannot overflow unless x is within 2^(s-1) of INT64_MAX;
  * that case is clamped first. */

@@ -87,12 +87,13 @@ q3_28_t ot_atan2_q28(int32_t y, int32_t x)
         yy = -yy;
         offset = (y >= 0) ? OT_PI_Q28 : -(int64_t)OT_PI_Q28;
     }
-    /* Normalise so that max(|x|, |y|) lies in [2^30, 2^31): full precision for small inputs. */
+    /* Normalise so that max(|x|, |y|) lies in [2^30, 2^31] (2^31 only for INT32_MIN): full
+     * precision for small inputs. That maximum fits a uint32. */
     const int64_t ay = (yy < 0) ? -yy : yy;
-    int64_t m = (xx > ay) ? xx : ay;
+    uint32_t m = (uint32_t)((xx > ay) ? xx : ay);
     unsigned shift = 0;
     for (unsigned step = 16u; step > 0u; step >>= 1) {
-        if (m < ((int64_t)1 << (31u - step))) {
+        if (m < (1u << (31u - step))) {
             m <<= step;
             shift += step;
         }
@@ -101,7 +102,8 @@ q3_28_t ot_atan2_q28(int32_t y, int32_t x)
     yy *= (int64_t)1 << shift;
 
     int32_t z = 0;
-    for (unsigned i = 0; i < OT_ATAN_STEPS; i++) {
+#pragma GCC unroll 3
+    for (unsigned i = 0; i < 3u; i++) {
         const int64_t dx = ot_asr_i64(yy, i);
         const int64_t dy = ot_asr_i64(xx, i);
         if (yy > 0) {
@@ -111,6 +113,28 @@ q3_28_t ot_atan2_q28(int32_t y, int32_t x)
         } else {
             xx -= dx;
             yy += dy;
+            z -= ot_atan_table_q30[i];
+        }
+    }
+    /* From step 3 on, the same floors run on 32-bit words. x starts in [0, 2^31] and never
+     * decreases; a step moves y to y - (x >> i) when y > 0, else to y + (x >> i), so y stays
+     * between its old value and -+(x >> i), and x grows by at most |y| / 2^i + 1. Hence
+     * |y| <= 2^31 from step 1, x < 2^33 throughout and x >> i < 2^30 for i >= 3. After step 0
+     * x >= 2^30, so step 2 takes at least 2^28 off a positive y: y lies in [-2^31, 2^31) from
+     * then on, and y32 never overflows. */
+    int32_t y32 = (int32_t)yy;
+    uint64_t x64 = (uint64_t)xx;
+#pragma GCC unroll 32
+    for (unsigned i = 3; i < OT_ATAN_STEPS; i++) {
+        const int32_t dx = ot_asr_i32(y32, i);
+        const int32_t dy = (int32_t)(((uint32_t)x64 >> i) | ((uint32_t)(x64 >> 32) << (32u - i)));
+        if (y32 > 0) {
+            x64 += (uint64_t)(int64_t)dx;
+            y32 -= dy;
+            z += ot_atan_table_q30[i];
+        } else {
+            x64 -= (uint64_t)(int64_t)dx;
+            y32 += dy;
             z -= ot_atan_table_q30[i];
         }
     }

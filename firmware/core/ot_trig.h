@@ -34,9 +34,9 @@ void ot_sincos_turn_q30(uq0_32_t turn, q1_30_t *s, q1_30_t *c);
 void ot_sincos_q30(q3_28_t theta, q1_30_t *s, q1_30_t *c);
 
 /* atan2(y, x) in Q3.28, in [-pi, pi); y and x share any one Q format; atan2(0, 0) = 0.
- * Scaling and overflow: the inputs are normalised in int64 so the larger lies in [2^30, 2^31);
- * CORDIC growth (1.65 * sqrt 2) keeps them below 2^33. The angle accumulates in Q1.30
- * (|z| < 1.75); error <= 16 LSB of Q1.30 (1.5e-8 rad). */
+ * Scaling and overflow: the inputs are normalised in int64 so the larger lies in [2^30, 2^31];
+ * CORDIC growth (1.65 * sqrt 2) keeps them below 2^33, and from the fourth step y fits int32.
+ * The angle accumulates in Q1.30 (|z| < 1.75); error <= 16 LSB of Q1.30 (1.5e-8 rad). */
 q3_28_t ot_atan2_q28(int32_t y, int32_t x);
 
 #endif /* OT_TRIG_H */

@@ -1,5 +1,5 @@
 /* test_ot_trig.c: sine/cosine and atan2 against libm, and angle wrapping at +-pi; the fast
- * sine/cosine against the formula it replaced, bit for bit. */
+ * sine/cosine and atan2 against the formulas they replaced, bit for bit. */
 #include "ot_test_util.h"
 #include "ot_trig.h"
 
@@ -57,6 +57,48 @@ static void ref_sincos_turn_q30(uq0_32_t turn, q1_30_t *s, q1_30_t *c)
     }
 }
 
+static q3_28_t ref_atan2_q28(int32_t y, int32_t x)
+{
+    if ((x == 0) && (y == 0)) {
+        return 0;
+    }
+    int64_t xx = x;
+    int64_t yy = y;
+    int64_t offset = 0;
+    if (xx < 0) {
+        xx = -xx;
+        yy = -yy;
+        offset = (y >= 0) ? OT_PI_Q28 : -(int64_t)OT_PI_Q28;
+    }
+    const int64_t ay = (yy < 0) ? -yy : yy;
+    int64_t m = (xx > ay) ? xx : ay;
+    unsigned shift = 0;
+    for (unsigned step = 16u; step > 0u; step >>= 1) {
+        if (m < ((int64_t)1 << (31u - step))) {
+            m <<= step;
+            shift += step;
+        }
+    }
+    xx *= (int64_t)1 << shift;
+    yy *= (int64_t)1 << shift;
+    int32_t z = 0;
+    for (unsigned i = 0; i < OT_ATAN_STEPS; i++) {
+        const int64_t dx = ref_asr_i64(yy, i);
+        const int64_t dy = ref_asr_i64(xx, i);
+        if (yy > 0) {
+            xx += dx;
+            yy -= dy;
+            z += ot_atan_table_q30[i];
+        } else {
+            xx -= dx;
+            yy += dy;
+            z -= ot_atan_table_q30[i];
+        }
+    }
+    const int64_t r = ref_rshift_round_i64(z, 2u) + offset;
+    return (q3_28_t)((r >= OT_PI_Q28) ? r - 2 * (int64_t)OT_PI_Q28 : r);
+}
+
 static unsigned g_sincos_mismatches;
 static void sincos_same(uq0_32_t t)
 {
@@ -100,6 +142,92 @@ static void test_sincos_matches_reference(void **state)
         sincos_same((uq0_32_t)t_rand_u64(&rng));
     }
     assert_int_equal(g_sincos_mismatches, 0);
+}
+
+static unsigned g_atan2_mismatches;
+static void atan2_same(int32_t y, int32_t x)
+{
+    const q3_28_t a = ot_atan2_q28(y, x);
+    const q3_28_t r = ref_atan2_q28(y, x);
+    if (a != r) {
+        if (g_atan2_mismatches++ < 5u) {
+            print_error("atan2(%d, %d): %d, reference %d\n", y, x, a, r);
+        }
+    }
+}
+
+/* A value of `bits` random bits with random sign, or one of the int32 extremes. */
+static int32_t rand_magnitude(uint64_t *rng, unsigned bits)
+{
+    const uint64_t r = t_rand_u64(rng);
+    const int64_t v = (bits >= 32u) ? (int64_t)(int32_t)(uint32_t)r : (int64_t)(r & ((1ull << bits) - 1u));
+    return (int32_t)(((r >> 40) & 1u) ? -v : v);
+}
+
+static void test_atan2_matches_reference(void **state)
+{
+    (void)state;
+    g_atan2_mismatches = 0;
+    /* Every pair in a small square, where normalisation shifts most. */
+    for (int32_t y = -96; y <= 96; y++) {
+        for (int32_t x = -96; x <= 96; x++) {
+            atan2_same(y, x);
+        }
+    }
+    /* The int32 extremes and their neighbours against each other and against small values,
+     * where x grows most (both near 2^31) and where y reaches +-2^31 (INT32_MIN negated). */
+    const int32_t edge[] = { INT32_MIN,
+                             INT32_MIN + 1,
+                             INT32_MIN + 2,
+                             -(1 << 30) - 1,
+                             -(1 << 30),
+                             -(1 << 30) + 1,
+                             -3,
+                             -2,
+                             -1,
+                             0,
+                             1,
+                             2,
+                             3,
+                             (1 << 30) - 1,
+                             1 << 30,
+                             (1 << 30) + 1,
+                             INT32_MAX - 2,
+                             INT32_MAX - 1,
+                             INT32_MAX };
+    const unsigned n_edge = sizeof edge / sizeof edge[0];
+    for (unsigned i = 0; i < n_edge; i++) {
+        for (unsigned j = 0; j < n_edge; j++) {
+            atan2_same(edge[i], edge[j]);
+        }
+    }
+    uint64_t rng = 0xA7A2ull;
+    for (unsigned i = 0; i < n_edge; i++) {
+        for (unsigned k = 0; k < 4096u; k++) {
+            const int32_t v = rand_magnitude(&rng, 1u + (unsigned)(k % 32u));
+            atan2_same(edge[i], v);
+            atan2_same(v, edge[i]);
+        }
+    }
+    /* Both components near the int32 rails, every sign. */
+    for (unsigned k = 0; k < (1u << 18); k++) {
+        const uint64_t r = t_rand_u64(&rng);
+        const int32_t a = INT32_MAX - (int32_t)(r & 0xFFFFFu);
+        const int32_t b = INT32_MAX - (int32_t)((r >> 20) & 0xFFFFFFu);
+        atan2_same(((r >> 44) & 1u) ? a : -a - (int32_t)((r >> 45) & 1u),
+                   ((r >> 46) & 1u) ? b : -b - (int32_t)((r >> 47) & 1u));
+    }
+    /* Random pairs, each component of its own random width. */
+    for (unsigned k = 0; k < (1u << 22); k++) {
+        const unsigned by = 1u + (unsigned)(t_rand_u64(&rng) % 32u);
+        const unsigned bx = 1u + (unsigned)(t_rand_u64(&rng) % 32u);
+        atan2_same(rand_magnitude(&rng, by), rand_magnitude(&rng, bx));
+    }
+    for (unsigned k = 0; k < (1u << 22); k++) {
+        const uint64_t r = t_rand_u64(&rng);
+        atan2_same((int32_t)(uint32_t)r, (int32_t)(uint32_t)(r >> 32));
+    }
+    assert_int_equal(g_atan2_mismatches, 0);
 }
 
 static void test_sincos_against_libm(void **state)
@@ -238,7 +366,7 @@ int main(void)
         cmocka_unit_test(test_sincos_against_libm),      cmocka_unit_test(test_sincos_of_radians_any_range),
         cmocka_unit_test(test_wrap_at_plus_minus_pi),    cmocka_unit_test(test_turn_conversion_other_formats),
         cmocka_unit_test(test_atan2_all_quadrants),      cmocka_unit_test(test_atan2_axes_and_corners),
-        cmocka_unit_test(test_sincos_matches_reference),
+        cmocka_unit_test(test_sincos_matches_reference), cmocka_unit_test(test_atan2_matches_reference),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
