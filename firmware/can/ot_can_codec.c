@@ -28,6 +28,13 @@ static int refuse(ot_can_codec_t *c, ot_can_refusal_t why)
     return 0;
 }
 
+void ot_can_codec_refuse(ot_can_codec_t *c, ot_can_refusal_t why)
+{
+    if ((why > OT_CAN_REFUSED_NONE) && (why < OT_CAN_REFUSED_REASONS)) {
+        (void)refuse(c, why);
+    }
+}
+
 static unsigned expected_length(uint16_t cmd)
 {
     switch (cmd) {
@@ -55,6 +62,10 @@ static unsigned expected_length(uint16_t cmd)
         return OT_CAN_PATH_DATA_LENGTH;
     case OT_CAN_PATH_END_FRAME_ID:
         return OT_CAN_PATH_END_LENGTH;
+    case OT_CAN_SESSION_FRAME_ID:
+        return OT_CAN_SESSION_LENGTH;
+    case OT_CAN_FAULT_TRIGGER_FRAME_ID:
+        return OT_CAN_FAULT_TRIGGER_LENGTH;
     default:
         return 0u; /* not a frame this node receives */
     }
@@ -67,6 +78,10 @@ static uint8_t counter_of(uint16_t cmd, const uint8_t *d)
     case OT_CAN_STOP_FRAME_ID:
     case OT_CAN_BENCH_ALIVE_FRAME_ID:
         return (uint8_t)(d[0] & 0x0Fu);
+    case OT_CAN_FAULT_TRIGGER_FRAME_ID:
+        return (uint8_t)(d[1] & 0x0Fu);
+    case OT_CAN_SESSION_FRAME_ID:
+        return (uint8_t)(d[4] & 0x0Fu);
     case OT_CAN_ARM_FRAME_ID:
     case OT_CAN_PATH_END_FRAME_ID:
     case OT_CAN_TICK_FRAME_ID:
@@ -269,6 +284,26 @@ static int on_path(ot_can_codec_t *c, uint16_t cmd, const ot_can_frame_t *f, ot_
     return 0;
 }
 
+/* The session a SESSION frame announces; its CRC is sealed under that session. */
+static uint32_t announced_session(const ot_can_frame_t *f)
+{
+    struct ot_can_session_t s;
+    (void)ot_can_session_unpack(&s, f->data, f->len);
+    return s.session;
+}
+
+static int on_fault_trigger(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
+{
+    struct ot_can_fault_trigger_t t;
+    (void)ot_can_fault_trigger_unpack(&t, f->data, f->len);
+    if (!ot_can_fault_trigger_kind_is_in_range(t.kind)) {
+        return refuse(c, OT_CAN_REFUSED_RANGE);
+    }
+    msg->kind = OT_MSG_FAULT_TRIGGER;
+    msg->u.fault_trigger.kind = t.kind;
+    return 1;
+}
+
 int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
 {
     if ((f->id > OT_CAN_ID_MAX) || (ot_can_node_of(f->id) != c->node)) {
@@ -283,7 +318,9 @@ int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
     if (f->len != len) {
         return refuse(c, OT_CAN_REFUSED_LENGTH);
     }
-    if (!ot_can_e2e_intact_session(f, c->session)) {
+    /* SESSION is sealed under the session it announces; every other frame under the run's. */
+    const uint32_t sealed_under = (cmd == OT_CAN_SESSION_FRAME_ID) ? announced_session(f) : c->session;
+    if (!ot_can_e2e_intact_session(f, sealed_under)) {
         return refuse(c, OT_CAN_REFUSED_CRC); /* corrupted, or from another run */
     }
     if (cmd == OT_CAN_SENSORS_FRAME_ID) {
@@ -301,6 +338,13 @@ int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
         return 1;
     case OT_CAN_TICK_FRAME_ID:
         return on_tick(c, f, msg);
+    case OT_CAN_SESSION_FRAME_ID:
+        msg->kind = OT_MSG_SESSION;
+        msg->session = sealed_under; /* the session it speaks for, not (yet) the run's */
+        msg->u.session.session = sealed_under;
+        return 1;
+    case OT_CAN_FAULT_TRIGGER_FRAME_ID:
+        return on_fault_trigger(c, f, msg);
     case OT_CAN_ARM_FRAME_ID:
         return on_arm(c, f, msg);
     case OT_CAN_PATH_BEGIN_FRAME_ID:
@@ -408,4 +452,22 @@ void ot_can_encode_heartbeat(ot_can_codec_t *c, uint8_t state, uint32_t status, 
     c->tx_counter = (uint8_t)((c->tx_counter + 1u) & 0x0Fu);
     (void)ot_can_heartbeat_pack(out->data, &m, sizeof out->data);
     ot_can_e2e_seal_session(out, c->session);
+}
+
+int ot_can_encode_fault_record(ot_can_codec_t *c, uint32_t kind, uint32_t cfsr, uint32_t forced,
+                               ot_can_frame_t *out)
+{
+    if ((kind > 0xFFu) || !ot_can_fault_record_kind_is_in_range((uint8_t)kind)) {
+        return 0;
+    }
+    frame(out, c->node, OT_CAN_FAULT_RECORD_FRAME_ID, OT_CAN_FAULT_RECORD_LENGTH);
+    struct ot_can_fault_record_t m = { .kind = (uint8_t)kind,
+                                       .cfsr = cfsr,
+                                       .forced = (forced != 0u) ? 1u : 0u,
+                                       .counter = c->tx_fault_counter,
+                                       .crc = 0u };
+    c->tx_fault_counter = (uint8_t)((c->tx_fault_counter + 1u) & 0x0Fu);
+    (void)ot_can_fault_record_pack(out->data, &m, sizeof out->data);
+    ot_can_e2e_seal_session(out, c->session);
+    return 1;
 }

@@ -18,7 +18,8 @@ typedef enum {
     OT_CAN_REFUSED_CRC = 3,
     OT_CAN_REFUSED_COUNTER = 4, /* stale alive counter */
     OT_CAN_REFUSED_RANGE = 5,   /* a value out of range, or out of order (ARM before CONFIG) */
-    OT_CAN_REFUSED_REASONS = 6
+    OT_CAN_REFUSED_BOARD = 6,   /* decoded, but the board does not do what it asks (a fault trigger) */
+    OT_CAN_REFUSED_REASONS = 7
 } ot_can_refusal_t;
 
 typedef struct {
@@ -51,15 +52,23 @@ typedef struct {
     uint32_t refused_by[OT_CAN_REFUSED_REASONS];
     uint8_t last_refusal;
     /* transmit */
-    uint8_t tx_counter; /* HEARTBEAT's alive counter */
+    uint8_t tx_counter;       /* HEARTBEAT's alive counter */
+    uint8_t tx_fault_counter; /* FAULT_RECORD's */
 } ot_can_codec_t;
 
 void ot_can_codec_init(ot_can_codec_t *c, uint8_t node, uint16_t tel_every, uint32_t period_us);
 
+/* Counts a refusal the link decides on after decoding (OT_CAN_REFUSED_BOARD), as the codec counts
+ * its own: HEARTBEAT reports it. */
+void ot_can_codec_refuse(ot_can_codec_t *c, ot_can_refusal_t why);
+
 /* A frame from the bus. Returns 1 with *msg when the frame completes a message, else 0: another
  * node's frame, a part of a configuration or path, or a refused frame (counted, not acted on).
  * SENSORS carry 16-bit counters and an 8-bit step; they become 32-bit counters and a 32-bit seq
- * by adding the wrapped differences, exact while a wheel moves under 2^15 counts a period. */
+ * by adding the wrapped differences, exact while a wheel moves under 2^15 counts a period.
+ * SESSION's CRC is checked under the session it announces (the codec's own is the protocol's
+ * to change, through the link); it becomes OT_MSG_SESSION. FAULT_TRIGGER becomes
+ * OT_MSG_FAULT_TRIGGER, its kind within the DBC's range. */
 int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg);
 
 /* The largest compare value BRIDGES carries (14 bits): four times a 12-bit period. */
@@ -76,5 +85,10 @@ unsigned ot_can_encode_telemetry(const ot_can_codec_t *c, const ot_msg_telemetry
 
 /* HEARTBEAT: state (0 idle, 1 configured, 2 running, 3 stopped), status and the refusals. */
 void ot_can_encode_heartbeat(ot_can_codec_t *c, uint8_t state, uint32_t status, ot_can_frame_t *out);
+
+/* FAULT_RECORD: what a fault handler recorded: the exception (OT_MCU_FAULT_*, 3..6), the CFSR and
+ * HFSR's FORCED bit (nonzero: set). Returns 0 and writes nothing for a kind outside 3..6. */
+int ot_can_encode_fault_record(ot_can_codec_t *c, uint32_t kind, uint32_t cfsr, uint32_t forced,
+                               ot_can_frame_t *out);
 
 #endif /* OT_CAN_CODEC_H */

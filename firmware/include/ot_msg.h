@@ -16,7 +16,9 @@ typedef enum {
     OT_MSG_SAMPLE,       /* u.sample: one control period's measurement (lock-step links) */
     OT_MSG_STOP,         /* the run is over: bridges off, the loop returns */
     OT_MSG_HEARTBEAT,    /* the bench is alive (timer-driven boards: the link watchdog's contact) */
-    OT_MSG_TICK          /* u.tick: a lock-step board's clock reached utime_us; no readings */
+    OT_MSG_TICK,         /* u.tick: a lock-step board's clock reached utime_us; no readings */
+    OT_MSG_SESSION,      /* u.session: the bench announces the run's session (the protocol decides) */
+    OT_MSG_FAULT_TRIGGER /* u.fault_trigger: provoke a fault (the link asks its board; most refuse) */
 } ot_msg_kind_t;
 
 /* A run's configuration, unvalidated: the protocol checks every field. */
@@ -56,6 +58,14 @@ typedef struct {
 } ot_msg_tick_t;
 
 typedef struct {
+    uint64_t session; /* the announced session; CAN carries its low 32 bits */
+} ot_msg_session_t;
+
+typedef struct {
+    uint32_t kind; /* the exception to provoke: OT_MCU_FAULT_* (3..6) */
+} ot_msg_fault_trigger_t;
+
+typedef struct {
     ot_msg_kind_t kind;
     uint64_t session; /* the run's identifier as the message carried it; a link without one fills
                          in the session it checked (CAN: the CRC covers it) */
@@ -66,6 +76,8 @@ typedef struct {
         ot_msg_path_end_t path_end;
         ot_msg_sample_t sample;
         ot_msg_tick_t tick;
+        ot_msg_session_t session;
+        ot_msg_fault_trigger_t fault_trigger;
     } u;
 } ot_msg_t;
 

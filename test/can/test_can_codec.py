@@ -27,7 +27,7 @@ def limits(sig):
 
 def signal_values(sig, rng):
     lo, hi = limits(sig)
-    yield from (lo, hi, 1, lo + 1, hi - 1)
+    yield from (lo, hi, min(max(1, lo), hi), lo + 1, hi - 1)  # one LSB, where the range has it
     if sig.is_signed:
         yield -1
     for _ in range(20):

@@ -1,14 +1,16 @@
 /* test_ot_can.c: the CAN link's portable parts: CRC-8 SAE J1850 and CRC-32 against their check
  * values, the SLCAN parser on good, malformed and overlong lines, the frame codec's refusals
  * (length, identifier, CRC, stale counter, order), configuration and path assembly, the 16-bit
- * counters extended over their wrap against 32-bit truth, and 10^6 random inputs each to the
- * parser and the decoder without a crash (this suite also runs under ASan and UBSan). */
+ * counters extended over their wrap against 32-bit truth, SESSION (sealed under the session it
+ * announces), FAULT_TRIGGER and FAULT_RECORD, and 10^6 random inputs each to the parser and the
+ * decoder without a crash (this suite also runs under ASan and UBSan). */
 #include <string.h>
 
 #include "ot_test_util.h"
 #include "ot_can.h"
 #include "ot_can_codec.h"
 #include "ot_can_e2e.h"
+#include "ot_protocol.h"
 #include "ot_slcan.h"
 
 #define NODE 1u
@@ -384,6 +386,128 @@ static void test_path_upload(void **state)
     assert_int_equal(upload(3, -1, 0, &m), 1);
 }
 
+static ot_can_frame_t session_frame(uint32_t announced, uint32_t sealed_under, uint8_t counter)
+{
+    struct ot_can_session_t s = { .session = announced, .counter = counter, .crc = 0 };
+    ot_can_frame_t f;
+    memset(&f, 0, sizeof f);
+    f.id = ot_can_id(NODE, OT_CAN_SESSION_FRAME_ID);
+    f.len = OT_CAN_SESSION_LENGTH;
+    (void)ot_can_session_pack(f.data, &s, sizeof f.data);
+    ot_can_e2e_seal_session(&f, sealed_under);
+    return f;
+}
+
+static void test_session_frame_is_sealed_under_the_session_it_announces(void **state)
+{
+    (void)state;
+    ot_msg_t m;
+    codec.session = 0x11111111u; /* the run so far */
+    ot_can_frame_t f = session_frame(0x89ABCDEFu, 0x89ABCDEFu, 1u);
+    assert_int_equal(f.len, 6);
+    assert_int_equal(feed(&f, &m), 1);
+    assert_int_equal(m.kind, OT_MSG_SESSION);
+    assert_int_equal(m.u.session.session, 0x89ABCDEFu);
+    assert_int_equal(m.session, 0x89ABCDEFu);
+    assert_int_equal(codec.session, 0x11111111u); /* the protocol decides, not the codec */
+    assert_int_equal(codec.refused, 0);
+    /* Sealed under the run's session, or under none, it does not speak for the one it names. */
+    f = session_frame(0x89ABCDEFu, 0x11111111u, 2u);
+    assert_int_equal(feed(&f, &m), 0);
+    f = session_frame(0x89ABCDEFu, 0u, 3u);
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_CRC], 2);
+    /* one bit of the session changed: the CRC no longer holds */
+    f = session_frame(0x89ABCDEFu, 0x89ABCDEFu, 4u);
+    f.data[0] ^= 0x01u;
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_CRC], 3);
+    /* a repeat is stale, a wrong length refused; session 0 (none) is announced like any other */
+    f = session_frame(0x89ABCDEFu, 0x89ABCDEFu, 1u);
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_COUNTER], 1);
+    f = session_frame(5u, 5u, 6u);
+    f.len = 8;
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_LENGTH], 1);
+    f = session_frame(0u, 0u, 7u);
+    assert_int_equal(feed(&f, &m), 1);
+    assert_int_equal(m.kind, OT_MSG_SESSION);
+    assert_int_equal(m.u.session.session, 0u);
+    assert_int_equal(codec.refused, 5);
+}
+
+static ot_can_frame_t fault_trigger(uint8_t kind, uint8_t counter)
+{
+    /* packed by hand: the generated pack would not refuse a kind outside the DBC's range */
+    ot_can_frame_t f;
+    memset(&f, 0, sizeof f);
+    f.id = ot_can_id(NODE, OT_CAN_FAULT_TRIGGER_FRAME_ID);
+    f.len = OT_CAN_FAULT_TRIGGER_LENGTH;
+    f.data[0] = kind;
+    f.data[1] = (uint8_t)(counter & 0x0Fu);
+    ot_can_e2e_seal_session(&f, codec.session);
+    return f;
+}
+
+static void test_fault_trigger_and_fault_record(void **state)
+{
+    (void)state;
+    ot_msg_t m;
+    codec.session = 0x5EED0001u;
+    uint8_t counter = 0;
+    for (uint8_t kind = 0; kind < 10u; kind++) {
+        ot_can_frame_t f = fault_trigger(kind, ++counter);
+        const int in_range = (kind >= OT_MCU_FAULT_HARDFAULT) && (kind <= OT_MCU_FAULT_USAGEFAULT);
+        assert_int_equal(feed(&f, &m), in_range);
+        if (in_range) {
+            assert_int_equal(m.kind, OT_MSG_FAULT_TRIGGER);
+            assert_int_equal(m.u.fault_trigger.kind, kind);
+        }
+    }
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_RANGE], 6); /* 0, 1, 2, 7, 8, 9 */
+    ot_can_frame_t f = fault_trigger(3u, ++counter);
+    f.data[2] ^= 0x80u;
+    assert_int_equal(feed(&f, &m), 0);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_CRC], 1);
+    /* the link's own refusal of a decoded trigger counts like the codec's */
+    ot_can_codec_refuse(&codec, OT_CAN_REFUSED_BOARD);
+    assert_int_equal(codec.refused_by[OT_CAN_REFUSED_BOARD], 1);
+    assert_int_equal(codec.last_refusal, OT_CAN_REFUSED_BOARD);
+    ot_can_codec_refuse(&codec, OT_CAN_REFUSED_REASONS); /* not a reason: nothing counted */
+    assert_int_equal(codec.refused, 8);
+
+    /* FAULT_RECORD: every field as the handler saw it, sealed under the session, counted on */
+    ot_can_frame_t r;
+    assert_int_equal(ot_can_encode_fault_record(&codec, OT_MCU_FAULT_BUSFAULT, 0x00008200u, 1u, &r), 1);
+    assert_int_equal(r.id, ot_can_id(NODE, OT_CAN_FAULT_RECORD_FRAME_ID));
+    assert_int_equal(r.len, 8);
+    assert_true(ot_can_e2e_intact_session(&r, 0x5EED0001u));
+    assert_false(ot_can_e2e_intact(&r));
+    struct ot_can_fault_record_t got;
+    assert_int_equal(ot_can_fault_record_unpack(&got, r.data, r.len), 0);
+    assert_int_equal(got.kind, 5);
+    assert_int_equal(got.cfsr, 0x00008200u);
+    assert_int_equal(got.forced, 1);
+    assert_int_equal(got.counter, 0);
+    assert_int_equal(ot_can_encode_fault_record(&codec, OT_MCU_FAULT_HARDFAULT, 0xFFFFFFFFu, 0x40000000u, &r),
+                     1);
+    assert_int_equal(ot_can_fault_record_unpack(&got, r.data, r.len), 0);
+    assert_int_equal(got.kind, 3);
+    assert_int_equal(got.cfsr, 0xFFFFFFFFu);
+    assert_int_equal(got.forced, 1); /* any nonzero FORCED word is the bit set */
+    assert_int_equal(got.counter, 1);
+    assert_int_equal(ot_can_encode_fault_record(&codec, OT_MCU_FAULT_USAGEFAULT, 0u, 0u, &r), 1);
+    assert_int_equal(ot_can_fault_record_unpack(&got, r.data, r.len), 0);
+    assert_int_equal(got.forced, 0);
+    /* not an exception a fault handler records: nothing written */
+    memset(&r, 0xA5, sizeof r);
+    assert_int_equal(ot_can_encode_fault_record(&codec, 2u, 0u, 0u, &r), 0);
+    assert_int_equal(ot_can_encode_fault_record(&codec, 7u, 0u, 0u, &r), 0);
+    assert_int_equal(ot_can_encode_fault_record(&codec, 0x103u, 0u, 0u, &r), 0);
+    assert_int_equal(r.len, 0xA5);
+}
+
 static void test_random_inputs_never_crash(void **state)
 {
     (void)state;
@@ -442,7 +566,10 @@ static void test_random_inputs_never_crash(void **state)
             ot_can_e2e_seal(&f); /* half of them pass the CRC */
         }
         if (ot_can_decode(&codec, &f, &m)) {
-            assert_true(ot_can_e2e_intact(&f));
+            /* sealed under the run's session (0 here), or a SESSION under the one it announces */
+            assert_true(
+                ot_can_e2e_intact(&f)
+                || ((m.kind == OT_MSG_SESSION) && ot_can_e2e_intact_session(&f, (uint32_t)m.session)));
             decoded++;
         }
     }
@@ -461,6 +588,8 @@ int main(void)
         cmocka_unit_test_setup(test_configuration_is_armed_whole, setup),
         cmocka_unit_test_setup(test_counters_extend_over_their_wrap, setup),
         cmocka_unit_test_setup(test_path_upload, setup),
+        cmocka_unit_test_setup(test_session_frame_is_sealed_under_the_session_it_announces, setup),
+        cmocka_unit_test_setup(test_fault_trigger_and_fault_record, setup),
         cmocka_unit_test_setup(test_random_inputs_never_crash, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
