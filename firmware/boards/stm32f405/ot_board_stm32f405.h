@@ -41,4 +41,11 @@ extern ot_stm32_fault_t ot_stm32_last_fault;
 /* The bridges off with register writes only (no RAM, no stack beyond a frame): the fault path. */
 void ot_stm32_bridges_off_raw(void);
 
+/* A FAULT_TRIGGER frame's request to provoke exception `kind` (3 HardFault .. 6 UsageFault), for
+ * the bench's fault test: the processor-in-the-loop board faults and does not return; a board
+ * that does not fault on request returns 0, and the link counts the frame as refused. The
+ * flashable image's definition (ot_stm32_fault_trigger_refuse.c) is weak: a board variant's
+ * own definition replaces it. Calling context: the control tick. */
+int ot_stm32_fault_trigger(uint32_t kind);
+
 #endif /* OT_BOARD_STM32F405_H */

@@ -23,14 +23,13 @@
 
 #include "ot_board.h"
 #include "ot_can_codec.h"
+#include "ot_can_node.h"
 #include "ot_gains.h"
 #include "ot_link.h"
-#include "ot_protocol.h"
 #include "ot_slcan.h"
 
-#define MAX_CLIENTS  4
-#define RX_BUF       4096
-#define HEARTBEAT_US 100000
+#define MAX_CLIENTS 4
+#define RX_BUF      4096
 
 typedef struct {
     int fd;
@@ -45,13 +44,10 @@ static struct {
     int can_fd;
     client_t client[MAX_CLIENTS];
     ot_can_codec_t codec;
-    uint8_t state; /* HEARTBEAT.state */
-    uint32_t last_status;
-    int64_t last_heartbeat_us;
+    ot_can_node_t node;              /* HEARTBEAT's state, the last status, when a heartbeat is due */
     uint64_t last_idle_heartbeat_us; /* the host's monotonic time */
     uint64_t frames_in, frames_out, tx_dropped;
     uint32_t slcan_refused;
-    uint32_t refused_reported; /* refusals already flagged in a TEL_STEP status */
 } g = { .listen_fd = -1, .can_fd = -1 };
 
 void ot_link_can_configure(const ot_link_can_options_t *opt)
@@ -141,6 +137,7 @@ ot_err_t ot_link_init(void)
     }
     ot_can_codec_init(&g.codec, g.opt.node, g.opt.telemetry_every, ot_gains_compiled.control_period_us);
     g.codec.session = g.opt.session;
+    ot_can_node_init(&g.node);
     return (g.opt.socketcan != NULL) ? open_socketcan() : open_slcan();
 }
 
@@ -229,32 +226,28 @@ static uint64_t host_us_now(void)
 static void heartbeat(void)
 {
     ot_can_frame_t f;
-    /* state 4: the supervisor holds the bridges in the safe state (the cause is in status). */
-    const uint8_t state = ((g.last_status & OT_STATUS_FAILSAFE) != 0u) ? 4u : g.state;
-    ot_can_encode_heartbeat(&g.codec, state, g.last_status, &f);
+    ot_can_node_heartbeat(&g.node, &g.codec, &f);
     send_frames(&f, 1u, NULL);
 }
 
-static void note_message(const ot_msg_t *m)
+/* A decoded message on its way to the protocol: 1 to deliver it. The bench's clock is the
+ * samples' here, so a sample's time decides when a heartbeat is due. A fault trigger is not for
+ * this board: refused and counted, and *m is then no message. */
+static int note_message(ot_msg_t *m)
 {
-    switch (m->kind) {
-    case OT_MSG_CONFIG:
-        g.state = 1;
-        break;
-    case OT_MSG_SAMPLE:
-        g.state = 2;
-        if (m->u.sample.utime_us - g.last_heartbeat_us >= HEARTBEAT_US) {
-            g.last_heartbeat_us = m->u.sample.utime_us;
-            heartbeat();
-        }
-        break;
-    case OT_MSG_STOP:
-        g.state = 3;
-        heartbeat();
-        break;
-    default:
-        break;
+    if (m->kind == OT_MSG_FAULT_TRIGGER) {
+        ot_can_codec_refuse(&g.codec, OT_CAN_REFUSED_BOARD);
+        m->kind = OT_MSG_NONE;
+        return 0;
     }
+    const int now = ot_can_node_note(&g.node, m);
+    if ((m->kind == OT_MSG_SAMPLE) && ot_can_node_heartbeat_due(&g.node, m->u.sample.utime_us)) {
+        heartbeat();
+    }
+    if (now) {
+        heartbeat();
+    }
+    return 1;
 }
 
 /* Parses what one client has buffered; 1 with *msg as soon as a frame completes a message. */
@@ -275,8 +268,7 @@ static int drain_client(client_t *c, ot_msg_t *msg)
                     }
                 }
             }
-            if (ot_can_decode(&g.codec, &f, msg)) {
-                note_message(msg);
+            if (ot_can_decode(&g.codec, &f, msg) && note_message(msg)) {
                 return 1;
             }
             break;
@@ -323,8 +315,7 @@ static int read_socketcan(ot_msg_t *msg)
     } else {
         memcpy(f.data, cf.data, f.len);
     }
-    if (ot_can_decode(&g.codec, &f, msg)) {
-        note_message(msg);
+    if (ot_can_decode(&g.codec, &f, msg) && note_message(msg)) {
         return 1;
     }
     return 0;
@@ -348,7 +339,7 @@ ot_err_t ot_link_receive(ot_msg_t *msg, uint32_t wait_us)
      * so no timeout falls due between them: wait up to a heartbeat period of the host's time,
      * after which the idle link says it is alive. */
     (void)wait_us;
-    const int ready = poll(pfd, (nfds_t)n, HEARTBEAT_US / 1000);
+    const int ready = poll(pfd, (nfds_t)n, OT_CAN_HEARTBEAT_US / 1000);
     if (ready < 0) {
         if (errno == EINTR) {
             msg->kind = OT_MSG_NONE;
@@ -359,10 +350,10 @@ ot_err_t ot_link_receive(ot_msg_t *msg, uint32_t wait_us)
     }
     msg->kind = OT_MSG_NONE;
     if (ready == 0) {
-        /* Idle, the link still says it is alive: a heartbeat every HEARTBEAT_US of the host's
+        /* Idle, the link still says it is alive: a heartbeat every OT_CAN_HEARTBEAT_US of the host's
          * time (the board's clock stands still while no sample comes). */
         const uint64_t now = host_us_now();
-        if (now - g.last_idle_heartbeat_us >= HEARTBEAT_US) {
+        if (now - g.last_idle_heartbeat_us >= (uint64_t)OT_CAN_HEARTBEAT_US) {
             g.last_idle_heartbeat_us = now;
             heartbeat();
         }
@@ -407,29 +398,23 @@ void ot_link_send_bridges(const ot_msg_bridges_t *cmd)
 {
     ot_can_frame_t f;
     ot_can_encode_bridges(&g.codec, cmd, ot_board_pwm_period(), &f);
-    const int tripped_now =
-        ((cmd->status & OT_STATUS_FAILSAFE) != 0u) && ((g.last_status & OT_STATUS_FAILSAFE) == 0u);
-    g.last_status = cmd->status;
+    const int then_heartbeat = ot_can_node_bridges(&g.node, cmd);
     send_frames(&f, 1u, NULL);
-    if (tripped_now || (cmd->seq == OT_ACTUATORS_UNSOLICITED_SEQ)) {
-        /* The bench hears of a trip at once; and a command that answers no sample (a clock
-         * tick's) has no TEL_STEP after it, so its status follows in the heartbeat. */
+    if (then_heartbeat) {
         heartbeat();
     }
 }
 
 void ot_link_send_telemetry(const ot_msg_telemetry_t *t)
 {
-    /* A refused frame is never acted on, but the status says one came since the last step. */
     ot_msg_telemetry_t tel = *t;
-    const uint32_t refused = g.codec.refused + g.slcan_refused;
-    if (refused != g.refused_reported) {
-        tel.status |= OT_STATUS_LINK_REFUSED;
-        g.refused_reported = refused;
-    }
+    const int then_heartbeat = ot_can_node_telemetry(&g.node, &tel, g.codec.refused + g.slcan_refused);
     ot_can_frame_t f[4];
     const unsigned n = ot_can_encode_telemetry(&g.codec, &tel, f);
     send_frames(f, n, NULL);
+    if (then_heartbeat) {
+        heartbeat();
+    }
 }
 
 void ot_link_deinit(void)
@@ -451,10 +436,11 @@ void ot_link_can_report(void)
 {
     fprintf(stderr,
             "can: %llu frames in, %llu out, %llu dropped on send; refused: %u SLCAN lines, %u frames "
-            "(length %u, identifier %u, crc %u, counter %u, range %u)\n",
+            "(length %u, identifier %u, crc %u, counter %u, range %u), %u fault triggers refused by the "
+            "board\n",
             (unsigned long long)g.frames_in, (unsigned long long)g.frames_out,
             (unsigned long long)g.tx_dropped, g.slcan_refused, g.codec.refused,
             g.codec.refused_by[OT_CAN_REFUSED_LENGTH], g.codec.refused_by[OT_CAN_REFUSED_ID],
             g.codec.refused_by[OT_CAN_REFUSED_CRC], g.codec.refused_by[OT_CAN_REFUSED_COUNTER],
-            g.codec.refused_by[OT_CAN_REFUSED_RANGE]);
+            g.codec.refused_by[OT_CAN_REFUSED_RANGE], g.codec.refused_by[OT_CAN_REFUSED_BOARD]);
 }

@@ -7,12 +7,11 @@
 #include "ot_board.h"
 #include "ot_board_stm32f405.h"
 #include "ot_can_codec.h"
+#include "ot_can_node.h"
 #include "ot_gains.h"
 #include "ot_link.h"
-#include "ot_protocol.h"
 #include "ot_slcan.h"
 
-#define HEARTBEAT_US   100000u
 /* Bytes parsed per call at most, so a flood cannot hold the tick (a frame line is 21 bytes). */
 #define BYTES_PER_CALL 256u
 
@@ -20,11 +19,8 @@ static struct {
     ot_link_uart_slcan_options_t opt;
     ot_slcan_parser_t parser;
     ot_can_codec_t codec;
-    uint8_t state; /* HEARTBEAT.state */
-    uint32_t last_status;
-    uint64_t last_heartbeat_us;
+    ot_can_node_t node; /* HEARTBEAT's state, the last status, when a heartbeat is due */
     uint32_t slcan_refused;
-    uint32_t refused_reported;
     uint32_t tx_dropped;
 } g OT_STM32_HOT; /* per-tick state: in the CCM with the loop's (stm32f405.ld) */
 
@@ -46,9 +42,7 @@ ot_err_t ot_link_init(void)
     ot_can_codec_init(&g.codec, g.opt.node, g.opt.telemetry_every, ot_gains_compiled.control_period_us);
     g.codec.session = g.opt.session;
     ot_slcan_init(&g.parser);
-    g.state = 0u;
-    g.last_status = 0u;
-    g.last_heartbeat_us = 0u;
+    ot_can_node_init(&g.node);
     ot_stm32_serial_init();
     return OT_OK;
 }
@@ -75,37 +69,32 @@ static void send_frames(const ot_can_frame_t *f, unsigned n)
 static void heartbeat(void)
 {
     ot_can_frame_t f;
-    const uint8_t shown = ((g.last_status & OT_STATUS_FAILSAFE) != 0u) ? 4u : g.state;
-    ot_can_encode_heartbeat(&g.codec, shown, g.last_status, &f);
+    ot_can_node_heartbeat(&g.node, &g.codec, &f);
     send_frames(&f, 1u);
 }
 
-static void note_message(const ot_msg_t *m)
+/* A decoded message on its way to the protocol: 1 to deliver it. A fault trigger goes to the
+ * board instead, which may refuse it (counted as a refused frame). */
+static int note_message(const ot_msg_t *m)
 {
-    switch (m->kind) {
-    case OT_MSG_CONFIG:
-        g.state = 1u;
-        break;
-    case OT_MSG_SAMPLE:
-        g.state = 2u;
-        break;
-    case OT_MSG_STOP:
-        g.state = 3u;
-        heartbeat();
-        break;
-    default:
-        break;
+    if (m->kind == OT_MSG_FAULT_TRIGGER) {
+        if (!ot_stm32_fault_trigger(m->u.fault_trigger.kind)) {
+            ot_can_codec_refuse(&g.codec, OT_CAN_REFUSED_BOARD);
+        }
+        return 0;
     }
+    if (ot_can_node_note(&g.node, m)) {
+        heartbeat();
+    }
+    return 1;
 }
 
 ot_err_t ot_link_receive(ot_msg_t *msg, uint32_t wait_us)
 {
     (void)wait_us; /* called from the tick: whatever is buffered, no waiting */
     msg->kind = OT_MSG_NONE;
-    const uint64_t now = ot_board_time_us();
-    if (now - g.last_heartbeat_us >= HEARTBEAT_US) {
-        g.last_heartbeat_us = now;
-        heartbeat();
+    if (ot_can_node_heartbeat_due(&g.node, (int64_t)ot_board_time_us())) {
+        heartbeat(); /* the board's own clock: a heartbeat every 100 ms, idle or not */
     }
     for (unsigned n = 0; n < BYTES_PER_CALL; n++) {
         const int c = ot_stm32_serial_getc();
@@ -116,8 +105,10 @@ ot_err_t ot_link_receive(ot_msg_t *msg, uint32_t wait_us)
         switch (ot_slcan_feed(&g.parser, (uint8_t)c, &f)) {
         case OT_SLCAN_FRAME:
             if (ot_can_decode(&g.codec, &f, msg)) {
-                note_message(msg);
-                return OT_OK;
+                if (note_message(msg)) {
+                    return OT_OK;
+                }
+                msg->kind = OT_MSG_NONE;
             }
             break;
         case OT_SLCAN_VERSION:
@@ -149,11 +140,9 @@ void ot_link_send_bridges(const ot_msg_bridges_t *cmd)
 {
     ot_can_frame_t f;
     ot_can_encode_bridges(&g.codec, cmd, ot_board_pwm_period(), &f);
-    const int tripped_now =
-        ((cmd->status & OT_STATUS_FAILSAFE) != 0u) && ((g.last_status & OT_STATUS_FAILSAFE) == 0u);
-    g.last_status = cmd->status;
+    const int then_heartbeat = ot_can_node_bridges(&g.node, cmd);
     send_frames(&f, 1u);
-    if (tripped_now || (cmd->seq == OT_ACTUATORS_UNSOLICITED_SEQ)) {
+    if (then_heartbeat) {
         heartbeat();
     }
 }
@@ -161,15 +150,13 @@ void ot_link_send_bridges(const ot_msg_bridges_t *cmd)
 void ot_link_send_telemetry(const ot_msg_telemetry_t *t)
 {
     ot_msg_telemetry_t tel = *t;
-    const uint32_t refused = g.codec.refused + g.slcan_refused;
-    if (refused != g.refused_reported) {
-        tel.status |= OT_STATUS_LINK_REFUSED;
-        g.refused_reported = refused;
-    }
-    g.last_status = tel.status;
+    const int then_heartbeat = ot_can_node_telemetry(&g.node, &tel, g.codec.refused + g.slcan_refused);
     ot_can_frame_t f[4];
     const unsigned n = ot_can_encode_telemetry(&g.codec, &tel, f);
     send_frames(f, n);
+    if (then_heartbeat) {
+        heartbeat();
+    }
 }
 
 void ot_link_deinit(void)
