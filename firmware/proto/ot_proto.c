@@ -244,10 +244,41 @@ void ot_proto_poll(ot_proto_t *p)
     send_unsolicited(p, (p->last_utime_us > INT64_MAX - later) ? INT64_MAX : p->last_utime_us + later);
 }
 
+/* The run's session becomes `session`; the link hears of a change, so a link whose frames carry
+ * the session only in their CRCs (CAN) checks and seals the next ones with it. */
+static void adopt_session(ot_proto_t *p, uint64_t session)
+{
+    const int changed = !p->have_session || (session != p->session);
+    p->session = session;
+    p->have_session = 1;
+    if (changed) {
+        ot_link_session(session);
+    }
+}
+
+/* A session the bench announces (CAN's SESSION frame, for a board that cannot be told it in
+ * advance): adopted by the rule a configuration's is, unpinned and while the run is not live;
+ * another session is then foreign. The run's own session again changes nothing. */
+static int on_session(ot_proto_t *p, uint64_t session)
+{
+    if (p->have_session && (session == p->session)) {
+        return 1;
+    }
+    if (p->session_pinned || live(p)) {
+        count_foreign(p);
+        return 0;
+    }
+    adopt_session(p, session);
+    return 1;
+}
+
 static int session_ok(ot_proto_t *p, const ot_msg_t *m)
 {
     if (m->kind == OT_MSG_NONE) {
         return 1;
+    }
+    if (m->kind == OT_MSG_SESSION) {
+        return on_session(p, m->u.session.session);
     }
     if (p->have_session) {
         if (m->session == p->session) {
@@ -255,15 +286,14 @@ static int session_ok(ot_proto_t *p, const ot_msg_t *m)
         }
         /* Unpinned, a configuration while disarmed may open a new session (an MCU's re-arm). */
         if (!p->session_pinned && (m->kind == OT_MSG_CONFIG) && !live(p)) {
-            p->session = m->session;
+            adopt_session(p, m->session);
             return 1;
         }
         count_foreign(p);
         return 0;
     }
     if (m->kind == OT_MSG_CONFIG) {
-        p->session = m->session;
-        p->have_session = 1;
+        adopt_session(p, m->session);
         return 1;
     }
     return 1; /* no session yet: only a configuration can start a run, and it sets one */

@@ -41,7 +41,8 @@ typedef enum {
 ot_err_t ot_proto_init(ot_proto_t *p, ot_app_t *app);
 
 /* Fixes the run's session identifier (the bench chose it at random). Without it, the first
- * configuration accepted while disarmed sets the session. */
+ * configuration accepted while disarmed sets the session, or a session the bench announces
+ * (OT_MSG_SESSION) while the run is not live; either is passed down with ot_link_session. */
 void ot_proto_set_session(ot_proto_t *p, uint64_t session);
 
 /* The link watchdog, between messages: at board time, trips when no sample came for the link

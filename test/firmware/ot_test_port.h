@@ -27,6 +27,8 @@ typedef struct {
     ot_msg_bridges_t cmd[TP_MAX_OUT];
     ot_msg_telemetry_t tel[TP_MAX_OUT];
     int n_cmd, n_tel, n_link_init, n_link_deinit;
+    uint64_t link_session; /* the last session the protocol passed down (ot_link_session) */
+    int n_link_session;
 } tp_state_t;
 
 extern tp_state_t tp;

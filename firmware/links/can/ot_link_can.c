@@ -141,6 +141,11 @@ ot_err_t ot_link_init(void)
     return (g.opt.socketcan != NULL) ? open_socketcan() : open_slcan();
 }
 
+void ot_link_session(uint64_t session)
+{
+    g.codec.session = (uint32_t)session; /* the frames' CRCs carry its low 32 bits */
+}
+
 static void drop_client(client_t *c)
 {
     if (c->fd >= 0) {

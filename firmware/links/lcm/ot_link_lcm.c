@@ -373,6 +373,11 @@ void ot_link_send_telemetry(const ot_msg_telemetry_t *t)
     publish(g.ch_telemetry, omnitrack_telemetry_t_encode(g.tx, 0, TX_MAX, &m));
 }
 
+void ot_link_session(uint64_t session)
+{
+    (void)session; /* every LCM message carries its session: nothing is implied */
+}
+
 void ot_link_deinit(void)
 {
     if (g.lcm != NULL) {

@@ -47,6 +47,11 @@ ot_err_t ot_link_init(void)
     return OT_OK;
 }
 
+void ot_link_session(uint64_t session)
+{
+    g.codec.session = (uint32_t)session; /* the frames' CRCs carry its low 32 bits */
+}
+
 static void write_text(const char *text, size_t n)
 {
     if (ot_stm32_serial_write(text, n) != n) {
