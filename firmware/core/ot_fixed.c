@@ -26,9 +26,11 @@ int32_t ot_div_sat_i32(int32_t num, int32_t den, unsigned s)
 
 void ot_mat3_vec_i32(const int32_t m[3][3], unsigned frac, const int32_t x[3], int32_t y[3])
 {
+    const int64_t x0 = x[0];
+    const int64_t x1 = x[1];
+    const int64_t x2 = x[2];
     for (unsigned i = 0; i < 3u; i++) {
-        const int64_t acc = (int64_t)m[i][0] * x[0] + (int64_t)m[i][1] * x[1] + (int64_t)m[i][2] * x[2];
-        y[i] = ot_sat_i64_i32(ot_rshift_round_i64(acc, frac));
+        y[i] = ot_round_sat_i32(m[i][0] * x0 + m[i][1] * x1 + m[i][2] * x2, frac);
     }
 }
 

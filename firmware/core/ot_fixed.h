@@ -6,8 +6,16 @@
 
 #include "ot_types.h"
 
+/* The rounding, saturation and 3x3 primitives are forced inline: at -Os GCC keeps them out of
+ * line, and on a Cortex-M4 the call with its rounding set-up costs more than the work. */
+#if defined(__GNUC__)
+#define OT_HOT static inline __attribute__((always_inline))
+#else
+#define OT_HOT static inline
+#endif
+
 /* Clamp an int64 to the int32 range. */
-static inline int32_t ot_sat_i64_i32(int64_t x)
+OT_HOT int32_t ot_sat_i64_i32(int64_t x)
 {
     if (x > INT32_MAX) {
         return INT32_MAX;
@@ -50,16 +58,34 @@ static inline int64_t ot_rshift_round_i64(int64_t x, unsigned s)
     return ot_asr_i64(x + half, s);
 }
 
-/* a + b, saturated. Scaling: a, b and the result share one Q format; the sum is taken in int64. */
-static inline int32_t ot_add_sat_i32(int32_t a, int32_t b)
+/* The int32 whose two's complement bits are u (C leaves converting u >= 2^31 to the
+ * implementation; compilers emit nothing for this). */
+OT_HOT int32_t ot_i32_of_bits(uint32_t u)
 {
-    return ot_sat_i64_i32((int64_t)a + (int64_t)b);
+    return (u < 0x80000000u) ? (int32_t)u : (int32_t)(u - 0x80000000u) + INT32_MIN;
 }
 
-/* a - b, saturated. Same scaling as ot_add_sat_i32. */
-static inline int32_t ot_sub_sat_i32(int32_t a, int32_t b)
+/* a + b, saturated. Scaling: a, b and the result share one Q format. The sum is taken modulo
+ * 2^32; it overflowed exactly when its sign differs from both a's and b's, and then the rail is
+ * a's sign: the clamp of the exact sum. */
+OT_HOT int32_t ot_add_sat_i32(int32_t a, int32_t b)
 {
-    return ot_sat_i64_i32((int64_t)a - (int64_t)b);
+    const uint32_t u = (uint32_t)a + (uint32_t)b;
+    if (((((uint32_t)a ^ u) & ((uint32_t)b ^ u)) >> 31) != 0u) {
+        return (a < 0) ? INT32_MIN : INT32_MAX;
+    }
+    return ot_i32_of_bits(u);
+}
+
+/* a - b, saturated. Same scaling as ot_add_sat_i32; it overflowed exactly when a and b differ in
+ * sign and the result's sign is not a's. */
+OT_HOT int32_t ot_sub_sat_i32(int32_t a, int32_t b)
+{
+    const uint32_t u = (uint32_t)a - (uint32_t)b;
+    if (((((uint32_t)a ^ (uint32_t)b) & ((uint32_t)a ^ u)) >> 31) != 0u) {
+        return (a < 0) ? INT32_MIN : INT32_MAX;
+    }
+    return ot_i32_of_bits(u);
 }
 
 /* -a, saturated (-INT32_MIN gives INT32_MAX). */
@@ -68,22 +94,44 @@ static inline int32_t ot_neg_sat_i32(int32_t a)
     return ot_sat_i64_i32(-(int64_t)a);
 }
 
+/* ot_sat_i64_i32(ot_rshift_round_i64(x, s)) for any x and 1 <= s <= 62, on 32-bit words:
+ * after the clamp and the half, a shift of 32 or more leaves the high word shifted, which always
+ * fits; a shorter one fits exactly when the shifted high word is the sign of the low word. */
+OT_HOT int32_t ot_round_sat_i32(int64_t x, unsigned s)
+{
+    const int64_t half = (int64_t)1 << (s - 1u);
+    if (x > INT64_MAX - half) {
+        x = INT64_MAX - half;
+    }
+    x += half;
+    const int32_t hi = (int32_t)ot_asr_i64(x, 32u);
+    if (s >= 32u) {
+        return ot_asr_i32(hi, s - 32u);
+    }
+    const int32_t rhi = ot_asr_i32(hi, s);
+    const uint32_t rlo = ((uint32_t)x >> s) | ((uint32_t)hi << (32u - s));
+    if ((uint32_t)rhi != 0u - (rlo >> 31)) {
+        return (rhi < 0) ? INT32_MIN : INT32_MAX;
+    }
+    return ot_i32_of_bits(rlo);
+}
+
 /* round(a * b / 2^s), saturated, 1 <= s <= 62.
  * Scaling and overflow: Qa * Qb gives Q(fa + fb) in int64 (|a*b| <= 2^62, exact); shifting by s
  * gives Q(fa + fb - s). Saturation happens only in the final narrowing to int32. */
-static inline int32_t ot_mul_sat_i32(int32_t a, int32_t b, unsigned s)
+OT_HOT int32_t ot_mul_sat_i32(int32_t a, int32_t b, unsigned s)
 {
-    return ot_sat_i64_i32(ot_rshift_round_i64((int64_t)a * (int64_t)b, s));
+    return ot_round_sat_i32((int64_t)a * (int64_t)b, s);
 }
 
 /* Q11.20 * Q11.20 -> Q11.20, saturated. */
-static inline q11_20_t ot_mul_q20(q11_20_t a, q11_20_t b)
+OT_HOT q11_20_t ot_mul_q20(q11_20_t a, q11_20_t b)
 {
     return ot_mul_sat_i32(a, b, OT_Q20_FRAC);
 }
 
 /* Q11.20 * Q1.30 -> Q11.20 (scaling by a sine or cosine), saturated. */
-static inline q11_20_t ot_mul_q20_q30(q11_20_t a, q1_30_t b)
+OT_HOT q11_20_t ot_mul_q20_q30(q11_20_t a, q1_30_t b)
 {
     return ot_mul_sat_i32(a, b, OT_Q30_FRAC);
 }

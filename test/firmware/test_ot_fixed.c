@@ -1,5 +1,6 @@
 /* test_ot_fixed.c: saturating arithmetic and matrix products at their corners and against
- * exact 128-bit integer references. */
+ * exact 128-bit integer references; the 32-bit forms of rounding and saturating addition against
+ * the int64 formulas they replaced, bit for bit. */
 #include "ot_test_util.h"
 #include "ot_fixed.h"
 
@@ -24,6 +25,109 @@ static __int128 ref_round_shift(__int128 v, unsigned s)
         q -= 1;
     }
     return q;
+}
+
+/* The replaced formulas, kept verbatim: int64 sums clamped, and round-then-clamp. */
+static int32_t ref_sat_i64_i32(int64_t x)
+{
+    if (x > INT32_MAX) {
+        return INT32_MAX;
+    }
+    if (x < INT32_MIN) {
+        return INT32_MIN;
+    }
+    return (int32_t)x;
+}
+
+static int64_t ref_rshift_round_i64(int64_t x, unsigned s)
+{
+    const int64_t half = (int64_t)1 << (s - 1u);
+    if (x > INT64_MAX - half) {
+        x = INT64_MAX - half;
+    }
+    x += half;
+    return (x < 0) ? ~(~x >> s) : (x >> s);
+}
+
+/* Random int64 of a random width (1..64 bits) and sign: every magnitude class equally. */
+static int64_t rand_i64_any_width(uint64_t *rng)
+{
+    const uint64_t r = t_rand_u64(rng);
+    const unsigned w = 1u + (unsigned)(t_rand_u64(rng) % 64u);
+    const uint64_t mag = (w >= 64u) ? r : (r & ((1ull << w) - 1u));
+    return ((t_rand_u64(rng) & 1u) != 0u) ? (int64_t)(0u - mag) : (int64_t)mag;
+}
+
+static void test_round_sat_matches_reference(void **state)
+{
+    (void)state;
+    unsigned bad = 0;
+    uint64_t rng = 11;
+    for (unsigned s = 1; s <= 62u; s++) {
+        /* The edges every branch separates for this shift: the clamp near INT64_MAX, the half,
+         * the two rails of the result, and the 2^32 steps of the word split. */
+        const __int128 p = (__int128)1 << (s - 1u);
+        const __int128 top = ((__int128)1 << (31u + s)) - p;  /* the least x that rounds to 2^31 */
+        const __int128 bot = -((__int128)1 << (31u + s)) - p; /* the least x that rounds above -2^31-1 */
+        const __int128 edges[] = { INT64_MIN,
+                                   INT64_MAX,
+                                   INT64_MAX - p,
+                                   -p,
+                                   p,
+                                   0,
+                                   top,
+                                   bot,
+                                   (__int128)1 << 32,
+                                   -((__int128)1 << 32),
+                                   (__int128)3 << 40,
+                                   -((__int128)3 << 40) };
+        for (unsigned e = 0; e < sizeof edges / sizeof edges[0]; e++) {
+            for (int d = -3; d <= 3; d++) {
+                const __int128 v = edges[e] + d;
+                if ((v < INT64_MIN) || (v > INT64_MAX)) {
+                    continue;
+                }
+                const int64_t x = (int64_t)v;
+                bad += ot_round_sat_i32(x, s) != ref_sat_i64_i32(ref_rshift_round_i64(x, s));
+            }
+        }
+        for (unsigned k = 0; k < 200000u; k++) {
+            const int64_t x = rand_i64_any_width(&rng);
+            bad += ot_round_sat_i32(x, s) != ref_sat_i64_i32(ref_rshift_round_i64(x, s));
+        }
+    }
+    assert_int_equal(bad, 0);
+}
+
+static void test_add_sub_sat_match_reference(void **state)
+{
+    (void)state;
+    unsigned bad = 0;
+    const int32_t edge[] = { INT32_MIN, INT32_MIN + 1, INT32_MIN + 2, -(1 << 30),    -2,       -1, 0, 1,
+                             2,         1 << 30,       INT32_MAX - 2, INT32_MAX - 1, INT32_MAX };
+    const unsigned n = sizeof edge / sizeof edge[0];
+    for (unsigned i = 0; i < n; i++) {
+        for (unsigned j = 0; j < n; j++) {
+            const int64_t a = edge[i];
+            const int64_t b = edge[j];
+            bad += ot_add_sat_i32(edge[i], edge[j]) != ref_sat_i64_i32(a + b);
+            bad += ot_sub_sat_i32(edge[i], edge[j]) != ref_sat_i64_i32(a - b);
+        }
+    }
+    uint64_t rng = 12;
+    for (unsigned k = 0; k < (1u << 23); k++) {
+        const uint64_t r = t_rand_u64(&rng);
+        /* Operands of random widths, so that sums near the rails are common, and full-width ones. */
+        const int32_t a = ot_asr_i32(ot_i32_of_bits((uint32_t)(r >> 10)), (unsigned)(r % 32u));
+        const int32_t b = ot_asr_i32(ot_i32_of_bits((uint32_t)(r >> 32)), (unsigned)((r >> 5) % 32u));
+        const int32_t fa = ot_i32_of_bits((uint32_t)(r >> 16));
+        const int32_t fb = ot_i32_of_bits((uint32_t)(r >> 24) * 2654435761u);
+        bad += ot_add_sat_i32(a, b) != ref_sat_i64_i32((int64_t)a + b);
+        bad += ot_sub_sat_i32(a, b) != ref_sat_i64_i32((int64_t)a - b);
+        bad += ot_add_sat_i32(fa, fb) != ref_sat_i64_i32((int64_t)fa + fb);
+        bad += ot_sub_sat_i32(fa, fb) != ref_sat_i64_i32((int64_t)fa - fb);
+    }
+    assert_int_equal(bad, 0);
 }
 
 static void test_add_sub_neg_saturate(void **state)
@@ -165,6 +269,8 @@ int main(void)
         cmocka_unit_test(test_divide_corners_and_random),
         cmocka_unit_test(test_matrix_products_at_full_scale),
         cmocka_unit_test(test_rails),
+        cmocka_unit_test(test_round_sat_matches_reference),
+        cmocka_unit_test(test_add_sub_sat_match_reference),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
