@@ -94,16 +94,14 @@ static inline int32_t ot_neg_sat_i32(int32_t a)
     return ot_sat_i64_i32(-(int64_t)a);
 }
 
-/* ot_sat_i64_i32(ot_rshift_round_i64(x, s)) for any x and 1 <= s <= 62, on 32-bit words:
- * after the clamp and the half, a shift of 32 or more leaves the high word shifted, which always
- * fits; a shorter one fits exactly when the shifted high word is the sign of the low word. */
-OT_HOT int32_t ot_round_sat_i32(int64_t x, unsigned s)
+/* ot_round_sat_i32 for x <= INT64_MAX - 2^(s-1), where the half cannot overflow and the clamp
+ * never acts: any product of two int32 (|x| <= 2^62), and any sum of two whose magnitude stays
+ * below 2^63 - 2^(s-1). On 32-bit words: after the half, a shift of 32 or more leaves the high
+ * word shifted, which always fits; a shorter one fits exactly when the shifted high word is the
+ * sign of the low word. */
+OT_HOT int32_t ot_round_sat_nc_i32(int64_t x, unsigned s)
 {
-    const int64_t half = (int64_t)1 << (s - 1u);
-    if (x > INT64_MAX - half) {
-        x = INT64_MAX - half;
-    }
-    x += half;
+    x += (int64_t)1 << (s - 1u);
     const int32_t hi = (int32_t)ot_asr_i64(x, 32u);
     if (s >= 32u) {
         return ot_asr_i32(hi, s - 32u);
@@ -116,12 +114,23 @@ OT_HOT int32_t ot_round_sat_i32(int64_t x, unsigned s)
     return ot_i32_of_bits(rlo);
 }
 
+/* ot_sat_i64_i32(ot_rshift_round_i64(x, s)) for any x and 1 <= s <= 62: the clamp, then the
+ * above. */
+OT_HOT int32_t ot_round_sat_i32(int64_t x, unsigned s)
+{
+    const int64_t half = (int64_t)1 << (s - 1u);
+    if (x > INT64_MAX - half) {
+        x = INT64_MAX - half;
+    }
+    return ot_round_sat_nc_i32(x, s);
+}
+
 /* round(a * b / 2^s), saturated, 1 <= s <= 62.
  * Scaling and overflow: Qa * Qb gives Q(fa + fb) in int64 (|a*b| <= 2^62, exact); shifting by s
  * gives Q(fa + fb - s). Saturation happens only in the final narrowing to int32. */
 OT_HOT int32_t ot_mul_sat_i32(int32_t a, int32_t b, unsigned s)
 {
-    return ot_round_sat_i32((int64_t)a * (int64_t)b, s);
+    return ot_round_sat_nc_i32((int64_t)a * (int64_t)b, s);
 }
 
 /* Q11.20 * Q11.20 -> Q11.20, saturated. */

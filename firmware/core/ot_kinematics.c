@@ -7,8 +7,9 @@ void ot_rotz_vec3_i32(q1_30_t s, q1_30_t c, const int32_t in[3], int32_t out[3])
 {
     const int64_t x = in[0];
     const int64_t y = in[1];
-    out[0] = ot_sat_i64_i32(ot_rshift_round_i64(c * x - s * y, 30u));
-    out[1] = ot_sat_i64_i32(ot_rshift_round_i64(s * x + c * y, 30u));
+    /* Each sum lies within 2^63 - 2^31 for any int32 operands: the clamp never acts. */
+    out[0] = ot_round_sat_nc_i32(c * x - s * y, 30u);
+    out[1] = ot_round_sat_nc_i32(s * x + c * y, 30u);
     out[2] = in[2];
 }
 

@@ -2,23 +2,6 @@
 #include "ot_trig.h"
 #include "ot_fixed.h"
 
-/* 8/pi in Q2.29 and pi/8 in Q0.32, rounded to nearest. */
-#define OT_8_OVER_PI_Q29 ((int64_t)1367130551)
-#define OT_PI_OVER_8_Q32 ((int64_t)1686629713)
-
-uq0_32_t ot_rad_to_turn_i32(int32_t theta, unsigned frac)
-{
-    const int64_t t = ot_rshift_round_i64((int64_t)theta * OT_8_OVER_PI_Q29, frac + 1u);
-    return (uq0_32_t)t;
-}
-
-q3_28_t ot_turn_to_rad_q28(uq0_32_t turn)
-{
-    /* Read the turn as a signed fraction in [-1/2, 1/2) without an implementation-defined cast. */
-    const int64_t s = (int64_t)turn - (((turn >> 31) != 0u) ? ((int64_t)1 << 32) : 0);
-    return (q3_28_t)ot_rshift_round_i64(s * OT_PI_OVER_8_Q32, 32u);
-}
-
 q3_28_t ot_wrap_q28(q3_28_t theta)
 {
     return ot_turn_to_rad_q28(ot_rad_to_turn_i32(theta, OT_Q28_FRAC));

@@ -3,6 +3,7 @@
 #ifndef OT_TRIG_H
 #define OT_TRIG_H
 
+#include "ot_fixed.h"
 #include "ot_types.h"
 
 #define OT_SIN_SEGMENTS 128 /* table points per quarter turn (generated; gen_trig_tables.py) */
@@ -15,11 +16,22 @@ extern const q1_30_t ot_atan_table_q30[OT_ATAN_STEPS];
  * Scaling and overflow: turns * 2^32 = theta * 2^(32 - frac) / 2 pi = theta * (8/pi in Q2.29)
  * / 2^(frac + 1); the product is < 2^62 in int64, and the narrowing to uint32 is the
  * (well-defined) modulo-2^32 wrap. Error < 0.1 LSB of turns. */
-uq0_32_t ot_rad_to_turn_i32(int32_t theta, unsigned frac);
+OT_HOT uq0_32_t ot_rad_to_turn_i32(int32_t theta, unsigned frac)
+{
+    /* 8/pi in Q2.29, rounded to nearest. Inline: the callers' frac is a constant. */
+    const int64_t t = ot_rshift_round_i64((int64_t)theta * 1367130551, frac + 1u);
+    return (uq0_32_t)t;
+}
 
 /* Turns to radians in Q3.28, in [-pi, pi) (magnitude at most OT_PI_Q28 - 1).
  * Scaling: signed turn * round(pi/8 * 2^32) < 2^62, shifted by 32. */
-q3_28_t ot_turn_to_rad_q28(uq0_32_t turn);
+OT_HOT q3_28_t ot_turn_to_rad_q28(uq0_32_t turn)
+{
+    /* Read the turn as a signed fraction in [-1/2, 1/2) without an implementation-defined cast;
+     * pi/8 in Q0.32, rounded to nearest. */
+    const int64_t s = (int64_t)turn - (((turn >> 31) != 0u) ? ((int64_t)1 << 32) : 0);
+    return (q3_28_t)ot_rshift_round_i64(s * 1686629713, 32u);
+}
 
 /* Wrap a Q3.28 angle to [-pi, pi) (through turns; error <= 1 LSB). */
 q3_28_t ot_wrap_q28(q3_28_t theta);

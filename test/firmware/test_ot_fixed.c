@@ -89,11 +89,18 @@ static void test_round_sat_matches_reference(void **state)
                 }
                 const int64_t x = (int64_t)v;
                 bad += ot_round_sat_i32(x, s) != ref_sat_i64_i32(ref_rshift_round_i64(x, s));
+                if (v <= INT64_MAX - p) { /* the domain of the form without the clamp */
+                    bad += ot_round_sat_nc_i32(x, s) != ref_sat_i64_i32(ref_rshift_round_i64(x, s));
+                }
             }
         }
         for (unsigned k = 0; k < 200000u; k++) {
             const int64_t x = rand_i64_any_width(&rng);
-            bad += ot_round_sat_i32(x, s) != ref_sat_i64_i32(ref_rshift_round_i64(x, s));
+            const int32_t want = ref_sat_i64_i32(ref_rshift_round_i64(x, s));
+            bad += ot_round_sat_i32(x, s) != want;
+            if (x <= INT64_MAX - (int64_t)p) {
+                bad += ot_round_sat_nc_i32(x, s) != want;
+            }
         }
     }
     assert_int_equal(bad, 0);
