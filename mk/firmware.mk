@@ -204,14 +204,14 @@ lint-c: fw-cppcheck
 	@echo "  FORMAT  firmware test/firmware hil/plant"
 	$(Q)clang-format --dry-run -Werror $(FW_FORMAT_SRC)
 
-# --- the STM32F405 image: the portable parts, the stm32f405 board and the uart-slcan link ------
+# --- the STM32F405 image: the portable parts, the stm32f405 board and the stm32-can link ------
 # Every object is built again with -fstack-usage and -fcallgraph-info (the .su and .ci files
 # beside it), so `make size` can sum the worst-case stack over the call graph.
 FW_STM32_OUT    := $(FW_OUT)/stm32f405
 FW_STM32_BOARD  := firmware/boards/stm32f405
 FW_STM32_LD     := $(FW_STM32_BOARD)/stm32f405.ld
 FW_STM32_SRC    := $(FW_CORE_SRC) $(FW_APP_SRC) $(FW_CAN_SRC) \
-                   $(wildcard $(FW_STM32_BOARD)/*.c firmware/links/uart-slcan/*.c)
+                   $(wildcard $(FW_STM32_BOARD)/*.c firmware/links/stm32-can/*.c)
 FW_STM32_OBJ    := $(patsubst %.c,$(FW_STM32_OUT)/obj/%.o,$(FW_STM32_SRC))
 FW_STM32_CFLAGS := $(FW_ARM_CFLAGS) $(FW_CPU_cortex-m4) -fstack-usage -fcallgraph-info=su
 FW_STM32_ELF    := $(FW_STM32_OUT)/omnitrack-fw.elf
@@ -230,7 +230,7 @@ $(FW_STM32_OUT)/obj/%.o: %.c $(CAN_GEN_H) $(FW_STM32_OUT)/include/ot_board_confi
 	@echo "  ARMCC   $@"
 	@mkdir -p $(@D)
 	$(Q)$(FW_ARM_CC) $(FW_STM32_CFLAGS) $(FW_CPPFLAGS) -I$(FW_STM32_OUT)/include -I$(FW_STM32_BOARD) \
-		-Ifirmware/links/uart-slcan -c $< -o $@
+		-Ifirmware/links/stm32-can -c $< -o $@
 
 $(FW_STM32_ELF): $(FW_STM32_OBJ) $(FW_STM32_LD) $(FW_STM32_BOARD)/stm32f405_sections.ld
 	@echo "  ARMLD   $@"

@@ -35,40 +35,47 @@ void ot_can_codec_refuse(ot_can_codec_t *c, ot_can_refusal_t why)
     }
 }
 
+/* The frames a controller receives (the DBC's BENCH -> CONTROLLER messages), with their lengths:
+ * the decoder's list and the hardware filters' (ot_can_codec_receive_ids). */
+static const struct {
+    uint8_t cmd;
+    uint8_t len;
+} RECEIVED[] = {
+    { OT_CAN_STOP_FRAME_ID, OT_CAN_STOP_LENGTH },
+    { OT_CAN_ARM_FRAME_ID, OT_CAN_ARM_LENGTH },
+    { OT_CAN_SENSORS_FRAME_ID, OT_CAN_SENSORS_LENGTH },
+    { OT_CAN_BENCH_ALIVE_FRAME_ID, OT_CAN_BENCH_ALIVE_LENGTH },
+    { OT_CAN_TICK_FRAME_ID, OT_CAN_TICK_LENGTH },
+    { OT_CAN_CONFIG_A_FRAME_ID, OT_CAN_CONFIG_A_LENGTH },
+    { OT_CAN_CONFIG_B_FRAME_ID, OT_CAN_CONFIG_B_LENGTH },
+    { OT_CAN_CONFIG_C_FRAME_ID, OT_CAN_CONFIG_C_LENGTH },
+    { OT_CAN_CONFIG_D_FRAME_ID, OT_CAN_CONFIG_D_LENGTH },
+    { OT_CAN_PATH_BEGIN_FRAME_ID, OT_CAN_PATH_BEGIN_LENGTH },
+    { OT_CAN_PATH_DATA_FRAME_ID, OT_CAN_PATH_DATA_LENGTH },
+    { OT_CAN_PATH_END_FRAME_ID, OT_CAN_PATH_END_LENGTH },
+    { OT_CAN_SESSION_FRAME_ID, OT_CAN_SESSION_LENGTH },
+    { OT_CAN_FAULT_TRIGGER_FRAME_ID, OT_CAN_FAULT_TRIGGER_LENGTH },
+};
+#define N_RECEIVED (sizeof RECEIVED / sizeof RECEIVED[0])
+_Static_assert(N_RECEIVED <= OT_CAN_RECEIVE_IDS_MAX, "OT_CAN_RECEIVE_IDS_MAX holds every received frame");
+
 static unsigned expected_length(uint16_t cmd)
 {
-    switch (cmd) {
-    case OT_CAN_STOP_FRAME_ID:
-        return OT_CAN_STOP_LENGTH;
-    case OT_CAN_ARM_FRAME_ID:
-        return OT_CAN_ARM_LENGTH;
-    case OT_CAN_BENCH_ALIVE_FRAME_ID:
-        return OT_CAN_BENCH_ALIVE_LENGTH;
-    case OT_CAN_TICK_FRAME_ID:
-        return OT_CAN_TICK_LENGTH;
-    case OT_CAN_SENSORS_FRAME_ID:
-        return OT_CAN_SENSORS_LENGTH;
-    case OT_CAN_CONFIG_A_FRAME_ID:
-        return OT_CAN_CONFIG_A_LENGTH;
-    case OT_CAN_CONFIG_B_FRAME_ID:
-        return OT_CAN_CONFIG_B_LENGTH;
-    case OT_CAN_CONFIG_C_FRAME_ID:
-        return OT_CAN_CONFIG_C_LENGTH;
-    case OT_CAN_CONFIG_D_FRAME_ID:
-        return OT_CAN_CONFIG_D_LENGTH;
-    case OT_CAN_PATH_BEGIN_FRAME_ID:
-        return OT_CAN_PATH_BEGIN_LENGTH;
-    case OT_CAN_PATH_DATA_FRAME_ID:
-        return OT_CAN_PATH_DATA_LENGTH;
-    case OT_CAN_PATH_END_FRAME_ID:
-        return OT_CAN_PATH_END_LENGTH;
-    case OT_CAN_SESSION_FRAME_ID:
-        return OT_CAN_SESSION_LENGTH;
-    case OT_CAN_FAULT_TRIGGER_FRAME_ID:
-        return OT_CAN_FAULT_TRIGGER_LENGTH;
-    default:
-        return 0u; /* not a frame this node receives */
+    for (unsigned k = 0; k < N_RECEIVED; k++) {
+        if (RECEIVED[k].cmd == cmd) {
+            return RECEIVED[k].len;
+        }
     }
+    return 0u; /* not a frame this node receives */
+}
+
+unsigned ot_can_codec_receive_ids(const ot_can_codec_t *c, uint16_t *ids, unsigned cap)
+{
+    unsigned n = 0;
+    for (unsigned k = 0; (k < N_RECEIVED) && (n < cap); k++) {
+        ids[n++] = ot_can_id(c->node, RECEIVED[k].cmd);
+    }
+    return n;
 }
 
 /* The alive counter of the frames that carry one besides SENSORS, whose step is the counter. */

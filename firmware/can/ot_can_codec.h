@@ -62,6 +62,12 @@ void ot_can_codec_init(ot_can_codec_t *c, uint8_t node, uint16_t tel_every, uint
  * its own: HEARTBEAT reports it. */
 void ot_can_codec_refuse(ot_can_codec_t *c, ot_can_refusal_t why);
 
+/* The identifiers of every frame this node receives (node_id << 5 | command, in command order),
+ * for a controller's hardware filters: at most cap written; returns how many. Any other
+ * identifier of the node is refused by ot_can_decode as OT_CAN_REFUSED_ID. */
+#define OT_CAN_RECEIVE_IDS_MAX 16u
+unsigned ot_can_codec_receive_ids(const ot_can_codec_t *c, uint16_t *ids, unsigned cap);
+
 /* A frame from the bus. Returns 1 with *msg when the frame completes a message, else 0: another
  * node's frame, a part of a configuration or path, or a refused frame (counted, not acted on).
  * SENSORS carry 16-bit counters and an 8-bit step; they become 32-bit counters and a 32-bit seq

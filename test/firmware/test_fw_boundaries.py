@@ -172,7 +172,7 @@ LAYERS = {
         "links/can",
     },
     "boards/stm32f405": {"core", "gen", "include", "board-config", "boards/stm32f405"},
-    "links/uart-slcan": {
+    "links/stm32-can": {
         "core",
         "gen",
         "include",
@@ -181,7 +181,7 @@ LAYERS = {
         "boards/common",
         "boards/stm32f405",
         "can",
-        "links/uart-slcan",
+        "links/stm32-can",
     },
 }
 

@@ -508,6 +508,35 @@ static void test_fault_trigger_and_fault_record(void **state)
     assert_int_equal(r.len, 0xA5);
 }
 
+static void test_receive_ids_are_exactly_the_frames_the_decoder_takes(void **state)
+{
+    (void)state;
+    uint16_t ids[OT_CAN_RECEIVE_IDS_MAX];
+    ot_can_codec_init(&codec, 9u, 10u, 1000u);
+    const unsigned n = ot_can_codec_receive_ids(&codec, ids, OT_CAN_RECEIVE_IDS_MAX);
+    assert_int_equal(n, 14); /* STOP ARM SENSORS BENCH_ALIVE TICK CONFIG_A..D PATH_* SESSION FAULT_TRIGGER */
+    for (unsigned k = 0; k < n; k++) {
+        assert_int_equal(ot_can_node_of(ids[k]), 9);
+        if (k > 0u) {
+            assert_true(ids[k] > ids[k - 1u]); /* in command order, each once */
+        }
+    }
+    /* every command of the node: listed exactly when the decoder does not refuse its identifier */
+    for (uint16_t cmd = 0; cmd <= OT_CAN_CMD_MASK; cmd++) {
+        ot_can_frame_t f = { .id = ot_can_id(9u, cmd), .len = 0, .data = { 0 } };
+        ot_msg_t m;
+        const uint32_t before = codec.refused_by[OT_CAN_REFUSED_ID];
+        (void)ot_can_decode(&codec, &f, &m);
+        int listed = 0;
+        for (unsigned k = 0; k < n; k++) {
+            listed |= (ids[k] == f.id);
+        }
+        assert_int_equal(listed, codec.refused_by[OT_CAN_REFUSED_ID] == before);
+    }
+    assert_int_equal(ot_can_codec_receive_ids(&codec, ids, 3u), 3); /* never past cap */
+    assert_int_equal(ids[2], ot_can_id(9u, OT_CAN_SENSORS_FRAME_ID));
+}
+
 static void test_random_inputs_never_crash(void **state)
 {
     (void)state;
@@ -590,6 +619,7 @@ int main(void)
         cmocka_unit_test_setup(test_path_upload, setup),
         cmocka_unit_test_setup(test_session_frame_is_sealed_under_the_session_it_announces, setup),
         cmocka_unit_test_setup(test_fault_trigger_and_fault_record, setup),
+        cmocka_unit_test_setup(test_receive_ids_are_exactly_the_frames_the_decoder_takes, setup),
         cmocka_unit_test_setup(test_random_inputs_never_crash, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);

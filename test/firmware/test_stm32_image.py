@@ -88,11 +88,13 @@ def test_handlers_are_in_their_slots(symbols):
         5: "BusFault_Handler",
         6: "UsageFault_Handler",
         15: "SysTick_Handler",
+        16 + 19: "CAN1_TX_IRQHandler",
+        16 + 20: "CAN1_RX0_IRQHandler",
         16 + 38: "USART2_IRQHandler",
     }
     for slot, name in named.items():
         assert v[slot] == symbols[name] | 1, name
-    for slot in list(range(16, 16 + 38)) + list(range(16 + 39, 16 + 82)):
+    for slot in sorted(set(range(16, 16 + 82)) - set(named)):
         assert v[slot] == symbols["Default_Handler"] | 1, slot
 
 
@@ -109,7 +111,7 @@ def test_image_has_no_heap_and_no_floating_point(symbols):
     for name in ("malloc", "free", "_sbrk", "sbrk", "_malloc_r", "__aeabi_fadd", "__aeabi_dadd"):
         assert name not in symbols, name
     words = re.compile(r"\b(float|double|malloc|calloc|realloc|free)\b")
-    for folder in (BOARD, ROOT / "firmware" / "links" / "uart-slcan"):
+    for folder in (BOARD, ROOT / "firmware" / "links" / "stm32-can"):
         for src in folder.glob("*.[ch]"):
             code = re.sub(r"/\*.*?\*/|//[^\n]*", "", src.read_text(), flags=re.S)
             assert not words.search(code), src

@@ -8,11 +8,12 @@ Flash is the loaded sections (vector table, code, constants, .data's initial val
 worst-case stack walks the call graph that gcc's -fcallgraph-info=su writes beside each object
 (.ci: each function's own frame and its direct calls), from each entry: the thread (Reset_Handler),
 the control tick (SysTick_Handler, whose one indirect call is the tick function ot_loop_tick), the
-USART2 interrupt and the default handler (NMI and unexpected interrupts). Preemption nests them in
-priority order, so the worst case is their sum plus one 8-word exception frame (+4 bytes of
-alignment) for each level. Library functions (libgcc, newlib) have no .ci: their frames come from
-their prologues in the image (push and sub sp). A recursion or a dynamic frame is an error. The
-fault handlers move the stack pointer back to its top, so they count on their own, not on top.
+USART2 and bxCAN interrupts (one priority: they never nest) and the default handler (NMI and
+unexpected interrupts). Preemption nests the levels in priority order, so the worst case is the sum
+of each level's deepest plus one 8-word exception frame (+4 bytes of alignment) for each level.
+Library functions (libgcc, newlib) have no .ci: their frames come from their prologues in the image
+(push and sub sp). A recursion or a dynamic frame is an error. The fault handlers move the stack
+pointer back to its top, so they count on their own, not on top.
 """
 
 import argparse
@@ -23,7 +24,13 @@ import sys
 from pathlib import Path
 
 FRAME = 32 + 4  # basic exception frame (soft float: no FP context) and the alignment word
-LEVELS = ("Reset_Handler", "SysTick_Handler", "USART2_IRQHandler", "Default_Handler")
+# The levels of preemption, lowest first; the handlers of one level share a priority.
+LEVELS = (
+    ("Reset_Handler",),
+    ("SysTick_Handler",),
+    ("USART2_IRQHandler", "CAN1_TX_IRQHandler", "CAN1_RX0_IRQHandler"),
+    ("Default_Handler",),
+)
 INDIRECT = {"SysTick_Handler": ["ot_loop_tick"]}
 FAULT = "ot_stm32_fault"
 
@@ -147,9 +154,11 @@ def worst_stack(elf: str, objdir: Path):
     if reached:
         raise SystemExit("error: dynamic stack frames: " + ", ".join(map(short, reached)))
     levels = {}
-    for entry in LEVELS:
-        levels[entry] = deepest(resolve(entry), [])
-    total = sum(d for d, _ in levels.values()) + FRAME * (len(LEVELS) - 1)
+    total = FRAME * (len(LEVELS) - 1)
+    for level in LEVELS:
+        for entry in level:
+            levels[entry] = deepest(resolve(entry), [])
+        total += max(levels[entry][0] for entry in level)
     fault = deepest(resolve(FAULT), [])[0] + FRAME
     return max(total, fault), levels, fault
 

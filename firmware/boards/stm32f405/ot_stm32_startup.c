@@ -19,6 +19,8 @@ void BusFault_Handler(void);
 void UsageFault_Handler(void);
 void SysTick_Handler(void);
 void USART2_IRQHandler(void);
+void CAN1_TX_IRQHandler(void);
+void CAN1_RX0_IRQHandler(void);
 void ot_stm32_fault(const uint32_t *frame, uint32_t kind);
 
 /* Kept over a reset: the section is not zeroed (stm32f405.ld, .noinit in the CCM). */
@@ -42,7 +44,10 @@ __attribute__((section(".isr_vector"), used)) const vector_t ot_stm32_vectors[16
     [13] = 0,
     [14] = Default_Handler, /* PendSV */
     [15] = SysTick_Handler,
-    [16 ...(16 + STM_IRQ_USART2 - 1)] = Default_Handler,
+    [16 ...(16 + STM_IRQ_CAN1_TX - 1)] = Default_Handler,
+    [16 + STM_IRQ_CAN1_TX] = CAN1_TX_IRQHandler,
+    [16 + STM_IRQ_CAN1_RX0] = CAN1_RX0_IRQHandler,
+    [(16 + STM_IRQ_CAN1_RX0 + 1)...(16 + STM_IRQ_USART2 - 1)] = Default_Handler,
     [16 + STM_IRQ_USART2] = USART2_IRQHandler,
     [(16 + STM_IRQ_USART2 + 1)...(16 + STM_IRQ_COUNT - 1)] = Default_Handler,
 };

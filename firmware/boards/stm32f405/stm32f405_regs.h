@@ -1,5 +1,5 @@
 /* stm32f405_regs.h: the STM32F405RG registers this board uses, written from the reference manual
- * RM0090 (memory map, RCC, FLASH, GPIO, TIM1, TIM2..5, USART, IWDG) and the Cortex-M4 generic
+ * RM0090 (memory map, RCC, FLASH, GPIO, TIM1, TIM2..5, USART, bxCAN, IWDG) and the Cortex-M4 generic
  * user guide (SysTick, SCB, NVIC). Only what the board touches; every offset is checked below.
  * Formats: 32-bit memory-mapped registers; bit positions as numbers, masks built from them. */
 #ifndef STM32F405_REGS_H
@@ -16,6 +16,7 @@
 #define STM_TIM5_BASE    0x40000C00u
 #define STM_IWDG_BASE    0x40003000u
 #define STM_USART2_BASE  0x40004400u
+#define STM_CAN1_BASE    0x40006400u
 #define STM_TIM1_BASE    0x40010000u /* APB2 */
 #define STM_GPIOA_BASE   0x40020000u /* AHB1 */
 #define STM_GPIOB_BASE   0x40020400u
@@ -91,6 +92,7 @@ typedef struct {
 #define RCC_APB1ENR_TIM3EN       (1u << 1)
 #define RCC_APB1ENR_TIM5EN       (1u << 3)
 #define RCC_APB1ENR_USART2EN     (1u << 17)
+#define RCC_APB1ENR_CAN1EN       (1u << 25)
 #define RCC_APB2ENR_TIM1EN       (1u << 0)
 #define RCC_CSR_LSION            (1u << 0)
 
@@ -194,6 +196,92 @@ typedef struct {
 #define USART_CR1_TXEIE  (1u << 7)
 #define USART_CR1_UE     (1u << 13)
 
+/* --- bxCAN (RM0090 section 32.9); the filter registers exist in CAN1 only ------------------------ */
+typedef struct {
+    REG32 TIR;  /* 0x00: STID bits 31..21, IDE bit 2, RTR bit 1, TXRQ bit 0 */
+    REG32 TDTR; /* 0x04: DLC bits 3..0 */
+    REG32 TDLR; /* 0x08: data bytes 0..3, byte 0 in bits 7..0 */
+    REG32 TDHR; /* 0x0C: data bytes 4..7 */
+} stm_can_tx_mailbox_t;
+
+typedef struct {
+    REG32 RIR;  /* 0x00: STID bits 31..21, IDE bit 2, RTR bit 1 */
+    REG32 RDTR; /* 0x04: DLC bits 3..0 (as received: 0..15), filter match index bits 15..8 */
+    REG32 RDLR; /* 0x08 */
+    REG32 RDHR; /* 0x0C */
+} stm_can_rx_mailbox_t;
+
+typedef struct {
+    REG32 FR1; /* 0x00: 16-bit scale: two identifiers, the first in bits 15..0 */
+    REG32 FR2; /* 0x04: two more */
+} stm_can_filter_t;
+
+typedef struct {
+    REG32 MCR;                  /* 0x000 */
+    REG32 MSR;                  /* 0x004 */
+    REG32 TSR;                  /* 0x008 */
+    REG32 RF0R;                 /* 0x00C */
+    REG32 RF1R;                 /* 0x010 */
+    REG32 IER;                  /* 0x014 */
+    REG32 ESR;                  /* 0x018 */
+    REG32 BTR;                  /* 0x01C */
+    REG32 rsv0[88];             /* 0x020 */
+    stm_can_tx_mailbox_t TX[3]; /* 0x180, 0x190, 0x1A0 */
+    stm_can_rx_mailbox_t RX[2]; /* 0x1B0 FIFO 0, 0x1C0 FIFO 1 */
+    REG32 rsv1[12];             /* 0x1D0 */
+    REG32 FMR;                  /* 0x200 */
+    REG32 FM1R;                 /* 0x204: a bit a bank: 1 identifier list */
+    REG32 rsv2;                 /* 0x208 */
+    REG32 FS1R;                 /* 0x20C: a bit a bank: 0 two 16-bit filters */
+    REG32 rsv3;                 /* 0x210 */
+    REG32 FFA1R;                /* 0x214: a bit a bank: 0 FIFO 0 */
+    REG32 rsv4;                 /* 0x218 */
+    REG32 FA1R;                 /* 0x21C: a bit a bank: 1 active */
+    REG32 rsv5[8];              /* 0x220 */
+    stm_can_filter_t FB[28];    /* 0x240: banks 0..27, 8 bytes each */
+} stm_can_t;
+
+#define CAN_MCR_INRQ      (1u << 0)
+#define CAN_MCR_SLEEP     (1u << 1)
+#define CAN_MCR_TXFP      (1u << 2) /* 1: mailboxes sent in request order, not by identifier */
+#define CAN_MCR_RFLM      (1u << 3)
+#define CAN_MCR_NART      (1u << 4)
+#define CAN_MCR_AWUM      (1u << 5)
+#define CAN_MCR_ABOM      (1u << 6) /* leave bus-off by hardware after 128 x 11 recessive bits */
+#define CAN_MCR_TTCM      (1u << 7)
+#define CAN_MCR_RESET     (1u << 15)
+#define CAN_MCR_DBF       (1u << 16)
+#define CAN_MSR_INAK      (1u << 0)
+#define CAN_MSR_SLAK      (1u << 1)
+#define CAN_TSR_RQCP0     (1u << 0)
+#define CAN_TSR_RQCP1     (1u << 8)
+#define CAN_TSR_RQCP2     (1u << 16)
+#define CAN_TSR_CODE_POS  24u /* 2 bits: the next free mailbox */
+#define CAN_TSR_TME0      (1u << 26)
+#define CAN_TSR_TME_ALL   (7u << 26)
+#define CAN_RF0R_FMP_MASK 3u /* messages pending in FIFO 0 */
+#define CAN_RF0R_FULL     (1u << 3)
+#define CAN_RF0R_FOVR     (1u << 4)
+#define CAN_RF0R_RFOM     (1u << 5)
+#define CAN_IER_TMEIE     (1u << 0)
+#define CAN_IER_FMPIE0    (1u << 1)
+#define CAN_IER_FOVIE0    (1u << 3)
+#define CAN_ESR_BOFF      (1u << 2)
+#define CAN_ESR_TEC_POS   16u
+#define CAN_ESR_REC_POS   24u
+#define CAN_BTR_BRP_POS   0u          /* 10 bits: prescaler - 1 */
+#define CAN_BTR_TS1_POS   16u         /* 4 bits: BS1 - 1 */
+#define CAN_BTR_TS2_POS   20u         /* 3 bits: BS2 - 1 */
+#define CAN_BTR_SJW_POS   24u         /* 2 bits: SJW - 1 */
+#define CAN_BTR_TIMING    0x037F03FFu /* the bits above */
+#define CAN_ID_STID_POS   21u         /* TIR, RIR */
+#define CAN_ID_IDE        (1u << 2)
+#define CAN_ID_RTR        (1u << 1)
+#define CAN_TIR_TXRQ      (1u << 0)
+#define CAN_FMR_FINIT     (1u << 0)
+#define CAN_FILTER16_STID 5u  /* a 16-bit filter: STID in bits 15..5, RTR 4, IDE 3 */
+#define CAN_FILTER_BANKS  14u /* CAN1's share at reset (CAN2SB = 14) */
+
 /* --- independent watchdog (RM0090 section 21.4) ---------------------------------------------- */
 typedef struct {
     REG32 KR;  /* 0x00 */
@@ -262,8 +350,10 @@ typedef struct {
 #define STM_NVIC_PRIO_BITS     4u  /* the STM32F4 implements 16 levels */
 
 /* Interrupt numbers of the STM32F405 vector table (RM0090 table 61). */
-#define STM_IRQ_USART2 38u
-#define STM_IRQ_COUNT  82u
+#define STM_IRQ_CAN1_TX  19u
+#define STM_IRQ_CAN1_RX0 20u
+#define STM_IRQ_USART2   38u
+#define STM_IRQ_COUNT    82u
 
 #define STM_RCC     ((stm_rcc_t *)STM_RCC_BASE)
 #define STM_FLASH   ((stm_flash_t *)STM_FLASH_BASE)
@@ -275,6 +365,7 @@ typedef struct {
 #define STM_TIM3    ((stm_tim_t *)STM_TIM3_BASE)
 #define STM_TIM5    ((stm_tim_t *)STM_TIM5_BASE)
 #define STM_USART2  ((stm_usart_t *)STM_USART2_BASE)
+#define STM_CAN1    ((stm_can_t *)STM_CAN1_BASE)
 #define STM_IWDG    ((stm_iwdg_t *)STM_IWDG_BASE)
 #define STM_SYSTICK ((stm_systick_t *)STM_SYSTICK_BASE)
 #define STM_NVIC    ((stm_nvic_t *)STM_NVIC_BASE)
@@ -347,6 +438,38 @@ STM_AT(stm_usart_t, CR1, 0x0Cu);
 STM_AT(stm_usart_t, CR2, 0x10u);
 STM_AT(stm_usart_t, CR3, 0x14u);
 STM_AT(stm_usart_t, GTPR, 0x18u);
+STM_AT(stm_can_tx_mailbox_t, TIR, 0x00u);
+STM_AT(stm_can_tx_mailbox_t, TDTR, 0x04u);
+STM_AT(stm_can_tx_mailbox_t, TDLR, 0x08u);
+STM_AT(stm_can_tx_mailbox_t, TDHR, 0x0Cu);
+STM_AT(stm_can_rx_mailbox_t, RIR, 0x00u);
+STM_AT(stm_can_rx_mailbox_t, RDTR, 0x04u);
+STM_AT(stm_can_rx_mailbox_t, RDLR, 0x08u);
+STM_AT(stm_can_rx_mailbox_t, RDHR, 0x0Cu);
+STM_AT(stm_can_filter_t, FR1, 0x00u);
+STM_AT(stm_can_filter_t, FR2, 0x04u);
+STM_AT(stm_can_t, MCR, 0x000u);
+STM_AT(stm_can_t, MSR, 0x004u);
+STM_AT(stm_can_t, TSR, 0x008u);
+STM_AT(stm_can_t, RF0R, 0x00Cu);
+STM_AT(stm_can_t, RF1R, 0x010u);
+STM_AT(stm_can_t, IER, 0x014u);
+STM_AT(stm_can_t, ESR, 0x018u);
+STM_AT(stm_can_t, BTR, 0x01Cu);
+STM_AT(stm_can_t, TX, 0x180u);
+STM_AT(stm_can_t, TX[1].TIR, 0x190u);
+STM_AT(stm_can_t, TX[2].TDHR, 0x1ACu);
+STM_AT(stm_can_t, RX, 0x1B0u);
+STM_AT(stm_can_t, RX[1].RIR, 0x1C0u);
+STM_AT(stm_can_t, RX[1].RDHR, 0x1CCu);
+STM_AT(stm_can_t, FMR, 0x200u);
+STM_AT(stm_can_t, FM1R, 0x204u);
+STM_AT(stm_can_t, FS1R, 0x20Cu);
+STM_AT(stm_can_t, FFA1R, 0x214u);
+STM_AT(stm_can_t, FA1R, 0x21Cu);
+STM_AT(stm_can_t, FB, 0x240u);
+STM_AT(stm_can_t, FB[27].FR2, 0x31Cu);
+_Static_assert(sizeof(stm_can_t) == 0x320u, "stm_can_t ends after filter bank 27");
 STM_AT(stm_iwdg_t, KR, 0x00u);
 STM_AT(stm_iwdg_t, PR, 0x04u);
 STM_AT(stm_iwdg_t, RLR, 0x08u);
