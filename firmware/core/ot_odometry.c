@@ -59,15 +59,17 @@ static int32_t counter_delta(uint32_t now, uint32_t before, unsigned bits)
 /* Encoder counts -> rim travel in Q0.32 m, saturated at +-0.5 m. */
 static int32_t travel_q32(const ot_gains_t *g, int32_t counts, int *ovf)
 {
-    int64_t p = (int64_t)counts * *g->wheel_m_per_count; /* Q(wheel_frac), < 2^61 */
-    if (g->wheel_frac >= 32u) {
-        p = (g->wheel_frac > 32u) ? ot_rshift_round_i64(p, g->wheel_frac - 32u) : p;
+    const int64_t p = (int64_t)counts * *g->wheel_m_per_count; /* Q(wheel_frac), |p| <= 2^62 */
+    int32_t t;
+    if (g->wheel_frac > 32u) {
+        t = ot_round_sat_nc_i32(p, g->wheel_frac - 32u); /* a product of two int32: no clamp */
+    } else if (g->wheel_frac == 32u) {
+        t = ot_sat_i64_i32(p);
     } else {
         const int64_t lim = (int64_t)1 << 38;
-        p = (p > lim) ? lim : ((p < -lim) ? -lim : p);
-        p *= (int64_t)1 << (32u - g->wheel_frac);
+        t = ot_sat_i64_i32(((p > lim) ? lim : ((p < -lim) ? -lim : p))
+                           * ((int64_t)1 << (32u - g->wheel_frac)));
     }
-    const int32_t t = ot_sat_i64_i32(p);
     if (ot_at_rail_i32(t)) {
         *ovf = 1;
     }
@@ -98,10 +100,10 @@ static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
     }
     /* Body-frame displacement over the period (m, m, rad; Q0.32). */
     ot_mat3_vec_i32(g->kin_inv, g->kin_inv_frac, ds, body);
-    for (unsigned i = 0; i < 3u; i++) {
-        if (ot_at_rail_i32(body[i])) {
-            ovf = 1;
-        }
+    const int32_t body0 = body[0];
+    const int32_t body1 = body[1];
+    if (ot_at_rail_i32(body[0]) || ot_at_rail_i32(body[1]) || ot_at_rail_i32(body[2])) {
+        ovf = 1;
     }
     /* Constant twist over the period: the chord is the body displacement rotated by the middle
      * heading and shortened by sinc(dth/2) ~ 1 - dth^2/24. */
@@ -111,9 +113,12 @@ static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
     q1_30_t s;
     q1_30_t c;
     ot_sincos_turn_q30((uq0_32_t)(mid >> 32), &s, &c);
-    const int64_t shrink = ot_rshift_round_i64(dth * dth, 32u) / 24; /* Q32, < 2^28 */
-    body[0] = (int32_t)(body[0] - ot_rshift_round_i64((int64_t)body[0] * shrink, 32u));
-    body[1] = (int32_t)(body[1] - ot_rshift_round_i64((int64_t)body[1] * shrink, 32u));
+    /* dth^2 <= 2^62 rounds to at most 2^30, so the division by 24 is of a non-negative uint32. */
+    const uint32_t dth2 = (uint32_t)(((uint64_t)(dth * dth) + (1u << 31)) >> 32);
+    const int64_t shrink = dth2 / 24u; /* Q32, < 2^26 */
+    /* |body * shrink| < 2^57, rounded by 32: less than |body| / 64, so the difference fits. */
+    body[0] = (int32_t)(body[0] - ot_asr_i64((int64_t)body[0] * shrink + ((int64_t)1 << 31), 32u));
+    body[1] = (int32_t)(body[1] - ot_asr_i64((int64_t)body[1] * shrink + ((int64_t)1 << 31), 32u));
     int32_t world[3];
     ot_rotz_vec3_i32(s, c, body, world);
     o->x_q32 = clamp_pos(o->x_q32 + world[0], &ovf);
@@ -121,20 +126,28 @@ static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
     o->th_turn64 += (uint64_t)dturn;
 
     /* Sliding window of wheel travel for the velocity estimate. */
-    for (unsigned i = 0; i < 3u; i++) {
-        o->sum_q32[i] += (int64_t)ds[i] - o->hist_q32[o->head][i];
-        o->hist_q32[o->head][i] = ds[i];
-    }
-    o->head = (uint8_t)((o->head + 1u) % o->window);
+    int32_t(*const slot)[3] = &o->hist_q32[o->head];
     int32_t sum32[3];
     q11_20_t wheel_v[3];
+    const int64_t rate = o->rate_q16;
     for (unsigned i = 0; i < 3u; i++) {
+        o->sum_q32[i] += (int64_t)ds[i] - (*slot)[i];
+        (*slot)[i] = ds[i];
         sum32[i] = ot_sat_i64_i32(o->sum_q32[i]);
         /* Q0.32 m * Q16 s^-1 = Q48 m/s -> Q20. |sum| < 2^31 and rate <= 10^4 * 2^16 keep it < 2^61. */
-        wheel_v[i] = ot_sat_i64_i32(ot_rshift_round_i64((int64_t)sum32[i] * o->rate_q16, 28u));
+        wheel_v[i] = ot_round_sat_nc_i32((int64_t)sum32[i] * rate, 28u);
     }
+    o->head = (uint8_t)((o->head + 1u < o->window) ? o->head + 1u : 0u); /* head < window: no division */
     int32_t win_body[3];
-    ot_mat3_vec_i32(g->kin_inv, g->kin_inv_frac, sum32, win_body);
+    if ((sum32[0] == ds[0]) && (sum32[1] == ds[1]) && (sum32[2] == ds[2])) {
+        /* A window of one period (or one whose sum equals this period's travel): the same
+         * product as the body displacement above, before its shortening. */
+        win_body[0] = body0;
+        win_body[1] = body1;
+        win_body[2] = (int32_t)dth;
+    } else {
+        ot_mat3_vec_i32(g->kin_inv, g->kin_inv_frac, sum32, win_body);
+    }
     /* Heading at the middle of the window: now minus half the window's turn. */
     const int64_t half_turn32 = ot_rshift_round_i64((int64_t)win_body[2] * OT_TURNS_PER_RAD_Q32, 33u);
     const uq0_32_t th_c = (uq0_32_t)((o->th_turn64 >> 32) - (uint64_t)half_turn32);
