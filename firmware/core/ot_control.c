@@ -42,15 +42,35 @@ void ot_control_disarm_q20(ot_control_out_q20_t *out, uint32_t status)
     out->status = (out->status & ~OT_STATUS_ERR_MASK) | status | OT_STATUS_DISARMED;
 }
 
-static int any_rail(const int32_t *v, unsigned n)
+/* 1 when v sits on a rail (ot_at_rail_i32: INT32_MAX, INT32_MIN or INT32_MIN + 1), else 0: those
+ * three are the values that v + 2^31 + 1 maps to 0, 1 and 2 modulo 2^32. */
+OT_HOT uint32_t rail(int32_t v)
 {
-    int r = 0;
-    for (unsigned i = 0; i < n; i++) {
-        r |= ot_at_rail_i32(v[i]);
-    }
-    return r;
+    return ((uint32_t)v + 0x80000001u) <= 2u;
 }
 
+/* out = Rz(-th) in for s, c = sin th, cos th: ot_rotz_vec3_i32(-s, c, in, out) for the (x, y) part. */
+OT_HOT void rotz_neg(q1_30_t s, q1_30_t c, const int32_t in[3], int32_t out[2])
+{
+    const int64_t x = in[0];
+    const int64_t y = in[1];
+    out[0] = ot_round_sat_nc_i32(c * x + s * y, 30u); /* |s|, |c| <= 2^30: |sum| <= 2^62 */
+    out[1] = ot_round_sat_nc_i32(c * y - s * x, 30u);
+}
+
+/* y = round(M (b0, b1, z) / 2^frac), saturated: ot_mat3_vec_i32 on (b0, b1, z). */
+OT_HOT void mat3(const int32_t m[3][3], unsigned frac, const int32_t b[2], int32_t z, int32_t y[3])
+{
+    const int64_t x0 = b[0];
+    const int64_t x1 = b[1];
+    const int64_t x2 = z;
+    for (unsigned i = 0; i < 3u; i++) {
+        y[i] = ot_round_sat_i32(m[i][0] * x0 + m[i][1] * x1 + m[i][2] * x2, frac);
+    }
+}
+
+/* The law in the order and with the roundings of its definition: Rz(-th) of a vector rounded,
+ * then M1 or M2V applied and rounded (ot_rotz_vec3_i32, ot_mat3_vec_i32), each sum saturated. */
 ot_err_t ot_control_step_q20(const ot_control_q20_t *c, const ot_control_in_q20_t *in,
                              ot_control_out_q20_t *out)
 {
@@ -71,57 +91,66 @@ ot_err_t ot_control_step_q20(const ot_control_q20_t *c, const ot_control_in_q20_
         return OT_ERR_STATE;
     }
 
-    /* chi = [e; e_dot], everything in Q11.20; the heading error is wrapped in Q3.28 first. */
+    /* chi = [e; e_dot], everything in Q11.20; the heading error is wrapped in Q3.28 first.
+     * Subtracting in turns wraps modulo 2 pi for any inputs, with no int32 overflow; the
+     * heading's turn also gives sin and cos (ot_sincos_q30 is exactly that). */
+    const uq0_32_t th_turn = ot_rad_to_turn_i32(in->x.th, OT_Q28_FRAC);
     q11_20_t chi[6];
     chi[0] = ot_sub_sat_i32(in->d.pose.x, in->x.x);
     chi[1] = ot_sub_sat_i32(in->d.pose.y, in->x.y);
-    /* Subtracting in turns wraps modulo 2 pi for any inputs, with no int32 overflow. */
-    const q3_28_t eth = ot_turn_to_rad_q28(ot_rad_to_turn_i32(in->d.pose.th, OT_Q28_FRAC)
-                                           - ot_rad_to_turn_i32(in->x.th, OT_Q28_FRAC));
-    chi[2] = (q11_20_t)ot_rshift_round_i64(eth, 8u);
+    const q3_28_t eth = ot_turn_to_rad_q28(ot_rad_to_turn_i32(in->d.pose.th, OT_Q28_FRAC) - th_turn);
+    /* |eth| < 2^30: the rounding shift by 8 cannot clamp, and chi[2] is never on a rail. */
+    chi[2] = ot_asr_i32(eth + 128, 8u);
+    uint32_t rails = 0;
     for (unsigned i = 0; i < 3u; i++) {
         chi[3u + i] = ot_sub_sat_i32(in->d.vel[i], in->v[i]);
+        rails |= rail(chi[3u + i]);
     }
+    rails |= rail(chi[0]) | rail(chi[1]);
 
-    q11_20_t kd_edot[3];
-    q11_20_t kp_e[3];
     q11_20_t a[3];
-    ot_diag3_vec_i32(g->kd, g->kd_frac, &chi[3], kd_edot);
-    ot_diag3_vec_i32(g->kp, g->kp_frac, &chi[0], kp_e);
-    ot_vec3_add_sat_i32(in->d.acc, kd_edot, a);
-    ot_vec3_add_sat_i32(a, kp_e, a);
+    for (unsigned i = 0; i < 3u; i++) {
+        const q11_20_t kd_edot = ot_mul_sat_i32(g->kd[i], chi[3u + i], g->kd_frac);
+        const q11_20_t kp_e = ot_mul_sat_i32(g->kp[i], chi[i], g->kp_frac);
+        a[i] = ot_add_sat_i32(ot_add_sat_i32(in->d.acc[i], kd_edot), kp_e);
+        rails |= rail(a[i]);
+    }
 
     q1_30_t s;
     q1_30_t co;
-    ot_sincos_q30(in->x.th, &s, &co);
+    ot_sincos_turn_q30(th_turn, &s, &co);
 
-    q11_20_t body[3];
+    q11_20_t body[2];
     q11_20_t u0[3];
     q11_20_t m2[3];
-    ot_rotz_vec3_i32(-s, co, a, body);
-    ot_mat3_vec_i32(g->m1, g->m1_frac, body, u0);
-    ot_rotz_vec3_i32(-s, co, in->v, body);
-    ot_mat3_vec_i32(g->m2v, g->m2v_frac, body, m2);
-    ot_vec3_add_sat_i32(u0, m2, u0);
+    rotz_neg(s, co, a, body);
+    mat3(g->m1, g->m1_frac, body, a[2], u0);
+    rotz_neg(s, co, in->v, body);
+    mat3(g->m2v, g->m2v_frac, body, in->v[2], m2);
     const q11_20_t w2 = ot_mul_q20(in->v[2], in->v[2]);
+    rails |= rail(w2);
     for (unsigned i = 0; i < 3u; i++) {
-        u0[i] = ot_add_sat_i32(u0[i], ot_mul_sat_i32(g->m2w[i], w2, g->m2w_frac));
+        u0[i] = ot_add_sat_i32(ot_add_sat_i32(u0[i], m2[i]), ot_mul_sat_i32(g->m2w[i], w2, g->m2w_frac));
+        rails |= rail(u0[i]);
     }
 
-    q11_20_t h[3] = { 0, 0, 0 };
     if (c->robust) {
+        q11_20_t h[3];
         ot_mat36_vec_i32(g->kh, g->kh_frac, chi, h);
-        ot_rotz_vec3_i32(-s, co, h, body);
-        ot_mat3_vec_i32(g->m1, g->m1_frac, body, out->u_h);
+        rails |= rail(h[0]) | rail(h[1]) | rail(h[2]);
+        rotz_neg(s, co, h, body);
+        mat3(g->m1, g->m1_frac, body, h[2], out->u_h);
         out->status |= OT_STATUS_ROBUST;
     }
-    ot_vec3_add_sat_i32(u0, out->u_h, out->u);
+    for (unsigned i = 0; i < 3u; i++) {
+        out->u[i] = ot_add_sat_i32(u0[i], out->u_h[i]);
+        rails |= rail(out->u_h[i]) | rail(out->u[i]);
+    }
 
     out->e[0] = chi[0];
     out->e[1] = chi[1];
     out->e[2] = chi[2];
-    if (any_rail(chi, 6u) || any_rail(a, 3u) || any_rail(u0, 3u) || any_rail(h, 3u) || any_rail(out->u_h, 3u)
-        || any_rail(out->u, 3u) || any_rail(&w2, 1u)) {
+    if (rails != 0u) {
         ot_control_disarm_q20(out, OT_STATUS_ERR_OVERFLOW);
         return OT_ERR_OVERFLOW;
     }

@@ -1,10 +1,13 @@
 /* test_ot_control.c: the control step against the law of docs/interfaces.md evaluated in double
- * from the same constants, the saturation corners of the duty, and
- * the error paths that disarm the bridges. */
+ * from the same constants, the saturation corners of the duty, the error paths that disarm the
+ * bridges, and the step against the composition of primitives it replaced, bit for bit. */
 #include <string.h>
 
 #include "ot_test_util.h"
 #include "ot_control.h"
+#include "ot_fixed.h"
+#include "ot_kinematics.h"
+#include "ot_trig.h"
 
 /* U and U_H in double, from the constants of g (docs/interfaces.md). */
 static void reference(const ot_gains_t *g, const double x[3], const double v[3], const double xd[3],
@@ -54,6 +57,165 @@ static void set_input(ot_control_in_q20_t *in, const double x[3], const double v
         in->d.vel[i] = t_to_q20(vd[i]);
         in->d.acc[i] = t_to_q20(ad[i]);
     }
+}
+
+/* The step as it was written before it was fused: the same roundings through the library's
+ * vector primitives (each tested against its own former formula). */
+static int ref_any_rail(const int32_t *v, unsigned n)
+{
+    int r = 0;
+    for (unsigned i = 0; i < n; i++) {
+        r |= ot_at_rail_i32(v[i]);
+    }
+    return r;
+}
+
+static ot_err_t ref_step(const ot_control_q20_t *c, const ot_control_in_q20_t *in, ot_control_out_q20_t *out)
+{
+    out->status = 0;
+    for (unsigned i = 0; i < 3u; i++) {
+        out->e[i] = 0;
+        out->u[i] = 0;
+        out->u_h[i] = 0;
+    }
+    const ot_gains_t *g = c->g;
+    q11_20_t chi[6];
+    chi[0] = ot_sub_sat_i32(in->d.pose.x, in->x.x);
+    chi[1] = ot_sub_sat_i32(in->d.pose.y, in->x.y);
+    const q3_28_t eth = ot_turn_to_rad_q28(ot_rad_to_turn_i32(in->d.pose.th, OT_Q28_FRAC)
+                                           - ot_rad_to_turn_i32(in->x.th, OT_Q28_FRAC));
+    chi[2] = (q11_20_t)ot_rshift_round_i64(eth, 8u);
+    for (unsigned i = 0; i < 3u; i++) {
+        chi[3u + i] = ot_sub_sat_i32(in->d.vel[i], in->v[i]);
+    }
+    q11_20_t kd_edot[3];
+    q11_20_t kp_e[3];
+    q11_20_t a[3];
+    ot_diag3_vec_i32(g->kd, g->kd_frac, &chi[3], kd_edot);
+    ot_diag3_vec_i32(g->kp, g->kp_frac, &chi[0], kp_e);
+    ot_vec3_add_sat_i32(in->d.acc, kd_edot, a);
+    ot_vec3_add_sat_i32(a, kp_e, a);
+    q1_30_t s;
+    q1_30_t co;
+    ot_sincos_q30(in->x.th, &s, &co);
+    q11_20_t body[3];
+    q11_20_t u0[3];
+    q11_20_t m2[3];
+    ot_rotz_vec3_i32(-s, co, a, body);
+    ot_mat3_vec_i32(g->m1, g->m1_frac, body, u0);
+    ot_rotz_vec3_i32(-s, co, in->v, body);
+    ot_mat3_vec_i32(g->m2v, g->m2v_frac, body, m2);
+    ot_vec3_add_sat_i32(u0, m2, u0);
+    const q11_20_t w2 = ot_mul_q20(in->v[2], in->v[2]);
+    for (unsigned i = 0; i < 3u; i++) {
+        u0[i] = ot_add_sat_i32(u0[i], ot_mul_sat_i32(g->m2w[i], w2, g->m2w_frac));
+    }
+    q11_20_t h[3] = { 0, 0, 0 };
+    if (c->robust) {
+        ot_mat36_vec_i32(g->kh, g->kh_frac, chi, h);
+        ot_rotz_vec3_i32(-s, co, h, body);
+        ot_mat3_vec_i32(g->m1, g->m1_frac, body, out->u_h);
+        out->status |= OT_STATUS_ROBUST;
+    }
+    ot_vec3_add_sat_i32(u0, out->u_h, out->u);
+    out->e[0] = chi[0];
+    out->e[1] = chi[1];
+    out->e[2] = chi[2];
+    if (ref_any_rail(chi, 6u) || ref_any_rail(a, 3u) || ref_any_rail(u0, 3u) || ref_any_rail(h, 3u)
+        || ref_any_rail(out->u_h, 3u) || ref_any_rail(out->u, 3u) || ref_any_rail(&w2, 1u)) {
+        ot_control_disarm_q20(out, OT_STATUS_ERR_OVERFLOW);
+        return OT_ERR_OVERFLOW;
+    }
+    const q11_20_t lim = c->u_limit;
+    for (unsigned i = 0; i < 3u; i++) {
+        q11_20_t d = out->u[i];
+        if (d > lim) {
+            d = lim;
+            out->status |= OT_STATUS_SAT_U1 << i;
+        } else if (d < -lim) {
+            d = -lim;
+            out->status |= OT_STATUS_SAT_U1 << i;
+        }
+        out->duty[i] = d;
+    }
+    return OT_OK;
+}
+
+/* An int32 of a random width and sign, an extreme now and then. */
+static int32_t rand_width(uint64_t *rng)
+{
+    const uint64_t r = t_rand_u64(rng);
+    switch (r % 16u) {
+    case 0:
+        return INT32_MAX;
+    case 1:
+        return INT32_MIN;
+    case 2:
+        return INT32_MIN + 1;
+    default:
+        return ot_asr_i32(ot_i32_of_bits((uint32_t)(r >> 32)), (unsigned)((r >> 8) % 32u));
+    }
+}
+
+static void test_step_matches_reference(void **state)
+{
+    (void)state;
+    /* The compiled gains, and random ones within the contract (|c| <= 2^30, 8 <= frac <= 46). */
+    static int32_t kp[3], kd[3], kh[3][6], m1[3][3], m2v[3][3], m2w[3];
+    uint64_t rng = 99;
+    unsigned bad = 0;
+    for (unsigned run = 0; run < 400u; run++) {
+        ot_gains_t g = ot_gains_compiled;
+        if (run % 2u == 1u) {
+            int32_t *const arrays[] = { kp, kd, &kh[0][0], &m1[0][0], &m2v[0][0], m2w };
+            const unsigned sizes[] = { 3, 3, 18, 9, 9, 3 };
+            for (unsigned a = 0; a < 6u; a++) {
+                for (unsigned k = 0; k < sizes[a]; k++) {
+                    const uint64_t r = t_rand_u64(&rng);
+                    arrays[a][k] = ((r & 7u) == 0u) ? 0 : (int32_t)(r % ((1u << 31) + 1u)) - (1 << 30);
+                }
+            }
+            g.kp = kp;
+            g.kd = kd;
+            g.kh = (const int32_t(*)[6])kh;
+            g.m1 = (const int32_t(*)[3])m1;
+            g.m2v = (const int32_t(*)[3])m2v;
+            g.m2w = m2w;
+            uint8_t *const fr[] = {
+                &g.kp_frac, &g.kd_frac, &g.kh_frac, &g.m1_frac, &g.m2v_frac, &g.m2w_frac
+            };
+            for (unsigned a = 0; a < 6u; a++) {
+                *fr[a] = (uint8_t)(8u + t_rand_u64(&rng) % 39u);
+            }
+        }
+        ot_control_q20_t c;
+        assert_int_equal(ot_control_init_q20(&c, &g), OT_OK);
+        ot_control_set_robust_q20(&c, (int)(run % 3u != 2u));
+        assert_int_equal(ot_control_set_limit_q20(&c, (q11_20_t)(1u + t_rand_u64(&rng) % (2047u << 20))),
+                         OT_OK);
+        for (unsigned k = 0; k < 2000u; k++) {
+            ot_control_in_q20_t in;
+            /* Realistic magnitudes mostly (metres, m/s in Q11.20, headings anywhere), any width
+             * now and then, so that the products saturate and the rails disarm. */
+            const int wide = (k % 4u) == 3u;
+            int32_t *const f[] = { &in.x.x,      &in.x.y,      &in.d.pose.x, &in.d.pose.y, &in.v[0],
+                                   &in.v[1],     &in.v[2],     &in.d.vel[0], &in.d.vel[1], &in.d.vel[2],
+                                   &in.d.acc[0], &in.d.acc[1], &in.d.acc[2] };
+            for (unsigned i = 0; i < 13u; i++) {
+                *f[i] = wide ? rand_width(&rng) : (int32_t)(t_rand_u64(&rng) % (20u << 20)) - (10 << 20);
+            }
+            in.x.th = ot_i32_of_bits((uint32_t)t_rand_u64(&rng));
+            in.d.pose.th = ot_i32_of_bits((uint32_t)t_rand_u64(&rng));
+            ot_control_out_q20_t o1;
+            ot_control_out_q20_t o2;
+            memset(&o1, 0x5A, sizeof o1);
+            memset(&o2, 0x5A, sizeof o2);
+            const ot_err_t e1 = ot_control_step_q20(&c, &in, &o1);
+            const ot_err_t e2 = ref_step(&c, &in, &o2);
+            bad += (e1 != e2) || (memcmp(&o1, &o2, sizeof o1) != 0);
+        }
+    }
+    assert_int_equal(bad, 0);
 }
 
 static void test_matches_double_law(void **state)
@@ -265,9 +427,10 @@ static void test_errors(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_matches_double_law),  cmocka_unit_test(test_saturation_corners),
-        cmocka_unit_test(test_lifted_limit),        cmocka_unit_test(test_overflow_disarms),
-        cmocka_unit_test(test_baseline_has_no_u_h), cmocka_unit_test(test_errors),
+        cmocka_unit_test(test_matches_double_law),     cmocka_unit_test(test_saturation_corners),
+        cmocka_unit_test(test_lifted_limit),           cmocka_unit_test(test_overflow_disarms),
+        cmocka_unit_test(test_baseline_has_no_u_h),    cmocka_unit_test(test_errors),
+        cmocka_unit_test(test_step_matches_reference),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
