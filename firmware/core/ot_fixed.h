@@ -101,17 +101,19 @@ static inline int32_t ot_neg_sat_i32(int32_t a)
  * sign of the low word. */
 OT_HOT int32_t ot_round_sat_nc_i32(int64_t x, unsigned s)
 {
-    x += (int64_t)1 << (s - 1u);
-    const int32_t hi = (int32_t)ot_asr_i64(x, 32u);
-    if (s >= 32u) {
-        return ot_asr_i32(hi, s - 32u);
+    if (s < 32u) {
+        /* The half lies in the low word: a 32-bit shift, and no 64-bit shift of a constant. */
+        const uint64_t h = (uint64_t)x + (1u << (s - 1u)); /* as int64: no overflow */
+        const int32_t hi = ot_i32_of_bits((uint32_t)(h >> 32));
+        const int32_t rhi = ot_asr_i32(hi, s);
+        const uint32_t rlo = ((uint32_t)h >> s) | ((uint32_t)hi << (32u - s));
+        if ((uint32_t)rhi != 0u - (rlo >> 31)) {
+            return (rhi < 0) ? INT32_MIN : INT32_MAX;
+        }
+        return ot_i32_of_bits(rlo);
     }
-    const int32_t rhi = ot_asr_i32(hi, s);
-    const uint32_t rlo = ((uint32_t)x >> s) | ((uint32_t)hi << (32u - s));
-    if ((uint32_t)rhi != 0u - (rlo >> 31)) {
-        return (rhi < 0) ? INT32_MIN : INT32_MAX;
-    }
-    return ot_i32_of_bits(rlo);
+    /* The shifted high word always fits. */
+    return ot_asr_i32((int32_t)ot_asr_i64(x + ((int64_t)1 << (s - 1u)), 32u), s - 32u);
 }
 
 /* ot_sat_i64_i32(ot_rshift_round_i64(x, s)) for any x and 1 <= s <= 62: the clamp, then the
