@@ -110,9 +110,10 @@ static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
     const int64_t dth = body[2];
     const int64_t dturn = dth * OT_TURNS_PER_RAD_Q32; /* turns * 2^64, |.| < 2^61 */
     const uint64_t mid = o->th_turn64 + (uint64_t)ot_asr_i64(dturn, 1u);
+    const uq0_32_t mid32 = (uq0_32_t)(mid >> 32);
     q1_30_t s;
     q1_30_t c;
-    ot_sincos_turn_q30((uq0_32_t)(mid >> 32), &s, &c);
+    ot_sincos_turn_q30(mid32, &s, &c);
     /* dth^2 <= 2^62 rounds to at most 2^30, so the division by 24 is of a non-negative uint32. */
     const uint32_t dth2 = (uint32_t)(((uint64_t)(dth * dth) + (1u << 31)) >> 32);
     const int64_t shrink = dth2 / 24u; /* Q32, < 2^26 */
@@ -129,7 +130,7 @@ static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
     int32_t(*const slot)[3] = &o->hist_q32[o->head];
     int32_t sum32[3];
     q11_20_t wheel_v[3];
-    const int64_t rate = o->rate_q16;
+    const int32_t rate = (int32_t)o->rate_q16; /* <= 10^6 * 2^16 / 100 (ot_odom_init): fits int32 */
     for (unsigned i = 0; i < 3u; i++) {
         o->sum_q32[i] += (int64_t)ds[i] - (*slot)[i];
         (*slot)[i] = ds[i];
@@ -153,7 +154,11 @@ static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
     const uq0_32_t th_c = (uq0_32_t)((o->th_turn64 >> 32) - (uint64_t)half_turn32);
     q11_20_t vb[3];
     ot_mat3_vec_i32(g->kin_inv, g->kin_inv_frac, wheel_v, vb);
-    ot_sincos_turn_q30(th_c, &s, &c);
+    if (th_c != mid32) {
+        /* Else the window's middle is the period's (nearly always so for a one-period window,
+         * which differs only where the two roundings of half the turn part): s, c hold it. */
+        ot_sincos_turn_q30(th_c, &s, &c);
+    }
     ot_rotz_vec3_i32(s, c, vb, o->vel);
     return ovf ? OT_ERR_OVERFLOW : OT_OK;
 }
