@@ -54,7 +54,9 @@ ot_err_t ot_traj_init(ot_traj_t *tr, ot_traj_kind_t kind, int64_t t0_us, int64_t
     tr->cursor = 0;
     tr->c1 = 0;
     tr->c2 = 0;
+    tr->t0_recip = 0;
     if (kind != OT_TRAJ_PATH) {
+        tr->t0_recip = ((uint64_t)1 << 63) / (uint64_t)t0_us;
         /* 8 pi / t0 in Q2.36 (rad/s); 8 * pi_q28 * 2^8 * 10^6 < 1.8e18 fits int64. */
         const int64_t r36 = ot_div_round_i64((int64_t)OT_PI_Q28 * 8 * 256 * US_PER_S, t0_us);
         if (kind == OT_TRAJ_CIRCLE) {
@@ -70,18 +72,40 @@ ot_err_t ot_traj_init(ot_traj_t *tr, ot_traj_kind_t kind, int64_t t0_us, int64_t
     return OT_OK;
 }
 
-/* Q1.30-scaled int64 -> Q11.20. */
-static q11_20_t q30_to_q20(int64_t v)
+/* floor(n / t0) for n < 2^63, exactly, from the reciprocal r = floor(2^63 / t0): n r / 2^63
+ * exceeds n / t0 - 1 (n < 2^63), so its floor is the quotient or one less, and the remainder
+ * tells which. The 64 x 64 product's top half from four 32 x 32 ones: n1 < 2^31 and r1 < 2^12
+ * (t0 >= 10^6) keep the middle sum below 2^64. */
+static uint64_t div_t0(const ot_traj_t *tr, uint64_t n)
 {
-    return ot_sat_i64_i32(ot_rshift_round_i64(v, 10u));
+    const uint64_t r = tr->t0_recip;
+    const uint32_t n0 = (uint32_t)n;
+    const uint32_t n1 = (uint32_t)(n >> 32);
+    const uint32_t r0 = (uint32_t)r;
+    const uint32_t r1 = (uint32_t)(r >> 32);
+    const uint64_t mid = (uint64_t)n1 * r0 + (uint64_t)n0 * r1 + (((uint64_t)n0 * r0) >> 32);
+    uint64_t q = (((uint64_t)n1 * r1) << 1) + (mid >> 31);
+    const uint64_t t0 = (uint64_t)tr->t0_us;
+    if (n - q * t0 >= t0) {
+        q++;
+    }
+    return q;
 }
 
-/* f'(sigma) sdot and f''(sigma) sdot^2 + f'(sigma) sddot, one rounding each. */
+/* Q1.30-scaled int64 -> Q11.20: |v| < 2^40 here, so the rounding shift by 10 neither clamps nor
+ * leaves the int32 range (the saturation of the general form never acts). */
+static q11_20_t q30_to_q20(int64_t v)
+{
+    return (q11_20_t)ot_asr_i64(v + 512, 10u);
+}
+
+/* f'(sigma) sdot and f''(sigma) sdot^2 + f'(sigma) sddot, one rounding each. |f1|, |f2| <= 12
+ * (Q11.20) keep the sum below 2^56: the clamp of the general rounding never acts. */
 static void chain(q11_20_t f1, q11_20_t f2, q11_20_t sd, q11_20_t sd2, q11_20_t sdd, q11_20_t *vel,
                   q11_20_t *acc)
 {
     *vel = ot_mul_q20(f1, sd);
-    *acc = ot_sat_i64_i32(ot_rshift_round_i64((int64_t)f2 * sd2 + (int64_t)f1 * sdd, 20u));
+    *acc = ot_round_sat_nc_i32((int64_t)f2 * sd2 + (int64_t)f1 * sdd, 20u);
 }
 
 /* sigma(t) of Eq. (28)/(30) as a turn, with its rate and acceleration (rad/s, rad/s^2). */
@@ -93,17 +117,20 @@ static void sigma(const ot_traj_t *tr, int64_t tau, uq0_32_t *turn, q11_20_t *sd
         *sdd = 0;
         return;
     }
-    const int64_t s = ot_div_round_i64(tau << 30, tr->t0_us); /* Q2.30, in [0, 1] */
+    /* s = round(tau 2^30 / t0), Q2.30 in [0, 2^30]; the sum stays below 2^62. */
+    const uint32_t s = (uint32_t)div_t0(tr, ((uint64_t)tau << 30) + (uint64_t)(tr->t0_us / 2));
+    /* The roundings of s^2 / 2^27 and s c1 / 2^30 on non-negative values (s, c1 >= 0). */
+    const uint32_t c1 = (uint32_t)tr->c1;
     if (2 * tau <= tr->t0_us) {
         /* sigma / 2 pi = 2 s^2 */
-        *turn = (uq0_32_t)ot_rshift_round_i64(s * s, 27u);
-        *sd = (q11_20_t)ot_rshift_round_i64(s * tr->c1, 30u);
+        *turn = (uq0_32_t)(((uint64_t)s * s + (1u << 26)) >> 27);
+        *sd = (q11_20_t)(((uint64_t)s * c1 + (1u << 29)) >> 30);
         *sdd = tr->c2;
     } else {
         /* sigma / 2 pi = 1 - 2 (1 - s)^2 */
-        const int64_t w = ((int64_t)1 << 30) - s;
-        *turn = 0u - (uq0_32_t)ot_rshift_round_i64(w * w, 27u);
-        *sd = (q11_20_t)ot_rshift_round_i64(w * tr->c1, 30u);
+        const uint32_t w = (1u << 30) - s;
+        *turn = 0u - (uq0_32_t)(((uint64_t)w * w + (1u << 26)) >> 27);
+        *sd = (q11_20_t)(((uint64_t)w * c1 + (1u << 29)) >> 30);
         *sdd = -tr->c2;
     }
 }
@@ -129,14 +156,18 @@ static ot_err_t eval_rose(const ot_traj_t *tr, int64_t tau, ot_traj_point_t *out
     chain(q30_to_q20(xp), q30_to_q20(xpp), sd, sd2, sdd, &out->vel[0], &out->acc[0]);
     chain(q30_to_q20(yp), q30_to_q20(ypp), sd, sd2, sdd, &out->vel[1], &out->acc[1]);
     /* |x'|, |y'| <= 6, so Q3.28 holds them; x'^2 + y'^2 = 20 + 16 cos >= 4, never (0, 0). */
-    out->pose.th = ot_atan2_q28((int32_t)ot_rshift_round_i64(yp, 2u), (int32_t)ot_rshift_round_i64(xp, 2u));
-    /* Curvature in sigma: kappa = (9 + 6 cos)/(5 + 4 cos), dkappa/dsigma = 6 sin/(5 + 4 cos)^2. */
-    const int64_t den30 = 5 * one + 4 * (int64_t)c1; /* in [2^30, 9 * 2^30] */
-    const int64_t kappa = ot_div_round_i64((9 * one + 6 * (int64_t)c1) * ((int64_t)1 << 20), den30);
-    const int64_t den20 = ot_rshift_round_i64(den30, 10u);
-    const int64_t dkappa = ot_div_round_i64(6 * (int64_t)s1 * ((int64_t)1 << 30), den20 * den20);
-    out->vel[2] = ot_sat_i64_i32(ot_rshift_round_i64(kappa * sd, 20u));
-    out->acc[2] = ot_sat_i64_i32(ot_rshift_round_i64(kappa * sdd + dkappa * sd2, 20u));
+    out->pose.th = ot_atan2_q28((int32_t)ot_asr_i64(yp + 2, 2u), (int32_t)ot_asr_i64(xp + 2, 2u));
+    /* Curvature in sigma: kappa = (9 + 6 cos)/(5 + 4 cos), dkappa/dsigma = 6 sin/(5 + 4 cos)^2.
+     * The denominator 5 2^30 + 4 c1 is 4 d with d = 5 2^28 + c1 in [2^28, 9 2^28] (32 bits), and
+     * the numerator (9 2^30 + 6 c1) 2^20 is 4 n: the rounded quotient of the two is that of n by
+     * d, a division with a 32-bit divisor. */
+    const uint32_t d = (uint32_t)(5 * (one >> 2) + c1);
+    const uint64_t n = (uint64_t)(9 * one + 6 * (int64_t)c1) << 18;
+    const int32_t kappa = (int32_t)((n + d / 2u) / d); /* < 3 2^20 + 1 */
+    const uint32_t den20 = (d + 128u) >> 8;            /* round(4 d / 2^10), in [2^20, 9 2^20] */
+    const int64_t dkappa = ot_div_round_i64(6 * (int64_t)s1 * ((int64_t)1 << 30), (int64_t)den20 * den20);
+    out->vel[2] = ot_mul_q20(kappa, sd);
+    out->acc[2] = ot_round_sat_nc_i32((int64_t)kappa * sdd + dkappa * sd2, 20u); /* < 2^56 */
     return OT_OK;
 }
 
@@ -166,8 +197,10 @@ static ot_err_t eval_astroid(const ot_traj_t *tr, int64_t tau, ot_traj_point_t *
 static ot_err_t eval_circle(const ot_traj_t *tr, int64_t tau, ot_traj_point_t *out)
 {
     /* Radius 1 m about (0, 1) (docs/paper-errata.md, 11): phase = 2 pi tau / t0 - pi/2. */
-    const int64_t r = (tau > 0) ? (tau % tr->t0_us) : 0;
-    const uq0_32_t turn = (uq0_32_t)ot_div_round_i64(r << 32, tr->t0_us) - 0x40000000u;
+    /* tau < 2^61: the remainder, then its share of the period, rounded (r 2^32 + t0/2 < 2^63). */
+    const uint64_t t0 = (uint64_t)tr->t0_us;
+    const uint64_t r = (tau > 0) ? (uint64_t)tau - div_t0(tr, (uint64_t)tau) * t0 : 0u;
+    const uq0_32_t turn = (uq0_32_t)div_t0(tr, (r << 32) + t0 / 2u) - 0x40000000u;
     q1_30_t s;
     q1_30_t c;
     ot_sincos_turn_q30(turn, &s, &c);

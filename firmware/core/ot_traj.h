@@ -29,10 +29,11 @@ typedef struct {
 
 typedef struct {
     ot_traj_kind_t kind;
-    int64_t start_us; /* the trajectory starts (sigma = 0) at this time */
-    int64_t t0_us;    /* Eq. 28/30: duration t0; circle: period (Eq. 31 has 40 s) */
-    q11_20_t c1;      /* rose, astroid: 8 pi / t0; circle: 2 pi / t0 */
-    q11_20_t c2;      /* rose, astroid: 8 pi / t0^2; circle: (2 pi / t0)^2 */
+    int64_t start_us;  /* the trajectory starts (sigma = 0) at this time */
+    int64_t t0_us;     /* Eq. 28/30: duration t0; circle: period (Eq. 31 has 40 s) */
+    q11_20_t c1;       /* rose, astroid: 8 pi / t0; circle: 2 pi / t0 */
+    q11_20_t c2;       /* rose, astroid: 8 pi / t0^2; circle: (2 pi / t0)^2 */
+    uint64_t t0_recip; /* floor(2^63 / t0): division by t0 as a multiplication (div_t0) */
     const ot_path_t *path;
     uint16_t cursor; /* current path segment */
     uint8_t valid;   /* set by a successful ot_traj_init only */
