@@ -58,14 +58,41 @@ OT_HOT void rotz_neg(q1_30_t s, q1_30_t c, const int32_t in[3], int32_t out[2])
     out[1] = ot_round_sat_nc_i32(c * y - s * x, 30u);
 }
 
-/* y = round(M (b0, b1, z) / 2^frac), saturated: ot_mat3_vec_i32 on (b0, b1, z). */
+/* y = round(M (b0, b1, z) / 2^frac), saturated: ot_mat3_vec_i32 on (b0, b1, z). With the gains'
+ * contract (|M| <= 2^30, frac <= 46, checked at init) a row's sum stays below 1.5 2^62, where the
+ * clamp of the general rounding cannot act, so it is left out. */
 OT_HOT void mat3(const int32_t m[3][3], unsigned frac, const int32_t b[2], int32_t z, int32_t y[3])
 {
     const int64_t x0 = b[0];
     const int64_t x1 = b[1];
     const int64_t x2 = z;
     for (unsigned i = 0; i < 3u; i++) {
-        y[i] = ot_round_sat_i32(m[i][0] * x0 + m[i][1] * x1 + m[i][2] * x2, frac);
+        y[i] = ot_round_sat_nc_i32(m[i][0] * x0 + m[i][1] * x1 + m[i][2] * x2, frac);
+    }
+}
+
+/* round(x / 2^s) as int64 for x <= INT64_MAX - 2^(s-1) (ot_rshift_round_i64 where its clamp
+ * cannot act), on 32-bit words as ot_round_sat_nc_i32 forms them, but not narrowed. */
+OT_HOT int64_t round_nc_i64(int64_t x, unsigned s)
+{
+    if (s < 32u) {
+        const uint64_t h = (uint64_t)x + (1u << (s - 1u));
+        const int32_t hi = ot_i32_of_bits((uint32_t)(h >> 32));
+        const uint32_t lo = ((uint32_t)h >> s) | ((uint32_t)hi << (32u - s));
+        return (int64_t)ot_asr_i32(hi, s) * 4294967296 + (int64_t)lo;
+    }
+    return ot_asr_i32((int32_t)ot_asr_i64(x + ((int64_t)1 << (s - 1u)), 32u), s - 32u);
+}
+
+/* h = K_H chi as ot_mat36_vec_i32 forms it: each half of a row rounded on its own, then the sum
+ * saturated. With the gains' contract (|K_H| <= 2^30, checked at init) a half stays below
+ * 1.5 2^62, where the clamp of ot_rshift_round_i64 cannot act, so it is left out. */
+static void kh_chi(const int32_t m[3][6], unsigned frac, const int32_t x[6], int32_t y[3])
+{
+    for (unsigned i = 0; i < 3u; i++) {
+        const int64_t lo = (int64_t)m[i][0] * x[0] + (int64_t)m[i][1] * x[1] + (int64_t)m[i][2] * x[2];
+        const int64_t hi = (int64_t)m[i][3] * x[3] + (int64_t)m[i][4] * x[4] + (int64_t)m[i][5] * x[5];
+        y[i] = ot_sat_i64_i32(round_nc_i64(lo, frac) + round_nc_i64(hi, frac));
     }
 }
 
@@ -136,7 +163,7 @@ ot_err_t ot_control_step_q20(const ot_control_q20_t *c, const ot_control_in_q20_
 
     if (c->robust) {
         q11_20_t h[3];
-        ot_mat36_vec_i32(g->kh, g->kh_frac, chi, h);
+        kh_chi(g->kh, g->kh_frac, chi, h);
         rails |= rail(h[0]) | rail(h[1]) | rail(h[2]);
         rotz_neg(s, co, h, body);
         mat3(g->m1, g->m1_frac, body, h[2], out->u_h);
