@@ -19,11 +19,12 @@ void ot_sincos_turn_q30(uq0_32_t turn, q1_30_t *s, q1_30_t *c)
      * in Q1.30 rad: rest turns/2^32 * 2 pi = rest * pi/2 / 2^30, below 13176795 (< 2^24). */
     const uint32_t half = 1u << 29;
     const uint32_t d = (uint32_t)(((uint64_t)rest * (uint32_t)OT_HALF_PI_Q30 + half) >> 30);
-    const uint32_t d2 = (uint32_t)(((uint64_t)d * d + half) >> 30);   /* < 161712 */
-    const uint32_t d3 = (uint32_t)(((uint64_t)d2 * d + half) >> 30);  /* < 1985 */
-    const uint32_t d4 = (uint32_t)(((uint64_t)d2 * d2 + half) >> 30); /* < 25 */
-    /* cos d = 1 - d^2/2 + d^4/24 and sin d = d - d^3/6 to well below 1 LSB for d < 0.0123. */
-    const int32_t cd = (int32_t)((1u << 30) - ((d2 + 1u) >> 1) + (d4 + 12u) / 24u);
+    const uint32_t d2 = (uint32_t)(((uint64_t)d * d + half) >> 30);  /* < 161712 */
+    const uint32_t d3 = (uint32_t)(((uint64_t)d2 * d + half) >> 30); /* < 1985 */
+    /* cos d = 1 - d^2/2 + d^4/24 and sin d = d - d^3/6 to well below 1 LSB for d < 0.0123.
+     * d^4/24 rounded is (round(d2^2 / 2^30) + 12) / 24, at most 1 here (d2^2 < 25 2^30): it is 1
+     * exactly when d2^2 + 2^29 >= 12 2^30, that is d2 >= 111122. */
+    const int32_t cd = (int32_t)((1u << 30) - ((d2 + 1u) >> 1) + ((d2 >= 111122u) ? 1u : 0u));
     const int32_t sd = (int32_t)(d - (d3 + 3u) / 6u);
     const int32_t ts = ot_sin_table_q30[idx];
     const int32_t tc = ot_sin_table_q30[OT_SIN_SEGMENTS - idx];
