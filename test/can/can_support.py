@@ -1,6 +1,7 @@
 """Shared pieces of the CAN tests: the firmware's CAN build as an SLCAN device, and python-can
 connections to it."""
 
+import os
 import subprocess
 from pathlib import Path
 
@@ -17,15 +18,20 @@ NODE = 1
 class SlcanDevice:
     """omnitrack-fw-can serving SLCAN on a free port of 127.0.0.1."""
 
-    def __init__(self, *extra: str):
+    def __init__(self, *extra: str, session: int | None = None):
         if not FIRMWARE_CAN.exists():
             pytest.fail(f"{FIRMWARE_CAN} is not built; run `make`")
+        env = dict(os.environ)
+        env.pop("OMNITRACK_SESSION", None)
+        if session is not None:  # pinned, as the bench pins every run's
+            env["OMNITRACK_SESSION"] = f"{session:016x}"
         self.proc = subprocess.Popen(
             # Frames paced by hand: no link watchdog (its own tests: test/hil/test_hil_faults.py).
             [str(FIRMWARE_CAN), "--slcan-listen", "0", "--link-timeout-ms", "0", *extra],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
+            env=env,
         )
         line = self.proc.stdout.readline()
         assert line.startswith("listening 127.0.0.1:"), line
@@ -51,8 +57,9 @@ def send(bus, frames) -> None:
         bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
 
 
-def receive_until(bus, name: str, timeout_s: float = 2.0, node: int = NODE):
-    """Frames until one named `name` arrives; returns (all decoded, the match or None)."""
+def receive_until(bus, name: str, timeout_s: float = 2.0, node: int = NODE, session: int = 0):
+    """Frames until one named `name` arrives, their CRCs checked under `session`; returns (all
+    decoded, the match or None)."""
     import time
 
     seen = []
@@ -61,7 +68,7 @@ def receive_until(bus, name: str, timeout_s: float = 2.0, node: int = NODE):
         msg = bus.recv(0.05)
         if msg is None:
             continue
-        decoded = can_frames.decode(msg.arbitration_id, bytes(msg.data))
+        decoded = can_frames.decode(msg.arbitration_id, bytes(msg.data), session)
         if decoded is None:
             continue
         seen.append(decoded)
@@ -72,3 +79,15 @@ def receive_until(bus, name: str, timeout_s: float = 2.0, node: int = NODE):
 
 ROOT = Path(__file__).resolve().parents[2]
 SOURCE_DBC = ROOT / "hil" / "msg" / "omnitrack.dbc"
+
+
+def fault_record_frame(kind, cfsr, forced, session, node=NODE):
+    """A FAULT_RECORD as a controller's link sends one (firmware/can/ot_can_codec.c), packed by
+    hand so that any kind can be tried, sealed under `session`."""
+    fid = (node << 5) | can_frames.database().get_message_by_name("FAULT_RECORD").frame_id
+    data = bytearray(8)
+    data[0] = kind
+    data[1:5] = cfsr.to_bytes(4, "little")
+    data[5] = forced
+    data[7] = can_frames.crc8(fid, bytes(data[:7]), session)
+    return fid, bytes(data)

@@ -7,11 +7,11 @@ import subprocess
 
 import cantools
 import pytest
-from can_support import SOURCE_DBC
+from can_support import SOURCE_DBC, fault_record_frame
 
 from omnitrack import builddir
 from omnitrack.errors import InputError
-from omnitrack.messages import busload, can_frames
+from omnitrack.messages import busload, can_frames, protocol
 
 PACK_TOOL = builddir.path("host", "bin", "omnitrack-can-pack")
 
@@ -124,3 +124,50 @@ def test_default_bus_load_is_at_most_half_the_bus():
     assert load == pytest.approx((3 * 135 * 1000 + 3 * 135 * 100 + 135 * 10) / 1e6)
     assert load <= 0.50
     assert busload.total_fraction(telemetry_every=1) > 0.50  # the full rate would not fit
+
+
+def test_a_session_frame_is_checked_under_the_session_it_announces():
+    enc = can_frames.Encoder(node=2, session=0xDEADBEEF)
+    fid, data = enc.session_frame()
+    assert fid == (2 << 5) | 15 and len(data) == 6
+    assert data[-1] == can_frames.crc8(fid, data[:-1], 0xDEADBEEF)
+    for run_session in (0, 0xDEADBEEF, 0x12345678, None):  # whatever the run's, it decodes
+        name, node, sig = can_frames.decode(fid, data, run_session)
+        assert (name, node, sig["session"]) == ("SESSION", 2, 0xDEADBEEF)
+    forged = data[:-1] + bytes([can_frames.crc8(fid, data[:-1], 0x12345678)])
+    assert can_frames.decode(fid, forged, 0x12345678) is None  # sealed under another session
+    changed = bytes([data[0] ^ 1]) + data[1:]
+    assert can_frames.decode(fid, changed, 0) is None
+    # the bench's start is the announcement, then the configuration and ARM
+    from omnitrack.messages import lcmtypes
+
+    run = lcmtypes.load().run_control_t()
+    run.command, run.robust, run.trajectory, run.scenario = protocol.CMD_RUN, 1, 2, "s"
+    run.t0, run.start_time, run.u_limit, run.x0 = 150.0, 0.0, 1.0, [0.0, 0.0, 0.0]
+    names = [can_frames.decode(f, d, 0xDEADBEEF)[0] for f, d in enc.run_control(run, 7)]
+    assert names == ["SESSION", "CONFIG_A", "CONFIG_B", "CONFIG_C", "CONFIG_D", "ARM"]
+    run.command = protocol.CMD_STOP
+    assert [can_frames.decode(f, d, 0xDEADBEEF)[0] for f, d in enc.run_control(run, 7)] == ["STOP"]
+
+
+def test_fault_records_and_triggers():
+    fid, data = fault_record_frame(protocol.MCU_FAULT_BUSFAULT, 0x00008200, 1, 0x77)
+    name, node, sig = can_frames.decode(fid, data, 0x77)
+    assert (name, node) == ("FAULT_RECORD", 1)
+    assert can_frames.fault_record(sig) == {
+        "kind": "BusFault",
+        "exception": 5,
+        "cfsr": 0x8200,
+        "forced": 1,
+    }
+    assert can_frames.decode(fid, data, 0x78) is None  # another run's
+    for kind in (0, 2, 7, 255):  # not an exception a fault handler records
+        fid, data = fault_record_frame(kind, 0, 0, 0)
+        assert can_frames.fault_record(can_frames.decode(fid, data, 0)[2]) is None
+    enc = can_frames.Encoder(node=1, session=9)
+    for kind, name in can_frames.fault_kinds().items():
+        fid, data = enc.fault_trigger(kind)
+        assert can_frames.decode(fid, data, 9)[2]["kind"] == kind, name
+    for bad in (0, 2, 7, -1, "3"):
+        with pytest.raises(InputError):
+            enc.fault_trigger(bad)

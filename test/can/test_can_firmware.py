@@ -9,6 +9,7 @@ import time
 import pytest
 from can_support import NODE, SlcanDevice, receive_until, send
 
+from omnitrack.errors import InputError
 from omnitrack.messages import can_frames, protocol
 
 
@@ -251,3 +252,99 @@ def test_same_commands_as_the_lcm_build(device):
         assert list(a.direction) == [b[2]["direction0"], b[2]["direction1"], b[2]["direction2"]], (
             a.seq
         )
+
+
+def _run_start(session: int, tag: int = 21):
+    """A run_control_t start, as the bench publishes it (the Encoder turns it into frames)."""
+    from omnitrack.messages import lcmtypes
+
+    run = lcmtypes.load().run_control_t()
+    run.command, run.scenario, run.robust, run.trajectory = protocol.CMD_RUN, "s", 1, 2
+    run.t0, run.start_time, run.u_limit, run.x0, run.steps = 150.0, 0.0, 1.0, [0.0, 0.0, 0.0], tag
+    run.session = session
+    return run
+
+
+def test_a_session_frame_from_python_opens_the_run_on_an_unpinned_firmware(device):
+    """The Python Encoder's SESSION, decoded by the C codec: a board without a session in advance
+    (as an MCU image) checks the run's frames, and seals its own, under the announced session."""
+    session = 0x1234_5678_9ABC_DEF1  # the bench's 63 bits; the frames carry the low 32
+    bus = device.bus()
+    enc = can_frames.Encoder(node=NODE, session=session & 0xFFFFFFFF)
+    # without the announcement, the run's configuration fails its CRCs: refused, not acted on
+    send(bus, enc.run_control(_run_start(session), tag=3)[1:])
+    assert step(enc, bus, 0) is None
+    assert heartbeat(bus)["refused"] == 6  # CONFIG_A..D, ARM and the sample
+    # SESSION first, as the bench and the gateway send it before every configuration
+    frames = enc.run_control(_run_start(session), tag=4)
+    assert can_frames.decode(*frames[0], session=0)[0] == "SESSION"  # checked under its own
+    assert can_frames.decode(*frames[0], session=None)[2]["session"] == session & 0xFFFFFFFF
+    send(bus, frames)
+    send(bus, [enc.frame("SENSORS", encoder0=0, encoder1=0, encoder2=0, step=0)])
+    _, b = receive_until(bus, "BRIDGES", timeout_s=1.0, session=session & 0xFFFFFFFF)
+    assert b is not None and b[2]["step"] == 0
+    # the board's frames are sealed under the run's session now: under none they fail
+    send(bus, [enc.frame("SENSORS", encoder0=3, encoder1=0, encoder2=0, step=1)])
+    _, b = receive_until(bus, "BRIDGES", timeout_s=0.5)
+    assert b is None
+    _, hb = receive_until(bus, "HEARTBEAT", timeout_s=1.0, session=session & 0xFFFFFFFF)
+    assert hb[2]["state"] == 2 and hb[2]["refused"] == 6
+    # live now: another session's announcement is refused and reported as foreign
+    other = can_frames.Encoder(node=NODE, session=0x0BAD_F00D)
+    other.counters = dict(enc.counters)  # a fresh alive counter: not refused as a repeat
+    send(bus, [other.session_frame()])
+    send(bus, [enc.frame("SENSORS", encoder0=6, encoder1=0, encoder2=0, step=2)])
+    _, tel = receive_until(bus, "TEL_STEP", timeout_s=1.0, session=session & 0xFFFFFFFF)
+    assert tel is not None and tel[2]["status"] & protocol.STATUS_FOREIGN
+    send(bus, [enc.stop()])
+    bus.shutdown()
+    code, err = device.stop()
+    assert code == 0, err
+    assert "firmware: 1 foreign messages refused" in err
+
+
+def test_a_pinned_firmware_counts_another_sessions_frame_as_foreign():
+    session = 0x7EED_0000_4242_1717
+    d = SlcanDevice(session=session)
+    try:
+        bus = d.bus()
+        low = session & 0xFFFFFFFF
+        enc = can_frames.Encoder(node=NODE, session=low)
+        other = can_frames.Encoder(node=NODE, session=0x5151)
+        other.counters = {"SESSION": 8}  # ahead of the run's, so neither is a stale repeat
+        send(bus, [other.session_frame()])  # disarmed, but the session is pinned
+        send(bus, other.run_control(_run_start(0x5151), tag=5)[1:])  # its configuration: CRCs fail
+        send(bus, enc.run_control(_run_start(session), tag=6))  # the run's own, announced again
+        send(bus, [enc.frame("SENSORS", encoder0=0, encoder1=0, encoder2=0, step=0)])
+        _, b = receive_until(bus, "BRIDGES", timeout_s=1.0, session=low)
+        assert b is not None
+        _, tel = receive_until(bus, "TEL_STEP", timeout_s=1.0, session=low)
+        assert tel[2]["status"] & protocol.STATUS_FOREIGN  # the other session's announcement
+        send(bus, [enc.stop()])
+        bus.shutdown()
+    finally:
+        code, err = d.stop()
+    assert code == 0, err
+    assert "firmware: 1 foreign messages refused" in err
+    assert "crc 5," in err  # the other session's configuration
+
+
+def test_a_fault_trigger_is_refused_and_counted_by_a_board_that_does_not_fault(device):
+    bus = device.bus()
+    enc = can_frames.Encoder(node=NODE)
+    send(bus, [enc.fault_trigger(protocol.MCU_FAULT_HARDFAULT)])
+    # a kind outside 3..6, packed by hand (the Encoder refuses to): refused as out of range
+    fid, good = enc.fault_trigger(protocol.MCU_FAULT_USAGEFAULT)
+    bad = bytes([7, good[1]])
+    send(bus, [(fid, bad + bytes([can_frames.crc8(fid, bad)]))])
+    hb = heartbeat(bus)
+    assert hb["refused"] == 2
+    with pytest.raises(InputError):
+        enc.fault_trigger(7)
+    configure(enc, bus)
+    assert step(enc, bus, 0) is not None  # still serving
+    send(bus, [enc.stop()])
+    bus.shutdown()
+    code, err = device.stop()
+    assert code == 0, err
+    assert "range 1), 1 fault triggers refused by the board" in err

@@ -228,3 +228,63 @@ def test_bad_can_logs_are_one_line_errors(tmp_path):
         )
         assert res.returncode == 2, (name, res.stdout, res.stderr)
         assert res.stderr.startswith("error: ") and res.stderr.count("\n") == 1, (name, res.stderr)
+
+
+def test_a_fault_record_reaches_the_bench_and_the_gateways_lcm():
+    """A controller that reset after a fault reports FAULT_RECORD: the bench's reader keeps it,
+    the gateway publishes it as controller_fault_t; another run's, another node's or one naming
+    no exception a handler records is refused."""
+    from can_support import fault_record_frame
+
+    from omnitrack.hil.can_bridge import CanBridge
+    from omnitrack.hil.can_transport import CanTransport
+    from omnitrack.messages import protocol
+
+    good = fault_record_frame(protocol.MCU_FAULT_HARDFAULT, 0x00020000, 1, 0x55)
+    bad = [
+        fault_record_frame(protocol.MCU_FAULT_HARDFAULT, 1, 0, 0x56),  # another session
+        fault_record_frame(9, 1, 0, 0x55),  # no such exception
+    ]
+    other_node = fault_record_frame(protocol.MCU_FAULT_BUSFAULT, 1, 0, 0x55, node=NODE + 1)
+
+    class Bus:  # what python-can's bus hands the reader, then closed under it
+        def __init__(self, frames):
+            self.frames = [can.Message(arbitration_id=f, data=d) for f, d in frames]
+
+        def recv(self, timeout):
+            if not self.frames:
+                raise can.CanError("closed")
+            return self.frames.pop(0)
+
+    link = CanTransport(node=NODE)
+    link.set_session(0x1_0000_0055)  # the frames carry the low 32 bits
+    link._bus = Bus([*bad, other_node, good])
+    link._read()
+    assert link.seen["fault_record"] == {
+        "kind": "HardFault",
+        "exception": 3,
+        "cfsr": 0x20000,
+        "forced": 1,
+    }
+    assert link.seen["bad_frames"] == 2
+
+    types = lcmtypes.load()
+    url = lcm_url(free_udp_port())
+    bridge = CanBridge(None, url, "FR_", node=NODE)
+    bridge.session = 0x55
+    lc = lcm.LCM(url)
+    got = []
+    lc.subscribe(
+        "FR_CONTROLLER_FAULT", lambda ch, d: got.append(types.controller_fault_t.decode(d))
+    )
+    for fid, data in [*bad, other_node]:
+        bridge._from_can(fid, data)
+    assert bridge.counts["fault_records"] == 0 and bridge.counts["bad_frames"] == 2
+    bridge._from_can(*good)
+    deadline = time.monotonic() + 2.0
+    while not got and time.monotonic() < deadline:
+        lc.handle_timeout(50)
+    assert len(got) == 1 and bridge.counts["fault_records"] == 1
+    f = got[0]
+    assert (f.kind, f.exception, f.cfsr, f.forced) == ("HardFault", 3, 0x20000, 1)
+    assert (f.session, f.seq) == (0x55, -1)

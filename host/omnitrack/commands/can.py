@@ -120,6 +120,8 @@ def run_bridge(args):
         bus.shutdown()
     print(
         f"bridge: {counts['to_lcm']} messages to LCM, {counts['to_can']} frames to CAN, "
-        f"{counts['bad_frames']} refused" + (", the CAN link closed" if bridge.closed else "")
+        f"{counts['bad_frames']} refused"
+        + (f", {counts['fault_records']} fault records" if counts["fault_records"] else "")
+        + (", the CAN link closed" if bridge.closed else "")
     )
     return 0

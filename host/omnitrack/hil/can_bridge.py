@@ -1,8 +1,10 @@
 """A gateway between a CAN-attached controller and LCM (`omnitrack can bridge`): what the
 controller sends (BRIDGES, TEL_*) appears as the bench's LCM channels <prefix>ACTUATORS and
-<prefix>TELEMETRY, so lcm-spy, lcm-logger and `omnitrack log` watch a real MCU live; what a bench
-publishes on LCM (<prefix>RUN, <prefix>PATH, <prefix>SENSORS) goes to the controller as frames.
-So the LCM plant can drive a controller on a CAN bus, through one more hop per step.
+<prefix>TELEMETRY, so lcm-spy, lcm-logger and `omnitrack log` watch a real MCU live, and a fault
+record it reports after a reset (FAULT_RECORD) as <prefix>CONTROLLER_FAULT (controller_fault_t);
+what a bench publishes on LCM (<prefix>RUN, <prefix>PATH, <prefix>SENSORS) goes to the controller
+as frames, a run's configuration and path each after the run's SESSION. So the LCM plant can
+drive a controller on a CAN bus, through one more hop per step.
 """
 
 import math
@@ -27,7 +29,13 @@ class CanBridge:
         self.lc = lcm.LCM(lcm_url)
         self.types = lcmtypes.load()
         self.encoder = can_frames.Encoder(node=node)
-        self.counts = {"to_lcm": 0, "to_can": 0, "bad_frames": 0, "send_failed": 0}
+        self.counts = {
+            "to_lcm": 0,
+            "to_can": 0,
+            "bad_frames": 0,
+            "send_failed": 0,
+            "fault_records": 0,
+        }
         self.closed = False  # the CAN side closed the link (a controller that stopped)
         self._stop = threading.Event()
         self._act = None  # the last BRIDGES as actuators_t, waiting for its TEL_STEP
@@ -67,7 +75,8 @@ class CanBridge:
                 frames = self.encoder.run_control(m, m.steps & 0xFFFF)
                 self._send(frames)
             elif name == "PATH":
-                self._send(self.encoder.path(self.types.path_t.decode(data)))
+                path = self.types.path_t.decode(data)
+                self._send([self.encoder.session_frame(), *self.encoder.path(path)])
             else:
                 m = self.types.sensors_t.decode(data)
                 if m.seq == protocol.SENSORS_TICK_SEQ:
@@ -116,6 +125,17 @@ class CanBridge:
             if self._tick is not None:
                 a.utime, a.seq = self._tick, protocol.ACTUATORS_UNSOLICITED_SEQ
             self._act, self._compare = a, c
+        elif name == "FAULT_RECORD":
+            record = can_frames.fault_record(sig)
+            if record is None:
+                self.counts["bad_frames"] += 1  # an exception no fault handler records
+                return
+            f = self.types.controller_fault_t()
+            f.utime, f.seq = self._seq * self.period_us, -1
+            f.kind, f.exception = record["kind"], record["exception"]
+            f.cfsr, f.forced = record["cfsr"], record["forced"]
+            self.counts["fault_records"] += 1
+            self._publish("CONTROLLER_FAULT", f)
         elif name == "HEARTBEAT" and self._act is not None and self._tick is not None:
             # a tick's answer: the firmware's status follows it in a HEARTBEAT, not a TEL_STEP
             a, self._act, self._tick = self._act, None, None

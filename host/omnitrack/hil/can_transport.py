@@ -95,7 +95,14 @@ class CanTransport(Transport):
         self._bus: Any = None
         self._reader: threading.Thread | None = None
         self._stop_reading = threading.Event()
-        self.seen = {"frames": 0, "heartbeats": 0, "refused": 0, "last_refusal": 0, "bad_frames": 0}
+        # what the bench heard; "fault_record" too once a FAULT_RECORD of its node arrives
+        self.seen: dict[str, Any] = {
+            "frames": 0,
+            "heartbeats": 0,
+            "refused": 0,
+            "last_refusal": 0,
+            "bad_frames": 0,
+        }
         self._types: Any = None
 
     def set_session(self, session: int) -> None:
@@ -165,7 +172,8 @@ class CanTransport(Transport):
 
     def _read(self) -> None:
         """Drains the bus for the run (a client that does not read loses frames), keeping what
-        the firmware's heartbeats say."""
+        the firmware's heartbeats say and the last fault record it reports (a controller that
+        reset after a fault: its exception, CFSR and HFSR's FORCED bit)."""
         while not self._stop_reading.is_set():
             try:
                 msg = self._bus.recv(0.1)
@@ -181,6 +189,12 @@ class CanTransport(Transport):
                 self.seen["heartbeats"] += 1
                 self.seen["refused"] = decoded[2]["refused"]
                 self.seen["last_refusal"] = decoded[2]["last_refusal"]
+            elif decoded[0] == "FAULT_RECORD" and decoded[1] == self.node:
+                record = can_frames.fault_record(decoded[2])
+                if record is None:
+                    self.seen["bad_frames"] += 1  # an exception no fault handler records
+                else:
+                    self.seen["fault_record"] = record
 
     def _send(self, frames) -> None:
         import can
@@ -198,7 +212,9 @@ class CanTransport(Transport):
             tag = zlib.crc32(channel.encode()) & 0xFFFF
             self._send(self.encoder.run_control(m, tag))
         elif channel.endswith("PATH"):
-            self._send(self.encoder.path(self._types.path_t.decode(data)))
+            # the session first: a board that learns it from the bus checks the path's CRCs with it
+            path = self._types.path_t.decode(data)
+            self._send([self.encoder.session_frame(), *self.encoder.path(path)])
 
     def report(self) -> dict:
         """The CAN traffic the bench heard, and the refusals the firmware's heartbeats reported."""

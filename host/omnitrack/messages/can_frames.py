@@ -1,6 +1,7 @@
 """The CAN frames of hil/msg/omnitrack.dbc as the bench builds and reads them, through cantools'
-database: a run's configuration (CONFIG_A..D, then ARM), a waypoint path (PATH_BEGIN, PATH_DATA,
-PATH_END), STOP, and the decoding of any frame. Control frames get their alive counter and their
+database: the run's SESSION, its configuration (CONFIG_A..D, then ARM), a waypoint path
+(PATH_BEGIN, PATH_DATA, PATH_END), STOP, FAULT_TRIGGER, and the decoding of any frame (a
+FAULT_RECORD's fields named by fault_record). Control frames get their alive counter and their
 CRC-8 (SAE J1850, over the identifier's two bytes and the payload) here; no bit is packed by hand.
 
 The configuration's numbers are rounded exactly as the firmware's LCM link rounds run_control_t,
@@ -41,6 +42,9 @@ CONTROL = (
     "PATH_DATA",
     "PATH_END",
     "HEARTBEAT",
+    "SESSION",
+    "FAULT_TRIGGER",
+    "FAULT_RECORD",
 )
 _databases: dict[Path, Any] = {}
 
@@ -155,11 +159,17 @@ class Encoder:
             self.frame("ARM", tag=tag),
         ]
 
+    def session_frame(self) -> tuple[int, bytes]:
+        """SESSION: the run's session (its low 32 bits), sealed under that session itself, so a
+        controller that could not be told it in advance (an MCU) learns it before the frames that
+        carry it in their CRCs. Sent before every configuration and every path."""
+        return self.frame("SESSION", session=self.session & 0xFFFFFFFF)
+
     def run_control(self, m, tag: int) -> list[tuple[int, bytes]]:
-        """The frames of a decoded run_control_t: the configuration and ARM for a start, STOP
-        for a stop, none for another command."""
+        """The frames of a decoded run_control_t: SESSION, the configuration and ARM for a start,
+        STOP for a stop, none for another command."""
         if m.command == protocol.CMD_RUN:
-            return self.configuration(
+            return [self.session_frame()] + self.configuration(
                 robust=bool(m.robust),
                 trajectory=m.trajectory,
                 t0_s=m.t0,
@@ -191,22 +201,55 @@ class Encoder:
         """The bench's heartbeat, which a timer-driven board's link watchdog waits for."""
         return self.frame("BENCH_ALIVE")
 
+    def fault_trigger(self, kind: int) -> tuple[int, bytes]:
+        """FAULT_TRIGGER: asks a processor-in-the-loop image to take the exception `kind`
+        (protocol.MCU_FAULT_*); any other board refuses the frame and counts it."""
+        if kind not in fault_kinds():
+            raise InputError(
+                f"a fault trigger's kind is one of {sorted(fault_kinds())}, not {kind!r}"
+            )
+        return self.frame("FAULT_TRIGGER", kind=kind)
+
+
+def fault_kinds() -> dict[int, str]:
+    """The exceptions FAULT_TRIGGER and FAULT_RECORD name, by number (protocol.MCU_FAULT_*)."""
+    return {
+        protocol.MCU_FAULT_HARDFAULT: "HardFault",
+        protocol.MCU_FAULT_MEMMANAGE: "MemManage",
+        protocol.MCU_FAULT_BUSFAULT: "BusFault",
+        protocol.MCU_FAULT_USAGEFAULT: "UsageFault",
+    }
+
+
+def fault_record(signals: dict) -> dict | None:
+    """A decoded FAULT_RECORD's fields: kind, the exception's name ("HardFault"), exception, its
+    number, cfsr and forced, HFSR's FORCED bit; None for an exception number a fault handler does
+    not record."""
+    name = fault_kinds().get(int(signals.get("kind", -1)))
+    if name is None:
+        return None
+    return {
+        "kind": name,
+        "exception": int(signals["kind"]),
+        "cfsr": int(signals["cfsr"]),
+        "forced": int(signals["forced"]),
+    }
+
 
 def decode(frame_id_: int, data: bytes, session: int | None = 0) -> tuple[str, int, dict] | None:
     """(message name, node, raw signals) of a frame of the DBC, or None for one it does not
     know or whose length or CRC (for the run's session) is wrong. session None: the CRC is not
-    checked (a log whose run is unknown)."""
+    checked (a log whose run is unknown). A SESSION frame is checked under the session it
+    announces, whatever the run's."""
     try:
         m = database().get_message_by_frame_id(frame_id_ & CMD_MASK)
     except KeyError:
         return None
     if len(data) != m.length:
         return None
-    if (
-        session is not None
-        and m.name in CONTROL
-        and data[-1] != crc8(frame_id_, bytes(data[:-1]), session)
-    ):
-        return None
     signals: dict = dict(m.decode(bytes(data), scaling=False))
+    if session is not None and m.name in CONTROL:
+        sealed = signals["session"] if m.name == "SESSION" else session
+        if data[-1] != crc8(frame_id_, bytes(data[:-1]), sealed):
+            return None
     return m.name, frame_id_ >> NODE_SHIFT, signals
