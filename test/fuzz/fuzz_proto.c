@@ -1,8 +1,8 @@
 /* fuzz_proto.c: libFuzzer harness: the protocol layer's records straight from the input
  * (any kind, any field values), as a link that validates nothing would hand them over:
  * configuration validation, all-or-nothing path assembly, replay and sequence checks, clock
- * ticks and heartbeats with the supervisor polled after each record as time passes, and the
- * control law on whatever the odometry and the trajectory are given. */
+ * ticks, heartbeats and announced sessions with the supervisor polled after each record as time
+ * passes, and the control law on whatever the odometry and the trajectory are given. */
 #include <stddef.h>
 #include <stdint.h>
 #include <string.h>
@@ -26,7 +26,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     for (size_t at = 0; at + rec <= size; at += rec) {
         ot_msg_t m;
         memcpy(&m, &data[at + 1u], sizeof m);
-        m.kind = (ot_msg_kind_t)(data[at] % ((unsigned)OT_MSG_TICK + 1u));
+        m.kind = (ot_msg_kind_t)(data[at] % ((unsigned)OT_MSG_FAULT_TRIGGER + 1u));
         (void)ot_proto_handle(&loop.proto, &m);
         tp.now_us += (uint64_t)(data[at] >> 4) * 2000u; /* up to 30 ms between records */
         ot_proto_poll(&loop.proto);
