@@ -43,10 +43,10 @@ void ot_control_disarm_q20(ot_control_out_q20_t *out, uint32_t status)
 }
 
 /* 1 when v sits on a rail (ot_at_rail_i32: INT32_MAX, INT32_MIN or INT32_MIN + 1), else 0: those
- * three are the values that v + 2^31 + 1 maps to 0, 1 and 2 modulo 2^32. */
+ * three are the values that v - (2^31 - 1) maps to 0, 1 and 2 modulo 2^32. */
 OT_HOT uint32_t rail(int32_t v)
 {
-    return ((uint32_t)v + 0x80000001u) <= 2u;
+    return (((uint32_t)v - 0x7FFFFFFFu) <= 2u) ? 1u : 0u;
 }
 
 /* out = Rz(-th) in for s, c = sin th, cos th: ot_rotz_vec3_i32(-s, c, in, out) for the (x, y) part. */

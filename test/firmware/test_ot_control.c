@@ -157,6 +157,15 @@ static int32_t rand_width(uint64_t *rng)
     }
 }
 
+/* Random constants within the contract (|c| <= 2^30), an eighth of them zero. */
+static void fill_gain(int32_t *v, unsigned n, uint64_t *rng)
+{
+    for (unsigned k = 0; k < n; k++) {
+        const uint64_t r = t_rand_u64(rng);
+        v[k] = ((r & 7u) == 0u) ? 0 : (int32_t)(r % ((1u << 31) + 1u)) - (1 << 30);
+    }
+}
+
 static void test_step_matches_reference(void **state)
 {
     (void)state;
@@ -167,14 +176,12 @@ static void test_step_matches_reference(void **state)
     for (unsigned run = 0; run < 400u; run++) {
         ot_gains_t g = ot_gains_compiled;
         if (run % 2u == 1u) {
-            int32_t *const arrays[] = { kp, kd, &kh[0][0], &m1[0][0], &m2v[0][0], m2w };
-            const unsigned sizes[] = { 3, 3, 18, 9, 9, 3 };
-            for (unsigned a = 0; a < 6u; a++) {
-                for (unsigned k = 0; k < sizes[a]; k++) {
-                    const uint64_t r = t_rand_u64(&rng);
-                    arrays[a][k] = ((r & 7u) == 0u) ? 0 : (int32_t)(r % ((1u << 31) + 1u)) - (1 << 30);
-                }
-            }
+            fill_gain(kp, 3u, &rng);
+            fill_gain(kd, 3u, &rng);
+            fill_gain(&kh[0][0], 18u, &rng);
+            fill_gain(&m1[0][0], 9u, &rng);
+            fill_gain(&m2v[0][0], 9u, &rng);
+            fill_gain(m2w, 3u, &rng);
             g.kp = kp;
             g.kd = kd;
             g.kh = (const int32_t(*)[6])kh;
@@ -195,6 +202,7 @@ static void test_step_matches_reference(void **state)
                          OT_OK);
         for (unsigned k = 0; k < 2000u; k++) {
             ot_control_in_q20_t in;
+            memset(&in, 0, sizeof in);
             /* Realistic magnitudes mostly (metres, m/s in Q11.20, headings anywhere), any width
              * now and then, so that the products saturate and the rails disarm. */
             const int wide = (k % 4u) == 3u;
