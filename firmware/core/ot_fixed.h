@@ -6,6 +6,10 @@
 
 #include "ot_types.h"
 
+#if defined(__ARM_FEATURE_DSP)
+#include <arm_acle.h> /* __qadd, __qsub: the saturating adds of the DSP extension */
+#endif
+
 /* The rounding, saturation and 3x3 primitives are forced inline: at -Os GCC keeps them out of
  * line, and on a Cortex-M4 the call with its rounding set-up costs more than the work. */
 #if defined(__GNUC__)
@@ -65,27 +69,36 @@ OT_HOT int32_t ot_i32_of_bits(uint32_t u)
     return (u < 0x80000000u) ? (int32_t)u : (int32_t)(u - 0x80000000u) + INT32_MIN;
 }
 
-/* a + b, saturated. Scaling: a, b and the result share one Q format. The sum is taken modulo
- * 2^32; it overflowed exactly when its sign differs from both a's and b's, and then the rail is
- * a's sign: the clamp of the exact sum. */
+/* a + b, saturated. Scaling: a, b and the result share one Q format. Where the core has the DSP
+ * extension (Cortex-M4) this is its QADD, which is defined as exactly that clamp of the exact sum.
+ * Elsewhere the sum is taken modulo 2^32; it overflowed exactly when its sign differs from both
+ * a's and b's, and then the rail is a's sign. */
 OT_HOT int32_t ot_add_sat_i32(int32_t a, int32_t b)
 {
+#if defined(__ARM_FEATURE_DSP)
+    return __qadd(a, b);
+#else
     const uint32_t u = (uint32_t)a + (uint32_t)b;
     if (((((uint32_t)a ^ u) & ((uint32_t)b ^ u)) >> 31) != 0u) {
         return (a < 0) ? INT32_MIN : INT32_MAX;
     }
     return ot_i32_of_bits(u);
+#endif
 }
 
-/* a - b, saturated. Same scaling as ot_add_sat_i32; it overflowed exactly when a and b differ in
- * sign and the result's sign is not a's. */
+/* a - b, saturated. Same scaling as ot_add_sat_i32: QSUB with the DSP extension; elsewhere it
+ * overflowed exactly when a and b differ in sign and the result's sign is not a's. */
 OT_HOT int32_t ot_sub_sat_i32(int32_t a, int32_t b)
 {
+#if defined(__ARM_FEATURE_DSP)
+    return __qsub(a, b);
+#else
     const uint32_t u = (uint32_t)a - (uint32_t)b;
     if (((((uint32_t)a ^ (uint32_t)b) & ((uint32_t)a ^ u)) >> 31) != 0u) {
         return (a < 0) ? INT32_MIN : INT32_MAX;
     }
     return ot_i32_of_bits(u);
+#endif
 }
 
 /* -a, saturated (-INT32_MIN gives INT32_MAX). */
