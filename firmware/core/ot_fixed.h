@@ -62,6 +62,24 @@ static inline int64_t ot_rshift_round_i64(int64_t x, unsigned s)
     return ot_asr_i64(x + half, s);
 }
 
+/* Leading zero bits of x != 0: one CLZ instruction where the compiler has the builtin, else the
+ * binary search that finds the same count. */
+OT_HOT unsigned ot_nlz32(uint32_t x)
+{
+#if defined(__GNUC__)
+    return (unsigned)__builtin_clz(x);
+#else
+    unsigned n = 0;
+    for (unsigned step = 16u; step > 0u; step >>= 1) {
+        if (x < (1u << (32u - step))) {
+            x <<= step;
+            n += step;
+        }
+    }
+    return n;
+#endif
+}
+
 /* The int32 whose two's complement bits are u (C leaves converting u >= 2^31 to the
  * implementation; compilers emit nothing for this). */
 OT_HOT int32_t ot_i32_of_bits(uint32_t u)

@@ -74,14 +74,10 @@ q3_28_t ot_atan2_q28(int32_t y, int32_t x)
     /* Normalise so that max(|x|, |y|) lies in [2^30, 2^31] (2^31 only for INT32_MIN): full
      * precision for small inputs. That maximum fits a uint32. */
     const int64_t ay = (yy < 0) ? -yy : yy;
-    uint32_t m = (uint32_t)((xx > ay) ? xx : ay);
-    unsigned shift = 0;
-    for (unsigned step = 16u; step > 0u; step >>= 1) {
-        if (m < (1u << (31u - step))) {
-            m <<= step;
-            shift += step;
-        }
-    }
+    const uint32_t m = (uint32_t)((xx > ay) ? xx : ay);
+    /* The shift that brings m into [2^30, 2^31): its leading zeros less one, none for 2^31. */
+    const unsigned lz = ot_nlz32(m);
+    const unsigned shift = (lz > 0u) ? lz - 1u : 0u;
     xx *= (int64_t)1 << shift;
     yy *= (int64_t)1 << shift;
 
