@@ -24,13 +24,15 @@ void ot_sincos_turn_q30(uq0_32_t turn, q1_30_t *s, q1_30_t *c)
     /* cos d = 1 - d^2/2 + d^4/24 and sin d = d - d^3/6 to well below 1 LSB for d < 0.0123.
      * d^4/24 rounded is (round(d2^2 / 2^30) + 12) / 24, at most 1 here (d2^2 < 25 2^30): it is 1
      * exactly when d2^2 + 2^29 >= 12 2^30, that is d2 >= 111122. */
-    const int32_t cd = (int32_t)((1u << 30) - ((d2 + 1u) >> 1) + ((d2 >= 111122u) ? 1u : 0u));
-    const int32_t sd = (int32_t)(d - (d3 + 3u) / 6u);
-    const int32_t ts = ot_sin_table_q30[idx];
-    const int32_t tc = ot_sin_table_q30[OT_SIN_SEGMENTS - idx];
-    /* |ts cd + tc sd| < 2^61: half up by one floor shift, as ot_rshift_round_i64 does. */
-    const q1_30_t sa = (q1_30_t)ot_asr_i64((int64_t)ts * cd + (int64_t)tc * sd + half, 30u);
-    const q1_30_t ca = (q1_30_t)ot_asr_i64((int64_t)tc * cd - (int64_t)ts * sd + half, 30u);
+    const uint32_t cd = (1u << 30) - ((d2 + 1u) >> 1) + ((d2 >= 111122u) ? 1u : 0u);
+    const uint32_t sd = d - (d3 + 3u) / 6u;
+    const uint32_t ts = (uint32_t)ot_sin_table_q30[idx];
+    const uint32_t tc = (uint32_t)ot_sin_table_q30[OT_SIN_SEGMENTS - idx];
+    /* sin(a + d), cos(a + d) of the segment's start a in [0, pi/2): every factor is >= 0, and so is
+     * tc cd - ts sd (its least, at the last residual of the last segment, is 2147321946), so
+     * both sums round half up in uint64; they are below 2^61. */
+    const q1_30_t sa = (q1_30_t)(((uint64_t)ts * cd + (uint64_t)tc * sd + half) >> 30);
+    const q1_30_t ca = (q1_30_t)(((uint64_t)tc * cd - (uint64_t)ts * sd + half) >> 30);
 
     switch (quadrant) {
     case 0u:
