@@ -165,9 +165,11 @@ static ot_err_t eval_rose(const ot_traj_t *tr, int64_t tau, ot_traj_point_t *out
     const uint64_t n = (uint64_t)(9 * one + 6 * (int64_t)c1) << 18;
     const int32_t kappa = (int32_t)((n + d / 2u) / d); /* < 3 2^20 + 1 */
     const uint32_t den20 = (d + 128u) >> 8;            /* round(4 d / 2^10), in [2^20, 9 2^20] */
-    const int64_t dkappa = ot_div_round_i64(6 * (int64_t)s1 * ((int64_t)1 << 30), (int64_t)den20 * den20);
+    /* |dkappa| <= 6 2^20 + 1: an int32 */
+    const int32_t dkappa =
+        (int32_t)ot_div_round_i64(6 * (int64_t)s1 * ((int64_t)1 << 30), (int64_t)den20 * den20);
     out->vel[2] = ot_mul_q20(kappa, sd);
-    out->acc[2] = ot_round_sat_nc_i32((int64_t)kappa * sdd + dkappa * sd2, 20u); /* < 2^56 */
+    out->acc[2] = ot_round_sat_nc_i32((int64_t)kappa * sdd + (int64_t)dkappa * sd2, 20u); /* < 2^56 */
     return OT_OK;
 }
 
