@@ -102,21 +102,20 @@ ot_err_t ot_control_step_q20(const ot_control_q20_t *c, const ot_control_in_q20_
                              ot_control_out_q20_t *out)
 {
     OT_VERIFY_PTR(out);
-    out->status = 0;
-    for (unsigned i = 0; i < 3u; i++) {
-        out->e[i] = 0;
-        out->u[i] = 0;
-        out->u_h[i] = 0;
-    }
-    if ((c == 0) || (in == 0)) {
-        ot_control_disarm_q20(out, OT_STATUS_ERR_ARG);
-        return OT_ERR_ARG;
-    }
-    const ot_gains_t *g = c->g;
+    const ot_gains_t *g = ((c == 0) || (in == 0)) ? 0 : c->g;
     if (g == 0) {
-        ot_control_disarm_q20(out, OT_STATUS_ERR_STATE);
-        return OT_ERR_STATE;
+        /* Nothing to evaluate: e, u and u_h read zero, the bridges are off. */
+        out->status = 0;
+        for (unsigned i = 0; i < 3u; i++) {
+            out->e[i] = 0;
+            out->u[i] = 0;
+            out->u_h[i] = 0;
+        }
+        const int arg = (c == 0) || (in == 0);
+        ot_control_disarm_q20(out, arg ? OT_STATUS_ERR_ARG : OT_STATUS_ERR_STATE);
+        return arg ? OT_ERR_ARG : OT_ERR_STATE;
     }
+    out->status = 0;
 
     /* chi = [e; e_dot], everything in Q11.20; the heading error is wrapped in Q3.28 first.
      * Subtracting in turns wraps modulo 2 pi for any inputs, with no int32 overflow; the
@@ -168,6 +167,10 @@ ot_err_t ot_control_step_q20(const ot_control_q20_t *c, const ot_control_in_q20_
         rotz_neg(s, co, h, body);
         mat3(g->m1, g->m1_frac, body, h[2], out->u_h);
         out->status |= OT_STATUS_ROBUST;
+    } else {
+        out->u_h[0] = 0;
+        out->u_h[1] = 0;
+        out->u_h[2] = 0;
     }
     for (unsigned i = 0; i < 3u; i++) {
         out->u[i] = ot_add_sat_i32(u0[i], out->u_h[i]);
