@@ -199,8 +199,9 @@ ot_err_t ot_odom_update_u16(ot_odom_t *o, const uint16_t counts[3])
 
 void ot_odom_pose_q20(const ot_odom_t *o, ot_pose_q_t *x)
 {
-    x->x = (q11_20_t)ot_rshift_round_i64(o->x_q32, 12u);
-    x->y = (q11_20_t)ot_rshift_round_i64(o->y_q32, 12u);
+    /* |position| <= 2047 2^32 (clamp_pos): the rounding shift needs no clamp and fits int32. */
+    x->x = (q11_20_t)ot_asr_i64(o->x_q32 + 2048, 12u);
+    x->y = (q11_20_t)ot_asr_i64(o->y_q32 + 2048, 12u);
     /* Round the 64-bit turn to 32 bits before converting. */
     x->th = ot_turn_to_rad_q28((uq0_32_t)((o->th_turn64 + ((uint64_t)1 << 31)) >> 32));
 }

@@ -18,9 +18,11 @@ extern const q1_30_t ot_atan_table_q30[OT_ATAN_STEPS];
  * (well-defined) modulo-2^32 wrap. Error < 0.1 LSB of turns. */
 OT_HOT uq0_32_t ot_rad_to_turn_i32(int32_t theta, unsigned frac)
 {
-    /* 8/pi in Q2.29, rounded to nearest. Inline: the callers' frac is a constant. */
-    const int64_t t = ot_rshift_round_i64((int64_t)theta * 1367130551, frac + 1u);
-    return (uq0_32_t)t;
+    /* 8/pi in Q2.29, rounded to nearest. Inline: the callers' frac is a constant. |product| < 2^62,
+     * so the rounding needs no clamp, and the low 32 bits of the shifted sum are the same from a
+     * logical shift as from an arithmetic one. */
+    const int64_t p = (int64_t)theta * 1367130551 + ((int64_t)1 << frac);
+    return (uq0_32_t)((uint64_t)p >> (frac + 1u));
 }
 
 /* Turns to radians in Q3.28, in [-pi, pi) (magnitude at most OT_PI_Q28 - 1).
@@ -29,8 +31,9 @@ OT_HOT q3_28_t ot_turn_to_rad_q28(uq0_32_t turn)
 {
     /* Read the turn as a signed fraction in [-1/2, 1/2) without an implementation-defined cast;
      * pi/8 in Q0.32, rounded to nearest. */
-    const int64_t s = (int64_t)turn - (((turn >> 31) != 0u) ? ((int64_t)1 << 32) : 0);
-    return (q3_28_t)ot_rshift_round_i64(s * 1686629713, 32u);
+    const int32_t s = ot_i32_of_bits(turn);
+    /* |s * pi/8| < 2^62: the rounding shift by 32 needs no clamp, and keeps the high word. */
+    return (q3_28_t)ot_asr_i64((int64_t)s * 1686629713 + ((int64_t)1 << 31), 32u);
 }
 
 /* Wrap a Q3.28 angle to [-pi, pi) (through turns; error <= 1 LSB). */

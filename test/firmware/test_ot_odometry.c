@@ -250,6 +250,11 @@ static void test_update_matches_reference(void **state)
                 eb = ref_update(&b, c, 32u);
             }
             bad += (ea != eb) || !same_state(&a, &b);
+            /* The pose as the state's rounding formed it before. */
+            ot_pose_q_t pa;
+            ot_odom_pose_q20(&a, &pa);
+            bad += (pa.x != (q11_20_t)ref_rshift_round_i64(b.x_q32, 12u))
+                   || (pa.y != (q11_20_t)ref_rshift_round_i64(b.y_q32, 12u));
         }
     }
     assert_int_equal(bad, 0);

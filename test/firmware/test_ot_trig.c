@@ -230,6 +230,39 @@ static void test_atan2_matches_reference(void **state)
     assert_int_equal(g_atan2_mismatches, 0);
 }
 
+/* The radian and turn conversions against the formulas they replaced (int64 roundings with the
+ * clamp): every format at every 4099th angle and the ends, every 61st turn and the ends. */
+static uq0_32_t ref_rad_to_turn_i32(int32_t theta, unsigned frac)
+{
+    return (uq0_32_t)ref_rshift_round_i64((int64_t)theta * 1367130551, frac + 1u);
+}
+
+static q3_28_t ref_turn_to_rad_q28(uq0_32_t turn)
+{
+    const int64_t s = (int64_t)turn - (((turn >> 31) != 0u) ? ((int64_t)1 << 32) : 0);
+    return (q3_28_t)ref_rshift_round_i64(s * 1686629713, 32u);
+}
+
+static void test_turn_conversions_match_reference(void **state)
+{
+    (void)state;
+    unsigned bad = 0;
+    for (unsigned frac = 0; frac <= 30u; frac++) {
+        for (int64_t t = INT32_MIN; t <= INT32_MAX;
+             t += ((t < INT32_MIN + 8) || (t > INT32_MAX - 4106)) ? 1 : 4099) {
+            bad += ot_rad_to_turn_i32((int32_t)t, frac) != ref_rad_to_turn_i32((int32_t)t, frac);
+        }
+    }
+    for (uint64_t u = 0; u < (1ull << 32);
+         u += ((u < 8u) || (u > 0xFFFFFFF0u) || ((u >> 4) == 0x8000000u)) ? 1u : 61u) {
+        bad += ot_turn_to_rad_q28((uq0_32_t)u) != ref_turn_to_rad_q28((uq0_32_t)u);
+    }
+    for (uint32_t u = 0x7FFFFFF0u; u != 0x80000010u; u++) {
+        bad += ot_turn_to_rad_q28(u) != ref_turn_to_rad_q28(u);
+    }
+    assert_int_equal(bad, 0);
+}
+
 static void test_sincos_against_libm(void **state)
 {
     (void)state;
@@ -363,10 +396,15 @@ static void test_atan2_axes_and_corners(void **state)
 int main(void)
 {
     const struct CMUnitTest tests[] = {
-        cmocka_unit_test(test_sincos_against_libm),      cmocka_unit_test(test_sincos_of_radians_any_range),
-        cmocka_unit_test(test_wrap_at_plus_minus_pi),    cmocka_unit_test(test_turn_conversion_other_formats),
-        cmocka_unit_test(test_atan2_all_quadrants),      cmocka_unit_test(test_atan2_axes_and_corners),
-        cmocka_unit_test(test_sincos_matches_reference), cmocka_unit_test(test_atan2_matches_reference),
+        cmocka_unit_test(test_sincos_against_libm),
+        cmocka_unit_test(test_sincos_of_radians_any_range),
+        cmocka_unit_test(test_wrap_at_plus_minus_pi),
+        cmocka_unit_test(test_turn_conversion_other_formats),
+        cmocka_unit_test(test_atan2_all_quadrants),
+        cmocka_unit_test(test_atan2_axes_and_corners),
+        cmocka_unit_test(test_sincos_matches_reference),
+        cmocka_unit_test(test_atan2_matches_reference),
+        cmocka_unit_test(test_turn_conversions_match_reference),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
