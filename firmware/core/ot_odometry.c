@@ -18,6 +18,13 @@ ot_err_t ot_odom_init(ot_odom_t *o, const ot_gains_t *g, uint8_t window)
     OT_VERIFY(g->control_period_us >= 100u, OT_ERR_RANGE);
     o->g = g;
     o->window = window;
+    o->kin_small = 1;
+    for (unsigned k = 0; k < 9u; k++) {
+        const int32_t m = g->kin_inv[k / 3u][k % 3u];
+        if ((m > (1 << 30)) || (m < -(1 << 30))) {
+            o->kin_small = 0;
+        }
+    }
     o->rate_q16 = ot_div_round_i64((int64_t)1000000 << 16, (int64_t)window * g->control_period_us);
     ot_odom_reset(o, 0);
     return OT_OK;
@@ -76,6 +83,24 @@ static int32_t travel_q32(const ot_gains_t *g, int32_t counts, int *ovf)
     return t;
 }
 
+/* ot_mat3_vec_i32 with KIN_INV. Where its entries keep within 2^30 (so each row's sum within
+ * 1.5 2^62), the rounding's clamp cannot act and is left out; else the general product. */
+OT_HOT void kin_inv_mul(const ot_odom_t *o, const int32_t x[3], int32_t y[3])
+{
+    const ot_gains_t *g = o->g;
+    if (!o->kin_small) {
+        ot_mat3_vec_i32(g->kin_inv, g->kin_inv_frac, x, y);
+        return;
+    }
+    const int64_t x0 = x[0];
+    const int64_t x1 = x[1];
+    const int64_t x2 = x[2];
+    for (unsigned i = 0; i < 3u; i++) {
+        y[i] = ot_round_sat_nc_i32(g->kin_inv[i][0] * x0 + g->kin_inv[i][1] * x1 + g->kin_inv[i][2] * x2,
+                                   g->kin_inv_frac);
+    }
+}
+
 static int64_t clamp_pos(int64_t p, int *ovf)
 {
     if (p > OT_ODOM_POS_LIMIT_Q32) {
@@ -99,7 +124,7 @@ static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
         ds[i] = travel_q32(g, dcount[i], &ovf);
     }
     /* Body-frame displacement over the period (m, m, rad; Q0.32). */
-    ot_mat3_vec_i32(g->kin_inv, g->kin_inv_frac, ds, body);
+    kin_inv_mul(o, ds, body);
     const int32_t body0 = body[0];
     const int32_t body1 = body[1];
     if (ot_at_rail_i32(body[0]) || ot_at_rail_i32(body[1]) || ot_at_rail_i32(body[2])) {
@@ -147,13 +172,13 @@ static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
         win_body[1] = body1;
         win_body[2] = (int32_t)dth;
     } else {
-        ot_mat3_vec_i32(g->kin_inv, g->kin_inv_frac, sum32, win_body);
+        kin_inv_mul(o, sum32, win_body);
     }
     /* Heading at the middle of the window: now minus half the window's turn. */
     const int64_t half_turn32 = ot_rshift_round_i64((int64_t)win_body[2] * OT_TURNS_PER_RAD_Q32, 33u);
     const uq0_32_t th_c = (uq0_32_t)((o->th_turn64 >> 32) - (uint64_t)half_turn32);
     q11_20_t vb[3];
-    ot_mat3_vec_i32(g->kin_inv, g->kin_inv_frac, wheel_v, vb);
+    kin_inv_mul(o, wheel_v, vb);
     if (th_c != mid32) {
         /* Else the window's middle is the period's (nearly always so for a one-period window,
          * which differs only where the two roundings of half the turn part): s, c hold it. */

@@ -26,6 +26,7 @@ typedef struct {
     uint8_t window;
     uint8_t head;
     uint8_t primed;
+    uint8_t kin_small; /* every |KIN_INV| <= 2^30 (ot_odom_init): its products need no clamp */
 } ot_odom_t;
 
 /* Binds the gains and sets the velocity window (1..OT_ODOM_WINDOW_MAX periods of

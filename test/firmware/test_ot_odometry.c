@@ -207,7 +207,7 @@ static void test_update_matches_reference(void **state)
     (void)state;
     /* The compiled gains, and variants whose travel per count takes the other two branches of
      * the conversion (a format of 32 and one below 32 bits). */
-    ot_gains_t gains[3];
+    ot_gains_t gains[4];
     gains[0] = ot_gains_compiled;
     gains[1] = ot_gains_compiled;
     gains[1].wheel_frac = 32;
@@ -217,10 +217,18 @@ static void test_update_matches_reference(void **state)
     gains[2].wheel_frac = 24;
     static const int32_t per_count_q24 = 219;
     gains[2].wheel_m_per_count = &per_count_q24;
+    /* An inverse kinematics entry beyond 2^30: the product that keeps the clamp. */
+    static int32_t big_kin_inv[3][3];
+    for (int i = 0; i < 9; i++) {
+        big_kin_inv[i / 3][i % 3] = ot_gains_compiled.kin_inv[i / 3][i % 3];
+    }
+    big_kin_inv[1][1] = (1 << 30) + 12345;
+    gains[3] = ot_gains_compiled;
+    gains[3].kin_inv = (const int32_t(*)[3])big_kin_inv;
     uint64_t rng = 77;
     unsigned bad = 0;
     for (unsigned run = 0; run < 600u; run++) {
-        const ot_gains_t *g = &gains[run % 3u];
+        const ot_gains_t *g = &gains[run % 4u];
         const uint8_t window = (uint8_t)(1u + (run / 3u) % OT_ODOM_WINDOW_MAX);
         const unsigned bits = ((run / 7u) % 3u == 0u) ? 16u : 32u;
         ot_odom_t a;
@@ -258,6 +266,34 @@ static void test_update_matches_reference(void **state)
         }
     }
     assert_int_equal(bad, 0);
+}
+
+/* Inverse kinematics outside the contract, where the rounding's clamp does act: a row whose sum
+ * with travels at the rails lands within 2^29 of INT64_MAX. The update must keep the clamped
+ * product of ot_mat3_vec_i32 there, as before. */
+static void test_kin_inv_clamp_corner(void **state)
+{
+    (void)state;
+    static const int32_t one_q32 = 1; /* one count is 2^-32 m: travel = counts */
+    static int32_t kin_inv[3][3];
+    for (int i = 0; i < 9; i++) {
+        kin_inv[i / 3][i % 3] = ot_gains_compiled.kin_inv[i / 3][i % 3];
+    }
+    kin_inv[0][0] = INT32_MIN;
+    kin_inv[0][1] = INT32_MAX;
+    kin_inv[0][2] = 4;
+    ot_gains_t g = ot_gains_compiled;
+    g.wheel_frac = 32;
+    g.wheel_m_per_count = &one_q32;
+    g.kin_inv = (const int32_t(*)[3])kin_inv;
+    ot_odom_t a;
+    assert_int_equal(ot_odom_init(&a, &g, 1), OT_OK);
+    ot_odom_t b = a;
+    const uint32_t c0[3] = { 0u, 0u, 0u };
+    const uint32_t c1[3] = { 0x80000000u, 0x7FFFFFFFu, (1u << 30) - (1u << 27) };
+    assert_int_equal(ot_odom_update_u32(&a, c0), ref_update(&b, c0, 32u));
+    assert_int_equal(ot_odom_update_u32(&a, c1), ref_update(&b, c1, 32u));
+    assert_true(same_state(&a, &b));
 }
 
 static void test_32bit_wrap_is_invisible(void **state)
@@ -397,7 +433,7 @@ int main(void)
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(test_32bit_wrap_is_invisible),    cmocka_unit_test(test_16bit_wrap_and_largest_step),
         cmocka_unit_test(test_straight_line_and_rotation), cmocka_unit_test(test_errors),
-        cmocka_unit_test(test_update_matches_reference),
+        cmocka_unit_test(test_update_matches_reference),   cmocka_unit_test(test_kin_inv_clamp_corner),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
