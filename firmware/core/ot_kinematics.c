@@ -3,16 +3,6 @@
 #include "ot_fixed.h"
 #include "ot_trig.h"
 
-void ot_rotz_vec3_i32(q1_30_t s, q1_30_t c, const int32_t in[3], int32_t out[3])
-{
-    const int64_t x = in[0];
-    const int64_t y = in[1];
-    /* Each sum lies within 2^63 - 2^31 for any int32 operands: the clamp never acts. */
-    out[0] = ot_round_sat_nc_i32(c * x - s * y, 30u);
-    out[1] = ot_round_sat_nc_i32(s * x + c * y, 30u);
-    out[2] = in[2];
-}
-
 void ot_kin_body_to_wheel_q20(const ot_gains_t *g, q3_28_t th, const q11_20_t xdot[3], q11_20_t v[3])
 {
     q1_30_t s;
