@@ -188,7 +188,8 @@ static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
     return ovf ? OT_ERR_OVERFLOW : OT_OK;
 }
 
-static ot_err_t update(ot_odom_t *o, const uint32_t counts[3], unsigned bits)
+/* Inline in both entry points, so that the counter width is a constant there. */
+OT_HOT ot_err_t update(ot_odom_t *o, const uint32_t counts[3], unsigned bits)
 {
     if (!o->primed) {
         for (unsigned i = 0; i < 3u; i++) {
