@@ -152,6 +152,7 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
         disarmed_result(o, now_us, OT_STATUS_ERR_STATE);
         return o;
     }
+    ot_board_mark(OT_BOARD_MARK_BEGIN);
     uint32_t flags = 0u;
     ot_control_in_q20_t in;
     ot_control_out_q20_t out;
@@ -172,6 +173,7 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
     flags |= app->config_error;
     ot_odom_pose_q20(&app->odom, &in.x);
     ot_odom_velocity_q20(&app->odom, in.v);
+    ot_board_mark(OT_BOARD_MARK_ODOMETRY);
     if (ot_traj_eval_q20(&app->traj, now_us, &in.d) != OT_OK) {
         flags |= OT_STATUS_ERR_TRAJ;
         in.d.pose = in.x; /* hold still in telemetry; the bridges are off anyway */
@@ -184,6 +186,7 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
     if (ot_safety_holding(s)) {
         hold_point(s, &in.d);
     }
+    ot_board_mark(OT_BOARD_MARK_TRAJECTORY);
     (void)ot_control_step_q20(&app->ctl, &in, &out);
     if ((flags == 0u) && (s->tripped == 0u)) {
         const uint32_t sat = out.status & (OT_STATUS_SAT_U1 | OT_STATUS_SAT_U2 | OT_STATUS_SAT_U3);
@@ -194,6 +197,7 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
             (void)ot_control_step_q20(&app->ctl, &in, &out);
         }
     }
+    ot_board_mark(OT_BOARD_MARK_LAW);
     const int tripped = (s->tripped != 0u);
     const int holding = ot_safety_holding(s);
     ot_msg_bridges_t *cmd = &o->cmd;
@@ -230,5 +234,6 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
     } else {
         ot_board_bridges_write(&cmd->bridges);
     }
+    ot_board_mark(OT_BOARD_MARK_END);
     return o;
 }

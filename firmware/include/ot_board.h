@@ -15,6 +15,23 @@ typedef struct {
 
 typedef void (*ot_board_tick_fn)(void *ctx);
 
+/* Where the law's encoder readings come from. A board with counters of its own runs the law on
+ * them from its tick and refuses samples from a link: a bus must not speak for its encoders. A
+ * board whose readings are the link's samples (the posix lock-step board, a processor-in-the-loop
+ * image) runs the law once per sample, and its clock follows the samples' time. */
+typedef enum { OT_BOARD_SENSORS_COUNTERS = 0, OT_BOARD_SENSORS_LINK = 1 } ot_board_sensors_t;
+
+/* The points of a control step that a board with a cycle counter profiles (ot_app_step marks
+ * each); a board without one ignores them. */
+typedef enum {
+    OT_BOARD_MARK_BEGIN = 0,  /* the step starts */
+    OT_BOARD_MARK_ODOMETRY,   /* the pose and velocity estimates are updated */
+    OT_BOARD_MARK_TRAJECTORY, /* the desired pose, velocity and acceleration are evaluated */
+    OT_BOARD_MARK_LAW,        /* the control law and the supervisor's checks have run */
+    OT_BOARD_MARK_END,        /* the bridges are written and the telemetry is complete */
+    OT_BOARD_MARKS
+} ot_board_mark_t;
+
 /* Each board implements exactly this set; the build compiles in one board (firmware/boards/). */
 ot_err_t ot_board_init(void);                   /* clocks, timers, encoders, bridges; the bridges start off */
 const char *ot_board_name(void);                /* the board folder's name */
@@ -29,6 +46,8 @@ uint32_t ot_board_pwm_period(void);                 /* the compare value at 100 
 ot_err_t ot_board_tick_start(
     uint32_t period_us, ot_board_tick_fn fn,
     void *ctx); /* fn from the control tick; OT_ERR_STATE where a lock-step link paces the law */
-void ot_board_tick_stop(void); /* no tick after it returns */
+void ot_board_tick_stop(void);             /* no tick after it returns */
+ot_board_sensors_t ot_board_sensors(void); /* where the law's readings come from (above) */
+void ot_board_mark(ot_board_mark_t at);    /* a profiling point of the step (above) */
 
 #endif /* OT_BOARD_H */

@@ -62,12 +62,34 @@ int ot_loop_lockstep(ot_loop_t *l)
 
 ot_err_t ot_loop_timer_init(ot_loop_t *l)
 {
-    const ot_err_t err = bring_up(l, 1);
-    l->proto.heartbeat_contact = 1u; /* the bench's heartbeat is this board's contact */
+    /* A board with counters of its own is supervised as a timer board: the bench's heartbeat is
+     * its contact, and samples are refused. One whose readings are the link's samples (a PIL
+     * image) is supervised as the lock-step bench is: the samples are watched. */
+    const int counters = (ot_board_sensors() == OT_BOARD_SENSORS_COUNTERS);
+    const ot_err_t err = bring_up(l, counters);
+    l->proto.heartbeat_contact = counters ? 1u : 0u;
+    l->proto.samples_refused = counters ? 1u : 0u;
     if (err != OT_OK) {
         ot_board_bridges_off();
     }
     return err;
+}
+
+/* A board whose readings are the link's samples: each sample steps the law inside the protocol,
+ * and the watchdog is polled after every message, as ot_loop_lockstep does. */
+static void tick_on_samples(ot_loop_t *l)
+{
+    for (unsigned n = 0; n < OT_LOOP_MSGS_PER_TICK; n++) {
+        ot_msg_t m;
+        if ((ot_link_receive(&m, 0u) != OT_OK) || (m.kind == OT_MSG_NONE)) {
+            break;
+        }
+        if (ot_proto_handle(&l->proto, &m) == OT_PROTO_STOP) {
+            l->stopped = 1;
+            return;
+        }
+        ot_proto_poll(&l->proto);
+    }
 }
 
 void ot_loop_tick(void *ctx)
@@ -75,6 +97,10 @@ void ot_loop_tick(void *ctx)
     ot_loop_t *l = (ot_loop_t *)ctx;
     if (l->stopped) {
         ot_board_bridges_off();
+        return;
+    }
+    if (!l->proto.samples_refused) {
+        tick_on_samples(l);
         return;
     }
     for (unsigned n = 0; n < OT_LOOP_MSGS_PER_TICK; n++) {
@@ -101,6 +127,10 @@ void ot_loop_tick(void *ctx)
     uint32_t enc[3];
     ot_board_encoders_read(enc);
     const ot_app_out_t *o = ot_app_step(&l->app, enc, (int64_t)now);
+    /* The protocol's idea of the run: a run the tick drives is live as a lock-step one is, so a
+     * configuration or a session is not changed under it (ot_proto.c, live()). */
+    l->proto.last_cmd = o->cmd;
+    l->proto.have_last = l->app.configured;
     if (l->app.configured) {
         ot_msg_telemetry_t tel = o->tel;
         tel.seq = l->tick_seq;

@@ -41,7 +41,8 @@ ot_err_t ot_loop_timer_init(ot_loop_t *l);
 
 /* One control tick: handles what the link has received (at most OT_LOOP_MSGS_PER_TICK
  * messages), polls the heartbeat watchdog, then runs ot_app_step on the board's encoders and
- * time and sends the telemetry.
+ * time and sends the telemetry. On a board whose readings are the link's samples
+ * (ot_board_sensors), each sample among those messages runs the step instead, as in lock-step.
  * Calling context: the board's tick interrupt (ot_board_tick_fn), with ctx = the ot_loop_t. */
 void ot_loop_tick(void *ctx);
 

@@ -28,6 +28,7 @@ ot_err_t ot_proto_init(ot_proto_t *p, ot_app_t *app)
     p->foreign_since = 0;
     p->configurations = 0u;
     p->heartbeat_contact = 0;
+    p->samples_refused = 0;
     return OT_OK;
 }
 
@@ -318,7 +319,11 @@ ot_proto_result_t ot_proto_handle(ot_proto_t *p, const ot_msg_t *m)
         on_path_end(p, &m->u.path_end);
         break;
     case OT_MSG_SAMPLE:
-        on_sample(p, &m->u.sample);
+        if (p->samples_refused) {
+            count_foreign(p);
+        } else {
+            on_sample(p, &m->u.sample);
+        }
         break;
     case OT_MSG_HEARTBEAT:
         if (p->heartbeat_contact) {
@@ -326,7 +331,11 @@ ot_proto_result_t ot_proto_handle(ot_proto_t *p, const ot_msg_t *m)
         }
         break;
     case OT_MSG_TICK:
-        on_tick(p, &m->u.tick);
+        if (p->samples_refused) {
+            count_foreign(p);
+        } else {
+            on_tick(p, &m->u.tick);
+        }
         break;
     case OT_MSG_STOP:
         ot_board_bridges_off();

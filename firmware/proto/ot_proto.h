@@ -30,6 +30,8 @@ typedef struct {
     uint32_t configurations;   /* configurations accepted (repeats not counted): runs started */
     uint8_t heartbeat_contact; /* a heartbeat feeds the watchdog: a timer board's (lock-step
                                   watches the samples, which a heartbeat must not stand in for) */
+    uint8_t samples_refused;   /* the board reads its own encoders: a sample or a clock tick from a
+                                  link is foreign (a bus must not speak for the encoders) */
 } ot_proto_t;
 
 typedef enum {

@@ -78,6 +78,14 @@ ot_err_t ot_board_tick_start(uint32_t period_us, ot_board_tick_fn fn, void *ctx)
     return OT_ERR_STATE;
 }
 void ot_board_tick_stop(void) {}
+ot_board_sensors_t ot_board_sensors(void)
+{
+    return OT_BOARD_SENSORS_COUNTERS;
+}
+void ot_board_mark(ot_board_mark_t at)
+{
+    (void)at;
+}
 
 static ot_app_t g_app;
 

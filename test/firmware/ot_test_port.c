@@ -65,6 +65,17 @@ void ot_board_tick_stop(void)
 {
     tp.tick_fn = NULL;
 }
+ot_board_sensors_t ot_board_sensors(void)
+{
+    return tp.link_sensors ? OT_BOARD_SENSORS_LINK : OT_BOARD_SENSORS_COUNTERS;
+}
+void ot_board_mark(ot_board_mark_t at)
+{
+    assert_true(at < OT_BOARD_MARKS);
+    if (tp.n_marks < TP_MAX_MARKS) {
+        tp.marks[tp.n_marks++] = at;
+    }
+}
 
 ot_err_t ot_link_init(void)
 {

@@ -8,6 +8,8 @@
 
 #define TP_MAX_OUT 64
 
+#define TP_MAX_MARKS 64
+
 typedef struct {
     /* board */
     uint64_t now_us;
@@ -19,6 +21,9 @@ typedef struct {
     ot_board_tick_fn tick_fn;
     void *tick_ctx;
     uint32_t tick_period_us;
+    int link_sensors; /* 1: ot_board_sensors() is OT_BOARD_SENSORS_LINK (a PIL image) */
+    ot_board_mark_t marks[TP_MAX_MARKS];
+    int n_marks;
     /* link */
     const ot_msg_t *script;
     int n_script, next;

@@ -367,6 +367,106 @@ static void test_timer_and_lockstep_agree(void **state)
     }
 }
 
+static void test_a_board_with_counters_refuses_samples(void **state)
+{
+    (void)state;
+    /* A bus must not speak for a timer board's encoders: samples and clock ticks are foreign,
+     * run no step, move no clock, and the tick still steps on the board's own counters. */
+    ot_msg_t tick = kind_msg(OT_MSG_TICK);
+    tick.u.tick.utime_us = 500000;
+    const ot_msg_t script[] = { config_msg(OT_TRAJ_ROSE, OT_Q20_ONE), sample(0, 40000u), tick };
+    tp.script = script;
+    tp.n_script = 3;
+    tp.end_is_none = 1;
+    tp.follow = 1;
+    assert_int_equal(ot_loop_timer_init(&loop), OT_OK);
+    ot_loop_tick(&loop);
+    assert_int_equal(loop.proto.foreign, 2u);
+    assert_int_equal(tp.now_us, 0u);
+    assert_int_equal(tp.n_cmd, 0);
+    assert_int_equal(tp.n_bridges, 1); /* the tick's own step, on counters of 0 */
+    assert_int_equal(tp.n_tel, 1);
+    assert_false(DISARMED(tp.tel[0].status));
+}
+
+static void test_a_board_on_link_samples_ticks_as_lockstep(void **state)
+{
+    (void)state;
+    /* A PIL image: the same messages, delivered a few per tick, give the commands of the
+     * lock-step loop, command for command; the tick runs no step of its own, and the watchdog
+     * watches the samples (20 ms of their time), not heartbeats. */
+    enum { N = 40 };
+    static ot_msg_t script[N + 3];
+    script[0] = config_msg(OT_TRAJ_ROSE, OT_Q20_ONE);
+    for (int k = 0; k < N; k++) {
+        script[k + 1] = sample(k, (uint32_t)(k * k) / 3u);
+    }
+    ot_msg_t tick = kind_msg(OT_MSG_TICK);
+    tick.u.tick.utime_us = (int64_t)(N - 1) * 1000 + 25000; /* 25 ms after the last sample */
+    script[N + 1] = tick;
+    script[N + 2] = kind_msg(OT_MSG_STOP);
+    tp.follow = 1;
+    tp.script = script;
+    tp.n_script = N + 3;
+    assert_int_equal(ot_loop_lockstep(&loop), 0);
+    const int n_lockstep = tp.n_cmd;
+    assert_int_equal(n_lockstep, N + 1); /* every sample, and the tick after the trip */
+    static ot_msg_bridges_t lockstep[N + 2];
+    memcpy(lockstep, tp.cmd, sizeof(ot_msg_bridges_t) * (size_t)n_lockstep);
+
+    assert_int_equal(setup(NULL), 0);
+    tp.follow = 1;
+    tp.link_sensors = 1;
+    tp.script = script;
+    tp.n_script = N + 3;
+    tp.end_is_none = 1;
+    assert_int_equal(ot_loop_timer_init(&loop), OT_OK);
+    assert_false(loop.proto.heartbeat_contact);
+    for (int k = 0; k < N; k++) {
+        ot_loop_tick(&loop); /* at most OT_LOOP_MSGS_PER_TICK each */
+    }
+    assert_int_equal(tp.n_bridges, n_lockstep);
+    assert_int_equal(tp.n_cmd, n_lockstep);
+    for (int k = 0; k < n_lockstep; k++) {
+        assert_memory_equal(&tp.cmd[k], &lockstep[k], sizeof lockstep[k]);
+    }
+    assert_true((tp.cmd[n_lockstep - 1].status & OT_STATUS_FAULT_LINK) != 0u);
+    assert_true(loop.stopped);
+}
+
+static void test_a_step_marks_its_stages_in_order(void **state)
+{
+    (void)state;
+    handle(config_msg(OT_TRAJ_ROSE, OT_Q20_ONE));
+    handle(sample(0, 0u));
+    handle(sample(1, 3u));
+    assert_int_equal(tp.n_marks, 2 * OT_BOARD_MARKS);
+    for (int k = 0; k < tp.n_marks; k++) {
+        assert_int_equal(tp.marks[k], (ot_board_mark_t)(k % OT_BOARD_MARKS));
+    }
+}
+
+static void test_a_run_the_tick_drives_is_not_reconfigured_under_it(void **state)
+{
+    (void)state;
+    /* On a timer board the run is live once the tick drives the bridges: another configuration
+     * is foreign, as in lock-step, until the run is disarmed. */
+    ot_msg_t other = config_msg(OT_TRAJ_CIRCLE, OT_Q20_ONE);
+    other.u.config.tag = 7;
+    const ot_msg_t script[] = { config_msg(OT_TRAJ_ROSE, OT_Q20_ONE), other };
+    tp.script = script;
+    tp.n_script = 1;
+    tp.end_is_none = 1;
+    assert_int_equal(ot_loop_timer_init(&loop), OT_OK);
+    ot_loop_tick(&loop);
+    assert_false(DISARMED(tp.tel[0].status));
+    tp.n_script = 2;
+    ot_loop_tick(&loop);
+    assert_int_equal(loop.proto.foreign, 1u);
+    assert_int_equal(loop.proto.configurations, 1u);
+    assert_int_equal(loop.app.config.trajectory, OT_TRAJ_ROSE);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -381,6 +481,10 @@ int main(void)
         cmocka_unit_test_setup(test_app_step_unconfigured_keeps_bridges_off, setup),
         cmocka_unit_test_setup(test_timer_tick_runs_the_law, setup),
         cmocka_unit_test_setup(test_timer_and_lockstep_agree, setup),
+        cmocka_unit_test_setup(test_a_board_with_counters_refuses_samples, setup),
+        cmocka_unit_test_setup(test_a_board_on_link_samples_ticks_as_lockstep, setup),
+        cmocka_unit_test_setup(test_a_step_marks_its_stages_in_order, setup),
+        cmocka_unit_test_setup(test_a_run_the_tick_drives_is_not_reconfigured_under_it, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

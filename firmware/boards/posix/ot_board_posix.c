@@ -70,6 +70,16 @@ ot_err_t ot_board_tick_start(uint32_t period_us, ot_board_tick_fn fn, void *ctx)
 
 void ot_board_tick_stop(void) {}
 
+ot_board_sensors_t ot_board_sensors(void)
+{
+    return OT_BOARD_SENSORS_LINK; /* the plant's samples */
+}
+
+void ot_board_mark(ot_board_mark_t at)
+{
+    (void)at; /* the bench's figures come from callgrind (make bench-firmware) */
+}
+
 void ot_board_posix_die_with_parent(void)
 {
     const pid_t parent = getppid();
