@@ -121,11 +121,14 @@ FW_LINK_LDLIBS_lcm = $(LCM_LDFLAGS)
 FW_LINK_LIBS_can  := $(FW_OUT)/host/libotcan.a
 FW_LINK_LDLIBS_can :=
 
-# FW_EXE_RULES(board, link, folder)
+# FW_EXE_RULES(board, link, folder[, pwm board]): with a fourth argument, the board takes that
+# board's PWM period (posix-can-stm32f405-pwm: the posix CAN build with the STM32F405's bridges,
+# which the QEMU image's commands are compared with, command for command).
 define FW_EXE_RULES
-$(FW_OUT)/$(3)/include/ot_board_config.h $(FW_OUT)/$(3)/board.json &: firmware/boards/$(1)/board.toml scripts/gen_board.py scripts/genio.py | deps
+$(FW_OUT)/$(3)/include/ot_board_config.h $(FW_OUT)/$(3)/board.json &: firmware/boards/$(1)/board.toml $(if $(4),firmware/boards/$(4)/board.toml) scripts/gen_board.py scripts/genio.py | deps
 	@echo "  GEN     $(FW_OUT)/$(3)/board.json"
-	$(Q)$(PY) scripts/gen_board.py $$< --c $(FW_OUT)/$(3)/include/ot_board_config.h --json $(FW_OUT)/$(3)/board.json
+	$(Q)$(PY) scripts/gen_board.py $$< $(if $(4),--pwm-of firmware/boards/$(4)/board.toml) \
+		--c $(FW_OUT)/$(3)/include/ot_board_config.h --json $(FW_OUT)/$(3)/board.json
 
 $(FW_OUT)/$(3)/obj/%.o: %.c $(LCM_STAMP) $(CAN_GEN_H) $(FW_OUT)/$(3)/include/ot_board_config.h | $(PROTOCOL_H)
 	@echo "  CC      $$@"
@@ -143,6 +146,7 @@ endef
 FW_EXES :=
 $(eval $(call FW_EXE_RULES,posix,lcm,posix))
 $(eval $(call FW_EXE_RULES,posix,can,posix-can))
+$(eval $(call FW_EXE_RULES,posix,can,posix-can-stm32f405-pwm,stm32f405))
 FW_POSIX_BIN     := $(FW_OUT)/posix/omnitrack-fw
 FW_POSIX_CAN_BIN := $(FW_OUT)/posix-can/omnitrack-fw
 
@@ -204,44 +208,56 @@ lint-c: fw-cppcheck
 	@echo "  FORMAT  firmware test/firmware hil/plant"
 	$(Q)clang-format --dry-run -Werror $(FW_FORMAT_SRC)
 
-# --- the STM32F405 image: the portable parts, the stm32f405 board and the stm32-can link ------
-# Every object is built again with -fstack-usage and -fcallgraph-info (the .su and .ci files
-# beside it), so `make size` can sum the worst-case stack over the call graph.
-FW_STM32_OUT    := $(FW_OUT)/stm32f405
+# --- the STM32F405 images: the portable parts, the stm32f405 board and the stm32-can link ------
+# Two images of the one board: build/firmware/stm32f405/ is the flashable one (the board's io
+# from hw/: encoder timers, TIM1), build/firmware/stm32f405-pil/ the processor-in-the-loop one
+# (io from pil/: the link's samples and bridge commands). Every other object is the same source.
+# Each object is built with -fstack-usage and -fcallgraph-info (the .su and .ci files beside it),
+# so `make size` can sum the worst-case stack over the call graph.
 FW_STM32_BOARD  := firmware/boards/stm32f405
 FW_STM32_LD     := $(FW_STM32_BOARD)/stm32f405.ld
 FW_STM32_SRC    := $(FW_CORE_SRC) $(FW_APP_SRC) $(FW_CAN_SRC) \
                    $(wildcard $(FW_STM32_BOARD)/*.c firmware/links/stm32-can/*.c)
-FW_STM32_OBJ    := $(patsubst %.c,$(FW_STM32_OUT)/obj/%.o,$(FW_STM32_SRC))
 FW_STM32_CFLAGS := $(FW_ARM_CFLAGS) $(FW_CPU_cortex-m4) -fstack-usage -fcallgraph-info=su
-FW_STM32_ELF    := $(FW_STM32_OUT)/omnitrack-fw.elf
-FW_STM32_IMAGES := $(FW_STM32_ELF) $(FW_STM32_ELF:.elf=.bin) $(FW_STM32_ELF:.elf=.hex) $(FW_STM32_OUT)/board.json
-# Budgets (firmware/boards/stm32f405/README.md): flash and SRAM+CCM in bytes, and the worst-case
-# stack against the 8 KB the linker script reserves in the CCM.
+# Budgets (firmware/boards/stm32f405/README.md): flash and RAM in bytes, and the worst-case
+# stack against the 8 KB the linker script reserves.
 FW_STM32_BUDGET_FLASH := 65536
-FW_STM32_BUDGET_RAM   := 32768
+FW_STM32_BUDGET_RAM   := 40960
 FW_STM32_BUDGET_STACK := 4096
 
-$(FW_STM32_OUT)/include/ot_board_config.h $(FW_STM32_OUT)/board.json &: $(FW_STM32_BOARD)/board.toml scripts/gen_board.py scripts/genio.py | deps
-	@echo "  GEN     $(FW_STM32_OUT)/board.json"
-	$(Q)$(PY) scripts/gen_board.py $< --c $(FW_STM32_OUT)/include/ot_board_config.h --json $(FW_STM32_OUT)/board.json
+# FW_STM32_RULES(folder, io): one image in build/firmware/<folder>/ with the board's io from
+# firmware/boards/stm32f405/<io>/.
+define FW_STM32_RULES
+$(FW_OUT)/$(1)/include/ot_board_config.h $(FW_OUT)/$(1)/board.json &: $(FW_STM32_BOARD)/board.toml scripts/gen_board.py scripts/genio.py | deps
+	@echo "  GEN     $(FW_OUT)/$(1)/board.json"
+	$(Q)$(PY) scripts/gen_board.py $$< --c $(FW_OUT)/$(1)/include/ot_board_config.h --json $(FW_OUT)/$(1)/board.json
 
-$(FW_STM32_OUT)/obj/%.o: %.c $(CAN_GEN_H) $(FW_STM32_OUT)/include/ot_board_config.h | $(PROTOCOL_H)
-	@echo "  ARMCC   $@"
-	@mkdir -p $(@D)
-	$(Q)$(FW_ARM_CC) $(FW_STM32_CFLAGS) $(FW_CPPFLAGS) -I$(FW_STM32_OUT)/include -I$(FW_STM32_BOARD) \
-		-Ifirmware/links/stm32-can -c $< -o $@
+$(FW_OUT)/$(1)/obj/%.o: %.c $(CAN_GEN_H) $(FW_OUT)/$(1)/include/ot_board_config.h | $(PROTOCOL_H)
+	@echo "  ARMCC   $$@"
+	@mkdir -p $$(@D)
+	$(Q)$(FW_ARM_CC) $(FW_STM32_CFLAGS) $(FW_CPPFLAGS) -I$(FW_OUT)/$(1)/include -I$(FW_STM32_BOARD) \
+		-Ifirmware/links/stm32-can -c $$< -o $$@
 
-$(FW_STM32_ELF): $(FW_STM32_OBJ) $(FW_STM32_LD) $(FW_STM32_BOARD)/stm32f405_sections.ld
-	@echo "  ARMLD   $@"
+FW_STM32_OBJ_$(1) := $(patsubst %.c,$(FW_OUT)/$(1)/obj/%.o,$(FW_STM32_SRC) $(wildcard $(FW_STM32_BOARD)/$(2)/*.c))
+$(FW_OUT)/$(1)/omnitrack-fw.elf: $$(FW_STM32_OBJ_$(1)) $(FW_STM32_LD) $(FW_STM32_BOARD)/stm32f405_sections.ld
+	@echo "  ARMLD   $$@"
 	$(Q)$(FW_ARM_CC) $(FW_ARM_CFLAGS) $(FW_CPU_cortex-m4) -nostartfiles --specs=nano.specs -Wl,--gc-sections \
-		-Wl,--no-warn-rwx-segments -L$(FW_STM32_BOARD) -T $(FW_STM32_LD) -Wl,-Map=$(@:.elf=.map) -o $@ $(FW_STM32_OBJ) -lc -lgcc
-$(FW_STM32_ELF:.elf=.bin): $(FW_STM32_ELF)
-	@echo "  BIN     $@"
-	$(Q)arm-none-eabi-objcopy -O binary $< $@
-$(FW_STM32_ELF:.elf=.hex): $(FW_STM32_ELF)
-	@echo "  HEX     $@"
-	$(Q)arm-none-eabi-objcopy -O ihex $< $@
+		-Wl,--no-warn-rwx-segments -L$(FW_STM32_BOARD) -T $(FW_STM32_LD) -Wl,-Map=$$(@:.elf=.map) -o $$@ \
+		$$(FW_STM32_OBJ_$(1)) -lc -lgcc
+$(FW_OUT)/$(1)/omnitrack-fw.bin: $(FW_OUT)/$(1)/omnitrack-fw.elf
+	@echo "  BIN     $$@"
+	$(Q)arm-none-eabi-objcopy -O binary $$< $$@
+$(FW_OUT)/$(1)/omnitrack-fw.hex: $(FW_OUT)/$(1)/omnitrack-fw.elf
+	@echo "  HEX     $$@"
+	$(Q)arm-none-eabi-objcopy -O ihex $$< $$@
+FW_STM32_IMAGES += $(addprefix $(FW_OUT)/$(1)/,omnitrack-fw.elf omnitrack-fw.bin omnitrack-fw.hex board.json)
+endef
+FW_STM32_IMAGES :=
+$(eval $(call FW_STM32_RULES,stm32f405,hw))
+$(eval $(call FW_STM32_RULES,stm32f405-pil,pil))
+FW_STM32_OUT     := $(FW_OUT)/stm32f405
+FW_STM32_ELF     := $(FW_STM32_OUT)/omnitrack-fw.elf
+FW_STM32_PIL_ELF := $(FW_OUT)/stm32f405-pil/omnitrack-fw.elf
 
 BUILD_TARGETS += $(FW_STM32_IMAGES)
 firmware: $(FW_STM32_IMAGES)

@@ -1,8 +1,10 @@
 """Generates a board's C configuration header and its JSON description from board.toml.
 
-usage: gen_board.py BOARD.toml --c OUT.h --json OUT.json
+usage: gen_board.py BOARD.toml [--pwm-of OTHER.toml] --c OUT.h --json OUT.json
 The header gives the firmware the board's constants; the JSON sits beside the firmware binary,
-where the bench reads the PWM period that the plant must apply. Outputs are written atomically.
+where the bench reads the PWM period that the plant must apply. With --pwm-of, the board takes
+the PWM period of another board's description (a posix build that stands in for that board's
+bridges, for comparing the two command for command). Outputs are written atomically.
 """
 
 import argparse
@@ -46,11 +48,14 @@ def c_header(board: dict, source: str) -> str:
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("source")
+    parser.add_argument("--pwm-of", dest="pwm_of")
     parser.add_argument("--c", dest="c_out")
     parser.add_argument("--json", dest="json_out")
     args = parser.parse_args(argv)
     try:
         board = load(args.source)
+        if args.pwm_of:
+            board["pwm_period_counts"] = load(args.pwm_of)["pwm_period_counts"]
     except BoardError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

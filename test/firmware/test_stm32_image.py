@@ -1,12 +1,15 @@
 """The STM32F405 image (build/firmware/stm32f405/): where its vector table, stack pointer and
 reset vector sit, its handlers, its register header's checked offsets, and its flash, RAM and
-worst-case stack against the budgets of mk/firmware.mk (firmware/boards/stm32f405/README.md)."""
+worst-case stack against the budgets of mk/firmware.mk (firmware/boards/stm32f405/README.md);
+and that the processor-in-the-loop image (build/firmware/stm32f405-pil/) differs from it only in
+the board's io."""
 
 import json
 import re
 import struct
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -36,9 +39,9 @@ def symbols():
     return out
 
 
-def section_addresses():
+def section_addresses(elf=ELF):
     out = {}
-    for line in run("arm-none-eabi-readelf", "-SW", str(ELF)).splitlines():
+    for line in run("arm-none-eabi-readelf", "-SW", str(elf)).splitlines():
         m = re.match(r"\s*\[\s*\d+\]\s+(\S+)\s+\S+\s+([0-9a-f]{8})\s+[0-9a-f]+\s+([0-9a-f]+)", line)
         if m:
             out[m.group(1)] = (int(m.group(2), 16), int(m.group(3), 16))
@@ -73,7 +76,7 @@ def test_vector_table_sits_at_the_start_of_flash(symbols):
 
 def test_initial_stack_pointer_lies_in_ram_and_the_reset_vector_in_flash(symbols):
     sp, reset = vectors(2)
-    assert (sp in SRAM or sp in CCM or sp == CCM.stop or sp == SRAM.stop) and sp % 8 == 0, hex(sp)
+    assert (sp in SRAM or sp == SRAM.stop) and sp % 8 == 0, hex(sp)
     assert sp == symbols["_estack"]
     assert reset & 1 == 1, "the reset vector must be a Thumb address"
     assert (reset & ~1) in FLASH
@@ -98,12 +101,14 @@ def test_handlers_are_in_their_slots(symbols):
         assert v[slot] == symbols["Default_Handler"] | 1, slot
 
 
-def test_hot_state_and_stack_are_in_the_ccm(symbols):
+def test_the_stack_sits_at_the_bottom_of_sram_with_the_state_above_it(symbols):
     sec = section_addresses()
-    assert sec[".stack"][0] == CCM.start
-    assert symbols["g_loop"] in CCM
-    assert symbols["_sccm_bss"] <= symbols["g_loop"] < symbols["_eccm_bss"]
+    # An overflow runs below 0x20000000, into reserved space, and faults at once.
+    assert sec[".stack"][0] == SRAM.start and symbols["_estack"] == SRAM.start + 8192
+    assert symbols["g_loop"] in SRAM and symbols["g_loop"] >= symbols["_estack"]
     assert sec[".data"][0] in SRAM and sec[".bss"][0] in SRAM
+    # Nothing in the CCM, which QEMU's model lacks: the PIL image has this very layout.
+    assert not [n for n, (addr, size) in sec.items() if addr in CCM and size]
 
 
 def test_image_has_no_heap_and_no_floating_point(symbols):
@@ -112,7 +117,7 @@ def test_image_has_no_heap_and_no_floating_point(symbols):
         assert name not in symbols, name
     words = re.compile(r"\b(float|double|malloc|calloc|realloc|free)\b")
     for folder in (BOARD, ROOT / "firmware" / "links" / "stm32-can"):
-        for src in folder.glob("*.[ch]"):
+        for src in folder.rglob("*.[ch]"):
             code = re.sub(r"/\*.*?\*/|//[^\n]*", "", src.read_text(), flags=re.S)
             assert not words.search(code), src
 
@@ -190,35 +195,19 @@ def test_stack_analysis_fails_over_budget():
     assert res.returncode == 1 and "OVER BUDGET" in res.stdout
 
 
-def test_the_sram_variant_links_the_same_objects_with_the_stack_in_sram(tmp_path):
-    # stm32f405_sram.ld, for a machine that models no CCM, keeps every section but moves HOT.
-    image = tmp_path / "sram.elf"
-    objs = sorted(str(p) for p in (OUT / "obj").rglob("*.o"))
-    subprocess.run(
-        [
-            "arm-none-eabi-gcc",
-            "-mcpu=cortex-m4",
-            "-mthumb",
-            "-mfloat-abi=soft",
-            "-nostartfiles",
-            "--specs=nano.specs",
-            "-Wl,--gc-sections",
-            "-Wl,--no-warn-rwx-segments",
-            f"-L{BOARD}",
-            "-T",
-            str(BOARD / "stm32f405_sram.ld"),
-            "-o",
-            str(image),
-            *objs,
-            "-lc",
-            "-lgcc",
-        ],
-        check=True,
-    )
-    nm = dict(
-        (p[2], int(p[0], 16))
-        for p in (line.split() for line in run("arm-none-eabi-nm", str(image)).splitlines())
-        if len(p) == 3
-    )
-    assert nm["_estack"] in SRAM and nm["g_loop"] in SRAM
-    assert nm["ot_stm32_vectors"] == 0x08000000
+def test_the_pil_image_differs_only_in_the_boards_io():
+    # The same sources build the same objects, byte for byte, but the io folder's (hw/ or pil/).
+    pil = FW_BUILD / "stm32f405-pil"
+    ours = {p.relative_to(OUT / "obj"): p for p in (OUT / "obj").rglob("*.o")}
+    theirs = {p.relative_to(pil / "obj"): p for p in (pil / "obj").rglob("*.o")}
+    io = Path("firmware", "boards", "stm32f405")
+    assert set(ours) - set(theirs) == {io / "hw" / "ot_stm32_io.o"}
+    assert set(theirs) - set(ours) == {io / "pil" / "ot_stm32_io.o"}
+    differ = [
+        str(k) for k in set(ours) & set(theirs) if ours[k].read_bytes() != theirs[k].read_bytes()
+    ]
+    assert differ == []
+    # And the same layout: the stack, the fault record and the state at the same addresses.
+    a, b = section_addresses(), section_addresses(pil / "omnitrack-fw.elf")
+    for name in (".isr_vector", ".stack", ".noinit", ".data"):
+        assert a[name][0] == b[name][0], name

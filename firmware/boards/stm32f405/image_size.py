@@ -3,8 +3,9 @@
 usage: image_size.py IMAGE.elf --obj OBJDIR --flash-budget B --ram-budget B --stack-budget B
                      [--json OUT]
 
-Flash is the loaded sections (vector table, code, constants, .data's initial values); RAM is SRAM
-(.data, .bss) plus CCM (.stack, .ccm_bss, .noinit), the stack counted at its reserved size. The
+Flash is the loaded sections (vector table, code, constants, .data's initial values); RAM is the
+SRAM's sections (.stack, .noinit, .data, .bss), the stack counted at its reserved size; the CCM
+holds nothing (stm32f405.ld says why). The
 worst-case stack walks the call graph that gcc's -fcallgraph-info=su writes beside each object
 (.ci: each function's own frame and its direct calls), from each entry: the thread (Reset_Handler),
 the control tick (SysTick_Handler, whose one indirect call is the tick function ot_loop_tick), the
@@ -186,22 +187,22 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     s = sections(args.elf)
     flash = sum(s.get(k, 0) for k in (".isr_vector", ".text", ".ARM.exidx", ".data"))
-    sram = s.get(".data", 0) + s.get(".bss", 0)
-    ccm = sum(s.get(k, 0) for k in (".stack", ".ccm_bss", ".noinit"))
+    sram = sum(s.get(k, 0) for k in (".stack", ".noinit", ".data", ".bss"))
+    ccm = 0
     stack, levels, fault = worst_stack(args.elf, args.obj)
     rows = [
         ("flash", flash, args.flash_budget, "of 1048576"),
         (
-            "RAM (SRAM + CCM)",
-            sram + ccm,
+            "RAM (SRAM)",
+            sram,
             args.ram_budget,
-            f"SRAM {sram} of 131072, CCM {ccm} of 65536",
+            f"of 131072; CCM {ccm} of 65536",
         ),
         (
             "worst-case stack",
             stack,
             args.stack_budget,
-            f"of the {s.get('.stack', 0)} reserved in the CCM",
+            f"of the {s.get('.stack', 0)} reserved at the bottom of the SRAM",
         ),
     ]
     over = False

@@ -4,6 +4,8 @@
 #include "ot_board.h"
 #include "ot_board_config.h"
 #include "ot_board_stm32f405.h"
+#include "ot_stm32_io.h"
+#include "ot_stm32_profile.h"
 #include "stm32f405_regs.h"
 
 /* Loop counts that bound each wait on a ready bit (an iteration is a few cycles at 16 MHz):
@@ -31,11 +33,9 @@
  * while a step runs; the control tick runs the law. */
 #define PRIO_USART2  1u
 #define PRIO_SYSTICK 2u
+#define PRIO_SVCALL  15u
 
-/* The direction pins, GPIOC 0..5: INA, INB of bridge 0, 1, 2. */
-#define DIR_PIN_INA(i) (2u * (unsigned)(i))
-#define DIR_PIN_INB(i) ((2u * (unsigned)(i)) + 1u)
-#define DIR_PINS_ALL   0x3Fu
+#define DIR_PINS_ALL OT_STM32_DIR_PINS_ALL
 
 static struct {
     uint32_t clock_status;
@@ -44,10 +44,8 @@ static struct {
     volatile uint32_t ms; /* SysTick interrupts since init */
     volatile ot_board_tick_fn fn;
     void *ctx;
-    uint16_t tim3_last; /* TIM3 is 16 bits: the board widens it to 32 */
-    uint32_t tim3_wide;
     uint8_t iwdg_on;
-} g OT_STM32_HOT;
+} g;
 
 uint32_t ot_stm32_clock_status(void)
 {
@@ -161,30 +159,6 @@ static void pwm_init(void)
     gpio_mode(STM_GPIOA, 10u, GPIO_MODE_AF, 1u, GPIO_PULL_DOWN); /* TIM1_CH3: bridge 2 */
 }
 
-void ot_board_bridges_write(const ot_bridges_t *b)
-{
-    stm_tim_t *const t = STM_TIM1;
-    uint32_t cmp[3];
-    uint32_t bsrr = DIR_PINS_ALL << 16; /* every pin low unless set below */
-    for (unsigned i = 0; i < 3u; i++) {
-        cmp[i] = (b->compare[i] > OT_BOARD_PWM_PERIOD) ? OT_BOARD_PWM_PERIOD : b->compare[i];
-        if (b->direction[i] > 0) {
-            bsrr = (bsrr & ~(1u << (DIR_PIN_INA(i) + 16u))) | (1u << DIR_PIN_INA(i));
-        } else if (b->direction[i] < 0) {
-            bsrr = (bsrr & ~(1u << (DIR_PIN_INB(i) + 16u))) | (1u << DIR_PIN_INB(i));
-        }
-    }
-    /* One write moves every direction pin: a bridge never sees INA = INB = 1, and every other
-     * combination is a defined state of its truth table (README.md). */
-    STM_GPIOC->BSRR = bsrr;
-    t->CCR1 = cmp[0]; /* preloaded: the new compare starts with the next PWM period */
-    t->CCR2 = cmp[1];
-    t->CCR3 = cmp[2];
-    const uint32_t pwm = (TIM_CCMR_OCM_PWM1 << TIM_CCMR_OCM_POS) | TIM_CCMR_OCPE;
-    t->CCMR1 = pwm | (pwm << TIM_CCMR_CH2_SHIFT);
-    t->CCMR2 = pwm;
-}
-
 uint32_t ot_board_pwm_period(void)
 {
     return OT_BOARD_PWM_PERIOD;
@@ -215,20 +189,6 @@ static void encoders_init(void)
     encoder_timer(STM_TIM2, 0xFFFFFFFFu);
     encoder_timer(STM_TIM3, 0xFFFFu);
     encoder_timer(STM_TIM5, 0xFFFFFFFFu);
-    g.tim3_last = 0u;
-    g.tim3_wide = 0u;
-}
-
-void ot_board_encoders_read(uint32_t count[3])
-{
-    count[0] = STM_TIM2->CNT;
-    /* Widen TIM3 by its wrapped difference: exact while the wheel moves under 2^15 counts
-     * between two reads (the tick reads every millisecond). */
-    const uint16_t now = (uint16_t)STM_TIM3->CNT;
-    g.tim3_wide += (uint32_t)(int32_t)(int16_t)(uint16_t)(now - g.tim3_last);
-    g.tim3_last = now;
-    count[1] = g.tim3_wide;
-    count[2] = STM_TIM5->CNT;
 }
 
 static void iwdg_start(void)
@@ -251,14 +211,20 @@ ot_err_t ot_board_init(void)
     g.cycles_per_us = g.sysclk_hz / 1000000u;
     rcc->AHB1ENR |=
         RCC_AHB1ENR_GPIOAEN | RCC_AHB1ENR_GPIOBEN | RCC_AHB1ENR_GPIOCEN | RCC_AHB1ENR_CCMDATARAMEN;
-    rcc->APB1ENR |= RCC_APB1ENR_TIM2EN | RCC_APB1ENR_TIM3EN | RCC_APB1ENR_TIM5EN | RCC_APB1ENR_USART2EN;
+    rcc->APB1ENR |= RCC_APB1ENR_TIM2EN | RCC_APB1ENR_TIM3EN | RCC_APB1ENR_TIM4EN | RCC_APB1ENR_TIM5EN
+                    | RCC_APB1ENR_USART2EN;
     rcc->APB2ENR |= RCC_APB2ENR_TIM1EN;
     (void)rcc->APB2ENR; /* the enables take effect before the first peripheral access */
     pwm_init();
     encoders_init();
+    ot_stm32_profile_init();
+    ot_stm32_io_init();
     /* The priorities, all preemption bits (PRIGROUP 3 with 4 implemented bits). */
     STM_SCB->AIRCR = SCB_AIRCR_VECTKEY | (3u << SCB_AIRCR_PRIGROUP_POS);
     STM_SCB->SHPR[SCB_SHPR_SYSTICK] = (uint8_t)(PRIO_SYSTICK << (8u - STM_NVIC_PRIO_BITS));
+    /* SVCall lowest: nothing uses it, and an SVC from an interrupt then cannot be taken and
+     * escalates to a HardFault, which is how the PIL image's fault trigger faults on purpose. */
+    STM_SCB->SHPR[SCB_SHPR_SVCALL] = (uint8_t)(PRIO_SVCALL << (8u - STM_NVIC_PRIO_BITS));
     STM_NVIC->IPR[STM_IRQ_USART2] = (uint8_t)(PRIO_USART2 << (8u - STM_NVIC_PRIO_BITS));
     /* SysTick at 1 kHz from the processor clock: the board's time from here on. */
     g.ms = 0u;
@@ -273,7 +239,7 @@ const char *ot_board_name(void)
     return OT_BOARD_NAME;
 }
 
-uint64_t ot_board_time_us(void)
+uint64_t ot_stm32_clock_us(void)
 {
     uint32_t ms, val;
     /* A millisecond that turns over between the two reads shows as a changed count: read again. */
@@ -283,11 +249,6 @@ uint64_t ot_board_time_us(void)
     } while (ms != g.ms);
     const uint32_t into = (STM_SYSTICK->LOAD - val) / g.cycles_per_us;
     return ((uint64_t)ms * 1000u) + (uint64_t)((into < 1000u) ? into : 999u);
-}
-
-void ot_board_time_follow(int64_t utime_us)
-{
-    (void)utime_us; /* the board keeps its own time */
 }
 
 ot_err_t ot_board_tick_start(uint32_t period_us, ot_board_tick_fn fn, void *ctx)

@@ -1,15 +1,10 @@
 /* ot_board_stm32f405.h: what the STM32F405 board adds besides ot_board.h: the clock's status,
- * the serial port and the CAN controller a link carries its frames on, the placement of hot
- * state, the fault record. Formats: hertz, bytes, 11-bit identifiers; no fixed-point formats. */
+ * the serial port and the CAN controller a link carries its frames on, the fault record. Formats: hertz, bytes, 11-bit identifiers; no fixed-point formats. */
 #ifndef OT_BOARD_STM32F405_H
 #define OT_BOARD_STM32F405_H
 
 #include <stddef.h>
 #include <stdint.h>
-
-/* Hot control state goes into the core-coupled RAM (zero wait states, never a DMA target):
- * the control loop's state and the board's own. The linker script zeroes the section. */
-#define OT_STM32_HOT __attribute__((section(".ccm_bss")))
 
 /* The clock tree's outcome (bits of ot_stm32_clock_status). */
 #define OT_STM32_CLOCK_PLL         (1u << 0) /* 168 MHz from the 8 MHz HSE through the PLL */
@@ -25,9 +20,10 @@ uint32_t ot_stm32_sysclk_hz(void);    /* 168000000, or 16000000 after a fallback
 /* USART2 (PA2 TX, PA3 RX), 8N1, interrupt-driven through two rings in SRAM. */
 #define OT_STM32_SERIAL_BAUD 460800u
 void ot_stm32_serial_init(void);
-int ot_stm32_serial_getc(void);                        /* the next received byte, or -1 */
-size_t ot_stm32_serial_write(const char *p, size_t n); /* queues all n bytes or none; returns n or 0 */
-uint32_t ot_stm32_serial_dropped(void);                /* received bytes lost to a full ring or overrun */
+int ot_stm32_serial_getc(void);                             /* the next received byte, or -1 */
+size_t ot_stm32_serial_write(const char *p, size_t n);      /* queues all n bytes or none; returns n or 0 */
+void ot_stm32_serial_write_polled(const char *p, size_t n); /* the fault path's: no interrupt, bounded */
+uint32_t ot_stm32_serial_dropped(void); /* received bytes lost to a full ring or overrun */
 
 /* bxCAN1 (PB8 CAN1_RX, PB9 CAN1_TX, AF9) at 1 Mbit/s, classic frames with 11-bit identifiers.
  * The hardware filters pass exactly the identifiers given to ot_stm32_can_init; frames in are
@@ -72,14 +68,17 @@ typedef struct {
 #define OT_STM32_HFSR_FORCED (1u << 30) /* hfsr: a configurable fault escalated to HardFault */
 extern ot_stm32_fault_t ot_stm32_last_fault;
 
+/* The image's link, from the fault handler once the bridges are off and the record kept: tells
+ * the bench at once, on every carrier, with bounded waits only (the image's link defines it). */
+void ot_stm32_fault_report(const ot_stm32_fault_t *record);
+
 /* The bridges off with register writes only (no RAM, no stack beyond a frame): the fault path. */
 void ot_stm32_bridges_off_raw(void);
 
 /* A FAULT_TRIGGER frame's request to provoke exception `kind` (3 HardFault .. 6 UsageFault), for
- * the bench's fault test: the processor-in-the-loop board faults and does not return; a board
- * that does not fault on request returns 0, and the link counts the frame as refused. The
- * flashable image's definition (ot_stm32_fault_trigger_refuse.c) is weak: a board variant's
- * own definition replaces it. Calling context: the control tick. */
+ * the bench's fault test: the processor-in-the-loop image (pil/ot_stm32_io.c) takes a HardFault
+ * and does not return; the flashable one (hw/) returns 0, and the link counts the frame as
+ * refused. Calling context: the control tick. */
 int ot_stm32_fault_trigger(uint32_t kind);
 
 #endif /* OT_BOARD_STM32F405_H */

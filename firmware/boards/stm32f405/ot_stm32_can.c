@@ -5,6 +5,7 @@
  * bounded; one that does not answer (QEMU's netduinoplus2 models no bxCAN) leaves the driver
  * absent. No fixed-point formats. */
 #include "ot_board_stm32f405.h"
+#include "ot_stm32_io.h"
 #include "stm32f405_regs.h"
 
 /* Polls of a status bit before the controller counts as absent: at least 2 ms at 168 MHz (a poll
@@ -301,6 +302,7 @@ void CAN1_RX0_IRQHandler(void)
             }
             s.rx_head = next;
             s.rx_frames++;
+            ot_stm32_io_frame_received(); /* a frame is in */
         }
     }
     if ((c->RF0R & CAN_RF0R_FOVR) != 0u) {

@@ -2,6 +2,7 @@
  * OT_STM32_SERIAL_BAUD, a receive and a transmit ring in SRAM, both moved by the USART2
  * interrupt (priority above the control tick). No fixed-point formats. */
 #include "ot_board_stm32f405.h"
+#include "ot_stm32_io.h"
 #include "stm32f405_regs.h"
 
 /* Powers of two; one slot stays empty to tell full from empty. The transmit ring holds more
@@ -9,7 +10,7 @@
 #define RX_SIZE 512u
 #define TX_SIZE 1024u
 
-/* In SRAM, not the CCM: a later DMA driver can reach them there. */
+/* In SRAM with the rest of the state (stm32f405.ld), where a later DMA driver can reach them. */
 static struct {
     volatile uint8_t rx[RX_SIZE];
     volatile uint8_t tx[TX_SIZE];
@@ -91,6 +92,31 @@ size_t ot_stm32_serial_write(const char *p, size_t n)
     return n;
 }
 
+/* The fault path's writer: interrupts may be off and RAM suspect, so it sends byte by byte on
+ * TXE, every wait bounded (a byte takes 22 us at 460800 baud: far inside WAIT_TXE loops). The
+ * ring's unsent bytes go first, so a line begun before the fault is finished, not cut. */
+#define WAIT_TXE 100000u
+
+static void put_polled(stm_usart_t *u, uint8_t byte)
+{
+    for (uint32_t k = 0; (k < WAIT_TXE) && ((u->SR & USART_SR_TXE) == 0u); k++) {}
+    u->DR = byte;
+}
+
+void ot_stm32_serial_write_polled(const char *p, size_t n)
+{
+    stm_usart_t *const u = STM_USART2;
+    STM_NVIC->ICER[STM_IRQ_USART2 / 32u] = 1u << (STM_IRQ_USART2 % 32u);
+    u->CR1 &= ~USART_CR1_TXEIE;
+    for (uint32_t k = 0; (k < TX_SIZE) && (s.tx_tail != s.tx_head); k++) {
+        put_polled(u, s.tx[s.tx_tail & (TX_SIZE - 1u)]);
+        s.tx_tail = (s.tx_tail + 1u) & (TX_SIZE - 1u);
+    }
+    for (size_t k = 0; k < n; k++) {
+        put_polled(u, (uint8_t)p[k]);
+    }
+}
+
 uint32_t ot_stm32_serial_dropped(void)
 {
     return s.dropped;
@@ -112,6 +138,9 @@ void USART2_IRQHandler(void)
         } else {
             s.rx[s.rx_head] = byte;
             s.rx_head = next;
+        }
+        if (byte == '\r') {
+            ot_stm32_io_frame_received(); /* a frame's line is complete */
         }
     }
     if (((sr & USART_SR_TXE) != 0u) && ((u->CR1 & USART_CR1_TXEIE) != 0u)) {

@@ -1,5 +1,5 @@
-/* ot_stm32_startup.c: the STM32F405 vector table, the reset handler (copies .data, zeroes .bss
- * and the CCM's .ccm_bss, then main) and the fault handlers, which switch the bridges off before
+/* ot_stm32_startup.c: the STM32F405 vector table, the reset handler (paints the stack, copies
+ * .data, zeroes .bss, then main) and the fault handlers, which switch the bridges off before
  * anything else, record what they saw and spin until the watchdog resets the chip.
  * Symbols from stm32f405.ld. No fixed-point formats. */
 #include <stdint.h>
@@ -7,7 +7,7 @@
 #include "ot_board_stm32f405.h"
 #include "stm32f405_regs.h"
 
-extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _sccm_bss, _eccm_bss, _estack;
+extern uint32_t _sidata, _sdata, _edata, _sbss, _ebss, _sstack, _estack;
 int main(void);
 
 void Reset_Handler(void);
@@ -23,7 +23,7 @@ void CAN1_TX_IRQHandler(void);
 void CAN1_RX0_IRQHandler(void);
 void ot_stm32_fault(const uint32_t *frame, uint32_t kind);
 
-/* Kept over a reset: the section is not zeroed (stm32f405.ld, .noinit in the CCM). */
+/* Kept over a reset: the section is not zeroed (stm32f405.ld). */
 ot_stm32_fault_t ot_stm32_last_fault __attribute__((section(".noinit")));
 
 typedef void (*vector_t)(void);
@@ -72,12 +72,26 @@ static void zero_words(uint32_t *dst, uint32_t n)
     }
 }
 
+/* Every stack word below the reset handler's own frame gets this value, so a debugger or the PIL
+ * bench finds the stack's high-water mark as the lowest word that no longer holds it. */
+#define STACK_PAINT 0x5A5A5A5Au
+
+__attribute__((noinline)) static void paint_stack(void)
+{
+    uint32_t sp;
+    __asm volatile("mov %0, sp" : "=r"(sp));
+    const uintptr_t top = (uintptr_t)sp - 64u; /* clear of this frame and the caller's */
+    for (uintptr_t at = (uintptr_t)&_sstack; at < top; at += sizeof(uint32_t)) {
+        *(volatile uint32_t *)at = STACK_PAINT;
+    }
+}
+
 void Reset_Handler(void)
 {
     /* The bridges' timer is still in its reset state here (outputs disabled). */
+    paint_stack();
     copy_words((uint32_t *)(uintptr_t)&_sdata, &_sidata, words_between(&_sdata, &_edata));
     zero_words((uint32_t *)(uintptr_t)&_sbss, words_between(&_sbss, &_ebss));
-    zero_words((uint32_t *)(uintptr_t)&_sccm_bss, words_between(&_sccm_bss, &_eccm_bss));
     stm_scb_t *const scb = STM_SCB;
     scb->VTOR = 0x08000000u;
     /* MemManage, BusFault and UsageFault get their own handlers; a division by zero traps. */
@@ -88,8 +102,10 @@ void Reset_Handler(void)
     for (;;) {}
 }
 
-/* The fault's first action: the bridges off, from registers alone. Then the record, and a spin
- * that no longer kicks the watchdog, which resets the chip (the fault handlers preempt the tick). */
+/* The fault's first action: the bridges off, from registers alone. Then the record, the link's
+ * last words (the bridges off and the record, at once, for a bench that is listening), and a
+ * spin that no longer kicks the watchdog, which resets the chip (the fault handlers preempt the
+ * tick). */
 void ot_stm32_fault(const uint32_t *frame, uint32_t kind)
 {
     ot_stm32_bridges_off_raw();
@@ -97,10 +113,10 @@ void ot_stm32_fault(const uint32_t *frame, uint32_t kind)
     ot_stm32_last_fault.cfsr = STM_SCB->CFSR;
     ot_stm32_last_fault.hfsr = STM_SCB->HFSR;
     const uintptr_t at = (uintptr_t)frame;
-    const int in_ram =
-        ((at >= 0x10000000u) && (at < 0x1000FFE0u)) || ((at >= 0x20000000u) && (at < 0x2001FFE0u));
+    const int in_ram = (at >= 0x20000000u) && (at < 0x2001FFE0u);
     ot_stm32_last_fault.pc = in_ram ? frame[6] : 0u; /* the stacked PC */
     ot_stm32_last_fault.magic = OT_STM32_FAULT_MAGIC;
+    ot_stm32_fault_report(&ot_stm32_last_fault);
     for (;;) {}
 }
 

@@ -13,6 +13,7 @@
 /* --- memory map (RM0090 section 2.3) ------------------------------------------------------ */
 #define STM_TIM2_BASE    0x40000000u /* APB1 */
 #define STM_TIM3_BASE    0x40000400u
+#define STM_TIM4_BASE    0x40000800u
 #define STM_TIM5_BASE    0x40000C00u
 #define STM_IWDG_BASE    0x40003000u
 #define STM_USART2_BASE  0x40004400u
@@ -90,6 +91,7 @@ typedef struct {
 #define RCC_AHB1ENR_CCMDATARAMEN (1u << 20)
 #define RCC_APB1ENR_TIM2EN       (1u << 0)
 #define RCC_APB1ENR_TIM3EN       (1u << 1)
+#define RCC_APB1ENR_TIM4EN       (1u << 2)
 #define RCC_APB1ENR_TIM5EN       (1u << 3)
 #define RCC_APB1ENR_USART2EN     (1u << 17)
 #define RCC_APB1ENR_CAN1EN       (1u << 25)
@@ -346,8 +348,10 @@ typedef struct {
 #define SCB_SHCSR_MEMFAULTENA  (1u << 16)
 #define SCB_SHCSR_BUSFAULTENA  (1u << 17)
 #define SCB_SHCSR_USGFAULTENA  (1u << 18)
-#define SCB_SHPR_SYSTICK       11u /* SHPR index of exception 15 */
-#define STM_NVIC_PRIO_BITS     4u  /* the STM32F4 implements 16 levels */
+#define SCB_SHPR_SYSTICK       11u        /* SHPR index of exception 15 */
+#define SCB_SHPR_SVCALL        7u         /* SHPR index of exception 11 */
+#define SCB_ICSR_PENDSTSET     (1u << 26) /* pends the SysTick exception */
+#define STM_NVIC_PRIO_BITS     4u         /* the STM32F4 implements 16 levels */
 
 /* Interrupt numbers of the STM32F405 vector table (RM0090 table 61). */
 #define STM_IRQ_CAN1_TX  19u
@@ -363,6 +367,7 @@ typedef struct {
 #define STM_TIM1    ((stm_tim_t *)STM_TIM1_BASE)
 #define STM_TIM2    ((stm_tim_t *)STM_TIM2_BASE)
 #define STM_TIM3    ((stm_tim_t *)STM_TIM3_BASE)
+#define STM_TIM4    ((stm_tim_t *)STM_TIM4_BASE)
 #define STM_TIM5    ((stm_tim_t *)STM_TIM5_BASE)
 #define STM_USART2  ((stm_usart_t *)STM_USART2_BASE)
 #define STM_CAN1    ((stm_can_t *)STM_CAN1_BASE)

@@ -1,5 +1,5 @@
-/* stm32f405_sections.ld: the sections of the STM32F405 image, for stm32f405.ld (and any script
- * that maps HOT, the region of the stack and the hot state, elsewhere). Placement: stm32f405.ld. */
+/* stm32f405_sections.ld: the sections of the STM32F405 image, for stm32f405.ld, which says why
+ * each goes where it does. */
 STACK_SIZE = 8K;
 
 SECTIONS
@@ -31,23 +31,14 @@ SECTIONS
         . += STACK_SIZE;
         . = ALIGN(8);
         _estack = .;
-    } > HOT
-
-    .ccm_bss (NOLOAD) :
-    {
-        . = ALIGN(4);
-        _sccm_bss = .;
-        *(.ccm_bss .ccm_bss.*)
-        . = ALIGN(4);
-        _eccm_bss = .;
-    } > HOT
+    } > SRAM
 
     .noinit (NOLOAD) :
     {
         . = ALIGN(4);
         *(.noinit .noinit.*)
         . = ALIGN(4);
-    } > HOT
+    } > SRAM
 
     _sidata = LOADADDR(.data);
     .data :

@@ -6,8 +6,8 @@
 #include "ot_link_stm32_can.h"
 #include "ot_loop.h"
 
-/* The control loop's state, the law's hot data, in the CCM (stm32f405.ld says why). */
-static ot_loop_t g_loop OT_STM32_HOT;
+/* The control loop's state, in the SRAM above the stack (stm32f405.ld says why). */
+static ot_loop_t g_loop;
 
 int main(void)
 {

@@ -37,7 +37,7 @@ static struct {
     uint32_t slcan_refused;
     uint32_t serial_dropped;  /* lines not sent: the transmit ring was full */
     ot_stm32_can_stats_t can; /* the controller's counts (its drops, bus-off), at the last tick */
-} g OT_STM32_HOT;             /* per-tick state: in the CCM with the loop's (stm32f405.ld) */
+} g;
 
 /* The session of the run, kept over a reset as the fault record is (not zeroed at start-up): the
  * record a fault leaves is reported under the session of the run it ended, which the bench
@@ -89,6 +89,9 @@ void ot_link_session(uint64_t session)
     g.codec.session = (uint32_t)session; /* the frames' CRCs carry its low 32 bits */
     g_kept.session = (uint32_t)session;
     g_kept.check = KEPT_CHECK((uint32_t)session);
+    /* What was refused before the run had its session (the plant's first samples, sealed under
+     * a session this board did not know yet) is not the run's: its first step starts clean. */
+    g.node.refused_reported = g.codec.refused + g.slcan_refused;
 }
 
 /* The carriers what is sent goes out on: those in use, or every one this board has. */
@@ -143,6 +146,33 @@ static void heartbeat(void)
         }
     }
     send_frames(f, n);
+}
+
+void ot_stm32_fault_report(const ot_stm32_fault_t *record)
+{
+    /* The bridges as they now are, off (every switch open), as a command that answers no
+     * sample, then the record: on every carrier this board has, the serial one polled. */
+    ot_msg_bridges_t off = { 0 };
+    off.seq = OT_ACTUATORS_UNSOLICITED_SEQ;
+    off.status = OT_STATUS_DISARMED;
+    ot_can_frame_t f[2];
+    ot_can_encode_bridges(&g.codec, &off, ot_board_pwm_period(), &f[0]);
+    unsigned n = 1u;
+    if (ot_can_encode_fault_record(&g.codec, record->kind, record->cfsr, record->hfsr & OT_STM32_HFSR_FORCED,
+                                   &f[1])) {
+        n = 2u;
+    }
+    char text[2u * OT_SLCAN_FRAME_TEXT_MAX];
+    size_t len = 0u;
+    for (unsigned k = 0; k < n; k++) {
+        len += ot_slcan_format(&f[k], text + len, sizeof text - len);
+        ot_stm32_can_frame_t out = { .id = f[k].id, .len = f[k].len, .data = { 0 } };
+        for (unsigned b = 0; (b < f[k].len) && (b < 8u); b++) {
+            out.data[b] = f[k].data[b];
+        }
+        (void)ot_stm32_can_write(&out); /* absent or full: nothing, and nothing waits */
+    }
+    ot_stm32_serial_write_polled(text, len);
 }
 
 /* A decoded message on its way to the protocol: 1 to deliver it. A fault trigger goes to the
