@@ -31,8 +31,16 @@ $(PLANT_BIN): $(PLANT_MAIN_OBJ) $(PLANT_LIB) $(FW_OUT)/host/libotcan.a
 
 -include $(PLANT_LIB_OBJ:.o=.d) $(PLANT_MAIN_OBJ:.o=.d)
 
+# The SLCAN hub: one serial SLCAN device (an MCU, QEMU's USART) shared by the plant and the bench.
+HUB_BIN := $(BUILD)/hil/omnitrack-slcan-hub
+BUILD_TARGETS += $(HUB_BIN)
+$(HUB_BIN): hil/hub/slcan_hub.c
+	@mkdir -p $(@D)
+	@echo "  CC      $@"
+	$(Q)$(CC) -std=c11 -O2 -Wall -Wextra -Werror -Wshadow -o $@ $<
+
 .PHONY: hil bench-hil
-hil: $(LCM_STAMP) $(PLANT_BIN)
+hil: $(LCM_STAMP) $(PLANT_BIN) $(HUB_BIN)
 
 # Real-time factor of the paper's rose run (150 s at 1 kHz) with the real firmware in the loop.
 bench-hil: deps $(BUILD_TARGETS)
@@ -49,3 +57,8 @@ compare-rev: deps $(BUILD_TARGETS)
 .PHONY: bench-can
 bench-can: deps $(BUILD_TARGETS)
 	$(Q)$(PY) scripts/bench_can.py $(BUILD)/bench-can
+
+# The STM32F405 image in QEMU: instructions per step on the Cortex-M4, stack, real-time factor.
+.PHONY: bench-pil
+bench-pil: deps $(BUILD_TARGETS)
+	$(Q)PYTHONPATH=scripts $(PY) scripts/bench_pil.py $(BUILD)/bench-pil

@@ -110,7 +110,7 @@ def test_a_bench_run_needs_a_transport_that_links_processes(tmp_path):
 
 
 def test_targets_are_chosen_by_name(tmp_path):
-    assert target.names() == ["posix", "standin"]
+    assert target.names() == ["posix", "qemu", "serial", "standin"]
     posix = target.create("posix")
     assert posix.executable == FIRMWARE
     assert posix.board() == beside(FIRMWARE) == Board("posix", posix.board().pwm_period_counts)
@@ -124,8 +124,14 @@ def test_targets_are_chosen_by_name(tmp_path):
         other.check()
     with pytest.raises(InputError, match="no board description at"):
         other.board()
-    with pytest.raises(InputError, match=r"unknown target 'qemu' \(known: posix, standin\)"):
-        target.create("qemu")
+    with pytest.raises(
+        InputError, match=r"unknown target 'jtag' \(known: posix, qemu, serial, standin\)"
+    ):
+        target.create("jtag")
+    qemu = target.create("qemu", variant="posix-can")
+    assert qemu.board().pwm_period_counts == 8400  # the STM32F405's, beside the PIL image
+    with pytest.raises(InputError, match="does not speak over this transport"):
+        target.create("qemu")  # the LCM build's variant: the image speaks CAN frames only
 
 
 def test_a_target_can_be_registered(monkeypatch):
@@ -199,7 +205,8 @@ def test_progress_reaches_the_callback_and_seed_and_overrides_leave_the_scenario
             {"plant_overrides": {"mass_kg": "heavy"}},
             "plant override: mass_kg: must be a finite number",
         ),
-        ({"target": "serial"}, "unknown target 'serial'"),
+        ({"target": "jtag"}, "unknown target 'jtag'"),
+        ({"target": "serial"}, "target serial does not speak over this transport"),
         ({"transport": "ethercat"}, "unknown transport 'ethercat'"),
         ({"controller": "pid"}, "unknown controller 'pid'"),
         ({"plant": "heavy"}, "unknown plant 'heavy'"),

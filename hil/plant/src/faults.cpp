@@ -34,6 +34,7 @@ const KindInfo kKinds[] = {
     { FaultKind::kSupplySag, "supply_sag", "volts" },
     { FaultKind::kLoadStep, "load_step", "kg" },
     { FaultKind::kFirmwareKill, "firmware_kill", "" },
+    { FaultKind::kTargetFault, "target_fault", "" },
 };
 
 const KindInfo &info(FaultKind kind)
@@ -116,6 +117,7 @@ bool fault_on_link(FaultKind kind)
     case FaultKind::kCorrupt:
     case FaultKind::kCut:
     case FaultKind::kFirmwareKill:
+    case FaultKind::kTargetFault:
         return true;
     default:
         return false;
@@ -281,6 +283,8 @@ void FaultSchedule::enter(std::int64_t k, std::int64_t utime_us, StepFaults &out
         case FaultKind::kFirmwareKill:
             out.kill |= l.first;
             break;
+        case FaultKind::kTargetFault:
+            break; // the bench sends the trigger when the plant announces the window (stdout)
         case FaultKind::kSupplySag:
             c.supply_voltage_v = sagged ? std::min(c.supply_voltage_v, f.volts) : f.volts;
             sagged = true;

@@ -31,7 +31,7 @@ const char *kUsage =
     "  --pace N    N times real time, 0..1000 (0: as fast as lock-step allows; --realtime is 1)\n"
     "  --fault KIND:START_S:DURATION_S[:key=value[,key=value...]]   active for t in [START, START+DURATION)\n"
     "      link (lock-step only, never step 0): drop (p=1), delay (ms=5), duplicate (p=1),\n"
-    "          reorder (p=1), corrupt (p=1), cut, firmware_kill\n"
+    "          reorder (p=1), corrupt (p=1), cut, firmware_kill, target_fault\n"
     "      encoders: encoder_stuck (wheel=0), encoder_glitch (wheel=0, counts=20000),\n"
     "          encoder_noise (wheel=-1: all, sigma=20)\n"
     "      physics: slip (wheel=0, grip=0.2), stall (wheel=0), supply_sag (volts=9), load_step (kg=20)\n"

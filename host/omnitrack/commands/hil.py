@@ -84,8 +84,9 @@ def _common(p):
         "--target",
         choices=target.names(),
         default="posix",
-        help="what runs the controller: the posix firmware, or the tests' double-precision "
-        "stand-in (default: posix)",
+        help="what runs the controller: the posix firmware, the tests' double-precision "
+        "stand-in, the STM32F405 image in QEMU (qemu) or on a board (serial, with --can-channel) "
+        "(default: posix)",
     )
     p.add_argument(
         "--firmware",
@@ -105,11 +106,13 @@ def _common(p):
     p.add_argument(
         "--can-interface",
         choices=("slcan", "socketcan"),
-        help="with --link can: slcan (the firmware as an SLCAN device on 127.0.0.1, the default) "
-        "or socketcan",
+        help="with --link can: slcan (the firmware as an SLCAN device on 127.0.0.1, the default; "
+        "with --target serial, the board's serial port) or socketcan",
     )
     p.add_argument(
-        "--can-channel", help="with --can-interface socketcan: the interface, e.g. vcan0"
+        "--can-channel",
+        help="with --can-interface socketcan: the interface, e.g. vcan0; with --target serial "
+        "and slcan: the board's serial port, e.g. /dev/ttyUSB0 (or /dev/ttyACM0@921600)",
     )
     p.add_argument(
         "--telemetry-every",
@@ -227,7 +230,7 @@ def run_one(args):
     overrides = dict(args.overrides)
     if len(overrides) != len(args.overrides):
         raise InputError("--set: a key is given twice")
-    link = args.transport or scenario.link
+    link = args.transport or target.lookup(args.target).default_transport or scenario.link
     options = _link_options(args, link)
     if args.lcm_port is not None:
         if link not in ("lcm", "can"):

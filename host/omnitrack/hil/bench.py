@@ -51,6 +51,13 @@ def _causes(bits: int) -> str:
     return "; ".join(found) or f"status 0x{bits:05x}"
 
 
+def _fault_text(fault: dict) -> str:
+    shown = {k: v for k, v in fault.items() if k not in ("kind", "bridges_off")}
+    if "cfsr" in shown:
+        shown["cfsr"] = f"0x{shown['cfsr']:08x}"
+    return ", ".join(f"{k} {v}" for k, v in shown.items()) or "no detail"
+
+
 def board_pwm_period(params: dict) -> int:
     return int(params["pwm_period_counts"])
 
@@ -102,6 +109,7 @@ class _PlantOutput(threading.Thread):
         self.events: queue.Queue[int] = queue.Queue()
         self.kill = threading.Event()  # a firmware_kill fault began: kill the firmware
         self.restart = threading.Event()  # and ended: start it again
+        self.target_fault = threading.Event()  # a target_fault began: send the trigger
 
     def run(self):
         for raw in self.stream:
@@ -115,6 +123,8 @@ class _PlantOutput(threading.Thread):
                 self.stepped.set()
             elif line.startswith("fault firmware_kill "):
                 (self.kill if line.split()[2] == "1" else self.restart).set()
+            elif line.startswith("fault target_fault 1 "):
+                self.target_fault.set()
             elif line.startswith("result "):
                 self.result = json.loads(line[len("result ") :])
 
@@ -160,6 +170,12 @@ def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> 
     params["steps"] = steps
     link = transport.create(req.transport, **dict(req.transport_options))
     try:
+        tgt.check_link(link)
+        if any(f.kind == "target_fault" for f in sc.faults) and not link.can_trigger_faults:
+            raise InputError(
+                f"{sc.path}: a target_fault needs a link that can carry the trigger (--link can), "
+                f"not {req.transport}"
+            )
         prefix = _prefix()
         # Random, so that no other run's or forger's messages pass for this run's by chance.
         session_id = req.session if req.session is not None else secrets.randbits(63) or 1
@@ -174,6 +190,7 @@ def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> 
             processes.LOCKSTEP_CPUS.release(cpu)
     finally:
         link.close()
+        tgt.release()
 
 
 def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu) -> Result:
@@ -195,10 +212,12 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
     failure = None
     reader = None
     fw = None
+    target_saw: dict = {}
 
     def start_target(restart=False):
         err = out / ("firmware-restarted.stderr.txt" if restart else "firmware.stderr.txt")
-        child = processes.Child("firmware", tgt.command(target_args), err, cpu=cpu, env=env)
+        where = cpu if tgt.share_core else None
+        child = processes.Child("firmware", tgt.command(target_args), err, cpu=where, env=env)
         children.append(child)
         if not link.wait_target_joined(child.proc, LISTEN_TIMEOUT_S) and child.poll() is not None:
             raise RunError(
@@ -253,6 +272,24 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
                     f"the firmware {processes.describe_exit(fw.poll())} at step "
                     f"{reader.step} of {steps}" + (f": {why}" if why else "")
                 )
+            if reader.target_fault.is_set():
+                reader.target_fault.clear()
+                link.trigger_target_fault()
+            fault = link.fault_seen()
+            if fault is not None:
+                off = fault.get("bridges_off")
+                raise RunError(
+                    f"the target took a {fault.get('kind', 'fault')} near step {reader.step} of "
+                    f"{steps}; "
+                    + (
+                        "its last command had the bridges off"
+                        if off
+                        else "its last command did NOT have the bridges off"
+                        if off is False
+                        else "no bridge command heard"
+                    )
+                    + f" ({_fault_text(fault)})"
+                )
             code = plant.poll()
             if code is not None:
                 reader.join(timeout=2.0)
@@ -273,6 +310,7 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
         if on_progress is not None:
             on_progress(Progress(label, steps, steps))
         session.end()
+        target_saw = tgt.collect()  # before the target is stopped: what it kept of the run
     except RunError as exc:
         failure = exc
     finally:
@@ -309,6 +347,7 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
         "plant_saw": plant_saw,
         "cpu": cpu,
         **link.report(),
+        **target_saw,
     }
     write_json_atomic(out / "metrics.json", metrics)
     write_json_atomic(out / "timing.json", timing)

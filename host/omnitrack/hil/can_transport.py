@@ -22,7 +22,7 @@ from typing import Any
 from omnitrack.errors import InputError
 from omnitrack.hil.lcm_transport import LcmTransport
 from omnitrack.hil.transport import Transport
-from omnitrack.messages import can_frames, lcmtypes
+from omnitrack.messages import can_frames, lcmtypes, protocol
 
 INTERFACES = ("slcan", "socketcan")
 
@@ -54,6 +54,7 @@ class CanTransport(Transport):
     name = "can"
     firmware_variant = "posix-can"
     target_first = True
+    can_trigger_faults = True
 
     def __init__(
         self,
@@ -75,11 +76,13 @@ class CanTransport(Transport):
                 f"transport can: telemetry_every must be 0..65535, got {telemetry_every!r}"
             )
         self.interface, self.node, self.telemetry_every = interface, node, telemetry_every
+        # slcan with a channel: a serial port (a board's), which a hub serves on 127.0.0.1
+        self.device: str | None = None
         if interface == "slcan":
             if channel is not None:
-                raise InputError(
-                    "transport can: slcan takes no channel: the firmware serves it on 127.0.0.1"
-                )
+                if not channel or len(channel) > 255 or "\0" in channel:
+                    raise InputError("transport can: slcan's channel is a serial port's path")
+                self.device = channel
             self.port: int | None = free_tcp_port()
             self.channel = f"socket://127.0.0.1:{self.port}"
         else:
@@ -104,6 +107,7 @@ class CanTransport(Transport):
             "bad_frames": 0,
         }
         self._types: Any = None
+        self._bridges_off: bool | None = None  # the last BRIDGES of the node heard: all off
 
     def set_session(self, session: int) -> None:
         self.session = session & 0xFFFFFFFF  # the frames carry the low 32 bits, in their CRCs
@@ -127,6 +131,8 @@ class CanTransport(Transport):
             if self.interface == "slcan"
             else ["--socketcan", self.channel]
         )
+        if self.device:
+            where += ["--slcan-device", self.device]
         return [*where, "--node", str(self.node), "--telemetry-every", str(self.telemetry_every)]
 
     def join_args(self, prefix: str) -> list[str]:
@@ -189,12 +195,18 @@ class CanTransport(Transport):
                 self.seen["heartbeats"] += 1
                 self.seen["refused"] = decoded[2]["refused"]
                 self.seen["last_refusal"] = decoded[2]["last_refusal"]
+            elif decoded[0] == "BRIDGES" and decoded[1] == self.node:
+                sig = decoded[2]
+                self._bridges_off = all(
+                    sig[f"compare{i}"] == 0 and sig[f"direction{i}"] == 0 for i in range(3)
+                )
             elif decoded[0] == "FAULT_RECORD" and decoded[1] == self.node:
                 record = can_frames.fault_record(decoded[2])
                 if record is None:
                     self.seen["bad_frames"] += 1  # an exception no fault handler records
                 else:
-                    self.seen["fault_record"] = record
+                    # whether the last bridge command heard before it had every bridge off
+                    self.seen["fault_record"] = {**record, "bridges_off": self._bridges_off}
 
     def _send(self, frames) -> None:
         import can
@@ -215,6 +227,12 @@ class CanTransport(Transport):
             # the session first: a board that learns it from the bus checks the path's CRCs with it
             path = self._types.path_t.decode(data)
             self._send([self.encoder.session_frame(), *self.encoder.path(path)])
+
+    def fault_seen(self) -> dict | None:
+        return self.seen.get("fault_record")
+
+    def trigger_target_fault(self) -> None:
+        self._send([self.encoder.fault_trigger(protocol.MCU_FAULT_HARDFAULT)])
 
     def report(self) -> dict:
         """The CAN traffic the bench heard, and the refusals the firmware's heartbeats reported."""

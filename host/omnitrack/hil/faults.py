@@ -4,8 +4,10 @@ Each fault has a kind, a window [start_s, start_s + duration_s) of simulated tim
 parameters, and the outcome it must have: `recover` (the position error is back within
 recover_error_m at most recover_within_s after the window ends, and the failsafe never trips)
 or `failsafe` (the supervisor trips at most trip_within_ms after the window starts, and the
-bridges stay in the safe state). The plant injects every kind but firmware_kill, which the
-bench carries out by killing the firmware and restarting it (docs/faults.md).
+bridges stay in the safe state). The plant injects every kind but two, which it announces and
+the bench carries out: firmware_kill (the bench kills the firmware and restarts it) and
+target_fault (the bench sends a PIL image a FAULT_TRIGGER frame, and the image takes a
+HardFault: a run that must fail, with that cause) (docs/faults.md).
 """
 
 import dataclasses
@@ -29,6 +31,7 @@ KINDS: dict[str, dict[str, tuple[float, float, float]]] = {
     "supply_sag": {"volts": (9.0, 0.0, 48.0)},
     "load_step": {"kg": (20.0, 0.0, 500.0)},
     "firmware_kill": {},
+    "target_fault": {},
 }
 INTEGER_PARAMS = {"wheel", "counts"}
 EXPECTS = ("recover", "failsafe")

@@ -1,9 +1,11 @@
 """What the bench runs the controller on: one base class and a registry of targets by name.
 `posix` is the firmware as a process on this machine, `standin` the tests' double-precision
-stand-in; QEMU and a serial-attached MCU come later, as targets of their own.
+stand-in, `qemu` and `serial` the STM32F405 image in QEMU or on a board (hil/mcu_target.py,
+imported when asked for).
 """
 
 import abc
+import importlib
 from pathlib import Path
 from typing import ClassVar
 
@@ -25,6 +27,11 @@ class Target(abc.ABC):
 
     # the firmware builds this target can run: the transport picks one
     variants: ClassVar[tuple[str, ...]] = ("posix",)
+    # the transport a run takes when neither the command line nor the scenario names one
+    default_transport: ClassVar[str | None] = None
+    # runs on the plant's core (processes.CpuPool): a process that hands control back and forth
+    # with the plant every step does; an emulator with threads of its own does better unpinned
+    share_core: ClassVar[bool] = True
 
     def __init__(self, executable: Path | None = None, variant: str = "posix"):
         if variant not in self.variants:
@@ -59,6 +66,20 @@ class Target(abc.ABC):
         ot_run_options); a target without them takes none."""
         return []
 
+    def check_link(self, link) -> None:  # noqa: B027 (most targets take any variant's link)
+        """Refuses, before anything starts, a transport's options this target cannot use."""
+
+    def collect(self) -> dict:
+        """What the target can tell of the run once the plant is done, for timing.json."""
+        return {}
+
+    def fault(self) -> dict | None:
+        """The fault record of a target that took a fault, when it keeps one."""
+        return None
+
+    def release(self) -> None:  # noqa: B027 (most targets hold nothing)
+        """Lets go of what the target holds for a run."""
+
 
 class PosixTarget(Target):
     """The posix build of the firmware, or another build of it given as its executable; its
@@ -77,6 +98,12 @@ class PosixTarget(Target):
     def run_args(self, failsafe_args: list[str]) -> list[str]:
         return list(failsafe_args)
 
+    def check_link(self, link) -> None:
+        if getattr(link, "device", None):
+            raise InputError(
+                "target posix serves SLCAN itself: --can-channel with slcan is for --target serial"
+            )
+
 
 class StandinTarget(Target):
     """The tests' stand-in firmware, test/hil/standin-fw: the control law in double precision,
@@ -93,6 +120,11 @@ class StandinTarget(Target):
 
 
 TARGETS: dict[str, type[Target]] = {cls.name: cls for cls in (PosixTarget, StandinTarget)}
+# name -> (module, class), imported on first use
+LAZY: dict[str, tuple[str, str]] = {
+    "qemu": ("omnitrack.hil.mcu_target", "QemuTarget"),
+    "serial": ("omnitrack.hil.mcu_target", "SerialTarget"),
+}
 
 
 def register(cls: type[Target]) -> type[Target]:
@@ -102,10 +134,17 @@ def register(cls: type[Target]) -> type[Target]:
 
 
 def names() -> list[str]:
-    return sorted(TARGETS)
+    return sorted({*TARGETS, *LAZY})
+
+
+def lookup(name: str) -> type[Target]:
+    if name not in TARGETS and name in LAZY:
+        module, cls = LAZY[name]
+        TARGETS[name] = getattr(importlib.import_module(module), cls)
+    if name not in TARGETS:
+        raise InputError(f"unknown target '{name}' (known: {', '.join(names())})")
+    return TARGETS[name]
 
 
 def create(name: str, executable: Path | None = None, variant: str = "posix") -> Target:
-    if name not in TARGETS:
-        raise InputError(f"unknown target '{name}' (known: {', '.join(names())})")
-    return TARGETS[name](executable, variant)
+    return lookup(name)(executable, variant)

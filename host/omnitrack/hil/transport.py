@@ -59,6 +59,8 @@ class Transport(abc.ABC):
     firmware_variant: ClassVar[str] = "posix"
     # the target starts before the plant: the plant connects to it (an SLCAN device)
     target_first: ClassVar[bool] = False
+    # it can carry a FAULT_TRIGGER to the target (trigger_target_fault)
+    can_trigger_faults: ClassVar[bool] = False
 
     def prepare(self, out_dir) -> None:  # noqa: B027 (most transports write no file of their own)
         """Told the run's output folder before anything starts."""
@@ -69,6 +71,14 @@ class Transport(abc.ABC):
     def report(self) -> dict:
         """What the transport saw of the run, for timing.json (nothing by default)."""
         return {}
+
+    def trigger_target_fault(self) -> None:
+        """Asks the target to take a fault on purpose (a scenario's target_fault)."""
+        raise InputError(f"transport {self.name} cannot ask a target to fault (the can link can)")
+
+    def fault_seen(self) -> dict | None:
+        """A fault record the target sent on the bus (CAN's FAULT_RECORD), once one came."""
+        return None
 
     def plant_args(self, prefix: str) -> list[str]:
         return self.join_args(prefix)

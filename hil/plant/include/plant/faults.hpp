@@ -32,6 +32,7 @@ enum class FaultKind {
     kSupplySag,
     kLoadStep,
     kFirmwareKill,
+    kTargetFault, // the bench asks the target to fault (a PIL image's FAULT_TRIGGER): no physics
 };
 
 const char *fault_kind_name(FaultKind kind);
