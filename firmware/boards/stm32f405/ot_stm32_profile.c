@@ -29,8 +29,8 @@ static void add(unsigned stage, uint32_t counts)
         p->max[stage] = counts;
     }
     const uint32_t bin = counts / OT_STM32_PROFILE_BIN_WIDTH;
-    uint16_t *const h = &p->hist[stage][(bin < OT_STM32_PROFILE_BINS) ? bin : (OT_STM32_PROFILE_BINS - 1u)];
-    if (*h < UINT16_MAX) {
+    uint32_t *const h = &p->hist[stage][(bin < OT_STM32_PROFILE_BINS) ? bin : (OT_STM32_PROFILE_BINS - 1u)];
+    if (*h < UINT32_MAX) {
         (*h)++;
     }
 }

@@ -8,8 +8,8 @@
 
 #define OT_STM32_PROFILE_MAGIC     0x464F5250u /* "PROF" */
 #define OT_STM32_PROFILE_STAGES    5u          /* odometry, trajectory, law, output, whole step */
-#define OT_STM32_PROFILE_BINS      1024u
-#define OT_STM32_PROFILE_BIN_WIDTH 8u /* counts per histogram bin; the last bin holds the rest */
+#define OT_STM32_PROFILE_BINS      512u
+#define OT_STM32_PROFILE_BIN_WIDTH 16u /* counts per histogram bin; the last bin holds the rest */
 
 /* The layout the bench reads (host/omnitrack/hil/qemu_target.py): 32-bit little-endian words
  * in this order, then the 64-bit sums, then the histograms. */
@@ -20,7 +20,7 @@ typedef struct {
     uint32_t overhead; /* counts a mark itself adds to a stage, measured at start-up, subtracted */
     uint32_t max[OT_STM32_PROFILE_STAGES];
     uint64_t sum[OT_STM32_PROFILE_STAGES];
-    uint16_t hist[OT_STM32_PROFILE_STAGES][OT_STM32_PROFILE_BINS];
+    uint32_t hist[OT_STM32_PROFILE_STAGES][OT_STM32_PROFILE_BINS]; /* 32 bits: a day of steps */
 } ot_stm32_profile_t;
 
 extern ot_stm32_profile_t ot_stm32_profile;

@@ -12,6 +12,7 @@ record from the guest's memory through QEMU's machine protocol (hil/qemu_monitor
 
 import shutil
 import socket
+import struct
 import sys
 import tempfile
 from pathlib import Path
@@ -154,7 +155,7 @@ class QemuTarget(_ImageTarget):
             return {}
         try:
             return {"pil": qemu_monitor.read_image_state(self.qmp_path, self.executable)}
-        except qemu_monitor.MonitorError as exc:
+        except (qemu_monitor.MonitorError, struct.error) as exc:
             return {"pil": {"error": str(exc)}}
 
     def fault(self) -> dict | None:

@@ -126,7 +126,7 @@ def profile_figures(raw: bytes) -> dict:
     hist_at = sums_at + 8 * stages
     figures: dict = {"steps": steps, "mark_overhead": overhead, "bin_width": width}
     for k, name in enumerate(STAGES):
-        hist = struct.unpack_from(f"<{bins}H", raw, hist_at + 2 * bins * k)
+        hist = struct.unpack_from(f"<{bins}I", raw, hist_at + 4 * bins * k)
         p99 = None
         if steps:
             need, seen = 0.99 * steps, 0
@@ -141,7 +141,7 @@ def profile_figures(raw: bytes) -> dict:
             "max": maxima[k],
         }
     step = figures["step"]
-    if step["max"]:
+    if step["max"] and step["p99"] is not None:
         budget = CORE_HZ * PERIOD_S
         figures["share_of_period"] = {
             "mean": step["mean"] / budget,
@@ -152,8 +152,8 @@ def profile_figures(raw: bytes) -> dict:
     return figures
 
 
-def profile_size(bins: int = 1024, stages: int = len(STAGES)) -> int:
-    return (24 + 4 * stages + 7) // 8 * 8 + 8 * stages + 2 * bins * stages
+def profile_size(bins: int = 512, stages: int = len(STAGES)) -> int:
+    return (24 + 4 * stages + 7) // 8 * 8 + 8 * stages + 4 * bins * stages
 
 
 def read_image_state(qmp_path: Path, elf: Path) -> dict:
