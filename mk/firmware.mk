@@ -172,6 +172,8 @@ fw-cppcheck: $(PROTOCOL_H) $(CAN_GEN_H) $(FW_OUT)/posix/include/ot_board_config.
 		--inline-suppr --suppress=missingIncludeSystem $(FW_CPPFLAGS) -Ifirmware/tools \
 		-I$(FW_OUT)/posix/include -Ifirmware/links/lcm -Ifirmware/links/can -Ifirmware/links/posix -Ifirmware/boards/posix -I$(FW_TEST_DIR) \
 		firmware $(FW_TEST_DIR)
+	$(Q)cppcheck --quiet --error-exitcode=1 --std=c11 --enable=warning,style,performance,portability \
+		--suppress=missingIncludeSystem hil/hub
 	@echo "  fw-cppcheck: clean"
 
 # --- benchmark ---------------------------------------------------------------------------------
@@ -201,11 +203,12 @@ bench-firmware: $(FW_BENCH_BIN) $(FW_LIB_ARM)
 
 # --- lint: the C style (.clang-format, check mode) and cppcheck ------------------------------
 FW_FORMAT_SRC = $(filter-out firmware/core/ot_trig_tables.c,$(shell git ls-files 'firmware/*.c' 'firmware/*.h' \
-                'test/firmware/*.c' 'test/firmware/*.h' 'test/fuzz/*.c' 'hil/plant/*.cpp' 'hil/plant/*.hpp' 2>/dev/null))
+                'test/firmware/*.c' 'test/firmware/*.h' 'test/fuzz/*.c' 'hil/plant/*.cpp' 'hil/plant/*.hpp' \
+                'hil/hub/*.c' 2>/dev/null))
 LINT_STEPS += lint-c
 .PHONY: lint-c
 lint-c: fw-cppcheck
-	@echo "  FORMAT  firmware test/firmware hil/plant"
+	@echo "  FORMAT  firmware test/firmware hil/plant hil/hub"
 	$(Q)clang-format --dry-run -Werror $(FW_FORMAT_SRC)
 
 # --- the STM32F405 images: the portable parts, the stm32f405 board and the stm32-can link ------
