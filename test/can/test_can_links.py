@@ -15,7 +15,7 @@ from omnitrack.hil import bench
 from omnitrack.hil.lcm_transport import free_udp_port, lcm_url, wait_listening
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
-from omnitrack.messages import lcmtypes
+from omnitrack.messages import can_frames, lcmtypes
 
 
 def _vcan() -> str | None:
@@ -265,7 +265,25 @@ def test_a_fault_record_reaches_the_bench_and_the_gateways_lcm():
         "exception": 3,
         "cfsr": 0x20000,
         "forced": 1,
+        "bridges_off": None,  # no bridge command was heard before it
     }
+    # A record after a command with every bridge off says so; after a driven one, it says not.
+    enc = can_frames.Encoder(node=NODE)
+    enc.session = 0x55
+    for compare, off in ((0, True), (100, False)):
+        bridges = enc.frame(
+            "BRIDGES",
+            compare0=compare,
+            direction0=0,
+            compare1=0,
+            direction1=0,
+            compare2=0,
+            direction2=0,
+            step=0,
+        )
+        link._bus = Bus([bridges, good])
+        link._read()
+        assert link.seen["fault_record"]["bridges_off"] is off
     assert link.seen["bad_frames"] == 2
 
     types = lcmtypes.load()
