@@ -89,6 +89,8 @@ def main(out: Path) -> int:
             f"  {k:<11} {s['mean']:8.0f} {s['p99']:7d} {s['max']:7d}   "
             f"{100 * s['mean'] / BUDGET:5.2f} % / {100 * s['max'] / BUDGET:5.2f} %"
         )
+    core = sum(ins[k]["mean"] for k in ("odometry", "trajectory", "law"))
+    print(f"  odometry + trajectory + law (the step less its output stage): mean {core:.0f}")
     worst = ins["step"]["max"]
     print(
         f"  hard budget {HARD:.0%} of the period ({BUDGET * HARD:,.0f}): "

@@ -163,9 +163,9 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
             step[i] = (int32_t)(encoder[i] - app->odom.last[i]); /* modular: any counter width */
         }
     }
-    ot_odom_pose_q20(&app->odom, &in.x);
     if (!believed) {
         /* Not believed: the pose is kept, and the supervisor trips. */
+        ot_odom_pose_q20(&app->odom, &in.x);
         ot_safety_trip(&app->safety, OT_STATUS_ERR_ENCODER, (uint64_t)now_us, &in.x);
     } else if (ot_odom_update_u32(&app->odom, encoder) != OT_OK) {
         flags |= OT_STATUS_ERR_ODOMETRY;
