@@ -219,6 +219,8 @@ def test_a_firmware_without_a_good_board_description_is_refused(tmp_path, board,
         (["--seed", "-1"], "--seed"),
         (["--target", "jtag"], "--target: invalid choice"),
         (["--target", "qemu", "--link", "lcm"], "target qemu does not speak over this transport"),
+        (["--target", "serial", "--can-channel", "/dev/nonexistent"], "no serial port at"),
+        (["--target", "serial"], "--can-channel names the board's serial port"),
         (["--transport", "fake"], "--transport: invalid choice"),
     ],
 )

@@ -184,10 +184,13 @@ class SerialTarget(_ImageTarget):
     def check_link(self, link) -> None:
         self._check_image_link(link)
         interface = getattr(link, "interface", None)
-        if interface == "slcan" and not getattr(link, "device", None):
+        device = getattr(link, "device", None)
+        if interface == "slcan" and not device:
             raise InputError(
                 "target serial: --can-channel names the board's serial port, e.g. /dev/ttyUSB0"
             )
+        if device and not Path(device.split("@", 1)[0]).exists():
+            raise InputError(f"target serial: no serial port at {device.split('@', 1)[0]}")
 
     def command(self, join_args: list[str]) -> list[str]:
         opts = _options(join_args)
