@@ -21,7 +21,7 @@ FUZZ_SRC_fuzz_can    := $(FUZZ_PORTABLE) $(FW_CAN_SRC) $(FUZZ_TESTPORT)
 FUZZ_SRC_fuzz_frames := $(FUZZ_PORTABLE) $(FW_CAN_SRC) $(FUZZ_TESTPORT)
 FUZZ_SRC_fuzz_proto  := $(FUZZ_PORTABLE) $(FUZZ_TESTPORT)
 FUZZ_SRC_fuzz_csv    := firmware/tools/ot_csv.c $(FW_CORE_SRC)
-FUZZ_SRC_fuzz_lcm    := $(FUZZ_PORTABLE) firmware/boards/posix/ot_board_posix.c firmware/links/lcm/ot_link_lcm.c \
+FUZZ_SRC_fuzz_lcm    := $(FUZZ_PORTABLE) firmware/boards/posix/ot_board_posix.c firmware/links/lcm/ot_link_lcm.c firmware/links/lcm/ot_lcm_codec.c \
                         $(LCM_C_SRC)
 FUZZ_LIBS_fuzz_lcm    = $(LCM_LDFLAGS)
 
