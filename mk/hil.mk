@@ -24,10 +24,34 @@ $(PLANT_LIB): $(PLANT_LIB_OBJ)
 	@echo "  AR      $@"
 	$(Q)rm -f $@ && ar rcs $@ $^
 
+# SIL (--sil): the firmware's portable parts, the posix board and the sil link, in the plant's
+# process. The board and link objects are built as the posix bench executable's are.
+FW_SIL_DIR := $(FW_OUT)/sil
+FW_SIL_LIB := $(FW_SIL_DIR)/libotsil.a
+FW_SIL_SRC := firmware/boards/posix/ot_board_posix.c firmware/links/posix/ot_run_options.c \
+              firmware/links/lcm/ot_lcm_codec.c firmware/links/sil/ot_link_sil.c
+FW_SIL_OBJ := $(patsubst %.c,$(FW_SIL_DIR)/obj/%.o,$(FW_SIL_SRC))
+$(FW_SIL_DIR)/obj/%.o: %.c $(LCM_STAMP) $(CAN_GEN_H) $(FW_OUT)/posix/include/ot_board_config.h | $(PROTOCOL_H)
+	@echo "  CC      $@"
+	@mkdir -p $(@D)
+	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_host) $(FW_CPPFLAGS) -I$(FW_OUT)/posix/include -Ifirmware/links/sil \
+		-Ifirmware/links/lcm -Ifirmware/links/posix -Ifirmware/boards/posix -isystem $(LCM_OUT)/c \
+		-isystem $(LCM_PREFIX)/include -c $< -o $@
+$(FW_SIL_LIB): $(FW_SIL_OBJ) $(FW_LCM_OBJ)
+	@echo "  AR      $@"
+	$(Q)rm -f $@ && ar rcs $@ $^
+HIL_SIL_CXXFLAGS := -Ifirmware/links/sil -Ifirmware/links/lcm -Ifirmware/links/posix -Ifirmware/core \
+	-Ifirmware/include -Ifirmware/proto -Ifirmware/app -Ifirmware/boards/common -I$(FW_GAINS_DIR) \
+	-DOT_GAINS_HEADER='"$(FW_GAINS_HEADER)"'
+$(PLANT_OBJ_DIR)/sil.o $(PLANT_OBJ_DIR)/main.o: HIL_CXXFLAGS += $(HIL_SIL_CXXFLAGS)
+$(PLANT_OBJ_DIR)/lockstep.o: HIL_CXXFLAGS += $(HIL_SIL_CXXFLAGS)
+
 # The plant speaks CAN through the firmware's own generated codec, SLCAN and CRC code.
-$(PLANT_BIN): $(PLANT_MAIN_OBJ) $(PLANT_LIB) $(FW_OUT)/host/libotcan.a
+# The firmware's libraries and the board and link they call form one group.
+$(PLANT_BIN): $(PLANT_MAIN_OBJ) $(PLANT_LIB) $(FW_SIL_LIB) $(FW_OUT)/host/libotapp.a $(FW_LIB_host) $(FW_OUT)/host/libotcan.a
 	@echo "  LINK    $@"
-	$(Q)$(HIL_CXX) $^ -o $@ $(LCM_LDFLAGS)
+	$(Q)$(HIL_CXX) $(PLANT_MAIN_OBJ) $(PLANT_LIB) -Wl,--start-group $(FW_SIL_LIB) $(FW_OUT)/host/libotapp.a \
+		$(FW_LIB_host) -Wl,--end-group $(FW_OUT)/host/libotcan.a -o $@ $(LCM_LDFLAGS) -lm
 
 -include $(PLANT_LIB_OBJ:.o=.d) $(PLANT_MAIN_OBJ:.o=.d)
 

@@ -19,6 +19,7 @@
 #include "ot_protocol.h"
 #include "plant/can_port.hpp"
 #include "plant/inbox.hpp"
+#include "plant/sil.hpp"
 
 extern "C" {
 #include "ot_can.h"
@@ -113,6 +114,9 @@ class Lockstep
     void choose_command(const StepFaults &sf, bool tick);
     int check(int k);
     int fail(int status, const char *fmt, int a, int b);
+    void on_bus(const lcm::ReceiveBuffer *rbuf, const std::string &channel);
+    void on_reply(const char *suffix, const std::uint8_t *data, unsigned size);
+    void to_firmware(sil::In in, const std::uint8_t *data, unsigned size);
 
     Simulator &sim_;
     const LockstepOptions &opt_;
@@ -133,6 +137,7 @@ class Lockstep
     int last_free_step_ = -2;      // the free-running step before, if it was k - 1
     Clock::time_point free_until_; // the wall-clock end of the last free-running step
     unsigned ticks_ = 0;           // clock ticks sent: the CAN TICK frame's alive counter
+    std::string ch_run_, ch_path_, ch_actuators_, ch_telemetry_;
 };
 
 int Lockstep::fail(int status, const char *fmt, int a, int b)
@@ -141,6 +146,34 @@ int Lockstep::fail(int status, const char *fmt, int a, int b)
     std::fprintf(stderr, fmt, a, b);
     std::fflush(stderr);
     return status;
+}
+
+// SIL: what the bus brings is logged and counted as in an LCM run; the bench's RUN and PATH also
+// go to the in-process firmware, as they would reach a firmware process on the bus.
+void Lockstep::on_bus(const lcm::ReceiveBuffer *rbuf, const std::string &channel)
+{
+    inbox_.on_message(rbuf, channel);
+    if (channel == ch_run_)
+        to_firmware(sil::In::kRun, static_cast<const std::uint8_t *>(rbuf->data), rbuf->data_size);
+    else if (channel == ch_path_)
+        to_firmware(sil::In::kPath, static_cast<const std::uint8_t *>(rbuf->data), rbuf->data_size);
+}
+
+void Lockstep::to_firmware(sil::In in, const std::uint8_t *data, unsigned size)
+{
+    if (!dead_)
+        (void)sil::deliver(in, data, size);
+}
+
+// SIL: the firmware's reply, as the plant would receive it from the bus.
+void Lockstep::on_reply(const char *suffix, const std::uint8_t *data, unsigned size)
+{
+    lcm::ReceiveBuffer rb;
+    rb.data = const_cast<std::uint8_t *>(data);
+    rb.data_size = size;
+    rb.recv_utime = wall_utime();
+    const std::string s(suffix);
+    inbox_.on_message(&rb, s == "ACTUATORS" ? ch_actuators_ : ch_telemetry_);
 }
 
 int Lockstep::open()
@@ -173,9 +206,19 @@ int Lockstep::open()
         can_inbox_.bind(&inbox_, opt_.can_node, sim_.dynamics().params().pwm_period_counts, opt_.prefix);
     }
     // Every channel of the run except the plant's own (docs/interfaces.md).
-    lcm::Subscription *sub =
-        lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|RUN|BENCH|PATH)", &Inbox::on_message, &inbox_);
+    lcm::Subscription *sub = opt_.sil ? lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|RUN|BENCH|PATH)",
+                                                       &Lockstep::on_bus, this)
+                                      : lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|RUN|BENCH|PATH)",
+                                                       &Inbox::on_message, &inbox_);
     sub->setQueueCapacity(1 << 20); // never drop a message the log should hold
+    ch_run_ = opt_.prefix + "RUN";
+    ch_path_ = opt_.prefix + "PATH";
+    ch_actuators_ = opt_.prefix + "ACTUATORS";
+    ch_telemetry_ = opt_.prefix + "TELEMETRY";
+    if (opt_.sil && !sil::start([this](const char *suffix, const std::uint8_t *data, unsigned size) {
+            on_reply(suffix, data, size);
+        }))
+        return kSilError;
     ch_sensors_ = opt_.prefix + "SENSORS";
     ch_plant_ = opt_.prefix + "PLANT";
     ch_fault_ = opt_.prefix + "FAULT";
@@ -277,6 +320,12 @@ void Lockstep::make_sample(int k)
 // firmware can take; a damaged frame is in the candump log).
 bool Lockstep::transmit(const Sample &s, bool intact)
 {
+    if (opt_.sil) {
+        const auto size = static_cast<unsigned>(s.bytes.size());
+        inbox_.record(wall_utime(), ch_sensors_, s.bytes.data(), size);
+        to_firmware(sil::In::kSensors, s.bytes.data(), size);
+        return true;
+    }
     if (!can_) {
         const auto size = static_cast<unsigned>(s.bytes.size());
         lcm_.publish(ch_sensors_, s.bytes.data(), size);
@@ -305,6 +354,10 @@ bool Lockstep::send_tick(int k)
     std::uint8_t buf[128];
     const int size = m.encode(buf, 0, sizeof buf);
     inbox_.record(wall_utime(), ch_sensors_, buf, static_cast<unsigned>(size));
+    if (opt_.sil) {
+        to_firmware(sil::In::kSensors, buf, static_cast<unsigned>(size));
+        return true;
+    }
     if (!can_) {
         lcm_.publish(ch_sensors_, buf, static_cast<unsigned>(size));
         return true;
@@ -377,6 +430,7 @@ int Lockstep::wait_reply(int k)
     const double timeout = k == 0 ? opt_.startup_timeout_s : opt_.step_timeout_s;
     const auto sent = Clock::now();
     auto last_send = sent;
+    int handled = 0;
     while (!inbox_.received) {
         if (g_stop)
             return fail(kStopped, "error: stopped by a signal at step %d of %d\n", k, steps);
@@ -384,11 +438,16 @@ int Lockstep::wait_reply(int k)
             return fail(kLostCommand, "error: lost the command of step %d: no actuators within %d ms\n", k,
                         static_cast<int>(timeout * 1000));
         // Until the firmware is configured nobody answers; repeat the same readings.
-        if (k == 0 && seconds_since(last_send) > opt_.startup_resend_s) {
+        // In SIL the firmware answers at once: repeated after each bench message, step 0 starts
+        // as soon as the firmware can answer it.
+        if (k == 0 && (seconds_since(last_send) > opt_.startup_resend_s || (opt_.sil && handled > 0))) {
             transmit(sample_, true);
             last_send = Clock::now();
+            if (inbox_.received)
+                return check(k);
         }
-        if (pump(k == 0 ? 20000 : 200000) < 0 && !g_stop)
+        handled = pump(k == 0 ? 20000 : 200000);
+        if (handled < 0 && !g_stop)
             return fail(can_ ? kCanError : kLcmError,
                         can_ ? "error: CAN receive failed at step %d of %d\n"
                              : "error: LCM receive failed at step %d of %d\n",
@@ -534,6 +593,8 @@ int Lockstep::run()
     }
     if (can_)
         can_inbox_.flush();
+    if (opt_.sil)
+        sil::stop();
     std::printf(
         "result {\"steps\": %d, \"stale_commands\": %d, \"wall_s\": %.6f, "
         "\"energy_electrical_j\": %.17g, \"can_refused\": %d, \"foreign\": %d, \"conflicts\": %d, "

@@ -14,6 +14,7 @@
 #include "plant/lockstep.hpp"
 #include "plant/open_loop.hpp"
 #include "plant/session.hpp"
+#include "plant/sil.hpp"
 
 namespace
 {
@@ -23,6 +24,8 @@ const char *kUsage =
     "--realtime]\n"
     "                       [--step-timeout S] [--startup-timeout S] [--progress-every N] [--fault SPEC]...\n"
     "                       [--can slcan:127.0.0.1:PORT|socketcan:IFACE [--can-log FILE] [--node N]]\n"
+    "                       [--sil [--safe-state coast|brake|hold] [--link-timeout-ms N] [--stall-ms N]\n"
+    "                        [--track-error-mm N]]\n"
     "       omnitrack-plant --open-loop U1,U2,U3 [--open-loop-hz F] [--open-loop-trace] [--set "
     "KEY=VALUE]...\n"
     "                       [--fault SPEC]...\n"
@@ -35,6 +38,9 @@ const char *kUsage =
     "      encoders: encoder_stuck (wheel=0), encoder_glitch (wheel=0, counts=20000),\n"
     "          encoder_noise (wheel=-1: all, sigma=20)\n"
     "      physics: slip (wheel=0, grip=0.2), stall (wheel=0), supply_sag (volts=9), load_step (kg=20)\n"
+    "  --sil       the firmware runs in this process (no firmware process): the plant hands it each\n"
+    "              sample and the bench's RUN and PATH, and logs its replies; the options after it are\n"
+    "              the firmware's (omnitrack-fw --help). Without --log nothing is written.\n"
     "  The session comes from $OMNITRACK_SESSION (1 to 16 hex digits; unset: 0).\n";
 
 // One line naming the cause: the bench reports a plant's last stderr line as why it did not start.
@@ -91,6 +97,14 @@ int main(int argc, char **argv)
             opt.pace = 1;
             continue;
         }
+        if (arg == "--sil") {
+            if (!opt.sil && !plant::sil::begin()) {
+                std::fprintf(stderr, "error: the compiled gains fail their check\n");
+                return plant::kSilError;
+            }
+            opt.sil = true;
+            continue;
+        }
         if (arg == "--open-loop-trace") {
             trace = true;
             continue;
@@ -99,6 +113,12 @@ int main(int argc, char **argv)
             return usage_error("missing value after " + arg);
         const char *value = argv[++i];
         double number = 0.0;
+        // The firmware's own options, in SIL only: they follow --sil.
+        const int fw_option = opt.sil ? plant::sil::option(arg.c_str(), value) : 0;
+        if (fw_option < 0)
+            return plant::kUsage;
+        if (fw_option > 0)
+            continue;
         if (arg == "--lcm-url") {
             opt.lcm_url = value;
         } else if (arg == "--log") {
@@ -165,6 +185,12 @@ int main(int argc, char **argv)
                                    "a link fault needs the lock-step, not --open-loop or --derivative");
     if (!open_loop && !derivative && opt.lcm_url.empty())
         return usage_error("--lcm-url is required");
+    if (opt.sil && (open_loop || derivative || !opt.can.empty()))
+        return usage_error("--sil is a lock-step run over LCM: not with --open-loop, --derivative or --can");
+    if (opt.sil && !plant::sil::session()) {
+        std::fprintf(stderr, "error: $%s: 1 to 16 hex digits\n", plant::kSessionEnv);
+        return plant::kUsage;
+    }
     plant::Simulator sim(params);
     plant::FaultSchedule schedule(faults, params);
     if (derivative)

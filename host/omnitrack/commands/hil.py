@@ -233,7 +233,7 @@ def run_one(args):
     link = args.transport or target.lookup(args.target).default_transport or scenario.link
     options = _link_options(args, link)
     if args.lcm_port is not None:
-        if link not in ("lcm", "can"):
+        if link not in ("lcm", "can", "sil"):
             raise InputError(f"--lcm-port: the transport is {link}, which has no LCM bus")
         options["port"] = args.lcm_port
     req = Request(

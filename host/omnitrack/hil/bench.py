@@ -160,6 +160,11 @@ def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> 
     if steps > MAX_STEPS:
         raise InputError(f"{sc.path}: {steps} steps, more than a run counts ({MAX_STEPS})")
     types = lcmtypes.load()
+    if link_type.in_process_target and (req.target != "posix" or req.firmware is not None):
+        raise InputError(
+            f"transport {req.transport} runs the posix firmware inside the plant: "
+            f"not --target {req.target}" + (" or --firmware" if req.firmware is not None else "")
+        )
     tgt = target.create(req.target, req.firmware, variant=link_type.firmware_variant)
     tgt.check()
     board = tgt.board()
@@ -205,6 +210,8 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
     link.prepare(out)
     plant_args, target_args = link.plant_args(session.prefix), link.target_args(session.prefix)
     target_args = [*target_args, *tgt.run_args(sc.failsafe.firmware_args())]
+    if link.in_process_target:
+        plant_args = [*plant_args, *tgt.run_args(sc.failsafe.firmware_args())]
     # The environment, unlike the command line, is readable only by this user's processes.
     env = {**os.environ, SESSION_ENV: f"{session.session:016x}"}
     children = []
@@ -227,7 +234,7 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
         return child
 
     try:
-        if link.target_first:
+        if link.target_first and not link.in_process_target:
             fw = start_target()
         # The plant records the log, so it listens first and sees every message of the run. It
         # listens once it has sent its first PLANT: before, its LCM instance may be in the
@@ -250,7 +257,7 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
             ):
                 why = plant.last_error_line() or "it never listened"
                 raise RunError(f"the plant did not start: {why}")
-        if fw is None:
+        if fw is None and not link.in_process_target:
             fw = start_target()
         session.begin()
         timeout = req.timeout_s or (60.0 + 3.0 * steps * sc.robot.control_period_s)
@@ -258,15 +265,22 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
         while True:
             now = time.monotonic()
             session.tick(now, reader.started.is_set(), reader.stepped.is_set())
-            if reader.kill.is_set() and not killed:
+            if fw is None:
+                pass  # SIL: the plant kills and keeps down the firmware it runs itself
+            elif reader.kill.is_set() and not killed:
                 fw.proc.kill()  # as a reset or a crash would: no chance to tidy up
                 fw.proc.wait()
                 killed = True
-            if reader.restart.is_set() and killed:
+            if fw is not None and reader.restart.is_set() and killed:
                 reader.restart.clear()
                 fw = start_target(restart=True)
                 killed = False
-            if not killed and fw.poll() is not None and not (session.stop_sent and fw.poll() == 0):
+            if (
+                fw is not None
+                and not killed
+                and fw.poll() is not None
+                and not (session.stop_sent and fw.poll() == 0)
+            ):
                 why = fw.last_error_line()
                 raise RunError(
                     f"the firmware {processes.describe_exit(fw.poll())} at step "

@@ -16,6 +16,7 @@ BACKENDS: dict[str, tuple[str, str]] = {
     "lcm": ("omnitrack.hil.lcm_transport", "LcmTransport"),
     "fake": ("omnitrack.hil.fake_transport", "FakeTransport"),
     "can": ("omnitrack.hil.can_transport", "CanTransport"),
+    "sil": ("omnitrack.hil.sil_transport", "SilTransport"),
 }
 
 
@@ -61,6 +62,9 @@ class Transport(abc.ABC):
     target_first: ClassVar[bool] = False
     # it can carry a FAULT_TRIGGER to the target (trigger_target_fault)
     can_trigger_faults: ClassVar[bool] = False
+    # the target runs inside the plant's process (SIL): no target process is started, and the
+    # target's run options go to the plant
+    in_process_target: ClassVar[bool] = False
 
     def prepare(self, out_dir) -> None:  # noqa: B027 (most transports write no file of their own)
         """Told the run's output folder before anything starts."""

@@ -33,6 +33,9 @@ struct LockstepOptions {
     std::string can;     // "slcan:127.0.0.1:PORT" or "socketcan:IFACE"; empty: LCM
     std::string can_log; // candump log of every frame; empty: none
     int can_node = 1;    // the controller's node id
+    // SIL: the firmware runs in this process (plant/sil.hpp), started by run_lockstep with
+    // sil::begin and sil::option already applied; the bench's messages still arrive over LCM.
+    bool sil = false;
 };
 
 // Exit statuses of the plant process; the bench maps them to one-line causes.
@@ -46,6 +49,7 @@ enum Status {
     kStopped = 7, // SIGTERM or SIGINT: the log is closed cleanly first
     kLogError = 8,
     kCanError = 9,
+    kSilError = 10, // the in-process firmware did not start
 };
 
 // Runs all steps with the faults' schedule; prints progress and a final `result {...}` JSON
