@@ -117,6 +117,8 @@ class Lockstep
     void on_bus(const lcm::ReceiveBuffer *rbuf, const std::string &channel);
     void on_reply(const char *suffix, const std::uint8_t *data, unsigned size);
     void to_firmware(sil::In in, const std::uint8_t *data, unsigned size);
+    void queue_sensors(const std::uint8_t *data, unsigned size);
+    void flush_sensors();
 
     Simulator &sim_;
     const LockstepOptions &opt_;
@@ -138,6 +140,8 @@ class Lockstep
     Clock::time_point free_until_; // the wall-clock end of the last free-running step
     unsigned ticks_ = 0;           // clock ticks sent: the CAN TICK frame's alive counter
     std::string ch_run_, ch_path_, ch_actuators_, ch_telemetry_;
+    std::vector<std::vector<std::uint8_t>> queue_; // SIL: the step's sensors messages, in order
+    std::size_t queued_ = 0;
 };
 
 int Lockstep::fail(int status, const char *fmt, int a, int b)
@@ -163,6 +167,22 @@ void Lockstep::to_firmware(sil::In in, const std::uint8_t *data, unsigned size)
 {
     if (!dead_)
         (void)sil::deliver(in, data, size);
+}
+
+// SIL: a step's samples and ticks wait until the step says which reply it awaits (the firmware
+// answers within the delivery), as they would be on the bus in an LCM run.
+void Lockstep::queue_sensors(const std::uint8_t *data, unsigned size)
+{
+    if (queued_ == queue_.size())
+        queue_.emplace_back();
+    queue_[queued_++].assign(data, data + size);
+}
+
+void Lockstep::flush_sensors()
+{
+    for (std::size_t i = 0; i < queued_; ++i)
+        to_firmware(sil::In::kSensors, queue_[i].data(), static_cast<unsigned>(queue_[i].size()));
+    queued_ = 0;
 }
 
 // SIL: the firmware's reply, as the plant would receive it from the bus.
@@ -323,7 +343,7 @@ bool Lockstep::transmit(const Sample &s, bool intact)
     if (opt_.sil) {
         const auto size = static_cast<unsigned>(s.bytes.size());
         inbox_.record(wall_utime(), ch_sensors_, s.bytes.data(), size);
-        to_firmware(sil::In::kSensors, s.bytes.data(), size);
+        queue_sensors(s.bytes.data(), size);
         return true;
     }
     if (!can_) {
@@ -355,7 +375,7 @@ bool Lockstep::send_tick(int k)
     const int size = m.encode(buf, 0, sizeof buf);
     inbox_.record(wall_utime(), ch_sensors_, buf, static_cast<unsigned>(size));
     if (opt_.sil) {
-        to_firmware(sil::In::kSensors, buf, static_cast<unsigned>(size));
+        queue_sensors(buf, static_cast<unsigned>(size));
         return true;
     }
     if (!can_) {
@@ -442,6 +462,7 @@ int Lockstep::wait_reply(int k)
         // as soon as the firmware can answer it.
         if (k == 0 && (seconds_since(last_send) > opt_.startup_resend_s || (opt_.sil && handled > 0))) {
             transmit(sample_, true);
+            flush_sensors();
             last_send = Clock::now();
             if (inbox_.received)
                 return check(k);
@@ -529,6 +550,7 @@ int Lockstep::run()
             return fail(kCanError, "error: CAN send failed at step %d of %d\n", k, steps);
         inbox_.awaiting = due == Due::kSampleReply;
         inbox_.awaiting_tick = due == Due::kTickReply;
+        flush_sensors();
         if (due != Due::kSampleReply)
             ++free_run_steps_;
         if (const int status = due == Due::kNothing ? free_run(k) : wait_reply(k))
