@@ -82,6 +82,12 @@ compare-rev: deps $(BUILD_TARGETS)
 bench-can: deps $(BUILD_TARGETS)
 	$(Q)$(PY) scripts/bench_can.py $(BUILD)/bench-can
 
+# The firmware inside the plant's process (--link sil) on the paper's rose: its real-time factor,
+# its compute bound (the firmware's and the plant's steps alone) and the LCM bench's factor.
+.PHONY: bench-sil
+bench-sil: deps $(BUILD_TARGETS)
+	$(Q)$(PY) scripts/bench_sil.py $(BUILD)/bench-sil
+
 # The STM32F405 image in QEMU: instructions per step on the Cortex-M4, stack, real-time factor.
 .PHONY: bench-pil
 bench-pil: deps $(BUILD_TARGETS)

@@ -142,6 +142,10 @@ class Lockstep
     std::string ch_run_, ch_path_, ch_actuators_, ch_telemetry_;
     std::vector<std::vector<std::uint8_t>> queue_; // SIL: the step's sensors messages, in order
     std::size_t queued_ = 0;
+    // SIL: time spent in the firmware (its steps alone), in the plant's integration, and in
+    // handling the firmware's replies, for the compute bound of `make bench-sil`.
+    Clock::duration firmware_time_{}, plant_time_{}, reply_time_{};
+    bool plant_published_ = false;
 };
 
 int Lockstep::fail(int status, const char *fmt, int a, int b)
@@ -180,9 +184,15 @@ void Lockstep::queue_sensors(const std::uint8_t *data, unsigned size)
 
 void Lockstep::flush_sensors()
 {
+    if (queued_ == 0)
+        return;
+    const auto t0 = Clock::now();
+    const auto replies = reply_time_;
     for (std::size_t i = 0; i < queued_; ++i)
         to_firmware(sil::In::kSensors, queue_[i].data(), static_cast<unsigned>(queue_[i].size()));
     queued_ = 0;
+    // The firmware's own time: without the plant's handling of its replies (logging them).
+    firmware_time_ += (Clock::now() - t0) - (reply_time_ - replies);
 }
 
 // SIL: the firmware's reply, as the plant would receive it from the bus.
@@ -193,7 +203,9 @@ void Lockstep::on_reply(const char *suffix, const std::uint8_t *data, unsigned s
     rb.data_size = size;
     rb.recv_utime = wall_utime();
     const std::string s(suffix);
+    const auto t0 = Clock::now();
     inbox_.on_message(&rb, s == "ACTUATORS" ? ch_actuators_ : ch_telemetry_);
+    reply_time_ += Clock::now() - t0;
 }
 
 int Lockstep::open()
@@ -288,7 +300,11 @@ template <class Msg> void Lockstep::publish(const std::string &channel, const Ms
 {
     std::uint8_t buf[512];
     const int size = msg.encode(buf, 0, sizeof buf);
-    lcm_.publish(channel, buf, static_cast<unsigned>(size));
+    // SIL: after the first PLANT (which tells the bench the plant listens) the plant's state
+    // goes to the log only; no process on the bus reads it during the run.
+    if (!(opt_.sil && channel == ch_plant_ && plant_published_))
+        lcm_.publish(channel, buf, static_cast<unsigned>(size));
+    plant_published_ = plant_published_ || channel == ch_plant_;
     inbox_.record(wall_utime(), channel, buf, static_cast<unsigned>(size));
 }
 
@@ -566,7 +582,9 @@ int Lockstep::run()
             conditions = sf.conditions;
             sim_.set_conditions(conditions);
         }
+        const auto integrating = Clock::now();
         sim_.step(sim_.applied_input(held_));
+        plant_time_ += Clock::now() - integrating;
         const std::string why = sim_.divergence();
         if (!why.empty()) {
             std::fprintf(stderr, "error: the plant diverged at step %d: %s\n", k, why.c_str());
@@ -617,13 +635,20 @@ int Lockstep::run()
         can_inbox_.flush();
     if (opt_.sil)
         sil::stop();
+    char sil_json[160] = "";
+    if (opt_.sil)
+        std::snprintf(sil_json, sizeof sil_json,
+                      ", \"sil\": {\"firmware_s\": %.6f, \"plant_s\": %.6f, \"replies_s\": %.6f}",
+                      std::chrono::duration<double>(firmware_time_).count(),
+                      std::chrono::duration<double>(plant_time_).count(),
+                      std::chrono::duration<double>(reply_time_).count());
     std::printf(
         "result {\"steps\": %d, \"stale_commands\": %d, \"wall_s\": %.6f, "
         "\"energy_electrical_j\": %.17g, \"can_refused\": %d, \"foreign\": %d, \"conflicts\": %d, "
-        "\"safe_commands\": %d, \"first_safe_utime\": %lld, \"free_run_steps\": %d, \"faults\": %s}\n",
+        "\"safe_commands\": %d, \"first_safe_utime\": %lld, \"free_run_steps\": %d, \"faults\": %s%s}\n",
         steps, inbox_.stale, loop_s, sim_.state()(9 + kElectrical), can_inbox_.refused, inbox_.foreign,
         inbox_.conflicts, inbox_.safe_commands, static_cast<long long>(inbox_.first_safe_utime),
-        free_run_steps_, faults_.result_json().c_str());
+        free_run_steps_, faults_.result_json().c_str(), sil_json);
     std::fflush(stdout);
     return inbox_.log_failed ? kLogError : kOk;
 }

@@ -355,6 +355,8 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
     timing = {
         "wall_s": wall,
         "plant_loop_wall_s": plant_result.get("wall_s"),
+        # SIL: the firmware's and the plant's own time within the plant's loop
+        **({"sil": plant_result["sil"]} if "sil" in plant_result else {}),
         "simulated_s": metrics["simulated_s"],
         "realtime_factor": metrics["realtime_factor"],
         "stale_commands": plant_result.get("stale_commands"),
