@@ -20,13 +20,17 @@ from omnitrack.messages import lcmtypes, protocol
 
 
 def test_transports_are_chosen_by_name():
-    assert transport.names() == ["can", "fake", "lcm"]
-    assert transport.names(links_processes=True) == ["can", "lcm"]
+    assert transport.names() == ["can", "fake", "lcm", "sil"]
+    assert transport.names(links_processes=True) == ["can", "lcm", "sil"]
     with transport.create("lcm", port=17667) as link:
         assert isinstance(link, LcmTransport) and link.port == 17667
         assert link.join_args("P_") == ["--lcm-url", link.url, "--prefix", "P_"]
         assert ":17667?" in link.url and "ttl=0" in link.url
-    with pytest.raises(InputError, match=r"unknown transport 'ethercat' \(known: can, fake, lcm\)"):
+    with transport.create("sil", port=17668) as link:
+        # the firmware runs inside the plant: only the plant joins the bus, in SIL mode
+        assert link.in_process_target
+        assert link.plant_args("P_") == ["--lcm-url", link.url, "--prefix", "P_", "--sil"]
+    with pytest.raises(InputError, match=r"unknown transport 'ethercat' \(known: can, fake, lcm, sil\)"):
         transport.create("ethercat")
     with pytest.raises(InputError, match="transport lcm: .*colour"):
         transport.create("lcm", colour="red")
