@@ -571,6 +571,10 @@ int Lockstep::run()
             ++free_run_steps_;
         if (const int status = due == Due::kNothing ? free_run(k) : wait_reply(k))
             return status;
+        // SIL: the reply came within the delivery, so the step did not wait on the bus; the bus is
+        // still read every 64 steps, so what others send on it is logged and counted in its time.
+        if (opt_.sil && (k % 64) == 63 && pump(0) < 0 && !g_stop)
+            return fail(kLcmError, "error: LCM receive failed at step %d of %d\n", k, steps);
         if (k == 0) {
             // Stepping (and pacing) starts once the firmware has answered step 0.
             stepping = Clock::now();
