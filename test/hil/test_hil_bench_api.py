@@ -30,7 +30,8 @@ def test_transports_are_chosen_by_name():
         # the firmware runs inside the plant: only the plant joins the bus, in SIL mode
         assert link.in_process_target
         assert link.plant_args("P_") == ["--lcm-url", link.url, "--prefix", "P_", "--sil"]
-    with pytest.raises(InputError, match=r"unknown transport 'ethercat' \(known: can, fake, lcm, sil\)"):
+    known = r"\(known: can, fake, lcm, sil\)"
+    with pytest.raises(InputError, match=r"unknown transport 'ethercat' " + known):
         transport.create("ethercat")
     with pytest.raises(InputError, match="transport lcm: .*colour"):
         transport.create("lcm", colour="red")

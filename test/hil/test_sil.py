@@ -20,14 +20,14 @@ SEED = 11
 DURATION_S = 10.0
 
 
-def _run(tmp: Path, name: str, transport: str, **kw):
+def _run(tmp: Path, name: str, transport: str, duration_s: float = DURATION_S, **kw):
     scenario = load_scenario(SCENARIOS / f"{name}.toml")
     req = Request(
         scenario=scenario,
         controller="robust",
         plant=scenario.default_plant,
         out_dir=tmp / transport / name,
-        duration_s=min(DURATION_S, scenario.duration_s),
+        duration_s=min(duration_s, scenario.duration_s),
         seed=SEED,
         transport=transport,
         plot=False,
@@ -55,3 +55,59 @@ def test_sil_commands_and_metrics_equal_the_lcm_bench(tmp_path, name):
 def test_sil_refuses_another_target(tmp_path):
     with pytest.raises(InputError, match="inside the plant"):
         _run(tmp_path, "circle", "sil", target="standin")
+
+
+def test_a_blind_forger_on_the_bus_of_a_sil_run_is_ignored_counted_and_reported(tmp_path):
+    """The bench's messages still travel over LCM in SIL: a forger's ACTUATORS, TELEMETRY and RUN
+    of another session, sent while the run steps, are counted as foreign and not acted on."""
+    import threading
+    import time
+
+    import lcm
+
+    from omnitrack.messages import lcmtypes, protocol
+    from test_hil_forgery import find_run, plant_states
+
+    def attack(url, prefix, done):
+        types = lcmtypes.load()
+        lc = lcm.LCM(url)
+        run = types.run_control_t()
+        run.command, run.scenario, run.session, run.u_limit = (
+            protocol.CMD_RUN,
+            "forged",
+            12345,
+            2047.0,
+        )
+        seq = 0
+        while not done.is_set():
+            seq += 1
+            a = types.actuators_t()
+            a.seq, a.session = seq, 12345
+            a.duty_q20, a.pwm_compare, a.direction = [2**20] * 3, [4096] * 3, [1, 1, 1]
+            lc.publish(prefix + "ACTUATORS", a.encode())
+            if seq % 50 == 0:
+                lc.publish(prefix + "RUN", run.encode())
+            time.sleep(0.0005)
+
+    # Paced at real time, so that the forgery overlaps the stepping.
+    clean = _run(tmp_path / "clean", "rose-feasible", "sil", pace=1, duration_s=2.0)
+    assert clean.ok, clean.message
+    done = threading.Event()
+    errors = []
+
+    def attacker():
+        try:
+            attack(*find_run(), done)
+        except Exception as exc:  # surfaced by the test, not lost in the thread
+            errors.append(exc)
+
+    t = threading.Thread(target=attacker, daemon=True)
+    t.start()
+    forged = _run(tmp_path / "forged", "rose-feasible", "sil", pace=1, duration_s=2.0)
+    done.set()
+    t.join(timeout=10)
+    assert not errors, errors
+    assert not forged.ok
+    assert "another session" in forged.message, forged.message
+    # nothing the forger sent was acted on: the physics is the clean run's, bit for bit
+    assert plant_states(forged.out_dir) == plant_states(clean.out_dir)
