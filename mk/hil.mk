@@ -43,8 +43,7 @@ $(FW_SIL_LIB): $(FW_SIL_OBJ) $(FW_LCM_OBJ)
 HIL_SIL_CXXFLAGS := -Ifirmware/links/sil -Ifirmware/links/lcm -Ifirmware/links/posix -Ifirmware/core \
 	-Ifirmware/include -Ifirmware/proto -Ifirmware/app -Ifirmware/boards/common -I$(FW_GAINS_DIR) \
 	-DOT_GAINS_HEADER='"$(FW_GAINS_HEADER)"'
-$(PLANT_OBJ_DIR)/sil.o $(PLANT_OBJ_DIR)/main.o: HIL_CXXFLAGS += $(HIL_SIL_CXXFLAGS)
-$(PLANT_OBJ_DIR)/lockstep.o: HIL_CXXFLAGS += $(HIL_SIL_CXXFLAGS)
+$(PLANT_OBJ_DIR)/sil.o: HIL_CXXFLAGS += $(HIL_SIL_CXXFLAGS)
 
 # The plant speaks CAN through the firmware's own generated codec, SLCAN and CRC code.
 # The firmware's libraries and the board and link they call form one group.
