@@ -19,6 +19,7 @@
 #include "ot_protocol.h"
 #include "plant/can_port.hpp"
 #include "plant/inbox.hpp"
+#include "plant/sil.hpp"
 
 extern "C" {
 #include "ot_can.h"
@@ -113,6 +114,11 @@ class Lockstep
     void choose_command(const StepFaults &sf, bool tick);
     int check(int k);
     int fail(int status, const char *fmt, int a, int b);
+    void on_bus(const lcm::ReceiveBuffer *rbuf, const std::string &channel);
+    void on_reply(const char *suffix, const std::uint8_t *data, unsigned size);
+    void to_firmware(sil::In in, const std::uint8_t *data, unsigned size);
+    void queue_sensors(const std::uint8_t *data, unsigned size);
+    void flush_sensors();
 
     Simulator &sim_;
     const LockstepOptions &opt_;
@@ -133,6 +139,13 @@ class Lockstep
     int last_free_step_ = -2;      // the free-running step before, if it was k - 1
     Clock::time_point free_until_; // the wall-clock end of the last free-running step
     unsigned ticks_ = 0;           // clock ticks sent: the CAN TICK frame's alive counter
+    std::string ch_run_, ch_path_, ch_actuators_, ch_telemetry_;
+    std::vector<std::vector<std::uint8_t>> queue_; // SIL: the step's sensors messages, in order
+    std::size_t queued_ = 0;
+    // SIL: time spent in the firmware (its steps alone), in the plant's integration, and in
+    // handling the firmware's replies, for the compute bound of `make bench-sil`.
+    Clock::duration firmware_time_{}, plant_time_{}, reply_time_{};
+    bool plant_published_ = false;
 };
 
 int Lockstep::fail(int status, const char *fmt, int a, int b)
@@ -141,6 +154,58 @@ int Lockstep::fail(int status, const char *fmt, int a, int b)
     std::fprintf(stderr, fmt, a, b);
     std::fflush(stderr);
     return status;
+}
+
+// SIL: what the bus brings is logged and counted as in an LCM run; the bench's RUN and PATH also
+// go to the in-process firmware, as they would reach a firmware process on the bus.
+void Lockstep::on_bus(const lcm::ReceiveBuffer *rbuf, const std::string &channel)
+{
+    inbox_.on_message(rbuf, channel);
+    if (channel == ch_run_)
+        to_firmware(sil::In::kRun, static_cast<const std::uint8_t *>(rbuf->data), rbuf->data_size);
+    else if (channel == ch_path_)
+        to_firmware(sil::In::kPath, static_cast<const std::uint8_t *>(rbuf->data), rbuf->data_size);
+}
+
+void Lockstep::to_firmware(sil::In in, const std::uint8_t *data, unsigned size)
+{
+    if (!dead_)
+        (void)sil::deliver(in, data, size);
+}
+
+// SIL: a step's samples and ticks wait until the step says which reply it awaits (the firmware
+// answers within the delivery), as they would be on the bus in an LCM run.
+void Lockstep::queue_sensors(const std::uint8_t *data, unsigned size)
+{
+    if (queued_ == queue_.size())
+        queue_.emplace_back();
+    queue_[queued_++].assign(data, data + size);
+}
+
+void Lockstep::flush_sensors()
+{
+    if (queued_ == 0)
+        return;
+    const auto t0 = Clock::now();
+    const auto replies = reply_time_;
+    for (std::size_t i = 0; i < queued_; ++i)
+        to_firmware(sil::In::kSensors, queue_[i].data(), static_cast<unsigned>(queue_[i].size()));
+    queued_ = 0;
+    // The firmware's own time: without the plant's handling of its replies (logging them).
+    firmware_time_ += (Clock::now() - t0) - (reply_time_ - replies);
+}
+
+// SIL: the firmware's reply, as the plant would receive it from the bus.
+void Lockstep::on_reply(const char *suffix, const std::uint8_t *data, unsigned size)
+{
+    lcm::ReceiveBuffer rb;
+    rb.data = const_cast<std::uint8_t *>(data);
+    rb.data_size = size;
+    rb.recv_utime = wall_utime();
+    const std::string s(suffix);
+    const auto t0 = Clock::now();
+    inbox_.on_message(&rb, s == "ACTUATORS" ? ch_actuators_ : ch_telemetry_);
+    reply_time_ += Clock::now() - t0;
 }
 
 int Lockstep::open()
@@ -173,9 +238,19 @@ int Lockstep::open()
         can_inbox_.bind(&inbox_, opt_.can_node, sim_.dynamics().params().pwm_period_counts, opt_.prefix);
     }
     // Every channel of the run except the plant's own (docs/interfaces.md).
-    lcm::Subscription *sub =
-        lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|RUN|BENCH|PATH)", &Inbox::on_message, &inbox_);
+    lcm::Subscription *sub = opt_.sil ? lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|RUN|BENCH|PATH)",
+                                                       &Lockstep::on_bus, this)
+                                      : lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|RUN|BENCH|PATH)",
+                                                       &Inbox::on_message, &inbox_);
     sub->setQueueCapacity(1 << 20); // never drop a message the log should hold
+    ch_run_ = opt_.prefix + "RUN";
+    ch_path_ = opt_.prefix + "PATH";
+    ch_actuators_ = opt_.prefix + "ACTUATORS";
+    ch_telemetry_ = opt_.prefix + "TELEMETRY";
+    if (opt_.sil && !sil::start([this](const char *suffix, const std::uint8_t *data, unsigned size) {
+            on_reply(suffix, data, size);
+        }))
+        return kSilError;
     ch_sensors_ = opt_.prefix + "SENSORS";
     ch_plant_ = opt_.prefix + "PLANT";
     ch_fault_ = opt_.prefix + "FAULT";
@@ -225,7 +300,11 @@ template <class Msg> void Lockstep::publish(const std::string &channel, const Ms
 {
     std::uint8_t buf[512];
     const int size = msg.encode(buf, 0, sizeof buf);
-    lcm_.publish(channel, buf, static_cast<unsigned>(size));
+    // SIL: after the first PLANT (which tells the bench the plant listens) the plant's state
+    // goes to the log only; no process on the bus reads it during the run.
+    if (!(opt_.sil && channel == ch_plant_ && plant_published_))
+        lcm_.publish(channel, buf, static_cast<unsigned>(size));
+    plant_published_ = plant_published_ || channel == ch_plant_;
     inbox_.record(wall_utime(), channel, buf, static_cast<unsigned>(size));
 }
 
@@ -277,6 +356,12 @@ void Lockstep::make_sample(int k)
 // firmware can take; a damaged frame is in the candump log).
 bool Lockstep::transmit(const Sample &s, bool intact)
 {
+    if (opt_.sil) {
+        const auto size = static_cast<unsigned>(s.bytes.size());
+        inbox_.record(wall_utime(), ch_sensors_, s.bytes.data(), size);
+        queue_sensors(s.bytes.data(), size);
+        return true;
+    }
     if (!can_) {
         const auto size = static_cast<unsigned>(s.bytes.size());
         lcm_.publish(ch_sensors_, s.bytes.data(), size);
@@ -305,6 +390,10 @@ bool Lockstep::send_tick(int k)
     std::uint8_t buf[128];
     const int size = m.encode(buf, 0, sizeof buf);
     inbox_.record(wall_utime(), ch_sensors_, buf, static_cast<unsigned>(size));
+    if (opt_.sil) {
+        queue_sensors(buf, static_cast<unsigned>(size));
+        return true;
+    }
     if (!can_) {
         lcm_.publish(ch_sensors_, buf, static_cast<unsigned>(size));
         return true;
@@ -377,6 +466,7 @@ int Lockstep::wait_reply(int k)
     const double timeout = k == 0 ? opt_.startup_timeout_s : opt_.step_timeout_s;
     const auto sent = Clock::now();
     auto last_send = sent;
+    int handled = 0;
     while (!inbox_.received) {
         if (g_stop)
             return fail(kStopped, "error: stopped by a signal at step %d of %d\n", k, steps);
@@ -384,11 +474,17 @@ int Lockstep::wait_reply(int k)
             return fail(kLostCommand, "error: lost the command of step %d: no actuators within %d ms\n", k,
                         static_cast<int>(timeout * 1000));
         // Until the firmware is configured nobody answers; repeat the same readings.
-        if (k == 0 && seconds_since(last_send) > opt_.startup_resend_s) {
+        // In SIL the firmware answers at once: repeated after each bench message, step 0 starts
+        // as soon as the firmware can answer it.
+        if (k == 0 && (seconds_since(last_send) > opt_.startup_resend_s || (opt_.sil && handled > 0))) {
             transmit(sample_, true);
+            flush_sensors();
             last_send = Clock::now();
+            if (inbox_.received)
+                return check(k);
         }
-        if (pump(k == 0 ? 20000 : 200000) < 0 && !g_stop)
+        handled = pump(k == 0 ? 20000 : 200000);
+        if (handled < 0 && !g_stop)
             return fail(can_ ? kCanError : kLcmError,
                         can_ ? "error: CAN receive failed at step %d of %d\n"
                              : "error: LCM receive failed at step %d of %d\n",
@@ -470,10 +566,15 @@ int Lockstep::run()
             return fail(kCanError, "error: CAN send failed at step %d of %d\n", k, steps);
         inbox_.awaiting = due == Due::kSampleReply;
         inbox_.awaiting_tick = due == Due::kTickReply;
+        flush_sensors();
         if (due != Due::kSampleReply)
             ++free_run_steps_;
         if (const int status = due == Due::kNothing ? free_run(k) : wait_reply(k))
             return status;
+        // SIL: the reply came within the delivery, so the step did not wait on the bus; the bus is
+        // still read every 64 steps, so what others send on it is logged and counted in its time.
+        if (opt_.sil && (k % 64) == 63 && pump(0) < 0 && !g_stop)
+            return fail(kLcmError, "error: LCM receive failed at step %d of %d\n", k, steps);
         if (k == 0) {
             // Stepping (and pacing) starts once the firmware has answered step 0.
             stepping = Clock::now();
@@ -485,7 +586,9 @@ int Lockstep::run()
             conditions = sf.conditions;
             sim_.set_conditions(conditions);
         }
+        const auto integrating = Clock::now();
         sim_.step(sim_.applied_input(held_));
+        plant_time_ += Clock::now() - integrating;
         const std::string why = sim_.divergence();
         if (!why.empty()) {
             std::fprintf(stderr, "error: the plant diverged at step %d: %s\n", k, why.c_str());
@@ -534,13 +637,22 @@ int Lockstep::run()
     }
     if (can_)
         can_inbox_.flush();
+    if (opt_.sil)
+        sil::stop();
+    char sil_json[160] = "";
+    if (opt_.sil)
+        std::snprintf(sil_json, sizeof sil_json,
+                      ", \"sil\": {\"firmware_s\": %.6f, \"plant_s\": %.6f, \"replies_s\": %.6f}",
+                      std::chrono::duration<double>(firmware_time_).count(),
+                      std::chrono::duration<double>(plant_time_).count(),
+                      std::chrono::duration<double>(reply_time_).count());
     std::printf(
         "result {\"steps\": %d, \"stale_commands\": %d, \"wall_s\": %.6f, "
         "\"energy_electrical_j\": %.17g, \"can_refused\": %d, \"foreign\": %d, \"conflicts\": %d, "
-        "\"safe_commands\": %d, \"first_safe_utime\": %lld, \"free_run_steps\": %d, \"faults\": %s}\n",
+        "\"safe_commands\": %d, \"first_safe_utime\": %lld, \"free_run_steps\": %d, \"faults\": %s%s}\n",
         steps, inbox_.stale, loop_s, sim_.state()(9 + kElectrical), can_inbox_.refused, inbox_.foreign,
         inbox_.conflicts, inbox_.safe_commands, static_cast<long long>(inbox_.first_safe_utime),
-        free_run_steps_, faults_.result_json().c_str());
+        free_run_steps_, faults_.result_json().c_str(), sil_json);
     std::fflush(stdout);
     return inbox_.log_failed ? kLogError : kOk;
 }
