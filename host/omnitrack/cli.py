@@ -8,7 +8,7 @@ import sys
 import traceback
 
 from omnitrack import __version__, builddir
-from omnitrack.commands import can, gains, hil, log
+from omnitrack.commands import campaign, can, gains, hil, log
 from omnitrack.errors import InputError, OmnitrackError
 
 # Exit statuses (`omnitrack log` adds 3 for a log read up to a cut).
@@ -29,7 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
         f"(default: ${builddir.ENV_VAR}, else ./{builddir.DEFAULT})",
     )
     subparsers = parser.add_subparsers(dest="command", required=True)
-    for module in (gains, hil, log, can):
+    for module in (gains, hil, campaign, log, can):
         module.add_parser(subparsers)
     return parser
 

@@ -19,6 +19,7 @@ LAYERS = [
     ("messages", ["omnitrack.messages"]),
     ("logs and metrics", ["omnitrack.logs"]),
     ("bench", ["omnitrack.hil"]),
+    ("campaign", ["omnitrack.campaign"]),
     ("commands", ["omnitrack.commands"]),
     ("cli", ["omnitrack.cli", "omnitrack.__main__"]),
 ]

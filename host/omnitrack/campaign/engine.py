@@ -1,0 +1,331 @@
+"""Runs a campaign on Dask's distributed scheduler and writes DIR/runs.parquet and
+DIR/summary.json.
+
+Each run goes to a worker as one task (omnitrack.campaign.task), in its own process group with
+its own LCM port and channel prefix. DIR/runs/ID/record.json, written by the client once a run
+has ended, marks it done: a campaign run again over the same DIR runs only the runs without
+one. A task that raises is the worker's fault, not the run's (a worker lost, a connection cut):
+it is sent again up to the campaign's `retries`, counted as `lost` in its row, apart from the
+runs that failed their checks.
+"""
+
+import dataclasses
+import json
+import math
+import os
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from omnitrack import builddir
+from omnitrack.atomic_files import atomic_outputs, make_dir, write_json_atomic
+from omnitrack.campaign import task
+from omnitrack.campaign.spec import Campaign, RunSpec
+from omnitrack.errors import InputError
+
+STATUSES = ("ok", "failed", "timeout", "error", "lost")
+PERCENTILES = (50, 95, 99)
+AXES = ("x", "y", "theta")
+
+
+@dataclasses.dataclass
+class Progress:
+    total: int  # the runs asked for
+    skipped: int  # done in an earlier call
+    done: int = 0  # ended in this call
+    counts: dict = dataclasses.field(default_factory=lambda: dict.fromkeys(STATUSES, 0))
+    retried: int = 0  # tasks sent again after a lost worker
+    started: float = dataclasses.field(default_factory=time.monotonic)
+
+    @property
+    def runs_per_min(self) -> float:
+        wall = time.monotonic() - self.started
+        return 60.0 * self.done / wall if wall > 0 else 0.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Outcome:
+    progress: Progress
+    rows: list
+    summary: dict
+
+
+def record_path(out: Path, run: RunSpec) -> Path:
+    return Path(out) / "runs" / run.run_id / "record.json"
+
+
+def _timeout(campaign: Campaign, run: RunSpec, scenario_duration: float) -> float:
+    if campaign.timeout_s is not None:
+        return campaign.timeout_s
+    simulated = run.duration_s if run.duration_s is not None else scenario_duration
+    return 90.0 + 3.0 * simulated  # above the bench's own limit: it fails first, with a cause
+
+
+def _client(scheduler: str | None, workers: int | None):
+    import dask
+    from dask.distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            return Client(scheduler, timeout="15s"), None
+        except (OSError, TimeoutError) as exc:
+            raise InputError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
+    n = workers or len(os.sched_getaffinity(0))
+    # A worker lost mid-run comes back to the client at once, to be counted and sent again.
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            worker_dashboard_address=None,
+            silence_logs=50,
+        )
+    return Client(cluster), cluster
+
+
+def run(
+    campaign: Campaign,
+    out,
+    *,
+    draws: int | None = None,
+    scheduler: str | None = None,
+    workers: int | None = None,
+    on_progress: Callable[[Progress], None] | None = None,
+) -> Outcome:
+    from dask.distributed import as_completed
+
+    out = Path(out).absolute()
+    make_dir(out / "runs")
+    runs = campaign.expand(draws)
+    ids = [r.run_id for r in runs]
+    if len(set(ids)) != len(ids):
+        raise InputError(f"{campaign.path}: two runs have the same parameters")
+    todo = [r for r in runs if not record_path(out, r).exists()]
+    progress = Progress(total=len(runs), skipped=len(runs) - len(todo))
+    durations = {}
+    if todo:
+        from omnitrack.hil.scenario import load_scenario
+
+        durations = {s: load_scenario(s).duration_s for s in campaign.scenarios}
+    env = {builddir.ENV_VAR: str(builddir.build_dir().absolute())}
+    cwd = str(Path.cwd())
+    client = cluster = None
+    try:
+        if todo:
+            client, cluster = _client(scheduler, workers)
+            lost = dict.fromkeys((r.run_id for r in todo), 0)
+            by_key = {}
+
+            def submit(r: RunSpec):
+                spec = {**r.params(), "index": r.index, "run_id": r.run_id}
+                fut = client.submit(
+                    task.execute,
+                    spec,
+                    str(record_path(out, r).parent),
+                    cwd,
+                    env,
+                    _timeout(campaign, r, durations[r.scenario]),
+                    key=f"run-{r.run_id}-{lost[r.run_id]}",
+                    pure=False,
+                    retries=0,
+                )
+                by_key[fut.key] = r
+                return fut
+
+            pending = as_completed([submit(r) for r in todo])
+            for fut in pending:
+                r = by_key.pop(fut.key)
+                try:
+                    outcome = fut.result()
+                except Exception as exc:  # noqa: BLE001 - the worker's, whatever it is
+                    lost[r.run_id] += 1
+                    if lost[r.run_id] <= campaign.retries:
+                        progress.retried += 1
+                        pending.add(submit(r))
+                        continue
+                    outcome = {
+                        "status": "lost",
+                        "message": f"no worker finished it in {lost[r.run_id]} tries: "
+                        f"{type(exc).__name__}: {exc}".splitlines()[0],
+                        "metrics": None,
+                    }
+                record = {
+                    **r.params(),
+                    "index": r.index,
+                    "run_id": r.run_id,
+                    "lost": lost[r.run_id],
+                    **outcome,
+                }
+                write_json_atomic(record_path(out, r), record)
+                progress.done += 1
+                progress.counts[outcome["status"]] = progress.counts.get(outcome["status"], 0) + 1
+                if on_progress is not None:
+                    on_progress(progress)
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+        rows = [
+            _row(json.loads(record_path(out, r).read_text()))
+            for r in runs
+            if record_path(out, r).exists()
+        ]
+        summary = summarize(rows)
+        summary["campaign"] = {"name": campaign.name, "file": str(campaign.path), "runs": len(runs)}
+        write_parquet(out / "runs.parquet", rows)
+        write_json_atomic(out / "summary.json", _finite(summary))
+    return Outcome(progress, rows, summary)
+
+
+def _flatten(prefix: str, value, out: dict) -> None:
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _flatten(f"{prefix}.{k}", v, out)
+    elif isinstance(value, list):
+        if all(not isinstance(v, (dict, list)) for v in value):
+            names = AXES if len(value) == 3 else range(len(value))
+            for name, v in zip(names, value):
+                out[f"{prefix}.{name}"] = v
+    else:
+        out[prefix] = value
+
+
+def _row(record: dict) -> dict:
+    row = {
+        "run_id": record["run_id"],
+        "index": record["index"],
+        "scenario": record["scenario"],
+        "controller": record["controller"],
+        "plant": record["plant"],
+        "seed": record["seed"],
+        "duration_s": record["duration_s"],
+        "link": record["link"],
+        "status": record["status"],
+        "message": record.get("message"),
+        "lost": record.get("lost", 0),
+        "wall_s": record.get("wall_s"),
+    }
+    for key, value in sorted(record["overrides"].items()):
+        if isinstance(value, list):
+            for i, v in enumerate(value):
+                row[f"p.{key}.{i}"] = v
+        else:
+            row[f"p.{key}"] = value
+    if record.get("start_pose") is not None:
+        for axis, v in zip(AXES, record["start_pose"]):
+            row[f"p.start_{axis}"] = v
+    metrics = record.get("metrics") or {}
+    flat: dict = {}
+    for key, value in metrics.items():
+        if key in ("scenario", "controller", "plant", "seed"):
+            continue
+        _flatten(f"m.{key}", value, flat)
+    if "m.mean_abs_error.x" in flat:
+        flat["m.mean_position_error_m"] = math.hypot(
+            flat["m.mean_abs_error.x"], flat["m.mean_abs_error.y"]
+        )
+        flat["m.max_position_error_m"] = math.hypot(
+            flat["m.max_abs_error.x"], flat["m.max_abs_error.y"]
+        )
+    row.update(flat)
+    return row
+
+
+def write_parquet(path: Path, rows: list) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    columns: dict = {}
+    for row in rows:
+        for key in row:
+            columns.setdefault(key, None)
+    data = {key: [row.get(key) for row in rows] for key in columns}
+    table = pa.table(data) if rows else pa.table({"run_id": pa.array([], pa.string())})
+    with atomic_outputs([path]) as (tmp,):
+        pq.write_table(table, tmp)
+
+
+def read_parquet(path) -> list:
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_table(path).to_pylist()
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path}: cannot read: {exc}") from None
+
+
+def _numeric(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def summarize(rows: list) -> dict:
+    """Per controller: the runs' counts by status, the diverged runs, and for every numeric
+    metric p50, p95, p99 and max over the runs that have it."""
+    out: dict = {"controllers": {}}
+    for controller in sorted({r["controller"] for r in rows}):
+        mine = [r for r in rows if r["controller"] == controller]
+        counts = {s: sum(r["status"] == s for r in mine) for s in STATUSES}
+        entry = {
+            "runs": len(mine),
+            **counts,
+            "failures": len(mine) - counts["ok"],
+            "diverged": sum(bool(r.get("m.diverged")) for r in mine),
+            "lost_tries": sum(r.get("lost") or 0 for r in mine),
+            "metrics": {},
+        }
+        keys = sorted({k for r in mine for k in r if k.startswith("m.") and k != "m.diverged"})
+        for key in keys:
+            values = [r[key] for r in mine if _numeric(r.get(key))]
+            values = [v for v in values if math.isfinite(v)]
+            if not values:
+                continue
+            p = np.percentile(values, PERCENTILES)
+            entry["metrics"][key[2:]] = {
+                "n": len(values),
+                **{f"p{q}": float(v) for q, v in zip(PERCENTILES, p)},
+                "max": float(max(values)),
+            }
+        out["controllers"][controller] = entry
+    return out
+
+
+def _finite(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_finite(v) for v in value]
+    return value
+
+
+SHOWN = (
+    "mean_position_error_m",
+    "max_position_error_m",
+    "mean_abs_error.theta",
+    "energy_uRu",
+    "saturated_fraction",
+)
+
+
+def render(summary: dict, metrics=SHOWN) -> str:
+    lines = []
+    for controller, e in summary["controllers"].items():
+        lines.append(
+            f"{controller}: {e['runs']} runs, {e['ok']} ok, {e['failures']} failed "
+            f"({e['diverged']} diverged, {e['timeout']} timed out, {e['error']} errors, "
+            f"{e['lost']} lost), {e['lost_tries']} tries lost to workers"
+        )
+        lines.append(f"  {'metric':<24} {'p50':>10} {'p95':>10} {'p99':>10} {'max':>10}")
+        for key in metrics or sorted(e["metrics"]):
+            m = e["metrics"].get(key)
+            if m is None:
+                continue
+            lines.append(
+                f"  {key:<24} " + " ".join(f"{m[k]:>10.4g}" for k in ("p50", "p95", "p99", "max"))
+            )
+    return "\n".join(lines) if lines else "no runs"

@@ -1,0 +1,343 @@
+"""Campaign files (hil/campaigns/*.toml): base scenarios and controllers, the distributions of
+the true plant's parameters and of the start pose, the number of draws and the campaign seed.
+
+Draw i of a campaign takes its values from a generator seeded by (campaign seed, i) alone, so
+one file always gives the same runs, and the first N draws are the same whatever `runs` says.
+Each draw runs once for every scenario and controller (paired: the controllers meet the same
+plants). A run is named by the SHA-256 of its full parameter set, which is what resume keys on.
+"""
+
+import dataclasses
+import hashlib
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+
+from omnitrack.errors import InputError
+from omnitrack.hil.scenario import (
+    CONTROLLERS,
+    PLANT_ONLY_KEYS,
+    SEED_MAX,
+    check_overrides,
+    load_scenario,
+)
+
+LINKS = ("lcm",)  # the in-process sil link will join here
+DISTRIBUTIONS = {
+    "uniform": ("low", "high"),
+    "normal": ("mean", "std"),
+    "choice": ("values",),
+}
+# The true plant's parameters a campaign may vary, with the least value each may take.
+VARIABLE = {
+    "load_mass_kg": 0.0,
+    "load_offset_m": 0.0,
+    "load_angle_rad": -math.inf,
+    "armature_resistance_ohm": 1e-6,
+    "coulomb_friction_n": 0.0,
+    "supply_voltage_v": 1e-6,
+    "encoder_noise_counts": 0.0,
+}
+POSE_AXES = ("dx_m", "dy_m", "dtheta_rad")
+CAMPAIGN_KEYS = {
+    "name",
+    "seed",
+    "runs",
+    "scenarios",
+    "controllers",
+    "plant",
+    "duration_s",
+    "link",
+    "timeout_s",
+    "retries",
+}
+RUNS_MAX = 1_000_000
+
+
+@dataclasses.dataclass(frozen=True)
+class Dist:
+    kind: str
+    args: dict
+    width: int  # 0: a scalar; 3: one draw per wheel
+
+    def draw(self, rng: np.random.Generator, lo: float):
+        n = self.width or 1
+        if self.kind == "uniform":
+            values = rng.uniform(self.args["low"], self.args["high"], n)
+        elif self.kind == "normal":
+            values = rng.normal(self.args["mean"], self.args["std"], n)
+            values = np.clip(values, self.args.get("low", -np.inf), self.args.get("high", np.inf))
+        else:
+            pick = self.args["values"][int(rng.integers(len(self.args["values"])))]
+            return list(pick) if isinstance(pick, list) else float(pick)
+        values = np.maximum(values, lo)
+        return [float(v) for v in values] if self.width else float(values[0])
+
+
+@dataclasses.dataclass(frozen=True)
+class RunSpec:
+    """One run of a campaign: all that decides its outcome, and its identity."""
+
+    index: int  # the draw
+    scenario: str  # the scenario file, as the campaign names it
+    scenario_sha256: str
+    controller: str
+    plant: str
+    duration_s: float | None
+    link: str
+    seed: int
+    overrides: dict
+    start_pose: list | None  # None: the scenario's
+
+    def params(self) -> dict:
+        return {
+            "scenario": self.scenario,
+            "scenario_sha256": self.scenario_sha256,
+            "controller": self.controller,
+            "plant": self.plant,
+            "duration_s": self.duration_s,
+            "link": self.link,
+            "seed": self.seed,
+            "overrides": self.overrides,
+            "start_pose": self.start_pose,
+        }
+
+    @property
+    def run_id(self) -> str:
+        text = json.dumps(self.params(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+@dataclasses.dataclass(frozen=True)
+class Campaign:
+    path: Path
+    name: str
+    seed: int
+    runs: int
+    scenarios: tuple
+    controllers: tuple
+    plant: str | None
+    duration_s: float | None
+    link: str
+    timeout_s: float | None
+    retries: int
+    vary: dict  # {key: Dist}
+    pose: dict  # {axis: Dist}
+
+    def expand(self, draws: int | None = None) -> list[RunSpec]:
+        """The runs of the first `draws` draws (all of them by default), in a fixed order."""
+        n = self.runs if draws is None else min(draws, self.runs)
+        loaded = {s: load_scenario(s) for s in self.scenarios}
+        shas = {s: hashlib.sha256(Path(s).read_bytes()).hexdigest() for s in self.scenarios}
+        out = []
+        for i in range(n):
+            rng = np.random.default_rng(np.random.SeedSequence([self.seed, i]))
+            seed = int(rng.integers(0, SEED_MAX + 1))
+            overrides = {k: d.draw(rng, VARIABLE[k]) for k, d in sorted(self.vary.items())}
+            delta = [
+                self.pose[a].draw(rng, -math.inf) if a in self.pose else 0.0 for a in POSE_AXES
+            ]
+            for s in self.scenarios:
+                sc = loaded[s]
+                pose = [p + d for p, d in zip(sc.start_pose, delta)] if self.pose else None
+                for c in self.controllers:
+                    out.append(
+                        RunSpec(
+                            index=i,
+                            scenario=s,
+                            scenario_sha256=shas[s],
+                            controller=c,
+                            plant=self.plant or sc.default_plant,
+                            duration_s=self.duration_s,
+                            link=self.link,
+                            seed=seed,
+                            overrides=overrides,
+                            start_pose=pose,
+                        )
+                    )
+        return out
+
+
+def _fail(path, key, why) -> NoReturn:
+    raise InputError(f"{path}: {key}: {why}")
+
+
+def _num(path, key, value, positive=False):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        _fail(path, key, f"must be a finite number, got {value!r}")
+    if positive and value <= 0:
+        _fail(path, key, f"must be > 0, got {value}")
+    return float(value)
+
+
+def _int(path, key, value, lo, hi):
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        _fail(path, key, f"must be an integer in {lo}..{hi}, got {value!r}")
+    return value
+
+
+def _dist(path, where, table, width, lo):
+    if not isinstance(table, dict):
+        _fail(path, where, "must be a table with dist = uniform, normal or choice")
+    kind = table.get("dist")
+    if kind not in DISTRIBUTIONS:
+        _fail(path, f"{where}.dist", f"must be one of {', '.join(DISTRIBUTIONS)}, got {kind!r}")
+    allowed = set(DISTRIBUTIONS[kind]) | {"dist"} | ({"low", "high"} if kind == "normal" else set())
+    for key in table:
+        if key not in allowed:
+            _fail(path, f"{where}.{key}", f"not a field of a {kind} distribution")
+    for key in DISTRIBUTIONS[kind]:
+        if key not in table:
+            _fail(path, f"{where}.{key}", f"missing (a {kind} distribution needs it)")
+    args: dict[str, Any] = {}
+    if kind == "choice":
+        values = table["values"]
+        if not isinstance(values, list) or not values:
+            _fail(path, f"{where}.values", "must be a non-empty list")
+        for v in values:
+            if width:
+                if not isinstance(v, list) or len(v) != width:
+                    _fail(path, f"{where}.values", f"each value must be a list of {width} numbers")
+                nums = [_num(path, f"{where}.values", x) for x in v]
+            else:
+                nums = [_num(path, f"{where}.values", v)]
+            if any(x < lo for x in nums):
+                _fail(path, f"{where}.values", f"must be at least {lo:g}, got {v!r}")
+        args["values"] = values
+    else:
+        for key in table:
+            if key != "dist":
+                args[key] = _num(path, f"{where}.{key}", table[key])
+        if kind == "uniform":
+            if not args["low"] < args["high"]:
+                _fail(
+                    path,
+                    f"{where}",
+                    f"low must be below high, got {args['low']} and {args['high']}",
+                )
+            if args["low"] < lo:
+                _fail(path, f"{where}.low", f"must be at least {lo:g}, got {args['low']}")
+        else:
+            if args["std"] <= 0:
+                _fail(path, f"{where}.std", f"must be > 0, got {args['std']}")
+            if "low" in args and "high" in args and not args["low"] < args["high"]:
+                _fail(path, where, "low must be below high")
+            if lo > -math.inf and args.get("low", -math.inf) < lo:
+                _fail(
+                    path,
+                    f"{where}.low",
+                    f"must be given and at least {lo:g}: a normal draw can fall below it",
+                )
+    return Dist(kind, args, width)
+
+
+def load_campaign(path) -> Campaign:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: not valid TOML: {exc}") from None
+    for key in data:
+        if key not in ("campaign", "vary", "start_pose"):
+            _fail(path, key, "unknown table (campaign, vary, start_pose)")
+    head = data.get("campaign")
+    if not isinstance(head, dict):
+        _fail(path, "campaign", "missing table")
+    for key in head:
+        if key not in CAMPAIGN_KEYS:
+            _fail(path, f"campaign.{key}", "unknown field")
+    name = head.get("name")
+    if not isinstance(name, str) or not name:
+        _fail(path, "campaign.name", "must be a non-empty string")
+    if "seed" not in head:
+        _fail(path, "campaign.seed", "missing")
+    seed = _int(path, "campaign.seed", head["seed"], 0, 2**63 - 1)
+    runs = _int(path, "campaign.runs", head.get("runs"), 1, RUNS_MAX)
+    scenarios = head.get("scenarios")
+    if (
+        not isinstance(scenarios, list)
+        or not scenarios
+        or not all(isinstance(s, str) for s in scenarios)
+    ):
+        _fail(path, "campaign.scenarios", "must be a non-empty list of scenario files")
+    if len(set(scenarios)) != len(scenarios):
+        _fail(path, "campaign.scenarios", "a scenario is named twice")
+    loaded = []
+    for s in scenarios:
+        try:
+            loaded.append(load_scenario(s))
+        except InputError as exc:
+            _fail(path, "campaign.scenarios", str(exc))
+    controllers = head.get("controllers", list(CONTROLLERS))
+    if (
+        not isinstance(controllers, list)
+        or not controllers
+        or any(c not in CONTROLLERS for c in controllers)
+        or len(set(controllers)) != len(controllers)
+    ):
+        _fail(
+            path,
+            "campaign.controllers",
+            f"must list distinct controllers of {', '.join(CONTROLLERS)}, got {controllers!r}",
+        )
+    plant = head.get("plant")
+    if plant is not None:
+        if not isinstance(plant, str):
+            _fail(path, "campaign.plant", "must be a plant set's name")
+        for sc in loaded:
+            try:
+                sc.check_plant(plant)
+            except InputError as exc:
+                _fail(path, "campaign.plant", str(exc))
+    duration = head.get("duration_s")
+    if duration is not None:
+        duration = _num(path, "campaign.duration_s", duration, positive=True)
+    timeout = head.get("timeout_s")
+    if timeout is not None:
+        timeout = _num(path, "campaign.timeout_s", timeout, positive=True)
+    link = head.get("link", "lcm")
+    if link not in LINKS:
+        _fail(path, "campaign.link", f"must be one of {', '.join(LINKS)}, got {link!r}")
+    retries = _int(path, "campaign.retries", head.get("retries", 2), 0, 100)
+
+    vary_table = data.get("vary", {})
+    if not isinstance(vary_table, dict):
+        _fail(path, "vary", "must be a table of parameters")
+    vary = {}
+    for key, table in vary_table.items():
+        if key not in VARIABLE:
+            _fail(path, f"vary.{key}", f"not a parameter to vary ({', '.join(VARIABLE)})")
+        vary[key] = _dist(path, f"vary.{key}", table, PLANT_ONLY_KEYS.get(key, 0), VARIABLE[key])
+    pose_table = data.get("start_pose", {})
+    if not isinstance(pose_table, dict):
+        _fail(path, "start_pose", "must be a table of dx_m, dy_m, dtheta_rad")
+    pose = {}
+    for key, table in pose_table.items():
+        if key not in POSE_AXES:
+            _fail(path, f"start_pose.{key}", f"unknown axis ({', '.join(POSE_AXES)})")
+        pose[key] = _dist(path, f"start_pose.{key}", table, 0, -math.inf)
+    campaign = Campaign(
+        path=path,
+        name=name,
+        seed=seed,
+        runs=runs,
+        scenarios=tuple(scenarios),
+        controllers=tuple(controllers),
+        plant=plant,
+        duration_s=duration,
+        link=link,
+        timeout_s=timeout,
+        retries=retries,
+        vary=vary,
+        pose=pose,
+    )
+    # the bench's own check of the first draw's values: a key it refuses is refused here
+    for run in campaign.expand(1):
+        check_overrides(dict(run.overrides))
+    return campaign

@@ -1,0 +1,78 @@
+"""What a Dask worker runs for one campaign run: the run's own process group, killed whole at
+its timeout. Never raises for a run that failed: an exception from here is the worker's, and
+the engine retries it (a lost worker) apart from runs that failed their checks."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    for sig, grace in ((signal.SIGTERM, 8.0), (signal.SIGKILL, 5.0)):
+        try:
+            os.killpg(proc.pid, sig)
+        except ProcessLookupError:
+            return
+        try:
+            proc.wait(timeout=grace)
+        except subprocess.TimeoutExpired:
+            continue
+        # the leader is gone; any straggler of its group still gets the SIGKILL
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        return
+
+
+def execute(spec: dict, run_dir: str, cwd: str, env: dict, timeout_s: float) -> dict:
+    """Runs one campaign run in `run_dir`; returns its outcome with the wall time it took."""
+    out = Path(run_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "outcome.json").unlink(missing_ok=True)
+    (out / "run.json").write_text(json.dumps(spec, indent=2, sort_keys=True) + "\n")
+    t0 = time.monotonic()
+    with open(out / "child.stderr.txt", "wb") as err:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "omnitrack.campaign.child", str(out / "run.json")],
+            cwd=cwd,
+            env={**os.environ, **env},
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL,
+            stderr=err,
+            start_new_session=True,
+        )
+        try:
+            proc.wait(timeout=timeout_s)
+            timed_out = False
+        except subprocess.TimeoutExpired:
+            timed_out = True
+        finally:
+            _kill_group(proc)  # also after a normal exit: nothing of the group stays
+    wall = time.monotonic() - t0
+    if timed_out:
+        return {
+            "status": "timeout",
+            "message": f"timed out after {timeout_s:g} s; its process group was killed",
+            "metrics": None,
+            "wall_s": wall,
+            "worker_pid": os.getpid(),
+        }
+    try:
+        outcome = json.loads((out / "outcome.json").read_text())
+    except (OSError, ValueError):
+        tail = (out / "child.stderr.txt").read_text(errors="replace").strip().splitlines()
+        outcome = {
+            "status": "error",
+            "message": f"the run's process exited with status {proc.returncode}"
+            + (f": {tail[-1]}" if tail else ""),
+            "metrics": None,
+        }
+    outcome.pop("timing", None)
+    outcome["wall_s"] = wall
+    outcome["worker_pid"] = os.getpid()
+    return outcome

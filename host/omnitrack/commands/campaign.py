@@ -1,0 +1,91 @@
+"""`omnitrack campaign run|summary`: Monte-Carlo campaigns of bench runs on Dask."""
+
+import sys
+from pathlib import Path
+
+from omnitrack.campaign import engine
+from omnitrack.campaign.spec import load_campaign
+from omnitrack.commands.hil import _jobs
+from omnitrack.errors import InputError, RunError
+
+
+def add_parser(subparsers):
+    parser = subparsers.add_parser("campaign", help="Monte-Carlo campaigns of bench runs")
+    sub = parser.add_subparsers(dest="campaign_command", required=True)
+    run = sub.add_parser(
+        "run", help="run a campaign file's runs (those not yet done in DIR) on Dask workers"
+    )
+    run.add_argument("campaign", help="campaign file (hil/campaigns/*.toml)")
+    run.add_argument("--out", required=True, help="output directory (runs.parquet, summary.json)")
+    run.add_argument(
+        "--scheduler",
+        metavar="tcp://HOST:8786",
+        help="an existing Dask scheduler (default: a local cluster of one single-threaded "
+        "worker process per core)",
+    )
+    run.add_argument(
+        "--workers", type=_jobs, metavar="N", help="workers of the local cluster (default: cores)"
+    )
+    run.add_argument(
+        "--runs", type=_jobs, metavar="N", help="only the first N draws of the campaign"
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress line")
+    run.set_defaults(func=run_campaign)
+    summ = sub.add_parser("summary", help="print the table of a campaign's runs.parquet")
+    summ.add_argument("dir", help="the campaign's output directory")
+    summ.add_argument("--all", action="store_true", help="every metric, not the main ones")
+    summ.set_defaults(func=print_summary)
+
+
+def _line(p: engine.Progress) -> str:
+    c = p.counts
+    return (
+        f"{p.skipped + p.done}/{p.total} runs ({p.skipped} done before): {c['ok']} ok, "
+        f"{c['failed']} failed, {c['timeout']} timed out, {c['error']} errors, {c['lost']} lost, "
+        f"{p.retried} retried; {p.runs_per_min:.1f} runs/min"
+    )
+
+
+def run_campaign(args):
+    if args.scheduler is not None and args.workers is not None:
+        raise InputError("--workers is for the local cluster, not with --scheduler")
+    campaign = load_campaign(args.campaign)
+    tty = sys.stdout.isatty() and not args.quiet
+    width = [0]
+
+    def show(p: engine.Progress) -> None:
+        if tty:
+            text = _line(p)
+            sys.stdout.write("\r" + text.ljust(width[0]))
+            sys.stdout.flush()
+            width[0] = len(text)
+
+    try:
+        outcome = engine.run(
+            campaign,
+            Path(args.out),
+            draws=args.runs,
+            scheduler=args.scheduler,
+            workers=args.workers,
+            on_progress=show,
+        )
+    finally:
+        if tty and width[0]:
+            sys.stdout.write("\n")
+    print(_line(outcome.progress))
+    print(engine.render(outcome.summary))
+    out = Path(args.out)
+    print(f"wrote {out / 'runs.parquet'} and {out / 'summary.json'}")
+    bad = sum(e["failures"] for e in outcome.summary["controllers"].values())
+    if bad:
+        raise RunError(f"{bad} of {len(outcome.rows)} runs did not pass (see runs.parquet)")
+    return 0
+
+
+def print_summary(args):
+    path = Path(args.dir) / "runs.parquet"
+    if not path.exists():
+        raise InputError(f"{path}: no such file (run the campaign first)")
+    rows = engine.read_parquet(path)
+    print(engine.render(engine.summarize(rows), None if args.all else engine.SHOWN))
+    return 0
