@@ -1,0 +1,130 @@
+"""Campaign files: every field checked (one line naming the cause, exit 2), and the same file
+always giving the same runs, the first N draws whatever the number of runs."""
+
+import subprocess
+import sys
+
+import pytest
+
+from host_support import ROOT
+from omnitrack.campaign.spec import load_campaign
+from omnitrack.errors import InputError
+
+GOOD = """
+[campaign]
+name = "t"
+seed = 7
+runs = 5
+scenarios = ["hil/scenarios/circle.toml"]
+controllers = ["robust", "nonrobust"]
+duration_s = 1.0
+
+[vary.load_mass_kg]
+dist = "uniform"
+low = 0.0
+high = 40.0
+
+[vary.coulomb_friction_n]
+dist = "normal"
+mean = 0.2
+std = 0.05
+low = 0.0
+
+[vary.encoder_noise_counts]
+dist = "choice"
+values = [0, 1]
+
+[start_pose.dx_m]
+dist = "normal"
+mean = 0.0
+std = 0.01
+"""
+
+
+def _write(tmp_path, text):
+    path = tmp_path / "c.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(autouse=True)
+def _at_root(monkeypatch):
+    monkeypatch.chdir(ROOT)
+
+
+def test_the_same_file_gives_the_same_runs_and_n_draws_are_a_prefix(tmp_path):
+    c = load_campaign(_write(tmp_path, GOOD))
+    runs = c.expand()
+    assert len(runs) == 5 * 2
+    assert [r.run_id for r in runs] == [r.run_id for r in load_campaign(c.path).expand()]
+    assert [r.run_id for r in c.expand(2)] == [r.run_id for r in runs[:4]]
+    assert len({r.run_id for r in runs}) == 10
+    # the two controllers of a draw meet the same plant, seed and start pose
+    a, b = runs[0], runs[1]
+    assert (a.controller, b.controller) == ("robust", "nonrobust")
+    assert (a.overrides, a.seed, a.start_pose) == (b.overrides, b.seed, b.start_pose)
+    assert runs[0].overrides != runs[2].overrides
+    for r in runs:
+        assert 0 <= r.overrides["load_mass_kg"] <= 40
+        assert len(r.overrides["coulomb_friction_n"]) == 3
+        assert min(r.overrides["coulomb_friction_n"]) >= 0
+        assert r.overrides["encoder_noise_counts"] in (0.0, 1.0)
+        assert r.start_pose[1:] == [0.0, 0.0]
+    other = load_campaign(_write(tmp_path, GOOD.replace("seed = 7", "seed = 8")))
+    assert other.expand()[0].overrides != runs[0].overrides
+
+
+BAD = [
+    ("seed = 7", "seed = -1", "campaign.seed: must be an integer"),
+    ("seed = 7", "seed = 7\nwho = 1", "campaign.who: unknown field"),
+    ("runs = 5", "runs = 0", "campaign.runs: must be an integer in 1.."),
+    ('["hil/scenarios/circle.toml"]', '["nope.toml"]', "campaign.scenarios: nope.toml: cannot"),
+    ('controllers = ["robust", "nonrobust"]', 'controllers = ["pid"]', "campaign.controllers"),
+    ("duration_s = 1.0", "duration_s = 0", "campaign.duration_s: must be > 0"),
+    ("duration_s = 1.0", 'duration_s = 1.0\nlink = "udp"', "campaign.link: must be one of lcm"),
+    ("duration_s = 1.0", 'duration_s = 1.0\nplant = "heavy"', "campaign.plant: "),
+    ("[vary.load_mass_kg]", "[vary.mass]", "vary.mass: not a parameter to vary"),
+    ('dist = "uniform"', 'dist = "beta"', "vary.load_mass_kg.dist: must be one of"),
+    ("high = 40.0", "high = -1.0", "vary.load_mass_kg: low must be below high"),
+    ("low = 0.0\nhigh = 40.0", "low = -5.0\nhigh = 40.0", "vary.load_mass_kg.low: must be at"),
+    ("std = 0.05", "std = 0.0", "vary.coulomb_friction_n.std: must be > 0"),
+    ("std = 0.05\nlow = 0.0", "std = 0.05", "vary.coulomb_friction_n.low: must be given"),
+    ("values = [0, 1]", "values = []", "vary.encoder_noise_counts.values: must be a non-empty"),
+    ("values = [0, 1]", 'values = ["a"]', "vary.encoder_noise_counts.values: must be a finite"),
+    ("[start_pose.dx_m]", "[start_pose.dz_m]", "start_pose.dz_m: unknown axis"),
+    ("mean = 0.0\nstd = 0.01", "mean = 0.0\nstd = 0.01\nscale = 2", "start_pose.dx_m.scale: not"),
+    ("[campaign]", "[campaing]\n[campaign]", "campaing: unknown table"),
+    ("runs = 5", "runs = 5 5", "not valid TOML"),
+]
+
+
+@pytest.mark.parametrize("old,new,expect", BAD, ids=[b[2][:40] for b in BAD])
+def test_a_bad_field_is_named(tmp_path, old, new, expect):
+    assert old in GOOD
+    path = _write(tmp_path, GOOD.replace(old, new, 1))
+    with pytest.raises(InputError) as info:
+        load_campaign(path)
+    assert expect in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_the_command_refuses_a_bad_file_in_one_line_with_status_2(tmp_path):
+    path = _write(tmp_path, GOOD.replace("runs = 5", "runs = 1.5"))
+    proc = subprocess.run(
+        [sys.executable, "-m", "omnitrack", "campaign", "run", path, "--out", tmp_path / "o"],
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        f"error: {path}: campaign.runs: must be an integer in 1..1000000, got 1.5"
+    ]
+    assert not (tmp_path / "o").exists()
+
+
+def test_the_shipped_smoke_campaign_loads():
+    c = load_campaign(ROOT / "hil" / "campaigns" / "smoke.toml")
+    assert len(c.expand()) == 20
+    assert c.duration_s == 2.0
