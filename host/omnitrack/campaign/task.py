@@ -2,6 +2,8 @@
 its timeout. Never raises for a run that failed: an exception from here is the worker's, and
 the engine retries it (a lost worker) apart from runs that failed their checks."""
 
+import contextlib
+import fcntl
 import json
 import os
 import signal
@@ -30,9 +32,21 @@ def _kill_group(proc: subprocess.Popen) -> None:
 
 
 def execute(spec: dict, run_dir: str, cwd: str, env: dict, timeout_s: float) -> dict:
-    """Runs one campaign run in `run_dir`; returns its outcome with the wall time it took."""
+    """Runs one campaign run in `run_dir`; returns its outcome with the wall time it took. A
+    lock on the directory holds it back while an earlier try of the same run still goes (a
+    campaign interrupted and run again while a worker finishes what it had started)."""
     out = Path(run_dir)
     out.mkdir(parents=True, exist_ok=True)
+    with open(out / ".lock", "wb") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            return _execute(spec, out, cwd, env, timeout_s)
+        finally:
+            with contextlib.suppress(OSError):
+                fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _execute(spec: dict, out: Path, cwd: str, env: dict, timeout_s: float) -> dict:
     (out / "outcome.json").unlink(missing_ok=True)
     (out / "run.json").write_text(json.dumps(spec, indent=2, sort_keys=True) + "\n")
     t0 = time.monotonic()

@@ -1,0 +1,196 @@
+"""`omnitrack campaign run` on Dask: the shipped smoke campaign through a real `dask scheduler`
+and two `dask worker` processes on 127.0.0.1, interrupted midway and run again (only the
+missing runs run), a run killed at its timeout, and no process of a run left afterwards."""
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from hil_support import ROOT
+
+SMOKE = ROOT / "hil" / "campaigns" / "smoke.toml"
+DASK = Path(sys.executable).parent / "dask"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _processes_naming(text: str) -> list:
+    """(pid, argv) of the processes whose command line names `text` (a run's directory)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit() and int(entry.name) != os.getpid():
+            try:
+                argv = (entry / "cmdline").read_bytes().decode(errors="replace")
+            except OSError:
+                continue
+            if text in argv:
+                found.append((int(entry.name), argv.replace("\0", " ")))
+    return found
+
+
+def _campaign(*args, **kw):
+    return subprocess.Popen(
+        [sys.executable, "-m", "omnitrack", "campaign", *map(str, args)],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kw,
+    )
+
+
+@pytest.fixture
+def dask_cluster(tmp_path, target):
+    """A `dask scheduler` and two single-threaded `dask worker` processes on 127.0.0.1."""
+    if target != "posix":
+        pytest.skip("a campaign runs the posix firmware")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    log = open(tmp_path / "dask.log", "wb")
+    common = {"cwd": ROOT, "stdout": log, "stderr": subprocess.STDOUT, "start_new_session": True}
+    procs = [
+        subprocess.Popen(
+            [DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+            **common,
+        )
+    ]
+    try:
+        for _ in range(2):
+            procs.append(
+                subprocess.Popen(
+                    [
+                        DASK,
+                        "worker",
+                        address,
+                        "--nthreads",
+                        "1",
+                        "--nworkers",
+                        "1",
+                        "--no-dashboard",
+                        "--host",
+                        "127.0.0.1",
+                    ],
+                    **common,
+                )
+            )
+        from dask.distributed import Client
+
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address
+    finally:
+        for p in reversed(procs):
+            os.killpg(p.pid, signal.SIGTERM)
+        for p in reversed(procs):
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                os.killpg(p.pid, signal.SIGKILL)
+                p.wait()
+        log.close()
+
+
+def _records(out: Path) -> dict:
+    return {p.parent.name: p.stat().st_mtime_ns for p in (out / "runs").glob("*/record.json")}
+
+
+def test_smoke_campaign_on_two_dask_workers_resumes_with_only_the_missing_runs(
+    tmp_path, dask_cluster
+):
+    out = tmp_path / "smoke"
+    first = _campaign("run", SMOKE, "--out", out, "--scheduler", dask_cluster)
+    deadline = time.monotonic() + 240
+    while len(_records(out)) < 6 and first.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert first.poll() is None, first.communicate()
+    first.send_signal(signal.SIGINT)
+    _, err = first.communicate(timeout=60)
+    assert first.returncode == 130, err
+    done = _records(out)
+    assert 6 <= len(done) < 20
+    # what ended before the interrupt is in the tables already
+    import pyarrow.parquet as pq
+
+    assert pq.read_table(out / "runs.parquet").num_rows == len(done)
+
+    t0 = time.time_ns()
+    second = _campaign("run", SMOKE, "--out", out, "--scheduler", dask_cluster)
+    text, err = second.communicate(timeout=300)
+    assert second.returncode == 0, err
+    assert f"20/20 runs ({len(done)} done before): {20 - len(done)} ok" in text, text
+    after = _records(out)
+    assert len(after) == 20
+    assert {k: after[k] for k in done} == done  # the runs done before did not run again
+    assert all(after[k] >= t0 for k in after if k not in done)
+
+    rows = pq.read_table(out / "runs.parquet").to_pylist()
+    assert len(rows) == 20 and {r["status"] for r in rows} == {"ok"}
+    assert {r["controller"] for r in rows} == {"robust", "nonrobust"}
+    assert all(r["m.steps"] == 2000 and r["lost"] == 0 for r in rows)
+    assert len({r["p.load_mass_kg"] for r in rows}) == 10  # ten draws, each for both
+    summary = json.loads((out / "summary.json").read_text())
+    for c in ("robust", "nonrobust"):
+        e = summary["controllers"][c]
+        assert (e["runs"], e["ok"], e["failures"], e["diverged"]) == (10, 10, 0, 0)
+        m = e["metrics"]["mean_position_error_m"]
+        assert 0 < m["p50"] <= m["p95"] <= m["p99"] <= m["max"]
+
+    # a third call has nothing to run, and needs no cluster for it
+    third = _campaign("run", SMOKE, "--out", out, "--scheduler", "tcp://127.0.0.1:1")
+    text, err = third.communicate(timeout=120)
+    assert third.returncode == 0, err
+    assert "20/20 runs (20 done before)" in text
+    assert _records(out) == after
+
+    shown = _campaign("summary", out)
+    text, err = shown.communicate(timeout=60)
+    assert shown.returncode == 0, err
+    assert "robust: 10 runs, 10 ok, 0 failed" in text and "mean_position_error_m" in text
+    assert _processes_naming(str(tmp_path / "smoke" / "runs")) == []
+
+
+def test_an_interrupted_campaign_on_the_local_cluster_leaves_no_process(tmp_path, target):
+    if target != "posix":
+        pytest.skip("a campaign runs the posix firmware")
+    out = tmp_path / "local"
+    proc = _campaign("run", SMOKE, "--out", out, "--workers", "2")
+    deadline = time.monotonic() + 240
+    while len(_records(out)) < 2 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert proc.poll() is None, proc.communicate()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    deadline = time.monotonic() + 20
+    while _processes_naming(str(out)) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert _processes_naming(str(out)) == []
+
+
+def test_a_run_past_its_timeout_is_killed_with_its_processes(tmp_path, target):
+    if target != "posix":
+        pytest.skip("a campaign runs the posix firmware")
+    text = SMOKE.read_text().replace("timeout_s = 60.0", "timeout_s = 1.5")
+    text = text.replace("duration_s = 2.0", "duration_s = 600.0")
+    path = tmp_path / "slow.toml"
+    path.write_text(text)
+    out = tmp_path / "slow"
+    proc = _campaign("run", path, "--out", out, "--runs", "1", "--workers", "1", "--quiet")
+    text, err = proc.communicate(timeout=180)
+    assert proc.returncode == 1, err
+    assert "2/2 runs (0 done before): 0 ok, 0 failed, 2 timed out" in text
+    assert "2 of 2 runs did not pass" in err
+    rows = json.loads((out / "summary.json").read_text())["controllers"]
+    assert rows["robust"]["timeout"] == rows["nonrobust"]["timeout"] == 1
+    assert _processes_naming(str(out)) == []
