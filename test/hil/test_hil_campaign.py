@@ -52,13 +52,21 @@ def _campaign(*args, **kw):
 
 @pytest.fixture
 def dask_cluster(tmp_path, target):
-    """A `dask scheduler` and two single-threaded `dask worker` processes on 127.0.0.1."""
+    """A `dask scheduler` and two single-threaded `dask worker` processes on 127.0.0.1; a
+    task whose worker dies comes back to the client at once (allowed-failures 0)."""
     if target != "posix":
         pytest.skip("a campaign runs the posix firmware")
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     log = open(tmp_path / "dask.log", "wb")
-    common = {"cwd": ROOT, "stdout": log, "stderr": subprocess.STDOUT, "start_new_session": True}
+    env = {**os.environ, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"}
+    common = {
+        "cwd": ROOT,
+        "stdout": log,
+        "stderr": subprocess.STDOUT,
+        "start_new_session": True,
+        "env": env,
+    }
     procs = [
         subprocess.Popen(
             [DASK, "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
@@ -158,6 +166,42 @@ def test_smoke_campaign_on_two_dask_workers_resumes_with_only_the_missing_runs(
     assert shown.returncode == 0, err
     assert "robust: 10 runs, 10 ok, 0 failed" in text and "mean_position_error_m" in text
     assert _processes_naming(str(tmp_path / "smoke" / "runs")) == []
+
+
+def test_a_run_whose_worker_dies_is_run_again_and_counted_apart(tmp_path, dask_cluster):
+    text = SMOKE.read_text().replace("duration_s = 2.0", "duration_s = 6.0")
+    path = tmp_path / "lost.toml"
+    path.write_text(text)
+    out = tmp_path / "lost"
+    proc = _campaign("run", path, "--out", out, "--scheduler", dask_cluster, "--runs", "2")
+    deadline = time.monotonic() + 120
+    victim = None
+    while victim is None and time.monotonic() < deadline:
+        for pid, argv in _processes_naming(str(out)):
+            if "omnitrack.campaign.child" in argv:
+                victim = pid
+                break
+        time.sleep(0.05)
+    assert victim is not None, proc.communicate()
+    stat = Path(f"/proc/{victim}/stat").read_text()
+    worker = int(stat.rsplit(")", 1)[1].split()[1])
+    os.kill(worker, signal.SIGKILL)  # the worker process; its nanny starts another
+    text, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err
+    # every task the dead worker held, started or queued, was sent again
+    line = text.splitlines()[0]
+    assert line.startswith(
+        "4/4 runs (0 done before): 4 ok, 0 failed, 0 timed out, 0 errors, 0 lost, "
+    )
+    retried = int(line.split(" lost, ")[1].split()[0])
+    assert retried >= 1
+    summary = json.loads((out / "summary.json").read_text())["controllers"]
+    assert sum(e["lost_tries"] for e in summary.values()) == retried
+    assert all(e["failures"] == 0 for e in summary.values())
+    deadline = time.monotonic() + 20
+    while _processes_naming(str(out)) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert _processes_naming(str(out)) == []
 
 
 def test_an_interrupted_campaign_on_the_local_cluster_leaves_no_process(tmp_path, target):
