@@ -70,7 +70,7 @@ def _client(scheduler: str | None, workers: int | None):
     if scheduler is not None:
         try:
             return Client(scheduler, timeout="15s"), None
-        except (OSError, TimeoutError) as exc:
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
             raise InputError(f"--scheduler {scheduler}: cannot connect: {exc}") from None
     n = workers or len(os.sched_getaffinity(0))
     # A worker lost mid-run comes back to the client at once, to be counted and sent again.
