@@ -7,10 +7,12 @@ outcome.json beside RUN.json.
 """
 
 import dataclasses
+import fcntl
 import json
 import os
 import signal
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -18,7 +20,7 @@ from typing import Any
 
 from omnitrack.atomic_files import write_json_atomic
 from omnitrack.errors import OmnitrackError
-from omnitrack.hil import bench
+from omnitrack.hil import bench, processes
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
 
@@ -31,6 +33,36 @@ def _watch_parent(parent: int) -> None:
     os.killpg(0, signal.SIGKILL)
 
 
+class _OneCore:
+    """The lock-step core of this run: each run process picks its own, not the last core that
+    every process's own pool would hand its first run."""
+
+    def __init__(self, cpu):
+        self.cpu = cpu
+
+    def acquire(self):
+        return self.cpu
+
+    def release(self, cpu):
+        pass
+
+
+def _claim_core():
+    """A core no other campaign run on this machine holds (a lock file per core, held until the
+    process ends), or None when every core is taken: the run is then not pinned."""
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) <= 1:
+        return None, None
+    for cpu in reversed(cpus):
+        lock = open(Path(tempfile.gettempdir()) / f"omnitrack-campaign-cpu{cpu}.lock", "wb")
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return cpu, lock
+        except BlockingIOError:
+            lock.close()
+    return None, None
+
+
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -40,6 +72,8 @@ def main(argv) -> int:
     signal.signal(signal.SIGTERM, _interrupt)
     threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
     spec = json.loads(spec_path.read_text())
+    cpu, _held = _claim_core()
+    processes.LOCKSTEP_CPUS = _OneCore(cpu)  # type: ignore[assignment]
     out = spec_path.parent
     outcome: dict[str, Any] = {"status": "error", "message": None, "metrics": None, "timing": None}
     try:
