@@ -4,6 +4,8 @@ missing runs run), a run killed at its timeout, and no process of a run left aft
 
 import json
 import os
+import shlex
+import shutil
 import signal
 import socket
 import subprocess
@@ -238,3 +240,41 @@ def test_a_run_past_its_timeout_is_killed_with_its_processes(tmp_path, target):
     rows = json.loads((out / "summary.json").read_text())["controllers"]
     assert rows["robust"]["timeout"] == rows["nonrobust"]["timeout"] == 1
     assert _processes_naming(str(out)) == []
+
+
+def test_the_progress_line_is_drawn_on_a_terminal_only(tmp_path, target):
+    if target != "posix":
+        pytest.skip("a campaign runs the posix firmware")
+    if shutil.which("script") is None:
+        pytest.skip("needs script(1) for a terminal")
+    cmd = shlex.join(
+        [
+            sys.executable,
+            "-m",
+            "omnitrack",
+            "campaign",
+            "run",
+            str(SMOKE),
+            "--out",
+            str(tmp_path / "tty"),
+            "--runs",
+            "1",
+            "--workers",
+            "1",
+        ]
+    )
+    proc = subprocess.run(
+        ["script", "-qec", cmd, "/dev/null"],
+        cwd=ROOT,
+        capture_output=True,
+        timeout=180,
+        stdin=subprocess.DEVNULL,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    # the line is redrawn in place: a carriage return, not a line feed, before each run's count
+    assert b"\r1/2 runs (0 done before): 1 ok" in proc.stdout
+    assert b"\r2/2 runs (0 done before): 2 ok" in proc.stdout
+    piped = _campaign("run", SMOKE, "--out", tmp_path / "pipe", "--runs", "1", "--workers", "1")
+    text, err = piped.communicate(timeout=180)
+    assert piped.returncode == 0, err
+    assert "\r" not in text and text.startswith("2/2 runs (0 done before): 2 ok")
