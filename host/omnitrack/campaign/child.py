@@ -1,0 +1,111 @@
+"""One campaign run in a process of its own: `python -m omnitrack.campaign.child RUN.json`.
+
+The worker starts it as the leader of a new process group, so that the plant and the firmware
+it starts go with it when the worker kills the group (timeout). If the worker itself dies, the
+watchdog below ends the run: no plant or firmware outlives its campaign. The outcome goes to
+outcome.json beside RUN.json.
+"""
+
+import dataclasses
+import fcntl
+import json
+import os
+import signal
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from omnitrack.atomic_files import write_json_atomic
+from omnitrack.errors import OmnitrackError
+from omnitrack.hil import bench, processes
+from omnitrack.hil.request import Request
+from omnitrack.hil.scenario import load_scenario
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os.kill(os.getpid(), signal.SIGTERM)  # unwinds the run: its processes are stopped
+    time.sleep(10.0)
+    os.killpg(0, signal.SIGKILL)
+
+
+class _OneCore:
+    """The lock-step core of this run: each run process picks its own, not the last core that
+    every process's own pool would hand its first run."""
+
+    def __init__(self, cpu):
+        self.cpu = cpu
+
+    def acquire(self):
+        return self.cpu
+
+    def release(self, cpu):
+        pass
+
+
+def _claim_core():
+    """A core no other campaign run on this machine holds (a lock file per core, held until the
+    process ends), or None when every core is taken: the run is then not pinned."""
+    cpus = sorted(os.sched_getaffinity(0))
+    if len(cpus) <= 1:
+        return None, None
+    for cpu in reversed(cpus):
+        lock = open(Path(tempfile.gettempdir()) / f"omnitrack-campaign-cpu{cpu}.lock", "wb")
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return cpu, lock
+        except BlockingIOError:
+            lock.close()
+    return None, None
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def main(argv) -> int:
+    spec_path = Path(argv[0])
+    signal.signal(signal.SIGTERM, _interrupt)
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
+    spec = json.loads(spec_path.read_text())
+    cpu, _held = _claim_core()
+    processes.LOCKSTEP_CPUS = _OneCore(cpu)  # type: ignore[assignment]
+    out = spec_path.parent
+    outcome: dict[str, Any] = {"status": "error", "message": None, "metrics": None, "timing": None}
+    try:
+        scenario = load_scenario(spec["scenario"])
+        if spec["start_pose"] is not None:
+            scenario = dataclasses.replace(scenario, start_pose=tuple(spec["start_pose"]))
+        req = Request(
+            scenario=scenario,
+            controller=spec["controller"],
+            plant=spec["plant"],
+            out_dir=out,
+            duration_s=spec["duration_s"],
+            seed=spec["seed"],
+            plant_overrides=spec["overrides"],
+            transport=spec["link"],
+            plot=False,
+            timeout_s=spec.get("timeout_s"),
+        )
+        result = bench.run(req)
+        outcome = {
+            "status": "ok" if result.ok else "failed",
+            "message": result.message,
+            "metrics": result.metrics,
+            "timing": result.timing,
+        }
+    except KeyboardInterrupt:
+        outcome["message"] = "interrupted"
+    except OmnitrackError as exc:
+        outcome["message"] = str(exc)
+    write_json_atomic(out / "outcome.json", outcome)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
