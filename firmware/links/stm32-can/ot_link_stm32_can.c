@@ -107,16 +107,22 @@ static void write_text(const char *text, size_t n)
     }
 }
 
+/* One codec frame to bxCAN's queue (nothing where the controller is absent). */
+static void write_can(const ot_can_frame_t *f)
+{
+    ot_stm32_can_frame_t out = { .id = f->id, .len = f->len, .data = { 0 } };
+    for (unsigned b = 0; (b < f->len) && (b < 8u); b++) {
+        out.data[b] = f->data[b];
+    }
+    (void)ot_stm32_can_write(&out);
+}
+
 static void send_frames(const ot_can_frame_t *f, unsigned n)
 {
     const uint8_t to = out_carriers();
     if ((to & CARRIER_CAN) != 0u) {
         for (unsigned k = 0; k < n; k++) {
-            ot_stm32_can_frame_t out = { .id = f[k].id, .len = f[k].len, .data = { 0 } };
-            for (unsigned b = 0; (b < f[k].len) && (b < 8u); b++) {
-                out.data[b] = f[k].data[b];
-            }
-            (void)ot_stm32_can_write(&out); /* a frame the mailboxes cannot take is counted there */
+            write_can(&f[k]); /* a frame the mailboxes cannot take is counted there */
         }
     }
     if ((to & CARRIER_SERIAL) != 0u) {
@@ -166,11 +172,7 @@ void ot_stm32_fault_report(const ot_stm32_fault_t *record)
     size_t len = 0u;
     for (unsigned k = 0; k < n; k++) {
         len += ot_slcan_format(&f[k], text + len, sizeof text - len);
-        ot_stm32_can_frame_t out = { .id = f[k].id, .len = f[k].len, .data = { 0 } };
-        for (unsigned b = 0; (b < f[k].len) && (b < 8u); b++) {
-            out.data[b] = f[k].data[b];
-        }
-        (void)ot_stm32_can_write(&out); /* absent or full: nothing, and nothing waits */
+        write_can(&f[k]); /* absent or full: nothing, and nothing waits */
     }
     ot_stm32_serial_write_polled(text, len);
 }

@@ -11,7 +11,6 @@ record from the guest's memory through QEMU's machine protocol (hil/qemu_monitor
 """
 
 import shutil
-import socket
 import struct
 import sys
 import tempfile
@@ -22,6 +21,7 @@ from omnitrack import builddir
 from omnitrack.errors import InputError
 from omnitrack.hil import qemu_monitor
 from omnitrack.hil.board import Board, beside
+from omnitrack.hil.can_transport import free_tcp_port
 from omnitrack.hil.target import Target
 
 QEMU = "qemu-system-arm"
@@ -38,12 +38,6 @@ def pil_image() -> Path:
 
 def hub_executable() -> Path:
     return builddir.path("hil", "omnitrack-slcan-hub")
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _options(join_args: list[str]) -> dict[str, str]:
@@ -119,7 +113,7 @@ class QemuTarget(_ImageTarget):
             self._dir.cleanup()
         self._dir = tempfile.TemporaryDirectory(prefix="omnitrack-qemu-")
         self.qmp_path = Path(self._dir.name) / "qmp.sock"
-        serial_port = _free_port()
+        serial_port = free_tcp_port()
         qemu = [
             QEMU,
             "-M",
