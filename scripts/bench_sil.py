@@ -37,7 +37,7 @@ def main(out: Path) -> int:
     print(f"rose-paper, robust, changed plant, {sil.metrics['steps']} steps at 1 kHz:")
     print(f"  SIL real-time factor   {factor:7.1f}x   (plant loop {loop:.3f} s; log written)")
     print(f"  compute bound          {bound:7.1f}x   (firmware {fig['firmware_s']:.3f} s + plant "
-          f"{fig['plant_s']:.3f} s; the firmware's replies logged in {fig['replies_s']:.3f} s)")
+          f"{fig['plant_s']:.3f} s; the messages logged and the replies decoded in {fig['replies_s']:.3f} s)")
     print(f"  SIL / bound            {100 * factor / bound:7.1f} %   (target {100 * TARGET:.0f} %)")
     print(f"  LCM bench factor       {simulated / lcm.timing['plant_loop_wall_s']:7.1f}x   "
           f"(plant loop {lcm.timing['plant_loop_wall_s']:.3f} s)")

@@ -286,3 +286,21 @@ def test_an_output_directory_that_cannot_be_made_is_refused(tmp_path):
     assert proc.returncode == 2
     assert "cannot create the directory" in _one_error_line(proc.stderr)
     assert "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize("link", ["lcm", "sil"])
+def test_a_log_that_cannot_be_written_fails_the_run_with_its_cause(tmp_path, target, link):
+    if target != "posix":
+        pytest.skip("the plant's log, not the target's")
+    if not os.path.exists("/dev/full"):
+        pytest.skip("needs /dev/full")
+    out = tmp_path / "full"
+    out.mkdir()
+    # the plant writes run.lcmlog.part: every write to it fails as on a full disk
+    (out / "run.lcmlog.part").symlink_to("/dev/full")
+    proc = hil_cli(
+        "run", SCENARIOS / "circle.toml", "--link", link, "--out", out, "--duration", "3"
+    )
+    assert proc.returncode == 1
+    assert "writing the log failed at step" in _one_error_line(proc.stderr)
+    assert not (out / "metrics.json").exists()

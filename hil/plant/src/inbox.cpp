@@ -48,15 +48,8 @@ const Command *CommandHistory::find_low(std::uint8_t low, std::int64_t upto) con
 
 void Inbox::record(std::int64_t utime, const std::string &channel, const void *data, unsigned size)
 {
-    if (!log)
-        return;
-    lcm::LogEvent ev;
-    ev.timestamp = utime;
-    ev.channel = channel;
-    ev.datalen = size;
-    ev.data = const_cast<void *>(data);
-    if (log->writeEvent(&ev) != 0)
-        log_failed = true;
+    if (log)
+        log->record(utime, channel, data, size);
 }
 
 void Inbox::offer(std::int64_t seq, const Command &c)

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <memory>
 #include <poll.h>
 #include <thread>
@@ -66,6 +67,15 @@ std::int64_t wall_utime()
         .count();
 }
 
+// The wall time at a steady-clock reading: SIL stamps its log from the readings it takes for
+// its timing anyway, one clock read serving both.
+std::int64_t wall_utime_at(Clock::time_point t)
+{
+    static const std::int64_t wall0 = wall_utime();
+    static const Clock::time_point steady0 = Clock::now();
+    return wall0 + std::chrono::duration_cast<std::chrono::microseconds>(t - steady0).count();
+}
+
 double seconds_since(Clock::time_point t)
 {
     return std::chrono::duration<double>(Clock::now() - t).count();
@@ -102,7 +112,7 @@ class Lockstep
     int open();
     int pump(std::int64_t timeout_us);
     int pump_until(Clock::time_point deadline);
-    template <class Msg> void publish(const std::string &channel, const Msg &msg);
+    template <class Msg> void publish(const std::string &channel, const Msg &msg, std::int64_t utime = -1);
     void publish_events(const std::vector<FaultEvent> &events);
     enum class Due { kNothing, kSampleReply, kTickReply };
     void make_sample(int k);
@@ -119,12 +129,13 @@ class Lockstep
     void to_firmware(sil::In in, const std::uint8_t *data, unsigned size);
     void queue_sensors(const std::uint8_t *data, unsigned size);
     void flush_sensors();
+    void take_replies(Clock::time_point received);
 
     Simulator &sim_;
     const LockstepOptions &opt_;
     FaultSchedule &faults_;
     lcm::LCM lcm_;
-    std::unique_ptr<lcm::LogFile> log_;
+    std::unique_ptr<LogWriter> log_;
     std::unique_ptr<CanPort> can_;
     Inbox inbox_;
     CanInbox can_inbox_;
@@ -142,6 +153,12 @@ class Lockstep
     std::string ch_run_, ch_path_, ch_actuators_, ch_telemetry_;
     std::vector<std::vector<std::uint8_t>> queue_; // SIL: the step's sensors messages, in order
     std::size_t queued_ = 0;
+    struct Reply {
+        bool actuators;
+        std::vector<std::uint8_t> bytes;
+    };
+    std::vector<Reply> replies_; // SIL: the firmware's replies to the delivery, in order
+    std::size_t replied_ = 0;
     // SIL: time spent in the firmware (its steps alone), in the plant's integration, and in
     // handling the firmware's replies, for the compute bound of `make bench-sil`.
     Clock::duration firmware_time_{}, plant_time_{}, reply_time_{};
@@ -165,6 +182,7 @@ void Lockstep::on_bus(const lcm::ReceiveBuffer *rbuf, const std::string &channel
         to_firmware(sil::In::kRun, static_cast<const std::uint8_t *>(rbuf->data), rbuf->data_size);
     else if (channel == ch_path_)
         to_firmware(sil::In::kPath, static_cast<const std::uint8_t *>(rbuf->data), rbuf->data_size);
+    take_replies(Clock::now()); // what the firmware answered to it
 }
 
 void Lockstep::to_firmware(sil::In in, const std::uint8_t *data, unsigned size)
@@ -186,26 +204,43 @@ void Lockstep::flush_sensors()
 {
     if (queued_ == 0)
         return;
+    // What the bus would carry is logged at the delivery's time; the firmware's replies are
+    // only copied out during it, and taken (decoded, logged) after it, so that the firmware's
+    // own time is the delivery's.
     const auto t0 = Clock::now();
-    const auto replies = reply_time_;
+    const std::int64_t sent = wall_utime_at(t0);
+    for (std::size_t i = 0; i < queued_; ++i)
+        inbox_.record(sent, ch_sensors_, queue_[i].data(), static_cast<unsigned>(queue_[i].size()));
+    const auto t1 = Clock::now();
     for (std::size_t i = 0; i < queued_; ++i)
         to_firmware(sil::In::kSensors, queue_[i].data(), static_cast<unsigned>(queue_[i].size()));
     queued_ = 0;
-    // The firmware's own time: without the plant's handling of its replies (logging them).
-    firmware_time_ += (Clock::now() - t0) - (reply_time_ - replies);
+    const auto t2 = Clock::now();
+    firmware_time_ += t2 - t1;
+    take_replies(t2);
+    reply_time_ += (Clock::now() - t2) + (t1 - t0);
 }
 
-// SIL: the firmware's reply, as the plant would receive it from the bus.
-void Lockstep::on_reply(const char *suffix, const std::uint8_t *data, unsigned size)
+void Lockstep::take_replies(Clock::time_point received)
 {
     lcm::ReceiveBuffer rb;
-    rb.data = const_cast<std::uint8_t *>(data);
-    rb.data_size = size;
-    rb.recv_utime = wall_utime();
-    const std::string s(suffix);
-    const auto t0 = Clock::now();
-    inbox_.on_message(&rb, s == "ACTUATORS" ? ch_actuators_ : ch_telemetry_);
-    reply_time_ += Clock::now() - t0;
+    rb.recv_utime = wall_utime_at(received);
+    for (std::size_t i = 0; i < replied_; ++i) {
+        rb.data = replies_[i].bytes.data();
+        rb.data_size = static_cast<std::uint32_t>(replies_[i].bytes.size());
+        inbox_.on_message(&rb, replies_[i].actuators ? ch_actuators_ : ch_telemetry_);
+    }
+    replied_ = 0;
+}
+
+// SIL: the firmware's reply, as the plant would receive it from the bus, taken after the delivery.
+void Lockstep::on_reply(const char *suffix, const std::uint8_t *data, unsigned size)
+{
+    if (replied_ == replies_.size())
+        replies_.emplace_back();
+    Reply &r = replies_[replied_++];
+    r.actuators = std::strcmp(suffix, "ACTUATORS") == 0;
+    r.bytes.assign(data, data + size);
 }
 
 int Lockstep::open()
@@ -215,13 +250,12 @@ int Lockstep::open()
         return kLcmError;
     }
     if (!opt_.log_path.empty()) {
-        log_ = std::make_unique<lcm::LogFile>(opt_.log_path, "w");
+        // About 700 bytes a step, written by a thread of its own (plant/log_writer.hpp).
+        log_ = std::make_unique<LogWriter>(opt_.log_path);
         if (!log_->good()) {
             std::fprintf(stderr, "error: cannot write the log %s\n", opt_.log_path.c_str());
             return kLogError;
         }
-        // About 700 bytes a step: a large buffer turns 4 KB writes into 1 MB ones.
-        std::setvbuf(log_->getFilePtr(), nullptr, _IOFBF, 1 << 20);
     }
     inbox_.actuators_channel = opt_.prefix + "ACTUATORS";
     inbox_.telemetry_channel = opt_.prefix + "TELEMETRY";
@@ -296,7 +330,7 @@ int Lockstep::pump_until(Clock::time_point deadline)
 
 // Publishes and logs one of the plant's own messages; the plant does not subscribe to its
 // own channels, so the loopback copy costs no dispatch.
-template <class Msg> void Lockstep::publish(const std::string &channel, const Msg &msg)
+template <class Msg> void Lockstep::publish(const std::string &channel, const Msg &msg, std::int64_t utime)
 {
     std::uint8_t buf[512];
     const int size = msg.encode(buf, 0, sizeof buf);
@@ -305,7 +339,7 @@ template <class Msg> void Lockstep::publish(const std::string &channel, const Ms
     if (!(opt_.sil && channel == ch_plant_ && plant_published_))
         lcm_.publish(channel, buf, static_cast<unsigned>(size));
     plant_published_ = plant_published_ || channel == ch_plant_;
-    inbox_.record(wall_utime(), channel, buf, static_cast<unsigned>(size));
+    inbox_.record(utime >= 0 ? utime : wall_utime(), channel, buf, static_cast<unsigned>(size));
 }
 
 void Lockstep::publish_events(const std::vector<FaultEvent> &events)
@@ -357,9 +391,7 @@ void Lockstep::make_sample(int k)
 bool Lockstep::transmit(const Sample &s, bool intact)
 {
     if (opt_.sil) {
-        const auto size = static_cast<unsigned>(s.bytes.size());
-        inbox_.record(wall_utime(), ch_sensors_, s.bytes.data(), size);
-        queue_sensors(s.bytes.data(), size);
+        queue_sensors(s.bytes.data(), static_cast<unsigned>(s.bytes.size())); // logged when delivered
         return true;
     }
     if (!can_) {
@@ -389,11 +421,11 @@ bool Lockstep::send_tick(int k)
         m.encoder[i] = 0; // no readings
     std::uint8_t buf[128];
     const int size = m.encode(buf, 0, sizeof buf);
-    inbox_.record(wall_utime(), ch_sensors_, buf, static_cast<unsigned>(size));
     if (opt_.sil) {
-        queue_sensors(buf, static_cast<unsigned>(size));
+        queue_sensors(buf, static_cast<unsigned>(size)); // logged when delivered
         return true;
     }
+    inbox_.record(wall_utime(), ch_sensors_, buf, static_cast<unsigned>(size));
     if (!can_) {
         lcm_.publish(ch_sensors_, buf, static_cast<unsigned>(size));
         return true;
@@ -454,7 +486,7 @@ int Lockstep::check(int k)
     if (inbox_.out_of_order)
         return fail(kOutOfOrder, "error: out-of-order command: got seq %d while waiting for %d\n",
                     inbox_.bad_seq, k);
-    if (inbox_.log_failed)
+    if (log_ && log_->failed())
         return fail(kLogError, "error: writing the log failed at step %d of %d\n", k,
                     sim_.dynamics().params().steps);
     return kOk;
@@ -588,19 +620,22 @@ int Lockstep::run()
         }
         const auto integrating = Clock::now();
         sim_.step(sim_.applied_input(held_));
-        plant_time_ += Clock::now() - integrating;
+        const auto integrated = Clock::now();
+        plant_time_ += integrated - integrating;
+        if (log_ && log_->failed())
+            return fail(kLogError, "error: writing the log failed at step %d of %d\n", k, steps);
         const std::string why = sim_.divergence();
         if (!why.empty()) {
             std::fprintf(stderr, "error: the plant diverged at step %d: %s\n", k, why.c_str());
             return kDiverged;
         }
         fill_plant_state(sim_, inbox_.session, plant_msg);
-        publish(ch_plant_, plant_msg);
+        publish(ch_plant_, plant_msg, opt_.sil ? wall_utime_at(integrated) : -1);
         if (k + 1 < steps && opt_.pace > 0)
             std::this_thread::sleep_until(stepping + seconds((k + 1) * period / opt_.pace));
         if (opt_.progress_every > 0 && (k + 1) % opt_.progress_every == 0) {
             if (log_)
-                std::fflush(log_->getFilePtr());
+                log_->flush();
             std::printf("progress %d %d\n", k + 1, steps);
             std::fflush(stdout);
         }
@@ -654,7 +689,9 @@ int Lockstep::run()
         inbox_.conflicts, inbox_.safe_commands, static_cast<long long>(inbox_.first_safe_utime),
         free_run_steps_, faults_.result_json().c_str(), sil_json);
     std::fflush(stdout);
-    return inbox_.log_failed ? kLogError : kOk;
+    if (log_ && !log_->close())
+        return fail(kLogError, "error: writing the log failed at its end (step %d of %d)\n", steps, steps);
+    return kOk;
 }
 
 } // namespace

@@ -10,6 +10,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include "plant/log_writer.hpp"
 #include "plant/simulator.hpp"
 
 extern "C" {
@@ -45,8 +46,7 @@ struct Inbox {
     std::int64_t session = 0;
     std::int64_t sim_utime = 0; // simulated time now, for first_safe_utime
     bool stop_seen = false;     // the bench's stop command, which ends the run's log
-    lcm::LogFile *log = nullptr;
-    bool log_failed = false;
+    LogWriter *log = nullptr;
 
     int expected = 0;           // the step being waited for (or free-running)
     bool awaiting = false;      // a reply to the sample of `expected` is due
