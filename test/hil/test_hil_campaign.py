@@ -278,3 +278,70 @@ def test_the_progress_line_is_drawn_on_a_terminal_only(tmp_path, target):
     text, err = piped.communicate(timeout=180)
     assert piped.returncode == 0, err
     assert "\r" not in text and text.startswith("2/2 runs (0 done before): 2 ok")
+
+
+def _metrics(row: dict) -> dict:
+    return {k: v for k, v in row.items() if k.startswith("m.") and k != "m.realtime_factor"}
+
+
+def test_a_sil_campaign_scores_as_the_lcm_one_and_its_worst_runs_reproduce_alone(tmp_path, target):
+    if target != "posix":
+        pytest.skip("a campaign runs the posix firmware")
+    import pyarrow.parquet as pq
+
+    base = SMOKE.read_text()
+    assert 'link = "lcm"' in base
+    outs = {}
+    for link, keep in (("sil", "false"), ("lcm", "true")):
+        path = tmp_path / f"{link}.toml"
+        path.write_text(base.replace('link = "lcm"', f'link = "{link}"\nkeep_logs = {keep}'))
+        outs[link] = tmp_path / link
+        proc = _campaign("run", path, "--out", outs[link], "--runs", "2", "--workers", "2")
+        text, err = proc.communicate(timeout=300)
+        assert proc.returncode == 0, err
+    rows = {
+        link: {
+            (r["index"], r["controller"]): r
+            for r in pq.read_table(out / "runs.parquet").to_pylist()
+        }
+        for link, out in outs.items()
+    }
+    assert len(rows["sil"]) == 4 and rows["sil"].keys() == rows["lcm"].keys()
+    for key, sil in rows["sil"].items():
+        assert sil["link"] == "sil" and rows["lcm"][key]["link"] == "lcm"
+        assert _metrics(sil) == _metrics(rows["lcm"][key]), key
+    # the campaign keeps the metrics, and the logs only when asked to
+    assert not list((outs["sil"] / "runs").glob("*/run.lcmlog"))
+    assert len(list((outs["lcm"] / "runs").glob("*/run.lcmlog"))) == 4
+    assert {p.name for p in (outs["sil"] / "plots").glob("*.png")} >= {
+        "error_histogram.png",
+        "error_vs_mass.png",
+        "robust_vs_nonrobust.png",
+    }
+
+    summary = json.loads((outs["sil"] / "summary.json").read_text())["controllers"]
+    for controller, entry in summary.items():
+        worst = entry["worst"]
+        assert len(worst) == 2
+        errors = [w["mean_position_error_m"] for w in worst]
+        assert errors == sorted(errors, reverse=True)
+        # the command alone gives the campaign run's metrics, bit for bit
+        args = shlex.split(worst[0]["command"])
+        assert args[:3] == ["omnitrack", "hil", "run"]
+        assert any(a.startswith("--start-pose=") for a in args)
+        i = args.index("--out")
+        args[i + 1] = str(tmp_path / "again" / controller)
+        proc = subprocess.run(
+            [sys.executable, "-m", *args, "--quiet"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
+        assert proc.returncode == 0, proc.stderr
+        again = json.loads((tmp_path / "again" / controller / "metrics.json").read_text())
+        row = next(r for r in rows["sil"].values() if r["run_id"] == worst[0]["run_id"])
+        assert again["mean_abs_error"] == [row[f"m.mean_abs_error.{a}"] for a in "xy"] + [
+            row["m.mean_abs_error.theta"]
+        ]
+        assert again["energy_uRu"] == row["m.energy_uRu"]

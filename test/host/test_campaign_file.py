@@ -1,9 +1,13 @@
 """Campaign files: every field checked (one line naming the cause, exit 2), and the same file
 always giving the same runs, the first N draws whatever the number of runs."""
 
+import math
+import shlex
 import subprocess
 import sys
+from pathlib import Path
 
+import numpy as np
 import pytest
 
 from host_support import ROOT
@@ -81,7 +85,23 @@ BAD = [
     ('["hil/scenarios/circle.toml"]', '["nope.toml"]', "campaign.scenarios: nope.toml: cannot"),
     ('controllers = ["robust", "nonrobust"]', 'controllers = ["pid"]', "campaign.controllers"),
     ("duration_s = 1.0", "duration_s = 0", "campaign.duration_s: must be > 0"),
-    ("duration_s = 1.0", 'duration_s = 1.0\nlink = "udp"', "campaign.link: must be one of lcm"),
+    (
+        "duration_s = 1.0",
+        'duration_s = 1.0\nlink = "udp"',
+        "campaign.link: must be one of sil, lcm",
+    ),
+    ("duration_s = 1.0", "duration_s = 1.0\nkeep_logs = 1", "campaign.keep_logs: must be true or"),
+    ("duration_s = 1.0", "duration_s = 1.0\nlimits = 3", "campaign.limits: must be a table"),
+    (
+        "duration_s = 1.0",
+        "duration_s = 1.0\nlimits = { speed = 1.0 }",
+        "campaign.limits.speed: not a metric with a limit",
+    ),
+    (
+        "duration_s = 1.0",
+        'duration_s = 1.0\nlimits = { saturated_fraction = "low" }',
+        "campaign.limits.saturated_fraction: must be a finite number",
+    ),
     ("duration_s = 1.0", 'duration_s = 1.0\nplant = "heavy"', "campaign.plant: "),
     ("[vary.load_mass_kg]", "[vary.mass]", "vary.mass: not a parameter to vary"),
     ('dist = "uniform"', 'dist = "beta"', "vary.load_mass_kg.dist: must be one of"),
@@ -124,7 +144,109 @@ def test_the_command_refuses_a_bad_file_in_one_line_with_status_2(tmp_path):
     assert not (tmp_path / "o").exists()
 
 
+def test_the_link_is_sil_unless_named_and_logs_are_not_kept(tmp_path):
+    c = load_campaign(_write(tmp_path, GOOD))
+    assert (c.link, c.keep_logs, c.limits) == ("sil", False, {})
+    assert {r.link for r in c.expand()} == {"sil"}
+    named = GOOD.replace("duration_s = 1.0", 'duration_s = 1.0\nlink = "qemu"\nkeep_logs = true')
+    c = load_campaign(_write(tmp_path, named))
+    assert (c.link, c.keep_logs) == ("qemu", True)
+
+
+def _row(run_id, controller, status, error, **extra):
+    return {
+        "run_id": run_id,
+        "index": 0,
+        "scenario": "hil/scenarios/circle.toml",
+        "controller": controller,
+        "plant": "changed",
+        "seed": 3,
+        "duration_s": None,
+        "link": "sil",
+        "status": status,
+        "lost": 0,
+        "m.mean_position_error_m": error,
+        **extra,
+    }
+
+
+def test_the_summary_counts_runs_within_the_limits_and_ranks_the_worst():
+    from omnitrack.campaign import engine
+
+    rows = [
+        _row("a", "robust", "ok", 0.004, **{"m.saturated_fraction": 0.1}),
+        _row("b", "robust", "ok", 0.006, **{"m.saturated_fraction": 0.1}),
+        _row("c", "robust", "ok", 0.002, **{"m.saturated_fraction": 0.5}),  # saturates too much
+        _row("d", "robust", "failed", 0.001, **{"m.saturated_fraction": 0.0}),  # not ok
+        _row("e", "robust", "ok", float("nan"), **{"m.saturated_fraction": 0.0}),
+        _row("f", "robust", "timeout", None),
+    ]
+    limits = {"mean_position_error_m": 0.005, "saturated_fraction": 0.2}
+    entry = engine.summarize(rows, limits)["controllers"]["robust"]
+    assert entry["within_limits"] == pytest.approx(1 / 6)  # only a
+    assert engine.summarize(rows)["controllers"]["robust"]["within_limits"] == 4 / 6
+    # no error (ended first) or a non-finite one ranks above every finite error
+    assert [w["run_id"] for w in entry["worst"]] == ["e", "f", "b", "a", "c"]
+    assert "within the limits (mean_position_error_m <= 0.005" in engine.render(
+        engine.summarize(rows, limits)
+    )
+
+
+def test_a_worst_runs_command_reads_back_as_that_run():
+    from omnitrack import cli
+    from omnitrack.campaign import engine
+
+    row = _row("r1", "nonrobust", "ok", 0.01, duration_s=2.5)
+    row.update(
+        {
+            "p.load_mass_kg": 12.345678901234567,
+            "p.coulomb_friction_n.0": 0.1,
+            "p.coulomb_friction_n.1": 0.2,
+            "p.coulomb_friction_n.2": 1 / 3,
+            "p.start_x": -0.012345678901234567,
+            "p.start_y": 1e-17,
+            "p.start_theta": -3.0,
+        }
+    )
+    words = shlex.split(engine.reproduce_command(row))
+    assert words[0] == "omnitrack"
+    args = cli.build_parser().parse_args(words[1:])
+    assert (args.scenario, args.controller, args.plant, args.seed) == (
+        "hil/scenarios/circle.toml",
+        "nonrobust",
+        "changed",
+        3,
+    )
+    assert args.duration == 2.5 and args.transport == "sil"
+    assert dict(args.overrides) == {
+        "load_mass_kg": 12.345678901234567,
+        "coulomb_friction_n": [0.1, 0.2, 1 / 3],
+    }
+    assert args.start_pose == (-0.012345678901234567, 1e-17, -3.0)  # every bit
+
+
 def test_the_shipped_smoke_campaign_loads():
     c = load_campaign(ROOT / "hil" / "campaigns" / "smoke.toml")
     assert len(c.expand()) == 20
     assert c.duration_s == 2.0
+
+
+def test_the_shipped_paper_uncertainty_campaign_spans_the_papers_box():
+    c = load_campaign(ROOT / "hil" / "campaigns" / "paper-uncertainty.toml")
+    runs = c.expand()
+    assert len(runs) >= 1000 and c.link == "sil"
+    assert {r.controller for r in runs} == {"robust", "nonrobust"}
+    assert {Path(r.scenario).stem for r in runs} == {"rose-feasible", "circle"}
+    box = {
+        "load_mass_kg": (6.0, 40.0),
+        "load_offset_m": (0.0, 0.35),
+        "load_angle_rad": (0.0, 2 * math.pi),
+        "armature_resistance_ohm": (0.5, 0.9),
+        "coulomb_friction_n": (0.0, 0.4),
+    }
+    assert set(c.vary) == set(box)
+    for key, (lo, hi) in box.items():
+        values = [v for r in runs for v in np.atleast_1d(r.overrides[key])]
+        assert lo <= min(values) and max(values) <= hi
+        # the draws fill the range: the extreme tenths are both reached
+        assert min(values) < lo + (hi - lo) / 10 and max(values) > hi - (hi - lo) / 10

@@ -20,7 +20,7 @@ from typing import Any
 
 from omnitrack.atomic_files import write_json_atomic
 from omnitrack.errors import OmnitrackError
-from omnitrack.hil import bench, processes
+from omnitrack.hil import bench, processes, target
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
 
@@ -63,6 +63,13 @@ def _claim_core():
     return None, None
 
 
+def link_fields(link: str) -> dict:
+    """The Request's target and transport for a campaign's link (spec.LINKS)."""
+    if link == "qemu":
+        return {"target": "qemu", "transport": target.lookup("qemu").default_transport}
+    return {"target": "posix", "transport": link}
+
+
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -88,8 +95,9 @@ def main(argv) -> int:
             duration_s=spec["duration_s"],
             seed=spec["seed"],
             plant_overrides=spec["overrides"],
-            transport=spec["link"],
+            **link_fields(spec["link"]),
             plot=False,
+            keep_log=bool(spec.get("keep_log", False)),
             timeout_s=spec.get("timeout_s"),
         )
         result = bench.run(req)

@@ -13,6 +13,7 @@ import dataclasses
 import json
 import math
 import os
+import shlex
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -50,6 +51,7 @@ class Outcome:
     progress: Progress
     rows: list
     summary: dict
+    plots: list  # the figures written
 
 
 def record_path(out: Path, run: RunSpec) -> Path:
@@ -120,7 +122,12 @@ def run(
             by_key = {}
 
             def submit(r: RunSpec):
-                spec = {**r.params(), "index": r.index, "run_id": r.run_id}
+                spec = {
+                    **r.params(),
+                    "index": r.index,
+                    "run_id": r.run_id,
+                    "keep_log": campaign.keep_logs,
+                }
                 fut = client.submit(
                     task.execute,
                     spec,
@@ -174,11 +181,26 @@ def run(
             for r in runs
             if record_path(out, r).exists()
         ]
-        summary = summarize(rows)
-        summary["campaign"] = {"name": campaign.name, "file": str(campaign.path), "runs": len(runs)}
+        summary = summarize(rows, campaign.limits)
+        summary["campaign"] = {
+            "name": campaign.name,
+            "file": str(campaign.path),
+            "runs": len(runs),
+            "limits": campaign.limits,
+        }
         write_parquet(out / "runs.parquet", rows)
         write_json_atomic(out / "summary.json", _finite(summary))
-    return Outcome(progress, rows, summary)
+    return Outcome(progress, rows, summary, write_plots(rows, out / "plots"))
+
+
+def write_plots(rows: list, out: Path) -> list:
+    """The campaign's figures (omnitrack.campaign.plots), none while no run has metrics."""
+    from omnitrack.campaign import plots  # matplotlib loads only here
+
+    try:
+        return plots.write_plots(rows, out)
+    except InputError:
+        return []
 
 
 def _flatten(prefix: str, value, out: dict) -> None:
@@ -208,6 +230,7 @@ def _row(record: dict) -> dict:
         "message": record.get("message"),
         "lost": record.get("lost", 0),
         "wall_s": record.get("wall_s"),
+        "cpu_s": record.get("cpu_s"),
     }
     for key, value in sorted(record["overrides"].items()):
         if isinstance(value, list):
@@ -262,9 +285,27 @@ def _numeric(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
-def summarize(rows: list) -> dict:
-    """Per controller: the runs' counts by status, the diverged runs, and for every numeric
-    metric p50, p95, p99 and max over the runs that have it."""
+def _finite_number(value) -> float | None:
+    """The value as a float if it is a finite number, else None."""
+    return float(value) if _numeric(value) and math.isfinite(value) else None
+
+
+def within_limits(row: dict, limits: dict) -> bool:
+    """An ok run whose every limited metric is finite and at most its limit."""
+    if row["status"] != "ok":
+        return False
+    for key, limit in limits.items():
+        value = _finite_number(row.get(f"m.{key}"))
+        if value is None or value > limit:
+            return False
+    return True
+
+
+def summarize(rows: list, limits: dict | None = None) -> dict:
+    """Per controller: the runs' counts by status, the diverged runs, the fraction within the
+    campaign's limits, for every numeric metric p50, p95, p99 and max over the runs that have
+    it, and the worst runs with the command that reproduces each."""
+    limits = limits or {}
     out: dict = {"controllers": {}}
     for controller in sorted({r["controller"] for r in rows}):
         mine = [r for r in rows if r["controller"] == controller]
@@ -275,7 +316,18 @@ def summarize(rows: list) -> dict:
             "failures": len(mine) - counts["ok"],
             "diverged": sum(bool(r.get("m.diverged")) for r in mine),
             "lost_tries": sum(r.get("lost") or 0 for r in mine),
+            "limits": limits,
+            "within_limits": sum(within_limits(r, limits) for r in mine) / len(mine),
             "metrics": {},
+            "worst": [
+                {
+                    "run_id": r["run_id"],
+                    "status": r["status"],
+                    "mean_position_error_m": r.get("m.mean_position_error_m"),
+                    "command": reproduce_command(r),
+                }
+                for r in worst(mine)
+            ],
         }
         keys = sorted({k for r in mine for k in r if k.startswith("m.") and k != "m.diverged"})
         for key in keys:
@@ -291,6 +343,52 @@ def summarize(rows: list) -> dict:
             }
         out["controllers"][controller] = entry
     return out
+
+
+def _badness(row: dict) -> float:
+    """The mean position error; a run without one (it ended first) or a non-finite one ranks
+    above every finite error."""
+    value = _finite_number(row.get("m.mean_position_error_m"))
+    return math.inf if value is None or row.get("m.diverged") else value
+
+
+def worst(rows: list, n: int = 5) -> list:
+    """The n runs with the largest mean position error, worst first (ties: by run id)."""
+    return sorted(rows, key=lambda r: (-_badness(r), r["run_id"]))[:n]
+
+
+def _number(value) -> str:
+    # repr gives the shortest text that reads back as the same double
+    return repr(float(value))
+
+
+def reproduce_command(row: dict) -> str:
+    """The `omnitrack hil run` command that runs this campaign run again, alone."""
+    args = ["omnitrack", "hil", "run", row["scenario"], "--controller", row["controller"]]
+    args += ["--plant", row["plant"], "--seed", str(row["seed"])]
+    if row.get("duration_s") is not None:
+        args += ["--duration", _number(row["duration_s"])]
+    lists: dict = {}
+    for key in sorted(k for k in row if k.startswith("p.") and not k.startswith("p.start_")):
+        if row[key] is None:
+            continue
+        name, _, wheel = key[2:].partition(".")
+        if wheel:
+            lists.setdefault(name, {})[int(wheel)] = row[key]
+        else:
+            args += ["--set", f"{name}={_number(row[key])}"]
+    for name, values in sorted(lists.items()):
+        args += ["--set", f"{name}=" + ",".join(_number(values[i]) for i in sorted(values))]
+    pose = [row.get(f"p.start_{a}") for a in AXES]
+    if all(v is not None for v in pose):
+        # one word: a pose that starts with a minus sign would read as an option
+        args.append("--start-pose=" + ",".join(_number(v) for v in pose))
+    if row["link"] == "qemu":
+        args += ["--target", "qemu"]
+    else:
+        args += ["--link", row["link"]]
+    args += ["--out", f"build/reproduce/{row['run_id']}"]
+    return shlex.join(args)
 
 
 def _finite(value):
@@ -312,7 +410,7 @@ SHOWN = (
 )
 
 
-def render(summary: dict, metrics=SHOWN) -> str:
+def render(summary: dict, metrics=SHOWN, commands: bool = True) -> str:
     lines = []
     for controller, e in summary["controllers"].items():
         lines.append(
@@ -320,6 +418,9 @@ def render(summary: dict, metrics=SHOWN) -> str:
             f"({e['diverged']} diverged, {e['timeout']} timed out, {e['error']} errors, "
             f"{e['lost']} lost), {e['lost_tries']} tries lost to workers"
         )
+        if e.get("limits"):
+            stated = ", ".join(f"{k} <= {v:g}" for k, v in e["limits"].items())
+            lines.append(f"  within the limits ({stated}): {100 * e['within_limits']:.1f} %")
         lines.append(f"  {'metric':<24} {'p50':>10} {'p95':>10} {'p99':>10} {'max':>10}")
         for key in metrics or sorted(e["metrics"]):
             m = e["metrics"].get(key)
@@ -328,4 +429,10 @@ def render(summary: dict, metrics=SHOWN) -> str:
             lines.append(
                 f"  {key:<24} " + " ".join(f"{m[k]:>10.4g}" for k in ("p50", "p95", "p99", "max"))
             )
+        if commands and e.get("worst"):
+            lines.append("  worst runs (mean position error), each alone:")
+            for w in e["worst"]:
+                err = w["mean_position_error_m"]
+                what = f"{err:.4g} m" if _numeric(err) and math.isfinite(err) else w["status"]
+                lines.append(f"    {what}: {w['command']}")
     return "\n".join(lines) if lines else "no runs"

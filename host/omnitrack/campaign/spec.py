@@ -26,7 +26,9 @@ from omnitrack.hil.scenario import (
     load_scenario,
 )
 
-LINKS = ("lcm",)  # the in-process sil link will join here
+# sil: the firmware inside the plant's process; lcm and can: the posix firmware as a process of
+# its own; qemu: the STM32F405 image in QEMU, over CAN (SLCAN).
+LINKS = ("sil", "lcm", "can", "qemu")
 DISTRIBUTIONS = {
     "uniform": ("low", "high"),
     "normal": ("mean", "std"),
@@ -54,8 +56,22 @@ CAMPAIGN_KEYS = {
     "link",
     "timeout_s",
     "retries",
+    "keep_logs",
+    "limits",
 }
 RUNS_MAX = 1_000_000
+# The metrics a campaign may state a limit on (campaign.limits): the summary counts the runs
+# within every one of them.
+LIMIT_METRICS = (
+    "mean_position_error_m",
+    "max_position_error_m",
+    "mean_abs_error.theta",
+    "max_abs_error.theta",
+    "energy_uRu",
+    "energy_electrical_J",
+    "saturated_fraction",
+    "peak_abs_u",
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,6 +141,8 @@ class Campaign:
     link: str
     timeout_s: float | None
     retries: int
+    keep_logs: bool
+    limits: dict  # {metric: the largest value a run may have}
     vary: dict  # {key: Dist}
     pose: dict  # {axis: Dist}
 
@@ -301,10 +319,25 @@ def load_campaign(path) -> Campaign:
     timeout = head.get("timeout_s")
     if timeout is not None:
         timeout = _num(path, "campaign.timeout_s", timeout, positive=True)
-    link = head.get("link", "lcm")
+    link = head.get("link", "sil")
     if link not in LINKS:
         _fail(path, "campaign.link", f"must be one of {', '.join(LINKS)}, got {link!r}")
     retries = _int(path, "campaign.retries", head.get("retries", 2), 0, 100)
+    keep_logs = head.get("keep_logs", False)
+    if not isinstance(keep_logs, bool):
+        _fail(path, "campaign.keep_logs", f"must be true or false, got {keep_logs!r}")
+    limits_table = head.get("limits", {})
+    if not isinstance(limits_table, dict):
+        _fail(path, "campaign.limits", "must be a table of metric = largest value")
+    limits = {}
+    for key, value in limits_table.items():
+        if key not in LIMIT_METRICS:
+            _fail(
+                path,
+                f"campaign.limits.{key}",
+                f"not a metric with a limit ({', '.join(LIMIT_METRICS)})",
+            )
+        limits[key] = _num(path, f"campaign.limits.{key}", value)
 
     vary_table = data.get("vary", {})
     if not isinstance(vary_table, dict):
@@ -334,6 +367,8 @@ def load_campaign(path) -> Campaign:
         link=link,
         timeout_s=timeout,
         retries=retries,
+        keep_logs=keep_logs,
+        limits=limits,
         vary=vary,
         pose=pose,
     )

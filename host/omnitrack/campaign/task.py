@@ -6,6 +6,7 @@ import contextlib
 import fcntl
 import json
 import os
+import resource
 import signal
 import subprocess
 import sys
@@ -50,6 +51,9 @@ def _execute(spec: dict, out: Path, cwd: str, env: dict, timeout_s: float) -> di
     (out / "outcome.json").unlink(missing_ok=True)
     (out / "run.json").write_text(json.dumps(spec, indent=2, sort_keys=True) + "\n")
     t0 = time.monotonic()
+    # The worker runs one task at a time, so what its children used meanwhile is this run's
+    # (the run's process and the plant and firmware it waited for).
+    used0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     with open(out / "child.stderr.txt", "wb") as err:
         proc = subprocess.Popen(
             [sys.executable, "-m", "omnitrack.campaign.child", str(out / "run.json")],
@@ -68,12 +72,15 @@ def _execute(spec: dict, out: Path, cwd: str, env: dict, timeout_s: float) -> di
         finally:
             _kill_group(proc)  # also after a normal exit: nothing of the group stays
     wall = time.monotonic() - t0
+    used1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (used1.ru_utime - used0.ru_utime) + (used1.ru_stime - used0.ru_stime)
     if timed_out:
         return {
             "status": "timeout",
             "message": f"timed out after {timeout_s:g} s; its process group was killed",
             "metrics": None,
             "wall_s": wall,
+            "cpu_s": cpu,
             "worker_pid": os.getpid(),
         }
     try:
@@ -88,5 +95,6 @@ def _execute(spec: dict, out: Path, cwd: str, env: dict, timeout_s: float) -> di
         }
     outcome.pop("timing", None)
     outcome["wall_s"] = wall
+    outcome["cpu_s"] = cpu
     outcome["worker_pid"] = os.getpid()
     return outcome

@@ -1,5 +1,6 @@
 """`omnitrack campaign run|summary`: Monte-Carlo campaigns of bench runs on Dask."""
 
+import json
 import sys
 from pathlib import Path
 
@@ -34,6 +35,9 @@ def add_parser(subparsers):
     summ = sub.add_parser("summary", help="print the table of a campaign's runs.parquet")
     summ.add_argument("dir", help="the campaign's output directory")
     summ.add_argument("--all", action="store_true", help="every metric, not the main ones")
+    summ.add_argument(
+        "--plots", action="store_true", help="also draw the figures again into DIR/plots"
+    )
     summ.set_defaults(func=print_summary)
 
 
@@ -75,7 +79,8 @@ def run_campaign(args):
     print(_line(outcome.progress))
     print(engine.render(outcome.summary))
     out = Path(args.out)
-    print(f"wrote {out / 'runs.parquet'} and {out / 'summary.json'}")
+    print(f"wrote {out / 'runs.parquet'}, {out / 'summary.json'}", end="")
+    print(f" and {len(outcome.plots)} plots in {out / 'plots'}" if outcome.plots else "")
     bad = sum(e["failures"] for e in outcome.summary["controllers"].values())
     if bad:
         raise RunError(f"{bad} of {len(outcome.rows)} runs did not pass (see runs.parquet)")
@@ -87,5 +92,22 @@ def print_summary(args):
     if not path.exists():
         raise InputError(f"{path}: no such file (run the campaign first)")
     rows = engine.read_parquet(path)
-    print(engine.render(engine.summarize(rows), None if args.all else engine.SHOWN))
+    summary = engine.summarize(rows, _limits(Path(args.dir)))
+    print(engine.render(summary, None if args.all else engine.SHOWN))
+    if args.plots:
+        written = engine.write_plots(rows, Path(args.dir) / "plots")
+        print(f"wrote {len(written)} plots in {Path(args.dir) / 'plots'}")
     return 0
+
+
+def _limits(out: Path) -> dict:
+    """The limits the campaign stated, as its summary.json keeps them (none without it)."""
+    try:
+        limits = json.loads((out / "summary.json").read_text())["campaign"]["limits"]
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+    if not isinstance(limits, dict) or not all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in limits.values()
+    ):
+        raise InputError(f"{out / 'summary.json'}: campaign.limits: not a table of numbers")
+    return limits

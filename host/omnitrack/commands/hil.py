@@ -1,6 +1,7 @@
 """`omnitrack hil run|table5`: closed-loop runs of a target against the plant emulator."""
 
 import argparse
+import dataclasses
 import math
 from pathlib import Path
 
@@ -37,6 +38,12 @@ def add_parser(subparsers):
         metavar="KEY=VALUE",
         help="override one true plant parameter for this run, e.g. mass_kg=45 or "
         "coulomb_friction_n=0.1,0.1,0.2 (repeatable)",
+    )
+    run.add_argument(
+        "--start-pose",
+        type=_pose,
+        metavar="X,Y,THETA",
+        help="the robot's true start pose in m, m, rad (default: the scenario's)",
     )
     run.add_argument(
         "--lcm-port",
@@ -179,6 +186,17 @@ def _jobs(text):
     return int(text)
 
 
+def _pose(text):
+    parts = text.split(",")
+    try:
+        values = [float(v) for v in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be three numbers X,Y,THETA, got {text!r}") from None
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"must be three finite numbers X,Y,THETA, got {text!r}")
+    return tuple(values)
+
+
 def _override(text):
     """KEY=VALUE, VALUE a number or a comma-separated list; the bench checks the keys."""
     key, sep, value = text.partition("=")
@@ -227,6 +245,8 @@ def _raise_if_failed(result: Result) -> None:
 
 def run_one(args):
     scenario = load_scenario(args.scenario)
+    if args.start_pose is not None:
+        scenario = dataclasses.replace(scenario, start_pose=args.start_pose)
     overrides = dict(args.overrides)
     if len(overrides) != len(args.overrides):
         raise InputError("--set: a key is given twice")

@@ -371,6 +371,8 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
         from omnitrack.logs import plot  # matplotlib loads only for a run that draws
 
         plot.tracking_png(log_path, out / "tracking.png", title=label)
+    if not req.keep_log:
+        log_path.unlink(missing_ok=True)  # scored: a campaign keeps the metrics, not the log
     foreign = (
         metrics["foreign_messages"]
         + metrics["foreign_reported_steps"]

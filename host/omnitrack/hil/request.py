@@ -31,6 +31,7 @@ class Request:
     timeout_s: float | None = None  # None: 60 s plus three times the simulated time
     step_timeout_s: float = 5.0
     plot: bool = True
+    keep_log: bool = True  # False: run.lcmlog is removed once scored (and plotted)
 
     @property
     def label(self) -> str:
