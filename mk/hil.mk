@@ -87,6 +87,12 @@ bench-can: deps $(BUILD_TARGETS)
 bench-sil: deps $(BUILD_TARGETS)
 	$(Q)$(PY) scripts/bench_sil.py $(BUILD)/bench-sil
 
+# The first 10 draws (40 runs) of hil/campaigns/paper-uncertainty.toml on two Dask workers: runs
+# per minute and the workers' CPU utilisation.
+.PHONY: bench-campaign
+bench-campaign: deps $(BUILD_TARGETS)
+	$(Q)$(PY) scripts/bench_campaign.py $(BUILD)/bench-campaign $(or $(CAMPAIGN_DRAWS),10)
+
 # The STM32F405 image in QEMU: instructions per step on the Cortex-M4, stack, real-time factor.
 .PHONY: bench-pil
 bench-pil: deps $(BUILD_TARGETS)

@@ -1,0 +1,42 @@
+"""`make bench-campaign`: the first draws of the paper-uncertainty campaign (SIL) on a local Dask
+cluster of two single-threaded workers, into a fresh directory: runs per minute, and the workers'
+CPU utilisation, the CPU time of the runs' processes over the two workers' wall time (the
+cluster's start included)."""
+
+import shutil
+import sys
+import time
+from pathlib import Path
+
+from omnitrack.campaign import engine
+from omnitrack.campaign.spec import load_campaign
+
+TARGET = 0.90
+WORKERS = 2
+
+
+def main(out: Path, draws: int) -> int:
+    campaign = load_campaign(Path("hil/campaigns/paper-uncertainty.toml"))
+    shutil.rmtree(out, ignore_errors=True)
+    t0 = time.monotonic()
+    outcome = engine.run(campaign, out, draws=draws, workers=WORKERS)
+    wall = time.monotonic() - t0
+    rows = outcome.rows
+    cpu = sum(r["cpu_s"] or 0.0 for r in rows)
+    busy = sum(r["wall_s"] or 0.0 for r in rows)
+    bad = [r for r in rows if r["status"] != "ok"]
+    print(f"{campaign.name}, first {draws} draws: {len(rows)} runs on {WORKERS} workers "
+          f"({len(bad)} not ok) in {wall:.1f} s")
+    print(f"  runs per minute          {60 * len(rows) / wall:7.1f}")
+    print(f"  CPU utilisation          {100 * cpu / (WORKERS * wall):7.1f} %   (target "
+          f"{100 * TARGET:.0f} %; {cpu:.1f} CPU-s of the runs over {WORKERS} x {wall:.1f} s)")
+    print(f"  of which in runs         {100 * busy / (WORKERS * wall):7.1f} %   (the workers' "
+          f"time inside a run; the rest is the cluster's start and hand-over)")
+    print(f"  CPU within a run         {100 * cpu / busy:7.1f} %   (the runs' CPU time over "
+          f"their wall time)")
+    return 0
+
+
+if __name__ == "__main__":
+    out = Path(sys.argv[1] if len(sys.argv) > 1 else "build/bench-campaign")
+    sys.exit(main(out, int(sys.argv[2]) if len(sys.argv) > 2 else 10))
