@@ -29,13 +29,19 @@ class LogWriter
     LogWriter(const LogWriter &) = delete;
     LogWriter &operator=(const LogWriter &) = delete;
 
-    bool good() const { return file_ && file_->good(); }
+    bool good() const
+    {
+        return file_ && file_->good();
+    }
     // Queues one event; the channel and the data are copied.
     void record(std::int64_t utime, const std::string &channel, const void *data, unsigned size);
     // Hands the current block to the thread now (so that the file follows the run closely).
     void flush();
     // A write has failed: the log is incomplete.
-    bool failed() const { return failed_.load(std::memory_order_relaxed); }
+    bool failed() const
+    {
+        return failed_.load(std::memory_order_relaxed);
+    }
 
   private:
     void hand_over();
