@@ -77,11 +77,14 @@ def _client(scheduler: str | None, workers: int | None):
     n = workers or len(os.sched_getaffinity(0))
     # A worker lost mid-run comes back to the client at once, to be counted and sent again.
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        # Everything on the loopback; the scheduler's HTTP server (health, metrics) starts
+        # whatever the dashboard setting, so it takes a free port rather than 8787.
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            host="127.0.0.1",
+            dashboard_address="127.0.0.1:0",
             worker_dashboard_address=None,
             silence_logs=50,
         )
