@@ -15,12 +15,22 @@ TARGET = 0.90
 WORKERS = 2
 
 
+def _cpu_ticks():
+    """(busy, total) jiffies of the whole machine, from /proc/stat."""
+    fields = [int(v) for v in Path("/proc/stat").read_text().splitlines()[0].split()[1:]]
+    idle = fields[3] + fields[4]  # idle, iowait
+    return sum(fields) - idle, sum(fields)
+
+
 def main(out: Path, draws: int) -> int:
     campaign = load_campaign(Path("hil/campaigns/paper-uncertainty.toml"))
     shutil.rmtree(out, ignore_errors=True)
+    busy0, total0 = _cpu_ticks()
     t0 = time.monotonic()
     outcome = engine.run(campaign, out, draws=draws, workers=WORKERS)
     wall = time.monotonic() - t0
+    busy1, total1 = _cpu_ticks()
+    machine = (busy1 - busy0) / (total1 - total0)
     rows = outcome.rows
     cpu = sum(r["cpu_s"] or 0.0 for r in rows)
     busy = sum(r["wall_s"] or 0.0 for r in rows)
@@ -34,6 +44,8 @@ def main(out: Path, draws: int) -> int:
           f"time inside a run; the rest is the cluster's start and hand-over)")
     print(f"  CPU within a run         {100 * cpu / busy:7.1f} %   (the runs' CPU time over "
           f"their wall time)")
+    print(f"  machine busy             {100 * machine:7.1f} %   (all processes: the runs, Dask's "
+          f"own and any other job; the cores were idle the rest of the time)")
     return 0
 
 

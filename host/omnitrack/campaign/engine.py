@@ -58,11 +58,15 @@ def record_path(out: Path, run: RunSpec) -> Path:
     return Path(out) / "runs" / run.run_id / "record.json"
 
 
+def _simulated(run: RunSpec, scenario_duration: float) -> float:
+    return run.duration_s if run.duration_s is not None else scenario_duration
+
+
 def _timeout(campaign: Campaign, run: RunSpec, scenario_duration: float) -> float:
     if campaign.timeout_s is not None:
         return campaign.timeout_s
-    simulated = run.duration_s if run.duration_s is not None else scenario_duration
-    return 90.0 + 3.0 * simulated  # above the bench's own limit: it fails first, with a cause
+    # above the bench's own limit: it fails first, with a cause
+    return 90.0 + 3.0 * _simulated(run, scenario_duration)
 
 
 def _client(scheduler: str | None, workers: int | None):
@@ -99,6 +103,7 @@ def run(
     scheduler: str | None = None,
     workers: int | None = None,
     on_progress: Callable[[Progress], None] | None = None,
+    plots: bool = True,
 ) -> Outcome:
     from dask.distributed import as_completed
 
@@ -141,6 +146,9 @@ def run(
                     key=f"run-{r.run_id}-{lost[r.run_id]}",
                     pure=False,
                     retries=0,
+                    # longest first: the last runs to end are short ones, so that no worker
+                    # idles long while another finishes a long run
+                    priority=round(1000 * _simulated(r, durations[r.scenario])),
                 )
                 by_key[fut.key] = r
                 return fut
@@ -193,7 +201,7 @@ def run(
         }
         write_parquet(out / "runs.parquet", rows)
         write_json_atomic(out / "summary.json", _finite(summary))
-    return Outcome(progress, rows, summary, write_plots(rows, out / "plots"))
+    return Outcome(progress, rows, summary, write_plots(rows, out / "plots") if plots else [])
 
 
 def write_plots(rows: list, out: Path) -> list:
@@ -352,7 +360,7 @@ def _badness(row: dict) -> float:
     """The mean position error; a run without one (it ended first) or a non-finite one ranks
     above every finite error."""
     value = _finite_number(row.get("m.mean_position_error_m"))
-    return math.inf if value is None or row.get("m.diverged") else value
+    return math.inf if value is None else value
 
 
 def worst(rows: list, n: int = 5) -> list:
