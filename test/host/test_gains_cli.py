@@ -58,6 +58,30 @@ BAD_CASES = [
     ("q-minus-i", ("1.13, 1.13, 1.10]", "1.13, 1.13, 0.92]"), "controller.q_weight", "Q - I"),
     ("gamma-too-large", ("gamma = 1.0 ", "gamma = 1.3 "), "controller.gamma", "2 R^-1 - gamma^2 I"),
     (
+        "design-unknown",
+        ("gamma = 1.0 ", 'design = "lqr"\ngamma = 1.0 '),
+        "controller.design",
+        """must be "paper" or "hinf", got 'lqr'""",
+    ),
+    (
+        "design-not-a-string",
+        ("gamma = 1.0 ", "design = 2\ngamma = 1.0 "),
+        "controller.design",
+        """must be "paper" or "hinf", got 2""",
+    ),
+    (
+        "design-wrong-case",
+        ("gamma = 1.0 ", 'design = "HINF"\ngamma = 1.0 '),
+        "controller.design",
+        "got 'HINF'",
+    ),
+    (
+        "hinf-with-gamma",
+        ("gamma = 1.0 ", 'design = "hinf"\ngamma = 1.0 '),
+        "controller.gamma",
+        'not read by design = "hinf"',
+    ),
+    (
         "no-stabilising-solution",
         (
             "q_weight = [1.57, 1.57, 1.23, 1.13, 1.13, 1.10]",

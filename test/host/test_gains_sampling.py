@@ -38,16 +38,31 @@ def write_robot(tmp_path, scale, name="scaled.toml"):
     return path
 
 
-def independent(robot):
+def hinf_hamiltonian_solution(robot, gamma):
+    """X of the textbook design's Riccati equation at its reported gamma, from the stable
+    subspace of its Hamiltonian: A^T X + X A + X B1 (gamma^-2 I - R^-1) B1^T X + Q = 0."""
+    A = np.block([[np.zeros((3, 3)), np.eye(3)], [-np.diag(robot.kp), -np.diag(robot.kd)]])
+    B1 = np.vstack([np.zeros((3, 3)), -np.eye(3)])
+    S = B1 @ (np.eye(3) / gamma**2 - np.linalg.inv(robot.R)) @ B1.T
+    w, v = np.linalg.eig(np.block([[A, S], [-robot.Q, -A.T]]))
+    stable = v[:, w.real < 0]
+    return np.real(stable[6:] @ np.linalg.inv(stable[:6]))
+
+
+def independent(robot, gamma=None):
     """(continuous poles, spectral radius of the delayed sampled loop, decay of its slowest-
-    following mode), from the robot file alone.
+    following mode), from the robot file alone (and, for the textbook design, the gamma its
+    report gives).
 
     The error chi = [e; e_dot] of the nominal model under the firmware's law is a double
     integrator driven by -u, u = (K_P, K_D) chi + K_H chi. Sampled with a zero-order hold, the
     command computed from chi_k applied one period later: chi_{k+1} = Ad chi_k + Bd K chi_{k-1},
     on the state [chi_k; chi_{k-1}].
     """
-    P = hamiltonian_solution(robot)
+    if robot.design == "paper":
+        P = hamiltonian_solution(robot)
+    else:
+        P = hinf_hamiltonian_solution(robot, gamma)
     k_h = -np.linalg.inv(robot.R) @ np.hstack([np.zeros((3, 3)), -np.eye(3)]) @ P
     K = np.hstack([np.diag(robot.kp), np.diag(robot.kd)]) + k_h
     A0 = np.zeros((6, 6))
@@ -134,8 +149,9 @@ def test_shipped_designs_build_and_check_silently_as_before(robot, tmp_path):
     assert header.read_bytes() == committed.read_bytes()
     res = run("gains", "check", rel, committed.relative_to(ROOT))
     assert res.returncode == 0 and res.stderr == ""
-    data = json.loads(report.read_text())["sampling"]
-    poles, rho, decay = independent(load_robot(robot))
+    full = json.loads(report.read_text())
+    data = full["sampling"]
+    poles, rho, decay = independent(load_robot(robot), full["gamma"])
     assert data["fastest_pole_times_period"] < WARN_PT and rho < 1 and decay >= 0.99
     assert data["warning"] is None
 
@@ -145,8 +161,9 @@ def test_reported_figures_equal_an_independent_computation(robot, tmp_path):
     report = tmp_path / "r.json"
     assert main(["gains", "build", str(robot), "-o", str(tmp_path / "g.h"), "--report",
                  str(report), "--quiet"]) == 0  # fmt: skip
-    data = json.loads(report.read_text())["sampling"]
-    poles, rho, decay = independent(load_robot(robot))
+    full = json.loads(report.read_text())
+    data = full["sampling"]
+    poles, rho, decay = independent(load_robot(robot), full["gamma"])
     assert data["sampled_spectral_radius"] == pytest.approx(rho, rel=1e-9)
     reported = np.array([complex(*p) for p in data["continuous_poles"]])
     cost = np.abs(reported[:, None] - poles[None, :])

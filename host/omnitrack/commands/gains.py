@@ -81,15 +81,24 @@ def _matrix(m, indent="    "):
 def print_summary(gs, out):
     d, r = gs.design, gs.robot
     w = out.write
-    w(f"robot {r.name} ({r.path}, sha256 {r.sha256[:12]}...), gamma = {r.gamma:g}\n\n")
+    w(f"robot {r.name} ({r.path}, sha256 {r.sha256[:12]}...), design {d.kind}, ")
+    w(f"gamma = {d.gamma:g}" + (f" (gamma* = {d.gamma_star:.9g})" if d.kind == "hinf" else ""))
+    w("\n\n")
     w("checks:\n")
     for c in d.checks:
         w(f"  [{'ok' if c.passed else 'FAIL'}] {c.name}: {c.detail}\n")
-    w("\neigenvalues of P:\n    " + " ".join(f"{v:.5f}" for v in np.linalg.eigvalsh(d.P)) + "\n")
-    w("\nK_H = -R^-1 B1^T P (3x6):\n" + _matrix(d.K_H) + "\n")
+    riccati = "X" if d.kind == "hinf" else "P"
+    eig_p = " ".join(f"{v:.5f}" for v in np.linalg.eigvalsh(d.P))
+    w(f"\neigenvalues of {riccati}:\n    {eig_p}\n")
+    w(f"\nK_H = -R^-1 B1^T {riccati} (3x6):\n" + _matrix(d.K_H) + "\n")
     eig = sorted(d.closed_loop_eigenvalues, key=lambda z: (z.real, z.imag))
-    w("\nclosed-loop poles of A - B1 R^-1 B1^T P:\n")
+    w(f"\nclosed-loop poles of A - B1 R^-1 B1^T {riccati}:\n")
     w("    " + ", ".join(f"{z.real:.4f}{z.imag:+.4f}j" for z in eig) + "\n")
+    norm, omega = gs.hinf_norm
+    w(
+        f"\nH-infinity norm of the closed loop from delta to z = [Q^1/2 chi; R^1/2 M~1^-1 U_H]: "
+        f"{norm:.6g} (peak at {omega:.4g} rad/s)\n"
+    )
     s = gs.sampled
     w(
         f"\nsampled at T = {s.period_s * 1e3:g} ms, command one period late: fastest pole "

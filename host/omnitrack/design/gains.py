@@ -21,6 +21,7 @@ class GainSet:
     m1_split_error: float  # worst |M~1(theta) - OT_M1 Rz(-theta)| over theta, quantised
     feasibility: dict
     sampled: sampling.SampledLoop  # the loop at the control period; may carry a warning
+    hinf_norm: tuple  # (norm, rad/s of its peak) from delta to z = [Q^1/2 chi; R^1/2 u]
 
 
 def firmware_constants(robot, design) -> dict:
@@ -51,6 +52,9 @@ def m1_split_error(robot, m1_quantised) -> float:
 def build(robot) -> GainSet:
     """Raises InputError for a design that fails a check or that the control period cannot
     follow (omnitrack.design.sampling)."""
+    # python-control takes a second to import: only the commands that build gains pay for it
+    from omnitrack.design import hinf
+
     design = synthesise(robot)
     sampled = sampling.analyse(robot, design)
     if sampled.refusal:
@@ -68,6 +72,7 @@ def build(robot) -> GainSet:
         m1_split_error(robot, m1q),
         feasibility.report(robot),
         sampled,
+        hinf.hinf_norm(robot, design.K_H),
     )
 
 
@@ -80,7 +85,11 @@ def report(gs: GainSet) -> dict:
         "tool_version": __version__,
         "robot_file": gs.robot.path,
         "robot_sha256": gs.robot.sha256,
-        "gamma": gs.robot.gamma,
+        "design": d.kind,
+        "gamma": d.gamma,
+        "gamma_star": d.gamma_star,
+        "hinf_norm_delta_to_z": gs.hinf_norm[0],
+        "hinf_norm_peak_rad_per_s": gs.hinf_norm[1],
         "P": d.P.tolist(),
         "P_eigenvalues": np.linalg.eigvalsh(d.P).tolist(),
         "K_H": d.K_H.tolist(),

@@ -17,6 +17,8 @@ _DESCRIPTIONS = {
     "KIN_INV": "inverse of OT_KIN: Xdot = Rz(theta) OT_KIN_INV v",
     "WHEEL_M_PER_COUNT": "wheel rim travel per encoder count, m",
 }
+# the textbook design's gain (omnitrack.design.hinf)
+_KH_HINF = "K_H = -R^-1 B1^T X, X of the H-infinity Riccati equation, acting on chi = [e; e_dot]"
 
 
 def _c_string(text: str) -> str:
@@ -52,6 +54,16 @@ def _array_lines(c) -> list:
     return lines
 
 
+def _design_line(gs) -> str:
+    d = gs.design
+    if d.kind == "hinf":
+        return (
+            f"/* design hinf: gamma = {_fmt(d.gamma)} (gamma* = {d.gamma_star:.6f}); "
+            f"Riccati residual {d.riccati_residual:.3e} */"
+        )
+    return f"/* gamma = {_fmt(d.gamma)}; Riccati residual {d.riccati_residual:.3e} */"
+
+
 def generate(gs) -> str:
     robot = gs.robot
     guard = f"OT_GAINS_{robot.name.upper()}_H"
@@ -72,12 +84,13 @@ def generate(gs) -> str:
         f'#define OT_GAINS_TOOL_VERSION "{__version__}"',
         f"#define OT_GAINS_CONTROL_PERIOD_US {round(robot.control_period_s * 1e6)}",
         f"#define OT_GAINS_ENCODER_CPR {robot.encoder_counts_per_rev}",
-        f"/* gamma = {_fmt(robot.gamma)}; Riccati residual {gs.design.riccati_residual:.3e} */",
+        _design_line(gs),
         "",
     ]
     for c in gs.constants:
         shape = "".join(f"[{n}]" for n in c.value.shape)
-        out.append(f"/* {_DESCRIPTIONS[c.name]}; {c.format} */")
+        text = _KH_HINF if (c.name, gs.design.kind) == ("KH", "hinf") else _DESCRIPTIONS[c.name]
+        out.append(f"/* {text}; {c.format} */")
         out.append(f"#define OT_{c.name}_FRAC {c.frac}")
         if not shape:
             out.append(f"static const int32_t OT_{c.name} = {int(c.raw)}; /* {_fmt(c.value)} */")

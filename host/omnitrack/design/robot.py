@@ -13,6 +13,10 @@ from omnitrack.errors import InputError
 # (section, key, attribute, check) for every scalar; check names the condition a value must meet.
 POSITIVE, NON_NEGATIVE, ANY, POSITIVE_INT = "> 0", ">= 0", "finite", "a positive integer"
 GAMMA_DEFAULT = 1.0  # erratum 5: the paper never gives gamma
+# [controller] design: the paper's Eq. (22)-(23), or the textbook H-infinity state feedback
+# (omnitrack.design.hinf), whose gamma is the optimum it computes, not a key of the file.
+DESIGNS = ("paper", "hinf")
+DESIGN_DEFAULT = "paper"
 _SCALARS = [
     ("robot", "mass_kg", "mass_kg", POSITIVE),
     ("robot", "inertia_kgm2", "inertia_kgm2", POSITIVE),
@@ -38,7 +42,7 @@ _SCALARS = [
 # Keys that are not scalars of _SCALARS.
 _OTHER_KEYS = {
     "robot": {"name"},
-    "controller": {"kp_per_s2", "kd_per_s", "r_weight", "q_weight", "gamma"},
+    "controller": {"kp_per_s2", "kd_per_s", "r_weight", "q_weight", "gamma", "design"},
 }
 # Tables that moved out of the robot file, and where they went.
 _MOVED = {
@@ -79,6 +83,7 @@ class Robot:
     kd: np.ndarray  # diag of K_D, s^-1
     R: np.ndarray  # 3x3 weight of U_H
     Q: np.ndarray  # 6x6 weight of chi
+    design: str = DESIGN_DEFAULT  # one of DESIGNS
 
     def replace(self, **changes) -> "Robot":
         return dataclasses.replace(self, **changes)
@@ -153,6 +158,18 @@ def _is_spd(m):
     )
 
 
+def _design(path, controller) -> str:
+    if not isinstance(controller, dict):
+        return DESIGN_DEFAULT  # the table's absence is reported with its first required key
+    design = controller.get("design", DESIGN_DEFAULT)
+    if design not in DESIGNS:
+        names = " or ".join(f'"{d}"' for d in DESIGNS)
+        _fail(path, "controller.design", f"must be {names}, got {design!r}")
+    if design == "hinf" and "gamma" in controller:
+        _fail(path, "controller.gamma", 'not read by design = "hinf": its gamma is the optimum')
+    return design
+
+
 def parse_robot(text: bytes, path: str) -> Robot:
     """Validates a robot file's bytes; every failure names the file, the key and the condition."""
     try:
@@ -164,6 +181,7 @@ def parse_robot(text: bytes, path: str) -> Robot:
     for section, key, attr, check in _SCALARS:
         fields[attr] = _number(path, f"{section}.{key}", _lookup(data, path, section, key), check)
     controller = data.get("controller")
+    design = _design(path, controller)
     gamma = (
         controller.get("gamma", GAMMA_DEFAULT) if isinstance(controller, dict) else GAMMA_DEFAULT
     )
@@ -199,7 +217,10 @@ def parse_robot(text: bytes, path: str) -> Robot:
             f"got {fields['encoder_counts_per_rev']}",
         )
     gamma = fields["gamma"]
-    if np.linalg.eigvalsh(2 * np.linalg.inv(R) - gamma**2 * np.eye(3)).min() <= 0:
+    if (
+        design == "paper"
+        and np.linalg.eigvalsh(2 * np.linalg.inv(R) - gamma**2 * np.eye(3)).min() <= 0
+    ):
         limit = math.sqrt(2 / np.linalg.eigvalsh(R).max())
         _fail(
             path,
@@ -215,6 +236,7 @@ def parse_robot(text: bytes, path: str) -> Robot:
         kd=kd,
         R=R,
         Q=Q,
+        design=design,
         **fields,
     )
 

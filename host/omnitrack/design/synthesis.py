@@ -1,48 +1,19 @@
 """H-infinity compensator synthesis: Eq. (18)-(23) in the stable sign convention, verified.
 
+A robot file's [controller] design chooses the synthesis: "paper" (the default) solves Eq. (23)
+here; "hinf" is the textbook gamma-optimal state feedback of omnitrack.design.hinf.
+
 Eq. (23), P A + A^T P + P B1 (gamma^2 I - 2 R^-1) B1^T P + Q = 0, is the standard continuous
 algebraic Riccati equation with input matrix B1 and input weight (2 R^-1 - gamma^2 I)^-1.
 """
 
-import dataclasses
 import warnings
 
 import numpy as np
 import scipy.linalg
 
+from omnitrack.design.error_system import RESIDUAL_LIMIT, Check, Design, error_dynamics
 from omnitrack.errors import InputError
-
-RESIDUAL_LIMIT = 1e-9
-
-
-@dataclasses.dataclass
-class Check:
-    name: str
-    passed: bool
-    detail: str
-
-
-@dataclasses.dataclass
-class Design:
-    A: np.ndarray
-    B1: np.ndarray
-    P: np.ndarray
-    K_H: np.ndarray
-    closed_loop_eigenvalues: np.ndarray
-    riccati_residual: float
-    checks: list
-
-    @property
-    def verified(self) -> bool:
-        return all(c.passed for c in self.checks)
-
-
-def error_dynamics(robot):
-    """A and B1 of Eq. (21) with the stable sign (erratum 1): A = [[0, I], [-K_P, -K_D]]."""
-    z, i = np.zeros((3, 3)), np.eye(3)
-    A = np.block([[z, i], [-np.diag(robot.kp), -np.diag(robot.kd)]])
-    B1 = np.vstack([z, -i])
-    return A, B1
 
 
 def riccati_residual(robot, A, B1, P) -> float:
@@ -53,6 +24,16 @@ def riccati_residual(robot, A, B1, P) -> float:
 
 
 def synthesise(robot) -> Design:
+    """The design the robot file asks for; raises InputError if one of its checks fails."""
+    if robot.design == "hinf":
+        # python-control takes a second to import: only the textbook design pays for it
+        from omnitrack.design import hinf
+
+        return hinf.synthesise(robot)
+    return _synthesise_paper(robot)
+
+
+def _synthesise_paper(robot) -> Design:
     """Solves Eq. (23) and runs every check of the design; raises InputError if one fails."""
     A, B1 = error_dynamics(robot)
     r_inv = np.linalg.inv(robot.R)
@@ -99,7 +80,7 @@ def synthesise(robot) -> Design:
             f"max real part {eig_cl.real.max():.6g}",
         ),
     ]
-    design = Design(A, B1, P, K_H, eig_cl, residual, checks)
+    design = Design(A, B1, P, K_H, eig_cl, residual, checks, gamma=robot.gamma)
     failed = [c for c in checks if not c.passed]
     if failed:
         raise InputError(f"{where}: design check failed: {failed[0].name} ({failed[0].detail})")
