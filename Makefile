@@ -17,6 +17,7 @@ include mk/firmware.mk
 include mk/hil.mk
 include mk/log.mk
 include mk/strong.mk
+include mk/hinf.mk
 include mk/fuzz.mk
 include mk/flash.mk
 include mk/lint.mk
