@@ -1,7 +1,9 @@
 """Closed-loop runs over LCM: plant and firmware as separate processes, scored from the log."""
 
+import hashlib
 import json
 import math
+from pathlib import Path
 
 import pytest
 
@@ -102,7 +104,14 @@ def test_metrics_recomputed_from_the_log_agree(tmp_path, target):
     m, out = run(tmp_path, target, "circle", duration=3.0)
     saved = json.loads((out / "metrics.json").read_text())
     again = run_metrics.compute_metrics(out / "run.lcmlog")
-    assert saved.keys() == again.keys() == m.keys()
+    # and the design, which the log does not carry: the robot file the firmware was built from
+    assert saved.keys() == m.keys() == again.keys() | {"design"}
+    design = saved.pop("design")
+    if target == "posix":  # the stand-in carries no gains header
+        assert design == {
+            "robot_file": "gains/paper_robot.toml",
+            "sha256": hashlib.sha256(Path("gains/paper_robot.toml").read_bytes()).hexdigest(),
+        }
     for key in saved:
         if isinstance(saved[key], float):
             assert again[key] == pytest.approx(saved[key], rel=1e-9, abs=1e-12), key

@@ -22,7 +22,7 @@ from pathlib import Path
 from omnitrack import builddir
 from omnitrack.atomic_files import make_dir, write_json_atomic
 from omnitrack.errors import InputError, OmnitrackError, RunError
-from omnitrack.hil import processes, target, transport
+from omnitrack.hil import compiled, processes, target, transport
 from omnitrack.hil.request import Progress, Request, Result, Status
 from omnitrack.hil.scenario import CONTROLLERS, check_overrides, check_seed
 from omnitrack.hil.session import Session
@@ -62,8 +62,10 @@ def board_pwm_period(params: dict) -> int:
     return int(params["pwm_period_counts"])
 
 
-def plant_executable() -> Path:
-    return builddir.path("hil", "omnitrack-plant")
+def plant_executable(root: Path | None = None) -> Path:
+    """The plant emulator (with the SIL firmware linked in) in the build directory, or in the
+    build tree `root` (a design's, omnitrack.hil.variants)."""
+    return (root or builddir.build_dir()).joinpath("hil", "omnitrack-plant")
 
 
 def _prefix() -> str:
@@ -168,7 +170,12 @@ def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> 
     tgt = target.create(req.target, req.firmware, variant=link_type.firmware_variant)
     tgt.check()
     board = tgt.board()
-    plant_exe = builddir.require_executable(plant_executable(), "plant emulator")
+    plant_exe = builddir.require_executable(
+        Path(req.plant_executable or plant_executable()),
+        "plant emulator",
+        None if req.plant_executable is not None else builddir.MAKE_HINT,
+    )
+    design = _design(req, plant_exe if link_type.in_process_target else tgt.executable)
     params = sc.plant_params(
         req.plant, pwm_period_counts=board.pwm_period_counts, seed=seed, overrides=overrides
     )
@@ -190,7 +197,9 @@ def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> 
         make_dir(out)
         cpu = processes.LOCKSTEP_CPUS.acquire()
         try:
-            return _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu)
+            return _run(
+                req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design
+            )
         finally:
             processes.LOCKSTEP_CPUS.release(cpu)
     finally:
@@ -198,7 +207,27 @@ def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> 
         tgt.release()
 
 
-def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu) -> Result:
+def _design(req: Request, control_exe: Path) -> dict:
+    """metrics.json's design: the one asked for, which the executable running the control must
+    carry, or else the one it carries, named by a robot file beside the scenario's."""
+    if req.design is None:
+        robots = Path(req.scenario.robot.path).parent.glob("*.toml")
+        return compiled.compiled_design(control_exe, robots)
+    name, sha = req.design.get("robot_file"), req.design.get("sha256")
+    if not isinstance(name, str) or not (isinstance(sha, str) and len(sha) == 64):
+        raise InputError(f"design: a robot file and its SHA-256, got {dict(req.design)!r}")
+    carried = compiled.compiled_sha256(control_exe)
+    if carried != sha:
+        raise InputError(
+            f"{control_exe}: not built with the gains of {name} (it carries "
+            f"{carried or 'no robot file hash'}, not {sha})"
+        )
+    return compiled.record(name, sha)
+
+
+def _run(
+    req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design
+) -> Result:
     sc, label = req.scenario, req.label
     log_part, log_path = out / "run.lcmlog.part", out / "run.lcmlog"
     for stale in (log_path, out / "metrics.json", out / "timing.json", out / "tracking.png"):
@@ -365,6 +394,8 @@ def _run(req, on_progress, link, session, tgt, plant_exe, params, steps, out, cp
         **link.report(),
         **target_saw,
     }
+    # the log does not carry the design: metrics.json has it beside what the log gives
+    metrics["design"] = design
     write_json_atomic(out / "metrics.json", metrics)
     write_json_atomic(out / "timing.json", timing)
     if req.plot:

@@ -32,8 +32,9 @@ IMAGE_NODE = 1
 IMAGE_TELEMETRY_EVERY = 10
 
 
-def pil_image() -> Path:
-    return builddir.path("firmware", "stm32f405-pil", "omnitrack-fw.elf")
+def pil_image(root: Path | None = None) -> Path:
+    """The processor-in-the-loop image in the build directory, or in the build tree `root`."""
+    return (root or builddir.build_dir()).joinpath("firmware", "stm32f405-pil", "omnitrack-fw.elf")
 
 
 def hub_executable() -> Path:
@@ -93,6 +94,11 @@ class QemuTarget(_ImageTarget):
         super().__init__(executable, variant)
         self._dir: tempfile.TemporaryDirectory | None = None
         self.qmp_path: Path | None = None
+
+    @classmethod
+    def built_executable(cls, root: Path, variant: str = "posix") -> Path | None:
+        # a board runs the image flashed on it; QEMU boots the one the build makes
+        return pil_image(root)
 
     def check(self) -> None:
         super().check()

@@ -23,6 +23,11 @@ class Request:
     plant_overrides: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     target: str = "posix"
     firmware: Path | None = None  # the target's executable; None: the target's own
+    # the plant emulator, whose SIL build runs the firmware in --link sil; None: the build's
+    plant_executable: Path | None = None
+    # the design the executables were built with (omnitrack.hil.compiled.record), checked
+    # against what they carry; None: metrics.json names the one the executable carries
+    design: Mapping[str, Any] | None = None
     transport: str = "lcm"
     transport_options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     realtime: bool = False  # the same as pace=1

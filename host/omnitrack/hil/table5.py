@@ -4,14 +4,13 @@ four runs may go in parallel, each pinned to a core of its own."""
 
 import concurrent.futures
 import dataclasses
-import hashlib
 import json
 from collections.abc import Callable
 from pathlib import Path
 
 from omnitrack.atomic_files import make_dir, write_json_atomic, write_text_atomic
 from omnitrack.errors import InputError
-from omnitrack.hil import bench, target
+from omnitrack.hil import bench, compiled, target
 from omnitrack.hil.request import Progress, Request, Result, Status
 from omnitrack.hil.scenario import load_scenario
 
@@ -37,14 +36,7 @@ class Table5:
 def compiled_gains(executable: Path, robot_files) -> str:
     """The robot file whose header the firmware was built with: the header embeds the robot
     file's SHA-256 (OT_GAINS_ROBOT_SHA256), which the binary carries as a string."""
-    try:
-        data = Path(executable).read_bytes()
-    except OSError:
-        return "unknown"
-    for robot in sorted(robot_files):
-        if hashlib.sha256(Path(robot).read_bytes()).hexdigest().encode() in data:
-            return str(robot)
-    return "unknown"
+    return compiled.compiled_design(executable, robot_files)["robot_file"] or "unknown"
 
 
 def requests(out: Path, scenarios_dir: Path = SCENARIOS_DIR, **options) -> list[Request]:
@@ -127,14 +119,17 @@ def run(
             }
         )
     first = reqs[0]
-    exe = target.create(first.target, first.firmware).executable
-    robot_dirs = {Path(r.scenario.robot.path).parent for r in reqs}
-    candidates = [p for d in robot_dirs for p in d.glob("*.toml")]
+    exe = first.plant_executable or target.create(first.target, first.firmware).executable
+    if first.design is not None:
+        gains = str(first.design["robot_file"])
+    else:
+        robot_dirs = {Path(r.scenario.robot.path).parent for r in reqs}
+        gains = compiled_gains(exe, [p for d in robot_dirs for p in d.glob("*.toml")])
     table = {
         "plant": PLANT,
         "target": first.target,
         "firmware": str(exe),
-        "gains": compiled_gains(exe, candidates),
+        "gains": gains,
         "runs": rows,
     }
     write_json_atomic(out / "table5.json", table)

@@ -14,9 +14,10 @@ from omnitrack.errors import InputError
 from omnitrack.hil.board import Board, beside
 
 
-def posix_firmware(variant: str = "posix") -> Path:
-    """posix: the LCM build; posix-can: the CAN build."""
-    return builddir.path("firmware", variant, "omnitrack-fw")
+def posix_firmware(variant: str = "posix", root: Path | None = None) -> Path:
+    """posix: the LCM build; posix-can: the CAN build; in the build directory, or in the build
+    tree `root` (a design's, omnitrack.hil.variants)."""
+    return (root or builddir.build_dir()).joinpath("firmware", variant, "omnitrack-fw")
 
 
 class Target(abc.ABC):
@@ -48,6 +49,12 @@ class Target(abc.ABC):
     @abc.abstractmethod
     def default_executable(cls, variant: str = "posix") -> Path:
         """The executable when none is given."""
+
+    @classmethod
+    def built_executable(cls, root: Path, variant: str = "posix") -> Path | None:
+        """The executable that the make of the build tree `root` gives this target, for a
+        design's own build (--design); None: no build of this machine's makes it."""
+        return None
 
     @abc.abstractmethod
     def board(self) -> Board:
@@ -91,6 +98,10 @@ class PosixTarget(Target):
     @classmethod
     def default_executable(cls, variant: str = "posix") -> Path:
         return posix_firmware(variant)
+
+    @classmethod
+    def built_executable(cls, root: Path, variant: str = "posix") -> Path | None:
+        return posix_firmware(variant, root)
 
     def board(self) -> Board:
         return beside(self.executable)

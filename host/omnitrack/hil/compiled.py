@@ -1,0 +1,44 @@
+"""Which robot file's gains an executable carries: the generated header embeds the robot file's
+SHA-256 (OT_GAINS_ROBOT_SHA256), which the firmware, the SIL plant and the STM32 image keep as
+a string. metrics.json records it as the run's design."""
+
+import hashlib
+import re
+from pathlib import Path
+
+_SHA256 = re.compile(rb"(?<![0-9a-f])[0-9a-f]{64}(?![0-9a-f])")
+
+
+def compiled_sha256(executable: Path) -> str | None:
+    """The one robot file hash the executable carries; None if it carries none or several, or
+    cannot be read."""
+    try:
+        found = set(_SHA256.findall(Path(executable).read_bytes()))
+    except OSError:
+        return None
+    return found.pop().decode() if len(found) == 1 else None
+
+
+def file_sha256(path: Path) -> str | None:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def record(robot_file: str | None, sha256: str | None) -> dict:
+    """metrics.json's `design`: the robot file whose header the control was built with, and the
+    SHA-256 of its bytes (None where unknown)."""
+    return {"robot_file": robot_file, "sha256": sha256}
+
+
+def compiled_design(executable: Path, robot_files) -> dict:
+    """The design an executable carries, named by the first of `robot_files` (sorted) with
+    that hash, or with no file when none has it."""
+    sha = compiled_sha256(executable)
+    if sha is None:
+        return record(None, None)
+    for robot in sorted(robot_files):
+        if file_sha256(robot) == sha:
+            return record(str(robot), sha)
+    return record(None, sha)
