@@ -3,12 +3,13 @@
 import argparse
 import dataclasses
 import math
+import sys
 from pathlib import Path
 
 from omnitrack.commands.progress import ProgressDisplay
 from omnitrack.commands.summary import summary
 from omnitrack.errors import InputError, RunError
-from omnitrack.hil import bench, processes, table5, target, transport
+from omnitrack.hil import bench, processes, table5, target, transport, variants
 from omnitrack.hil.request import Request, Result
 from omnitrack.hil.scenario import CONTROLLERS, SEED_MAX, load_scenario
 
@@ -101,6 +102,12 @@ def _common(p):
         type=Path,
         help="the target's executable, speaking the bench protocol, with its board.json "
         "beside it (default: the target's own, build/firmware/posix/omnitrack-fw for posix)",
+    )
+    p.add_argument(
+        "--design",
+        metavar="ROBOT.toml",
+        help="run the firmware built with this robot file's gains, built first into "
+        "build/variants/ if missing or stale (default: the build's own, gains/paper_robot.toml)",
     )
     p.add_argument(
         "--link",
@@ -224,8 +231,31 @@ def _link_options(args, link: str) -> dict:
     return given
 
 
+def announce_build(variant: variants.Variant) -> None:
+    print(f"building the firmware of {variant.robot_file} in {variant.directory} ...", flush=True)
+
+
+def design_fields(design, target_name: str, link: str, scenarios, quiet: bool = False) -> dict:
+    """The Request fields of a run with --design: the design's executables, built first if
+    missing or stale, and its record; none without --design."""
+    if design is None:
+        return {}
+    variant = variants.prepare(
+        design, target_name, link, scenarios, on_build=None if quiet else announce_build
+    )
+    if variant.warning:
+        print(f"warning: {variant.warning}", file=sys.stderr)
+    return {
+        "firmware": variant.firmware,
+        "plant_executable": variant.plant,
+        "design": variant.record,
+    }
+
+
 def _shared(args, link: str = "lcm") -> dict:
     """The Request fields that `run` and `table5` take from the same options."""
+    if args.design is not None and args.firmware is not None:
+        raise InputError("--design builds the firmware it runs: not with --firmware")
     return {
         "duration_s": args.duration,
         "target": args.target,
@@ -256,6 +286,8 @@ def run_one(args):
         if link not in ("lcm", "can", "sil"):
             raise InputError(f"--lcm-port: the transport is {link}, which has no LCM bus")
         options["port"] = args.lcm_port
+    shared = _shared(args, link)
+    shared.update(design_fields(args.design, args.target, link, [scenario], args.quiet))
     req = Request(
         scenario=scenario,
         controller=args.controller,
@@ -265,7 +297,7 @@ def run_one(args):
         plant_overrides=overrides,
         transport_options=options,
         plot=not args.bench,
-        **_shared(args, link),
+        **shared,
     )
     display = ProgressDisplay(enabled=not args.quiet)
     try:
@@ -286,9 +318,15 @@ def run_one(args):
 def run_table5(args):
     out = Path(args.out)
     link = args.transport or "lcm"
+    shared = _shared(args, link)
     reqs = table5.requests(
-        out, args.scenarios, transport_options=_link_options(args, link), **_shared(args, link)
+        out, args.scenarios, transport_options=_link_options(args, link), **shared
     )
+    if args.design is not None:
+        fields = design_fields(
+            args.design, args.target, link, [r.scenario for r in reqs], args.quiet
+        )
+        reqs = [dataclasses.replace(r, **fields) for r in reqs]
     jobs = args.jobs or min(len(reqs), len(processes.LOCKSTEP_CPUS.cpus))
     display = ProgressDisplay(enabled=not args.quiet)
 
