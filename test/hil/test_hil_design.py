@@ -2,6 +2,7 @@
 its own (omnitrack.hil.variants), against the same design built by mk/strong.mk with the
 committed header, over LCM and SIL; built once, rebuilt when stale, refused when bad."""
 
+import dataclasses
 import hashlib
 import json
 import shutil
@@ -253,3 +254,29 @@ def test_a_design_at_another_control_period_than_the_scenarios_robot_is_refused(
         "gains/paper_robot.toml at 0.001"
     ]
     assert not list(builddir.path("variants").glob("slow_robot-*"))
+
+
+def test_a_campaign_runs_its_design_and_names_it_in_each_row(tmp_path, strong):
+    from omnitrack.campaign import engine
+    from omnitrack.campaign.spec import load_campaign
+
+    path = tmp_path / "c.toml"
+    path.write_text(
+        "[campaign]\n"
+        'name = "design"\nseed = 3\nruns = 1\n'
+        'scenarios = ["hil/scenarios/circle.toml"]\ncontrollers = ["robust"]\n'
+        f'plant = "changed"\nduration_s = 1.0\nlink = "sil"\ndesign = "{STRONG}"\n'
+    )
+    campaign = load_campaign(path)
+    (row,) = engine.run(campaign, tmp_path / "out", workers=1).rows
+    assert row["status"] == "ok", row["message"]
+    assert (row["design"], row["design_sha256"]) == (STRONG, STRONG_SHA)
+    assert (row["m.design.robot_file"], row["m.design.sha256"]) == (STRONG, STRONG_SHA)
+    assert f"--design {STRONG}" in engine.reproduce_command(row)
+    # the same draw on the build's own firmware, into the same folder: another run, which runs
+    # the paper's design, and the campaign's rows hold it alone
+    plain = dataclasses.replace(campaign, design=None)
+    (other,) = engine.run(plain, tmp_path / "out", workers=1).rows
+    assert other["run_id"] != row["run_id"] and other["design"] is None
+    assert other["m.design.robot_file"] == "gains/paper_robot.toml"
+    assert other["m.mean_abs_error.x"] != row["m.mean_abs_error.x"]

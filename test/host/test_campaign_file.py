@@ -1,6 +1,7 @@
 """Campaign files: every field checked (one line naming the cause, exit 2), and the same file
 always giving the same runs, the first N draws whatever the number of runs."""
 
+import hashlib
 import math
 import shlex
 import subprocess
@@ -114,6 +115,12 @@ BAD = [
     ("[start_pose.dx_m]", "[start_pose.dz_m]", "start_pose.dz_m: unknown axis"),
     ("mean = 0.0\nstd = 0.01", "mean = 0.0\nstd = 0.01\nscale = 2", "start_pose.dx_m.scale: not"),
     ("[campaign]", "[campaing]\n[campaign]", "campaing: unknown table"),
+    ("duration_s = 1.0", "duration_s = 1.0\ndesign = 3", "campaign.design: must be a robot file"),
+    (
+        "duration_s = 1.0",
+        'duration_s = 1.0\ndesign = "nope.toml"',
+        "campaign.design: nope.toml: cannot read",
+    ),
     ("runs = 5", "runs = 5 5", "not valid TOML"),
 ]
 
@@ -142,6 +149,31 @@ def test_the_command_refuses_a_bad_file_in_one_line_with_status_2(tmp_path):
         f"error: {path}: campaign.runs: must be an integer in 1..1000000, got 1.5"
     ]
     assert not (tmp_path / "o").exists()
+
+
+def test_the_design_is_part_of_each_runs_identity(tmp_path):
+    """Two designs over one folder never share a run; without one, a run's parameters are
+    those it had before designs could be named."""
+    plain = load_campaign(_write(tmp_path, GOOD)).expand()
+    strong_file = "gains/paper_robot_strong.toml"
+    with_design = GOOD.replace("duration_s = 1.0", f'duration_s = 1.0\ndesign = "{strong_file}"')
+    strong = load_campaign(_write(tmp_path, with_design)).expand()
+    paper = load_campaign(_write(tmp_path, GOOD)).with_design("gains/paper_robot.toml").expand()
+    ids = [{r.run_id for r in runs} for runs in (plain, strong, paper)]
+    assert all(len(i) == 10 for i in ids)
+    assert not (ids[0] & ids[1]) and not (ids[0] & ids[2]) and not (ids[1] & ids[2])
+    assert all("design" not in r.params() for r in plain)
+    sha = hashlib.sha256((ROOT / strong_file).read_bytes()).hexdigest()
+    assert {(r.params()["design"], r.params()["design_sha256"]) for r in strong} == {
+        (strong_file, sha)
+    }
+    # the same draws, whatever the design
+    assert [r.overrides for r in strong] == [r.overrides for r in plain]
+    # --design replaces the file's own
+    again = load_campaign(_write(tmp_path, with_design)).with_design("gains/paper_robot.toml")
+    assert [r.run_id for r in again.expand()] == [r.run_id for r in paper]
+    with pytest.raises(InputError, match="nope.toml: cannot read"):
+        load_campaign(_write(tmp_path, GOOD)).with_design("nope.toml")
 
 
 def test_the_link_is_sil_unless_named_and_logs_are_not_kept(tmp_path):
@@ -223,6 +255,10 @@ def test_a_worst_runs_command_reads_back_as_that_run():
         "coulomb_friction_n": [0.1, 0.2, 1 / 3],
     }
     assert args.start_pose == (-0.012345678901234567, 1e-17, -3.0)  # every bit
+    assert args.design is None
+    row["design"] = "gains/paper_robot_strong.toml"
+    words = shlex.split(engine.reproduce_command(row))
+    assert cli.build_parser().parse_args(words[1:]).design == "gains/paper_robot_strong.toml"
 
 
 def test_the_shipped_smoke_campaign_loads():

@@ -20,7 +20,7 @@ from typing import Any
 
 from omnitrack.atomic_files import write_json_atomic
 from omnitrack.errors import OmnitrackError
-from omnitrack.hil import bench, processes, target
+from omnitrack.hil import bench, processes, target, variants
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
 
@@ -87,6 +87,15 @@ def main(argv) -> int:
         scenario = load_scenario(spec["scenario"])
         if spec["start_pose"] is not None:
             scenario = dataclasses.replace(scenario, start_pose=tuple(spec["start_pose"]))
+        fields = link_fields(spec["link"])
+        if spec.get("design") is not None:
+            # built by the campaign before its runs; the bench checks the hash it carries
+            variant = variants.locate(
+                spec["design"], spec["design_sha256"], fields["target"], fields["transport"]
+            )
+            fields.update(
+                firmware=variant.firmware, plant_executable=variant.plant, design=variant.record
+            )
         req = Request(
             scenario=scenario,
             controller=spec["controller"],
@@ -95,7 +104,7 @@ def main(argv) -> int:
             duration_s=spec["duration_s"],
             seed=spec["seed"],
             plant_overrides=spec["overrides"],
-            **link_fields(spec["link"]),
+            **fields,
             plot=False,
             keep_log=bool(spec.get("keep_log", False)),
             timeout_s=spec.get("timeout_s"),

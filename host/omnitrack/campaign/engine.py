@@ -104,7 +104,9 @@ def run(
     workers: int | None = None,
     on_progress: Callable[[Progress], None] | None = None,
     plots: bool = True,
+    on_build: Callable | None = None,
 ) -> Outcome:
+    """`on_build(variant)` is called before the campaign's design (if any) is built."""
     from dask.distributed import as_completed
 
     out = Path(out).absolute()
@@ -119,7 +121,10 @@ def run(
     if todo:
         from omnitrack.hil.scenario import load_scenario
 
-        durations = {s: load_scenario(s).duration_s for s in campaign.scenarios}
+        loaded = [load_scenario(s) for s in campaign.scenarios]
+        durations = {s: sc.duration_s for s, sc in zip(campaign.scenarios, loaded)}
+        if campaign.design is not None:
+            _build_design(campaign, todo[0], loaded, on_build)
     env = {builddir.ENV_VAR: str(builddir.build_dir().absolute())}
     cwd = str(Path.cwd())
     client = cluster = None
@@ -198,10 +203,26 @@ def run(
             "file": str(campaign.path),
             "runs": len(runs),
             "limits": campaign.limits,
+            "design": campaign.design,
+            "design_sha256": runs[0].design_sha256 if runs else None,
         }
         write_parquet(out / "runs.parquet", rows)
         write_json_atomic(out / "summary.json", _finite(summary))
     return Outcome(progress, rows, summary, write_plots(rows, out / "plots") if plots else [])
+
+
+def _build_design(campaign: Campaign, first: RunSpec, scenarios: list, on_build) -> None:
+    """Builds the campaign's design once, before any run: its runs only find it built (and a
+    design that does not build fails the campaign, not each of its runs)."""
+    from omnitrack.campaign.child import link_fields
+    from omnitrack.hil import variants
+
+    fields = link_fields(campaign.link)
+    variant = variants.prepare(
+        campaign.design, fields["target"], fields["transport"], scenarios, on_build=on_build
+    )
+    if variant.sha256 != first.design_sha256:
+        raise InputError(f"{campaign.design}: changed while the campaign was being set up")
 
 
 def write_plots(rows: list, out: Path) -> list:
@@ -237,6 +258,9 @@ def _row(record: dict) -> dict:
         "seed": record["seed"],
         "duration_s": record["duration_s"],
         "link": record["link"],
+        # the design the campaign asked for; m.design.* is the one the run's executable carried
+        "design": record.get("design"),
+        "design_sha256": record.get("design_sha256"),
         "status": record["status"],
         "message": record.get("message"),
         "lost": record.get("lost", 0),
@@ -394,6 +418,8 @@ def reproduce_command(row: dict) -> str:
     if all(v is not None for v in pose):
         # one word: a pose that starts with a minus sign would read as an option
         args.append("--start-pose=" + ",".join(_number(v) for v in pose))
+    if row.get("design") is not None:
+        args += ["--design", row["design"]]
     if row["link"] == "qemu":
         args += ["--target", "qemu"]
     else:

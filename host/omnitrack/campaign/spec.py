@@ -17,6 +17,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from omnitrack.design.robot import load_robot
 from omnitrack.errors import InputError
 from omnitrack.hil.scenario import (
     CONTROLLERS,
@@ -58,6 +59,7 @@ CAMPAIGN_KEYS = {
     "retries",
     "keep_logs",
     "limits",
+    "design",
 }
 RUNS_MAX = 1_000_000
 # The metrics a campaign may state a limit on (campaign.limits): the summary counts the runs
@@ -108,9 +110,11 @@ class RunSpec:
     seed: int
     overrides: dict
     start_pose: list | None  # None: the scenario's
+    design: str | None = None  # the robot file whose gains the firmware has; None: the build's
+    design_sha256: str | None = None
 
     def params(self) -> dict:
-        return {
+        params = {
             "scenario": self.scenario,
             "scenario_sha256": self.scenario_sha256,
             "controller": self.controller,
@@ -121,6 +125,11 @@ class RunSpec:
             "overrides": self.overrides,
             "start_pose": self.start_pose,
         }
+        # only with a design, so that the runs of the build's own firmware keep their names
+        if self.design is not None:
+            params["design"] = self.design
+            params["design_sha256"] = self.design_sha256
+        return params
 
     @property
     def run_id(self) -> str:
@@ -145,12 +154,30 @@ class Campaign:
     limits: dict  # {metric: the largest value a run may have}
     vary: dict  # {key: Dist}
     pose: dict  # {axis: Dist}
+    design: str | None = None  # a robot file: the firmware built with its gains (--design)
+
+    def with_design(self, design: str | None) -> "Campaign":
+        """The campaign with another design (`campaign run --design`)."""
+        if design is None:
+            return self
+        load_robot(design)
+        return dataclasses.replace(self, design=str(design))
+
+    @property
+    def design_sha256(self) -> str | None:
+        if self.design is None:
+            return None
+        try:
+            return hashlib.sha256(Path(self.design).read_bytes()).hexdigest()
+        except OSError as exc:
+            raise InputError(f"{self.design}: cannot read: {exc.strerror}") from None
 
     def expand(self, draws: int | None = None) -> list[RunSpec]:
         """The runs of the first `draws` draws (all of them by default), in a fixed order."""
         n = self.runs if draws is None else min(draws, self.runs)
         loaded = {s: load_scenario(s) for s in self.scenarios}
         shas = {s: hashlib.sha256(Path(s).read_bytes()).hexdigest() for s in self.scenarios}
+        design_sha = self.design_sha256
         out = []
         for i in range(n):
             rng = np.random.default_rng(np.random.SeedSequence([self.seed, i]))
@@ -175,6 +202,8 @@ class Campaign:
                             seed=seed,
                             overrides=overrides,
                             start_pose=pose,
+                            design=self.design,
+                            design_sha256=design_sha,
                         )
                     )
         return out
@@ -253,6 +282,17 @@ def _dist(path, where, table, width, lo):
     return Dist(kind, args, width)
 
 
+def check_design(path, key: str, design) -> str:
+    """A design must be a robot file that loads; its gains are checked when it is built."""
+    if not isinstance(design, str) or not design:
+        _fail(path, key, f"must be a robot file's path, got {design!r}")
+    try:
+        load_robot(design)
+    except InputError as exc:
+        _fail(path, key, str(exc))
+    return design
+
+
 def load_campaign(path) -> Campaign:
     path = Path(path)
     try:
@@ -326,6 +366,9 @@ def load_campaign(path) -> Campaign:
     keep_logs = head.get("keep_logs", False)
     if not isinstance(keep_logs, bool):
         _fail(path, "campaign.keep_logs", f"must be true or false, got {keep_logs!r}")
+    design = head.get("design")
+    if design is not None:
+        design = check_design(path, "campaign.design", design)
     limits_table = head.get("limits", {})
     if not isinstance(limits_table, dict):
         _fail(path, "campaign.limits", "must be a table of metric = largest value")
@@ -371,6 +414,7 @@ def load_campaign(path) -> Campaign:
         limits=limits,
         vary=vary,
         pose=pose,
+        design=design,
     )
     # the bench's own check of the first draw's values: a key it refuses is refused here
     for run in campaign.expand(1):

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from omnitrack.campaign import engine
 from omnitrack.campaign.spec import load_campaign
-from omnitrack.commands.hil import _jobs
+from omnitrack.commands.hil import _jobs, announce_build
 from omnitrack.errors import InputError, RunError
 
 
@@ -29,6 +29,12 @@ def add_parser(subparsers):
     )
     run.add_argument(
         "--runs", type=_jobs, metavar="N", help="only the first N draws of the campaign"
+    )
+    run.add_argument(
+        "--design",
+        metavar="ROBOT.toml",
+        help="run the firmware built with this robot file's gains, built first if missing or "
+        "stale (default: the campaign file's design, else the build's own firmware)",
     )
     run.add_argument("--quiet", action="store_true", help="no progress line")
     run.set_defaults(func=run_campaign)
@@ -53,7 +59,7 @@ def _line(p: engine.Progress) -> str:
 def run_campaign(args):
     if args.scheduler is not None and args.workers is not None:
         raise InputError("--workers is for the local cluster, not with --scheduler")
-    campaign = load_campaign(args.campaign)
+    campaign = load_campaign(args.campaign).with_design(args.design)
     tty = sys.stdout.isatty() and not args.quiet
     width = [0]
 
@@ -72,6 +78,7 @@ def run_campaign(args):
             scheduler=args.scheduler,
             workers=args.workers,
             on_progress=show,
+            on_build=None if args.quiet else announce_build,
         )
     finally:
         if tty and width[0]:
