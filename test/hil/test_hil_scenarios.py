@@ -32,7 +32,7 @@ def test_paper_scenarios_follow_erratum_9_and_lift_the_limit(name, start):
     assert len(sc.paper["mean_abs_error_robust"]) == len(sc.paper["mean_abs_error_nonrobust"]) == 3
 
 
-@pytest.mark.parametrize("name", ["rose-feasible", "astroid-feasible"])
+@pytest.mark.parametrize("name", ["rose-feasible", "rose-feasible-onpath", "astroid-feasible"])
 def test_feasible_scenarios_use_the_shortest_feasible_t0(name):
     sc = load_scenario(SCENARIOS / f"{name}.toml")
     assert sc.u_limit == 1.0
@@ -43,6 +43,33 @@ def test_feasible_scenarios_use_the_shortest_feasible_t0(name):
 
     x0 = trajectories.evaluate(sc.kind, np.array([0.0]), sc.t0_s)[0][0]
     np.testing.assert_allclose(sc.start_pose, x0, atol=1e-12)
+
+
+def test_rose_feasible_onpath_starts_on_the_path_on_the_changed_plant(tmp_path):
+    """The pose the plant starts at is that of C, which X_d is for, whatever the load's offset:
+    the first step's position error on the changed plant (r0 = 0.3 m) is that of X_d's
+    fixed-point evaluation, far below 1 mm."""
+    from omnitrack.hil import bench
+    from omnitrack.logs.steps import RunLog
+
+    sc = load_scenario(SCENARIOS / "rose-feasible-onpath.toml")
+    assert sc.plants["changed"]["load_offset_m"] == 0.3
+    req = bench.Request(
+        scenario=sc, controller="robust", plant="changed", out_dir=tmp_path, duration_s=0.01
+    )
+    result = bench.run(req)
+    assert result.ok, result.message
+    first = next(RunLog(tmp_path / "run.lcmlog").steps())
+    assert first.seq == 0
+    error = math.hypot(
+        first.telemetry.x_d[0] - first.plant.x[0], first.telemetry.x_d[1] - first.plant.x[1]
+    )
+    assert error < 1e-3
+    # the same run as rose-feasible, which starts there too
+    same = load_scenario(SCENARIOS / "rose-feasible.toml")
+    keys = ("kind", "t0_s", "duration_s", "start_pose", "u_limit", "seed", "default_plant")
+    assert [getattr(sc, k) for k in keys] == [getattr(same, k) for k in keys]
+    assert sc.robot.sha256 == same.robot.sha256
 
 
 def test_circle_is_the_experiment():
