@@ -81,16 +81,17 @@ def test_a_design_over_sil_gives_its_lcm_commands_and_metrics(runs, strong):
 
 
 def test_a_second_call_builds_nothing(tmp_path, runs, strong):
-    exes = [strong[0].firmware, strong[1].plant]
+    exes = [strong[0].firmware, strong[1].plant, strong[0].directory / "gains" / variants.HEADER]
     before = [p.stat().st_mtime_ns for p in exes]
     proc = hil_cli(
         "run", CIRCLE, "--out", tmp_path, "--duration", "0.1", "--design", STRONG, "--link", "sil"
     )
     assert proc.returncode == 0, proc.stderr
     assert "building the firmware" not in proc.stdout
+    # the header too is left as it is, its bytes being the same
     assert [p.stat().st_mtime_ns for p in exes] == before
-    # the header too is left as it is when its bytes are the same
     assert variants.prepare(STRONG, "posix", "lcm").firmware.stat().st_mtime_ns == before[0]
+    assert [p.stat().st_mtime_ns for p in exes] == before
 
 
 def test_table5_takes_the_design_for_its_four_runs(tmp_path, strong):
