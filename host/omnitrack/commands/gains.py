@@ -1,11 +1,14 @@
 """`omnitrack gains build|check`: robot file -> verified design -> fixed-point C header."""
 
+import argparse
 import json
+import math
 import sys
 
 import numpy as np
 
 from omnitrack.atomic_files import atomic_outputs
+from omnitrack.commands.hil import _jobs, _positive
 from omnitrack.design import gains, header, sampling
 from omnitrack.design.robot import load_robot
 from omnitrack.errors import InputError, RunError
@@ -26,6 +29,121 @@ def add_parser(subparsers):
     check.add_argument("robot")
     check.add_argument("header")
     check.set_defaults(func=run_check)
+    tn = sub.add_parser(
+        "tune",
+        help="search the design weights over an uncertainty box with SIL campaigns",
+        description="Each candidate (R x scale, Q x scale, gamma as a fraction of its largest "
+        "value, K_P and K_D x scale) is written as a robot file, checked as `gains build` does, "
+        "and run by a SIL campaign of the robust controller over the box's draws and scenarios. "
+        "The chosen design has the least p95 of the mean tracking error within the constraints.",
+    )
+    tn.add_argument("robot", help="the current design's robot file")
+    tn.add_argument(
+        "--uncertainty",
+        required=True,
+        metavar="BOX.toml",
+        help="a campaign file: its scenarios, distributions, seed and link (e.g. "
+        "hil/campaigns/tune-box.toml)",
+    )
+    tn.add_argument("--out", required=True, help="output directory")
+    tn.add_argument("--r-scales", type=_numbers, default=[1.0, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5])
+    tn.add_argument("--q-scales", type=_numbers, default=[1.0])
+    tn.add_argument(
+        "--gamma-fracs",
+        type=_numbers,
+        default=[0.5],
+        help="gamma over its largest value, in (0, 1)",
+    )
+    tn.add_argument("--kp-scales", type=_numbers, default=[1.0])
+    tn.add_argument("--kd-scales", type=_numbers, default=[1.0])
+    tn.add_argument("--draws", type=_jobs, default=10, help="draws of the box per candidate")
+    tn.add_argument(
+        "--max-saturated",
+        type=_fraction,
+        default=0.5,
+        help="largest p95 of the saturated fraction of steps (default 0.5)",
+    )
+    tn.add_argument(
+        "--max-energy-per-m",
+        type=_positive,
+        default=math.inf,
+        metavar="J",
+        help="largest mean electrical energy per metre of path (default: none)",
+    )
+    tn.add_argument("--workers", type=_jobs, metavar="N")
+    tn.add_argument("--scheduler", metavar="tcp://HOST:8786")
+    tn.add_argument("--quiet", action="store_true")
+    tn.set_defaults(func=run_tune)
+
+
+def _numbers(text):
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"not a comma-separated list of numbers: {text!r}"
+        ) from None
+    if not all(math.isfinite(v) and v > 0 for v in values):
+        raise argparse.ArgumentTypeError(f"must be finite numbers > 0, got {text!r}")
+    return values
+
+
+def _fraction(text):
+    value = _positive(text)
+    if value > 1:
+        raise argparse.ArgumentTypeError(f"must be a fraction in (0, 1], got {text!r}")
+    return value
+
+
+def run_tune(args):
+    from omnitrack.campaign import tuning
+    from omnitrack.campaign.spec import load_campaign
+    from omnitrack.design import tune
+
+    if args.scheduler is not None and args.workers is not None:
+        raise InputError("--workers is for the local cluster, not with --scheduler")
+    candidates = tune.grid(
+        args.r_scales, args.q_scales, args.gamma_fracs, args.kp_scales, args.kd_scales
+    )
+    box = load_campaign(args.uncertainty)
+    load_robot(args.robot)
+
+    def shown(i, n, e):
+        if not args.quiet:
+            what = (
+                f"p95 error {1e3 * e.error_p95_m:.3f} mm, saturated p95 {e.saturated_p95:.3f}"
+                if e.status == "ok"
+                else e.reason
+            )
+            print(f"[{i}/{n}] {e.candidate.name}: {e.status}: {what}", flush=True)
+
+    settings = tuning.Settings(
+        candidates,
+        args.draws,
+        args.max_saturated,
+        args.max_energy_per_m,
+        scheduler=args.scheduler,
+        workers=args.workers,
+    )
+    outcome = tuning.run(args.robot, box, args.out, settings, on_candidate=shown)
+    print(tuning.summary_table(outcome))
+    if outcome.chosen is None:
+        raise RunError(
+            f"no candidate meets the constraints (saturated p95 <= {args.max_saturated:g}, "
+            f"energy <= {args.max_energy_per_m:g} J/m); see {args.out}/pareto.csv"
+        )
+    r = outcome.recheck
+    assert r is not None  # a chosen design is always rechecked
+    print(
+        f"chosen {outcome.chosen.candidate.name}: wrote {outcome.chosen_path}, "
+        f"{args.out}/chosen_gains.h, diff.txt, pareto.csv, pareto.png, provenance.json"
+    )
+    print(
+        f"sampled at {1e3 * r.period_s:g} ms with the quantised gains: spectral radius "
+        f"{r.spectral_radius:.6f}, poles within {r.worst_shift:.2e} of e^(pT) and "
+        f"{r.quantisation_shift:.2e} of the real gains' loop"
+    )
+    return 0
 
 
 def _warn(gs):

@@ -34,7 +34,8 @@ class Candidate:
             parts.append(f"kp{self.kp_scale:g}")
         if self.kd_scale != 1.0:
             parts.append(f"kd{self.kd_scale:g}")
-        return "_".join(parts).replace("+", "").replace(".", "p")
+        # a C identifier: the robot's name names the header's constants
+        return "_".join(parts).replace("+", "").replace("-", "m").replace(".", "p")
 
 
 def grid(r_scales, q_scales, gamma_fracs, kp_scales=(1.0,), kd_scales=(1.0,)) -> list:
@@ -71,7 +72,8 @@ def controller_table(data: dict, c: Candidate) -> dict:
     gamma_max = math.sqrt(2.0 / float(np.linalg.eigvalsh(r_matrix).max()))
     ctl["r_weight"] = r.tolist()
     ctl["q_weight"] = q.tolist()
-    ctl["gamma"] = c.gamma_frac * gamma_max
+    if ctl.get("design", "paper") == "paper":  # an H-infinity design computes its own gamma
+        ctl["gamma"] = c.gamma_frac * gamma_max
     ctl["kp_per_s2"] = (np.asarray(ctl["kp_per_s2"], dtype=float) * c.kp_scale).tolist()
     ctl["kd_per_s"] = (np.asarray(ctl["kd_per_s"], dtype=float) * c.kd_scale).tolist()
     return ctl
