@@ -8,6 +8,7 @@ import math
 
 from omnitrack.design.control import wrap_angle
 from omnitrack.errors import InputError
+from omnitrack.logs import theorem1
 from omnitrack.logs.steps import RunLog
 from omnitrack.messages import protocol
 
@@ -15,8 +16,26 @@ from omnitrack.messages import protocol
 SATURATION_EPS = 1e-6
 
 
-def compute_metrics(log_path, progress=False, on_log=None) -> dict:
-    """Returns the metrics dict of the run recorded in `log_path`."""
+def _theorem1(info, design, types):
+    """The evaluation of Theorem 1 for the run, or (None, why not)."""
+    period = info.control_period_s
+    if not (math.isfinite(period) and period > 0):
+        return None, f"bench_info_t.control_period_s is {period}: no finite difference"
+    why = None
+    if design is None:
+        design, why = theorem1.scenario_design(info.scenario)
+    if design is None:
+        return None, why
+    try:
+        return theorem1.Theorem1(design, period, info.controller, types), None
+    except InputError as exc:
+        return None, str(exc)
+
+
+def compute_metrics(log_path, progress=False, on_log=None, design=None) -> dict:
+    """Returns the metrics dict of the run recorded in `log_path`. `design` is the robot file
+    (Robot) the firmware was built with, for Theorem 1; None: the one the log's scenario,
+    hil/scenarios/<name>.toml, names."""
     log = RunLog(log_path, progress=progress)
     # telemetry_t.status bits, bound once: the loop below runs once per step
     err_mask, disarmed_bit = protocol.STATUS_ERR_MASK, protocol.STATUS_DISARMED
@@ -43,6 +62,7 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
     finite = True
     n_err = n_u = 0  # steps whose telemetry carried X_d, and u
     info = None
+    bound = why_not = None  # Theorem 1's evaluation, or why there is none
     for step in log.steps():
         if info is None:
             info = log.info
@@ -54,7 +74,10 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
             if door:
                 cx, cy = info.door_centre
                 ch, sh = math.cos(info.door_heading), math.sin(info.door_heading)
+            bound, why_not = _theorem1(info, design, log.types)
         tel, pl = step.telemetry, step.plant
+        if bound is not None:
+            bound.add(step)
         # A link that carries X_d and u only on some steps (CAN's slow telemetry) leaves them
         # NaN on the others: those steps are not sampled; the firmware never sends a NaN.
         sampled = all(v == v for v in tel.x_d)
@@ -156,6 +179,10 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
         "unsolicited_utime_us": first_safe.utime if first_safe is not None else None,
         "causes": fault_causes,
     }
+    # Both sides of the dissipation inequality behind Eq. (25) (docs/theorem1.md).
+    metrics["theorem1"] = (
+        bound.result(final) if bound is not None else theorem1.not_evaluated(why_not or "no steps")
+    )
     # Messages of another session, and second messages for a step that differ from the first.
     metrics["foreign_messages"] = log.foreign
     metrics["conflicting_messages"] = log.conflicts

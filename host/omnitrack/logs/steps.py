@@ -18,6 +18,8 @@ class Step:
     telemetry: object  # telemetry_t of step seq
     plant: object  # plant_state_t at t_seq
     log_utime: int  # logger's receive time of the later of the two, microseconds
+    telemetry_data: bytes = b""  # the encoded messages the two were decoded from
+    plant_data: bytes = b""
 
 
 class RunLog:
@@ -104,14 +106,14 @@ class RunLog:
                 self.final_plant = msg
             other = "PLANT" if kind == "TELEMETRY" else "TELEMETRY"
             if msg.seq in pending[other]:
-                partner = pending[other].pop(msg.seq)
-                tel, plant = (msg, partner) if kind == "TELEMETRY" else (partner, msg)
+                pair = ((msg, body), pending[other].pop(msg.seq))
+                (tel, tel_body), (plant, plant_body) = pair if kind == "TELEMETRY" else pair[::-1]
                 paired_max = max(paired_max, msg.seq)
                 if self.info is not None and plant.session != self.info.session:
                     self.foreign += 1  # a state that preceded the bench's message
                     continue
-                yield Step(msg.seq, tel, plant, event.timestamp)
+                yield Step(msg.seq, tel, plant, event.timestamp, tel_body, plant_body)
             elif msg.seq in pending[kind] or msg.seq <= paired_max:
                 self.duplicates += 1
             else:
-                pending[kind][msg.seq] = msg
+                pending[kind][msg.seq] = (msg, body)

@@ -4,6 +4,8 @@ import importlib
 import sys
 from types import ModuleType
 
+import numpy as np
+
 from omnitrack import builddir
 from omnitrack.errors import InputError
 
@@ -16,3 +18,17 @@ def load() -> ModuleType:
     if str(root) not in sys.path:
         sys.path.insert(0, str(root))
     return importlib.import_module("omnitrack_lcm.omnitrack")
+
+
+_SCALARS = {"int8_t": "i1", "int16_t": "i2", "int32_t": "i4", "int64_t": "i8", "double": "f8"}
+
+
+def record_dtype(cls):
+    """The numpy dtype of a fixed-size type's encoding, fingerprint first (big-endian): a run of
+    encoded messages is then one array, read without decoding each."""
+    fields: list[tuple] = [("fingerprint", ">u8")]
+    for name, kind, dims in zip(cls.__slots__, cls.__typenames__, cls.__dimensions__):
+        if kind not in _SCALARS or not all(isinstance(d, int) for d in dims or ()):
+            raise ValueError(f"{cls.__name__}.{name}: not of a fixed size")
+        fields.append((name, ">" + _SCALARS[kind], tuple(dims or ())))
+    return np.dtype(fields)
