@@ -29,6 +29,8 @@ APPROXIMATE_KEYS = {
     "peak_abs_u",
 }
 MACHINE_KEYS = {"realtime_factor"}
+# Theorem 1 needs X_d and Xdot_d on every step, which CAN does not carry (docs/theorem1.md).
+UNSAMPLED_KEYS = {"theorem1"}
 
 
 def run(scenario, link, out):
@@ -94,8 +96,10 @@ def test_the_same_physics_and_commands_over_either_link(pair):
 def test_the_same_metrics_but_the_named_keys(pair):
     name, a, b = pair
     ma, mb = a.metrics, b.metrics
-    for key in set(ma) - APPROXIMATE_KEYS - MACHINE_KEYS:
+    for key in set(ma) - APPROXIMATE_KEYS - MACHINE_KEYS - UNSAMPLED_KEYS:
         assert ma[key] == mb[key], key
+    assert ma["theorem1"]["lhs"] is not None
+    assert mb["theorem1"]["lhs"] is None and "no finite X_d, Xdot_d" in mb["theorem1"]["why"]
     # the sampled figures stay close to the full-rate ones
     for i in range(3):
         assert mb["mean_abs_error"][i] == pytest.approx(ma["mean_abs_error"][i], rel=0.02, abs=1e-4)

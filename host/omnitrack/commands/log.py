@@ -28,6 +28,12 @@ def add_parser(subparsers):
     p = sub.add_parser("metrics", help="recompute the run's tracking metrics from the log alone")
     p.add_argument("log")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.add_argument(
+        "--design",
+        metavar="ROBOT.toml",
+        help="the robot file the firmware was built with, for theorem1 (default: the one "
+        "hil/scenarios/<the log's scenario>.toml names)",
+    )
     p.set_defaults(func=run_metrics)
 
     p = sub.add_parser("plot", help="path, errors and u against time")
@@ -92,16 +98,19 @@ def run_info(args):
     return _finish([events])
 
 
-def _metrics(path):
+def _metrics(path, design=None):
     from omnitrack.logs.metrics import compute_metrics
 
     logs: list = []
-    result = compute_metrics(path, progress=_progress(), on_log=logs.append)
+    result = compute_metrics(path, progress=_progress(), on_log=logs.append, design=design)
     return result, logs[0].events
 
 
 def run_metrics(args):
-    result, events = _metrics(args.log)
+    from omnitrack.design.robot import load_robot
+
+    design = load_robot(args.design) if args.design else None
+    result, events = _metrics(args.log, design)
     if args.json:
         print(json.dumps(result, indent=1))
     else:

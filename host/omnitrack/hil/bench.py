@@ -367,7 +367,8 @@ def _run(
         return failed(str(failure))
 
     try:
-        metrics = compute_metrics(log_path)
+        robot, unknown = compiled.design_robot(design, sc.robot)
+        metrics = compute_metrics(log_path, design=robot, design_unknown=unknown)
         if sc.faults:
             metrics["faults"] = outcomes(
                 log_path, sc.faults, board_pwm_period(params), session.session

@@ -6,6 +6,9 @@ import hashlib
 import re
 from pathlib import Path
 
+from omnitrack.design.robot import Robot, load_robot
+from omnitrack.errors import InputError
+
 _SHA256 = re.compile(rb"(?<![0-9a-f])[0-9a-f]{64}(?![0-9a-f])")
 
 
@@ -42,3 +45,22 @@ def compiled_design(executable: Path, robot_files) -> dict:
         if file_sha256(robot) == sha:
             return record(str(robot), sha)
     return record(None, sha)
+
+
+def design_robot(design: dict, scenario_robot: Robot):
+    """The robot file of a run's design record, loaded for Theorem 1: (Robot, None), or (None,
+    why not). An executable that carries no hash (the stand-in) runs the scenario's."""
+    if design["sha256"] is None:
+        return scenario_robot, None
+    if design["robot_file"] is None:
+        return (
+            None,
+            f"the controller's gains (SHA-256 {design['sha256']}) are no known robot file's",
+        )
+    try:
+        robot = load_robot(design["robot_file"])
+    except InputError as exc:
+        return None, str(exc)
+    if robot.sha256 != design["sha256"]:
+        return None, f"{design['robot_file']} has changed since the controller was built from it"
+    return robot, None

@@ -16,26 +16,30 @@ from omnitrack.messages import protocol
 SATURATION_EPS = 1e-6
 
 
-def _theorem1(info, design, types):
+def _theorem1(info, design, types, design_unknown=None):
     """The evaluation of Theorem 1 for the run, or (None, why not)."""
     period = info.control_period_s
     if not (math.isfinite(period) and period > 0):
         return None, f"bench_info_t.control_period_s is {period}: no finite difference"
-    why = None
-    if design is None:
+    why = design_unknown
+    if design is None and why is None:
         design, why = theorem1.scenario_design(info.scenario)
     if design is None:
         return None, why
+    if design.design != "paper":
+        return None, f"{design.path} is the {design.design} design: Theorem 1 is Eq. (23)'s"
     try:
         return theorem1.Theorem1(design, period, info.controller, types), None
     except InputError as exc:
         return None, str(exc)
 
 
-def compute_metrics(log_path, progress=False, on_log=None, design=None) -> dict:
+def compute_metrics(
+    log_path, progress=False, on_log=None, design=None, design_unknown=None
+) -> dict:
     """Returns the metrics dict of the run recorded in `log_path`. `design` is the robot file
     (Robot) the firmware was built with, for Theorem 1; None: the one the log's scenario,
-    hil/scenarios/<name>.toml, names."""
+    hil/scenarios/<name>.toml, names, unless `design_unknown` says why there is none."""
     log = RunLog(log_path, progress=progress)
     # telemetry_t.status bits, bound once: the loop below runs once per step
     err_mask, disarmed_bit = protocol.STATUS_ERR_MASK, protocol.STATUS_DISARMED
@@ -74,7 +78,7 @@ def compute_metrics(log_path, progress=False, on_log=None, design=None) -> dict:
             if door:
                 cx, cy = info.door_centre
                 ch, sh = math.cos(info.door_heading), math.sin(info.door_heading)
-            bound, why_not = _theorem1(info, design, log.types)
+            bound, why_not = _theorem1(info, design, log.types, design_unknown)
         tel, pl = step.telemetry, step.plant
         if bound is not None:
             bound.add(step)
