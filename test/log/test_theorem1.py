@@ -274,3 +274,16 @@ def test_a_log_whose_period_cannot_difference_is_not_evaluated():
     info = SimpleNamespace(control_period_s=H, scenario="../circle", controller="robust")
     bound, why = metrics._theorem1(info, None, types)
     assert bound is None and "names no scenario file" in why
+
+
+def test_the_textbook_design_is_not_scored_with_eq_23s_bound():
+    from types import SimpleNamespace
+
+    from omnitrack.logs import metrics
+
+    hinf = load_robot(ROOT / "gains" / "paper_robot_hinf.toml")
+    info = SimpleNamespace(control_period_s=H, scenario="circle", controller="robust")
+    bound, why = metrics._theorem1(info, hinf, lcmtypes.load())
+    assert bound is None and "hinf" in why and "Eq. (23)" in why
+    bound, why = metrics._theorem1(info, None, lcmtypes.load(), design_unknown="not built")
+    assert bound is None and why == "not built"
