@@ -45,8 +45,11 @@ def test_metrics_agree_with_metrics_json(bench_runs):
         got = json.loads(proc.stdout)
         for key in ("mean_abs_error", "max_abs_error", "energy_uRu", "saturated_fraction", "steps"):
             assert key in got
-        assert set(expected) <= set(got)
+        # the bench adds which firmware ran (the executable's design record); the log has the rest
+        assert set(expected) - {"design"} <= set(got)
         for key, value in expected.items():
+            if key == "design":
+                continue
             if isinstance(value, (int, float)) and not isinstance(value, bool):
                 assert math.isclose(got[key], value, rel_tol=0, abs_tol=1e-9), key
             elif isinstance(value, list):
