@@ -80,6 +80,12 @@ void ot_app_configure(ot_app_t *app, const ot_app_config_t *cfg)
     if (ot_control_set_limit_q20(&app->ctl, cfg->u_limit) != OT_OK) {
         app->config_error |= OT_STATUS_ERR_ARG;
     }
+    ot_timescale_params_t ts;
+    ot_timescale_default_params(&ts);
+    if ((ot_timescale_init(&app->timescale, &ts, cfg->u_limit, app->ctl.g->control_period_us) != OT_OK)
+        && cfg->time_scaling) {
+        app->config_error |= OT_STATUS_ERR_ARG;
+    }
     select_traj(app);
     app->configured = 1;
 }
@@ -102,6 +108,7 @@ static void disarmed_result(ot_app_out_t *o, int64_t now_us, uint32_t status)
         o->cmd.bridges.direction[i] = 0;
         o->tel.duty[i] = 0;
     }
+    o->tel.path_lag_us = 0;
     o->cmd.status = status | OT_STATUS_DISARMED;
     o->tel.status = o->cmd.status;
 }
@@ -174,13 +181,17 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
     ot_odom_pose_q20(&app->odom, &in.x);
     ot_odom_velocity_q20(&app->odom, in.v);
     ot_board_mark(OT_BOARD_MARK_ODOMETRY);
-    if (ot_traj_eval_q20(&app->traj, now_us, &in.d) != OT_OK) {
+    const int scaled = (app->config.time_scaling != 0u);
+    const int64_t path_us = scaled ? ot_timescale_clock(&app->timescale, now_us) : now_us;
+    if (ot_traj_eval_q20(&app->traj, path_us, &in.d) != OT_OK) {
         flags |= OT_STATUS_ERR_TRAJ;
         in.d.pose = in.x; /* hold still in telemetry; the bridges are off anyway */
         for (unsigned i = 0; i < 3u; i++) {
             in.d.vel[i] = 0;
             in.d.acc[i] = 0;
         }
+    } else if (scaled) {
+        ot_timescale_scale(&app->timescale, &in.d);
     }
     ot_safety_t *s = &app->safety;
     if (ot_safety_holding(s)) {
@@ -200,6 +211,9 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
     ot_board_mark(OT_BOARD_MARK_LAW);
     const int tripped = (s->tripped != 0u);
     const int holding = ot_safety_holding(s);
+    if (scaled && (flags == 0u) && !tripped && ((out.status & OT_STATUS_DISARMED) == 0u)) {
+        ot_timescale_update(&app->timescale, out.u); /* u of the path: the next step's rate */
+    }
     ot_msg_bridges_t *cmd = &o->cmd;
     ot_msg_telemetry_t *tel = &o->tel;
     if (tripped && !holding) {
@@ -227,6 +241,7 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
     }
     cmd->status = out.status;
     tel->status = out.status;
+    tel->path_lag_us = scaled ? ot_timescale_lag_us(&app->timescale) : 0;
     if (tripped && !holding) {
         ot_board_bridges_write(&cmd->bridges); /* the safe state: brake or coast */
     } else if ((out.status & OT_STATUS_DISARMED) != 0u) {

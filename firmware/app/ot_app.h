@@ -7,6 +7,7 @@
 #include "ot_msg.h"
 #include "ot_odometry.h"
 #include "ot_safety.h"
+#include "ot_timescale.h"
 #include "ot_traj.h"
 
 /* The fastest a wheel rim can move, µm/s: beyond it a counter step is a glitch, not motion.
@@ -35,7 +36,8 @@ typedef struct {
     int64_t t0_us;
     int64_t start_us;
     q11_20_t u_limit;
-    ot_pose_q_t x0; /* heading wrapped to [-pi, pi) */
+    ot_pose_q_t x0;       /* heading wrapped to [-pi, pi) */
+    uint8_t time_scaling; /* 1: the path's clock slows while |u| would pass u_limit (ot_timescale.h) */
 } ot_app_config_t;
 
 /* What one step produced: the bridge command and the telemetry (seq left to the caller). */
@@ -48,6 +50,7 @@ typedef struct {
 typedef struct {
     ot_odom_t odom;
     ot_traj_t traj;
+    ot_timescale_t timescale; /* the path's clock of a time-scaled run */
     ot_control_q20_t ctl;
     ot_path_t path;
     ot_app_config_t config;
@@ -82,8 +85,11 @@ void ot_app_configure(ot_app_t *app, const ot_app_config_t *cfg);
 void ot_app_set_path(ot_app_t *app, const ot_path_t *path);
 
 /* One control period from the encoder counts at now_us: writes the bridges through ot_board.h
- * and returns the step's result. Unconfigured, the bridges are switched off and the result
- * says OT_STATUS_ERR_STATE | OT_STATUS_DISARMED. Tripped, the result says OT_STATUS_FAILSAFE
+ * and returns the step's result. With time scaling the path is evaluated on its own clock and its
+ * feedforward scaled to the clock's rate, and a step on the path (armed, not holding) sets the
+ * next step's rate from its u; without, the path's time is now_us and nothing else differs.
+ * Unconfigured, the bridges are switched off and the result says OT_STATUS_ERR_STATE |
+ * OT_STATUS_DISARMED. Tripped, the result says OT_STATUS_FAILSAFE
  * and its causes, and the bridges are in the safe state: the hold law, or else brake or coast.
  * Calling context: once per period, from the control tick or a lock-step link's sample. */
 const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_t now_us);

@@ -194,6 +194,7 @@ static int on_config(ot_can_codec_t *c, uint16_t cmd, const ot_can_frame_t *f)
         (void)ot_can_config_a_unpack(&m, f->data, f->len);
         c->cfg.trajectory = m.trajectory;
         c->cfg.robust = m.robust;
+        c->cfg.time_scaling = m.time_scaling;
         c->cfg.u_limit = m.u_limit;
         c->cfg_have |= CFG_A;
         break;

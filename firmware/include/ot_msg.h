@@ -31,6 +31,7 @@ typedef struct {
     int64_t start_us;   /* trajectory start time */
     q11_20_t u_limit;   /* |u_i| limit, 1.0 = supply */
     ot_pose_q_t x0;     /* initial pose of the odometry; the heading need not be wrapped */
+    int32_t time_scaling; /* nonzero: the path's clock slows while |u| would pass the limit */
 } ot_msg_config_t;
 
 typedef struct {
@@ -103,6 +104,7 @@ typedef struct {
     q11_20_t u_h[3];
     q11_20_t duty[3];
     uint32_t status;
+    int64_t path_lag_us; /* how far the path's clock lags the wall clock (time scaling; else 0) */
 } ot_msg_telemetry_t;
 
 #endif /* OT_MSG_H */

@@ -78,7 +78,7 @@ def test_a_configured_run_is_answered_and_stopped(device):
 def test_bad_frames_are_counted_and_never_acted_on(device):
     bus = device.bus()
     enc = can_frames.Encoder(node=NODE)
-    fid, good = enc.frame("CONFIG_A", trajectory=2, robust=1, u_limit=1 << 20)
+    fid, good = enc.frame("CONFIG_A", trajectory=2, robust=1, time_scaling=0, u_limit=1 << 20)
     bad = [
         (fid, good[:-1]),  # wrong length
         ((NODE << 5) | 0x1F, bytes(8)),  # our node, unknown identifier

@@ -73,7 +73,7 @@ static uint32_t tag_of(const char *s)
 #define SENSORS_BYTES      (FINGERPRINT_BYTES + 8u + 8u + 4u + 12u)
 #define PATH_HEAD_BYTES    (FINGERPRINT_BYTES + 8u + 8u + 4u)
 #define PATH_SEGMENT_BYTES (4u + 3u * 6u * 4u)
-#define RUN_FIXED_BYTES    (FINGERPRINT_BYTES + 8u + 8u + 1u + 4u + 1u + 1u + 8u + 8u + 8u + 24u + 4u)
+#define RUN_FIXED_BYTES    (FINGERPRINT_BYTES + 8u + 8u + 1u + 4u + 1u + 1u + 8u + 8u + 8u + 24u + 4u + 1u)
 #define SCENARIO_MAX       256
 
 static int32_t be_i32(const uint8_t *p)
@@ -163,6 +163,7 @@ static void on_run(ot_lcm_codec_t *c, const raw_t *rbuf)
         cfg->x0.x = to_q20(m.x0[0]);
         cfg->x0.y = to_q20(m.x0[1]);
         cfg->x0.th = to_q28_angle(m.x0[2]);
+        cfg->time_scaling = m.time_scaling;
         c->msg.kind = OT_MSG_CONFIG;
         c->have_msg = 1;
     }
@@ -308,5 +309,6 @@ int ot_lcm_codec_telemetry(const ot_lcm_codec_t *c, const ot_msg_telemetry_t *t,
         m.duty[i] = from_q20(t->duty[i]);
     }
     m.status = (int32_t)t->status;
+    m.time_lag = (double)t->path_lag_us * 1e-6;
     return omnitrack_telemetry_t_encode(buf, 0, max, &m);
 }

@@ -278,6 +278,7 @@ void CanInbox::on_tel_step(const ot_can_frame_t &f)
     }
     if (slow)
         t.e[2] = std::remainder(t.e[2], 2.0 * M_PI);
+    t.time_lag = nan; // no frame carries the path clock's lag
     t.status = s.status;
     record(ch_telemetry_, t);
     pending_ = false;

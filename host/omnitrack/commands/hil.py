@@ -46,6 +46,14 @@ def add_parser(subparsers):
         help="the robot's true start pose in m, m, rad (default: the scenario's)",
     )
     run.add_argument(
+        "--time-scaling",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="slow the path's clock while the law's |u| would pass the limit, and recover when "
+        "it fits (firmware/core/ot_timescale.h) (default: the scenario's [path] time_scaling, "
+        "else off)",
+    )
+    run.add_argument(
         "--lcm-port",
         type=_port,
         metavar="PORT",
@@ -264,6 +272,7 @@ def run_one(args):
         seed=args.seed,
         plant_overrides=overrides,
         transport_options=options,
+        time_scaling=args.time_scaling,
         plot=not args.bench,
         **_shared(args, link),
     )

@@ -144,6 +144,8 @@ def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> 
             f"transport {req.transport} cannot link the plant and the target processes "
             f"(use one of: {', '.join(transport.names(links_processes=True))})"
         )
+    if req.time_scaling is not None and not isinstance(req.time_scaling, bool):
+        raise InputError(f"time_scaling: true, false or None, got {req.time_scaling!r}")
     if isinstance(req.pace, bool) or not isinstance(req.pace, int) or not 0 <= req.pace <= PACE_MAX:
         raise InputError(f"pace: a whole factor of real time 0..{PACE_MAX}, got {req.pace!r}")
     if req.session is not None and (

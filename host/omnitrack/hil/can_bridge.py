@@ -157,6 +157,7 @@ class CanBridge:
             t.x_est = self._slow.get("TEL_ESTIMATE", [NAN] * 3) if slow else [NAN] * 3
             t.u = self._slow.get("u", [NAN] * 3) if slow else [NAN] * 3
             t.v_d = t.a_d = t.v_est = [NAN] * 3
+            t.time_lag = NAN  # no frame carries the path clock's lag
             t.e = [d - x for d, x in zip(t.x_d, t.x_est)]
             if slow:
                 t.e[2] = math.remainder(t.e[2], 2 * math.pi)

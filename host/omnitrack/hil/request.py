@@ -30,8 +30,14 @@ class Request:
     session: int | None = None  # the run's identifier; None: drawn at random
     timeout_s: float | None = None  # None: 60 s plus three times the simulated time
     step_timeout_s: float = 5.0
+    # the path's clock slows while |u| would pass the limit (ot_timescale.h); None: the scenario's
+    time_scaling: bool | None = None
     plot: bool = True
     keep_log: bool = True  # False: run.lcmlog is removed once scored (and plotted)
+
+    @property
+    def time_scaling_on(self) -> bool:
+        return self.scenario.time_scaling if self.time_scaling is None else bool(self.time_scaling)
 
     @property
     def label(self) -> str:

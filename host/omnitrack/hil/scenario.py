@@ -88,6 +88,9 @@ class Scenario:
     waypoints: list
     paper: dict
     link: str = "lcm"  # the bus a run takes unless told otherwise (scenario.link)
+    time_scaling: bool = (
+        False  # [path] time_scaling: the path's clock slows while |u| would pass the limit
+    )
     faults: tuple[Fault, ...] = ()  # [[faults]]: injected, with their expected outcomes
     failsafe: Failsafe = Failsafe()  # [failsafe]: the supervisor's settings for the run
 
@@ -219,6 +222,9 @@ def load_scenario(path, plants_file: Path = PLANTS_FILE) -> Scenario:
     duration = _number(path, "path.duration_s", p.get("duration_s"), positive=True)
     t0 = _number(path, "path.t0_s", p.get("t0_s", duration), positive=True)
     start = _numbers(path, "path.start_pose", p.get("start_pose"), 3)
+    time_scaling = p.get("time_scaling", False)
+    if not isinstance(time_scaling, bool):
+        _fail(path, "path.time_scaling", f"must be true or false, got {time_scaling!r}")
     waypoints = []
     if kind == "waypoints":
         raw = p.get("waypoints")
@@ -296,6 +302,7 @@ def load_scenario(path, plants_file: Path = PLANTS_FILE) -> Scenario:
         waypoints=waypoints,
         paper=_table(data, path, "paper", required=False),
         link=link,
+        time_scaling=time_scaling,
         faults=parse_faults(path, data.get("faults")),
         failsafe=parse_failsafe(path, data.get("failsafe")),
     )

@@ -3,6 +3,7 @@ once before step 0; PATH (waypoint runs) and RUN start, repeated every RUN_REPEA
 plant reports step 0 answered; RUN stop once the plant has run the last step, while it still
 records, so that the log holds the end of the run."""
 
+from omnitrack.design import waypoints
 from omnitrack.hil.request import Request
 from omnitrack.hil.transport import Transport
 from omnitrack.messages import protocol
@@ -20,6 +21,14 @@ def bench_info(types, req: Request, steps: int, seed: int):
     m.r_weight = [[float(v) for v in row] for row in robot.R]
     m.divergence_error_m = sc.divergence_error_m
     m.robot_width_m = robot.width_m
+    m.trajectory, m.t0 = sc.trajectory_code, sc.t0_s
+    m.time_scaling = 1 if req.time_scaling_on else 0
+    if sc.kind == "waypoints":
+        segments = waypoints.build(sc.waypoints).segments
+        m.path_segments = len(segments)
+        m.path_duration_s = [s.duration_s for s in segments]
+        m.path_x = [[float(c) for c in s.coeff[0]] for s in segments]
+        m.path_y = [[float(c) for c in s.coeff[1]] for s in segments]
     if sc.door is not None:
         m.has_door = 1
         m.door_centre = list(sc.door.centre)
@@ -43,6 +52,7 @@ def run_control(types, req: Request, steps: int, command: int):
     m.u_limit = sc.u_limit
     m.x0 = list(sc.start_pose)
     m.steps = steps
+    m.time_scaling = 1 if req.time_scaling_on else 0
     return m
 
 

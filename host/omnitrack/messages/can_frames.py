@@ -137,6 +137,7 @@ class Encoder:
         x0,
         tag: int,
         where: str,
+        time_scaling: bool = False,
     ) -> list[tuple[int, bytes]]:
         """CONFIG_A..D and ARM for a run, refusing what the frames cannot carry."""
         t0_us, start_us = to_us(t0_s), to_us(start_s)
@@ -151,7 +152,11 @@ class Encoder:
             raise InputError(f"{where}: a start pose beyond 8 m does not fit CONFIG_C")
         return [
             self.frame(
-                "CONFIG_A", trajectory=trajectory, robust=int(robust), u_limit=to_q20(u_limit)
+                "CONFIG_A",
+                trajectory=trajectory,
+                robust=int(robust),
+                time_scaling=int(bool(time_scaling)),
+                u_limit=to_q20(u_limit),
             ),
             self.frame("CONFIG_B", t0=t0_us, start=start_us // 1000),
             self.frame("CONFIG_C", x0_x=x, x0_y=y),
@@ -178,6 +183,7 @@ class Encoder:
                 x0=m.x0,
                 tag=tag,
                 where=f"scenario {m.scenario}",
+                time_scaling=bool(m.time_scaling),
             )
         return [self.stop()] if m.command == protocol.CMD_STOP else []
 
