@@ -8,6 +8,7 @@ import math
 
 from omnitrack.design.control import wrap_angle
 from omnitrack.errors import InputError
+from omnitrack.logs import path_error
 from omnitrack.logs.steps import RunLog
 from omnitrack.messages import protocol
 
@@ -42,6 +43,10 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
     last_utime = 0
     finite = True
     n_err = n_u = 0  # steps whose telemetry carried X_d, and u
+    path_sum = path_max = 0.0  # the true position's distance to the path curve
+    n_path = 0
+    search = None  # path_error.LocalSearch
+    time_lag = None
     info = None
     for step in log.steps():
         if info is None:
@@ -54,6 +59,9 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
             if door:
                 cx, cy = info.door_centre
                 ch, sh = math.cos(info.door_heading), math.sin(info.door_heading)
+            curve = path_error.curve_of(info)
+            if curve is not None:
+                search = path_error.LocalSearch(curve, path_error.window_segments())
         tel, pl = step.telemetry, step.plant
         # A link that carries X_d and u only on some steps (CAN's slow telemetry) leaves them
         # NaN on the others: those steps are not sampled; the firmware never sends a NaN.
@@ -66,6 +74,10 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
                 sum_abs[i] += a
                 if a > max_abs[i] or a != a:
                     max_abs[i] = a
+        if search is not None:
+            search.add(pl.x[0], pl.x[1])
+        lag = tel.time_lag
+        time_lag = lag if math.isfinite(lag) else None  # a link may not carry it (CAN)
         d = tel.duty
         urU += period * sum(d[i] * r[i][j] * d[j] for i in range(3) for j in range(3))
         h = tel.u_h
@@ -106,6 +118,8 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
         if info is None:
             raise InputError(f"{log_path}: not a bench log: no bench_info_t")
     final = log.final_plant
+    if search is not None:
+        path_sum, path_max, n_path = search.result()
     position_error = math.hypot(max_abs[0], max_abs[1])
     diverged = not finite or position_error > info.divergence_error_m
     # From the first answered step to the last: start-up and shut-down are not stepping.
@@ -136,6 +150,12 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
         # Simulated seconds per second of the logger's receive clock: the one figure here that
         # depends on the machine, left out of determinism comparisons.
         "realtime_factor": (steps - 1) * info.control_period_s / wall if wall > 0 else 0.0,
+        # The true position's distance to the path's curve (logs/path_error.py), whatever the
+        # set point's progress along it; None for a path the log does not describe.
+        "mean_path_error_m": path_sum / n_path if n_path else None,
+        "max_path_error_m": path_max if n_path else None,
+        # How far the path's clock lagged the wall clock at the last step (time scaling), s.
+        "time_lag_s": time_lag,
     }
     if info.has_door:
         clearance = (info.door_width_m - info.robot_width_m) / 2

@@ -1,0 +1,237 @@
+"""The distance to the path curve (omnitrack.logs.path_error): the local search against a
+brute-force search over a dense sampling of the exact curve, refined to its minimum, on synthetic
+runs along the circle, the astroid, the rose and a waypoint path; the branch it follows where the
+rose crosses itself and where the astroid turns back at a cusp; and the block evaluation against
+the plain search, position by position."""
+
+import math
+import types
+
+import numpy as np
+import pytest
+import scipy.optimize
+
+from omnitrack.design import trajectories, waypoints
+from omnitrack.logs import path_error
+from omnitrack.messages import protocol
+
+ROSE_T0 = 150.0
+DOOR_WAYPOINTS = [
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [4.0, 1.0, 0.5, 0.0, 0.4, 0.0, 0.0],
+    [8.0, 2.0, 0.5, 0.0, 0.0, 0.0, 0.0],
+    [14.0, 2.5, 2.0, 1.0, 0.0, 0.3, 0.0],
+]
+
+
+def _info(kind, t0=0.0, segments=()):
+    return types.SimpleNamespace(
+        trajectory=kind,
+        t0=t0,
+        path_segments=len(segments),
+        path_duration_s=[s.duration_s for s in segments],
+        path_x=[list(s.coeff[0]) for s in segments],
+        path_y=[list(s.coeff[1]) for s in segments],
+    )
+
+
+def _exact(name):
+    """(info, xy(tau), tau span, periodic) of each path, from the double-precision trajectories."""
+    if name == "circle":
+        period = protocol.CIRCLE_PERIOD_US / 1e6
+        return (
+            _info(protocol.TRAJ_CIRCLE),
+            lambda t: trajectories.circle(np.atleast_1d(t))[0][:, :2],
+            period,
+            True,
+        )
+    if name in ("rose", "astroid"):
+        code = protocol.TRAJ_ROSE if name == "rose" else protocol.TRAJ_ASTROID
+        return (
+            _info(code, ROSE_T0),
+            lambda t: trajectories.evaluate(name, np.atleast_1d(t), ROSE_T0)[0][:, :2],
+            ROSE_T0,
+            False,
+        )
+    path = waypoints.build(DOOR_WAYPOINTS)
+    return (
+        _info(protocol.TRAJ_PATH, segments=path.segments),
+        lambda t: path.evaluate(np.atleast_1d(t))[0][:, :2],
+        DOOR_WAYPOINTS[-1][0],
+        False,
+    )
+
+
+def _run(xy, span, periodic, seed, offset=0.03):
+    """A robot's run along the path: its progress at 0.3 to 1.2 times the path's rate, a smooth
+    sideways offset of up to `offset` m and 1 mm of noise; a position per 5 ms of path time."""
+    rng = np.random.default_rng(seed)
+    n = int(span / 0.005 * (1.5 if periodic else 1.0))
+    rate = 0.75 + 0.45 * np.sin(np.linspace(0, 7, n) + rng.uniform(0, 6))
+    tau = np.cumsum(rate) * span / rate.sum() * (0.999 if not periodic else 1.5)
+    tau = tau % span if periodic else np.clip(tau, 0.0, span)
+    h = 1e-4
+    p, q = xy(tau), xy(np.clip(tau + h, 0.0, span) if not periodic else tau + h)
+    tangent = q - p
+    norm = np.linalg.norm(tangent, axis=1, keepdims=True)
+    normal = np.where(
+        norm > 0, np.stack([-tangent[:, 1], tangent[:, 0]], axis=1) / np.maximum(norm, 1e-300), 0
+    )
+    side = offset * np.sin(np.linspace(0, 23, n) + rng.uniform(0, 6))
+    pos = p + normal * side[:, None] + rng.normal(0.0, 1e-3, size=p.shape)
+    return tau, pos
+
+
+def _refined(xy, span, periodic, x, y, around, width):
+    """The exact distance to the curve for tau within `width` of `around`: a dense scan, then a
+    bounded scalar minimisation on the exact curve."""
+    lo, hi = around - width, around + width
+    if not periodic:
+        lo, hi = max(lo, 0.0), min(hi, span)
+    grid = np.linspace(lo, hi, 4001)
+    pts = xy(grid % span if periodic else grid)
+    d2 = (pts[:, 0] - x) ** 2 + (pts[:, 1] - y) ** 2
+    k = int(np.argmin(d2))
+    a, b = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
+
+    def f(t):
+        t = t % span if periodic else min(max(t, 0.0), span)
+        c = xy(t)[0]
+        return (c[0] - x) ** 2 + (c[1] - y) ** 2
+
+    res = scipy.optimize.minimize_scalar(
+        f, bounds=(a, b), method="bounded", options={"xatol": 1e-9}
+    )
+    return math.sqrt(min(res.fun, d2[k]))
+
+
+def _local(info, pos):
+    search = path_error.LocalSearch(
+        path_error.curve_of(info), path_error.window_segments(), keep=True
+    )
+    for x, y in pos:
+        search.add(float(x), float(y))
+    search.result()
+    return np.array(search.kept)
+
+
+@pytest.mark.parametrize("name", ["circle", "astroid", "rose", "waypoints"])
+def test_local_search_agrees_with_the_brute_force_distance(name):
+    """Where the nearest point of the whole curve is the robot's own part of it (within 10 cm of
+    arc of where it runs), the local search finds it, to the micrometres a 2 mm chord departs
+    from the curve; elsewhere (the rose's crossings, a waypoint where the path turns back) it
+    gives the distance to its own part, never less than the nearest. Within 0.3 m of the
+    astroid's cusps, where the path turns back along itself and its two sides run a few
+    centimetres apart, either side is the robot's: those positions are checked for the bound only
+    (test_a_cusp_is_passed_along_the_side_that_leads_on follows one through)."""
+    info, xy, span, periodic = _exact(name)
+    tau, pos = _run(xy, span, periodic, seed=len(name))
+    local = _local(info, pos)
+    grid = np.linspace(0.0, span, 200_001)
+    dense = xy(grid)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    cusps = (
+        [ROSE_T0 * f for f in (0.0, 8**-0.5, 0.5, 1 - 8**-0.5, 1.0)] if name == "astroid" else []
+    )
+    at_cusp = [float(np.interp(c, grid, arc)) for c in cusps]
+    own_part = 0
+    checked = range(0, len(pos), len(pos) // 300)
+    for k in checked:
+        x, y = pos[k]
+        # brute force: the whole curve, densely, then the exact minimum around the best sample
+        i = int(np.argmin((dense[:, 0] - x) ** 2 + (dense[:, 1] - y) ** 2))
+        brute = _refined(xy, span, periodic, x, y, grid[i], 2 * (grid[1] - grid[0]))
+        assert local[k] >= brute - 1e-5, (k, local[k], brute)
+        apart = abs(arc[i] - np.interp(tau[k], grid, arc))
+        if periodic:
+            apart = min(apart, arc[-1] - apart)
+        here = float(np.interp(tau[k], grid, arc))
+        if apart < 0.1 and all(abs(here - c) > 0.3 for c in at_cusp):
+            assert local[k] == pytest.approx(brute, abs=1e-5), (k, local[k], brute)
+            own_part += 1
+    # the runs keep to their part of the path almost everywhere
+    # the runs keep to their part of the path almost everywhere (the astroid's dwells at its
+    # cusps, where sigma is slow, take more than half of its run)
+    share = {"circle": 1.0, "astroid": 0.4}.get(name, 0.9)
+    assert own_part >= len(checked) * share
+
+
+def test_a_self_crossing_path_is_followed_along_the_robot_s_branch():
+    """The rose crosses itself: a robot that runs along one branch through a crossing is measured
+    against that branch, where a global search would jump to the other one."""
+    info, xy, span, periodic = _exact("rose")
+    tau, pos = _run(xy, span, periodic, seed=3, offset=0.08)
+    local = _local(info, pos)
+    dense = path_error.PathCurve(xy(np.linspace(0.0, span, 100_001)), periodic=False)
+    jumped = 0  # positions whose nearest part of the curve is another branch
+    for k in range(0, len(pos), 25):
+        x, y = pos[k]
+        own = _refined(xy, span, periodic, x, y, tau[k], 2.0)
+        assert local[k] == pytest.approx(own, abs=1e-5)
+        jumped += dense.brute_force(x, y) < own - 1e-3
+    assert jumped > 0  # the run does pass where the nearest part is another branch
+
+
+def test_a_cusp_is_passed_along_the_side_that_leads_on():
+    """The astroid turns back at its cusps: 3 cm off it, a robot that comes along one side and
+    leaves along the other is measured against the side it is on, before and after the cusp,
+    though the side it came by stays as near for tens of centimetres."""
+    info, xy, span, periodic = _exact("astroid")
+    tau, pos = _run(xy, span, periodic, seed=12)
+    local = _local(info, pos)
+    cusp = ROSE_T0 * (1 - 8**-0.5)  # sigma = 3 pi / 2, at (0, -4)
+    tip = xy(cusp)[0]
+    checked = 0
+    for k in np.flatnonzero(np.abs(tau - cusp) < 10.0)[::10]:
+        x, y = pos[k]
+        if np.linalg.norm(xy(tau[k])[0] - tip) < 0.1:
+            continue  # at the tip itself either side is the robot's
+        after = tau[k] > cusp
+        part = (cusp, cusp + 20.0) if after else (cusp - 20.0, cusp)
+        own = _refined(xy, span, periodic, x, y, sum(part) / 2, 10.0)
+        assert local[k] == pytest.approx(own, abs=1e-5), (k, tau[k], local[k], own)
+        checked += 1
+    assert checked > 50
+
+
+def test_blocks_give_the_plain_search_position_by_position():
+    info, xy, span, periodic = _exact("circle")
+    _, pos = _run(xy, span, periodic, seed=9, offset=0.2)
+    pos[1234] = [math.nan, 0.0]
+    curve = path_error.curve_of(info)
+    w = path_error.window_segments()
+    k = k_max = 0
+    plain = []
+    for x, y in pos:
+        if not math.isfinite(x + y):
+            plain.append(math.inf)
+            continue
+        lo = max(k - w, k_max - w)
+        d = curve.distances([x, y], curve.segments(lo, k + w + 1))[0]
+        k = lo + int(np.argmin(d))
+        k_max = max(k, k_max)
+        plain.append(float(d.min()))
+    local = _local(info, pos)
+    assert list(local) == plain
+    assert k_max > 1.4 * curve.n  # unwrapped: the run went round once and on
+    search = path_error.LocalSearch(curve, w)
+    for x, y in pos:
+        search.add(x, y)
+    total, worst, count = search.result()
+    assert count == len(pos) and worst == math.inf
+
+
+def test_the_curve_of_each_path_is_its_trajectory():
+    for name in ("circle", "astroid", "rose", "waypoints"):
+        info, xy, span, _ = _exact(name)
+        curve = path_error.curve_of(info)
+        t = np.linspace(0.0, span, 777)
+        for x, y in xy(t):
+            assert curve.brute_force(x, y) < 1e-5
+    assert path_error.curve_of(_info(protocol.TRAJ_ROSE, t0=math.nan)) is None
+    assert path_error.curve_of(_info(protocol.TRAJ_PATH)) is None
+    assert path_error.curve_of(_info(99)) is None
+    with pytest.raises(ValueError):
+        path_error.PathCurve([[0.0, 0.0]])
+    with pytest.raises(ValueError):
+        path_error.PathCurve([[0.0, 0.0], [math.inf, 1.0]])
