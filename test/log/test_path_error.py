@@ -105,14 +105,17 @@ def _refined(xy, span, periodic, x, y, around, width):
     return math.sqrt(min(res.fun, d2[k]))
 
 
-def _local(info, pos):
+def _local(info, pos, setpoint=None):
     search = path_error.LocalSearch(
         path_error.curve_of(info), path_error.window_segments(), keep=True
     )
-    for x, y in pos:
-        search.add(float(x), float(y))
+    for k, (x, y) in enumerate(pos):
+        if setpoint is None:
+            search.add(float(x), float(y))
+        else:
+            search.add(float(x), float(y), *map(float, setpoint[k]))
     search.result()
-    return np.array(search.kept)
+    return np.array(search.kept), search
 
 
 @pytest.mark.parametrize("name", ["circle", "astroid", "rose", "waypoints"])
@@ -126,7 +129,7 @@ def test_local_search_agrees_with_the_brute_force_distance(name):
     (test_a_cusp_is_passed_along_the_side_that_leads_on follows one through)."""
     info, xy, span, periodic = _exact(name)
     tau, pos = _run(xy, span, periodic, seed=len(name))
-    local = _local(info, pos)
+    local = _local(info, pos)[0]
     grid = np.linspace(0.0, span, 200_001)
     dense = xy(grid)
     arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
@@ -161,7 +164,7 @@ def test_a_self_crossing_path_is_followed_along_the_robot_s_branch():
     against that branch, where a global search would jump to the other one."""
     info, xy, span, periodic = _exact("rose")
     tau, pos = _run(xy, span, periodic, seed=3, offset=0.08)
-    local = _local(info, pos)
+    local = _local(info, pos)[0]
     dense = path_error.PathCurve(xy(np.linspace(0.0, span, 100_001)), periodic=False)
     jumped = 0  # positions whose nearest part of the curve is another branch
     for k in range(0, len(pos), 25):
@@ -178,7 +181,7 @@ def test_a_cusp_is_passed_along_the_side_that_leads_on():
     though the side it came by stays as near for tens of centimetres."""
     info, xy, span, periodic = _exact("astroid")
     tau, pos = _run(xy, span, periodic, seed=12)
-    local = _local(info, pos)
+    local = _local(info, pos)[0]
     cusp = ROSE_T0 * (1 - 8**-0.5)  # sigma = 3 pi / 2, at (0, -4)
     tip = xy(cusp)[0]
     checked = 0
@@ -192,6 +195,33 @@ def test_a_cusp_is_passed_along_the_side_that_leads_on():
         assert local[k] == pytest.approx(own, abs=1e-5), (k, tau[k], local[k], own)
         checked += 1
     assert checked > 50
+
+
+def test_a_robot_that_cuts_across_is_measured_from_the_set_point_s_part():
+    """A saturated robot falls behind and cuts across the rose's loops: its search, left on the
+    part it came along, starts again from the set point's part once the robot is nearer the set
+    point. The distance then never exceeds the set point's (by more than RESTART_M), and never
+    falls below the whole curve's."""
+    info, xy, span, periodic = _exact("rose")
+    t = np.arange(0.0, span, 0.005)
+    setpoint = xy(t)
+    # the robot runs straight from the start to points the set point reached 20 s before, each
+    # leg 20 s long: chords across the loops
+    legs = setpoint[:: int(20.0 / 0.005)]
+    pos = np.vstack(
+        [np.linspace(a, b, int(20.0 / 0.005), endpoint=False) for a, b in zip(legs[:-1], legs[1:])]
+    )
+    setpoint = setpoint[int(20.0 / 0.005) :]
+    pos = pos[: len(setpoint)]
+    local, search = _local(info, pos, setpoint)
+    alone = _local(info, pos)[0]
+    gap = np.linalg.norm(pos - setpoint, axis=1)
+    assert np.all(local <= gap + path_error.LocalSearch.RESTART_M + 1e-9)
+    assert search.restarts > 0
+    assert np.max(alone - gap) > 0.3  # without the set point the search stays behind
+    dense = path_error.PathCurve(xy(np.linspace(0.0, span, 100_001)))
+    for k in range(0, len(pos), 97):
+        assert local[k] >= dense.brute_force(*pos[k]) - 1e-5
 
 
 def test_blocks_give_the_plain_search_position_by_position():
@@ -211,7 +241,7 @@ def test_blocks_give_the_plain_search_position_by_position():
         k = lo + int(np.argmin(d))
         k_max = max(k, k_max)
         plain.append(float(d.min()))
-    local = _local(info, pos)
+    local = _local(info, pos)[0]
     assert list(local) == plain
     assert k_max > 1.4 * curve.n  # unwrapped: the run went round once and on
     search = path_error.LocalSearch(curve, w)

@@ -75,7 +75,7 @@ def compute_metrics(log_path, progress=False, on_log=None) -> dict:
                 if a > max_abs[i] or a != a:
                     max_abs[i] = a
         if search is not None:
-            search.add(pl.x[0], pl.x[1])
+            search.add(pl.x[0], pl.x[1], tel.x_d[0], tel.x_d[1])
         lag = tel.time_lag
         time_lag = lag if math.isfinite(lag) else None  # a link may not carry it (CAN)
         d = tel.duty

@@ -35,6 +35,19 @@ class PathCurve:
         dd = np.einsum("ij,ij->i", self.d, self.d)
         self.inv_dd = np.divide(1.0, dd, out=np.zeros_like(dd), where=dd > 0)  # 0: a point
         self.n = len(self.a)
+        # the same as plain floats, for the one-segment distance of a step-by-step search
+        self._rows = [tuple(r) for r in np.column_stack([self.a, self.d, self.inv_dd]).tolist()]
+
+    def has(self, k: int) -> bool:
+        """Whether segment number k exists (every number does on a periodic curve)."""
+        return self.periodic or 0 <= k < self.n
+
+    def distance(self, k: int, x: float, y: float) -> float:
+        """The distance of (x, y) to segment k (modulo n on a periodic curve; k must exist)."""
+        ax, ay, dx, dy, inv = self._rows[k % self.n]
+        px, py = x - ax, y - ay
+        t = min(max((px * dx + py * dy) * inv, 0.0), 1.0)
+        return math.hypot(px - t * dx, py - t * dy)
 
     def segments(self, lo: int, hi: int) -> np.ndarray:
         """The indices of segments lo..hi-1: modulo n on a periodic curve, else those that exist."""
@@ -64,22 +77,31 @@ class LocalSearch:
     the path turns back along itself, the search goes on to the side that leads on instead of
     back up the one it came by. The first position's search is around the curve's start.
 
+    The set point, where it is known, is followed along the curve too (it lies on it); a robot
+    nearer to it (by RESTART_M) than to the part its search follows has left that part (a
+    saturated robot cuts across a loop), and its search starts again from the set point's. So the
+    distance never exceeds the set point's by more than RESTART_M.
+
     Positions are taken in blocks of BLOCK, whose distances to the segments the block can reach
     are computed at once; each position then takes its own window of them."""
 
     BLOCK = 128
+    RESTART_M = 1e-4
 
     def __init__(self, curve: PathCurve, window: int, keep: bool = False):
         if window < 1:
             raise ValueError("the search window must hold a segment")
         self.curve, self.window = curve, window
         self.k = self.k_max = 0  # segment numbers, unwrapped on a periodic curve
+        self.k_set = 0  # the set point's segment
         self.pending: list = []
         self.total, self.worst, self.count = 0.0, 0.0, 0
+        self.restarts = 0  # searches started again from the set point's segment
         self.kept: list | None = [] if keep else None  # keep: each position's distance
 
-    def add(self, x: float, y: float) -> None:
-        self.pending.append((x, y))
+    def add(self, x: float, y: float, xd: float = math.nan, yd: float = math.nan) -> None:
+        """The robot's position, and the set point's where it is known (else NaN)."""
+        self.pending.append((x, y, xd, yd))
         if len(self.pending) >= self.BLOCK:
             self._flush()
 
@@ -96,6 +118,23 @@ class LocalSearch:
             a, b = max(a, 0), min(b, self.curve.n)
         return a, b
 
+    def follow_set_point(self, x: float, y: float) -> float:
+        """Moves the set point's segment to the nearest one it can reach from the last by steps
+        to a neighbour that is nearer, at most `window` of them; returns the distance."""
+        curve, k = self.curve, self.k_set
+        d = curve.distance(k, x, y)
+        for _ in range(self.window):
+            for nk in (k + 1, k - 1):
+                if curve.has(nk):
+                    dn = curve.distance(nk, x, y)
+                    if dn < d:
+                        k, d = nk, dn
+                        break
+            else:
+                break
+        self.k_set = k
+        return d
+
     def _record(self, dist: float) -> None:
         self.total += dist
         self.worst = max(self.worst, dist)
@@ -104,10 +143,13 @@ class LocalSearch:
             self.kept.append(dist)
 
     def _flush(self) -> None:
-        xy = np.asarray(self.pending, dtype=float).reshape(-1, 2)
+        rows = np.asarray(self.pending, dtype=float).reshape(-1, 4)
         self.pending = []
+        xy, setpoint = rows[:, :2], rows[:, 2:]
+        known = np.isfinite(setpoint).all(axis=1)
         reach = 2 * self.window  # how far the block's windows may wander before it is redone
         j = 0
+        followed = -1  # the last row whose set point has been followed
         while j < len(xy):
             lo, hi = self.k - self.window - reach, self.k + self.window + reach + 1
             if not self.curve.periodic:
@@ -116,6 +158,10 @@ class LocalSearch:
             finite = np.isfinite(xy[j:]).all(axis=1)
             row = 0
             while row < len(table):
+                r = j + row
+                if known[r] and followed < r:
+                    self.follow_set_point(*setpoint[r])
+                    followed = r
                 if not finite[row]:
                     self._record(math.inf)  # no position: the search stays where it was
                     row += 1
@@ -124,9 +170,16 @@ class LocalSearch:
                 if a < lo or b > hi:
                     break  # it wandered off the block's reach: the block goes on from here
                 best = a + int(np.argmin(table[row, a - lo : b - lo]))
+                dist = float(table[row, best - lo])
+                if known[r] and self.k != self.k_set:
+                    x, y = xy[r]
+                    if math.hypot(x - setpoint[r, 0], y - setpoint[r, 1]) < dist - self.RESTART_M:
+                        self.k = self.k_max = self.k_set  # lost: go on from the set point's part
+                        self.restarts += 1
+                        break
                 self.k = best
                 self.k_max = max(self.k_max, best)
-                self._record(float(table[row, best - lo]))
+                self._record(dist)
                 row += 1
             j += row
 
