@@ -29,6 +29,8 @@ APPROXIMATE_KEYS = {
     "peak_abs_u",
 }
 MACHINE_KEYS = {"realtime_factor"}
+# The path clock's lag, which no CAN frame carries.
+NOT_CARRIED = {"time_lag_s"}
 
 
 def run(scenario, link, out):
@@ -53,7 +55,7 @@ def channels(out):
     return found
 
 
-@pytest.fixture(scope="module", params=["circle", "rose-feasible"])
+@pytest.fixture(scope="module", params=["circle", "rose-feasible", "circle-timescaled"])
 def pair(request, tmp_path_factory):
     base = tmp_path_factory.mktemp(request.param)
     return (
@@ -94,8 +96,10 @@ def test_the_same_physics_and_commands_over_either_link(pair):
 def test_the_same_metrics_but_the_named_keys(pair):
     name, a, b = pair
     ma, mb = a.metrics, b.metrics
-    for key in set(ma) - APPROXIMATE_KEYS - MACHINE_KEYS:
+    for key in set(ma) - APPROXIMATE_KEYS - MACHINE_KEYS - NOT_CARRIED:
         assert ma[key] == mb[key], key
+    assert mb["time_lag_s"] is None
+    assert (ma["time_lag_s"] > 0.1) == (name == "circle-timescaled"), ma["time_lag_s"]
     # the sampled figures stay close to the full-rate ones
     for i in range(3):
         assert mb["mean_abs_error"][i] == pytest.approx(ma["mean_abs_error"][i], rel=0.02, abs=1e-4)

@@ -467,6 +467,85 @@ static void test_a_run_the_tick_drives_is_not_reconfigured_under_it(void **state
     assert_int_equal(loop.app.config.trajectory, OT_TRAJ_ROSE);
 }
 
+/* One run of `steps` samples on the circle from rest, the robot held still (the set point runs
+ * away, the feedback grows): every command and telemetry record, in `cmd` and `tel`. */
+#define TS_STEPS 3000
+static ot_msg_bridges_t ts_cmd[2][TS_STEPS];
+static ot_msg_telemetry_t ts_tel[2][TS_STEPS];
+
+static void held_run(q11_20_t limit, int32_t time_scaling, ot_msg_bridges_t *cmd, ot_msg_telemetry_t *tel)
+{
+    assert_int_equal(setup(NULL), 0);
+    tp.wrap = 1;
+    ot_msg_t c = config_msg(OT_TRAJ_CIRCLE, limit);
+    c.u.config.time_scaling = time_scaling;
+    c.u.config.steps = TS_STEPS;
+    handle(c);
+    for (int32_t k = 0; k < TS_STEPS; k++) {
+        handle(sample(k, 0));
+        cmd[k] = tp.cmd[tp.n_cmd - 1];
+        tel[k] = tp.tel[tp.n_tel - 1];
+    }
+}
+
+/* With a limit the law never reaches, the scaled clock stays the wall clock: every command and
+ * every telemetry record is the unscaled run's, bit for bit. */
+static void test_time_scaling_changes_nothing_within_the_limit(void **state)
+{
+    (void)state;
+    const q11_20_t lifted = (q11_20_t)100 << 20;
+    held_run(lifted, 0, ts_cmd[0], ts_tel[0]);
+    held_run(lifted, 1, ts_cmd[1], ts_tel[1]);
+    for (int k = 0; k < TS_STEPS; k++) {
+        assert_memory_equal(&ts_cmd[1][k], &ts_cmd[0][k], sizeof ts_cmd[0][k]);
+        assert_memory_equal(&ts_tel[1][k], &ts_tel[0][k], sizeof ts_tel[0][k]);
+        assert_int_equal(ts_tel[1][k].path_lag_us, 0);
+    }
+    /* and the run did ask for more than the supply: the 12 V limit would have clipped it */
+    double peak = 0.0;
+    for (int i = 0; i < 3; i++) {
+        peak = fmax(peak, fabs(t_q20(ts_tel[0][TS_STEPS - 1].u[i])));
+    }
+    assert_true(peak > 1.0);
+}
+
+/* At the supply limit the clock falls behind: the lag grows, never shrinks, and each step's X_d is
+ * the path's pose at the wall time less the lag the telemetry reports; its velocity is the path's
+ * scaled down. The unscaled run saturates where the scaled one keeps within the limit longer. */
+static void test_time_scaling_slows_the_path_at_the_limit(void **state)
+{
+    (void)state;
+    held_run(OT_Q20_ONE, 0, ts_cmd[0], ts_tel[0]);
+    held_run(OT_Q20_ONE, 1, ts_cmd[1], ts_tel[1]);
+    int sat[2] = { 0, 0 };
+    int64_t last = 0;
+    ot_traj_t tr;
+    assert_int_equal(ot_traj_init(&tr, OT_TRAJ_CIRCLE, OT_CIRCLE_PERIOD_US, 0, NULL), OT_OK);
+    for (int k = 0; k < TS_STEPS; k++) {
+        for (int r = 0; r < 2; r++) {
+            sat[r] += (ts_cmd[r][k].status & (OT_STATUS_SAT_U1 | OT_STATUS_SAT_U2 | OT_STATUS_SAT_U3)) != 0u;
+            assert_false(DISARMED(ts_cmd[r][k].status));
+        }
+        assert_int_equal(ts_tel[0][k].path_lag_us, 0);
+        const int64_t lag = ts_tel[1][k].path_lag_us;
+        assert_true(lag >= last);
+        last = lag;
+        ot_traj_point_t d;
+        assert_int_equal(ot_traj_eval_q20(&tr, ts_tel[1][k].utime_us - lag, &d), OT_OK);
+        assert_memory_equal(&ts_tel[1][k].d.pose, &d.pose, sizeof d.pose);
+        for (int i = 0; i < 2; i++) {
+            assert_true(abs(ts_tel[1][k].d.vel[i]) <= abs(d.vel[i]));
+        }
+    }
+    print_message("held robot, 3 s on the circle at the 12 V limit: saturated %d steps unscaled, %d scaled; "
+                  "the path %lld us behind\n",
+                  sat[0], sat[1], (long long)last);
+    assert_true(last > 50000); /* a twentieth of a second lost, at least */
+    assert_true(sat[1] < sat[0]);
+    /* the commands differ once the clock has slowed */
+    assert_memory_not_equal(&ts_cmd[1][TS_STEPS - 1], &ts_cmd[0][TS_STEPS - 1], sizeof ts_cmd[0][0]);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -485,6 +564,8 @@ int main(void)
         cmocka_unit_test_setup(test_a_board_on_link_samples_ticks_as_lockstep, setup),
         cmocka_unit_test_setup(test_a_step_marks_its_stages_in_order, setup),
         cmocka_unit_test_setup(test_a_run_the_tick_drives_is_not_reconfigured_under_it, setup),
+        cmocka_unit_test(test_time_scaling_changes_nothing_within_the_limit),
+        cmocka_unit_test(test_time_scaling_slows_the_path_at_the_limit),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

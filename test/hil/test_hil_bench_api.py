@@ -99,8 +99,11 @@ def test_the_run_configuration_goes_out_in_order_on_the_fake_transport(tmp_path)
     assert [ch for ch, _ in got] == ["T_BENCH", "T_PATH", "T_RUN", "T_PATH", "T_RUN", "T_RUN"]
     info = types.bench_info_t.decode(got[0][1])
     assert (info.scenario, info.seed, info.steps, info.has_door) == ("doorway", 11, 500, 1)
+    assert (info.trajectory, info.time_scaling) == (protocol.TRAJ_PATH, 0)
+    assert info.path_segments == len(info.path_duration_s) >= 1
     start, stop = (types.run_control_t.decode(got[i][1]) for i in (2, 5))
     assert start.command == protocol.CMD_RUN and start.trajectory == protocol.TRAJ_PATH
+    assert start.time_scaling == 0
     assert stop.command == protocol.CMD_STOP and stop.steps == 500
     assert got[1] == got[3] and got[2] == got[4]
     path = types.path_t.decode(got[1][1])
@@ -215,6 +218,7 @@ def test_progress_reaches_the_callback_and_seed_and_overrides_leave_the_scenario
         ({"transport": "ethercat"}, "unknown transport 'ethercat'"),
         ({"controller": "pid"}, "unknown controller 'pid'"),
         ({"plant": "heavy"}, "unknown plant 'heavy'"),
+        ({"time_scaling": 1}, "time_scaling: true, false or None, got 1"),
     ],
 )
 def test_bad_requests_are_refused_before_anything_starts(tmp_path, fields, cause):

@@ -122,6 +122,16 @@ def test_lost_and_out_of_order_commands_end_the_run(tmp_path, fault, cause):
             "plants.extra.mass_g: unknown plant parameter",
         ),
         (("t0_s = 279.6", "t0_s = [1"), [], "not valid TOML"),
+        (
+            ("t0_s = 279.6", "t0_s = 279.6\ntime_scaling = 1"),
+            [],
+            "path.time_scaling: must be true or false, got 1",
+        ),
+        (
+            ("t0_s = 279.6", 't0_s = 279.6\ntime_scaling = "yes"'),
+            [],
+            "path.time_scaling: must be true or false, got 'yes'",
+        ),
     ],
 )
 def test_bad_scenarios_are_refused_in_one_line(tmp_path, edit, args, cause):

@@ -60,7 +60,7 @@ def _bridges(log: Path) -> list:
     return compare_runs.actuators(log)
 
 
-@pytest.mark.parametrize("scenario", ["circle", "rose-feasible"])
+@pytest.mark.parametrize("scenario", ["circle", "rose-feasible", "circle-timescaled"])
 def test_pil_commands_equal_the_posix_build_command_for_command(tmp_path, scenario):
     posix = _run(tmp_path, scenario, "posix", firmware=POSIX_SAME_PWM)
     assert posix.ok, posix.message

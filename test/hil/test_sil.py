@@ -52,6 +52,23 @@ def test_sil_commands_and_metrics_equal_the_lcm_bench(tmp_path, name):
     assert not (sil_run.out_dir / "firmware.stderr.txt").exists()
 
 
+def test_with_time_scaling_off_every_command_is_the_unscaled_run_s(tmp_path):
+    """circle-timescaled with its option turned off (hil run --no-time-scaling) is circle.toml,
+    the scenario without the option: the same commands byte for byte. With it on, they differ
+    once the circle's feedforward passes the supply, and the path's clock falls behind."""
+    plain = _run(tmp_path / "plain", "circle", "sil")
+    off = _run(tmp_path / "off", "circle-timescaled", "sil", time_scaling=False)
+    on = _run(tmp_path / "on", "circle-timescaled", "sil")
+    assert plain.ok and off.ok and on.ok, (plain.message, off.message, on.message)
+    a, b, c = (compare_runs.actuators(r.out_dir / "run.lcmlog") for r in (plain, off, on))
+    assert len(a) >= 10_000
+    assert a == b
+    assert a != c
+    assert off.metrics["time_lag_s"] == 0.0 and plain.metrics["time_lag_s"] == 0.0
+    assert on.metrics["time_lag_s"] > 0.1
+    assert on.metrics["saturated_fraction"] < plain.metrics["saturated_fraction"]
+
+
 def test_sil_refuses_another_target(tmp_path):
     with pytest.raises(InputError, match="inside the plant"):
         _run(tmp_path, "circle", "sil", target="standin")
