@@ -3,6 +3,7 @@
 import argparse
 import dataclasses
 import math
+import sys
 from pathlib import Path
 
 from omnitrack.commands.progress import ProgressDisplay
@@ -10,7 +11,7 @@ from omnitrack.commands.summary import summary
 from omnitrack.errors import InputError, RunError
 from omnitrack.hil import bench, processes, table5, target, transport
 from omnitrack.hil.request import Request, Result
-from omnitrack.hil.scenario import CONTROLLERS, SEED_MAX, load_scenario
+from omnitrack.hil.scenario import CONTROLLERS, SEED_MAX, check_overrides, load_scenario
 
 
 def add_parser(subparsers):
@@ -276,6 +277,7 @@ def run_one(args):
         plot=not args.bench,
         **_shared(args, link),
     )
+    _print_need(req)
     display = ProgressDisplay(enabled=not args.quiet)
     try:
         result = bench.run(req, on_progress=display.show)
@@ -290,6 +292,30 @@ def run_one(args):
             f"{result.metrics['realtime_factor']:.1f}x real time"
         )
     return 0
+
+
+def _print_need(req: Request) -> None:
+    """The peak |u| the path's feedforward needs on the run's true plant, before the run; a
+    warning where that passes the limit (no controller keeps the path's pace there)."""
+    sc = req.scenario
+    need = sc.need(req.plant, check_overrides(dict(req.plant_overrides)), req.duration_s)
+    print(
+        f"feasibility: the path's feedforward needs peak |u| {need.peak_abs_u:.3g} on plant "
+        f"{req.plant} (wheel {need.wheel + 1}, t = {need.at_s:.1f} s); limit {sc.u_limit:g}",
+        flush=True,
+    )
+    if need.peak_abs_u > sc.u_limit:
+        print(
+            f"warning: on plant {req.plant} the feedforward alone needs |u| "
+            f"{need.peak_abs_u:.3g}, beyond the limit {sc.u_limit:g}: the run saturates "
+            + (
+                "and its time scaling slows the path"
+                if req.time_scaling_on
+                else "(--time-scaling slows the path to fit)"
+            ),
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def run_table5(args):

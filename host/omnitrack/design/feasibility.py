@@ -3,12 +3,24 @@
 
 Along a perfectly tracked path, Eq. (14) reduces to U = M~1(theta_d) Xdd_d + M~2(theta_d,
 thetadot_d) Xdot_d. Where that exceeds 1, no controller can follow the path on the 12 V supply.
+On the true plant of a run (true_feedforward) the same holds with its own parameters, and with
+what the nominal model leaves out: the Coulomb friction at the rims and, where the plant models
+it, the wheels' inertia.
 """
+
+import dataclasses
+import math
+from collections.abc import Mapping
 
 import numpy as np
 import scipy.optimize
 
 from omnitrack.design import model, trajectories
+from omnitrack.design.robot import Robot
+
+# The plant's parameters that are the robot file's own (the rest are the plant's alone).
+_ROBOT_FIELDS = {f.name for f in dataclasses.fields(Robot)}
+_COULOMB_SMOOTHING_MPS = 1e-3  # the plant's default (hil/plant/include/plant/params.hpp)
 
 SAMPLES = 30001
 U_MAX_FEASIBLE = 0.8  # the margin below full duty that the feasible scenarios keep
@@ -33,6 +45,48 @@ def feedforward(robot, X, V, A) -> np.ndarray:
         + _rotate_back(th, V) @ split["M2V"].T
         + np.outer(V[:, 2] ** 2, split["M2W"])
     )
+
+
+def _rim_speeds(theta, l, vel):
+    """K_C^T(theta) Xdot of Eq. (1), row-wise: the wheels' rim speeds (N, 3)."""
+    out = np.empty_like(vel)
+    for i, phase in enumerate((math.pi / 3, 0.0, -math.pi / 3)):
+        sign = -1.0 if i != 1 else 1.0
+        s, c = np.sin(theta + phase), np.cos(theta + phase)
+        out[:, i] = sign * s * vel[:, 0] - sign * c * vel[:, 1] + l * vel[:, 2]
+    return out
+
+
+def _rim_rates(theta, l, vel, acc):
+    """d/dt of the rim speeds: K_C^T(theta) Xdd + thetadot dK_C^T/dtheta Xdot."""
+    out = _rim_speeds(theta, l, acc)
+    for i, phase in enumerate((math.pi / 3, 0.0, -math.pi / 3)):
+        sign = -1.0 if i != 1 else 1.0
+        s, c = np.sin(theta + phase), np.cos(theta + phase)
+        out[:, i] += vel[:, 2] * (sign * c * vel[:, 0] + sign * s * vel[:, 1])
+    return out
+
+
+def true_feedforward(robot, plant: Mapping, X, V, A) -> np.ndarray:
+    """U (N, 3) that drives the true plant along (X, V, A): the robot file's values overridden by
+    `plant` (the plant's parameters by name, as a run sets them), with the rims' Coulomb
+    friction F_c tanh(v / smoothing) and, where include_wheel_inertia is set, the wheels'
+    inertia J vdot / r^2 added as the wheel forces they take (u = input gain times force)."""
+    own = {k: float(v) for k, v in plant.items() if k in _ROBOT_FIELDS}
+    own.pop("encoder_counts_per_rev", None)  # an integer, and no part of the dynamics
+    true = robot.replace(**own)
+    X, V, A = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (X, V, A))
+    u = feedforward(true, X, V, A)
+    gain = model.input_gain(true)
+    theta, l = X[:, 2], true.wheel_distance_m
+    coulomb = np.asarray(plant.get("coulomb_friction_n", (0.0, 0.0, 0.0)), dtype=float)
+    smoothing = float(plant.get("coulomb_smoothing_mps", _COULOMB_SMOOTHING_MPS))
+    if np.any(coulomb != 0.0):
+        u = u + gain * coulomb * np.tanh(_rim_speeds(theta, l, V) / smoothing)
+    if plant.get("include_wheel_inertia"):
+        jr2 = true.wheel_inertia_kgm2 / true.wheel_radius_m**2
+        u = u + gain * jr2 * _rim_rates(theta, l, V, A)
+    return u
 
 
 def peak_u(robot, path: str, t0: float) -> float:
@@ -75,3 +129,19 @@ def report(robot, t0_paper: float = 150.0) -> dict:
             "astroid": shortest_t0(robot, "astroid"),
         },
     }
+
+
+@dataclasses.dataclass(frozen=True)
+class Need:
+    """The peak |u_i| a path's feedforward needs on a plant, and where."""
+
+    peak_abs_u: float
+    at_s: float  # the path time of the peak
+    wheel: int  # the wheel that needs it (0..2)
+
+
+def true_need(robot, plant: Mapping, X, V, A, t) -> Need:
+    """The peak of true_feedforward over the samples (X, V, A) at the times t."""
+    u = np.abs(true_feedforward(robot, plant, X, V, A))
+    k, wheel = np.unravel_index(int(np.argmax(u)), u.shape)
+    return Need(float(u[k, wheel]), float(np.asarray(t)[k]), int(wheel))

@@ -12,6 +12,9 @@ import math
 import tomllib
 from pathlib import Path
 
+import numpy as np
+
+from omnitrack.design import feasibility, trajectories, waypoints
 from omnitrack.design import robot as robot_file
 from omnitrack.design.robot import Robot
 from omnitrack.errors import InputError
@@ -56,6 +59,8 @@ PLANT_ONLY_KEYS = {
 LINKS = ("lcm", "can")  # the transports a scenario may name
 U_LIMIT_MAX = 2047.0  # |u| limits the firmware takes: (0, 2047] in Q11.20
 T0_MIN_S, T0_MAX_S = 1.0, 2**31 / 1e6  # t0 of the rose and astroid: [1 s, 2^31 us)
+NEED_RATE_HZ = 1000.0  # samples of the path per second for its feasibility
+NEED_SAMPLES_MAX = 500_000
 
 
 @dataclasses.dataclass(frozen=True)
@@ -104,6 +109,21 @@ class Scenario:
             "waypoints": protocol.TRAJ_PATH,
         }[self.kind]
 
+    def desired(self, t):
+        """X_d, Xdot_d, Xddot_d ((N, 3) each) of the path at the times t, in double precision."""
+        if self.kind == "waypoints":
+            return waypoints.build(self.waypoints).evaluate(t)
+        return trajectories.evaluate(self.kind, t, self.t0_s)
+
+    def need(self, plant: str, overrides=None, duration_s=None) -> feasibility.Need:
+        """The peak |u| the path's feedforward needs on the true plant over the run, sampled at
+        1 kHz (at most NEED_SAMPLES_MAX samples, however long the run)."""
+        duration = self.duration_s if duration_s is None else duration_s
+        n = min(NEED_SAMPLES_MAX, max(2, int(round(duration * NEED_RATE_HZ)) + 1))
+        t = np.linspace(0.0, duration, n)
+        X, V, A = self.desired(t)
+        return feasibility.true_need(self.robot, self.true_parameters(plant, overrides), X, V, A, t)
+
     def steps(self, duration_s=None) -> int:
         duration = self.duration_s if duration_s is None else duration_s
         return max(1, int(round(duration / self.robot.control_period_s)))
@@ -114,16 +134,22 @@ class Scenario:
                 f"{self.path}: unknown plant '{plant}' (known: {', '.join(sorted(self.plants))})"
             )
 
-    def plant_params(
-        self, plant: str, *, pwm_period_counts: int, seed: int | None = None, overrides=None
-    ) -> dict:
-        """The full set of true parameters of a run on the plant set `plant`, as the plant's
-        --set values; `overrides` (from check_overrides) come last."""
+    def true_parameters(self, plant: str, overrides=None) -> dict:
+        """The true physical parameters of a run on the plant set `plant`: the robot file's,
+        then the plant set's, the scenario's [sensing] and `overrides` (from check_overrides)."""
         self.check_plant(plant)
         params = {key: getattr(self.robot, key) for key in ROBOT_KEYS}
         params.update(self.plants[plant])
         params.update(self.sensing)
         params.update(overrides or {})
+        return params
+
+    def plant_params(
+        self, plant: str, *, pwm_period_counts: int, seed: int | None = None, overrides=None
+    ) -> dict:
+        """The full set of true parameters of a run on the plant set `plant`, as the plant's
+        --set values; `overrides` (from check_overrides) come last."""
+        params = self.true_parameters(plant, overrides)
         params["pwm_period_counts"] = pwm_period_counts
         params["x0"] = list(self.start_pose)
         params["u_limit"] = self.u_limit
