@@ -15,6 +15,13 @@ def summary(metrics: dict, out_dir: Path, plot: bool = True) -> str:
         f"  |u|        peak {metrics['peak_abs_u']:.3g}   saturated "
         f"{100 * metrics['saturated_fraction']:.1f} % of steps (limit {metrics['u_limit']:g})",
     ]
+    if metrics.get("mean_path_error_m") is not None:
+        lag = metrics.get("time_lag_s")
+        lines.append(
+            f"  path error mean {metrics['mean_path_error_m']:.4g} m   max "
+            f"{metrics['max_path_error_m']:.4g} m (to the curve)   path clock "
+            + (f"{lag:.3g} s behind" if lag is not None else "lag not carried")
+        )
     if "door" in metrics:
         d = metrics["door"]
         lines.append(
