@@ -11,7 +11,7 @@ from omnitrack.commands.summary import summary
 from omnitrack.errors import InputError, RunError
 from omnitrack.hil import bench, processes, table5, target, transport, variants
 from omnitrack.hil.request import Request, Result
-from omnitrack.hil.scenario import CONTROLLERS, SEED_MAX, load_scenario
+from omnitrack.hil.scenario import CONTROLLERS, SEED_MAX, check_overrides, load_scenario
 
 
 def add_parser(subparsers):
@@ -45,6 +45,14 @@ def add_parser(subparsers):
         type=_pose,
         metavar="X,Y,THETA",
         help="the robot's true start pose in m, m, rad (default: the scenario's)",
+    )
+    run.add_argument(
+        "--time-scaling",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="slow the path's clock while the law's |u| would pass the limit, and recover when "
+        "it fits (firmware/core/ot_timescale.h) (default: the scenario's [path] time_scaling, "
+        "else off)",
     )
     run.add_argument(
         "--lcm-port",
@@ -296,9 +304,11 @@ def run_one(args):
         seed=args.seed,
         plant_overrides=overrides,
         transport_options=options,
+        time_scaling=args.time_scaling,
         plot=not args.bench,
         **shared,
     )
+    _print_need(req)
     display = ProgressDisplay(enabled=not args.quiet)
     try:
         result = bench.run(req, on_progress=display.show)
@@ -313,6 +323,30 @@ def run_one(args):
             f"{result.metrics['realtime_factor']:.1f}x real time"
         )
     return 0
+
+
+def _print_need(req: Request) -> None:
+    """The peak |u| the path's feedforward needs on the run's true plant, before the run; a
+    warning where that passes the limit (no controller keeps the path's pace there)."""
+    sc = req.scenario
+    need = sc.need(req.plant, check_overrides(dict(req.plant_overrides)), req.duration_s)
+    print(
+        f"feasibility: the path's feedforward needs peak |u| {need.peak_abs_u:.3g} on plant "
+        f"{req.plant} (wheel {need.wheel + 1}, t = {need.at_s:.1f} s); limit {sc.u_limit:g}",
+        flush=True,
+    )
+    if need.peak_abs_u > sc.u_limit:
+        print(
+            f"warning: on plant {req.plant} the feedforward alone needs |u| "
+            f"{need.peak_abs_u:.3g}, beyond the limit {sc.u_limit:g}: the run saturates "
+            + (
+                "and its time scaling slows the path"
+                if req.time_scaling_on
+                else "(--time-scaling slows the path to fit)"
+            ),
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 def run_table5(args):
