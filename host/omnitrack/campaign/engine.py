@@ -58,11 +58,15 @@ def record_path(out: Path, run: RunSpec) -> Path:
     return Path(out) / "runs" / run.run_id / "record.json"
 
 
+def _simulated(run: RunSpec, scenario_duration: float) -> float:
+    return run.duration_s if run.duration_s is not None else scenario_duration
+
+
 def _timeout(campaign: Campaign, run: RunSpec, scenario_duration: float) -> float:
     if campaign.timeout_s is not None:
         return campaign.timeout_s
-    simulated = run.duration_s if run.duration_s is not None else scenario_duration
-    return 90.0 + 3.0 * simulated  # above the bench's own limit: it fails first, with a cause
+    # above the bench's own limit: it fails first, with a cause
+    return 90.0 + 3.0 * _simulated(run, scenario_duration)
 
 
 def _client(scheduler: str | None, workers: int | None):
@@ -77,11 +81,14 @@ def _client(scheduler: str | None, workers: int | None):
     n = workers or len(os.sched_getaffinity(0))
     # A worker lost mid-run comes back to the client at once, to be counted and sent again.
     with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
+        # Everything on the loopback; the scheduler's HTTP server (health, metrics) starts
+        # whatever the dashboard setting, so it takes a free port rather than 8787.
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            host="127.0.0.1",
+            dashboard_address="127.0.0.1:0",
             worker_dashboard_address=None,
             silence_logs=50,
         )
@@ -96,7 +103,10 @@ def run(
     scheduler: str | None = None,
     workers: int | None = None,
     on_progress: Callable[[Progress], None] | None = None,
+    plots: bool = True,
+    on_build: Callable | None = None,
 ) -> Outcome:
+    """`on_build(variant)` is called before the campaign's design (if any) is built."""
     from dask.distributed import as_completed
 
     out = Path(out).absolute()
@@ -111,7 +121,10 @@ def run(
     if todo:
         from omnitrack.hil.scenario import load_scenario
 
-        durations = {s: load_scenario(s).duration_s for s in campaign.scenarios}
+        loaded = [load_scenario(s) for s in campaign.scenarios]
+        durations = {s: sc.duration_s for s, sc in zip(campaign.scenarios, loaded)}
+        if campaign.design is not None:
+            _build_design(campaign, todo[0], loaded, on_build)
     env = {builddir.ENV_VAR: str(builddir.build_dir().absolute())}
     cwd = str(Path.cwd())
     client = cluster = None
@@ -138,6 +151,9 @@ def run(
                     key=f"run-{r.run_id}-{lost[r.run_id]}",
                     pure=False,
                     retries=0,
+                    # longest first: the last runs to end are short ones, so that no worker
+                    # idles long while another finishes a long run
+                    priority=round(1000 * _simulated(r, durations[r.scenario])),
                 )
                 by_key[fut.key] = r
                 return fut
@@ -187,10 +203,26 @@ def run(
             "file": str(campaign.path),
             "runs": len(runs),
             "limits": campaign.limits,
+            "design": campaign.design,
+            "design_sha256": runs[0].design_sha256 if runs else None,
         }
         write_parquet(out / "runs.parquet", rows)
         write_json_atomic(out / "summary.json", _finite(summary))
-    return Outcome(progress, rows, summary, write_plots(rows, out / "plots"))
+    return Outcome(progress, rows, summary, write_plots(rows, out / "plots") if plots else [])
+
+
+def _build_design(campaign: Campaign, first: RunSpec, scenarios: list, on_build) -> None:
+    """Builds the campaign's design once, before any run: its runs only find it built (and a
+    design that does not build fails the campaign, not each of its runs)."""
+    from omnitrack.campaign.child import link_fields
+    from omnitrack.hil import variants
+
+    fields = link_fields(campaign.link)
+    variant = variants.prepare(
+        campaign.design, fields["target"], fields["transport"], scenarios, on_build=on_build
+    )
+    if variant.sha256 != first.design_sha256:
+        raise InputError(f"{campaign.design}: changed while the campaign was being set up")
 
 
 def write_plots(rows: list, out: Path) -> list:
@@ -226,6 +258,9 @@ def _row(record: dict) -> dict:
         "seed": record["seed"],
         "duration_s": record["duration_s"],
         "link": record["link"],
+        # the design the campaign asked for; m.design.* is the one the run's executable carried
+        "design": record.get("design"),
+        "design_sha256": record.get("design_sha256"),
         "status": record["status"],
         "message": record.get("message"),
         "lost": record.get("lost", 0),
@@ -349,7 +384,7 @@ def _badness(row: dict) -> float:
     """The mean position error; a run without one (it ended first) or a non-finite one ranks
     above every finite error."""
     value = _finite_number(row.get("m.mean_position_error_m"))
-    return math.inf if value is None or row.get("m.diverged") else value
+    return math.inf if value is None else value
 
 
 def worst(rows: list, n: int = 5) -> list:
@@ -383,6 +418,8 @@ def reproduce_command(row: dict) -> str:
     if all(v is not None for v in pose):
         # one word: a pose that starts with a minus sign would read as an option
         args.append("--start-pose=" + ",".join(_number(v) for v in pose))
+    if row.get("design") is not None:
+        args += ["--design", row["design"]]
     if row["link"] == "qemu":
         args += ["--target", "qemu"]
     else:
