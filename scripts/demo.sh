@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The main job: design the default robot's gains and print the summary.
+# The main job: design the default robot's gains, then run the paper's design and the tuned one
+# with time scaling on the same scenario, and show both.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=.venv/bin/python
@@ -9,10 +10,18 @@ $PY -m omnitrack gains build gains/paper_robot.toml -o build/demo/paper_robot_ga
     --report build/demo/paper_robot_report.json
 
 echo
-echo "== closed loop: rose-feasible, robust controller, changed plant, firmware in the loop"
+echo "== closed loop: rose-feasible, changed plant, 12 V, firmware in the loop: the paper's design"
 $PY -m omnitrack hil run hil/scenarios/rose-feasible.toml --controller robust --plant changed \
     --out build/demo/rose-feasible
 echo
-echo "metrics (build/demo/rose-feasible/metrics.json):"
-cat build/demo/rose-feasible/metrics.json
-echo "plot: $(pwd)/build/demo/rose-feasible/tracking.png"
+echo "== the same run: the tuned design (gains/paper_robot_tuned.toml) with time scaling"
+$PY -m omnitrack hil run hil/scenarios/rose-feasible.toml --controller robust --plant changed \
+    --design gains/paper_robot_tuned.toml --time-scaling --out build/demo/rose-feasible-tuned
+echo
+$PY -m omnitrack log compare build/demo/rose-feasible/run.lcmlog \
+    build/demo/rose-feasible-tuned/run.lcmlog --labels "paper's design,tuned + time scaling" \
+    -o build/demo/overlay.png > /dev/null
+echo "== what differs (build/demo/*/metrics.json)"
+$PY scripts/demo_summary.py build/demo/rose-feasible/metrics.json \
+    build/demo/rose-feasible-tuned/metrics.json
+echo "plots: $(pwd)/build/demo/overlay.png, $(pwd)/build/demo/rose-feasible*/tracking.png"

@@ -13,6 +13,7 @@ design build it once; the build's output goes to build.log there.
 import contextlib
 import dataclasses
 import fcntl
+import hashlib
 import os
 import re
 import shlex
@@ -131,6 +132,18 @@ def _make_safe(path: Path, what: str) -> str:
     return text
 
 
+def _generated_digest() -> str:
+    """The SHA-256 of the main build's generated files, which a variant's objects include."""
+    h = hashlib.sha256()
+    main = builddir.build_dir()
+    files = [main.joinpath(*parts) for parts in GENERATED]
+    # lcm-gen's output: the stamp says when, not what
+    files += sorted(p for p in (main / "lcm" / "c").rglob("*") if p.is_file())
+    for path in files:
+        h.update(str(path.relative_to(main)).encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
 def _make_argv(root: Path, vdir: Path, goals: list[Path]) -> list[str]:
     main = builddir.build_dir()
     old = []
@@ -226,8 +239,20 @@ def prepare(
                 current = None
             if current != text:
                 write_text_atomic(path, text)
-            with open(os.devnull, "wb") as quiet:
-                up_to_date = _make(argv, quiet, question=True) == 0
+            # make is told the main build's generated files are old (-o), so it cannot see that
+            # they changed: a variant built against other ones is rebuilt whole (-B).
+            stamp = vdir / ".generated.sha256"
+            generated = _generated_digest()
+            try:
+                same_generated = stamp.read_text() == generated
+            except OSError:
+                same_generated = False
+            if not same_generated:
+                argv = [*argv[: -len(goals)], "-B", *argv[-len(goals) :]]
+                up_to_date = False
+            else:
+                with open(os.devnull, "wb") as quiet:
+                    up_to_date = _make(argv, quiet, question=True) == 0
             if not up_to_date:
                 if on_build is not None:
                     on_build(variant)
@@ -240,6 +265,7 @@ def prepare(
                         f"{robot_file}: the build of its firmware failed (make exit {status}); "
                         f"see {variant.log}"
                     )
+                write_text_atomic(stamp, generated)
         finally:
             with contextlib.suppress(OSError):
                 fcntl.flock(lock, fcntl.LOCK_UN)
