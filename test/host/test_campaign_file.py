@@ -92,6 +92,7 @@ BAD = [
         "campaign.link: must be one of sil, lcm",
     ),
     ("duration_s = 1.0", "duration_s = 1.0\nkeep_logs = 1", "campaign.keep_logs: must be true or"),
+    ("duration_s = 1.0", 'duration_s = 1.0\ntime_scaling = "on"', "campaign.time_scaling: must be"),
     ("duration_s = 1.0", "duration_s = 1.0\nlimits = 3", "campaign.limits: must be a table"),
     (
         "duration_s = 1.0",
@@ -259,6 +260,26 @@ def test_a_worst_runs_command_reads_back_as_that_run():
     row["design"] = "gains/paper_robot_strong.toml"
     words = shlex.split(engine.reproduce_command(row))
     assert cli.build_parser().parse_args(words[1:]).design == "gains/paper_robot_strong.toml"
+
+
+def test_time_scaling_names_its_runs_only_when_the_campaign_sets_it(tmp_path):
+    from omnitrack import cli
+    from omnitrack.campaign import engine
+
+    plain = load_campaign(_write(tmp_path, GOOD)).expand()
+    assert all(r.time_scaling is None and "time_scaling" not in r.params() for r in plain)
+    on = GOOD.replace("duration_s = 1.0", "duration_s = 1.0\ntime_scaling = true")
+    scaled = load_campaign(_write(tmp_path, on)).expand()
+    assert all(r.time_scaling is True for r in scaled)
+    # the same draws, other runs: resume never mixes them
+    assert [r.overrides for r in scaled] == [r.overrides for r in plain]
+    assert not {r.run_id for r in scaled} & {r.run_id for r in plain}
+    row = _row("r", "robust", "ok", 0.01, time_scaling=True)
+    args = cli.build_parser().parse_args(shlex.split(engine.reproduce_command(row))[1:])
+    assert args.time_scaling is True
+    row["time_scaling"] = False
+    args = cli.build_parser().parse_args(shlex.split(engine.reproduce_command(row))[1:])
+    assert args.time_scaling is False
 
 
 def test_the_shipped_smoke_campaign_loads():

@@ -107,6 +107,7 @@ def main(argv) -> int:
             **fields,
             plot=False,
             keep_log=bool(spec.get("keep_log", False)),
+            time_scaling=spec.get("time_scaling"),
             timeout_s=spec.get("timeout_s"),
         )
         result = bench.run(req)

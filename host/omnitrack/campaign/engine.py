@@ -261,6 +261,7 @@ def _row(record: dict) -> dict:
         # the design the campaign asked for; m.design.* is the one the run's executable carried
         "design": record.get("design"),
         "design_sha256": record.get("design_sha256"),
+        "time_scaling": record.get("time_scaling"),
         "status": record["status"],
         "message": record.get("message"),
         "lost": record.get("lost", 0),
@@ -420,6 +421,8 @@ def reproduce_command(row: dict) -> str:
         args.append("--start-pose=" + ",".join(_number(v) for v in pose))
     if row.get("design") is not None:
         args += ["--design", row["design"]]
+    if row.get("time_scaling") is not None:
+        args.append("--time-scaling" if row["time_scaling"] else "--no-time-scaling")
     if row["link"] == "qemu":
         args += ["--target", "qemu"]
     else:

@@ -60,6 +60,7 @@ CAMPAIGN_KEYS = {
     "keep_logs",
     "limits",
     "design",
+    "time_scaling",
 }
 RUNS_MAX = 1_000_000
 # The metrics a campaign may state a limit on (campaign.limits): the summary counts the runs
@@ -112,6 +113,7 @@ class RunSpec:
     start_pose: list | None  # None: the scenario's
     design: str | None = None  # the robot file whose gains the firmware has; None: the build's
     design_sha256: str | None = None
+    time_scaling: bool | None = None  # None: the scenario's [path] time_scaling
 
     def params(self) -> dict:
         params = {
@@ -129,6 +131,9 @@ class RunSpec:
         if self.design is not None:
             params["design"] = self.design
             params["design_sha256"] = self.design_sha256
+        # only when the campaign sets it, for the same reason
+        if self.time_scaling is not None:
+            params["time_scaling"] = self.time_scaling
         return params
 
     @property
@@ -155,6 +160,7 @@ class Campaign:
     vary: dict  # {key: Dist}
     pose: dict  # {axis: Dist}
     design: str | None = None  # a robot file: the firmware built with its gains (--design)
+    time_scaling: bool | None = None  # None: each scenario's own [path] time_scaling
 
     def with_design(self, design: str | None) -> "Campaign":
         """The campaign with another design (`campaign run --design`)."""
@@ -204,6 +210,7 @@ class Campaign:
                             start_pose=pose,
                             design=self.design,
                             design_sha256=design_sha,
+                            time_scaling=self.time_scaling,
                         )
                     )
         return out
@@ -369,6 +376,9 @@ def load_campaign(path) -> Campaign:
     design = head.get("design")
     if design is not None:
         design = check_design(path, "campaign.design", design)
+    time_scaling = head.get("time_scaling")
+    if time_scaling is not None and not isinstance(time_scaling, bool):
+        _fail(path, "campaign.time_scaling", f"must be true or false, got {time_scaling!r}")
     limits_table = head.get("limits", {})
     if not isinstance(limits_table, dict):
         _fail(path, "campaign.limits", "must be a table of metric = largest value")
@@ -415,6 +425,7 @@ def load_campaign(path) -> Campaign:
         vary=vary,
         pose=pose,
         design=design,
+        time_scaling=time_scaling,
     )
     # the bench's own check of the first draw's values: a key it refuses is refused here
     for run in campaign.expand(1):

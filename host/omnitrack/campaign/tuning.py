@@ -31,6 +31,7 @@ class Settings:
     max_energy_per_m: float  # J per metre of path, mean over the runs
     scheduler: str | None = None
     workers: int | None = None
+    time_scaling: bool | None = None  # None: the box's
 
 
 @dataclasses.dataclass
@@ -86,6 +87,9 @@ def run(
                 name=f"{box.name}-{name}",
                 controllers=("robust",),
                 runs=min(settings.draws, box.runs),
+                time_scaling=box.time_scaling
+                if settings.time_scaling is None
+                else settings.time_scaling,
             ).with_design(str(path))
             result = engine.run(
                 campaign,
@@ -124,6 +128,9 @@ def run(
             "draws": min(settings.draws, box.runs),
             "seed": box.seed,
             "link": box.link,
+            "time_scaling": box.time_scaling
+            if settings.time_scaling is None
+            else settings.time_scaling,
             "constraints": {
                 "max_saturated_p95": settings.max_saturated,
                 "max_energy_per_m_j": settings.max_energy_per_m,

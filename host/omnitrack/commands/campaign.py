@@ -1,5 +1,7 @@
 """`omnitrack campaign run|summary`: Monte-Carlo campaigns of bench runs on Dask."""
 
+import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
@@ -31,6 +33,13 @@ def add_parser(subparsers):
         "--runs", type=_jobs, metavar="N", help="only the first N draws of the campaign"
     )
     run.add_argument(
+        "--time-scaling",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="every run with (or without) the firmware's time scaling (default: the campaign "
+        "file's time_scaling, else each scenario's)",
+    )
+    run.add_argument(
         "--design",
         metavar="ROBOT.toml",
         help="run the firmware built with this robot file's gains, built first if missing or "
@@ -60,6 +69,8 @@ def run_campaign(args):
     if args.scheduler is not None and args.workers is not None:
         raise InputError("--workers is for the local cluster, not with --scheduler")
     campaign = load_campaign(args.campaign).with_design(args.design)
+    if args.time_scaling is not None:
+        campaign = dataclasses.replace(campaign, time_scaling=args.time_scaling)
     tty = sys.stdout.isatty() and not args.quiet
     width = [0]
 

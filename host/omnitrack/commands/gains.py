@@ -70,6 +70,12 @@ def add_parser(subparsers):
         metavar="J",
         help="largest mean electrical energy per metre of path (default: none)",
     )
+    tn.add_argument(
+        "--time-scaling",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="run the candidates with the firmware's time scaling (default: the box's)",
+    )
     tn.add_argument("--workers", type=_jobs, metavar="N")
     tn.add_argument("--scheduler", metavar="tcp://HOST:8786")
     tn.add_argument("--quiet", action="store_true")
@@ -124,6 +130,7 @@ def run_tune(args):
         args.max_energy_per_m,
         scheduler=args.scheduler,
         workers=args.workers,
+        time_scaling=args.time_scaling,
     )
     outcome = tuning.run(args.robot, box, args.out, settings, on_candidate=shown)
     print(tuning.summary_table(outcome))
