@@ -308,10 +308,10 @@ def run_one(args):
         plot=not args.bench,
         **shared,
     )
-    _print_need(req)
     display = ProgressDisplay(enabled=not args.quiet)
     try:
-        result = bench.run(req, on_progress=display.show)
+        # printed once the run's input is checked: bad input stays one line
+        result = bench.run(req, on_progress=display.show, on_start=lambda: _print_need(req))
     finally:
         display.finish()
     if result.metrics is not None:

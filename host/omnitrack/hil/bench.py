@@ -131,9 +131,14 @@ class _PlantOutput(threading.Thread):
                 self.result = json.loads(line[len("result ") :])
 
 
-def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> Result:
+def run(
+    req: Request,
+    on_progress: Callable[[Progress], None] | None = None,
+    on_start: Callable[[], None] | None = None,
+) -> Result:
     """Runs one scenario. Bad input raises InputError before anything starts; once the run
-    starts, failures come back as a Result with status FAILED and a one-line message."""
+    starts, failures come back as a Result with status FAILED and a one-line message.
+    `on_start` is called once the input is checked, before any process starts."""
     sc = req.scenario
     if req.controller not in CONTROLLERS:
         raise InputError(f"unknown controller '{req.controller}' (robust or nonrobust)")
@@ -197,6 +202,8 @@ def run(req: Request, on_progress: Callable[[Progress], None] | None = None) -> 
         session = Session(link, prefix, types, req, steps, seed, session_id)
         out = Path(req.out_dir)
         make_dir(out)
+        if on_start is not None:
+            on_start()
         cpu = processes.LOCKSTEP_CPUS.acquire()
         try:
             return _run(
