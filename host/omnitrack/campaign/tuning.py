@@ -11,7 +11,7 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
-from omnitrack.atomic_files import atomic_outputs, make_dir, write_json_atomic
+from omnitrack.atomic_files import atomic_outputs, make_dir, write_json_atomic, write_text_atomic
 from omnitrack.campaign import engine
 from omnitrack.campaign.spec import Campaign
 from omnitrack.design import gains, header, tune
@@ -47,11 +47,6 @@ def _sha256(path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def _write_text(path: Path, text: str) -> None:
-    with atomic_outputs([path]) as (tmp,):
-        Path(tmp).write_text(text, encoding="utf-8")
-
-
 def run(
     robot_path,
     box: Campaign,
@@ -76,7 +71,7 @@ def run(
             f"{cand.r_scale:g}, Q x {cand.q_scale:g}, gamma = {cand.gamma_frac:g} of its "
             f"largest value, K_P x {cand.kp_scale:g}, K_D x {cand.kd_scale:g}."
         )
-        _write_text(path, tune.variant_text(robot_path, cand, name, comment))
+        write_text_atomic(path, tune.variant_text(robot_path, cand, name, comment))
         try:
             gains.build(load_robot(path))
         except InputError as exc:
@@ -111,11 +106,11 @@ def run(
         name = f"{robot.name}_{chosen.candidate.name}"
         text = (out / "candidates" / f"{name}.toml").read_text(encoding="utf-8")
         chosen_path = out / "chosen.toml"
-        _write_text(chosen_path, text)
+        write_text_atomic(chosen_path, text)
         gs = gains.build(load_robot(chosen_path))
-        _write_text(out / "chosen_gains.h", header.generate(gs))
+        write_text_atomic(out / "chosen_gains.h", header.generate(gs))
         recheck = tune.recheck(gs)
-        _write_text(out / "diff.txt", tune.diff_text(robot_path, text, str(chosen_path)))
+        write_text_atomic(out / "diff.txt", tune.diff_text(robot_path, text, str(chosen_path)))
     _write_tables(out, evaluations, front, chosen)
     write_json_atomic(
         out / "provenance.json",
@@ -209,7 +204,7 @@ def _write_tables(out: Path, evaluations: list, front: list, chosen) -> None:
                 e.reason or "",
             ]
         )
-    _write_text(out / "pareto.csv", buf.getvalue())
+    write_text_atomic(out / "pareto.csv", buf.getvalue())
 
 
 def _cell(v: float) -> str:
