@@ -85,6 +85,7 @@ def test_tune_chooses_the_least_error_within_the_constraints(tmp_path, target):
         (["--r-scales", "1,x"], "not a comma-separated list of numbers"),
         (["--r-scales", "0"], "must be finite numbers > 0"),
         (["--max-saturated", "2"], "must be a fraction in (0, 1]"),
+        (["--max-time-lag", "-0.1"], "--max-time-lag"),
         (["--draws", "0"], "must be a positive integer"),
     ],
 )

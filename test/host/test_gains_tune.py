@@ -89,17 +89,48 @@ def test_a_campaign_with_a_failed_run_fails_the_candidate():
         "m.energy_electrical_J": 50.0,
         "m.energy_uRu": 3.0,
     }
+    paths = {"s": tune.RunPath("circle", 60.0, 60.0)}
     e = tune.evaluate_rows(
         c,
         [ok, dict(ok, **{"m.mean_position_error_m": 0.03})],
-        {"s": 10.0},
+        paths,
         "m.mean_position_error_m",
     )
-    assert e.status == "ok" and e.energy_per_m_j == 5.0
+    assert e.status == "ok"
+    assert e.energy_per_m_j == pytest.approx(50.0 / tune.path_length_m("circle", 60.0, 60.0))
     assert e.error_p95_m == pytest.approx(np.percentile([0.01, 0.03], 95))
+    assert e.lag_p95 == 0.0
     bad = dict(ok, status="failed", message="diverged")
-    e = tune.evaluate_rows(c, [ok, bad], {"s": 10.0}, "m.mean_position_error_m")
+    e = tune.evaluate_rows(c, [ok, bad], paths, "m.mean_position_error_m")
     assert e.status == "failed" and "diverged" in e.reason
+
+
+def test_a_time_scaled_run_pays_its_energy_over_the_metres_its_clock_drove():
+    # the circle of Eq. (31) at constant speed: a clock 20 s behind after 60 s drove 2/3 of it
+    c = tune.Candidate()
+    row = {
+        "scenario": "s",
+        "status": "ok",
+        "m.mean_path_error_m": 0.002,
+        "m.saturated_fraction": 0.0,
+        "m.energy_electrical_J": 600.0,
+        "m.energy_uRu": 3.0,
+        "m.time_lag_s": 20.0,
+    }
+    path = tune.RunPath("circle", 60.0, 60.0)
+    full = tune.path_length_m("circle", 60.0, 60.0)
+    assert path.driven_m(20.0) == pytest.approx(full * 2 / 3, rel=1e-6)
+    assert path.driven_m(None) == full and path.driven_m(90.0) == 0.0
+    e = tune.evaluate_rows(c, [row], {"s": path}, "m.mean_path_error_m")
+    assert e.energy_per_m_j == pytest.approx(600.0 / (full * 2 / 3), rel=1e-6)
+    assert e.lag_p95 == pytest.approx(1 / 3)
+    assert tune.choose([e], 1.0, math.inf, max_lag=0.5) is e
+    assert tune.choose([e], 1.0, math.inf, max_lag=0.3) is None
+    # a clock that never moved drove nothing: no energy per metre, not a division by zero
+    e = tune.evaluate_rows(
+        c, [dict(row, **{"m.time_lag_s": 60.0})], {"s": path}, "m.mean_path_error_m"
+    )
+    assert math.isnan(e.energy_per_m_j) and e.lag_p95 == 1.0
 
 
 @pytest.mark.parametrize("robot", ["paper_robot.toml", "paper_robot_strong.toml"])

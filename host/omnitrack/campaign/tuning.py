@@ -32,6 +32,7 @@ class Settings:
     scheduler: str | None = None
     workers: int | None = None
     time_scaling: bool | None = None  # None: the box's
+    max_lag: float = 1.0  # p95 of the path clock's lag over the run's time
 
 
 @dataclasses.dataclass
@@ -57,11 +58,11 @@ def run(
     robot_path, out = Path(robot_path), Path(out)
     robot = load_robot(robot_path)  # the current design must load: it is the baseline
     make_dir(out / "candidates")
-    lengths = {}
+    paths = {}
     for s in box.scenarios:
         sc = load_scenario(s)
         duration = box.duration_s if box.duration_s is not None else sc.duration_s
-        lengths[s] = tune.path_length_m(sc.kind, sc.t0_s, duration)
+        paths[s] = tune.RunPath(sc.kind, sc.t0_s, duration)
     evaluations = []
     for i, cand in enumerate(settings.candidates):
         name = f"{robot.name}_{cand.name}"
@@ -95,12 +96,14 @@ def run(
             )
             rows = result.rows
             key = PATH_ERROR if rows and PATH_ERROR in rows[0] else POSITION_ERROR
-            evaluation = tune.evaluate_rows(cand, rows, lengths, key)
+            evaluation = tune.evaluate_rows(cand, rows, paths, key)
         evaluations.append(evaluation)
         if on_candidate is not None:
             on_candidate(i + 1, len(settings.candidates), evaluation)
     front = tune.pareto(evaluations)
-    chosen = tune.choose(evaluations, settings.max_saturated, settings.max_energy_per_m)
+    chosen = tune.choose(
+        evaluations, settings.max_saturated, settings.max_energy_per_m, settings.max_lag
+    )
     chosen_path = recheck = None
     if chosen is not None:
         name = f"{robot.name}_{chosen.candidate.name}"
@@ -129,6 +132,7 @@ def run(
             "constraints": {
                 "max_saturated_p95": settings.max_saturated,
                 "max_energy_per_m_j": settings.max_energy_per_m,
+                "max_time_lag_p95": settings.max_lag,
             },
             "candidates": {
                 f"{robot.name}_{e.candidate.name}": {
@@ -173,6 +177,7 @@ COLUMNS = (
     "saturated_p95",
     "energy_per_m_j",
     "energy_uRu",
+    "time_lag_p95",
     "pareto",
     "chosen",
     "reason",
@@ -199,6 +204,7 @@ def _write_tables(out: Path, evaluations: list, front: list, chosen) -> None:
                 _cell(e.saturated_p95),
                 _cell(e.energy_per_m_j),
                 _cell(e.energy_uRu),
+                _cell(e.lag_p95),
                 int(e in front),
                 int(e is chosen),
                 e.reason or "",
@@ -245,7 +251,7 @@ def _plot(path: Path, evaluations: list, front: list, chosen) -> None:
                 label=f"chosen: {chosen.candidate.name}",
                 zorder=3,
             )
-        ax.set_xlabel("electrical energy per metre of path (J/m), mean over the runs")
+        ax.set_xlabel("electrical energy per metre of path driven (J/m), mean over the runs")
         ax.set_ylabel("p95 of the mean tracking error (mm)")
         ax.set_yscale("log")
         ax.grid(True, alpha=0.3)
@@ -258,13 +264,16 @@ def _plot(path: Path, evaluations: list, front: list, chosen) -> None:
 
 
 def summary_table(outcome: Outcome) -> str:
-    lines = [f"{'candidate':<34} {'status':<8} {'p95 err mm':>10} {'sat p95':>8} {'J/m':>9}  note"]
+    lines = [
+        f"{'candidate':<34} {'status':<8} {'p95 err mm':>10} {'sat p95':>8} {'J/m':>9} "
+        f"{'lag p95':>8}  note"
+    ]
     for e in outcome.evaluations:
         note = "chosen" if e is outcome.chosen else ("front" if e in outcome.front else "")
         if e.status != "ok":
             note = (e.reason or "")[:60]
         lines.append(
             f"{e.candidate.name:<34} {e.status:<8} {1e3 * e.error_p95_m:>10.3f} "
-            f"{e.saturated_p95:>8.3f} {e.energy_per_m_j:>9.1f}  {note}"
+            f"{e.saturated_p95:>8.3f} {e.energy_per_m_j:>9.1f} {e.lag_p95:>8.3f}  {note}"
         )
     return "\n".join(lines)

@@ -68,7 +68,15 @@ def add_parser(subparsers):
         type=_positive,
         default=math.inf,
         metavar="J",
-        help="largest mean electrical energy per metre of path (default: none)",
+        help="largest mean electrical energy per metre of path driven (default: none)",
+    )
+    tn.add_argument(
+        "--max-time-lag",
+        type=_fraction,
+        default=1.0,
+        metavar="FRACTION",
+        help="largest p95 of the path clock's lag, as a fraction of the run's time, that time "
+        "scaling may cost (default 1: any)",
     )
     tn.add_argument(
         "--time-scaling",
@@ -117,7 +125,8 @@ def run_tune(args):
     def shown(i, n, e):
         if not args.quiet:
             what = (
-                f"p95 error {1e3 * e.error_p95_m:.3f} mm, saturated p95 {e.saturated_p95:.3f}"
+                f"p95 error {1e3 * e.error_p95_m:.3f} mm, saturated p95 {e.saturated_p95:.3f}, "
+                f"time lag p95 {e.lag_p95:.3f}"
                 if e.status == "ok"
                 else e.reason
             )
@@ -131,13 +140,15 @@ def run_tune(args):
         scheduler=args.scheduler,
         workers=args.workers,
         time_scaling=args.time_scaling,
+        max_lag=args.max_time_lag,
     )
     outcome = tuning.run(args.robot, box, args.out, settings, on_candidate=shown)
     print(tuning.summary_table(outcome))
     if outcome.chosen is None:
         raise RunError(
             f"no candidate meets the constraints (saturated p95 <= {args.max_saturated:g}, "
-            f"energy <= {args.max_energy_per_m:g} J/m); see {args.out}/pareto.csv"
+            f"energy <= {args.max_energy_per_m:g} J/m, time lag p95 <= {args.max_time_lag:g}); "
+            f"see {args.out}/pareto.csv"
         )
     r = outcome.recheck
     assert r is not None  # a chosen design is always rechecked

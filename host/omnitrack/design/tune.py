@@ -103,10 +103,28 @@ def path_length_m(kind: str, t0_s: float, duration_s: float) -> float:
     """The planar length of the desired path over the run: the integral of |(xdot_d, ydot_d)|."""
     if kind not in trajectories.PATHS:
         return math.nan
+    if duration_s <= 0.0:
+        return 0.0
     t = np.linspace(0.0, duration_s, PATH_SAMPLES)
     _, v, _ = trajectories.evaluate(kind, t, t0_s)
     speed = np.hypot(v[:, 0], v[:, 1])
     return float(np.sum((speed[1:] + speed[:-1]) / 2 * np.diff(t)))
+
+
+@dataclasses.dataclass(frozen=True)
+class RunPath:
+    """A scenario's path over a run: the metres a run drove are those of its path clock, which
+    time scaling leaves behind the run's own time by the run's time lag."""
+
+    kind: str
+    t0_s: float
+    duration_s: float
+
+    def driven_m(self, time_lag_s) -> float:
+        lag = _finite(time_lag_s) or 0.0
+        return path_length_m(
+            self.kind, self.t0_s, self.duration_s - min(max(lag, 0.0), self.duration_s)
+        )
 
 
 @dataclasses.dataclass
@@ -119,11 +137,12 @@ class Evaluation:
     saturated_p95: float = math.nan
     energy_per_m_j: float = math.nan  # mean over the runs of electrical J per metre of path
     energy_uRu: float = math.nan  # mean over the runs
+    lag_p95: float = math.nan  # p95 over the runs of the path clock's lag over the run's time
     diverged: int = 0
 
 
-def evaluate_rows(c: Candidate, rows: list, lengths: dict, error_key: str) -> Evaluation:
-    """A candidate's figures from its campaign's rows; `lengths` maps scenario to path length."""
+def evaluate_rows(c: Candidate, rows: list, paths: dict, error_key: str) -> Evaluation:
+    """A candidate's figures from its campaign's rows; `paths` maps scenario to its RunPath."""
     if not rows:
         return Evaluation(c, "failed", "no run ended")
     bad = [r for r in rows if r["status"] != "ok"]
@@ -138,12 +157,17 @@ def evaluate_rows(c: Candidate, rows: list, lengths: dict, error_key: str) -> Ev
             runs=len(rows),
             diverged=sum(bool(r.get("m.diverged")) for r in rows),
         )
-    per_m = [
-        _finite(r.get("m.energy_electrical_J")) / lengths[r["scenario"]]
-        for r in rows
-        if _finite(r.get("m.energy_electrical_J")) is not None
-        and math.isfinite(lengths.get(r["scenario"], math.nan))
-    ]
+    per_m = []
+    lags = []
+    for r in rows:
+        path = paths.get(r["scenario"])
+        if path is None:
+            continue
+        lags.append((_finite(r.get("m.time_lag_s")) or 0.0) / path.duration_s)
+        driven = path.driven_m(r.get("m.time_lag_s"))
+        energy = _finite(r.get("m.energy_electrical_J"))
+        if energy is not None and math.isfinite(driven) and driven > 0.0:
+            per_m.append(energy / driven)
     sat = [_finite(r.get("m.saturated_fraction")) for r in rows]
     return Evaluation(
         c,
@@ -153,6 +177,7 @@ def evaluate_rows(c: Candidate, rows: list, lengths: dict, error_key: str) -> Ev
         saturated_p95=float(np.percentile([s for s in sat if s is not None], 95)),
         energy_per_m_j=float(np.mean(per_m)) if per_m else math.nan,
         energy_uRu=float(np.mean([r["m.energy_uRu"] for r in rows])),
+        lag_p95=float(np.percentile(lags, 95)) if lags else math.nan,
     )
 
 
@@ -180,14 +205,16 @@ def pareto(evals: list) -> list:
     return sorted(front, key=lambda e: (e.error_p95_m, e.energy_per_m_j))
 
 
-def choose(evals: list, max_saturated: float, max_energy_per_m: float):
-    """The candidate of least p95 error within both constraints, or None."""
+def choose(evals: list, max_saturated: float, max_energy_per_m: float, max_lag: float = 1.0):
+    """The candidate of least p95 error within the constraints, or None. `max_lag` bounds the
+    p95 of the path clock's lag as a fraction of the run's time (1: any)."""
     allowed = [
         e
         for e in evals
         if e.status == "ok"
         and e.saturated_p95 <= max_saturated
         and (not math.isfinite(e.energy_per_m_j) or e.energy_per_m_j <= max_energy_per_m)
+        and (not math.isfinite(e.lag_p95) or e.lag_p95 <= max_lag)
     ]
     return min(allowed, key=lambda e: (e.error_p95_m, e.energy_per_m_j), default=None)
 
