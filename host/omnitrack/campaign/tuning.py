@@ -226,7 +226,9 @@ def _plot(path: Path, evaluations: list, front: list, chosen) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 5.5))
+    lagged = any(math.isfinite(e.lag_p95) and e.lag_p95 > 0.0 for e in ok)
+    fig, axes = plt.subplots(1, 2 if lagged else 1, figsize=(14 if lagged else 8, 5.5))
+    ax = axes[0] if lagged else axes
     try:
         ax.scatter(
             [e.energy_per_m_j for e in ok],
@@ -256,6 +258,18 @@ def _plot(path: Path, evaluations: list, front: list, chosen) -> None:
         ax.set_yscale("log")
         ax.grid(True, alpha=0.3)
         ax.legend()
+        if lagged:
+            # time scaling's price: the slower the clock, the smaller the error
+            lx = axes[1]
+            lx.scatter([e.lag_p95 for e in ok], [1e3 * e.error_p95_m for e in ok], c="0.6")
+            for e in ok:
+                lx.annotate(e.candidate.name, (e.lag_p95, 1e3 * e.error_p95_m), fontsize=7)
+            if chosen is not None:
+                lx.scatter([chosen.lag_p95], [1e3 * chosen.error_p95_m], marker="*", s=250, c="C3")
+            lx.set_xlabel("p95 of the path clock's lag over the run's time")
+            lx.set_ylabel("p95 of the mean tracking error (mm)")
+            lx.set_yscale("log")
+            lx.grid(True, alpha=0.3)
         fig.tight_layout()
         with atomic_outputs([path]) as (tmp,):
             fig.savefig(tmp, dpi=110, format="png")
