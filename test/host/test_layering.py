@@ -13,7 +13,13 @@ PACKAGE = ROOT / "host" / "omnitrack"
 LAYERS = [
     (
         "foundation",
-        ["omnitrack", "omnitrack.errors", "omnitrack.builddir", "omnitrack.atomic_files"],
+        [
+            "omnitrack",
+            "omnitrack.errors",
+            "omnitrack.builddir",
+            "omnitrack.atomic_files",
+            "omnitrack.tomlfile",
+        ],
     ),
     ("design", ["omnitrack.design"]),
     ("messages", ["omnitrack.messages"]),

@@ -11,12 +11,12 @@ import dataclasses
 import hashlib
 import json
 import math
-import tomllib
 from pathlib import Path
 from typing import Any, NoReturn
 
 import numpy as np
 
+from omnitrack import tomlfile
 from omnitrack.design.robot import load_robot
 from omnitrack.errors import InputError
 from omnitrack.hil.scenario import (
@@ -302,12 +302,7 @@ def check_design(path, key: str, design) -> str:
 
 def load_campaign(path) -> Campaign:
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid TOML: {exc}") from None
+    data = tomlfile.load(path)
     for key in data:
         if key not in ("campaign", "vary", "start_pose"):
             _fail(path, key, "unknown table (campaign, vary, start_pose)")

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from omnitrack import tomlfile
 from omnitrack.design import sampling, trajectories
 from omnitrack.errors import InputError
 
@@ -85,12 +86,7 @@ def variant_text(robot_path, c: Candidate, name: str, comment: str) -> str:
     import tomli_w
 
     path = Path(robot_path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid TOML: {exc}") from None
+    data = tomlfile.load(path)
     if not isinstance(data.get("controller"), dict) or not isinstance(data.get("robot"), dict):
         raise InputError(f"{path}: needs [robot] and [controller] tables")
     data = {**data, "robot": {**data["robot"], "name": name}}

@@ -9,11 +9,11 @@ directory, as a path on the command line is.
 
 import dataclasses
 import math
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
+from omnitrack import tomlfile
 from omnitrack.design import feasibility, trajectories, waypoints
 from omnitrack.design import robot as robot_file
 from omnitrack.design.robot import Robot
@@ -218,23 +218,14 @@ def _plant_values(path, prefix, table):
     return out
 
 
-def _load_toml(path: Path) -> dict:
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid TOML: {exc}") from None
-
-
 def shared_plants(plants_file: Path = PLANTS_FILE) -> dict:
-    data = _load_toml(plants_file)
+    data = tomlfile.load(plants_file)
     return {name: _plant_set(plants_file, name, table) for name, table in data.items()}
 
 
 def load_scenario(path, plants_file: Path = PLANTS_FILE) -> Scenario:
     path = Path(path)
-    data = _load_toml(path)
+    data = tomlfile.load(path)
     head = _table(data, path, "scenario")
     for key in ("name", "source", "robot"):
         if not isinstance(head.get(key), str):
