@@ -8,11 +8,11 @@
 #include <stdint.h>
 
 #define OT_GAINS_ROBOT_FILE "paper_robot_tuned.toml"
-#define OT_GAINS_ROBOT_SHA256 "1cfb3f25faa9bf0dec6c037dc9d8141083bbe39576bda1850452614741997ea8"
+#define OT_GAINS_ROBOT_SHA256 "7f1f5afe199943515441ed46158e35038497982acba32a4c2427b893ca3b8050"
 #define OT_GAINS_TOOL_VERSION "0.1.0"
 #define OT_GAINS_CONTROL_PERIOD_US 1000
 #define OT_GAINS_ENCODER_CPR 8192
-/* gamma = 20.0804832226; Riccati residual 2.032e-15 */
+/* gamma = 63.5000635001; Riccati residual 1.020e-14 */
 
 /* diagonal of K_P (Table 4), s^-2; Q4.27 */
 #define OT_KP_FRAC 27
@@ -26,12 +26,12 @@ static const int32_t OT_KD[3] = {
     440234148, 440234148, 566398812,                                 /* 1.64, 1.64, 2.11 */
 };
 
-/* K_H = -R^-1 B1^T P (Eq. 22), acting on chi = [e; e_dot]; Q6.25 */
-#define OT_KH_FRAC 25
+/* K_H = -R^-1 B1^T P (Eq. 22), acting on chi = [e; e_dot]; Q8.23 */
+#define OT_KH_FRAC 23
 static const int32_t OT_KH[3][6] = {
-    { 946072144, 0, 0, 816359474, 0, 0 },                            /* 28.1951470297, 0, 0, 24.3294082354, 0, 0 */
-    { 0, 946072144, 0, 0, 816359474, 0 },                            /* 0, 28.1951470297, 0, 0, 24.3294082354, 0 */
-    { 0, 0, 916624867, 0, 0, 919849453 },                            /* 0, 0, 27.3175497865, 0, 0, 27.4136499538 */
+    { 763423867, 0, 0, 651231291, 0, 0 },                            /* 91.0072167968, 0, 0, 77.6328195684, 0, 0 */
+    { 0, 763423867, 0, 0, 651231291, 0 },                            /* 0, 91.0072167968, 0, 0, 77.6328195684, 0 */
+    { 0, 0, 767073602, 0, 0, 739376791 },                            /* 0, 0, 91.4422991455, 0, 0, 88.1405819462 */
 };
 
 /* M~1(0) of Eq. (11); M~1(theta) = OT_M1 Rz(-theta) exactly; Q1.30 */
