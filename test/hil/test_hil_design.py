@@ -94,6 +94,22 @@ def test_a_second_call_builds_nothing(tmp_path, runs, strong):
     assert [p.stat().st_mtime_ns for p in exes] == before
 
 
+def test_a_variant_built_against_other_generated_files_is_rebuilt_whole(strong):
+    # make takes the main build's generated files as old (-o) and cannot see them change; the
+    # variant's record of what it was built against can
+    stamp = strong[0].directory / ".generated.sha256"
+    real = stamp.read_text()
+    stamp.write_text("0" * 64)
+    built = []
+    before = strong[0].firmware.stat().st_mtime_ns
+    again = variants.prepare(STRONG, "posix", "lcm", on_build=built.append)
+    assert len(built) == 1 and again.firmware.stat().st_mtime_ns != before
+    assert " -B " in again.log.read_text().splitlines()[0]
+    assert stamp.read_text() == real
+    variants.prepare(STRONG, "posix", "lcm", on_build=built.append)
+    assert len(built) == 1  # the record matches again: nothing to build
+
+
 def test_table5_takes_the_design_for_its_four_runs(tmp_path, strong):
     proc = hil_cli("table5", "--out", tmp_path, "--duration", "0.5", "--design", STRONG, "--quiet")
     assert proc.returncode == 0, proc.stderr
