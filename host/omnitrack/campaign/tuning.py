@@ -255,6 +255,7 @@ def _plot(path: Path, evaluations: list, front: list, chosen) -> None:
             )
         ax.set_xlabel("electrical energy per metre of path driven (J/m), mean over the runs")
         ax.set_ylabel("p95 of the mean tracking error (mm)")
+        ax.set_xscale("log")  # a clock held at its floor drives few metres: J/m spans decades
         ax.set_yscale("log")
         ax.grid(True, alpha=0.3)
         ax.legend()
