@@ -426,7 +426,8 @@ static void pose_frame(ot_can_frame_t *f, uint8_t node, uint16_t cmd, const ot_p
     (void)ot_can_tel_desired_pack(f->data, &m, sizeof f->data);
 }
 
-unsigned ot_can_encode_telemetry(const ot_can_codec_t *c, const ot_msg_telemetry_t *t, ot_can_frame_t out[4])
+unsigned ot_can_encode_telemetry(const ot_can_codec_t *c, const ot_msg_telemetry_t *t,
+                                 ot_can_frame_t out[OT_CAN_TELEMETRY_FRAMES_MAX])
 {
     unsigned n = 0;
     if ((c->tel_every != 0u) && (t->seq >= 0) && ((t->seq % (int32_t)c->tel_every) == 0)) {
@@ -438,6 +439,13 @@ unsigned ot_can_encode_telemetry(const ot_can_codec_t *c, const ot_msg_telemetry
                                     .u2 = q20_to_q11(t->u[2]),
                                     .step = (uint16_t)t->seq };
         (void)ot_can_tel_u_pack(out[n++].data, &u, sizeof out[0].data);
+        frame(&out[n], c->node, OT_CAN_TEL_CLOCK_FRAME_ID, OT_CAN_TEL_CLOCK_LENGTH);
+        const int64_t lag = t->path_lag_us;
+        struct ot_can_tel_clock_t k = {
+            .lag = (lag <= 0) ? 0u : ((lag >= (int64_t)UINT32_MAX) ? UINT32_MAX : (uint32_t)lag),
+            .step = (uint16_t)t->seq
+        };
+        (void)ot_can_tel_clock_pack(out[n++].data, &k, sizeof out[0].data);
     }
     frame(&out[n], c->node, OT_CAN_TEL_STEP_FRAME_ID, OT_CAN_TEL_STEP_LENGTH);
     struct ot_can_tel_step_t s = { .u_h0 = q20_to_q11(t->u_h[0]),

@@ -85,9 +85,14 @@ int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg);
 void ot_can_encode_bridges(const ot_can_codec_t *c, const ot_msg_bridges_t *cmd, uint32_t pwm_period,
                            ot_can_frame_t *out);
 
-/* The telemetry of one step: TEL_DESIRED, TEL_ESTIMATE and TEL_U on every tel_every-th step,
- * then TEL_STEP (U_H and status). Returns the number of frames written to out[0..3]. */
-unsigned ot_can_encode_telemetry(const ot_can_codec_t *c, const ot_msg_telemetry_t *t, ot_can_frame_t out[4]);
+/* The most frames one step's telemetry takes. */
+#define OT_CAN_TELEMETRY_FRAMES_MAX 5u
+
+/* The telemetry of one step: TEL_DESIRED, TEL_ESTIMATE, TEL_U and TEL_CLOCK (the path clock's
+ * lag) on every tel_every-th step, then TEL_STEP (U_H and status). Returns the number of frames
+ * written to out[0..OT_CAN_TELEMETRY_FRAMES_MAX - 1]. */
+unsigned ot_can_encode_telemetry(const ot_can_codec_t *c, const ot_msg_telemetry_t *t,
+                                 ot_can_frame_t out[OT_CAN_TELEMETRY_FRAMES_MAX]);
 
 /* HEARTBEAT: state (0 idle, 1 configured, 2 running, 3 stopped), status and the refusals. */
 void ot_can_encode_heartbeat(ot_can_codec_t *c, uint8_t state, uint32_t status, ot_can_frame_t *out);

@@ -31,8 +31,9 @@ APPROXIMATE_KEYS = {
 MACHINE_KEYS = {"realtime_factor"}
 # Theorem 1 needs X_d and Xdot_d on every step, which CAN does not carry (docs/theorem1.md).
 UNSAMPLED_KEYS = {"theorem1"}
-# The path clock's lag, which no CAN frame carries.
-NOT_CARRIED = {"time_lag_s"}
+# The path clock's lag: TEL_CLOCK carries it every tenth step, so the run's last value is that of
+# the last slow step, not of the last step.
+SLOW_ONLY = {"time_lag_s"}
 
 
 def run(scenario, link, out):
@@ -98,12 +99,22 @@ def test_the_same_physics_and_commands_over_either_link(pair):
 def test_the_same_metrics_but_the_named_keys(pair):
     name, a, b = pair
     ma, mb = a.metrics, b.metrics
-    for key in set(ma) - APPROXIMATE_KEYS - MACHINE_KEYS - UNSAMPLED_KEYS - NOT_CARRIED:
+    for key in set(ma) - APPROXIMATE_KEYS - MACHINE_KEYS - UNSAMPLED_KEYS - SLOW_ONLY:
         assert ma[key] == mb[key], key
     assert ma["theorem1"]["lhs"] is not None
     assert mb["theorem1"]["lhs"] is None and "no finite X_d, Xdot_d" in mb["theorem1"]["why"]
-    assert mb["time_lag_s"] is None
     assert (ma["time_lag_s"] > 0.1) == (name == "circle-timescaled"), ma["time_lag_s"]
+    # the lag CAN carries is the firmware's on the same step, to the microsecond
+    types = lcmtypes.load()
+
+    def lags(out):
+        tel = map(types.telemetry_t.decode, channels(out)["TELEMETRY"])
+        return {m.seq: m.time_lag for m in tel if math.isfinite(m.time_lag)}
+
+    full, slow = lags(a.out_dir), lags(b.out_dir)
+    assert sorted(slow) == [k for k in sorted(full) if k % 10 == 0]
+    assert all(slow[k] == full[k] for k in slow)
+    assert mb["time_lag_s"] == full[max(slow)] and ma["time_lag_s"] == full[max(full)]
     # the sampled figures stay close to the full-rate ones
     for i in range(3):
         assert mb["mean_abs_error"][i] == pytest.approx(ma["mean_abs_error"][i], rel=0.02, abs=1e-4)

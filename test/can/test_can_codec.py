@@ -120,8 +120,8 @@ def test_worst_case_frame_lengths():
 
 def test_default_bus_load_is_at_most_half_the_bus():
     load = busload.total_fraction(loop_hz=1000.0, telemetry_every=10, bitrate=1_000_000)
-    # three 8-byte frames a period, three slow ones every tenth, a heartbeat at 10 Hz
-    assert load == pytest.approx((3 * 135 * 1000 + 3 * 135 * 100 + 135 * 10) / 1e6)
+    # three 8-byte frames a period, four slow ones every tenth, a heartbeat at 10 Hz
+    assert load == pytest.approx((3 * 135 * 1000 + 4 * 135 * 100 + 135 * 10) / 1e6)
     assert load <= 0.50
     assert busload.total_fraction(telemetry_every=1) > 0.50  # the full rate would not fit
 

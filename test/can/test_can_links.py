@@ -2,6 +2,7 @@
 shows a CAN controller on LCM, a scenario that names its link, and CAN logs in ASC and BLF."""
 
 import json
+import math
 import subprocess
 import sys
 import time
@@ -89,6 +90,8 @@ def test_the_gateway_shows_a_can_controller_on_lcm():
     lc = lcm.LCM(url)
     got = []
     lc.subscribe(prefix + "ACTUATORS", lambda ch, data: got.append(types.actuators_t.decode(data)))
+    tel = []
+    lc.subscribe(prefix + "TELEMETRY", lambda ch, data: tel.append(types.telemetry_t.decode(data)))
     # the gateway listens once its LCM socket is bound, and past LCM's start-up self-test
     assert wait_listening(bridge, int(url.split(":")[2].split("?")[0]), 30.0), (
         "the gateway never listened"
@@ -106,6 +109,9 @@ def test_the_gateway_shows_a_can_controller_on_lcm():
         deadline = time.monotonic() + 1.0
         while len(got) <= k and time.monotonic() < deadline:
             lc.handle_timeout(20)
+    deadline = time.monotonic() + 1.0
+    while len(tel) < 20 and time.monotonic() < deadline:  # the last step's telemetry
+        lc.handle_timeout(20)
     run.command = 2
     lc.publish(prefix + "RUN", run.encode())
     out, err = bridge.communicate(timeout=20)
@@ -115,6 +121,10 @@ def test_the_gateway_shows_a_can_controller_on_lcm():
     assert "messages to LCM" in out
     assert all(a.status & 0x8000 == 0 for a in got)
     assert any(any(c > 0 for c in a.pwm_compare) for a in got)
+    # the path clock's lag (TEL_CLOCK) on the slow telemetry's steps, 0 without time scaling
+    lags = {t.seq: t.time_lag for t in tel}
+    assert sorted(lags) == list(range(20))
+    assert [k for k, v in lags.items() if math.isfinite(v)] == [0, 10] and lags[10] == 0.0
 
 
 def test_a_scenario_names_its_link(tmp_path):
@@ -145,7 +155,9 @@ def test_a_scenario_names_its_link(tmp_path):
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "out" / "run.can.log").exists()
     timing = json.loads((tmp_path / "out" / "timing.json").read_text())
-    assert timing["can"]["refused"] == 0 and timing["can"]["heartbeats"] >= 1
+    # the bench heard the firmware on the bus (its reader drains what it can: a 2 s run lasts a
+    # fraction of a second, so it may hear none of the 20 heartbeats)
+    assert timing["can"]["refused"] == 0 and timing["can"]["frames"] >= 1
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace("[scenario]\n", '[scenario]\nlink = "ethercat"\n', 1))
     res = subprocess.run(

@@ -34,7 +34,7 @@ static const segments_t SEGMENTS[] = { { 14u, 11u, 2u }, { 16u, 13u, 2u } };
 
 /* Powers of two; one slot stays empty to tell full from empty. Frames of this node arrive at
  * most every 63 us at 1 Mbit/s (a 2-byte frame), 16 a tick: the ring holds two ticks of them.
- * The transmit queue holds more than a tick's frames (bridges, four telemetry frames, a
+ * The transmit queue holds more than a tick's frames (bridges, five telemetry frames, a
  * heartbeat, a fault record). */
 #define RX_SIZE 32u
 #define TX_SIZE 16u

@@ -206,9 +206,10 @@ static void send_frames(const ot_can_frame_t *f, unsigned n, const client_t *exc
         g.frames_out += n;
         return;
     }
-    char text[4u * OT_SLCAN_FRAME_TEXT_MAX];
+    /* one step's telemetry is the longest batch */
+    char text[OT_CAN_TELEMETRY_FRAMES_MAX * OT_SLCAN_FRAME_TEXT_MAX];
     size_t len = 0;
-    for (unsigned k = 0; (k < n) && (k < 4u); k++) {
+    for (unsigned k = 0; (k < n) && (k < OT_CAN_TELEMETRY_FRAMES_MAX); k++) {
         len += ot_slcan_format(&f[k], text + len, sizeof text - len);
     }
     for (int i = 0; i < MAX_CLIENTS; i++) {
@@ -414,7 +415,7 @@ void ot_link_send_telemetry(const ot_msg_telemetry_t *t)
 {
     ot_msg_telemetry_t tel = *t;
     const int then_heartbeat = ot_can_node_telemetry(&g.node, &tel, g.codec.refused + g.slcan_refused);
-    ot_can_frame_t f[4];
+    ot_can_frame_t f[OT_CAN_TELEMETRY_FRAMES_MAX];
     const unsigned n = ot_can_encode_telemetry(&g.codec, &tel, f);
     send_frames(f, n, NULL);
     if (then_heartbeat) {

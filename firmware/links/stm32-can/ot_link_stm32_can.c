@@ -126,9 +126,10 @@ static void send_frames(const ot_can_frame_t *f, unsigned n)
         }
     }
     if ((to & CARRIER_SERIAL) != 0u) {
-        char text[4u * OT_SLCAN_FRAME_TEXT_MAX];
+        /* one step's telemetry is the longest batch */
+        char text[OT_CAN_TELEMETRY_FRAMES_MAX * OT_SLCAN_FRAME_TEXT_MAX];
         size_t len = 0u;
-        for (unsigned k = 0; (k < n) && (k < 4u); k++) {
+        for (unsigned k = 0; (k < n) && (k < OT_CAN_TELEMETRY_FRAMES_MAX); k++) {
             len += ot_slcan_format(&f[k], text + len, sizeof text - len);
         }
         if (len > 0u) {
@@ -301,7 +302,7 @@ void ot_link_send_telemetry(const ot_msg_telemetry_t *t)
 {
     ot_msg_telemetry_t tel = *t;
     const int then_heartbeat = ot_can_node_telemetry(&g.node, &tel, g.codec.refused + g.slcan_refused);
-    ot_can_frame_t f[4];
+    ot_can_frame_t f[OT_CAN_TELEMETRY_FRAMES_MAX];
     const unsigned n = ot_can_encode_telemetry(&g.codec, &tel, f);
     send_frames(f, n);
     if (then_heartbeat) {

@@ -174,6 +174,7 @@ void CanInbox::clear_slow()
     for (int i = 0; i < 3; ++i)
         x_d_[i] = x_est_[i] = u_[i] = nan;
     slow_step_ = -1;
+    clock_step_ = -1;
 }
 
 template <class Msg> void CanInbox::record(const std::string &channel, const Msg &m)
@@ -278,7 +279,7 @@ void CanInbox::on_tel_step(const ot_can_frame_t &f)
     }
     if (slow)
         t.e[2] = std::remainder(t.e[2], 2.0 * M_PI);
-    t.time_lag = nan; // no frame carries the path clock's lag
+    t.time_lag = clock_step_ == (act_.seq & 0xFFFF) ? lag_s_ : nan;
     t.status = s.status;
     record(ch_telemetry_, t);
     pending_ = false;
@@ -345,6 +346,11 @@ void CanInbox::on_frame(const ot_can_frame_t &f, std::int64_t utime)
         u_[1] = m.u1 / 2048.0;
         u_[2] = m.u2 / 2048.0;
         slow_step_ = m.step;
+    } else if (cmd == OT_CAN_TEL_CLOCK_FRAME_ID) {
+        struct ot_can_tel_clock_t c;
+        ot_can_tel_clock_unpack(&c, f.data, f.len);
+        lag_s_ = static_cast<double>(c.lag) * 1e-6; // as the LCM codec scales path_lag_us
+        clock_step_ = c.step;
     }
 }
 

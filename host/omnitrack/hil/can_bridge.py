@@ -146,6 +146,8 @@ class CanBridge:
         elif name == "TEL_U":
             self._slow["u"] = [sig["u0"] / Q11, sig["u1"] / Q11, sig["u2"] / Q11]
             self._slow["step"] = sig["step"]
+        elif name == "TEL_CLOCK":
+            self._slow["lag"] = (sig["lag"] * 1e-6, sig["step"])
         elif name == "TEL_STEP" and self._act is not None:
             a, self._act = self._act, None
             a.status = sig["status"]
@@ -157,7 +159,8 @@ class CanBridge:
             t.x_est = self._slow.get("TEL_ESTIMATE", [NAN] * 3) if slow else [NAN] * 3
             t.u = self._slow.get("u", [NAN] * 3) if slow else [NAN] * 3
             t.v_d = t.a_d = t.v_est = [NAN] * 3
-            t.time_lag = NAN  # no frame carries the path clock's lag
+            lag, lag_step = self._slow.get("lag", (NAN, None))
+            t.time_lag = lag if lag_step == (a.seq & 0xFFFF) else NAN  # slow steps carry it
             t.e = [d - x for d, x in zip(t.x_d, t.x_est)]
             if slow:
                 t.e[2] = math.remainder(t.e[2], 2 * math.pi)

@@ -103,7 +103,8 @@ def compute_metrics(
         if search is not None:
             search.add(pl.x[0], pl.x[1], tel.x_d[0], tel.x_d[1])
         lag = tel.time_lag
-        time_lag = lag if math.isfinite(lag) else None  # a link may not carry it (CAN)
+        if math.isfinite(lag):  # CAN carries it on the slow telemetry's steps only
+            time_lag = lag
         d = tel.duty
         urU += period * sum(d[i] * r[i][j] * d[j] for i in range(3) for j in range(3))
         h = tel.u_h

@@ -85,7 +85,7 @@ struct Inbox {
 
 // A CAN run's frames from the firmware: BRIDGES is the awaited command; TEL_STEP, which follows
 // it, completes the step's ACTUATORS and TELEMETRY for the log, decoded to the LCM run's channels.
-// Slow telemetry (TEL_DESIRED, TEL_ESTIMATE, TEL_U) fills those fields on the steps it covers;
+// Slow telemetry (TEL_DESIRED, TEL_ESTIMATE, TEL_U, TEL_CLOCK) fills those fields on the steps it covers;
 // the others are NaN, since the bus does not carry them at full rate.
 class CanInbox
 {
@@ -119,7 +119,9 @@ class CanInbox
         int seq = 0;
         Command command;
     } act_, unsolicited_act_;
-    int slow_step_ = -1; // low 16 bits of the step the slow frames describe
+    int slow_step_ = -1;  // low 16 bits of the step the slow frames describe
+    double lag_s_ = 0.0;  // TEL_CLOCK's lag of the path clock
+    int clock_step_ = -1; // low 16 bits of the step TEL_CLOCK describes
     double x_d_[3], x_est_[3], u_[3];
 };
 
