@@ -2,7 +2,7 @@
  * values, the SLCAN parser on good, malformed and overlong lines, the frame codec's refusals
  * (length, identifier, CRC, stale counter, order), configuration and path assembly, the 16-bit
  * counters extended over their wrap against 32-bit truth, SESSION (sealed under the session it
- * announces), FAULT_TRIGGER and FAULT_RECORD, and 10^6 random inputs each to the parser and the
+ * announces), FAULT_TRIGGER and FAULT_RECORD, TEL_CLOCK's lag, and 10^6 random inputs each to the parser and the
  * decoder without a crash (this suite also runs under ASan and UBSan). */
 #include <string.h>
 
@@ -508,6 +508,40 @@ static void test_fault_trigger_and_fault_record(void **state)
     assert_int_equal(r.len, 0xA5);
 }
 
+/* TEL_CLOCK: the path clock's lag on every tenth step beside the other slow frames, in us,
+ * clamped to its 32 bits at either end, the low 16 bits of the step with it. */
+static void test_slow_telemetry_carries_the_clock_lag(void **state)
+{
+    (void)state;
+    static const struct {
+        int64_t lag_us;
+        uint32_t expect;
+    } cases[] = { { 0, 0u },
+                  { 140273960, 140273960u },
+                  { -5, 0u },
+                  { (int64_t)UINT32_MAX, UINT32_MAX },
+                  { (int64_t)UINT32_MAX + 1, UINT32_MAX },
+                  { INT64_MAX, UINT32_MAX } };
+    ot_msg_telemetry_t t;
+    memset(&t, 0, sizeof t);
+    ot_can_frame_t f[OT_CAN_TELEMETRY_FRAMES_MAX];
+    for (size_t i = 0; i < sizeof cases / sizeof cases[0]; i++) {
+        t.seq = 70010 + 10 * (int32_t)i; /* a slow step past 16 bits */
+        t.path_lag_us = cases[i].lag_us;
+        assert_int_equal(ot_can_encode_telemetry(&codec, &t, f), OT_CAN_TELEMETRY_FRAMES_MAX);
+        assert_int_equal(f[3].id, ot_can_id(NODE, OT_CAN_TEL_CLOCK_FRAME_ID));
+        assert_int_equal(f[3].len, 8);
+        struct ot_can_tel_clock_t k;
+        assert_int_equal(ot_can_tel_clock_unpack(&k, f[3].data, f[3].len), 0);
+        assert_int_equal(k.lag, cases[i].expect);
+        assert_int_equal(k.step, (uint16_t)t.seq);
+        assert_int_equal(f[4].id, ot_can_id(NODE, OT_CAN_TEL_STEP_FRAME_ID));
+    }
+    t.seq = 70011; /* not a slow step: TEL_STEP alone */
+    assert_int_equal(ot_can_encode_telemetry(&codec, &t, f), 1);
+    assert_int_equal(f[0].id, ot_can_id(NODE, OT_CAN_TEL_STEP_FRAME_ID));
+}
+
 static void test_receive_ids_are_exactly_the_frames_the_decoder_takes(void **state)
 {
     (void)state;
@@ -619,6 +653,7 @@ int main(void)
         cmocka_unit_test_setup(test_path_upload, setup),
         cmocka_unit_test_setup(test_session_frame_is_sealed_under_the_session_it_announces, setup),
         cmocka_unit_test_setup(test_fault_trigger_and_fault_record, setup),
+        cmocka_unit_test_setup(test_slow_telemetry_carries_the_clock_lag, setup),
         cmocka_unit_test_setup(test_receive_ids_are_exactly_the_frames_the_decoder_takes, setup),
         cmocka_unit_test_setup(test_random_inputs_never_crash, setup),
     };
