@@ -58,15 +58,18 @@ def run(
     robot_path, out = Path(robot_path), Path(out)
     robot = load_robot(robot_path)  # the current design must load: it is the baseline
     make_dir(out / "candidates")
+    draws = min(settings.draws, box.runs)
+    time_scaling = box.time_scaling if settings.time_scaling is None else settings.time_scaling
     paths = {}
     for s in box.scenarios:
         sc = load_scenario(s)
         duration = box.duration_s if box.duration_s is not None else sc.duration_s
         paths[s] = tune.RunPath(sc.kind, sc.t0_s, duration)
     evaluations = []
+    files = {}  # each candidate's name: its robot file
     for i, cand in enumerate(settings.candidates):
         name = f"{robot.name}_{cand.name}"
-        path = out / "candidates" / f"{name}.toml"
+        path = files[name] = out / "candidates" / f"{name}.toml"
         comment = (
             f"A candidate of `omnitrack gains tune {robot_path}`: {robot_path} with R x "
             f"{cand.r_scale:g}, Q x {cand.q_scale:g}, gamma = {cand.gamma_frac:g} of its "
@@ -82,10 +85,8 @@ def run(
                 box,
                 name=f"{box.name}-{name}",
                 controllers=("robust",),
-                runs=min(settings.draws, box.runs),
-                time_scaling=box.time_scaling
-                if settings.time_scaling is None
-                else settings.time_scaling,
+                runs=draws,
+                time_scaling=time_scaling,
             ).with_design(str(path))
             result = engine.run(
                 campaign,
@@ -104,10 +105,10 @@ def run(
     chosen = tune.choose(
         evaluations, settings.max_saturated, settings.max_energy_per_m, settings.max_lag
     )
+    chosen_name = None if chosen is None else f"{robot.name}_{chosen.candidate.name}"
     chosen_path = recheck = None
-    if chosen is not None:
-        name = f"{robot.name}_{chosen.candidate.name}"
-        text = (out / "candidates" / f"{name}.toml").read_text(encoding="utf-8")
+    if chosen_name is not None:
+        text = files[chosen_name].read_text(encoding="utf-8")
         chosen_path = out / "chosen.toml"
         write_text_atomic(chosen_path, text)
         gs = gains.build(load_robot(chosen_path))
@@ -119,30 +120,28 @@ def run(
         out / "provenance.json",
         {
             "robot_file": str(robot_path),
-            "robot_sha256": _sha256(robot_path),
+            "robot_sha256": robot.sha256,
             "uncertainty_file": str(box.path),
             "uncertainty_sha256": _sha256(box.path),
             "scenarios": {s: _sha256(s) for s in box.scenarios},
-            "draws": min(settings.draws, box.runs),
+            "draws": draws,
             "seed": box.seed,
             "link": box.link,
-            "time_scaling": box.time_scaling
-            if settings.time_scaling is None
-            else settings.time_scaling,
+            "time_scaling": time_scaling,
             "constraints": {
                 "max_saturated_p95": settings.max_saturated,
                 "max_energy_per_m_j": settings.max_energy_per_m,
                 "max_time_lag_p95": settings.max_lag,
             },
             "candidates": {
-                f"{robot.name}_{e.candidate.name}": {
-                    "file": str(out / "candidates" / f"{robot.name}_{e.candidate.name}.toml"),
-                    "sha256": _sha256(out / "candidates" / f"{robot.name}_{e.candidate.name}.toml"),
-                    "campaign_dir": str(out / "campaigns" / f"{robot.name}_{e.candidate.name}"),
+                name: {
+                    "file": str(path),
+                    "sha256": _sha256(path),
+                    "campaign_dir": str(out / "campaigns" / name),
                 }
-                for e in evaluations
+                for name, path in files.items()
             },
-            "chosen": None if chosen is None else f"{robot.name}_{chosen.candidate.name}",
+            "chosen": chosen_name,
             "recheck": None if recheck is None else _recheck_json(recheck),
         },
     )
