@@ -181,7 +181,8 @@ def compute_metrics(
         # set point's progress along it; None for a path the log does not describe.
         "mean_path_error_m": path_sum / n_path if n_path else None,
         "max_path_error_m": path_max if n_path else None,
-        # How far the path's clock lagged the wall clock at the last step (time scaling), s.
+        # How far the path's clock lagged the wall clock at the last step that carried it (time
+        # scaling; over CAN the last tenth step), s.
         "time_lag_s": time_lag,
     }
     if info.has_door:
