@@ -4,7 +4,7 @@
 APT_PACKAGES := build-essential pkg-config python3 python3-venv libglib2.0-0 \
 	libcmocka-dev libeigen3-dev gcc-arm-none-eabi libnewlib-arm-none-eabi \
 	qemu-system-arm cppcheck valgrind iproute2 clang-format clang libclang-rt-14-dev \
-	openocd stm32flash dfu-util
+	openocd stm32flash dfu-util stress-ng
 VENV        := .venv
 PY          := $(VENV)/bin/python
 VENV_STAMP  := $(VENV)/.installed
