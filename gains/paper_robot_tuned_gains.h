@@ -12,21 +12,21 @@
 #define OT_GAINS_TOOL_VERSION "0.1.0"
 #define OT_GAINS_CONTROL_PERIOD_US 1000
 #define OT_GAINS_ENCODER_CPR 8192
-/* gamma = 63.5000635001; Riccati residual 1.020e-14 */
+/* gamma = 63.5000635001; Riccati residual <= 1e-09, refined in extended precision */
 
-/* diagonal of K_P (Table 4), s^-2; Q4.27 */
+/* diagonal of K_P (Table 4), s^-2; Q4.27; nearest rounding boundary 0.095 LSB */
 #define OT_KP_FRAC 27
 static const int32_t OT_KP[3] = {
     175368883, 175368883, 551634862,                                 /* 1.3066, 1.3066, 4.11 */
 };
 
-/* diagonal of K_D (Table 4), s^-1; Q3.28 */
+/* diagonal of K_D (Table 4), s^-1; Q3.28; nearest rounding boundary 0.34 LSB */
 #define OT_KD_FRAC 28
 static const int32_t OT_KD[3] = {
     440234148, 440234148, 566398812,                                 /* 1.64, 1.64, 2.11 */
 };
 
-/* K_H = -R^-1 B1^T P (Eq. 22), acting on chi = [e; e_dot]; Q8.23 */
+/* K_H = -R^-1 B1^T P (Eq. 22), acting on chi = [e; e_dot]; Q8.23; nearest rounding boundary 0.21 LSB */
 #define OT_KH_FRAC 23
 static const int32_t OT_KH[3][6] = {
     { 763423867, 0, 0, 651231291, 0, 0 },                            /* 91.0072167968, 0, 0, 77.6328195684, 0, 0 */
@@ -34,7 +34,7 @@ static const int32_t OT_KH[3][6] = {
     { 0, 0, 767073602, 0, 0, 739376791 },                            /* 0, 0, 91.4422991455, 0, 0, 88.1405819462 */
 };
 
-/* M~1(0) of Eq. (11); M~1(theta) = OT_M1 Rz(-theta) exactly; Q1.30 */
+/* M~1(0) of Eq. (11); M~1(theta) = OT_M1 Rz(-theta) exactly; Q1.30; nearest rounding boundary 0.001 LSB */
 #define OT_M1_FRAC 30
 static const int32_t OT_M1[3][3] = {
     { -807969088, 687039643, 159463776 },                            /* -0.752479850844, 0.639855529288, 0.148512214342 */
@@ -42,7 +42,7 @@ static const int32_t OT_M1[3][3] = {
     { 807969088, 687039643, 159463776 },                             /* 0.752479850844, 0.639855529288, 0.148512214342 */
 };
 
-/* velocity part of M~2 in the body frame: OT_M2V Rz(-theta) Xdot; Q4.27 */
+/* velocity part of M~2 in the body frame: OT_M2V Rz(-theta) Xdot; Q4.27; nearest rounding boundary 0.088 LSB */
 #define OT_M2V_FRAC 27
 static const int32_t OT_M2V[3][3] = {
     { -627332325, 362190487, 306413152 },                            /* -4.6739900469, 2.69852941176, 2.28295588235 */
@@ -50,13 +50,13 @@ static const int32_t OT_M2V[3][3] = {
     { 627332325, 362190487, 306413152 },                             /* 4.6739900469, 2.69852941176, 2.28295588235 */
 };
 
-/* centripetal part of M~2: OT_M2W thetadot^2 */
+/* centripetal part of M~2: OT_M2W thetadot^2; nearest rounding boundary 0.45 LSB */
 #define OT_M2W_FRAC 32
 static const int32_t OT_M2W[3] = {
     646375270, 0, -646375270,                                        /* 0.150495970169, 0, -0.150495970169 */
 };
 
-/* K_C^T(0) of Eq. (1): wheel rim speeds = OT_KIN Rz(-theta) Xdot; Q1.30 */
+/* K_C^T(0) of Eq. (1): wheel rim speeds = OT_KIN Rz(-theta) Xdot; Q1.30; nearest rounding boundary 0.052 LSB */
 #define OT_KIN_FRAC 30
 static const int32_t OT_KIN[3][3] = {
     { -929887697, 536870912, 454192792 },                            /* -0.866025403784, 0.5, 0.423 */
@@ -64,7 +64,7 @@ static const int32_t OT_KIN[3][3] = {
     { 929887697, 536870912, 454192792 },                             /* 0.866025403784, 0.5, 0.423 */
 };
 
-/* inverse of OT_KIN: Xdot = Rz(theta) OT_KIN_INV v; Q1.30 */
+/* inverse of OT_KIN: Xdot = Rz(theta) OT_KIN_INV v; Q1.30; nearest rounding boundary 0.17 LSB */
 #define OT_KIN_INV_FRAC 30
 static const int32_t OT_KIN_INV[3][3] = {
     { -619925131, 0, 619925131 },                                    /* -0.57735026919, 0, 0.57735026919 */
@@ -72,7 +72,7 @@ static const int32_t OT_KIN_INV[3][3] = {
     { 846132249, 846132249, 846132249 },                             /* 0.788022064618, 0.788022064618, 0.788022064618 */
 };
 
-/* wheel rim travel per encoder count, m */
+/* wheel rim travel per encoder count, m; nearest rounding boundary 0.41 LSB */
 #define OT_WHEEL_M_PER_COUNT_FRAC 46
 static const int32_t OT_WHEEL_M_PER_COUNT = 917526564; /* 1.3038836697e-05 */
 

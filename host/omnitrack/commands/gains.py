@@ -248,12 +248,12 @@ def print_summary(gs, out):
     )
     w("\nquantisation:\n")
     w(f"    {'constant':<18} {'format':<8} {'max |value|':>12} ")
-    w(f"{'max |error|':>12} {'headroom':>9}\n")
+    w(f"{'max |error|':>12} {'headroom':>9} {'to rounding':>12}\n")
     for c in gs.constants:
         head = "-" if not np.isfinite(c.headroom_bits) else f"{c.headroom_bits:.2f} b"
         w(
             f"    {c.name:<18} {c.format:<8} {np.abs(c.value).max():12.6g} "
-            f"{np.abs(c.error).max():12.3e} {head:>9}\n"
+            f"{np.abs(c.error).max():12.3e} {head:>9} {c.boundary_lsb:8.2g} LSB\n"
         )
     f = gs.feasibility
     w("\nfeasibility: peak |u| of the nominal feedforward (|u| <= 1 is the 12 V supply)\n")

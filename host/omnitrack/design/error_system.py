@@ -30,6 +30,7 @@ class Design:
     kind: str = "paper"  # the robot file's [controller] design
     gamma: float = 1.0  # the paper's gamma of Eq. (23), or the textbook design's norm bound
     gamma_star: float | None = None  # the textbook design's optimum
+    K_H_exact: object = None  # K_H in extended precision (mpmath), what the header rounds
 
     @property
     def verified(self) -> bool:

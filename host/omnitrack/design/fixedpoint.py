@@ -3,11 +3,16 @@
 Each constant array gets one format: raw = round(value * 2^f) in an int32, with f the
 largest number of fractional bits that keeps max|value| * 2^f <= 2^30 (one bit of headroom
 for the firmware's sums), limited to 8 <= f <= 46.
+
+The value comes in extended precision (mpmath numbers in a numpy object array), so that the
+rounding is that of the exact value, and each array says how close its nearest entry came to
+a rounding boundary: an entry near one could round the other way from a value a few ulps off.
 """
 
 import dataclasses
 import math
 
+import mpmath
 import numpy as np
 
 from omnitrack.errors import InputError
@@ -23,6 +28,7 @@ class Quantised:
     frac: int
     value: np.ndarray  # the real constant
     raw: np.ndarray  # int64 array of the int32 raw values
+    boundary_lsb: float  # least distance of an entry's value * 2^f to a half-integer, in LSB
 
     @property
     def quantised(self) -> np.ndarray:
@@ -51,8 +57,17 @@ def choose_frac(peak: float) -> int:
     return min(FRAC_MAX, 30 - exponent + (1 if mantissa == 0.5 else 0))
 
 
-def quantise(name: str, value, where: str) -> Quantised:
-    value = np.asarray(value, dtype=float)
+def _nearest_and_margin(x, scale):
+    """(round(x * scale), distance of x * scale to the nearest half-integer), exactly."""
+    scaled = x * scale
+    below = mpmath.floor(scaled)
+    return int(mpmath.nint(scaled)), float(abs(scaled - below - mpmath.mpf(0.5)))
+
+
+def quantise(name: str, exact, where: str) -> Quantised:
+    """`exact`: an array (numpy, dtype object) of mpmath numbers, or of floats taken as exact."""
+    exact = np.asarray(exact, dtype=object)
+    value = exact.astype(float)
     peak = float(np.abs(value).max())
     frac = choose_frac(peak)
     if frac < FRAC_MIN:
@@ -60,7 +75,10 @@ def quantise(name: str, value, where: str) -> Quantised:
             f"{where}: constant {name} overflows its format: "
             f"max |value| = {peak:.6g} needs fewer than {FRAC_MIN} fractional bits"
         )
-    raw = np.round(value * 2.0**frac).astype(np.int64)
+    scale = mpmath.mpf(2) ** frac
+    with mpmath.workdps(max(mpmath.mp.dps, 50)):
+        rounded = [_nearest_and_margin(mpmath.mpf(x), scale) for x in exact.flat]
+    raw = np.array([r for r, _ in rounded], dtype=np.int64).reshape(value.shape)
     if np.abs(raw).max() > INT32_MAX:
         raise InputError(f"{where}: constant {name} overflows int32")
-    return Quantised(name, frac, value, raw)
+    return Quantised(name, frac, value, raw, min(m for _, m in rounded))

@@ -2,10 +2,11 @@
 
 import dataclasses
 
+import mpmath
 import numpy as np
 
 from omnitrack import __version__
-from omnitrack.design import feasibility, fixedpoint, model, sampling
+from omnitrack.design import exact_constants, feasibility, fixedpoint, model, sampling
 from omnitrack.design.robot import Robot
 from omnitrack.design.synthesis import Design, synthesise
 from omnitrack.errors import InputError
@@ -24,20 +25,28 @@ class GainSet:
     hinf_norm: tuple  # (norm, rad/s of its peak) from delta to z = [Q^1/2 chi; R^1/2 u]
 
 
+def _objects(m, shape) -> np.ndarray:
+    """An mpmath matrix (or number) as a numpy object array of the given shape."""
+    if isinstance(m, mpmath.matrix):
+        flat = [m[i, j] for i in range(m.rows) for j in range(m.cols)]
+    else:
+        flat = [m]
+    out = np.empty(len(flat), dtype=object)
+    out[:] = flat
+    return out.reshape(shape)
+
+
 def firmware_constants(robot, design) -> dict:
-    """Real values of every constant the firmware evaluates, named as in docs/interfaces.md."""
-    split = model.nominal_split(robot)
-    wheel_m_per_count = 2 * np.pi * robot.wheel_radius_m / robot.encoder_counts_per_rev
+    """Every constant the firmware evaluates, in extended precision (numpy object arrays of
+    mpmath numbers), named as in docs/interfaces.md: the values the header rounds."""
+    split = exact_constants.nominal_split(robot)
+    shapes = {"M1": (3, 3), "M2V": (3, 3), "M2W": (3,), "KIN": (3, 3), "KIN_INV": (3, 3)}
     return {
-        "KP": robot.kp,
-        "KD": robot.kd,
-        "KH": design.K_H,
-        "M1": split["M1"],
-        "M2V": split["M2V"],
-        "M2W": split["M2W"],
-        "KIN": split["KIN"],
-        "KIN_INV": split["KIN_INV"],
-        "WHEEL_M_PER_COUNT": np.array(wheel_m_per_count),
+        "KP": _objects(mpmath.matrix([float(v) for v in robot.kp]), (3,)),
+        "KD": _objects(mpmath.matrix([float(v) for v in robot.kd]), (3,)),
+        "KH": _objects(design.K_H_exact, (3, 6)),
+        **{name: _objects(split[name], shape) for name, shape in shapes.items()},
+        "WHEEL_M_PER_COUNT": _objects(split["WHEEL_M_PER_COUNT"], ()),
     }
 
 
@@ -112,6 +121,7 @@ def report(gs: GainSet) -> dict:
                 "quantised": c.quantised.tolist(),
                 "max_abs_error": float(np.abs(c.error).max()),
                 "headroom_bits": c.headroom_bits if np.isfinite(c.headroom_bits) else None,
+                "rounding_boundary_lsb": c.boundary_lsb,
             }
             for c in gs.constants
         ],

@@ -5,6 +5,7 @@ import os
 import numpy as np
 
 from omnitrack import __version__
+from omnitrack.design.error_system import RESIDUAL_LIMIT
 
 _DESCRIPTIONS = {
     "KP": "diagonal of K_P (Table 4), s^-2",
@@ -38,6 +39,12 @@ def _fmt(x: float) -> str:
     return "0" if abs(x) < 1e-12 else f"{x:.12g}"
 
 
+def _margin(c) -> str:
+    """How far the entry closest to a rounding boundary is from it, in LSB, at two significant
+    digits: exact values make it the same on every CPU."""
+    return f"{c.boundary_lsb:.2g} LSB"
+
+
 def _array_lines(c) -> list:
     """One C row per matrix row, with the real values in a comment after each."""
     value, raw = np.atleast_1d(c.value), np.atleast_1d(c.raw)
@@ -55,13 +62,15 @@ def _array_lines(c) -> list:
 
 
 def _design_line(gs) -> str:
+    # The residual's digits depend on the BLAS kernel: the header states the bound it was
+    # checked against, and the JSON report carries the value.
     d = gs.design
+    checked = f"Riccati residual <= {RESIDUAL_LIMIT:g}, refined in extended precision"
     if d.kind == "hinf":
         return (
-            f"/* design hinf: gamma = {_fmt(d.gamma)} (gamma* = {d.gamma_star:.6f}); "
-            f"Riccati residual {d.riccati_residual:.3e} */"
+            f"/* design hinf: gamma = {_fmt(d.gamma)} (gamma* = {d.gamma_star:.6f}); {checked} */"
         )
-    return f"/* gamma = {_fmt(d.gamma)}; Riccati residual {d.riccati_residual:.3e} */"
+    return f"/* gamma = {_fmt(d.gamma)}; {checked} */"
 
 
 def generate(gs) -> str:
@@ -90,7 +99,7 @@ def generate(gs) -> str:
     for c in gs.constants:
         shape = "".join(f"[{n}]" for n in c.value.shape)
         text = _KH_HINF if (c.name, gs.design.kind) == ("KH", "hinf") else _DESCRIPTIONS[c.name]
-        out.append(f"/* {text}; {c.format} */")
+        out.append(f"/* {text}; {c.format}; nearest rounding boundary {_margin(c)} */")
         out.append(f"#define OT_{c.name}_FRAC {c.frac}")
         if not shape:
             out.append(f"static const int32_t OT_{c.name} = {int(c.raw)}; /* {_fmt(c.value)} */")

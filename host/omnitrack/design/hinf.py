@@ -34,6 +34,7 @@ import numpy as np
 import scipy.linalg
 import slycot
 
+from omnitrack.design import riccati_refine
 from omnitrack.design.error_system import RESIDUAL_LIMIT, Check, Design, error_dynamics
 from omnitrack.errors import InputError
 
@@ -196,7 +197,10 @@ def synthesise(robot) -> Design:
         raise InputError(
             f"{where}: the H-infinity Riccati equation has no solution ({exc})"
         ) from None
-    K = -r_inv @ B1.T @ X
+    exact = riccati_refine.refine(robot, "hinf", gamma, X, where)
+    X = riccati_refine.to_array(exact)
+    K_exact = riccati_refine.gain(robot, exact)
+    K = riccati_refine.to_array(K_exact)
     eig_cl = np.linalg.eigvals(A + B1 @ K)
     eig_x = np.linalg.eigvalsh((X + X.T) / 2)
     residual = riccati_residual(robot, gamma, X)
@@ -242,6 +246,7 @@ def synthesise(robot) -> Design:
         kind="hinf",
         gamma=gamma,
         gamma_star=gamma_star,
+        K_H_exact=K_exact,
     )
     failed = [c for c in checks if not c.passed]
     if failed:

@@ -5,6 +5,8 @@ here; "hinf" is the textbook gamma-optimal state feedback of omnitrack.design.hi
 
 Eq. (23), P A + A^T P + P B1 (gamma^2 I - 2 R^-1) B1^T P + Q = 0, is the standard continuous
 algebraic Riccati equation with input matrix B1 and input weight (2 R^-1 - gamma^2 I)^-1.
+scipy solves it in double; omnitrack.design.riccati_refine then refines that solution in
+extended precision, so that P and K_H do not depend on the CPU's BLAS kernel.
 """
 
 import warnings
@@ -12,6 +14,7 @@ import warnings
 import numpy as np
 import scipy.linalg
 
+from omnitrack.design import riccati_refine
 from omnitrack.design.error_system import RESIDUAL_LIMIT, Check, Design, error_dynamics
 from omnitrack.errors import InputError
 
@@ -49,7 +52,10 @@ def _synthesise_paper(robot) -> Design:
         raise InputError(f"{where}: Eq. (23) has no stabilising solution ({exc})") from None
     if not np.all(np.isfinite(P)):
         raise InputError(f"{where}: Eq. (23) has no stabilising solution (non-finite P)")
-    K_H = -r_inv @ B1.T @ P
+    exact = riccati_refine.refine(robot, "paper", robot.gamma, P, where)
+    P = riccati_refine.to_array(exact)
+    K_H_exact = riccati_refine.gain(robot, exact)
+    K_H = riccati_refine.to_array(K_H_exact)
     a_cl = A - B1 @ r_inv @ B1.T @ P
     eig_cl = np.linalg.eigvals(a_cl)
     eig_p = np.linalg.eigvalsh((P + P.T) / 2)
@@ -80,7 +86,7 @@ def _synthesise_paper(robot) -> Design:
             f"max real part {eig_cl.real.max():.6g}",
         ),
     ]
-    design = Design(A, B1, P, K_H, eig_cl, residual, checks, gamma=robot.gamma)
+    design = Design(A, B1, P, K_H, eig_cl, residual, checks, gamma=robot.gamma, K_H_exact=K_H_exact)
     failed = [c for c in checks if not c.passed]
     if failed:
         raise InputError(f"{where}: design check failed: {failed[0].name} ({failed[0].detail})")
