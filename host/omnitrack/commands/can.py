@@ -1,5 +1,5 @@
-"""`omnitrack can busload|bridge`: the CAN protocol's worst-case bus load, and a gateway that
-shows a CAN-attached controller on LCM."""
+"""`omnitrack can busload|bridge|dbc`: the CAN protocol's worst-case bus load, a gateway that
+shows a CAN-attached controller on LCM, and the DBC of one node."""
 
 import signal
 
@@ -46,6 +46,15 @@ def add_parser(subparsers):
     p.add_argument("--duration", type=_positive, help="stop after S seconds (default: at Ctrl-C)")
     p.set_defaults(func=run_bridge)
 
+    p = sub.add_parser(
+        "dbc",
+        help="the DBC of one node, whose identifiers carry its node id (for cantools, SavvyCAN)",
+    )
+    # checked by the command, not argparse: a bad id is one error line
+    p.add_argument("--node", default="1", help="the node id (default 1, the bench's)")
+    p.add_argument("-o", "--output", required=True, help="FILE.dbc")
+    p.set_defaults(func=run_dbc)
+
 
 def _number(text, kind, check, what):
     import argparse
@@ -68,7 +77,9 @@ def _count(text):
 
 
 def _node(text):
-    return _number(text, int, lambda v: 0 <= v <= 63, "a node id 0..63")
+    from omnitrack.messages.can_frames import NODE_MAX
+
+    return _number(text, int, lambda v: 0 <= v <= NODE_MAX, f"a node id 0..{NODE_MAX}")
 
 
 def run_busload(args):
@@ -77,6 +88,20 @@ def run_busload(args):
     if args.bitrate == 0:
         raise InputError("--bitrate must be > 0")
     print(busload.table(args.loop_hz, args.telemetry_every, args.bitrate))
+    return 0
+
+
+def run_dbc(args):
+    from omnitrack.messages import can_dbc, can_frames
+
+    try:
+        node = can_dbc.check_node(int(args.node))
+    except (ValueError, InputError):
+        raise InputError(
+            f"--node: a CAN node id is 0..{can_frames.NODE_MAX}, got {args.node!r}"
+        ) from None
+    can_dbc.write(node, args.output)
+    print(f"wrote {args.output}: node {node}'s frames, identifiers {node} << 5 | command")
     return 0
 
 

@@ -22,9 +22,10 @@ from typing import Any
 from omnitrack.errors import InputError
 from omnitrack.hil.lcm_transport import LcmTransport
 from omnitrack.hil.transport import Transport
-from omnitrack.messages import can_frames, lcmtypes, protocol
+from omnitrack.messages import can_dbc, can_frames, lcmtypes, protocol
 
 INTERFACES = ("slcan", "socketcan")
+DBC_NAME = "run.can.dbc"
 
 
 def free_tcp_port() -> int:
@@ -115,6 +116,8 @@ class CanTransport(Transport):
 
     def prepare(self, out_dir: Path) -> None:
         self.can_log = Path(out_dir) / "run.can.log"
+        # beside it, the DBC of this node: a tool that decodes with a DBC alone needs its ids
+        can_dbc.write(self.node, Path(out_dir) / DBC_NAME)
 
     def plant_args(self, prefix: str) -> list[str]:
         spec = (

@@ -23,6 +23,7 @@ from omnitrack.messages import protocol
 
 NODE_SHIFT = 5
 CMD_MASK = 0x1F
+NODE_MAX = 0x7FF >> NODE_SHIFT  # 63: an 11-bit identifier (OT_CAN_NODE_MAX in the firmware)
 Q20 = 1 << 20
 Q28 = 1 << 28
 S24 = 1 << 23
@@ -109,8 +110,8 @@ class Encoder:
     session: int = 0  # the run's identifier, folded into every CRC
 
     def __post_init__(self):
-        if not (isinstance(self.node, int) and 0 <= self.node <= 63):
-            raise InputError(f"CAN node id must be 0..63, got {self.node!r}")
+        if not (isinstance(self.node, int) and 0 <= self.node <= NODE_MAX):
+            raise InputError(f"CAN node id must be 0..{NODE_MAX}, got {self.node!r}")
 
     def frame(self, message: str, **signals) -> tuple[int, bytes]:
         m = database().get_message_by_name(message)
