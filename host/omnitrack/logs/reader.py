@@ -1,7 +1,8 @@
 """Streams the events of an LCM log with lcm.EventLog, and says where and why it stopped.
 
-lcm.EventLog stops quietly at a truncated or corrupt event; comparing its position with the
-file size after the last event tells a clean end from a truncated one.
+Every event header is checked first (omnitrack.logs.headers), and lcm reads only the sound
+events before the first bad one: lcm trusts a header's lengths, and crashes on one that claims
+more than the file holds.
 """
 
 import os
@@ -11,10 +12,9 @@ import time
 import lcm
 
 from omnitrack.errors import InputError
+from omnitrack.logs import headers
 
-LCM_SYNC = bytes.fromhex("EDA1DA01")  # the word that opens every event of an LCM log
-# sync word, event number, timestamp, channel length, data length
-EVENT_HEADER_BYTES = 4 + 8 + 8 + 4 + 4
+LCM_SYNC = headers.SYNC.to_bytes(4, "big")  # the word that opens every event of an LCM log
 
 
 class LogEvents:
@@ -26,6 +26,7 @@ class LogEvents:
         self.progress = progress
         self.events = 0
         self.truncated_at = None
+        self.why = None  # what is wrong at truncated_at
         try:
             self.size = os.path.getsize(self.path)
             with open(self.path, "rb") as f:
@@ -40,16 +41,32 @@ class LogEvents:
             raise InputError(f"{self.path}: not an LCM log (no event sync word at byte 0)")
 
     def __iter__(self):
+        walk = headers.walk(self.path)
+        self.size = walk.size
+        if walk.events == 0:
+            raise InputError(
+                f"{self.path}: not an LCM log (no complete event): "
+                f"{self._where(walk.end, walk.why)}"
+            )
         log = lcm.EventLog(self.path, "r")
         shown = time.monotonic()
-        position = 0  # end of the last complete event
+        position = 0  # end of the last complete event, counted from the events read
+        stopped = None  # why lcm stopped before the walk's end
         try:
-            while True:
-                event = log.read_next_event()
-                if event is None:
+            while self.events < walk.events:
+                try:
+                    if walk.lcm_drops_last and self.events == walk.events - 1:
+                        number, utime, channel, data = headers.read_event(self.path, walk.last)
+                        event = lcm.Event(number, utime, channel.decode(), data)
+                    else:
+                        event = log.read_next_event()
+                except UnicodeDecodeError:
+                    stopped = "a channel name that is not UTF-8"
                     break
-                # counted from the events themselves: lcm's tell() may stand past a partial header
-                position += EVENT_HEADER_BYTES + len(event.channel.encode()) + len(event.data)
+                if event is None:
+                    stopped = "the file changed while it was read"
+                    break
+                position += headers.HEADER_BYTES + len(event.channel.encode()) + len(event.data)
                 self.events += 1
                 if self.progress and self.events % 65536 == 0 and time.monotonic() - shown > 0.5:
                     shown = time.monotonic()
@@ -61,16 +78,21 @@ class LogEvents:
             log.close()
             if self.progress and self.size > 0:
                 print("\r" + " " * (len(self.path) + 14) + "\r", end="", file=sys.stderr)
-        if self.events == 0:
-            raise InputError(f"{self.path}: not an LCM log (no complete event)")
-        if position < self.size:
-            self.truncated_at = position
+        if stopped is not None:
+            if self.events == 0:
+                raise InputError(f"{self.path}: not an LCM log: {self._where(0, stopped)}")
+            self.truncated_at, self.why = position, stopped
+        elif walk.why is not None:
+            self.truncated_at, self.why = walk.end, walk.why
+
+    def _where(self, offset, why):
+        return f"truncated or corrupt event at byte {offset} of {self.size} ({why})"
 
     def warning(self):
         """The one-line warning for a log that stopped early, or None."""
         if self.truncated_at is None:
             return None
         return (
-            f"warning: {self.path}: truncated or corrupt event at byte {self.truncated_at} "
-            f"of {self.size}; read {self.events} complete events before it"
+            f"warning: {self.path}: {self._where(self.truncated_at, self.why)}; "
+            f"read {self.events} complete events before it"
         )

@@ -1,0 +1,117 @@
+"""The event headers of an LCM log, checked in one pass before lcm's reader opens the file.
+
+lcm.EventLog believes the lengths a header claims: a data length past the end of the file
+(2^31 - 1, say) crashes it with SIGSEGV. An event is the sync word, its number and timestamp
+(8 bytes each), the channel's and the data's lengths (big-endian uint32), the channel, the data.
+
+The walk is vectorised: every sync word in the file is found with numpy, and where each one's
+lengths lead to the next the events run on; only the places where they do not (a sync word
+inside some data, or the first bad header) are followed one by one.
+"""
+
+import mmap
+import os
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+SYNC = 0xEDA1DA01
+HEADER = struct.Struct(">IqqII")
+HEADER_BYTES = HEADER.size
+MAX_CHANNEL = 256  # bytes of a channel name; lcm refuses an empty one, printing a line of its own
+# lcm keeps the data length in an int32 and allocates a byte more; a log over 2 GiB has room
+MAX_DATA = 2**31 - 2
+CHUNK = 1 << 22  # bytes searched for the sync word at a time: small temporaries
+
+
+@dataclass(frozen=True)
+class Walk:
+    """events: the sound events from the start of the file; end: where they end (the file's
+    size when every event is sound, else the offset of the first bad one); why: what is wrong
+    there, or None; last: where the last sound event begins."""
+
+    events: int
+    end: int
+    size: int
+    why: str | None = None
+    last: int = 0
+    # lcm drops an event followed by four bytes that are not a sync word (a stray line on
+    # stderr, and one event fewer): the last sound event is then read with read_event
+    lcm_drops_last: bool = False
+
+
+def walk(path) -> Walk:
+    with open(path, "rb") as f:
+        size = os.fstat(f.fileno()).st_size
+        if size < HEADER_BYTES:
+            return Walk(0, 0, size, _not_a_header(size, 0))
+        # mapped in whole up front: a fault per page would cost more than the walk
+        flags = mmap.MAP_PRIVATE | getattr(mmap, "MAP_POPULATE", 0)
+        mapped = mmap.mmap(f.fileno(), size, flags=flags, prot=mmap.PROT_READ)
+    # the mapping closes once the arrays over it are gone, at the end of this call
+    return _walk(mapped, size)
+
+
+def _walk(mapped: mmap.mmap, size: int) -> Walk:
+    b = np.frombuffer(mapped, dtype=np.uint8)
+    # the big-endian uint32 at every byte offset, unaligned: one gather reads a length
+    u32 = np.ndarray(shape=(size - 3,), dtype=">u4", buffer=mapped, strides=(1,))
+    starts = _sync_words(b, u32, size)
+    # as int64, so that the sums cannot overflow
+    channel, data = u32[starts + 20].astype(np.int64), u32[starts + 24].astype(np.int64)
+    ends = starts + HEADER_BYTES + channel + data
+    sound = (channel >= 1) & (channel <= MAX_CHANNEL) & (data <= MAX_DATA) & (ends <= size)
+    linked = sound.copy()
+    linked[:-1] &= ends[:-1] == starts[1:]
+    linked[-1:] = False
+    breaks = np.flatnonzero(~linked)  # the last start is always one
+    events, offset, last = 0, 0, 0
+    while True:
+        i = int(np.searchsorted(starts, offset))
+        if i == len(starts) or starts[i] != offset:
+            drops = events > 0 and offset + 4 <= size and int(u32[offset]) != SYNC
+            return Walk(events, offset, size, _not_a_header(size, offset), last, drops)
+        k = int(breaks[np.searchsorted(breaks, i)])
+        events += k - i  # i .. k-1: sound, each ending where the next begins
+        last = int(starts[k - 1]) if k > i else last
+        offset = int(starts[k])
+        if not sound[k]:
+            why = _bad_lengths(int(channel[k]), int(data[k]), bool(ends[k] <= size))
+            return Walk(events, offset, size, why, last)
+        events, offset, last = events + 1, int(ends[k]), offset
+        if offset == size:
+            return Walk(events, size, size, None, last)
+
+
+def read_event(path, offset: int) -> tuple[int, int, bytes, bytes]:
+    """The event number, timestamp, channel and data of the sound event at `offset`."""
+    with open(path, "rb") as f:
+        f.seek(offset)
+        _, number, timestamp, channel, data = HEADER.unpack(f.read(HEADER_BYTES))
+        return number, timestamp, f.read(channel), f.read(data)
+
+
+def _sync_words(b: np.ndarray, u32: np.ndarray, size: int) -> np.ndarray:
+    """The offsets of every sync word with a whole header after it, in order: its first byte
+    found in the bytes (faster than comparing unaligned words), then the whole word."""
+    last = size - HEADER_BYTES
+    found = []
+    for lo in range(0, last + 1, CHUNK):
+        at = np.flatnonzero(b[lo : min(lo + CHUNK, last + 1)] == SYNC >> 24) + lo
+        found.append(at[u32[at] == SYNC])
+    return np.concatenate(found)
+
+
+def _not_a_header(size: int, offset: int) -> str:
+    if offset + HEADER_BYTES > size:
+        return "the file ends inside its header"
+    return "no sync word"
+
+
+def _bad_lengths(channel: int, data: int, fits: bool) -> str:
+    if not 1 <= channel <= MAX_CHANNEL:
+        return f"a channel length of {channel}, not 1 to {MAX_CHANNEL}"
+    if not fits:
+        return f"a data length of {data}, past the end of the file"
+    return f"a data length of {data}, over {MAX_DATA}"
