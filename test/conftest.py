@@ -1,5 +1,6 @@
-# Every test runs in the project directory, against its build: the tools take relative paths
-# (scenario files, hil/plants.toml) from the current directory and binaries from the build one.
+# Every test runs in the project directory, against its build: the tools take the relative
+# paths of the command line and of the tests' own scenario files from the current directory,
+# binaries from the build one.
 import os
 from pathlib import Path
 

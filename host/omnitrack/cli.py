@@ -26,7 +26,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--build-dir",
         metavar="DIR",
         help=f"the build directory, with the plant, the firmware and the generated code "
-        f"(default: ${builddir.ENV_VAR}, else ./{builddir.DEFAULT})",
+        f"(default: ${builddir.ENV_VAR}, else {str(builddir.default()).replace('%', '%%')})",
     )
     subparsers = parser.add_subparsers(dest="command", required=True)
     for module in (gains, hil, campaign, log, can):

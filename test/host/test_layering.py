@@ -2,6 +2,7 @@
 two modules import each other, directly or round a loop. Imports inside functions count."""
 
 import ast
+import re
 
 import pytest
 
@@ -16,6 +17,7 @@ LAYERS = [
         [
             "omnitrack",
             "omnitrack.errors",
+            "omnitrack.project",
             "omnitrack.builddir",
             "omnitrack.atomic_files",
             "omnitrack.tomlfile",
@@ -162,10 +164,16 @@ def test_the_design_layer_needs_no_build(graph):
             assert not {t for t in targets if layer_of(t) > 1}, name
 
 
-def test_no_module_names_the_checkout_by_its_depth():
-    """Binaries are found through the build directory setting, not parents[N] of a source file."""
-    found = [str(p) for p in PACKAGE.rglob("*.py") if ".parents[" in p.read_text()]
-    assert found == []
+def test_one_module_names_the_checkout_by_its_depth():
+    """The checkout is found in one place, omnitrack/project.py, from the package's location;
+    binaries through the build directory setting, not the depth of another source file."""
+    depth = re.compile(r"\.parents\[|\.parent\.parent")
+    found = [
+        p.relative_to(PACKAGE).as_posix()
+        for p in PACKAGE.rglob("*.py")
+        if depth.search(p.read_text())
+    ]
+    assert found == ["project.py"]
 
 
 def test_no_two_modules_share_a_name():

@@ -5,6 +5,10 @@ Draw i of a campaign takes its values from a generator seeded by (campaign seed,
 one file always gives the same runs, and the first N draws are the same whatever `runs` says.
 Each draw runs once for every scenario and controller (paired: the controllers meet the same
 plants). A run is named by the SHA-256 of its full parameter set, which is what resume keys on.
+
+The scenarios and the design a campaign names are paths taken as omnitrack.project.named_in
+says: from the project's directory in the project's own campaign files, from the current
+directory in any other.
 """
 
 import dataclasses
@@ -16,7 +20,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from omnitrack import tomlfile
+from omnitrack import project, tomlfile
 from omnitrack.design.robot import load_robot
 from omnitrack.errors import InputError
 from omnitrack.hil.scenario import (
@@ -293,6 +297,7 @@ def check_design(path, key: str, design) -> str:
     """A design must be a robot file that loads; its gains are checked when it is built."""
     if not isinstance(design, str) or not design:
         _fail(path, key, f"must be a robot file's path, got {design!r}")
+    design = project.named_in(design, path)
     try:
         load_robot(design)
     except InputError as exc:
@@ -328,6 +333,7 @@ def load_campaign(path) -> Campaign:
         _fail(path, "campaign.scenarios", "must be a non-empty list of scenario files")
     if len(set(scenarios)) != len(scenarios):
         _fail(path, "campaign.scenarios", "a scenario is named twice")
+    scenarios = [project.named_in(s, path) for s in scenarios]
     loaded = []
     for s in scenarios:
         try:

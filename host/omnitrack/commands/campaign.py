@@ -6,10 +6,12 @@ import json
 import sys
 from pathlib import Path
 
-from omnitrack.campaign import engine
-from omnitrack.campaign.spec import load_campaign
+from omnitrack import builddir
+from omnitrack.campaign import child, engine
+from omnitrack.campaign.spec import Campaign, load_campaign
 from omnitrack.commands.hil import _jobs, announce_build
 from omnitrack.errors import InputError, RunError
+from omnitrack.hil import bench, target, transport
 
 
 def add_parser(subparsers):
@@ -71,6 +73,7 @@ def run_campaign(args):
     campaign = load_campaign(args.campaign).with_design(args.design)
     if args.time_scaling is not None:
         campaign = dataclasses.replace(campaign, time_scaling=args.time_scaling)
+    check_built(campaign)
     tty = sys.stdout.isatty() and not args.quiet
     width = [0]
 
@@ -103,6 +106,18 @@ def run_campaign(args):
     if bad:
         raise RunError(f"{bad} of {len(outcome.rows)} runs did not pass (see runs.parquet)")
     return 0
+
+
+def check_built(campaign: Campaign) -> None:
+    """Refuses, before any worker starts, a campaign whose runs would each fail for want of the
+    build's executables. A design's own build is the engine's to make, or to refuse."""
+    if campaign.design is not None:
+        return
+    fields = child.link_fields(campaign.link)
+    backend = transport.backend(fields["transport"])
+    if not backend.in_process_target:
+        target.create(fields["target"], variant=backend.firmware_variant).check()
+    builddir.require_executable(bench.plant_executable(), "plant emulator")
 
 
 def print_summary(args):

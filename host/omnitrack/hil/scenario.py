@@ -2,9 +2,10 @@
 
 A run's true parameters are the robot file's values, overridden by the chosen plant set
 (hil/plants.toml, or [plants.NAME] in the scenario), then by the scenario's [sensing], then by
-the run's own overrides; the PWM period is the target board's. A relative path in a scenario
-(its robot file) and the shared plant sets, hil/plants.toml, are taken from the current
-directory, as a path on the command line is.
+the run's own overrides; the PWM period is the target board's. The shared plant sets are the
+project's hil/plants.toml, wherever the command runs. A relative path in a scenario (its robot
+file) is taken as omnitrack.project.named_in says: from the project's directory in the
+project's own scenarios, from the current directory in any other.
 """
 
 import dataclasses
@@ -13,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from omnitrack import tomlfile
+from omnitrack import project, tomlfile
 from omnitrack.design import feasibility, trajectories, waypoints
 from omnitrack.design import robot as robot_file
 from omnitrack.design.robot import Robot
@@ -21,7 +22,7 @@ from omnitrack.errors import InputError
 from omnitrack.hil.faults import Failsafe, Fault, parse_failsafe, parse_faults
 from omnitrack.messages import protocol
 
-PLANTS_FILE = Path("hil", "plants.toml")
+PLANTS_FILE = project.path("hil", "plants.toml")
 KINDS = ("rose", "astroid", "circle", "waypoints")
 CONTROLLERS = ("robust", "nonrobust")
 SEED_MAX = 2**31 - 1  # bench_info_t.seed is an int32
@@ -230,7 +231,7 @@ def load_scenario(path, plants_file: Path = PLANTS_FILE) -> Scenario:
     for key in ("name", "source", "robot"):
         if not isinstance(head.get(key), str):
             _fail(path, f"scenario.{key}", "must be a string")
-    robot = robot_file.load_robot(head["robot"])
+    robot = robot_file.load_robot(project.named_in(head["robot"], path))
 
     p = _table(data, path, "path")
     kind = p.get("kind")

@@ -9,7 +9,7 @@ import importlib
 from pathlib import Path
 from typing import ClassVar
 
-from omnitrack import builddir
+from omnitrack import builddir, project
 from omnitrack.errors import InputError
 from omnitrack.hil.board import Board, beside
 
@@ -124,7 +124,7 @@ class StandinTarget(Target):
 
     @classmethod
     def default_executable(cls, variant: str = "posix") -> Path:
-        return Path("test", "hil", "standin-fw").absolute()
+        return project.path("test", "hil", "standin-fw")
 
     def board(self) -> Board:
         return beside(posix_firmware())

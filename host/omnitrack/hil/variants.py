@@ -23,7 +23,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from omnitrack import builddir
+from omnitrack import builddir, project
 from omnitrack.atomic_files import make_dir, write_text_atomic
 from omnitrack.design import gains, header
 from omnitrack.design.robot import Robot, load_robot
@@ -112,13 +112,12 @@ def locate(robot_file: str, sha256: str, target_name: str, link: str) -> Variant
 
 
 def source_root() -> Path:
-    """The project's directory, whose Makefile builds the variants: the current one, where
-    the scenarios' relative paths and hil/plants.toml are read from too."""
-    root = Path.cwd()
-    if not (root / "Makefile").is_file() or not (root / "mk" / "firmware.mk").is_file():
+    """The checkout the package runs from, whose Makefile builds the variants."""
+    root = project.checkout()
+    if root is None or not (root / "mk" / "firmware.mk").is_file():
         raise InputError(
-            f"--design builds with the project's Makefile: no Makefile and mk/ in {root} "
-            "(run from the project's directory)"
+            "a design's firmware is built with the project's Makefile, which an installed "
+            "omnitrack has not: run this from a checkout of the project"
         )
     return root
 

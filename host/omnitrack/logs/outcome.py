@@ -12,10 +12,8 @@ from typing import Any
 from omnitrack.logs.reader import LogEvents
 from omnitrack.messages import lcmtypes, protocol
 
+
 # A coasting bridge draws no current: exactly 0 A in the plant's model.
-SAFE_SEQ = protocol.ACTUATORS_UNSOLICITED_SEQ
-
-
 def _safe_bridges(act, pwm_period: int) -> bool:
     """Every bridge off: coast (compare 0) or brake (both low sides on, compare > 0)."""
     return all(d == 0 for d in act.direction) and all(0 <= c <= pwm_period for c in act.pwm_compare)
@@ -141,8 +139,9 @@ def outcomes(log_path, faults, pwm_period: int, session: int | None = None) -> l
                 row.update(trip_ms=None, passed=False, note="the failsafe never tripped")
             else:
                 row["trip_ms"] = (trip - begin) / 1000.0
+                unsolicited = protocol.ACTUATORS_UNSOLICITED_SEQ
                 last = max(
-                    (c.utime for c in run.commands if c.seq != SAFE_SEQ and c.utime < begin),
+                    (c.utime for c in run.commands if c.seq != unsolicited and c.utime < begin),
                     default=None,
                 )
                 if last is not None:

@@ -7,7 +7,6 @@ import struct
 from omnitrack.logs.reader import LogEvents
 from omnitrack.messages import lcmtypes, protocol
 
-SAFE_SEQ = protocol.ACTUATORS_UNSOLICITED_SEQ
 WINDOW = 4096  # steps whose first messages are kept to tell a replay from a second sender
 _SESSION_SEQ = struct.Struct(">qi")  # actuators_t: session and seq after fingerprint and utime
 
@@ -41,6 +40,7 @@ class RunLog:
 
     def steps(self):
         t = self.types
+        unsolicited_seq = protocol.ACTUATORS_UNSOLICITED_SEQ  # read once: the loop is hot
         # messages are told apart by their type's fingerprint, so any channel names will do
         decoders = {
             cls._get_packed_fingerprint(): (kind, cls.decode)
@@ -67,7 +67,7 @@ class RunLog:
                 if self.info is not None and session != self.info.session:
                     self.foreign += 1
                     continue
-                if seq == SAFE_SEQ:
+                if seq == unsolicited_seq:
                     self.unsolicited.append(decode(event.data))
                     continue
                 seen = first[kind]

@@ -12,17 +12,17 @@ per-step cost is two appends of the encoded messages, and the memory stays bound
 import math
 import re
 import tomllib
-from pathlib import Path
 
 import numpy as np
 
+from omnitrack import project
 from omnitrack.design import model
 from omnitrack.design.robot import load_robot
 from omnitrack.design.synthesis import synthesise
 from omnitrack.errors import InputError
 from omnitrack.messages import lcmtypes
 
-SCENARIOS_DIR = Path("hil", "scenarios")
+SCENARIOS_DIR = project.path("hil", "scenarios")
 BLOCK = 4096  # steps scored at a time
 # A step's row: seq, then x_d, v_d (telemetry), x, v (plant), duty, u (telemetry).
 _XD, _VD, _X, _V, _DUTY, _U = 1, 4, 7, 10, 13, 16
@@ -66,7 +66,7 @@ def scenario_design(scenario: str):
     if not isinstance(robot_path, str):
         return None, f"{path}: scenario.robot: not a path"
     try:
-        return load_robot(robot_path), None
+        return load_robot(project.named_in(robot_path, path)), None
     except InputError as exc:
         return None, str(exc)
 
