@@ -2,8 +2,9 @@
 
 The worker starts it as the leader of a new process group, so that the plant and the firmware
 it starts go with it when the worker kills the group (timeout). If the worker itself dies, the
-watchdog below ends the run: no plant or firmware outlives its campaign. The outcome goes to
-outcome.json beside RUN.json.
+kernel kills this process (the worker started it with PR_SET_PDEATHSIG), and then the plant and
+the firmware, which this process started the same way (omnitrack.hil.processes.Child): no
+process of a run outlives its worker. The outcome goes to outcome.json beside RUN.json.
 """
 
 import dataclasses
@@ -13,8 +14,6 @@ import os
 import signal
 import sys
 import tempfile
-import threading
-import time
 from pathlib import Path
 from typing import Any
 
@@ -23,14 +22,6 @@ from omnitrack.errors import OmnitrackError
 from omnitrack.hil import bench, processes, target, variants
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
-
-
-def _watch_parent(parent: int) -> None:
-    while os.getppid() == parent:
-        time.sleep(0.5)
-    os.kill(os.getpid(), signal.SIGTERM)  # unwinds the run: its processes are stopped
-    time.sleep(10.0)
-    os.killpg(0, signal.SIGKILL)
 
 
 class _OneCore:
@@ -77,7 +68,6 @@ def _interrupt(signum, frame):
 def main(argv) -> int:
     spec_path = Path(argv[0])
     signal.signal(signal.SIGTERM, _interrupt)
-    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True).start()
     spec = json.loads(spec_path.read_text())
     cpu, _held = _claim_core()
     processes.LOCKSTEP_CPUS = _OneCore(cpu)  # type: ignore[assignment]

@@ -2,17 +2,21 @@
 DIR/summary.json.
 
 Each run goes to a worker as one task (omnitrack.campaign.task), in its own process group with
-its own LCM port and channel prefix. DIR/runs/ID/record.json, written by the client once a run
-has ended, marks it done: a campaign run again over the same DIR runs only the runs without
-one. A task that raises is the worker's fault, not the run's (a worker lost, a connection cut):
-it is sent again up to the campaign's `retries`, counted as `lost` in its row, apart from the
-runs that failed their checks.
+its own LCM port and channel prefix. Each try of a run writes into a directory of its own,
+DIR/runs/.attempts/ID.N.HEX; the client, once it has the try's outcome, writes record.json into
+it and renames it to DIR/runs/ID in one step. DIR/runs/ID/record.json marks the run done: a
+campaign run again over the same DIR runs only the runs without one, and what a lost try still
+writes stays in its own directory. A task that raises is the worker's fault, not the run's (a
+worker lost, a connection cut): it is sent again up to the campaign's `retries`, counted as
+`lost` in its row, apart from the runs that failed their checks.
 """
 
+import concurrent.futures
 import dataclasses
 import json
 import math
 import os
+import secrets
 import shlex
 import time
 from collections.abc import Callable
@@ -24,7 +28,7 @@ from omnitrack import builddir
 from omnitrack.atomic_files import atomic_outputs, make_dir, write_json_atomic
 from omnitrack.campaign import task
 from omnitrack.campaign.spec import Campaign, RunSpec
-from omnitrack.errors import InputError
+from omnitrack.errors import InputError, RunError
 
 STATUSES = ("ok", "failed", "timeout", "error", "lost")
 PERCENTILES = (50, 95, 99)
@@ -54,8 +58,39 @@ class Outcome:
     plots: list  # the figures written
 
 
+ATTEMPTS = ".attempts"
+
+
+def run_dir(out: Path, run: RunSpec) -> Path:
+    return Path(out) / "runs" / run.run_id
+
+
 def record_path(out: Path, run: RunSpec) -> Path:
-    return Path(out) / "runs" / run.run_id / "record.json"
+    return run_dir(out, run) / "record.json"
+
+
+def attempt_dir(out: Path, run: RunSpec, tries) -> Path:
+    # random as well as numbered: a campaign run again over DIR counts its tries from 0 again
+    return Path(out) / "runs" / ATTEMPTS / f"{run.run_id}.{tries}.{secrets.token_hex(4)}"
+
+
+def _commit(out: Path, run: RunSpec, attempt: Path | None, record: dict) -> None:
+    """Makes the try's directory the run's, record.json in it, with one rename: the run is done
+    at once and whole. A run lost to workers gets a new directory, its last try may still write;
+    so does a try whose directory the client does not see (workers on another file system)."""
+    if attempt is None or not attempt.is_dir():
+        attempt = attempt_dir(out, run, "record")
+        make_dir(attempt)
+    write_json_atomic(attempt / "record.json", record)
+    final = run_dir(out, run)
+    try:
+        os.rename(attempt, final)
+    except OSError:
+        if record_path(out, run).exists():
+            return  # done first by another campaign over the same DIR: that one stands
+        # a run directory never committed (an older layout's try): kept aside, as a lost try
+        os.rename(final, attempt_dir(out, run, "stale"))
+        os.rename(attempt, final)
 
 
 def _simulated(run: RunSpec, scenario_duration: float) -> float:
@@ -132,9 +167,10 @@ def run(
         if todo:
             client, cluster = _client(scheduler, workers)
             lost = dict.fromkeys((r.run_id for r in todo), 0)
-            by_key = {}
+            by_key: dict = {}
 
             def submit(r: RunSpec):
+                attempt = attempt_dir(out, r, lost[r.run_id])
                 spec = {
                     **r.params(),
                     "index": r.index,
@@ -144,7 +180,7 @@ def run(
                 fut = client.submit(
                     task.execute,
                     spec,
-                    str(record_path(out, r).parent),
+                    str(attempt),
                     cwd,
                     env,
                     _timeout(campaign, r, durations[r.scenario]),
@@ -155,15 +191,18 @@ def run(
                     # idles long while another finishes a long run
                     priority=round(1000 * _simulated(r, durations[r.scenario])),
                 )
-                by_key[fut.key] = r
+                by_key[fut.key] = (r, attempt)
                 return fut
 
+            where = scheduler or "of the local cluster"
             pending = as_completed([submit(r) for r in todo])
-            for fut in pending:
-                r = by_key.pop(fut.key)
+            for fut in _ended(client, pending, where):
+                r, attempt = by_key.pop(fut.key)
                 try:
                     outcome = fut.result()
                 except Exception as exc:  # noqa: BLE001 - the worker's, whatever it is
+                    if _scheduler_lost(client, exc):
+                        raise _lost_scheduler(where) from None
                     lost[r.run_id] += 1
                     if lost[r.run_id] <= campaign.retries:
                         progress.retried += 1
@@ -175,6 +214,7 @@ def run(
                         f"{type(exc).__name__}: {exc}".splitlines()[0],
                         "metrics": None,
                     }
+                    attempt = None
                 record = {
                     **r.params(),
                     "index": r.index,
@@ -182,7 +222,7 @@ def run(
                     "lost": lost[r.run_id],
                     **outcome,
                 }
-                write_json_atomic(record_path(out, r), record)
+                _commit(out, r, attempt, record)
                 progress.done += 1
                 progress.counts[outcome["status"]] = progress.counts.get(outcome["status"], 0) + 1
                 if on_progress is not None:
@@ -209,6 +249,30 @@ def run(
         write_parquet(out / "runs.parquet", rows)
         write_json_atomic(out / "summary.json", _finite(summary))
     return Outcome(progress, rows, summary, write_plots(rows, out / "plots") if plots else [])
+
+
+def _lost_scheduler(where: str) -> RunError:
+    return RunError(
+        f"lost the Dask scheduler {where}: run the campaign again for the runs not done yet"
+    )
+
+
+def _scheduler_lost(client, exc: Exception) -> bool:
+    """A client that loses its scheduler cancels every future: not a worker's fault, and not
+    one to retry (what the scheduler knew of the runs is gone), so not counted as a lost try."""
+    return client.status != "running" or isinstance(exc, concurrent.futures.CancelledError)
+
+
+def _ended(client, pending, where: str):
+    """The futures of `pending` as they end. A client that lost its scheduler for good closes
+    and leaves any future it still had pending for ever: the campaign then ends."""
+    while not pending.is_empty():
+        if pending.has_ready():
+            yield next(pending)
+        elif client.status in ("closing", "closed"):
+            raise _lost_scheduler(where)
+        else:
+            time.sleep(0.1)  # as often as as_completed itself looks
 
 
 def _build_design(campaign: Campaign, first: RunSpec, scenarios: list, on_build) -> None:

@@ -1,9 +1,8 @@
-"""What a Dask worker runs for one campaign run: the run's own process group, killed whole at
-its timeout. Never raises for a run that failed: an exception from here is the worker's, and
-the engine retries it (a lost worker) apart from runs that failed their checks."""
+"""What a Dask worker runs for one try of a campaign run: the run's own process group, killed
+whole at its timeout, in a directory of the try's own. Never raises for a run that failed: an
+exception from here is the worker's, and the engine retries it (a lost worker) apart from runs
+that failed their checks."""
 
-import contextlib
-import fcntl
 import json
 import os
 import resource
@@ -12,6 +11,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+from omnitrack.hil import processes
 
 
 def _kill_group(proc: subprocess.Popen) -> None:
@@ -33,22 +34,16 @@ def _kill_group(proc: subprocess.Popen) -> None:
 
 
 def execute(spec: dict, run_dir: str, cwd: str, env: dict, timeout_s: float) -> dict:
-    """Runs one campaign run in `run_dir`; returns its outcome with the wall time it took. A
-    lock on the directory holds it back while an earlier try of the same run still goes (a
-    campaign interrupted and run again while a worker finishes what it had started)."""
+    """Runs one try of a campaign run in `run_dir`, made here and new: no two tries share a
+    directory, so one whose worker was lost cannot write into the next one's (a try sent twice
+    to the same directory raises, and is retried as the worker's fault). Returns the run's
+    outcome with the wall and CPU time it took."""
     out = Path(run_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / ".lock", "wb") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        try:
-            return _execute(spec, out, cwd, env, timeout_s)
-        finally:
-            with contextlib.suppress(OSError):
-                fcntl.flock(lock, fcntl.LOCK_UN)
+    out.mkdir(parents=True, exist_ok=False)
+    return _execute(spec, out, cwd, env, timeout_s)
 
 
 def _execute(spec: dict, out: Path, cwd: str, env: dict, timeout_s: float) -> dict:
-    (out / "outcome.json").unlink(missing_ok=True)
     (out / "run.json").write_text(json.dumps(spec, indent=2, sort_keys=True) + "\n")
     t0 = time.monotonic()
     # The worker runs one task at a time, so what its children used meanwhile is this run's
@@ -63,6 +58,8 @@ def _execute(spec: dict, out: Path, cwd: str, env: dict, timeout_s: float) -> di
             stdout=subprocess.DEVNULL,
             stderr=err,
             start_new_session=True,
+            # killed with this worker: its thread waits below for as long as the run lasts
+            preexec_fn=processes.dies_with_caller(),
         )
         try:
             proc.wait(timeout=timeout_s)

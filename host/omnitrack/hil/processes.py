@@ -1,5 +1,6 @@
 """The child processes of a run (plant, firmware) and the cores they run on."""
 
+import ctypes
 import os
 import signal
 import subprocess
@@ -43,13 +44,38 @@ LOCKSTEP_CPUS = CpuPool()
 def pin(pid: int, cpu: int) -> None:
     """Pins a process to `cpu`, under SCHED_BATCH: without wake-up preemption, a process that
     publishes runs on until it blocks, so the receivers read its messages in one wake-up, not
-    one each. Done from the parent once the child runs: a preexec_fn is not safe while other
-    threads (parallel runs) exist."""
+    one each. Done from the parent once the child runs: a preexec_fn that does more than one
+    system call is not safe while other threads (parallel runs) exist."""
     try:
         os.sched_setaffinity(pid, {cpu})
         os.sched_setscheduler(pid, os.SCHED_BATCH, os.sched_param(0))
     except ProcessLookupError:
         pass  # it has exited already; its exit status tells why
+
+
+_PR_SET_PDEATHSIG = 1
+# Looked up here, once: a forked child about to exec must not load a library (dlopen locks).
+_prctl = ctypes.CDLL(None, use_errno=True).prctl
+_prctl.argtypes = [ctypes.c_int, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong, ctypes.c_ulong]
+_prctl.restype = ctypes.c_int
+
+
+def die_with_parent(parent: int) -> None:
+    """Has the kernel SIGKILL this process when the thread that forked it exits (PDEATHSIG);
+    a parent gone before that (this process was adopted) ends it at once."""
+    if _prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) != 0:
+        code = ctypes.get_errno()
+        raise OSError(code, os.strerror(code))
+    if os.getppid() != parent:
+        os.kill(os.getpid(), signal.SIGKILL)
+
+
+def dies_with_caller():
+    """A preexec_fn: the process it starts dies when the calling thread does, so that thread
+    must outlive it (it waits for it). A system call and a getppid, nothing that takes a lock
+    another thread could hold at the fork."""
+    parent = os.getpid()
+    return lambda: die_with_parent(parent)
 
 
 def describe_exit(code: int) -> str:
@@ -62,7 +88,8 @@ def describe_exit(code: int) -> str:
 
 
 class Child:
-    """A named child process whose stderr goes to a file in the run directory."""
+    """A named child process whose stderr goes to a file in the run directory. It dies with the
+    thread that starts it (dies_with_caller): no plant or firmware outlives its run's process."""
 
     def __init__(
         self,
@@ -79,7 +106,12 @@ class Child:
         self._err = open(err_path, "wb")
         try:
             self.proc = subprocess.Popen(
-                self.argv, stdin=subprocess.DEVNULL, stdout=stdout, stderr=self._err, env=env
+                self.argv,
+                stdin=subprocess.DEVNULL,
+                stdout=stdout,
+                stderr=self._err,
+                env=env,
+                preexec_fn=dies_with_caller(),
             )
         except OSError as exc:
             self._err.close()
