@@ -9,11 +9,12 @@ import traceback
 
 from omnitrack import __version__, builddir
 from omnitrack.commands import campaign, can, gains, hil, log
-from omnitrack.errors import InputError, OmnitrackError
+from omnitrack.errors import DamagedLogError, InputError, OmnitrackError
 
 # Exit statuses (`omnitrack log` adds 3 for a log read up to a cut).
 EXIT_FAILED = 1  # a run, a check or a comparison that failed
 EXIT_BAD_INPUT = 2  # bad input: nothing was done
+EXIT_DAMAGED_LOG = 3  # a log damaged at a byte offset that the message names
 EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141
 
@@ -39,6 +40,8 @@ def _interrupt(signum, frame):
 
 
 def exit_status(exc: OmnitrackError) -> int:
+    if isinstance(exc, DamagedLogError):
+        return EXIT_DAMAGED_LOG
     return EXIT_BAD_INPUT if isinstance(exc, InputError) else EXIT_FAILED
 
 

@@ -12,3 +12,8 @@ class InputError(OmnitrackError):
 
 class RunError(OmnitrackError):
     """A bench run that started and then failed: a process died, a step was lost, it diverged."""
+
+
+class DamagedLogError(InputError):
+    """A log whose events are damaged before any could be read: exit 3, as for a log read up
+    to a cut, apart from a file that is no log at all (exit 2)."""

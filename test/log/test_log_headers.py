@@ -108,12 +108,14 @@ def test_a_bad_header_mid_log_is_a_corrupt_event_at_its_offset(bench_log, tmp_pa
 
 
 @pytest.mark.parametrize("command", ["info", "metrics"])
-def test_a_first_event_claiming_2_31_bytes_is_one_error_line(bench_log, tmp_path, command):
+def test_a_first_event_claiming_2_31_bytes_is_one_error_line_and_exit_3(
+    bench_log, tmp_path, command
+):
     log = tmp_path / "bad.lcmlog"
     log.write_bytes(corrupt(bench_log, 0, "data", 0x7FFFFFFF))
     proc = omnitrack("log", command, log)
     no_crash(proc)
-    assert proc.returncode == 2
+    assert proc.returncode == 3
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), proc.stderr
     assert "no complete event" in lines[0] and "at byte 0 of" in lines[0]

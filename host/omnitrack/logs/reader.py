@@ -11,7 +11,7 @@ import time
 
 import lcm
 
-from omnitrack.errors import InputError
+from omnitrack.errors import DamagedLogError, InputError
 from omnitrack.logs import headers
 
 LCM_SYNC = headers.SYNC.to_bytes(4, "big")  # the word that opens every event of an LCM log
@@ -44,7 +44,7 @@ class LogEvents:
         walk = headers.walk(self.path)
         self.size = walk.size
         if walk.events == 0:
-            raise InputError(
+            raise DamagedLogError(
                 f"{self.path}: not an LCM log (no complete event): "
                 f"{self._where(walk.end, walk.why)}"
             )
@@ -80,7 +80,7 @@ class LogEvents:
                 print("\r" + " " * (len(self.path) + 14) + "\r", end="", file=sys.stderr)
         if stopped is not None:
             if self.events == 0:
-                raise InputError(f"{self.path}: not an LCM log: {self._where(0, stopped)}")
+                raise DamagedLogError(f"{self.path}: not an LCM log: {self._where(0, stopped)}")
             self.truncated_at, self.why = position, stopped
         elif walk.why is not None:
             self.truncated_at, self.why = walk.end, walk.why
