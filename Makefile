@@ -32,8 +32,11 @@ demo: deps $(BUILD_TARGETS)
 test: deps $(BUILD_TARGETS) $(TEST_STEPS)
 	$(Q)$(MAKE) --no-print-directory test-python
 
+# Two pytest workers (pytest-xdist), each taking whole files, so that a module's shared runs
+# (module-scoped fixtures) are made once; PYTEST_WORKERS=0 runs them in this process.
+PYTEST_WORKERS ?= 2
 test-python: deps $(BUILD_TARGETS)
-	$(Q)$(PY) -m pytest -q test/
+	$(Q)$(PY) -m pytest -q $(if $(filter 0,$(PYTEST_WORKERS)),,-n $(PYTEST_WORKERS) --dist loadfile) test/
 
 clean:
 	rm -rf $(BUILD)

@@ -155,6 +155,8 @@ def test_log_tools_read_a_can_log(pair):
     assert json.loads(res.stdout)["steps"] == b.metrics["steps"]
 
 
+# The export does not depend on the path: one scenario, the one with every kind of frame.
+@pytest.mark.parametrize("pair", ["circle-timescaled"], indirect=True)
 def test_mcap_export_round_trips(pair, tmp_path):
     from mcap.reader import make_reader
 

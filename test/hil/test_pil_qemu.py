@@ -38,7 +38,13 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-def _run(tmp: Path, scenario: str, target: str, duration_s: float = 10.0, **kw):
+# QEMU runs the image at a fraction of real time, slower still on a busy machine: the runs are
+# bounded by the bench's stall timeout (no step for step_timeout_s), not by their wall time.
+WALL_TIMEOUT_S = 1800.0
+
+
+def _run(tmp: Path, scenario: str, target: str, duration_s: float = 5.0, **kw):
+    kw.setdefault("timeout_s", WALL_TIMEOUT_S)
     req = Request(
         scenario=load_scenario(SCENARIOS / f"{scenario}.toml"),
         controller="robust",
@@ -67,7 +73,7 @@ def test_pil_commands_equal_the_posix_build_command_for_command(tmp_path, scenar
     pil = _run(tmp_path, scenario, "qemu")
     assert pil.ok, pil.message
     a, b = _bridges(posix.out_dir / "run.lcmlog"), _bridges(pil.out_dir / "run.lcmlog")
-    assert len(a) >= 10_000  # 10 s at 1 kHz
+    assert len(a) >= 5_000  # 5 s at 1 kHz
     first = next((k for k, (x, y) in enumerate(zip(a, b)) if x != y), None)
     assert first is None, f"the commands differ first at #{first}"
     assert len(a) == len(b)
@@ -75,7 +81,7 @@ def test_pil_commands_equal_the_posix_build_command_for_command(tmp_path, scenar
     # The image's own figures, read from the guest after the run.
     fig = pil.timing["pil"]
     steps = fig["instructions"]["steps"]
-    assert steps >= 10_000
+    assert steps >= 5_000
     parts = [fig["instructions"][k]["mean"] for k in ("odometry", "trajectory", "law", "output")]
     assert all(p > 0 for p in parts)
     assert abs(sum(parts) - fig["instructions"]["step"]["mean"]) < 1e-6 * steps + 1

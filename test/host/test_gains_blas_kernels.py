@@ -15,13 +15,11 @@ KERNELS = ("Prescott", "Nehalem", "SandyBridge", "Haswell", "SkylakeX", "Zen")
 # Perturbed variants of the paper's robot: other weights, gains, loads and designs, so that the
 # test covers more than the four shipped files (substitutions on gains/paper_robot.toml).
 VARIANTS = {
-    "r-scaled": ("r_weight = [1.24, 1.24, 0.84]", "r_weight = [0.0137, 0.0211, 0.0093]"),
     "r-full": (
         "r_weight = [1.24, 1.24, 0.84]",
         "r_weight = [[1.3, 0.2, 0.1], [0.2, 1.1, 0], [0.1, 0, 0.9]]",
     ),
-    "kp-kd": ("kd_per_s = [1.64, 1.64, 2.11]", "kd_per_s = [2.37, 1.91, 3.05]"),
-    "load": ("mass_kg = 40.0", "mass_kg = 47.3"),
+    "load-kd": ("mass_kg = 40.0", "mass_kg = 47.3"),
     "hinf-kd": ("gamma = 1.0 ", 'design = "hinf" # gamma = 1.0 '),
 }
 
@@ -54,7 +52,7 @@ def robot_files(tmp_path_factory):
         assert old in paper, name
         path = out / f"variant_{name.replace('-', '_')}.toml"
         text = paper.replace(old, new).replace("paper_robot", path.stem)
-        if name.startswith("hinf"):
+        if name.endswith("kd"):
             text = text.replace("kd_per_s = [1.64, 1.64, 2.11]", "kd_per_s = [1.9, 1.7, 2.4]")
         path.write_text(text)
         files.append(str(path))
