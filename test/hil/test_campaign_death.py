@@ -281,7 +281,7 @@ def _assert_resumed(out: Path, mark: str, *args) -> None:
     assert _wait_until(lambda: not _leftovers(out, mark), DEATH_S), _leftovers(out, mark)
     done, files = _records(out), _files(out)
     assert len(done) < RUNS
-    assert not list((out / "runs" / ".attempts").glob("*/record.json"))
+    # a try may hold a record.json and be uncommitted: the client died between the two
     again = _campaign(mark, "run", *args, "--out", out)
     text, err = again.communicate(timeout=300)
     assert again.returncode == 0, err
