@@ -8,12 +8,9 @@ process of a run outlives its worker. The outcome goes to outcome.json beside RU
 """
 
 import dataclasses
-import fcntl
 import json
-import os
 import signal
 import sys
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -22,36 +19,6 @@ from omnitrack.errors import OmnitrackError
 from omnitrack.hil import bench, processes, target, variants
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
-
-
-class _OneCore:
-    """The lock-step core of this run: each run process picks its own, not the last core that
-    every process's own pool would hand its first run."""
-
-    def __init__(self, cpu):
-        self.cpu = cpu
-
-    def acquire(self):
-        return self.cpu
-
-    def release(self, cpu):
-        pass
-
-
-def _claim_core():
-    """A core no other campaign run on this machine holds (a lock file per core, held until the
-    process ends), or None when every core is taken: the run is then not pinned."""
-    cpus = sorted(os.sched_getaffinity(0))
-    if len(cpus) <= 1:
-        return None, None
-    for cpu in reversed(cpus):
-        lock = open(Path(tempfile.gettempdir()) / f"omnitrack-campaign-cpu{cpu}.lock", "wb")
-        try:
-            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            return cpu, lock
-        except BlockingIOError:
-            lock.close()
-    return None, None
 
 
 def link_fields(link: str) -> dict:
@@ -69,8 +36,9 @@ def main(argv) -> int:
     spec_path = Path(argv[0])
     signal.signal(signal.SIGTERM, _interrupt)
     spec = json.loads(spec_path.read_text())
-    cpu, _held = _claim_core()
-    processes.LOCKSTEP_CPUS = _OneCore(cpu)  # type: ignore[assignment]
+    # A core no other run on this machine holds, or none: a campaign fills every core with
+    # runs, and sharing one would slow both.
+    processes.LOCKSTEP_CPUS = processes.CpuPool(share_when_full=False)
     out = spec_path.parent
     outcome: dict[str, Any] = {"status": "error", "message": None, "metrics": None, "timing": None}
     try:

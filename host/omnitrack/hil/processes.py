@@ -1,9 +1,11 @@
 """The child processes of a run (plant, firmware) and the cores they run on."""
 
 import ctypes
+import fcntl
 import os
 import signal
 import subprocess
+import tempfile
 import threading
 from pathlib import Path
 
@@ -13,29 +15,49 @@ from omnitrack.errors import RunError
 class CpuPool:
     """Hands each lock-step run a core of its own. A run's plant and firmware share that core:
     lock-step hands control back and forth every step, and waking a process on the same core
-    is several times cheaper than across cores. Parallel runs get distinct cores while there
-    are enough; beyond that, the least used core is shared."""
+    is several times cheaper than across cores. A core is claimed machine-wide, by a lock file
+    held while a run uses it, so that runs of other processes (parallel tests, campaign runs)
+    get distinct cores too. When every core is claimed, a run shares this process's least used
+    core, or goes unpinned if `share_when_full` is false."""
 
-    def __init__(self, cpus=None):
+    def __init__(self, cpus=None, share_when_full=True):
         self.cpus = sorted(os.sched_getaffinity(0) if cpus is None else cpus)
+        self.share_when_full = share_when_full
         self._users = dict.fromkeys(self.cpus, 0)
+        self._held: dict = {}  # cpu -> the open lock file that claims it
         self._lock = threading.Lock()
+
+    def _claim(self, cpu: int) -> bool:
+        lock = open(Path(tempfile.gettempdir()) / f"omnitrack-lockstep-cpu{cpu}.lock", "wb")
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            lock.close()
+            return False
+        self._held[cpu] = lock
+        return True
 
     def acquire(self) -> int | None:
         """A core for one run, or None on a single-core machine (no pinning)."""
         if len(self.cpus) <= 1:
             return None
         with self._lock:
-            # the highest-numbered of the least used: a single run gets the last core, as
-            # the rest of the machine tends to start on the first ones
-            cpu = min(reversed(self.cpus), key=lambda c: self._users[c])
-            self._users[cpu] += 1
+            # the highest-numbered first: a single run gets the last core, as the rest of
+            # the machine tends to start on the first ones
+            order = sorted(reversed(self.cpus), key=lambda c: self._users[c])
+            cpu = next((c for c in order if self._users[c] == 0 and self._claim(c)), None)
+            if cpu is None and self.share_when_full:
+                cpu = order[0]
+            if cpu is not None:
+                self._users[cpu] += 1
             return cpu
 
     def release(self, cpu: int | None) -> None:
         if cpu is not None:
             with self._lock:
                 self._users[cpu] -= 1
+                if self._users[cpu] == 0 and cpu in self._held:
+                    self._held.pop(cpu).close()
 
 
 LOCKSTEP_CPUS = CpuPool()
