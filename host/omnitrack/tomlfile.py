@@ -4,14 +4,17 @@ file and the cause."""
 import tomllib
 from pathlib import Path
 
+from omnitrack import input_files
 from omnitrack.errors import InputError
 
 
-def load(path) -> dict:
+def load(path, what: str = "TOML file") -> dict:
     path = Path(path)
+    text = input_files.read_text(path, what)
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        # tomllib parses nested arrays and tables by recursion
+        raise InputError(f"{path}: not valid TOML: nested too deep") from None

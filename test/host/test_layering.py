@@ -21,6 +21,7 @@ LAYERS = [
             "omnitrack.builddir",
             "omnitrack.atomic_files",
             "omnitrack.tomlfile",
+            "omnitrack.input_files",
         ],
     ),
     ("design", ["omnitrack.design"]),

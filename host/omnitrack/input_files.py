@@ -1,0 +1,74 @@
+"""Files read as hostile input: a regular file below a stated size, or one InputError naming the
+file and the cause. A FIFO, a device, a socket or a directory is refused at once, before a read
+could block or run without end.
+"""
+
+import os
+import stat
+from typing import NoReturn
+
+from omnitrack.errors import InputError
+
+# Text inputs (robot, scenario, campaign, plant-set and fault files, JSON records): far above
+# any real one, far below what a read of /dev/zero-like input could exhaust.
+TEXT_MAX_BYTES = 16 * 2**20
+
+
+def _kind(mode: int) -> str:
+    if stat.S_ISDIR(mode):
+        return "a directory"
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def _refuse(path, cause: str) -> NoReturn:
+    raise InputError(f"{path}: {cause}")
+
+
+def check_regular(path, what: str, max_bytes: int | None) -> int:
+    """The size of `path` if it is a regular file of at most max_bytes; InputError otherwise."""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        _refuse(path, "no such file")
+    except OSError as exc:
+        _refuse(path, f"cannot read: {exc.strerror}")
+    if not stat.S_ISREG(st.st_mode):
+        _refuse(path, f"{_kind(st.st_mode)}, not a {what}")
+    if max_bytes is not None and st.st_size > max_bytes:
+        _refuse(path, f"{st.st_size} bytes, more than a {what} may hold ({max_bytes})")
+    return st.st_size
+
+
+def read_bytes(path, what: str, max_bytes: int = TEXT_MAX_BYTES) -> bytes:
+    """The bytes of a regular file of at most max_bytes. Opened without blocking and checked
+    on the open file, so that a file swapped for a FIFO after a check cannot hang the read."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
+    except FileNotFoundError:
+        _refuse(path, "no such file")
+    except OSError as exc:
+        _refuse(path, f"cannot read: {exc.strerror}")
+    st = os.fstat(fd)
+    if not stat.S_ISREG(st.st_mode):
+        os.close(fd)
+        _refuse(path, f"{_kind(st.st_mode)}, not a {what}")
+    with os.fdopen(fd, "rb") as f:
+        data = f.read(max_bytes + 1)  # a file that grows meanwhile is still bounded
+    if len(data) > max_bytes:
+        _refuse(path, f"more than a {what} may hold ({max_bytes} bytes)")
+    return data
+
+
+def read_text(path, what: str, max_bytes: int = TEXT_MAX_BYTES) -> str:
+    """The UTF-8 text of a regular file of at most max_bytes."""
+    data = read_bytes(path, what, max_bytes)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        _refuse(path, f"not UTF-8 text (byte {exc.start})")
