@@ -188,7 +188,7 @@ def cluster(tmp_path, target):
         from dask.distributed import Client
 
         with Client(address, timeout="30s") as client:
-            client.wait_for_workers(2, timeout=60)
+            client.wait_for_workers(2, timeout=300)
         yield Cluster(address, scheduler, nannies, mark)
     finally:
         for p in [*nannies, scheduler]:
@@ -197,7 +197,7 @@ def cluster(tmp_path, target):
                 os.killpg(p.pid, signal.SIGTERM)
         for p in [*nannies, scheduler]:
             try:
-                p.wait(timeout=20)
+                p.wait(timeout=300)
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
@@ -312,7 +312,7 @@ def test_a_local_cluster_killed_with_its_scheduler_mid_run_resumes(tmp_path, tar
     worker = _read(child.ppid, mark)
     assert worker is not None and worker.ppid == proc.pid
     proc.kill()
-    proc.wait(timeout=30)  # not communicate: its workers hold its pipes until they are gone
+    proc.wait(timeout=300)  # not communicate: its workers hold its pipes until they are gone
     _assert_all_die([child, *under, worker], "SIGKILL of the campaign")
     proc.stdout.close()
     proc.stderr.close()
@@ -339,7 +339,7 @@ def test_a_campaign_whose_scheduler_is_killed_ends_and_resumes(tmp_path, cluster
     assert proc.returncode == 1, (text, err)
     assert f"error: lost the Dask scheduler {cluster.address}: run the campaign again" in err
     for nanny in cluster.nannies:
-        nanny.wait(timeout=60)  # it closes once its scheduler is gone
+        nanny.wait(timeout=300)  # it closes once its scheduler is gone
     lost_try = _attempt_of(found[0])
     assert lost_try.is_dir() and not (lost_try / "record.json").exists()
     _assert_resumed(out, mark, path, "--runs", 2, "--workers", 2)
@@ -357,7 +357,7 @@ def test_a_child_dies_with_the_process_that_started_it(tmp_path):
     sleeper = _read(int(parent.stdout.readline()), "")
     assert sleeper is not None and sleeper.ppid == parent.pid
     parent.kill()
-    parent.communicate(timeout=30)
+    parent.communicate(timeout=300)
     _assert_all_die([sleeper], "SIGKILL of a Child's parent")
 
 

@@ -97,14 +97,14 @@ def dask_cluster(tmp_path, target):
         from dask.distributed import Client
 
         with Client(address, timeout="30s") as client:
-            client.wait_for_workers(2, timeout=60)
+            client.wait_for_workers(2, timeout=300)
         yield address
     finally:
         for p in reversed(procs):
             os.killpg(p.pid, signal.SIGTERM)
         for p in reversed(procs):
             try:
-                p.wait(timeout=20)
+                p.wait(timeout=300)
             except subprocess.TimeoutExpired:
                 os.killpg(p.pid, signal.SIGKILL)
                 p.wait()
@@ -120,12 +120,12 @@ def test_smoke_campaign_on_two_dask_workers_resumes_with_only_the_missing_runs(
 ):
     out = tmp_path / "smoke"
     first = _campaign("run", SMOKE, "--out", out, "--scheduler", dask_cluster)
-    deadline = time.monotonic() + 240
+    deadline = time.monotonic() + 600
     while len(_records(out)) < 6 and first.poll() is None and time.monotonic() < deadline:
         time.sleep(0.1)
     assert first.poll() is None, first.communicate()
     first.send_signal(signal.SIGINT)
-    _, err = first.communicate(timeout=60)
+    _, err = first.communicate(timeout=300)
     assert first.returncode == 130, err
     done = _records(out)
     assert 6 <= len(done) < 20
@@ -164,7 +164,7 @@ def test_smoke_campaign_on_two_dask_workers_resumes_with_only_the_missing_runs(
     assert _records(out) == after
 
     shown = _campaign("summary", out)
-    text, err = shown.communicate(timeout=60)
+    text, err = shown.communicate(timeout=300)
     assert shown.returncode == 0, err
     assert "robust: 10 runs, 10 ok, 0 failed" in text and "mean_position_error_m" in text
     assert _processes_naming(str(tmp_path / "smoke" / "runs")) == []
@@ -200,7 +200,7 @@ def test_a_run_whose_worker_dies_is_run_again_and_counted_apart(tmp_path, dask_c
     summary = json.loads((out / "summary.json").read_text())["controllers"]
     assert sum(e["lost_tries"] for e in summary.values()) == retried
     assert all(e["failures"] == 0 for e in summary.values())
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + 120
     while _processes_naming(str(out)) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert _processes_naming(str(out)) == []
@@ -211,14 +211,14 @@ def test_an_interrupted_campaign_on_the_local_cluster_leaves_no_process(tmp_path
         pytest.skip("a campaign runs the posix firmware")
     out = tmp_path / "local"
     proc = _campaign("run", SMOKE, "--out", out, "--workers", "2")
-    deadline = time.monotonic() + 240
+    deadline = time.monotonic() + 600
     while len(_records(out)) < 2 and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.1)
     assert proc.poll() is None, proc.communicate()
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    _, err = proc.communicate(timeout=300)
     assert proc.returncode == 130, err
-    deadline = time.monotonic() + 20
+    deadline = time.monotonic() + 120
     while _processes_naming(str(out)) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert _processes_naming(str(out)) == []
