@@ -47,6 +47,9 @@ def run_with(tmp_path, name, attack, duration=2.0):
         out_dir=tmp_path / name,
         duration_s=duration,
         plot=False,
+        # at real time, so that the forgery overlaps the stepping however busy the machine:
+        # unpaced, the run can end before the forger has found it
+        pace=1,
     )
     done = threading.Event()
     errors = []

@@ -1,6 +1,7 @@
 """The gain design of one robot file: synthesis, firmware constants, quantisation, feasibility."""
 
 import dataclasses
+import functools
 
 import mpmath
 import numpy as np
@@ -16,13 +17,31 @@ THETA_SAMPLES = 3600
 
 @dataclasses.dataclass
 class GainSet:
+    """The header needs the design and its constants; the figures of the report are computed
+    when first asked for, so that `gains check` and a quiet build do not pay for them."""
+
     robot: Robot
     design: Design
     constants: list  # [fixedpoint.Quantised], in header order
-    m1_split_error: float  # worst |M~1(theta) - OT_M1 Rz(-theta)| over theta, quantised
-    feasibility: dict
     sampled: sampling.SampledLoop  # the loop at the control period; may carry a warning
-    hinf_norm: tuple  # (norm, rad/s of its peak) from delta to z = [Q^1/2 chi; R^1/2 u]
+
+    @functools.cached_property
+    def m1_split_error(self) -> float:
+        """Worst |M~1(theta) - OT_M1 Rz(-theta)| over theta, quantised."""
+        m1q = next(c for c in self.constants if c.name == "M1").quantised
+        return m1_split_error(self.robot, m1q)
+
+    @functools.cached_property
+    def feasibility(self) -> dict:
+        return feasibility.report(self.robot)
+
+    @functools.cached_property
+    def hinf_norm(self) -> tuple:
+        """(norm, rad/s of its peak) from delta to z = [Q^1/2 chi; R^1/2 u]."""
+        # python-control takes a second to import: only the figures that need it pay for it
+        from omnitrack.design import hinf
+
+        return hinf.hinf_norm(self.robot, self.design.K_H)
 
 
 def _objects(m, shape) -> np.ndarray:
@@ -61,9 +80,6 @@ def m1_split_error(robot, m1_quantised) -> float:
 def build(robot) -> GainSet:
     """Raises InputError for a design that fails a check or that the control period cannot
     follow (omnitrack.design.sampling)."""
-    # python-control takes a second to import: only the commands that build gains pay for it
-    from omnitrack.design import hinf
-
     design = synthesise(robot)
     sampled = sampling.analyse(robot, design)
     if sampled.refusal:
@@ -73,16 +89,7 @@ def build(robot) -> GainSet:
         fixedpoint.quantise(name, value, where)
         for name, value in firmware_constants(robot, design).items()
     ]
-    m1q = next(c for c in constants if c.name == "M1").quantised
-    return GainSet(
-        robot,
-        design,
-        constants,
-        m1_split_error(robot, m1q),
-        feasibility.report(robot),
-        sampled,
-        hinf.hinf_norm(robot, design.K_H),
-    )
+    return GainSet(robot, design, constants, sampled)
 
 
 def report(gs: GainSet) -> dict:
