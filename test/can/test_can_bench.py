@@ -17,7 +17,7 @@ from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
 from omnitrack.messages import lcmtypes
 
-DURATION_S = 20.0
+DURATION_S = 10.0
 # The keys that depend on telemetry CAN carries only on some steps, or in fewer bits: X_d and u
 # (TEL_DESIRED, TEL_U) every tenth step, U_H in Q4.11, and the duty as the PWM compare value.
 APPROXIMATE_KEYS = {

@@ -17,8 +17,14 @@ ALL_SCENARIOS = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
 SHORT_S = {"doorway": 62.0}
 
 
+# Runs longer than this go over SIL: its commands are the LCM bench's bit for bit
+# (test_sil.py), and it runs several times faster.
+LCM_MAX_S = 10.0
+
+
 def run(tmp_path, target, name, controller="robust", plant=None, duration=None, scenario=None):
     sc = scenario or load_scenario(SCENARIOS / f"{name}.toml")
+    long_run = (duration or sc.duration_s) > LCM_MAX_S
     req = bench.Request(
         scenario=sc,
         controller=controller,
@@ -26,6 +32,7 @@ def run(tmp_path, target, name, controller="robust", plant=None, duration=None, 
         out_dir=tmp_path / f"{sc.name}-{controller}-{plant}",
         duration_s=duration,
         target=target,
+        transport="sil" if long_run and target == "posix" else "lcm",
         plot=False,
     )
     result = bench.run(req)
