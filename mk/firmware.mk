@@ -55,7 +55,8 @@ $(FW_OUT)/$(1)/libotcore.a $(FW_OUT)/$(1)/libotapp.a $(FW_OUT)/$(1)/libotcan.a $
 	$(Q)rm -f $$@ && ar rcs $$@ $$^
 
 # The unit tests link the real libraries; only test_ot_app and test_ot_loop pull in the test port.
-$(FW_OUT)/test-$(1)/%: $(FW_TEST_DIR)/%.c $(FW_OUT)/$(1)/libottestport.a $(FW_OUT)/$(1)/libotcan.a $(FW_OUT)/$(1)/libotapp.a $(FW_OUT)/$(1)/libotcore.a
+# test_ot_lcm_check includes the generated shape check of the LCM messages.
+$(FW_OUT)/test-$(1)/%: $(FW_TEST_DIR)/%.c $(FW_OUT)/$(1)/libottestport.a $(FW_OUT)/$(1)/libotcan.a $(FW_OUT)/$(1)/libotapp.a $(FW_OUT)/$(1)/libotcore.a | $(LCM_CHECK_H)
 	@echo "  TEST    $$@"
 	@mkdir -p $$(@D)
 	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_$(1)) $(FW_CPPFLAGS) -I$(FW_TEST_DIR) -o $$@ $$< \
@@ -130,7 +131,7 @@ $(FW_OUT)/$(3)/include/ot_board_config.h $(FW_OUT)/$(3)/board.json &: firmware/b
 	$(Q)$(PY) scripts/gen_board.py $$< $(if $(4),--pwm-of firmware/boards/$(4)/board.toml) \
 		--c $(FW_OUT)/$(3)/include/ot_board_config.h --json $(FW_OUT)/$(3)/board.json
 
-$(FW_OUT)/$(3)/obj/%.o: %.c $(LCM_STAMP) $(CAN_GEN_H) $(FW_OUT)/$(3)/include/ot_board_config.h | $(PROTOCOL_H)
+$(FW_OUT)/$(3)/obj/%.o: %.c $(LCM_STAMP) $(LCM_CHECK_H) $(CAN_GEN_H) $(FW_OUT)/$(3)/include/ot_board_config.h | $(PROTOCOL_H)
 	@echo "  CC      $$@"
 	@mkdir -p $$(@D)
 	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_host) $(FW_CPPFLAGS) -I$(FW_OUT)/$(3)/include -Ifirmware/links/$(2) -Ifirmware/links/posix -Ifirmware/boards/$(1) \
@@ -167,7 +168,7 @@ fw-unit-asan: $(FW_TEST_SAN_BINS)
 	@echo "  fw-unit-asan: $(words $^) cmocka suites passed under ASan+UBSan"
 
 # --- static analysis -------------------------------------------------------------------------
-fw-cppcheck: $(PROTOCOL_H) $(CAN_GEN_H) $(FW_OUT)/posix/include/ot_board_config.h
+fw-cppcheck: $(PROTOCOL_H) $(LCM_CHECK_H) $(CAN_GEN_H) $(FW_OUT)/posix/include/ot_board_config.h
 	$(Q)cppcheck --quiet --error-exitcode=1 --std=c11 --enable=warning,style,performance,portability \
 		--inline-suppr --suppress=missingIncludeSystem $(FW_CPPFLAGS) -Ifirmware/tools \
 		-I$(FW_OUT)/posix/include -Ifirmware/links/lcm -Ifirmware/links/can -Ifirmware/links/posix -Ifirmware/boards/posix -I$(FW_TEST_DIR) \
@@ -203,7 +204,7 @@ bench-firmware: $(FW_BENCH_BIN) $(FW_LIB_ARM)
 
 # --- lint: the C style (.clang-format, check mode) and cppcheck ------------------------------
 FW_FORMAT_SRC = $(filter-out firmware/core/ot_trig_tables.c,$(shell git ls-files 'firmware/*.c' 'firmware/*.h' \
-                'test/firmware/*.c' 'test/firmware/*.h' 'test/fuzz/*.c' 'hil/plant/*.cpp' 'hil/plant/*.hpp' \
+                'test/firmware/*.c' 'test/firmware/*.h' 'test/fuzz/*.c' 'test/fuzz/*.cpp' 'hil/plant/*.cpp' 'hil/plant/*.hpp' \
                 'hil/hub/*.c' 2>/dev/null))
 LINT_STEPS += lint-c
 .PHONY: lint-c

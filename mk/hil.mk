@@ -15,7 +15,7 @@ HIL_CXXFLAGS := -std=c++17 -O2 -DNDEBUG -Wall -Wextra -Werror -Wshadow -MMD -MP 
 
 BUILD_TARGETS += $(PLANT_BIN)
 
-$(PLANT_OBJ_DIR)/%.o: $(PLANT_DIR)/src/%.cpp $(LCM_STAMP) $(PROTOCOL_H) $(CAN_GEN_H)
+$(PLANT_OBJ_DIR)/%.o: $(PLANT_DIR)/src/%.cpp $(LCM_STAMP) $(LCM_CHECK_H) $(PROTOCOL_H) $(CAN_GEN_H)
 	@mkdir -p $(@D)
 	@echo "  CXX     $<"
 	$(Q)$(HIL_CXX) $(HIL_CXXFLAGS) $(LCM_CFLAGS) -c $< -o $@
@@ -31,7 +31,7 @@ FW_SIL_LIB := $(FW_SIL_DIR)/libotsil.a
 FW_SIL_SRC := firmware/boards/posix/ot_board_posix.c firmware/links/posix/ot_run_options.c \
               firmware/links/lcm/ot_lcm_codec.c firmware/links/sil/ot_link_sil.c
 FW_SIL_OBJ := $(patsubst %.c,$(FW_SIL_DIR)/obj/%.o,$(FW_SIL_SRC))
-$(FW_SIL_DIR)/obj/%.o: %.c $(LCM_STAMP) $(CAN_GEN_H) $(FW_OUT)/posix/include/ot_board_config.h | $(PROTOCOL_H)
+$(FW_SIL_DIR)/obj/%.o: %.c $(LCM_STAMP) $(LCM_CHECK_H) $(CAN_GEN_H) $(FW_OUT)/posix/include/ot_board_config.h | $(PROTOCOL_H)
 	@echo "  CC      $@"
 	@mkdir -p $(@D)
 	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_host) $(FW_CPPFLAGS) -I$(FW_OUT)/posix/include -Ifirmware/links/sil \

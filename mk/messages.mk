@@ -1,6 +1,7 @@
 # messages.mk: everything generated from hil/msg/: the LCM types (C for the firmware's LCM link,
-# C++ for the plant, Python for the bench), once per language, and the shared constants of
-# hil/msg/protocol.toml (a C header for firmware and plant, a Python module for the bench).
+# C++ for the plant, Python for the bench), once per language, their shape check (one C header
+# for C and C++), and the shared constants of hil/msg/protocol.toml (a C header for firmware and
+# plant, a Python module for the bench).
 
 LCM_MSGS      := $(wildcard hil/msg/*.lcm)
 LCM_OUT       ?= $(BUILD)/lcm
@@ -20,6 +21,15 @@ $(LCM_STAMP): $(LCM_MSGS) | deps
 	$(Q)$(LCM_GEN) --cpp --cpp-std c++11 --cpp-hpath $(LCM_OUT)/cpp $(LCM_MSGS)
 	$(Q)$(LCM_GEN) --python --ppath $(LCM_OUT)/python --package-prefix omnitrack_lcm $(LCM_MSGS)
 	$(Q)touch $@
+
+# The shape check of every LCM type, which each C and C++ consumer runs before lcm-gen's decoder
+# (whose bounds checks a length of 2^31-1 wraps): every length field within its bound from
+# protocol.toml, or the bytes left (scripts/gen_lcm_check.py).
+LCM_CHECK_H := $(GEN)/include/ot_lcm_check.h
+BUILD_TARGETS += $(LCM_CHECK_H)
+$(LCM_CHECK_H): $(PROTOCOL_SRC) $(LCM_MSGS) scripts/gen_lcm_check.py scripts/gen_protocol.py scripts/genio.py | deps
+	@echo "  GEN     $@"
+	$(Q)$(PY) scripts/gen_lcm_check.py $(PROTOCOL_SRC) $(LCM_MSGS) --c $@
 
 # The C sources come with the stamp (for the rules that name them, as the fuzzers do).
 LCM_C_SRC := $(patsubst hil/msg/%.lcm,$(LCM_OUT)/c/omnitrack_%.c,$(LCM_MSGS))

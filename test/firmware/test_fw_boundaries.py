@@ -187,7 +187,12 @@ LAYERS = {
 
 
 def header_homes():
-    homes = {"ot_protocol.h": "gen", "ot_board_config.h": "board-config", "ot_can.h": "cangen"}
+    homes = {
+        "ot_protocol.h": "gen",
+        "ot_board_config.h": "board-config",
+        "ot_can.h": "cangen",
+        "ot_lcm_check.h": "lcm",  # the generated LCM types' shape check
+    }
     for h in (ROOT / "firmware").rglob("*.h"):
         homes[h.name] = str(h.parent.relative_to(ROOT / "firmware"))
     return homes

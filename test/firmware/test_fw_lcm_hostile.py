@@ -10,19 +10,22 @@ import time
 
 from omnitrack.hil.lcm_transport import free_udp_port, lcm_url
 from omnitrack.hil.target import posix_firmware
-from omnitrack.messages import lcmtypes
+from omnitrack.messages import lcmtypes, protocol
 
 
 def hostile(types):
+    """The messages every one of which is refused (utime, session, then the field at stake)."""
     path_fp = types.path_t._get_packed_fingerprint()
     run_fp = types.run_control_t._get_packed_fingerprint()
     sensors_fp = types.sensors_t._get_packed_fingerprint()
-    out = [
-        ("PATH", path_fp + struct.pack(">qi", 0, 2**31 - 1) + bytes(64)),  # 84 bytes, count 2^31-1
-        ("PATH", path_fp + struct.pack(">qi", 0, 2) + bytes(10)),  # two segments, short
-        ("RUN", run_fp + struct.pack(">qbi", 0, 1, -1) + bytes(60)),  # string length -1
-        ("RUN", run_fp + struct.pack(">qbi", 0, 1, 2**31 - 1) + bytes(60)),
-        ("RUN", run_fp + struct.pack(">qbi", 0, 1, 3) + b"abc" + bytes(54)),  # no NUL
+    # 84 bytes each: a count that wraps lcm-gen's bounds check, and one past the firmware's bound
+    counts = (2**31 - 1, 2**30, -1, protocol.PATH_MAX_SEGMENTS + 1)
+    out = [("PATH", path_fp + struct.pack(">qqi", 0, 0, n) + bytes(56)) for n in counts]
+    out += [
+        ("PATH", path_fp + struct.pack(">qqi", 0, 0, 2) + bytes(10)),  # two segments, short
+        ("RUN", run_fp + struct.pack(">qqbi", 0, 0, 1, -1) + bytes(60)),  # string length -1
+        ("RUN", run_fp + struct.pack(">qqbi", 0, 0, 1, 2**31 - 1) + bytes(60)),
+        ("RUN", run_fp + struct.pack(">qqbi", 0, 0, 1, 3) + b"abc" + bytes(54)),  # no NUL
         ("SENSORS", sensors_fp + bytes(10)),  # truncated
         ("SENSORS", sensors_fp + bytes(40)),  # too long
     ]
@@ -79,4 +82,4 @@ def test_hostile_messages_neither_crash_nor_steer_the_firmware():
     _, err = fw.communicate(timeout=5)
     assert fw.returncode == 0, err
     refused = int(err.split("lcm: ")[1].split()[0])
-    assert refused >= 7, err
+    assert refused >= 10, err

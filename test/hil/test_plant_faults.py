@@ -473,6 +473,7 @@ def test_result_line_has_every_field(plant_bin):
         **res,
         "steps": 50,
         "foreign": 0,
+        "malformed": 0,
         "conflicts": 0,
         "safe_commands": 0,
         "first_safe_utime": -1,

@@ -11,6 +11,7 @@
 #include "omnitrack_run_control_t.h"
 #include "omnitrack_sensors_t.h"
 #include "omnitrack_telemetry_t.h"
+#include "ot_lcm_check.h"
 
 /* One raw message: what lcm_recv_buf_t carries that the decoders read. */
 typedef struct {
@@ -66,58 +67,22 @@ static uint32_t tag_of(const char *s)
     return h;
 }
 
-/* Every message is sized before a generated decoder sees it: lcm-gen's decoders trust the
- * lengths inside a message (a count of 2^31-1 wraps their bounds check, a negative string
- * length reaches malloc), so a hostile packet could crash or steer the firmware. */
-#define FINGERPRINT_BYTES  8u
-#define SENSORS_BYTES      (FINGERPRINT_BYTES + 8u + 8u + 4u + 12u)
-#define PATH_HEAD_BYTES    (FINGERPRINT_BYTES + 8u + 8u + 4u)
-#define PATH_SEGMENT_BYTES (4u + 3u * 6u * 4u)
-#define RUN_FIXED_BYTES    (FINGERPRINT_BYTES + 8u + 8u + 1u + 4u + 1u + 1u + 8u + 8u + 8u + 24u + 4u + 1u)
-#define SCENARIO_MAX       256
-
-static int32_t be_i32(const uint8_t *p)
+/* Every message's shape is checked (ot_lcm_check.h) before a generated decoder sees it:
+ * lcm-gen's decoders trust the lengths inside a message (a count of 2^31-1 wraps their bounds
+ * check, a negative string length reaches malloc), so a hostile packet could crash or steer the
+ * firmware. The check also bounds a path's segments by what seg[] holds. */
+static int shaped(ot_lcm_codec_t *c, int ok)
 {
-    return (int32_t)(((uint32_t)p[0] << 24) | ((uint32_t)p[1] << 16) | ((uint32_t)p[2] << 8)
-                     | (uint32_t)p[3]);
-}
-
-static uint64_t be_u64(const uint8_t *p)
-{
-    return ((uint64_t)(uint32_t)be_i32(p) << 32) | (uint64_t)(uint32_t)be_i32(p + 4);
-}
-
-static int refuse(ot_lcm_codec_t *c)
-{
-    c->refused++;
-    return 0;
-}
-
-static int sensors_size_ok(ot_lcm_codec_t *c, const raw_t *rbuf)
-{
-    return (rbuf->data_size == SENSORS_BYTES) ? 1 : refuse(c);
-}
-
-/* run_control_t: utime, command, then the scenario string (int32 length with its NUL). */
-static int run_size_ok(ot_lcm_codec_t *c, const raw_t *rbuf)
-{
-    const uint8_t *d = (const uint8_t *)rbuf->data;
-    const unsigned at = FINGERPRINT_BYTES + 8u + 8u + 1u;
-    if (rbuf->data_size < RUN_FIXED_BYTES) {
-        return refuse(c);
+    if (!ok && (c->refused < UINT32_MAX)) {
+        c->refused++;
     }
-    const int32_t len = be_i32(d + at);
-    if ((len < 1) || (len > SCENARIO_MAX) || (rbuf->data_size != RUN_FIXED_BYTES + (uint32_t)len)
-        || (d[at + 4u + (uint32_t)len - 1u] != 0u)) {
-        return refuse(c);
-    }
-    return 1;
+    return ok;
 }
 
 static void on_sensors(ot_lcm_codec_t *c, const raw_t *rbuf)
 {
     omnitrack_sensors_t m;
-    if (!sensors_size_ok(c, rbuf)
+    if (!shaped(c, ot_lcm_check_sensors_t(rbuf->data, rbuf->data_size))
         || (omnitrack_sensors_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0)) {
         return;
     }
@@ -140,7 +105,7 @@ static void on_sensors(ot_lcm_codec_t *c, const raw_t *rbuf)
 static void on_run(ot_lcm_codec_t *c, const raw_t *rbuf)
 {
     omnitrack_run_control_t m;
-    if (!run_size_ok(c, rbuf)
+    if (!shaped(c, ot_lcm_check_run_control_t(rbuf->data, rbuf->data_size))
         || (omnitrack_run_control_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0)) {
         return;
     }
@@ -172,25 +137,12 @@ static void on_run(ot_lcm_codec_t *c, const raw_t *rbuf)
 
 static void on_path(ot_lcm_codec_t *c, const raw_t *rbuf)
 {
-    if (rbuf->data_size < PATH_HEAD_BYTES) {
-        (void)refuse(c);
-        return;
-    }
-    const int32_t announced = be_i32((const uint8_t *)rbuf->data + FINGERPRINT_BYTES + 16u);
-    if ((announced < 1) || (announced > (int32_t)OT_PATH_MAX_SEGMENTS)) {
-        /* Not decoded at all: announced, it ends the upload void, as a path the firmware cannot hold. */
-        c->path_n = announced;
-        c->path_next = -1;
-        c->path_session = be_u64((const uint8_t *)rbuf->data + FINGERPRINT_BYTES + 8u);
-        return;
-    }
     omnitrack_path_t m;
-    if ((rbuf->data_size != PATH_HEAD_BYTES + (uint32_t)announced * PATH_SEGMENT_BYTES)
+    if (!shaped(c, ot_lcm_check_path_t(rbuf->data, rbuf->data_size))
         || (omnitrack_path_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0)) {
-        (void)refuse(c);
         return;
     }
-    /* More segments than the firmware holds: announce the count, send none; the protocol voids it. */
+    /* An empty path is announced and ends void: the protocol refuses a path run without one. */
     c->path_n = m.n_segments;
     const int n = ((m.n_segments >= 1) && (m.n_segments <= (int)OT_PATH_MAX_SEGMENTS)) ? m.n_segments : 0;
     for (int k = 0; k < n; k++) {
@@ -247,7 +199,7 @@ void ot_lcm_codec_put(ot_lcm_codec_t *c, ot_lcm_in_t in, const void *data, uint3
 {
     const raw_t rbuf = { data, size };
     if (data == NULL) {
-        (void)refuse(c);
+        (void)shaped(c, 0);
         return;
     }
     if (in == OT_LCM_SENSORS) {

@@ -32,8 +32,9 @@ void ot_lcm_codec_init(ot_lcm_codec_t *c);
 /* The session stamped on every message encoded; unset, that of the last run_control_t. */
 void ot_lcm_codec_pin_session(ot_lcm_codec_t *c, uint64_t session);
 
-/* Decodes one raw message of channel `in`, after sizing it (a message whose size or length
- * fields do not add up is refused, counted, and produces nothing). */
+/* Decodes one raw message of channel `in`, after checking its shape (ot_lcm_check.h): a message
+ * whose size or length fields do not add up, or a path of more segments than seg[] holds, is
+ * refused, counted, and produces nothing. */
 void ot_lcm_codec_put(ot_lcm_codec_t *c, ot_lcm_in_t in, const void *data, uint32_t size);
 
 /* The next record the messages put produced: 1 and *msg, or 0 when there is none. */

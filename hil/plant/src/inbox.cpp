@@ -9,6 +9,7 @@
 #include "omnitrack/path_t.hpp"
 #include "omnitrack/run_control_t.hpp"
 #include "omnitrack/telemetry_t.hpp"
+#include "ot_lcm_check.h"
 #include "ot_protocol.h"
 
 extern "C" {
@@ -98,13 +99,19 @@ namespace
 // Every message type of the run carries the session; one that does not decode is only logged.
 template <class Msg> bool decode(const lcm::ReceiveBuffer *rbuf, Msg &m)
 {
-    return m.decode(rbuf->data, 0, rbuf->data_size) >= 0;
+    return m.decode(rbuf->data, 0, static_cast<int>(rbuf->data_size)) >= 0;
 }
 
 } // namespace
 
 template <class Msg> bool Inbox::ours(const lcm::ReceiveBuffer *rbuf, Msg &m)
 {
+    // lcm-gen's decoder trusts the lengths inside a message (a count of 2^31-1 wraps its bounds
+    // check): anyone on the bus could crash the plant with one packet, before any session check.
+    if (!ot_lcm_check(&m, rbuf->data, rbuf->data_size)) {
+        ++malformed;
+        return false;
+    }
     if (!decode(rbuf, m))
         return false;
     if (m.session != session) {

@@ -681,13 +681,18 @@ int Lockstep::run()
                       std::chrono::duration<double>(firmware_time_).count(),
                       std::chrono::duration<double>(plant_time_).count(),
                       std::chrono::duration<double>(reply_time_).count());
+    if (inbox_.malformed > 0)
+        std::fprintf(stderr, "plant: %d messages refused before decoding (size or length fields)\n",
+                     inbox_.malformed);
     std::printf(
         "result {\"steps\": %d, \"stale_commands\": %d, \"wall_s\": %.6f, "
-        "\"energy_electrical_j\": %.17g, \"can_refused\": %d, \"foreign\": %d, \"conflicts\": %d, "
-        "\"safe_commands\": %d, \"first_safe_utime\": %lld, \"free_run_steps\": %d, \"faults\": %s%s}\n",
+        "\"energy_electrical_j\": %.17g, \"can_refused\": %d, \"foreign\": %d, \"malformed\": %d, "
+        "\"conflicts\": %d, \"safe_commands\": %d, \"first_safe_utime\": %lld, \"free_run_steps\": %d, "
+        "\"faults\": %s%s}\n",
         steps, inbox_.stale, loop_s, sim_.state()(9 + kElectrical), can_inbox_.refused, inbox_.foreign,
-        inbox_.conflicts, inbox_.safe_commands, static_cast<long long>(inbox_.first_safe_utime),
-        free_run_steps_, faults_.result_json().c_str(), sil_json);
+        inbox_.malformed, inbox_.conflicts, inbox_.safe_commands,
+        static_cast<long long>(inbox_.first_safe_utime), free_run_steps_, faults_.result_json().c_str(),
+        sil_json);
     std::fflush(stdout);
     if (log_ && !log_->close())
         return fail(kLogError, "error: writing the log failed at its end (step %d of %d)\n", steps, steps);

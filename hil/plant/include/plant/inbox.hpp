@@ -1,7 +1,8 @@
 // What reaches the plant during a lock-step run. Every message of the run's prefix is logged
 // (the log is the evidence); the awaited command (a sample's reply, or a clock tick's) is
 // taken; a repeat is stale, a second sender's different command for a step a conflict,
-// another session's message foreign, and an unsolicited command of the firmware is held at once.
+// another session's message foreign, a message whose shape is wrong malformed (never decoded),
+// and an unsolicited command of the firmware is held at once.
 #pragma once
 
 #include <array>
@@ -63,6 +64,7 @@ struct Inbox {
     int stale = 0;         // repeats of a command already taken
     int conflicts = 0;     // a different command for a step already answered, or telemetry from the future
     int foreign = 0;       // messages of another session
+    int malformed = 0;     // messages refused before decoding: wrong size or length fields
     int safe_commands = 0; // seq -1 commands in the supervisor's safe state
     std::int64_t first_safe_utime = -1;
     std::uint64_t own = 0; // messages (or CAN frames) of the run's session: its traffic
@@ -79,7 +81,8 @@ struct Inbox {
     void count_safe(std::int64_t utime);
 
   private:
-    // Decodes a message; false (counted foreign) if it is another session's.
+    // Decodes a message once its shape is checked; false (counted malformed or foreign) if it
+    // is not well-formed or another session's.
     template <class Msg> bool ours(const lcm::ReceiveBuffer *rbuf, Msg &m);
 };
 
