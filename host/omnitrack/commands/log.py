@@ -4,11 +4,13 @@ Every command streams the log once. A log that stops mid-event is read up to tha
 the command reports what it read, prints a warning with the byte offset, and exits 3.
 """
 
+import argparse
 import json
+import math
 import os
 import sys
 
-from omnitrack.atomic_files import make_dir
+from omnitrack import input_files
 from omnitrack.errors import InputError
 
 TRUNCATED_STATUS = 3
@@ -42,8 +44,8 @@ def add_parser(subparsers):
     p.add_argument(
         "--channels", help="comma-separated channels to show (default: all telemetry and plant)"
     )
-    p.add_argument("--t0", type=float, help="start time, s")
-    p.add_argument("--t1", type=float, help="end time, s")
+    p.add_argument("--t0", type=_seconds, help="start time, s")
+    p.add_argument("--t1", type=_seconds, help="end time, s")
     p.set_defaults(func=run_plot)
 
     p = sub.add_parser("export", help="one table per channel, one column per field")
@@ -68,6 +70,16 @@ def add_parser(subparsers):
     p.set_defaults(func=run_compare)
 
 
+def _seconds(text):
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite time in s, got {text}")
+    return value
+
+
 def _finish(events_list):
     """Prints the truncation warnings; returns the exit status."""
     status = 0
@@ -83,19 +95,40 @@ def _progress():
     return sys.stderr.isatty()
 
 
+def _warn(line) -> None:
+    if line:
+        print(line, file=sys.stderr)
+
+
+def _check_logs(*paths):
+    """Each log a regular file, or one error line at once: a FIFO would block the reader's open
+    and a device stream without end. No size bound: a log is streamed. A missing one is left to
+    the reader, which says so."""
+    for path in paths:
+        if os.path.lexists(path):
+            input_files.check_regular(path, "log", None)
+
+
 def run_info(args):
     from omnitrack.logs import can_log, info
 
+    _check_logs(args.log)
     if can_log.is_can_log(args.log):
         result, can_events = can_log.info(args.log)
         print(json.dumps(result, indent=1) if args.json else can_log.format_info(result))
-        if can_events.warning():
-            print(can_events.warning(), file=sys.stderr)
-        return 0
+        return _can_status(can_events)
     channels, events = info.log_info(args.log, progress=_progress())
     result = info.as_dict(channels, events)
     print(json.dumps(result, indent=1) if args.json else info.format_text(result))
+    _warn(info.malformed_warning(result))
     return _finish([events])
+
+
+def _can_status(can_events) -> int:
+    """Prints a CAN log's warnings; returns the exit status."""
+    for line in can_events.warnings():
+        _warn(line)
+    return TRUNCATED_STATUS if can_events.damage else 0
 
 
 def _metrics(path, design=None):
@@ -103,12 +136,14 @@ def _metrics(path, design=None):
 
     logs: list = []
     result = compute_metrics(path, progress=_progress(), on_log=logs.append, design=design)
+    _warn(logs[0].malformed.warning())
     return result, logs[0].events
 
 
 def run_metrics(args):
     from omnitrack.design.robot import load_robot
 
+    _check_logs(args.log)
     design = load_robot(args.design) if args.design else None
     result, events = _metrics(args.log, design)
     if args.json:
@@ -135,8 +170,11 @@ def _channels(arg):
 def run_plot(args):
     from omnitrack.logs import plot, series
 
+    _check_logs(args.log)
     plot.check_output(args.output)
-    data, events = series.collect(args.log, _channels(args.channels), args.t0, args.t1, _progress())
+    data, events = series.collect(
+        args.log, _channels(args.channels), args.t0, args.t1, _progress(), warn=_warn
+    )
     if args.channels:
         missing = _channels(args.channels) - set(data)
         if missing:
@@ -152,27 +190,21 @@ def run_plot(args):
 def run_export(args):
     from omnitrack.logs import export
 
+    _check_logs(args.log)
     if args.format == "mcap":
         from omnitrack.logs.mcap_export import export_mcap
 
-        counts = export_mcap(
-            args.log, args.output, _progress(), warn=lambda m: print(m, file=sys.stderr)
-        )
+        counts, damaged = export_mcap(args.log, args.output, _progress(), warn=_warn)
         print(f"{sum(counts.values())} messages on {len(counts)} topics -> {args.output}")
-        return 0
+        return TRUNCATED_STATUS if damaged else 0
     from omnitrack.logs import can_log
 
     if can_log.is_can_log(args.log):
-        make_dir(args.output)
-        tables = export.export_can(
-            args.log, args.format, args.output, warn=lambda m: print(m, file=sys.stderr)
-        )
+        tables, can_events = export.export_can(args.log, args.format, args.output)
         for channel, (path, rows) in tables.items():
             print(f"{channel}: {rows} rows -> {path}")
-        return 0
-    tables, events = export.export(
-        args.log, args.format, args.output, _progress(), warn=lambda m: print(m, file=sys.stderr)
-    )
+        return _can_status(can_events)
+    tables, events = export.export(args.log, args.format, args.output, _progress(), warn=_warn)
     for channel, (path, rows) in tables.items():
         print(f"{channel}: {rows} rows -> {path}")
     return _finish([events])
@@ -203,6 +235,7 @@ def _default_labels(paths):
 def run_compare(args):
     from omnitrack.logs import plot, series
 
+    _check_logs(*args.logs)
     labels = args.labels.split(",") if args.labels else _default_labels(args.logs)
     if len(labels) != len(args.logs):
         raise InputError(f"--labels has {len(labels)} labels for {len(args.logs)} logs")

@@ -15,6 +15,7 @@ import lcm
 
 from omnitrack.errors import InputError
 from omnitrack.messages import can_frames, lcmtypes, protocol
+from omnitrack.messages.registry import decode_exact
 
 Q11 = 2048.0
 Q12 = 4096.0
@@ -65,20 +66,20 @@ class CanBridge:
         name = channel[len(self.prefix) :]
         try:
             if name == "BENCH":
-                info = self.types.bench_info_t.decode(data)
+                info = decode_exact(self.types.bench_info_t, data)
                 if math.isfinite(info.control_period_s) and 0 < info.control_period_s < 10:
                     self.period_us = max(1, round(info.control_period_s * 1e6))
             elif name == "RUN":
-                m = self.types.run_control_t.decode(data)
+                m = decode_exact(self.types.run_control_t, data)
                 self.session = m.session
                 self.encoder.session = m.session & 0xFFFFFFFF
                 frames = self.encoder.run_control(m, m.steps & 0xFFFF)
                 self._send(frames)
             elif name == "PATH":
-                path = self.types.path_t.decode(data)
+                path = decode_exact(self.types.path_t, data)
                 self._send([self.encoder.session_frame(), *self.encoder.path(path)])
             else:
-                m = self.types.sensors_t.decode(data)
+                m = decode_exact(self.types.sensors_t, data)
                 if m.seq == protocol.SENSORS_TICK_SEQ:
                     step = max(0, round(m.utime / self.period_us))
                     self._tick = m.utime
@@ -98,7 +99,9 @@ class CanBridge:
                     ]
                 )
         except (ValueError, InputError):
-            self.counts["bad_frames"] += 1  # a message that does not decode or fit is dropped
+            # a message that is not one of its channel's type (MalformedMessage), or whose
+            # values no frame can carry, is dropped
+            self.counts["bad_frames"] += 1
 
     def _publish(self, name: str, msg) -> None:
         msg.session = self.session
@@ -179,7 +182,15 @@ class CanBridge:
         while not self._stop.is_set() and (end is None or time.monotonic() < end):
             try:
                 msg = self.bus.recv(0.05)
-            except can.CanError:
+            except (ValueError, IndexError):
+                # a malformed SLCAN line ("t12", "tXYZ8..."): python-can's parser refuses it and
+                # has already dropped it
+                self.counts["bad_frames"] += 1
+                continue
+            except can.CanError as exc:
+                if isinstance(exc.__cause__, UnicodeDecodeError) and self._flush():
+                    self.counts["bad_frames"] += 1
+                    continue
                 self.closed = True  # an SLCAN device that exits closes its end
                 break
             if msg is not None and not (msg.is_extended_id or msg.is_remote_frame):
@@ -187,6 +198,20 @@ class CanBridge:
         self._stop.set()
         lcm_thread.join(timeout=1.0)
         return dict(self.counts)
+
+    def _flush(self) -> bool:
+        """Drops a line that is not text, which python-can's slcan keeps in its buffer (failing
+        every read after it), with what is pending; False if the link cannot."""
+        import can
+
+        flush = getattr(self.bus, "flush", None)
+        if flush is None:
+            return False
+        try:
+            flush()
+        except can.CanError:
+            return False
+        return True
 
     def _lcm_loop(self) -> None:
         while not self._stop.is_set():

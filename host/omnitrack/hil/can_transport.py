@@ -186,6 +186,9 @@ class CanTransport(Transport):
         while not self._stop_reading.is_set():
             try:
                 msg = self._bus.recv(0.1)
+            except (ValueError, IndexError):  # a malformed SLCAN line, which python-can drops
+                self.seen["bad_frames"] += 1
+                continue
             except Exception:  # the bus was shut down under the reader
                 return
             if msg is None:

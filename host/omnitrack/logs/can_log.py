@@ -1,16 +1,17 @@
-"""CAN logs: candump (-L), ASC and BLF files read by python-can's readers and decoded with the
-DBC, one channel per node and message (`can/<node>/<MESSAGE>`), for `omnitrack log info` and
-`omnitrack log export`. Frames the DBC does not know, or with a bad length or CRC, are counted.
+"""CAN logs: candump (-L), ASC and BLF files read by python-can's readers (through
+omnitrack.logs.can_readers, which bounds what they trust) and decoded with the DBC, one channel
+per node and message (`can/<node>/<MESSAGE>`), for `omnitrack log info` and `omnitrack log
+export`. Frames the DBC does not know, or with a bad length or CRC, are counted. A log damaged
+part-way is read up to the damage, which a warning names (exit 3, as for an LCM log).
 """
 
-import struct
-import zlib
 from collections.abc import Iterator
 from pathlib import Path
 
-from omnitrack.errors import InputError
+from omnitrack.errors import DamagedLogError, InputError
 from omnitrack.logs.reader import LogEvents
 from omnitrack.messages import can_frames, lcmtypes
+from omnitrack.messages.registry import MalformedMessage, decode_exact
 
 SUFFIXES = (".log", ".asc", ".blf")
 
@@ -25,8 +26,8 @@ def session_beside(path: Path) -> int | None:
     try:
         for event in LogEvents(str(beside)):
             if event.data[:8] == fingerprint:
-                return bench.decode(event.data).session
-    except (InputError, ValueError):
+                return decode_exact(bench, event.data).session
+    except (InputError, MalformedMessage):
         return None
     return None
 
@@ -37,35 +38,40 @@ def is_can_log(path) -> bool:
 
 class CanEvents:
     """Iterate once: (time_us, channel, message name, raw signals) per decoded frame. After the
-    loop, `refused` counts the frames that did not decode."""
+    loop, `refused` counts the frames that did not decode, and `damage` says where and why the
+    file stopped being readable (None: read to its end)."""
 
     def __init__(self, path):
+        from omnitrack.logs import can_readers  # python-can loads only for a CAN log
+
         self.path = Path(path)
         self.frames = 0
         self.refused = 0
+        self.damage: str | None = None
+        try:
+            self._reader = can_readers.CanLogReader(self.path)
+        except can_readers.CanLogDamage as exc:  # a BLF header past its signature
+            raise DamagedLogError(f"{self.path}: not a readable BLF log: {exc}") from None
+        self.size = self._reader.size
         # The CRCs fold in the run's session, which the LCM log beside a bench run's CAN log
         # holds; without it the CRCs cannot be checked.
         self.session = session_beside(self.path)
-        self.truncated_at = None
-        try:
-            size = self.path.stat().st_size
-        except FileNotFoundError:
-            raise InputError(f"{self.path}: no such file") from None
-        except OSError as exc:
-            raise InputError(f"{self.path}: cannot read: {exc.strerror}") from None
-        if size == 0:
-            raise InputError(f"{self.path}: empty file, not a CAN log")
-        self.size = size
 
     def __iter__(self) -> Iterator[tuple[int, str, str, dict]]:
-        import can
+        from omnitrack.logs.can_readers import CanLogDamage
 
+        kind = self._reader.kind
         try:
-            reader = can.LogReader(str(self.path))
-            for frame in reader:
+            for frame in self._reader:
                 self.frames += 1
                 decoded = None
-                if not (frame.is_extended_id or frame.is_remote_frame or frame.is_error_frame):
+                # a DLC that disagrees with the data it came with is a bad length too
+                if not (
+                    frame.is_extended_id
+                    or frame.is_remote_frame
+                    or frame.is_error_frame
+                    or frame.dlc != len(frame.data)
+                ):
                     decoded = can_frames.decode(
                         frame.arbitration_id, bytes(frame.data), self.session
                     )
@@ -74,39 +80,35 @@ class CanEvents:
                     continue
                 name, node, signals = decoded
                 yield int(round(frame.timestamp * 1e6)), f"can/{node}/{name}", name, signals
-        except (
-            ValueError,
-            IndexError,
-            KeyError,
-            OSError,
-            UnicodeDecodeError,
-            struct.error,
-            EOFError,
-            zlib.error,
-        ) as exc:
-            raise InputError(
-                f"{self.path}: malformed CAN log after {self.frames} frames: {exc}"
-            ) from None
+        except CanLogDamage as exc:
+            if self.frames == 0:
+                # a BLF is known by its signature: damaged; a text log that opens with no frame
+                # may be any text
+                error = DamagedLogError if kind == "BLF" else InputError
+                raise error(f"{self.path}: not a readable {kind} log: {exc}") from None
+            self.damage = f"damaged {kind} log at {exc.where} ({exc.why})"
         if self.frames == 0:
             raise InputError(f"{self.path}: no CAN frame in it")
 
-    def warning(self):
-        if self.session is None:
-            return (
-                f"warning: {self.path}: CRCs not checked: no run.lcmlog beside it gives the "
-                "run's session"
-                + (
-                    f"; {self.refused} frames not in the DBC, or with a bad length"
-                    if self.refused
-                    else ""
-                )
+    def warnings(self) -> list[str]:
+        """One line per cause: the damage the reading stopped at, the frames refused."""
+        lines = []
+        if self.damage is not None:
+            lines.append(
+                f"warning: {self.path}: {self.damage}; read {self.frames} frames before it"
             )
-        if self.refused == 0:
-            return None
-        return (
-            f"warning: {self.path}: {self.refused} frames not in the DBC, or with a bad length "
-            "or CRC"
-        )
+        refused = ""
+        if self.refused:
+            checked = "length" if self.session is None else "length or CRC"
+            refused = f"{self.refused} frames not in the DBC, or with a bad {checked}"
+        if self.session is None:
+            lines.append(
+                f"warning: {self.path}: CRCs not checked: no run.lcmlog beside it gives the "
+                "run's session" + (f"; {refused}" if refused else "")
+            )
+        elif refused:
+            lines.append(f"warning: {self.path}: {refused}")
+        return lines
 
 
 def info(path) -> tuple[dict, CanEvents]:
@@ -136,6 +138,7 @@ def info(path) -> tuple[dict, CanEvents]:
         "refused": events.refused,
         "bytes": events.size,
         "duration_s": (last - first) / 1e6,
+        "damage": events.damage,
         "channels": list(channels.values()),
     }, events
 

@@ -3,8 +3,9 @@
 import dataclasses
 import struct
 
+from omnitrack.logs.malformed import Malformed
 from omnitrack.logs.reader import LogEvents
-from omnitrack.messages.registry import known_types
+from omnitrack.messages.registry import MessageType, known_types
 
 _UTIME = struct.Struct(">q")  # utime follows the 8-byte fingerprint
 _SEQ = struct.Struct(">i")
@@ -15,7 +16,9 @@ MAX_LISTED_GAPS = 10
 class ChannelStats:
     channel: str
     type_name: str  # "unknown" when no type of hil/msg has the fingerprint
+    mtype: MessageType | None = None  # the type of the channel's first message
     count: int = 0
+    malformed: int = 0  # messages whose body is not one of mtype: left out of the statistics
     first_utime: int = 0
     last_utime: int = 0
     has_seq: bool = False
@@ -49,6 +52,16 @@ class ChannelStats:
             self.first_utime = utime
         self.count += 1
         self.last_utime = utime
+        m = self.mtype
+        if m is not None:
+            # inline for the types of a fixed size, nearly every message of a log
+            if (
+                (len(data) != m.size or not data.startswith(m.fingerprint))
+                if m.size is not None
+                else not m.well_formed(data)
+            ):
+                self.malformed += 1
+                return
         if not self.has_seq or len(data) < self.seq_offset + 4:
             return
         utime = _UTIME.unpack_from(data, 8)[0]
@@ -84,6 +97,7 @@ def log_info(path, progress=False):
             stats = channels[event.channel] = ChannelStats(
                 event.channel,
                 mtype.name if mtype else "unknown",
+                mtype,
                 has_seq=bool(mtype and mtype.has_seq),
                 seq_offset=(mtype.seq_offset or 16) if mtype else 16,
             )
@@ -106,6 +120,7 @@ def as_dict(channels, events):
                 "channel": c.channel,
                 "type": c.type_name,
                 "count": c.count,
+                "malformed": c.malformed,
                 "rate_hz": c.rate_hz,
                 "first_utime": c.first_utime,
                 "last_utime": c.last_utime,
@@ -122,6 +137,15 @@ def as_dict(channels, events):
             for c in channels.values()
         ],
     }
+
+
+def malformed_warning(info) -> str | None:
+    """The one warning for the messages left out of the statistics, or None."""
+    malformed = Malformed(info["path"])
+    for c in info["channels"]:
+        if c["malformed"]:
+            malformed.add(c["channel"], c["malformed"])
+    return malformed.warning("counted, but left out of the sequence statistics")
 
 
 def _msg_span(channels):
@@ -156,6 +180,8 @@ def format_text(info) -> str:
             seq = f"{c['missing_seq']} missing, {c['out_of_order']} out of order"
         if c["duplicates"]:
             seq += f", {c['duplicates']} repeated"
+        if c["malformed"]:
+            seq += f", {c['malformed']} malformed"
         if c["missing_seq"] and c["gaps"]:
             seq += "; gaps " + ", ".join(f"{a}->{b}" for a, b in c["gaps"])
         msg_hz = "-" if c["msg_rate_hz"] is None else f"{c['msg_rate_hz']:.1f}"

@@ -2,10 +2,13 @@
 PlotJuggler open without plugins: every channel with a JSON schema and JSON messages, µs
 timestamps, and the robot's true, estimated and desired poses also as foxglove.PoseInFrame.
 
-The source is an LCM log (decoded with the types of hil/msg), or a CAN log (candump, ASC or BLF,
-read by python-can and decoded with the DBC). NaN, which JSON has not, becomes null.
+The source is an LCM log (decoded with the types of hil/msg; a channel of no known type as its
+raw bytes, base64), or a CAN log (candump, ASC or BLF, read as `log info` reads it and decoded
+with the DBC): every channel that `log info` lists is a topic. NaN, which JSON has not, becomes
+null.
 """
 
+import base64
 import json
 import math
 from pathlib import Path
@@ -14,13 +17,14 @@ from typing import Any
 from mcap.writer import CompressionType, Writer
 
 from omnitrack.atomic_files import atomic_outputs
-from omnitrack.errors import InputError
+from omnitrack.logs.can_log import CanEvents, is_can_log
+from omnitrack.logs.malformed import Malformed
 from omnitrack.logs.reader import LogEvents
 from omnitrack.messages import can_frames
-from omnitrack.messages.registry import known_types
+from omnitrack.messages.registry import MalformedMessage, MessageType, known_types
 
-CAN_SUFFIXES = (".log", ".asc", ".blf")
 POSE_SCHEMA = "foxglove.PoseInFrame"
+RAW_SCHEMA = "omnitrack.raw"  # a message of no known type: its bytes
 # (source type, field, topic) of the poses drawn as paths
 POSES = (
     ("plant_state_t", "x", "/pose/true"),
@@ -93,8 +97,20 @@ def pose_message(utime_us: int, pose) -> dict | None:
     }
 
 
+def raw_schema() -> dict:
+    return {
+        "type": "object",
+        "title": RAW_SCHEMA,
+        "properties": {"data": {"type": "string", "contentEncoding": "base64"}},
+    }
+
+
+def _fits(ns: int) -> bool:
+    return 0 <= ns < 2**64  # MCAP's times are uint64 nanoseconds
+
+
 class _Out:
-    """Channels registered on first use; message counts per topic."""
+    """Channels registered on first sight, schemas once per name; message counts per topic."""
 
     def __init__(self, writer: Writer):
         self.w = writer
@@ -102,7 +118,7 @@ class _Out:
         self.channels: dict[str, int] = {}
         self.counts: dict[str, int] = {}
 
-    def write(self, topic: str, schema_name: str, schema, message: dict, log_ns: int, pub_ns: int):
+    def channel(self, topic: str, schema_name: str, schema) -> int:
         """schema: a function giving the JSON schema, called once per schema name."""
         if topic not in self.channels:
             if schema_name not in self.schemas:
@@ -112,96 +128,101 @@ class _Out:
             self.channels[topic] = self.w.register_channel(
                 topic=topic, message_encoding="json", schema_id=self.schemas[schema_name]
             )
+            self.counts[topic] = 0
+        return self.channels[topic]
+
+    def write(self, topic: str, message: dict, log_ns: int, pub_ns: int) -> None:
         self.w.add_message(
             self.channels[topic],
             log_time=log_ns,
             publish_time=pub_ns,
             data=json.dumps(message, allow_nan=False).encode(),
         )
-        self.counts[topic] = self.counts.get(topic, 0) + 1
+        self.counts[topic] += 1
 
 
-def _from_lcm(path, out: _Out, progress: bool, warn):
+def _from_lcm(events: LogEvents, out: _Out, warn) -> bool:
+    """Every channel: decoded with the type of its first message, or as raw bytes when no type
+    of hil/msg has its fingerprint. Returns whether the log was damaged."""
     types = known_types()
-    events = LogEvents(path, progress=progress)
-    skipped = set()
+    malformed = Malformed(events.path)
+    typed: dict[str, MessageType | None] = {}
+    untimed = 0
     for event in events:
-        mtype = types.get(event.data[:8])
-        if mtype is None:
-            if event.channel not in skipped:
-                skipped.add(event.channel)
-                warn(f"warning: {path}: channel {event.channel} has an unknown type; skipped")
-            continue
-        msg = mtype.decode(event.data)
-        record = {name: _clean(getattr(msg, name)) for name, _, _ in mtype.fields}
+        if event.channel not in typed:
+            mtype = typed[event.channel] = types.get(event.data[:8])
+            if mtype is None:
+                warn(
+                    f"warning: {events.path}: channel {event.channel} has an unknown type; "
+                    f"written as raw bytes ({RAW_SCHEMA})"
+                )
+                out.channel(event.channel, RAW_SCHEMA, raw_schema)
+            else:
+                out.channel(event.channel, f"omnitrack.{mtype.name}", lambda m=mtype: lcm_schema(m))
+        mtype = typed[event.channel]
         log_ns = event.timestamp * 1000
-        pub_ns = msg.utime * 1000 if mtype.has_seq else log_ns
-        out.write(
-            event.channel,
-            f"omnitrack.{mtype.name}",
-            lambda m=mtype: lcm_schema(m),
-            record,
-            log_ns,
-            pub_ns,
-        )
+        if not _fits(log_ns):
+            untimed += 1
+            continue
+        if mtype is None:
+            out.write(
+                event.channel, {"data": base64.b64encode(event.data).decode()}, log_ns, log_ns
+            )
+            continue
+        try:
+            msg = mtype.decode(event.data)
+        except MalformedMessage:
+            malformed.add(event.channel)
+            continue
+        record = {name: _clean(getattr(msg, name)) for name, _, _ in mtype.fields}
+        pub_ns = msg.utime * 1000 if mtype.has_seq and _fits(msg.utime * 1000) else log_ns
+        out.write(event.channel, record, log_ns, pub_ns)
         for type_name, field, topic in POSES:
-            if mtype.name == type_name:
+            if mtype.name == type_name and _fits(msg.utime * 1000):
                 pose = pose_message(msg.utime, getattr(msg, field))
                 if pose is not None:
-                    out.write(topic, POSE_SCHEMA, pose_schema, pose, log_ns, pub_ns)
+                    out.channel(topic, POSE_SCHEMA, pose_schema)
+                    out.write(topic, pose, log_ns, pub_ns)
+    if malformed.warning():
+        warn(malformed.warning())
+    if untimed:
+        warn(
+            f"warning: {events.path}: {untimed} events at a log time MCAP cannot hold "
+            "(before 1970, or after 2554); skipped"
+        )
     if events.warning():
         warn(events.warning())
+    return events.truncated_at is not None
 
 
-def _from_can(path, out: _Out, warn):
-    import can
-
-    try:
-        reader = can.LogReader(str(path))
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{path}: cannot read as a CAN log: {exc}") from None
+def _from_can(events: CanEvents, out: _Out, warn) -> bool:
+    """Every channel that `log info` lists: the same reader, the same CRC checks under the
+    session of the run.lcmlog beside the log. Returns whether the log was damaged."""
     db = can_frames.database()
-    unknown = 0
-    try:
-        for frame in reader:
-            decoded = (
-                None
-                if frame.is_extended_id or frame.is_remote_frame
-                else can_frames.decode(frame.arbitration_id, bytes(frame.data))
-            )
-            if decoded is None:
-                unknown += 1
-                continue
-            name, node, signals = decoded
-            ns = int(round(frame.timestamp * 1e6)) * 1000
-            out.write(
-                f"can/{node}/{name}",
-                f"omnitrack_can.{name}",
-                lambda n=name: can_schema(db, n),
-                signals,
-                ns,
-                ns,
-            )
-    except (ValueError, IndexError) as exc:
-        raise InputError(f"{path}: malformed CAN log: {exc}") from None
-    if unknown:
-        warn(
-            f"warning: {path}: {unknown} frames not in the DBC, or with a bad length or CRC; "
-            "skipped"
-        )
+    for t_us, channel, name, signals in events:
+        if channel not in out.channels:
+            out.channel(channel, f"omnitrack_can.{name}", lambda n=name: can_schema(db, n))
+        out.write(channel, signals, t_us * 1000, t_us * 1000)
+    for line in events.warnings():
+        warn(line)
+    return events.damage is not None
 
 
-def export_mcap(path, out_file, progress=False, warn=print) -> dict:
-    """Writes out_file (atomically); returns {topic: messages}."""
+def export_mcap(path, out_file, progress=False, warn=print) -> tuple[dict, bool]:
+    """Writes out_file (atomically); returns ({topic: messages}, whether the log was damaged:
+    read up to a cut, which a warning names)."""
     path = Path(path)
+    # the log is opened and checked before the temporary output exists
+    source: CanEvents | LogEvents
+    source = CanEvents(path) if is_can_log(path) else LogEvents(str(path), progress=progress)
     with atomic_outputs([str(out_file)]) as (tmp,):
         with open(tmp, "wb") as f:
             writer = Writer(f, compression=CompressionType.ZSTD)
             writer.start(profile="", library="omnitrack")
             out = _Out(writer)
-            if path.suffix.lower() in CAN_SUFFIXES:
-                _from_can(path, out, warn)
+            if isinstance(source, CanEvents):
+                damaged = _from_can(source, out, warn)
             else:
-                _from_lcm(path, out, progress, warn)
+                damaged = _from_lcm(source, out, warn)
             writer.finish()
-    return out.counts
+    return out.counts, damaged

@@ -11,6 +11,7 @@ from typing import Any
 
 from omnitrack.logs.reader import LogEvents
 from omnitrack.messages import lcmtypes, protocol
+from omnitrack.messages.registry import MalformedMessage, decode_exact
 
 
 # A coasting bridge draws no current: exactly 0 A in the plant's model.
@@ -29,7 +30,7 @@ class _Run:
             t.fault_t: "fault",
             t.bench_info_t: "bench",
         }
-        decoders = {cls._get_packed_fingerprint(): (k, cls.decode) for cls, k in kinds.items()}
+        decoders = {cls._get_packed_fingerprint(): (k, cls) for cls, k in kinds.items()}
         self.commands = []  # (utime, actuators_t) in log order, unsolicited ones included
         self.x_d: dict[int, list] = {}  # seq -> desired pose
         self.plant: dict[int, Any] = {}  # seq -> plant_state_t
@@ -39,8 +40,11 @@ class _Run:
             entry = decoders.get(event.data[:8])
             if entry is None:
                 continue
-            kind, decode = entry
-            m = decode(event.data)
+            kind, cls = entry
+            try:
+                m = decode_exact(cls, event.data)
+            except MalformedMessage:
+                continue  # a body cut short or too long, which RunLog counts
             if session is not None and m.session != session:
                 continue  # another run's, or a forger's: counted by the metrics
             if kind == "bench":

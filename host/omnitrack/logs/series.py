@@ -5,8 +5,9 @@ from collections.abc import Callable
 
 import numpy as np
 
+from omnitrack.logs.malformed import Malformed
 from omnitrack.logs.reader import LogEvents
-from omnitrack.messages.registry import known_types
+from omnitrack.messages.registry import MalformedMessage, known_types
 
 TELEMETRY_FIELDS = ("x_d", "x_est", "e", "u", "u_h", "duty")
 PLANT_FIELDS = ("x",)
@@ -32,14 +33,17 @@ class Series:
         return np.frombuffer(self._v[field], dtype=float).reshape(-1, 3)
 
 
-def collect(path, channels=None, t0=None, t1=None, progress=False):
-    """Streams the telemetry_t and plant_state_t channels (or those named) in [t0, t1]."""
+def collect(path, channels=None, t0=None, t1=None, progress=False, warn=None):
+    """Streams the telemetry_t and plant_state_t channels (or those named) in [t0, t1]. Messages
+    whose body is not one of their channel's type are skipped, and told to `warn` (if given) in
+    one line."""
     types = known_types()
     wanted = {"telemetry_t": TELEMETRY_FIELDS, "plant_state_t": PLANT_FIELDS}
     events = LogEvents(path, progress=progress)
     out: dict[str, Series] = {}
     decoders: dict[str, Callable] = {}
     ignored: set[str] = set()
+    malformed = Malformed(path)
     for event in events:
         s = out.get(event.channel)
         if s is None:
@@ -55,8 +59,14 @@ def collect(path, channels=None, t0=None, t1=None, progress=False):
                 continue
             s = out[event.channel] = Series(event.channel, mtype.name, wanted[mtype.name])
             decoders[event.channel] = mtype.decode
-        msg = decoders[event.channel](event.data)
+        try:
+            msg = decoders[event.channel](event.data)
+        except MalformedMessage:
+            malformed.add(event.channel)
+            continue
         t = msg.utime / 1e6
         if (t0 is None or t >= t0) and (t1 is None or t <= t1):
             s.add(msg)
+    if warn is not None and malformed.warning():
+        warn(malformed.warning())
     return out, events

@@ -4,8 +4,10 @@ with the plant's true state at t_k. Memory stays bounded: only unpaired messages
 import dataclasses
 import struct
 
+from omnitrack.logs.malformed import Malformed
 from omnitrack.logs.reader import LogEvents
 from omnitrack.messages import lcmtypes, protocol
+from omnitrack.messages.registry import MalformedMessage, decode_exact, fixed_size
 
 WINDOW = 4096  # steps whose first messages are kept to tell a replay from a second sender
 _SESSION_SEQ = struct.Struct(">qi")  # actuators_t: session and seq after fingerprint and utime
@@ -37,13 +39,15 @@ class RunLog:
         self.foreign = 0
         self.conflicts = 0
         self.unsolicited = []  # the supervisor's actuators_t sent between samples (seq -1)
+        # bodies that are not one message of their fingerprint's type: skipped
+        self.malformed = Malformed(self.path)
 
     def steps(self):
         t = self.types
         unsolicited_seq = protocol.ACTUATORS_UNSOLICITED_SEQ  # read once: the loop is hot
         # messages are told apart by their type's fingerprint, so any channel names will do
         decoders = {
-            cls._get_packed_fingerprint(): (kind, cls.decode)
+            cls._get_packed_fingerprint(): (kind, cls)
             for kind, cls in (
                 ("TELEMETRY", t.telemetry_t),
                 ("PLANT", t.plant_state_t),
@@ -55,20 +59,24 @@ class RunLog:
         paired_max = -1  # steps complete in seq order: later copies of them are repeats
         # the bytes of each step's first message per kind, for the last WINDOW steps
         first: dict[str, dict[int, bytes]] = {"TELEMETRY": {}, "PLANT": {}, "ACTUATORS": {}}
+        actuators_size = fixed_size(t.actuators_t)
         for event in self.events:
             entry = decoders.get(event.data[:8])
             if entry is None:
                 continue
-            kind, decode = entry
+            kind, cls = entry
             if kind == "ACTUATORS":
                 # Most of a log: judged from its header alone (utime, session, seq), and its
                 # bytes; decoded only when it answers no sample.
+                if len(event.data) != actuators_size:
+                    self.malformed.add(event.channel)
+                    continue
                 session, seq = _SESSION_SEQ.unpack_from(event.data, 16)
                 if self.info is not None and session != self.info.session:
                     self.foreign += 1
                     continue
                 if seq == unsolicited_seq:
-                    self.unsolicited.append(decode(event.data))
+                    self.unsolicited.append(decode_exact(cls, event.data))
                     continue
                 seen = first[kind]
                 if seq in seen:
@@ -77,7 +85,11 @@ class RunLog:
                     seen[seq] = event.data
                     seen.pop(seq - WINDOW, None)  # steps come in order: forget the old ones
                 continue
-            msg = decode(event.data)
+            try:
+                msg = decode_exact(cls, event.data)
+            except MalformedMessage:
+                self.malformed.add(event.channel)
+                continue
             if kind == "BENCH":
                 if self.info is None:
                     self.info = msg

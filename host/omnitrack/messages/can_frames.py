@@ -122,7 +122,10 @@ class Encoder:
             signals["counter"] = self.counters[message]
         if "crc" in names:
             signals["crc"] = 0
-        data = bytearray(m.encode(signals, scaling=False, strict=True))
+        try:
+            data = bytearray(m.encode(signals, scaling=False, strict=True))
+        except cantools.database.EncodeError as exc:  # a value its signal cannot carry
+            raise InputError(f"CAN frame {message}: {exc}") from None
         if "crc" in names:
             data[-1] = crc8(fid, bytes(data[:-1]), self.session)
         return fid, bytes(data)
@@ -248,13 +251,18 @@ def decode(frame_id_: int, data: bytes, session: int | None = 0) -> tuple[str, i
     know or whose length or CRC (for the run's session) is wrong. session None: the CRC is not
     checked (a log whose run is unknown). A SESSION frame is checked under the session it
     announces, whatever the run's."""
+    if not 0 <= frame_id_ <= 0x7FF:  # an 11-bit identifier: a log may claim any number
+        return None
     try:
         m = database().get_message_by_frame_id(frame_id_ & CMD_MASK)
     except KeyError:
         return None
     if len(data) != m.length:
         return None
-    signals: dict = dict(m.decode(bytes(data), scaling=False))
+    try:
+        signals: dict = dict(m.decode(bytes(data), scaling=False))
+    except cantools.database.DecodeError:
+        return None
     if session is not None and m.name in CONTROL:
         sealed = signals["session"] if m.name == "SESSION" else session
         if data[-1] != crc8(frame_id_, bytes(data[:-1]), sealed):

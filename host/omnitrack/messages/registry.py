@@ -1,8 +1,45 @@
-"""Message types of hil/msg, matched by the 8-byte fingerprint that opens every LCM message."""
+"""Message types of hil/msg, matched by the 8-byte fingerprint that opens every LCM message, and
+decoded only from a body of exactly their length: lcm-gen's decoders raise struct.error on a
+short body and ignore bytes past the end, and a log or a bus may carry either."""
+
+import functools
+import io
+import struct
 
 import numpy as np
 
 from omnitrack.messages import lcmtypes
+
+
+class MalformedMessage(ValueError):
+    """A body that is not one message of its type: another fingerprint, cut short, or longer."""
+
+
+@functools.cache
+def fixed_size(cls) -> int | None:
+    """The encoded length of a type without strings or arrays sized by a field, else None."""
+    try:
+        return lcmtypes.record_dtype(cls).itemsize
+    except ValueError:
+        return None
+
+
+def decode_exact(cls, data: bytes):
+    """The message of type `cls` that `data` holds, all of it; MalformedMessage otherwise."""
+    size = fixed_size(cls)
+    if size is not None and len(data) != size:
+        raise MalformedMessage(f"{len(data)} bytes, not the {size} of a {cls.__name__}")
+    buf = io.BytesIO(data)
+    if buf.read(8) != cls._get_packed_fingerprint():
+        raise MalformedMessage(f"not a {cls.__name__} (another fingerprint)")
+    try:
+        # a count field far past the body fails here too: struct refuses before it allocates
+        msg = cls._decode_one(buf)
+    except (struct.error, ValueError, OverflowError):
+        raise MalformedMessage(f"a {cls.__name__} cut short ({len(data)} bytes)") from None
+    if buf.tell() != len(data):
+        raise MalformedMessage(f"{len(data) - buf.tell()} bytes past the end of a {cls.__name__}")
+    return msg
 
 
 class MessageType:
@@ -11,6 +48,8 @@ class MessageType:
     def __init__(self, cls):
         self.cls = cls
         self.name = cls.__name__
+        self.fingerprint = cls._get_packed_fingerprint()
+        self.size = fixed_size(cls)
         self.fields = list(zip(cls.__slots__, cls.__typenames__, cls.__dimensions__))
         # our messages open with int64 utime, then int64 session (from when runs had one), then
         # int32 seq: seq sits at bytes 24..28 after the fingerprint, or 16..20 without a session
@@ -24,7 +63,17 @@ class MessageType:
         self.has_seq = self.seq_offset is not None
 
     def decode(self, data):
-        return self.cls.decode(data)
+        """The message in data; MalformedMessage for a body that is not exactly one."""
+        return decode_exact(self.cls, data)
+
+    def well_formed(self, data) -> bool:
+        if self.size is not None:  # most messages: told by their length alone
+            return len(data) == self.size and data.startswith(self.fingerprint)
+        try:
+            decode_exact(self.cls, data)
+        except MalformedMessage:
+            return False
+        return True
 
     def columns(self, msg=None):
         names = []
