@@ -18,9 +18,12 @@ SCENARIO = ROOT / "hil" / "scenarios" / "rose-feasible.toml"
 
 
 def find_run(timeout_s=20.0):
-    """The plant's LCM URL and channel prefix, from /proc, as an attacker on the host sees them."""
+    """The plant's LCM URL and channel prefix, from /proc, as an attacker on the host sees them.
+    Only a run of this process (the bench names its prefixes OT<pid>R<n>_): other runs on the
+    machine, such as another test worker's, are not this test's to attack."""
     import os
 
+    own = f"OT{os.getpid()}R".encode()
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         for pid in os.listdir("/proc"):
@@ -31,9 +34,9 @@ def find_run(timeout_s=20.0):
             except OSError:
                 continue
             if argv and argv[0].endswith(b"omnitrack-plant") and b"--prefix" in argv:
-                url = argv[argv.index(b"--lcm-url") + 1].decode()
-                prefix = argv[argv.index(b"--prefix") + 1].decode()
-                return url, prefix
+                prefix = argv[argv.index(b"--prefix") + 1]
+                if prefix.startswith(own):
+                    return argv[argv.index(b"--lcm-url") + 1].decode(), prefix.decode()
         time.sleep(0.01)
     raise AssertionError("no run to attack")
 
