@@ -82,15 +82,32 @@ BAD_CASES = [
         'not read by design = "hinf"',
     ),
     (
-        "no-stabilising-solution",
+        # beyond the weights' range: no Riccati solve is tried on it
+        "weight-out-of-range",
         (
             "q_weight = [1.57, 1.57, 1.23, 1.13, 1.13, 1.10]",
             "q_weight = [1e300, 1e300, 1e300, 1e300, 1e300, 1e300]",
         ),
-        "controller",
-        "no stabilising solution",
+        "controller.q_weight",
+        "must lie in",
     ),
-    ("constant-overflow", ("wheel_radius_m = 0.017", "wheel_radius_m = 1e-9"), "M2V", "overflows"),
+    (
+        # a wheel of 1 nm is beyond the physical range (the M2V it gave overflowed Q formats)
+        "radius-out-of-range",
+        ("wheel_radius_m = 0.017", "wheel_radius_m = 1e-9"),
+        "motor.wheel_radius_m",
+        "must lie in",
+    ),
+    (
+        # within the ranges, a constant the firmware's Q formats cannot hold
+        "constant-overflow",
+        (
+            "viscous_friction_nm_s_per_rad = 0.054  # F_v\nsupply_voltage_v = 12.0",
+            "viscous_friction_nm_s_per_rad = 100.0\nsupply_voltage_v = 0.001",
+        ),
+        "M2V",
+        "overflows",
+    ),
     ("not-toml", ("[robot]", "[robot"), "", "not valid TOML"),
     (
         "encoder-counts-not-integer",

@@ -13,7 +13,7 @@ worker lost, a connection cut): it is sent again up to the campaign's `retries`,
 
 import concurrent.futures
 import dataclasses
-import json
+import logging
 import math
 import os
 import secrets
@@ -26,11 +26,11 @@ import numpy as np
 
 from omnitrack import builddir
 from omnitrack.atomic_files import atomic_outputs, make_dir, write_json_atomic
-from omnitrack.campaign import task
+from omnitrack.campaign import records, task
 from omnitrack.campaign.spec import Campaign, RunSpec
 from omnitrack.errors import InputError, RunError
 
-STATUSES = ("ok", "failed", "timeout", "error", "lost")
+STATUSES = records.STATUSES
 PERCENTILES = (50, 95, 99)
 AXES = ("x", "y", "theta")
 
@@ -74,7 +74,7 @@ def attempt_dir(out: Path, run: RunSpec, tries) -> Path:
     return Path(out) / "runs" / ATTEMPTS / f"{run.run_id}.{tries}.{secrets.token_hex(4)}"
 
 
-def _commit(out: Path, run: RunSpec, attempt: Path | None, record: dict) -> None:
+def _commit(out: Path, run: RunSpec, attempt: Path | None, record: dict) -> dict:
     """Makes the try's directory the run's, record.json in it, with one rename: the run is done
     at once and whole. A run lost to workers gets a new directory, its last try may still write;
     so does a try whose directory the client does not see (workers on another file system)."""
@@ -87,10 +87,12 @@ def _commit(out: Path, run: RunSpec, attempt: Path | None, record: dict) -> None
         os.rename(attempt, final)
     except OSError:
         if record_path(out, run).exists():
-            return  # done first by another campaign over the same DIR: that one stands
+            # done first by another campaign over the same DIR: that one stands
+            return records.read_record(record_path(out, run), run)
         # a run directory never committed (an older layout's try): kept aside, as a lost try
         os.rename(final, attempt_dir(out, run, "stale"))
         os.rename(attempt, final)
+    return record
 
 
 def _simulated(run: RunSpec, scenario_duration: float) -> float:
@@ -150,7 +152,13 @@ def run(
     ids = [r.run_id for r in runs]
     if len(set(ids)) != len(ids):
         raise InputError(f"{campaign.path}: two runs have the same parameters")
-    todo = [r for r in runs if not record_path(out, r).exists()]
+    # the runs done before, each record checked to be its run's before any worker starts
+    done = {
+        r.run_id: records.read_record(record_path(out, r), r)
+        for r in runs
+        if os.path.lexists(record_path(out, r))
+    }
+    todo = [r for r in runs if r.run_id not in done]
     progress = Progress(total=len(runs), skipped=len(runs) - len(todo))
     durations = {}
     if todo:
@@ -177,19 +185,13 @@ def run(
                     "run_id": r.run_id,
                     "keep_log": campaign.keep_logs,
                 }
-                fut = client.submit(
-                    task.execute,
-                    spec,
-                    str(attempt),
-                    cwd,
-                    env,
-                    _timeout(campaign, r, durations[r.scenario]),
-                    key=f"run-{r.run_id}-{lost[r.run_id]}",
-                    pure=False,
-                    retries=0,
+                fut = send(
+                    client,
+                    f"run-{r.run_id}-{lost[r.run_id]}",
+                    (spec, str(attempt), cwd, env, _timeout(campaign, r, durations[r.scenario])),
                     # longest first: the last runs to end are short ones, so that no worker
                     # idles long while another finishes a long run
-                    priority=round(1000 * _simulated(r, durations[r.scenario])),
+                    round(1000 * _simulated(r, durations[r.scenario])),
                 )
                 by_key[fut.key] = (r, attempt)
                 return fut
@@ -222,7 +224,7 @@ def run(
                     "lost": lost[r.run_id],
                     **outcome,
                 }
-                _commit(out, r, attempt, record)
+                done[r.run_id] = _commit(out, r, attempt, record)
                 progress.done += 1
                 progress.counts[outcome["status"]] = progress.counts.get(outcome["status"], 0) + 1
                 if on_progress is not None:
@@ -232,11 +234,7 @@ def run(
             client.close()
         if cluster is not None:
             cluster.close()
-        rows = [
-            _row(json.loads(record_path(out, r).read_text()))
-            for r in runs
-            if record_path(out, r).exists()
-        ]
+        rows = [_row(done[r.run_id]) for r in runs if r.run_id in done]
         summary = summarize(rows, campaign.limits)
         summary["campaign"] = {
             "name": campaign.name,
@@ -249,6 +247,30 @@ def run(
         write_parquet(out / "runs.parquet", rows)
         write_json_atomic(out / "summary.json", _finite(summary))
     return Outcome(progress, rows, summary, write_plots(rows, out / "plots") if plots else [])
+
+
+def send(client, key: str, args: tuple, priority: int):
+    """Submits one try of a run. What cannot be sent fails the campaign at once, in one line:
+    the client serialises a task's arguments as it submits it, but the scheduler packs its
+    priority later with msgpack, whose failure (an integer beyond 64 bits) Dask only logs,
+    leaving the task pending for ever; both are tried here first."""
+    from distributed.protocol import dumps
+
+    # Dask logs its failure with a traceback: the campaign's one line says it instead
+    log = logging.getLogger("distributed.protocol.core")
+    disabled, log.disabled = log.disabled, True
+    try:
+        # the scheduler orders by -priority: both must pack
+        dumps({"priority": (priority, -priority), "args": list(args)})
+        return client.submit(task.execute, *args, key=key, pure=False, retries=0, priority=priority)
+    except Exception as exc:  # noqa: BLE001 - whatever the serialisers raise
+        if getattr(client, "status", "running") != "running":
+            raise  # a client without its scheduler: not the task's doing
+        raise RunError(
+            f"cannot send {key} to the workers: {type(exc).__name__}: {exc}".splitlines()[0]
+        ) from None
+    finally:
+        log.disabled = disabled
 
 
 def _lost_scheduler(where: str) -> RunError:
@@ -366,19 +388,24 @@ def write_parquet(path: Path, rows: list) -> None:
     for row in rows:
         for key in row:
             columns.setdefault(key, None)
-    data = {key: [row.get(key) for row in rows] for key in columns}
+    data = {}
+    for key in columns:
+        values = [row.get(key) for row in rows]
+        try:
+            data[key] = pa.array(values)
+        except (pa.ArrowInvalid, pa.ArrowTypeError):
+            # a metric of one type in one run and of another in the next
+            kinds = sorted({type(v).__name__ for v in values if v is not None})
+            raise InputError(
+                f"{path}: {key}: values of different types ({', '.join(kinds)})"
+            ) from None
     table = pa.table(data) if rows else pa.table({"run_id": pa.array([], pa.string())})
     with atomic_outputs([path]) as (tmp,):
         pq.write_table(table, tmp)
 
 
 def read_parquet(path) -> list:
-    import pyarrow.parquet as pq
-
-    try:
-        return pq.read_table(path).to_pylist()
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{path}: cannot read: {exc}") from None
+    return records.read_runs_table(path)
 
 
 def _numeric(value) -> bool:

@@ -20,9 +20,12 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from omnitrack import project, tomlfile
+from omnitrack import input_files, project, tomlfile
+from omnitrack.design import ranges
 from omnitrack.design.robot import load_robot
 from omnitrack.errors import InputError
+from omnitrack.hil.bench import LIMITS_S
+from omnitrack.hil.faults import check_windows
 from omnitrack.hil.scenario import (
     CONTROLLERS,
     PLANT_ONLY_KEYS,
@@ -30,6 +33,7 @@ from omnitrack.hil.scenario import (
     check_overrides,
     load_scenario,
 )
+from omnitrack.hil.scenario_path import check_duration
 
 # sil: the firmware inside the plant's process; lcm and can: the posix firmware as a process of
 # its own; qemu: the STM32F405 image in QEMU, over CAN (SLCAN).
@@ -39,17 +43,26 @@ DISTRIBUTIONS = {
     "normal": ("mean", "std"),
     "choice": ("values",),
 }
-# The true plant's parameters a campaign may vary, with the least value each may take.
+# The true plant's parameters a campaign may vary, with the range of each (a draw must lie in
+# it: omnitrack.design.ranges).
 VARIABLE = {
-    "load_mass_kg": 0.0,
-    "load_offset_m": 0.0,
-    "load_angle_rad": -math.inf,
-    "armature_resistance_ohm": 1e-6,
-    "coulomb_friction_n": 0.0,
-    "supply_voltage_v": 1e-6,
-    "encoder_noise_counts": 0.0,
+    key: ranges.PLANT[key]
+    for key in (
+        "load_mass_kg",
+        "load_offset_m",
+        "load_angle_rad",
+        "armature_resistance_ohm",
+        "coulomb_friction_n",
+        "supply_voltage_v",
+        "encoder_noise_counts",
+    )
 }
+# The start pose's offsets, whose sums with each scenario's start pose are checked too.
 POSE_AXES = ("dx_m", "dy_m", "dtheta_rad")
+POSE_RANGES = dict(zip(POSE_AXES, ranges.POSE.values()))
+# A normal distribution without a clip on one side must keep this many standard deviations
+# inside its parameter's range there (beyond 10 std a draw has a chance of about 1e-23).
+NORMAL_REACH = 10.0
 CAMPAIGN_KEYS = {
     "name",
     "seed",
@@ -87,7 +100,7 @@ class Dist:
     args: dict
     width: int  # 0: a scalar; 3: one draw per wheel
 
-    def draw(self, rng: np.random.Generator, lo: float):
+    def draw(self, rng: np.random.Generator, within: ranges.Range):
         n = self.width or 1
         if self.kind == "uniform":
             values = rng.uniform(self.args["low"], self.args["high"], n)
@@ -97,7 +110,8 @@ class Dist:
         else:
             pick = self.args["values"][int(rng.integers(len(self.args["values"])))]
             return list(pick) if isinstance(pick, list) else float(pick)
-        values = np.maximum(values, lo)
+        # the range holds every draw but a normal's beyond NORMAL_REACH std
+        values = np.clip(values, within.low, within.high)
         return [float(v) for v in values] if self.width else float(values[0])
 
 
@@ -177,16 +191,16 @@ class Campaign:
     def design_sha256(self) -> str | None:
         if self.design is None:
             return None
-        try:
-            return hashlib.sha256(Path(self.design).read_bytes()).hexdigest()
-        except OSError as exc:
-            raise InputError(f"{self.design}: cannot read: {exc.strerror}") from None
+        return hashlib.sha256(input_files.read_bytes(self.design, "robot file")).hexdigest()
 
     def expand(self, draws: int | None = None) -> list[RunSpec]:
         """The runs of the first `draws` draws (all of them by default), in a fixed order."""
         n = self.runs if draws is None else min(draws, self.runs)
         loaded = {s: load_scenario(s) for s in self.scenarios}
-        shas = {s: hashlib.sha256(Path(s).read_bytes()).hexdigest() for s in self.scenarios}
+        shas = {
+            s: hashlib.sha256(input_files.read_bytes(s, "scenario file")).hexdigest()
+            for s in self.scenarios
+        }
         design_sha = self.design_sha256
         out = []
         for i in range(n):
@@ -194,11 +208,14 @@ class Campaign:
             seed = int(rng.integers(0, SEED_MAX + 1))
             overrides = {k: d.draw(rng, VARIABLE[k]) for k, d in sorted(self.vary.items())}
             delta = [
-                self.pose[a].draw(rng, -math.inf) if a in self.pose else 0.0 for a in POSE_AXES
+                self.pose[a].draw(rng, POSE_RANGES[a]) if a in self.pose else 0.0 for a in POSE_AXES
             ]
             for s in self.scenarios:
                 sc = loaded[s]
                 pose = [p + d for p, d in zip(sc.start_pose, delta)] if self.pose else None
+                if pose is not None:
+                    # a scenario's pose plus an offset can leave the range each is within
+                    ranges.check_pose(f"{self.path}: start_pose of draw {i} on {s}", pose)
                 for c in self.controllers:
                     out.append(
                         RunSpec(
@@ -238,7 +255,13 @@ def _int(path, key, value, lo, hi):
     return value
 
 
-def _dist(path, where, table, width, lo):
+def _within(path, key, value, within: ranges.Range) -> float:
+    if not within.low <= value <= within.high:
+        _fail(path, key, f"must lie in {within.text()}, the parameter's range, got {value!r}")
+    return value
+
+
+def _dist(path, where, table, width, within: ranges.Range):
     if not isinstance(table, dict):
         _fail(path, where, "must be a table with dist = uniform, normal or choice")
     kind = table.get("dist")
@@ -263,39 +286,59 @@ def _dist(path, where, table, width, lo):
                 nums = [_num(path, f"{where}.values", x) for x in v]
             else:
                 nums = [_num(path, f"{where}.values", v)]
-            if any(x < lo for x in nums):
-                _fail(path, f"{where}.values", f"must be at least {lo:g}, got {v!r}")
+            for x in nums:
+                _within(path, f"{where}.values", x, within)
         args["values"] = values
-    else:
-        for key in table:
-            if key != "dist":
-                args[key] = _num(path, f"{where}.{key}", table[key])
-        if kind == "uniform":
-            if not args["low"] < args["high"]:
-                _fail(
-                    path,
-                    f"{where}",
-                    f"low must be below high, got {args['low']} and {args['high']}",
-                )
-            if args["low"] < lo:
-                _fail(path, f"{where}.low", f"must be at least {lo:g}, got {args['low']}")
-        else:
-            if args["std"] <= 0:
-                _fail(path, f"{where}.std", f"must be > 0, got {args['std']}")
-            if "low" in args and "high" in args and not args["low"] < args["high"]:
-                _fail(path, where, "low must be below high")
-            if lo > -math.inf and args.get("low", -math.inf) < lo:
-                _fail(
-                    path,
-                    f"{where}.low",
-                    f"must be given and at least {lo:g}: a normal draw can fall below it",
-                )
+        return Dist(kind, args, width)
+    for key in table:
+        if key != "dist":
+            args[key] = _num(path, f"{where}.{key}", table[key])
+    if kind == "uniform":
+        low, high = args["low"], args["high"]
+        if not low < high:
+            _fail(path, f"{where}", f"low must be below high, got {low} and {high}")
+        if not math.isfinite(high - low):
+            # numpy's uniform draw overflows on it
+            _fail(path, where, f"the width high - low must be finite, got {low} to {high}")
+        if low < within.low:
+            _fail(path, f"{where}.low", f"must be at least {within.low:g}, got {low}")
+        _within(path, f"{where}.high", high, within)
+        return Dist(kind, args, width)
+    mean, std = args["mean"], args["std"]
+    if std <= 0:
+        _fail(path, f"{where}.std", f"must be > 0, got {std}")
+    _within(path, f"{where}.mean", mean, within)
+    if "low" in args and "high" in args and not args["low"] < args["high"]:
+        _fail(path, where, "low must be below high")
+    # a least value of 0 or more is a physical one (no negative mass): the clip is stated
+    if within.low >= 0 and args.get("low", -math.inf) < within.low:
+        _fail(
+            path,
+            f"{where}.low",
+            f"must be given and at least {within.low:g}: a normal draw can fall below it",
+        )
+    if "low" in args:
+        _within(path, f"{where}.low", args["low"], within)
+    elif not mean - NORMAL_REACH * std >= within.low:
+        _fail(
+            path,
+            f"{where}.low",
+            f"must be given: mean - {NORMAL_REACH:g} std is below the range {within.text()}",
+        )
+    if "high" in args:
+        _within(path, f"{where}.high", args["high"], within)
+    elif not mean + NORMAL_REACH * std <= within.high:
+        _fail(
+            path,
+            f"{where}.high",
+            f"must be given: mean + {NORMAL_REACH:g} std is above the range {within.text()}",
+        )
     return Dist(kind, args, width)
 
 
 def check_design(path, key: str, design) -> str:
     """A design must be a robot file that loads; its gains are checked when it is built."""
-    if not isinstance(design, str) or not design:
+    if not isinstance(design, str) or not design or "\0" in design:
         _fail(path, key, f"must be a robot file's path, got {design!r}")
     design = project.named_in(design, path)
     try:
@@ -307,7 +350,7 @@ def check_design(path, key: str, design) -> str:
 
 def load_campaign(path) -> Campaign:
     path = Path(path)
-    data = tomlfile.load(path)
+    data = tomlfile.load(path, "campaign file")
     for key in data:
         if key not in ("campaign", "vary", "start_pose"):
             _fail(path, key, "unknown table (campaign, vary, start_pose)")
@@ -328,7 +371,7 @@ def load_campaign(path) -> Campaign:
     if (
         not isinstance(scenarios, list)
         or not scenarios
-        or not all(isinstance(s, str) for s in scenarios)
+        or not all(isinstance(s, str) and s and "\0" not in s for s in scenarios)
     ):
         _fail(path, "campaign.scenarios", "must be a non-empty list of scenario files")
     if len(set(scenarios)) != len(scenarios):
@@ -363,10 +406,17 @@ def load_campaign(path) -> Campaign:
                 _fail(path, "campaign.plant", str(exc))
     duration = head.get("duration_s")
     if duration is not None:
-        duration = _num(path, "campaign.duration_s", duration, positive=True)
+        duration = check_duration(f"{path}: campaign.duration_s", duration)
+        for sc in loaded:
+            try:
+                check_windows(sc.path, sc.faults, duration, sc.robot.control_period_s)
+            except InputError as exc:
+                _fail(path, "campaign.duration_s", str(exc))
     timeout = head.get("timeout_s")
     if timeout is not None:
         timeout = _num(path, "campaign.timeout_s", timeout, positive=True)
+        if timeout > LIMITS_S["timeout_s"]:
+            _fail(path, "campaign.timeout_s", f"must be at most {LIMITS_S['timeout_s']:g} s")
     link = head.get("link", "sil")
     if link not in LINKS:
         _fail(path, "campaign.link", f"must be one of {', '.join(LINKS)}, got {link!r}")
@@ -408,7 +458,7 @@ def load_campaign(path) -> Campaign:
     for key, table in pose_table.items():
         if key not in POSE_AXES:
             _fail(path, f"start_pose.{key}", f"unknown axis ({', '.join(POSE_AXES)})")
-        pose[key] = _dist(path, f"start_pose.{key}", table, 0, -math.inf)
+        pose[key] = _dist(path, f"start_pose.{key}", table, 0, POSE_RANGES[key])
     campaign = Campaign(
         path=path,
         name=name,
@@ -430,5 +480,8 @@ def load_campaign(path) -> Campaign:
     )
     # the bench's own check of the first draw's values: a key it refuses is refused here
     for run in campaign.expand(1):
-        check_overrides(dict(run.overrides))
+        try:
+            check_overrides(dict(run.overrides))
+        except InputError as exc:
+            _fail(path, "vary", str(exc))
     return campaign

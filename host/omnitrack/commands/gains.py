@@ -7,6 +7,7 @@ import sys
 
 import numpy as np
 
+from omnitrack import input_files
 from omnitrack.atomic_files import atomic_outputs
 from omnitrack.commands.hil import _jobs, _positive
 from omnitrack.design import gains, header, sampling
@@ -189,14 +190,14 @@ def run_build(args):
 
 
 def run_check(args):
+    # read before the design is built: a header that cannot be read costs no solve
+    actual = input_files.read_text(args.header, "C header")
+    if "\0" in actual:
+        # no text file holds one: a binary file, not a header that differs
+        raise InputError(f"{args.header}: not a C header: it holds NUL bytes")
     gs = gains.build(load_robot(args.robot))
     _warn(gs)
     expected = header.generate(gs)
-    try:
-        with open(args.header) as f:
-            actual = f.read()
-    except OSError as exc:
-        raise InputError(f"{args.header}: cannot read: {exc.strerror}") from None
     if actual == expected:
         print(f"{args.header}: matches {args.robot}")
         return 0

@@ -8,10 +8,17 @@ from pathlib import Path
 
 from omnitrack.commands.progress import ProgressDisplay
 from omnitrack.commands.summary import summary
+from omnitrack.design import ranges
 from omnitrack.errors import InputError, RunError
 from omnitrack.hil import bench, processes, table5, target, transport, variants
 from omnitrack.hil.request import Request, Result
-from omnitrack.hil.scenario import CONTROLLERS, SEED_MAX, check_overrides, load_scenario
+from omnitrack.hil.scenario import (
+    CONTROLLERS,
+    DURATION_MAX_S,
+    SEED_MAX,
+    check_overrides,
+    load_scenario,
+)
 
 
 def add_parser(subparsers):
@@ -92,9 +99,10 @@ def add_parser(subparsers):
 def _common(p):
     p.add_argument(
         "--duration",
-        type=_positive,
+        type=_duration,
         metavar="S",
-        help="simulate only the first S seconds (default: the scenario's duration)",
+        help=f"simulate only the first S seconds, at most {DURATION_MAX_S:g} "
+        "(default: the scenario's duration)",
     )
     p.add_argument(
         "--target",
@@ -150,10 +158,15 @@ def _common(p):
         default=0,
         help="pace steps at N times real time (default 0: as fast as lock-step goes)",
     )
-    p.add_argument("--timeout", type=_positive, metavar="S", help="wall-clock limit of a run")
+    p.add_argument(
+        "--timeout",
+        type=_seconds(bench.LIMITS_S["timeout_s"]),
+        metavar="S",
+        help="wall-clock limit of a run",
+    )
     p.add_argument(
         "--step-timeout",
-        type=_positive,
+        type=_seconds(bench.LIMITS_S["step_timeout_s"]),
         metavar="S",
         default=5.0,
         help="a step whose command takes longer is lost (default 5 s)",
@@ -169,6 +182,21 @@ def _positive(text):
     if not (value > 0 and math.isfinite(value)):
         raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
     return value
+
+
+def _seconds(most: float):
+    """A type of a finite number of seconds in (0, most]."""
+
+    def seconds(text):
+        value = _positive(text)
+        if value > most:
+            raise argparse.ArgumentTypeError(f"must be at most {most:g} s, got {text}")
+        return value
+
+    return seconds
+
+
+_duration = _seconds(DURATION_MAX_S)
 
 
 def _port(text):
@@ -207,15 +235,17 @@ def _pose(text):
         values = [float(v) for v in parts]
     except ValueError:
         raise argparse.ArgumentTypeError(f"must be three numbers X,Y,THETA, got {text!r}") from None
-    if len(values) != 3 or not all(math.isfinite(v) for v in values):
-        raise argparse.ArgumentTypeError(f"must be three finite numbers X,Y,THETA, got {text!r}")
-    return tuple(values)
+    try:
+        return ranges.check_pose("X,Y,THETA", values)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _override(text):
-    """KEY=VALUE, VALUE a number or a comma-separated list; the bench checks the keys."""
+    """KEY=VALUE, VALUE a number or a comma-separated list: a plant parameter within its range."""
     key, sep, value = text.partition("=")
-    if not sep or not key.strip():
+    key = key.strip()
+    if not sep or not key:
         raise argparse.ArgumentTypeError(f"must be KEY=VALUE, got {text!r}")
     try:
         numbers = [float(v) for v in value.split(",")]
@@ -223,7 +253,12 @@ def _override(text):
         raise argparse.ArgumentTypeError(
             f"{key}: not a number or list of numbers: {value!r}"
         ) from None
-    return key.strip(), numbers[0] if len(numbers) == 1 else numbers
+    parsed = numbers[0] if len(numbers) == 1 else numbers
+    try:
+        check_overrides({key: parsed})
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return key, parsed
 
 
 def _link_options(args, link: str) -> dict:

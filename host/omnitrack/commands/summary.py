@@ -45,7 +45,9 @@ def fault_outcome(f: dict) -> str:
     verdict = "as stated" if f["passed"] else "NOT as stated"
     if f["expect"] == "failsafe":
         if f.get("trip_ms") is None:
-            return f"failsafe expected within {f['bound_ms']:g} ms: {f.get('note', 'no trip')}"
+            # a fault the log does not record has no measured bound either
+            bound = f" within {f['bound_ms']:g} ms" if f.get("bound_ms") is not None else ""
+            return f"failsafe expected{bound}: {f.get('note', 'no trip')}"
         return (
             f"failsafe in {f['trip_ms']:g} ms (bound {f['bound_ms']:g} ms), "
             f"{'held' if f.get('held') else 'NOT held'}: {verdict}"

@@ -26,6 +26,7 @@ SAMPLES = 30001
 U_MAX_FEASIBLE = 0.8  # the margin below full duty that the feasible scenarios keep
 T0_RESOLUTION_S = 0.1
 T0_SEARCH_LIMIT_S = 1e6
+T0_MIN_S = 1.0  # the firmware's least t0 (ot_traj_init)
 
 
 def _rotate_back(theta, vec):
@@ -96,19 +97,22 @@ def peak_u(robot, path: str, t0: float) -> float:
 
 
 def shortest_t0(robot, path: str, u_max: float = U_MAX_FEASIBLE) -> float | None:
-    """Smallest t0, rounded up to 0.1 s, whose feedforward keeps |u_i| <= u_max (None: beyond
-    1e6 s)."""
+    """Smallest t0 of at least 1 s, rounded up to 0.1 s, whose feedforward keeps |u_i| <= u_max
+    (None: beyond 1e6 s)."""
     if path == "circle":
         raise ValueError("the circle of Eq. (31) has no t0")
     f = lambda t0: peak_u(robot, path, t0) - u_max  # noqa: E731
+    if f(T0_MIN_S) <= 0:
+        return T0_MIN_S  # a strong drive: the shortest t0 the firmware takes is feasible
     hi = 150.0
     while f(hi) > 0:
         hi *= 2
         if hi > T0_SEARCH_LIMIT_S:
             return None
     lo = hi / 2
-    while f(lo) <= 0 and lo > 1.0:
+    while f(lo) <= 0 and lo > T0_MIN_S:
         lo /= 2
+    lo = max(lo, T0_MIN_S)  # f(lo) > 0 >= f(hi): brentq has its change of sign
     t0 = scipy.optimize.brentq(f, lo, hi, xtol=1e-3)
     t0 = np.ceil(t0 / T0_RESOLUTION_S) * T0_RESOLUTION_S
     while f(t0) > 0:

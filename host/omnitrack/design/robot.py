@@ -1,16 +1,19 @@
-"""Robot description files: load a TOML file of the paper's Tables 1-4 and validate every key."""
+"""Robot description files: load a TOML file of the paper's Tables 1-4 and validate every key,
+each value within its physical range (omnitrack.design.ranges)."""
 
 import dataclasses
 import hashlib
 import math
 import tomllib
-from pathlib import Path
 
 import numpy as np
 
+from omnitrack import input_files
+from omnitrack.design import ranges
 from omnitrack.errors import InputError
 
-# (section, key, attribute, check) for every scalar; check names the condition a value must meet.
+# (section, key, attribute, check) for every scalar; check names the condition a value must meet,
+# on top of the attribute's range.
 POSITIVE, NON_NEGATIVE, ANY, POSITIVE_INT = "> 0", ">= 0", "finite", "a positive integer"
 GAMMA_DEFAULT = 1.0  # erratum 5: the paper never gives gamma
 # [controller] design: the paper's Eq. (22)-(23), or the textbook H-infinity state feedback
@@ -120,7 +123,12 @@ def _lookup(data, path, section, key):
     return table[key]
 
 
-def _number(path, key, value, check):
+def _range(attr: str) -> ranges.Range:
+    return ranges.PLANT.get(attr) or ranges.ROBOT[attr]
+
+
+def _number(path, key, value, check, attr=None):
+    """A value meeting `check` and, for an attribute with one, within its physical range."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         _fail(path, key, f"must be a number, got {type(value).__name__}")
     if not math.isfinite(value):
@@ -131,6 +139,8 @@ def _number(path, key, value, check):
         _fail(path, key, f"must be >= 0, got {value}")
     if check == POSITIVE_INT and (not isinstance(value, int) or value <= 0):
         _fail(path, key, f"must be a positive integer, got {value!r}")
+    if attr is not None:
+        _range(attr).check(f"{path}: {key}", value)
     return value
 
 
@@ -141,15 +151,16 @@ def _matrix(path, key, value, n):
     if all(isinstance(row, list) for row in value):
         if any(len(row) != n for row in value):
             _fail(path, key, f"must be an {n}x{n} matrix")
-        rows = [[_number(path, key, v, ANY) for v in row] for row in value]
+        rows = [[_number(path, key, v, ANY, "weight") for v in row] for row in value]
         return np.array(rows, dtype=float)
-    return np.diag([_number(path, key, v, ANY) for v in value]).astype(float)
+    return np.diag([_number(path, key, v, ANY, "weight") for v in value]).astype(float)
 
 
 def _vector(path, key, value, n):
     if not isinstance(value, list) or len(value) != n:
         _fail(path, key, f"must be a list of {n} numbers")
-    return np.array([_number(path, key, v, POSITIVE) for v in value], dtype=float)
+    attr = key.split(".")[-1]
+    return np.array([_number(path, key, v, POSITIVE, attr) for v in value], dtype=float)
 
 
 def _is_spd(m):
@@ -174,18 +185,24 @@ def parse_robot(text: bytes, path: str) -> Robot:
     """Validates a robot file's bytes; every failure names the file, the key and the condition."""
     try:
         data = tomllib.loads(text.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text (byte {exc.start})") from None
+    except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML: {exc}") from None
+    except RecursionError:
+        # tomllib parses nested arrays and tables by recursion
+        raise InputError(f"{path}: not valid TOML: nested too deep") from None
     _refuse_unknown(data, path)
     fields = {}
     for section, key, attr, check in _SCALARS:
-        fields[attr] = _number(path, f"{section}.{key}", _lookup(data, path, section, key), check)
+        value = _lookup(data, path, section, key)
+        fields[attr] = _number(path, f"{section}.{key}", value, check, attr)
     controller = data.get("controller")
     design = _design(path, controller)
     gamma = (
         controller.get("gamma", GAMMA_DEFAULT) if isinstance(controller, dict) else GAMMA_DEFAULT
     )
-    fields["gamma"] = _number(path, "controller.gamma", gamma, POSITIVE)
+    fields["gamma"] = _number(path, "controller.gamma", gamma, POSITIVE, "gamma")
     name = _lookup(data, path, "robot", "name")
     if not isinstance(name, str) or not name.isidentifier():
         _fail(path, "robot.name", "must be a C identifier string")
@@ -195,12 +212,18 @@ def parse_robot(text: bytes, path: str) -> Robot:
     Q = _matrix(path, "controller.q_weight", _lookup(data, path, "controller", "q_weight"), 6)
     if not _is_spd(R):
         _fail(path, "controller.r_weight", "R must be symmetric positive definite")
+    if np.linalg.eigvalsh(R).min() < ranges.WEIGHT_EIG_MIN:
+        _fail(
+            path,
+            "controller.r_weight",
+            f"R's least eigenvalue must be at least {ranges.WEIGHT_EIG_MIN:g} (R^-1 stays finite)",
+        )
     if not np.allclose(Q, Q.T):
         _fail(path, "controller.q_weight", "Q must be symmetric")
     if np.linalg.eigvalsh(Q - np.eye(6)).min() <= 0:
         _fail(path, "controller.q_weight", "Q - I must be positive definite (Eq. 24)")
     # The firmware's own limits (firmware/core/ot_odometry.c, ot_gains.h): a period of whole
-    # microseconds from 100 us to 1 s, a counter resolution that fits its uint32.
+    # microseconds from 100 us to 1 s; the counter resolution's range keeps it below 2^31.
     period_us = fields["control_period_s"] * 1e6
     if not (100 <= period_us <= 1_000_000 and abs(period_us - round(period_us)) < 1e-6):
         _fail(
@@ -208,13 +231,6 @@ def parse_robot(text: bytes, path: str) -> Robot:
             "timing.control_period_s",
             "must be whole microseconds from 100 us to 1 s "
             f"(the firmware's range), got {fields['control_period_s']!r}",
-        )
-    if fields["encoder_counts_per_rev"] >= 2**31:
-        _fail(
-            path,
-            "encoder.counts_per_rev",
-            "must be below 2^31 (the firmware counts in 32 bits), "
-            f"got {fields['encoder_counts_per_rev']}",
         )
     gamma = fields["gamma"]
     if (
@@ -243,8 +259,4 @@ def parse_robot(text: bytes, path: str) -> Robot:
 
 def load_robot(path) -> Robot:
     path = str(path)
-    try:
-        text = Path(path).read_bytes()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc.strerror}") from None
-    return parse_robot(text, path)
+    return parse_robot(input_files.read_bytes(path, "robot file"), path)

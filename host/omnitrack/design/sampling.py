@@ -57,6 +57,8 @@ import numpy as np
 import scipy.optimize
 import scipy.signal
 
+from omnitrack.errors import InputError
+
 PT_WARN = 0.5
 PT_REFUSE = 1.0
 DECAY_WARN = 0.5
@@ -113,6 +115,9 @@ def analyse(robot, design) -> SampledLoop:
     """The sampled loop of a design, and the rule's verdict on it (a refusal or a warning)."""
     T = robot.control_period_s
     a0, b1, k = feedback(robot, design)
+    if not (np.isfinite(k).all() and np.isfinite(b1).all()):
+        # the robot's ranges keep this from happening; eigvals would raise on it
+        raise InputError(f"{robot.path}: controller: the design's gains are not finite numbers")
     poles = np.linalg.eigvals(a0 + b1 @ k)
     poles = poles[np.lexsort((poles.imag, poles.real))]
     fastest = complex(poles[np.argmax(np.abs(poles))])

@@ -21,10 +21,12 @@ from pathlib import Path
 
 from omnitrack import builddir
 from omnitrack.atomic_files import make_dir, write_json_atomic
+from omnitrack.design.ranges import check_pose
 from omnitrack.errors import InputError, OmnitrackError, RunError
 from omnitrack.hil import compiled, processes, target, transport
+from omnitrack.hil.faults import check_windows
 from omnitrack.hil.request import Progress, Request, Result, Status
-from omnitrack.hil.scenario import CONTROLLERS, check_overrides, check_seed
+from omnitrack.hil.scenario import CONTROLLERS, DURATION_MAX_S, check_overrides, check_seed
 from omnitrack.hil.session import Session
 from omnitrack.logs.metrics import compute_metrics
 from omnitrack.logs.outcome import outcomes
@@ -35,6 +37,12 @@ __all__ = ["Progress", "Request", "Result", "Status", "plant_executable", "run"]
 LISTEN_TIMEOUT_S = 10.0
 MAX_STEPS = 2**31 - 1  # the messages count steps in int32
 PACE_MAX = 1000  # the plant's pacing, in times real time
+# the longest a run may simulate, wait for in all, and wait for one step's command
+LIMITS_S = {
+    "duration_s": DURATION_MAX_S,
+    "timeout_s": 10 * DURATION_MAX_S,
+    "step_timeout_s": 3600.0,
+}
 SESSION_ENV = "OMNITRACK_SESSION"  # how the firmware and the plant learn the run's session
 _runs = itertools.count(1)  # numbers the runs of this process, for their channel prefixes
 
@@ -161,13 +169,22 @@ def run(
         or not 1 <= req.session < 2**63
     ):
         raise InputError(f"session: an integer 1..2^63-1, got {req.session!r}")
-    for name in ("duration_s", "timeout_s", "step_timeout_s"):
+    for name, most in LIMITS_S.items():
         value = getattr(req, name)
-        if value is not None and not (isinstance(value, (int, float)) and 0 < value < math.inf):
+        if value is None:
+            continue
+        if isinstance(value, bool) or not (
+            isinstance(value, (int, float)) and 0 < value < math.inf
+        ):
             raise InputError(f"{name}: must be a finite number of seconds > 0, got {value!r}")
+        if value > most:
+            raise InputError(f"{name}: {value!r} s, more than a run counts (at most {most:g} s)")
     steps = sc.steps(req.duration_s)
     if steps > MAX_STEPS:
         raise InputError(f"{sc.path}: {steps} steps, more than a run counts ({MAX_STEPS})")
+    check_pose("start pose", sc.start_pose)
+    run_s = sc.duration_s if req.duration_s is None else float(req.duration_s)
+    check_windows(sc.path, sc.faults, run_s, sc.robot.control_period_s)
     types = lcmtypes.load()
     if link_type.in_process_target and (req.target != "posix" or req.firmware is not None):
         raise InputError(

@@ -34,6 +34,7 @@ KINDS: dict[str, dict[str, tuple[float, float, float]]] = {
     "target_fault": {},
 }
 INTEGER_PARAMS = {"wheel", "counts"}
+START_MAX_S = 2147.0  # a window's start and length: within 2^31 us, as t0 is
 EXPECTS = ("recover", "failsafe")
 SAFE_STATES = ("coast", "brake", "hold")
 
@@ -118,8 +119,8 @@ def parse_fault(where: str, table) -> Fault:
     for key in table:
         if key not in known:
             _fail(f"{where}.{key}", f"not a parameter of a {kind} fault")
-    start = _finite(f"{where}.start_s", table.get("start_s"), 0.0, 2147.0)
-    duration = _finite(f"{where}.duration_s", table.get("duration_s", 0.0), 0.0, 2147.0)
+    start = _finite(f"{where}.start_s", table.get("start_s"), 0.0, START_MAX_S)
+    duration = _finite(f"{where}.duration_s", table.get("duration_s", 0.0), 0.0, START_MAX_S)
     params = []
     for name, (default, low, high) in KINDS[kind].items():
         value = _finite(
@@ -155,6 +156,25 @@ def parse_faults(path, raw) -> tuple[Fault, ...]:
     if len(kills) > 1:
         _fail(f"{path}: faults", "at most one firmware_kill: the restarted firmware stays disarmed")
     return faults
+
+
+def check_windows(path, faults, run_s: float, period_s: float) -> None:
+    """Each fault's window must hold a step of the run: it lasts one control period at least
+    (the plant acts at whole periods; a shorter window may hold none), and it starts one period
+    before the run's end at the latest. A window the run never reaches would leave its outcome
+    unmeasured: refused, naming the run's length `run_s` (the scenario's, or the run's own)."""
+    for i, f in enumerate(faults):
+        where = f"{path}: faults[{i}]"
+        if f.duration_s < period_s:
+            _fail(
+                f"{where}.duration_s",
+                f"must be one control period ({period_s:g} s) at least, got {f.duration_s!r}",
+            )
+        if f.start_s > run_s - period_s:
+            _fail(
+                f"{where}.start_s",
+                f"starts at {f.start_s:g} s, not before the run ends at {run_s:g} s",
+            )
 
 
 def parse_failsafe(path, table) -> Failsafe:

@@ -9,59 +9,64 @@ project's own scenarios, from the current directory in any other.
 """
 
 import dataclasses
-import math
 from pathlib import Path
 
 import numpy as np
 
 from omnitrack import project, tomlfile
-from omnitrack.design import feasibility, trajectories, waypoints
+from omnitrack.design import feasibility, ranges, trajectories, waypoints
 from omnitrack.design import robot as robot_file
 from omnitrack.design.robot import Robot
 from omnitrack.errors import InputError
-from omnitrack.hil.faults import Failsafe, Fault, parse_failsafe, parse_faults
+from omnitrack.hil import scenario_path
+from omnitrack.hil.faults import Failsafe, Fault, check_windows, parse_failsafe, parse_faults
+from omnitrack.hil.plant_sets import (
+    PLANT_ONLY_KEYS,
+    PLANTS_FILE,
+    ROBOT_KEYS,
+    check_overrides,
+    plant_set,
+    shared_plants,
+)
 from omnitrack.messages import protocol
 
-PLANTS_FILE = project.path("hil", "plants.toml")
-KINDS = ("rose", "astroid", "circle", "waypoints")
+__all__ = [
+    "CONTROLLERS",
+    "PLANT_ONLY_KEYS",
+    "ROBOT_KEYS",
+    "SEED_MAX",
+    "Scenario",
+    "check_overrides",
+    "check_seed",
+    "load_scenario",
+]
+KINDS = scenario_path.KINDS
+DURATION_MAX_S = scenario_path.DURATION_MAX_S
+
 CONTROLLERS = ("robust", "nonrobust")
 SEED_MAX = 2**31 - 1  # bench_info_t.seed is an int32
-
-# Plant parameters taken from the robot file (same names in the plant's --set interface).
-ROBOT_KEYS = (
-    "mass_kg",
-    "load_mass_kg",
-    "load_offset_m",
-    "load_angle_rad",
-    "inertia_kgm2",
-    "wheel_distance_m",
-    "armature_resistance_ohm",
-    "back_emf_v_s_per_rad",
-    "torque_constant_nm_per_a",
-    "gear_ratio",
-    "wheel_inertia_kgm2",
-    "viscous_friction_nm_s_per_rad",
-    "supply_voltage_v",
-    "wheel_radius_m",
-    "control_period_s",
-    "encoder_counts_per_rev",
-)
-# Keys a plant set or [sensing] may give besides those.
-PLANT_ONLY_KEYS = {
-    "coulomb_friction_n": 3,
-    "coulomb_smoothing_mps": 0,
-    "include_wheel_inertia": 0,
-    "substeps": 0,
-    "encoder_noise_counts": 0,
-    "divergence_radius_m": 0,
-}
-
-
 LINKS = ("lcm", "can")  # the transports a scenario may name
-U_LIMIT_MAX = 2047.0  # |u| limits the firmware takes: (0, 2047] in Q11.20
-T0_MIN_S, T0_MAX_S = 1.0, 2**31 / 1e6  # t0 of the rose and astroid: [1 s, 2^31 us)
+# |u| limits the firmware takes: (0, 2047] in Q11.20, at least one LSB (a smaller one rounds to 0)
+U_LIMIT = ranges.Range(2**-20, 2047.0)
 NEED_RATE_HZ = 1000.0  # samples of the path per second for its feasibility
 NEED_SAMPLES_MAX = 500_000
+# The keys of each table; [sensing] and [plants.NAME] take plant parameters (plant_sets), and
+# [paper] the paper's figures, as notes.
+TABLES = {
+    "scenario": ("name", "source", "robot", "default_plant", "seed", "link"),
+    "path": scenario_path.KEYS,
+    "actuator": ("u_limit",),
+    "sensing": None,
+    "plants": None,
+    "limits": ("divergence_error_m",),
+    "door": ("centre", "heading_rad", "depth_m", "width_m"),
+    "paper": None,
+    "faults": None,
+    "failsafe": None,
+}
+DIVERGENCE = ranges.Range(1e-3, 1e6, unit="m")
+NAME_MAX = 128
+DOOR_SIZE = ranges.Range(1e-3, 100.0, unit="m")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -164,13 +169,6 @@ def check_seed(seed, where: str = "seed") -> int:
     return seed
 
 
-def check_overrides(overrides) -> dict:
-    """A run's plant overrides {key: number or list}, checked as a plant set's keys are."""
-    if not isinstance(overrides, dict):
-        raise InputError(f"plant overrides must be a mapping of keys to values, got {overrides!r}")
-    return _plant_values("plant override", "", overrides)
-
-
 def _fail(path, key, why):
     raise InputError(f"{path}: {key}: {why}")
 
@@ -183,144 +181,131 @@ def _table(data, path, key, required=True):
         return {}
     if not isinstance(value, dict):
         _fail(path, key, "must be a table")
+    keys = TABLES[key]
+    if keys is not None:
+        for k in value:
+            if k not in keys:
+                _fail(path, f"{key}.{k}", f"unknown key ({', '.join(keys)})")
     return value
 
 
-def _number(path, key, value, positive=False):
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        _fail(path, key, f"must be a finite number, got {value!r}")
-    if positive and value <= 0:
-        _fail(path, key, f"must be > 0, got {value}")
-    return float(value)
-
-
-def _numbers(path, key, value, n):
+def _numbers(path, key, value, n, rng):
     if not isinstance(value, list) or len(value) != n:
         _fail(path, key, f"must be a list of {n} numbers")
-    return tuple(_number(path, key, v) for v in value)
+    return tuple(rng.check(f"{path}: {key}[{i}]", v) for i, v in enumerate(value))
 
 
-def _plant_set(path, name, table):
-    if not isinstance(table, dict):
-        _fail(path, f"plants.{name}", "must be a table")
-    return _plant_values(path, f"plants.{name}.", table)
+def _string(path, key, value) -> str:
+    if not isinstance(value, str):
+        _fail(path, key, f"must be a string, got {value!r}")
+    if "\0" in value:
+        _fail(path, key, "must not hold a NUL character")  # no path or LCM string can
+    return value
 
 
-def _plant_values(path, prefix, table):
-    out = {}
+def check_name(where: str, value) -> str:
+    """A scenario's or a plant set's name, carried in the run's LCM messages: 1 to NAME_MAX
+    printable characters."""
+    if not isinstance(value, str) or not 0 < len(value) <= NAME_MAX or not value.isprintable():
+        raise InputError(
+            f"{where}: must be 1 to {NAME_MAX} printable characters, got {value!r:.80}"
+        )
+    return value
+
+
+def _paper(data, path) -> dict:
+    """The paper's figures: notes (strings), numbers or lists of numbers, none of them read by a
+    run (table5 reads mean_abs_error_robust and _nonrobust)."""
+    table = _table(data, path, "paper", required=False)
     for key, value in table.items():
-        where = f"{prefix}{key}"
-        if key in PLANT_ONLY_KEYS and PLANT_ONLY_KEYS[key]:
-            out[key] = list(_numbers(path, where, value, PLANT_ONLY_KEYS[key]))
-        elif key in PLANT_ONLY_KEYS or key in ROBOT_KEYS:
-            out[key] = _number(path, where, value)
-        else:
-            _fail(path, where, "unknown plant parameter")
-    return out
+        items = value if isinstance(value, list) else [value]
+        if isinstance(value, str):
+            continue
+        if not items or not all(
+            isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
+            for v in items
+        ):
+            _fail(
+                path,
+                f"paper.{key}",
+                f"must be a note, a number or a list of numbers, got {value!r}",
+            )
+    return table
 
 
-def shared_plants(plants_file: Path = PLANTS_FILE) -> dict:
-    data = tomlfile.load(plants_file)
-    return {name: _plant_set(plants_file, name, table) for name, table in data.items()}
+def _door(data, path) -> Door | None:
+    if "door" not in data:
+        return None
+    d = _table(data, path, "door")
+    return Door(
+        centre=_numbers(path, "door.centre", d.get("centre"), 2, ranges.POSE["x"]),
+        heading_rad=ranges.POSE["theta"].check(f"{path}: door.heading_rad", d.get("heading_rad")),
+        depth_m=DOOR_SIZE.check(f"{path}: door.depth_m", d.get("depth_m")),
+        width_m=DOOR_SIZE.check(f"{path}: door.width_m", d.get("width_m")),
+    )
+
+
+def _plants(data, path, plants_file) -> dict:
+    plants = shared_plants(plants_file)
+    for name, table in _table(data, path, "plants", required=False).items():
+        check_name(f"{path}: plants", name)
+        plants[name] = plant_set(path, f"plants.{name}", table)
+    return plants
 
 
 def load_scenario(path, plants_file: Path = PLANTS_FILE) -> Scenario:
     path = Path(path)
-    data = tomlfile.load(path)
+    data = tomlfile.load(path, "scenario file")
+    for key in data:
+        if key not in TABLES:
+            _fail(path, key, f"unknown table ({', '.join(TABLES)})")
     head = _table(data, path, "scenario")
     for key in ("name", "source", "robot"):
-        if not isinstance(head.get(key), str):
-            _fail(path, f"scenario.{key}", "must be a string")
-    robot = robot_file.load_robot(project.named_in(head["robot"], path))
-
-    p = _table(data, path, "path")
-    kind = p.get("kind")
-    if kind not in KINDS:
-        _fail(path, "path.kind", f"must be one of {', '.join(KINDS)}, got {kind!r}")
-    duration = _number(path, "path.duration_s", p.get("duration_s"), positive=True)
-    t0 = _number(path, "path.t0_s", p.get("t0_s", duration), positive=True)
-    start = _numbers(path, "path.start_pose", p.get("start_pose"), 3)
-    time_scaling = p.get("time_scaling", False)
-    if not isinstance(time_scaling, bool):
-        _fail(path, "path.time_scaling", f"must be true or false, got {time_scaling!r}")
-    waypoints = []
-    if kind == "waypoints":
-        raw = p.get("waypoints")
-        if not isinstance(raw, list) or len(raw) < 2:
-            _fail(
-                path,
-                "path.waypoints",
-                "must list at least two [t, x, y, theta, xdot, ydot, thetadot] rows",
-            )
-        waypoints = [_numbers(path, "path.waypoints", w, 7) for w in raw]
-        times = [w[0] for w in waypoints]
-        if times[0] != 0.0 or any(b <= a for a, b in zip(times, times[1:])):
-            _fail(path, "path.waypoints", "times must start at 0 and increase")
-
+        _string(path, f"scenario.{key}", head.get(key))
+    check_name(f"{path}: scenario.name", head["name"])
+    try:
+        robot = robot_file.load_robot(project.named_in(head["robot"], path))
+    except InputError as exc:
+        _fail(path, "scenario.robot", str(exc))
+    p = scenario_path.parse(path, data.get("path"))
     act = _table(data, path, "actuator")
-    u_limit = _number(path, "actuator.u_limit", act.get("u_limit"), positive=True)
-    # The firmware's own limits (ot_control_set_limit_q20, ot_traj_init): refused here, not as
-    # a run that answers every step disarmed.
-    if u_limit > U_LIMIT_MAX:
-        _fail(
-            path,
-            "actuator.u_limit",
-            f"must be at most {U_LIMIT_MAX} (the firmware's range), got {u_limit}",
-        )
-    if kind in ("rose", "astroid") and not (T0_MIN_S <= t0 < T0_MAX_S):
-        _fail(
-            path,
-            "path.t0_s",
-            f"must lie in [{T0_MIN_S:g}, {T0_MAX_S:g}) s (the firmware's range), got {t0}",
-        )
-
+    u_limit = U_LIMIT.check(f"{path}: actuator.u_limit", act.get("u_limit"))
     sensing = _table(data, path, "sensing", required=False)
-    sensing = _plant_set(path, "sensing", sensing) if sensing else {}
+    sensing = plant_set(path, "sensing", sensing) if sensing else {}
     seed = check_seed(head.get("seed", 1), f"{path}: scenario.seed")
-
-    plants = shared_plants(plants_file)
-    for name, table in _table(data, path, "plants", required=False).items():
-        plants[name] = _plant_set(path, name, table)
+    plants = _plants(data, path, plants_file)
     link = head.get("link", "lcm")
     if link not in LINKS:
         _fail(path, "scenario.link", f"must be one of {', '.join(LINKS)}, got {link!r}")
-    default_plant = head.get("default_plant", "changed")
+    default_plant = _string(path, "scenario.default_plant", head.get("default_plant", "changed"))
     if default_plant not in plants:
         _fail(path, "scenario.default_plant", f"unknown plant '{default_plant}'")
-
     limits = _table(data, path, "limits", required=False)
-    divergence = _number(
-        path, "limits.divergence_error_m", limits.get("divergence_error_m", 3.0), positive=True
+    divergence = DIVERGENCE.check(
+        f"{path}: limits.divergence_error_m", limits.get("divergence_error_m", 3.0)
     )
-    door = None
-    if "door" in data:
-        d = _table(data, path, "door")
-        door = Door(
-            centre=_numbers(path, "door.centre", d.get("centre"), 2),
-            heading_rad=_number(path, "door.heading_rad", d.get("heading_rad")),
-            depth_m=_number(path, "door.depth_m", d.get("depth_m"), positive=True),
-            width_m=_number(path, "door.width_m", d.get("width_m"), positive=True),
-        )
+    faults = parse_faults(path, data.get("faults"))
+    check_windows(path, faults, p.duration_s, robot.control_period_s)
     return Scenario(
         path=path,
         name=head["name"],
         source=head["source"],
         robot=robot,
         default_plant=default_plant,
-        kind=kind,
-        t0_s=t0,
-        duration_s=duration,
-        start_pose=start,
+        kind=p.kind,
+        t0_s=p.t0_s,
+        duration_s=p.duration_s,
+        start_pose=p.start_pose,
         u_limit=u_limit,
         seed=seed,
         sensing=sensing,
         plants=plants,
         divergence_error_m=divergence,
-        door=door,
-        waypoints=waypoints,
-        paper=_table(data, path, "paper", required=False),
+        door=_door(data, path),
+        waypoints=p.waypoints,
+        paper=_paper(data, path),
         link=link,
-        time_scaling=time_scaling,
-        faults=parse_faults(path, data.get("faults")),
+        time_scaling=p.time_scaling,
+        faults=faults,
         failsafe=parse_failsafe(path, data.get("failsafe")),
     )

@@ -6,6 +6,7 @@ Rates come from the DBC's GenMsgCycleTime, in ms at the 1 kHz loop: 1 is every c
 own (HEARTBEAT, 100 ms); 0 or none, a frame sent only when a run starts or ends.
 """
 
+import math
 from dataclasses import dataclass
 
 from omnitrack.errors import InputError
@@ -36,9 +37,23 @@ class Row:
         return self.bits * self.rate_hz
 
 
+# The rates the firmware runs at (a control period of 100 us to 1 s) and the slow telemetry's
+# periods it takes: beyond them the load is no bus's, and a rate of 1e308 Hz is no number.
+LOOP_HZ_MIN, LOOP_HZ_MAX = 1.0, 10_000.0
+TELEMETRY_EVERY_MAX = 65535
+BITRATE_MAX = 1_000_000  # classic CAN 2.0
+
+
 def rows(loop_hz: float = 1000.0, telemetry_every: int = 10) -> list[Row]:
-    if not (loop_hz > 0 and telemetry_every >= 0):
-        raise InputError("the loop rate must be > 0 and telemetry_every >= 0")
+    if not (isinstance(loop_hz, (int, float)) and LOOP_HZ_MIN <= loop_hz <= LOOP_HZ_MAX):
+        raise InputError(
+            f"the loop rate must lie in [{LOOP_HZ_MIN:g}, {LOOP_HZ_MAX:g}] Hz, got {loop_hz!r}"
+        )
+    if not (isinstance(telemetry_every, int) and 0 <= telemetry_every <= TELEMETRY_EVERY_MAX):
+        raise InputError(
+            f"telemetry_every must be a whole number 0..{TELEMETRY_EVERY_MAX}, "
+            f"got {telemetry_every!r}"
+        )
     out = []
     for m in can_frames.database().messages:
         cycle = m.cycle_time or 0
@@ -56,8 +71,7 @@ def rows(loop_hz: float = 1000.0, telemetry_every: int = 10) -> list[Row]:
 
 def table(loop_hz: float, telemetry_every: int, bitrate: int) -> str:
     """The per-frame table and the total, as `omnitrack can busload` prints it."""
-    if bitrate <= 0:
-        raise InputError("the bit rate must be > 0")
+    _check_bitrate(bitrate)
     lines = [f"{'frame':<14}{'bytes':>6}{'bits':>6}{'rate Hz':>10}{'load %':>9}"]
     total = 0.0
     for r in rows(loop_hz, telemetry_every):
@@ -66,6 +80,7 @@ def table(loop_hz: float, telemetry_every: int, bitrate: int) -> str:
             f"{r.name:<14}{r.length:>6}{r.bits:>6}{r.rate_hz:>10.1f}"
             f"{100 * r.bits_per_s / bitrate:>9.2f}"
         )
+    _check_load(total / bitrate)
     lines.append(f"{'total':<14}{'':>6}{'':>6}{'':>10}{100 * total / bitrate:>9.2f}")
     lines.append(
         f"worst case at {bitrate / 1e6:g} Mbit/s, {loop_hz:g} Hz loop, slow telemetry every "
@@ -77,4 +92,17 @@ def table(loop_hz: float, telemetry_every: int, bitrate: int) -> str:
 def total_fraction(
     loop_hz: float = 1000.0, telemetry_every: int = 10, bitrate: int = 1_000_000
 ) -> float:
-    return sum(r.bits_per_s for r in rows(loop_hz, telemetry_every)) / bitrate
+    _check_bitrate(bitrate)
+    return _check_load(sum(r.bits_per_s for r in rows(loop_hz, telemetry_every)) / bitrate)
+
+
+def _check_bitrate(bitrate) -> None:
+    if isinstance(bitrate, bool) or not isinstance(bitrate, int) or not 1 <= bitrate <= BITRATE_MAX:
+        raise InputError(f"the bit rate must be a whole number 1..{BITRATE_MAX}, got {bitrate!r}")
+
+
+def _check_load(fraction: float) -> float:
+    """A load that is no finite number is refused, not printed as "inf %"."""
+    if not math.isfinite(fraction):
+        raise InputError(f"the bus load is not a finite number ({fraction!r})")
+    return fraction
