@@ -34,8 +34,6 @@ def check_regular(path, what: str, max_bytes: int | None) -> int:
     """The size of `path` if it is a regular file of at most max_bytes; InputError otherwise."""
     try:
         st = os.stat(path)
-    except FileNotFoundError:
-        _refuse(path, "no such file")
     except OSError as exc:
         _refuse(path, f"cannot read: {exc.strerror}")
     if not stat.S_ISREG(st.st_mode):
@@ -50,8 +48,6 @@ def read_bytes(path, what: str, max_bytes: int = TEXT_MAX_BYTES) -> bytes:
     on the open file, so that a file swapped for a FIFO after a check cannot hang the read."""
     try:
         fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
-    except FileNotFoundError:
-        _refuse(path, "no such file")
     except OSError as exc:
         _refuse(path, f"cannot read: {exc.strerror}")
     st = os.fstat(fd)

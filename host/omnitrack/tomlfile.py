@@ -13,7 +13,8 @@ def load(path, what: str = "TOML file") -> dict:
     text = input_files.read_text(path, what)
     try:
         return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
+    except ValueError as exc:
+        # TOMLDecodeError, or an integer past Python's digit limit (int() of 5000 digits)
         raise InputError(f"{path}: not valid TOML: {exc}") from None
     except RecursionError:
         # tomllib parses nested arrays and tables by recursion

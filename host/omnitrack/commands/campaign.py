@@ -3,13 +3,14 @@
 import argparse
 import dataclasses
 import json
+import math
 import sys
 from pathlib import Path
 
-from omnitrack import builddir
+from omnitrack import builddir, input_files
 from omnitrack.campaign import child, engine
 from omnitrack.campaign.spec import Campaign, load_campaign
-from omnitrack.commands.hil import _jobs, announce_build
+from omnitrack.commands.hil import _jobs, _workers, announce_build
 from omnitrack.errors import InputError, RunError
 from omnitrack.hil import bench, target, transport
 
@@ -29,7 +30,10 @@ def add_parser(subparsers):
         "worker process per core)",
     )
     run.add_argument(
-        "--workers", type=_jobs, metavar="N", help="workers of the local cluster (default: cores)"
+        "--workers",
+        type=_workers,
+        metavar="N",
+        help="workers of the local cluster (default: cores)",
     )
     run.add_argument(
         "--runs", type=_jobs, metavar="N", help="only the first N draws of the campaign"
@@ -120,10 +124,15 @@ def check_built(campaign: Campaign) -> None:
     builddir.require_executable(bench.plant_executable(), "plant emulator")
 
 
+# runs.parquet takes well under a kilobyte a run: a million runs fit in far less than this.
+RUNS_TABLE_MAX_BYTES = 2**32
+
+
 def print_summary(args):
     path = Path(args.dir) / "runs.parquet"
     if not path.exists():
         raise InputError(f"{path}: no such file (run the campaign first)")
+    input_files.check_regular(path, "runs table", RUNS_TABLE_MAX_BYTES)
     rows = engine.read_parquet(path)
     summary = engine.summarize(rows, _limits(Path(args.dir)))
     print(engine.render(summary, None if args.all else engine.SHOWN))
@@ -134,13 +143,25 @@ def print_summary(args):
 
 
 def _limits(out: Path) -> dict:
-    """The limits the campaign stated, as its summary.json keeps them (none without it)."""
+    """The limits the campaign stated, as its summary.json keeps them (none without one, or
+    with one that states none)."""
+    path = out / "summary.json"
+    if not path.exists():
+        return {}
+    text = input_files.read_text(path, "campaign summary")
     try:
-        limits = json.loads((out / "summary.json").read_text())["campaign"]["limits"]
-    except (OSError, ValueError, KeyError, TypeError):
+        data = json.loads(text)
+    except (ValueError, RecursionError) as exc:
+        # a damaged summary would silently drop the limits from the table
+        cause = exc if isinstance(exc, ValueError) else "nested too deep"
+        raise InputError(f"{path}: not valid JSON: {cause}") from None
+    try:
+        limits = data["campaign"]["limits"]
+    except (KeyError, TypeError):
         return {}
     if not isinstance(limits, dict) or not all(
-        isinstance(v, (int, float)) and not isinstance(v, bool) for v in limits.values()
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        for v in limits.values()
     ):
-        raise InputError(f"{out / 'summary.json'}: campaign.limits: not a table of numbers")
+        raise InputError(f"{path}: campaign.limits: not a table of finite numbers")
     return limits

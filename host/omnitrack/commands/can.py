@@ -5,6 +5,13 @@ import signal
 
 from omnitrack.errors import InputError
 
+# The values the firmware and the DBC can take: a flag beyond them is refused in one line, not
+# computed with (a loop at 1e300 Hz, a bus at 2^63 bit/s).
+LOOP_HZ_MIN, LOOP_HZ_MAX = 1.0, 10_000.0  # control periods of 1 s to 100 us
+STEPS_MAX = 65535  # the firmware's --telemetry-every
+BITRATE_MAX = 1_000_000  # classic CAN 2.0
+COMPARE_MAX = 16383  # BRIDGES' compare signals are 14 bits
+
 
 def add_parser(subparsers):
     parser = subparsers.add_parser("can", help="the CAN protocol (hil/msg/omnitrack.dbc)")
@@ -12,15 +19,23 @@ def add_parser(subparsers):
 
     p = sub.add_parser("busload", help="worst-case bus load per frame and in total, from the DBC")
     p.add_argument(
-        "--loop-hz", type=_positive, default=1000.0, help="control loop rate (default 1000)"
+        "--loop-hz",
+        type=_loop_hz,
+        default=1000.0,
+        help=f"control loop rate, {LOOP_HZ_MIN:g} to {LOOP_HZ_MAX:g} (default 1000)",
     )
     p.add_argument(
         "--telemetry-every",
-        type=_count,
+        type=_steps,
         default=10,
         help="slow telemetry every N steps, as the firmware's option (default 10; 0: none)",
     )
-    p.add_argument("--bitrate", type=_count, default=1_000_000, help="bit/s (default 1000000)")
+    p.add_argument(
+        "--bitrate",
+        type=_bitrate,
+        default=BITRATE_MAX,
+        help=f"bit/s, 1 to {BITRATE_MAX} (default {BITRATE_MAX})",
+    )
     p.set_defaults(func=run_busload)
 
     p = sub.add_parser("bridge", help="mirror a CAN-attached controller's frames to LCM and back")
@@ -39,9 +54,10 @@ def add_parser(subparsers):
     p.add_argument("--node", type=_node, default=1, help="the controller's node id (default 1)")
     p.add_argument(
         "--pwm-period",
-        type=_count,
+        type=_pwm_period,
         default=4096,
-        help="the controller's PWM period, to turn compares into duties (default 4096)",
+        help=f"the controller's PWM period, to turn compares into duties, 1 to {COMPARE_MAX} "
+        "(default 4096)",
     )
     p.add_argument("--duration", type=_positive, help="stop after S seconds (default: at Ctrl-C)")
     p.set_defaults(func=run_bridge)
@@ -72,8 +88,30 @@ def _positive(text):
     return _number(text, float, lambda v: 0 < v < float("inf"), "> 0")
 
 
-def _count(text):
-    return _number(text, int, lambda v: v >= 0, "a whole number >= 0")
+def _loop_hz(text):
+    return _number(
+        text,
+        float,
+        lambda v: LOOP_HZ_MIN <= v <= LOOP_HZ_MAX,
+        f"from {LOOP_HZ_MIN:g} to {LOOP_HZ_MAX:g} Hz (a control period of 100 us to 1 s, "
+        "the firmware's range)",
+    )
+
+
+def _steps(text):
+    return _number(text, int, lambda v: 0 <= v <= STEPS_MAX, f"a whole number 0..{STEPS_MAX}")
+
+
+def _bitrate(text):
+    return _number(
+        text, int, lambda v: 1 <= v <= BITRATE_MAX, f"1..{BITRATE_MAX} (classic CAN's rates)"
+    )
+
+
+def _pwm_period(text):
+    return _number(
+        text, int, lambda v: 1 <= v <= COMPARE_MAX, f"1..{COMPARE_MAX} (BRIDGES' 14-bit compare)"
+    )
 
 
 def _node(text):
@@ -85,8 +123,6 @@ def _node(text):
 def run_busload(args):
     from omnitrack.messages import busload
 
-    if args.bitrate == 0:
-        raise InputError("--bitrate must be > 0")
     print(busload.table(args.loop_hz, args.telemetry_every, args.bitrate))
     return 0
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from omnitrack import input_files
 from omnitrack.atomic_files import atomic_outputs
-from omnitrack.commands.hil import _jobs, _positive
+from omnitrack.commands.hil import _jobs, _positive, _workers
 from omnitrack.design import gains, header, sampling
 from omnitrack.design.robot import load_robot
 from omnitrack.errors import InputError, RunError
@@ -85,7 +85,7 @@ def add_parser(subparsers):
         default=None,
         help="run the candidates with the firmware's time scaling (default: the box's)",
     )
-    tn.add_argument("--workers", type=_jobs, metavar="N")
+    tn.add_argument("--workers", type=_workers, metavar="N")
     tn.add_argument("--scheduler", metavar="tcp://HOST:8786")
     tn.add_argument("--quiet", action="store_true")
     tn.set_defaults(func=run_tune)

@@ -87,7 +87,7 @@ def add_parser(subparsers):
     )
     t5.add_argument(
         "--jobs",
-        type=_jobs,
+        type=_workers,
         metavar="N",
         help="runs at a time, each pinned to a core of its own "
         "(default: one per core, at most four)",
@@ -223,10 +223,24 @@ def _pace(text):
     return int(text)
 
 
-def _jobs(text):
-    if not text.isdigit() or int(text) < 1:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+# A count of runs or draws, and of processes at a time: far above any real one, far below what
+# a value such as 2^63 would make a loop or the process table do.
+COUNT_MAX = 1_000_000
+WORKERS_MAX = 256
+
+
+def _bounded(text, top):
+    if not text.isdigit() or not 1 <= int(text) <= top:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, at most {top}, got {text!r}")
     return int(text)
+
+
+def _jobs(text):
+    return _bounded(text, COUNT_MAX)
+
+
+def _workers(text):
+    return _bounded(text, WORKERS_MAX)
 
 
 def _pose(text):
