@@ -63,7 +63,7 @@ def test_a_refused_command_line_is_one_line(capsys):
     assert status == 2
     assert err.splitlines() == [
         "error: omnitrack can busload: argument --loop-hz: must be from 1 to 10000 Hz (a "
-        "control period of 100 us to 1 s, the firmware's range), got nan "
+        "control period of 100 us to 1 s, the firmware's range), got 'nan' "
         "(see omnitrack can busload --help)"
     ]
     status, err = _main(capsys, ["hil"])

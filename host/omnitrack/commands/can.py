@@ -72,15 +72,20 @@ def add_parser(subparsers):
     p.set_defaults(func=run_dbc)
 
 
+def _shown(text: str) -> str:
+    """A value as an error line quotes it: a 5000-digit one in part."""
+    return repr(text) if len(text) <= 32 else repr(text[:32]) + f" ({len(text)} characters)"
+
+
 def _number(text, kind, check, what):
     import argparse
 
     try:
         value = kind(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not a number: {_shown(text)}") from None
     if not check(value):
-        raise argparse.ArgumentTypeError(f"must be {what}, got {text}")
+        raise argparse.ArgumentTypeError(f"must be {what}, got {_shown(text)}")
     return value
 
 
@@ -134,7 +139,7 @@ def run_dbc(args):
         node = can_dbc.check_node(int(args.node))
     except (ValueError, InputError):
         raise InputError(
-            f"--node: a CAN node id is 0..{can_frames.NODE_MAX}, got {args.node!r}"
+            f"--node: a CAN node id is 0..{can_frames.NODE_MAX}, got {_shown(args.node)}"
         ) from None
     can_dbc.write(node, args.output)
     print(f"wrote {args.output}: node {node}'s frames, identifiers {node} << 5 | command")
