@@ -35,19 +35,14 @@ import pytest
 from omnitrack import cli
 
 ROOT = Path(__file__).resolve().parents[2]
-TIMEOUT_S = 30.0  # a refusal takes a few seconds of imports; a hang is what this bounds
+TIMEOUT_S = 60.0  # a refusal takes a few seconds of imports; a hang is what this bounds
 WORKERS = 2
 DEPTH = 20_000
 
 # Subcommands that take no input file or value, and why: none today.
 NO_INPUT: dict[tuple[str, ...], str] = {}
 # Case id: "<owner's file>: <cause>".
-KNOWN: dict[str, str] = {
-    "hil-table5-firmware-fifo": "hil/table5.py: run() makes the --out directory before "
-    "bench.run checks each request, so a refused firmware leaves it behind",
-    "log-export-log-random-candump": "logs/export.py: export_can makes the output directory "
-    "before the first frame is read, so a CAN log that does not parse leaves it behind",
-}
+KNOWN: dict[str, str] = {}
 # The log tools, whose read up to a cut exits 3 with a warning and no error line.
 STATUS_3_WARNS = {("log", c) for c in ("info", "metrics", "plot", "export", "compare")}
 

@@ -189,6 +189,9 @@ def parse_robot(text: bytes, path: str) -> Robot:
         raise InputError(f"{path}: not UTF-8 text (byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path}: not valid TOML: {exc}") from None
+    except ValueError as exc:
+        # an integer past Python's digit limit for int()
+        raise InputError(f"{path}: not valid TOML: {exc}") from None
     except RecursionError:
         # tomllib parses nested arrays and tables by recursion
         raise InputError(f"{path}: not valid TOML: nested too deep") from None

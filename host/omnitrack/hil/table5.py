@@ -72,7 +72,8 @@ def run(
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise InputError(f"jobs: must be a positive integer, got {jobs!r}")
     out = Path(out)
-    make_dir(out)
+    # made by the first run that passes its checks (each run's folder is inside it), so that
+    # input the bench refuses leaves nothing behind
     results: list[Result | None] = [None] * len(reqs)
     failure = None
     with concurrent.futures.ThreadPoolExecutor(max_workers=jobs) as pool:
@@ -133,6 +134,7 @@ def run(
         "gains": gains,
         "runs": rows,
     }
+    make_dir(out)
     write_json_atomic(out / "table5.json", table)
     write_text_atomic(out / "table5.md", render(table))
     return Table5(Status.OK, done, table)

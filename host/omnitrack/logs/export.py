@@ -82,7 +82,6 @@ def export_can(path, fmt, out_dir):
     from omnitrack.logs.can_log import CanEvents
 
     events = CanEvents(path)  # the log opened and checked before anything is written
-    make_dir(out_dir)
     tables: dict[str, list] = {}
     taken: set[str] = set()
     first = None
@@ -91,6 +90,8 @@ def export_can(path, fmt, out_dir):
             first = t if first is None else first
             table = tables.get(channel)
             if table is None:
+                # made with the first frame read: a log that yields none leaves nothing behind
+                make_dir(out_dir)
                 target = os.path.join(out_dir, _file_name(channel, fmt, taken))
                 (tmp,) = stack.enter_context(atomic_outputs([target]))
                 writer = (_CsvTable if fmt == "csv" else _ParquetTable)(
@@ -100,6 +101,7 @@ def export_can(path, fmt, out_dir):
                 table = tables[channel] = [writer, target, 0]
             table[0].append([(t - first) / 1e6, *signals.values()])
             table[2] += 1
+    make_dir(out_dir)  # a sound log without frames: its (empty) output folder
     return {ch: (t[1], t[2]) for ch, t in tables.items()}, events
 
 
