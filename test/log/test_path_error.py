@@ -1,8 +1,9 @@
 """The distance to the path curve (omnitrack.logs.path_error): the local search against a
 brute-force search over a dense sampling of the exact curve, refined to its minimum, on synthetic
 runs along the circle, the astroid, the rose and a waypoint path; the branch it follows where the
-rose crosses itself and where the astroid turns back at a cusp; and the block evaluation against
-the plain search, position by position."""
+rose crosses itself and where the astroid turns back at a cusp, a robot that turns short of a
+cusp and one that cuts across loops, bounded by the set point's distance; the set point followed
+through a jump; and the block evaluation against the plain search, position by position."""
 
 import math
 import types
@@ -16,6 +17,7 @@ from omnitrack.logs import path_error
 from omnitrack.messages import protocol
 
 ROSE_T0 = 150.0
+ON_CURVE = 1e-5  # how far the exact curve is from its polyline: a few micrometres at a cusp
 DOOR_WAYPOINTS = [
     [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
     [4.0, 1.0, 0.5, 0.0, 0.4, 0.0, 0.0],
@@ -200,8 +202,8 @@ def test_a_cusp_is_passed_along_the_side_that_leads_on():
 def test_a_robot_that_cuts_across_is_measured_from_the_set_point_s_part():
     """A saturated robot falls behind and cuts across the rose's loops: its search, left on the
     part it came along, starts again from the set point's part once the robot is nearer the set
-    point. The distance then never exceeds the set point's (by more than RESTART_M), and never
-    falls below the whole curve's."""
+    point. The distance then never exceeds the set point's, and never falls below the whole
+    curve's."""
     info, xy, span, periodic = _exact("rose")
     t = np.arange(0.0, span, 0.005)
     setpoint = xy(t)
@@ -216,12 +218,96 @@ def test_a_robot_that_cuts_across_is_measured_from_the_set_point_s_part():
     local, search = _local(info, pos, setpoint)
     alone = _local(info, pos)[0]
     gap = np.linalg.norm(pos - setpoint, axis=1)
-    assert np.all(local <= gap + path_error.LocalSearch.RESTART_M + 1e-9)
-    assert search.restarts > 0
+    assert np.all(local <= gap + ON_CURVE)
+    assert search.restarts > 0 and search.excess <= path_error.LocalSearch.RESTART_M
     assert np.max(alone - gap) > 0.3  # without the set point the search stays behind
     dense = path_error.PathCurve(xy(np.linspace(0.0, span, 100_001)))
     for k in range(0, len(pos), 97):
         assert local[k] >= dense.brute_force(*pos[k]) - 1e-5
+
+
+def _turning_short(lag_s=2.0, short_m=0.15):
+    """The astroid's exact curve and a run up to 25 s past its cusp at (0, -4): the set point on
+    the curve, the robot `lag_s` of path time behind it, along the side it comes by to `short_m`
+    of arc before the tip, then straight across to `short_m` past it and along the side that
+    leads on; 1 mm of noise. Returns (info, xy, set point, robot, the robot's progress and its
+    arc from the tip: negative before it)."""
+    info, xy, span, _ = _exact("astroid")
+    cusp = ROSE_T0 * (1 - 8**-0.5)
+    grid = np.linspace(cusp - 20.0, cusp + 20.0, 400_001)
+    dense = xy(grid)
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))])
+    arc -= np.interp(cusp, grid, arc)
+    t_in, t_out = np.interp([-short_m, short_m], arc, grid)
+    tau = np.arange(0.0, cusp + 25.0, 0.005)
+    progress = np.clip(tau - lag_s, 0.0, None)
+    pos = xy(progress)
+    across = (progress > t_in) & (progress < t_out)
+    share = ((progress[across] - t_in) / (t_out - t_in))[:, None]
+    pos[across] = (1 - share) * xy(t_in)[0] + share * xy(t_out)[0]
+    pos += np.random.default_rng(5).normal(0.0, 1e-3, size=pos.shape)
+    own_arc = np.interp(progress, grid, arc, left=-np.inf)
+    return info, xy, xy(tau), pos, progress, own_arc
+
+
+@pytest.mark.parametrize("with_set_point", [True, False])
+def test_a_robot_that_turns_short_of_a_cusp_is_measured_along_the_side_that_leads_on(
+    with_set_point,
+):
+    """A robot that cuts across 15 cm before a cusp's tip leaves along the other side while the
+    side it came by stays a few centimetres away: the search, about to follow that side
+    backwards, looks ahead (to the set point's part, or REACH_M) and goes on along the side that
+    leads on. Off the cusp the distance is the exact one to the robot's own side; everywhere it
+    is at most the set point's and at least the whole curve's."""
+    info, xy, setpoint, pos, progress, own_arc = _turning_short()
+    local, search = _local(info, pos, setpoint if with_set_point else None)
+    assert search.restarts > 0
+    dense = path_error.PathCurve(xy(np.linspace(0.0, ROSE_T0, 300_001)))
+    gap = np.linalg.norm(pos - setpoint, axis=1)
+    if with_set_point:
+        assert np.all(local <= gap + ON_CURVE)
+    checked = 0
+    for k in np.flatnonzero(np.isfinite(own_arc))[::40]:
+        x, y = pos[k]
+        assert local[k] >= dense.brute_force(x, y) - 1e-5
+        if abs(own_arc[k]) < 0.3:
+            continue  # by the tip, and across: either side is the robot's
+        own = _refined(xy, ROSE_T0, False, x, y, progress[k], 1.0)
+        assert local[k] == pytest.approx(own, abs=1e-5), (k, own_arc[k], local[k], own)
+        checked += own_arc[k] > 0
+    assert checked > 20
+
+
+def test_the_set_point_is_found_again_after_a_jump():
+    """A set point that jumps back along the path (as a restarted firmware's may) is looked for
+    on the whole curve, and followed on from there; on the circle, numbered next to where it was
+    (back by 3/8 of a turn, not on by 5/8)."""
+    for name, before in (("rose", 40.0), ("circle", 20.0)):
+        info, xy, span, _ = _exact(name)
+        t = np.concatenate([np.arange(0.0, before, 0.001), np.arange(5.0, 15.0, 0.001)])
+        search = path_error.LocalSearch(path_error.curve_of(info), path_error.window_segments())
+        gaps = [search.follow_set_point(x, y) for x, y in xy(t)]
+        assert max(gaps) < ON_CURVE
+        k_set = search.k_set
+        assert k_set is not None and 0 < k_set < search.curve.n / 2
+        assert search.curve.distance(k_set, *xy(t[-1:])[0]) < ON_CURVE
+
+
+def test_blocks_give_the_search_position_by_position_through_a_restart():
+    info, xy, setpoint, pos, progress, own_arc = _turning_short()
+    pos[4321] = [math.nan, 0.0]
+    setpoint[999] = [math.nan, math.nan]
+
+    class OneByOne(path_error.LocalSearch):
+        BLOCK = 1
+
+    runs = []
+    for cls in (path_error.LocalSearch, OneByOne):
+        search = cls(path_error.curve_of(info), path_error.window_segments(), keep=True)
+        for (x, y), (xd, yd) in zip(pos, setpoint):
+            search.add(x, y, xd, yd)
+        runs.append((search.result(), search.kept, search.restarts))
+    assert runs[0] == runs[1] and runs[0][2] > 0
 
 
 def test_blocks_give_the_plain_search_position_by_position():
