@@ -28,7 +28,7 @@ from omnitrack.hil.faults import check_windows
 from omnitrack.hil.request import Progress, Request, Result, Status
 from omnitrack.hil.scenario import CONTROLLERS, DURATION_MAX_S, check_overrides, check_seed
 from omnitrack.hil.session import Session
-from omnitrack.logs.metrics import compute_metrics
+from omnitrack.logs.metrics import compute_metrics, path_failure
 from omnitrack.logs.outcome import outcomes
 from omnitrack.messages import lcmtypes, protocol
 
@@ -489,4 +489,7 @@ def _run(
             metrics,
             timing,
         )
+    off_path = path_failure(metrics, sc.divergence_error_m)
+    if off_path is not None:
+        return failed(off_path, metrics, timing)
     return Result(Status.OK, label, out, None, metrics, timing, cpu)

@@ -149,6 +149,8 @@ def compute_metrics(
         path_sum, path_max, n_path = search.result()
     position_error = math.hypot(max_abs[0], max_abs[1])
     diverged = not finite or position_error > info.divergence_error_m
+    # the scenario's bound holds for the distance to the path as it does for the set point's
+    off_path = n_path > 0 and not path_max <= info.divergence_error_m
     # From the first answered step to the last: start-up and shut-down are not stepping.
     wall = (last_utime - first_utime) / 1e6 if steps > 1 and first_utime is not None else 0.0
     metrics = {
@@ -181,6 +183,8 @@ def compute_metrics(
         # set point's progress along it; None for a path the log does not describe.
         "mean_path_error_m": path_sum / n_path if n_path else None,
         "max_path_error_m": path_max if n_path else None,
+        # The path error beyond the scenario's divergence_error_m (limits), which fails the run.
+        "off_path": off_path,
         # How far the path's clock lagged the wall clock at the last step that carried it (time
         # scaling; over CAN the last tenth step), s.
         "time_lag_s": time_lag,
@@ -215,6 +219,7 @@ def compute_metrics(
     metrics["ok"] = (
         steps == info.steps
         and not diverged
+        and path_failure(metrics, info.divergence_error_m) is None
         and steps > 0
         and disarmed == 0
         and log.foreign == 0
@@ -222,3 +227,20 @@ def compute_metrics(
         and foreign_reported == 0
     )
     return metrics
+
+
+def path_failure(metrics: dict, limit_m: float) -> str | None:
+    """Why the run's path error fails it, or None: beyond the scenario's divergence bound, or,
+    in a door frame the robot entered, not within the clearance the frame leaves it."""
+    if metrics.get("off_path"):
+        return (
+            f"the run left its path: max path error {metrics['max_path_error_m']:.3g} m "
+            f"(limit {limit_m} m)"
+        )
+    door = metrics.get("door")
+    if door is not None and door["steps_in_frame"] > 0 and not door["passes"]:
+        return (
+            f"the robot hit the door frame: path error {door['max_path_error_m']:.3g} m in the "
+            f"frame (clearance {door['clearance_m']:.3g} m)"
+        )
+    return None
