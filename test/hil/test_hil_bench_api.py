@@ -211,7 +211,7 @@ def test_progress_reaches_the_callback_and_seed_and_overrides_leave_the_scenario
         ({"plant_overrides": {"wheels": 4}}, "plant override: wheels: unknown plant parameter"),
         (
             {"plant_overrides": {"mass_kg": "heavy"}},
-            "plant override: mass_kg: must be a finite number",
+            "plant override: mass_kg: must be a number, got 'heavy'",
         ),
         ({"target": "jtag"}, "unknown target 'jtag'"),
         ({"target": "serial"}, "target serial does not speak over this transport"),

@@ -20,6 +20,7 @@ sys.path.insert(0, str(ROOT / "scripts"))
 import compare_runs  # noqa: E402
 
 STRONG = "gains/paper_robot_strong.toml"
+STRONG_HEADER = "gains/paper_robot_strong_gains.h"
 STRONG_SHA = hashlib.sha256((ROOT / STRONG).read_bytes()).hexdigest()
 CIRCLE = SCENARIOS / "circle.toml"
 SHORT = ["--duration", "2", "--seed", "5", "--quiet"]
@@ -195,7 +196,8 @@ def test_an_edited_robot_file_is_a_new_variant_built_once_for_two_concurrent_run
 
 def _gains_check_error(robot: Path) -> str:
     proc = subprocess.run(
-        [sys.executable, "-m", "omnitrack", "gains", "check", robot, "unused.h"],
+        # a header that reads, so that the robot file's own error is the one reported
+        [sys.executable, "-m", "omnitrack", "gains", "check", robot, ROOT / STRONG_HEADER],
         capture_output=True,
         text=True,
         cwd=ROOT,

@@ -27,7 +27,8 @@ def _run(tmp: Path, name: str, transport: str, duration_s: float = DURATION_S, *
         controller="robust",
         plant=scenario.default_plant,
         out_dir=tmp / transport / name,
-        duration_s=min(duration_s, scenario.duration_s),
+        # a fault scenario runs whole: a fault past a shortened run's end is refused
+        duration_s=scenario.duration_s if scenario.faults else min(duration_s, scenario.duration_s),
         seed=SEED,
         transport=transport,
         plot=False,

@@ -178,14 +178,15 @@ HOSTILE = [
         "huge-q",
         (
             "q_weight = [1.57, 1.57, 1.23, 1.13, 1.13, 1.10]",
-            "q_weight = [1e20, 1e20, 1e20, 1e20, 1e20, 1e20]",
+            "q_weight = [1e11, 1e11, 1e11, 1e11, 1e11, 1e11]",
         ),
-        "Riccati bisection reaches no gamma",
+        "gamma* of Riccati bisection and slycot gamma-iteration agree",
     ),
     (
+        # beyond the weights' range (design/ranges.py), before any search
         "huge-r",
         ("r_weight = [1.24, 1.24, 0.84]", "r_weight = [1e300, 1e300, 1e300]"),
-        "slycot reaches no gamma",
+        "controller.r_weight: must lie in",
     ),
     (
         "tiny-r",

@@ -76,7 +76,7 @@ def check_overrides(overrides) -> dict:
     """A run's plant overrides {key: number or list}, checked as a plant set's keys are."""
     if not isinstance(overrides, dict):
         raise InputError(f"plant overrides must be a mapping of keys to values, got {overrides!r}")
-    return plant_values("", "", overrides)
+    return plant_values("plant override", "", overrides)
 
 
 def shared_plants(plants_file=PLANTS_FILE) -> dict:
