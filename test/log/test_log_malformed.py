@@ -154,7 +154,9 @@ def test_event_times_mcap_cannot_hold_are_skipped_with_a_warning(tmp_path):
 
 
 def _find_plant(timeout_s=20.0):
-    """The plant's LCM URL and channel prefix, from its command line."""
+    """The LCM URL and channel prefix of this process's run (prefix OT<pid>R<n>_), from its
+    plant's command line: another test worker's run on the machine is not this test's."""
+    own = f"OT{os.getpid()}R".encode()
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         for pid in os.listdir("/proc"):
@@ -165,8 +167,9 @@ def _find_plant(timeout_s=20.0):
             except OSError:
                 continue
             if argv and argv[0].endswith(b"omnitrack-plant") and b"--prefix" in argv:
-                url = argv[argv.index(b"--lcm-url") + 1].decode()
-                return url, argv[argv.index(b"--prefix") + 1].decode()
+                prefix = argv[argv.index(b"--prefix") + 1]
+                if prefix.startswith(own):
+                    return argv[argv.index(b"--lcm-url") + 1].decode(), prefix.decode()
         time.sleep(0.01)
     raise AssertionError("no plant found")
 
