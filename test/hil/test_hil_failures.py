@@ -204,13 +204,22 @@ def test_a_firmware_that_cannot_be_executed_is_named(tmp_path):
     "board, cause",
     [
         (False, "no board description at"),
-        ("{not json", "board.json: not valid JSON"),
+        ("{not json", "board.json: not a board description: not valid JSON"),
         ('{"board": "posix", "pwm_period_counts": 0}', "pwm_period_counts: must be a positive"),
         ('["posix", 4096]', "board.json: must be a JSON object"),
+        # the plant would take it, and drive with a period that no board generated
+        ('{"board": "posix", "pwm_period_counts": 1099511627776}', "pwm_period_counts: at most"),
+        ('{"board": "posix", "pwm_period_counts": ' + "9" * 5000 + "}", "not valid JSON"),
+        ('{"board": "posix", "pwm_period_counts": NaN}', "NaN is not a JSON number"),
+        ("[" * 20_000, "nested too deep"),
+        (" " * 100_000, "more than a board description may hold"),
+        ("fifo", "board.json: a FIFO, not a board description"),
     ],
 )
 def test_a_firmware_without_a_good_board_description_is_refused(tmp_path, board, cause):
-    fw = _firmware(tmp_path, "#!/bin/sh\nexit 0\n", board)
+    fw = _firmware(tmp_path, "#!/bin/sh\nexit 0\n", False if board == "fifo" else board)
+    if board == "fifo":  # no writer: a blocking read would wait for ever
+        os.mkfifo(fw.parent / "board.json")
     proc = hil_cli("run", SCENARIOS / "circle.toml", "--out", tmp_path / "out", "--firmware", fw)
     assert proc.returncode == 2
     assert cause in _one_error_line(proc.stderr)

@@ -4,10 +4,10 @@ physics exactly as in a clean run; forgeries that copy the session from the bus 
 second senders; either way the run is not reported ok (docs/security.md)."""
 
 import re
-import threading
 import time
 
 import lcm
+from bus_attack import run_under_attack
 
 from hil_support import ROOT
 from omnitrack.hil import bench
@@ -15,30 +15,6 @@ from omnitrack.hil.scenario import load_scenario
 from omnitrack.messages import lcmtypes, protocol
 
 SCENARIO = ROOT / "hil" / "scenarios" / "rose-feasible.toml"
-
-
-def find_run(timeout_s=20.0):
-    """The plant's LCM URL and channel prefix, from /proc, as an attacker on the host sees them.
-    Only a run of this process (the bench names its prefixes OT<pid>R<n>_): other runs on the
-    machine, such as another test worker's, are not this test's to attack."""
-    import os
-
-    own = f"OT{os.getpid()}R".encode()
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        for pid in os.listdir("/proc"):
-            if not pid.isdigit():
-                continue
-            try:
-                argv = open(f"/proc/{pid}/cmdline", "rb").read().split(b"\0")
-            except OSError:
-                continue
-            if argv and argv[0].endswith(b"omnitrack-plant") and b"--prefix" in argv:
-                prefix = argv[argv.index(b"--prefix") + 1]
-                if prefix.startswith(own):
-                    return argv[argv.index(b"--lcm-url") + 1].decode(), prefix.decode()
-        time.sleep(0.01)
-    raise AssertionError("no run to attack")
 
 
 def run_with(tmp_path, name, attack, duration=2.0):
@@ -54,22 +30,7 @@ def run_with(tmp_path, name, attack, duration=2.0):
         # unpaced, the run can end before the forger has found it
         pace=1,
     )
-    done = threading.Event()
-    errors = []
-
-    def attacker():
-        try:
-            attack(*find_run(), done)
-        except Exception as exc:  # surfaced by the test, not lost in the thread
-            errors.append(exc)
-
-    t = threading.Thread(target=attacker, daemon=True)
-    t.start()
-    result = bench.run(req)
-    done.set()
-    t.join(timeout=10)
-    assert not errors, errors
-    return result
+    return run_under_attack(req, attack)
 
 
 def plant_states(out):

@@ -4,17 +4,15 @@ bound), RUN and BENCH whose lengths wrap, truncated ACTUATORS, TELEMETRY and SEN
 the run's own session. The plant and the firmware decode none of them: both survive, the run
 completes ok with every step, and each process counts what it refused before decoding."""
 
-import os
 import re
 import struct
-import threading
 import time
 
 import lcm
 import pytest
+from bus_attack import run_under_attack
 
 from hil_support import ROOT
-from omnitrack.hil import bench
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
 from omnitrack.messages import lcmtypes, protocol
@@ -57,26 +55,6 @@ def hostile(types):
     return out
 
 
-def find_own_run(timeout_s=20.0):
-    """The LCM URL and channel prefix of this process's run, from /proc as an attacker sees
-    them: only a plant whose prefix is this process's (OT<pid>R<n>_), so that another run on the
-    machine is left alone."""
-    own = f"OT{os.getpid()}R".encode()
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        for pid in filter(str.isdigit, os.listdir("/proc")):
-            try:
-                argv = open(f"/proc/{pid}/cmdline", "rb").read().split(b"\0")
-            except OSError:
-                continue
-            if argv[0].endswith(b"omnitrack-plant") and b"--prefix" in argv:
-                prefix = argv[argv.index(b"--prefix") + 1]
-                if prefix.startswith(own):
-                    return argv[argv.index(b"--lcm-url") + 1].decode(), prefix.decode()
-        time.sleep(0.01)
-    raise AssertionError("no run to attack")
-
-
 def attack(url, prefix, done):
     types = lcmtypes.load()
     lc = lcm.LCM(url)
@@ -110,29 +88,25 @@ def test_hostile_lengths_neither_crash_nor_steer_and_are_counted(tmp_path, targe
         session=SESSION,
         pace=1,  # the run lasts while the messages come
     )
-    done = threading.Event()
-    errors = []
-
-    def attacker():
-        try:
-            attack(*find_own_run(), done)
-        except Exception as exc:  # surfaced by the test, not lost in the thread
-            errors.append(exc)
-
-    t = threading.Thread(target=attacker, daemon=True)
-    t.start()
-    result = bench.run(req)
-    done.set()
-    t.join(timeout=10)
-    assert not errors, errors
+    result = run_under_attack(req, attack)
     # Both survived and nothing was acted on: a forged stop or path would have ended or
-    # changed the run, a message decoded under another session would fail it.
-    assert result.ok, result.message
-    assert result.metrics["missing_steps"] == 0
-    assert result.metrics["steps"] == result.metrics["expected_steps"] == sc.steps(1.5)
+    # changed the run, a message decoded under another session would count as foreign. The
+    # run is not ok all the same: somebody else spoke on its bus, and the verdict says so.
+    m = result.metrics
+    assert not result.ok and not m["ok"]
+    assert result.message.startswith("not this run's messages on its channels: 0 of another")
+    assert "0 from a second sender" in result.message and " malformed" in result.message
+    assert m["missing_steps"] == 0 and m["disarmed_steps"] == 0
+    assert m["steps"] == m["expected_steps"] == sc.steps(1.5)
+    assert not m["failsafe"]["tripped"] and not m["diverged"]
+    assert m["foreign_messages"] == m["conflicting_messages"] == 0
     assert result.timing["plant_saw"]["foreign"] == 0
     to_plant = sum(ch != "SENSORS" for ch, _ in hostile(lcmtypes.load()))
-    assert refused(result.out_dir / "plant.stderr.txt", "plant") >= to_plant
+    plant_refused = refused(result.out_dir / "plant.stderr.txt", "plant")
+    assert plant_refused >= to_plant
+    assert result.timing["plant_saw"]["malformed"] == plant_refused
+    # the log holds them too (the plant logs every message on the run's channels)
+    assert m["malformed_messages"] > 0
     if transport == "sil":
         # the firmware in the plant's process sees the bench's RUN and PATH
         assert refused(result.out_dir / "plant.stderr.txt", "sil") >= len(COUNTS) + 1 + 3

@@ -3,6 +3,7 @@ holds where its assumptions do (no saturation, a smooth delta), and fails under 
 the nominal plant, where the saturation deficit, which delta leaves out, is the disturbance."""
 
 import json
+import os
 import re
 from pathlib import Path
 
@@ -146,3 +147,20 @@ def test_the_design_is_the_one_compiled_into_the_controller(tmp_path):
     # one that carries the hash of a robot file nobody named is not scored with a guess
     robot, why = compiled.design_robot(compiled.record(None, "ab" * 32), scenario_robot)
     assert robot is None and "no known robot file" in why
+
+
+def test_a_fifo_among_the_robot_files_is_passed_over_not_waited_on(tmp_path):
+    # the robot files beside a scenario are hashed to name the design: a FIFO there, with no
+    # writer, would block a plain read for ever
+    strong = load_robot(STRONG_ROBOT)
+    os.mkfifo(tmp_path / "a_fifo.toml")
+    (tmp_path / "b_strong.toml").write_bytes(Path(STRONG_ROBOT).read_bytes())
+    built = tmp_path / "fw"
+    built.write_bytes(b"\x7fELF ... " + strong.sha256.encode() + b" ...")
+    carried = compiled.compiled_design(built, sorted(tmp_path.glob("*.toml")))
+    assert carried == compiled.record(str(tmp_path / "b_strong.toml"), strong.sha256)
+    # nor is a FIFO given as the executable
+    os.mkfifo(tmp_path / "fw-fifo")
+    assert compiled.compiled_design(tmp_path / "fw-fifo", [STRONG_ROBOT]) == compiled.record(
+        None, None
+    )

@@ -87,8 +87,8 @@ def _damage(record: dict, how: str):
     "how, cause",
     [
         ("latin-1", "not UTF-8"),
-        ("cut", "not JSON"),
-        ("nested", "not JSON"),
+        ("cut", "not valid JSON"),
+        ("nested", "nested too deep"),
         ("list", "not a run record"),
         ("missing-controller", "controller: missing"),
         ("another-seed", "seed: "),

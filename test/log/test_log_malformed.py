@@ -5,12 +5,11 @@ puts them on a SIL run's bus; and a channel of no known type reaches the MCAP as
 
 import base64
 import json
-import os
-import threading
 import time
 
 import lcm
 import pytest
+from bus_attack import run_under_attack
 from mcap.reader import make_reader
 
 from hostile_support import omnitrack_here
@@ -153,27 +152,6 @@ def test_event_times_mcap_cannot_hold_are_skipped_with_a_warning(tmp_path):
     assert out.startswith("15 messages on 3 topics")  # with the two poses of each
 
 
-def _find_plant(timeout_s=20.0):
-    """The LCM URL and channel prefix of this process's run (prefix OT<pid>R<n>_), from its
-    plant's command line: another test worker's run on the machine is not this test's."""
-    own = f"OT{os.getpid()}R".encode()
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        for pid in os.listdir("/proc"):
-            if not pid.isdigit():
-                continue
-            try:
-                argv = open(f"/proc/{pid}/cmdline", "rb").read().split(b"\0")
-            except OSError:
-                continue
-            if argv and argv[0].endswith(b"omnitrack-plant") and b"--prefix" in argv:
-                prefix = argv[argv.index(b"--prefix") + 1]
-                if prefix.startswith(own):
-                    return argv[argv.index(b"--lcm-url") + 1].decode(), prefix.decode()
-        time.sleep(0.01)
-    raise AssertionError("no plant found")
-
-
 def test_short_bodies_on_a_sil_runs_bus_do_not_stop_the_bench(tmp_path):
     t = lcmtypes.load()
     kinds = {
@@ -186,22 +164,15 @@ def test_short_bodies_on_a_sil_runs_bus_do_not_stop_the_bench(tmp_path):
         "PLANT": t.plant_state_t,
         "FAULT": t.fault_t,
     }
-    done, errors = threading.Event(), []
 
-    def forger():
-        try:
-            url, prefix = _find_plant()
-            lc = lcm.LCM(url)
-            while not done.is_set():
-                for name, cls in kinds.items():
-                    lc.publish(prefix + name, cls._get_packed_fingerprint() + b"\0" * 9)
-                time.sleep(0.002)
-        except Exception as exc:  # surfaced by the test
-            errors.append(exc)
+    def forger(url, prefix, done):
+        lc = lcm.LCM(url)
+        while not done.is_set():
+            for name, cls in kinds.items():
+                lc.publish(prefix + name, cls._get_packed_fingerprint() + b"\0" * 9)
+            time.sleep(0.002)
 
-    thread = threading.Thread(target=forger, daemon=True)
-    thread.start()
-    result = bench.run(
+    result = run_under_attack(
         bench.Request(
             scenario=load_scenario(ROOT / "hil" / "scenarios" / "circle.toml"),
             controller="robust",
@@ -211,11 +182,12 @@ def test_short_bodies_on_a_sil_runs_bus_do_not_stop_the_bench(tmp_path):
             transport="sil",
             plot=False,
             pace=1,
-        )
+        ),
+        forger,
     )
-    done.set()
-    thread.join(timeout=10)
-    assert not errors, errors
     assert result.metrics is not None, result.message
+    # scored, and not ok: somebody else spoke on the run's bus
+    assert result.metrics["malformed_messages"] > 0 and not result.metrics["ok"]
+    assert not result.ok and " malformed (docs/security.md)" in result.message
     status, _, err = omnitrack_here("log", "metrics", tmp_path / "sil" / "run.lcmlog")
     assert status == 0, err

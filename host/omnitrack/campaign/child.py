@@ -8,12 +8,12 @@ process of a run outlives its worker. The outcome goes to outcome.json beside RU
 """
 
 import dataclasses
-import json
 import signal
 import sys
 from pathlib import Path
 from typing import Any
 
+from omnitrack import input_files
 from omnitrack.atomic_files import write_json_atomic
 from omnitrack.errors import OmnitrackError
 from omnitrack.hil import bench, processes, target, variants
@@ -35,13 +35,13 @@ def _interrupt(signum, frame):
 def main(argv) -> int:
     spec_path = Path(argv[0])
     signal.signal(signal.SIGTERM, _interrupt)
-    spec = json.loads(spec_path.read_text())
     # A core no other run on this machine holds, or none: a campaign fills every core with
     # runs, and sharing one would slow both.
     processes.LOCKSTEP_CPUS = processes.CpuPool(share_when_full=False)
     out = spec_path.parent
     outcome: dict[str, Any] = {"status": "error", "message": None, "metrics": None, "timing": None}
     try:
+        spec = input_files.read_json(spec_path, "campaign run specification")
         scenario = load_scenario(spec["scenario"])
         if spec["start_pose"] is not None:
             scenario = dataclasses.replace(scenario, start_pose=tuple(spec["start_pose"]))

@@ -4,7 +4,6 @@ foreign one is refused in one line naming the file and the key, never counted as
 a record must be the run's own (its parameters are those its name is the hash of), and a
 table must have the columns and types that engine.write_parquet gives it."""
 
-import json
 import math
 
 from omnitrack import input_files
@@ -59,13 +58,7 @@ def _metrics(where, record: dict) -> None:
 
 def read_record(path, run) -> dict:
     """The record of `run` (a spec.RunSpec) at `path`, checked to be that run's."""
-    text = input_files.read_text(path, "run record", RECORD_MAX_BYTES)
-    try:
-        record = json.loads(text)
-    except ValueError as exc:
-        raise InputError(f"{path}: not JSON: {exc}") from None
-    except RecursionError:
-        raise InputError(f"{path}: not JSON: nested too deep") from None
+    record = input_files.read_json(path, "run record", RECORD_MAX_BYTES)
     if not isinstance(record, dict):
         raise InputError(f"{path}: not a run record (a JSON object)")
     expected = {**run.params(), "index": run.index, "run_id": run.run_id}

@@ -12,6 +12,8 @@ import sys
 import time
 from pathlib import Path
 
+from omnitrack import input_files
+from omnitrack.errors import InputError
 from omnitrack.hil import processes
 
 
@@ -81,9 +83,9 @@ def _execute(spec: dict, out: Path, cwd: str, env: dict, timeout_s: float) -> di
             "worker_pid": os.getpid(),
         }
     try:
-        outcome = json.loads((out / "outcome.json").read_text())
-    except (OSError, ValueError):
-        tail = (out / "child.stderr.txt").read_text(errors="replace").strip().splitlines()
+        outcome = input_files.read_json(out / "outcome.json", "run outcome")
+    except InputError:
+        tail = input_files.tail_lines(out / "child.stderr.txt")
         outcome = {
             "status": "error",
             "message": f"the run's process exited with status {proc.returncode}"

@@ -11,6 +11,7 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
+from omnitrack import input_files
 from omnitrack.atomic_files import atomic_outputs, make_dir, write_json_atomic, write_text_atomic
 from omnitrack.campaign import engine
 from omnitrack.campaign.spec import Campaign
@@ -45,7 +46,7 @@ class Outcome:
 
 
 def _sha256(path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    return hashlib.sha256(input_files.read_bytes(path, "input file")).hexdigest()
 
 
 def run(

@@ -2,7 +2,6 @@
 
 import argparse
 import dataclasses
-import json
 import math
 import sys
 from pathlib import Path
@@ -148,13 +147,8 @@ def _limits(out: Path) -> dict:
     path = out / "summary.json"
     if not path.exists():
         return {}
-    text = input_files.read_text(path, "campaign summary")
-    try:
-        data = json.loads(text)
-    except (ValueError, RecursionError) as exc:
-        # a damaged summary would silently drop the limits from the table
-        cause = exc if isinstance(exc, ValueError) else "nested too deep"
-        raise InputError(f"{path}: not valid JSON: {cause}") from None
+    # a damaged summary would silently drop the limits from the table
+    data = input_files.read_json(path, "campaign summary")
     try:
         limits = data["campaign"]["limits"]
     except (KeyError, TypeError):

@@ -262,7 +262,7 @@ def recheck(gs) -> Recheck:
 
 def diff_text(current_path, chosen_text: str, chosen_name: str) -> str:
     """The [controller] of the current design against the chosen one, as a unified diff."""
-    current = tomllib.loads(Path(current_path).read_text(encoding="utf-8"))["controller"]
+    current = tomlfile.load(current_path, "robot file")["controller"]
     chosen = tomllib.loads(chosen_text)["controller"]
 
     def lines(table):

@@ -405,7 +405,7 @@ def _run(
     # What the plant counted: not in the log, so in timing.json, beside the other run facts.
     plant_saw = {
         key: plant_result[key]
-        for key in ("foreign", "conflicts", "safe_commands", "free_run_steps")
+        for key in ("foreign", "malformed", "conflicts", "safe_commands", "free_run_steps")
         if key in plant_result
     }
     timing = {
@@ -437,10 +437,11 @@ def _run(
         + plant_saw.get("foreign", 0)
     )
     conflicts = metrics["conflicting_messages"] + plant_saw.get("conflicts", 0)
-    if foreign or conflicts:
+    malformed = metrics["malformed_messages"] + plant_saw.get("malformed", 0)
+    if foreign or conflicts or malformed:
         return failed(
             f"not this run's messages on its channels: {foreign} of another session, "
-            f"{conflicts} from a second sender (docs/security.md)",
+            f"{conflicts} from a second sender, {malformed} malformed (docs/security.md)",
             metrics,
             timing,
         )

@@ -2,12 +2,16 @@
 firmware executable (from firmware/boards/<board>/board.toml): what the plant must match."""
 
 import dataclasses
-import json
 from pathlib import Path
 
+from omnitrack import input_files
 from omnitrack.errors import InputError
 
 FILE_NAME = "board.json"
+MAX_BYTES = 64 * 1024
+# The range scripts/gen_board.py writes; the plant takes any positive int, and the
+# firmware's compare registers are 32-bit.
+PWM_PERIOD_MAX = 1 << 20
 
 
 @dataclasses.dataclass(frozen=True)
@@ -17,18 +21,11 @@ class Board:
 
 
 def read_board(path: Path) -> Board:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
+    if not path.exists():
         raise InputError(
             f"no board description at {path} (the firmware's build writes it beside the executable)"
-        ) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read: {getattr(exc, 'strerror', None) or exc}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"{path}: not valid JSON: {exc}") from None
+        )
+    data = input_files.read_json(path, "board description", MAX_BYTES)
     if not isinstance(data, dict):
         raise InputError(f"{path}: must be a JSON object")
     name, period = data.get("board"), data.get("pwm_period_counts")
@@ -36,6 +33,8 @@ def read_board(path: Path) -> Board:
         raise InputError(f"{path}: board: must be a non-empty string")
     if isinstance(period, bool) or not isinstance(period, int) or period <= 0:
         raise InputError(f"{path}: pwm_period_counts: must be a positive integer, got {period!r}")
+    if period > PWM_PERIOD_MAX:
+        raise InputError(f"{path}: pwm_period_counts: at most {PWM_PERIOD_MAX}, got {period}")
     return Board(name, period)
 
 

@@ -6,8 +6,11 @@ import hashlib
 import re
 from pathlib import Path
 
+from omnitrack import input_files
 from omnitrack.design.robot import Robot, load_robot
 from omnitrack.errors import InputError
+
+EXECUTABLE_MAX_BYTES = 256 * 2**20  # far above any firmware or plant build
 
 _SHA256 = re.compile(rb"(?<![0-9a-f])[0-9a-f]{64}(?![0-9a-f])")
 
@@ -16,16 +19,19 @@ def compiled_sha256(executable: Path) -> str | None:
     """The one robot file hash the executable carries; None if it carries none or several, or
     cannot be read."""
     try:
-        found = set(_SHA256.findall(Path(executable).read_bytes()))
-    except OSError:
+        data = input_files.read_bytes(executable, "executable", EXECUTABLE_MAX_BYTES)
+    except InputError:
         return None
+    found = set(_SHA256.findall(data))
     return found.pop().decode() if len(found) == 1 else None
 
 
 def file_sha256(path: Path) -> str | None:
+    """The SHA-256 of a robot file; None for what cannot be one (a FIFO among the robot
+    files is skipped, not waited on)."""
     try:
-        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-    except OSError:
+        return hashlib.sha256(input_files.read_bytes(path, "robot file")).hexdigest()
+    except InputError:
         return None
 
 

@@ -9,6 +9,7 @@ import tempfile
 import threading
 from pathlib import Path
 
+from omnitrack import input_files
 from omnitrack.errors import RunError
 
 
@@ -150,12 +151,7 @@ class Child:
 
     def last_error_line(self) -> str:
         self._err.flush()
-        try:
-            lines = [
-                ln for ln in self.err_path.read_text(errors="replace").splitlines() if ln.strip()
-            ]
-        except OSError:
-            return ""
+        lines = input_files.tail_lines(self.err_path)
         return lines[-1].strip().removeprefix("error: ") if lines else ""
 
     def stop(self, sig=signal.SIGTERM, grace_s: float = 2.0) -> int:

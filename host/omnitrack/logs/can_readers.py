@@ -12,7 +12,6 @@ again at the same place, for ever); frame times that are finite and in range.
 import logging
 import math
 import os
-import stat
 import struct
 import zlib
 from collections.abc import Generator, Iterator
@@ -24,7 +23,7 @@ from can.io.canutils import CanutilsLogReader
 from can.message import Message
 
 from omnitrack.errors import InputError
-from omnitrack.input_files import check_regular
+from omnitrack.input_files import check_regular, open_regular
 
 MAX_LINE = 4096  # characters: a CAN FD frame's line in ASC has under 400
 MAX_OBJECT = 16 << 20  # bytes: python-can writes containers of 128 KiB, Vector's tools similar
@@ -183,13 +182,7 @@ class CanLogReader:
         self.size = check_regular(self.path, "CAN log", None)  # any size: it is streamed
         if self.size == 0:
             raise InputError(f"{self.path}: empty file, not a CAN log")
-        try:
-            fd = os.open(self.path, os.O_RDONLY | os.O_NONBLOCK | os.O_CLOEXEC)
-        except OSError as exc:
-            raise InputError(f"{self.path}: cannot read: {exc.strerror}") from None
-        if not stat.S_ISREG(os.fstat(fd).st_mode):  # swapped since the check
-            os.close(fd)
-            raise InputError(f"{self.path}: not a regular file, not a CAN log")
+        fd = open_regular(self.path, "CAN log")
         self._lines: _Lines | None = None
         self._blf: _BoundedBLF | None = None
         self._reader: Any

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from omnitrack import input_files
+
 SYNC = 0xEDA1DA01
 HEADER = struct.Struct(">IqqII")
 HEADER_BYTES = HEADER.size
@@ -42,7 +44,7 @@ class Walk:
 
 
 def walk(path) -> Walk:
-    with open(path, "rb") as f:
+    with os.fdopen(input_files.open_regular(path, "log file"), "rb") as f:
         size = os.fstat(f.fileno()).st_size
         if size < HEADER_BYTES:
             return Walk(0, 0, size, _not_a_header(size, 0))

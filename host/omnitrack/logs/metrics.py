@@ -216,6 +216,9 @@ def compute_metrics(
     metrics["foreign_messages"] = log.foreign
     metrics["conflicting_messages"] = log.conflicts
     metrics["foreign_reported_steps"] = foreign_reported
+    # Messages of a run type whose body is not one message of it: no run's own process sends
+    # one, so somebody else is on the bus.
+    metrics["malformed_messages"] = log.malformed.count
     metrics["ok"] = (
         steps == info.steps
         and not diverged
@@ -225,6 +228,7 @@ def compute_metrics(
         and log.foreign == 0
         and log.conflicts == 0
         and foreign_reported == 0
+        and log.malformed.count == 0
     )
     return metrics
 

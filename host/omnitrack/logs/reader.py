@@ -11,6 +11,7 @@ import time
 
 import lcm
 
+from omnitrack import input_files
 from omnitrack.errors import DamagedLogError, InputError
 from omnitrack.logs import headers
 
@@ -27,14 +28,11 @@ class LogEvents:
         self.events = 0
         self.truncated_at = None
         self.why = None  # what is wrong at truncated_at
-        try:
-            self.size = os.path.getsize(self.path)
-            with open(self.path, "rb") as f:
-                head = f.read(4)
-        except FileNotFoundError:
-            raise InputError(f"{self.path}: no such file") from None
-        except OSError as exc:
-            raise InputError(f"{self.path}: cannot read: {exc.strerror}") from None
+        if not os.path.lexists(self.path):
+            raise InputError(f"{self.path}: no such file")
+        with os.fdopen(input_files.open_regular(self.path, "log file"), "rb") as f:
+            self.size = os.fstat(f.fileno()).st_size
+            head = f.read(4)
         if self.size == 0:
             raise InputError(f"{self.path}: empty file, not an LCM log")
         if head != LCM_SYNC:

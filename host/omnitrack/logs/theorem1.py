@@ -11,11 +11,10 @@ per-step cost is two appends of the encoded messages, and the memory stays bound
 
 import math
 import re
-import tomllib
 
 import numpy as np
 
-from omnitrack import project
+from omnitrack import project, tomlfile
 from omnitrack.design import model
 from omnitrack.design.robot import load_robot
 from omnitrack.design.synthesis import synthesise
@@ -60,8 +59,10 @@ def scenario_design(scenario: str):
         return None, f"the scenario name {scenario!r} names no scenario file"
     path = SCENARIOS_DIR / f"{scenario}.toml"
     try:
-        robot_path = tomllib.loads(path.read_text(encoding="utf-8"))["scenario"]["robot"]
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, KeyError, TypeError):
+        robot_path = tomlfile.load(path, "scenario file")["scenario"]["robot"]
+    except InputError as exc:
+        return None, str(exc)
+    except (KeyError, TypeError):
         return None, f"{path}: no scenario file that names a robot file"
     if not isinstance(robot_path, str):
         return None, f"{path}: scenario.robot: not a path"
