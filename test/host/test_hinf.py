@@ -12,6 +12,7 @@ from omnitrack.cli import main
 from omnitrack.design import control, gains, header, hinf
 from omnitrack.design.robot import load_robot
 from omnitrack.design.synthesis import error_dynamics, synthesise
+from omnitrack.errors import InputError
 
 HINF_ROBOT = ROOT / "gains" / "paper_robot_hinf.toml"
 HINF_HEADER = ROOT / "gains" / "paper_robot_hinf_gains.h"
@@ -209,3 +210,21 @@ def test_a_design_the_searches_cannot_settle_is_refused_in_one_line(case, tmp_pa
         len(lines) == 1 and lines[0].startswith(f"error: {robot}: controller") and text in lines[0]
     )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.toml"]
+
+
+@pytest.mark.parametrize("method", ["riccati", "slycot"])
+def test_a_search_that_reaches_no_gamma_is_refused_in_one_line(method, monkeypatch, capsys):
+    # No robot file within the ranges is known to get here (the bound is above the norm
+    # without U_H): the searches are made to find nothing, to see the refusal itself.
+    if method == "riccati":
+        monkeypatch.setattr(hinf, "riccati_solution", lambda robot, gamma: None)
+    else:
+        monkeypatch.setattr(hinf, "slycot_achieves", lambda plant, gamma: False)
+    robot = load_robot(HINF_ROBOT)
+    name = "Riccati bisection" if method == "riccati" else "slycot"
+    with pytest.raises(InputError) as info:
+        hinf.synthesise(robot)
+    text = str(info.value)
+    assert text.startswith(f"{robot.path}: controller: the H-infinity design failed: {name}")
+    assert f"reaches no gamma up to {hinf.upper_bound(robot):.6g}" in text
+    assert "\n" not in text
