@@ -317,22 +317,20 @@ def _dist(path, where, table, width, within: ranges.Range):
             f"{where}.low",
             f"must be given and at least {within.low:g}: a normal draw can fall below it",
         )
-    if "low" in args:
-        _within(path, f"{where}.low", args["low"], within)
-    elif not mean - NORMAL_REACH * std >= within.low:
-        _fail(
-            path,
-            f"{where}.low",
-            f"must be given: mean - {NORMAL_REACH:g} std is below the range {within.text()}",
-        )
-    if "high" in args:
-        _within(path, f"{where}.high", args["high"], within)
-    elif not mean + NORMAL_REACH * std <= within.high:
-        _fail(
-            path,
-            f"{where}.high",
-            f"must be given: mean + {NORMAL_REACH:g} std is above the range {within.text()}",
-        )
+    # each clip that is not given: the draw's reach on that side must stay in the range
+    for side, sign, bound, beyond in (
+        ("low", -1, within.low, "below"),
+        ("high", 1, within.high, "above"),
+    ):
+        if side in args:
+            _within(path, f"{where}.{side}", args[side], within)
+        elif not sign * (mean + sign * NORMAL_REACH * std) <= sign * bound:
+            _fail(
+                path,
+                f"{where}.{side}",
+                f"must be given: mean {'-+'[sign > 0]} {NORMAL_REACH:g} std is {beyond} the range "
+                f"{within.text()}",
+            )
     return Dist(kind, args, width)
 
 
