@@ -111,6 +111,16 @@ BAD = [
     ("low = 0.0\nhigh = 40.0", "low = -5.0\nhigh = 40.0", "vary.load_mass_kg.low: must be at"),
     ("std = 0.05", "std = 0.0", "vary.coulomb_friction_n.std: must be > 0"),
     ("std = 0.05\nlow = 0.0", "std = 0.05", "vary.coulomb_friction_n.low: must be given"),
+    (
+        "mean = 0.0\nstd = 0.01",
+        "mean = 0.0\nstd = 1e6",
+        "start_pose.dx_m.low: must be given: mean - 10 std is below the range",
+    ),
+    (
+        "mean = 0.0\nstd = 0.01",
+        "mean = 0.0\nstd = 1e6\nlow = -0.1",
+        "start_pose.dx_m.high: must be given: mean + 10 std is above the range",
+    ),
     ("values = [0, 1]", "values = []", "vary.encoder_noise_counts.values: must be a non-empty"),
     ("values = [0, 1]", 'values = ["a"]', "vary.encoder_noise_counts.values: must be a finite"),
     ("[start_pose.dx_m]", "[start_pose.dz_m]", "start_pose.dz_m: unknown axis"),
