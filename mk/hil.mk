@@ -5,8 +5,13 @@ PLANT_OBJ_DIR := $(BUILD)/hil/obj
 PLANT_LIB     := $(BUILD)/hil/libplant.a
 PLANT_BIN     := $(BUILD)/hil/omnitrack-plant
 PLANT_LIB_SRC := $(filter-out $(PLANT_DIR)/src/main.cpp,$(wildcard $(PLANT_DIR)/src/*.cpp))
-PLANT_LIB_OBJ := $(PLANT_LIB_SRC:$(PLANT_DIR)/src/%.cpp=$(PLANT_OBJ_DIR)/%.o)
-PLANT_MAIN_OBJ := $(PLANT_OBJ_DIR)/main.o
+# Only sil.o includes the gains: a design's variant build (host/omnitrack/hil/variants.py)
+# compiles that one and takes the others from the main build's folder, named here.
+PLANT_SHARED_OBJ_DIR ?= $(PLANT_OBJ_DIR)
+PLANT_SIL_OBJ := $(PLANT_OBJ_DIR)/sil.o
+PLANT_LIB_OBJ := $(patsubst $(PLANT_DIR)/src/%.cpp,$(PLANT_SHARED_OBJ_DIR)/%.o,\
+	$(filter-out $(PLANT_DIR)/src/sil.cpp,$(PLANT_LIB_SRC))) $(PLANT_SIL_OBJ)
+PLANT_MAIN_OBJ := $(PLANT_SHARED_OBJ_DIR)/main.o
 
 HIL_CXX      ?= g++
 HIL_CXXFLAGS := -std=c++17 -O2 -DNDEBUG -Wall -Wextra -Werror -Wshadow -MMD -MP \
@@ -15,7 +20,12 @@ HIL_CXXFLAGS := -std=c++17 -O2 -DNDEBUG -Wall -Wextra -Werror -Wshadow -MMD -MP 
 
 BUILD_TARGETS += $(PLANT_BIN)
 
-$(PLANT_OBJ_DIR)/%.o: $(PLANT_DIR)/src/%.cpp $(LCM_STAMP) $(LCM_CHECK_H) $(PROTOCOL_H) $(CAN_GEN_H)
+PLANT_OBJ_DEPS := $(LCM_STAMP) $(LCM_CHECK_H) $(PROTOCOL_H) $(CAN_GEN_H)
+$(PLANT_SHARED_OBJ_DIR)/%.o: $(PLANT_DIR)/src/%.cpp $(PLANT_OBJ_DEPS)
+	@mkdir -p $(@D)
+	@echo "  CXX     $<"
+	$(Q)$(HIL_CXX) $(HIL_CXXFLAGS) $(LCM_CFLAGS) -c $< -o $@
+$(PLANT_SIL_OBJ): $(PLANT_DIR)/src/sil.cpp $(PLANT_OBJ_DEPS)
 	@mkdir -p $(@D)
 	@echo "  CXX     $<"
 	$(Q)$(HIL_CXX) $(HIL_CXXFLAGS) $(LCM_CFLAGS) -c $< -o $@
@@ -43,7 +53,7 @@ $(FW_SIL_LIB): $(FW_SIL_OBJ) $(FW_LCM_OBJ)
 HIL_SIL_CXXFLAGS := -Ifirmware/links/sil -Ifirmware/links/lcm -Ifirmware/links/posix -Ifirmware/core \
 	-Ifirmware/include -Ifirmware/proto -Ifirmware/app -Ifirmware/boards/common -I$(FW_GAINS_DIR) \
 	-DOT_GAINS_HEADER='"$(FW_GAINS_HEADER)"'
-$(PLANT_OBJ_DIR)/sil.o: HIL_CXXFLAGS += $(HIL_SIL_CXXFLAGS)
+$(PLANT_SIL_OBJ): HIL_CXXFLAGS += $(HIL_SIL_CXXFLAGS)
 
 # The plant speaks CAN through the firmware's own generated codec, SLCAN and CRC code.
 # The firmware's libraries and the board and link they call form one group.

@@ -13,7 +13,7 @@ import math
 from collections.abc import Mapping
 
 import numpy as np
-import scipy.optimize
+import scipy  # its submodules load on first use: the CLI starts without them
 
 from omnitrack.design import model, trajectories
 from omnitrack.design.robot import Robot

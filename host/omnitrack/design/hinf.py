@@ -31,7 +31,7 @@ import warnings
 
 import control
 import numpy as np
-import scipy.linalg
+import scipy  # its submodules load on first use: the CLI starts without them
 import slycot
 
 from omnitrack.design import riccati_refine

@@ -54,8 +54,7 @@ The rule, from those figures:
 import dataclasses
 
 import numpy as np
-import scipy.optimize
-import scipy.signal
+import scipy  # its submodules load on first use: the CLI starts without them
 
 from omnitrack.errors import InputError
 

@@ -12,7 +12,7 @@ extended precision, so that P and K_H do not depend on the CPU's BLAS kernel.
 import warnings
 
 import numpy as np
-import scipy.linalg
+import scipy  # its submodules load on first use: the CLI starts without them
 
 from omnitrack.design import riccati_refine
 from omnitrack.design.error_system import RESIDUAL_LIMIT, Check, Design, error_dynamics

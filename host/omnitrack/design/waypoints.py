@@ -8,7 +8,7 @@ A waypoint is [t, x, y, theta, xdot, ydot, thetadot] (s, m, rad, m/s, rad/s).
 import dataclasses
 
 import numpy as np
-import scipy.interpolate
+import scipy  # its submodules load on first use: the CLI starts without them
 
 from omnitrack.errors import InputError
 

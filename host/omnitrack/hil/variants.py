@@ -5,8 +5,9 @@ digits>/, as mk/strong.mk gives the labelled strong design: the gains header, ge
 gains/ there as `omnitrack gains build` would write it and rewritten only when its bytes change,
 and the executables a run needs, compiled by one `make` of the same sources with that header.
 Stale is what make's dependency check says after the header's regeneration. The generated
-messages and constants stay the main build's: make is told they are up to date (-o), so a
-variant never remakes them. A lock on the variant's folder makes concurrent requests for one
+messages and constants stay the main build's, and so do the plant's objects but sil.o (the
+plant's physics does not depend on the gains): make is told they are up to date (-o), so a
+variant never remakes them, and a change of any of them rebuilds the variant whole. A lock on the variant's folder makes concurrent requests for one
 design build it once; the build's output goes to build.log there.
 """
 
@@ -131,13 +132,21 @@ def _make_safe(path: Path, what: str) -> str:
     return text
 
 
+def _shared_plant_objects(main: Path) -> list[Path]:
+    """The main build's plant objects that a variant links as they are: all but sil.o, which
+    is compiled with the design's header (mk/hil.mk)."""
+    return sorted(p for p in (main / "hil" / "obj").glob("*.o") if p.name != "sil.o")
+
+
 def _generated_digest() -> str:
-    """The SHA-256 of the main build's generated files, which a variant's objects include."""
+    """The SHA-256 of the main build's files that a variant takes as they are: the generated
+    files its objects include, and the plant objects it links."""
     h = hashlib.sha256()
     main = builddir.build_dir()
     files = [main.joinpath(*parts) for parts in GENERATED]
     # lcm-gen's output: the stamp says when, not what
     files += sorted(p for p in (main / "lcm" / "c").rglob("*") if p.is_file())
+    files += _shared_plant_objects(main)
     for path in files:
         h.update(str(path.relative_to(main)).encode() + b"\0" + path.read_bytes())
     return h.hexdigest()
@@ -151,6 +160,12 @@ def _make_argv(root: Path, vdir: Path, goals: list[Path]) -> list[str]:
         if not generated.exists():
             raise InputError(f"no {generated} in the main build; {builddir.MAKE_HINT}")
         old += ["-o", _make_safe(generated, "the main build's")]
+    # the plant's own code does not change with the gains: compiled once, in the main build
+    shared = _shared_plant_objects(main)
+    if not shared:
+        raise InputError(f"no plant objects in {main / 'hil' / 'obj'}; {builddir.MAKE_HINT}")
+    for obj in shared:
+        old += ["-o", _make_safe(obj, "the main build's")]
     jobs = max(1, len(os.sched_getaffinity(0)))
     return [
         "make",
@@ -165,6 +180,7 @@ def _make_argv(root: Path, vdir: Path, goals: list[Path]) -> list[str]:
         f"PY={_make_safe(Path(sys.executable), 'the Python interpreter')}",
         f"FW_GAINS_DIR={vdir / 'gains'}",
         f"FW_GAINS_HEADER={HEADER}",
+        f"PLANT_SHARED_OBJ_DIR={main / 'hil' / 'obj'}",
         *old,
         *(str(g) for g in goals),
     ]
