@@ -7,8 +7,9 @@ and the executables a run needs, compiled by one `make` of the same sources with
 Stale is what make's dependency check says after the header's regeneration. The generated
 messages and constants stay the main build's, and so do the plant's objects but sil.o (the
 plant's physics does not depend on the gains): make is told they are up to date (-o), so a
-variant never remakes them, and a change of any of them rebuilds the variant whole. A lock on the variant's folder makes concurrent requests for one
-design build it once; the build's output goes to build.log there.
+variant never remakes them, and a change of any of them rebuilds the variant whole. A lock on
+the variant's folder makes concurrent requests for one design build it once; the build's output
+goes to build.log there.
 """
 
 import contextlib
