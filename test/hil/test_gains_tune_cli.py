@@ -70,8 +70,11 @@ def test_tune_chooses_the_least_error_within_the_constraints(tmp_path, target):
     assert "r_weight" in (out / "diff.txt").read_text()
     assert (out / "pareto.png").stat().st_size > 0
 
-    # a constraint no candidate meets: the front is still written, and the run fails
-    proc = _omnitrack(*common, "--out", tmp_path / "none", "--max-saturated", "0.01")
+    # a constraint no candidate meets: the front is still written, and the run fails (one
+    # candidate of the above, whose firmware is built already, and one draw are enough)
+    one = ["gains", "tune", "gains/paper_robot.toml", "--uncertainty", _box(tmp_path)]
+    one += ["--r-scales", "1", "--draws", "1", "--workers", "1"]
+    proc = _omnitrack(*one, "--out", tmp_path / "none", "--max-saturated", "0.01")
     assert proc.returncode == 1
     assert "no candidate meets the constraints" in proc.stderr
     assert (tmp_path / "none" / "pareto.csv").exists()
