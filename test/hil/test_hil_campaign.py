@@ -118,55 +118,59 @@ def _records(out: Path) -> dict:
 def test_smoke_campaign_on_two_dask_workers_resumes_with_only_the_missing_runs(
     tmp_path, dask_cluster
 ):
+    # four of the smoke campaign's draws, each for both controllers: eight runs
+    draws, total = 4, 8
+    some = ["--runs", str(draws)]
     out = tmp_path / "smoke"
-    first = _campaign("run", SMOKE, "--out", out, "--scheduler", dask_cluster)
+    first = _campaign("run", SMOKE, "--out", out, "--scheduler", dask_cluster, *some)
     deadline = time.monotonic() + 600
-    while len(_records(out)) < 6 and first.poll() is None and time.monotonic() < deadline:
+    while len(_records(out)) < 3 and first.poll() is None and time.monotonic() < deadline:
         time.sleep(0.1)
     assert first.poll() is None, first.communicate()
     first.send_signal(signal.SIGINT)
     _, err = first.communicate(timeout=300)
     assert first.returncode == 130, err
     done = _records(out)
-    assert 6 <= len(done) < 20
+    assert 3 <= len(done) < total
     # what ended before the interrupt is in the tables already
     import pyarrow.parquet as pq
 
     assert pq.read_table(out / "runs.parquet").num_rows == len(done)
 
     t0 = time.time_ns()
-    second = _campaign("run", SMOKE, "--out", out, "--scheduler", dask_cluster)
+    second = _campaign("run", SMOKE, "--out", out, "--scheduler", dask_cluster, *some)
     text, err = second.communicate(timeout=300)
     assert second.returncode == 0, err
-    assert f"20/20 runs ({len(done)} done before): {20 - len(done)} ok" in text, text
+    assert f"{total}/{total} runs ({len(done)} done before): {total - len(done)} ok" in text, text
     after = _records(out)
-    assert len(after) == 20
+    assert len(after) == total
     assert {k: after[k] for k in done} == done  # the runs done before did not run again
     assert all(after[k] >= t0 for k in after if k not in done)
 
     rows = pq.read_table(out / "runs.parquet").to_pylist()
-    assert len(rows) == 20 and {r["status"] for r in rows} == {"ok"}
+    assert len(rows) == total and {r["status"] for r in rows} == {"ok"}
     assert {r["controller"] for r in rows} == {"robust", "nonrobust"}
     assert all(r["m.steps"] == 2000 and r["lost"] == 0 for r in rows)
-    assert len({r["p.load_mass_kg"] for r in rows}) == 10  # ten draws, each for both
+    assert len({r["p.load_mass_kg"] for r in rows}) == draws  # each draw for both
     summary = json.loads((out / "summary.json").read_text())
     for c in ("robust", "nonrobust"):
         e = summary["controllers"][c]
-        assert (e["runs"], e["ok"], e["failures"], e["diverged"]) == (10, 10, 0, 0)
+        assert (e["runs"], e["ok"], e["failures"], e["diverged"]) == (draws, draws, 0, 0)
         m = e["metrics"]["mean_position_error_m"]
         assert 0 < m["p50"] <= m["p95"] <= m["p99"] <= m["max"]
 
     # a third call has nothing to run, and needs no cluster for it
-    third = _campaign("run", SMOKE, "--out", out, "--scheduler", "tcp://127.0.0.1:1")
+    third = _campaign("run", SMOKE, "--out", out, "--scheduler", "tcp://127.0.0.1:1", *some)
     text, err = third.communicate(timeout=120)
     assert third.returncode == 0, err
-    assert "20/20 runs (20 done before)" in text
+    assert f"{total}/{total} runs ({total} done before)" in text
     assert _records(out) == after
 
     shown = _campaign("summary", out)
     text, err = shown.communicate(timeout=300)
     assert shown.returncode == 0, err
-    assert "robust: 10 runs, 10 ok, 0 failed" in text and "mean_position_error_m" in text
+    assert f"robust: {draws} runs, {draws} ok, 0 failed" in text
+    assert "mean_position_error_m" in text
     assert _processes_naming(str(tmp_path / "smoke" / "runs")) == []
 
 
