@@ -168,6 +168,10 @@ def test_a_board_on_a_serial_port_runs_through_the_hub(tmp_path):
             transport="can",
             transport_options={"interface": "slcan", "channel": pty},
             plot=False,
+            # the first step waits for the configuration through the hub, the pty and QEMU's
+            # USART: seconds on a busy machine
+            step_timeout_s=60.0,
+            timeout_s=WALL_TIMEOUT_S,
         )
         result = bench.run(req)
         assert result.ok, result.message

@@ -21,8 +21,12 @@ DURATION_S = 10.0
 
 
 def _run(tmp: Path, name: str, transport: str, duration_s: float = DURATION_S, **kw):
+    return bench.run(_request(tmp, name, transport, duration_s, **kw))
+
+
+def _request(tmp: Path, name: str, transport: str, duration_s: float = DURATION_S, **kw):
     scenario = load_scenario(SCENARIOS / f"{name}.toml")
-    req = Request(
+    return Request(
         scenario=scenario,
         controller="robust",
         plant=scenario.default_plant,
@@ -34,7 +38,6 @@ def _run(tmp: Path, name: str, transport: str, duration_s: float = DURATION_S, *
         plot=False,
         **kw,
     )
-    return bench.run(req)
 
 
 @pytest.mark.parametrize("name", sorted(p.stem for p in SCENARIOS.glob("*.toml")))
@@ -78,13 +81,13 @@ def test_sil_refuses_another_target(tmp_path):
 def test_a_blind_forger_on_the_bus_of_a_sil_run_is_ignored_counted_and_reported(tmp_path):
     """The bench's messages still travel over LCM in SIL: a forger's ACTUATORS, TELEMETRY and RUN
     of another session, sent while the run steps, are counted as foreign and not acted on."""
-    import threading
     import time
 
     import lcm
+    from bus_attack import run_under_attack
 
     from omnitrack.messages import lcmtypes, protocol
-    from test_hil_forgery import find_run, plant_states
+    from test_hil_forgery import plant_states
 
     def attack(url, prefix, done):
         types = lcmtypes.load()
@@ -110,21 +113,9 @@ def test_a_blind_forger_on_the_bus_of_a_sil_run_is_ignored_counted_and_reported(
     # Paced at real time, so that the forgery overlaps the stepping.
     clean = _run(tmp_path / "clean", "rose-feasible", "sil", pace=1, duration_s=2.0)
     assert clean.ok, clean.message
-    done = threading.Event()
-    errors = []
-
-    def attacker():
-        try:
-            attack(*find_run(), done)
-        except Exception as exc:  # surfaced by the test, not lost in the thread
-            errors.append(exc)
-
-    t = threading.Thread(target=attacker, daemon=True)
-    t.start()
-    forged = _run(tmp_path / "forged", "rose-feasible", "sil", pace=1, duration_s=2.0)
-    done.set()
-    t.join(timeout=10)
-    assert not errors, errors
+    forged = run_under_attack(
+        _request(tmp_path / "forged", "rose-feasible", "sil", pace=1, duration_s=2.0), attack
+    )
     assert not forged.ok
     assert "another session" in forged.message, forged.message
     # nothing the forger sent was acted on: the physics is the clean run's, bit for bit
