@@ -5,6 +5,7 @@ import json
 import os
 import tempfile
 
+from omnitrack import input_files
 from omnitrack.errors import InputError
 
 
@@ -20,6 +21,11 @@ def atomic_outputs(paths):
                 raise InputError(f"{path}: directory {directory} does not exist")
             if os.path.isdir(path):
                 raise InputError(f"{path}: is a directory, not a file to write")
+            if os.path.exists(path) and not os.path.isfile(path):
+                # the rename would put a regular file in place of a device or a FIFO
+                raise InputError(
+                    f"{path}: {input_files.kind(os.stat(path).st_mode)}, not a file to write"
+                )
             try:
                 fd, tmp = tempfile.mkstemp(prefix=f".{os.path.basename(path)}.", dir=directory)
             except OSError as exc:

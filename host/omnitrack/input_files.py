@@ -15,7 +15,8 @@ from omnitrack.errors import InputError
 TEXT_MAX_BYTES = 16 * 2**20
 
 
-def _kind(mode: int) -> str:
+def kind(mode: int) -> str:
+    """What a file that is not a regular one is, for an error line."""
     if stat.S_ISDIR(mode):
         return "a directory"
     if stat.S_ISFIFO(mode):
@@ -38,7 +39,7 @@ def check_regular(path, what: str, max_bytes: int | None) -> int:
     except OSError as exc:
         _refuse(path, f"cannot read: {exc.strerror}")
     if not stat.S_ISREG(st.st_mode):
-        _refuse(path, f"{_kind(st.st_mode)}, not a {what}")
+        _refuse(path, f"{kind(st.st_mode)}, not a {what}")
     if max_bytes is not None and st.st_size > max_bytes:
         _refuse(path, f"{st.st_size} bytes, more than a {what} may hold ({max_bytes})")
     return st.st_size
@@ -55,7 +56,7 @@ def open_regular(path, what: str) -> int:
     st = os.fstat(fd)
     if not stat.S_ISREG(st.st_mode):
         os.close(fd)
-        _refuse(path, f"{_kind(st.st_mode)}, not a {what}")
+        _refuse(path, f"{kind(st.st_mode)}, not a {what}")
     return fd
 
 

@@ -4,6 +4,7 @@ whatever stops it."""
 
 import json
 import os
+import stat
 import subprocess
 import sys
 
@@ -103,3 +104,34 @@ def test_no_export_leaves_a_temporary_file(tmp_path):
             assert no_temporaries(out), (name, fmt, os.listdir(out))
             if (out / target).is_dir():
                 assert no_temporaries(out / target), (name, fmt, os.listdir(out / target))
+
+
+@pytest.mark.parametrize("what", ["fifo", "device"])
+def test_an_output_that_is_no_regular_file_is_refused_and_left_as_it_was(tmp_path, what):
+    # Written through a temporary file and a rename, an output named by a FIFO or a device
+    # would have been replaced by a regular file: as root, /dev/full itself.
+    log = write_log(tmp_path / "run.lcmlog", steps=200)
+    out = tmp_path / "out"
+    out.mkdir()
+    targets = {
+        "p.png": ["log", "plot", log, "-o"],
+        "run.mcap": ["log", "export", log, "--format", "mcap", "-o"],
+        "g.h": ["gains", "build", ROOT / "gains" / "paper_robot.toml", "--quiet", "-o"],
+        "node.dbc": ["can", "dbc", "--node", "1", "-o"],
+    }
+    for name, argv in targets.items():
+        target = out / name
+        if what == "fifo":
+            os.mkfifo(target)
+        else:
+            target.symlink_to("/dev/null")
+        status, _, err = omnitrack_here(*argv, target)
+        kind = "a FIFO" if what == "fifo" else "a device"
+        assert status == 2 and err.startswith("error: ") and err.count("\n") == 1, (name, err)
+        assert f"{kind}, not a file to write" in err, (name, err)
+        if what == "fifo":
+            assert stat.S_ISFIFO(os.lstat(target).st_mode), name
+        else:
+            assert os.readlink(target) == "/dev/null", name
+        assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+    assert sorted(os.listdir(out)) == sorted(targets)  # no temporary left

@@ -187,10 +187,11 @@ def tracking_png(log_path, out_path: Path, title: str = "") -> None:
     a.legend(fontsize=8, ncol=3)
     a.grid(alpha=0.3)
     fig.suptitle(title)
-    tmp = out_path.with_name(out_path.name + ".tmp")
-    fig.savefig(tmp, format="png", dpi=90)
-    plt.close(fig)
-    os.replace(tmp, out_path)
+    try:
+        with atomic_outputs([out_path]) as (tmp,):
+            fig.savefig(tmp, format="png", dpi=90)
+    finally:
+        plt.close(fig)
 
 
 def _u_limits(u, limit):
