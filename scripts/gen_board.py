@@ -16,6 +16,9 @@ import tomllib
 from genio import write_atomic
 
 
+KEYS = {"board": {"name", "control"}, "pwm": {"period_counts"}}
+
+
 class BoardError(Exception):
     pass
 
@@ -26,6 +29,19 @@ def load(path: str) -> dict:
             doc = tomllib.load(f)
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise BoardError(f"{path}: {exc}") from None
+    # a misspelt key would otherwise leave its default in force without a word
+    for table, keys in KEYS.items():
+        if not isinstance(doc.get(table), dict):
+            raise BoardError(f"{path}: [{table}]: a table of {', '.join(sorted(keys))}")
+        unknown = sorted(set(doc[table]) - keys)
+        if unknown:
+            raise BoardError(f"{path}: {table}.{unknown[0]}: unknown key")
+    unknown = sorted(set(doc) - set(KEYS))
+    if unknown:
+        raise BoardError(f"{path}: {unknown[0]}: unknown table")
+    control = doc["board"].get("control")
+    if control not in ("lock-step", "timer"):
+        raise BoardError(f"{path}: board.control: \"lock-step\" or \"timer\", got {control!r}")
     name = doc.get("board", {}).get("name")
     if not (isinstance(name, str) and name.isidentifier()):
         raise BoardError(f"{path}: board.name: an identifier")
