@@ -41,21 +41,40 @@ class Walk:
     # lcm drops an event followed by four bytes that are not a sync word (a stray line on
     # stderr, and one event fewer): the last sound event is then read with read_event
     lcm_drops_last: bool = False
+    # the sound events in order: their offsets, channel lengths and data lengths (int64)
+    starts: np.ndarray | None = None
+    channel_lens: np.ndarray | None = None
+    data_lens: np.ndarray | None = None
 
 
 def walk(path) -> Walk:
+    mapped = map_file(path)
+    if len(mapped) < HEADER_BYTES:
+        return Walk(0, 0, len(mapped), _not_a_header(len(mapped), 0), **_EMPTY)
+    # the mapping closes once the arrays over it are gone
+    return walk_mapped(mapped)
+
+
+_NONE = np.zeros(0, dtype=np.int64)
+_EMPTY = dict(starts=_NONE, channel_lens=_NONE, data_lens=_NONE)
+
+
+def map_file(path) -> mmap.mmap | bytes:
+    """The bytes of a log, mapped read-only (an empty file as b"", which mmap refuses)."""
     with os.fdopen(input_files.open_regular(path, "log file"), "rb") as f:
         size = os.fstat(f.fileno()).st_size
-        if size < HEADER_BYTES:
-            return Walk(0, 0, size, _not_a_header(size, 0))
+        if size == 0:
+            return b""
         # mapped in whole up front: a fault per page would cost more than the walk
         flags = mmap.MAP_PRIVATE | getattr(mmap, "MAP_POPULATE", 0)
-        mapped = mmap.mmap(f.fileno(), size, flags=flags, prot=mmap.PROT_READ)
-    # the mapping closes once the arrays over it are gone, at the end of this call
-    return _walk(mapped, size)
+        return mmap.mmap(f.fileno(), size, flags=flags, prot=mmap.PROT_READ)
 
 
-def _walk(mapped: mmap.mmap, size: int) -> Walk:
+def walk_mapped(mapped) -> Walk:
+    """The walk over a log's mapped bytes."""
+    size = len(mapped)
+    if size < HEADER_BYTES:
+        return Walk(0, 0, size, _not_a_header(size, 0), **_EMPTY)
     b = np.frombuffer(mapped, dtype=np.uint8)
     # the big-endian uint32 at every byte offset, unaligned: one gather reads a length
     u32 = np.ndarray(shape=(size - 3,), dtype=">u4", buffer=mapped, strides=(1,))
@@ -69,29 +88,34 @@ def _walk(mapped: mmap.mmap, size: int) -> Walk:
     linked[-1:] = False
     breaks = np.flatnonzero(~linked)  # the last start is always one
     events, offset, last = 0, 0, 0
+    runs = []  # (i, k): starts[i:k] are sound events, in order
+
+    def events_found() -> dict:
+        index = np.concatenate([np.arange(i, k) for i, k in runs]) if runs else _NONE
+        return dict(
+            starts=starts[index].astype(np.int64),
+            channel_lens=channel[index],
+            data_lens=data[index],
+        )
+
     while True:
         i = int(np.searchsorted(starts, offset))
         if i == len(starts) or starts[i] != offset:
             drops = events > 0 and offset + 4 <= size and int(u32[offset]) != SYNC
-            return Walk(events, offset, size, _not_a_header(size, offset), last, drops)
+            why = _not_a_header(size, offset)
+            return Walk(events, offset, size, why, last, drops, **events_found())
         k = int(breaks[np.searchsorted(breaks, i)])
         events += k - i  # i .. k-1: sound, each ending where the next begins
         last = int(starts[k - 1]) if k > i else last
         offset = int(starts[k])
         if not sound[k]:
+            runs.append((i, k))
             why = _bad_lengths(int(channel[k]), int(data[k]), bool(ends[k] <= size))
-            return Walk(events, offset, size, why, last)
+            return Walk(events, offset, size, why, last, **events_found())
+        runs.append((i, k + 1))
         events, offset, last = events + 1, int(ends[k]), offset
         if offset == size:
-            return Walk(events, size, size, None, last)
-
-
-def read_event(path, offset: int) -> tuple[int, int, bytes, bytes]:
-    """The event number, timestamp, channel and data of the sound event at `offset`."""
-    with open(path, "rb") as f:
-        f.seek(offset)
-        _, number, timestamp, channel, data = HEADER.unpack(f.read(HEADER_BYTES))
-        return number, timestamp, f.read(channel), f.read(data)
+            return Walk(events, size, size, None, last, **events_found())
 
 
 def _sync_words(b: np.ndarray, u32: np.ndarray, size: int) -> np.ndarray:

@@ -3,6 +3,9 @@
 import dataclasses
 import struct
 
+import numpy as np
+
+from omnitrack.logs.lcmlog import LcmLog
 from omnitrack.logs.malformed import Malformed
 from omnitrack.logs.reader import LogEvents
 from omnitrack.messages.registry import MessageType, known_types
@@ -86,9 +89,62 @@ class ChannelStats:
 
 
 def log_info(path, progress=False):
-    """One streamed pass; returns (stats by channel in order of appearance, LogEvents)."""
+    """(stats by channel in order of appearance, LcmLog): every channel's statistics computed
+    over its arrays at once. `progress` is accepted for the CLI; the pass is too short to
+    draw one."""
     types = known_types()
-    events = LogEvents(path, progress=progress)
+    log = LcmLog(path)
+    channels: dict[str, ChannelStats] = {}
+    order = np.argsort(log.channel_id, kind="stable")
+    bounds = np.searchsorted(log.channel_id[order], np.arange(len(log.channels) + 1))
+    for cid, name in enumerate(log.channels):
+        which = order[bounds[cid] : bounds[cid + 1]]
+        mtype = types.get(log.data(int(which[0]))[:8])
+        stats = channels[name] = ChannelStats(
+            name,
+            mtype.name if mtype else "unknown",
+            mtype,
+            has_seq=bool(mtype and mtype.has_seq),
+            seq_offset=(mtype.seq_offset or 16) if mtype else 16,
+        )
+        stats.count = len(which)
+        stats.first_utime, stats.last_utime = log.timestamps(which[[0, -1]]).tolist()
+        if mtype is not None:
+            well = log.well_formed(which, mtype)
+            stats.malformed = int(len(which) - np.count_nonzero(well))
+            which = which[well]
+        if stats.has_seq and len(which):
+            _sequence(stats, log, which)
+    return channels, log
+
+
+def _sequence(stats: ChannelStats, log: LcmLog, which: np.ndarray) -> None:
+    """The sequence statistics of a channel's well-formed messages, in file order: the same
+    counts as a pass that keeps the highest seq seen (ChannelStats.add)."""
+    seq = log.field(which, stats.seq_offset, ">i4").astype(np.int64)
+    utime = log.field(which, 8, ">i8")
+    steps = seq >= 0  # a negative seq is a clock tick or its answer: no step of the run
+    seq, utime = seq[steps], utime[steps]
+    if not len(seq):
+        return
+    stats.first_msg_utime, stats.last_msg_utime = int(utime[0]), int(utime.max())
+    stats.first_seq = int(seq[0])
+    highest = np.maximum.accumulate(seq)
+    stats.last_seq = int(highest[-1])
+    before = highest[:-1]  # the highest seq before each later message
+    later = seq[1:]
+    stats.duplicates = int(np.count_nonzero(later == before))
+    stats.out_of_order = int(np.count_nonzero(later < before))
+    jumps = np.flatnonzero(later > before + 1)
+    stats.missing = int((later[jumps] - before[jumps] - 1).sum())
+    stats.gaps = [(int(before[j]), int(later[j])) for j in jumps[:MAX_LISTED_GAPS].tolist()]
+
+
+def log_info_streamed(path):
+    """log_info by one pass over lcm's own reader, message by message: the reference that the
+    tests hold log_info to."""
+    types = known_types()
+    events = LogEvents(path)
     channels: dict[str, ChannelStats] = {}
     for event in events:
         stats = channels.get(event.channel)

@@ -1,19 +1,15 @@
-"""Streams the events of an LCM log with lcm.EventLog, and says where and why it stopped.
-
-Every event header is checked first (omnitrack.logs.headers), and lcm reads only the sound
-events before the first bad one: lcm trusts a header's lengths, and crashes on one that claims
-more than the file holds.
-"""
+"""Streams the events of an LCM log, and says where and why it stopped: omnitrack's own reader
+(omnitrack.logs.lcmlog), which checks every event header against the file before it reads a
+message. lcm's reader is the tests' reference (test/log/lcm_reference.py)."""
 
 import os
 import sys
 import time
 
-import lcm
-
 from omnitrack import input_files
-from omnitrack.errors import DamagedLogError, InputError
+from omnitrack.errors import InputError
 from omnitrack.logs import headers
+from omnitrack.logs.lcmlog import LcmLog
 
 LCM_SYNC = headers.SYNC.to_bytes(4, "big")  # the word that opens every event of an LCM log
 
@@ -39,49 +35,24 @@ class LogEvents:
             raise InputError(f"{self.path}: not an LCM log (no event sync word at byte 0)")
 
     def __iter__(self):
-        walk = headers.walk(self.path)
-        self.size = walk.size
-        if walk.events == 0:
-            raise DamagedLogError(
-                f"{self.path}: not an LCM log (no complete event): "
-                f"{self._where(walk.end, walk.why)}"
-            )
-        log = lcm.EventLog(self.path, "r")
+        log = LcmLog(self.path)
+        self.size = log.size
         shown = time.monotonic()
-        position = 0  # end of the last complete event, counted from the events read
-        stopped = None  # why lcm stopped before the walk's end
         try:
-            while self.events < walk.events:
-                try:
-                    if walk.lcm_drops_last and self.events == walk.events - 1:
-                        number, utime, channel, data = headers.read_event(self.path, walk.last)
-                        event = lcm.Event(number, utime, channel.decode(), data)
-                    else:
-                        event = log.read_next_event()
-                except UnicodeDecodeError:
-                    stopped = "a channel name that is not UTF-8"
-                    break
-                if event is None:
-                    stopped = "the file changed while it was read"
-                    break
-                position += headers.HEADER_BYTES + len(event.channel.encode()) + len(event.data)
+            for event in log:
                 self.events += 1
                 if self.progress and self.events % 65536 == 0 and time.monotonic() - shown > 0.5:
                     shown = time.monotonic()
                     print(
-                        f"\r  {log.tell() / self.size:6.1%} of {self.path}", end="", file=sys.stderr
+                        f"\r  {self.events / log.events:6.1%} of {self.path}",
+                        end="",
+                        file=sys.stderr,
                     )
                 yield event
         finally:
-            log.close()
-            if self.progress and self.size > 0:
+            if self.progress:
                 print("\r" + " " * (len(self.path) + 14) + "\r", end="", file=sys.stderr)
-        if stopped is not None:
-            if self.events == 0:
-                raise DamagedLogError(f"{self.path}: not an LCM log: {self._where(0, stopped)}")
-            self.truncated_at, self.why = position, stopped
-        elif walk.why is not None:
-            self.truncated_at, self.why = walk.end, walk.why
+        self.truncated_at, self.why = log.truncated_at, log.why
 
     def _where(self, offset, why):
         return f"truncated or corrupt event at byte {offset} of {self.size} ({why})"

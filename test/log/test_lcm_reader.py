@@ -1,0 +1,113 @@
+"""omnitrack's LCM log reader (omnitrack.logs.lcmlog) against lcm's own (lcm_reference.py): the
+same events in the same order, the same place and cause where a log stops, on sound logs, on
+logs of a SIL run, and on every bit of a small log's first 4 kB flipped and every cut of it;
+and `log info`'s vectorised statistics equal to a pass message by message over lcm's reader.
+No byte of a log ends in anything but its events or one of the two refusals."""
+
+import pytest
+
+from lcm_reference import LcmEvents
+from log_support import ROOT, write_log
+from omnitrack.errors import DamagedLogError, InputError
+from omnitrack.hil import bench
+from omnitrack.hil.scenario import load_scenario
+from omnitrack.logs import info
+from omnitrack.logs.lcmlog import LcmLog
+
+FLIPPED_BYTES = 4096
+REFERENCE_EVERY = 16  # variants read by lcm too: lcm's reader needs a file, and takes longer
+
+
+def _ours(path, data=None):
+    """(events, truncated_at, why), or the refusal's class and text."""
+    try:
+        log = LcmLog(path, data)
+        return [tuple(e) for e in log], log.truncated_at, log.why
+    except (InputError, DamagedLogError) as exc:
+        return type(exc), str(exc)
+
+
+def _reference(path):
+    try:
+        events = LcmEvents(path)
+        got = [(e.eventnum, e.timestamp, e.channel, e.data) for e in events]
+        return got, events.truncated_at, events.why
+    except (InputError, DamagedLogError) as exc:
+        return type(exc), str(exc)
+
+
+@pytest.fixture(scope="module")
+def small_log(tmp_path_factory):
+    path = tmp_path_factory.mktemp("small") / "small.lcmlog"
+    write_log(path, steps=10, skip=(3,), reorder=(5,), unknown=True)
+    assert path.stat().st_size > FLIPPED_BYTES
+    return path
+
+
+@pytest.fixture(scope="module")
+def sil_log(tmp_path_factory):
+    """2 s of the circle over SIL: every channel a bench run logs."""
+    out = tmp_path_factory.mktemp("sil")
+    result = bench.run(
+        bench.Request(
+            scenario=load_scenario(ROOT / "hil" / "scenarios" / "circle.toml"),
+            controller="robust",
+            plant="changed",
+            out_dir=out,
+            duration_s=2.0,
+            transport="sil",
+            plot=False,
+            keep_log=True,
+        )
+    )
+    assert result.metrics is not None, result.message
+    return out / "run.lcmlog"
+
+
+def test_the_events_are_lcms_on_sound_logs(tmp_path, small_log, sil_log):
+    logs = [small_log, sil_log, write_log(tmp_path / "one.lcmlog", steps=1)]
+    for path in logs:
+        ours, ref = _ours(path), _reference(path)
+        assert ours[1:] == ref[1:] == (None, None), path
+        assert ours[0] == ref[0], path
+        assert len(ours[0]) > 0
+
+
+def test_log_info_equals_a_pass_message_by_message(small_log, sil_log):
+    for path in (small_log, sil_log):
+        assert info.as_dict(*info.log_info(path)) == info.as_dict(*info.log_info_streamed(path))
+
+
+def _same_as_lcm(tmp_path, variants):
+    """Every variant (bytes) read by ours; every REFERENCE_EVERY-th, and each one that ours
+    refuses or cuts short, by lcm's reader too, from a file: the two must agree. Returns how
+    many ours refused."""
+    path = tmp_path / "variant.lcmlog"
+    refused = 0
+    for k, data in enumerate(variants):
+        ours = _ours(path, data)
+        sound = isinstance(ours[0], list) and ours[1] is None
+        refused += not isinstance(ours[0], list)
+        if k % REFERENCE_EVERY == 0 or not sound:
+            path.write_bytes(data)
+            assert ours == _reference(path), k
+    return refused
+
+
+def test_every_cut_of_a_small_log_reads_as_lcm_reads_it(tmp_path, small_log):
+    data = small_log.read_bytes()
+    _same_as_lcm(tmp_path, (data[:n] for n in range(1, len(data) + 1)))
+
+
+def test_every_bit_flipped_in_the_first_4_kb_reads_as_lcm_reads_it(tmp_path, small_log):
+    data = small_log.read_bytes()
+
+    def flipped():
+        for bit in range(8 * FLIPPED_BYTES):
+            variant = bytearray(data)
+            variant[bit // 8] ^= 1 << (bit % 8)
+            yield bytes(variant)
+
+    refused = _same_as_lcm(tmp_path, flipped())
+    # the first event's header bytes refuse the log; most flips land in bodies
+    assert 0 < refused < 8 * FLIPPED_BYTES // 4
