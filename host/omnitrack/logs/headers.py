@@ -12,13 +12,14 @@ inside some data, or the first bad header) are followed one by one.
 import mmap
 import os
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from omnitrack import input_files
 
 SYNC = 0xEDA1DA01
+_NONE = np.zeros(0, dtype=np.int64)
 HEADER = struct.Struct(">IqqII")
 HEADER_BYTES = HEADER.size
 MAX_CHANNEL = 256  # bytes of a channel name; lcm refuses an empty one, printing a line of its own
@@ -42,21 +43,17 @@ class Walk:
     # stderr, and one event fewer): the last sound event is then read with read_event
     lcm_drops_last: bool = False
     # the sound events in order: their offsets, channel lengths and data lengths (int64)
-    starts: np.ndarray | None = None
-    channel_lens: np.ndarray | None = None
-    data_lens: np.ndarray | None = None
+    starts: np.ndarray = field(default_factory=lambda: _NONE)
+    channel_lens: np.ndarray = field(default_factory=lambda: _NONE)
+    data_lens: np.ndarray = field(default_factory=lambda: _NONE)
 
 
 def walk(path) -> Walk:
     mapped = map_file(path)
     if len(mapped) < HEADER_BYTES:
-        return Walk(0, 0, len(mapped), _not_a_header(len(mapped), 0), **_EMPTY)
+        return Walk(0, 0, len(mapped), _not_a_header(len(mapped), 0))
     # the mapping closes once the arrays over it are gone
     return walk_mapped(mapped)
-
-
-_NONE = np.zeros(0, dtype=np.int64)
-_EMPTY = dict(starts=_NONE, channel_lens=_NONE, data_lens=_NONE)
 
 
 def map_file(path) -> mmap.mmap | bytes:
@@ -74,7 +71,7 @@ def walk_mapped(mapped) -> Walk:
     """The walk over a log's mapped bytes."""
     size = len(mapped)
     if size < HEADER_BYTES:
-        return Walk(0, 0, size, _not_a_header(size, 0), **_EMPTY)
+        return Walk(0, 0, size, _not_a_header(size, 0))
     b = np.frombuffer(mapped, dtype=np.uint8)
     # the big-endian uint32 at every byte offset, unaligned: one gather reads a length
     u32 = np.ndarray(shape=(size - 3,), dtype=">u4", buffer=mapped, strides=(1,))
@@ -88,22 +85,19 @@ def walk_mapped(mapped) -> Walk:
     linked[-1:] = False
     breaks = np.flatnonzero(~linked)  # the last start is always one
     events, offset, last = 0, 0, 0
-    runs = []  # (i, k): starts[i:k] are sound events, in order
+    runs: list[tuple[int, int]] = []  # (i, k): starts[i:k] are sound events, in order
 
-    def events_found() -> dict:
+    def found(events: int, end: int, why: str | None, last: int, drops: bool = False) -> Walk:
         index = np.concatenate([np.arange(i, k) for i, k in runs]) if runs else _NONE
-        return dict(
-            starts=starts[index].astype(np.int64),
-            channel_lens=channel[index],
-            data_lens=data[index],
-        )
+        sound_starts = starts[index].astype(np.int64)
+        return Walk(events, end, size, why, last, drops, sound_starts, channel[index], data[index])
 
     while True:
         i = int(np.searchsorted(starts, offset))
         if i == len(starts) or starts[i] != offset:
             drops = events > 0 and offset + 4 <= size and int(u32[offset]) != SYNC
             why = _not_a_header(size, offset)
-            return Walk(events, offset, size, why, last, drops, **events_found())
+            return found(events, offset, why, last, drops)
         k = int(breaks[np.searchsorted(breaks, i)])
         events += k - i  # i .. k-1: sound, each ending where the next begins
         last = int(starts[k - 1]) if k > i else last
@@ -111,11 +105,11 @@ def walk_mapped(mapped) -> Walk:
         if not sound[k]:
             runs.append((i, k))
             why = _bad_lengths(int(channel[k]), int(data[k]), bool(ends[k] <= size))
-            return Walk(events, offset, size, why, last, **events_found())
+            return found(events, offset, why, last)
         runs.append((i, k + 1))
         events, offset, last = events + 1, int(ends[k]), offset
         if offset == size:
-            return Walk(events, size, size, None, last, **events_found())
+            return found(events, size, None, last)
 
 
 def _sync_words(b: np.ndarray, u32: np.ndarray, size: int) -> np.ndarray:
