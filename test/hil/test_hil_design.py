@@ -12,9 +12,9 @@ from pathlib import Path
 
 import pytest
 
-from hil_support import ROOT, SCENARIOS, hil_cli
+from hil_support import FIRMWARE, ROOT, SCENARIOS, hil_cli
 from omnitrack import builddir
-from omnitrack.hil import variants
+from omnitrack.hil import bench, variants
 
 sys.path.insert(0, str(ROOT / "scripts"))
 import compare_runs  # noqa: E402
@@ -95,6 +95,18 @@ def test_a_second_call_builds_nothing(tmp_path, runs, strong):
     assert [p.stat().st_mtime_ns for p in exes] == before
 
 
+def _main_build_is_up_to_date() -> bool:
+    main = [FIRMWARE, bench.plant_executable()]
+    proc = subprocess.run(
+        ["make", "-q", "--no-print-directory", f"BUILD={builddir.build_dir()}", "DEPS_DONE=1"]
+        + [str(p) for p in main],
+        cwd=ROOT,
+        capture_output=True,
+        timeout=120,
+    )
+    return proc.returncode == 0
+
+
 def test_a_variant_built_against_other_generated_files_is_rebuilt_whole(strong):
     # make takes the main build's generated files as old (-o) and cannot see them change; the
     # variant's record of what it was built against can
@@ -103,10 +115,13 @@ def test_a_variant_built_against_other_generated_files_is_rebuilt_whole(strong):
     stamp.write_text("0" * 64)
     built = []
     before = strong[0].firmware.stat().st_mtime_ns
+    assert _main_build_is_up_to_date()
     again = variants.prepare(STRONG, "posix", "lcm", on_build=built.append)
     assert len(built) == 1 and again.firmware.stat().st_mtime_ns != before
     assert " -B " in again.log.read_text().splitlines()[0]
     assert stamp.read_text() == real
+    # nothing of the main build was remade: its executables stay as the other tests run them
+    assert _main_build_is_up_to_date()
     variants.prepare(STRONG, "posix", "lcm", on_build=built.append)
     assert len(built) == 1  # the record matches again: nothing to build
 

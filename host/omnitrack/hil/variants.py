@@ -37,12 +37,17 @@ VARIANTS_DIR = "variants"
 HEADER = "design_gains.h"
 LOG = "build.log"
 # The main build's generated files that a variant's make must take as they are.
+# Every file make generates under the main build's gen/ and lcm/: one left out would be remade
+# there by a variant's make (-B rebuilds what it may), and the main build then seen as stale.
 GENERATED = (
     ("lcm", ".stamp"),
     ("gen", "include", "ot_protocol.h"),
+    ("gen", "include", "ot_lcm_check.h"),
     ("gen", "python", "omnitrack_protocol.py"),
     ("gen", "can", "ot_can.c"),
     ("gen", "can", "ot_can.h"),
+    ("gen", "can", "omnitrack.dbc"),
+    ("gen", "can-table", "ot_can_table.c"),
 )
 # make splits words on blanks, reads $, %, :, ;, = and # itself: a path must have none of them.
 _MAKE_SAFE = re.compile(r"[A-Za-z0-9._/+@,-]+")
