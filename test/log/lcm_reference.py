@@ -7,17 +7,14 @@ events before the first bad one: lcm trusts a header's lengths, and crashes on o
 more than the file holds.
 """
 
-import os
 import sys
 import time
 
 import lcm
 
-from omnitrack import input_files
-from omnitrack.errors import DamagedLogError, InputError
+from omnitrack.errors import DamagedLogError
 from omnitrack.logs import headers
-
-LCM_SYNC = headers.SYNC.to_bytes(4, "big")  # the word that opens every event of an LCM log
+from omnitrack.logs.reader import LogEvents
 
 
 def read_event(path, offset: int) -> tuple[int, int, bytes, bytes]:
@@ -28,25 +25,9 @@ def read_event(path, offset: int) -> tuple[int, int, bytes, bytes]:
         return number, timestamp, f.read(channel), f.read(data)
 
 
-class LcmEvents:
-    """Iterate once over the events of a log. After the loop, truncated_at is the byte offset
-    where reading stopped short of the end of the file, or None when the log ended cleanly."""
-
-    def __init__(self, path, progress=False):
-        self.path = str(path)
-        self.progress = progress
-        self.events = 0
-        self.truncated_at = None
-        self.why = None  # what is wrong at truncated_at
-        if not os.path.lexists(self.path):
-            raise InputError(f"{self.path}: no such file")
-        with os.fdopen(input_files.open_regular(self.path, "log file"), "rb") as f:
-            self.size = os.fstat(f.fileno()).st_size
-            head = f.read(4)
-        if self.size == 0:
-            raise InputError(f"{self.path}: empty file, not an LCM log")
-        if head != LCM_SYNC:
-            raise InputError(f"{self.path}: not an LCM log (no event sync word at byte 0)")
+class LcmEvents(LogEvents):
+    """LogEvents with lcm's reader under it: the same checks of the path, the same report of
+    where it stopped."""
 
     def __iter__(self):
         walk = headers.walk(self.path)
@@ -92,15 +73,3 @@ class LcmEvents:
             self.truncated_at, self.why = position, stopped
         elif walk.why is not None:
             self.truncated_at, self.why = walk.end, walk.why
-
-    def _where(self, offset, why):
-        return f"truncated or corrupt event at byte {offset} of {self.size} ({why})"
-
-    def warning(self):
-        """The one-line warning for a log that stopped early, or None."""
-        if self.truncated_at is None:
-            return None
-        return (
-            f"warning: {self.path}: {self._where(self.truncated_at, self.why)}; "
-            f"read {self.events} complete events before it"
-        )

@@ -46,7 +46,30 @@ def _same_bytes(words: list):
     return inverse, first
 
 
-class LcmLog:
+class Stops:
+    """Where a log's reading stopped short, told in one line: for a reader with path, size,
+    events (read), truncated_at (a byte offset, or None) and why."""
+
+    path: str
+    size: int
+    events: int
+    truncated_at: int | None
+    why: str | None
+
+    def _where(self, offset, why):
+        return f"truncated or corrupt event at byte {offset} of {self.size} ({why})"
+
+    def warning(self):
+        """The one-line warning for a log that stopped early, or None."""
+        if self.truncated_at is None:
+            return None
+        return (
+            f"warning: {self.path}: {self._where(self.truncated_at, self.why)}; "
+            f"read {self.events} complete events before it"
+        )
+
+
+class LcmLog(Stops):
     """The sound events of a log, as arrays in file order. After a bad event header, or a
     channel name that is not UTF-8, the log ends there: truncated_at is that byte offset and
     `why` what is wrong (None when the log ended cleanly)."""
@@ -105,18 +128,6 @@ class LcmLog:
     def timestamps(self, which: np.ndarray) -> np.ndarray:
         """The timestamps of the events `which` alone."""
         return self._gather(">i8", self._starts[which] + 12)
-
-    def _where(self, offset, why):
-        return f"truncated or corrupt event at byte {offset} of {self.size} ({why})"
-
-    def warning(self):
-        """The one-line warning for a log that stopped early, or None."""
-        if self.truncated_at is None:
-            return None
-        return (
-            f"warning: {self.path}: {self._where(self.truncated_at, self.why)}; "
-            f"read {self.events} complete events before it"
-        )
 
     def _gather(self, dtype: str, at: np.ndarray) -> np.ndarray:
         """The big-endian numbers at byte offsets `at`, unaligned (all inside the file)."""

@@ -9,12 +9,12 @@ import time
 from omnitrack import input_files
 from omnitrack.errors import InputError
 from omnitrack.logs import headers
-from omnitrack.logs.lcmlog import LcmLog
+from omnitrack.logs.lcmlog import LcmLog, Stops
 
 LCM_SYNC = headers.SYNC.to_bytes(4, "big")  # the word that opens every event of an LCM log
 
 
-class LogEvents:
+class LogEvents(Stops):
     """Iterate once over the events of a log. After the loop, truncated_at is the byte offset
     where reading stopped short of the end of the file, or None when the log ended cleanly."""
 
@@ -53,15 +53,3 @@ class LogEvents:
             if self.progress:
                 print("\r" + " " * (len(self.path) + 14) + "\r", end="", file=sys.stderr)
         self.truncated_at, self.why = log.truncated_at, log.why
-
-    def _where(self, offset, why):
-        return f"truncated or corrupt event at byte {offset} of {self.size} ({why})"
-
-    def warning(self):
-        """The one-line warning for a log that stopped early, or None."""
-        if self.truncated_at is None:
-            return None
-        return (
-            f"warning: {self.path}: {self._where(self.truncated_at, self.why)}; "
-            f"read {self.events} complete events before it"
-        )
