@@ -4,6 +4,7 @@ logs of a SIL run, and on every bit of a small log's first 4 kB flipped and ever
 and `log info`'s vectorised statistics equal to a pass message by message over lcm's reader.
 No byte of a log ends in anything but its events or one of the two refusals."""
 
+import numpy as np
 import pytest
 
 from lcm_reference import LcmEvents
@@ -13,6 +14,8 @@ from omnitrack.hil import bench
 from omnitrack.hil.scenario import load_scenario
 from omnitrack.logs import info
 from omnitrack.logs.lcmlog import LcmLog
+from omnitrack.messages import lcmtypes
+from omnitrack.messages.registry import decode_exact
 
 FLIPPED_BYTES = 4096
 REFERENCE_EVERY = 16  # variants read by lcm too: lcm's reader needs a file, and takes longer
@@ -111,3 +114,16 @@ def test_every_bit_flipped_in_the_first_4_kb_reads_as_lcm_reads_it(tmp_path, sma
     refused = _same_as_lcm(tmp_path, flipped())
     # the first event's header bytes refuse the log; most flips land in bodies
     assert 0 < refused < 8 * FLIPPED_BYTES // 4
+
+
+def test_fixed_size_messages_gather_as_lcm_gen_decodes_them(sil_log):
+    log, types = LcmLog(sil_log), lcmtypes.load()
+    which = np.flatnonzero(
+        log.channel_id == next(i for i, c in enumerate(log.channels) if c.endswith("_TELEMETRY"))
+    )
+    rows, ok = log.fixed(which, types.telemetry_t)
+    assert ok.all() and len(rows) == len(which) > 1000
+    for row, i in zip(rows, which.tolist()):
+        msg = decode_exact(types.telemetry_t, log.data(i))
+        assert (row["seq"], row["utime"]) == (msg.seq, msg.utime)
+        assert row["x_d"].tolist() == list(msg.x_d) and row["u"].tolist() == list(msg.u)

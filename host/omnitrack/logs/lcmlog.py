@@ -18,6 +18,7 @@ import numpy as np
 from omnitrack.errors import DamagedLogError, InputError
 from omnitrack.logs import headers
 from omnitrack.messages import lcmtypes
+from omnitrack.messages.registry import MessageType
 
 ROWS_PER_GATHER = 1 << 16  # messages copied at a time: bounded temporaries
 
@@ -207,10 +208,7 @@ class LcmLog(Stops):
         message of the fixed-size type `cls`, as one structured array; and the boolean mask of
         them over `which`."""
         dtype = lcmtypes.record_dtype(cls)
-        fingerprint = int.from_bytes(cls._get_packed_fingerprint(), "big")
-        ok = (self.data_len[which] == dtype.itemsize) & (
-            self.fingerprints(which) == np.uint64(fingerprint)
-        )
+        ok = self.well_formed(which, MessageType(cls))
         rows = self._rows(self.data_at[which][ok], dtype.itemsize)
         return rows.view(dtype).ravel(), ok
 
