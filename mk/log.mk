@@ -1,5 +1,6 @@
-# log.mk: the benchmark of `omnitrack log` on a 150 s, 1 kHz bench log (rose-paper).
-BENCH_LOG := $(BUILD)/bench-hil/run.lcmlog
+# log.mk: the benchmark of `omnitrack log` on a 150 s, 1 kHz bench log (rose-paper), or on
+# BENCH_LOG=any.lcmlog.
+BENCH_LOG ?= $(BUILD)/bench-hil/run.lcmlog
 
 .PHONY: bench-log
 bench-log: deps $(BUILD_TARGETS)

@@ -5,6 +5,7 @@ internal error, whose traceback --debug shows."""
 
 import argparse
 import contextlib
+import importlib
 import os
 import signal
 import sys
@@ -46,10 +47,18 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    # imported here, so that a failure to import one is reported as an error line too
-    from omnitrack.commands import campaign, can, gains, hil, log
+COMMANDS = ("gains", "hil", "campaign", "log", "can")  # the modules of omnitrack.commands
 
+
+def _named_command(argv) -> str | None:
+    """The command the command line names (its first word that is one), or None."""
+    words = [str(w) for w in (sys.argv[1:] if argv is None else argv)]
+    return next((w for w in words if w in COMMANDS), None)
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser of every command, or, given `only`, of that command alone: a command starts
+    without importing the others (a campaign's modules take a fifth of a second)."""
     parser = _Parser(prog="omnitrack", description=__doc__)
     parser.set_defaults(debug=False)
     parser.add_argument("--version", action="version", version=f"omnitrack {__version__}")
@@ -60,9 +69,23 @@ def build_parser() -> argparse.ArgumentParser:
         f"(default: ${builddir.ENV_VAR}, else {str(builddir.default()).replace('%', '%%')})",
     )
     subparsers = parser.add_subparsers(dest="command", required=True)
-    for module in (gains, hil, campaign, log, can):
-        module.add_parser(subparsers)
+    for name in COMMANDS:
+        if only is None or name == only:
+            # imported here, so that a failure to import one is reported as an error line too
+            importlib.import_module(f"omnitrack.commands.{name}").add_parser(subparsers)
     return parser
+
+
+def parse(argv=None) -> argparse.Namespace:
+    """The parsed command line, by the parser of the command it names; a line that parser
+    refuses is parsed again by the whole one (a command's name may be an option's value)."""
+    only = _named_command(argv)
+    if only is not None:
+        try:
+            return build_parser(only).parse_args(argv)
+        except UsageError:
+            pass
+    return build_parser().parse_args(argv)
 
 
 def _interrupt(signum, frame):
@@ -160,7 +183,7 @@ def main(argv=None) -> int:
     debug = _debug_requested(argv)
     with _one_line_reports(debug):
         try:
-            args = build_parser().parse_args(argv)
+            args = parse(argv)
             debug = args.debug
             if args.build_dir:
                 # through the environment, so that the processes of a run see the same directory

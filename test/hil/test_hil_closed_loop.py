@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import pytest
+from reference_scorer import assert_same_metrics, reference_metrics
 
 from hil_support import SCENARIOS, hil_cli
 from omnitrack.hil import bench
@@ -50,6 +51,9 @@ def test_every_scenario_completes_ok(tmp_path, target, name):
     faults = name.startswith("faults-")
     duration = None if faults else SHORT_S.get(name, 3.0)
     m, out = run(tmp_path, target, name, duration=duration)
+    # the scorer, on every scenario, against the one that streamed the log message by message
+    ours = run_metrics.compute_metrics(out / "run.lcmlog")
+    assert_same_metrics(ours, reference_metrics(out / "run.lcmlog"), name)
     if faults:
         assert m["faults"] and all(f["passed"] for f in m["faults"]), m["faults"]
         return

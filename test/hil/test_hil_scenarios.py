@@ -49,8 +49,9 @@ def test_rose_feasible_onpath_starts_on_the_path_on_the_changed_plant(tmp_path):
     """The pose the plant starts at is that of C, which X_d is for, whatever the load's offset:
     the first step's position error on the changed plant (r0 = 0.3 m) is that of X_d's
     fixed-point evaluation, far below 1 mm."""
+    from reference_scorer import RunLog
+
     from omnitrack.hil import bench
-    from omnitrack.logs.steps import RunLog
 
     sc = load_scenario(SCENARIOS / "rose-feasible-onpath.toml")
     assert sc.plants["changed"]["load_offset_m"] == 0.3

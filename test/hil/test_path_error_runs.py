@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from reference_scorer import RunLog
 
 from hil_support import SCENARIOS
 from omnitrack.hil import bench
@@ -14,7 +15,6 @@ from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
 from omnitrack.logs import metrics as run_metrics
 from omnitrack.logs import path_error
-from omnitrack.logs.steps import RunLog
 
 NAMES = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
 SHORT_S = 3.0

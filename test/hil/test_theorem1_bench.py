@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from reference_scorer import RunLog
 
 from hil_support import ROOT, SCENARIOS
 from omnitrack.design.robot import load_robot
@@ -17,7 +18,6 @@ from omnitrack.hil import bench, compiled
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
 from omnitrack.logs import theorem1
-from omnitrack.logs.steps import RunLog
 
 PAPER_ROBOT = ROOT / "gains" / "paper_robot.toml"
 STRONG_ROBOT = ROOT / "gains" / "paper_robot_strong.toml"

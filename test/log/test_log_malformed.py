@@ -11,13 +11,13 @@ import lcm
 import pytest
 from bus_attack import run_under_attack
 from mcap.reader import make_reader
+from reference_scorer import RunLog
 
 from hostile_support import omnitrack_here
 from log_support import ROOT
 from omnitrack.hil import bench
 from omnitrack.hil.scenario import load_scenario
 from omnitrack.logs.outcome import outcomes
-from omnitrack.logs.steps import RunLog
 from omnitrack.messages import lcmtypes
 from omnitrack.messages.registry import MalformedMessage, decode_exact
 

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+from reference_scorer import Step
 from scipy.integrate import solve_ivp
 
 from log_support import ROOT
@@ -13,7 +14,6 @@ from omnitrack.design import model
 from omnitrack.design.robot import load_robot
 from omnitrack.design.synthesis import error_dynamics, synthesise
 from omnitrack.logs import theorem1
-from omnitrack.logs.steps import Step
 from omnitrack.messages import lcmtypes
 
 PAPER_ROBOT = ROOT / "gains" / "paper_robot.toml"

@@ -1,15 +1,17 @@
-"""`make bench-log`: events per second of `log info` and `log metrics` on one log, and the MB/s
-of its conversion to MCAP (`log export --format mcap`).
+"""`make bench-log`: events per second of `log info` and `log metrics` on one log, each as the
+command takes it (a new process, start-up included) and split into its stages, and the MB/s of
+its conversion to MCAP (`log export --format mcap`).
 
 Usage: python -m omnitrack.logs.bench LOG [REPEATS]
 """
 
 import os
+import subprocess
 import sys
 import tempfile
 import time
 
-from omnitrack.logs import info
+from omnitrack.logs import info, metrics, run_record
 from omnitrack.logs.metrics import compute_metrics
 
 
@@ -29,10 +31,26 @@ def main(argv):
     n = events.events
     span = info.as_dict(channels, events)["msg_span_s"]
     print(f"log: {path}: {n} events, {events.size / 1e6:.1f} MB, {span:.1f} s of simulated time")
+    for command in ("info", "metrics"):
+        argv = [sys.executable, "-m", "omnitrack", "log", command, path]
+        wall = _best(lambda a=argv: subprocess.run(a, capture_output=True, check=True), repeats)
+        print(
+            f"omnitrack log {command:<8} {wall:6.2f} s  {n / wall:12,.0f} events/s  "
+            f"(a new process each, best of {repeats})"
+        )
     t_info = _best(lambda: info.log_info(path), repeats)
     t_metrics = _best(lambda: compute_metrics(path), repeats)
-    print(f"log info:    {n / t_info:12,.0f} events/s  ({t_info:.2f} s, best of {repeats})")
-    print(f"log metrics: {n / t_metrics:12,.0f} events/s  ({t_metrics:.2f} s, best of {repeats})")
+    t_read = _best(lambda: run_record.read_run(path), repeats)
+    run = run_record.read_run(path)
+    t_score = _best(lambda: metrics.score(run, path), repeats)
+    steps = len(run.telemetry)
+    print(f"  log info, in process:    {t_info:6.2f} s  {n / t_info:12,.0f} events/s")
+    print(f"  log metrics, in process: {t_metrics:6.2f} s  {n / t_metrics:12,.0f} events/s")
+    print(f"    reading the run (logs/run_record.py): {t_read:6.2f} s")
+    print(
+        f"    scoring its {steps} steps (logs/metrics.py): {t_score:6.2f} s, "
+        f"{t_score / max(steps, 1) * 1e6:.2f} us per step"
+    )
     from omnitrack.logs.mcap_export import export_mcap
 
     with tempfile.TemporaryDirectory() as tmp:

@@ -20,7 +20,7 @@ from omnitrack.logs import headers
 from omnitrack.messages import lcmtypes
 from omnitrack.messages.registry import MessageType
 
-ROWS_PER_GATHER = 1 << 16  # messages copied at a time: bounded temporaries
+FEW = 32  # distinct channel names told apart one by one; more are sorted
 
 
 class Event(NamedTuple):
@@ -39,12 +39,37 @@ def _same_bytes(words: list):
     h = np.zeros(len(words[0]), dtype=np.uint64)
     for w in words:
         h = (h ^ w.astype(np.uint64)) * np.uint64(0x9E3779B97F4A7C15)  # wraps: a hash
-    _, first, inverse = np.unique(h, return_index=True, return_inverse=True)
-    inverse = inverse.ravel()
+    inverse, first = _few_distinct(h)
+    if inverse is None:
+        _, first, inverse = np.unique(h, return_index=True, return_inverse=True)
+        inverse = inverse.ravel()
     for w in words:
         if not np.array_equal(w, w[first[inverse]]):
             return None, None
     return inverse, first
+
+
+def _few_distinct(h: np.ndarray, most: int = FEW):
+    """np.unique's (inverse, first) of h for an array of at most `most` distinct values (a
+    log's channels), by one comparison per value instead of a sort; (None, None) for more."""
+    inverse = np.full(len(h), -1, dtype=np.int64)
+    values: list = []
+    first: list[int] = []
+    left = np.arange(len(h))
+    while len(left):
+        if len(values) == most:
+            return None, None
+        v = h[left[0]]
+        values.append(v)
+        same = h[left] == v
+        inverse[left[same]] = len(first)
+        first.append(int(left[0]))
+        left = left[~same]
+    # numbered in the order of the values, as np.unique numbers them
+    order = np.argsort(np.array(values, dtype=np.uint64), kind="stable")
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    return rank[inverse], np.array(first, dtype=np.int64)[order]
 
 
 class Stops:
@@ -137,13 +162,14 @@ class LcmLog(Stops):
         return view[at]
 
     def _rows(self, at: np.ndarray, width: int) -> np.ndarray:
-        """The `width` bytes at each offset of `at`, one row each."""
-        out = np.empty((len(at), width), dtype=np.uint8)
-        span = np.arange(width)
-        for lo in range(0, len(at), ROWS_PER_GATHER):
-            part = at[lo : lo + ROWS_PER_GATHER]
-            out[lo : lo + len(part)] = self._u8[part[:, None] + span]
-        return out
+        """The `width` bytes at each offset of `at` (each row inside the file), one row each:
+        gathered as rows of a view that starts a row at every byte."""
+        if width == 0 or self.size < width:
+            return np.zeros((len(at), width), dtype=np.uint8)
+        view = np.lib.stride_tricks.as_strided(
+            self._u8, shape=(self.size - width + 1, width), strides=(1, 1), writeable=False
+        )
+        return view[at]
 
     def _channel_names(self, starts, channel_len):
         """Each event's channel as an index into the distinct names, numbered in order of first
@@ -209,8 +235,12 @@ class LcmLog(Stops):
         them over `which`."""
         dtype = lcmtypes.record_dtype(cls)
         ok = self.well_formed(which, MessageType(cls))
-        rows = self._rows(self.data_at[which][ok], dtype.itemsize)
-        return rows.view(dtype).ravel(), ok
+        at = self.data_at[which][ok]
+        if self.size < dtype.itemsize:
+            return np.zeros(0, dtype=dtype), ok
+        # a record starting at every byte: one gather copies each message whole
+        view = np.ndarray((self.size - dtype.itemsize + 1,), dtype, self._buf, 0, (1,))
+        return view[at], ok
 
     def well_formed(self, which: np.ndarray, mtype) -> np.ndarray:
         """The mask of the events `which` whose body is exactly one message of `mtype` (a

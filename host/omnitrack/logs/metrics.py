@@ -1,23 +1,30 @@
-"""Run metrics from an LCM log, streamed step by step (the bench and `omnitrack log metrics`).
+"""Run metrics from an LCM log (the bench and `omnitrack log metrics`), each an array computation
+over the run's steps (logs/run_record.py), or a small accumulator where it is sequential (the path
+error's local search).
 
 Errors are those of the TRUE pose (plant_state_t) against X_d (telemetry_t), theta wrapped to
-[-pi, pi). Each sum runs over steps in seq order, so the same log always gives the same bits.
+[-pi, pi). Sums are correctly rounded (math.fsum): the same log always gives the same bits,
+whatever the order they are taken in.
 """
 
+import concurrent.futures
 import math
 
-from omnitrack.design.control import wrap_angle
+import numpy as np
+
 from omnitrack.errors import InputError
 from omnitrack.logs import path_error, theorem1
-from omnitrack.logs.steps import RunLog
+from omnitrack.logs.run_record import read_run, require_info
 from omnitrack.messages import protocol
 
 # |u_i| above u_limit by more than this counts as saturated (one Q11.20 LSB is 1e-6).
 SATURATION_EPS = 1e-6
 
 
-def _theorem1(info, design, types, design_unknown=None):
+def _theorem1(info, design, types, design_unknown=None, steps=1):
     """The evaluation of Theorem 1 for the run, or (None, why not)."""
+    if steps == 0:
+        return None, None
     period = info.control_period_s
     if not (math.isfinite(period) and period > 0):
         return None, f"bench_info_t.control_period_s is {period}: no finite difference"
@@ -40,119 +47,91 @@ def compute_metrics(
     """Returns the metrics dict of the run recorded in `log_path`. `design` is the robot file
     (Robot) the firmware was built with, for Theorem 1; None: the one the log's scenario,
     hil/scenarios/<name>.toml, names, unless `design_unknown` says why there is none."""
-    log = RunLog(log_path, progress=progress)
-    # telemetry_t.status bits, bound once: the loop below runs once per step
-    err_mask, disarmed_bit = protocol.STATUS_ERR_MASK, protocol.STATUS_DISARMED
+    del progress  # one pass at memory speed: nothing to show
+    run = read_run(log_path)
     if on_log is not None:
-        on_log(log)  # the caller can read log.events.truncated_at afterwards
-    sum_abs = [0.0, 0.0, 0.0]
-    max_abs = [0.0, 0.0, 0.0]
-    urU = 0.0
-    uhRuh = 0.0
-    saturated = 0
-    peak_u = 0.0
-    door_max = 0.0
-    door_steps = 0
-    steps = 0
-    disarmed = 0
-    status_errors = 0
+        on_log(run)  # the caller can read run.events.truncated_at and run.malformed
+    return score(run, log_path, design, design_unknown)
+
+
+def _fsum(a) -> float:
+    """The correctly rounded sum: the same bits whatever the order of the terms."""
+    return math.fsum(np.asarray(a, dtype=np.float64).tolist())
+
+
+def _max(a) -> float:
+    """max(0, a), NaN if any term is NaN."""
+    return float(max(0.0, np.max(a))) if len(a) else 0.0
+
+
+def _quadratic_sum(r, rows) -> float:
+    """sum over rows x of x^T r x."""
+    return _fsum(theorem1.quadratic(r, [rows[:, i] for i in range(3)])) if len(rows) else 0.0
+
+
+def score(run, log_path, design=None, design_unknown=None) -> dict:
+    """The metrics dict of a run's arrays (run_record.RunRecord)."""
+    info = require_info(run, log_path)
+    tel, pl = run.telemetry, run.plant
+    steps = len(tel)
+    period = info.control_period_s
+    x_d = tel["x_d"].astype(np.float64)
+    x = pl["x"].astype(np.float64)
+    u = tel["u"].astype(np.float64)
+    status = tel["status"].astype(np.int64)
+    # A link that carries X_d and u only on some steps (CAN's slow telemetry) leaves them NaN on
+    # the others: those steps are not sampled; the firmware never sends a NaN.
+    sampled = ~np.isnan(x_d).any(axis=1)
+    e = x_d - x
+    e[:, 2] = np.remainder(e[:, 2] + math.pi, 2 * math.pi) - math.pi  # control.wrap_angle
+    abs_e = np.abs(e[sampled])
+    n_err = len(abs_e)
+    sum_abs = [_fsum(abs_e[:, i]) for i in range(3)]
+    max_abs = [_max(abs_e[:, i]) for i in range(3)]
+    u_sampled = ~np.isnan(u).any(axis=1)
+    u_abs = np.abs(u).max(axis=1)
+    n_u = int(u_sampled.sum())
+    peak_u = _max(u_abs[u_sampled])
+    saturated = int(np.count_nonzero(u_abs[u_sampled] > info.u_limit + SATURATION_EPS))
+    finite = bool(
+        np.all(np.where(sampled[:, None], np.isfinite(e), np.isfinite(x)))
+        and np.all(np.isfinite(u_abs) | ~u_sampled)
+    )
+    lags = tel["time_lag"].astype(np.float64)
+    lags = lags[np.isfinite(lags)]  # CAN carries it on the slow telemetry's steps only
+    time_lag = float(lags[-1]) if len(lags) else None
+    r = info.r_weight
+    urU = period * _quadratic_sum(r, tel["duty"].astype(np.float64))
+    uhRuh = period * _quadratic_sum(r, tel["u_h"].astype(np.float64))
     failsafe_bit, fault_mask = protocol.STATUS_FAILSAFE, protocol.STATUS_FAULT_MASK
-    failsafe_step = None  # the first step answered in the safe state
-    foreign_bit = protocol.STATUS_FOREIGN
-    foreign_reported = 0  # steps whose reply says the firmware refused a foreign message
-    fault_causes = 0
-    first_utime: int | None = None
-    last_utime = 0
-    finite = True
-    n_err = n_u = 0  # steps whose telemetry carried X_d, and u
-    path_sum = path_max = 0.0  # the true position's distance to the path curve
-    n_path = 0
-    search = None  # path_error.LocalSearch
-    time_lag = None
-    info = None
-    bound = why_not = None  # Theorem 1's evaluation, or why there is none
-    for step in log.steps():
-        if info is None:
-            info = log.info
-            if info is None:
-                raise InputError(f"{log_path}: no bench_info_t before the first step")
-            period = info.control_period_s
-            r = info.r_weight
-            door = info.has_door
-            if door:
-                cx, cy = info.door_centre
-                ch, sh = math.cos(info.door_heading), math.sin(info.door_heading)
-            bound, why_not = _theorem1(info, design, log.types, design_unknown)
-            curve = path_error.curve_of(info)
-            if curve is not None:
-                search = path_error.LocalSearch(curve, path_error.window_segments())
-        tel, pl = step.telemetry, step.plant
-        if bound is not None:
-            bound.add(step)
-        # A link that carries X_d and u only on some steps (CAN's slow telemetry) leaves them
-        # NaN on the others: those steps are not sampled; the firmware never sends a NaN.
-        sampled = all(v == v for v in tel.x_d)
-        e = [tel.x_d[0] - pl.x[0], tel.x_d[1] - pl.x[1], wrap_angle(tel.x_d[2] - pl.x[2])]
-        if sampled:
-            n_err += 1
-            for i in range(3):
-                a = abs(e[i])
-                sum_abs[i] += a
-                if a > max_abs[i] or a != a:
-                    max_abs[i] = a
-        if search is not None:
-            search.add(pl.x[0], pl.x[1], tel.x_d[0], tel.x_d[1])
-        lag = tel.time_lag
-        if math.isfinite(lag):  # CAN carries it on the slow telemetry's steps only
-            time_lag = lag
-        d = tel.duty
-        urU += period * sum(d[i] * r[i][j] * d[j] for i in range(3) for j in range(3))
-        h = tel.u_h
-        uhRuh += period * sum(h[i] * r[i][j] * h[j] for i in range(3) for j in range(3))
-        u_abs = max(abs(tel.u[0]), abs(tel.u[1]), abs(tel.u[2]))
-        u_sampled = all(v == v for v in tel.u)
-        if u_sampled:
-            n_u += 1
-            peak_u = max(peak_u, u_abs)
-            if u_abs > info.u_limit + SATURATION_EPS:
-                saturated += 1
-        if door:
-            dx, dy = pl.x[0] - cx, pl.x[1] - cy
-            along, lateral = dx * ch + dy * sh, -dx * sh + dy * ch
-            if abs(along) <= info.door_depth_m / 2:
-                # The desired path runs along the door's centre line through the frame, so the
-                # path error there is C's distance from that line: what the clearance bounds.
-                door_steps += 1
-                door_max = max(door_max, abs(lateral))
-        finite = (
-            finite
-            and all(math.isfinite(v) for v in (e if sampled else pl.x))
-            and (math.isfinite(u_abs) or not u_sampled)
-        )
-        status_errors |= tel.status & err_mask
-        disarmed += bool(tel.status & disarmed_bit)
-        foreign_reported += bool(tel.status & foreign_bit)
-        if tel.status & failsafe_bit:
-            fault_causes |= tel.status & fault_mask
-            if failsafe_step is None:
-                failsafe_step = step.seq
-        steps += 1
-        if first_utime is None:
-            first_utime = step.log_utime
-        last_utime = step.log_utime
-    if info is None:
-        info = log.info
-        if info is None:
-            raise InputError(f"{log_path}: not a bench log: no bench_info_t")
-    final = log.final_plant
-    if search is not None:
-        path_sum, path_max, n_path = search.result()
+    tripped = np.flatnonzero(status & failsafe_bit)
+    failsafe_step = int(tel["seq"][tripped[0]]) if len(tripped) else None
+    fault_causes = int(np.bitwise_or.reduce(status[tripped] & fault_mask)) if len(tripped) else 0
+    status_errors = int(np.bitwise_or.reduce(status & protocol.STATUS_ERR_MASK)) if steps else 0
+    disarmed = int(np.count_nonzero(status & protocol.STATUS_DISARMED))
+    foreign_reported = int(np.count_nonzero(status & protocol.STATUS_FOREIGN))
+    # Theorem 1's design is synthesised beside the path search, in a thread: the one holds the
+    # interpreter while the other's array operations let it go.
+    with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
+        # no steps: nothing to evaluate, whatever the design
+        theorem = pool.submit(_theorem1, info, design, run.types, design_unknown, steps)
+        path_sum = path_max = 0.0  # the true position's distance to the path curve
+        n_path = 0
+        curve = path_error.curve_of(info)
+        if curve is not None and steps:
+            search = path_error.LocalSearch(curve, path_error.window_segments())
+            search.add_rows(np.column_stack([x[:, :2], x_d[:, :2]]))
+            path_sum, path_max, n_path = search.result()
+        bound, why_not = theorem.result()
+    if bound is not None:
+        bound.add_records(tel, pl)
+    final = run.final_plant
     position_error = math.hypot(max_abs[0], max_abs[1])
     diverged = not finite or position_error > info.divergence_error_m
     # the scenario's bound holds for the distance to the path as it does for the set point's
     off_path = n_path > 0 and not path_max <= info.divergence_error_m
     # From the first answered step to the last: start-up and shut-down are not stepping.
-    wall = (last_utime - first_utime) / 1e6 if steps > 1 and first_utime is not None else 0.0
+    wall = (int(run.utime[-1]) - int(run.utime[0])) / 1e6 if steps > 1 else 0.0
     metrics = {
         "scenario": info.scenario,
         "controller": info.controller,
@@ -168,7 +147,9 @@ def compute_metrics(
         "energy_uRu": urU,
         # The U_H^T R U_H term of the cost of Eq. (26).
         "energy_uhRuh": uhRuh,
-        "energy_electrical_J": final.energy_electrical_j if final is not None else float("nan"),
+        "energy_electrical_J": (
+            float(final.energy_electrical_j) if final is not None else float("nan")
+        ),
         "saturated_fraction": saturated / max(n_u, 1),
         "peak_abs_u": peak_u,
         "u_limit": info.u_limit,
@@ -190,22 +171,17 @@ def compute_metrics(
         "time_lag_s": time_lag,
     }
     if info.has_door:
-        clearance = (info.door_width_m - info.robot_width_m) / 2
-        metrics["door"] = {
-            "max_path_error_m": door_max,
-            "clearance_m": clearance,
-            "steps_in_frame": door_steps,
-            "passes": door_steps > 0 and door_max < clearance,
-        }
+        metrics["door"] = _door(info, x)
     # the clock ticks' answers are unsolicited too: only one in the safe state is a trip
-    first_safe = next((c for c in log.unsolicited if c.status & failsafe_bit), None)
+    safe = np.flatnonzero(run.unsolicited["status"] & failsafe_bit)
+    first_safe = run.unsolicited[safe[0]] if len(safe) else None
     if first_safe is not None:
-        fault_causes |= first_safe.status & fault_mask
+        fault_causes |= int(first_safe["status"]) & fault_mask
     metrics["failsafe"] = {
         # the supervisor's first safe-state reply, and its unsolicited command between samples
         "tripped": failsafe_step is not None or first_safe is not None,
         "first_step": failsafe_step,
-        "unsolicited_utime_us": first_safe.utime if first_safe is not None else None,
+        "unsolicited_utime_us": int(first_safe["utime"]) if first_safe is not None else None,
         "causes": fault_causes,
     }
     # Both sides of the dissipation inequality behind Eq. (25) (docs/theorem1.md).
@@ -213,24 +189,43 @@ def compute_metrics(
         bound.result(final) if bound is not None else theorem1.not_evaluated(why_not or "no steps")
     )
     # Messages of another session, and second messages for a step that differ from the first.
-    metrics["foreign_messages"] = log.foreign
-    metrics["conflicting_messages"] = log.conflicts
+    metrics["foreign_messages"] = run.foreign
+    metrics["conflicting_messages"] = run.conflicts
     metrics["foreign_reported_steps"] = foreign_reported
     # Messages of a run type whose body is not one message of it: no run's own process sends
     # one, so somebody else is on the bus.
-    metrics["malformed_messages"] = log.malformed.count
+    metrics["malformed_messages"] = run.malformed.count
     metrics["ok"] = (
         steps == info.steps
         and not diverged
         and path_failure(metrics, info.divergence_error_m) is None
         and steps > 0
         and disarmed == 0
-        and log.foreign == 0
-        and log.conflicts == 0
+        and run.foreign == 0
+        and run.conflicts == 0
         and foreign_reported == 0
-        and log.malformed.count == 0
+        and run.malformed.count == 0
     )
     return metrics
+
+
+def _door(info, x) -> dict:
+    """The path error in the door frame: C's distance from the door's centre line, along which
+    the desired path runs through the frame, on the steps C is within the frame's depth."""
+    ch, sh = math.cos(info.door_heading), math.sin(info.door_heading)
+    dx, dy = x[:, 0] - info.door_centre[0], x[:, 1] - info.door_centre[1]
+    along, lateral = dx * ch + dy * sh, -dx * sh + dy * ch
+    inside = np.abs(along) <= info.door_depth_m / 2
+    lateral = np.abs(lateral[inside])
+    door_max = float(np.max(lateral[~np.isnan(lateral)], initial=0.0))
+    clearance = (info.door_width_m - info.robot_width_m) / 2
+    steps = int(inside.sum())
+    return {
+        "max_path_error_m": door_max,
+        "clearance_m": clearance,
+        "steps_in_frame": steps,
+        "passes": steps > 0 and door_max < clearance,
+    }
 
 
 def path_failure(metrics: dict, limit_m: float) -> str | None:

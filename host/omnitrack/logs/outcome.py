@@ -44,7 +44,7 @@ class _Run:
             try:
                 m = decode_exact(cls, event.data)
             except MalformedMessage:
-                continue  # a body cut short or too long, which RunLog counts
+                continue  # a body cut short or too long, which the scorer counts
             if session is not None and m.session != session:
                 continue  # another run's, or a forger's: counted by the metrics
             if kind == "bench":

@@ -104,11 +104,17 @@ class LocalSearch:
     the set point's plus the set point's own to its segment (a micrometre's rounding); `excess`
     is the most the search itself gave above that (at most RESTART_M, a float's rounding).
 
-    Positions are taken in blocks of BLOCK, whose distances to the segments the block can reach
-    are computed at once; each position then takes its own window of them."""
+    Each position's search depends on the last one's: a chain. Positions are taken in blocks of
+    BLOCK, and each chain is solved for a whole block at once as a fixed point: every position is
+    searched from a guess of its predecessor's state, the guesses are replaced by the results,
+    and the positions whose predecessor changed are searched again, until nothing changes. The
+    fixed point is unique, since the first position's search depends on no guess, the second's
+    then on none, and so on: it is the position-by-position search. The robot's guess is the set
+    point's segment: the search converges in two or three rounds."""
 
-    BLOCK = 128
+    BLOCK = 4096
     RESTART_M = 1e-9  # more than the bound's own rounding: the search has lost its part
+    BAND = 4  # segments either side of a window kept in the block's table of distances
 
     def __init__(self, curve: PathCurve, window: int, keep: bool = False):
         if window < 1:
@@ -119,10 +125,12 @@ class LocalSearch:
         self.k_set: int | None = None  # the set point's segment, once one is known
         self.set_on_curve = True  # off it, a set point is looked for again once it is back
         self.pending: list = []
-        self.total, self.worst, self.count = 0.0, 0.0, 0
+        self.distances_kept: list[np.ndarray] = []  # each block's distances, recorded
         self.restarts = 0  # searches started again between their part and the set point's
         self.excess = -math.inf  # the most a distance the search found exceeded its bound
         self.kept: list | None = [] if keep else None  # keep: each position's distance
+        c = curve
+        self._seg = (c.a[:, 0], c.a[:, 1], c.d[:, 0], c.d[:, 1], c.inv_dd)
 
     def add(self, x: float, y: float, xd: float = math.nan, yd: float = math.nan) -> None:
         """The robot's position, and the set point's where it is known (else NaN)."""
@@ -130,10 +138,20 @@ class LocalSearch:
         if len(self.pending) >= self.BLOCK:
             self._flush()
 
-    def result(self) -> tuple[float, float, int]:
-        """(sum, max, count) of the distances of every position added."""
+    def add_rows(self, rows) -> None:
+        """Many positions at once, in order: rows (x, y, xd, yd), as add takes them."""
+        rows = np.asarray(rows, dtype=float).reshape(-1, 4)
         self._flush()
-        return self.total, self.worst, self.count
+        for lo in range(0, len(rows), self.BLOCK):
+            self._take(rows[lo : lo + self.BLOCK])
+
+    def result(self) -> tuple[float, float, int]:
+        """(sum, max, count) of the distances of every position added: the sum correctly
+        rounded, so that it is the same however the positions came in blocks."""
+        self._flush()
+        d = np.concatenate(self.distances_kept) if self.distances_kept else np.zeros(0)
+        worst = float(np.max(d[~np.isnan(d)], initial=0.0))
+        return math.fsum(d.tolist()), worst, len(d)
 
     def window_of(self) -> tuple[int, int]:
         """The segment numbers [a, b) the next position is searched in."""
@@ -145,25 +163,100 @@ class LocalSearch:
         to a neighbour that is nearer, at most `window` of them (a set point moves on by less
         than a segment a step); one left off the curve by that (a set point that jumped, as a
         restarted firmware's may) is looked for on the whole curve. Returns the distance."""
-        k, d = self._climb(0 if self.k_set is None else self.k_set, x, y)
-        if d > ON_CURVE_M and self.set_on_curve:
-            k, d = self._whole_curve(k, x, y)
-        self.set_on_curve = d <= ON_CURVE_M
-        self.k_set = k
-        return d
+        caps, _, _ = self._bounds(np.array([[x, y, x, y]], dtype=float))
+        return float(caps[0])  # the distance to itself is 0: the bound is the set point's own
 
-    def _climb(self, k: int, x: float, y: float) -> tuple[int, float]:
-        curve = self.curve
-        d = curve.distance(k, x, y)
+    # -- one block
+
+    def _flush(self) -> None:
+        if self.pending:
+            rows = np.asarray(self.pending, dtype=float).reshape(-1, 4)
+            self.pending = []
+            self._take(rows)
+
+    def _take(self, rows: np.ndarray) -> None:
+        caps, k_set, has_set = self._bounds(rows)
+        dist = self._measure(rows[:, 0].copy(), rows[:, 1].copy(), caps, k_set, has_set)
+        self.distances_kept.append(dist)
+        if self.kept is not None:
+            self.kept.extend(dist.tolist())
+
+    def _has(self, k: np.ndarray) -> np.ndarray:
+        if self.curve.periodic:
+            return np.ones(k.shape, dtype=bool)
+        return (k >= 0) & (k < self.curve.n)
+
+    def _point_distance(self, k, x, y) -> np.ndarray:
+        """PathCurve.distance of each (x, y) to its segment k (which must exist)."""
+        k = k % self.curve.n if self.curve.periodic else k
+        ax, ay, dx, dy, inv = (c[k] for c in self._seg)
+        px, py = x - ax, y - ay
+        t = np.minimum(np.maximum((px * dx + py * dy) * inv, 0.0), 1.0)
+        return np.hypot(px - t * dx, py - t * dy)
+
+    def _table(self, x, y, k) -> np.ndarray:
+        """PathCurve.distances of each (x, y) to the segments k (a row of numbers each)."""
+        k = k % self.curve.n if self.curve.periodic else k
+        ax, ay, dx, dy, inv = (c[k] for c in self._seg)
+        px, py = x[:, None] - ax, y[:, None] - ay
+        t = np.clip((px * dx + py * dy) * inv, 0.0, 1.0)
+        ex, ey = px - t * dx, py - t * dy
+        return np.sqrt(ex * ex + ey * ey)
+
+    def _band_table(self, x, y, first, width: int) -> np.ndarray:
+        """The distances of each (x, y) to `width` segments from its `first` on: each row's a run
+        of consecutive segments, gathered as rows of sliding windows; inf for one that does not
+        exist (before the start or past the end of a curve that is not periodic)."""
+        n = self.curve.n
+        pad = width
+        if self.curve.periodic:
+            start = first % n
+            wrap = np.arange(-pad, n + pad) % n
+            cols = [c[wrap] for c in self._seg]
+        else:
+            start = np.clip(first, -pad, n)
+            cols = [np.concatenate([np.zeros(pad), c, np.zeros(pad)]) for c in self._seg]
+        views = [np.lib.stride_tricks.sliding_window_view(c, width) for c in cols]
+        ax, ay, dx, dy, inv = (v[start + pad] for v in views)
+        px, py = x[:, None] - ax, y[:, None] - ay
+        t = px * dx
+        t += py * dy
+        t *= inv
+        np.clip(t, 0.0, 1.0, out=t)
+        dx *= t
+        dy *= t
+        px -= dx
+        py -= dy
+        px *= px
+        py *= py
+        px += py
+        table = np.sqrt(px, out=px)
+        if not self.curve.periodic:
+            seg = first[:, None] + np.arange(width)
+            table[(seg < 0) | (seg >= n)] = math.inf
+        return table
+
+    def _climb(self, k: np.ndarray, x: np.ndarray, y: np.ndarray):
+        """The set point's step-by-step climb of follow_set_point, from segments k."""
+        k = k.copy()
+        d = self._point_distance(k, x, y)
+        moving = np.arange(len(k))
         for _ in range(self.window):
-            for nk in (k + 1, k - 1):
-                if curve.has(nk):
-                    dn = curve.distance(nk, x, y)
-                    if dn < d:
-                        k, d = nk, dn
-                        break
-            else:
+            if not len(moving):
                 break
+            km = k[moving]
+            moved = np.zeros(len(moving), dtype=bool)
+            for step in (1, -1):
+                nk = km + step
+                try_ = ~moved & self._has(nk)
+                dn = np.full(len(km), math.inf)
+                dn[try_] = self._point_distance(nk[try_], x[moving][try_], y[moving][try_])
+                better = try_ & (dn < d[moving])
+                k[moving[better]] = nk[better]
+                d[moving[better]] = dn[better]
+                moved |= better
+                # a neighbour tried and not nearer: the other is tried only if this one is not
+            moving = moving[moved]
         return k, d
 
     def _whole_curve(self, near: int, x: float, y: float) -> tuple[int, float]:
@@ -179,63 +272,150 @@ class LocalSearch:
             return lo, hi
         return max(lo, 0), min(hi, self.curve.n)
 
-    def _bounds(self, rows: np.ndarray) -> tuple[np.ndarray, list]:
+    def _bounds(self, rows: np.ndarray):
         """Per row (x, y, xd, yd): the bound its set point puts on its distance to the polyline,
         the distance to the set point and on from there to the set point's segment (inf where
-        the set point is not known), and that segment (None before the first known)."""
+        the set point is not known); that segment after the row, and whether there is one yet."""
         caps = np.full(len(rows), math.inf)
-        segments: list[int | None] = []
-        for i, (x, y, xd, yd) in enumerate(rows.tolist()):
-            if math.isfinite(xd) and math.isfinite(yd):
-                caps[i] = math.hypot(x - xd, y - yd) + self.follow_set_point(xd, yd)
-            segments.append(self.k_set)
-        return caps, segments
+        known = np.flatnonzero(np.isfinite(rows[:, 2]) & np.isfinite(rows[:, 3]))
+        xd, yd = rows[known, 2], rows[known, 3]
+        before = self.k_set
+        k0, on0 = (0 if before is None else before), self.set_on_curve
+        # the chain (segment, on the curve) of the known set points, solved as a fixed point
+        m = len(known)
+        # the guess: a set point moves along the curve, by its steps' length of arc
+        moved = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(xd), np.diff(yd)))])
+        moved = np.nan_to_num(moved, nan=0.0, posinf=0.0, neginf=0.0)
+        guess_k = k0 + np.minimum(np.round(moved / ARC_STEP_M), self.curve.n).astype(np.int64)
+        if not self.curve.periodic:
+            guess_k = np.clip(guess_k, 0, self.curve.n - 1)
+        guess_on = np.full(m, on0)
+        found = np.zeros(m)
+        dirty = np.arange(m)
+        while len(dirty):
+            prev = np.maximum(dirty - 1, 0)
+            prev_k = np.where(dirty > 0, guess_k[prev], k0)
+            prev_on = np.where(dirty > 0, guess_on[prev], on0)
+            k, d = self._climb(prev_k, xd[dirty], yd[dirty])
+            for j in np.flatnonzero((d > ON_CURVE_M) & prev_on).tolist():
+                r = int(dirty[j])
+                k[j], d[j] = self._whole_curve(int(k[j]), float(xd[r]), float(yd[r]))
+            on = d <= ON_CURVE_M
+            found[dirty] = d
+            changed = (k != guess_k[dirty]) | (on != guess_on[dirty])
+            guess_k[dirty], guess_on[dirty] = k, on
+            dirty = dirty[changed] + 1
+            dirty = dirty[dirty < m]
+        if m:
+            caps[known] = np.hypot(rows[known, 0] - xd, rows[known, 1] - yd) + found
+            self.k_set, self.set_on_curve = int(guess_k[-1]), bool(guess_on[-1])
+        # each row's set point segment: the last known one's up to it, carried forward
+        last = np.full(len(rows), -1, dtype=np.int64)
+        last[known] = np.arange(m)
+        last = np.maximum.accumulate(last) if len(rows) else last
+        has_set = (last >= 0) | (before is not None)
+        k_set = np.where(last >= 0, guess_k[np.maximum(last, 0)] if m else 0, k0)
+        return caps, k_set, has_set
 
-    def _flush(self) -> None:
-        rows = np.asarray(self.pending, dtype=float).reshape(-1, 4)
-        self.pending = []
-        caps, set_segments = self._bounds(rows)
-        xy = rows[:, :2]
-        reach = 2 * self.window  # how far the block's windows may wander before it is redone
-        j, ahead = 0, len(xy)
-        while j < len(xy):
-            lo, hi = self._clip(self.k - self.window - reach, self.k + self.window + reach + 1)
-            table = self.curve.distances(xy[j : j + ahead], self.curve.segments(lo, hi))
-            done = self._measure(xy[j:], table, lo, hi, caps[j:], set_segments[j:])
-            j += done
-            # after a short stretch (a search started again), the next table is short too
-            ahead = max(8, 2 * done)
+    def _running_max(self, k: np.ndarray, lost: np.ndarray, k_max0: int) -> np.ndarray:
+        """k_max after each row: the farthest reached, started again where the search was."""
+        out = np.empty_like(k)
+        starts = sorted({0, *np.flatnonzero(lost).tolist()})
+        for i, s in enumerate(starts):
+            e = starts[i + 1] if i + 1 < len(starts) else len(k)
+            part = np.maximum.accumulate(k[s:e])
+            out[s:e] = part if lost[s] else np.maximum(part, k_max0)
+        return out
 
-    def _measure(self, xy, table, lo: int, hi: int, caps, set_segments) -> int:
-        """Measures the positions xy, in order, on their distances `table` to the segments
-        lo..hi-1; stops where the search leaves those or starts again. Returns how many it
-        measured (at least one: the table is made around the search's place)."""
-        for row in range(len(table)):
-            x, y = float(xy[row, 0]), float(xy[row, 1])
-            if not (math.isfinite(x) and math.isfinite(y)):
-                self._record(math.inf, math.inf)  # no position: the search stays where it was
-                continue
-            a, b = self.window_of()
-            if a < lo or b > hi:
-                return row  # it wandered off the block's reach: the block goes on from here
-            best = a + int(np.argmin(table[row, a - lo : b - lo]))
-            dist = float(table[row, best - lo])
-            if self._lost(best, dist, a, x, y, caps[row]):
-                self.restarts += 1
-                best, dist = self._refind(x, y, a, b, set_segments[row])
-                self.k = self.k_max = best
-                self._record(dist, caps[row])
-                return row + 1  # the table is around the place the search left
-            self.k = best
-            self.k_max = max(self.k_max, best)
-            self._record(dist, caps[row])
-        return len(table)
+    def _measure(self, x, y, caps, k_set, has_set) -> np.ndarray:
+        """The distance recorded for each position of a block, in order (inf for a position
+        that is not finite: the search stays where it was)."""
+        out = np.full(len(x), math.inf)
+        rows = np.flatnonzero(np.isfinite(x) & np.isfinite(y))
+        m = len(rows)
+        if m == 0:
+            return out
+        xs, ys, cs = x[rows], y[rows], caps[rows]
+        ks, hs = k_set[rows], has_set[rows]
+        n, w = self.curve.n, self.window
+        k0, k_max0 = self.k, self.k_max
+        # the guess: the set point's segment, numbered as the search's place is
+        prop = np.where(hs, ks, k0)
+        if self.curve.periodic:
+            prop = prop + n * np.round((k0 - prop[0]) / n).astype(np.int64)
+        table = self._band_table(xs, ys, prop - (w + self.BAND), 2 * (w + self.BAND) + 1)
+        guess_k, guess_lost = prop.copy(), np.zeros(m, dtype=bool)
+        dist = np.zeros(m)
+        k_max = self._running_max(guess_k, guess_lost, k_max0)
+        dirty = np.arange(m)
+        while len(dirty):
+            prev = np.maximum(dirty - 1, 0)
+            prev_k = np.where(dirty > 0, guess_k[prev], k0)
+            prev_max = np.where(dirty > 0, k_max[prev], k_max0)
+            k, d, lost = self._search(dirty, prev_k, prev_max, xs, ys, cs, ks, hs, prop, table)
+            dist[dirty] = d
+            old_k, old_max = guess_k.copy(), k_max
+            guess_k[dirty], guess_lost[dirty] = k, lost
+            k_max = self._running_max(guess_k, guess_lost, k_max0)
+            dirty = np.flatnonzero((guess_k != old_k) | (k_max != old_max)) + 1
+            dirty = dirty[dirty < m]
+        self.restarts += int(guess_lost.sum())
+        self.k, self.k_max = int(guess_k[-1]), int(k_max[-1])
+        finite = dist < math.inf
+        gap = (dist - cs)[finite]
+        gap = gap[~np.isnan(gap)]
+        if len(gap):
+            self.excess = max(self.excess, float(gap.max()))
+        # it holds by the triangle inequality, whatever the search
+        out[rows] = np.where(finite & (cs < dist), cs, dist)
+        return out
 
-    def _lost(self, best: int, dist: float, a: int, x: float, y: float, cap: float) -> bool:
-        if dist > cap + self.RESTART_M:
-            return True  # the set point is nearer: the robot has left the search's part
-        # held at the back of its window while the robot goes on back over the part it came by
-        return best == a and self.curve.has(a - 1) and self.curve.distance(a - 1, x, y) < dist
+    def _search(self, which, prev_k, prev_max, xs, ys, cs, ks, hs, prop, table):
+        """The search of the positions `which` from the states before them: (segment, distance,
+        whether it had lost its part and started again)."""
+        w = self.window
+        a = np.maximum(prev_k - w, prev_max - w)
+        b = prev_k + w + 1
+        if not self.curve.periodic:
+            a, b = np.maximum(a, 0), np.minimum(b, self.curve.n)
+        lo = prop[which] - (w + self.BAND)
+        off_a, off_b = a - lo, b - lo
+        inside = (off_a >= 0) & (off_b <= table.shape[1])
+        best = np.empty(len(which), dtype=np.int64)
+        dist = np.empty(len(which))
+        cols = np.arange(table.shape[1])
+        i = np.flatnonzero(inside)
+        if len(i):
+            rows = table[which[i]]
+            window = (cols >= off_a[i, None]) & (cols < off_b[i, None])
+            part = np.where(window, rows, math.inf)
+            j = np.argmin(part, axis=1)
+            dist[i] = part[np.arange(len(i)), j]
+            best[i] = lo[i] + np.where(dist[i] == math.inf, off_a[i], j)
+        o = np.flatnonzero(~inside)  # a window the table does not hold: its own distances
+        if len(o):
+            seg = a[o, None] + np.arange(2 * w + 1)
+            valid = seg < b[o, None]
+            part = self._table(xs[which[o]], ys[which[o]], np.where(valid, seg, a[o, None]))
+            part[~valid] = math.inf
+            j = np.argmin(part, axis=1)
+            dist[o] = part[np.arange(len(o)), j]
+            best[o] = a[o] + np.where(dist[o] == math.inf, 0, j)
+        # A guessed state can leave a window empty (its farthest far ahead of where it is): that
+        # position is searched again once its predecessor's state is known. No true state does.
+        empty = a >= b
+        best[empty], dist[empty] = prev_k[empty], math.inf
+        lost = (dist > cs[which] + self.RESTART_M) & ~empty
+        curve = self.curve
+        for r in np.flatnonzero(~lost & (best == a) & self._has(a - 1)).tolist():
+            # held at the back of its window while the robot goes back over the part it came by
+            q = int(which[r])
+            lost[r] = curve.distance(int(a[r]) - 1, float(xs[q]), float(ys[q])) < dist[r]
+        for r in np.flatnonzero(lost).tolist():
+            q = int(which[r])
+            k_set = int(ks[q]) if hs[q] else None
+            best[r], dist[r] = self._refind(float(xs[q]), float(ys[q]), int(a[r]), int(b[r]), k_set)
+        return best, dist, lost
 
     def _refind(self, x: float, y: float, a: int, b: int, k_set: int | None) -> tuple[int, float]:
         """The nearest segment from the back of the search's window to `reach` ahead of its
@@ -245,16 +425,6 @@ class LocalSearch:
             lo, hi = min(lo, k_set), max(hi, k_set + self.window + 1)
         lo, hi = self._clip(lo, min(hi, lo + self.curve.n))
         return self.curve.nearest(x, y, lo, hi)
-
-    def _record(self, dist: float, cap: float) -> None:
-        if dist < math.inf:
-            self.excess = max(self.excess, dist - cap)
-            dist = min(dist, cap)  # it holds by the triangle inequality, whatever the search
-        self.total += dist
-        self.worst = max(self.worst, dist)
-        self.count += 1
-        if self.kept is not None:
-            self.kept.append(dist)
 
 
 def by_arc(xy, tau, corners=()) -> np.ndarray:

@@ -12,9 +12,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from omnitrack.atomic_files import atomic_outputs  # noqa: E402
-from omnitrack.design.control import wrap_angle  # noqa: E402
 from omnitrack.errors import InputError  # noqa: E402
-from omnitrack.logs.steps import RunLog  # noqa: E402
+from omnitrack.logs.run_record import read_run, require_info  # noqa: E402
 
 AXES = ("x", "y", "theta")
 UNITS = ("m", "m", "rad")
@@ -104,34 +103,32 @@ def save(fig, path):
 
 
 def _run_series(log_path):
-    """Decimated arrays (t, x_d, x, e, u, duty) from one pass over the log."""
-    log = RunLog(log_path)
-    cols: dict[str, list] = {k: [] for k in ("t", "xd", "x", "e", "u", "duty")}
-    stride = None
-    for step in log.steps():
-        if stride is None:
-            if log.info is None:
-                raise InputError(f"{log_path}: no bench_info_t before the first step")
-            stride = max(1, log.info.steps // MAX_POINTS)
-            period = log.info.control_period_s
-        tel, pl = step.telemetry, step.plant
-        # steps whose telemetry the link did not carry in full (CAN's slow telemetry) are left out
-        if step.seq % stride or tel.x_d[0] != tel.x_d[0]:
-            continue
-        cols["t"].append(step.seq * period)
-        cols["xd"].append(tuple(tel.x_d))
-        cols["x"].append(tuple(pl.x))
-        cols["e"].append(
-            (tel.x_d[0] - pl.x[0], tel.x_d[1] - pl.x[1], wrap_angle(tel.x_d[2] - pl.x[2]))
-        )
-        cols["u"].append(tuple(tel.u))
-        cols["duty"].append(tuple(tel.duty))
-    out = {k: np.asarray(v, dtype=float) for k, v in cols.items()}
+    """Decimated arrays (t, x_d, x, e, u, duty) of the run's steps."""
+    run = read_run(log_path)
+    if run.info is None and not len(run.telemetry):
+        return {"t": np.zeros(0)}, None  # no run: nothing to plot
+    info = require_info(run, log_path)
+    tel, pl = run.telemetry, run.plant
+    stride = max(1, info.steps // MAX_POINTS)
+    x_d = tel["x_d"].astype(float)
+    # steps whose telemetry the link did not carry in full (CAN's slow telemetry) are left out
+    keep = (tel["seq"] % stride == 0) & ~np.isnan(x_d[:, 0])
+    x_d, x = x_d[keep], pl["x"].astype(float)[keep]
+    e = x_d - x
+    e[:, 2] = np.remainder(e[:, 2] + np.pi, 2 * np.pi) - np.pi  # control.wrap_angle
+    out = {
+        "t": tel["seq"][keep].astype(float) * info.control_period_s,
+        "xd": x_d,
+        "x": x,
+        "e": e,
+        "u": tel["u"].astype(float)[keep],
+        "duty": tel["duty"].astype(float)[keep],
+    }
     if len(out["t"]):
         # The firmware reports theta_d wrapped to [-pi, pi); the plant's theta is continuous.
         out["xd"][:, 2] = np.unwrap(out["xd"][:, 2])
         out["xd"][:, 2] += 2 * np.pi * np.round((out["x"][0, 2] - out["xd"][0, 2]) / (2 * np.pi))
-    return out, log.info
+    return out, info
 
 
 def tracking_png(log_path, out_path: Path, title: str = "") -> None:

@@ -185,6 +185,12 @@ class Theorem1:
         if len(self.tel) >= BLOCK:
             self._flush()
 
+    def add_records(self, tel, plant) -> None:
+        """Many steps at once: their telemetry_t and plant_state_t records, in seq order."""
+        self._flush()
+        for lo in range(0, len(tel), BLOCK):
+            self._take(tel[lo : lo + BLOCK], plant[lo : lo + BLOCK])
+
     def _records(self, encoded, dtype):
         data = b"".join(encoded)
         if len(data) != len(encoded) * dtype.itemsize:  # bytes past a message's end
@@ -195,6 +201,9 @@ class Theorem1:
         tel = self._records(self.tel, self.tel_dtype)
         plant = self._records(self.plant, self.plant_dtype)
         self.tel, self.plant = [], []
+        self._take(tel, plant)
+
+    def _take(self, tel, plant) -> None:
         block = np.concatenate(
             [
                 tel["seq"].astype(np.float64)[:, None],
