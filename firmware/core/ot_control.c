@@ -5,6 +5,22 @@
 #include "ot_trig.h"
 #include "ot_verify.h"
 
+/* The compiled robot's fractional widths (OT_KP_FRAC, ...), as constants: for its gains the law
+ * shifts by immediates, and the roundings' branches on the width go at compile time. The
+ * header's arrays are not used here (the core reads ot_gains_compiled's) and are left out. */
+#ifndef OT_GAINS_HEADER
+#define OT_GAINS_HEADER "paper_robot_gains.h"
+#endif
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-const-variable"
+#include OT_GAINS_HEADER
+#pragma GCC diagnostic pop
+
+/* The fractional widths the law applies, constant or read from the gains. */
+typedef struct {
+    unsigned kp, kd, kh, m1, m2v, m2w;
+} fracs_t;
+
 ot_err_t ot_control_init_q20(ot_control_q20_t *c, const ot_gains_t *g)
 {
     OT_VERIFY_PTR(c);
@@ -87,7 +103,7 @@ OT_HOT int64_t round_nc_i64(int64_t x, unsigned s)
 /* h = K_H chi as ot_mat36_vec_i32 forms it: each half of a row rounded on its own, then the sum
  * saturated. With the gains' contract (|K_H| <= 2^30, checked at init) a half stays below
  * 1.5 2^62, where the clamp of ot_rshift_round_i64 cannot act, so it is left out. */
-static void kh_chi(const int32_t m[3][6], unsigned frac, const int32_t x[6], int32_t y[3])
+OT_HOT void kh_chi(const int32_t m[3][6], unsigned frac, const int32_t x[6], int32_t y[3])
 {
     for (unsigned i = 0; i < 3u; i++) {
         const int64_t lo = (int64_t)m[i][0] * x[0] + (int64_t)m[i][1] * x[1] + (int64_t)m[i][2] * x[2];
@@ -96,25 +112,10 @@ static void kh_chi(const int32_t m[3][6], unsigned frac, const int32_t x[6], int
     }
 }
 
-/* The law in the order and with the roundings of its definition: Rz(-th) of a vector rounded,
- * then M1 or M2V applied and rounded (ot_rotz_vec3_i32, ot_mat3_vec_i32), each sum saturated. */
-ot_err_t ot_control_step_q20(const ot_control_q20_t *c, const ot_control_in_q20_t *in,
-                             ot_control_out_q20_t *out)
+/* One body, inlined twice: with the compiled widths as constants, and with any gains' own. */
+OT_HOT ot_err_t law(const ot_control_q20_t *c, const ot_gains_t *g, const ot_control_in_q20_t *in,
+                   ot_control_out_q20_t *out, fracs_t f)
 {
-    OT_VERIFY_PTR(out);
-    const ot_gains_t *g = ((c == 0) || (in == 0)) ? 0 : c->g;
-    if (g == 0) {
-        /* Nothing to evaluate: e, u and u_h read zero, the bridges are off. */
-        out->status = 0;
-        for (unsigned i = 0; i < 3u; i++) {
-            out->e[i] = 0;
-            out->u[i] = 0;
-            out->u_h[i] = 0;
-        }
-        const int arg = (c == 0) || (in == 0);
-        ot_control_disarm_q20(out, arg ? OT_STATUS_ERR_ARG : OT_STATUS_ERR_STATE);
-        return arg ? OT_ERR_ARG : OT_ERR_STATE;
-    }
     out->status = 0;
 
     /* chi = [e; e_dot], everything in Q11.20; the heading error is wrapped in Q3.28 first.
@@ -136,8 +137,8 @@ ot_err_t ot_control_step_q20(const ot_control_q20_t *c, const ot_control_in_q20_
 
     q11_20_t a[3];
     for (unsigned i = 0; i < 3u; i++) {
-        const q11_20_t kd_edot = ot_mul_sat_i32(g->kd[i], chi[3u + i], g->kd_frac);
-        const q11_20_t kp_e = ot_mul_sat_i32(g->kp[i], chi[i], g->kp_frac);
+        const q11_20_t kd_edot = ot_mul_sat_i32(g->kd[i], chi[3u + i], f.kd);
+        const q11_20_t kp_e = ot_mul_sat_i32(g->kp[i], chi[i], f.kp);
         a[i] = ot_add_sat_i32(ot_add_sat_i32(in->d.acc[i], kd_edot), kp_e);
         rails |= rail(a[i]);
     }
@@ -150,22 +151,22 @@ ot_err_t ot_control_step_q20(const ot_control_q20_t *c, const ot_control_in_q20_
     q11_20_t u0[3];
     q11_20_t m2[3];
     rotz_neg(s, co, a, body);
-    mat3(g->m1, g->m1_frac, body, a[2], u0);
+    mat3(g->m1, f.m1, body, a[2], u0);
     rotz_neg(s, co, in->v, body);
-    mat3(g->m2v, g->m2v_frac, body, in->v[2], m2);
+    mat3(g->m2v, f.m2v, body, in->v[2], m2);
     const q11_20_t w2 = ot_mul_q20(in->v[2], in->v[2]);
     rails |= rail(w2);
     for (unsigned i = 0; i < 3u; i++) {
-        u0[i] = ot_add_sat_i32(ot_add_sat_i32(u0[i], m2[i]), ot_mul_sat_i32(g->m2w[i], w2, g->m2w_frac));
+        u0[i] = ot_add_sat_i32(ot_add_sat_i32(u0[i], m2[i]), ot_mul_sat_i32(g->m2w[i], w2, f.m2w));
         rails |= rail(u0[i]);
     }
 
     if (c->robust) {
         q11_20_t h[3];
-        kh_chi(g->kh, g->kh_frac, chi, h);
+        kh_chi(g->kh, f.kh, chi, h);
         rails |= rail(h[0]) | rail(h[1]) | rail(h[2]);
         rotz_neg(s, co, h, body);
-        mat3(g->m1, g->m1_frac, body, h[2], out->u_h);
+        mat3(g->m1, f.m1, body, h[2], out->u_h);
         out->status |= OT_STATUS_ROBUST;
     } else {
         out->u_h[0] = 0;
@@ -198,4 +199,31 @@ ot_err_t ot_control_step_q20(const ot_control_q20_t *c, const ot_control_in_q20_
         out->duty[i] = d;
     }
     return OT_OK;
+}
+
+/* The law in the order and with the roundings of its definition: Rz(-th) of a vector rounded,
+ * then M1 or M2V applied and rounded (ot_rotz_vec3_i32, ot_mat3_vec_i32), each sum saturated. */
+ot_err_t ot_control_step_q20(const ot_control_q20_t *c, const ot_control_in_q20_t *in,
+                             ot_control_out_q20_t *out)
+{
+    OT_VERIFY_PTR(out);
+    const ot_gains_t *g = ((c == 0) || (in == 0)) ? 0 : c->g;
+    if (g == 0) {
+        /* Nothing to evaluate: e, u and u_h read zero, the bridges are off. */
+        out->status = 0;
+        for (unsigned i = 0; i < 3u; i++) {
+            out->e[i] = 0;
+            out->u[i] = 0;
+            out->u_h[i] = 0;
+        }
+        const int arg = (c == 0) || (in == 0);
+        ot_control_disarm_q20(out, arg ? OT_STATUS_ERR_ARG : OT_STATUS_ERR_STATE);
+        return arg ? OT_ERR_ARG : OT_ERR_STATE;
+    }
+    if (g == &ot_gains_compiled) {
+        const fracs_t compiled = {OT_KP_FRAC, OT_KD_FRAC, OT_KH_FRAC, OT_M1_FRAC, OT_M2V_FRAC, OT_M2W_FRAC};
+        return law(c, g, in, out, compiled);
+    }
+    const fracs_t own = {g->kp_frac, g->kd_frac, g->kh_frac, g->m1_frac, g->m2v_frac, g->m2w_frac};
+    return law(c, g, in, out, own);
 }
