@@ -3,6 +3,7 @@ cluster of two single-threaded workers, into a fresh directory: runs per minute,
 CPU utilisation, the CPU time of the runs' processes over the two workers' wall time (the
 cluster's start included)."""
 
+import json
 import shutil
 import sys
 import time
@@ -46,7 +47,45 @@ def main(out: Path, draws: int) -> int:
           f"their wall time)")
     print(f"  machine busy             {100 * machine:7.1f} %   (all processes: the runs, Dask's "
           f"own and any other job; the cores were idle the rest of the time)")
+    _split(out, rows)
     return 0
+
+
+def _split(out: Path, rows) -> None:
+    """Where a run's wall time goes, from each run's timing.json beside the campaign's rows."""
+    parts = {k: 0.0 for k in ("start", "setup", "firmware", "plant", "replies", "bus", "score")}
+    n = 0
+    for r in rows:
+        path = out / "runs" / r["run_id"] / "timing.json"
+        if r["wall_s"] is None or not path.is_file():
+            continue
+        t = json.loads(path.read_text())
+        loop, sil = t.get("plant_loop_wall_s") or 0.0, t.get("sil") or {}
+        fw, pl, rep = (sil.get(k, 0.0) for k in ("firmware_s", "plant_s", "replies_s"))
+        score = t.get("score_s") or 0.0
+        parts["start"] += r["wall_s"] - t["wall_s"] - score
+        parts["setup"] += t["wall_s"] - loop
+        parts["firmware"] += fw
+        parts["plant"] += pl
+        parts["replies"] += rep
+        parts["bus"] += loop - fw - pl - rep
+        parts["score"] += score
+        n += 1
+    if not n:
+        return
+    total = sum(parts.values())
+    names = {
+        "start": "the run's process: Python, imports, the task's hand-over",
+        "setup": "the bench: processes started and stopped, the run's messages",
+        "firmware": "the firmware's steps (SIL: in the plant's process)",
+        "plant": "the plant model's integration",
+        "replies": "the firmware's replies decoded, and the log written",
+        "bus": "the rest of the plant's loop: LCM sends, receives, the log of the bus",
+        "score": "scoring the log (logs/metrics.py)",
+    }
+    print(f"  where a run's time goes, mean of {n} runs ({total / n:.2f} s each):")
+    for key, value in parts.items():
+        print(f"    {value / n:7.2f} s {100 * value / total:5.1f} %  {names[key]}")
 
 
 if __name__ == "__main__":

@@ -294,3 +294,41 @@ def test_a_fake_watch_sees_what_the_bus_carried():
     finally:
         a.close()
         b.close()
+
+
+def test_a_log_not_kept_is_scored_in_memory_to_the_same_metrics(tmp_path, monkeypatch):
+    """A run that keeps no log writes it to memory (bench.MEMORY_DIR), scores it there and
+    removes it: the metrics are those of the same run with its log on disk, key for key (but
+    realtime_factor, the logger's wall clock), and no log is left anywhere."""
+    memory = tmp_path / "memory"
+    memory.mkdir()
+    monkeypatch.setattr(bench, "MEMORY_DIR", memory)
+    seen = []
+    real = bench.compute_metrics
+
+    def scored(path, **kwargs):
+        seen.append(path)
+        return real(path, **kwargs)
+
+    monkeypatch.setattr(bench, "compute_metrics", scored)
+    metrics = {}
+    for keep in (True, False):
+        req = Request(
+            scenario=load_scenario(SCENARIOS / "circle.toml"),
+            controller="robust",
+            plant="changed",
+            out_dir=tmp_path / f"keep-{keep}",
+            duration_s=1.0,
+            transport="sil",
+            plot=False,
+            keep_log=keep,
+        )
+        result = bench.run(req)
+        assert result.ok, result.message
+        metrics[keep] = json.loads((req.out_dir / "metrics.json").read_text())
+        assert (req.out_dir / "run.lcmlog").exists() == keep
+    assert seen[0].parent == tmp_path / "keep-True"
+    assert seen[1].parent.parent == memory  # scored where it was written
+    assert list(memory.iterdir()) == []
+    del metrics[True]["realtime_factor"], metrics[False]["realtime_factor"]
+    assert metrics[True] == metrics[False]

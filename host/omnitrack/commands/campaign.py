@@ -50,6 +50,13 @@ def add_parser(subparsers):
         help="run the firmware built with this robot file's gains, built first if missing or "
         "stale (default: the campaign file's design, else the build's own firmware)",
     )
+    run.add_argument(
+        "--keep-logs",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="keep every run's full log, DIR/runs/<id>/run.lcmlog (default: the campaign file's "
+        "keep_logs, else not: a log not kept is written to memory, scored there and removed)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress line")
     run.set_defaults(func=run_campaign)
     summ = sub.add_parser("summary", help="print the table of a campaign's runs.parquet")
@@ -76,6 +83,8 @@ def run_campaign(args):
     campaign = load_campaign(args.campaign).with_design(args.design)
     if args.time_scaling is not None:
         campaign = dataclasses.replace(campaign, time_scaling=args.time_scaling)
+    if args.keep_logs is not None:
+        campaign = dataclasses.replace(campaign, keep_logs=args.keep_logs)
     check_built(campaign)
     tty = sys.stdout.isatty() and not args.quiet
     width = [0]

@@ -12,8 +12,10 @@ import math
 import os
 import queue
 import secrets
+import shutil
 import signal
 import subprocess
+import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -251,12 +253,34 @@ def _design(req: Request, control_exe: Path) -> dict:
     return compiled.record(name, sha)
 
 
-def _run(
-    req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design
+MEMORY_DIR = Path("/dev/shm")  # RAM-backed on Linux: where a log that is not kept is written
+
+
+def _run(req, *args) -> Result:
+    """The run, its log in out/run.lcmlog; a log that is not kept (a campaign's), in memory: a
+    private folder of the RAM-backed MEMORY_DIR where there is one, removed once the run is
+    scored, so that its hundreds of megabytes never reach the disk."""
+    if req.keep_log or not (MEMORY_DIR.is_dir() and os.access(MEMORY_DIR, os.W_OK | os.X_OK)):
+        return _run_logged(req, *args, log_dir=None)
+    scratch = Path(tempfile.mkdtemp(prefix="omnitrack-run-", dir=MEMORY_DIR))
+    try:
+        return _run_logged(req, *args, log_dir=scratch)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _run_logged(
+    req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design, log_dir
 ) -> Result:
     sc, label = req.scenario, req.label
-    log_part, log_path = out / "run.lcmlog.part", out / "run.lcmlog"
-    for stale in (log_path, out / "metrics.json", out / "timing.json", out / "tracking.png"):
+    logs = out if log_dir is None else log_dir
+    log_part, log_path = logs / "run.lcmlog.part", logs / "run.lcmlog"
+    for stale in (
+        out / "run.lcmlog",
+        out / "metrics.json",
+        out / "timing.json",
+        out / "tracking.png",
+    ):
         stale.unlink(missing_ok=True)
 
     def failed(message, metrics=None, timing=None):
@@ -392,6 +416,7 @@ def _run(
     if failure is not None:
         return failed(str(failure))
 
+    scoring = time.monotonic()
     try:
         robot, unknown = compiled.design_robot(design, sc.robot)
         metrics = compute_metrics(log_path, design=robot, design_unknown=unknown)
@@ -410,6 +435,8 @@ def _run(
     }
     timing = {
         "wall_s": wall,
+        # the scoring of the log (and of the faults' outcomes), after the run
+        "score_s": time.monotonic() - scoring,
         "plant_loop_wall_s": plant_result.get("wall_s"),
         # SIL: the firmware's and the plant's own time within the plant's loop
         **({"sil": plant_result["sil"]} if "sil" in plant_result else {}),
@@ -463,7 +490,7 @@ def _run(
     if metrics["missing_steps"] > 0:
         return failed(
             f"lost steps: the log holds {metrics['steps']} of {metrics['expected_steps']} "
-            f"steps ({log_path})",
+            f"steps" + (f" ({log_path})" if req.keep_log else ""),
             metrics,
             timing,
         )

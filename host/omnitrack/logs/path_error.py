@@ -115,6 +115,8 @@ class LocalSearch:
     BLOCK = 4096
     RESTART_M = 1e-9  # more than the bound's own rounding: the search has lost its part
     BAND = 4  # segments either side of a window kept in the block's table of distances
+    ROUNDS = 4  # rounds for a whole block; then position by position where guesses still move
+    STRETCH = 128  # positions ahead of a table of their own, in the position-by-position search
 
     def __init__(self, curve: PathCurve, window: int, keep: bool = False):
         if window < 1:
@@ -180,6 +182,10 @@ class LocalSearch:
         self.distances_kept.append(dist)
         if self.kept is not None:
             self.kept.extend(dist.tolist())
+
+    def _existing(self, k: np.ndarray) -> np.ndarray:
+        """Segment numbers k with those that do not exist replaced by one that does."""
+        return k if self.curve.periodic else np.clip(k, 0, self.curve.n - 1)
 
     def _has(self, k: np.ndarray) -> np.ndarray:
         if self.curve.periodic:
@@ -292,20 +298,24 @@ class LocalSearch:
         guess_on = np.full(m, on0)
         found = np.zeros(m)
         dirty = np.arange(m)
+        rounds = 0
         while len(dirty):
-            prev = np.maximum(dirty - 1, 0)
-            prev_k = np.where(dirty > 0, guess_k[prev], k0)
-            prev_on = np.where(dirty > 0, guess_on[prev], on0)
-            k, d = self._climb(prev_k, xd[dirty], yd[dirty])
+            rounds += 1
+            # after ROUNDS for the whole block, one at a time: a round would correct one a round
+            now, later = (dirty, dirty[:0]) if rounds <= self.ROUNDS else (dirty[:1], dirty[1:])
+            prev = np.maximum(now - 1, 0)
+            prev_k = np.where(now > 0, guess_k[prev], k0)
+            prev_on = np.where(now > 0, guess_on[prev], on0)
+            k, d = self._climb(prev_k, xd[now], yd[now])
             for j in np.flatnonzero((d > ON_CURVE_M) & prev_on).tolist():
-                r = int(dirty[j])
+                r = int(now[j])
                 k[j], d[j] = self._whole_curve(int(k[j]), float(xd[r]), float(yd[r]))
             on = d <= ON_CURVE_M
-            found[dirty] = d
-            changed = (k != guess_k[dirty]) | (on != guess_on[dirty])
-            guess_k[dirty], guess_on[dirty] = k, on
-            dirty = dirty[changed] + 1
-            dirty = dirty[dirty < m]
+            found[now] = d
+            changed = (k != guess_k[now]) | (on != guess_on[now])
+            guess_k[now], guess_on[now] = k, on
+            after = now[changed] + 1
+            dirty = np.union1d(after[after < m], later)
         if m:
             caps[known] = np.hypot(rows[known, 0] - xd, rows[known, 1] - yd) + found
             self.k_set, self.set_on_curve = int(guess_k[-1]), bool(guess_on[-1])
@@ -348,7 +358,9 @@ class LocalSearch:
         dist = np.zeros(m)
         k_max = self._running_max(guess_k, guess_lost, k_max0)
         dirty = np.arange(m)
-        while len(dirty):
+        for _ in range(self.ROUNDS):
+            if not len(dirty):
+                break
             prev = np.maximum(dirty - 1, 0)
             prev_k = np.where(dirty > 0, guess_k[prev], k0)
             prev_max = np.where(dirty > 0, k_max[prev], k_max0)
@@ -359,6 +371,11 @@ class LocalSearch:
             k_max = self._running_max(guess_k, guess_lost, k_max0)
             dirty = np.flatnonzero((guess_k != old_k) | (k_max != old_max)) + 1
             dirty = dirty[dirty < m]
+        need = guess_lost.copy()  # every restart, searched again position by position
+        need[dirty] = True
+        if need.any():
+            args = (xs, ys, cs, ks, hs, prop, table)
+            self._sweep(need, guess_k, guess_lost, k_max, dist, k0, k_max0, *args)
         self.restarts += int(guess_lost.sum())
         self.k, self.k_max = int(guess_k[-1]), int(k_max[-1])
         finite = dist < math.inf
@@ -369,6 +386,56 @@ class LocalSearch:
         # it holds by the triangle inequality, whatever the search
         out[rows] = np.where(finite & (cs < dist), cs, dist)
         return out
+
+    def _sweep(
+        self, need, guess_k, guess_lost, k_max, dist, k0, k_max0, xs, ys, cs, ks, hs, prop, table
+    ):
+        """The search position by position from each one still to be searched again, on until a
+        position's state is its guess and the next agrees with it: where the guesses were far
+        off (a robot far behind its set point), rounds would correct them one a round."""
+        m, w, curve = len(guess_k), self.window, self.curve
+        lo_of = prop - (w + self.BAND)
+        width = table.shape[1]
+        # a table of its own for the stretch ahead, where the block's is around guesses far off
+        near = (0, 0, 0, np.zeros((0, 0)))  # rows [r0, r1), segments from s0
+        todo = np.flatnonzero(need)
+        while len(todo):
+            r = int(todo[0])
+            while r < m:
+                pk = int(guess_k[r - 1]) if r else k0
+                pm = int(k_max[r - 1]) if r else k_max0
+                a, b = self._clip(max(pk - w, pm - w), pk + w + 1)
+                x, y = float(xs[r]), float(ys[r])
+                lo = int(lo_of[r])
+                r0, r1, s0, own = near
+                if a - lo >= 0 and b - lo <= width:
+                    part = table[r, a - lo : b - lo]
+                elif not (r0 <= r < r1 and a >= s0 and b <= s0 + own.shape[1]):
+                    r0, r1, s0 = r, min(r + self.STRETCH, m), a - 2 * w
+                    segs = s0 + np.arange(b - a + 4 * w)
+                    own = self._table(xs[r0:r1], ys[r0:r1], self._existing(segs)[None, :])
+                    own[:, ~self._has(segs)] = math.inf
+                    near = (r0, r1, s0, own)
+                    part = own[r - r0, a - s0 : b - s0]
+                else:
+                    part = own[r - r0, a - s0 : b - s0]
+                j = int(np.argmin(part))
+                best, d = a + j, float(part[j])
+                lost = d > float(cs[r]) + self.RESTART_M
+                if not lost and best == a and curve.has(a - 1):
+                    lost = curve.distance(a - 1, x, y) < d
+                if lost:
+                    best, d = self._refind(x, y, a, b, int(ks[r]) if hs[r] else None)
+                km = best if lost else max(pm, best)
+                changed = best != guess_k[r] or km != k_max[r] or lost != guess_lost[r]
+                guess_k[r], guess_lost[r], k_max[r], dist[r] = best, lost, km, d
+                need[r] = False
+                r += 1
+                if r < m and changed:
+                    need[r] = True
+                if r >= m or not need[r]:
+                    break
+            todo = np.flatnonzero(need)
 
     def _search(self, which, prev_k, prev_max, xs, ys, cs, ks, hs, prop, table):
         """The search of the positions `which` from the states before them: (segment, distance,
@@ -411,10 +478,9 @@ class LocalSearch:
             # held at the back of its window while the robot goes back over the part it came by
             q = int(which[r])
             lost[r] = curve.distance(int(a[r]) - 1, float(xs[q]), float(ys[q])) < dist[r]
-        for r in np.flatnonzero(lost).tolist():
-            q = int(which[r])
-            k_set = int(ks[q]) if hs[q] else None
-            best[r], dist[r] = self._refind(float(xs[q]), float(ys[q]), int(a[r]), int(b[r]), k_set)
+        # A search that lost its part starts again from where it was: left to the search
+        # position by position (_sweep), which knows that place for sure, not only a guess of it.
+        best[lost] = prev_k[lost]
         return best, dist, lost
 
     def _refind(self, x: float, y: float, a: int, b: int, k_set: int | None) -> tuple[int, float]:
