@@ -114,7 +114,7 @@ OT_HOT void kh_chi(const int32_t m[3][6], unsigned frac, const int32_t x[6], int
 
 /* One body, inlined twice: with the compiled widths as constants, and with any gains' own. */
 OT_HOT ot_err_t law(const ot_control_q20_t *c, const ot_gains_t *g, const ot_control_in_q20_t *in,
-                   ot_control_out_q20_t *out, fracs_t f)
+                    ot_control_out_q20_t *out, fracs_t f)
 {
     out->status = 0;
 
@@ -221,9 +221,9 @@ ot_err_t ot_control_step_q20(const ot_control_q20_t *c, const ot_control_in_q20_
         return arg ? OT_ERR_ARG : OT_ERR_STATE;
     }
     if (g == &ot_gains_compiled) {
-        const fracs_t compiled = {OT_KP_FRAC, OT_KD_FRAC, OT_KH_FRAC, OT_M1_FRAC, OT_M2V_FRAC, OT_M2W_FRAC};
+        const fracs_t compiled = { OT_KP_FRAC, OT_KD_FRAC, OT_KH_FRAC, OT_M1_FRAC, OT_M2V_FRAC, OT_M2W_FRAC };
         return law(c, g, in, out, compiled);
     }
-    const fracs_t own = {g->kp_frac, g->kd_frac, g->kh_frac, g->m1_frac, g->m2v_frac, g->m2w_frac};
+    const fracs_t own = { g->kp_frac, g->kd_frac, g->kh_frac, g->m1_frac, g->m2v_frac, g->m2w_frac };
     return law(c, g, in, out, own);
 }

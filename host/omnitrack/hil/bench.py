@@ -19,6 +19,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable
+from typing import Any
 from pathlib import Path
 
 from omnitrack import builddir
@@ -256,7 +257,7 @@ def _design(req: Request, control_exe: Path) -> dict:
 MEMORY_DIR = Path("/dev/shm")  # RAM-backed on Linux: where a log that is not kept is written
 
 
-def _run(req, *args) -> Result:
+def _run(req, *args: Any) -> Result:
     """The run, its log in out/run.lcmlog; a log that is not kept (a campaign's), in memory: a
     private folder of the RAM-backed MEMORY_DIR where there is one, removed once the run is
     scored, so that its hundreds of megabytes never reach the disk."""
@@ -270,7 +271,7 @@ def _run(req, *args) -> Result:
 
 
 def _run_logged(
-    req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design, log_dir
+    req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design, *, log_dir
 ) -> Result:
     sc, label = req.scenario, req.label
     logs = out if log_dir is None else log_dir

@@ -116,6 +116,7 @@ class LocalSearch:
     RESTART_M = 1e-9  # more than the bound's own rounding: the search has lost its part
     BAND = 4  # segments either side of a window kept in the block's table of distances
     ROUNDS = 4  # rounds for a whole block; then position by position where guesses still move
+    GUESS_EVERY = 64  # positions between two of the guess's coarse search
     STRETCH = 128  # positions ahead of a table of their own, in the position-by-position search
 
     def __init__(self, curve: PathCurve, window: int, keep: bool = False):
@@ -328,13 +329,16 @@ class LocalSearch:
         return caps, k_set, has_set
 
     def _running_max(self, k: np.ndarray, lost: np.ndarray, k_max0: int) -> np.ndarray:
-        """k_max after each row: the farthest reached, started again where the search was."""
-        out = np.empty_like(k)
-        starts = sorted({0, *np.flatnonzero(lost).tolist()})
-        for i, s in enumerate(starts):
-            e = starts[i + 1] if i + 1 < len(starts) else len(k)
-            part = np.maximum.accumulate(k[s:e])
-            out[s:e] = part if lost[s] else np.maximum(part, k_max0)
+        """k_max after each row: the farthest reached, started again where the search was. One
+        cumulative maximum over all rows: each restart's part is lifted above all before it."""
+        if not len(k):
+            return k.copy()
+        part = np.cumsum(lost)
+        low = int(k.min())
+        lift = np.int64(int(k.max()) - low + 1)
+        out = np.maximum.accumulate(part * lift + (k - low)) - part * lift + low
+        first = part == 0  # before any restart: from the farthest of the blocks before
+        out[first] = np.maximum(out[first], k_max0)
         return out
 
     def _measure(self, x, y, caps, k_set, has_set) -> np.ndarray:
@@ -347,12 +351,9 @@ class LocalSearch:
             return out
         xs, ys, cs = x[rows], y[rows], caps[rows]
         ks, hs = k_set[rows], has_set[rows]
-        n, w = self.curve.n, self.window
+        w = self.window
         k0, k_max0 = self.k, self.k_max
-        # the guess: the set point's segment, numbered as the search's place is
-        prop = np.where(hs, ks, k0)
-        if self.curve.periodic:
-            prop = prop + n * np.round((k0 - prop[0]) / n).astype(np.int64)
+        prop = self._guess(xs, ys, k0)
         table = self._band_table(xs, ys, prop - (w + self.BAND), 2 * (w + self.BAND) + 1)
         guess_k, guess_lost = prop.copy(), np.zeros(m, dtype=bool)
         dist = np.zeros(m)
@@ -386,6 +387,23 @@ class LocalSearch:
         # it holds by the triangle inequality, whatever the search
         out[rows] = np.where(finite & (cs < dist), cs, dist)
         return out
+
+    def _guess(self, xs, ys, k0: int) -> np.ndarray:
+        """A guess of each position's segment: a coarse search of its own along every
+        GUESS_EVERY-th position, each the nearest segment within 4 windows of the last one's,
+        and between them, interpolated."""
+        w, curve = self.window, self.curve
+        at = np.arange(0, len(xs), self.GUESS_EVERY)
+        coarse = np.empty(len(at), dtype=np.int64)
+        k = k0
+        for i, r in enumerate(at.tolist()):
+            lo, hi = self._clip(k - 4 * w, k + 4 * w + 1)
+            d = self._table(xs[r : r + 1], ys[r : r + 1], np.arange(lo, hi)[None, :])[0]
+            if np.isfinite(d).any():
+                k = lo + int(np.nanargmin(d))
+            coarse[i] = k
+        guess = np.round(np.interp(np.arange(len(xs)), at, coarse)).astype(np.int64)
+        return guess if curve.periodic else np.clip(guess, 0, curve.n - 1)
 
     def _sweep(
         self, need, guess_k, guess_lost, k_max, dist, k0, k_max0, xs, ys, cs, ks, hs, prop, table
