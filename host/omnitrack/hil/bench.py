@@ -19,8 +19,8 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
 from pathlib import Path
+from typing import Any
 
 from omnitrack import builddir
 from omnitrack.atomic_files import make_dir, write_json_atomic
