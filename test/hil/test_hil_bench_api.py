@@ -3,6 +3,7 @@ in-process fake transport, and bench.run's result, progress and request."""
 
 import json
 import pickle
+import shutil
 import threading
 
 import pytest
@@ -332,3 +333,14 @@ def test_a_log_not_kept_is_scored_in_memory_to_the_same_metrics(tmp_path, monkey
     assert list(memory.iterdir()) == []
     del metrics[True]["realtime_factor"], metrics[False]["realtime_factor"]
     assert metrics[True] == metrics[False]
+
+
+def test_a_log_goes_to_memory_only_where_it_has_room(tmp_path, monkeypatch):
+    """Twice the log's size free, or the log is written beside the run (a container's /dev/shm
+    may hold only 64 MB; a rose-feasible log is 203 MB)."""
+    monkeypatch.setattr(bench, "MEMORY_DIR", tmp_path)
+    free = shutil.disk_usage(tmp_path).free
+    assert bench._memory_for(1000)
+    assert not bench._memory_for(free // bench.LOG_BYTES_PER_STEP)
+    monkeypatch.setattr(bench, "MEMORY_DIR", tmp_path / "missing")
+    assert not bench._memory_for(1000)

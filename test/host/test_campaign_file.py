@@ -317,3 +317,25 @@ def test_the_shipped_paper_uncertainty_campaign_spans_the_papers_box():
         assert lo <= min(values) and max(values) <= hi
         # the draws fill the range: the extreme tenths are both reached
         assert min(values) < lo + (hi - lo) / 10 and max(values) > hi - (hi - lo) / 10
+
+
+def test_keep_logs_on_the_command_line_overrides_the_campaign_file(monkeypatch):
+    """`campaign run --keep-logs` and `--no-keep-logs` set what the runs are sent with; without
+    either, the file's keep_logs stands."""
+    from omnitrack import cli
+    from omnitrack.commands import campaign as command
+
+    class Sent(Exception):
+        pass
+
+    def run(c, *args, **kwargs):
+        raise Sent(c.keep_logs)
+
+    monkeypatch.setattr(command.engine, "run", run)
+    base = ["campaign", "run", "hil/campaigns/smoke.toml", "--out", "/nonexistent/out"]
+    for extra, want in (([], False), (["--keep-logs"], True), (["--no-keep-logs"], False)):
+        args = cli.build_parser().parse_args(base + extra)
+        assert args.keep_logs is (None if not extra else want)
+        with pytest.raises(Sent) as sent:
+            args.func(args)
+        assert sent.value.args == (want,), extra

@@ -193,7 +193,7 @@ def stream_case():
     return robot, types, (x_d, v_d, x, v, duty, u)
 
 
-def test_the_stream_scores_as_the_arrays_do_whatever_the_blocks(stream_case, monkeypatch):
+def test_the_steps_score_as_the_arrays_do_whatever_the_blocks(stream_case, monkeypatch):
     robot, types, (x_d, v_d, x, v, duty, u) = stream_case
     steps, final = _steps(types, x_d, v_d, x, v, duty, u)
     nominal = theorem1.NominalModel(robot)
@@ -208,6 +208,17 @@ def test_the_stream_scores_as_the_arrays_do_whatever_the_blocks(stream_case, mon
         for s in steps:
             bound.add(s)
         got = bound.result(final)
+        # the same steps as arrays of records, as the scorer gives them: the same bits
+        at_once = theorem1.Theorem1(robot, H, "robust", types)
+        records = [
+            np.frombuffer(b"".join(data), dtype=lcmtypes.record_dtype(cls))
+            for data, cls in (
+                ([s.telemetry_data for s in steps], types.telemetry_t),
+                ([s.plant_data for s in steps], types.plant_state_t),
+            )
+        ]
+        at_once.add_records(*records)
+        assert at_once.result(final) == got
         assert got["why"] is None and got["applies"] and got["design"] == "paper_robot"
         for key in ("lhs", "rhs", "v0", "vT"):
             assert got[key] == pytest.approx(want[key], rel=1e-12), (block, key)

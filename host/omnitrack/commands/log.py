@@ -1,6 +1,6 @@
 """`omnitrack log info|metrics|plot|export|compare`: inspect the LCM logs of any run.
 
-Every command streams the log once. A log that stops mid-event is read up to that point:
+Every command reads the log once. A log that stops mid-event is read up to that point:
 the command reports what it read, prints a warning with the byte offset, and exits 3.
 """
 

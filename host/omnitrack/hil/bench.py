@@ -20,7 +20,6 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 from omnitrack import builddir
 from omnitrack.atomic_files import make_dir, write_json_atomic
@@ -255,17 +254,40 @@ def _design(req: Request, control_exe: Path) -> dict:
 
 
 MEMORY_DIR = Path("/dev/shm")  # RAM-backed on Linux: where a log that is not kept is written
+LOG_BYTES_PER_STEP = 1024  # above a bench log's (725 bytes a step on rose-feasible)
 
 
-def _run(req, *args: Any) -> Result:
+def _memory_for(steps: int) -> bool:
+    """Whether MEMORY_DIR can hold a log of `steps` steps twice over (a container's /dev/shm
+    may hold only 64 MB)."""
+    try:
+        if not (MEMORY_DIR.is_dir() and os.access(MEMORY_DIR, os.W_OK | os.X_OK)):
+            return False
+        free = os.statvfs(MEMORY_DIR)
+    except OSError:
+        return False
+    return free.f_bavail * free.f_frsize >= 2 * LOG_BYTES_PER_STEP * steps
+
+
+def _run(
+    req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design
+) -> Result:
     """The run, its log in out/run.lcmlog; a log that is not kept (a campaign's), in memory: a
-    private folder of the RAM-backed MEMORY_DIR where there is one, removed once the run is
+    private folder of the RAM-backed MEMORY_DIR where it has room, removed once the run is
     scored, so that its hundreds of megabytes never reach the disk."""
-    if req.keep_log or not (MEMORY_DIR.is_dir() and os.access(MEMORY_DIR, os.W_OK | os.X_OK)):
-        return _run_logged(req, *args, log_dir=None)
+    args = (req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design)
+    if req.keep_log or not _memory_for(steps):
+        return _run_logged(*args, log_dir=None)
     scratch = Path(tempfile.mkdtemp(prefix="omnitrack-run-", dir=MEMORY_DIR))
     try:
-        return _run_logged(req, *args, log_dir=scratch)
+        result = _run_logged(*args, log_dir=scratch)
+        if not result.ok:
+            # a run that failed before it was scored keeps its log, for the post-mortem
+            for name in ("run.lcmlog", "run.lcmlog.part"):
+                if (scratch / name).is_file():
+                    shutil.move(scratch / name, Path(result.out_dir) / "run.lcmlog")
+                    break
+        return result
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
 
