@@ -2,6 +2,7 @@
 in-process fake transport, and bench.run's result, progress and request."""
 
 import json
+import os
 import pickle
 import shutil
 import threading
@@ -344,3 +345,23 @@ def test_a_log_goes_to_memory_only_where_it_has_room(tmp_path, monkeypatch):
     assert not bench._memory_for(free // bench.LOG_BYTES_PER_STEP)
     monkeypatch.setattr(bench, "MEMORY_DIR", tmp_path / "missing")
     assert not bench._memory_for(1000)
+
+
+def test_the_memory_of_a_killed_run_is_cleared_by_the_next(tmp_path, monkeypatch):
+    """A bench killed mid-run leaves its log in memory; the next run removes the folders of
+    processes that are gone, and leaves those of live ones."""
+    import subprocess
+    import sys
+
+    monkeypatch.setattr(bench, "MEMORY_DIR", tmp_path)
+    gone = subprocess.run(
+        [sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True
+    )
+    dead = tmp_path / f"{bench.MEMORY_PREFIX}{int(gone.stdout)}-abc"
+    live = tmp_path / f"{bench.MEMORY_PREFIX}{os.getpid()}-def"
+    other = tmp_path / "someone-else"
+    for folder in (dead, live, other):
+        folder.mkdir()
+        (folder / "run.lcmlog").write_bytes(b"x")
+    bench._clear_memory()
+    assert not dead.exists() and live.exists() and other.exists()

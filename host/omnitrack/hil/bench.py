@@ -254,6 +254,7 @@ def _design(req: Request, control_exe: Path) -> dict:
 
 
 MEMORY_DIR = Path("/dev/shm")  # RAM-backed on Linux: where a log that is not kept is written
+MEMORY_PREFIX = "omnitrack-run-"  # then the pid of the bench that made the folder
 LOG_BYTES_PER_STEP = 1024  # above a bench log's (725 bytes a step on rose-feasible)
 
 
@@ -269,6 +270,25 @@ def _memory_for(steps: int) -> bool:
     return free.f_bavail * free.f_frsize >= 2 * LOG_BYTES_PER_STEP * steps
 
 
+def _clear_memory() -> None:
+    """Removes the memory folders of runs whose process is gone (killed: a campaign's dead
+    worker's), which would otherwise hold their logs in RAM until the machine restarts."""
+    try:
+        folders = list(MEMORY_DIR.glob(f"{MEMORY_PREFIX}*-*"))
+    except OSError:
+        return
+    for folder in folders:
+        pid = folder.name[len(MEMORY_PREFIX) :].split("-", 1)[0]
+        try:
+            if not pid.isdigit() or folder.is_symlink() or folder.stat().st_uid != os.getuid():
+                continue
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(folder, ignore_errors=True)
+        except (OSError, OverflowError):
+            pass  # another user's process, or a folder gone meanwhile
+
+
 def _run(
     req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design
 ) -> Result:
@@ -278,7 +298,8 @@ def _run(
     args = (req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design)
     if req.keep_log or not _memory_for(steps):
         return _run_logged(*args, log_dir=None)
-    scratch = Path(tempfile.mkdtemp(prefix="omnitrack-run-", dir=MEMORY_DIR))
+    _clear_memory()
+    scratch = Path(tempfile.mkdtemp(prefix=f"{MEMORY_PREFIX}{os.getpid()}-", dir=MEMORY_DIR))
     try:
         result = _run_logged(*args, log_dir=scratch)
         if not result.ok:
