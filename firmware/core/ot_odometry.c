@@ -5,6 +5,17 @@
 #include "ot_trig.h"
 #include "ot_verify.h"
 
+/* The compiled robot's fractional widths (OT_WHEEL_M_PER_COUNT_FRAC, OT_KIN_INV_FRAC), as
+ * constants: for its gains the odometry shifts by immediates, as the law does (ot_control.c).
+ * The header's arrays are not used here and are left out. */
+#ifndef OT_GAINS_HEADER
+#define OT_GAINS_HEADER "paper_robot_gains.h"
+#endif
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wunused-const-variable"
+#include OT_GAINS_HEADER
+#pragma GCC diagnostic pop
+
 /* 2^32 / (2 pi): radians in Q32 times this, shifted by 32, give turns * 2^32. */
 #define OT_TURNS_PER_RAD_Q32  ((int64_t)683565276)
 /* Positions are kept inside the Q11.20 output range. */
@@ -63,19 +74,18 @@ static int32_t counter_delta(uint32_t now, uint32_t before, unsigned bits)
     return -(int32_t)(mask - d) - 1;
 }
 
-/* Encoder counts -> rim travel in Q0.32 m, saturated at +-0.5 m. */
-static int32_t travel_q32(const ot_gains_t *g, int32_t counts, int *ovf)
+/* Encoder counts -> rim travel in Q0.32 m, saturated at +-0.5 m; wheel_frac is the gains'. */
+OT_HOT int32_t travel_q32(const ot_gains_t *g, unsigned wheel_frac, int32_t counts, int *ovf)
 {
     const int64_t p = (int64_t)counts * *g->wheel_m_per_count; /* Q(wheel_frac), |p| <= 2^62 */
     int32_t t;
-    if (g->wheel_frac > 32u) {
-        t = ot_round_sat_nc_i32(p, g->wheel_frac - 32u); /* a product of two int32: no clamp */
-    } else if (g->wheel_frac == 32u) {
+    if (wheel_frac > 32u) {
+        t = ot_round_sat_nc_i32(p, wheel_frac - 32u); /* a product of two int32: no clamp */
+    } else if (wheel_frac == 32u) {
         t = ot_sat_i64_i32(p);
     } else {
         const int64_t lim = (int64_t)1 << 38;
-        t = ot_sat_i64_i32(((p > lim) ? lim : ((p < -lim) ? -lim : p))
-                           * ((int64_t)1 << (32u - g->wheel_frac)));
+        t = ot_sat_i64_i32(((p > lim) ? lim : ((p < -lim) ? -lim : p)) * ((int64_t)1 << (32u - wheel_frac)));
     }
     if (ot_at_rail_i32(t)) {
         *ovf = 1;
@@ -85,19 +95,19 @@ static int32_t travel_q32(const ot_gains_t *g, int32_t counts, int *ovf)
 
 /* ot_mat3_vec_i32 with KIN_INV. Where its entries keep within 2^30 (so each row's sum within
  * 1.5 2^62), the rounding's clamp cannot act and is left out; else the general product. */
-OT_HOT void kin_inv_mul(const ot_odom_t *o, const int32_t x[3], int32_t y[3])
+OT_HOT void kin_inv_mul(const ot_odom_t *o, unsigned frac, const int32_t x[3], int32_t y[3])
 {
     const ot_gains_t *g = o->g;
     if (!o->kin_small) {
-        ot_mat3_vec_i32(g->kin_inv, g->kin_inv_frac, x, y);
+        ot_mat3_vec_i32(g->kin_inv, frac, x, y);
         return;
     }
     const int64_t x0 = x[0];
     const int64_t x1 = x[1];
     const int64_t x2 = x[2];
     for (unsigned i = 0; i < 3u; i++) {
-        y[i] = ot_round_sat_nc_i32(g->kin_inv[i][0] * x0 + g->kin_inv[i][1] * x1 + g->kin_inv[i][2] * x2,
-                                   g->kin_inv_frac);
+        y[i] =
+            ot_round_sat_nc_i32(g->kin_inv[i][0] * x0 + g->kin_inv[i][1] * x1 + g->kin_inv[i][2] * x2, frac);
     }
 }
 
@@ -114,17 +124,18 @@ static int64_t clamp_pos(int64_t p, int *ovf)
     return p;
 }
 
-static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
+/* One body, inlined twice (integrate): with the compiled widths as constants, and any gains'. */
+OT_HOT ot_err_t integrate_with(ot_odom_t *o, const int32_t dcount[3], unsigned wheel_frac, unsigned kin_frac)
 {
     const ot_gains_t *g = o->g;
     int ovf = 0;
     int32_t ds[3];
     int32_t body[3];
     for (unsigned i = 0; i < 3u; i++) {
-        ds[i] = travel_q32(g, dcount[i], &ovf);
+        ds[i] = travel_q32(g, wheel_frac, dcount[i], &ovf);
     }
     /* Body-frame displacement over the period (m, m, rad; Q0.32). */
-    kin_inv_mul(o, ds, body);
+    kin_inv_mul(o, kin_frac, ds, body);
     const int32_t body0 = body[0];
     const int32_t body1 = body[1];
     if (ot_at_rail_i32(body[0]) || ot_at_rail_i32(body[1]) || ot_at_rail_i32(body[2])) {
@@ -172,13 +183,13 @@ static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
         win_body[1] = body1;
         win_body[2] = (int32_t)dth;
     } else {
-        kin_inv_mul(o, sum32, win_body);
+        kin_inv_mul(o, kin_frac, sum32, win_body);
     }
     /* Heading at the middle of the window: now minus half the window's turn. */
     const int64_t half_turn32 = ot_rshift_round_i64((int64_t)win_body[2] * OT_TURNS_PER_RAD_Q32, 33u);
     const uq0_32_t th_c = (uq0_32_t)((o->th_turn64 >> 32) - (uint64_t)half_turn32);
     q11_20_t vb[3];
-    kin_inv_mul(o, wheel_v, vb);
+    kin_inv_mul(o, kin_frac, wheel_v, vb);
     if (th_c != mid32) {
         /* Else the window's middle is the period's (nearly always so for a one-period window,
          * which differs only where the two roundings of half the turn part): s, c hold it. */
@@ -186,6 +197,15 @@ static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
     }
     ot_rotz_vec3_i32(s, c, vb, o->vel);
     return ovf ? OT_ERR_OVERFLOW : OT_OK;
+}
+
+static ot_err_t integrate(ot_odom_t *o, const int32_t dcount[3])
+{
+    const ot_gains_t *g = o->g;
+    if (g == &ot_gains_compiled) {
+        return integrate_with(o, dcount, OT_WHEEL_M_PER_COUNT_FRAC, OT_KIN_INV_FRAC);
+    }
+    return integrate_with(o, dcount, g->wheel_frac, g->kin_inv_frac);
 }
 
 /* Inline in both entry points, so that the counter width is a constant there. */
