@@ -1,20 +1,10 @@
 /* ot_control.c: Eq. (14) + Eq. (22) in the body frame (docs/interfaces.md) and the bridge mapping. */
 #include "ot_control.h"
 #include "ot_fixed.h"
+#include "ot_gains_widths.h"
 #include "ot_kinematics.h"
 #include "ot_trig.h"
 #include "ot_verify.h"
-
-/* The compiled robot's fractional widths (OT_KP_FRAC, ...), as constants: for its gains the law
- * shifts by immediates, and the roundings' branches on the width go at compile time. The
- * header's arrays are not used here (the core reads ot_gains_compiled's) and are left out. */
-#ifndef OT_GAINS_HEADER
-#define OT_GAINS_HEADER "paper_robot_gains.h"
-#endif
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wunused-const-variable"
-#include OT_GAINS_HEADER
-#pragma GCC diagnostic pop
 
 /* The fractional widths the law applies, constant or read from the gains. */
 typedef struct {

@@ -1,20 +1,10 @@
 /* ot_odometry.c: per-period wheel travel -> body displacement (Eq. 1 inverted) -> world pose. */
 #include "ot_odometry.h"
 #include "ot_fixed.h"
+#include "ot_gains_widths.h"
 #include "ot_kinematics.h"
 #include "ot_trig.h"
 #include "ot_verify.h"
-
-/* The compiled robot's fractional widths (OT_WHEEL_M_PER_COUNT_FRAC, OT_KIN_INV_FRAC), as
- * constants: for its gains the odometry shifts by immediates, as the law does (ot_control.c).
- * The header's arrays are not used here and are left out. */
-#ifndef OT_GAINS_HEADER
-#define OT_GAINS_HEADER "paper_robot_gains.h"
-#endif
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wunused-const-variable"
-#include OT_GAINS_HEADER
-#pragma GCC diagnostic pop
 
 /* 2^32 / (2 pi): radians in Q32 times this, shifted by 32, give turns * 2^32. */
 #define OT_TURNS_PER_RAD_Q32  ((int64_t)683565276)
