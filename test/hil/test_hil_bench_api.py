@@ -365,3 +365,18 @@ def test_the_memory_of_a_killed_run_is_cleared_by_the_next(tmp_path, monkeypatch
         (folder / "run.lcmlog").write_bytes(b"x")
     bench._clear_memory()
     assert not dead.exists() and live.exists() and other.exists()
+
+
+def test_a_port_probe_never_keeps_a_run_from_its_port():
+    """Runs in parallel pick ports by probing; a run that binds its port, as LCM does, while
+    another's probe holds that port must not get "Address already in use"."""
+    import socket
+
+    from omnitrack.hil import lcm_transport
+
+    with lcm_transport.port_probe() as probe:
+        port = probe.getsockname()[1]
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as run:
+            run.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            run.bind((lcm_transport.GROUP, port))
+            assert run.getsockname()[1] == port

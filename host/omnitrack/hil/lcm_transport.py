@@ -15,10 +15,19 @@ from omnitrack.hil.transport import Transport, Watch
 GROUP = "239.255.76.67"
 
 
+def port_probe() -> socket.socket:
+    """A socket bound to a UDP port no socket holds now. It shares the port (SO_REUSEADDR, as
+    every LCM socket does): a run that binds the port while another run's probe holds it is not
+    refused with "Address already in use"."""
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    s.bind(("", 0))
+    return s
+
+
 def free_udp_port() -> int:
     """A UDP port no socket holds now; with the run's own prefix, parallel runs never cross."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("", 0))
+    with port_probe() as s:
         return s.getsockname()[1]
 
 
