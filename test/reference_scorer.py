@@ -318,24 +318,6 @@ class StepSearch:
 SATURATION_EPS = 1e-6
 
 
-def _theorem1(info, design, types, design_unknown=None):
-    """The evaluation of Theorem 1 for the run, or (None, why not)."""
-    period = info.control_period_s
-    if not (math.isfinite(period) and period > 0):
-        return None, f"bench_info_t.control_period_s is {period}: no finite difference"
-    why = design_unknown
-    if design is None and why is None:
-        design, why = theorem1.scenario_design(info.scenario)
-    if design is None:
-        return None, why
-    if design.design != "paper":
-        return None, f"{design.path} is the {design.design} design: Theorem 1 is Eq. (23)'s"
-    try:
-        return theorem1.Theorem1(design, period, info.controller, types), None
-    except InputError as exc:
-        return None, str(exc)
-
-
 def reference_metrics(
     log_path, progress=False, on_log=None, design=None, design_unknown=None
 ) -> dict:
@@ -384,7 +366,8 @@ def reference_metrics(
             if door:
                 cx, cy = info.door_centre
                 ch, sh = math.cos(info.door_heading), math.sin(info.door_heading)
-            bound, why_not = _theorem1(info, design, log.types, design_unknown)
+            # which design, if any: not what this reference checks, so the scorer's own choice
+            bound, why_not = metrics_module._theorem1(info, design, log.types, design_unknown)
             curve = path_error.curve_of(info)
             if curve is not None:
                 search = StepSearch(curve, path_error.window_segments())

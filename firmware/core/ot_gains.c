@@ -2,9 +2,6 @@
 #include "ot_gains.h"
 #include "ot_verify.h"
 
-#ifndef OT_GAINS_HEADER
-#define OT_GAINS_HEADER "paper_robot_gains.h"
-#endif
 #include OT_GAINS_HEADER
 
 const ot_gains_t ot_gains_compiled = {

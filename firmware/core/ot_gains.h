@@ -25,7 +25,11 @@ typedef struct {
     const char *tool_version;
 } ot_gains_t;
 
-/* The gains compiled in from gains/<robot>_gains.h (selected by OT_GAINS_HEADER). */
+/* The gains compiled in from gains/<robot>_gains.h (selected by OT_GAINS_HEADER; the build
+ * always names one, the default is for a file compiled alone). */
+#ifndef OT_GAINS_HEADER
+#define OT_GAINS_HEADER "paper_robot_gains.h"
+#endif
 extern const ot_gains_t ot_gains_compiled;
 
 /* Checks that every constant meets the contract the core's overflow reasoning rests on:

@@ -7,9 +7,8 @@
  * branches on the width go at compile time. The generated header's arrays come with its
  * macros; they are unused where this header is included (the core reads ot_gains_compiled's)
  * and are left out of the object. */
-#ifndef OT_GAINS_HEADER
-#define OT_GAINS_HEADER "paper_robot_gains.h"
-#endif
+#include "ot_gains.h" /* OT_GAINS_HEADER */
+
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wunused-const-variable"
 #include OT_GAINS_HEADER

@@ -162,7 +162,6 @@ def test_the_scorer_equals_the_reference_on_a_log_made_hostile(tmp_path, sil_log
 def _pairings(path):
     """The steps (telemetry seq, plant seq, event) of both pairings, and whether the one at once
     took the log."""
-    t = lcmtypes.load()
     seen = []
     real = run_record._pair_in_order
     real_at_once = run_record._pair_at_once
@@ -178,8 +177,7 @@ def _pairings(path):
         run_record.read_run(path)
     finally:
         run_record._pair_at_once = real_at_once
-    ((got, in_order, kinds),) = seen
-    del t
+    ((got, in_order, _),) = seen
     return got, in_order
 
 

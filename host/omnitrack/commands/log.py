@@ -135,7 +135,7 @@ def _metrics(path, design=None):
     from omnitrack.logs.metrics import compute_metrics
 
     logs: list = []
-    result = compute_metrics(path, progress=_progress(), on_log=logs.append, design=design)
+    result = compute_metrics(path, on_log=logs.append, design=design)
     _warn(logs[0].malformed.warning())
     return result, logs[0].events
 

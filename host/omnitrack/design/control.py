@@ -16,6 +16,11 @@ def wrap_angle(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
+def wrap_angles(a: np.ndarray) -> np.ndarray:
+    """wrap_angle of every element (np.remainder is Python's % for floats)."""
+    return np.remainder(a + math.pi, 2 * math.pi) - math.pi
+
+
 def reference_u(robot, x, v, xd, vd, ad, robust, k_h=None):
     """Returns (U, U_H) for state (x, v), desired (xd, vd, ad); robust toggles U_H.
 

@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 
+from omnitrack.design.control import wrap_angles
 from omnitrack.errors import InputError
 from omnitrack.logs import path_error, theorem1
 from omnitrack.logs.run_record import read_run, require_info
@@ -41,13 +42,10 @@ def _theorem1(info, design, types, design_unknown=None, steps=1):
         return None, str(exc)
 
 
-def compute_metrics(
-    log_path, progress=False, on_log=None, design=None, design_unknown=None
-) -> dict:
+def compute_metrics(log_path, on_log=None, design=None, design_unknown=None) -> dict:
     """Returns the metrics dict of the run recorded in `log_path`. `design` is the robot file
     (Robot) the firmware was built with, for Theorem 1; None: the one the log's scenario,
     hil/scenarios/<name>.toml, names, unless `design_unknown` says why there is none."""
-    del progress  # one pass at memory speed: nothing to show
     run = read_run(log_path)
     if on_log is not None:
         on_log(run)  # the caller can read run.events.truncated_at and run.malformed
@@ -83,7 +81,7 @@ def score(run, log_path, design=None, design_unknown=None) -> dict:
     # the others: those steps are not sampled; the firmware never sends a NaN.
     sampled = ~np.isnan(x_d).any(axis=1)
     e = x_d - x
-    e[:, 2] = np.remainder(e[:, 2] + math.pi, 2 * math.pi) - math.pi  # control.wrap_angle
+    e[:, 2] = wrap_angles(e[:, 2])
     abs_e = np.abs(e[sampled])
     n_err = len(abs_e)
     sum_abs = [_fsum(abs_e[:, i]) for i in range(3)]

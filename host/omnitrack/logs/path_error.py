@@ -27,6 +27,22 @@ REACH_M = 1.0
 ON_CURVE_M = 1e-4
 
 
+def _segment_distance(px, py, dx, dy, inv):
+    """The distance of points to segments from their offsets (px, py) to the segments' starts
+    (fresh arrays, overwritten), the segments' vectors and 1/|d|^2: the one formula of every
+    table of distances here, so that each gives the same bits."""
+    t = px * dx
+    t += py * dy
+    t *= inv
+    np.clip(t, 0.0, 1.0, out=t)
+    px -= t * dx
+    py -= t * dy
+    px *= px
+    py *= py
+    px += py
+    return np.sqrt(px, out=px)
+
+
 class PathCurve:
     """A polyline (N, 2); periodic: the last point joins the first (the circle)."""
 
@@ -64,14 +80,12 @@ class PathCurve:
         return np.arange(max(lo, 0), min(hi, self.n))
 
     def distances(self, xy, idx) -> np.ndarray:
-        """(M, L): the distance of each of M points (M, 2) to each of the segments idx."""
+        """(M, L): the distance of each of M points (M, 2) to each of the segments idx, the
+        same L for every point, or (M, L) numbers, a row of them for each point."""
         xy = np.asarray(xy, dtype=float).reshape(-1, 2)
         px = xy[:, :1] - self.a[idx, 0]
         py = xy[:, 1:] - self.a[idx, 1]
-        dx, dy = self.d[idx, 0], self.d[idx, 1]
-        t = np.clip((px * dx + py * dy) * self.inv_dd[idx], 0.0, 1.0)
-        ex, ey = px - t * dx, py - t * dy
-        return np.sqrt(ex * ex + ey * ey)
+        return _segment_distance(px, py, self.d[idx, 0], self.d[idx, 1], self.inv_dd[idx])
 
     def nearest(self, x: float, y: float, lo: int, hi: int) -> tuple[int, float]:
         """The segment of lo..hi-1 nearest (x, y), numbered as there (unwrapped on a periodic
@@ -204,11 +218,7 @@ class LocalSearch:
     def _table(self, x, y, k) -> np.ndarray:
         """PathCurve.distances of each (x, y) to the segments k (a row of numbers each)."""
         k = k % self.curve.n if self.curve.periodic else k
-        ax, ay, dx, dy, inv = (c[k] for c in self._seg)
-        px, py = x[:, None] - ax, y[:, None] - ay
-        t = np.clip((px * dx + py * dy) * inv, 0.0, 1.0)
-        ex, ey = px - t * dx, py - t * dy
-        return np.sqrt(ex * ex + ey * ey)
+        return self.curve.distances(np.column_stack([x, y]), k)
 
     def _band_table(self, x, y, first, width: int) -> np.ndarray:
         """The distances of each (x, y) to `width` segments from its `first` on: each row's a run
@@ -225,19 +235,7 @@ class LocalSearch:
             cols = [np.concatenate([np.zeros(pad), c, np.zeros(pad)]) for c in self._seg]
         views = [np.lib.stride_tricks.sliding_window_view(c, width) for c in cols]
         ax, ay, dx, dy, inv = (v[start + pad] for v in views)
-        px, py = x[:, None] - ax, y[:, None] - ay
-        t = px * dx
-        t += py * dy
-        t *= inv
-        np.clip(t, 0.0, 1.0, out=t)
-        dx *= t
-        dy *= t
-        px -= dx
-        py -= dy
-        px *= px
-        py *= py
-        px += py
-        table = np.sqrt(px, out=px)
+        table = _segment_distance(x[:, None] - ax, y[:, None] - ay, dx, dy, inv)
         if not self.curve.periodic:
             seg = first[:, None] + np.arange(width)
             table[(seg < 0) | (seg >= n)] = math.inf
@@ -365,7 +363,7 @@ class LocalSearch:
             prev = np.maximum(dirty - 1, 0)
             prev_k = np.where(dirty > 0, guess_k[prev], k0)
             prev_max = np.where(dirty > 0, k_max[prev], k_max0)
-            k, d, lost = self._search(dirty, prev_k, prev_max, xs, ys, cs, ks, hs, prop, table)
+            k, d, lost = self._search(dirty, prev_k, prev_max, xs, ys, cs, prop, table)
             dist[dirty] = d
             old_k, old_max = guess_k.copy(), k_max
             guess_k[dirty], guess_lost[dirty] = k, lost
@@ -455,7 +453,7 @@ class LocalSearch:
                     break
             todo = np.flatnonzero(need)
 
-    def _search(self, which, prev_k, prev_max, xs, ys, cs, ks, hs, prop, table):
+    def _search(self, which, prev_k, prev_max, xs, ys, cs, prop, table):
         """The search of the positions `which` from the states before them: (segment, distance,
         whether it had lost its part and started again)."""
         w = self.window

@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from omnitrack.atomic_files import atomic_outputs  # noqa: E402
+from omnitrack.design.control import wrap_angles  # noqa: E402
 from omnitrack.errors import InputError  # noqa: E402
 from omnitrack.logs.run_record import read_run, require_info  # noqa: E402
 
@@ -115,7 +116,7 @@ def _run_series(log_path):
     keep = (tel["seq"] % stride == 0) & ~np.isnan(x_d[:, 0])
     x_d, x = x_d[keep], pl["x"].astype(float)[keep]
     e = x_d - x
-    e[:, 2] = np.remainder(e[:, 2] + np.pi, 2 * np.pi) - np.pi  # control.wrap_angle
+    e[:, 2] = wrap_angles(e[:, 2])
     out = {
         "t": tel["seq"][keep].astype(float) * info.control_period_s,
         "xd": x_d,

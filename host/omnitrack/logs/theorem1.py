@@ -16,6 +16,7 @@ import numpy as np
 
 from omnitrack import project, tomlfile
 from omnitrack.design import model
+from omnitrack.design.control import wrap_angles
 from omnitrack.design.robot import load_robot
 from omnitrack.design.synthesis import synthesise
 from omnitrack.errors import InputError
@@ -118,7 +119,7 @@ class NominalModel:
 def chi_of(x_d, v_d, x, v):
     """chi = [e; e_dot], (n, 6): e = X_d - X with theta wrapped to [-pi, pi)."""
     e = x_d - x
-    e[:, 2] = np.remainder(e[:, 2] + math.pi, 2 * math.pi) - math.pi
+    e[:, 2] = wrap_angles(e[:, 2])
     return np.concatenate([e, v_d - v], axis=1)
 
 
