@@ -30,8 +30,10 @@ LogWriter::LogWriter(const std::string &path) : file_(std::make_unique<lcm::LogF
 {
     if (!file_->good())
         return;
-    // Large writes; only the thread touches the stream, so its calls need no lock.
-    std::setvbuf(file_->getFilePtr(), nullptr, _IOFBF, 1 << 20);
+    // Large writes; only the thread touches the stream, so its calls need no lock. The buffer is
+    // ours: glibc ignores the size given with a null one and writes in 4 kB pieces.
+    stream_buffer_.resize(kStreamBytes);
+    std::setvbuf(file_->getFilePtr(), stream_buffer_.data(), _IOFBF, stream_buffer_.size());
     __fsetlocking(file_->getFilePtr(), FSETLOCKING_BYCALLER);
     block_.reserve(kBlockBytes + 4096);
     thread_ = std::thread(&LogWriter::run, this);

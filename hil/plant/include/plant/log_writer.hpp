@@ -48,6 +48,9 @@ class LogWriter
     void write_block(const std::vector<std::uint8_t> &block);
     void run();
 
+    static constexpr std::size_t kStreamBytes = 1 << 20;
+    std::vector<char>
+        stream_buffer_; // the stream's, alive until the file is closed: declared first, destroyed last
     std::unique_ptr<lcm::LogFile> file_;
     std::vector<std::uint8_t> block_; // being filled by the loop
     std::vector<std::vector<std::uint8_t>> spare_;
