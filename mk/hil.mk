@@ -64,6 +64,14 @@ $(PLANT_BIN): $(PLANT_MAIN_OBJ) $(PLANT_LIB) $(FW_SIL_LIB) $(FW_OUT)/host/libota
 
 -include $(PLANT_LIB_OBJ:.o=.d) $(PLANT_MAIN_OBJ:.o=.d)
 
+# The bounds of a lock-step step: round trips between two processes over UDP and over LCM.
+PINGPONG_BIN := $(BUILD)/hil/omnitrack-pingpong
+BUILD_TARGETS += $(PINGPONG_BIN)
+$(PINGPONG_BIN): hil/pingpong/pingpong.c $(LCM_STAMP)
+	@mkdir -p $(@D)
+	@echo "  CC      $@"
+	$(Q)$(CC) -std=c11 -O2 -Wall -Wextra -Werror -Wshadow -isystem $(LCM_PREFIX)/include -o $@ $< $(LCM_LDFLAGS)
+
 # The SLCAN hub: one serial SLCAN device (an MCU, QEMU's USART) shared by the plant and the bench.
 HUB_BIN := $(BUILD)/hil/omnitrack-slcan-hub
 BUILD_TARGETS += $(HUB_BIN)
@@ -75,10 +83,10 @@ $(HUB_BIN): hil/hub/slcan_hub.c
 .PHONY: hil bench-hil
 hil: $(LCM_STAMP) $(PLANT_BIN) $(HUB_BIN)
 
-# Real-time factor of the paper's rose run (150 s at 1 kHz) with the real firmware in the loop.
+# Real-time factor of the paper's rose run (150 s at 1 kHz) with the real firmware in the loop,
+# the bounds of UDP and LCM round trips on this machine, and where a step's time goes.
 bench-hil: deps $(BUILD_TARGETS)
-	$(Q)$(PY) -m omnitrack hil run hil/scenarios/rose-paper.toml --controller robust \
-		--plant changed --out $(BUILD)/bench-hil --bench
+	$(Q)$(PY) scripts/bench_hil.py $(BUILD)/bench-hil
 
 # Behaviour against another revision: the same scenarios, run by run (scripts/compare-rev.sh).
 .PHONY: compare-rev

@@ -5,7 +5,10 @@ import json
 import os
 import pickle
 import shutil
+import subprocess
+import sys
 import threading
+import time
 
 import pytest
 
@@ -380,3 +383,28 @@ def test_a_port_probe_never_keeps_a_run_from_its_port():
             run.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             run.bind((lcm_transport.GROUP, port))
             assert run.getsockname()[1] == port
+
+
+def test_process_usage_counts_a_child_s_cpu_time_and_sleeps():
+    """usage() reads a live process's CPU time and its sleeps; a process that is gone gives None."""
+    child = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "import time\nt=time.process_time()\nwhile time.process_time()-t<0.3: pass\n"
+            "for _ in range(50): time.sleep(0.001)\ninput()",
+        ],
+        stdin=subprocess.PIPE,
+    )
+    try:
+        deadline = time.monotonic() + 30
+        seen = processes.usage(child.pid)
+        while seen is not None and seen["sleeps"] < 50 and time.monotonic() < deadline:
+            time.sleep(0.05)
+            seen = processes.usage(child.pid)
+        assert seen is not None and seen["user_s"] + seen["system_s"] >= 0.2
+        assert seen["sleeps"] >= 50
+    finally:
+        child.kill()
+        child.wait()
+    assert processes.usage(child.pid) is None

@@ -58,6 +58,8 @@ def run_lockstep(command, steps=300, extra=()):
             prefix,
             "--progress-every",
             "0",
+            "--plant-every",
+            "1",  # every step's state on the bus, where the fake firmware reads it
             "--set",
             f"steps={steps}",
             "--set",
@@ -123,3 +125,69 @@ def test_encoder_noise_has_the_set_deviation():
     readings = np.array([s.encoder for s in fw.sensors.values()], dtype=float) + 0.5
     assert readings.std() == pytest.approx(3.0, rel=0.08)
     assert abs(readings.mean()) < 0.3
+
+
+def test_the_bus_carries_every_tenth_plant_state_and_the_log_every_one(tmp_path):
+    """By default PLANT goes to the bus at seq 0, every 10th and the last; the log holds all."""
+    log = tmp_path / "run.lcmlog"
+    port = lcm_transport.free_udp_port()
+    url, prefix = lcm_transport.lcm_url(port), f"PROTO{port}_"
+    fw = FakeFirmware(url, prefix, lambda seq: ([0] * 3, [0] * 3, [1] * 3))
+    fw.bus.handle_timeout(0)
+    steps = 95
+    plant = subprocess.Popen(
+        [
+            str(PLANT),
+            "--lcm-url",
+            url,
+            "--prefix",
+            prefix,
+            "--progress-every",
+            "0",
+            "--log",
+            str(log),
+            "--set",
+            f"steps={steps}",
+            "--set",
+            f"pwm_period_counts={PWM}",
+            "--set",
+            f"encoder_counts_per_rev={CPR}",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        while plant.poll() is None:
+            fw.bus.handle_timeout(50)
+        while fw.bus.handle_timeout(50) > 0:
+            pass
+    finally:
+        if plant.poll() is None:
+            plant.kill()
+    assert plant.wait() == 0, plant.stderr.read()
+    assert sorted(fw.states) == [0, *range(10, steps, 10), steps]
+    logged = [e for e in lcm.EventLog(str(log), "r") if e.channel == prefix + "PLANT"]
+    assert [lcmtypes.load().plant_state_t.decode(e.data).seq for e in logged] == list(
+        range(steps + 1)
+    )
+
+
+def test_plant_every_refuses_what_is_not_a_whole_step_count():
+    for bad in ("0", "-3", "2.5", "1e7", "x"):
+        out = subprocess.run(
+            [
+                str(PLANT),
+                "--lcm-url",
+                "udpm://239.255.76.67:7667?ttl=0",
+                "--prefix",
+                "P_",
+                "--plant-every",
+                bad,
+            ],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
+        assert out.returncode == 2
+        assert out.stderr.count("\n") == 1 and "--plant-every" in out.stderr

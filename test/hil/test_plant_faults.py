@@ -425,7 +425,8 @@ def run_lockstep(command, steps=300, extra=(), session=None, hook=None, before=N
     env = {k: v for k, v in os.environ.items() if k != "OMNITRACK_SESSION"}
     if session is not None:
         env["OMNITRACK_SESSION"] = f"{session:x}"
-    args = ["--lcm-url", url, "--prefix", prefix, "--progress-every", "0"]
+    # every step's PLANT on the bus: the fake firmware reads the states from there
+    args = ["--lcm-url", url, "--prefix", prefix, "--progress-every", "0", "--plant-every", "1"]
     args += ["--set", f"steps={steps}", "--set", f"pwm_period_counts={PWM}", *extra]
     proc = subprocess.Popen(
         [str(PLANT), *map(str, args)],

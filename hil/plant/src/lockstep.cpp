@@ -9,6 +9,7 @@
 #include <cstring>
 #include <memory>
 #include <poll.h>
+#include <sys/resource.h>
 #include <thread>
 #include <vector>
 
@@ -79,6 +80,11 @@ std::int64_t wall_utime_at(Clock::time_point t)
 double seconds_since(Clock::time_point t)
 {
     return std::chrono::duration<double>(Clock::now() - t).count();
+}
+
+double cpu_seconds(const timeval &t)
+{
+    return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec);
 }
 
 Clock::duration seconds(double s)
@@ -162,6 +168,7 @@ class Lockstep
     // SIL: time spent in the firmware (its steps alone), in the plant's integration, and in
     // handling the firmware's replies, for the compute bound of `make bench-sil`.
     Clock::duration firmware_time_{}, plant_time_{}, reply_time_{};
+    Clock::duration wait_time_{}; // in wait_reply and free_run: the firmware and the bus
     bool plant_published_ = false;
 };
 
@@ -334,11 +341,15 @@ template <class Msg> void Lockstep::publish(const std::string &channel, const Ms
 {
     std::uint8_t buf[512];
     const int size = msg.encode(buf, 0, sizeof buf);
-    // SIL: after the first PLANT (which tells the bench the plant listens) the plant's state
-    // goes to the log only; no process on the bus reads it during the run.
-    if (!(opt_.sil && channel == ch_plant_ && plant_published_))
+    // After the first PLANT (which tells the bench the plant listens) the plant's state goes to
+    // the bus every plant_every steps and at the end, in SIL not at all; to the log every step.
+    const bool plant = channel == ch_plant_;
+    if (!plant || !plant_published_
+        || (!opt_.sil
+            && (sim_.step_index() % opt_.plant_every == 0
+                || sim_.step_index() >= sim_.dynamics().params().steps)))
         lcm_.publish(channel, buf, static_cast<unsigned>(size));
-    plant_published_ = plant_published_ || channel == ch_plant_;
+    plant_published_ = plant_published_ || plant;
     inbox_.record(utime >= 0 ? utime : wall_utime(), channel, buf, static_cast<unsigned>(size));
 }
 
@@ -601,8 +612,10 @@ int Lockstep::run()
         flush_sensors();
         if (due != Due::kSampleReply)
             ++free_run_steps_;
+        const auto waiting = Clock::now();
         if (const int status = due == Due::kNothing ? free_run(k) : wait_reply(k))
             return status;
+        wait_time_ += Clock::now() - waiting;
         // SIL: the reply came within the delivery, so the step did not wait on the bus; the bus is
         // still read every 64 steps, so what others send on it is logged and counted in its time.
         if (opt_.sil && (k % 64) == 63 && pump(0) < 0 && !g_stop)
@@ -641,6 +654,9 @@ int Lockstep::run()
         }
     }
     const double loop_s = seconds_since(stepping);
+    rusage process{}, loop_thread{};
+    (void)getrusage(RUSAGE_SELF, &process);
+    (void)getrusage(RUSAGE_THREAD, &loop_thread);
     // A window still open when the run ends is closed at the last plant state.
     events.clear();
     faults_.close(events);
@@ -674,6 +690,17 @@ int Lockstep::run()
         can_inbox_.flush();
     if (opt_.sil)
         sil::stop();
+    // Where the loop's time went (make bench-hil): the integration, the waits for the replies
+    // (the firmware's step and the bus), and the process's CPU time and sleeps, all threads'
+    // (LCM's receive thread, the log's) and the loop's own.
+    char usage_json[400];
+    std::snprintf(
+        usage_json, sizeof usage_json,
+        ", \"loop\": {\"integrate_s\": %.6f, \"wait_s\": %.6f, \"user_s\": %.6f, \"system_s\": %.6f, "
+        "\"sleeps\": %ld, \"loop_sleeps\": %ld, \"preempted\": %ld}",
+        std::chrono::duration<double>(plant_time_).count(), std::chrono::duration<double>(wait_time_).count(),
+        cpu_seconds(process.ru_utime), cpu_seconds(process.ru_stime), process.ru_nvcsw, loop_thread.ru_nvcsw,
+        process.ru_nivcsw);
     char sil_json[160] = "";
     if (opt_.sil)
         std::snprintf(sil_json, sizeof sil_json,
@@ -688,11 +715,11 @@ int Lockstep::run()
         "result {\"steps\": %d, \"stale_commands\": %d, \"wall_s\": %.6f, "
         "\"energy_electrical_j\": %.17g, \"can_refused\": %d, \"foreign\": %d, \"malformed\": %d, "
         "\"conflicts\": %d, \"safe_commands\": %d, \"first_safe_utime\": %lld, \"free_run_steps\": %d, "
-        "\"faults\": %s%s}\n",
+        "\"faults\": %s%s%s}\n",
         steps, inbox_.stale, loop_s, sim_.state()(9 + kElectrical), can_inbox_.refused, inbox_.foreign,
         inbox_.malformed, inbox_.conflicts, inbox_.safe_commands,
         static_cast<long long>(inbox_.first_safe_utime), free_run_steps_, faults_.result_json().c_str(),
-        sil_json);
+        usage_json, sil_json);
     std::fflush(stdout);
     if (log_ && !log_->close())
         return fail(kLogError, "error: writing the log failed at its end (step %d of %d)\n", steps, steps);

@@ -22,7 +22,8 @@ namespace
 const char *kUsage =
     "usage: omnitrack-plant --lcm-url URL --prefix PREFIX [--log FILE] [--set KEY=VALUE]... [--pace N | "
     "--realtime]\n"
-    "                       [--step-timeout S] [--startup-timeout S] [--progress-every N] [--fault SPEC]...\n"
+    "                       [--step-timeout S] [--startup-timeout S] [--progress-every N] [--plant-every N]\n"
+    "                       [--fault SPEC]...\n"
     "                       [--can slcan:127.0.0.1:PORT|socketcan:IFACE [--can-log FILE] [--node N]]\n"
     "                       [--sil [--safe-state coast|brake|hold] [--link-timeout-ms N] [--stall-ms N]\n"
     "                        [--track-error-mm N]]\n"
@@ -32,6 +33,8 @@ const char *kUsage =
     "       omnitrack-plant --derivative U1,U2,U3 [--set KEY=VALUE]... [--fault SPEC]...\n"
     "\n"
     "  --pace N    N times real time, 0..1000 (0: as fast as lock-step allows; --realtime is 1)\n"
+    "  --plant-every N   PLANT on the bus every N steps (default 10), and the first and the last;\n"
+    "              the log holds every step's\n"
     "  --fault KIND:START_S:DURATION_S[:key=value[,key=value...]]   active for t in [START, START+DURATION)\n"
     "      link (lock-step only, never step 0): drop (p=1), delay (ms=5), duplicate (p=1),\n"
     "          reorder (p=1), corrupt (p=1), cut, firmware_kill, target_fault\n"
@@ -153,8 +156,13 @@ int main(int argc, char **argv)
             opt.step_timeout_s = number;
         } else if (arg == "--startup-timeout" && parse_number(value, number) && number > 0) {
             opt.startup_timeout_s = number;
-        } else if (arg == "--progress-every" && parse_number(value, number) && number >= 0) {
+        } else if (arg == "--progress-every" && parse_number(value, number) && number >= 0 && number <= 1e9) {
             opt.progress_every = static_cast<int>(number);
+        } else if (arg == "--plant-every") {
+            if (!parse_number(value, number) || number < 1 || number > 1e6 || number != std::floor(number))
+                return usage_error(std::string("--plant-every: a whole number of steps 1..1000000, got '")
+                                   + value + "'");
+            opt.plant_every = static_cast<int>(number);
         } else if (arg == "--open-loop") {
             plant::Params scratch;
             const std::string err = plant::set_param(scratch, "x0", value);

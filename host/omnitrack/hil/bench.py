@@ -343,6 +343,7 @@ def _run_logged(
     reader = None
     fw = None
     target_saw: dict = {}
+    fw_usage = None
 
     def start_target(restart=False):
         err = out / ("firmware-restarted.stderr.txt" if restart else "firmware.stderr.txt")
@@ -387,7 +388,11 @@ def _run_logged(
         killed = False  # the firmware_kill fault's window: the firmware is down on purpose
         while True:
             now = time.monotonic()
-            session.tick(now, reader.started.is_set(), reader.stepped.is_set())
+            stepped = reader.stepped.is_set()
+            if stepped and fw_usage is None and fw is not None and not killed:
+                # where the firmware process's time went (make bench-hil), before it is stopped
+                fw_usage = processes.usage(fw.pid)
+            session.tick(now, reader.started.is_set(), stepped)
             if fw is None:
                 pass  # SIL: the plant kills and keeps down the firmware it runs itself
             elif reader.kill.is_set() and not killed:
@@ -484,6 +489,9 @@ def _run_logged(
         "plant_loop_wall_s": plant_result.get("wall_s"),
         # SIL: the firmware's and the plant's own time within the plant's loop
         **({"sil": plant_result["sil"]} if "sil" in plant_result else {}),
+        # the plant's loop: its integration, its waits for the replies, its CPU time and sleeps
+        **({"plant_loop": plant_result["loop"]} if "loop" in plant_result else {}),
+        **({"firmware_usage": fw_usage} if fw_usage is not None else {}),
         "simulated_s": metrics["simulated_s"],
         "realtime_factor": metrics["realtime_factor"],
         "stale_commands": plant_result.get("stale_commands"),

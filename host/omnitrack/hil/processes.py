@@ -13,6 +13,28 @@ from omnitrack import input_files
 from omnitrack.errors import RunError
 
 
+def usage(pid: int) -> dict | None:
+    """A process's CPU time and its sleeps so far, all its threads' (Linux /proc): None where it
+    cannot be read. A sleep is a voluntary context switch: each one costs a wake-up to end."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        ticks = os.sysconf("SC_CLK_TCK")
+        # the fields after the command's closing parenthesis: utime and stime are the 12th and 13th
+        fields = stat[stat.rindex(")") + 2 :].split()
+        sleeps = 0
+        for status in Path(f"/proc/{pid}/task").glob("*/status"):
+            for line in status.read_text().splitlines():
+                if line.startswith("voluntary_ctxt_switches:"):
+                    sleeps += int(line.split()[1])
+        return {
+            "user_s": int(fields[11]) / ticks,
+            "system_s": int(fields[12]) / ticks,
+            "sleeps": sleeps,
+        }
+    except (OSError, ValueError, IndexError):
+        return None
+
+
 class CpuPool:
     """Hands each lock-step run a core of its own. A run's plant and firmware share that core:
     lock-step hands control back and forth every step, and waking a process on the same core

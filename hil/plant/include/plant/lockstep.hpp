@@ -24,10 +24,13 @@ struct LockstepOptions {
     double startup_timeout_s = 30.0; // for the first command, while the firmware configures
     double startup_resend_s = 0.1;   // the sensors of step 0 are repeated until answered
     int progress_every = 1000;       // steps between progress lines on stdout
-    std::string log_path;            // LCM event log of the run; empty: none
-    double drain_s = 0.05;           // after the last step, log until the run's traffic is quiet this long
-    double drain_cap_s = 1.0;        // but no longer than this: a flood must not keep the run open
-    double stop_wait_s = 2.0;        // after the last step, wait this long for the bench's stop command
+    // PLANT goes to the bus every this many steps, and the first and the last: no process reads it
+    // during a run but a viewer, and each message wakes every process on the bus. The log holds all.
+    int plant_every = 10;
+    std::string log_path;     // LCM event log of the run; empty: none
+    double drain_s = 0.05;    // after the last step, log until the run's traffic is quiet this long
+    double drain_cap_s = 1.0; // but no longer than this: a flood must not keep the run open
+    double stop_wait_s = 2.0; // after the last step, wait this long for the bench's stop command
     // A CAN run: the firmware's commands come over CAN (hil/msg/omnitrack.dbc), not LCM; the
     // bench's own messages still arrive over LCM and the log holds the same channels.
     std::string can;     // "slcan:127.0.0.1:PORT" or "socketcan:IFACE"; empty: LCM
