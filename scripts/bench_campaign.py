@@ -53,7 +53,7 @@ def main(out: Path, draws: int) -> int:
 
 def _split(out: Path, rows) -> None:
     """Where a run's wall time goes, from each run's timing.json beside the campaign's rows."""
-    parts = {k: 0.0 for k in ("start", "setup", "firmware", "plant", "replies", "bus", "score")}
+    parts = {k: 0.0 for k in ("start", "setup", "firmware", "plant", "loop", "score")}
     n = 0
     for r in rows:
         path = out / "runs" / r["run_id"] / "timing.json"
@@ -61,14 +61,13 @@ def _split(out: Path, rows) -> None:
             continue
         t = json.loads(path.read_text())
         loop, sil = t.get("plant_loop_wall_s") or 0.0, t.get("sil") or {}
-        fw, pl, rep = (sil.get(k, 0.0) for k in ("firmware_s", "plant_s", "replies_s"))
+        fw, pl = (sil.get(k, 0.0) for k in ("firmware_s", "plant_s"))
         score = t.get("score_s") or 0.0
         parts["start"] += r["wall_s"] - t["wall_s"] - score
         parts["setup"] += t["wall_s"] - loop
         parts["firmware"] += fw
         parts["plant"] += pl
-        parts["replies"] += rep
-        parts["bus"] += loop - fw - pl - rep
+        parts["loop"] += loop - fw - pl
         parts["score"] += score
         n += 1
     if not n:
@@ -79,8 +78,7 @@ def _split(out: Path, rows) -> None:
         "setup": "the bench: processes started and stopped, the run's messages",
         "firmware": "the firmware's steps (SIL: in the plant's process)",
         "plant": "the plant model's integration",
-        "replies": "the firmware's replies decoded, and the log written",
-        "bus": "the rest of the plant's loop: LCM sends, receives, the log of the bus",
+        "loop": "the rest of the plant's loop: samples, replies decoded, the log, the bus",
         "score": "scoring the log (logs/metrics.py)",
     }
     print(f"  where a run's time goes, mean of {n} runs ({total / n:.2f} s each):")

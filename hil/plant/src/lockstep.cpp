@@ -167,7 +167,8 @@ class Lockstep
     std::size_t replied_ = 0;
     // SIL: time spent in the firmware (its steps alone), in the plant's integration, and in
     // handling the firmware's replies, for the compute bound of `make bench-sil`.
-    Clock::duration firmware_time_{}, plant_time_{}, reply_time_{};
+    Clock::duration firmware_time_{}, plant_time_{};
+    Clock::time_point integrated_ = Clock::now(); // the end of the last integration
     Clock::duration wait_time_{}; // in wait_reply and free_run: the firmware and the bus
     bool plant_published_ = false;
 };
@@ -214,8 +215,9 @@ void Lockstep::flush_sensors()
     // What the bus would carry is logged at the delivery's time; the firmware's replies are
     // only copied out during it, and taken (decoded, logged) after it, so that the firmware's
     // own time is the delivery's.
-    const auto t0 = Clock::now();
-    const std::int64_t sent = wall_utime_at(t0);
+    // The samples are stamped with the time their state was integrated (they leave at once), so
+    // that two clock readings a step time the firmware: a reading costs about 2 % of a step.
+    const std::int64_t sent = wall_utime_at(integrated_);
     for (std::size_t i = 0; i < queued_; ++i)
         inbox_.record(sent, ch_sensors_, queue_[i].data(), static_cast<unsigned>(queue_[i].size()));
     const auto t1 = Clock::now();
@@ -225,7 +227,6 @@ void Lockstep::flush_sensors()
     const auto t2 = Clock::now();
     firmware_time_ += t2 - t1;
     take_replies(t2);
-    reply_time_ += (Clock::now() - t2) + (t1 - t0);
 }
 
 void Lockstep::take_replies(Clock::time_point received)
@@ -235,7 +236,12 @@ void Lockstep::take_replies(Clock::time_point received)
     for (std::size_t i = 0; i < replied_; ++i) {
         rb.data = replies_[i].bytes.data();
         rb.data_size = static_cast<std::uint32_t>(replies_[i].bytes.size());
-        inbox_.on_message(&rb, replies_[i].actuators ? ch_actuators_ : ch_telemetry_);
+        // The in-process firmware's telemetry is only logged: it did not come over the bus, so
+        // no stranger can have sent it, and the plant acts on none of it.
+        if (replies_[i].actuators)
+            inbox_.on_message(&rb, ch_actuators_);
+        else
+            inbox_.record(rb.recv_utime, ch_telemetry_, rb.data, rb.data_size);
     }
     replied_ = 0;
 }
@@ -507,6 +513,8 @@ int Lockstep::wait_reply(int k)
 {
     const int steps = sim_.dynamics().params().steps;
     const double timeout = k == 0 ? opt_.startup_timeout_s : opt_.step_timeout_s;
+    if (inbox_.received)
+        return kOk; // SIL: answered within the delivery
     const auto sent = Clock::now();
     auto last_send = sent;
     int handled = 0;
@@ -612,10 +620,12 @@ int Lockstep::run()
         flush_sensors();
         if (due != Due::kSampleReply)
             ++free_run_steps_;
-        const auto waiting = Clock::now();
+        // SIL: the reply came within the delivery, and no clock is read for a wait
+        const auto waiting = opt_.sil ? Clock::time_point{} : Clock::now();
         if (const int status = due == Due::kNothing ? free_run(k) : wait_reply(k))
             return status;
-        wait_time_ += Clock::now() - waiting;
+        if (!opt_.sil)
+            wait_time_ += Clock::now() - waiting;
         // SIL: the reply came within the delivery, so the step did not wait on the bus; the bus is
         // still read every 64 steps, so what others send on it is logged and counted in its time.
         if (opt_.sil && (k % 64) == 63 && pump(0) < 0 && !g_stop)
@@ -633,7 +643,7 @@ int Lockstep::run()
         }
         const auto integrating = Clock::now();
         sim_.step(sim_.applied_input(held_));
-        const auto integrated = Clock::now();
+        const auto integrated = integrated_ = Clock::now();
         plant_time_ += integrated - integrating;
         if (log_ && log_->failed())
             return fail(kLogError, "error: writing the log failed at step %d of %d\n", k, steps);
@@ -704,10 +714,9 @@ int Lockstep::run()
     char sil_json[160] = "";
     if (opt_.sil)
         std::snprintf(sil_json, sizeof sil_json,
-                      ", \"sil\": {\"firmware_s\": %.6f, \"plant_s\": %.6f, \"replies_s\": %.6f}",
+                      ", \"sil\": {\"firmware_s\": %.6f, \"plant_s\": %.6f}",
                       std::chrono::duration<double>(firmware_time_).count(),
-                      std::chrono::duration<double>(plant_time_).count(),
-                      std::chrono::duration<double>(reply_time_).count());
+                      std::chrono::duration<double>(plant_time_).count());
     if (inbox_.malformed > 0)
         std::fprintf(stderr, "plant: %d messages refused before decoding (size or length fields)\n",
                      inbox_.malformed);
