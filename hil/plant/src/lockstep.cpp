@@ -169,7 +169,7 @@ class Lockstep
     // handling the firmware's replies, for the compute bound of `make bench-sil`.
     Clock::duration firmware_time_{}, plant_time_{};
     Clock::time_point integrated_ = Clock::now(); // the end of the last integration
-    Clock::duration wait_time_{}; // in wait_reply and free_run: the firmware and the bus
+    Clock::duration wait_time_{};                 // in wait_reply and free_run: the firmware and the bus
     bool plant_published_ = false;
 };
 
@@ -713,8 +713,7 @@ int Lockstep::run()
         process.ru_nivcsw);
     char sil_json[160] = "";
     if (opt_.sil)
-        std::snprintf(sil_json, sizeof sil_json,
-                      ", \"sil\": {\"firmware_s\": %.6f, \"plant_s\": %.6f}",
+        std::snprintf(sil_json, sizeof sil_json, ", \"sil\": {\"firmware_s\": %.6f, \"plant_s\": %.6f}",
                       std::chrono::duration<double>(firmware_time_).count(),
                       std::chrono::duration<double>(plant_time_).count());
     if (inbox_.malformed > 0)
