@@ -174,7 +174,7 @@ fw-cppcheck: $(PROTOCOL_H) $(LCM_CHECK_H) $(CAN_GEN_H) $(FW_OUT)/posix/include/o
 		-I$(FW_OUT)/posix/include -Ifirmware/links/lcm -Ifirmware/links/can -Ifirmware/links/posix -Ifirmware/boards/posix -I$(FW_TEST_DIR) \
 		firmware $(FW_TEST_DIR)
 	$(Q)cppcheck --quiet --error-exitcode=1 --std=c11 --enable=warning,style,performance,portability \
-		--suppress=missingIncludeSystem hil/hub
+		--suppress=missingIncludeSystem hil/hub hil/pingpong host/native
 	@echo "  fw-cppcheck: clean"
 
 # --- benchmark ---------------------------------------------------------------------------------
@@ -205,11 +205,11 @@ bench-firmware: $(FW_BENCH_BIN) $(FW_LIB_ARM)
 # --- lint: the C style (.clang-format, check mode) and cppcheck ------------------------------
 FW_FORMAT_SRC = $(filter-out firmware/core/ot_trig_tables.c,$(shell git ls-files 'firmware/*.c' 'firmware/*.h' \
                 'test/firmware/*.c' 'test/firmware/*.h' 'test/fuzz/*.c' 'test/fuzz/*.cpp' 'hil/plant/*.cpp' 'hil/plant/*.hpp' \
-                'hil/hub/*.c' 2>/dev/null))
+                'hil/hub/*.c' 'hil/pingpong/*.c' 'host/native/*.c' 2>/dev/null))
 LINT_STEPS += lint-c
 .PHONY: lint-c
 lint-c: fw-cppcheck
-	@echo "  FORMAT  firmware test/firmware hil/plant hil/hub"
+	@echo "  FORMAT  firmware test/firmware hil/plant hil/hub hil/pingpong host/native"
 	$(Q)clang-format --dry-run -Werror $(FW_FORMAT_SRC)
 
 # --- the STM32F405 images: the portable parts, the stm32f405 board and the stm32-can link ------

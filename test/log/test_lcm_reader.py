@@ -127,3 +127,83 @@ def test_fixed_size_messages_gather_as_lcm_gen_decodes_them(sil_log):
         msg = decode_exact(types.telemetry_t, log.data(i))
         assert (row["seq"], row["utime"]) == (msg.seq, msg.utime)
         assert row["x_d"].tolist() == list(msg.x_d) and row["u"].tolist() == list(msg.u)
+
+
+def _both_walks(data: bytes):
+    """The compiled walk and the numpy one of the same bytes, as comparable tuples."""
+    from omnitrack.logs import headers, native_walk
+
+    def fields(w):
+        arrays = (w.starts, w.channel_lens, w.data_lens)
+        return (w.events, w.end, w.size, w.why, w.last, w.lcm_drops_last, *map(list, arrays))
+
+    compiled = headers.walk_mapped(data)
+    library = native_walk.library
+    try:
+        native_walk.library = lambda: None  # the numpy walk
+        plain = headers.walk_mapped(data)
+    finally:
+        native_walk.library = library
+    return compiled, plain, fields(compiled), fields(plain)
+
+
+def test_the_compiled_walk_is_built_and_walks_as_the_numpy_one(small_log, sil_log):
+    """The checkout's build carries the compiled walk; on every cut of a small log, every bit of
+    its first 4 kB flipped and a SIL run's log, it finds what the numpy walk finds, and numbers
+    the channels, reads the event numbers, timestamps and data heads as the file holds them."""
+    from omnitrack.logs import native_walk
+
+    assert native_walk.library() is not None, "make builds build/host/liblcmlog_walk.so"
+    data = small_log.read_bytes()
+    variants = [data[:n] for n in range(0, len(data) + 1)]
+    for bit in range(8 * FLIPPED_BYTES):
+        variant = bytearray(data)
+        variant[bit // 8] ^= 1 << (bit % 8)
+        variants.append(bytes(variant))
+    variants.append(sil_log.read_bytes())
+    for k, v in enumerate(variants):
+        if len(v) < 28:
+            continue  # no header: neither walk starts
+        compiled, plain, a, b = _both_walks(v)
+        assert a == b, k
+        u8 = np.frombuffer(v, dtype=np.uint8)
+        for i, at in enumerate(compiled.starts.tolist()):
+            assert compiled.eventnums[i] == int.from_bytes(v[at + 4 : at + 12], "big", signed=True)
+            assert compiled.utimes[i] == int.from_bytes(v[at + 12 : at + 20], "big", signed=True)
+            body = at + 28 + int(compiled.channel_lens[i])
+            head = v[body : body + min(32, int(compiled.data_lens[i]))]
+            assert bytes(compiled.heads[i]) == head + bytes(32 - len(head))
+            if i > 200:
+                break  # the first events of each variant: the rest is the same loop
+        del u8
+        try:
+            ours = LcmLog("variant", v) if compiled.events else None
+        except DamagedLogError:
+            ours = None  # a first channel name that is not UTF-8: refused, as lcm's reader does
+        if ours is not None:
+            names = [
+                bytes(v[s + 28 : s + 28 + c])
+                for s, c in zip(plain.starts.tolist(), plain.channel_lens.tolist())
+            ]
+            ids = {n: i for i, n in enumerate(dict.fromkeys(names))}
+            assert (
+                ours.channel_id[: len(names)].tolist() == [ids[n] for n in names][: ours.events]
+            ), k
+
+
+def test_a_log_of_more_channels_than_the_compiled_walk_numbers_reads_the_same(tmp_path):
+    """300 distinct channels: the compiled walk leaves their numbering to numpy's way."""
+    import lcm
+
+    from omnitrack.logs import native_walk
+
+    path = tmp_path / "many.lcmlog"
+    log = lcm.EventLog(str(path), "w", overwrite=True)
+    for i in range(300):
+        log.write_event(1000 + i, f"CH{i % 300:04d}", b"\x01" * (i % 40))
+        log.write_event(2000 + i, "CH0000", b"x")
+    log.close()
+    ours = LcmLog(path)
+    assert ours.channels == [f"CH{i:04d}" for i in range(300)]
+    assert ours.events == 600 and native_walk.MAX_NAMES < 300
+    assert [tuple(e) for e in ours] == _reference(path)[0]

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from omnitrack.errors import DamagedLogError, InputError
 from omnitrack.logs.reader import LogEvents
-from omnitrack.messages import can_frames, lcmtypes
+from omnitrack.messages import lcmtypes
 from omnitrack.messages.registry import MalformedMessage, decode_exact
 
 SUFFIXES = (".log", ".asc", ".blf")
@@ -59,6 +59,7 @@ class CanEvents:
 
     def __iter__(self) -> Iterator[tuple[int, str, str, dict]]:
         from omnitrack.logs.can_readers import CanLogDamage
+        from omnitrack.messages import can_frames  # cantools loads only for a CAN log's frames
 
         kind = self._reader.kind
         try:

@@ -17,8 +17,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from omnitrack import input_files
+from omnitrack.logs import native_walk
 
 SYNC = 0xEDA1DA01
+_SYNC_BYTES = SYNC.to_bytes(4, "big")
 _NONE = np.zeros(0, dtype=np.int64)
 HEADER = struct.Struct(">IqqII")
 HEADER_BYTES = HEADER.size
@@ -46,6 +48,11 @@ class Walk:
     starts: np.ndarray = field(default_factory=lambda: _NONE)
     channel_lens: np.ndarray = field(default_factory=lambda: _NONE)
     data_lens: np.ndarray = field(default_factory=lambda: _NONE)
+    # the compiled walk reads their numbers and timestamps too (None: read them on demand)
+    eventnums: np.ndarray | None = None
+    utimes: np.ndarray | None = None
+    heads: np.ndarray | None = None  # (events, native_walk.HEAD_BYTES): each data's first bytes
+    names: tuple | None = None  # (ids, firsts): the events' channels numbered, as native_walk's
 
 
 def walk(path) -> Walk:
@@ -68,11 +75,14 @@ def map_file(path) -> mmap.mmap | bytes:
 
 
 def walk_mapped(mapped) -> Walk:
-    """The walk over a log's mapped bytes."""
+    """The walk over a log's mapped bytes: compiled where the build made it, else with numpy."""
     size = len(mapped)
     if size < HEADER_BYTES:
         return Walk(0, 0, size, _not_a_header(size, 0))
     b = np.frombuffer(mapped, dtype=np.uint8)
+    native = native_walk.walk(b, MAX_CHANNEL, MAX_DATA)
+    if native is not None:
+        return _native(b, size, *native)
     # the big-endian uint32 at every byte offset, unaligned: one gather reads a length
     u32 = np.ndarray(shape=(size - 3,), dtype=">u4", buffer=mapped, strides=(1,))
     starts = _sync_words(b, u32, size)
@@ -110,6 +120,23 @@ def walk_mapped(mapped) -> Walk:
         events, offset, last = events + 1, int(ends[k]), offset
         if offset == size:
             return found(events, size, None, last)
+
+
+def _native(b, size, stop, events, end, last, bad, arrays, heads, names) -> Walk:
+    starts, channel, data, eventnums, utimes = arrays
+    drops = False
+    if stop == native_walk.STOP_END:
+        why = None
+    elif stop == native_walk.STOP_BAD_LENGTHS:
+        ch, dl = bad
+        why = _bad_lengths(ch, dl, end + HEADER_BYTES + ch + dl <= size)
+    else:
+        why = _not_a_header(size, end)
+        # as the numpy walk has it: four more bytes that are no sync word after sound events
+        drops = events > 0 and end + 4 <= size and bytes(b[end : end + 4]) != _SYNC_BYTES
+    return Walk(
+        events, end, size, why, last, drops, starts, channel, data, eventnums, utimes, heads, names
+    )
 
 
 def _sync_words(b: np.ndarray, u32: np.ndarray, size: int) -> np.ndarray:

@@ -95,7 +95,9 @@ def log_info(path, progress=False):
     types = known_types()
     log = LcmLog(path)
     channels: dict[str, ChannelStats] = {}
-    order = np.argsort(log.channel_id, kind="stable")
+    # small numbers sort by radix: a log with few channels is grouped in one pass
+    ids = log.channel_id.astype(np.uint16) if len(log.channels) <= 1 << 16 else log.channel_id
+    order = np.argsort(ids, kind="stable")
     bounds = np.searchsorted(log.channel_id[order], np.arange(len(log.channels) + 1))
     for cid, name in enumerate(log.channels):
         which = order[bounds[cid] : bounds[cid + 1]]

@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from omnitrack.errors import DamagedLogError, InputError
-from omnitrack.logs import headers
+from omnitrack.logs import headers, native_walk
 from omnitrack.messages import lcmtypes
 from omnitrack.messages.registry import MessageType
 
@@ -123,7 +123,10 @@ class LcmLog(Stops):
         starts = self._starts = walk.starts
         channel_len, self.data_len = walk.channel_lens, walk.data_lens
         self.data_at = starts + headers.HEADER_BYTES + channel_len
-        ids, keys, first = self._channel_names(starts, channel_len)
+        self._heads = walk.heads  # the compiled walk's copy of each data's first bytes, or None
+        if walk.eventnums is not None and walk.utimes is not None:  # the compiled walk's
+            self.eventnum, self.timestamp = walk.eventnums, walk.utimes
+        ids, keys, first = self._channel_names(starts, channel_len, walk.names)
         self.channels: list[str] = []  # the channel names, in order of appearance
         for key, at in zip(keys, first):
             try:
@@ -137,6 +140,9 @@ class LcmLog(Stops):
                     ) from None
                 self.truncated_at, self.why = int(starts[at]), why
                 ids, self._starts = ids[:at], starts[:at]
+                for name in ("eventnum", "timestamp", "_heads"):
+                    if self.__dict__.get(name) is not None:
+                        self.__dict__[name] = self.__dict__[name][:at]
                 self.data_len, self.data_at = self.data_len[:at], self.data_at[:at]
                 break
         self.channel_id = ids
@@ -157,6 +163,9 @@ class LcmLog(Stops):
 
     def _gather(self, dtype: str, at: np.ndarray) -> np.ndarray:
         """The big-endian numbers at byte offsets `at`, unaligned (all inside the file)."""
+        native = native_walk.gather(self._u8, dtype, at)
+        if native is not None:
+            return native
         width = np.dtype(dtype).itemsize
         view = np.ndarray((self.size - width + 1,), dtype=dtype, buffer=self._buf, strides=(1,))
         return view[at]
@@ -171,9 +180,18 @@ class LcmLog(Stops):
         )
         return view[at]
 
-    def _channel_names(self, starts, channel_len):
+    def _channel_names(self, starts, channel_len, named=None):
         """Each event's channel as an index into the distinct names, numbered in order of first
         appearance; the names' bytes; and the event where each first appears."""
+        if named is not None:  # compiled: already numbered in order of first appearance
+            ids, firsts = named
+            keys_in_order = [
+                bytes(self._buf[a : a + w])
+                for a, w in zip(
+                    (starts[firsts] + headers.HEADER_BYTES).tolist(), channel_len[firsts].tolist()
+                )
+            ]
+            return ids, keys_in_order, firsts.tolist()
         ids = np.empty(len(starts), dtype=np.int64)
         keys: list[bytes] = []  # per distinct name, in no order yet
         first: list[int] = []
@@ -224,10 +242,22 @@ class LcmLog(Stops):
     def fingerprints(self, which: np.ndarray) -> np.ndarray:
         """The first 8 bytes of each event's data as an unsigned integer; 0 where the data is
         shorter (no lcm fingerprint is 0)."""
+        if self._heads is not None:
+            out = self._head(which, 0, ">u8")
+            out[self.data_len[which] < 8] = 0  # the head's zeros would not fill it
+            return out
         out = np.zeros(len(which), dtype=np.uint64)
         long_enough = self.data_len[which] >= 8
         out[long_enough] = self._gather(">u8", self.data_at[which][long_enough])
         return out
+
+    def _head(self, which: np.ndarray, offset: int, dtype: str) -> np.ndarray:
+        """The numbers at `offset` in the data of the events `which`, from the walk's heads."""
+        dt = np.dtype(dtype)
+        h = self._heads
+        assert h is not None  # the callers ask only where the walk kept heads
+        column = np.ndarray((h.shape[0],), dtype=dt, buffer=h, offset=offset, strides=(h.shape[1],))
+        return column[which].astype(dt.newbyteorder("="))
 
     def fixed(self, which: np.ndarray, cls):
         """(messages, well-formed): of the events `which`, those whose body is exactly one
@@ -238,6 +268,9 @@ class LcmLog(Stops):
         at = self.data_at[which][ok]
         if self.size < dtype.itemsize:
             return np.zeros(0, dtype=dtype), ok
+        native = native_walk.gather_rows(self._u8, dtype, at)
+        if native is not None:
+            return native, ok
         # a record starting at every byte: one gather copies each message whole
         view = np.ndarray((self.size - dtype.itemsize + 1,), dtype, self._buf, 0, (1,))
         return view[at], ok
@@ -254,4 +287,6 @@ class LcmLog(Stops):
     def field(self, which: np.ndarray, offset: int, dtype: str) -> np.ndarray:
         """The big-endian number at `offset` in the body of each event of `which`, whose body
         must be long enough (well_formed)."""
+        if self._heads is not None and offset + np.dtype(dtype).itemsize <= self._heads.shape[1]:
+            return self._head(which, offset, dtype)
         return self._gather(dtype, self.data_at[which] + offset)

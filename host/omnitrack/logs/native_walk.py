@@ -1,0 +1,129 @@
+"""The compiled walk of an LCM log's events (host/native/lcmlog_walk.c), where the build made it:
+build/host/liblcmlog_walk.so, loaded with ctypes. It gives the same walk as headers' numpy one,
+in one pass and about ten times sooner; without it (a wheel installed without a build) the
+numpy walk serves. OMNITRACK_NUMPY_WALK=1 asks for the numpy walk (the tests compare the two)."""
+
+import ctypes
+import functools
+import os
+
+import numpy as np
+
+from omnitrack import builddir
+
+LIBRARY = ("host", "liblcmlog_walk.so")
+STOP_END, STOP_NO_HEADER, STOP_BAD_LENGTHS = 0, 1, 2
+MAX_NAMES = 256  # distinct channels told apart here; a log with more goes to numpy's way
+
+
+class _Walk(ctypes.Structure):
+    _fields_ = [
+        ("events", ctypes.c_int64),
+        ("names", ctypes.c_int64),
+        ("end", ctypes.c_int64),
+        ("last", ctypes.c_int64),
+        ("stop", ctypes.c_int32),
+        ("bad_channel", ctypes.c_uint32),
+        ("bad_data", ctypes.c_uint32),
+    ]
+
+
+_I64 = ctypes.POINTER(ctypes.c_int64)
+
+
+@functools.cache
+def library():
+    """The loaded library, or None where it is not built (or the numpy walk is asked for)."""
+    if os.environ.get("OMNITRACK_NUMPY_WALK") == "1":
+        return None
+    path = builddir.path(*LIBRARY)
+    if not path.is_file():
+        return None
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError:
+        return None
+    lib.ot_lcmlog_walk.restype = ctypes.c_int64
+    lib.ot_lcmlog_walk.argtypes = [
+        ctypes.c_void_p, ctypes.c_int64, ctypes.c_uint32, ctypes.c_uint32, ctypes.c_int64,
+        _I64, _I64, _I64, _I64, _I64, ctypes.c_void_p, ctypes.c_int32, _I64, ctypes.c_int64, _I64,
+        _I64, ctypes.POINTER(_Walk),
+    ]  # fmt: skip
+    lib.ot_lcmlog_gather_be.restype = ctypes.c_int
+    lib.ot_lcmlog_gather_be.argtypes = [
+        ctypes.c_void_p, ctypes.c_int64, _I64, ctypes.c_int64, ctypes.c_int32, ctypes.c_void_p,
+    ]  # fmt: skip
+    lib.ot_lcmlog_gather_rows.restype = ctypes.c_int
+    lib.ot_lcmlog_gather_rows.argtypes = [
+        ctypes.c_void_p, ctypes.c_int64, _I64, ctypes.c_int64, ctypes.c_int64, ctypes.c_void_p,
+    ]  # fmt: skip
+    return lib
+
+
+def gather_rows(u8: np.ndarray, dtype: np.dtype, at: np.ndarray):
+    """The records of `dtype` whose bytes start at the offsets `at`, copied whole; None without
+    the library."""
+    lib = library()
+    if lib is None:
+        return None
+    at = np.ascontiguousarray(at, dtype=np.int64)
+    out = np.empty(len(at), dtype=dtype)
+    if lib.ot_lcmlog_gather_rows(
+        u8.ctypes.data, len(u8), _p(at), len(at), dtype.itemsize, out.ctypes.data
+    ):
+        raise IndexError("a record outside the log")  # the callers' offsets are inside it
+    return out
+
+
+def gather(u8: np.ndarray, dtype: str, at: np.ndarray):
+    """The big-endian numbers of `dtype` (">i4", ">u8", ...) at the byte offsets `at`, as native
+    numbers; None without the library, or for a dtype it does not read."""
+    lib = library()
+    dt = np.dtype(dtype)
+    if lib is None or dt.byteorder != ">" or dt.itemsize not in (4, 8) or dt.kind not in "iu":
+        return None
+    at = np.ascontiguousarray(at, dtype=np.int64)
+    out = np.empty(len(at), dtype=dt.newbyteorder("="))
+    if lib.ot_lcmlog_gather_be(
+        u8.ctypes.data, len(u8), _p(at), len(at), dt.itemsize, out.ctypes.data
+    ):
+        raise IndexError("a gather outside the log")  # the callers' offsets are inside it
+    return out
+
+
+def _p(a: np.ndarray):
+    return a.ctypes.data_as(_I64)
+
+
+HEAD_BYTES = 32  # of each event's data kept by the walk: a message's fingerprint, utime and seq
+
+
+def walk(u8: np.ndarray, max_channel: int, max_data: int):
+    """(stop, events, end, last, bad lengths, [starts, channel lens, data lens, event numbers,
+    timestamps], heads, names) of the log whose bytes `u8` holds: heads[i] the first HEAD_BYTES
+    of event i's data (zeros past its end); names (ids, firsts) each event's channel numbered in
+    order of first appearance and the event where each first appears, or None for more than
+    MAX_NAMES of them. None without the library."""
+    lib = library()
+    if lib is None:
+        return None
+    size = len(u8)
+    # room for events of 64 bytes on average (a bench log's are over 150): pages that no
+    # event fills are never touched; a log of smaller ones is walked again, as long as it needs
+    capacity = size // 64 + 1
+    while True:
+        out = _Walk()
+        arrays = [np.empty(capacity, dtype=np.int64) for _ in range(6)]
+        heads = np.empty((capacity, HEAD_BYTES), dtype=np.uint8)
+        firsts, scratch = np.empty(MAX_NAMES, dtype=np.int64), np.empty(MAX_NAMES, dtype=np.int64)
+        n = lib.ot_lcmlog_walk(
+            u8.ctypes.data, size, max_channel, max_data, capacity, *map(_p, arrays[:5]),
+            heads.ctypes.data, HEAD_BYTES, _p(arrays[5]), MAX_NAMES, _p(firsts), _p(scratch), out,
+        )  # fmt: skip
+        if n <= capacity:
+            break
+        capacity = n
+    cut = [a[:n] for a in arrays]
+    names = None if out.names < 0 else (cut[5], firsts[: out.names].copy())
+    stop = (out.stop, out.events, out.end, out.last, (out.bad_channel, out.bad_data))
+    return *stop, cut[:5], heads[:n], names
