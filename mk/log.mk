@@ -2,13 +2,16 @@
 # BENCH_LOG=any.lcmlog.
 BENCH_LOG ?= $(BUILD)/bench-hil/run.lcmlog
 
-# The compiled walk of a log's events (host/native/), loaded by omnitrack.logs.native_walk.
-LOG_WALK_LIB := $(BUILD)/host/liblcmlog_walk.so
-BUILD_TARGETS += $(LOG_WALK_LIB)
-$(LOG_WALK_LIB): host/native/lcmlog_walk.c
+# The compiled parts of the log tools (host/native/: the walk of a log's events, the path
+# search), loaded by omnitrack.logs.native_walk. No contraction into fused multiply-adds: the
+# path search must give numpy's bits.
+LOGS_NATIVE_LIB := $(BUILD)/host/libomnitrack_logs.so
+BUILD_TARGETS += $(LOGS_NATIVE_LIB)
+$(LOGS_NATIVE_LIB): host/native/lcmlog_walk.c host/native/path_search.c
 	@mkdir -p $(@D)
 	@echo "  CC      $@"
-	$(Q)$(CC) -std=c11 -O2 -Wall -Wextra -Werror -Wshadow -Wconversion -fPIC -shared -o $@ $<
+	$(Q)$(CC) -std=c11 -O2 -ffp-contract=off -fno-fast-math -Wall -Wextra -Werror -Wshadow -Wconversion \
+		-fPIC -shared -o $@ $^ -lm
 
 .PHONY: bench-log
 bench-log: deps $(BUILD_TARGETS)

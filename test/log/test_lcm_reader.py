@@ -153,7 +153,7 @@ def test_the_compiled_walk_is_built_and_walks_as_the_numpy_one(small_log, sil_lo
     the channels, reads the event numbers, timestamps and data heads as the file holds them."""
     from omnitrack.logs import native_walk
 
-    assert native_walk.library() is not None, "make builds build/host/liblcmlog_walk.so"
+    assert native_walk.library() is not None, "make builds build/host/libomnitrack_logs.so"
     data = small_log.read_bytes()
     variants = [data[:n] for n in range(0, len(data) + 1)]
     for bit in range(8 * FLIPPED_BYTES):

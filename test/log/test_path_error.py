@@ -351,3 +351,68 @@ def test_the_curve_of_each_path_is_its_trajectory():
         path_error.PathCurve([[0.0, 0.0]])
     with pytest.raises(ValueError):
         path_error.PathCurve([[0.0, 0.0], [math.inf, 1.0]])
+
+
+def _searched(info, pos, setpoint, compiled: bool):
+    """Every recorded distance and the state after the run, by the compiled search or numpy's."""
+    from omnitrack.logs import native_walk
+
+    library = native_walk.library
+    try:
+        if not compiled:
+            native_walk.library = lambda: None
+        search = path_error.LocalSearch(
+            path_error.curve_of(info), path_error.window_segments(), keep=True
+        )
+        rows = (
+            np.column_stack([pos, setpoint])
+            if setpoint is not None
+            else np.column_stack([pos, np.full_like(pos, math.nan)])
+        )
+        search.add_rows(rows[: len(rows) // 3])
+        for row in rows[len(rows) // 3 : len(rows) // 2]:
+            search.add(*map(float, row))  # blocks of another length, and the state between them
+        search.add_rows(rows[len(rows) // 2 :])
+        result = search.result()
+    finally:
+        native_walk.library = library
+    state = (search.k, search.k_max, search.k_set, search.set_on_curve, search.restarts)
+    return result, search.kept, state, search.excess
+
+
+def test_the_compiled_search_gives_numpy_s_distances_to_the_bit():
+    """The compiled path search (host/native/path_search.c) against numpy's block search, on a
+    restart past a cusp, a robot cutting across the rose's loops, a periodic circle run twice
+    round with a gap, and set points that jump: every distance, the sums and the state equal."""
+    from omnitrack.logs import native_walk
+
+    assert native_walk.library() is not None, "make builds build/host/libomnitrack_logs.so"
+    cases = []
+    info, xy, setpoint, pos, _, _ = _turning_short()
+    pos[4321] = [math.nan, 0.0]
+    setpoint[999] = [math.nan, math.nan]
+    setpoint[2000] = setpoint[2000] + 3.0  # a jump off the curve and back
+    cases.append((info, pos, setpoint))
+    info, xy, span, _ = _exact("rose")
+    t = np.arange(0.0, span, 0.005)
+    sp = xy(t)
+    legs = sp[:: int(20.0 / 0.005)]
+    chords = np.vstack(
+        [np.linspace(a, b, int(20.0 / 0.005), endpoint=False) for a, b in zip(legs[:-1], legs[1:])]
+    )
+    sp = sp[int(20.0 / 0.005) :]
+    cases.append((info, chords[: len(sp)], sp))
+    info, xy, span, periodic = _exact("circle")
+    _, circle_pos = _run(xy, span, periodic, seed=9, offset=0.2)
+    circle_pos[1234] = [math.nan, 0.0]
+    cases.append((info, circle_pos, None))
+    info, xy, span, periodic = _exact("waypoints")
+    tau, door = _run(xy, span, periodic, seed=3, offset=0.05)
+    cases.append((info, door, xy(tau)))
+    restarts = 0
+    for info, pos, sp in cases:
+        compiled, plain = (_searched(info, pos, sp, c) for c in (True, False))
+        assert compiled[:3] == plain[:3]
+        assert compiled[3] == plain[3] or (compiled[3] == plain[3] == -math.inf)
+        restarts += compiled[2][4]
+    assert restarts > 0

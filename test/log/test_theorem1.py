@@ -298,3 +298,31 @@ def test_the_textbook_design_is_not_scored_with_eq_23s_bound():
     assert bound is None and "hinf" in why and "Eq. (23)" in why
     bound, why = metrics._theorem1(info, None, lcmtypes.load(), design_unknown="not built")
     assert bound is None and why == "not built"
+
+
+def test_the_design_s_p_is_cached_by_its_values_and_the_synthesis_code(tmp_path, monkeypatch):
+    """riccati_p synthesises P once per design's values; then reads it back from the build's
+    cache, bit for bit, without synthesising; another design's values, or a cache entry that is
+    damaged, is synthesised again."""
+    from omnitrack.design import synthesis
+    from omnitrack.logs import theorem1 as t1
+
+    monkeypatch.setattr(t1.builddir, "path", lambda *parts: tmp_path.joinpath(*parts))
+    robot = load_robot(ROOT / "gains" / "paper_robot.toml")
+    truth = synthesis.synthesise(robot).P.tolist()
+    assert t1.riccati_p(robot) == truth
+    entries = list((tmp_path / "cache" / "theorem1").glob("*.json"))
+    assert len(entries) == 1
+
+    def refuse(_):
+        raise AssertionError("synthesised again")
+
+    monkeypatch.setattr(t1, "synthesise", refuse)
+    assert t1.riccati_p(robot) == truth  # from the cache
+    heavier = robot.replace(mass_kg=robot.mass_kg + 1.0)
+    with pytest.raises(AssertionError):
+        t1.riccati_p(heavier)  # other values: another entry
+    for damage in ("", "{", '{"P": [[1]]}', '{"P": "x"}', '{"Q": []}'):
+        entries[0].write_text(damage)
+        with pytest.raises(AssertionError):
+            t1.riccati_p(robot)

@@ -67,5 +67,17 @@ def _stack(x, y, th):
     return tuple(np.stack([x[i], y[i], th[i]], axis=-1) for i in range(3))
 
 
+def positions(name, t, t0):
+    """(N, 2): the x and y of X_d alone, by the same expressions as evaluate's, to the bit."""
+    if name == "circle":
+        a = 0.05 * np.pi * np.asarray(t, dtype=float) - np.pi / 2
+        return np.stack([np.cos(a), np.sin(a) + 1], axis=-1)
+    s = sigma(t, t0)[0]
+    c, sn = np.cos(s), np.sin(s)
+    if name == "rose":
+        return np.stack([4 * c**2 + 2 * c, 2 * np.sin(2 * s) + 2 * sn], axis=-1)
+    return np.stack([4 * c**3, 4 * sn**3], axis=-1)
+
+
 def evaluate(name, t, t0):
     return {"rose": rose, "astroid": astroid, "circle": circle}[name](t, t0)

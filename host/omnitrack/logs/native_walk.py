@@ -1,7 +1,9 @@
-"""The compiled walk of an LCM log's events (host/native/lcmlog_walk.c), where the build made it:
-build/host/liblcmlog_walk.so, loaded with ctypes. It gives the same walk as headers' numpy one,
-in one pass and about ten times sooner; without it (a wheel installed without a build) the
-numpy walk serves. OMNITRACK_NUMPY_WALK=1 asks for the numpy walk (the tests compare the two)."""
+"""The compiled parts of the log tools (host/native/), where the build made them:
+build/host/libomnitrack_logs.so, loaded with ctypes. The walk of an LCM log's events
+(lcmlog_walk.c) gives the same walk as headers' numpy one, in one pass and about ten times
+sooner; the path search (path_search.c) the same distances as path_error.LocalSearch's numpy
+one. Without the library (a wheel installed without a build) numpy's serve.
+OMNITRACK_NUMPY_WALK=1 asks for numpy's (the tests compare the two)."""
 
 import ctypes
 import functools
@@ -11,7 +13,7 @@ import numpy as np
 
 from omnitrack import builddir
 
-LIBRARY = ("host", "liblcmlog_walk.so")
+LIBRARY = ("host", "libomnitrack_logs.so")
 STOP_END, STOP_NO_HEADER, STOP_BAD_LENGTHS = 0, 1, 2
 MAX_NAMES = 256  # distinct channels told apart here; a log with more goes to numpy's way
 
@@ -29,6 +31,57 @@ class _Walk(ctypes.Structure):
 
 
 _I64 = ctypes.POINTER(ctypes.c_int64)
+_F64 = ctypes.POINTER(ctypes.c_double)
+
+
+class Curve(ctypes.Structure):
+    """path_search.c's struct ot_curve: segment k from (ax, ay)[k] along (dx, dy)[k]."""
+
+    _fields_ = [
+        *((name, _F64) for name in ("ax", "ay", "dx", "dy", "inv")),
+        ("n", ctypes.c_int64),
+        ("periodic", ctypes.c_int32),
+    ]
+
+
+class Search(ctypes.Structure):
+    """path_search.c's struct ot_search: the search's settings and the state it carries."""
+
+    _fields_ = [
+        ("window", ctypes.c_int64),
+        ("reach", ctypes.c_int64),
+        ("on_curve_m", ctypes.c_double),
+        ("restart_m", ctypes.c_double),
+        ("k", ctypes.c_int64),
+        ("k_max", ctypes.c_int64),
+        ("k_set", ctypes.c_int64),
+        ("has_k_set", ctypes.c_int32),
+        ("set_on_curve", ctypes.c_int32),
+        ("restarts", ctypes.c_int64),
+        ("excess", ctypes.c_double),
+    ]
+
+
+def path_search(curve, search, rows: np.ndarray):
+    """The distances of path_search.c for the rows (m, 4) of x, y, xd, yd, the state going on in
+    `search` (a Search); curve: (Curve, the arrays it points into); None without the library."""
+    lib = library()
+    if lib is None:
+        return None
+    rows = np.ascontiguousarray(rows, dtype=np.float64)
+    dist = np.empty(len(rows), dtype=np.float64)
+    lib.ot_path_search(ctypes.byref(curve[0]), ctypes.byref(search), rows.ctypes.data, len(rows),
+                       dist.ctypes.data)  # fmt: skip
+    return dist
+
+
+def curve_of(a: np.ndarray, d: np.ndarray, inv: np.ndarray, periodic: bool):
+    """(Curve, its arrays) for segments from a (n, 2) along d (n, 2), 1/|d|^2 inv."""
+    arrays = [
+        np.ascontiguousarray(v, dtype=np.float64) for v in (a[:, 0], a[:, 1], d[:, 0], d[:, 1], inv)
+    ]
+    c = Curve(*(v.ctypes.data_as(_F64) for v in arrays), len(arrays[0]), int(periodic))
+    return c, arrays  # the arrays live as long as the Curve is used
 
 
 @functools.cache
@@ -52,6 +105,11 @@ def library():
     lib.ot_lcmlog_gather_be.restype = ctypes.c_int
     lib.ot_lcmlog_gather_be.argtypes = [
         ctypes.c_void_p, ctypes.c_int64, _I64, ctypes.c_int64, ctypes.c_int32, ctypes.c_void_p,
+    ]  # fmt: skip
+    lib.ot_path_search.restype = None
+    lib.ot_path_search.argtypes = [
+        ctypes.POINTER(Curve), ctypes.POINTER(Search), ctypes.c_void_p, ctypes.c_int64,
+        ctypes.c_void_p,
     ]  # fmt: skip
     lib.ot_lcmlog_gather_rows.restype = ctypes.c_int
     lib.ot_lcmlog_gather_rows.argtypes = [

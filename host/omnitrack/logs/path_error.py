@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 from omnitrack.design import trajectories
+from omnitrack.logs import native_walk
 from omnitrack.messages import protocol
 
 ARC_STEP_M = 0.002
@@ -148,6 +149,7 @@ class LocalSearch:
         self.kept: list | None = [] if keep else None  # keep: each position's distance
         c = curve
         self._seg = (c.a[:, 0], c.a[:, 1], c.d[:, 0], c.d[:, 1], c.inv_dd)
+        self._native_curve = None  # the compiled search's view of the curve, once made
 
     def add(self, x: float, y: float, xd: float = math.nan, yd: float = math.nan) -> None:
         """The robot's position, and the set point's where it is known (else NaN)."""
@@ -192,11 +194,32 @@ class LocalSearch:
             self._take(rows)
 
     def _take(self, rows: np.ndarray) -> None:
-        caps, k_set, has_set = self._bounds(rows)
-        dist = self._measure(rows[:, 0].copy(), rows[:, 1].copy(), caps, k_set, has_set)
+        dist = self._compiled(rows)
+        if dist is None:
+            caps, k_set, has_set = self._bounds(rows)
+            dist = self._measure(rows[:, 0].copy(), rows[:, 1].copy(), caps, k_set, has_set)
         self.distances_kept.append(dist)
         if self.kept is not None:
             self.kept.extend(dist.tolist())
+
+    def _compiled(self, rows: np.ndarray):
+        """The block's distances by the compiled search (the chain in order, with the same
+        arithmetic), its state carried in and out; None where the build has not made it."""
+        if native_walk.library() is None:
+            return None
+        if self._native_curve is None:
+            c = self.curve
+            self._native_curve = native_walk.curve_of(c.a, c.d, c.inv_dd, c.periodic)
+        s = native_walk.Search(
+            self.window, self.reach, ON_CURVE_M, self.RESTART_M, self.k, self.k_max,
+            0 if self.k_set is None else self.k_set, self.k_set is not None,
+            self.set_on_curve, self.restarts, self.excess,
+        )  # fmt: skip
+        dist = native_walk.path_search(self._native_curve, s, rows)
+        self.k, self.k_max, self.restarts, self.excess = s.k, s.k_max, s.restarts, s.excess
+        self.k_set = s.k_set if s.has_k_set else None
+        self.set_on_curve = bool(s.set_on_curve)
+        return dist
 
     def _existing(self, k: np.ndarray) -> np.ndarray:
         """Segment numbers k with those that do not exist replaced by one that does."""
@@ -551,7 +574,7 @@ def curve_of(info) -> PathCurve | None:
     kind = info.trajectory
     if kind == protocol.TRAJ_CIRCLE:
         period = protocol.CIRCLE_PERIOD_US / 1e6
-        points = by_arc(lambda t: trajectories.circle(t)[0][:, :2], _span(period))
+        points = by_arc(lambda t: trajectories.positions("circle", t, None), _span(period))
         return PathCurve(points[:-1], periodic=True)  # the last sample is the first again
     if kind in (protocol.TRAJ_ROSE, protocol.TRAJ_ASTROID):
         t0 = info.t0
@@ -562,7 +585,7 @@ def curve_of(info) -> PathCurve | None:
         cusps = (
             (t0 / math.sqrt(8), t0 / 2, t0 * (1 - 1 / math.sqrt(8))) if name == "astroid" else ()
         )
-        xy = lambda t: trajectories.evaluate(name, t, t0)[0][:, :2]  # noqa: E731
+        xy = lambda t: trajectories.positions(name, t, t0)  # noqa: E731
         return PathCurve(by_arc(xy, _span(t0), cusps))
     if kind == protocol.TRAJ_PATH and info.path_segments > 0:
         xy, end = _waypoint_xy(info)

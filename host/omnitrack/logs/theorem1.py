@@ -9,12 +9,16 @@ design the firmware ran. Steps are held in blocks and scored with numpy a block 
 per-step cost is two appends of the encoded messages, and the memory stays bounded.
 """
 
+import dataclasses
+import hashlib
+import json
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 
-from omnitrack import project, tomlfile
+from omnitrack import atomic_files, builddir, project, tomlfile
 from omnitrack.design import model
 from omnitrack.design.control import wrap_angles
 from omnitrack.design.robot import load_robot
@@ -44,6 +48,45 @@ KEYS = (
     "int_saturation_sq",
     "why",
 )
+
+
+def _design_key(design) -> str:
+    """The hash of a design's values (not its file's name) and of the code that synthesises it."""
+    h = hashlib.sha256()
+    for f in dataclasses.fields(design):
+        if f.name in ("path", "sha256"):
+            continue
+        value = getattr(design, f.name)
+        if isinstance(value, np.ndarray):
+            value = [float(v).hex() for v in value.ravel().tolist()] + list(value.shape)
+        elif isinstance(value, float):
+            value = value.hex()
+        h.update(json.dumps([f.name, value]).encode())
+    for source in sorted(Path(model.__file__).parent.glob("*.py")):
+        h.update(source.name.encode() + source.read_bytes())
+    return h.hexdigest()
+
+
+def riccati_p(design) -> list:
+    """Eq. (23)'s P of the design, as lists: from the build's cache where these values were
+    synthesised by this code before, else synthesised (half a second, most of it importing scipy
+    and refining P in extended precision, the same bits on every machine) and cached. A cache
+    entry that cannot be read, or is no 6x6 of finite numbers, is synthesised again."""
+    path = builddir.path("cache", "theorem1", _design_key(design) + ".json")
+    try:
+        rows = json.loads(path.read_text())["P"]
+        P = [[float.fromhex(v) for v in row] for row in rows]
+        if len(P) == 6 and all(len(r) == 6 and all(map(math.isfinite, r)) for r in P):
+            return P
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        pass
+    P = synthesise(design).P.tolist()
+    try:
+        atomic_files.make_dir(path.parent)
+        atomic_files.write_json_atomic(path, {"P": [[v.hex() for v in row] for row in P]})
+    except (OSError, InputError):
+        pass  # a build directory that cannot be written: synthesised every time
+    return P
 
 
 def not_evaluated(why: str, design: str | None = None) -> dict:
@@ -162,7 +205,7 @@ class Theorem1:
         self.design = design
         self.period = period
         self.applies = controller == "robust"  # Theorem 1 is about the law with U_H (Eq. 22)
-        self.P = synthesise(design).P.tolist()
+        self.P = riccati_p(design)
         self.Q = design.Q.tolist()
         self.nominal = NominalModel(design)
         self.tel_dtype = lcmtypes.record_dtype(types.telemetry_t)
