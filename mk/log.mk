@@ -2,6 +2,16 @@
 # BENCH_LOG=any.lcmlog.
 BENCH_LOG ?= $(BUILD)/bench-hil/run.lcmlog
 
+# The package's modules compiled to bytecode beside them (__pycache__, ignored by git), so that
+# every command and every campaign run imports them without compiling them again: where
+# PYTHONDONTWRITEBYTECODE is set, Python never writes them itself.
+PYC_STAMP := $(BUILD)/host/bytecode.stamp
+BUILD_TARGETS += $(PYC_STAMP)
+$(PYC_STAMP): $(shell git ls-files 'host/omnitrack/*.py' 2>/dev/null) | $(VENV_STAMP)
+	@mkdir -p $(@D)
+	@echo "  PYC     host/omnitrack"
+	$(Q)$(PY) -m compileall -q host/omnitrack > /dev/null && touch $@
+
 # The compiled parts of the log tools (host/native/: the walk of a log's events, the path
 # search), loaded by omnitrack.logs.native_walk. No contraction into fused multiply-adds: the
 # path search must give numpy's bits.

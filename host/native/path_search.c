@@ -120,7 +120,8 @@ static double follow_set_point(const struct ot_curve *c, struct ot_search *s, do
 
 /* The distance recorded for each of m positions (rows of x, y, xd, yd; NaN where the set point
  * is not known), in order, into dist; the state goes on in s. */
-void ot_path_search(const struct ot_curve *c, struct ot_search *s, const double *rows, int64_t m, double *dist)
+void ot_path_search(const struct ot_curve *c, struct ot_search *s, const double *rows, int64_t m,
+                    double *dist)
 {
     const int64_t w = s->window;
     for (int64_t r = 0; r < m; r++) {

@@ -317,7 +317,7 @@ def test_the_design_s_p_is_cached_by_its_values_and_the_synthesis_code(tmp_path,
     def refuse(_):
         raise AssertionError("synthesised again")
 
-    monkeypatch.setattr(t1, "synthesise", refuse)
+    monkeypatch.setattr(synthesis, "synthesise", refuse)
     assert t1.riccati_p(robot) == truth  # from the cache
     heavier = robot.replace(mass_kg=robot.mass_kg + 1.0)
     with pytest.raises(AssertionError):

@@ -13,6 +13,7 @@ import dataclasses
 import hashlib
 import json
 import math
+import os
 import re
 from pathlib import Path
 
@@ -22,7 +23,6 @@ from omnitrack import atomic_files, builddir, project, tomlfile
 from omnitrack.design import model
 from omnitrack.design.control import wrap_angles
 from omnitrack.design.robot import load_robot
-from omnitrack.design.synthesis import synthesise
 from omnitrack.errors import InputError
 from omnitrack.messages import lcmtypes
 
@@ -71,7 +71,8 @@ def riccati_p(design) -> list:
     """Eq. (23)'s P of the design, as lists: from the build's cache where these values were
     synthesised by this code before, else synthesised (half a second, most of it importing scipy
     and refining P in extended precision, the same bits on every machine) and cached. A cache
-    entry that cannot be read, or is no 6x6 of finite numbers, is synthesised again."""
+    entry that cannot be read, or is no 6x6 of finite numbers, is synthesised again. An
+    installed wheel caches only in a build directory given ($OMNITRACK_BUILD_DIR)."""
     path = builddir.path("cache", "theorem1", _design_key(design) + ".json")
     try:
         rows = json.loads(path.read_text())["P"]
@@ -80,7 +81,11 @@ def riccati_p(design) -> list:
             return P
     except (OSError, ValueError, KeyError, TypeError, AttributeError):
         pass
+    from omnitrack.design.synthesis import synthesise  # scipy loads only for a design not cached
+
     P = synthesise(design).P.tolist()
+    if project.installed() and builddir.ENV_VAR not in os.environ:
+        return P  # a wheel's build directory is inside the installed package: never written
     try:
         atomic_files.make_dir(path.parent)
         atomic_files.write_json_atomic(path, {"P": [[v.hex() for v in row] for row in P]})
