@@ -367,6 +367,10 @@ bool DelayLine::process(int lag, const Command &received, Command &out)
         lag_ = lag;
     else if (lag_ > 0)
         --lag_;
+    if (lag_ == 0 && queue_.empty()) {
+        out = received; // no delay and nothing held back: as the queue would give it, without it
+        return true;
+    }
     queue_.push_back(received);
     const auto depth = static_cast<std::size_t>(lag_) + 1;
     while (queue_.size() > depth)

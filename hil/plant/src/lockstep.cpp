@@ -602,7 +602,8 @@ int Lockstep::run()
     for (int k = 0; k < steps; ++k) {
         events.clear();
         faults_.enter(k, sim_.utime(), sf, events);
-        publish_events(events);
+        if (!events.empty())
+            publish_events(events);
         inbox_.expected = k;
         inbox_.received = false;
         inbox_.sim_utime = sim_.utime();

@@ -17,6 +17,7 @@ namespace
 constexpr std::size_t kBlockBytes = 1 << 18;
 // Blocks the thread may have waiting before the loop waits for it (a slow disk).
 constexpr std::size_t kMaxWaiting = 64;
+constexpr std::size_t kSlackBytes = 4096; // past kBlockBytes, for the event that fills a block
 
 struct EventHead {
     std::int64_t utime;
@@ -35,7 +36,7 @@ LogWriter::LogWriter(const std::string &path) : file_(std::make_unique<lcm::LogF
     stream_buffer_.resize(kStreamBytes);
     std::setvbuf(file_->getFilePtr(), stream_buffer_.data(), _IOFBF, stream_buffer_.size());
     __fsetlocking(file_->getFilePtr(), FSETLOCKING_BYCALLER);
-    block_.reserve(kBlockBytes + 4096);
+    block_.resize(kBlockBytes + kSlackBytes);
     thread_ = std::thread(&LogWriter::run, this);
     // The bench pins the lock-step loop to a core; the writing may use any, so that it does not
     // take the loop's time where another core is free.
@@ -59,8 +60,9 @@ bool LogWriter::close()
         return !failed();
     {
         std::lock_guard<std::mutex> lock(mutex_);
-        if (!block_.empty())
-            full_.push_back(std::move(block_));
+        if (used_ > 0)
+            full_.emplace_back(std::move(block_), used_);
+        used_ = 0;
         closing_ = true;
     }
     ready_.notify_one();
@@ -72,20 +74,23 @@ bool LogWriter::close()
 void LogWriter::record(std::int64_t utime, const std::string &channel, const void *data, unsigned size)
 {
     const EventHead head = { utime, static_cast<std::uint32_t>(channel.size()), size };
-    const std::size_t at = block_.size();
-    block_.resize(at + sizeof head + channel.size() + size);
-    std::uint8_t *p = block_.data() + at;
+    // The block is sized once and filled up to used_: no resize, and no zeroing, per event.
+    const std::size_t n = sizeof head + channel.size() + size;
+    if (used_ + n > block_.size())
+        block_.resize(used_ + n); // an event longer than the slack (a long PATH)
+    std::uint8_t *p = block_.data() + used_;
     std::memcpy(p, &head, sizeof head);
     std::memcpy(p + sizeof head, channel.data(), channel.size());
     if (size > 0)
         std::memcpy(p + sizeof head + channel.size(), data, size);
-    if (block_.size() >= kBlockBytes)
+    used_ += n;
+    if (used_ >= kBlockBytes)
         hand_over();
 }
 
 void LogWriter::flush()
 {
-    if (!block_.empty())
+    if (used_ > 0)
         hand_over();
 }
 
@@ -95,23 +100,24 @@ void LogWriter::hand_over()
     {
         std::unique_lock<std::mutex> lock(mutex_);
         drained_.wait(lock, [this] { return full_.size() < kMaxWaiting; });
-        full_.push_back(std::move(block_));
+        full_.emplace_back(std::move(block_), used_);
         if (!spare_.empty()) {
             next = std::move(spare_.back());
             spare_.pop_back();
         }
     }
     ready_.notify_one();
-    next.clear();
-    next.reserve(kBlockBytes + 4096);
+    if (next.size() < kBlockBytes + kSlackBytes)
+        next.resize(kBlockBytes + kSlackBytes); // a new block, zeroed once
     block_ = std::move(next);
+    used_ = 0;
 }
 
-void LogWriter::write_block(const std::vector<std::uint8_t> &block)
+void LogWriter::write_block(const std::vector<std::uint8_t> &block, std::size_t used)
 {
     lcm::LogEvent ev;
     std::size_t at = 0;
-    while (at < block.size()) {
+    while (at < used) {
         EventHead head;
         std::memcpy(&head, block.data() + at, sizeof head);
         at += sizeof head;
@@ -133,10 +139,10 @@ void LogWriter::run()
         ready_.wait(lock, [this] { return closing_ || !full_.empty(); });
         if (full_.empty())
             break; // closing, and all written
-        std::vector<std::uint8_t> block = std::move(full_.front());
+        auto [block, used] = std::move(full_.front());
         full_.pop_front();
         lock.unlock();
-        write_block(block);
+        write_block(block, used);
         lock.lock();
         // Caught up: the file holds all that was handed over, for a reader during the run.
         if (full_.empty() && std::fflush(file_->getFilePtr()) != 0)

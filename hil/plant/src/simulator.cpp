@@ -92,7 +92,12 @@ std::string Simulator::divergence() const
 
 std::int64_t Simulator::utime() const
 {
-    return static_cast<std::int64_t>(std::llround(k_ * p_.control_period_s * 1e6));
+    // read several times a step (the sample, the inbox, the faults, the state): worked out once
+    if (utime_step_ != k_) {
+        utime_ = static_cast<std::int64_t>(std::llround(k_ * p_.control_period_s * 1e6));
+        utime_step_ = k_;
+    }
+    return utime_;
 }
 
 } // namespace plant

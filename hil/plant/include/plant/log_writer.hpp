@@ -10,6 +10,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include <lcm/lcm-cpp.hpp>
@@ -45,16 +46,18 @@ class LogWriter
 
   private:
     void hand_over();
-    void write_block(const std::vector<std::uint8_t> &block);
+    void write_block(const std::vector<std::uint8_t> &block, std::size_t used);
     void run();
 
     static constexpr std::size_t kStreamBytes = 1 << 20;
     std::vector<char>
         stream_buffer_; // the stream's, alive until the file is closed: declared first, destroyed last
     std::unique_ptr<lcm::LogFile> file_;
-    std::vector<std::uint8_t> block_; // being filled by the loop
+    std::vector<std::uint8_t> block_; // being filled by the loop, up to used_
+    std::size_t used_ = 0;
     std::vector<std::vector<std::uint8_t>> spare_;
-    std::deque<std::vector<std::uint8_t>> full_; // waiting for the thread
+    std::deque<std::pair<std::vector<std::uint8_t>, std::size_t>>
+        full_; // waiting for the thread, with their used bytes
     std::mutex mutex_;
     std::condition_variable ready_;   // a block is waiting, or closing
     std::condition_variable drained_; // the thread took a block

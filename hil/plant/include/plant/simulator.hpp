@@ -82,6 +82,7 @@ class Simulator
     State s_;
     Electrical el_;
     std::int64_t k_ = 0;
+    mutable std::int64_t utime_step_ = -1, utime_ = 0; // utime() of step utime_step_
     std::mt19937_64 rng_;
     std::normal_distribution<double> noise_{ 0.0, 1.0 };
 };
