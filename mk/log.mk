@@ -27,3 +27,18 @@ $(LOGS_NATIVE_LIB): host/native/lcmlog_walk.c host/native/path_search.c
 bench-log: deps $(BUILD_TARGETS)
 	$(Q)[ -f $(BENCH_LOG) ] || $(MAKE) --no-print-directory bench-hil
 	$(Q)$(PY) -m omnitrack.logs.bench $(BENCH_LOG)
+
+# The compiled log tools under ASan and UBSan: the tests that hold them to numpy's code (every cut
+# and bit flip of a small log, the path search's restarts), with the sanitised library loaded.
+LOGS_NATIVE_SAN := $(BUILD)/host/san/libomnitrack_logs.so
+$(LOGS_NATIVE_SAN): host/native/lcmlog_walk.c host/native/path_search.c
+	@mkdir -p $(@D)
+	@echo "  CC      $@ (ASan, UBSan)"
+	$(Q)$(CC) -std=c11 -O1 -g -ffp-contract=off -fsanitize=address,undefined -fno-sanitize-recover=undefined \
+		-fno-omit-frame-pointer -Wall -Wextra -Werror -fPIC -shared -o $@ $^ -lm
+
+.PHONY: test-native-san
+test-native-san: deps $(BUILD_TARGETS) $(LOGS_NATIVE_SAN)
+	$(Q)LD_PRELOAD="$$($(CC) -print-file-name=libasan.so) $$($(CC) -print-file-name=libubsan.so)" \
+		ASAN_OPTIONS=detect_leaks=0 OMNITRACK_LOGS_LIBRARY=$(abspath $(LOGS_NATIVE_SAN)) \
+		$(PY) -m pytest -q -p no:xdist -p no:cacheprovider -k compiled test/log/test_lcm_reader.py test/log/test_path_error.py

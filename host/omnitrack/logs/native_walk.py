@@ -3,11 +3,13 @@ build/host/libomnitrack_logs.so, loaded with ctypes. The walk of an LCM log's ev
 (lcmlog_walk.c) gives the same walk as headers' numpy one, in one pass and about ten times
 sooner; the path search (path_search.c) the same distances as path_error.LocalSearch's numpy
 one. Without the library (a wheel installed without a build) numpy's serve.
-OMNITRACK_NUMPY_WALK=1 asks for numpy's (the tests compare the two)."""
+OMNITRACK_NUMPY_WALK=1 asks for numpy's (the tests compare the two), OMNITRACK_LOGS_LIBRARY=PATH
+for another build of the library (`make test-native-san` gives the sanitisers' one)."""
 
 import ctypes
 import functools
 import os
+from pathlib import Path
 
 import numpy as np
 
@@ -89,7 +91,9 @@ def library():
     """The loaded library, or None where it is not built (or the numpy walk is asked for)."""
     if os.environ.get("OMNITRACK_NUMPY_WALK") == "1":
         return None
-    path = builddir.path(*LIBRARY)
+    # another build of it (make test-native-san: the sanitisers' build)
+    given = os.environ.get("OMNITRACK_LOGS_LIBRARY")
+    path = Path(given) if given else builddir.path(*LIBRARY)
     if not path.is_file():
         return None
     try:
