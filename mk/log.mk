@@ -13,7 +13,7 @@ $(PYC_STAMP): $(shell git ls-files 'host/omnitrack/*.py' 2>/dev/null) | $(VENV_S
 	$(Q)$(PY) -m compileall -q host/omnitrack > /dev/null && touch $@
 
 # The compiled parts of the log tools (host/native/: the walk of a log's events, the path
-# search), loaded by omnitrack.logs.native_walk. No contraction into fused multiply-adds: the
+# search), loaded by omnitrack.logs.native. No contraction into fused multiply-adds: the
 # path search must give numpy's bits.
 LOGS_NATIVE_LIB := $(BUILD)/host/libomnitrack_logs.so
 BUILD_TARGETS += $(LOGS_NATIVE_LIB)

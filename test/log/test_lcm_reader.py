@@ -131,19 +131,19 @@ def test_fixed_size_messages_gather_as_lcm_gen_decodes_them(sil_log):
 
 def _both_walks(data: bytes):
     """The compiled walk and the numpy one of the same bytes, as comparable tuples."""
-    from omnitrack.logs import headers, native_walk
+    from omnitrack.logs import headers, native
 
     def fields(w):
         arrays = (w.starts, w.channel_lens, w.data_lens)
         return (w.events, w.end, w.size, w.why, w.last, w.lcm_drops_last, *map(list, arrays))
 
     compiled = headers.walk_mapped(data)
-    library = native_walk.library
+    library = native.library
     try:
-        native_walk.library = lambda: None  # the numpy walk
+        native.library = lambda: None  # the numpy walk
         plain = headers.walk_mapped(data)
     finally:
-        native_walk.library = library
+        native.library = library
     return compiled, plain, fields(compiled), fields(plain)
 
 
@@ -151,9 +151,9 @@ def test_the_compiled_walk_is_built_and_walks_as_the_numpy_one(small_log, sil_lo
     """The checkout's build carries the compiled walk; on every cut of a small log, every bit of
     its first 4 kB flipped and a SIL run's log, it finds what the numpy walk finds, and numbers
     the channels, reads the event numbers, timestamps and data heads as the file holds them."""
-    from omnitrack.logs import native_walk
+    from omnitrack.logs import native
 
-    assert native_walk.library() is not None, "make builds build/host/libomnitrack_logs.so"
+    assert native.library() is not None, "make builds build/host/libomnitrack_logs.so"
     data = small_log.read_bytes()
     variants = [data[:n] for n in range(0, len(data) + 1)]
     for bit in range(8 * FLIPPED_BYTES):
@@ -195,7 +195,7 @@ def test_a_log_of_more_channels_than_the_compiled_walk_numbers_reads_the_same(tm
     """300 distinct channels: the compiled walk leaves their numbering to numpy's way."""
     import lcm
 
-    from omnitrack.logs import native_walk
+    from omnitrack.logs import native
 
     path = tmp_path / "many.lcmlog"
     log = lcm.EventLog(str(path), "w", overwrite=True)
@@ -205,5 +205,5 @@ def test_a_log_of_more_channels_than_the_compiled_walk_numbers_reads_the_same(tm
     log.close()
     ours = LcmLog(path)
     assert ours.channels == [f"CH{i:04d}" for i in range(300)]
-    assert ours.events == 600 and native_walk.MAX_NAMES < 300
+    assert ours.events == 600 and native.MAX_NAMES < 300
     assert [tuple(e) for e in ours] == _reference(path)[0]

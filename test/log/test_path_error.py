@@ -355,12 +355,12 @@ def test_the_curve_of_each_path_is_its_trajectory():
 
 def _searched(info, pos, setpoint, compiled: bool):
     """Every recorded distance and the state after the run, by the compiled search or numpy's."""
-    from omnitrack.logs import native_walk
+    from omnitrack.logs import native
 
-    library = native_walk.library
+    library = native.library
     try:
         if not compiled:
-            native_walk.library = lambda: None
+            native.library = lambda: None
         search = path_error.LocalSearch(
             path_error.curve_of(info), path_error.window_segments(), keep=True
         )
@@ -375,7 +375,7 @@ def _searched(info, pos, setpoint, compiled: bool):
         search.add_rows(rows[len(rows) // 2 :])
         result = search.result()
     finally:
-        native_walk.library = library
+        native.library = library
     state = (search.k, search.k_max, search.k_set, search.set_on_curve, search.restarts)
     return result, search.kept, state, search.excess
 
@@ -384,9 +384,9 @@ def test_the_compiled_search_gives_numpy_s_distances_to_the_bit():
     """The compiled path search (host/native/path_search.c) against numpy's block search, on a
     restart past a cusp, a robot cutting across the rose's loops, a periodic circle run twice
     round with a gap, and set points that jump: every distance, the sums and the state equal."""
-    from omnitrack.logs import native_walk
+    from omnitrack.logs import native
 
-    assert native_walk.library() is not None, "make builds build/host/libomnitrack_logs.so"
+    assert native.library() is not None, "make builds build/host/libomnitrack_logs.so"
     cases = []
     info, xy, setpoint, pos, _, _ = _turning_short()
     pos[4321] = [math.nan, 0.0]

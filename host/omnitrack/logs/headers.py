@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from omnitrack import input_files
-from omnitrack.logs import native_walk
+from omnitrack.logs import native
 
 SYNC = 0xEDA1DA01
 _SYNC_BYTES = SYNC.to_bytes(4, "big")
@@ -51,8 +51,8 @@ class Walk:
     # the compiled walk reads their numbers and timestamps too (None: read them on demand)
     eventnums: np.ndarray | None = None
     utimes: np.ndarray | None = None
-    heads: np.ndarray | None = None  # (events, native_walk.HEAD_BYTES): each data's first bytes
-    names: tuple | None = None  # (ids, firsts): the events' channels numbered, as native_walk's
+    heads: np.ndarray | None = None  # (events, native.HEAD_BYTES): each data's first bytes
+    names: tuple | None = None  # (ids, firsts): the events' channels numbered, as native's
 
 
 def walk(path) -> Walk:
@@ -80,9 +80,9 @@ def walk_mapped(mapped) -> Walk:
     if size < HEADER_BYTES:
         return Walk(0, 0, size, _not_a_header(size, 0))
     b = np.frombuffer(mapped, dtype=np.uint8)
-    native = native_walk.walk(b, MAX_CHANNEL, MAX_DATA)
-    if native is not None:
-        return _native(b, size, *native)
+    compiled = native.walk(b, MAX_CHANNEL, MAX_DATA)
+    if compiled is not None:
+        return _native(b, size, *compiled)
     # the big-endian uint32 at every byte offset, unaligned: one gather reads a length
     u32 = np.ndarray(shape=(size - 3,), dtype=">u4", buffer=mapped, strides=(1,))
     starts = _sync_words(b, u32, size)
@@ -125,9 +125,9 @@ def walk_mapped(mapped) -> Walk:
 def _native(b, size, stop, events, end, last, bad, arrays, heads, names) -> Walk:
     starts, channel, data, eventnums, utimes = arrays
     drops = False
-    if stop == native_walk.STOP_END:
+    if stop == native.STOP_END:
         why = None
-    elif stop == native_walk.STOP_BAD_LENGTHS:
+    elif stop == native.STOP_BAD_LENGTHS:
         ch, dl = bad
         why = _bad_lengths(ch, dl, end + HEADER_BYTES + ch + dl <= size)
     else:

@@ -16,7 +16,7 @@ from typing import NamedTuple
 import numpy as np
 
 from omnitrack.errors import DamagedLogError, InputError
-from omnitrack.logs import headers, native_walk
+from omnitrack.logs import headers, native
 from omnitrack.messages import lcmtypes
 from omnitrack.messages.registry import MessageType
 
@@ -163,9 +163,9 @@ class LcmLog(Stops):
 
     def _gather(self, dtype: str, at: np.ndarray) -> np.ndarray:
         """The big-endian numbers at byte offsets `at`, unaligned (all inside the file)."""
-        native = native_walk.gather(self._u8, dtype, at)
-        if native is not None:
-            return native
+        compiled = native.gather(self._u8, dtype, at)
+        if compiled is not None:
+            return compiled
         width = np.dtype(dtype).itemsize
         view = np.ndarray((self.size - width + 1,), dtype=dtype, buffer=self._buf, strides=(1,))
         return view[at]
@@ -268,9 +268,9 @@ class LcmLog(Stops):
         at = self.data_at[which][ok]
         if self.size < dtype.itemsize:
             return np.zeros(0, dtype=dtype), ok
-        native = native_walk.gather_rows(self._u8, dtype, at)
-        if native is not None:
-            return native, ok
+        compiled = native.gather_rows(self._u8, dtype, at)
+        if compiled is not None:
+            return compiled, ok
         # a record starting at every byte: one gather copies each message whole
         view = np.ndarray((self.size - dtype.itemsize + 1,), dtype, self._buf, 0, (1,))
         return view[at], ok

@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from omnitrack.design import trajectories
-from omnitrack.logs import native_walk
+from omnitrack.logs import native
 from omnitrack.messages import protocol
 
 ARC_STEP_M = 0.002
@@ -205,17 +205,17 @@ class LocalSearch:
     def _compiled(self, rows: np.ndarray):
         """The block's distances by the compiled search (the chain in order, with the same
         arithmetic), its state carried in and out; None where the build has not made it."""
-        if native_walk.library() is None:
+        if native.library() is None:
             return None
         if self._native_curve is None:
             c = self.curve
-            self._native_curve = native_walk.curve_of(c.a, c.d, c.inv_dd, c.periodic)
-        s = native_walk.Search(
+            self._native_curve = native.curve_of(c.a, c.d, c.inv_dd, c.periodic)
+        s = native.Search(
             self.window, self.reach, ON_CURVE_M, self.RESTART_M, self.k, self.k_max,
             0 if self.k_set is None else self.k_set, self.k_set is not None,
             self.set_on_curve, self.restarts, self.excess,
         )  # fmt: skip
-        dist = native_walk.path_search(self._native_curve, s, rows)
+        dist = native.path_search(self._native_curve, s, rows)
         self.k, self.k_max, self.restarts, self.excess = s.k, s.k_max, s.restarts, s.excess
         self.k_set = s.k_set if s.has_k_set else None
         self.set_on_curve = bool(s.set_on_curve)
