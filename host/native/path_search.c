@@ -140,15 +140,8 @@ void ot_path_search(const struct ot_curve *c, struct ot_search *s, const double 
             a = (a < 0) ? 0 : a;
             b = (b > c->n) ? c->n : b;
         }
-        double d = INFINITY;
-        int64_t best = a;
-        for (int64_t k = a; k < b; k++) {
-            const double dk = table_distance(c, k, x, y);
-            if (dk < d) {
-                d = dk;
-                best = k;
-            }
-        }
+        double d;
+        int64_t best = nearest(c, x, y, a, b, &d);
         int lost = d > cap + s->restart_m;
         if (!lost && (best == a) && has(c, a - 1)) {
             /* held at the back of its window while the robot goes back over the part it came by */

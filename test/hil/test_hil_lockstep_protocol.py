@@ -44,7 +44,9 @@ class FakeFirmware:
         self.states[m.seq] = m
 
 
-def run_lockstep(command, steps=300, extra=()):
+def _drive(command, steps, extra):
+    """Runs the plant for `steps` against a FakeFirmware answering `command`, with the plant's
+    options `extra`; returns (the fake firmware, prefix, return code, stdout, stderr)."""
     port = lcm_transport.free_udp_port()
     url, prefix = lcm_transport.lcm_url(port), f"PROTO{port}_"
     fw = FakeFirmware(url, prefix, command)
@@ -58,8 +60,6 @@ def run_lockstep(command, steps=300, extra=()):
             prefix,
             "--progress-every",
             "0",
-            "--plant-every",
-            "1",  # every step's state on the bus, where the fake firmware reads it
             "--set",
             f"steps={steps}",
             "--set",
@@ -81,7 +81,13 @@ def run_lockstep(command, steps=300, extra=()):
         if plant.poll() is None:
             plant.kill()
     out, err = plant.communicate()
-    assert plant.returncode == 0, err
+    return fw, prefix, plant.returncode, out, err
+
+
+def run_lockstep(command, steps=300, extra=()):
+    # every step's state on the bus, where the fake firmware reads it
+    fw, _, code, out, err = _drive(command, steps, ["--plant-every", "1", *extra])
+    assert code == 0, err
     assert sorted(fw.states) == list(range(steps + 1))
     return fw, out
 
@@ -130,42 +136,11 @@ def test_encoder_noise_has_the_set_deviation():
 def test_the_bus_carries_every_tenth_plant_state_and_the_log_every_one(tmp_path):
     """By default PLANT goes to the bus at seq 0, every 10th and the last; the log holds all."""
     log = tmp_path / "run.lcmlog"
-    port = lcm_transport.free_udp_port()
-    url, prefix = lcm_transport.lcm_url(port), f"PROTO{port}_"
-    fw = FakeFirmware(url, prefix, lambda seq: ([0] * 3, [0] * 3, [1] * 3))
-    fw.bus.handle_timeout(0)
     steps = 95
-    plant = subprocess.Popen(
-        [
-            str(PLANT),
-            "--lcm-url",
-            url,
-            "--prefix",
-            prefix,
-            "--progress-every",
-            "0",
-            "--log",
-            str(log),
-            "--set",
-            f"steps={steps}",
-            "--set",
-            f"pwm_period_counts={PWM}",
-            "--set",
-            f"encoder_counts_per_rev={CPR}",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    fw, prefix, code, _, err = _drive(
+        lambda seq: ([0] * 3, [0] * 3, [1] * 3), steps, ["--log", str(log)]
     )
-    try:
-        while plant.poll() is None:
-            fw.bus.handle_timeout(50)
-        while fw.bus.handle_timeout(50) > 0:
-            pass
-    finally:
-        if plant.poll() is None:
-            plant.kill()
-    assert plant.wait() == 0, plant.stderr.read()
+    assert code == 0, err
     assert sorted(fw.states) == [0, *range(10, steps, 10), steps]
     logged = [e for e in lcm.EventLog(str(log), "r") if e.channel == prefix + "PLANT"]
     assert [lcmtypes.load().plant_state_t.decode(e.data).seq for e in logged] == list(

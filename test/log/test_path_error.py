@@ -199,22 +199,25 @@ def test_a_cusp_is_passed_along_the_side_that_leads_on():
     assert checked > 50
 
 
-def test_a_robot_that_cuts_across_is_measured_from_the_set_point_s_part():
-    """A saturated robot falls behind and cuts across the rose's loops: its search, left on the
-    part it came along, starts again from the set point's part once the robot is nearer the set
-    point. The distance then never exceeds the set point's, and never falls below the whole
-    curve's."""
-    info, xy, span, periodic = _exact("rose")
-    t = np.arange(0.0, span, 0.005)
-    setpoint = xy(t)
-    # the robot runs straight from the start to points the set point reached 20 s before, each
-    # leg 20 s long: chords across the loops
+def _rose_chords(xy, span):
+    """(robot, set point): the robot runs straight from the start to points the set point
+    reached 20 s before, each leg 20 s long: chords across the rose's loops."""
+    setpoint = xy(np.arange(0.0, span, 0.005))
     legs = setpoint[:: int(20.0 / 0.005)]
     pos = np.vstack(
         [np.linspace(a, b, int(20.0 / 0.005), endpoint=False) for a, b in zip(legs[:-1], legs[1:])]
     )
     setpoint = setpoint[int(20.0 / 0.005) :]
-    pos = pos[: len(setpoint)]
+    return pos[: len(setpoint)], setpoint
+
+
+def test_a_robot_that_cuts_across_is_measured_from_the_set_point_s_part():
+    """A saturated robot falls behind and cuts across the rose's loops: its search, left on the
+    part it came along, starts again from the set point's part once the robot is nearer the set
+    point. The distance then never exceeds the set point's, and never falls below the whole
+    curve's."""
+    info, xy, span, _ = _exact("rose")
+    pos, setpoint = _rose_chords(xy, span)
     local, search = _local(info, pos, setpoint)
     alone = _local(info, pos)[0]
     gap = np.linalg.norm(pos - setpoint, axis=1)
@@ -394,14 +397,7 @@ def test_the_compiled_search_gives_numpy_s_distances_to_the_bit():
     setpoint[2000] = setpoint[2000] + 3.0  # a jump off the curve and back
     cases.append((info, pos, setpoint))
     info, xy, span, _ = _exact("rose")
-    t = np.arange(0.0, span, 0.005)
-    sp = xy(t)
-    legs = sp[:: int(20.0 / 0.005)]
-    chords = np.vstack(
-        [np.linspace(a, b, int(20.0 / 0.005), endpoint=False) for a, b in zip(legs[:-1], legs[1:])]
-    )
-    sp = sp[int(20.0 / 0.005) :]
-    cases.append((info, chords[: len(sp)], sp))
+    cases.append((info, *_rose_chords(xy, span)))
     info, xy, span, periodic = _exact("circle")
     _, circle_pos = _run(xy, span, periodic, seed=9, offset=0.2)
     circle_pos[1234] = [math.nan, 0.0]
@@ -416,3 +412,12 @@ def test_the_compiled_search_gives_numpy_s_distances_to_the_bit():
         assert compiled[3] == plain[3] or (compiled[3] == plain[3] == -math.inf)
         restarts += compiled[2][4]
     assert restarts > 0
+
+
+def test_the_curve_is_sampled_from_the_trajectories_own_positions():
+    """trajectories.positions, which the curve is built from, gives evaluate's x and y to the
+    bit, before, along and after each path."""
+    t = np.linspace(-1.0, 300.0, 200_001)
+    for name, t0 in (("rose", ROSE_T0), ("astroid", ROSE_T0), ("circle", None)):
+        full = trajectories.evaluate(name, t, t0)[0][:, :2]
+        assert trajectories.positions(name, t, t0).tobytes() == full.tobytes(), name

@@ -29,11 +29,25 @@ def _chain(f, f1, f2, ds, dds):
     return f, f1 * ds, f2 * ds**2 + f1 * dds
 
 
+def _rose_xy(c, sn, s2):
+    """The rose's x and y from cos and sin of sigma and sin of 2 sigma."""
+    return 4 * c**2 + 2 * c, 2 * s2 + 2 * sn
+
+
+def _astroid_xy(c, sn):
+    return 4 * c**3, 4 * sn**3
+
+
+def _circle_phase(t):
+    return 0.05 * np.pi * np.asarray(t, dtype=float) - np.pi / 2
+
+
 def rose(t, t0):
     s, ds, dds = sigma(t, t0)
     c, sn, c2, s2 = np.cos(s), np.sin(s), np.cos(2 * s), np.sin(2 * s)
-    x = _chain(4 * c**2 + 2 * c, -4 * s2 - 2 * sn, -8 * c2 - 2 * c, ds, dds)
-    y = _chain(2 * s2 + 2 * sn, 4 * c2 + 2 * c, -8 * s2 - 2 * sn, ds, dds)
+    px, py = _rose_xy(c, sn, s2)
+    x = _chain(px, -4 * s2 - 2 * sn, -8 * c2 - 2 * c, ds, dds)
+    y = _chain(py, 4 * c2 + 2 * c, -8 * s2 - 2 * sn, ds, dds)
     # heading: theta = atan2(y', x'), theta_dot = sigma_dot kappa, kappa = (9 + 6 cos)/(5 + 4 cos)
     kappa = (9 + 6 * c) / (5 + 4 * c)
     dkappa = 6 * sn / (5 + 4 * c) ** 2
@@ -45,8 +59,9 @@ def rose(t, t0):
 def astroid(t, t0):
     s, ds, dds = sigma(t, t0)
     c, sn = np.cos(s), np.sin(s)
-    x = _chain(4 * c**3, -12 * c**2 * sn, 24 * c * sn**2 - 12 * c**3, ds, dds)
-    y = _chain(4 * sn**3, 12 * sn**2 * c, 24 * sn * c**2 - 12 * sn**3, ds, dds)
+    px, py = _astroid_xy(c, sn)
+    x = _chain(px, -12 * c**2 * sn, 24 * c * sn**2 - 12 * c**3, ds, dds)
+    y = _chain(py, 12 * sn**2 * c, 24 * sn * c**2 - 12 * sn**3, ds, dds)
     z = np.zeros_like(s)
     return _stack(x, y, (z + np.pi / 2, z, z))
 
@@ -56,7 +71,7 @@ def circle(t, t0=None):
     (docs/paper-errata.md, 11)."""
     t = np.asarray(t, dtype=float)
     w = 0.05 * np.pi
-    a = w * t - np.pi / 2
+    a = _circle_phase(t)
     x = (np.cos(a), -w * np.sin(a), -(w**2) * np.cos(a))
     y = (np.sin(a) + 1, w * np.cos(a), -(w**2) * np.sin(a))
     z = np.zeros_like(t)
@@ -68,15 +83,14 @@ def _stack(x, y, th):
 
 
 def positions(name, t, t0):
-    """(N, 2): the x and y of X_d alone, by the same expressions as evaluate's, to the bit."""
+    """(N, 2): the x and y of X_d alone, by evaluate's own expressions, to the bit."""
     if name == "circle":
-        a = 0.05 * np.pi * np.asarray(t, dtype=float) - np.pi / 2
+        a = _circle_phase(t)
         return np.stack([np.cos(a), np.sin(a) + 1], axis=-1)
     s = sigma(t, t0)[0]
     c, sn = np.cos(s), np.sin(s)
-    if name == "rose":
-        return np.stack([4 * c**2 + 2 * c, 2 * np.sin(2 * s) + 2 * sn], axis=-1)
-    return np.stack([4 * c**3, 4 * sn**3], axis=-1)
+    xy = _rose_xy(c, sn, np.sin(2 * s)) if name == "rose" else _astroid_xy(c, sn)
+    return np.stack(xy, axis=-1)
 
 
 def evaluate(name, t, t0):
