@@ -66,3 +66,22 @@ def children(pid):
                 continue
             if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
                 yield int(entry.name), [c.decode() for c in cmdline if c]
+
+
+RUN_NAME = "omnitrack-run"  # a campaign run's process, forked by its worker's launcher
+
+
+def stderr_of(pid: int) -> str:
+    """Where process `pid` writes its stderr ("" if it is gone)."""
+    try:
+        return os.readlink(f"/proc/{pid}/fd/2")
+    except OSError:
+        return ""
+
+
+def is_run_process(pid: int) -> bool:
+    """Whether `pid` is a campaign run's process: named omnitrack-run by its launcher."""
+    try:
+        return Path(f"/proc/{pid}/comm").read_text().strip() == RUN_NAME
+    except OSError:
+        return False

@@ -17,12 +17,12 @@ from pathlib import Path
 
 import pytest
 
-from hil_support import FIRMWARE, PLANT, ROOT
+from hil_support import FIRMWARE, PLANT, ROOT, RUN_NAME, stderr_of
 
 SMOKE = ROOT / "hil" / "campaigns" / "smoke.toml"
 DASK = Path(sys.executable).parent / "dask"
 MARK = "OMNITRACK_TEST_CAMPAIGN"
-RUN_PROGRAMS = ("omnitrack.campaign.child", PLANT.name, FIRMWARE.name)
+RUN_PROGRAMS = (PLANT.name, FIRMWARE.name)  # and the run processes, named RUN_NAME
 DEATH_S = 10.0  # the longest a run's process may outlive its worker, on a loaded machine
 RUNS = 4  # two draws, each for both controllers
 
@@ -50,6 +50,8 @@ class Proc:
     start: int  # clock ticks after boot: with the pid, names one process even if pids wrap
     argv: str
     marked: bool
+    comm: str  # a run's process is RUN_NAME, its command line its launcher's
+    stderr: str  # where it writes its stderr: a run's process, its try's child.stderr.txt
 
 
 def _read(pid: int, mark: str) -> Proc | None:
@@ -59,12 +61,13 @@ def _read(pid: int, mark: str) -> Proc | None:
         fields = (base / "stat").read_text().rsplit(")", 1)[1].split()
         argv = (base / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
         environ = (base / "environ").read_bytes().split(b"\0")
+        comm = (base / "comm").read_text().strip()
     except OSError:
         return None
     if fields[0] in ("Z", "X"):
         return None
     marked = f"{MARK}={mark}".encode() in environ
-    return Proc(pid, int(fields[1]), int(fields[19]), argv, marked)
+    return Proc(pid, int(fields[1]), int(fields[19]), argv, marked, comm, stderr_of(pid))
 
 
 def _processes(mark: str) -> list:
@@ -78,13 +81,18 @@ def _processes(mark: str) -> list:
 
 
 def _leftovers(out: Path, mark: str, every_marked: bool = False) -> list:
-    """The processes of the campaign's runs still there: any naming its DIR, and its run
-    processes, plants and firmware (or, with `every_marked`, any process it started)."""
+    """The processes of the campaign's runs still there: any naming its DIR or writing its
+    stderr there, and its run processes, plants and firmware (or, with `every_marked`, any
+    process it started). A worker's launcher is the worker's: it lives as long as the worker."""
     return [
         p
         for p in _processes(mark)
         if str(out) in p.argv
-        or (p.marked and (every_marked or any(name in p.argv for name in RUN_PROGRAMS)))
+        or p.stderr.startswith(str(out))
+        or (
+            p.marked
+            and (every_marked or p.comm == RUN_NAME or any(name in p.argv for name in RUN_PROGRAMS))
+        )
     ]
 
 
@@ -101,7 +109,7 @@ def _run_in_full(out: Path, mark: str, timeout_s: float = 120.0):
         nonlocal found
         procs = _processes(mark)
         for child in procs:
-            if "omnitrack.campaign.child" in child.argv and str(out) in child.argv:
+            if child.comm == RUN_NAME and child.stderr.startswith(str(out)):
                 under = [p for p in procs if p.ppid == child.pid and p.marked]
                 names = {n for p in under for n in (PLANT.name, FIRMWARE.name) if n in p.argv}
                 if len(names) == 2:
@@ -111,6 +119,15 @@ def _run_in_full(out: Path, mark: str, timeout_s: float = 120.0):
 
     _wait_until(look, timeout_s)
     return found
+
+
+def _lineage(child: Proc, mark: str) -> tuple:
+    """(launcher, worker) of a run's process: the worker's fork server forked it."""
+    launcher = _read(child.ppid, mark)
+    assert launcher is not None and "omnitrack.campaign.launcher" in launcher.argv, launcher
+    worker = _read(launcher.ppid, mark)
+    assert worker is not None
+    return launcher, worker
 
 
 def _campaign(mark: str, *args, **kw):
@@ -148,8 +165,8 @@ def _records(out: Path) -> dict:
 
 
 def _attempt_of(child: Proc) -> Path:
-    """The directory of the try that `child` ran: its RUN.json's."""
-    return Path(next(a for a in child.argv.split() if a.endswith("run.json"))).parent
+    """The directory of the try that `child` ran: its child.stderr.txt's."""
+    return Path(child.stderr).parent
 
 
 @dataclasses.dataclass
@@ -247,11 +264,11 @@ def _kill_mid_run(cluster: Cluster, tmp_path: Path, pick) -> None:
     found = _run_in_full(out, mark)
     assert found is not None, proc.communicate()
     child, under = found
-    worker = _read(child.ppid, mark)
-    assert worker is not None and worker.marked
+    launcher, worker = _lineage(child, mark)
+    assert worker.marked
     killed = pick(worker)
     os.kill(killed.pid, signal.SIGKILL)
-    _assert_all_die([child, *under, worker], f"SIGKILL of pid {killed.pid}")
+    _assert_all_die([child, *under, launcher, worker], f"SIGKILL of pid {killed.pid}")
     text, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err
     files = _files(out)
@@ -309,11 +326,11 @@ def test_a_local_cluster_killed_with_its_scheduler_mid_run_resumes(tmp_path, tar
     found = _run_in_full(out, mark)
     assert found is not None, proc.communicate()
     child, under = found
-    worker = _read(child.ppid, mark)
-    assert worker is not None and worker.ppid == proc.pid
+    launcher, worker = _lineage(child, mark)
+    assert worker.ppid == proc.pid
     proc.kill()
     proc.wait(timeout=300)  # not communicate: its workers hold its pipes until they are gone
-    _assert_all_die([child, *under, worker], "SIGKILL of the campaign")
+    _assert_all_die([child, *under, launcher, worker], "SIGKILL of the campaign")
     proc.stdout.close()
     proc.stderr.close()
 

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from hil_support import ROOT
+from hil_support import ROOT, is_run_process, stderr_of
 
 SMOKE = ROOT / "hil" / "campaigns" / "smoke.toml"
 DASK = Path(sys.executable).parent / "dask"
@@ -28,7 +28,9 @@ def _free_port() -> int:
 
 
 def _processes_naming(text: str) -> list:
-    """(pid, argv) of the processes whose command line names `text` (a run's directory)."""
+    """(pid, argv) of the processes whose command line names `text` (a run's directory), or
+    whose stderr is a file in it (a run's process, forked by its launcher, and what it
+    started)."""
     found = []
     for entry in Path("/proc").iterdir():
         if entry.name.isdigit() and int(entry.name) != os.getpid():
@@ -36,9 +38,13 @@ def _processes_naming(text: str) -> list:
                 argv = (entry / "cmdline").read_bytes().decode(errors="replace")
             except OSError:
                 continue
-            if text in argv:
+            if text in argv or stderr_of(int(entry.name)).startswith(text):
                 found.append((int(entry.name), argv.replace("\0", " ")))
     return found
+
+
+def _parent(pid: int) -> int:
+    return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
 
 
 def _campaign(*args, **kw):
@@ -183,14 +189,16 @@ def test_a_run_whose_worker_dies_is_run_again_and_counted_apart(tmp_path, dask_c
     deadline = time.monotonic() + 120
     victim = None
     while victim is None and time.monotonic() < deadline:
-        for pid, argv in _processes_naming(str(out)):
-            if "omnitrack.campaign.child" in argv:
+        for pid, _ in _processes_naming(str(out)):
+            if is_run_process(pid):
                 victim = pid
                 break
         time.sleep(0.05)
     assert victim is not None, proc.communicate()
-    stat = Path(f"/proc/{victim}/stat").read_text()
-    worker = int(stat.rsplit(")", 1)[1].split()[1])
+    # the run's process, forked by its worker's launcher
+    launcher = _parent(victim)
+    assert b"omnitrack.campaign.launcher" in Path(f"/proc/{launcher}/cmdline").read_bytes()
+    worker = _parent(launcher)
     os.kill(worker, signal.SIGKILL)  # the worker process; its nanny starts another
     text, err = proc.communicate(timeout=300)
     assert proc.returncode == 0, err

@@ -5,10 +5,11 @@ that failed their checks."""
 
 import json
 import os
-import resource
+import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -17,12 +18,127 @@ from omnitrack.errors import InputError
 from omnitrack.hil import processes
 
 
-def _kill_group(proc: subprocess.Popen) -> None:
+class _Launcher:
+    """A fork server (launcher.py) of this worker's, started with the runs' working directory
+    and environment. It is started by a thread of its own that waits for it for as long as it
+    lives, and dies with that thread (PR_SET_PDEATHSIG), so with the worker process."""
+
+    def __init__(self, cwd: str, env: dict):
+        self.key = _key(cwd, env)
+        started: list = []
+        ready = threading.Event()
+
+        def hold():
+            try:
+                started.append(
+                    subprocess.Popen(
+                        [sys.executable, "-m", "omnitrack.campaign.launcher"],
+                        cwd=cwd,
+                        env={**os.environ, **env},
+                        stdin=subprocess.PIPE,
+                        stdout=subprocess.PIPE,
+                        bufsize=0,  # unbuffered: a select on the pipe sees every reply
+                        start_new_session=True,
+                        preexec_fn=processes.dies_with_caller(),
+                    )
+                )
+            except BaseException as exc:  # noqa: BLE001 - handed to the caller's thread
+                started.append(exc)
+            ready.set()
+            if isinstance(started[0], subprocess.Popen):
+                started[0].wait()
+
+        threading.Thread(target=hold, name="omnitrack-launcher", daemon=True).start()
+        ready.wait()
+        if isinstance(started[0], BaseException):
+            raise started[0]
+        self.proc: subprocess.Popen = started[0]
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        self.requests, self.replies = self.proc.stdin, self.proc.stdout
+        if self._reply(LAUNCHER_START_S) != "ready":
+            self.close()
+            raise RuntimeError("the run launcher did not start")
+
+    def _reply(self, timeout_s: float | None) -> str | None:
+        """The launcher's next line; None if none came in `timeout_s`. Raises if it is gone."""
+        out = self.replies
+        if timeout_s is not None and not select.select([out], [], [], max(timeout_s, 0.0))[0]:
+            return None
+        line = out.readline()
+        if not line.endswith(b"\n"):
+            raise RuntimeError(
+                f"the run launcher {processes.describe_exit(self.proc.wait())} during a run"
+            )
+        return line.decode().strip()
+
+    def start(self, argv: list, stderr_path: Path) -> "_Run":
+        request = json.dumps([[*map(str, argv)], str(stderr_path)]) + "\n"
+        try:
+            self.requests.write(request.encode())
+        except OSError:
+            pass  # gone: its exit status is in what _reply raises
+        started = self._reply(LAUNCHER_START_S)
+        if started is None or not started.startswith("started "):
+            raise RuntimeError(f"the run launcher did not start the run: {started!r}")
+        return _Run(self, int(started.split()[1]))
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.wait()
+        self.requests.close()
+        self.replies.close()
+
+
+class _Run:
+    """A run's process, forked by a launcher: what the worker needs of a Popen."""
+
+    def __init__(self, launcher: _Launcher, pid: int):
+        self.launcher, self.pid = launcher, pid
+        self.returncode: int | None = None
+        self.cpu_s = 0.0
+
+    def wait(self, timeout: float | None = None) -> int:
+        if self.returncode is None:
+            ended = self.launcher._reply(timeout)
+            if ended is None:
+                raise subprocess.TimeoutExpired("run", timeout or 0.0)
+            _, status, cpu = ended.split()
+            self.returncode, self.cpu_s = int(status), float(cpu)
+        return self.returncode
+
+
+# This process's idle launchers: a worker with several threads runs as many runs at once.
+_idle: list = []
+_idle_lock = threading.Lock()
+LAUNCHER_START_S = 120.0  # its imports, on a loaded machine
+
+
+def _key(cwd: str, env: dict) -> tuple:
+    return cwd, tuple(sorted(env.items()))
+
+
+def _take_launcher(cwd: str, env: dict) -> _Launcher:
+    with _idle_lock:
+        for launcher in list(_idle):
+            _idle.remove(launcher)
+            if launcher.key == _key(cwd, env) and launcher.proc.poll() is None:
+                return launcher
+            launcher.close()
+    return _Launcher(cwd, env)
+
+
+def _give_back(launcher: _Launcher) -> None:
+    with _idle_lock:
+        _idle.append(launcher)
+
+
+def _kill_group(proc) -> None:
     for sig, grace in ((signal.SIGTERM, 8.0), (signal.SIGKILL, 5.0)):
         try:
             os.killpg(proc.pid, sig)
         except ProcessLookupError:
-            return
+            break
         try:
             proc.wait(timeout=grace)
         except subprocess.TimeoutExpired:
@@ -32,7 +148,8 @@ def _kill_group(proc: subprocess.Popen) -> None:
             os.killpg(proc.pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
-        return
+        break
+    proc.wait()  # the launcher's reply, once the leader is gone (after at most a SIGKILL)
 
 
 def execute(spec: dict, run_dir: str, cwd: str, env: dict, timeout_s: float) -> dict:
@@ -50,19 +167,9 @@ def _execute(spec: dict, out: Path, cwd: str, env: dict, timeout_s: float) -> di
     t0 = time.monotonic()
     # The worker runs one task at a time, so what its children used meanwhile is this run's
     # (the run's process and the plant and firmware it waited for).
-    used0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    with open(out / "child.stderr.txt", "wb") as err:
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "omnitrack.campaign.child", str(out / "run.json")],
-            cwd=cwd,
-            env={**os.environ, **env},
-            stdin=subprocess.DEVNULL,
-            stdout=subprocess.DEVNULL,
-            stderr=err,
-            start_new_session=True,
-            # killed with this worker: its thread waits below for as long as the run lasts
-            preexec_fn=processes.dies_with_caller(),
-        )
+    launcher = _take_launcher(cwd, env)
+    try:
+        proc = launcher.start([out / "run.json"], out / "child.stderr.txt")
         try:
             proc.wait(timeout=timeout_s)
             timed_out = False
@@ -70,9 +177,13 @@ def _execute(spec: dict, out: Path, cwd: str, env: dict, timeout_s: float) -> di
             timed_out = True
         finally:
             _kill_group(proc)  # also after a normal exit: nothing of the group stays
+    except BaseException:
+        launcher.close()  # a launcher that failed once is not trusted with another run
+        raise
+    _give_back(launcher)
     wall = time.monotonic() - t0
-    used1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    cpu = (used1.ru_utime - used0.ru_utime) + (used1.ru_stime - used0.ru_stime)
+    # what the run's process and the plant and firmware it waited for used
+    cpu = proc.cpu_s
     if timed_out:
         return {
             "status": "timeout",

@@ -115,6 +115,15 @@ def die_with_parent(parent: int) -> None:
         os.kill(os.getpid(), signal.SIGKILL)
 
 
+_PR_SET_NAME = 15
+
+
+def set_name(name: str) -> None:
+    """The calling thread's name, as /proc/PID/comm and ps show it (at most 15 bytes)."""
+    buffer = ctypes.create_string_buffer(name.encode()[:15])
+    _prctl(_PR_SET_NAME, ctypes.addressof(buffer), 0, 0, 0)
+
+
 def dies_with_caller():
     """A preexec_fn: the process it starts dies when the calling thread does, so that thread
     must outlive it (it waits for it). A system call and a getppid, nothing that takes a lock
