@@ -74,7 +74,7 @@ def _split(out: Path, rows) -> None:
         return
     total = sum(parts.values())
     names = {
-        "start": "the run's process: Python, imports, the task's hand-over",
+        "start": "the run's process: its fork by the launcher, the task's hand-over",
         "setup": "the bench: processes started and stopped, the run's messages",
         "firmware": "the firmware's steps (SIL: in the plant's process)",
         "plant": "the plant model's integration",
