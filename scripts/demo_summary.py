@@ -2,7 +2,6 @@
 paper's design, then the tuned design with time scaling) on the same scenario and plant."""
 
 import json
-import math
 import sys
 from pathlib import Path
 
@@ -12,10 +11,6 @@ def _load(path: Path) -> dict:
         return json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         sys.exit(f"error: {path}: cannot read the run's metrics: {exc}")
-
-
-def _position(m: dict) -> float:
-    return math.hypot(m["mean_abs_error"][0], m["mean_abs_error"][1])
 
 
 def main(paper_path: Path, tuned_path: Path) -> int:
@@ -29,8 +24,8 @@ def main(paper_path: Path, tuned_path: Path) -> int:
         )
     else:
         print(
-            f"mean position error: {1e3 * _position(paper):.1f} mm with the paper's design, "
-            f"{1e3 * _position(tuned):.1f} mm tuned"
+            f"mean position error: {1e3 * paper["mean_position_error_m"]:.1f} mm with the paper's design, "
+            f"{1e3 * tuned["mean_position_error_m"]:.1f} mm tuned"
         )
     print(
         f"saturated steps: {100 * paper['saturated_fraction']:.1f} % against "

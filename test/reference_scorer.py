@@ -15,7 +15,7 @@ import pytest
 from omnitrack.design.control import wrap_angle
 from omnitrack.errors import InputError
 from omnitrack.logs import metrics as metrics_module
-from omnitrack.logs import path_error, theorem1
+from omnitrack.logs import path_error, theorem1, verdict
 from omnitrack.logs.malformed import Malformed
 from omnitrack.logs.reader import LogEvents
 from omnitrack.messages import lcmtypes, protocol
@@ -449,6 +449,8 @@ def reference_metrics(
         "simulated_s": steps * info.control_period_s,
         "mean_abs_error": [s / max(n_err, 1) for s in sum_abs],
         "max_abs_error": max_abs,
+        "mean_position_error_m": math.hypot(sum_abs[0] / max(n_err, 1), sum_abs[1] / max(n_err, 1)),
+        "max_position_error_m": position_error,
         # Section 6's energy, with U the command sent to the bridges (normalised, not joules).
         "energy_uRu": urU,
         # The U_H^T R U_H term of the cost of Eq. (26).
@@ -458,6 +460,7 @@ def reference_metrics(
         "peak_abs_u": peak_u,
         "u_limit": info.u_limit,
         "diverged": diverged,
+        "divergence_error_m": info.divergence_error_m,
         # Steps the firmware answered with its bridges off, and the union of its error bits.
         "disarmed_steps": disarmed,
         "status_errors": status_errors,
@@ -504,17 +507,8 @@ def reference_metrics(
     # Messages of a run type whose body is not one message of it: no run's own process sends
     # one, so somebody else is on the bus.
     metrics["malformed_messages"] = log.malformed.count
-    metrics["ok"] = (
-        steps == info.steps
-        and not diverged
-        and metrics_module.path_failure(metrics, info.divergence_error_m) is None
-        and steps > 0
-        and disarmed == 0
-        and log.foreign == 0
-        and log.conflicts == 0
-        and foreign_reported == 0
-        and log.malformed.count == 0
-    )
+    # the verdict is not the scorer's arithmetic: its one home judges both scorers' metrics
+    metrics["ok"] = verdict.judge(metrics) is None
     return metrics
 
 

@@ -248,7 +248,8 @@ def test_a_run_past_its_timeout_is_killed_with_its_processes(tmp_path, target):
     text, err = proc.communicate(timeout=180)
     assert proc.returncode == 1, err
     assert "2/2 runs (0 done before): 0 ok, 0 failed, 2 timed out" in text
-    assert "2 of 2 runs did not pass" in err
+    assert "the campaign did not pass: too few robust, nonrobust runs ok" in err
+    assert "pass: robust: 0 of 1 runs ok, at least 100 % needed: NOT held" in text
     rows = json.loads((out / "summary.json").read_text())["controllers"]
     assert rows["robust"]["timeout"] == rows["nonrobust"]["timeout"] == 1
     assert _processes_naming(str(out)) == []
@@ -357,3 +358,20 @@ def test_a_sil_campaign_scores_as_the_lcm_one_and_its_worst_runs_reproduce_alone
             row["m.mean_abs_error.theta"]
         ]
         assert again["energy_uRu"] == row["m.energy_uRu"]
+
+
+def test_a_campaign_passes_on_the_runs_it_judges_and_reports_its_reference(tmp_path, target):
+    """paper-uncertainty's first two draws: the second plant trips the non-robust law's tracking
+    failsafe on both scenarios, as it should; the campaign judges the robust runs only."""
+    if target != "posix":
+        pytest.skip("a campaign runs the posix firmware")
+    out = tmp_path / "pu"
+    campaign = ROOT / "hil" / "campaigns" / "paper-uncertainty.toml"
+    proc = _campaign("run", campaign, "--out", out, "--runs", "2", "--workers", "2", "--quiet")
+    text, err = proc.communicate(timeout=600)
+    assert proc.returncode == 0, (text, err)
+    assert "pass: robust: 4 of 4 runs ok, at least 99 % needed: held" in text
+    assert "pass: nonrobust: a reference, not judged" in text
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["controllers"]["nonrobust"]["failed"] == 2
+    assert summary["pass"]["held"] and summary["pass"]["reference"] == ["nonrobust"]

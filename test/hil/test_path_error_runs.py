@@ -13,8 +13,7 @@ from hil_support import SCENARIOS
 from omnitrack.hil import bench
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
-from omnitrack.logs import metrics as run_metrics
-from omnitrack.logs import path_error
+from omnitrack.logs import path_error, verdict
 
 NAMES = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
 SHORT_S = 3.0
@@ -150,10 +149,8 @@ def test_a_run_that_hits_the_door_frame_fails_with_its_position_error_in_bound(t
 
 
 def test_a_path_error_beyond_the_divergence_bound_fails_a_run():
-    m = {"off_path": True, "max_path_error_m": 5.18}
-    assert run_metrics.path_failure(m, 3.0) == (
-        "the run left its path: max path error 5.18 m (limit 3.0 m)"
-    )
+    m = {"off_path": True, "max_path_error_m": 5.18, "divergence_error_m": 3.0}
+    assert verdict.path_failure(m) == "the run left its path: max path error 5.18 m (limit 3.0 m)"
     door = {"steps_in_frame": 0, "passes": False, "max_path_error_m": 0.0, "clearance_m": 0.1}
-    assert run_metrics.path_failure({"off_path": False, "door": door}, 3.0) is None
-    assert run_metrics.path_failure({"off_path": False}, 3.0) is None
+    assert verdict.path_failure({"off_path": False, "door": door}) is None
+    assert verdict.path_failure({"off_path": False}) is None

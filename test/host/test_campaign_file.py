@@ -105,6 +105,23 @@ BAD = [
         "campaign.limits.saturated_fraction: must be a finite number",
     ),
     ("duration_s = 1.0", 'duration_s = 1.0\nplant = "heavy"', "campaign.plant: "),
+    ("duration_s = 1.0", "duration_s = 1.0\npass = 1", "campaign.pass: must be a table"),
+    ("duration_s = 1.0", "duration_s = 1.0\npass = {}", "campaign.pass: must be a table"),
+    (
+        "duration_s = 1.0",
+        "duration_s = 1.0\npass = { pid = 0.5 }",
+        "campaign.pass.pid: not a controller of the campaign (robust, nonrobust)",
+    ),
+    (
+        "duration_s = 1.0",
+        "duration_s = 1.0\npass = { robust = 1.5 }",
+        "campaign.pass.robust: must be a fraction in (0, 1], got 1.5",
+    ),
+    (
+        "duration_s = 1.0",
+        'duration_s = 1.0\npass = { robust = "all" }',
+        "campaign.pass.robust: must be a finite number",
+    ),
     ("[vary.load_mass_kg]", "[vary.mass]", "vary.mass: not a parameter to vary"),
     ('dist = "uniform"', 'dist = "beta"', "vary.load_mass_kg.dist: must be one of"),
     ("high = 40.0", "high = -1.0", "vary.load_mass_kg: low must be below high"),
@@ -233,6 +250,31 @@ def test_the_summary_counts_runs_within_the_limits_and_ranks_the_worst():
     assert "within the limits (mean_position_error_m <= 0.005" in engine.render(
         engine.summarize(rows, limits)
     )
+
+
+def test_a_campaign_passes_when_its_judged_controllers_have_their_share_of_runs_ok(tmp_path):
+    from omnitrack.campaign import engine
+
+    rows = [_row(str(i), "robust", "ok" if i else "failed", 0.1) for i in range(100)]
+    rows += [_row(f"n{i}", "nonrobust", "failed", 1.0) for i in range(10)]
+    summary = engine.summarize(rows)
+    held = engine.campaign_verdict(summary, {"robust": 0.99})
+    assert held["held"] and held["reference"] == ["nonrobust"]
+    assert held["judged"]["robust"] == {
+        "runs": 100,
+        "ok": 99,
+        "least_fraction_ok": 0.99,
+        "held": True,
+    }
+    assert not engine.campaign_verdict(summary, {"robust": 1.0})["held"]
+    assert not engine.campaign_verdict(summary, {"robust": 0.99, "nonrobust": 0.5})["held"]
+    assert engine.verdict_lines(held) == [
+        "robust: 99 of 100 runs ok, at least 99 % needed: held",
+        "nonrobust: a reference, not judged",
+    ]
+    # no [campaign.pass]: every run of every controller must be ok
+    c = load_campaign(_write(tmp_path, GOOD))
+    assert c.must_pass == {"robust": 1.0, "nonrobust": 1.0}
 
 
 def test_a_worst_runs_command_reads_back_as_that_run():

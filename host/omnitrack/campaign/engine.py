@@ -29,6 +29,7 @@ from omnitrack.atomic_files import atomic_outputs, make_dir, write_json_atomic
 from omnitrack.campaign import records, task
 from omnitrack.campaign.spec import Campaign, RunSpec
 from omnitrack.errors import InputError, RunError
+from omnitrack.logs import verdict
 
 STATUSES = records.STATUSES
 PERCENTILES = (50, 95, 99)
@@ -236,6 +237,7 @@ def run(
             cluster.close()
         rows = [_row(done[r.run_id]) for r in runs if r.run_id in done]
         summary = summarize(rows, campaign.limits)
+        summary["pass"] = campaign_verdict(summary, campaign.must_pass)
         summary["campaign"] = {
             "name": campaign.name,
             "file": str(campaign.path),
@@ -369,12 +371,10 @@ def _row(record: dict) -> dict:
         if key in ("scenario", "controller", "plant", "seed"):
             continue
         _flatten(f"m.{key}", value, flat)
-    if "m.mean_abs_error.x" in flat:
-        flat["m.mean_position_error_m"] = math.hypot(
-            flat["m.mean_abs_error.x"], flat["m.mean_abs_error.y"]
-        )
-        flat["m.max_position_error_m"] = math.hypot(
-            flat["m.max_abs_error.x"], flat["m.max_abs_error.y"]
+    if "m.mean_abs_error.x" in flat and "m.mean_position_error_m" not in flat:
+        # a run scored before metrics.json had its position errors
+        flat["m.mean_position_error_m"], flat["m.max_position_error_m"] = verdict.position_errors(
+            metrics["mean_abs_error"], metrics["max_abs_error"]
         )
     row.update(flat)
     return row
@@ -470,6 +470,40 @@ def summarize(rows: list, limits: dict | None = None) -> dict:
             }
         out["controllers"][controller] = entry
     return out
+
+
+def campaign_verdict(summary: dict, must_pass: dict) -> dict:
+    """Whether the campaign passed ([campaign.pass]): each judged controller has at least its
+    fraction of runs ok (the one verdict of each run, logs/verdict.py); the other controllers'
+    runs are a reference."""
+    judged = {}
+    for controller, least in must_pass.items():
+        entry = summary["controllers"].get(controller, {"runs": 0, "ok": 0})
+        runs, ok = entry["runs"], entry["ok"]
+        judged[controller] = {
+            "runs": runs,
+            "ok": ok,
+            "least_fraction_ok": least,
+            "held": runs > 0 and ok >= least * runs,
+        }
+    return {
+        "held": all(j["held"] for j in judged.values()),
+        "judged": judged,
+        "reference": sorted(set(summary["controllers"]) - set(must_pass)),
+    }
+
+
+def verdict_lines(verdict_of: dict) -> list:
+    """The campaign's verdict as text: a line per judged controller, and the reference ones."""
+    lines = []
+    for controller, j in verdict_of["judged"].items():
+        lines.append(
+            f"{controller}: {j['ok']} of {j['runs']} runs ok, at least "
+            f"{100 * j['least_fraction_ok']:g} % needed: {'held' if j['held'] else 'NOT held'}"
+        )
+    if verdict_of["reference"]:
+        lines.append(f"{', '.join(verdict_of['reference'])}: a reference, not judged")
+    return lines
 
 
 def _badness(row: dict) -> float:

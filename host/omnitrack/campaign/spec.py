@@ -76,6 +76,7 @@ CAMPAIGN_KEYS = {
     "retries",
     "keep_logs",
     "limits",
+    "pass",
     "design",
     "time_scaling",
 }
@@ -175,6 +176,7 @@ class Campaign:
     retries: int
     keep_logs: bool
     limits: dict  # {metric: the largest value a run may have}
+    must_pass: dict  # {controller: the least fraction of its runs ok}: [campaign.pass]
     vary: dict  # {key: Dist}
     pose: dict  # {axis: Dist}
     design: str | None = None  # a robot file: the firmware built with its gains (--design)
@@ -247,6 +249,29 @@ def _num(path, key, value, positive=False):
     if positive and value <= 0:
         _fail(path, key, f"must be > 0, got {value}")
     return float(value)
+
+
+def _must_pass(path, table, controllers) -> dict:
+    """[campaign.pass]: controller = the least fraction of its runs that must be ok for the
+    campaign to pass; a controller it leaves out is a reference, reported and not judged. With
+    no table, every run of every controller must be ok."""
+    if table is None:
+        return {c: 1.0 for c in controllers}
+    if not isinstance(table, dict) or not table:
+        _fail(path, "campaign.pass", "must be a table of controller = least fraction of runs ok")
+    out = {}
+    for key, value in table.items():
+        if key not in controllers:
+            _fail(
+                path,
+                f"campaign.pass.{key}",
+                f"not a controller of the campaign ({', '.join(controllers)})",
+            )
+        fraction = _num(path, f"campaign.pass.{key}", value)
+        if not 0.0 < fraction <= 1.0:
+            _fail(path, f"campaign.pass.{key}", f"must be a fraction in (0, 1], got {value!r}")
+        out[key] = fraction
+    return out
 
 
 def _int(path, key, value, lo, hi):
@@ -440,6 +465,7 @@ def load_campaign(path) -> Campaign:
                 f"not a metric with a limit ({', '.join(LIMIT_METRICS)})",
             )
         limits[key] = _num(path, f"campaign.limits.{key}", value)
+    must_pass = _must_pass(path, head.get("pass"), controllers)
 
     vary_table = data.get("vary", {})
     if not isinstance(vary_table, dict):
@@ -471,6 +497,7 @@ def load_campaign(path) -> Campaign:
         retries=retries,
         keep_logs=keep_logs,
         limits=limits,
+        must_pass=must_pass,
         vary=vary,
         pose=pose,
         design=design,

@@ -114,9 +114,14 @@ def run_campaign(args):
     out = Path(args.out)
     print(f"wrote {out / 'runs.parquet'}, {out / 'summary.json'}", end="")
     print(f" and {len(outcome.plots)} plots in {out / 'plots'}" if outcome.plots else "")
-    bad = sum(e["failures"] for e in outcome.summary["controllers"].values())
-    if bad:
-        raise RunError(f"{bad} of {len(outcome.rows)} runs did not pass (see runs.parquet)")
+    held = outcome.summary["pass"]
+    for line in engine.verdict_lines(held):
+        print(f"pass: {line}")
+    if not held["held"]:
+        short = [c for c, j in held["judged"].items() if not j["held"]]
+        raise RunError(
+            f"the campaign did not pass: too few {', '.join(short)} runs ok (see runs.parquet)"
+        )
     return 0
 
 

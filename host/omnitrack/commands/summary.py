@@ -34,9 +34,8 @@ def summary(metrics: dict, out_dir: Path, plot: bool = True) -> str:
         lines.append(f"  failsafe tripped (causes 0x{metrics['failsafe']['causes']:05x})")
     lines.append(f"  real-time factor {metrics['realtime_factor']:.1f}x")
     files = [f"{out_dir}/metrics.json"] + ([f"{out_dir}/tracking.png"] if plot else [])
-    # a fault run is ok when each fault has its stated outcome (its disarmed steps are expected)
-    ok = all(f["passed"] for f in metrics["faults"]) if metrics.get("faults") else metrics["ok"]
-    lines.append(f"  {'ok' if ok else 'NOT OK'}: {', '.join(files)}")
+    # the bench's verdict (logs/verdict.py), with the faults' outcomes and what the plant saw
+    lines.append(f"  {'ok' if metrics['ok'] else 'NOT OK'}: {', '.join(files)}")
     return "\n".join(lines)
 
 

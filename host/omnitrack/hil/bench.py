@@ -30,9 +30,10 @@ from omnitrack.hil.faults import check_windows
 from omnitrack.hil.request import Progress, Request, Result, Status
 from omnitrack.hil.scenario import CONTROLLERS, DURATION_MAX_S, check_overrides, check_seed
 from omnitrack.hil.session import Session
-from omnitrack.logs.metrics import compute_metrics, path_failure
+from omnitrack.logs import verdict
+from omnitrack.logs.metrics import compute_metrics
 from omnitrack.logs.outcome import outcomes
-from omnitrack.messages import lcmtypes, protocol
+from omnitrack.messages import lcmtypes
 
 __all__ = ["Progress", "Request", "Result", "Status", "plant_executable", "run"]
 
@@ -47,18 +48,6 @@ LIMITS_S = {
 }
 SESSION_ENV = "OMNITRACK_SESSION"  # how the firmware and the plant learn the run's session
 _runs = itertools.count(1)  # numbers the runs of this process, for their channel prefixes
-
-
-def _causes(bits: int) -> str:
-    names = {
-        protocol.STATUS_ERR_ENCODER: "an encoder step no wheel can make",
-        protocol.STATUS_FAULT_LINK: "no sample within the link timeout",
-        protocol.STATUS_FAULT_STALL: "a wheel at the duty limit without turning",
-        protocol.STATUS_FAULT_TRACKING: "the position error beyond its bound",
-        protocol.STATUS_FAULT_CONFLICT: "two different samples for one step",
-    }
-    found = [text for bit, text in names.items() if bits & bit]
-    return "; ".join(found) or f"status 0x{bits:05x}"
 
 
 def _fault_text(fault: dict) -> str:
@@ -502,6 +491,9 @@ def _run_logged(
     }
     # the log does not carry the design: metrics.json has it beside what the log gives
     metrics["design"] = design
+    # judged again with the faults' outcomes and what the plant saw, which the log does not hold
+    not_ok = verdict.judge(metrics, plant_saw)
+    metrics["ok"] = not_ok is None
     write_json_atomic(out / "metrics.json", metrics)
     write_json_atomic(out / "timing.json", timing)
     if req.plot:
@@ -510,66 +502,6 @@ def _run_logged(
         plot.tracking_png(log_path, out / "tracking.png", title=label)
     if not req.keep_log:
         log_path.unlink(missing_ok=True)  # scored: a campaign keeps the metrics, not the log
-    foreign = (
-        metrics["foreign_messages"]
-        + metrics["foreign_reported_steps"]
-        + plant_saw.get("foreign", 0)
-    )
-    conflicts = metrics["conflicting_messages"] + plant_saw.get("conflicts", 0)
-    malformed = metrics["malformed_messages"] + plant_saw.get("malformed", 0)
-    if foreign or conflicts or malformed:
-        return failed(
-            f"not this run's messages on its channels: {foreign} of another session, "
-            f"{conflicts} from a second sender, {malformed} malformed (docs/security.md)",
-            metrics,
-            timing,
-        )
-    if sc.faults:
-        missed = [f for f in metrics["faults"] if not f["passed"]]
-        if missed:
-            f = missed[0]
-            measured = (
-                f"tripped after {f['trip_ms']} ms (bound {f['bound_ms']} ms)"
-                if f.get("trip_ms") is not None
-                else f"recovered after {f['recover_s']:.3g} s (bound {f['bound_s']} s)"
-                if "recover_s" in f
-                else ""
-            )
-            why = "; ".join(x for x in (f.get("note"), measured) if x)
-            return failed(f"fault {f['kind']} at {f['start_s']} s: {why}", metrics, timing)
-        # A fault's expected outcome excuses the lost and the disarmed steps it causes.
-        return Result(Status.OK, label, out, None, metrics, timing, cpu)
-    if metrics["missing_steps"] > 0:
-        return failed(
-            f"lost steps: the log holds {metrics['steps']} of {metrics['expected_steps']} "
-            f"steps" + (f" ({log_path})" if req.keep_log else ""),
-            metrics,
-            timing,
-        )
-    if metrics["failsafe"]["tripped"]:
-        fs = metrics["failsafe"]
-        return failed(
-            f"the failsafe tripped at step {fs['first_step']} ({_causes(fs['causes'])}) and held "
-            f"the bridges in the safe state",
-            metrics,
-            timing,
-        )
-    if metrics["disarmed_steps"] > 0:
-        return failed(
-            f"the firmware disarmed the bridges in {metrics['disarmed_steps']} of "
-            f"{metrics['steps']} steps (status error bits 0x{metrics['status_errors']:04x})",
-            metrics,
-            timing,
-        )
-    if metrics["diverged"]:
-        return failed(
-            f"the run diverged: max position error "
-            f"{math.hypot(*metrics['max_abs_error'][:2]):.3g} m "
-            f"(limit {sc.divergence_error_m} m)",
-            metrics,
-            timing,
-        )
-    off_path = path_failure(metrics, sc.divergence_error_m)
-    if off_path is not None:
-        return failed(off_path, metrics, timing)
+    if not_ok is not None:
+        return failed(not_ok, metrics, timing)
     return Result(Status.OK, label, out, None, metrics, timing, cpu)

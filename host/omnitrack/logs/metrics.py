@@ -14,7 +14,7 @@ import numpy as np
 
 from omnitrack.design.control import wrap_angles
 from omnitrack.errors import InputError
-from omnitrack.logs import path_error, theorem1
+from omnitrack.logs import path_error, theorem1, verdict
 from omnitrack.logs.run_record import read_run, require_info
 from omnitrack.messages import protocol
 
@@ -124,7 +124,8 @@ def score(run, log_path, design=None, design_unknown=None) -> dict:
     if bound is not None:
         bound.add_records(tel, pl)
     final = run.final_plant
-    position_error = math.hypot(max_abs[0], max_abs[1])
+    mean_abs = [s / max(n_err, 1) for s in sum_abs]
+    mean_position, position_error = verdict.position_errors(mean_abs, max_abs)
     diverged = not finite or position_error > info.divergence_error_m
     # the scenario's bound holds for the distance to the path as it does for the set point's
     off_path = n_path > 0 and not path_max <= info.divergence_error_m
@@ -139,8 +140,11 @@ def score(run, log_path, design=None, design_unknown=None) -> dict:
         "expected_steps": info.steps,
         "missing_steps": info.steps - steps,
         "simulated_s": steps * info.control_period_s,
-        "mean_abs_error": [s / max(n_err, 1) for s in sum_abs],
+        "mean_abs_error": mean_abs,
         "max_abs_error": max_abs,
+        # the norms of the x and y parts of the two above, m
+        "mean_position_error_m": mean_position,
+        "max_position_error_m": position_error,
         # Section 6's energy, with U the command sent to the bridges (normalised, not joules).
         "energy_uRu": urU,
         # The U_H^T R U_H term of the cost of Eq. (26).
@@ -152,6 +156,8 @@ def score(run, log_path, design=None, design_unknown=None) -> dict:
         "peak_abs_u": peak_u,
         "u_limit": info.u_limit,
         "diverged": diverged,
+        # the position and path error beyond which a run has diverged, m (the scenario's)
+        "divergence_error_m": info.divergence_error_m,
         # Steps the firmware answered with its bridges off, and the union of its error bits.
         "disarmed_steps": disarmed,
         "status_errors": status_errors,
@@ -193,17 +199,9 @@ def score(run, log_path, design=None, design_unknown=None) -> dict:
     # Messages of a run type whose body is not one message of it: no run's own process sends
     # one, so somebody else is on the bus.
     metrics["malformed_messages"] = run.malformed.count
-    metrics["ok"] = (
-        steps == info.steps
-        and not diverged
-        and path_failure(metrics, info.divergence_error_m) is None
-        and steps > 0
-        and disarmed == 0
-        and run.foreign == 0
-        and run.conflicts == 0
-        and foreign_reported == 0
-        and run.malformed.count == 0
-    )
+    # the one verdict (logs/verdict.py): a bench run's faults and what its plant saw are the
+    # bench's to add, and it judges again with them
+    metrics["ok"] = verdict.judge(metrics) is None
     return metrics
 
 
@@ -224,20 +222,3 @@ def _door(info, x) -> dict:
         "steps_in_frame": steps,
         "passes": steps > 0 and door_max < clearance,
     }
-
-
-def path_failure(metrics: dict, limit_m: float) -> str | None:
-    """Why the run's path error fails it, or None: beyond the scenario's divergence bound, or,
-    in a door frame the robot entered, not within the clearance the frame leaves it."""
-    if metrics.get("off_path"):
-        return (
-            f"the run left its path: max path error {metrics['max_path_error_m']:.3g} m "
-            f"(limit {limit_m} m)"
-        )
-    door = metrics.get("door")
-    if door is not None and door["steps_in_frame"] > 0 and not door["passes"]:
-        return (
-            f"the robot hit the door frame: path error {door['max_path_error_m']:.3g} m in the "
-            f"frame (clearance {door['clearance_m']:.3g} m)"
-        )
-    return None
