@@ -23,6 +23,8 @@ DURATION_S = 10.0
 APPROXIMATE_KEYS = {
     "mean_abs_error",
     "max_abs_error",
+    "mean_position_error_m",
+    "max_position_error_m",
     "energy_uRu",
     "energy_uhRuh",
     "saturated_fraction",

@@ -11,20 +11,20 @@ A run passes when every message on its channels was its own, it has every step, 
 
 import math
 
-from omnitrack.messages import protocol
-
-_CAUSES = {
-    protocol.STATUS_ERR_ENCODER: "an encoder step no wheel can make",
-    protocol.STATUS_FAULT_LINK: "no sample within the link timeout",
-    protocol.STATUS_FAULT_STALL: "a wheel at the duty limit without turning",
-    protocol.STATUS_FAULT_TRACKING: "the position error beyond its bound",
-    protocol.STATUS_FAULT_CONFLICT: "two different samples for one step",
-}
-
 
 def causes(bits: int) -> str:
     """The failsafe's causes (status bits) in words."""
-    found = [text for bit, text in _CAUSES.items() if bits & bit]
+    # the generated constants, imported here: `omnitrack --help` and the gains need no build
+    from omnitrack.messages import protocol
+
+    names = {
+        protocol.STATUS_ERR_ENCODER: "an encoder step no wheel can make",
+        protocol.STATUS_FAULT_LINK: "no sample within the link timeout",
+        protocol.STATUS_FAULT_STALL: "a wheel at the duty limit without turning",
+        protocol.STATUS_FAULT_TRACKING: "the position error beyond its bound",
+        protocol.STATUS_FAULT_CONFLICT: "two different samples for one step",
+    }
+    found = [text for bit, text in names.items() if bits & bit]
     return "; ".join(found) or f"status 0x{bits:05x}"
 
 
