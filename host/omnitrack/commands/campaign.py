@@ -9,7 +9,7 @@ from pathlib import Path
 from omnitrack import builddir, input_files
 from omnitrack.campaign import child, engine
 from omnitrack.campaign.spec import Campaign, load_campaign
-from omnitrack.commands.hil import _jobs, _workers, announce_build
+from omnitrack.commands.options import announce_build, count, workers
 from omnitrack.errors import InputError, RunError
 from omnitrack.hil import bench, target, transport
 
@@ -30,12 +30,12 @@ def add_parser(subparsers):
     )
     run.add_argument(
         "--workers",
-        type=_workers,
+        type=workers,
         metavar="N",
         help="workers of the local cluster (default: cores)",
     )
     run.add_argument(
-        "--runs", type=_jobs, metavar="N", help="only the first N draws of the campaign"
+        "--runs", type=count, metavar="N", help="only the first N draws of the campaign"
     )
     run.add_argument(
         "--time-scaling",

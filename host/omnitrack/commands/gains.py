@@ -9,7 +9,7 @@ import numpy as np
 
 from omnitrack import input_files
 from omnitrack.atomic_files import atomic_outputs
-from omnitrack.commands.hil import _jobs, _positive, _workers
+from omnitrack.commands.options import count, positive, workers
 from omnitrack.design import gains, header, sampling
 from omnitrack.design.robot import load_robot
 from omnitrack.errors import InputError, RunError
@@ -57,7 +57,7 @@ def add_parser(subparsers):
     )
     tn.add_argument("--kp-scales", type=_numbers, default=[1.0])
     tn.add_argument("--kd-scales", type=_numbers, default=[1.0])
-    tn.add_argument("--draws", type=_jobs, default=10, help="draws of the box per candidate")
+    tn.add_argument("--draws", type=count, default=10, help="draws of the box per candidate")
     tn.add_argument(
         "--max-saturated",
         type=_fraction,
@@ -66,7 +66,7 @@ def add_parser(subparsers):
     )
     tn.add_argument(
         "--max-energy-per-m",
-        type=_positive,
+        type=positive,
         default=math.inf,
         metavar="J",
         help="largest mean electrical energy per metre of path driven (default: none)",
@@ -85,7 +85,7 @@ def add_parser(subparsers):
         default=None,
         help="run the candidates with the firmware's time scaling (default: the box's)",
     )
-    tn.add_argument("--workers", type=_workers, metavar="N")
+    tn.add_argument("--workers", type=workers, metavar="N")
     tn.add_argument("--scheduler", metavar="tcp://HOST:8786")
     tn.add_argument("--quiet", action="store_true")
     tn.set_defaults(func=run_tune)
@@ -104,7 +104,7 @@ def _numbers(text):
 
 
 def _fraction(text):
-    value = _positive(text)
+    value = positive(text)
     if value > 1:
         raise argparse.ArgumentTypeError(f"must be a fraction in (0, 1], got {text!r}")
     return value

@@ -2,10 +2,10 @@
 
 import argparse
 import dataclasses
-import math
 import sys
 from pathlib import Path
 
+from omnitrack.commands.options import announce_build, positive, workers
 from omnitrack.commands.progress import ProgressDisplay
 from omnitrack.commands.summary import summary
 from omnitrack.design import ranges
@@ -87,7 +87,7 @@ def add_parser(subparsers):
     )
     t5.add_argument(
         "--jobs",
-        type=_workers,
+        type=workers,
         metavar="N",
         help="runs at a time, each pinned to a core of its own "
         "(default: one per core, at most four)",
@@ -174,21 +174,11 @@ def _common(p):
     p.add_argument("--quiet", action="store_true", help="no progress display")
 
 
-def _positive(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (value > 0 and math.isfinite(value)):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text}")
-    return value
-
-
 def _seconds(most: float):
     """A type of a finite number of seconds in (0, most]."""
 
     def seconds(text):
-        value = _positive(text)
+        value = positive(text)
         if value > most:
             raise argparse.ArgumentTypeError(f"must be at most {most:g} s, got {text}")
         return value
@@ -221,26 +211,6 @@ def _pace(text):
     if not text.isdigit() or int(text) > 1000:
         raise argparse.ArgumentTypeError(f"must be a whole factor 0..1000, got {text!r}")
     return int(text)
-
-
-# A count of runs or draws, and of processes at a time: far above any real one, far below what
-# a value such as 2^63 would make a loop or the process table do.
-COUNT_MAX = 1_000_000
-WORKERS_MAX = 256
-
-
-def _bounded(text, top):
-    if not text.isdigit() or not 1 <= int(text) <= top:
-        raise argparse.ArgumentTypeError(f"must be a positive integer, at most {top}, got {text!r}")
-    return int(text)
-
-
-def _jobs(text):
-    return _bounded(text, COUNT_MAX)
-
-
-def _workers(text):
-    return _bounded(text, WORKERS_MAX)
 
 
 def _pose(text):
@@ -286,10 +256,6 @@ def _link_options(args, link: str) -> dict:
     if given and link != "can":
         raise InputError(f"--can-* and --telemetry-every need --link can, not {link}")
     return given
-
-
-def announce_build(variant: variants.Variant) -> None:
-    print(f"building the firmware of {variant.robot_file} in {variant.directory} ...", flush=True)
 
 
 def design_fields(design, target_name: str, link: str, scenarios, quiet: bool = False) -> dict:

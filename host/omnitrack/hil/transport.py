@@ -1,6 +1,7 @@
 """The bus of a run, between the bench, the plant and the target: one base class and backends
-chosen by name, as python-can does it. `lcm` links processes on this machine; `fake` is an
-in-process bus for tests; CAN comes next.
+chosen by name, as python-can does it. `lcm` links processes on this machine over LCM; `can`
+carries the firmware's frames over a CAN bus (SLCAN on 127.0.0.1, or SocketCAN); `sil` runs the
+firmware inside the plant's process; `fake` is an in-process bus for tests.
 """
 
 import abc
