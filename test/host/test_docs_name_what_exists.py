@@ -2,7 +2,8 @@
 in the checkout (a path from the checkout's root or from the document's folder; a bare name, a
 file of that name anywhere in the checkout), or is one of the files that a run, a campaign, a
 tuning or the build writes; every `make TARGET` they name is a target of the Makefile or mk/;
-and every mk/*.mk fragment is named in mk/README.md."""
+every mk/*.mk fragment is named in mk/README.md, and every module of the package and of
+host/native in host/README.md: the lists cannot drift from the tree."""
 
 import re
 import subprocess
@@ -109,3 +110,20 @@ def test_the_check_sees_a_file_that_is_not_there(tmp_path):
     files = _checked_in()
     assert "host/omnitrack/no_such_module.py" not in files
     assert "nowhere.toml" not in {f.rsplit("/", 1)[-1] for f in files}
+
+
+def _quoted(text: str) -> set:
+    return {f"`{q}`" for q in re.findall(r"`([^`]+)`", text)}
+
+
+def test_every_module_of_the_package_is_named_in_host_readme():
+    readme = (ROOT / "host" / "README.md").read_text()
+    package = ROOT / "host" / "omnitrack"
+    modules = [p for p in package.rglob("*.py") if p.name != "__init__.py"]
+    modules += sorted((ROOT / "host" / "native").glob("*.c"))
+    unnamed = [
+        str(p.relative_to(ROOT))
+        for p in sorted(modules)
+        if not {f"`{p.name}`", f"`{p.stem}`", f"`{p.relative_to(ROOT)}`"} & _quoted(readme)
+    ]
+    assert unnamed == []
