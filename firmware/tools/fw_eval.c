@@ -62,8 +62,9 @@ int main(int argc, char **argv)
         if ((strcmp(argv[i], "--u-limit") == 0) && (i + 1 < argc)) {
             char *end = NULL;
             u_limit = strtod(argv[++i], &end);
-            if ((end == argv[i]) || (*end != '\0') || !(u_limit > 0.0) || !(u_limit < 2047.0)) {
-                fprintf(stderr, "error: --u-limit must be a number in (0, 2047)\n");
+            /* the law's own range, (0, 2047] (ot_control_set_limit_q20), checked again below */
+            if ((end == argv[i]) || (*end != '\0') || !(u_limit > 0.0) || !(u_limit <= 2047.0)) {
+                fprintf(stderr, "error: --u-limit must be a number in (0, 2047]\n");
                 return 2;
             }
         } else if ((strcmp(argv[i], "-h") == 0) || (strcmp(argv[i], "--help") == 0)) {
@@ -77,10 +78,13 @@ int main(int argc, char **argv)
     }
 
     ot_control_q20_t ctl;
-    if ((ot_control_init_q20(&ctl, &ot_gains_compiled) != OT_OK)
-        || (ot_control_set_limit_q20(&ctl, (q11_20_t)(u_limit * OT_Q20_ONE + 0.5)) != OT_OK)) {
+    if (ot_control_init_q20(&ctl, &ot_gains_compiled) != OT_OK) {
         fprintf(stderr, "error: the compiled gains fail their range check\n");
         return 1;
+    }
+    if (ot_control_set_limit_q20(&ctl, (q11_20_t)(u_limit * OT_Q20_ONE + 0.5)) != OT_OK) {
+        fprintf(stderr, "error: --u-limit %g is below one Q11.20 LSB (2^-20)\n", u_limit);
+        return 2;
     }
 
     ot_csv_t csv = { 0 };

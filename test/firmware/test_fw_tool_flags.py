@@ -19,6 +19,8 @@ BAD = [
     ("omnitrack-fw-eval", ["--u-limit", "nan"]),
     ("omnitrack-fw-eval", ["--u-limit", "1e9"]),
     ("omnitrack-fw-eval", ["--u-limit", "2x"]),
+    ("omnitrack-fw-eval", ["--u-limit", "2047.001"]),
+    ("omnitrack-fw-eval", ["--u-limit", "1e-9"]),  # rounds to 0 in Q11.20
 ]
 
 
@@ -42,3 +44,16 @@ def test_good_flag_values_are_taken():
         text=True,
     )
     assert res.returncode == 0, res.stderr
+
+
+@pytest.mark.parametrize("limit", ["2047", "9.5367431640625e-07"])
+def test_the_ends_of_the_laws_u_limit_are_taken(limit):
+    """(0, 2047] in Q11.20, as the firmware's ot_control_set_limit_q20 and the scenario take it:
+    2047 itself, and one LSB."""
+    res = subprocess.run(
+        [str(tool("omnitrack-fw-eval")), "--u-limit", limit],
+        input="c1\n",
+        capture_output=True,
+        text=True,
+    )
+    assert "--u-limit" not in res.stderr, res.stderr

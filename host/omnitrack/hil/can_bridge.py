@@ -13,6 +13,7 @@ import time
 
 import lcm
 
+from omnitrack.design.formats import Q20
 from omnitrack.errors import InputError
 from omnitrack.messages import can_frames, lcmtypes, protocol
 from omnitrack.messages.registry import decode_exact
@@ -122,7 +123,7 @@ class CanBridge:
             d = [sig["direction0"], sig["direction1"], sig["direction2"]]
             c = [di * m for di, m in zip(d, mag)]
             a.utime, a.seq = 0, (self._seq & ~0xFF) | sig["step"]
-            a.duty_q20 = [round(v * 1048576 / self.period) for v in c]
+            a.duty_q20 = [round(v * Q20 / self.period) for v in c]
             a.pwm_compare = [min(m, self.period) for m in mag]
             a.direction = d
             if self._tick is not None:
@@ -145,7 +146,7 @@ class CanBridge:
             a.status = sig["status"]
             self._publish("ACTUATORS", a)
         elif name in ("TEL_DESIRED", "TEL_ESTIMATE"):
-            self._slow[name] = [sig["x"] / 1048576, sig["y"] / 1048576, sig["th"] / Q12]
+            self._slow[name] = [sig["x"] / Q20, sig["y"] / Q20, sig["th"] / Q12]
         elif name == "TEL_U":
             self._slow["u"] = [sig["u0"] / Q11, sig["u1"] / Q11, sig["u2"] / Q11]
             self._slow["step"] = sig["step"]

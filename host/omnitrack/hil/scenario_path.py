@@ -6,6 +6,7 @@ import dataclasses
 import math
 
 from omnitrack.design import ranges, waypoints
+from omnitrack.design.formats import Q20
 from omnitrack.errors import InputError
 from omnitrack.messages import protocol
 
@@ -15,7 +16,6 @@ KEYS = ("kind", "duration_s", "t0_s", "start_pose", "time_scaling", "waypoints")
 # within what a run counts in steps at any control period (2^31 steps at 100 us is 59 h).
 DURATION_MAX_S = 86_400.0
 T0_MIN_S, T0_MAX_S = 1.0, 2**31 / 1e6  # t0 of the rose and astroid: [1 s, 2^31 us)
-Q20 = 2**20
 INT32_LIMIT = 2**31
 _WAYPOINT_RANGES = (
     ranges.Range(0.0, DURATION_MAX_S, unit="s"),

@@ -18,14 +18,13 @@ import cantools
 from crccheck.crc import Crc8SaeJ1850  # type: ignore[import-untyped]
 
 from omnitrack import builddir
+from omnitrack.design.formats import Q20, Q28
 from omnitrack.errors import InputError
 from omnitrack.messages import protocol
 
 NODE_SHIFT = 5
 CMD_MASK = 0x1F
 NODE_MAX = 0x7FF >> NODE_SHIFT  # 63: an 11-bit identifier (OT_CAN_NODE_MAX in the firmware)
-Q20 = 1 << 20
-Q28 = 1 << 28
 S24 = 1 << 23
 WORDS_PER_SEGMENT = 19  # duration_us, then 6 coefficients of x, y and theta
 CONTROL = (

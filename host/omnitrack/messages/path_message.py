@@ -2,10 +2,10 @@
 checked against what the firmware holds (protocol PATH_*)."""
 
 from omnitrack.design import waypoints
+from omnitrack.design.formats import Q20
 from omnitrack.errors import InputError
 from omnitrack.messages import protocol
 
-Q20 = 1 << 20
 INT32_LIMIT = 2**31
 
 
