@@ -6,6 +6,7 @@ DIR/timing.json and DIR/tracking.png. bench.run prints nothing and raises only f
 before anything starts: a run that starts comes back as a Result with a status.
 """
 
+import dataclasses
 import itertools
 import json
 import math
@@ -20,6 +21,7 @@ import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from omnitrack import builddir
 from omnitrack.atomic_files import make_dir, write_json_atomic
@@ -215,7 +217,9 @@ def run(
         cpu = processes.LOCKSTEP_CPUS.acquire()
         try:
             return _run(
-                req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design
+                _Run(
+                    req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design
+                )
             )
         finally:
             processes.LOCKSTEP_CPUS.release(cpu)
@@ -278,19 +282,50 @@ def _clear_memory() -> None:
             pass  # another user's process, or a folder gone meanwhile
 
 
-def _run(
-    req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design
-) -> Result:
+@dataclasses.dataclass
+class _Run:
+    """One run's parts, from run() to the steps below: what was checked and made for it."""
+
+    req: Request
+    on_progress: Callable[[Progress], None] | None
+    link: Any  # transport.Transport
+    session: Session
+    tgt: Any  # target.Target
+    plant_exe: Path
+    params: dict
+    steps: int
+    out: Path
+    cpu: int | None
+    design: dict
+
+    def failed(self, message, metrics=None, timing=None) -> Result:
+        return Result(Status.FAILED, self.req.label, self.out, message, metrics, timing, self.cpu)
+
+
+@dataclasses.dataclass
+class _Processes:
+    """The processes of a run and what the bench learns of them while it supervises them."""
+
+    children: list = dataclasses.field(default_factory=list)
+    plant: Any = None  # processes.Child
+    reader: Any = None  # _PlantOutput
+    fw: Any = None  # processes.Child; None in SIL, whose firmware is in the plant's process
+    fw_usage: dict | None = None
+    killed: bool = False  # the firmware_kill fault's window: the firmware is down on purpose
+    target_saw: dict = dataclasses.field(default_factory=dict)
+    target_args: list = dataclasses.field(default_factory=list)  # the link's, then the failsafe's
+
+
+def _run(run: _Run) -> Result:
     """The run, its log in out/run.lcmlog; a log that is not kept (a campaign's), in memory: a
     private folder of the RAM-backed MEMORY_DIR where it has room, removed once the run is
     scored, so that its hundreds of megabytes never reach the disk."""
-    args = (req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design)
-    if req.keep_log or not _memory_for(steps):
-        return _run_logged(*args, log_dir=None)
+    if run.req.keep_log or not _memory_for(run.steps):
+        return _run_logged(run, log_dir=None)
     _clear_memory()
     scratch = Path(tempfile.mkdtemp(prefix=f"{MEMORY_PREFIX}{os.getpid()}-", dir=MEMORY_DIR))
     try:
-        result = _run_logged(*args, log_dir=scratch)
+        result = _run_logged(run, log_dir=scratch)
         if not result.ok:
             # a run that failed before it was scored keeps its log, for the post-mortem
             for name in ("run.lcmlog", "run.lcmlog.part"):
@@ -302,10 +337,10 @@ def _run(
         shutil.rmtree(scratch, ignore_errors=True)
 
 
-def _run_logged(
-    req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design, *, log_dir
-) -> Result:
-    sc, label = req.scenario, req.label
+def _run_logged(run: _Run, *, log_dir) -> Result:
+    """Start, supervise, stop, score and judge: the run with its log in `log_dir` (None: the
+    run's own folder)."""
+    out = run.out
     logs = out if log_dir is None else log_dir
     log_part, log_path = logs / "run.lcmlog.part", logs / "run.lcmlog"
     for stale in (
@@ -315,156 +350,179 @@ def _run_logged(
         out / "tracking.png",
     ):
         stale.unlink(missing_ok=True)
-
-    def failed(message, metrics=None, timing=None):
-        return Result(Status.FAILED, label, out, message, metrics, timing, cpu)
-
-    link.prepare(out)
-    plant_args, target_args = link.plant_args(session.prefix), link.target_args(session.prefix)
-    target_args = [*target_args, *tgt.run_args(sc.failsafe.firmware_args())]
-    if link.in_process_target:
-        plant_args = [*plant_args, *tgt.run_args(sc.failsafe.firmware_args())]
-    # The environment, unlike the command line, is readable only by this user's processes.
-    env = {**os.environ, SESSION_ENV: f"{session.session:016x}"}
-    children = []
+    procs = _Processes()
     wall0 = time.monotonic()
-    failure = None
-    reader = None
-    fw = None
-    target_saw: dict = {}
-    fw_usage = None
-
-    def start_target(restart=False):
-        err = out / ("firmware-restarted.stderr.txt" if restart else "firmware.stderr.txt")
-        where = cpu if tgt.share_core else None
-        child = processes.Child("firmware", tgt.command(target_args), err, cpu=where, env=env)
-        children.append(child)
-        if not link.wait_target_joined(child.proc, LISTEN_TIMEOUT_S) and child.poll() is not None:
-            raise RunError(
-                f"the firmware {processes.describe_exit(child.poll())} at start: "
-                f"{child.last_error_line()}"
-            )
-        return child
-
     try:
-        if link.target_first and not link.in_process_target:
-            fw = start_target()
-        # The plant records the log, so it listens first and sees every message of the run. It
-        # listens once it has sent its first PLANT: before, its LCM instance may be in the
-        # self-test that drops every other message (the BENCH, sent once, would be lost).
-        with link.watch(session.prefix + "PLANT") as first_plant:
-            plant = processes.Child(
-                "plant",
-                _plant_argv(plant_exe, plant_args, params, steps, log_part, req),
-                out / "plant.stderr.txt",
-                stdout=subprocess.PIPE,
-                cpu=cpu,
-                env=env,
-            )
-            children.append(plant)
-            reader = _PlantOutput(plant.proc.stdout)
-            reader.start()
-            if not (
-                link.wait_joined(plant.proc, LISTEN_TIMEOUT_S)
-                and first_plant.wait(plant.proc, LISTEN_TIMEOUT_S)
-            ):
-                why = plant.last_error_line() or "it never listened"
-                raise RunError(f"the plant did not start: {why}")
-        if fw is None and not link.in_process_target:
-            fw = start_target()
-        session.begin()
-        timeout = req.timeout_s or (60.0 + 3.0 * steps * sc.robot.control_period_s)
-        killed = False  # the firmware_kill fault's window: the firmware is down on purpose
-        while True:
-            now = time.monotonic()
-            stepped = reader.stepped.is_set()
-            if stepped and fw_usage is None and fw is not None and not killed:
-                # where the firmware process's time went (make bench-hil), before it is stopped
-                fw_usage = processes.usage(fw.pid)
-            session.tick(now, reader.started.is_set(), stepped)
-            if fw is None:
-                pass  # SIL: the plant kills and keeps down the firmware it runs itself
-            elif reader.kill.is_set() and not killed:
-                fw.proc.kill()  # as a reset or a crash would: no chance to tidy up
-                fw.proc.wait()
-                killed = True
-            if fw is not None and reader.restart.is_set() and killed:
-                reader.restart.clear()
-                fw = start_target(restart=True)
-                killed = False
-            if (
-                fw is not None
-                and not killed
-                and fw.poll() is not None
-                and not (session.stop_sent and fw.poll() == 0)
-            ):
-                why = fw.last_error_line()
-                raise RunError(
-                    f"the firmware {processes.describe_exit(fw.poll())} at step "
-                    f"{reader.step} of {steps}" + (f": {why}" if why else "")
-                )
-            if reader.target_fault.is_set():
-                reader.target_fault.clear()
-                link.trigger_target_fault()
-            fault = link.fault_seen()
-            if fault is not None:
-                off = fault.get("bridges_off")
-                raise RunError(
-                    f"the target took a {fault.get('kind', 'fault')} near step {reader.step} of "
-                    f"{steps}; "
-                    + (
-                        "its last command had the bridges off"
-                        if off
-                        else "its last command did NOT have the bridges off"
-                        if off is False
-                        else "no bridge command heard"
-                    )
-                    + f" ({_fault_text(fault)})"
-                )
-            code = plant.poll()
-            if code is not None:
-                reader.join(timeout=2.0)
-                if code != 0:
-                    why = plant.last_error_line()
-                    raise RunError(
-                        f"the plant {processes.describe_exit(code)}" + (f": {why}" if why else "")
-                    )
-                break
-            if now - wall0 > timeout:
-                raise RunError(f"timed out after {timeout:.0f} s at step {reader.step} of {steps}")
-            try:
-                step = reader.events.get(timeout=0.02)
-            except queue.Empty:
-                continue
-            if on_progress is not None:
-                on_progress(Progress(label, step, steps))
-        if on_progress is not None:
-            on_progress(Progress(label, steps, steps))
-        session.end()
-        target_saw = tgt.collect()  # before the target is stopped: what it kept of the run
+        _start(run, procs, log_part)
+        _supervise(run, procs, wall0)
     except RunError as exc:
-        failure = exc
+        return run.failed(str(exc))
     finally:
         # The plant closes its log on SIGTERM, so what was recorded stays readable.
-        for child in reversed(children):
+        for child in reversed(procs.children):
             child.stop(signal.SIGTERM, grace_s=5.0)
         if log_part.exists():
             os.replace(log_part, log_path)
     wall = time.monotonic() - wall0
-    if failure is not None:
-        return failed(str(failure))
-
-    scoring = time.monotonic()
     try:
-        robot, unknown = compiled.design_robot(design, sc.robot)
-        metrics = compute_metrics(log_path, design=robot, design_unknown=unknown)
-        if sc.faults:
-            metrics["faults"] = outcomes(
-                log_path, sc.faults, board_pwm_period(params), session.session
-            )
+        metrics, timing = _score(run, procs, log_path, wall)
     except OmnitrackError as exc:
-        return failed(f"the run's log cannot be scored: {exc}")
-    plant_result = (reader.result if reader is not None else None) or {}
+        return run.failed(f"the run's log cannot be scored: {exc}")
+    return _judge(run, metrics, timing, log_path)
+
+
+def _firmware_args(run: _Run) -> list:
+    return run.tgt.run_args(run.req.scenario.failsafe.firmware_args())
+
+
+def _start_target(run: _Run, procs: _Processes, env: dict, restart: bool = False):
+    err = run.out / ("firmware-restarted.stderr.txt" if restart else "firmware.stderr.txt")
+    where = run.cpu if run.tgt.share_core else None
+    child = processes.Child("firmware", run.tgt.command(procs.target_args), err, cpu=where, env=env)
+    procs.children.append(child)
+    if not run.link.wait_target_joined(child.proc, LISTEN_TIMEOUT_S) and child.poll() is not None:
+        raise RunError(
+            f"the firmware {processes.describe_exit(child.poll())} at start: "
+            f"{child.last_error_line()}"
+        )
+    return child
+
+
+def _env(run: _Run) -> dict:
+    # The environment, unlike the command line, is readable only by this user's processes.
+    return {**os.environ, SESSION_ENV: f"{run.session.session:016x}"}
+
+
+def _start(run: _Run, procs: _Processes, log_part: Path) -> None:
+    """The plant, listening and logging, and the target (before or after it, as the link
+    needs); then the run's first messages."""
+    link, env = run.link, _env(run)
+    link.prepare(run.out)
+    plant_args = link.plant_args(run.session.prefix)
+    procs.target_args = [*link.target_args(run.session.prefix), *_firmware_args(run)]
+    if link.in_process_target:
+        plant_args = [*plant_args, *_firmware_args(run)]
+    if link.target_first and not link.in_process_target:
+        procs.fw = _start_target(run, procs, env)
+    # The plant records the log, so it listens first and sees every message of the run. It
+    # listens once it has sent its first PLANT: before, its LCM instance may be in the
+    # self-test that drops every other message (the BENCH, sent once, would be lost).
+    with link.watch(run.session.prefix + "PLANT") as first_plant:
+        plant = processes.Child(
+            "plant",
+            _plant_argv(run.plant_exe, plant_args, run.params, run.steps, log_part, run.req),
+            run.out / "plant.stderr.txt",
+            stdout=subprocess.PIPE,
+            cpu=run.cpu,
+            env=env,
+        )
+        procs.children.append(plant)
+        procs.plant = plant
+        procs.reader = _PlantOutput(plant.proc.stdout)
+        procs.reader.start()
+        if not (
+            link.wait_joined(plant.proc, LISTEN_TIMEOUT_S)
+            and first_plant.wait(plant.proc, LISTEN_TIMEOUT_S)
+        ):
+            why = plant.last_error_line() or "it never listened"
+            raise RunError(f"the plant did not start: {why}")
+    if procs.fw is None and not link.in_process_target:
+        procs.fw = _start_target(run, procs, env)
+    run.session.begin()
+
+
+def _target_fault_text(fault: dict, step: int, steps: int) -> str:
+    off = fault.get("bridges_off")
+    return (
+        f"the target took a {fault.get('kind', 'fault')} near step {step} of {steps}; "
+        + (
+            "its last command had the bridges off"
+            if off
+            else "its last command did NOT have the bridges off"
+            if off is False
+            else "no bridge command heard"
+        )
+        + f" ({_fault_text(fault)})"
+    )
+
+
+def _supervise(run: _Run, procs: _Processes, wall0: float) -> None:
+    """Until the plant has stepped the run through and exited: the session's messages, the
+    faults the plant asks for (the firmware killed and restarted, a target fault triggered),
+    and a firmware, plant or target that fails, or a run past its timeout, as a RunError."""
+    req, link, session, reader, plant = run.req, run.link, run.session, procs.reader, procs.plant
+    steps, label = run.steps, req.label
+    timeout = req.timeout_s or (60.0 + 3.0 * steps * req.scenario.robot.control_period_s)
+    while True:
+        now = time.monotonic()
+        stepped = reader.stepped.is_set()
+        fw = procs.fw
+        if stepped and procs.fw_usage is None and fw is not None and not procs.killed:
+            # where the firmware process's time went (make bench-hil), before it is stopped
+            procs.fw_usage = processes.usage(fw.pid)
+        session.tick(now, reader.started.is_set(), stepped)
+        if fw is None:
+            pass  # SIL: the plant kills and keeps down the firmware it runs itself
+        elif reader.kill.is_set() and not procs.killed:
+            fw.proc.kill()  # as a reset or a crash would: no chance to tidy up
+            fw.proc.wait()
+            procs.killed = True
+        if fw is not None and reader.restart.is_set() and procs.killed:
+            reader.restart.clear()
+            fw = procs.fw = _start_target(run, procs, _env(run), restart=True)
+            procs.killed = False
+        if (
+            fw is not None
+            and not procs.killed
+            and fw.poll() is not None
+            and not (session.stop_sent and fw.poll() == 0)
+        ):
+            why = fw.last_error_line()
+            raise RunError(
+                f"the firmware {processes.describe_exit(fw.poll())} at step "
+                f"{reader.step} of {steps}" + (f": {why}" if why else "")
+            )
+        if reader.target_fault.is_set():
+            reader.target_fault.clear()
+            link.trigger_target_fault()
+        fault = link.fault_seen()
+        if fault is not None:
+            raise RunError(_target_fault_text(fault, reader.step, steps))
+        code = plant.poll()
+        if code is not None:
+            reader.join(timeout=2.0)
+            if code != 0:
+                why = plant.last_error_line()
+                raise RunError(
+                    f"the plant {processes.describe_exit(code)}" + (f": {why}" if why else "")
+                )
+            break
+        if now - wall0 > timeout:
+            raise RunError(f"timed out after {timeout:.0f} s at step {reader.step} of {steps}")
+        try:
+            step = reader.events.get(timeout=0.02)
+        except queue.Empty:
+            continue
+        if run.on_progress is not None:
+            run.on_progress(Progress(label, step, steps))
+    if run.on_progress is not None:
+        run.on_progress(Progress(label, steps, steps))
+    session.end()
+    procs.target_saw = run.tgt.collect()  # before the target is stopped: what it kept of the run
+
+
+def _score(run: _Run, procs: _Processes, log_path: Path, wall: float) -> tuple[dict, dict]:
+    """metrics.json and timing.json of the run: the log scored, the faults' outcomes measured,
+    and what the plant and the target reported beside the log."""
+    sc = run.req.scenario
+    scoring = time.monotonic()
+    robot, unknown = compiled.design_robot(run.design, sc.robot)
+    metrics = compute_metrics(log_path, design=robot, design_unknown=unknown)
+    if sc.faults:
+        metrics["faults"] = outcomes(
+            log_path, sc.faults, board_pwm_period(run.params), run.session.session
+        )
+    plant_result = (procs.reader.result if procs.reader is not None else None) or {}
     # What the plant counted: not in the log, so in timing.json, beside the other run facts.
     plant_saw = {
         key: plant_result[key]
@@ -480,28 +538,35 @@ def _run_logged(
         **({"sil": plant_result["sil"]} if "sil" in plant_result else {}),
         # the plant's loop: its integration, its waits for the replies, its CPU time and sleeps
         **({"plant_loop": plant_result["loop"]} if "loop" in plant_result else {}),
-        **({"firmware_usage": fw_usage} if fw_usage is not None else {}),
+        **({"firmware_usage": procs.fw_usage} if procs.fw_usage is not None else {}),
         "simulated_s": metrics["simulated_s"],
         "realtime_factor": metrics["realtime_factor"],
         "stale_commands": plant_result.get("stale_commands"),
         "plant_saw": plant_saw,
-        "cpu": cpu,
-        **link.report(),
-        **target_saw,
+        "cpu": run.cpu,
+        **run.link.report(),
+        **procs.target_saw,
     }
     # the log does not carry the design: metrics.json has it beside what the log gives
-    metrics["design"] = design
-    # judged again with the faults' outcomes and what the plant saw, which the log does not hold
-    not_ok = verdict.judge(metrics, plant_saw)
+    metrics["design"] = run.design
+    return metrics, timing
+
+
+def _judge(run: _Run, metrics: dict, timing: dict, log_path: Path) -> Result:
+    """The verdict (logs/verdict.py), with the faults' outcomes and what the plant saw, which
+    the log does not hold; metrics.json, timing.json and the figure written; a log not kept
+    removed."""
+    req, out = run.req, run.out
+    not_ok = verdict.judge(metrics, timing["plant_saw"])
     metrics["ok"] = not_ok is None
     write_json_atomic(out / "metrics.json", metrics)
     write_json_atomic(out / "timing.json", timing)
     if req.plot:
         from omnitrack.logs import plot  # matplotlib loads only for a run that draws
 
-        plot.tracking_png(log_path, out / "tracking.png", title=label)
+        plot.tracking_png(log_path, out / "tracking.png", title=req.label)
     if not req.keep_log:
         log_path.unlink(missing_ok=True)  # scored: a campaign keeps the metrics, not the log
     if not_ok is not None:
-        return failed(not_ok, metrics, timing)
-    return Result(Status.OK, label, out, None, metrics, timing, cpu)
+        return run.failed(not_ok, metrics, timing)
+    return Result(Status.OK, req.label, out, None, metrics, timing, run.cpu)
