@@ -13,14 +13,16 @@ import tomllib
 from genio import write_atomic
 
 NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+ENV_NAME = re.compile(r"^[A-Z][A-Z0-9_]*$")  # [env]: the names of environment variables
 
 
 class SourceError(Exception):
     pass
 
 
-def load(path: str) -> list[tuple[str, int, str]]:
-    """(NAME, value, comment) for every constant; status bits become masks."""
+def load(path: str) -> list[tuple[str, int | str, str]]:
+    """(NAME, value, comment) for every constant; status bits become masks, and [env] holds the
+    names of environment variables, as strings."""
     try:
         with open(path, "rb") as f:
             doc = tomllib.load(f)
@@ -39,6 +41,10 @@ def load(path: str) -> list[tuple[str, int, str]]:
                 if not (isinstance(value, int) and 0 <= value < 32):
                     raise SourceError(f"{path}: status.{key}: a bit number 0..31")
                 out.append((name, 1 << value, f"bit {value}"))
+            elif section == "env":
+                if not (isinstance(value, str) and ENV_NAME.match(value)):
+                    raise SourceError(f"{path}: env.{key}: an environment variable's name, A-Z 0-9 _")
+                out.append((name, value, "an environment variable"))
             elif section == "status_masks":
                 if not (isinstance(value, list) and value and all(v in bits for v in value)):
                     raise SourceError(f"{path}: status_masks.{key}: a list of [status] names")
@@ -55,9 +61,13 @@ def load(path: str) -> list[tuple[str, int, str]]:
 
 def c_header(consts, source: str) -> str:
     lines = [f"/* ot_protocol.h: constants shared by firmware, plant and bench, generated from {source}.",
-             " * Formats: plain integers (codes, counts, microseconds) and status masks; do not edit. */",
+             " * Formats: plain integers (codes, counts, microseconds), status masks and the names of\n"
+             " * environment variables; do not edit. */",
              "#ifndef OT_PROTOCOL_H", "#define OT_PROTOCOL_H", ""]
     for name, value, note in consts:
+        if isinstance(value, str):
+            lines.append(f'#define OT_{name} "{value}"   /* {note} */')
+            continue
         # Codes stay int (they are compared with enum-like fields); counts and masks are unsigned.
         code = name.startswith(("CMD_", "TRAJ_", "SAFE_")) or value < 0
         if name.startswith("STATUS_"):
@@ -73,7 +83,8 @@ def c_header(consts, source: str) -> str:
 
 def python_module(consts, source: str) -> str:
     lines = [f'"""Constants shared by firmware, plant and bench, generated from {source}; do not edit."""', ""]
-    lines += [f"{name} = {value:#06x}" if name.startswith("STATUS_") else f"{name} = {value}"
+    lines += [f"{name} = {value!r}" if isinstance(value, str)
+              else f"{name} = {value:#06x}" if name.startswith("STATUS_") else f"{name} = {value}"
               for name, value, _ in consts]
     return "\n".join(lines) + "\n"
 

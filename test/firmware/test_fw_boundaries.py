@@ -57,7 +57,10 @@ def test_generated_code_is_what_the_source_gives(tmp_path):
     py_defs = {}
     exec((tmp_path / "p.py").read_text(), py_defs)
     for name, value in source_constants().items():
-        assert int(c_defs[name].rstrip("u"), 0) == value, name
+        if isinstance(value, str):  # [env]: an environment variable's name
+            assert f'#define OT_{name} "{value}"' in (tmp_path / "p.h").read_text(), name
+        else:
+            assert int(c_defs[name].rstrip("u"), 0) == value, name
         assert py_defs[name] == value, name
 
 
@@ -79,6 +82,12 @@ def test_no_hand_written_copy_of_a_shared_constant():
             found += [
                 f"{path.relative_to(ROOT)}: {m.group(0).strip()}" for m in py_def.finditer(text)
             ]
+    # the names of environment variables, spelled as strings by no source but the tests (which
+    # set them from outside, as a user would)
+    for value in (v for v in names.values() if isinstance(v, str)):
+        for path in files:
+            if "test" not in path.relative_to(ROOT).parts and f'"{value}"' in path.read_text():
+                found.append(f'{path.relative_to(ROOT)}: "{value}"')
     assert found == [], "defined outside hil/msg/protocol.toml:\n" + "\n".join(found)
 
 

@@ -4,10 +4,12 @@
 #define OT_RUN_OPTIONS_H
 
 #include "ot_loop.h"
+#include "ot_protocol.h"
 
 /* The environment variable that carries the run's session identifier (16 hex digits): unlike
- * a command line, the environment of a process is readable only by its own user. */
-#define OT_RUN_SESSION_ENV "OMNITRACK_SESSION"
+ * a command line, the environment of a process is readable only by its own user. Its name is
+ * protocol.toml's, which the plant and the bench read too. */
+#define OT_RUN_SESSION_ENV OT_ENV_SESSION
 
 /* The usage lines of the shared options. */
 extern const char ot_run_options_usage[];

@@ -44,7 +44,7 @@ const char *kUsage =
     "  --sil       the firmware runs in this process (no firmware process): the plant hands it each\n"
     "              sample and the bench's RUN and PATH, and logs its replies; the options after it are\n"
     "              the firmware's (omnitrack-fw --help). Without --log nothing is written.\n"
-    "  The session comes from $OMNITRACK_SESSION (1 to 16 hex digits; unset: 0).\n";
+    "  The session comes from $" OT_ENV_SESSION " (1 to 16 hex digits; unset: 0).\n";
 
 // One line naming the cause: the bench reports a plant's last stderr line as why it did not start.
 int usage_error(const std::string &message)

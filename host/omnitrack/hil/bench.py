@@ -48,7 +48,6 @@ LIMITS_S = {
     "timeout_s": 10 * DURATION_MAX_S,
     "step_timeout_s": 3600.0,
 }
-SESSION_ENV = "OMNITRACK_SESSION"  # how the firmware and the plant learn the run's session
 _runs = itertools.count(1)  # numbers the runs of this process, for their channel prefixes
 
 
@@ -390,7 +389,9 @@ def _start_target(run: _Run, procs: _Processes, env: dict, restart: bool = False
 
 def _env(run: _Run) -> dict:
     # The environment, unlike the command line, is readable only by this user's processes.
-    return {**os.environ, SESSION_ENV: f"{run.session.session:016x}"}
+    from omnitrack.messages import protocol  # generated: imported once a run needs it
+
+    return {**os.environ, protocol.ENV_SESSION: f"{run.session.session:016x}"}
 
 
 def _start(run: _Run, procs: _Processes, log_part: Path) -> None:

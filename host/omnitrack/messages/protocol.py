@@ -31,10 +31,13 @@ def load() -> ModuleType:
     return module
 
 
-def __getattr__(name: str) -> int:
+def __getattr__(name: str):
+    """An integer constant, or, ENV_*, the name of an environment variable (a string)."""
     if not name.isupper():
         raise AttributeError(name)
     value = getattr(load(), name, None)
-    if not isinstance(value, int):
-        raise InputError(f"{load().__file__}: no integer constant {name}; {builddir.MAKE_HINT}")
+    kind = str if name.startswith("ENV_") else int
+    if not isinstance(value, kind) or isinstance(value, bool):
+        what = "environment variable's name" if kind is str else "integer constant"
+        raise InputError(f"{load().__file__}: no {what} {name}; {builddir.MAKE_HINT}")
     return value

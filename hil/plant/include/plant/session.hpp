@@ -4,10 +4,12 @@
 
 #include <cstdint>
 
+#include "ot_protocol.h"
+
 namespace plant
 {
 
-constexpr const char *kSessionEnv = "OMNITRACK_SESSION";
+constexpr const char *kSessionEnv = OT_ENV_SESSION; // protocol.toml's name, the firmware's too
 
 // The session from `text`, 1 to 16 hex digits; nullptr (unset) is session 0. False if malformed.
 bool parse_session(const char *text, std::uint64_t &session);

@@ -21,7 +21,7 @@ bool begin();
 // One firmware option (ot_run_options: --safe-state, --link-timeout-ms, ...): 1 taken, 0 not
 // one of them, -1 a bad value (one line on stderr).
 int option(const char *flag, const char *value);
-// The session from $OMNITRACK_SESSION, pinned on the firmware's replies: false if malformed.
+// The session from $OMNITRACK_SESSION (OT_ENV_SESSION), pinned on the firmware's replies: false if malformed.
 bool session();
 // Brings the firmware up with its replies going to sink: false (one line on stderr) if it fails.
 bool start(Sink sink);
