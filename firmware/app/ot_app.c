@@ -252,3 +252,45 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
     ot_board_mark(OT_BOARD_MARK_END);
     return o;
 }
+
+int ot_app_configured(const ot_app_t *app)
+{
+    return app->configured ? 1 : 0;
+}
+
+int ot_app_runs_path(const ot_app_t *app)
+{
+    return (app->configured && (app->config.trajectory == OT_TRAJ_PATH)) ? 1 : 0;
+}
+
+uint32_t ot_app_control_period_us(const ot_app_t *app)
+{
+    return app->ctl.g->control_period_us;
+}
+
+const ot_msg_bridges_t *ot_app_command(const ot_app_t *app)
+{
+    return &app->out.cmd;
+}
+
+uint64_t ot_app_last_contact_us(const ot_app_t *app)
+{
+    return app->safety.last_contact_us;
+}
+
+void ot_app_contact(ot_app_t *app, uint64_t now_us)
+{
+    ot_safety_contact(&app->safety, now_us);
+}
+
+void ot_app_trip(ot_app_t *app, uint32_t cause, uint64_t now_us)
+{
+    ot_pose_q_t pose;
+    ot_odom_pose_q20(&app->odom, &pose);
+    ot_safety_trip(&app->safety, cause, now_us, &pose);
+}
+
+void ot_app_expect_silence(ot_app_t *app)
+{
+    app->safety.watching = 0u;
+}

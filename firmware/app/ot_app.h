@@ -94,4 +94,17 @@ void ot_app_set_path(ot_app_t *app, const ot_path_t *path);
  * Calling context: once per period, from the control tick or a lock-step link's sample. */
 const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_t now_us);
 
+/* What the protocol and the loop read and tell of the application, so that no layer above
+ * reaches into its parts. */
+int ot_app_configured(const ot_app_t *app); /* a configuration was taken */
+int ot_app_runs_path(const ot_app_t *app);  /* configured for the uploaded waypoint path */
+uint32_t ot_app_control_period_us(const ot_app_t *app);
+const ot_msg_bridges_t *ot_app_command(const ot_app_t *app); /* the bridges as driven now */
+uint64_t ot_app_last_contact_us(const ot_app_t *app);        /* the watchdog's last contact */
+void ot_app_contact(ot_app_t *app, uint64_t now_us);         /* the link was heard at now_us */
+/* The supervisor trips for `cause` (OT_STATUS_FAULT_*) at the odometry's pose. */
+void ot_app_trip(ot_app_t *app, uint32_t cause, uint64_t now_us);
+/* The run's last step is done: the silence until its stop does not trip the watchdog. */
+void ot_app_expect_silence(ot_app_t *app);
+
 #endif /* OT_APP_H */

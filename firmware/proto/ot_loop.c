@@ -42,7 +42,7 @@ int ot_loop_lockstep(ot_loop_t *l)
     }
     int rc = 0;
     /* Waiting at most a period, the watchdog trips within two of its timeout. */
-    const uint32_t wait_us = l->app.ctl.g->control_period_us;
+    const uint32_t wait_us = ot_app_control_period_us(&l->app);
     for (;;) {
         ot_msg_t m;
         if (ot_link_receive(&m, wait_us) != OT_OK) {
@@ -67,8 +67,7 @@ ot_err_t ot_loop_timer_init(ot_loop_t *l)
      * image) is supervised as the lock-step bench is: the samples are watched. */
     const int counters = (ot_board_sensors() == OT_BOARD_SENSORS_COUNTERS);
     const ot_err_t err = bring_up(l, counters);
-    l->proto.heartbeat_contact = counters ? 1u : 0u;
-    l->proto.samples_refused = counters ? 1u : 0u;
+    ot_proto_set_own_counters(&l->proto, counters);
     if (err != OT_OK) {
         ot_board_bridges_off();
     }
@@ -99,7 +98,7 @@ void ot_loop_tick(void *ctx)
         ot_board_bridges_off();
         return;
     }
-    if (!l->proto.samples_refused) {
+    if (!ot_proto_refuses_samples(&l->proto)) {
         tick_on_samples(l);
         return;
     }
@@ -108,18 +107,18 @@ void ot_loop_tick(void *ctx)
         if ((ot_link_receive(&m, 0u) != OT_OK) || (m.kind == OT_MSG_NONE)) {
             break;
         }
-        const uint32_t runs = l->proto.configurations;
+        const uint32_t runs = ot_proto_configurations(&l->proto);
         if (ot_proto_handle(&l->proto, &m) == OT_PROTO_STOP) {
             l->stopped = 1;
             return;
         }
-        if (l->proto.configurations != runs) {
+        if (ot_proto_configurations(&l->proto) != runs) {
             l->tick_seq = 0; /* a new run, not a repeat of the configuration */
         }
-        if ((m.kind == OT_MSG_CONFIG) && l->app.configured) {
+        if ((m.kind == OT_MSG_CONFIG) && ot_app_configured(&l->app)) {
             /* The bench is alive from its configuration on: a bench that dies before its
              * first heartbeat still trips the watchdog. */
-            ot_safety_contact(&l->app.safety, ot_board_time_us());
+            ot_app_contact(&l->app, ot_board_time_us());
         }
     }
     const uint64_t now = ot_board_time_us();
@@ -129,9 +128,9 @@ void ot_loop_tick(void *ctx)
     const ot_app_out_t *o = ot_app_step(&l->app, enc, (int64_t)now);
     /* The protocol's idea of the run: a run the tick drives is live as a lock-step one is, so a
      * configuration or a session is not changed under it (ot_proto.c, live()). */
-    l->proto.last_cmd = o->cmd;
-    l->proto.have_last = l->app.configured;
-    if (l->app.configured) {
+    const int configured = ot_app_configured(&l->app);
+    ot_proto_ticked(&l->proto, &o->cmd, configured);
+    if (configured) {
         ot_msg_telemetry_t tel = o->tel;
         tel.seq = l->tick_seq;
         l->tick_seq = (l->tick_seq < INT32_MAX) ? (l->tick_seq + 1) : l->tick_seq;

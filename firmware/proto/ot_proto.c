@@ -139,7 +139,7 @@ static void on_path_end(ot_proto_t *p, const ot_msg_path_end_t *m)
         ot_path_clear(&p->staged); /* all or nothing: a partial path is not the path */
     }
     ot_app_set_path(p->app, &p->staged);
-    if (p->app->configured && (p->app->config.trajectory == OT_TRAJ_PATH)) {
+    if (ot_app_runs_path(p->app)) {
         p->have_last = 0; /* a repeated sample is computed afresh with the new path */
     }
 }
@@ -162,21 +162,18 @@ static void reply(ot_proto_t *p)
 
 static void on_sample(ot_proto_t *p, const ot_msg_sample_t *s)
 {
-    if (!p->app->configured) {
+    if (!ot_app_configured(p->app)) {
         return; /* nothing to answer before a configuration */
     }
-    ot_safety_t *safety = &p->app->safety;
     if (p->have_last && (s->seq == p->last_seq)) {
         if (!same_counters(s->encoder, p->last_encoder)) {
             /* Two different samples for one step: someone else speaks for the plant. */
             count_foreign(p);
-            ot_pose_q_t pose;
-            ot_odom_pose_q20(&p->app->odom, &pose);
-            ot_safety_trip(safety, OT_STATUS_FAULT_CONFLICT, ot_board_time_us(), &pose);
+            ot_app_trip(p->app, OT_STATUS_FAULT_CONFLICT, ot_board_time_us());
             return;
         }
         /* The plant asked again (a reply was lost): answer identically, compute nothing. */
-        ot_safety_contact(safety, ot_board_time_us());
+        ot_app_contact(p->app, ot_board_time_us());
         reply(p);
         return;
     }
@@ -185,7 +182,7 @@ static void on_sample(ot_proto_t *p, const ot_msg_sample_t *s)
         return;
     }
     ot_board_time_follow(s->utime_us);
-    ot_safety_contact(safety, ot_board_time_us());
+    ot_app_contact(p->app, ot_board_time_us());
     /* A skipped sample is reported but does not disarm: the counters are absolute. */
     const uint32_t seq_gap =
         (p->have_last && ((int64_t)s->seq != (int64_t)p->last_seq + 1)) ? OT_STATUS_ERR_SEQ : 0u;
@@ -203,7 +200,7 @@ static void on_sample(ot_proto_t *p, const ot_msg_sample_t *s)
     }
     p->have_last = 1;
     if ((p->last_config.steps > 0) && (s->seq >= p->last_config.steps - 1)) {
-        safety->watching = 0u; /* the run's last step: the silence until the stop is expected */
+        ot_app_expect_silence(p->app); /* the run's last step: the silence until the stop */
     }
     reply(p);
 }
@@ -213,7 +210,7 @@ static void on_sample(ot_proto_t *p, const ot_msg_sample_t *s)
  * gets its stored reply. */
 static void send_unsolicited(ot_proto_t *p, int64_t utime_us)
 {
-    ot_msg_bridges_t cmd = p->app->out.cmd;
+    ot_msg_bridges_t cmd = *ot_app_command(p->app);
     cmd.seq = OT_ACTUATORS_UNSOLICITED_SEQ;
     cmd.utime_us = utime_us;
     if (p->foreign_since) {
@@ -236,7 +233,7 @@ void ot_proto_poll(ot_proto_t *p)
 {
     ot_app_t *app = p->app;
     const uint64_t now = ot_board_time_us();
-    const uint64_t since = now - app->safety.last_contact_us;
+    const uint64_t since = now - ot_app_last_contact_us(app);
     if (!ot_app_poll(app, now)) {
         return;
     }
@@ -244,6 +241,28 @@ void ot_proto_poll(ot_proto_t *p)
      * saturated, since a sample's time is whatever the link delivered. */
     const int64_t later = (int64_t)((since > (uint64_t)INT32_MAX) ? (uint64_t)INT32_MAX : since);
     send_unsolicited(p, (p->last_utime_us > INT64_MAX - later) ? INT64_MAX : p->last_utime_us + later);
+}
+
+void ot_proto_set_own_counters(ot_proto_t *p, int counters)
+{
+    p->heartbeat_contact = counters ? 1u : 0u;
+    p->samples_refused = counters ? 1u : 0u;
+}
+
+int ot_proto_refuses_samples(const ot_proto_t *p)
+{
+    return p->samples_refused ? 1 : 0;
+}
+
+void ot_proto_ticked(ot_proto_t *p, const ot_msg_bridges_t *cmd, int configured)
+{
+    p->last_cmd = *cmd;
+    p->have_last = configured ? 1u : 0u;
+}
+
+uint32_t ot_proto_configurations(const ot_proto_t *p)
+{
+    return p->configurations;
 }
 
 /* The run's session becomes `session`; the link hears of a change, so a link whose frames carry
@@ -328,7 +347,7 @@ ot_proto_result_t ot_proto_handle(ot_proto_t *p, const ot_msg_t *m)
         break;
     case OT_MSG_HEARTBEAT:
         if (p->heartbeat_contact) {
-            ot_safety_contact(&p->app->safety, ot_board_time_us());
+            ot_app_contact(p->app, ot_board_time_us());
         }
         break;
     case OT_MSG_TICK:

@@ -42,6 +42,20 @@ typedef enum {
 /* Binds the application (initialised by the caller); nothing is configured yet. */
 ot_err_t ot_proto_init(ot_proto_t *p, ot_app_t *app);
 
+/* A board that reads its own encoders (counters != 0): a heartbeat feeds the watchdog, and a
+ * sample or a clock tick from the link is foreign. Otherwise the samples are watched. */
+void ot_proto_set_own_counters(ot_proto_t *p, int counters);
+
+/* Whether samples from the link are refused (ot_proto_set_own_counters). */
+int ot_proto_refuses_samples(const ot_proto_t *p);
+
+/* A step the board's tick drove (not a sample's): its command is the protocol's last, and a
+ * configured run is live, so a configuration or a session is not changed under it. */
+void ot_proto_ticked(ot_proto_t *p, const ot_msg_bridges_t *cmd, int configured);
+
+/* The configurations accepted so far (repeats not counted): the runs started. */
+uint32_t ot_proto_configurations(const ot_proto_t *p);
+
 /* Fixes the run's session identifier (the bench chose it at random). Without it, the first
  * configuration accepted while disarmed sets the session, or a session the bench announces
  * (OT_MSG_SESSION) while the run is not live; either is passed down with ot_link_session. */
