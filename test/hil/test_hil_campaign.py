@@ -375,3 +375,15 @@ def test_a_campaign_passes_on_the_runs_it_judges_and_reports_its_reference(tmp_p
     summary = json.loads((out / "summary.json").read_text())
     assert summary["controllers"]["nonrobust"]["failed"] == 2
     assert summary["pass"]["held"] and summary["pass"]["reference"] == ["nonrobust"]
+    # `campaign summary` gives the same verdict from runs.parquet and the campaign's pass table
+    again = _campaign("summary", out)
+    text, err = again.communicate(timeout=120)
+    assert again.returncode == 0, err
+    assert "pass: robust: 4 of 4 runs ok, at least 99 % needed: held" in text
+    # a summary.json whose pass table is not one is refused in one line
+    summary["campaign"]["pass"] = {"robust": 7}
+    (out / "summary.json").write_text(json.dumps(summary))
+    bad = _campaign("summary", out)
+    text, err = bad.communicate(timeout=120)
+    assert bad.returncode == 2 and err.count("\n") == 1, err
+    assert "campaign.pass: not a table of controller = fraction in (0, 1]" in err

@@ -243,6 +243,7 @@ def run(
             "file": str(campaign.path),
             "runs": len(runs),
             "limits": campaign.limits,
+            "pass": campaign.must_pass,
             "design": campaign.design,
             "design_sha256": runs[0].design_sha256 if runs else None,
         }

@@ -149,6 +149,10 @@ def print_summary(args):
     rows = engine.read_parquet(path)
     summary = engine.summarize(rows, _limits(Path(args.dir)))
     print(engine.render(summary, None if args.all else engine.SHOWN))
+    must_pass = _must_pass(Path(args.dir))
+    if must_pass is not None:
+        for line in engine.verdict_lines(engine.campaign_verdict(summary, must_pass)):
+            print(f"pass: {line}")
     if args.plots:
         written = engine.write_plots(rows, Path(args.dir) / "plots")
         print(f"wrote {len(written)} plots in {Path(args.dir) / 'plots'}")
@@ -173,3 +177,24 @@ def _limits(out: Path) -> dict:
     ):
         raise InputError(f"{path}: campaign.limits: not a table of finite numbers")
     return limits
+
+
+def _must_pass(out: Path) -> dict | None:
+    """The campaign's [campaign.pass], as its summary.json keeps it (None without one)."""
+    path = out / "summary.json"
+    if not path.exists():
+        return None
+    data = input_files.read_json(path, "campaign summary")
+    try:
+        table = data["campaign"]["pass"]
+    except (KeyError, TypeError):
+        return None
+    if not isinstance(table, dict) or not all(
+        isinstance(k, str)
+        and isinstance(v, (int, float))
+        and not isinstance(v, bool)
+        and 0.0 < v <= 1.0
+        for k, v in table.items()
+    ):
+        raise InputError(f"{path}: campaign.pass: not a table of controller = fraction in (0, 1]")
+    return table
