@@ -158,7 +158,13 @@ def test_the_fault_schedule_is_seeded(tmp_path, kind):
     types = lcmtypes.load()
 
     def states(msgs):
-        return [tuple(types.plant_state_t.decode(m).x) for m in msgs]
+        """The state of each step, by its seq: the plant's states before the run's start (it
+        sends them until the bench hears one) are as many as that took, which timing decides."""
+        out = {}
+        for m in msgs:
+            state = types.plant_state_t.decode(m)
+            out.setdefault(state.seq, tuple(state.x))
+        return out
 
     assert states(pa) == states(pb)  # the same seed: bit for bit
     assert states(pa) != states(pc)
