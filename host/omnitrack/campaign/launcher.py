@@ -54,13 +54,6 @@ def _run(argv: list, stderr_path: str, launcher: int) -> int:
         return 1
 
 
-def _status(wait_status: int) -> int:
-    """Popen.returncode's convention: the exit code, or minus the signal that killed it."""
-    if os.WIFSIGNALED(wait_status):
-        return -os.WTERMSIG(wait_status)
-    return os.waitstatus_to_exitcode(wait_status)
-
-
 def _request(line: str) -> tuple[list, str] | None:
     """(argv, stderr_path) of a request line, or None if it is not one."""
     try:
@@ -98,7 +91,9 @@ def serve(requests, replies) -> None:
         replies.write(f"started {pid}\n")
         replies.flush()
         _, wait_status, used = os.wait4(pid, 0)
-        replies.write(f"ended {_status(wait_status)} {used.ru_utime + used.ru_stime!r}\n")
+        # Popen.returncode's convention: the exit code, or minus the signal that killed it
+        status = os.waitstatus_to_exitcode(wait_status)
+        replies.write(f"ended {status} {used.ru_utime + used.ru_stime!r}\n")
         replies.flush()
 
 

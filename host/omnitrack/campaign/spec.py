@@ -251,26 +251,33 @@ def _num(path, key, value, positive=False):
     return float(value)
 
 
+def _named_numbers(path, key, table, names, what: str, name_is: str) -> dict:
+    """A table of `key` whose names are among `names` and whose values are finite numbers."""
+    if not isinstance(table, dict):
+        _fail(path, key, f"must be a table of {what}")
+    out = {}
+    for name, value in table.items():
+        if name not in names:
+            _fail(path, f"{key}.{name}", f"not {name_is} ({', '.join(names)})")
+        out[name] = _num(path, f"{key}.{name}", value)
+    return out
+
+
 def _must_pass(path, table, controllers) -> dict:
     """[campaign.pass]: controller = the least fraction of its runs that must be ok for the
     campaign to pass; a controller it leaves out is a reference, reported and not judged. With
     no table, every run of every controller must be ok."""
     if table is None:
         return {c: 1.0 for c in controllers}
-    if not isinstance(table, dict) or not table:
-        _fail(path, "campaign.pass", "must be a table of controller = least fraction of runs ok")
-    out = {}
-    for key, value in table.items():
-        if key not in controllers:
-            _fail(
-                path,
-                f"campaign.pass.{key}",
-                f"not a controller of the campaign ({', '.join(controllers)})",
-            )
-        fraction = _num(path, f"campaign.pass.{key}", value)
+    what = "controller = least fraction of runs ok"
+    if table == {}:
+        _fail(path, "campaign.pass", f"must be a table of {what}")
+    out = _named_numbers(
+        path, "campaign.pass", table, controllers, what, "a controller of the campaign"
+    )
+    for key, fraction in out.items():
         if not 0.0 < fraction <= 1.0:
-            _fail(path, f"campaign.pass.{key}", f"must be a fraction in (0, 1], got {value!r}")
-        out[key] = fraction
+            _fail(path, f"campaign.pass.{key}", f"must be a fraction in (0, 1], got {table[key]!r}")
     return out
 
 
@@ -453,18 +460,14 @@ def load_campaign(path) -> Campaign:
     time_scaling = head.get("time_scaling")
     if time_scaling is not None and not isinstance(time_scaling, bool):
         _fail(path, "campaign.time_scaling", f"must be true or false, got {time_scaling!r}")
-    limits_table = head.get("limits", {})
-    if not isinstance(limits_table, dict):
-        _fail(path, "campaign.limits", "must be a table of metric = largest value")
-    limits = {}
-    for key, value in limits_table.items():
-        if key not in LIMIT_METRICS:
-            _fail(
-                path,
-                f"campaign.limits.{key}",
-                f"not a metric with a limit ({', '.join(LIMIT_METRICS)})",
-            )
-        limits[key] = _num(path, f"campaign.limits.{key}", value)
+    limits = _named_numbers(
+        path,
+        "campaign.limits",
+        head.get("limits", {}),
+        LIMIT_METRICS,
+        "metric = largest value",
+        "a metric with a limit",
+    )
     must_pass = _must_pass(path, head.get("pass"), controllers)
 
     vary_table = data.get("vary", {})

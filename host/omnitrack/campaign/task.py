@@ -165,8 +165,6 @@ def execute(spec: dict, run_dir: str, cwd: str, env: dict, timeout_s: float) -> 
 def _execute(spec: dict, out: Path, cwd: str, env: dict, timeout_s: float) -> dict:
     (out / "run.json").write_text(json.dumps(spec, indent=2, sort_keys=True) + "\n")
     t0 = time.monotonic()
-    # The worker runs one task at a time, so what its children used meanwhile is this run's
-    # (the run's process and the plant and firmware it waited for).
     launcher = _take_launcher(cwd, env)
     try:
         proc = launcher.start([out / "run.json"], out / "child.stderr.txt")

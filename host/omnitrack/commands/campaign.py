@@ -147,9 +147,10 @@ def print_summary(args):
         raise InputError(f"{path}: no such file (run the campaign first)")
     input_files.check_regular(path, "runs table", RUNS_TABLE_MAX_BYTES)
     rows = engine.read_parquet(path)
-    summary = engine.summarize(rows, _limits(Path(args.dir)))
+    stated = _stated(Path(args.dir))
+    summary = engine.summarize(rows, _limits(stated))
     print(engine.render(summary, None if args.all else engine.SHOWN))
-    must_pass = _must_pass(Path(args.dir))
+    must_pass = _must_pass(stated)
     if must_pass is not None:
         for line in engine.verdict_lines(engine.campaign_verdict(summary, must_pass)):
             print(f"pass: {line}")
@@ -159,18 +160,24 @@ def print_summary(args):
     return 0
 
 
-def _limits(out: Path) -> dict:
-    """The limits the campaign stated, as its summary.json keeps them (none without one, or
-    with one that states none)."""
+def _stated(out: Path) -> tuple[Path, dict]:
+    """What the campaign stated, its summary.json's `campaign` table ({} without one), with the
+    file's path for the errors."""
     path = out / "summary.json"
     if not path.exists():
-        return {}
-    # a damaged summary would silently drop the limits from the table
+        return path, {}
     data = input_files.read_json(path, "campaign summary")
-    try:
-        limits = data["campaign"]["limits"]
-    except (KeyError, TypeError):
+    stated = data.get("campaign") if isinstance(data, dict) else None
+    return path, stated if isinstance(stated, dict) else {}
+
+
+def _limits(stated: tuple[Path, dict]) -> dict:
+    """The limits the campaign stated (none without a summary, or with one that states none)."""
+    path, table = stated
+    # a damaged summary would silently drop the limits from the table
+    if "limits" not in table:
         return {}
+    limits = table["limits"]
     if not isinstance(limits, dict) or not all(
         isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
         for v in limits.values()
@@ -179,22 +186,18 @@ def _limits(out: Path) -> dict:
     return limits
 
 
-def _must_pass(out: Path) -> dict | None:
+def _must_pass(stated: tuple[Path, dict]) -> dict | None:
     """The campaign's [campaign.pass], as its summary.json keeps it (None without one)."""
-    path = out / "summary.json"
-    if not path.exists():
+    path, table = stated
+    if "pass" not in table:
         return None
-    data = input_files.read_json(path, "campaign summary")
-    try:
-        table = data["campaign"]["pass"]
-    except (KeyError, TypeError):
-        return None
-    if not isinstance(table, dict) or not all(
+    must_pass = table["pass"]
+    if not isinstance(must_pass, dict) or not all(
         isinstance(k, str)
         and isinstance(v, (int, float))
         and not isinstance(v, bool)
         and 0.0 < v <= 1.0
-        for k, v in table.items()
+        for k, v in must_pass.items()
     ):
         raise InputError(f"{path}: campaign.pass: not a table of controller = fraction in (0, 1]")
-    return table
+    return must_pass
