@@ -16,7 +16,7 @@ from setuptools.command.build_py import build_py
 ROOT = Path(__file__).resolve().parent
 MSG = ROOT / "hil" / "msg"
 DATA = Path("omnitrack", "_data")
-COPIED = ("hil/plants.toml", "hil/scenarios/*.toml", "hil/campaigns/*.toml", "gains/*.toml")
+COPIED = ("hil/plants.toml", "hil/msg/run.toml", "hil/scenarios/*.toml", "hil/campaigns/*.toml", "gains/*.toml")
 
 
 def lcm_gen() -> str:
@@ -33,8 +33,20 @@ def write_data(out: Path) -> None:
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copyfile(src, dst)
     build = out / "build"
+    # the run interface completes the DBC and the *.lcm.in structs, as make does
+    generated = build / "gen" / "msg"
+    templates = sorted(MSG.glob("*.lcm.in"))
+    lcm_args = []
+    for t in templates:
+        lcm_args += ["--lcm", str(t), str(generated / t.name.removesuffix(".in"))]
+    subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "gen_run_fields.py"), str(MSG / "run.toml")]
+        + ["--dbc", str(MSG / "omnitrack.dbc"), str(generated / "omnitrack.dbc")]
+        + lcm_args,
+        check=True,
+    )
     (build / "gen" / "can").mkdir(parents=True)
-    shutil.copyfile(MSG / "omnitrack.dbc", build / "gen" / "can" / "omnitrack.dbc")
+    shutil.copyfile(generated / "omnitrack.dbc", build / "gen" / "can" / "omnitrack.dbc")
     protocol = build / "gen" / "python" / "omnitrack_protocol.py"
     generator = ROOT / "scripts" / "gen_protocol.py"
     subprocess.run(
@@ -43,7 +55,7 @@ def write_data(out: Path) -> None:
     )
     lcm_out = build / "lcm" / "python"
     lcm_out.mkdir(parents=True)
-    messages = [str(p) for p in sorted(MSG.glob("*.lcm"))]
+    messages = [str(p) for p in sorted(MSG.glob("*.lcm")) + sorted(generated.glob("*.lcm"))]
     subprocess.run(
         [lcm_gen(), "--python", "--ppath", str(lcm_out), "--package-prefix", "omnitrack_lcm"]
         + messages,

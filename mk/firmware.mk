@@ -111,7 +111,7 @@ $(CAN_PACK_BIN): firmware/tools/can_pack.c $(CAN_TABLE_C) $(FW_OUT)/host/libotca
 # --- the bench executables: the portable parts, one board and one link each ------------------
 # Each sits in its own folder with its board description beside it as board.json, where the
 # bench reads the PWM period. posix + lcm is build/firmware/posix/, posix + can build/firmware/posix-can/.
-FW_LCM_OBJ := $(patsubst hil/msg/%.lcm,$(FW_OUT)/lcm/omnitrack_%.o,$(LCM_MSGS))
+FW_LCM_OBJ := $(patsubst %.lcm,$(FW_OUT)/lcm/omnitrack_%.o,$(notdir $(LCM_MSGS)))
 $(FW_OUT)/lcm/%.o: $(LCM_STAMP)
 	@echo "  CC      $@"
 	@mkdir -p $(@D)

@@ -3,15 +3,35 @@
 # for C and C++), and the shared constants of hil/msg/protocol.toml (a C header for firmware and
 # plant, a Python module for the bench).
 
-LCM_MSGS      := $(wildcard hil/msg/*.lcm)
+GEN           ?= $(BUILD)/gen
+# The run interface (hil/msg/run.toml) completes the structs written as *.lcm.in and the DBC's
+# CONFIG_* frames, and gives the C records of the run options (scripts/gen_run_fields.py).
+RUN_SCHEMA    := hil/msg/run.toml
+LCM_TEMPLATES := $(wildcard hil/msg/*.lcm.in)
+LCM_GEN_MSGS  := $(patsubst hil/msg/%.lcm.in,$(GEN)/msg/%.lcm,$(LCM_TEMPLATES))
+LCM_MSGS      := $(wildcard hil/msg/*.lcm) $(LCM_GEN_MSGS)
 LCM_OUT       ?= $(BUILD)/lcm
 LCM_STAMP     := $(LCM_OUT)/.stamp
-GEN           ?= $(BUILD)/gen
 PROTOCOL_SRC  := hil/msg/protocol.toml
 PROTOCOL_H    := $(GEN)/include/ot_protocol.h
 PROTOCOL_PY   := $(GEN)/python/omnitrack_protocol.py
 
 BUILD_TARGETS += $(LCM_STAMP) $(PROTOCOL_H) $(PROTOCOL_PY)
+
+CAN_DBC_SRC  := hil/msg/omnitrack.dbc
+CAN_DBC      := $(GEN)/msg/omnitrack.dbc
+RUN_FIELDS_H := $(GEN)/include/ot_run_fields.h
+BUILD_TARGETS += $(RUN_FIELDS_H)
+$(LCM_GEN_MSGS) $(CAN_DBC) $(RUN_FIELDS_H) &: $(RUN_SCHEMA) $(LCM_TEMPLATES) $(CAN_DBC_SRC) \
+		scripts/gen_run_fields.py scripts/genio.py | deps
+	@echo "  GEN     $(GEN)/msg $(RUN_FIELDS_H)"
+	$(Q)$(PY) scripts/gen_run_fields.py $(RUN_SCHEMA) --dbc $(CAN_DBC_SRC) $(CAN_DBC) --c $(RUN_FIELDS_H) \
+		$(foreach t,$(LCM_TEMPLATES),--lcm $(t) $(patsubst hil/msg/%.lcm.in,$(GEN)/msg/%.lcm,$(t)))
+
+# The table of run fields in docs/interfaces.md: `make docs` writes it, the tests check it.
+.PHONY: docs
+docs: | deps
+	$(Q)$(PY) scripts/gen_run_fields.py $(RUN_SCHEMA) --doc docs/interfaces.md
 
 # Python goes under the package omnitrack_lcm, since `omnitrack` is the host package.
 $(LCM_STAMP): $(LCM_MSGS) | deps
@@ -32,16 +52,15 @@ $(LCM_CHECK_H): $(PROTOCOL_SRC) $(LCM_MSGS) scripts/gen_lcm_check.py scripts/gen
 	$(Q)$(PY) scripts/gen_lcm_check.py $(PROTOCOL_SRC) $(LCM_MSGS) --c $@
 
 # The C sources come with the stamp (for the rules that name them, as the fuzzers do).
-LCM_C_SRC := $(patsubst hil/msg/%.lcm,$(LCM_OUT)/c/omnitrack_%.c,$(LCM_MSGS))
+LCM_C_SRC := $(patsubst %.lcm,$(LCM_OUT)/c/omnitrack_%.c,$(notdir $(LCM_MSGS)))
 $(LCM_C_SRC): $(LCM_STAMP) ;
 
-$(PROTOCOL_H) $(PROTOCOL_PY) &: $(PROTOCOL_SRC) scripts/gen_protocol.py scripts/genio.py | deps
+$(PROTOCOL_H) $(PROTOCOL_PY) &: $(PROTOCOL_SRC) scripts/gen_protocol.py scripts/genio.py | deps $(RUN_FIELDS_H)
 	@echo "  GEN     $(PROTOCOL_H) $(PROTOCOL_PY)"
 	$(Q)$(PY) scripts/gen_protocol.py $(PROTOCOL_SRC) --c $(PROTOCOL_H) --python $(PROTOCOL_PY)
 
 # The CAN protocol: one DBC. The firmware's pack and unpack come from cantools, integer-only
 # (--no-floating-point-numbers); the host uses cantools' database on the same file.
-CAN_DBC   := hil/msg/omnitrack.dbc
 CAN_GEN_C := $(GEN)/can/ot_can.c
 CAN_GEN_H := $(GEN)/can/ot_can.h
 BUILD_TARGETS += $(CAN_GEN_C)

@@ -72,7 +72,7 @@ static void select_traj(ot_app_t *app)
 void ot_app_configure(ot_app_t *app, const ot_app_config_t *cfg)
 {
     app->config = *cfg;
-    app->config_error = 0;
+    app->config_error = cfg->options_refused ? OT_STATUS_ERR_ARG : 0u;
     ot_safety_rearm(&app->safety); /* a new configuration is the explicit re-arm */
     ot_odom_reset(&app->odom, &cfg->x0);
     ot_control_reset_q20(&app->ctl);
@@ -83,7 +83,7 @@ void ot_app_configure(ot_app_t *app, const ot_app_config_t *cfg)
     ot_timescale_params_t ts;
     ot_timescale_default_params(&ts);
     if ((ot_timescale_init(&app->timescale, &ts, cfg->u_limit, app->ctl.g->control_period_us) != OT_OK)
-        && cfg->time_scaling) {
+        && cfg->options.time_scaling) {
         app->config_error |= OT_STATUS_ERR_ARG;
     }
     select_traj(app);
@@ -181,7 +181,7 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
     ot_odom_pose_q20(&app->odom, &in.x);
     ot_odom_velocity_q20(&app->odom, in.v);
     ot_board_mark(OT_BOARD_MARK_ODOMETRY);
-    const int scaled = (app->config.time_scaling != 0u);
+    const int scaled = (app->config.options.time_scaling != 0u);
     const int64_t path_us = scaled ? ot_timescale_clock(&app->timescale, now_us) : now_us;
     if (ot_traj_eval_q20(&app->traj, path_us, &in.d) != OT_OK) {
         flags |= OT_STATUS_ERR_TRAJ;

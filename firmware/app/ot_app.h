@@ -36,8 +36,9 @@ typedef struct {
     int64_t t0_us;
     int64_t start_us;
     q11_20_t u_limit;
-    ot_pose_q_t x0;       /* heading wrapped to [-pi, pi) */
-    uint8_t time_scaling; /* 1: the path's clock slows while |u| would pass u_limit (ot_timescale.h) */
+    ot_pose_q_t x0;           /* heading wrapped to [-pi, pi) */
+    ot_run_options_t options; /* the run options of hil/msg/run.toml */
+    uint8_t options_refused;  /* 1: an option was outside its range: the run is refused */
 } ot_app_config_t;
 
 /* What one step produced: the bridge command and the telemetry (seq left to the caller). */

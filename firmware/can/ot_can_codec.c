@@ -194,7 +194,7 @@ static int on_config(ot_can_codec_t *c, uint16_t cmd, const ot_can_frame_t *f)
         (void)ot_can_config_a_unpack(&m, f->data, f->len);
         c->cfg.trajectory = m.trajectory;
         c->cfg.robust = m.robust;
-        c->cfg.time_scaling = m.time_scaling;
+        OT_RUN_OPTIONS_FROM_CONFIG_A(&c->cfg.options, &m);
         c->cfg.u_limit = m.u_limit;
         c->cfg_have |= CFG_A;
         break;
@@ -204,6 +204,7 @@ static int on_config(ot_can_codec_t *c, uint16_t cmd, const ot_can_frame_t *f)
         (void)ot_can_config_b_unpack(&m, f->data, f->len);
         c->cfg.t0_us = (int64_t)m.t0;
         c->cfg.start_us = (int64_t)m.start * 1000;
+        OT_RUN_OPTIONS_FROM_CONFIG_B(&c->cfg.options, &m);
         c->cfg_have |= CFG_B;
         break;
     }
@@ -212,6 +213,7 @@ static int on_config(ot_can_codec_t *c, uint16_t cmd, const ot_can_frame_t *f)
         (void)ot_can_config_c_unpack(&m, f->data, f->len);
         c->cfg.x0.x = m.x0_x;
         c->cfg.x0.y = m.x0_y;
+        OT_RUN_OPTIONS_FROM_CONFIG_C(&c->cfg.options, &m);
         c->cfg_have |= CFG_C;
         break;
     }
@@ -220,6 +222,7 @@ static int on_config(ot_can_codec_t *c, uint16_t cmd, const ot_can_frame_t *f)
         (void)ot_can_config_d_unpack(&m, f->data, f->len);
         c->cfg.x0.th = m.x0_th;
         c->cfg_tag = m.tag;
+        OT_RUN_OPTIONS_FROM_CONFIG_D(&c->cfg.options, &m);
         c->cfg.steps = 0;
         c->cfg_have |= CFG_D;
         break;

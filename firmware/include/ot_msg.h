@@ -4,6 +4,7 @@
 #define OT_MSG_H
 
 #include "ot_board.h"
+#include "ot_run_fields.h"
 #include "ot_traj.h"
 #include "ot_types.h"
 
@@ -31,7 +32,7 @@ typedef struct {
     int64_t start_us;   /* trajectory start time */
     q11_20_t u_limit;   /* |u_i| limit, 1.0 = supply */
     ot_pose_q_t x0;     /* initial pose of the odometry; the heading need not be wrapped */
-    int32_t time_scaling; /* nonzero: the path's clock slows while |u| would pass the limit */
+    ot_run_options_wire_t options; /* the run options of hil/msg/run.toml, as they travel */
 } ot_msg_config_t;
 
 typedef struct {

@@ -61,7 +61,7 @@ void ot_proto_config_to_app(const ot_msg_config_t *m, ot_app_config_t *cfg)
     cfg->x0.x = m->x0.x;
     cfg->x0.y = m->x0.y;
     cfg->x0.th = ot_wrap_q28(m->x0.th);
-    cfg->time_scaling = (m->time_scaling != 0) ? 1u : 0u;
+    cfg->options_refused = (uint8_t)ot_run_options_to_app(&m->options, &cfg->options);
 }
 
 static int same_config(const ot_msg_config_t *a, const ot_msg_config_t *b)
@@ -69,7 +69,7 @@ static int same_config(const ot_msg_config_t *a, const ot_msg_config_t *b)
     return (a->tag == b->tag) && (a->steps == b->steps) && (a->robust == b->robust)
            && (a->trajectory == b->trajectory) && (a->t0_us == b->t0_us) && (a->start_us == b->start_us)
            && (a->u_limit == b->u_limit) && (a->x0.x == b->x0.x) && (a->x0.y == b->x0.y)
-           && (a->x0.th == b->x0.th) && (a->time_scaling == b->time_scaling);
+           && (a->x0.th == b->x0.th) && ot_run_options_same(&a->options, &b->options);
 }
 
 static void on_config(ot_proto_t *p, const ot_msg_config_t *m)

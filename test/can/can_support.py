@@ -78,7 +78,8 @@ def receive_until(bus, name: str, timeout_s: float = 2.0, node: int = NODE, sess
 
 
 ROOT = Path(__file__).resolve().parents[2]
-SOURCE_DBC = ROOT / "hil" / "msg" / "omnitrack.dbc"
+# the whole DBC: hil/msg/omnitrack.dbc with the run fields of hil/msg/run.toml
+SOURCE_DBC = ROOT / "build" / "gen" / "msg" / "omnitrack.dbc"
 
 
 def fault_record_frame(kind, cfsr, forced, session, node=NODE):

@@ -102,7 +102,7 @@ def test_crc8_is_sae_j1850():
 
 
 def test_dbc_is_one_source_for_the_build():
-    # The build's copy, which the host reads, is the committed file.
+    # The build's copy, which the host reads, is the one generated from the committed files.
     assert can_frames.dbc_path().read_text() == SOURCE_DBC.read_text()
     db = cantools.database.load_file(str(SOURCE_DBC))
     assert all(m.frame_id <= can_frames.CMD_MASK for m in db.messages)  # room for the node id

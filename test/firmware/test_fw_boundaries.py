@@ -101,7 +101,7 @@ def test_the_pattern_finds_a_copy(tmp_path):
 
 def test_message_comments_and_docs_state_the_source_values():
     c = source_constants()
-    run = (ROOT / "hil" / "msg" / "run_control_t.lcm").read_text()
+    run = (ROOT / "build" / "gen" / "msg" / "run_control_t.lcm").read_text()
     assert f"// {c['CMD_RUN']} = configure/start, {c['CMD_STOP']} = stop" in run
     assert (
         f"// {c['TRAJ_ROSE']} rose, {c['TRAJ_ASTROID']} astroid, {c['TRAJ_CIRCLE']} circle, "

@@ -11,7 +11,10 @@ from omnitrack.messages import lcmtypes
 
 GENERATOR = ROOT / "scripts" / "gen_lcm_check.py"
 PROTOCOL = ROOT / "hil" / "msg" / "protocol.toml"
-MESSAGES = sorted((ROOT / "hil" / "msg").glob("*.lcm"))
+# the committed types, then those the run interface completes (build/gen/msg), as make lists them
+MESSAGES = sorted((ROOT / "hil" / "msg").glob("*.lcm")) + sorted(
+    (ROOT / "build" / "gen" / "msg").glob("*.lcm")
+)
 BUILT = ROOT / "build" / "gen" / "include" / "ot_lcm_check.h"
 
 

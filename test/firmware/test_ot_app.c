@@ -478,7 +478,7 @@ static void held_run(q11_20_t limit, int32_t time_scaling, ot_msg_bridges_t *cmd
     assert_int_equal(setup(NULL), 0);
     tp.wrap = 1;
     ot_msg_t c = config_msg(OT_TRAJ_CIRCLE, limit);
-    c.u.config.time_scaling = time_scaling;
+    c.u.config.options.time_scaling = time_scaling;
     c.u.config.steps = TS_STEPS;
     handle(c);
     for (int32_t k = 0; k < TS_STEPS; k++) {

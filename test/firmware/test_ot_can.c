@@ -53,29 +53,45 @@ static ot_can_frame_t config_a(uint8_t traj, int32_t limit)
     return sealed(OT_CAN_CONFIG_A_FRAME_ID, 8u, d);
 }
 
-static void send_config(uint16_t tag, ot_msg_t *m)
+/* CONFIG_A..D of one configuration; `sampled`: every run option at its test value. */
+static void send_config_of(uint16_t tag, ot_msg_t *m, int sampled)
 {
     uint8_t d[8];
-    ot_can_frame_t f = config_a(2, 1 << 20);
-    assert_int_equal(feed(&f, m), 0);
+    struct ot_can_config_a_t a = {
+        .trajectory = 2, .robust = 1, .u_limit = 1 << 20, .counter = (uint8_t)(++counters[8] & 15u), .crc = 0
+    };
     struct ot_can_config_b_t b = {
         .t0 = 150000000u, .start = 0, .counter = (uint8_t)(++counters[9] & 15u), .crc = 0
     };
-    (void)ot_can_config_b_pack(d, &b, sizeof d);
-    f = sealed(OT_CAN_CONFIG_B_FRAME_ID, 8u, d);
-    assert_int_equal(feed(&f, m), 0);
     struct ot_can_config_c_t c = {
         .x0_x = -5 * (1 << 20), .x0_y = 1 << 20, .counter = (uint8_t)(++counters[10] & 15u), .crc = 0
     };
-    (void)ot_can_config_c_pack(d, &c, sizeof d);
-    f = sealed(OT_CAN_CONFIG_C_FRAME_ID, 8u, d);
-    assert_int_equal(feed(&f, m), 0);
     struct ot_can_config_d_t dd = {
         .x0_th = -3, .tag = tag, .counter = (uint8_t)(++counters[11] & 15u), .crc = 0
     };
+    if (sampled) {
+        OT_RUN_OPTIONS_SAMPLE_CONFIG_A(&a);
+        OT_RUN_OPTIONS_SAMPLE_CONFIG_B(&b);
+        OT_RUN_OPTIONS_SAMPLE_CONFIG_C(&c);
+        OT_RUN_OPTIONS_SAMPLE_CONFIG_D(&dd);
+    }
+    (void)ot_can_config_a_pack(d, &a, sizeof d);
+    ot_can_frame_t f = sealed(OT_CAN_CONFIG_A_FRAME_ID, 8u, d);
+    assert_int_equal(feed(&f, m), 0);
+    (void)ot_can_config_b_pack(d, &b, sizeof d);
+    f = sealed(OT_CAN_CONFIG_B_FRAME_ID, 8u, d);
+    assert_int_equal(feed(&f, m), 0);
+    (void)ot_can_config_c_pack(d, &c, sizeof d);
+    f = sealed(OT_CAN_CONFIG_C_FRAME_ID, 8u, d);
+    assert_int_equal(feed(&f, m), 0);
     (void)ot_can_config_d_pack(d, &dd, sizeof d);
     f = sealed(OT_CAN_CONFIG_D_FRAME_ID, 8u, d);
     assert_int_equal(feed(&f, m), 0);
+}
+
+static void send_config(uint16_t tag, ot_msg_t *m)
+{
+    send_config_of(tag, m, 0);
 }
 
 static int send_arm(uint16_t tag, ot_msg_t *m)
@@ -290,6 +306,23 @@ static void test_configuration_is_armed_whole(void **state)
     assert_int_equal(m.u.config.x0.th, -3);
     assert_int_equal(m.u.config.tag, 42);
     assert_int_equal(send_arm(42, &m), 0); /* each ARM needs its own configuration */
+}
+
+/* Every option of hil/msg/run.toml travels in its CONFIG_* signal into the configuration and
+ * is within its range for the application's record: a new option needs no code here or in the
+ * codec. */
+static void test_every_run_option_reaches_the_configuration(void **state)
+{
+    (void)state;
+    ot_msg_t m;
+    send_config_of(7, &m, 1);
+    assert_int_equal(send_arm(7, &m), 1);
+    assert_true(OT_RUN_OPTIONS_SAMPLE_IS(&m.u.config.options));
+    ot_run_options_t app;
+    assert_int_equal(ot_run_options_to_app(&m.u.config.options, &app), 0);
+    send_config_of(8, &m, 0);
+    assert_int_equal(send_arm(8, &m), 1);
+    assert_true((OT_RUN_OPTIONS_COUNT == 0u) || !OT_RUN_OPTIONS_SAMPLE_IS(&m.u.config.options));
 }
 
 static void test_counters_extend_over_their_wrap(void **state)
@@ -649,6 +682,7 @@ int main(void)
         cmocka_unit_test_setup(test_session_is_in_every_crc, setup),
         cmocka_unit_test_setup(test_ticks_carry_the_time_across_lost_samples, setup),
         cmocka_unit_test_setup(test_configuration_is_armed_whole, setup),
+        cmocka_unit_test_setup(test_every_run_option_reaches_the_configuration, setup),
         cmocka_unit_test_setup(test_counters_extend_over_their_wrap, setup),
         cmocka_unit_test_setup(test_path_upload, setup),
         cmocka_unit_test_setup(test_session_frame_is_sealed_under_the_session_it_announces, setup),

@@ -223,7 +223,8 @@ def test_progress_reaches_the_callback_and_seed_and_overrides_leave_the_scenario
         ({"transport": "ethercat"}, "unknown transport 'ethercat'"),
         ({"controller": "pid"}, "unknown controller 'pid'"),
         ({"plant": "heavy"}, "unknown plant 'heavy'"),
-        ({"time_scaling": 1}, "time_scaling: true, false or None, got 1"),
+        ({"options": {"time_scaling": 1}}, "options.time_scaling: must be true or false, got 1"),
+        ({"options": {"warp": True}}, "options: unknown run option 'warp'"),
     ],
 )
 def test_bad_requests_are_refused_before_anything_starts(tmp_path, fields, cause):

@@ -51,7 +51,7 @@ def runs(tmp_path_factory):
         sc = load_scenario(SCENARIOS / f"{name}.toml")
         out[name] = _run(base / name, sc, _duration(sc))
     sc = load_scenario(SCENARIOS / "astroid-feasible.toml")
-    out[ASTROID] = _run(base / "astroid-timescaled", sc, ASTROID_S, time_scaling=True)
+    out[ASTROID] = _run(base / "astroid-timescaled", sc, ASTROID_S, options={"time_scaling": True})
     return out
 
 

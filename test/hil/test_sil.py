@@ -61,7 +61,7 @@ def test_with_time_scaling_off_every_command_is_the_unscaled_run_s(tmp_path):
     the scenario without the option: the same commands byte for byte. With it on, they differ
     once the circle's feedforward passes the supply, and the path's clock falls behind."""
     plain = _run(tmp_path / "plain", "circle", "sil")
-    off = _run(tmp_path / "off", "circle-timescaled", "sil", time_scaling=False)
+    off = _run(tmp_path / "off", "circle-timescaled", "sil", options={"time_scaling": False})
     on = _run(tmp_path / "on", "circle-timescaled", "sil")
     assert plain.ok and off.ok and on.ok, (plain.message, off.message, on.message)
     a, b, c = (compare_runs.actuators(r.out_dir / "run.lcmlog") for r in (plain, off, on))

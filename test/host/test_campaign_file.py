@@ -14,6 +14,7 @@ import pytest
 from host_support import ROOT
 from omnitrack.campaign.spec import load_campaign
 from omnitrack.errors import InputError
+from omnitrack.messages import run_fields
 
 GOOD = """
 [campaign]
@@ -319,19 +320,19 @@ def test_time_scaling_names_its_runs_only_when_the_campaign_sets_it(tmp_path):
     from omnitrack.campaign import engine
 
     plain = load_campaign(_write(tmp_path, GOOD)).expand()
-    assert all(r.time_scaling is None and "time_scaling" not in r.params() for r in plain)
+    assert all(r.options == {} and "time_scaling" not in r.params() for r in plain)
     on = GOOD.replace("duration_s = 1.0", "duration_s = 1.0\ntime_scaling = true")
     scaled = load_campaign(_write(tmp_path, on)).expand()
-    assert all(r.time_scaling is True for r in scaled)
+    assert all(r.options == {"time_scaling": True} for r in scaled)
     # the same draws, other runs: resume never mixes them
     assert [r.overrides for r in scaled] == [r.overrides for r in plain]
     assert not {r.run_id for r in scaled} & {r.run_id for r in plain}
     row = _row("r", "robust", "ok", 0.01, time_scaling=True)
     args = cli.build_parser().parse_args(shlex.split(engine.reproduce_command(row))[1:])
-    assert args.time_scaling is True
+    assert run_fields.from_args(args) == {"time_scaling": True}
     row["time_scaling"] = False
     args = cli.build_parser().parse_args(shlex.split(engine.reproduce_command(row))[1:])
-    assert args.time_scaling is False
+    assert run_fields.from_args(args) == {"time_scaling": False}
 
 
 def test_the_shipped_smoke_campaign_loads():

@@ -128,7 +128,7 @@ static void on_run(ot_lcm_codec_t *c, const raw_t *rbuf)
         cfg->x0.x = to_q20(m.x0[0]);
         cfg->x0.y = to_q20(m.x0[1]);
         cfg->x0.th = to_q28_angle(m.x0[2]);
-        cfg->time_scaling = m.time_scaling;
+        OT_RUN_OPTIONS_FROM_LCM(&cfg->options, &m, to_q20);
         c->msg.kind = OT_MSG_CONFIG;
         c->have_msg = 1;
     }

@@ -19,6 +19,7 @@ from omnitrack.errors import OmnitrackError
 from omnitrack.hil import bench, processes, target, variants
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
+from omnitrack.messages import run_fields
 
 
 def link_fields(link: str) -> dict:
@@ -65,7 +66,11 @@ def main(argv) -> int:
             **fields,
             plot=False,
             keep_log=bool(spec.get("keep_log", False)),
-            time_scaling=spec.get("time_scaling"),
+            options={
+                o.name: spec[o.name]
+                for o in run_fields.campaign_options()
+                if spec.get(o.name) is not None
+            },
             timeout_s=spec.get("timeout_s"),
         )
         result = bench.run(req)

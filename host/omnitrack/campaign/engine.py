@@ -30,6 +30,7 @@ from omnitrack.campaign import records, task
 from omnitrack.campaign.spec import Campaign, RunSpec
 from omnitrack.errors import InputError, RunError
 from omnitrack.logs import verdict
+from omnitrack.messages import run_fields
 
 STATUSES = records.STATUSES
 PERCENTILES = (50, 95, 99)
@@ -350,7 +351,7 @@ def _row(record: dict) -> dict:
         # the design the campaign asked for; m.design.* is the one the run's executable carried
         "design": record.get("design"),
         "design_sha256": record.get("design_sha256"),
-        "time_scaling": record.get("time_scaling"),
+        **{o.name: record.get(o.name) for o in run_fields.campaign_options()},
         "status": record["status"],
         "message": record.get("message"),
         "lost": record.get("lost", 0),
@@ -547,8 +548,7 @@ def reproduce_command(row: dict) -> str:
         args.append("--start-pose=" + ",".join(_number(v) for v in pose))
     if row.get("design") is not None:
         args += ["--design", row["design"]]
-    if row.get("time_scaling") is not None:
-        args.append("--time-scaling" if row["time_scaling"] else "--no-time-scaling")
+    args += run_fields.to_argv({o.name: row.get(o.name) for o in run_fields.campaign_options()})
     if row["link"] == "qemu":
         args += ["--target", "qemu"]
     else:

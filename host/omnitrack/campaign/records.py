@@ -8,6 +8,7 @@ import math
 
 from omnitrack import input_files
 from omnitrack.errors import InputError
+from omnitrack.messages import run_fields
 
 STATUSES = ("ok", "failed", "timeout", "error", "lost")
 RECORD_MAX_BYTES = 2**20  # a record is a few kilobytes: its parameters and metrics
@@ -67,7 +68,7 @@ def read_record(path, run) -> dict:
             _fail(path, key, "missing")
         if record[key] != value:
             _fail(path, key, f"{record[key]!r}, not this run's {value!r}")
-    for key in ("design", "design_sha256", "time_scaling"):
+    for key in ("design", "design_sha256", *(o.name for o in run_fields.campaign_options())):
         # set only for a run that has them
         if key not in expected and record.get(key) is not None:
             _fail(path, key, f"{record[key]!r}, but this run has none")
@@ -89,6 +90,7 @@ def read_record(path, run) -> dict:
 
 # runs.parquet's columns beside p.* (numbers) and m.* (numbers, flags, notes): name -> (kinds,
 # whether a value may be missing).
+_KIND = {"bool": "bool", "int": "integer", "q20": "number"}  # a run option's column
 COLUMNS = {
     "run_id": ("string", False),
     "index": ("integer", False),
@@ -100,7 +102,7 @@ COLUMNS = {
     "link": ("string", False),
     "design": ("string", True),
     "design_sha256": ("string", True),
-    "time_scaling": ("bool", True),
+    **{o.name: (_KIND[o.type], True) for o in run_fields.campaign_options()},
     "status": ("string", False),
     "message": ("string", True),
     "lost": ("integer", True),

@@ -34,6 +34,7 @@ from omnitrack.hil.scenario import (
     load_scenario,
 )
 from omnitrack.hil.scenario_path import check_duration
+from omnitrack.messages import run_fields
 
 # sil: the firmware inside the plant's process; lcm and can: the posix firmware as a process of
 # its own; qemu: the STM32F405 image in QEMU, over CAN (SLCAN).
@@ -78,8 +79,7 @@ CAMPAIGN_KEYS = {
     "limits",
     "pass",
     "design",
-    "time_scaling",
-}
+} | {o.name for o in run_fields.campaign_options()}
 RUNS_MAX = 1_000_000
 # The metrics a campaign may state a limit on (campaign.limits): the summary counts the runs
 # within every one of them.
@@ -132,7 +132,8 @@ class RunSpec:
     start_pose: list | None  # None: the scenario's
     design: str | None = None  # the robot file whose gains the firmware has; None: the build's
     design_sha256: str | None = None
-    time_scaling: bool | None = None  # None: the scenario's [path] time_scaling
+    # the run options the campaign sets (hil/msg/run.toml); one it does not: the scenario's
+    options: dict = dataclasses.field(default_factory=dict)
 
     def params(self) -> dict:
         params = {
@@ -150,9 +151,8 @@ class RunSpec:
         if self.design is not None:
             params["design"] = self.design
             params["design_sha256"] = self.design_sha256
-        # only when the campaign sets it, for the same reason
-        if self.time_scaling is not None:
-            params["time_scaling"] = self.time_scaling
+        # only those the campaign sets, for the same reason
+        params.update(self.options)
         return params
 
     @property
@@ -180,7 +180,7 @@ class Campaign:
     vary: dict  # {key: Dist}
     pose: dict  # {axis: Dist}
     design: str | None = None  # a robot file: the firmware built with its gains (--design)
-    time_scaling: bool | None = None  # None: each scenario's own [path] time_scaling
+    options: dict = dataclasses.field(default_factory=dict)  # run options for every run
 
     def with_design(self, design: str | None) -> "Campaign":
         """The campaign with another design (`campaign run --design`)."""
@@ -233,7 +233,7 @@ class Campaign:
                             start_pose=pose,
                             design=self.design,
                             design_sha256=design_sha,
-                            time_scaling=self.time_scaling,
+                            options=dict(self.options),
                         )
                     )
         return out
@@ -457,9 +457,11 @@ def load_campaign(path) -> Campaign:
     design = head.get("design")
     if design is not None:
         design = check_design(path, "campaign.design", design)
-    time_scaling = head.get("time_scaling")
-    if time_scaling is not None and not isinstance(time_scaling, bool):
-        _fail(path, "campaign.time_scaling", f"must be true or false, got {time_scaling!r}")
+    options = run_fields.check(
+        {o.name: head[o.name] for o in run_fields.campaign_options() if o.name in head},
+        f"{path}: campaign",
+        run_fields.campaign_options(),
+    )
     limits = _named_numbers(
         path,
         "campaign.limits",
@@ -504,7 +506,7 @@ def load_campaign(path) -> Campaign:
         vary=vary,
         pose=pose,
         design=design,
-        time_scaling=time_scaling,
+        options=options,
     )
     # the bench's own check of the first draw's values: a key it refuses is refused here
     for run in campaign.expand(1):

@@ -32,7 +32,7 @@ class Settings:
     max_energy_per_m: float  # J per metre of path, mean over the runs
     scheduler: str | None = None
     workers: int | None = None
-    time_scaling: bool | None = None  # None: the box's
+    options: dict = dataclasses.field(default_factory=dict)  # run options over the box's
     max_lag: float = 1.0  # p95 of the path clock's lag over the run's time
 
 
@@ -60,7 +60,7 @@ def run(
     robot = load_robot(robot_path)  # the current design must load: it is the baseline
     make_dir(out / "candidates")
     draws = min(settings.draws, box.runs)
-    time_scaling = box.time_scaling if settings.time_scaling is None else settings.time_scaling
+    options = {**box.options, **settings.options}
     paths = {}
     for s in box.scenarios:
         sc = load_scenario(s)
@@ -87,7 +87,7 @@ def run(
                 name=f"{box.name}-{name}",
                 controllers=("robust",),
                 runs=draws,
-                time_scaling=time_scaling,
+                options=options,
             ).with_design(str(path))
             result = engine.run(
                 campaign,
@@ -128,7 +128,7 @@ def run(
             "draws": draws,
             "seed": box.seed,
             "link": box.link,
-            "time_scaling": time_scaling,
+            "run_options": options,
             "constraints": {
                 "max_saturated_p95": settings.max_saturated,
                 "max_energy_per_m_j": settings.max_energy_per_m,

@@ -12,6 +12,7 @@ from omnitrack.campaign.spec import Campaign, load_campaign
 from omnitrack.commands.options import announce_build, count, workers
 from omnitrack.errors import InputError, RunError
 from omnitrack.hil import bench, target, transport
+from omnitrack.messages import run_fields
 
 
 def add_parser(subparsers):
@@ -37,12 +38,8 @@ def add_parser(subparsers):
     run.add_argument(
         "--runs", type=count, metavar="N", help="only the first N draws of the campaign"
     )
-    run.add_argument(
-        "--time-scaling",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="every run with (or without) the firmware's time scaling (default: the campaign "
-        "file's time_scaling, else each scenario's)",
+    run_fields.add_arguments(
+        run, "the campaign file's, else each scenario's", run_fields.campaign_options()
     )
     run.add_argument(
         "--design",
@@ -81,8 +78,9 @@ def run_campaign(args):
     if args.scheduler is not None and args.workers is not None:
         raise InputError("--workers is for the local cluster, not with --scheduler")
     campaign = load_campaign(args.campaign).with_design(args.design)
-    if args.time_scaling is not None:
-        campaign = dataclasses.replace(campaign, time_scaling=args.time_scaling)
+    given = run_fields.from_args(args)
+    if given:
+        campaign = dataclasses.replace(campaign, options={**campaign.options, **given})
     if args.keep_logs is not None:
         campaign = dataclasses.replace(campaign, keep_logs=args.keep_logs)
     check_built(campaign)

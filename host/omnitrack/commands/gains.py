@@ -13,6 +13,7 @@ from omnitrack.commands.options import count, positive, workers
 from omnitrack.design import gains, header, sampling
 from omnitrack.design.robot import load_robot
 from omnitrack.errors import InputError, RunError
+from omnitrack.messages import run_fields
 
 
 def add_parser(subparsers):
@@ -79,12 +80,7 @@ def add_parser(subparsers):
         help="largest p95 of the path clock's lag, as a fraction of the run's time, that time "
         "scaling may cost (default 1: any)",
     )
-    tn.add_argument(
-        "--time-scaling",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="run the candidates with the firmware's time scaling (default: the box's)",
-    )
+    run_fields.add_arguments(tn, "the box's", run_fields.campaign_options())
     tn.add_argument("--workers", type=workers, metavar="N")
     tn.add_argument("--scheduler", metavar="tcp://HOST:8786")
     tn.add_argument("--quiet", action="store_true")
@@ -140,7 +136,7 @@ def run_tune(args):
         args.max_energy_per_m,
         scheduler=args.scheduler,
         workers=args.workers,
-        time_scaling=args.time_scaling,
+        options=run_fields.from_args(args),
         max_lag=args.max_time_lag,
     )
     outcome = tuning.run(args.robot, box, args.out, settings, on_candidate=shown)

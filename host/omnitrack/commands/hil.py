@@ -19,6 +19,7 @@ from omnitrack.hil.scenario import (
     check_overrides,
     load_scenario,
 )
+from omnitrack.messages import run_fields
 
 
 def add_parser(subparsers):
@@ -53,14 +54,7 @@ def add_parser(subparsers):
         metavar="X,Y,THETA",
         help="the robot's true start pose in m, m, rad (default: the scenario's)",
     )
-    run.add_argument(
-        "--time-scaling",
-        action=argparse.BooleanOptionalAction,
-        default=None,
-        help="slow the path's clock while the law's |u| would pass the limit, and recover when "
-        "it fits (firmware/core/ot_timescale.h) (default: the scenario's [path] time_scaling, "
-        "else off)",
-    )
+    run_fields.add_arguments(run, "the scenario's, else the run interface's")
     run.add_argument(
         "--lcm-port",
         type=_port,
@@ -319,7 +313,7 @@ def run_one(args):
         seed=args.seed,
         plant_overrides=overrides,
         transport_options=options,
-        time_scaling=args.time_scaling,
+        options=run_fields.from_args(args),
         plot=not args.bench,
         **shared,
     )
@@ -356,7 +350,7 @@ def _print_need(req: Request) -> None:
             f"{need.peak_abs_u:.3g}, beyond the limit {sc.u_limit:g}: the run saturates "
             + (
                 "and its time scaling slows the path"
-                if req.time_scaling_on
+                if req.run_options["time_scaling"]
                 else "(--time-scaling slows the path to fit)"
             ),
             file=sys.stderr,

@@ -19,7 +19,7 @@ import subprocess
 import tempfile
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -35,7 +35,7 @@ from omnitrack.hil.session import Session
 from omnitrack.logs import verdict
 from omnitrack.logs.metrics import compute_metrics
 from omnitrack.logs.outcome import outcomes
-from omnitrack.messages import lcmtypes
+from omnitrack.messages import lcmtypes, run_fields
 
 __all__ = ["Progress", "Request", "Result", "Status", "plant_executable", "run"]
 
@@ -151,8 +151,9 @@ def run(
             f"transport {req.transport} cannot link the plant and the target processes "
             f"(use one of: {', '.join(transport.names(links_processes=True))})"
         )
-    if req.time_scaling is not None and not isinstance(req.time_scaling, bool):
-        raise InputError(f"time_scaling: true, false or None, got {req.time_scaling!r}")
+    if not isinstance(req.options, Mapping):
+        raise InputError(f"options: a mapping of run options, got {req.options!r}")
+    run_fields.check(req.options, "options")
     if isinstance(req.pace, bool) or not isinstance(req.pace, int) or not 0 <= req.pace <= PACE_MAX:
         raise InputError(f"pace: a whole factor of real time 0..{PACE_MAX}, got {req.pace!r}")
     if req.session is not None and (

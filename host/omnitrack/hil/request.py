@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from omnitrack.hil.scenario import Scenario
+from omnitrack.messages import run_fields
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,14 +36,15 @@ class Request:
     session: int | None = None  # the run's identifier; None: drawn at random
     timeout_s: float | None = None  # None: 60 s plus three times the simulated time
     step_timeout_s: float = 5.0
-    # the path's clock slows while |u| would pass the limit (ot_timescale.h); None: the scenario's
-    time_scaling: bool | None = None
+    # the run's own run options (hil/msg/run.toml), by name; one not named is the scenario's
+    options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     plot: bool = True
     keep_log: bool = True  # False: run.lcmlog is removed once scored (and plotted)
 
     @property
-    def time_scaling_on(self) -> bool:
-        return self.scenario.time_scaling if self.time_scaling is None else bool(self.time_scaling)
+    def run_options(self) -> dict[str, Any]:
+        """Every run option's value for this run."""
+        return run_fields.resolve(self.scenario.options, self.options)
 
     @property
     def label(self) -> str:

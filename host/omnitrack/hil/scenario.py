@@ -28,7 +28,7 @@ from omnitrack.hil.plant_sets import (
     plant_set,
     shared_plants,
 )
-from omnitrack.messages import protocol
+from omnitrack.messages import protocol, run_fields
 
 __all__ = [
     "CONTROLLERS",
@@ -64,6 +64,10 @@ TABLES = {
     "faults": None,
     "failsafe": None,
 }
+# and the run options a scenario sets (hil/msg/run.toml), each in its table
+for _name, _keys in list(TABLES.items()):
+    if _keys is not None:
+        TABLES[_name] = tuple(dict.fromkeys(_keys + run_fields.scenario_keys(_name)))
 DIVERGENCE = ranges.Range(1e-3, 1e6, unit="m")
 NAME_MAX = 128
 DOOR_SIZE = ranges.Range(1e-3, 100.0, unit="m")
@@ -99,9 +103,8 @@ class Scenario:
     waypoints: list
     paper: dict
     link: str = "lcm"  # the bus a run takes unless told otherwise (scenario.link)
-    time_scaling: bool = (
-        False  # [path] time_scaling: the path's clock slows while |u| would pass the limit
-    )
+    # the run options (hil/msg/run.toml): the scenario's own, else their defaults
+    options: dict = dataclasses.field(default_factory=run_fields.defaults)
     faults: tuple[Fault, ...] = ()  # [[faults]]: injected, with their expected outcomes
     failsafe: Failsafe = Failsafe()  # [failsafe]: the supervisor's settings for the run
 
@@ -305,7 +308,7 @@ def load_scenario(path, plants_file: Path = PLANTS_FILE) -> Scenario:
         waypoints=p.waypoints,
         paper=_paper(data, path),
         link=link,
-        time_scaling=p.time_scaling,
+        options=run_fields.from_scenario(data, path),
         faults=faults,
         failsafe=parse_failsafe(path, data.get("failsafe")),
     )

@@ -8,10 +8,11 @@ import math
 from omnitrack.design import ranges, waypoints
 from omnitrack.design.formats import Q20
 from omnitrack.errors import InputError
-from omnitrack.messages import protocol
+from omnitrack.messages import protocol, run_fields
 
 KINDS = ("rose", "astroid", "circle", "waypoints")
-KEYS = ("kind", "duration_s", "t0_s", "start_pose", "time_scaling", "waypoints")
+# and the run options that [path] sets (hil/msg/run.toml), read by scenario.py
+KEYS = ("kind", "duration_s", "t0_s", "start_pose", "waypoints") + run_fields.scenario_keys("path")
 # A run's simulated time: a day, far beyond any scenario (the longest ships at 426 s) and
 # within what a run counts in steps at any control period (2^31 steps at 100 us is 59 h).
 DURATION_MAX_S = 86_400.0
@@ -34,7 +35,6 @@ class ScenarioPath:
     duration_s: float
     t0_s: float
     start_pose: tuple
-    time_scaling: bool
     waypoints: list
 
 
@@ -102,12 +102,9 @@ def parse(path, table) -> ScenarioPath:
     if kind in ("rose", "astroid") and not (T0_MIN_S <= t0 < T0_MAX_S):
         _fail(where, f"must lie in [{T0_MIN_S:g}, {T0_MAX_S:g}) s (the firmware's range), got {t0}")
     start = ranges.check_pose(f"{path}: path.start_pose", table.get("start_pose"))
-    time_scaling = table.get("time_scaling", False)
-    if not isinstance(time_scaling, bool):
-        _fail(f"{path}: path.time_scaling", f"must be true or false, got {time_scaling!r}")
     rows = []
     if kind == "waypoints":
         rows = _waypoints(f"{path}: path.waypoints", table.get("waypoints"))
     elif "waypoints" in table:
         _fail(f"{path}: path.waypoints", f"not read by a {kind} path")
-    return ScenarioPath(kind, duration, t0, start, time_scaling, rows)
+    return ScenarioPath(kind, duration, t0, start, rows)

@@ -6,7 +6,7 @@ records, so that the log holds the end of the run."""
 from omnitrack.design import waypoints
 from omnitrack.hil.request import Request
 from omnitrack.hil.transport import Transport
-from omnitrack.messages import protocol
+from omnitrack.messages import protocol, run_fields
 from omnitrack.messages.path_message import path_message
 
 RUN_REPEAT_S = 0.25
@@ -22,7 +22,10 @@ def bench_info(types, req: Request, steps: int, seed: int):
     m.divergence_error_m = sc.divergence_error_m
     m.robot_width_m = robot.width_m
     m.trajectory, m.t0 = sc.trajectory_code, sc.t0_s
-    m.time_scaling = 1 if req.time_scaling_on else 0
+    options = req.run_options
+    for o in run_fields.OPTIONS:
+        if o.log:
+            setattr(m, o.name, o.lcm(options[o.name]))
     if sc.kind == "waypoints":
         segments = waypoints.build(sc.waypoints).segments
         m.path_segments = len(segments)
@@ -52,7 +55,9 @@ def run_control(types, req: Request, steps: int, command: int):
     m.u_limit = sc.u_limit
     m.x0 = list(sc.start_pose)
     m.steps = steps
-    m.time_scaling = 1 if req.time_scaling_on else 0
+    options = req.run_options
+    for o in run_fields.OPTIONS:
+        setattr(m, o.name, o.lcm(options[o.name]))
     return m
 
 

@@ -42,6 +42,10 @@ LOG = "build.log"
 GENERATED = (
     ("lcm", ".stamp"),
     ("gen", "include", "ot_protocol.h"),
+    ("gen", "include", "ot_run_fields.h"),
+    ("gen", "msg", "run_control_t.lcm"),
+    ("gen", "msg", "bench_info_t.lcm"),
+    ("gen", "msg", "omnitrack.dbc"),
     ("gen", "include", "ot_lcm_check.h"),
     ("gen", "python", "omnitrack_protocol.py"),
     ("gen", "can", "ot_can.c"),

@@ -20,7 +20,7 @@ from crccheck.crc import Crc8SaeJ1850  # type: ignore[import-untyped]
 from omnitrack import builddir
 from omnitrack.design.formats import Q20, Q28
 from omnitrack.errors import InputError
-from omnitrack.messages import protocol
+from omnitrack.messages import protocol, run_fields
 
 NODE_SHIFT = 5
 CMD_MASK = 0x1F
@@ -140,9 +140,16 @@ class Encoder:
         x0,
         tag: int,
         where: str,
-        time_scaling: bool = False,
+        options: dict | None = None,
     ) -> list[tuple[int, bytes]]:
-        """CONFIG_A..D and ARM for a run, refusing what the frames cannot carry."""
+        """CONFIG_A..D and ARM for a run, refusing what the frames cannot carry. `options`: the
+        run options by name (hil/msg/run.toml); one not given travels as its default."""
+        values = run_fields.resolve({}, run_fields.check(options or {}, where))
+        carried: dict[str, dict[str, int]] = {
+            f: {} for f in ("CONFIG_A", "CONFIG_B", "CONFIG_C", "CONFIG_D")
+        }
+        for o in run_fields.OPTIONS:
+            carried[o.can_frame][o.name] = o.wire(values[o.name])
         t0_us, start_us = to_us(t0_s), to_us(start_s)
         x, y, th = to_q20(x0[0]), to_q20(x0[1]), to_q28_angle(x0[2])
         if not 0 <= t0_us < 2**32:
@@ -158,12 +165,12 @@ class Encoder:
                 "CONFIG_A",
                 trajectory=trajectory,
                 robust=int(robust),
-                time_scaling=int(bool(time_scaling)),
                 u_limit=to_q20(u_limit),
+                **carried["CONFIG_A"],
             ),
-            self.frame("CONFIG_B", t0=t0_us, start=start_us // 1000),
-            self.frame("CONFIG_C", x0_x=x, x0_y=y),
-            self.frame("CONFIG_D", x0_th=th, tag=tag),
+            self.frame("CONFIG_B", t0=t0_us, start=start_us // 1000, **carried["CONFIG_B"]),
+            self.frame("CONFIG_C", x0_x=x, x0_y=y, **carried["CONFIG_C"]),
+            self.frame("CONFIG_D", x0_th=th, tag=tag, **carried["CONFIG_D"]),
             self.frame("ARM", tag=tag),
         ]
 
@@ -186,7 +193,7 @@ class Encoder:
                 x0=m.x0,
                 tag=tag,
                 where=f"scenario {m.scenario}",
-                time_scaling=bool(m.time_scaling),
+                options={o.name: o.from_lcm(getattr(m, o.name)) for o in run_fields.OPTIONS},
             )
         return [self.stop()] if m.command == protocol.CMD_STOP else []
 
