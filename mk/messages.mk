@@ -5,7 +5,8 @@
 
 GEN           ?= $(BUILD)/gen
 # The run interface (hil/msg/run.toml) completes the structs written as *.lcm.in and the DBC's
-# CONFIG_* frames, and gives the C records of the run options (scripts/gen_run_fields.py).
+# CONFIG_* frames, and gives the C records of the run options and the plant's parameters
+# (scripts/gen_run_fields.py).
 RUN_SCHEMA    := hil/msg/run.toml
 LCM_TEMPLATES := $(wildcard hil/msg/*.lcm.in)
 LCM_GEN_MSGS  := $(patsubst hil/msg/%.lcm.in,$(GEN)/msg/%.lcm,$(LCM_TEMPLATES))
@@ -21,11 +22,13 @@ BUILD_TARGETS += $(LCM_STAMP) $(PROTOCOL_H) $(PROTOCOL_PY)
 CAN_DBC_SRC  := hil/msg/omnitrack.dbc
 CAN_DBC      := $(GEN)/msg/omnitrack.dbc
 RUN_FIELDS_H := $(GEN)/include/ot_run_fields.h
-BUILD_TARGETS += $(RUN_FIELDS_H)
-$(LCM_GEN_MSGS) $(CAN_DBC) $(RUN_FIELDS_H) &: $(RUN_SCHEMA) $(LCM_TEMPLATES) $(CAN_DBC_SRC) \
-		scripts/gen_run_fields.py scripts/genio.py | deps
-	@echo "  GEN     $(GEN)/msg $(RUN_FIELDS_H)"
+PLANT_PARAMS_H := $(GEN)/include/plant_params.hpp
+BUILD_TARGETS += $(RUN_FIELDS_H) $(PLANT_PARAMS_H)
+$(LCM_GEN_MSGS) $(CAN_DBC) $(RUN_FIELDS_H) $(PLANT_PARAMS_H) &: $(RUN_SCHEMA) $(LCM_TEMPLATES) \
+		$(CAN_DBC_SRC) scripts/gen_run_fields.py scripts/genio.py | deps
+	@echo "  GEN     $(GEN)/msg $(RUN_FIELDS_H) $(PLANT_PARAMS_H)"
 	$(Q)$(PY) scripts/gen_run_fields.py $(RUN_SCHEMA) --dbc $(CAN_DBC_SRC) $(CAN_DBC) --c $(RUN_FIELDS_H) \
+		--plant-hpp $(PLANT_PARAMS_H) \
 		$(foreach t,$(LCM_TEMPLATES),--lcm $(t) $(patsubst hil/msg/%.lcm.in,$(GEN)/msg/%.lcm,$(t)))
 
 # The table of run fields in docs/interfaces.md: `make docs` writes it, the tests check it.

@@ -1,9 +1,9 @@
 """Generates every carrier of the run interface from hil/msg/run.toml: the LCM structs' run
 fields, the DBC's CONFIG_* signals, the C records of the run options with their range checks,
-and the table of fields in docs/interfaces.md.
+the plant's parameters (plant_params.hpp), and the tables of both in docs/interfaces.md.
 
 usage: gen_run_fields.py run.toml [--lcm IN.lcm.in OUT.lcm]... [--dbc IN.dbc OUT.dbc]
-                         [--c OUT.h] [--doc FILE [--check]]
+                         [--c OUT.h] [--plant-hpp OUT.hpp] [--doc FILE [--check]]
 Each output is written to a temporary file and renamed, so a failed run leaves no half file.
 A schema the generator cannot honour is refused in one line, with exit status 2.
 """
@@ -35,6 +35,8 @@ CONFIG_FRAMES = ("CONFIG_A", "CONFIG_B", "CONFIG_C", "CONFIG_D")
 Q20 = 1 << 20
 DOC_BEGIN = "<!-- run-fields: generated from hil/msg/run.toml by scripts/gen_run_fields.py -->"
 DOC_END = "<!-- run-fields: end -->"
+PLANT_BEGIN = "<!-- plant-params: generated from hil/msg/run.toml by scripts/gen_run_fields.py -->"
+PLANT_END = "<!-- plant-params: end -->"
 MARK = re.compile(r"^(\s*)// @run-fields (all|log)\s*$")
 
 
@@ -163,14 +165,19 @@ def _check_option_fits(f: dict, sig: dict, where: str) -> None:
 
 
 def load(path: str) -> list[dict]:
+    return load_all(path)[0]
+
+
+def load_all(path: str) -> tuple[list[dict], list[dict]]:
+    """The run fields and the plant's parameters."""
     try:
         with open(path, "rb") as fh:
             doc = tomllib.load(fh)
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise SchemaError(f"{path}: {exc}") from None
     fields = doc.get("field")
-    if set(doc) != {"field"} or not isinstance(fields, list) or not fields:
-        raise SchemaError(f"{path}: expected [[field]] tables and nothing else")
+    if set(doc) - {"field", "plant"} or not isinstance(fields, list) or not fields:
+        raise SchemaError(f"{path}: expected [[field]] and [[plant]] tables and nothing else")
     names, members = set(), set()
     for i, f in enumerate(fields):
         where = f"{path}: field[{i}]"
@@ -182,7 +189,147 @@ def load(path: str) -> list[dict]:
             raise SchemaError(f"{where}: {f['name']} is declared twice")
         names.add(f["name"])
         members.add(f.get("c", f["name"]))
-    return fields
+    plant = doc.get("plant", [])
+    if not isinstance(plant, list):
+        raise SchemaError(f"{path}: plant: expected [[plant]] tables")
+    seen = set()
+    for i, p in enumerate(plant):
+        where = f"{path}: plant[{i}]"
+        if not isinstance(p, dict):
+            raise SchemaError(f"{where}: a table")
+        _check_param(p, where)
+        if p["name"] in seen:
+            raise SchemaError(f"{where}: {p['name']} is declared twice")
+        seen.add(p["name"])
+    return fields, plant
+
+
+# --- the plant's parameters --------------------------------------------------------------
+
+PARAM_TYPES = ("real", "integer", "flag", "vector3", "seed")
+PARAM_CHECKS = ("positive", "non_negative", "at_least_one", "any")
+ROBOT_CHECKS = ("positive", "non_negative", "any", "positive_integer")
+PARAM_KEYS = {"name", "type", "default", "check", "doc", "range", "unit", "robot", "set", "vary"}
+# the checks that the plant applies to each type
+CHECKS_OF = {
+    "real": ("positive", "non_negative", "any"),
+    "vector3": ("non_negative", "any"),
+    "integer": ("at_least_one",),
+    "flag": ("any",),
+    "seed": ("any",),
+}
+
+
+def _check_param(p: dict, where: str) -> None:
+    unknown = set(p) - PARAM_KEYS
+    if unknown:
+        raise SchemaError(f"{where}: unknown key {sorted(unknown)[0]!r}")
+    for key in ("name", "type", "check", "doc"):
+        if not isinstance(p.get(key), str) or not p[key]:
+            raise SchemaError(f"{where}: {key} must be a non-empty string")
+    if not NAME.match(p["name"]):
+        raise SchemaError(f"{where}: name {p['name']!r}: lower-case letters, digits and _")
+    t = p["type"]
+    if t not in PARAM_TYPES:
+        raise SchemaError(f"{where}: type must be one of {', '.join(PARAM_TYPES)}")
+    if p["check"] not in CHECKS_OF[t]:
+        raise SchemaError(f"{where}: a {t}'s check is one of {', '.join(CHECKS_OF[t])}")
+    d = p.get("default")
+    ok = {
+        "real": _is_num(d),
+        "integer": _is_int(d) and -(2**31) < d < 2**31,
+        "flag": d in (0, 1) and _is_int(d),
+        "vector3": isinstance(d, list) and len(d) == 3 and all(_is_num(v) for v in d),
+        "seed": _is_int(d) and 0 <= d < 2**64,
+    }[t]
+    if not ok:
+        raise SchemaError(f"{where}: default is no {t}")
+    rng = p.get("range")
+    if rng is not None and not (
+        isinstance(rng, list) and len(rng) == 2 and all(_is_num(v) for v in rng) and rng[0] <= rng[1]
+    ):
+        raise SchemaError(f"{where}: range must be [lo, hi] with lo <= hi")
+    if rng is not None and _violates(p["check"], rng[0]):
+        raise SchemaError(f"{where}: its range reaches values the plant refuses ({p['check']})")
+    for key in ("set", "vary"):
+        if key in p and not isinstance(p[key], bool):
+            raise SchemaError(f"{where}: {key} must be true or false")
+        if p.get(key) and rng is None:
+            raise SchemaError(f"{where}: {key} = true needs the range a value is checked against")
+    robot = p.get("robot")
+    if robot is not None and not (
+        isinstance(robot, dict)
+        and set(robot) == {"key", "check"}
+        and isinstance(robot["key"], str)
+        and re.match(r"^[a-z_]+\.[a-z0-9_]+$", robot["key"])
+        and robot["check"] in ROBOT_CHECKS
+    ):
+        raise SchemaError(f"{where}: robot is {{ key = \"table.key\", check = one of {', '.join(ROBOT_CHECKS)} }}")
+    if robot is not None and rng is None:
+        raise SchemaError(f"{where}: a robot file's value needs its range")
+
+
+def _violates(check: str, low) -> bool:
+    return {"positive": low <= 0, "non_negative": low < 0, "at_least_one": low < 1}.get(check, False)
+
+
+def _cpp_number(v) -> str:
+    return repr(float(v)) if isinstance(v, float) else str(v)
+
+
+def plant_header(params, source: str) -> str:
+    """The plant's Params struct with its defaults, and PLANT_PARAMS(X): X(kind, name, check)
+    for its --set setters and its own checks (hil/plant/src/params.cpp)."""
+    cpp = {"real": "double", "integer": "int", "flag": "bool", "vector3": "std::array<double, 3>",
+           "seed": "std::uint64_t"}
+    lines = [
+        f"// plant_params.hpp: the true plant's parameters of {source}, generated; do not edit.",
+        "// Formats: SI units as the names say; counts and steps as integers.",
+        "#pragma once",
+        "",
+        "#include <array>",
+        "#include <cstdint>",
+        "",
+        "namespace plant",
+        "{",
+        "",
+        "struct Params {",
+    ]
+    for p in params:
+        d = p["default"]
+        if p["type"] == "vector3":
+            value = "{ " + ", ".join(_cpp_number(float(v)) for v in d) + " }"
+            lines.append(f"    {cpp['vector3']} {p['name']}{value}; // {p['doc']}")
+        else:
+            text = ("true" if d else "false") if p["type"] == "flag" else _cpp_number(d)
+            lines.append(f"    {cpp[p['type']]} {p['name']} = {text}; // {p['doc']}")
+    lines += ["};", "", "} // namespace plant", "", "// X(type, name, check) for every parameter, in the order above."]
+    lines.append("#define PLANT_PARAMS(X) \\")
+    lines += [f"    X({p['type']}, {p['name']}, {p['check']}) \\" for p in params]
+    lines += ["", ""]
+    return "\n".join(lines)
+
+
+def plant_table(params) -> str:
+    rows = [
+        PLANT_BEGIN,
+        "",
+        "| parameter | type | unit | default | range | the plant refuses | robot file | plant set | campaign vary | meaning |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    refuses = {"positive": "<= 0", "non_negative": "< 0", "at_least_one": "< 1", "any": "—"}
+    for p in params:
+        rng = f"[{p['range'][0]:g}, {p['range'][1]:g}]" if "range" in p else "the bench's"
+        d = p["default"]
+        default = ", ".join(f"{v:g}" for v in d) if isinstance(d, list) else f"{d:g}"
+        robot = f"`{p['robot']['key']}`" if "robot" in p else "—"
+        rows.append(
+            f"| `{p['name']}` | {p['type']} | {p.get('unit') or '—'} | {default} | {rng} | "
+            f"{refuses[p['check']]} | {robot} | {'yes' if p.get('set') else '—'} | "
+            f"{'yes' if p.get('vary') else '—'} | {p['doc'].replace('|', chr(92) + '|')} |"
+        )
+    rows += ["", PLANT_END]
+    return "\n".join(rows)
 
 
 def options(fields) -> list[dict]:
@@ -418,12 +565,17 @@ def doc_table(fields, source: str) -> str:
     return "\n".join(rows)
 
 
-def doc(fields, text: str, where: str, source: str) -> str:
-    if text.count(DOC_BEGIN) != 1 or text.count(DOC_END) != 1 or text.index(DOC_BEGIN) > text.index(DOC_END):
-        raise SchemaError(f"{where}: expected one generated block, {DOC_BEGIN} ... {DOC_END}")
-    head, rest = text.split(DOC_BEGIN)
-    _, tail = rest.split(DOC_END)
-    return head + doc_table(fields, source) + tail
+def _block(text: str, begin: str, end: str, table: str, where: str) -> str:
+    if text.count(begin) != 1 or text.count(end) != 1 or text.index(begin) > text.index(end):
+        raise SchemaError(f"{where}: expected one generated block, {begin} ... {end}")
+    head, rest = text.split(begin)
+    _, tail = rest.split(end)
+    return head + table + tail
+
+
+def doc(fields, text: str, where: str, source: str, params=()) -> str:
+    text = _block(text, DOC_BEGIN, DOC_END, doc_table(fields, source), where)
+    return _block(text, PLANT_BEGIN, PLANT_END, plant_table(params), where)
 
 
 def _read(path: str) -> str:
@@ -440,20 +592,23 @@ def main(argv=None) -> int:
     parser.add_argument("--lcm", nargs=2, action="append", default=[], metavar=("IN", "OUT"))
     parser.add_argument("--dbc", nargs=2, metavar=("IN", "OUT"))
     parser.add_argument("--c", dest="c_out")
+    parser.add_argument("--plant-hpp", dest="plant_out")
     parser.add_argument("--doc")
     parser.add_argument("--check", action="store_true", help="with --doc: exit 1 if it is stale")
     args = parser.parse_args(argv)
     name = "hil/msg/" + os.path.basename(args.source)
     try:
-        fields = load(args.source)
+        fields, params = load_all(args.source)
         outputs = [(out, lcm(fields, _read(src), name)) for src, out in args.lcm]
         if args.dbc:
             outputs.append((args.dbc[1], dbc(fields, _read(args.dbc[0]), args.dbc[0])))
         if args.c_out:
             outputs.append((args.c_out, c_header(fields, name)))
+        if args.plant_out:
+            outputs.append((args.plant_out, plant_header(params, name)))
         if args.doc:
             old = _read(args.doc)
-            new = doc(fields, old, args.doc, name)
+            new = doc(fields, old, args.doc, name, params)
             if args.check:
                 if new != old:
                     print(f"{args.doc}: its table of run fields is stale; run `make docs`", file=sys.stderr)

@@ -152,3 +152,59 @@ def test_the_schema_is_one_home_for_each_option():
         flag = f'"--{o.cli}"'
         for path in (ROOT / "host" / "omnitrack").rglob("*.py"):
             assert flag not in path.read_text(), f"{path} spells {flag}"
+
+
+PARAMS = tomllib.loads(SCHEMA.read_text())["plant"]
+
+
+def test_the_plants_defaults_are_the_paper_robots():
+    """Where a robot file gives a parameter, the plant's default is the paper's robot's value, so
+    a run that sets nothing runs the robot of gains/paper_robot.toml."""
+    robot = tomllib.loads((ROOT / "gains" / "paper_robot.toml").read_text())
+    given = 0
+    for p in PARAMS:
+        if "robot" in p:
+            table, key = p["robot"]["key"].split(".")
+            assert robot[table][key] == p["default"], p["name"]
+            given += 1
+    assert given == 16
+
+
+def test_the_tools_take_what_the_plant_takes():
+    from omnitrack.campaign.spec import VARIABLE
+    from omnitrack.design import ranges
+    from omnitrack.hil.plant_sets import PLANT_ONLY_KEYS, ROBOT_KEYS
+
+    ranged = {p["name"] for p in PARAMS if "range" in p}
+    assert set(ranges.PLANT) == ranged
+    assert set(ROBOT_KEYS) == {p["name"] for p in PARAMS if "robot" in p}
+    assert set(PLANT_ONLY_KEYS) == {p["name"] for p in PARAMS if p.get("set")}
+    assert set(VARIABLE) == {p["name"] for p in PARAMS if p.get("vary")}
+    assert PLANT_ONLY_KEYS["coulomb_friction_n"] == 3
+    header = (GEN / "include" / "plant_params.hpp").read_text()
+    for p in PARAMS:
+        assert f"X({p['type']}, {p['name']}, {p['check']})" in header
+
+
+@pytest.mark.parametrize(
+    "edit, cause",
+    [
+        (("range = [0.01, 1e4]", "range = [0.0, 1e4]"), "reaches values the plant refuses"),
+        (('check = "positive"\ndoc = "M', 'check = "at_least_one"\ndoc = "M'), "a real's check is"),
+        (("default = 40.0", 'default = "heavy"'), "default is no real"),
+        (('name = "load_mass_kg"', 'name = "mass_kg"'), "declared twice"),
+        (
+            ("range = [0.0, 1e6]\nset = true\nvary = true", "set = true\nvary = true"),
+            "needs the range",
+        ),
+    ],
+)
+def test_a_plant_parameter_the_plant_cannot_take_is_refused(tmp_path, edit, cause):
+    text = SCHEMA.read_text()
+    assert edit[0] in text
+    bad = tmp_path / "run.toml"
+    bad.write_text(text.replace(edit[0], edit[1], 1))
+    res = _generate(bad, "--plant-hpp", tmp_path / "p.hpp")
+    assert res.returncode == 2, res.stderr
+    assert len(res.stderr.strip().splitlines()) == 1 and cause in res.stderr, res.stderr
+    assert not (tmp_path / "p.hpp").exists()

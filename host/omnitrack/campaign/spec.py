@@ -21,7 +21,7 @@ from typing import Any, NoReturn
 import numpy as np
 
 from omnitrack import input_files, project, tomlfile
-from omnitrack.design import ranges
+from omnitrack.design import plant_params, ranges
 from omnitrack.design.robot import load_robot
 from omnitrack.errors import InputError
 from omnitrack.hil.bench import LIMITS_S
@@ -46,18 +46,7 @@ DISTRIBUTIONS = {
 }
 # The true plant's parameters a campaign may vary, with the range of each (a draw must lie in
 # it: omnitrack.design.ranges).
-VARIABLE = {
-    key: ranges.PLANT[key]
-    for key in (
-        "load_mass_kg",
-        "load_offset_m",
-        "load_angle_rad",
-        "armature_resistance_ohm",
-        "coulomb_friction_n",
-        "supply_voltage_v",
-        "encoder_noise_counts",
-    )
-}
+VARIABLE = {p.name: ranges.PLANT[p.name] for p in plant_params.PARAMS if p.vary}
 # The start pose's offsets, whose sums with each scenario's start pose are checked too.
 POSE_AXES = ("dx_m", "dy_m", "dtheta_rad")
 POSE_RANGES = dict(zip(POSE_AXES, ranges.POSE.values()))

@@ -11,6 +11,7 @@ any robot this tool is for; they are there to keep the arithmetic finite.
 import dataclasses
 import math
 
+from omnitrack.design import plant_params
 from omnitrack.errors import InputError
 
 ANGLE_MAX_RAD = 4 * math.pi  # two turns either way
@@ -50,28 +51,9 @@ class Range:
 # The plant's parameters, by their names in its --set interface (and in plant sets, [sensing],
 # --set overrides and a campaign's [vary]); the robot file's keys of the same quantities too.
 PLANT = {
-    "mass_kg": Range(0.01, 1e4, unit="kg"),
-    "load_mass_kg": Range(0.0, 1e4, unit="kg"),
-    "load_offset_m": Range(0.0, 10.0, unit="m"),
-    "load_angle_rad": Range(-ANGLE_MAX_RAD, ANGLE_MAX_RAD, unit="rad"),
-    "inertia_kgm2": Range(1e-6, 1e5, unit="kg m^2"),
-    "wheel_distance_m": Range(1e-3, 10.0, unit="m"),
-    "armature_resistance_ohm": Range(1e-6, 1e3, unit="ohm"),
-    "back_emf_v_s_per_rad": Range(1e-6, 100.0, unit="V s/rad"),
-    "torque_constant_nm_per_a": Range(1e-6, 100.0, unit="N m/A"),
-    "gear_ratio": Range(1e-3, 1e4),
-    "wheel_inertia_kgm2": Range(1e-9, 100.0, unit="kg m^2"),
-    "viscous_friction_nm_s_per_rad": Range(0.0, 100.0, unit="N m s/rad"),
-    "supply_voltage_v": Range(1e-3, 1e3, unit="V"),
-    "wheel_radius_m": Range(1e-3, 10.0, unit="m"),
-    "control_period_s": Range(1e-4, 1.0, unit="s"),
-    "encoder_counts_per_rev": Range(1, INTEGER_MAX, integer=True),
-    "coulomb_friction_n": Range(0.0, 1e3, unit="N"),  # each wheel's
-    "coulomb_smoothing_mps": Range(1e-9, 10.0, unit="m/s"),
-    "include_wheel_inertia": Range(0, 1, integer=True),
-    "substeps": Range(1, 1000, integer=True),
-    "encoder_noise_counts": Range(0.0, 1e6),
-    "divergence_radius_m": Range(1e-3, 1e6, unit="m"),
+    p.name: Range(p.low, p.high, integer=p.integer, unit=p.unit)
+    for p in plant_params.PARAMS
+    if p.low is not None and p.high is not None
 }
 
 # The robot file's values that are no plant parameter.

@@ -9,7 +9,7 @@ import tomllib
 import numpy as np
 
 from omnitrack import input_files
-from omnitrack.design import ranges
+from omnitrack.design import plant_params, ranges
 from omnitrack.errors import InputError
 
 # (section, key, attribute, check) for every scalar; check names the condition a value must meet,
@@ -20,27 +20,22 @@ GAMMA_DEFAULT = 1.0  # erratum 5: the paper never gives gamma
 # (omnitrack.design.hinf), whose gamma is the optimum it computes, not a key of the file.
 DESIGNS = ("paper", "hinf")
 DESIGN_DEFAULT = "paper"
+_CHECKS = {
+    "positive": POSITIVE,
+    "non_negative": NON_NEGATIVE,
+    "any": ANY,
+    "positive_integer": POSITIVE_INT,
+}
+# the plant's parameters a robot file gives (hil/msg/run.toml), then the robot's own values
 _SCALARS = [
-    ("robot", "mass_kg", "mass_kg", POSITIVE),
-    ("robot", "inertia_kgm2", "inertia_kgm2", POSITIVE),
-    ("robot", "wheel_distance_m", "wheel_distance_m", POSITIVE),
+    (p.robot_key[0], p.robot_key[1], p.name, _CHECKS[p.robot_check])
+    for p in plant_params.PARAMS
+    if p.robot_key is not None
+] + [
     ("robot", "width_m", "width_m", POSITIVE),
     ("robot", "length_m", "length_m", POSITIVE),
     ("robot", "height_m", "height_m", POSITIVE),
     ("robot", "max_load_kg", "max_load_kg", POSITIVE),
-    ("load", "mass_kg", "load_mass_kg", NON_NEGATIVE),
-    ("load", "offset_m", "load_offset_m", NON_NEGATIVE),
-    ("load", "angle_rad", "load_angle_rad", ANY),
-    ("motor", "armature_resistance_ohm", "armature_resistance_ohm", POSITIVE),
-    ("motor", "back_emf_v_s_per_rad", "back_emf_v_s_per_rad", POSITIVE),
-    ("motor", "torque_constant_nm_per_a", "torque_constant_nm_per_a", POSITIVE),
-    ("motor", "gear_ratio", "gear_ratio", POSITIVE),
-    ("motor", "wheel_inertia_kgm2", "wheel_inertia_kgm2", POSITIVE),
-    ("motor", "viscous_friction_nm_s_per_rad", "viscous_friction_nm_s_per_rad", NON_NEGATIVE),
-    ("motor", "supply_voltage_v", "supply_voltage_v", POSITIVE),
-    ("motor", "wheel_radius_m", "wheel_radius_m", POSITIVE),
-    ("timing", "control_period_s", "control_period_s", POSITIVE),
-    ("encoder", "counts_per_rev", "encoder_counts_per_rev", POSITIVE_INT),
 ]
 # Keys that are not scalars of _SCALARS.
 _OTHER_KEYS = {

@@ -3,40 +3,16 @@ overrides: the true plant's parameters by their names in the plant's --set inter
 within its physical range (omnitrack.design.ranges), so that the plant never refuses one."""
 
 from omnitrack import project, tomlfile
-from omnitrack.design import ranges
+from omnitrack.design import plant_params, ranges
 from omnitrack.errors import InputError
 
 PLANTS_FILE = project.path("hil", "plants.toml")
 
-# Plant parameters taken from the robot file (same names in the plant's --set interface).
-ROBOT_KEYS = (
-    "mass_kg",
-    "load_mass_kg",
-    "load_offset_m",
-    "load_angle_rad",
-    "inertia_kgm2",
-    "wheel_distance_m",
-    "armature_resistance_ohm",
-    "back_emf_v_s_per_rad",
-    "torque_constant_nm_per_a",
-    "gear_ratio",
-    "wheel_inertia_kgm2",
-    "viscous_friction_nm_s_per_rad",
-    "supply_voltage_v",
-    "wheel_radius_m",
-    "control_period_s",
-    "encoder_counts_per_rev",
-)
-# Keys a plant set or [sensing] may give besides those, with their width (0: a scalar, 3: one
-# value per wheel).
-PLANT_ONLY_KEYS = {
-    "coulomb_friction_n": 3,
-    "coulomb_smoothing_mps": 0,
-    "include_wheel_inertia": 0,
-    "substeps": 0,
-    "encoder_noise_counts": 0,
-    "divergence_radius_m": 0,
-}
+# Plant parameters taken from the robot file (same names in the plant's --set interface), and
+# those a plant set or [sensing] may give besides, with their width (0: a scalar, 3: one value
+# per wheel): hil/msg/run.toml's [[plant]].
+ROBOT_KEYS = tuple(p.name for p in plant_params.PARAMS if p.robot_key is not None)
+PLANT_ONLY_KEYS = {p.name: p.width for p in plant_params.PARAMS if p.settable}
 
 
 def _fail(where, why):

@@ -43,6 +43,7 @@ GENERATED = (
     ("lcm", ".stamp"),
     ("gen", "include", "ot_protocol.h"),
     ("gen", "include", "ot_run_fields.h"),
+    ("gen", "include", "plant_params.hpp"),
     ("gen", "msg", "run_control_t.lcm"),
     ("gen", "msg", "bench_info_t.lcm"),
     ("gen", "msg", "omnitrack.dbc"),
