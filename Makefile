@@ -6,6 +6,12 @@ SHELL  := /bin/bash
 BUILD  := build
 Q      := $(if $(V),,@)
 
+# A bench target runs its command through $(BENCH_RESULTS), which writes what it prints, the
+# command and the machine to build/results/<name>.md, or with RESULTS=docs to docs/results/<name>.md.
+RESULTS ?= build
+BENCH_RESULTS = $(PY) scripts/bench_results.py --results $(RESULTS) \
+	--command "make $@ $(filter-out RESULTS=% V=% DEPS_DONE=%,$(MAKEOVERRIDES))" $(patsubst bench-%,%,$@) --
+
 # Filled in by the fragments: things to build, and test steps to run before pytest.
 BUILD_TARGETS :=
 TEST_STEPS    :=

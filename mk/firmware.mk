@@ -188,7 +188,10 @@ FW_BENCH_STEPS := 20000
 FW_BENCH_PARTS := bench_steps ot_odom_update_u32 ot_traj_eval_q20 ot_control_step_q20 bench_app_steps
 # Instructions per step from callgrind (each part collected on its own, inclusive), and the
 # Cortex-M4 footprint of the core.
-bench-firmware: $(FW_BENCH_BIN) $(FW_LIB_ARM)
+bench-firmware: deps $(FW_BENCH_BIN) $(FW_LIB_ARM)
+	$(Q)$(BENCH_RESULTS) $(MAKE) --no-print-directory bench-firmware-figures
+.PHONY: bench-firmware-figures
+bench-firmware-figures: $(FW_BENCH_BIN) $(FW_LIB_ARM)
 	$(Q)echo "host (x86-64, gcc -O2), callgrind, instructions per control step, mean over $(FW_BENCH_STEPS) steps of the rose:"
 	$(Q)for f in $(FW_BENCH_PARTS); do \
 		valgrind --tool=callgrind --callgrind-out-file=$(FW_OUT)/bench/callgrind.$$f.out --toggle-collect=$$f \

@@ -86,7 +86,7 @@ hil: $(LCM_STAMP) $(PLANT_BIN) $(HUB_BIN)
 # Real-time factor of the paper's rose run (150 s at 1 kHz) with the real firmware in the loop,
 # the bounds of UDP and LCM round trips on this machine, and where a step's time goes.
 bench-hil: deps $(BUILD_TARGETS)
-	$(Q)$(PY) scripts/bench_hil.py $(BUILD)/bench-hil
+	$(Q)$(BENCH_RESULTS) $(PY) scripts/bench_hil.py $(BUILD)/bench-hil
 
 # Behaviour against another revision: the same scenarios, run by run (scripts/compare-rev.sh).
 .PHONY: compare-rev
@@ -97,21 +97,21 @@ compare-rev: deps $(BUILD_TARGETS)
 # The CAN link beside LCM on the paper's rose: real-time factors, frames per second, bus load.
 .PHONY: bench-can
 bench-can: deps $(BUILD_TARGETS)
-	$(Q)$(PY) scripts/bench_can.py $(BUILD)/bench-can
+	$(Q)$(BENCH_RESULTS) $(PY) scripts/bench_can.py $(BUILD)/bench-can
 
 # The firmware inside the plant's process (--link sil) on the paper's rose: its real-time factor,
 # its compute bound (the firmware's and the plant's steps alone) and the LCM bench's factor.
 .PHONY: bench-sil
 bench-sil: deps $(BUILD_TARGETS)
-	$(Q)$(PY) scripts/bench_sil.py $(BUILD)/bench-sil
+	$(Q)$(BENCH_RESULTS) $(PY) scripts/bench_sil.py $(BUILD)/bench-sil
 
 # The first 10 draws (40 runs) of hil/campaigns/paper-uncertainty.toml on two Dask workers: runs
 # per minute and the workers' CPU utilisation.
 .PHONY: bench-campaign
 bench-campaign: deps $(BUILD_TARGETS)
-	$(Q)$(PY) scripts/bench_campaign.py $(BUILD)/bench-campaign $(or $(CAMPAIGN_DRAWS),10)
+	$(Q)$(BENCH_RESULTS) $(PY) scripts/bench_campaign.py $(BUILD)/bench-campaign $(or $(CAMPAIGN_DRAWS),10)
 
 # The STM32F405 image in QEMU: instructions per step on the Cortex-M4, stack, real-time factor.
 .PHONY: bench-pil
 bench-pil: deps $(BUILD_TARGETS)
-	$(Q)PYTHONPATH=scripts $(PY) scripts/bench_pil.py $(BUILD)/bench-pil
+	$(Q)PYTHONPATH=scripts $(BENCH_RESULTS) $(PY) scripts/bench_pil.py $(BUILD)/bench-pil
