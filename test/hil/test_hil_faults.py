@@ -50,7 +50,7 @@ FAILSAFE = 'expect = "failsafe"\ntrip_within_ms = {bound}'
 
 # kind: (window s, parameters, expected outcome, run length s). The recovery bounds are about
 # 1.5 times what was measured: the paper's design settles with its slowest pole, -1.23 1/s,
-# so a disturbed run takes seconds to come back within 5 mm (README, Fault injection).
+# so a disturbed run takes seconds to come back within 5 mm (docs/results/faults.md).
 CASES = {
     "drop": (1.0, "p = 0.3", RECOVER.format(within=3.5, error=0.005), 6.0),
     "delay": (1.0, "ms = 5.0", RECOVER.format(within=1.0, error=0.005), 3.5),

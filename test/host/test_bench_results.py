@@ -1,7 +1,8 @@
 """scripts/bench_results.py, the results file of every `make bench-NAME`: it keeps a published
 file's prose and replaces only its generated block, writes build/results/ or, with RESULTS=docs,
 docs/results/, and writes nothing when the benchmark or its input is bad. Each case runs a copy of
-the script in a checkout of its own (tmp_path), where the script finds its root."""
+the script in a checkout of its own (tmp_path), where the script finds its root; and every bench
+target of mk/ runs through it, into a docs/results/ file whose marks it accepts."""
 
 import importlib.util
 import re
@@ -172,3 +173,30 @@ def test_bad_input_is_one_line_and_status_2(checkout, argv):
     assert "Traceback" not in out.stderr
     assert list((checkout / "docs" / "results").iterdir()) == []
 
+
+def _bench_recipes() -> dict:
+    """Each bench target of mk/ and its recipe's lines."""
+    recipes, current = {}, None
+    for fragment in sorted((ROOT / "mk").glob("*.mk")):
+        for line in fragment.read_text().splitlines():
+            rule = re.match(r"^(bench-[\w-]+)\s*:(?!=)", line)
+            if rule:
+                current = recipes.setdefault(rule.group(1), [])
+            elif current is not None and line.startswith("\t"):
+                current.append(line)
+            elif not line.startswith("\t"):
+                current = None
+    return recipes
+
+
+def test_every_bench_target_writes_a_results_file_that_docs_results_can_take():
+    recipes = _bench_recipes()
+    writing = {t for t, lines in recipes.items() if any("$(BENCH_RESULTS)" in ln for ln in lines)}
+    # A helper target is run by one that writes (bench-firmware runs bench-firmware-figures).
+    helpers = {t for t in recipes if any(t in ln for w in writing for ln in recipes[w])}
+    assert writing and set(recipes) == writing | helpers
+    module = _module()
+    for target in sorted(writing):
+        path = ROOT / "docs" / "results" / f"{target.removeprefix('bench-')}.md"
+        assert path.is_file(), f"{target} has no {path.relative_to(ROOT)}"
+        module.split_template(path.read_text(), str(path))  # one block, or it refuses

@@ -2,8 +2,10 @@
 in the checkout (a path from the checkout's root or from the document's folder; a bare name, a
 file of that name anywhere in the checkout), or is one of the files that a run, a campaign, a
 tuning or the build writes; every `make TARGET` they name is a target of the Makefile or mk/;
-every mk/*.mk fragment is named in mk/README.md, and every module of the package and of
-host/native in host/README.md: the lists cannot drift from the tree."""
+a name with an upper-case placeholder (`docs/results/NAME.md`, `make bench-NAME`) must match at
+least one; every mk/*.mk fragment is named in mk/README.md, every results file in
+docs/results/README.md, and every module of the package and of host/native in host/README.md:
+the lists cannot drift from the tree."""
 
 import re
 import subprocess
@@ -40,6 +42,17 @@ WRITTEN = {
 }
 # A header of the LCM library (its checks are what the shape check guards).
 OUTSIDE = {"lcm_coretypes.h"}
+# The part a reader fills in, NAME in `docs/results/NAME.md` or `make bench-NAME`: one word, so
+# that a file in capitals that is not there (`TODO.md`) is still reported.
+PLACEHOLDER = re.compile(r"(NAME)")
+
+
+def _pattern(name: str):
+    """The names `name` stands for, if it has a placeholder; else None."""
+    parts = PLACEHOLDER.split(name)
+    if len(parts) == 1:
+        return None
+    return re.compile("".join("[\\w.-]+" if i % 2 else re.escape(p) for i, p in enumerate(parts)))
 
 
 def _checked_in() -> set:
@@ -76,8 +89,17 @@ def test_every_file_a_document_names_is_there(doc):
         name
         for name in _named_files(doc)
         if not (_there(name, doc, files) if "/" in name else name in names)
+        and not _stands_for_some(name, doc, files | names)
     ]
     assert missing == [], f"{doc.relative_to(ROOT)} names what is not there: {missing}"
+
+
+def _stands_for_some(name: str, doc, candidates: set) -> bool:
+    pattern = _pattern(name)
+    here = str(doc.parent.relative_to(ROOT))
+    return pattern is not None and any(
+        pattern.fullmatch(f) or pattern.fullmatch(f"{here}/{f}") for f in candidates
+    )
 
 
 def _targets() -> set:
@@ -94,12 +116,34 @@ def _targets() -> set:
 def test_every_make_target_a_document_names_is_a_target(doc):
     targets = _targets()
     named = set(re.findall(r"`make ([a-z][\w-]*)", doc.read_text()))
-    assert named - targets == set(), f"{doc.relative_to(ROOT)}: no such target"
+    unknown = {
+        name
+        for name in named - targets
+        if not (_pattern(name) and any(_pattern(name).fullmatch(t) for t in targets))
+    }
+    assert unknown == set(), f"{doc.relative_to(ROOT)}: no such target"
+
+
+def test_a_placeholder_stands_only_for_what_is_there():
+    targets = _targets()
+    assert any(_pattern("bench-NAME").fullmatch(t) for t in targets)
+    assert not any(_pattern("no-such-NAME").fullmatch(t) for t in targets)
+    files = _checked_in()
+    assert _stands_for_some("docs/results/NAME.md", ROOT / "README.md", files)
+    assert not _stands_for_some("docs/nowhere/NAME.md", ROOT / "README.md", files)
 
 
 def test_every_make_fragment_is_named_in_the_folders_readme():
     readme = (ROOT / "mk" / "README.md").read_text()
     unnamed = [p.name for p in sorted((ROOT / "mk").glob("*.mk")) if f"`{p.name}`" not in readme]
+    assert unnamed == []
+
+
+def test_every_results_file_is_named_in_the_results_index():
+    index = (ROOT / "docs" / "results" / "README.md").read_text()
+    results = sorted((ROOT / "docs" / "results").glob("*.md"))
+    assert results, "docs/results/ holds no results"
+    unnamed = [p.name for p in results if p.name != "README.md" and f"`{p.name}`" not in index]
     assert unnamed == []
 
 
@@ -127,3 +171,10 @@ def test_every_module_of_the_package_is_named_in_host_readme():
         if not {f"`{p.name}`", f"`{p.stem}`", f"`{p.relative_to(ROOT)}`"} & _quoted(readme)
     ]
     assert unnamed == []
+
+
+def test_the_top_level_readme_stays_a_ten_minute_read():
+    # Results and long explanations live in docs/ and docs/results/, which it links.
+    lines = (ROOT / "README.md").read_text().splitlines()
+    assert len(lines) <= 250
+    assert "`docs/results/README.md`" in "\n".join(lines)
