@@ -26,7 +26,7 @@ $(LOGS_NATIVE_LIB): host/native/lcmlog_walk.c host/native/path_search.c
 .PHONY: bench-log
 bench-log: deps $(BUILD_TARGETS)
 	$(Q)[ -f $(BENCH_LOG) ] || $(MAKE) --no-print-directory bench-hil
-	$(Q)$(PY) -m omnitrack.logs.bench $(BENCH_LOG)
+	$(Q)$(PY) scripts/bench_log.py $(BENCH_LOG)
 
 # The compiled log tools under ASan and UBSan: the tests that hold them to numpy's code (every cut
 # and bit flip of a small log, the path search's restarts), with the sanitised library loaded.

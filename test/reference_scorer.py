@@ -319,11 +319,11 @@ SATURATION_EPS = 1e-6
 
 
 def reference_metrics(
-    log_path, progress=False, on_log=None, design=None, design_unknown=None
+    log_path, progress=False, on_log=None, design=None, design_unknown=None, design_of=None
 ) -> dict:
     """Returns the metrics dict of the run recorded in `log_path`. `design` is the robot file
-    (Robot) the firmware was built with, for Theorem 1; None: the one the log's scenario,
-    hil/scenarios/<name>.toml, names, unless `design_unknown` says why there is none."""
+    (Robot) the firmware was built with, for Theorem 1; None: design_of(the log's scenario),
+    unless `design_unknown` says why there is none."""
     log = RunLog(log_path, progress=progress)
     # telemetry_t.status bits, bound once: the loop below runs once per step
     err_mask, disarmed_bit = protocol.STATUS_ERR_MASK, protocol.STATUS_DISARMED
@@ -367,7 +367,9 @@ def reference_metrics(
                 cx, cy = info.door_centre
                 ch, sh = math.cos(info.door_heading), math.sin(info.door_heading)
             # which design, if any: not what this reference checks, so the scorer's own choice
-            bound, why_not = metrics_module._theorem1(info, design, log.types, design_unknown)
+            bound, why_not = metrics_module._theorem1(
+                info, design, log.types, design_unknown, design_of=design_of
+            )
             curve = path_error.curve_of(info)
             if curve is not None:
                 search = StepSearch(curve, path_error.window_segments())

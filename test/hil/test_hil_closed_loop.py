@@ -10,7 +10,7 @@ from reference_scorer import assert_same_metrics, reference_metrics
 
 from hil_support import SCENARIOS, hil_cli
 from omnitrack.hil import bench
-from omnitrack.hil.scenario import load_scenario
+from omnitrack.hil.scenario import design_of, load_scenario
 from omnitrack.logs import metrics as run_metrics
 
 ALL_SCENARIOS = sorted(p.stem for p in SCENARIOS.glob("*.toml"))
@@ -52,8 +52,8 @@ def test_every_scenario_completes_ok(tmp_path, target, name):
     duration = None if faults else SHORT_S.get(name, 3.0)
     m, out = run(tmp_path, target, name, duration=duration)
     # the scorer, on every scenario, against the one that streamed the log message by message
-    ours = run_metrics.compute_metrics(out / "run.lcmlog")
-    assert_same_metrics(ours, reference_metrics(out / "run.lcmlog"), name)
+    ours = run_metrics.compute_metrics(out / "run.lcmlog", design_of=design_of)
+    assert_same_metrics(ours, reference_metrics(out / "run.lcmlog", design_of=design_of), name)
     if faults:
         assert m["faults"] and all(f["passed"] for f in m["faults"]), m["faults"]
         return
@@ -114,7 +114,7 @@ def test_same_seed_gives_identical_metrics(tmp_path, target):
 def test_metrics_recomputed_from_the_log_agree(tmp_path, target):
     m, out = run(tmp_path, target, "circle", duration=3.0)
     saved = json.loads((out / "metrics.json").read_text())
-    again = run_metrics.compute_metrics(out / "run.lcmlog")
+    again = run_metrics.compute_metrics(out / "run.lcmlog", design_of=design_of)
     # and the design, which the log does not carry: the robot file the firmware was built from
     assert saved.keys() == m.keys() == again.keys() | {"design"}
     design = saved.pop("design")

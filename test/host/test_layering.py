@@ -179,14 +179,13 @@ def test_one_module_names_the_checkout_by_its_depth():
 
 def test_no_two_modules_share_a_name():
     """A module's name says what it holds, once. The subcommand modules share theirs with what
-    they drive (commands/gains.py runs design/gains.py); logs/bench.py, the benchmark of the log
-    tools that `make bench-log` runs, keeps its entry-point name beside the bench's hil/bench.py."""
+    they drive (commands/gains.py runs design/gains.py)."""
     names = {}
     for name in module_names():
         if not name.startswith("omnitrack.commands."):
             names.setdefault(name.rpartition(".")[2], []).append(name)
     repeated = {k: v for k, v in names.items() if len(v) > 1}
-    assert repeated == {"bench": ["omnitrack.hil.bench", "omnitrack.logs.bench"]}
+    assert repeated == {}
 
 
 def _package(tmp_path, files):
@@ -221,3 +220,4 @@ def test_the_checks_catch_an_upward_import_and_a_cycle(tmp_path):
         "omnitrack.design.robot (design) imports omnitrack.hil.bench (bench)",
     ]
     assert cycles(g) == [["omnitrack.logs.a", "omnitrack.logs.b"]]
+

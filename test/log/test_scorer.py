@@ -14,7 +14,7 @@ from reference_scorer import assert_same_metrics, reference_metrics
 from log_support import ROOT
 from omnitrack.errors import InputError
 from omnitrack.hil import bench
-from omnitrack.hil.scenario import load_scenario
+from omnitrack.hil.scenario import design_of, load_scenario
 from omnitrack.logs import metrics, run_record
 from omnitrack.logs.lcmlog import LcmLog
 from omnitrack.messages import lcmtypes
@@ -25,7 +25,7 @@ def both(path):
     out = []
     for score in (metrics.compute_metrics, reference_metrics):
         try:
-            out.append(score(path))
+            out.append(score(path, design_of=design_of))
         except InputError as exc:
             out.append(f"InputError: {exc}")
     return out

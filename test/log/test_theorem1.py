@@ -13,6 +13,7 @@ from log_support import ROOT
 from omnitrack.design import model
 from omnitrack.design.robot import load_robot
 from omnitrack.design.synthesis import error_dynamics, synthesise
+from omnitrack.hil.scenario import design_of
 from omnitrack.logs import theorem1
 from omnitrack.messages import lcmtypes
 
@@ -263,13 +264,27 @@ def test_a_run_it_cannot_score_says_why(stream_case):
 
 
 def test_the_design_of_a_log_is_the_robot_file_its_scenario_names():
-    robot, why = theorem1.scenario_design("circle")
+    robot, why = design_of("circle")
     assert why is None and robot.name == "paper_robot"
-    for hostile in ("../gains/paper_robot", "/etc/passwd", "", ".hidden", "a/b", "x" * 200):
-        robot, why = theorem1.scenario_design(hostile)
+    for hostile in ("../gains/paper_robot", "/etc/passwd", "", ".hidden", "a/b", "x" * 200, 3):
+        robot, why = design_of(hostile)
         assert robot is None and why
-    robot, why = theorem1.scenario_design("no-such-scenario")
+    robot, why = design_of("no-such-scenario")
     assert robot is None and "no-such-scenario" in why
+
+
+def test_a_log_of_a_design_nobody_names_is_not_evaluated():
+    """The logs layer reads no scenario file: without a design, or a way to find one, Theorem 1
+    says so rather than guess."""
+    from types import SimpleNamespace
+
+    from omnitrack.logs import metrics
+
+    info = SimpleNamespace(control_period_s=H, scenario="circle", controller="robust")
+    bound, why = metrics._theorem1(info, None, lcmtypes.load())
+    assert bound is None and why == metrics.NO_DESIGN
+    bound, why = metrics._theorem1(info, None, lcmtypes.load(), design_of=design_of)
+    assert why is None and bound.design.name == "paper_robot"
 
 
 def test_a_log_whose_period_cannot_difference_is_not_evaluated():
@@ -283,7 +298,7 @@ def test_a_log_whose_period_cannot_difference_is_not_evaluated():
         bound, why = metrics._theorem1(info, None, types)
         assert bound is None and "control_period_s" in why
     info = SimpleNamespace(control_period_s=H, scenario="../circle", controller="robust")
-    bound, why = metrics._theorem1(info, None, types)
+    bound, why = metrics._theorem1(info, None, types, design_of=design_of)
     assert bound is None and "names no scenario file" in why
 
 

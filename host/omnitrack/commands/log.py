@@ -132,10 +132,11 @@ def _can_status(can_events) -> int:
 
 
 def _metrics(path, design=None):
+    from omnitrack.hil.scenario import design_of
     from omnitrack.logs.metrics import compute_metrics
 
     logs: list = []
-    result = compute_metrics(path, on_log=logs.append, design=design)
+    result = compute_metrics(path, on_log=logs.append, design=design, design_of=design_of)
     _warn(logs[0].malformed.warning())
     return result, logs[0].events
 

@@ -9,6 +9,7 @@ project's own scenarios, from the current directory in any other.
 """
 
 import dataclasses
+import re
 from pathlib import Path
 
 import numpy as np
@@ -38,11 +39,14 @@ __all__ = [
     "Scenario",
     "check_overrides",
     "check_seed",
+    "design_of",
     "load_scenario",
 ]
 KINDS = scenario_path.KINDS
 DURATION_MAX_S = scenario_path.DURATION_MAX_S
 
+SCENARIOS_DIR = project.path("hil", "scenarios")  # the project's own, named by their stems
+_SCENARIO_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,127}")
 CONTROLLERS = ("robust", "nonrobust")
 SEED_MAX = 2**31 - 1  # bench_info_t.seed is an int32
 LINKS = ("lcm", "can")  # the transports a scenario may name
@@ -309,3 +313,14 @@ def load_scenario(path, plants_file: Path = PLANTS_FILE) -> Scenario:
         faults=faults,
         failsafe=parse_failsafe(path, data.get("failsafe")),
     )
+
+
+def design_of(name: str):
+    """The robot file of the project's scenario `name` (hil/scenarios/<name>.toml), as (Robot,
+    None), or (None, why not): Theorem 1's design of a log whose firmware is not known."""
+    if not isinstance(name, str) or not _SCENARIO_NAME.fullmatch(name):
+        return None, f"the scenario name {name!r} names no scenario file"
+    try:
+        return load_scenario(SCENARIOS_DIR / f"{name}.toml").robot, None
+    except InputError as exc:
+        return None, str(exc)

@@ -8,14 +8,12 @@ import json
 from collections.abc import Callable
 from pathlib import Path
 
-from omnitrack import project
 from omnitrack.atomic_files import make_dir, write_json_atomic, write_text_atomic
 from omnitrack.errors import InputError
 from omnitrack.hil import bench, compiled, target
 from omnitrack.hil.request import Progress, Request, Result, Status
-from omnitrack.hil.scenario import load_scenario
+from omnitrack.hil.scenario import SCENARIOS_DIR, load_scenario
 
-SCENARIOS_DIR = project.path("hil", "scenarios")
 RUNS = [
     ("rose-paper", "nonrobust"),
     ("rose-paper", "robust"),

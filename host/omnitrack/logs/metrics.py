@@ -9,6 +9,7 @@ whatever the order they are taken in.
 
 import concurrent.futures
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -20,9 +21,13 @@ from omnitrack.messages import protocol
 
 # |u_i| above u_limit by more than this counts as saturated (one Q11.20 LSB is 1e-6).
 SATURATION_EPS = 1e-6
+# The design of a scenario, by its name: (Robot, None), or (None, why not). The bench's layer
+# knows the scenario files (hil/scenario.py design_of); a caller that knows none passes None.
+DesignOf = Callable[[str], tuple]
+NO_DESIGN = "no design given: the firmware's robot file is not known"
 
 
-def _theorem1(info, design, types, design_unknown=None, steps=1):
+def _theorem1(info, design, types, design_unknown=None, steps=1, design_of=None):
     """The evaluation of Theorem 1 for the run, or (None, why not)."""
     if steps == 0:
         return None, None
@@ -31,7 +36,7 @@ def _theorem1(info, design, types, design_unknown=None, steps=1):
         return None, f"bench_info_t.control_period_s is {period}: no finite difference"
     why = design_unknown
     if design is None and why is None:
-        design, why = theorem1.scenario_design(info.scenario)
+        design, why = design_of(info.scenario) if design_of is not None else (None, NO_DESIGN)
     if design is None:
         return None, why
     if design.design != "paper":
@@ -42,14 +47,16 @@ def _theorem1(info, design, types, design_unknown=None, steps=1):
         return None, str(exc)
 
 
-def compute_metrics(log_path, on_log=None, design=None, design_unknown=None) -> dict:
+def compute_metrics(
+    log_path, on_log=None, design=None, design_unknown=None, design_of: DesignOf | None = None
+) -> dict:
     """Returns the metrics dict of the run recorded in `log_path`. `design` is the robot file
-    (Robot) the firmware was built with, for Theorem 1; None: the one the log's scenario,
-    hil/scenarios/<name>.toml, names, unless `design_unknown` says why there is none."""
+    (Robot) the firmware was built with, for Theorem 1; None: design_of(the log's scenario),
+    unless `design_unknown` says why there is none."""
     run = read_run(log_path)
     if on_log is not None:
         on_log(run)  # the caller can read run.events.truncated_at and run.malformed
-    return score(run, log_path, design, design_unknown)
+    return score(run, log_path, design, design_unknown, design_of)
 
 
 def _fsum(a) -> float:
@@ -67,7 +74,7 @@ def _quadratic_sum(r, rows) -> float:
     return _fsum(theorem1.quadratic(r, [rows[:, i] for i in range(3)])) if len(rows) else 0.0
 
 
-def score(run, log_path, design=None, design_unknown=None) -> dict:
+def score(run, log_path, design=None, design_unknown=None, design_of=None) -> dict:
     """The metrics dict of a run's arrays (run_record.RunRecord)."""
     info = require_info(run, log_path)
     tel, pl = run.telemetry, run.plant
@@ -112,7 +119,7 @@ def score(run, log_path, design=None, design_unknown=None) -> dict:
     # interpreter while the other's array operations let it go.
     with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
         # no steps: nothing to evaluate, whatever the design
-        theorem = pool.submit(_theorem1, info, design, run.types, design_unknown, steps)
+        theorem = pool.submit(_theorem1, info, design, run.types, design_unknown, steps, design_of)
         path_sum = path_max = 0.0  # the true position's distance to the path curve
         n_path = 0
         curve = path_error.curve_of(info)

@@ -14,24 +14,20 @@ import hashlib
 import json
 import math
 import os
-import re
 from pathlib import Path
 
 import numpy as np
 
-from omnitrack import atomic_files, builddir, project, tomlfile
+from omnitrack import atomic_files, builddir, project
 from omnitrack.design import model
 from omnitrack.design.control import wrap_angles
-from omnitrack.design.robot import load_robot
 from omnitrack.errors import InputError
 from omnitrack.messages import lcmtypes
 
-SCENARIOS_DIR = project.path("hil", "scenarios")
 BLOCK = 4096  # steps scored at a time
 # A step's row: seq, then x_d, v_d (telemetry), x, v (plant), duty, u (telemetry).
 _XD, _VD, _X, _V, _DUTY, _U = 1, 4, 7, 10, 13, 16
 WIDTH = 19
-_SCENARIO_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,127}")
 KEYS = (
     "lhs",
     "rhs",
@@ -99,26 +95,6 @@ def not_evaluated(why: str, design: str | None = None) -> dict:
     out: dict = dict.fromkeys(KEYS)
     out.update(applies=False, design=design, why=why)
     return out
-
-
-def scenario_design(scenario: str):
-    """The robot file that hil/scenarios/<scenario>.toml names, as (Robot, None), or (None, why
-    not): the design when the caller does not know the firmware's."""
-    if not _SCENARIO_NAME.fullmatch(scenario):
-        return None, f"the scenario name {scenario!r} names no scenario file"
-    path = SCENARIOS_DIR / f"{scenario}.toml"
-    try:
-        robot_path = tomlfile.load(path, "scenario file")["scenario"]["robot"]
-    except InputError as exc:
-        return None, str(exc)
-    except (KeyError, TypeError):
-        return None, f"{path}: no scenario file that names a robot file"
-    if not isinstance(robot_path, str):
-        return None, f"{path}: scenario.robot: not a path"
-    try:
-        return load_robot(project.named_in(robot_path, path)), None
-    except InputError as exc:
-        return None, str(exc)
 
 
 def _mat3(m, c0, c1, c2):

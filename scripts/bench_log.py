@@ -2,7 +2,10 @@
 command takes it (a new process, start-up included) and split into its stages, and the MB/s of
 its conversion to MCAP (`log export --format mcap`).
 
-Usage: python -m omnitrack.logs.bench LOG [REPEATS]
+Usage: python scripts/bench_log.py LOG [REPEATS]
+
+A script, not a module of the package: the in-process `log metrics` scores Theorem 1 with its
+scenario's design, as the command does, which the logs layer cannot look up.
 """
 
 import os
@@ -11,6 +14,7 @@ import sys
 import tempfile
 import time
 
+from omnitrack.hil.scenario import design_of
 from omnitrack.logs import info, metrics, run_record
 from omnitrack.logs.metrics import compute_metrics
 
@@ -39,10 +43,10 @@ def main(argv):
             f"(a new process each, best of {repeats})"
         )
     t_info = _best(lambda: info.log_info(path), repeats)
-    t_metrics = _best(lambda: compute_metrics(path), repeats)
+    t_metrics = _best(lambda: compute_metrics(path, design_of=design_of), repeats)
     t_read = _best(lambda: run_record.read_run(path), repeats)
     run = run_record.read_run(path)
-    t_score = _best(lambda: metrics.score(run, path), repeats)
+    t_score = _best(lambda: metrics.score(run, path, design_of=design_of), repeats)
     steps = len(run.telemetry)
     print(f"  log info, in process:    {t_info:6.2f} s  {n / t_info:12,.0f} events/s")
     print(f"  log metrics, in process: {t_metrics:6.2f} s  {n / t_metrics:12,.0f} events/s")
