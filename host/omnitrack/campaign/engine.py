@@ -29,11 +29,12 @@ from omnitrack.atomic_files import atomic_outputs, make_dir, write_json_atomic
 from omnitrack.campaign import records, task
 from omnitrack.campaign.spec import Campaign, RunSpec
 from omnitrack.errors import InputError, RunError
-from omnitrack.logs import verdict
+from omnitrack.logs import metric_registry, verdict
 
 STATUSES = records.STATUSES
 PERCENTILES = (50, 95, 99)
-AXES = ("x", "y", "theta")
+AXES = metric_registry.AXES
+COUNTED = tuple(m for m in metric_registry.METRICS if m.campaign == "count")
 
 
 @dataclasses.dataclass
@@ -442,7 +443,8 @@ def summarize(rows: list, limits: dict | None = None) -> dict:
             "runs": len(mine),
             **counts,
             "failures": len(mine) - counts["ok"],
-            "diverged": sum(bool(r.get("m.diverged")) for r in mine),
+            # the metrics a campaign counts (metric_registry: "count"), diverged among them
+            **{m.name: sum(bool(r.get(f"m.{m.name}")) for r in mine) for m in COUNTED},
             "lost_tries": sum(r.get("lost") or 0 for r in mine),
             "limits": limits,
             "within_limits": sum(within_limits(r, limits) for r in mine) / len(mine),
@@ -457,7 +459,7 @@ def summarize(rows: list, limits: dict | None = None) -> dict:
                 for r in worst(mine)
             ],
         }
-        keys = sorted({k for r in mine for k in r if k.startswith("m.") and k != "m.diverged"})
+        keys = sorted({k for r in mine for k in r if metric_registry.reduced(k, "percentiles")})
         for key in keys:
             values = [r[key] for r in mine if _numeric(r.get(key))]
             values = [v for v in values if math.isfinite(v)]
@@ -567,13 +569,7 @@ def _finite(value):
     return value
 
 
-SHOWN = (
-    "mean_position_error_m",
-    "max_position_error_m",
-    "mean_abs_error.theta",
-    "energy_uRu",
-    "saturated_fraction",
-)
+SHOWN = metric_registry.table_columns()
 
 
 def render(summary: dict, metrics=SHOWN, commands: bool = True) -> str:

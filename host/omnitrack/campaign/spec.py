@@ -34,6 +34,7 @@ from omnitrack.hil.scenario import (
     load_scenario,
 )
 from omnitrack.hil.scenario_path import check_duration
+from omnitrack.logs import metric_registry
 
 # sil: the firmware inside the plant's process; lcm and can: the posix firmware as a process of
 # its own; qemu: the STM32F405 image in QEMU, over CAN (SLCAN).
@@ -83,16 +84,7 @@ CAMPAIGN_KEYS = {
 RUNS_MAX = 1_000_000
 # The metrics a campaign may state a limit on (campaign.limits): the summary counts the runs
 # within every one of them.
-LIMIT_METRICS = (
-    "mean_position_error_m",
-    "max_position_error_m",
-    "mean_abs_error.theta",
-    "max_abs_error.theta",
-    "energy_uRu",
-    "energy_electrical_J",
-    "saturated_fraction",
-    "peak_abs_u",
-)
+LIMIT_METRICS = metric_registry.limit_columns()
 
 
 @dataclasses.dataclass(frozen=True)
