@@ -4,7 +4,7 @@
 #
 # lint-python: ruff (lint, and the format check) over host/ and test/, mypy over the package,
 # and the layering of the package (test/host/test_layering.py: imports only go down a layer,
-# and none go round a cycle).
+# none go round a cycle, and no subcommand module takes another's private helper).
 
 LINT_STEPS += lint-python
 TEST_STEPS += lint

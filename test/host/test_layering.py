@@ -221,3 +221,42 @@ def test_the_checks_catch_an_upward_import_and_a_cycle(tmp_path):
     ]
     assert cycles(g) == [["omnitrack.logs.a", "omnitrack.logs.b"]]
 
+
+def _private_imports(root=PACKAGE):
+    """(importer, module, name) of each `_name` that a commands module imports from another."""
+    commands = root / "commands"
+    found = []
+    for path in sorted(commands.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith(
+                "omnitrack.commands"
+            ):
+                found += [(path.stem, node.module, a.name) for a in node.names if a.name[0] == "_"]
+            elif isinstance(node, ast.Attribute) and node.attr.startswith("_"):
+                value = node.value
+                if isinstance(value, ast.Name) and (commands / f"{value.id}.py").is_file():
+                    if value.id != path.stem:
+                        found.append((path.stem, f"omnitrack.commands.{value.id}", node.attr))
+    return found
+
+
+def test_no_command_module_uses_another_s_private_helper():
+    """What two subcommand groups share sits in a module of its own (options.py, summary.py,
+    progress.py), under a public name: a private helper is its module's alone."""
+    assert _private_imports() == []
+
+
+def test_the_check_sees_a_private_helper_taken_from_another_command(tmp_path):
+    root = _package(
+        tmp_path,
+        {
+            "commands/__init__.py": "",
+            "commands/log.py": "def _metrics():\n    pass\n",
+            "commands/hil.py": "from omnitrack.commands.log import _metrics\n",
+            "commands/can.py": "from omnitrack.commands import log\nlog._metrics()\n",
+        },
+    )
+    assert sorted(_private_imports(root)) == [
+        ("can", "omnitrack.commands.log", "_metrics"),
+        ("hil", "omnitrack.commands.log", "_metrics"),
+    ]
