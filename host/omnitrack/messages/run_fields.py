@@ -173,7 +173,12 @@ def add_arguments(parser: argparse.ArgumentParser, default_note: str, only=None)
             )
         else:
             parser.add_argument(
-                f"--{o.cli}", dest=dest, type=_number(o), default=None, help=help_text
+                f"--{o.cli}",
+                dest=dest,
+                type=_number(o),
+                default=None,
+                metavar="N" if o.type == "int" else "X",
+                help=help_text,
             )
 
 
