@@ -16,7 +16,7 @@ from setuptools.command.build_py import build_py
 ROOT = Path(__file__).resolve().parent
 MSG = ROOT / "hil" / "msg"
 DATA = Path("omnitrack", "_data")
-COPIED = ("hil/plants.toml", "hil/msg/run.toml", "hil/scenarios/*.toml", "hil/campaigns/*.toml", "gains/*.toml")
+COPIED = ("hil/plants.toml", "hil/msg/run.toml", "hil/msg/protocol.toml", "hil/scenarios/*.toml", "hil/campaigns/*.toml", "gains/*.toml")
 
 
 def lcm_gen() -> str:

@@ -69,7 +69,7 @@ def c_header(consts, source: str) -> str:
             lines.append(f'#define OT_{name} "{value}"   /* {note} */')
             continue
         # Codes stay int (they are compared with enum-like fields); counts and masks are unsigned.
-        code = name.startswith(("CMD_", "TRAJ_", "SAFE_")) or value < 0
+        code = name.startswith(("CMD_", "TRAJ_", "SAFE_", "FORMAT_")) or value < 0
         if name.startswith("STATUS_"):
             text = f"0x{value:04X}u"
         elif value < 0:

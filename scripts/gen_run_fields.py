@@ -32,7 +32,21 @@ KEYS = {"name", "kind", "type", "doc", "unit", "range", "default", "c", "can", "
         "campaign", "log"}
 CAN_KEYS = {"frame", "signal", "start", "bits", "signed", "unit"}
 CONFIG_FRAMES = ("CONFIG_A", "CONFIG_B", "CONFIG_C", "CONFIG_D")
-Q20 = 1 << 20
+# Q11.20's fraction bits, from protocol.toml's [format] beside this schema's home
+PROTOCOL = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "hil", "msg", "protocol.toml")
+
+
+def _q20() -> int:
+    try:
+        with open(PROTOCOL, "rb") as fh:
+            bits = tomllib.load(fh)["format"]["q20"]
+    except (OSError, tomllib.TOMLDecodeError, KeyError, TypeError) as exc:
+        print(f"error: {PROTOCOL}: no format.q20 ({exc})", file=sys.stderr)
+        sys.exit(2)
+    return 1 << bits
+
+
+Q20 = _q20()
 DOC_BEGIN = "<!-- run-fields: generated from hil/msg/run.toml by scripts/gen_run_fields.py -->"
 DOC_END = "<!-- run-fields: end -->"
 PLANT_BEGIN = "<!-- plant-params: generated from hil/msg/run.toml by scripts/gen_run_fields.py -->"

@@ -6,14 +6,17 @@
 
 #include <stdint.h>
 
+#include "ot_protocol.h"
+
 typedef int32_t q11_20_t;  /* value * 2^20, range +-2048 */
 typedef int32_t q3_28_t;   /* value * 2^28, range +-8 */
 typedef int32_t q1_30_t;   /* value * 2^30, range +-2 */
 typedef uint32_t uq0_32_t; /* turns * 2^32; unsigned so that wrap-around is defined */
 
-#define OT_Q20_FRAC 20
-#define OT_Q28_FRAC 28
-#define OT_Q30_FRAC 30
+/* The fraction bits of hil/msg/protocol.toml's [format], which the bench converts with too. */
+#define OT_Q20_FRAC OT_FORMAT_Q20
+#define OT_Q28_FRAC OT_FORMAT_Q28
+#define OT_Q30_FRAC OT_FORMAT_Q30
 #define OT_Q20_ONE  ((q11_20_t)1 << OT_Q20_FRAC)
 #define OT_Q30_ONE  ((q1_30_t)1 << OT_Q30_FRAC)
 
@@ -21,6 +24,7 @@ typedef uint32_t uq0_32_t; /* turns * 2^32; unsigned so that wrap-around is defi
 #define OT_PI_Q28      ((q3_28_t)843314857)
 #define OT_HALF_PI_Q30 ((q1_30_t)1686629713)
 
+_Static_assert((OT_Q28_FRAC == 28) && (OT_Q30_FRAC == 30), "the pi constants above are in these formats");
 _Static_assert(sizeof(int64_t) == 8 && sizeof(int32_t) == 4, "exact-width integers");
 
 /* Error codes returned by every fallible core function; 0 is success. */
