@@ -66,15 +66,20 @@ def _is_num(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
-def _check_field(f: dict, where: str) -> None:
-    unknown = set(f) - KEYS
+def _check_entry(f: dict, where: str, keys: set, strings: tuple) -> None:
+    """The checks a [[field]] and a [[plant]] share: known keys, its strings, its name."""
+    unknown = set(f) - keys
     if unknown:
         raise SchemaError(f"{where}: unknown key {sorted(unknown)[0]!r}")
-    for key in ("name", "kind", "type", "doc"):
+    for key in strings:
         if not isinstance(f.get(key), str) or not f[key]:
             raise SchemaError(f"{where}: {key} must be a non-empty string")
     if not NAME.match(f["name"]):
         raise SchemaError(f"{where}: name {f['name']!r}: lower-case letters, digits and _")
+
+
+def _check_field(f: dict, where: str) -> None:
+    _check_entry(f, where, KEYS, ("name", "kind", "type", "doc"))
     if f["kind"] not in KINDS:
         raise SchemaError(f"{where}: kind must be one of {', '.join(KINDS)}")
     if f["type"] not in TYPES:
@@ -235,14 +240,7 @@ CHECKS_OF = {
 
 
 def _check_param(p: dict, where: str) -> None:
-    unknown = set(p) - PARAM_KEYS
-    if unknown:
-        raise SchemaError(f"{where}: unknown key {sorted(unknown)[0]!r}")
-    for key in ("name", "type", "check", "doc"):
-        if not isinstance(p.get(key), str) or not p[key]:
-            raise SchemaError(f"{where}: {key} must be a non-empty string")
-    if not NAME.match(p["name"]):
-        raise SchemaError(f"{where}: name {p['name']!r}: lower-case letters, digits and _")
+    _check_entry(p, where, PARAM_KEYS, ("name", "type", "check", "doc"))
     t = p["type"]
     if t not in PARAM_TYPES:
         raise SchemaError(f"{where}: type must be one of {', '.join(PARAM_TYPES)}")

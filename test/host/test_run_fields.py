@@ -110,6 +110,19 @@ def test_every_option_travels_in_its_can_signal():
         assert decoded[o.name] == o.wire(other)
 
 
+def _refused(tmp_path, edit, cause, *outputs):
+    """The schema with one edit is refused in one line naming `cause`, and nothing is written."""
+    text = SCHEMA.read_text()
+    assert edit[0] in text
+    bad = tmp_path / "run.toml"
+    bad.write_text(text.replace(edit[0], edit[1], 1))
+    res = _generate(bad, *outputs)
+    assert res.returncode == 2, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and cause in lines[0], res.stderr
+    assert list(tmp_path.iterdir()) == [bad]
+
+
 @pytest.mark.parametrize(
     "edit, cause",
     [
@@ -132,18 +145,8 @@ def test_every_option_travels_in_its_can_signal():
     ],
 )
 def test_a_schema_the_generator_cannot_honour_is_refused(tmp_path, edit, cause):
-    text = SCHEMA.read_text()
-    assert edit[0] in text
-    bad = tmp_path / "run.toml"
-    bad.write_text(text.replace(edit[0], edit[1], 1))
-    out = tmp_path / "out.dbc"
-    res = _generate(
-        bad, "--dbc", ROOT / "hil" / "msg" / "omnitrack.dbc", out, "--c", tmp_path / "h.h"
-    )
-    assert res.returncode == 2, res.stderr
-    lines = res.stderr.strip().splitlines()
-    assert len(lines) == 1 and cause in lines[0], res.stderr
-    assert not out.exists() and list(tmp_path.iterdir()) == [bad]
+    dbc = ROOT / "hil" / "msg" / "omnitrack.dbc"
+    _refused(tmp_path, edit, cause, "--dbc", dbc, tmp_path / "o.dbc", "--c", tmp_path / "h.h")
 
 
 def test_the_schema_is_one_home_for_each_option():
@@ -200,11 +203,4 @@ def test_the_tools_take_what_the_plant_takes():
     ],
 )
 def test_a_plant_parameter_the_plant_cannot_take_is_refused(tmp_path, edit, cause):
-    text = SCHEMA.read_text()
-    assert edit[0] in text
-    bad = tmp_path / "run.toml"
-    bad.write_text(text.replace(edit[0], edit[1], 1))
-    res = _generate(bad, "--plant-hpp", tmp_path / "p.hpp")
-    assert res.returncode == 2, res.stderr
-    assert len(res.stderr.strip().splitlines()) == 1 and cause in res.stderr, res.stderr
-    assert not (tmp_path / "p.hpp").exists()
+    _refused(tmp_path, edit, cause, "--plant-hpp", tmp_path / "p.hpp")
