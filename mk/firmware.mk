@@ -108,54 +108,122 @@ $(CAN_PACK_BIN): firmware/tools/can_pack.c $(CAN_TABLE_C) $(FW_OUT)/host/libotca
 	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_host) $(FW_CPPFLAGS) -Ifirmware/tools -o $@ firmware/tools/can_pack.c \
 		$(CAN_TABLE_C) $(FW_OUT)/host/libotcan.a
 
-# --- the bench executables: the portable parts, one board and one link each ------------------
-# Each sits in its own folder with its board description beside it as board.json, where the
-# bench reads the PWM period. posix + lcm is build/firmware/posix/, posix + can build/firmware/posix-can/.
+# --- the ports: one board and one link each, declared in their folders ------------------------
+# scripts/gen_ports.py reads firmware/boards/*/board.toml and firmware/links/*/link.toml and
+# writes $(FW_PORTS_MK): FW_PORTS, the image folders under build/firmware/, and for each folder
+# the sources, include folders, CPU and linker flags, linker script and needs that FW_PORT_RULES
+# reads (firmware/README.md, "Ports"); ports.json beside it tells the bench the same. posix +
+# lcm is build/firmware/posix/, posix + can build/firmware/posix-can/, stm32f405 + stm32-can
+# build/firmware/stm32f405/; each image's board description sits beside it as board.json,
+# where the bench reads the PWM period. A change of a declaration, or a folder added or
+# removed, writes the fragment again; make then reads it again.
+FW_PORTS_MK   := $(BUILD)/mk/ports.mk
+FW_PORTS_JSON := $(BUILD)/mk/ports.json
+FW_PORTS_DECL := $(wildcard firmware/boards/*/board.toml firmware/links/*/link.toml)
+# stdlib only: it runs before `make deps` has made the .venv
+FW_PORTS_PY    = $(if $(wildcard $(PY)),$(PY),python3)
+$(FW_PORTS_MK) $(FW_PORTS_JSON) &: $(FW_PORTS_DECL) firmware/boards firmware/links scripts/gen_ports.py scripts/genio.py
+	@echo "  GEN     $(FW_PORTS_MK)"
+	$(Q)$(FW_PORTS_PY) scripts/gen_ports.py firmware --mk $(FW_PORTS_MK) --json $(FW_PORTS_JSON)
+ifneq ($(MAKECMDGOALS),clean)
+include $(FW_PORTS_MK)
+endif
+
 FW_LCM_OBJ := $(patsubst hil/msg/%.lcm,$(FW_OUT)/lcm/omnitrack_%.o,$(LCM_MSGS))
 $(FW_OUT)/lcm/%.o: $(LCM_STAMP)
 	@echo "  CC      $@"
 	@mkdir -p $(@D)
 	$(Q)$(FW_HOST_CC) -std=c11 -O2 -w $(LCM_CFLAGS) -I$(LCM_OUT)/c -c $(LCM_OUT)/c/$*.c -o $@
 
-FW_LINK_LIBS_lcm  := $(FW_LCM_OBJ)
-FW_LINK_LDLIBS_lcm = $(LCM_LDFLAGS)
-FW_LINK_LIBS_can  := $(FW_OUT)/host/libotcan.a
-FW_LINK_LDLIBS_can :=
+# What a board's toolchain compiles and links with. A host port links the host build's
+# libraries; an ARM image compiles the portable parts in, with its board's CPU flags.
+FW_TC_NAME_host    := CC
+FW_TC_CC_host       = $(FW_HOST_CC)
+FW_TC_CFLAGS_host   = $(FW_CFLAGS_host)
+FW_TC_LDFLAGS_host :=
+FW_TC_SRC_host     :=
+FW_TC_LIBS_host     = $(FW_OUT)/host/libotapp.a
+FW_TC_LIBS_END_host = $(FW_LIB_host)
+FW_TC_LDLIBS_host  := -lm
+FW_TC_NAME_arm     := ARM
+FW_TC_CC_arm        = $(FW_ARM_CC)
+FW_TC_CFLAGS_arm    = $(FW_ARM_CFLAGS)
+FW_TC_LDFLAGS_arm   = $(FW_ARM_CFLAGS)
+FW_TC_SRC_arm       = $(FW_CORE_SRC) $(FW_APP_SRC)
+# What a link's needs (link.toml) bring, on each toolchain: sources compiled into the port,
+# objects and archives linked after the port's own, include folders, prerequisites.
+FW_NEED_SRC_arm_can-codec    = $(FW_CAN_SRC)
+FW_NEED_LIB_host_can-codec   = $(FW_OUT)/host/libotcan.a
+FW_NEED_OBJ_host_lcm-types   = $(FW_LCM_OBJ)
+FW_NEED_LDLIBS_lcm-types     = $(LCM_LDFLAGS)
+FW_NEED_INC_lcm-types        = -isystem $(LCM_OUT)/c -isystem $(LCM_PREFIX)/include
+FW_NEED_DEPS_lcm-types       = $(LCM_STAMP) $(LCM_CHECK_H)
 
-# FW_EXE_RULES(board, link, folder[, pwm board]): with a fourth argument, the board takes that
-# board's PWM period (posix-can-stm32f405-pwm: the posix CAN build with the STM32F405's bridges,
-# which the QEMU image's commands are compared with, command for command).
-define FW_EXE_RULES
-$(FW_OUT)/$(3)/include/ot_board_config.h $(FW_OUT)/$(3)/board.json &: firmware/boards/$(1)/board.toml $(if $(4),firmware/boards/$(4)/board.toml) scripts/gen_board.py scripts/genio.py | deps
-	@echo "  GEN     $(FW_OUT)/$(3)/board.json"
-	$(Q)$(PY) scripts/gen_board.py $$< $(if $(4),--pwm-of firmware/boards/$(4)/board.toml) \
-		--c $(FW_OUT)/$(3)/include/ot_board_config.h --json $(FW_OUT)/$(3)/board.json
+fw_tc    = $(FW_PORT_TOOLCHAIN_$(1))
+fw_needs = $(foreach n,$(FW_PORT_NEEDS_$(1)),$($(2)_$(n)))
+fw_port_src  = $(FW_TC_SRC_$(fw_tc)) $(call fw_needs,$(1),FW_NEED_SRC_$(fw_tc)) $(FW_PORT_SRC_$(1))
+fw_port_obj  = $(call fw_needs,$(1),FW_NEED_OBJ_$(fw_tc))
+fw_port_libs = $(FW_TC_LIBS_$(fw_tc)) $(fw_port_obj) $(call fw_needs,$(1),FW_NEED_LIB_$(fw_tc)) \
+               $(FW_TC_LIBS_END_$(fw_tc))
 
-$(FW_OUT)/$(3)/obj/%.o: %.c $(LCM_STAMP) $(LCM_CHECK_H) $(CAN_GEN_H) $(FW_OUT)/$(3)/include/ot_board_config.h | $(PROTOCOL_H)
-	@echo "  CC      $$@"
+# FW_PORT_RULES(folder): the image (or, for a link without a main, the library) of one port in
+# build/firmware/<folder>/, its objects under obj/, its board's constants under include/.
+define FW_PORT_RULES
+$(FW_OUT)/$(1)/include/ot_board_config.h $(FW_OUT)/$(1)/board.json &: $(FW_PORT_BOARD_TOML_$(1)) $(FW_PORT_PWM_OF_$(1)) scripts/gen_board.py scripts/gen_ports.py scripts/genio.py | deps
+	@echo "  GEN     $(FW_OUT)/$(1)/board.json"
+	$(Q)$(PY) scripts/gen_board.py $(FW_PORT_BOARD_TOML_$(1))$(if $(FW_PORT_PWM_OF_$(1)), --pwm-of $(FW_PORT_PWM_OF_$(1))) \
+		--c $(FW_OUT)/$(1)/include/ot_board_config.h --json $(FW_OUT)/$(1)/board.json
+
+$(FW_OUT)/$(1)/obj/%.o: %.c $(CAN_GEN_H) $(FW_OUT)/$(1)/include/ot_board_config.h $(FW_PORT_DECL_$(1)) $(call fw_needs,$(1),FW_NEED_DEPS) | $(PROTOCOL_H)
+	@printf "  %-8s%s\n" $(subst CCCC,CC,$(FW_TC_NAME_$(call fw_tc,$(1)))CC) $$@
 	@mkdir -p $$(@D)
-	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_host) $(FW_CPPFLAGS) -I$(FW_OUT)/$(3)/include -Ifirmware/links/$(2) -Ifirmware/links/posix -Ifirmware/boards/$(1) \
-		-isystem $(LCM_OUT)/c -isystem $$(LCM_PREFIX)/include -c $$< -o $$@
+	$(Q)$(FW_TC_CC_$(call fw_tc,$(1))) $(FW_TC_CFLAGS_$(call fw_tc,$(1))) $(FW_PORT_CPU_$(1)) $(FW_PORT_CFLAGS_$(1)) \
+		$(FW_CPPFLAGS) -I$(FW_OUT)/$(1)/include $(FW_PORT_INC_$(1)) $(call fw_needs,$(1),FW_NEED_INC) -c $$< -o $$@
 
-FW_EXE_OBJ_$(3) := $(patsubst %.c,$(FW_OUT)/$(3)/obj/%.o,$(wildcard firmware/boards/$(1)/*.c firmware/links/$(1)/*.c firmware/links/$(2)/*.c))
-$(FW_OUT)/$(3)/omnitrack-fw: $$(FW_EXE_OBJ_$(3)) $(FW_OUT)/host/libotapp.a $(FW_LINK_LIBS_$(2)) $(FW_LIB_host) | $(FW_OUT)/$(3)/board.json
-	@echo "  LD      $$@"
-	$(Q)$(FW_HOST_CC) -o $$@ $$(FW_EXE_OBJ_$(3)) $(FW_OUT)/host/libotapp.a $(FW_LINK_LIBS_$(2)) $(FW_LIB_host) \
-		$$(FW_LINK_LDLIBS_$(2)) -lm
-FW_EXES += $(FW_OUT)/$(3)/omnitrack-fw $(FW_OUT)/$(3)/board.json
+FW_PORT_OBJS_$(1) := $(call obj_of,$(1),$(call fw_port_src,$(1)))
+ifeq ($(suffix $(FW_PORT_OUTPUT_$(1))),.a)
+$(FW_OUT)/$(1)/$(FW_PORT_OUTPUT_$(1)): $$(FW_PORT_OBJS_$(1)) $(call fw_port_obj,$(1))
+	@echo "  AR      $$@"
+	$(Q)rm -f $$@ && ar rcs $$@ $$^
+else
+$(FW_OUT)/$(1)/$(FW_PORT_OUTPUT_$(1)): $$(FW_PORT_OBJS_$(1)) $(call fw_port_libs,$(1)) $(FW_PORT_LINKER_$(1)) | $(FW_OUT)/$(1)/board.json
+	@printf "  %-8s%s\n" $(subst CCLD,LD,$(FW_TC_NAME_$(call fw_tc,$(1)))LD) $$@
+	$(Q)$(FW_TC_CC_$(call fw_tc,$(1))) $(FW_TC_LDFLAGS_$(call fw_tc,$(1))) $(FW_PORT_LDFLAGS_$(1)) -o $$@ \
+		$$(FW_PORT_OBJS_$(1)) $(call fw_port_libs,$(1)) $(call fw_needs,$(1),FW_NEED_LDLIBS) $(FW_PORT_LDLIBS_$(1)) \
+		$(FW_TC_LDLIBS_$(call fw_tc,$(1)))
+endif
+FW_PORT_FILES += $(FW_OUT)/$(1)/$(FW_PORT_OUTPUT_$(1)) $(FW_OUT)/$(1)/board.json \
+                 $(if $(filter .elf,$(suffix $(FW_PORT_OUTPUT_$(1)))),$(FW_OUT)/$(1)/omnitrack-fw.bin $(FW_OUT)/$(1)/omnitrack-fw.hex)
 endef
-FW_EXES :=
-$(eval $(call FW_EXE_RULES,posix,lcm,posix))
-$(eval $(call FW_EXE_RULES,posix,can,posix-can))
-$(eval $(call FW_EXE_RULES,posix,can,posix-can-stm32f405-pwm,stm32f405))
+FW_PORT_FILES :=
+$(foreach p,$(FW_PORTS),$(eval $(call FW_PORT_RULES,$(p))))
+
+# An ARM image's flashable forms.
+$(FW_OUT)/%/omnitrack-fw.bin: $(FW_OUT)/%/omnitrack-fw.elf
+	@echo "  BIN     $@"
+	$(Q)arm-none-eabi-objcopy -O binary $< $@
+$(FW_OUT)/%/omnitrack-fw.hex: $(FW_OUT)/%/omnitrack-fw.elf
+	@echo "  HEX     $@"
+	$(Q)arm-none-eabi-objcopy -O ihex $< $@
+
 FW_POSIX_BIN     := $(FW_OUT)/posix/omnitrack-fw
 FW_POSIX_CAN_BIN := $(FW_OUT)/posix-can/omnitrack-fw
 
-BUILD_TARGETS += $(FW_TOOL_BINS) $(CAN_PACK_BIN) $(FW_LIB_ARM) $(FW_TEST_BINS) $(FW_TEST_SAN_BINS) $(FW_EXES)
+BUILD_TARGETS += $(FW_PORT_FILES)
+firmware: $(FW_PORT_FILES)
+
+# `make size`: each board with a [size] table, its own image against its budgets.
+.PHONY: size
+size: $(foreach b,$(FW_SIZE_BOARDS),$(FW_BOARD_IMAGE_$(b)))
+	$(Q)$(foreach b,$(FW_SIZE_BOARDS),$(PY) $(FW_BOARD_SIZE_SCRIPT_$(b)) $(FW_OUT)/$(b)/omnitrack-fw.elf \
+		--obj $(FW_OUT)/$(b)/obj --flash-budget $(FW_BOARD_BUDGET_FLASH_$(b)) \
+		--ram-budget $(FW_BOARD_BUDGET_RAM_$(b)) --stack-budget $(FW_BOARD_BUDGET_STACK_$(b)) &&) true
+
+BUILD_TARGETS += $(FW_TOOL_BINS) $(CAN_PACK_BIN) $(FW_LIB_ARM) $(FW_TEST_BINS) $(FW_TEST_SAN_BINS)
 TEST_STEPS    += fw-unit fw-unit-asan fw-cppcheck
 
 .PHONY: firmware fw-unit fw-unit-asan fw-cppcheck bench-firmware
-firmware: $(FW_TOOL_BINS) $(FW_LIB_ARM) $(FW_EXES)
+firmware: $(FW_TOOL_BINS) $(FW_LIB_ARM)
 
 # --- unit tests (cmocka), natively and under ASan + UBSan --------------------------------
 fw-unit: $(FW_TEST_BINS)
@@ -168,10 +236,12 @@ fw-unit-asan: $(FW_TEST_SAN_BINS)
 	@echo "  fw-unit-asan: $(words $^) cmocka suites passed under ASan+UBSan"
 
 # --- static analysis -------------------------------------------------------------------------
+# The host ports' folders, with the posix build's board constants.
+FW_HOST_PORT_INC = $(sort $(foreach p,$(FW_PORTS),$(if $(filter host,$(FW_PORT_TOOLCHAIN_$(p))),$(FW_PORT_INC_$(p)))))
 fw-cppcheck: $(PROTOCOL_H) $(LCM_CHECK_H) $(CAN_GEN_H) $(FW_OUT)/posix/include/ot_board_config.h
 	$(Q)cppcheck --quiet --error-exitcode=1 --std=c11 --enable=warning,style,performance,portability \
 		--inline-suppr --suppress=missingIncludeSystem $(FW_CPPFLAGS) -Ifirmware/tools \
-		-I$(FW_OUT)/posix/include -Ifirmware/links/lcm -Ifirmware/links/can -Ifirmware/links/posix -Ifirmware/boards/posix -I$(FW_TEST_DIR) \
+		-I$(FW_OUT)/posix/include $(FW_HOST_PORT_INC) -I$(FW_TEST_DIR) \
 		firmware $(FW_TEST_DIR)
 	$(Q)cppcheck --quiet --error-exitcode=1 --std=c11 --enable=warning,style,performance,portability \
 		--suppress=missingIncludeSystem hil/hub hil/pingpong host/native
@@ -211,63 +281,3 @@ LINT_STEPS += lint-c
 lint-c: fw-cppcheck
 	@echo "  FORMAT  firmware test/firmware hil/plant hil/hub hil/pingpong host/native"
 	$(Q)clang-format --dry-run -Werror $(FW_FORMAT_SRC)
-
-# --- the STM32F405 images: the portable parts, the stm32f405 board and the stm32-can link ------
-# Two images of the one board: build/firmware/stm32f405/ is the flashable one (the board's io
-# from hw/: encoder timers, TIM1), build/firmware/stm32f405-pil/ the processor-in-the-loop one
-# (io from pil/: the link's samples and bridge commands). Every other object is the same source.
-# Each object is built with -fstack-usage and -fcallgraph-info (the .su and .ci files beside it),
-# so `make size` can sum the worst-case stack over the call graph.
-FW_STM32_BOARD  := firmware/boards/stm32f405
-FW_STM32_LD     := $(FW_STM32_BOARD)/stm32f405.ld
-FW_STM32_SRC    := $(FW_CORE_SRC) $(FW_APP_SRC) $(FW_CAN_SRC) \
-                   $(wildcard $(FW_STM32_BOARD)/*.c firmware/links/stm32-can/*.c)
-FW_STM32_CFLAGS := $(FW_ARM_CFLAGS) $(FW_CPU_cortex-m4) -fstack-usage -fcallgraph-info=su
-# Budgets (firmware/boards/stm32f405/README.md): flash and RAM in bytes, and the worst-case
-# stack against the 8 KB the linker script reserves.
-FW_STM32_BUDGET_FLASH := 65536
-FW_STM32_BUDGET_RAM   := 40960
-FW_STM32_BUDGET_STACK := 4096
-
-# FW_STM32_RULES(folder, io): one image in build/firmware/<folder>/ with the board's io from
-# firmware/boards/stm32f405/<io>/.
-define FW_STM32_RULES
-$(FW_OUT)/$(1)/include/ot_board_config.h $(FW_OUT)/$(1)/board.json &: $(FW_STM32_BOARD)/board.toml scripts/gen_board.py scripts/genio.py | deps
-	@echo "  GEN     $(FW_OUT)/$(1)/board.json"
-	$(Q)$(PY) scripts/gen_board.py $$< --c $(FW_OUT)/$(1)/include/ot_board_config.h --json $(FW_OUT)/$(1)/board.json
-
-$(FW_OUT)/$(1)/obj/%.o: %.c $(CAN_GEN_H) $(FW_OUT)/$(1)/include/ot_board_config.h | $(PROTOCOL_H)
-	@echo "  ARMCC   $$@"
-	@mkdir -p $$(@D)
-	$(Q)$(FW_ARM_CC) $(FW_STM32_CFLAGS) $(FW_CPPFLAGS) -I$(FW_OUT)/$(1)/include -I$(FW_STM32_BOARD) \
-		-Ifirmware/links/stm32-can -c $$< -o $$@
-
-FW_STM32_OBJ_$(1) := $(patsubst %.c,$(FW_OUT)/$(1)/obj/%.o,$(FW_STM32_SRC) $(wildcard $(FW_STM32_BOARD)/$(2)/*.c))
-$(FW_OUT)/$(1)/omnitrack-fw.elf: $$(FW_STM32_OBJ_$(1)) $(FW_STM32_LD) $(FW_STM32_BOARD)/stm32f405_sections.ld
-	@echo "  ARMLD   $$@"
-	$(Q)$(FW_ARM_CC) $(FW_ARM_CFLAGS) $(FW_CPU_cortex-m4) -nostartfiles --specs=nano.specs -Wl,--gc-sections \
-		-Wl,--no-warn-rwx-segments -L$(FW_STM32_BOARD) -T $(FW_STM32_LD) -Wl,-Map=$$(@:.elf=.map) -o $$@ \
-		$$(FW_STM32_OBJ_$(1)) -lc -lgcc
-$(FW_OUT)/$(1)/omnitrack-fw.bin: $(FW_OUT)/$(1)/omnitrack-fw.elf
-	@echo "  BIN     $$@"
-	$(Q)arm-none-eabi-objcopy -O binary $$< $$@
-$(FW_OUT)/$(1)/omnitrack-fw.hex: $(FW_OUT)/$(1)/omnitrack-fw.elf
-	@echo "  HEX     $$@"
-	$(Q)arm-none-eabi-objcopy -O ihex $$< $$@
-FW_STM32_IMAGES += $(addprefix $(FW_OUT)/$(1)/,omnitrack-fw.elf omnitrack-fw.bin omnitrack-fw.hex board.json)
-endef
-FW_STM32_IMAGES :=
-$(eval $(call FW_STM32_RULES,stm32f405,hw))
-$(eval $(call FW_STM32_RULES,stm32f405-pil,pil))
-FW_STM32_OUT     := $(FW_OUT)/stm32f405
-FW_STM32_ELF     := $(FW_STM32_OUT)/omnitrack-fw.elf
-FW_STM32_PIL_ELF := $(FW_OUT)/stm32f405-pil/omnitrack-fw.elf
-
-BUILD_TARGETS += $(FW_STM32_IMAGES)
-firmware: $(FW_STM32_IMAGES)
-
-.PHONY: size
-size: $(FW_STM32_IMAGES)
-	$(Q)$(PY) $(FW_STM32_BOARD)/image_size.py $(FW_STM32_ELF) --obj $(FW_STM32_OUT)/obj \
-		--flash-budget $(FW_STM32_BUDGET_FLASH) --ram-budget $(FW_STM32_BUDGET_RAM) \
-		--stack-budget $(FW_STM32_BUDGET_STACK)

@@ -23,8 +23,8 @@ FUZZ_SRC_fuzz_can    := $(FUZZ_PORTABLE) $(FW_CAN_SRC) $(FUZZ_TESTPORT)
 FUZZ_SRC_fuzz_frames := $(FUZZ_PORTABLE) $(FW_CAN_SRC) $(FUZZ_TESTPORT)
 FUZZ_SRC_fuzz_proto  := $(FUZZ_PORTABLE) $(FUZZ_TESTPORT)
 FUZZ_SRC_fuzz_csv    := firmware/tools/ot_csv.c $(FW_CORE_SRC)
-FUZZ_SRC_fuzz_lcm    := $(FUZZ_PORTABLE) firmware/boards/posix/ot_board_posix.c firmware/links/lcm/ot_link_lcm.c firmware/links/lcm/ot_lcm_codec.c \
-                        $(LCM_C_SRC)
+# the posix board and the LCM link as the posix port declares them, but the link's main
+FUZZ_SRC_fuzz_lcm    := $(FUZZ_PORTABLE) $(FW_BOARD_SRC_posix) $(FW_LINK_SRC_lcm) $(LCM_C_SRC)
 FUZZ_LIBS_fuzz_lcm    = $(LCM_LDFLAGS)
 FUZZ_SRC_fuzz_lcmgen_c := $(LCM_C_SRC)
 FUZZ_LIBS_fuzz_lcmgen_c = $(LCM_LDFLAGS)
@@ -35,7 +35,7 @@ $(FUZZ_OUT)/%: test/fuzz/%.c $$(FUZZ_SRC_$$*) $(LCM_STAMP) $(LCM_CHECK_H) $(CAN_
 	@echo "  FUZZCC  $@"
 	@mkdir -p $(@D)
 	$(Q)$(FUZZ_CC) $(FUZZ_CFLAGS) $(FW_CPPFLAGS) -Ifirmware/tools -I$(FW_TEST_DIR) -I$(FW_OUT)/posix/include \
-		-Ifirmware/boards/posix -Ifirmware/links/lcm -isystem $(LCM_OUT)/c -isystem $(LCM_PREFIX)/include \
+		$(FW_PORT_INC_posix) $(FW_NEED_INC_lcm-types) \
 		-o $@ $< $(FUZZ_SRC_$*) $(FUZZ_LIBS_$*) -lcmocka -lm
 
 # lcm-gen's C++ types are header-only: the harness is all there is to compile.

@@ -35,24 +35,10 @@ $(PLANT_LIB): $(PLANT_LIB_OBJ)
 	$(Q)rm -f $@ && ar rcs $@ $^
 
 # SIL (--sil): the firmware's portable parts, the posix board and the sil link, in the plant's
-# process. The board and link objects are built as the posix bench executable's are.
-FW_SIL_DIR := $(FW_OUT)/sil
-FW_SIL_LIB := $(FW_SIL_DIR)/libotsil.a
-FW_SIL_SRC := firmware/boards/posix/ot_board_posix.c firmware/links/posix/ot_run_options.c \
-              firmware/links/lcm/ot_lcm_codec.c firmware/links/sil/ot_link_sil.c
-FW_SIL_OBJ := $(patsubst %.c,$(FW_SIL_DIR)/obj/%.o,$(FW_SIL_SRC))
-$(FW_SIL_DIR)/obj/%.o: %.c $(LCM_STAMP) $(LCM_CHECK_H) $(CAN_GEN_H) $(FW_OUT)/posix/include/ot_board_config.h | $(PROTOCOL_H)
-	@echo "  CC      $@"
-	@mkdir -p $(@D)
-	$(Q)$(FW_HOST_CC) $(FW_CFLAGS_host) $(FW_CPPFLAGS) -I$(FW_OUT)/posix/include -Ifirmware/links/sil \
-		-Ifirmware/links/lcm -Ifirmware/links/posix -Ifirmware/boards/posix -isystem $(LCM_OUT)/c \
-		-isystem $(LCM_PREFIX)/include -c $< -o $@
-$(FW_SIL_LIB): $(FW_SIL_OBJ) $(FW_LCM_OBJ)
-	@echo "  AR      $@"
-	$(Q)rm -f $@ && ar rcs $@ $^
-HIL_SIL_CXXFLAGS := -Ifirmware/links/sil -Ifirmware/links/lcm -Ifirmware/links/posix -Ifirmware/core \
-	-Ifirmware/include -Ifirmware/proto -Ifirmware/app -Ifirmware/boards/common -I$(FW_GAINS_DIR) \
-	-DOT_GAINS_HEADER='"$(FW_GAINS_HEADER)"'
+# process: the library of the posix-sil port (firmware/links/sil/link.toml, mk/firmware.mk).
+FW_SIL_PORT := posix-sil
+FW_SIL_LIB  := $(FW_OUT)/$(FW_SIL_PORT)/$(FW_PORT_OUTPUT_$(FW_SIL_PORT))
+HIL_SIL_CXXFLAGS := $(FW_PORT_INC_$(FW_SIL_PORT)) $(FW_CPPFLAGS)
 $(PLANT_SIL_OBJ): HIL_CXXFLAGS += $(HIL_SIL_CXXFLAGS)
 
 # The plant speaks CAN through the firmware's own generated codec, SLCAN and CRC code.

@@ -11,44 +11,15 @@ import argparse
 import json
 import os
 import sys
-import tomllib
 
+from gen_ports import PortError, load_board
 from genio import write_atomic
 
 
-KEYS = {"board": {"name", "control"}, "pwm": {"period_counts"}}
-
-
-class BoardError(Exception):
-    pass
-
-
 def load(path: str) -> dict:
-    try:
-        with open(path, "rb") as f:
-            doc = tomllib.load(f)
-    except (OSError, tomllib.TOMLDecodeError) as exc:
-        raise BoardError(f"{path}: {exc}") from None
-    # a misspelt key would otherwise leave its default in force without a word
-    for table, keys in KEYS.items():
-        if not isinstance(doc.get(table), dict):
-            raise BoardError(f"{path}: [{table}]: a table of {', '.join(sorted(keys))}")
-        unknown = sorted(set(doc[table]) - keys)
-        if unknown:
-            raise BoardError(f"{path}: {table}.{unknown[0]}: unknown key")
-    unknown = sorted(set(doc) - set(KEYS))
-    if unknown:
-        raise BoardError(f"{path}: {unknown[0]}: unknown table")
-    control = doc["board"].get("control")
-    if control not in ("lock-step", "timer"):
-        raise BoardError(f"{path}: board.control: \"lock-step\" or \"timer\", got {control!r}")
-    name = doc.get("board", {}).get("name")
-    if not (isinstance(name, str) and name.isidentifier()):
-        raise BoardError(f"{path}: board.name: an identifier")
-    period = doc.get("pwm", {}).get("period_counts")
-    if not (isinstance(period, int) and not isinstance(period, bool) and 1 <= period <= 1 << 20):
-        raise BoardError(f"{path}: pwm.period_counts: an integer 1..2^20")
-    return {"board": name, "pwm_period_counts": period}
+    # the one check of a board.toml, the one the make fragment of the ports is written after
+    board = load_board(path)
+    return {"board": board["name"], "pwm_period_counts": board["pwm_period_counts"]}
 
 
 def c_header(board: dict, source: str) -> str:
@@ -72,7 +43,7 @@ def main(argv=None) -> int:
         board = load(args.source)
         if args.pwm_of:
             board["pwm_period_counts"] = load(args.pwm_of)["pwm_period_counts"]
-    except BoardError as exc:
+    except PortError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     if args.c_out:

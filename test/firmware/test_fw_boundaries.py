@@ -145,16 +145,17 @@ LAYERS = {
     "boards/common": {"core", "gen", "include", "boards/common"},
     "proto": {"core", "gen", "include", "app", "boards/common", "proto"},
     "can": {"core", "gen", "include", "can", "cangen"},
-    "boards/posix": {"core", "gen", "include", "board-config", "boards/posix"},
-    "links/posix": {
+    # ot_board_posix.c: only the board's own; ot_run_options.[ch], the options every process
+    # on the board shares, configure the loop (proto) and the supervisor (app)
+    "boards/posix": {
         "core",
         "gen",
         "include",
+        "board-config",
         "proto",
         "app",
         "boards/common",
         "boards/posix",
-        "links/posix",
     },
     "links/lcm": {
         "core",
@@ -164,7 +165,6 @@ LAYERS = {
         "app",
         "boards/common",
         "boards/posix",
-        "links/posix",
         "links/lcm",
         "lcm",
     },
@@ -176,7 +176,6 @@ LAYERS = {
         "app",
         "boards/common",
         "boards/posix",
-        "links/posix",
         "can",
         "links/can",
     },
@@ -192,6 +191,14 @@ LAYERS = {
         "can",
         "links/stm32-can",
     },
+}
+
+
+# Files held to less than their folder: the posix board's own code reaches no loop.
+BOARD_ONLY = {"core", "gen", "include", "board-config", "boards/posix"}
+FILE_LAYERS = {
+    "boards/posix/ot_board_posix.c": BOARD_ONLY,
+    "boards/posix/ot_board_posix.h": BOARD_ONLY,
 }
 
 
@@ -213,11 +220,12 @@ def test_firmware_layers_include_only_downward():
     checked = 0
     for layer, allowed in LAYERS.items():
         for src in (ROOT / "firmware" / layer).glob("*.[ch]"):
+            within = FILE_LAYERS.get(src.relative_to(ROOT / "firmware").as_posix(), allowed)
             for name in include.findall(src.read_text()):
                 home = homes.get(name, "lcm" if name.startswith("omnitrack_") else None)
                 if name == "OT_GAINS_HEADER" or name.endswith("_gains.h"):
                     continue
-                assert home in allowed, f"{src.relative_to(ROOT)} includes {name} from {home}"
+                assert home in within, f"{src.relative_to(ROOT)} includes {name} from {home}"
                 checked += 1
     assert checked > 30
 

@@ -1,6 +1,6 @@
 """The STM32F405 image (build/firmware/stm32f405/): where its vector table, stack pointer and
 reset vector sit, its handlers, its register header's checked offsets, and its flash, RAM and
-worst-case stack against the budgets of mk/firmware.mk (firmware/boards/stm32f405/README.md);
+worst-case stack against the budgets of its board.toml (firmware/boards/stm32f405/README.md);
 and that the processor-in-the-loop image (build/firmware/stm32f405-pil/) differs from it only in
 the board's io."""
 
@@ -9,6 +9,7 @@ import re
 import struct
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -135,11 +136,10 @@ def test_every_register_offset_is_asserted():
 
 
 def budgets():
-    mk = (ROOT / "mk" / "firmware.mk").read_text()
-    return {
-        k: int(re.search(rf"FW_STM32_BUDGET_{k.upper()}\s*:=\s*(\d+)", mk).group(1))
-        for k in ("flash", "ram", "stack")
-    }
+    # the board's own declaration, which `make size` reads too
+    with open(BOARD / "board.toml", "rb") as f:
+        size = tomllib.load(f)["size"]
+    return {k: size[k] for k in ("flash", "ram", "stack")}
 
 
 def test_flash_ram_and_stack_are_within_budget(tmp_path):
