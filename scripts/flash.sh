@@ -1,15 +1,21 @@
 #!/usr/bin/env bash
-# flash.sh: programs the STM32F405 image at 0x08000000, or says in one line what is missing.
+# flash.sh: programs a board's image at its flash address, or says in one line what is missing.
 # usage: flash.sh swd PROBE IMAGE.elf   (openocd: stlink, cmsis-dap or jlink)
 #        flash.sh serial PORT IMAGE.bin (stm32flash through the ROM bootloader on USART1)
 #        flash.sh dfu IMAGE.bin         (dfu-util through the ROM bootloader on USB)
+# The board's [flash] table (board.toml) comes through the environment, as mk/flash.mk exports
+# it: FLASH_ADDRESS, FLASH_OPENOCD_TARGET and FLASH_DFU_DEVICE.
 set -u
-ADDR=0x08000000
+ADDR=${FLASH_ADDRESS:-}
+TARGET=${FLASH_OPENOCD_TARGET:-}
+DFU=${FLASH_DFU_DEVICE:-}
 LOG=$(mktemp)
 trap 'rm -f "$LOG"' EXIT
 die() { echo "error: $*" >&2; exit 2; }
 need() { command -v "$1" >/dev/null 2>&1 || die "$1 is not installed (make deps installs it)"; }
 image() { [ -f "$1" ] || die "no image at $1 (make firmware builds it)"; }
+[ -n "$ADDR" ] && [ -n "$TARGET" ] && [ -n "$DFU" ] ||
+    die "FLASH_ADDRESS, FLASH_OPENOCD_TARGET and FLASH_DFU_DEVICE are unset: make flash sets them from board.toml"
 
 case "${1:-}" in
 swd)
@@ -22,7 +28,7 @@ swd)
     esac
     need openocd; image "$elf"
     # program writes the ELF's sections at their own addresses: the vector table at $ADDR
-    if ! timeout 60 openocd "${iface[@]}" -f target/stm32f4x.cfg \
+    if ! timeout 60 openocd "${iface[@]}" -f "$TARGET" \
         -c "program $elf verify reset exit" >"$LOG" 2>&1; then
         why=$(grep -m1 -i "error" "$LOG" | sed 's/^Error: //')
         die "no $probe probe with an STM32F4 answered (openocd: ${why:-exit status $?})"
@@ -40,9 +46,9 @@ serial)
 dfu)
     bin=${2:-}
     need dfu-util; image "$bin"
-    if ! timeout 60 dfu-util -d 0483:df11 -a 0 -s "$ADDR:leave" -D "$bin" >"$LOG" 2>&1; then
+    if ! timeout 60 dfu-util -d "$DFU" -a 0 -s "$ADDR:leave" -D "$bin" >"$LOG" 2>&1; then
         if grep -q "No DFU capable USB device" "$LOG"; then
-            die "no DFU device: an STM32 in its ROM bootloader on USB (0483:df11, BOOT0 high)"
+            die "no DFU device: an STM32 in its ROM bootloader on USB ($DFU, BOOT0 high)"
         fi
         die "dfu-util failed: $(grep -v '^$' "$LOG" | tail -1)"
     fi
