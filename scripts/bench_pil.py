@@ -13,7 +13,7 @@ from pathlib import Path
 import compare_runs
 
 from omnitrack import builddir
-from omnitrack.hil import bench
+from omnitrack.hil import bench, mcu_target
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
 
@@ -26,7 +26,7 @@ TARGET = 3000  # instructions per step
 
 
 def static_stack() -> int | None:
-    elf = builddir.path("firmware", "stm32f405-pil", "omnitrack-fw.elf")
+    elf = mcu_target.pil_image()
     out = subprocess.run(
         [
             sys.executable,

@@ -20,12 +20,11 @@ from typing import ClassVar
 from omnitrack import builddir
 from omnitrack.errors import InputError
 from omnitrack.hil import qemu_monitor
-from omnitrack.hil.board import Board, beside
+from omnitrack.hil.board import Board, beside, qemu_board
 from omnitrack.hil.can_transport import free_tcp_port
 from omnitrack.hil.target import Target
 
 QEMU = "qemu-system-arm"
-MACHINE = "netduinoplus2"
 ICOUNT_SHIFT = 0  # one instruction is 2**0 ns of the guest's clock: its timers count instructions
 # What the image was built with (firmware/links/stm32-can/main.c): the bench must match it.
 IMAGE_NODE = 1
@@ -33,8 +32,9 @@ IMAGE_TELEMETRY_EVERY = 10
 
 
 def pil_image(root: Path | None = None) -> Path:
-    """The processor-in-the-loop image in the build directory, or in the build tree `root`."""
-    return (root or builddir.build_dir()).joinpath("firmware", "stm32f405-pil", "omnitrack-fw.elf")
+    """The processor-in-the-loop image in the build directory, or in the build tree `root`: the
+    image that the [qemu] table of its board.toml names."""
+    return (root or builddir.build_dir()) / "firmware" / qemu_board().image
 
 
 def hub_executable() -> Path:
@@ -123,7 +123,7 @@ class QemuTarget(_ImageTarget):
         qemu = [
             QEMU,
             "-M",
-            MACHINE,
+            qemu_board().machine,
             "-display",
             "none",
             "-icount",
