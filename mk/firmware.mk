@@ -1,6 +1,6 @@
 # firmware.mk: the firmware in every flavour (host, ASan+UBSan, Cortex-M), its host tools, the
-# cmocka unit tests, cppcheck, the bench executable (one board and one link) and the benchmark.
-# Everything goes under build/.
+# cmocka unit tests, cppcheck, the image of every port (one board and one link, as their folders
+# declare them) and the benchmark. Everything goes under build/.
 
 FW_OUT        := $(BUILD)/firmware
 HOST_BIN      := $(BUILD)/host/bin
@@ -137,7 +137,8 @@ $(FW_OUT)/lcm/%.o: $(LCM_STAMP)
 
 # What a board's toolchain compiles and links with. A host port links the host build's
 # libraries; an ARM image compiles the portable parts in, with its board's CPU flags.
-FW_TC_NAME_host    := CC
+FW_TC_SAY_CC_host  := CC
+FW_TC_SAY_LD_host  := LD
 FW_TC_CC_host       = $(FW_HOST_CC)
 FW_TC_CFLAGS_host   = $(FW_CFLAGS_host)
 FW_TC_LDFLAGS_host :=
@@ -145,7 +146,8 @@ FW_TC_SRC_host     :=
 FW_TC_LIBS_host     = $(FW_OUT)/host/libotapp.a
 FW_TC_LIBS_END_host = $(FW_LIB_host)
 FW_TC_LDLIBS_host  := -lm
-FW_TC_NAME_arm     := ARM
+FW_TC_SAY_CC_arm   := ARMCC
+FW_TC_SAY_LD_arm   := ARMLD
 FW_TC_CC_arm        = $(FW_ARM_CC)
 FW_TC_CFLAGS_arm    = $(FW_ARM_CFLAGS)
 FW_TC_LDFLAGS_arm   = $(FW_ARM_CFLAGS)
@@ -175,7 +177,7 @@ $(FW_OUT)/$(1)/include/ot_board_config.h $(FW_OUT)/$(1)/board.json &: $(FW_PORT_
 		--c $(FW_OUT)/$(1)/include/ot_board_config.h --json $(FW_OUT)/$(1)/board.json
 
 $(FW_OUT)/$(1)/obj/%.o: %.c $(CAN_GEN_H) $(FW_OUT)/$(1)/include/ot_board_config.h $(FW_PORT_DECL_$(1)) $(call fw_needs,$(1),FW_NEED_DEPS) | $(PROTOCOL_H)
-	@printf "  %-8s%s\n" $(subst CCCC,CC,$(FW_TC_NAME_$(call fw_tc,$(1)))CC) $$@
+	@printf "  %-8s%s\n" $(FW_TC_SAY_CC_$(call fw_tc,$(1))) $$@
 	@mkdir -p $$(@D)
 	$(Q)$(FW_TC_CC_$(call fw_tc,$(1))) $(FW_TC_CFLAGS_$(call fw_tc,$(1))) $(FW_PORT_CPU_$(1)) $(FW_PORT_CFLAGS_$(1)) \
 		$(FW_CPPFLAGS) -I$(FW_OUT)/$(1)/include $(FW_PORT_INC_$(1)) $(call fw_needs,$(1),FW_NEED_INC) -c $$< -o $$@
@@ -187,7 +189,7 @@ $(FW_OUT)/$(1)/$(FW_PORT_OUTPUT_$(1)): $$(FW_PORT_OBJS_$(1)) $(call fw_port_obj,
 	$(Q)rm -f $$@ && ar rcs $$@ $$^
 else
 $(FW_OUT)/$(1)/$(FW_PORT_OUTPUT_$(1)): $$(FW_PORT_OBJS_$(1)) $(call fw_port_libs,$(1)) $(FW_PORT_LINKER_$(1)) | $(FW_OUT)/$(1)/board.json
-	@printf "  %-8s%s\n" $(subst CCLD,LD,$(FW_TC_NAME_$(call fw_tc,$(1)))LD) $$@
+	@printf "  %-8s%s\n" $(FW_TC_SAY_LD_$(call fw_tc,$(1))) $$@
 	$(Q)$(FW_TC_CC_$(call fw_tc,$(1))) $(FW_TC_LDFLAGS_$(call fw_tc,$(1))) $(FW_PORT_LDFLAGS_$(1)) -o $$@ \
 		$$(FW_PORT_OBJS_$(1)) $(call fw_port_libs,$(1)) $(call fw_needs,$(1),FW_NEED_LDLIBS) $(FW_PORT_LDLIBS_$(1)) \
 		$(FW_TC_LDLIBS_$(call fw_tc,$(1)))

@@ -129,7 +129,8 @@ def load_board(path) -> dict:
     _tables(path, doc, BOARD_KEYS, REQUIRED_BOARD)
     b = doc["board"]
     name = b.get("name")
-    if not (isinstance(name, str) and name.isidentifier()):
+    # a C string, a make word and a folder's name
+    if not (isinstance(name, str) and name.isidentifier() and name.isascii()):
         raise PortError(f"{path}: board.name: an identifier")
     control = b.get("control")
     if control not in CONTROLS:
@@ -149,10 +150,7 @@ def load_board(path) -> dict:
         "pwm_period_counts": period,
         "sources": _files(path, "board.sources", b.get("sources", []), folder, ".c"),
         "include": _strings(path, "board.include", b.get("include", ["."]), PATH, "a folder"),
-        "links": [
-            _name(path, "board.links", v)
-            for v in _strings(path, "board.links", b.get("links", []), NAME, "a link's name")
-        ],
+        "links": _strings(path, "board.links", b.get("links", []), NAME, "a link's name"),
     }
     for key in ("cpu", "cflags", "ldflags", "ldlibs"):
         board[key] = _strings(path, f"board.{key}", b.get(key, []), FLAG, "one flag")
