@@ -38,7 +38,9 @@ $(PLANT_LIB): $(PLANT_LIB_OBJ)
 # process: the library of the posix-sil port (firmware/links/sil/link.toml, mk/firmware.mk).
 FW_SIL_PORT := posix-sil
 FW_SIL_LIB  := $(FW_OUT)/$(FW_SIL_PORT)/$(FW_PORT_OUTPUT_$(FW_SIL_PORT))
-HIL_SIL_CXXFLAGS := $(FW_PORT_INC_$(FW_SIL_PORT)) $(FW_CPPFLAGS)
+# sil.cpp includes the link's header and the run options: the port's folders, and the firmware's
+# own that the plant's flags do not name already.
+HIL_SIL_CXXFLAGS := $(FW_PORT_INC_$(FW_SIL_PORT)) $(filter-out $(HIL_CXXFLAGS),$(FW_CPPFLAGS))
 $(PLANT_SIL_OBJ): HIL_CXXFLAGS += $(HIL_SIL_CXXFLAGS)
 
 # The plant speaks CAN through the firmware's own generated codec, SLCAN and CRC code.
