@@ -180,7 +180,7 @@ $(FW_OUT)/$(1)/obj/%.o: %.c $(CAN_GEN_H) $(FW_OUT)/$(1)/include/ot_board_config.
 	@printf "  %-8s%s\n" $(FW_TC_SAY_CC_$(call fw_tc,$(1))) $$@
 	@mkdir -p $$(@D)
 	$(Q)$(FW_TC_CC_$(call fw_tc,$(1))) $(FW_TC_CFLAGS_$(call fw_tc,$(1))) $(FW_PORT_CPU_$(1)) $(FW_PORT_CFLAGS_$(1)) \
-		$(FW_CPPFLAGS) -I$(FW_OUT)/$(1)/include $(FW_PORT_INC_$(1)) $(call fw_needs,$(1),FW_NEED_INC) -c $$< -o $$@
+		$(FW_CPPFLAGS) -I$(FW_OUT)/$(1)/include $(FW_PORT_INC_$(1)) $$(call fw_needs,$(1),FW_NEED_INC) -c $$< -o $$@
 
 FW_PORT_OBJS_$(1) := $(call obj_of,$(1),$(call fw_port_src,$(1)))
 ifeq ($(suffix $(FW_PORT_OUTPUT_$(1))),.a)
@@ -191,7 +191,7 @@ else
 $(FW_OUT)/$(1)/$(FW_PORT_OUTPUT_$(1)): $$(FW_PORT_OBJS_$(1)) $(call fw_port_libs,$(1)) $(FW_PORT_LINKER_$(1)) | $(FW_OUT)/$(1)/board.json
 	@printf "  %-8s%s\n" $(FW_TC_SAY_LD_$(call fw_tc,$(1))) $$@
 	$(Q)$(FW_TC_CC_$(call fw_tc,$(1))) $(FW_TC_LDFLAGS_$(call fw_tc,$(1))) $(FW_PORT_LDFLAGS_$(1)) -o $$@ \
-		$$(FW_PORT_OBJS_$(1)) $(call fw_port_libs,$(1)) $(call fw_needs,$(1),FW_NEED_LDLIBS) $(FW_PORT_LDLIBS_$(1)) \
+		$$(FW_PORT_OBJS_$(1)) $(call fw_port_libs,$(1)) $$(call fw_needs,$(1),FW_NEED_LDLIBS) $(FW_PORT_LDLIBS_$(1)) \
 		$(FW_TC_LDLIBS_$(call fw_tc,$(1)))
 endif
 FW_PORT_FILES += $(FW_OUT)/$(1)/$(FW_PORT_OUTPUT_$(1)) $(FW_OUT)/$(1)/board.json \

@@ -25,7 +25,7 @@ RUN_FIELDS_H := $(GEN)/include/ot_run_fields.h
 PLANT_PARAMS_H := $(GEN)/include/plant_params.hpp
 BUILD_TARGETS += $(RUN_FIELDS_H) $(PLANT_PARAMS_H)
 $(LCM_GEN_MSGS) $(CAN_DBC) $(RUN_FIELDS_H) $(PLANT_PARAMS_H) &: $(RUN_SCHEMA) $(LCM_TEMPLATES) \
-		$(CAN_DBC_SRC) scripts/gen_run_fields.py scripts/genio.py | deps
+		$(CAN_DBC_SRC) scripts/gen_run_fields.py scripts/run_schema.py scripts/genio.py | deps
 	@echo "  GEN     $(GEN)/msg $(RUN_FIELDS_H) $(PLANT_PARAMS_H)"
 	$(Q)$(PY) scripts/gen_run_fields.py $(RUN_SCHEMA) --dbc $(CAN_DBC_SRC) $(CAN_DBC) --c $(RUN_FIELDS_H) \
 		--plant-hpp $(PLANT_PARAMS_H) \
