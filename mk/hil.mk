@@ -44,11 +44,25 @@ HIL_SIL_CXXFLAGS := $(FW_PORT_INC_$(FW_SIL_PORT)) $(filter-out $(HIL_CXXFLAGS),$
 $(PLANT_SIL_OBJ): HIL_CXXFLAGS += $(HIL_SIL_CXXFLAGS)
 
 # The plant speaks CAN through the firmware's own generated codec, SLCAN and CRC code.
-# The firmware's libraries and the board and link they call form one group.
-$(PLANT_BIN): $(PLANT_MAIN_OBJ) $(PLANT_LIB) $(FW_SIL_LIB) $(FW_OUT)/host/libotapp.a $(FW_LIB_host) $(FW_OUT)/host/libotcan.a
+# The firmware's libraries and the board and link they call form one group (the SIL library is
+# the first prerequisite).
+PLANT_LINK_DEPS := $(PLANT_MAIN_OBJ) $(PLANT_LIB) $(FW_OUT)/host/libotapp.a $(FW_LIB_host) $(FW_OUT)/host/libotcan.a
+define plant_link
 	@echo "  LINK    $@"
-	$(Q)$(HIL_CXX) $(PLANT_MAIN_OBJ) $(PLANT_LIB) -Wl,--start-group $(FW_SIL_LIB) $(FW_OUT)/host/libotapp.a \
+	$(Q)$(HIL_CXX) $(PLANT_MAIN_OBJ) $(PLANT_LIB) -Wl,--start-group $< $(FW_OUT)/host/libotapp.a \
 		$(FW_LIB_host) -Wl,--end-group $(FW_OUT)/host/libotcan.a -o $@ $(LCM_LDFLAGS) -lm
+endef
+$(PLANT_BIN): $(FW_SIL_LIB) $(PLANT_LINK_DEPS)
+	$(plant_link)
+
+# The same plant with the SIL firmware at the STM32F405's PWM period: the host build that
+# replays the STM32 image's runs (QEMU, a board), whose bridges count in that period
+# (host/omnitrack/logs/replay.py). The posix board's variant stm32f405-pwm builds its library.
+FW_SIL_PWM_PORT := posix-sil-stm32f405-pwm
+PLANT_BIN_STM32_PWM := $(BUILD)/hil/omnitrack-plant-stm32f405-pwm
+BUILD_TARGETS += $(PLANT_BIN_STM32_PWM)
+$(PLANT_BIN_STM32_PWM): $(FW_OUT)/$(FW_SIL_PWM_PORT)/$(FW_PORT_OUTPUT_$(FW_SIL_PWM_PORT)) $(PLANT_LINK_DEPS)
+	$(plant_link)
 
 -include $(PLANT_LIB_OBJ:.o=.d) $(PLANT_MAIN_OBJ:.o=.d)
 

@@ -36,17 +36,27 @@ def main(out: Path, draws: int) -> int:
     cpu = sum(r["cpu_s"] or 0.0 for r in rows)
     busy = sum(r["wall_s"] or 0.0 for r in rows)
     bad = [r for r in rows if r["status"] != "ok"]
-    print(f"{campaign.name}, first {draws} draws: {len(rows)} runs on {WORKERS} workers "
-          f"({len(bad)} not ok) in {wall:.1f} s")
+    print(
+        f"{campaign.name}, first {draws} draws: {len(rows)} runs on {WORKERS} workers "
+        f"({len(bad)} not ok) in {wall:.1f} s"
+    )
     print(f"  runs per minute          {60 * len(rows) / wall:7.1f}")
-    print(f"  CPU utilisation          {100 * cpu / (WORKERS * wall):7.1f} %   (target "
-          f"{100 * TARGET:.0f} %; {cpu:.1f} CPU-s of the runs over {WORKERS} x {wall:.1f} s)")
-    print(f"  of which in runs         {100 * busy / (WORKERS * wall):7.1f} %   (the workers' "
-          f"time inside a run; the rest is the cluster's start and hand-over)")
-    print(f"  CPU within a run         {100 * cpu / busy:7.1f} %   (the runs' CPU time over "
-          f"their wall time)")
-    print(f"  machine busy             {100 * machine:7.1f} %   (all processes: the runs, Dask's "
-          f"own and any other job; the cores were idle the rest of the time)")
+    print(
+        f"  CPU utilisation          {100 * cpu / (WORKERS * wall):7.1f} %   (target "
+        f"{100 * TARGET:.0f} %; {cpu:.1f} CPU-s of the runs over {WORKERS} x {wall:.1f} s)"
+    )
+    print(
+        f"  of which in runs         {100 * busy / (WORKERS * wall):7.1f} %   (the workers' "
+        f"time inside a run; the rest is the cluster's start and hand-over)"
+    )
+    print(
+        f"  CPU within a run         {100 * cpu / busy:7.1f} %   (the runs' CPU time over "
+        f"their wall time)"
+    )
+    print(
+        f"  machine busy             {100 * machine:7.1f} %   (all processes: the runs, Dask's "
+        f"own and any other job; the cores were idle the rest of the time)"
+    )
     _split(out, rows)
     return 0
 

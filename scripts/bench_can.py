@@ -15,8 +15,14 @@ def main(out: Path) -> int:
     scenario = load_scenario(Path("hil/scenarios/rose-paper.toml"))
     results = {}
     for link in ("lcm", "can"):
-        req = Request(scenario=scenario, controller="robust", plant="changed", out_dir=out / link,
-                      transport=link, plot=False)
+        req = Request(
+            scenario=scenario,
+            controller="robust",
+            plant="changed",
+            out_dir=out / link,
+            transport=link,
+            plot=False,
+        )
         r = bench.run(req)
         if r.metrics is None:
             print(f"error: the {link} run failed: {r.message}", file=sys.stderr)
@@ -26,12 +32,18 @@ def main(out: Path) -> int:
     wall = results["can"].timing["plant_loop_wall_s"]
     print(f"rose-paper, robust, changed plant, {results['can'].metrics['steps']} steps at 1 kHz:")
     for link, r in results.items():
-        print(f"  {link:<4} real-time factor {r.metrics['realtime_factor']:6.1f}x   "
-              f"(wall {r.timing['plant_loop_wall_s']:.2f} s)")
-    print(f"  can/lcm ratio {results['can'].metrics['realtime_factor'] / results['lcm'].metrics['realtime_factor']:.2f}")
+        print(
+            f"  {link:<4} real-time factor {r.metrics['link']['realtime_factor']:6.1f}x   "
+            f"(wall {r.timing['plant_loop_wall_s']:.2f} s)"
+        )
+    print(
+        f"  can/lcm ratio {results['can'].metrics['link']['realtime_factor'] / results['lcm'].metrics['link']['realtime_factor']:.2f}"
+    )
     print(f"  CAN frames on the link: {frames}, {frames / wall:,.0f} frames/s")
-    print(f"  worst-case bus load at 1 Mbit/s (DBC, slow telemetry every 10 steps): "
-          f"{100 * busload.total_fraction():.1f} %")
+    print(
+        f"  worst-case bus load at 1 Mbit/s (DBC, slow telemetry every 10 steps): "
+        f"{100 * busload.total_fraction():.1f} %"
+    )
     return 0
 
 

@@ -39,8 +39,14 @@ def _bounds(cpu) -> dict:
 
 def main(out: Path) -> int:
     scenario = load_scenario(Path("hil/scenarios/rose-paper.toml"))
-    req = Request(scenario=scenario, controller="robust", plant="changed", out_dir=out,
-                  transport="lcm", plot=False)
+    req = Request(
+        scenario=scenario,
+        controller="robust",
+        plant="changed",
+        out_dir=out,
+        transport="lcm",
+        plot=False,
+    )
     r = bench.run(req)
     if r.metrics is None or r.timing is None:
         print(f"error: the run failed: {r.message}", file=sys.stderr)
@@ -57,25 +63,37 @@ def main(out: Path) -> int:
         return 1e6 * seconds / steps
 
     where = f"on CPU {t['cpu']}" if t.get("cpu") is not None else "unpinned"
-    print(f"rose-paper, robust, changed plant, {steps} steps at 1 kHz over LCM, plant and firmware {where}:")
-    print(f"  real-time factor        {factor:6.1f}x   ({us(loop_s):.1f} us a step; target {TARGET:.0f}x)")
-    print(f"  bounds on this machine  UDP round trip {1e6 * udp:.1f} us ({period / udp:.0f}x), "
-          f"LCM round trip {1e6 * via_lcm:.1f} us ({period / via_lcm:.1f}x), {where}")
+    print(
+        f"rose-paper, robust, changed plant, {steps} steps at 1 kHz over LCM, plant and firmware {where}:"
+    )
+    print(
+        f"  real-time factor        {factor:6.1f}x   ({us(loop_s):.1f} us a step; target {TARGET:.0f}x)"
+    )
+    print(
+        f"  bounds on this machine  UDP round trip {1e6 * udp:.1f} us ({period / udp:.0f}x), "
+        f"LCM round trip {1e6 * via_lcm:.1f} us ({period / via_lcm:.1f}x), {where}"
+    )
     print(f"  bench / LCM bound       {factor / (period / via_lcm):6.2f}")
     loop = t.get("plant_loop")
     if loop:
         rest = loop_s - loop["integrate_s"] - loop["wait_s"]
-        print(f"  a step, us              plant integration {us(loop['integrate_s']):.1f}, waiting for "
-              f"the reply {us(loop['wait_s']):.1f} (the firmware and the bus), the rest of the "
-              f"plant's loop {us(rest):.1f} (sample, publish, log)")
+        print(
+            f"  a step, us              plant integration {us(loop['integrate_s']):.1f}, waiting for "
+            f"the reply {us(loop['wait_s']):.1f} (the firmware and the bus), the rest of the "
+            f"plant's loop {us(rest):.1f} (sample, publish, log)"
+        )
         fw = t.get("firmware_usage") or {}
-        line = (f"  CPU a step, us          plant user {us(loop['user_s']):.1f} kernel "
-                f"{us(loop['system_s']):.1f}")
+        line = (
+            f"  CPU a step, us          plant user {us(loop['user_s']):.1f} kernel "
+            f"{us(loop['system_s']):.1f}"
+        )
         if fw:
             line += f"; firmware user {us(fw['user_s']):.1f} kernel {us(fw['system_s']):.1f}"
         print(line + "  (kernel: the bus's sends, receives and wake-ups)")
-        line = (f"  sleeps a step           plant {loop['sleeps'] / steps:.2f} (its loop "
-                f"{loop['loop_sleeps'] / steps:.2f}, LCM's receive thread and the log's the rest)")
+        line = (
+            f"  sleeps a step           plant {loop['sleeps'] / steps:.2f} (its loop "
+            f"{loop['loop_sleeps'] / steps:.2f}, LCM's receive thread and the log's the rest)"
+        )
         if fw:
             line += f"; firmware {fw['sleeps'] / steps:.2f}"
         print(line)
@@ -87,9 +105,11 @@ def main(out: Path) -> int:
         on_bus["PLANT"] = per.get("PLANT", 0) // PLANT_EVERY
         total = sum(on_bus.values()) / steps
         parts = ", ".join(f"{k} {v / steps:.2f}" for k, v in on_bus.items())
-        print(f"  messages a step         {total:.2f} on the bus ({parts}); each reaches every "
-              f"LCM receiver on the port, the plant's and the firmware's (2), its sender's too; "
-              f"the log holds PLANT every step")
+        print(
+            f"  messages a step         {total:.2f} on the bus ({parts}); each reaches every "
+            f"LCM receiver on the port, the plant's and the firmware's (2), its sender's too; "
+            f"the log holds PLANT every step"
+        )
     return 0
 
 

@@ -102,7 +102,10 @@ def main(out: Path) -> int:
         f"  stack: high-water mark {pil['stack_high_water_bytes']} B painted, static worst case "
         f"{stack if stack is not None else '?'} B, of {pil['stack_reserved_bytes']} B reserved"
     )
-    rq, rp = runs["qemu"].metrics["realtime_factor"], runs["posix"].metrics["realtime_factor"]
+    rq, rp = (
+        runs["qemu"].metrics["link"]["realtime_factor"],
+        runs["posix"].metrics["link"]["realtime_factor"],
+    )
     print(
         f"  real-time factor: PIL (QEMU) {rq:.1f}x, posix CAN build {rp:.1f}x (ratio {rq / rp:.2f})"
     )

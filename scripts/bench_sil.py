@@ -21,8 +21,14 @@ RUNS = 5
 
 
 def _run(scenario, link: str, out: Path):
-    req = Request(scenario=scenario, controller="robust", plant="changed", out_dir=out,
-                  transport=link, plot=False)
+    req = Request(
+        scenario=scenario,
+        controller="robust",
+        plant="changed",
+        out_dir=out,
+        transport=link,
+        plot=False,
+    )
     r = bench.run(req)
     if r.metrics is None or r.timing is None:
         raise SystemExit(f"error: the {link} run failed: {r.message}")
@@ -41,15 +47,21 @@ def main(out: Path) -> int:
         factor = simulated / loop
         bound = simulated / (fig["firmware_s"] + fig["plant_s"])
         shares.append(factor / bound)
-        print(f"  SIL run {i + 1}: {factor:6.1f}x of a compute bound of {bound:6.1f}x ({100 * factor / bound:.1f} %;"
-              f" plant loop {loop:.3f} s, firmware {fig['firmware_s']:.3f} s, plant {fig['plant_s']:.3f} s,"
-              f" the rest {loop - fig['firmware_s'] - fig['plant_s']:.3f} s; log written)")
+        print(
+            f"  SIL run {i + 1}: {factor:6.1f}x of a compute bound of {bound:6.1f}x ({100 * factor / bound:.1f} %;"
+            f" plant loop {loop:.3f} s, firmware {fig['firmware_s']:.3f} s, plant {fig['plant_s']:.3f} s,"
+            f" the rest {loop - fig['firmware_s'] - fig['plant_s']:.3f} s; log written)"
+        )
     median = statistics.median(shares)
     loops = sorted(r.timing["plant_loop_wall_s"] for r in sil_runs)
-    print(f"  SIL / bound, median of {RUNS}   {100 * median:5.1f} %   (target {100 * TARGET:.0f} %)")
+    print(
+        f"  SIL / bound, median of {RUNS}   {100 * median:5.1f} %   (target {100 * TARGET:.0f} %)"
+    )
     lcm_loop = lcm.timing["plant_loop_wall_s"]
     print(f"  LCM bench factor       {simulated / lcm_loop:7.1f}x   (plant loop {lcm_loop:.3f} s)")
-    print(f"  SIL / LCM              {lcm_loop / statistics.median(loops):7.1f}x   (the median SIL run)")
+    print(
+        f"  SIL / LCM              {lcm_loop / statistics.median(loops):7.1f}x   (the median SIL run)"
+    )
     return 0
 
 

@@ -24,8 +24,8 @@ def main(paper_path: Path, tuned_path: Path) -> int:
         )
     else:
         print(
-            f"mean position error: {1e3 * paper["mean_position_error_m"]:.1f} mm with the paper's design, "
-            f"{1e3 * tuned["mean_position_error_m"]:.1f} mm tuned"
+            f"mean position error: {1e3 * paper['mean_position_error_m']:.1f} mm with the paper's design, "
+            f"{1e3 * tuned['mean_position_error_m']:.1f} mm tuned"
         )
     print(
         f"saturated steps: {100 * paper['saturated_fraction']:.1f} % against "
@@ -35,7 +35,8 @@ def main(paper_path: Path, tuned_path: Path) -> int:
     lag = tuned.get("time_lag_s")
     print(
         "the tuned run slowed its path clock where the supply could not follow and ended "
-        f"{lag:.1f} s behind the wall clock" if lag is not None
+        f"{lag:.1f} s behind the wall clock"
+        if lag is not None
         else "the tuned run kept the path's own clock"
     )
     return 0

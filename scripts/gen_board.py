@@ -23,13 +23,20 @@ def load(path: str) -> dict:
 
 
 def c_header(board: dict, source: str) -> str:
-    return "\n".join([
-        f"/* ot_board_config.h: the constants of board '{board['board']}', generated from {source}.",
-        " * Formats: PWM compare counts; do not edit. */",
-        "#ifndef OT_BOARD_CONFIG_H", "#define OT_BOARD_CONFIG_H", "",
-        f"#define OT_BOARD_NAME \"{board['board']}\"",
-        f"#define OT_BOARD_PWM_PERIOD {board['pwm_period_counts']}u   /* compare value at 100 % duty */",
-        "", "#endif /* OT_BOARD_CONFIG_H */", ""])
+    return "\n".join(
+        [
+            f"/* ot_board_config.h: the constants of board '{board['board']}', generated from {source}.",
+            " * Formats: PWM compare counts; do not edit. */",
+            "#ifndef OT_BOARD_CONFIG_H",
+            "#define OT_BOARD_CONFIG_H",
+            "",
+            f'#define OT_BOARD_NAME "{board["board"]}"',
+            f"#define OT_BOARD_PWM_PERIOD {board['pwm_period_counts']}u   /* compare value at 100 % duty */",
+            "",
+            "#endif /* OT_BOARD_CONFIG_H */",
+            "",
+        ]
+    )
 
 
 def main(argv=None) -> int:

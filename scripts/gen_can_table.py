@@ -18,8 +18,13 @@ def c_type(sig) -> tuple[int, bool]:
 
 
 def generate(db) -> str:
-    out = ["/* ot_can_table.c: generated from the DBC by scripts/gen_can_table.py; do not edit. */",
-           "#include <stddef.h>", '#include "ot_can.h"', '#include "ot_can_table.h"', ""]
+    out = [
+        "/* ot_can_table.c: generated from the DBC by scripts/gen_can_table.py; do not edit. */",
+        "#include <stddef.h>",
+        '#include "ot_can.h"',
+        '#include "ot_can_table.h"',
+        "",
+    ]
     rows = []
     for m in db.messages:
         snake = camel_to_snake_case(m.name)
@@ -32,10 +37,14 @@ def generate(db) -> str:
         for s in m.signals:
             size, signed = c_type(s)
             field = camel_to_snake_case(s.name)
-            out.append(f'    {{ "{s.name}", offsetof({struct}, {field}), {size}u, {int(signed)}u }},')
+            out.append(
+                f'    {{ "{s.name}", offsetof({struct}, {field}), {size}u, {int(signed)}u }},'
+            )
         out.append("};")
-        rows.append(f'    {{ "{m.name}", {m.frame_id}u, {m.length}u, sizeof({struct}), pack_{snake}, '
-                    f"unpack_{snake}, {len(m.signals)}u, sig_{snake} }},")
+        rows.append(
+            f'    {{ "{m.name}", {m.frame_id}u, {m.length}u, sizeof({struct}), pack_{snake}, '
+            f"unpack_{snake}, {len(m.signals)}u, sig_{snake} }},"
+        )
     out.append("const ot_can_msg_desc_t ot_can_table[] = {")
     out += rows
     out.append("};")

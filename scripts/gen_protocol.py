@@ -43,14 +43,22 @@ def load(path: str) -> list[tuple[str, int | str, str]]:
                 out.append((name, 1 << value, f"bit {value}"))
             elif section == "env":
                 if not (isinstance(value, str) and ENV_NAME.match(value)):
-                    raise SourceError(f"{path}: env.{key}: an environment variable's name, A-Z 0-9 _")
+                    raise SourceError(
+                        f"{path}: env.{key}: an environment variable's name, A-Z 0-9 _"
+                    )
                 out.append((name, value, "an environment variable"))
             elif section == "status_masks":
                 if not (isinstance(value, list) and value and all(v in bits for v in value)):
                     raise SourceError(f"{path}: status_masks.{key}: a list of [status] names")
-                out.append(("STATUS_" + key.upper(), sum(1 << bits[v] for v in value), "+".join(value)))
+                out.append(
+                    ("STATUS_" + key.upper(), sum(1 << bits[v] for v in value), "+".join(value))
+                )
             else:
-                if not (isinstance(value, int) and not isinstance(value, bool) and -(2**31) <= value < 2**31):
+                if not (
+                    isinstance(value, int)
+                    and not isinstance(value, bool)
+                    and -(2**31) <= value < 2**31
+                ):
                     raise SourceError(f"{path}: {section}.{key}: an integer -2^31..2^31-1")
                 out.append((name, value, ""))
     names = [n for n, _, _ in out]
@@ -60,10 +68,14 @@ def load(path: str) -> list[tuple[str, int | str, str]]:
 
 
 def c_header(consts, source: str) -> str:
-    lines = [f"/* ot_protocol.h: constants shared by firmware, plant and bench, generated from {source}.",
-             " * Formats: plain integers (codes, counts, microseconds), status masks and the names of\n"
-             " * environment variables; do not edit. */",
-             "#ifndef OT_PROTOCOL_H", "#define OT_PROTOCOL_H", ""]
+    lines = [
+        f"/* ot_protocol.h: constants shared by firmware, plant and bench, generated from {source}.",
+        " * Formats: plain integers (codes, counts, microseconds), status masks and the names of\n"
+        " * environment variables; do not edit. */",
+        "#ifndef OT_PROTOCOL_H",
+        "#define OT_PROTOCOL_H",
+        "",
+    ]
     for name, value, note in consts:
         if isinstance(value, str):
             lines.append(f'#define OT_{name} "{value}"   /* {note} */')
@@ -82,10 +94,18 @@ def c_header(consts, source: str) -> str:
 
 
 def python_module(consts, source: str) -> str:
-    lines = [f'"""Constants shared by firmware, plant and bench, generated from {source}; do not edit."""', ""]
-    lines += [f"{name} = {value!r}" if isinstance(value, str)
-              else f"{name} = {value:#06x}" if name.startswith("STATUS_") else f"{name} = {value}"
-              for name, value, _ in consts]
+    lines = [
+        f'"""Constants shared by firmware, plant and bench, generated from {source}; do not edit."""',
+        "",
+    ]
+    lines += [
+        f"{name} = {value!r}"
+        if isinstance(value, str)
+        else f"{name} = {value:#06x}"
+        if name.startswith("STATUS_")
+        else f"{name} = {value}"
+        for name, value, _ in consts
+    ]
     return "\n".join(lines) + "\n"
 
 

@@ -38,8 +38,13 @@ def _cpp_number(v) -> str:
 def plant_header(params, source: str) -> str:
     """The plant's Params struct with its defaults, and PLANT_PARAMS(X): X(kind, name, check)
     for its --set setters and its own checks (hil/plant/src/params.cpp)."""
-    cpp = {"real": "double", "integer": "int", "flag": "bool", "vector3": "std::array<double, 3>",
-           "seed": "std::uint64_t"}
+    cpp = {
+        "real": "double",
+        "integer": "int",
+        "flag": "bool",
+        "vector3": "std::array<double, 3>",
+        "seed": "std::uint64_t",
+    }
     lines = [
         f"// plant_params.hpp: the true plant's parameters of {source}, generated; do not edit.",
         "// Formats: SI units as the names say; counts and steps as integers.",
@@ -61,7 +66,13 @@ def plant_header(params, source: str) -> str:
         else:
             text = ("true" if d else "false") if p["type"] == "flag" else _cpp_number(d)
             lines.append(f"    {cpp[p['type']]} {p['name']} = {text}; // {p['doc']}")
-    lines += ["};", "", "} // namespace plant", "", "// X(type, name, check) for every parameter, in the order above."]
+    lines += [
+        "};",
+        "",
+        "} // namespace plant",
+        "",
+        "// X(type, name, check) for every parameter, in the order above.",
+    ]
     lines.append("#define PLANT_PARAMS(X) \\")
     lines += [f"    X({p['type']}, {p['name']}, {p['check']}) \\" for p in params]
     lines += ["", ""]
@@ -139,15 +150,20 @@ def dbc(fields, template: str, where: str) -> str:
                 _claim(used[frame], s, frame, where)
                 lo, hi = _signal_range(s)
                 sign = "-" if s["signed"] else "+"
-                out.append(f' SG_ {s["signal"]} : {s["start"]}|{s["bits"]}@1{sign} (1,0) '
-                           f'[{lo}|{hi}] "{s["unit"]}" CONTROLLER')
+                out.append(
+                    f" SG_ {s['signal']} : {s['start']}|{s['bits']}@1{sign} (1,0) "
+                    f'[{lo}|{hi}] "{s["unit"]}" CONTROLLER'
+                )
             continue
         out.append(line)
     for fr in CONFIG_FRAMES:
         if fr not in ids:
             raise SchemaError(f"{where}: the template has no frame {fr}")
-    comments = [f'CM_ SG_ {ids[s["frame"]]} {s["signal"]} "{_dbc_text(f, s)}";'
-                for f in fields for s in f["can_signals"]]
+    comments = [
+        f'CM_ SG_ {ids[s["frame"]]} {s["signal"]} "{_dbc_text(f, s)}";'
+        for f in fields
+        for s in f["can_signals"]
+    ]
     return "\n".join(out).rstrip("\n") + "\n" + "\n".join(comments) + "\n"
 
 
@@ -202,8 +218,12 @@ def c_header(fields, source: str) -> str:
     lines += [f"    {TYPES[f['type']][1]} {f['name']}; /* {f['doc']} */" for f in opts]
     if not opts:
         lines.append("    int32_t unused; /* no options: C has no empty struct */")
-    lines += ["} ot_run_options_wire_t;", "", "/* As the application holds them: validated. */",
-              "typedef struct {"]
+    lines += [
+        "} ot_run_options_wire_t;",
+        "",
+        "/* As the application holds them: validated. */",
+        "typedef struct {",
+    ]
     lines += [f"    {TYPES[f['type']][2]} {f['name']};" for f in opts]
     if not opts:
         lines.append("    int32_t unused;")
@@ -226,7 +246,10 @@ def c_header(fields, source: str) -> str:
         "static inline int ot_run_options_same(const ot_run_options_wire_t *a, const ot_run_options_wire_t *b)",
         "{",
     ]
-    same = " && ".join(f"(a->{f['name']} == b->{f['name']})" for f in opts) or "(a->unused == b->unused)"
+    same = (
+        " && ".join(f"(a->{f['name']} == b->{f['name']})" for f in opts)
+        or "(a->unused == b->unused)"
+    )
     lines += [f"    return {same};", "}", ""]
     lines += [
         "/* Validates and converts; returns 0, or 1 if an option is outside its range (it is then",
@@ -255,23 +278,35 @@ def c_header(fields, source: str) -> str:
     lines += ["    return refused;", "}", ""]
     lines.append("/* The options of a decoded run_control_t (lcm-gen's omnitrack_run_control_t);")
     lines.append(" * to_q20 rounds a double to Q11.20 (the LCM codec's). */")
-    body = " ".join(f"(w)->{f['name']} = (int32_t)(m)->{f['name']};" if f["type"] != "q20"
-                    else f"(w)->{f['name']} = to_q20((m)->{f['name']});" for f in opts)
+    body = " ".join(
+        f"(w)->{f['name']} = (int32_t)(m)->{f['name']};"
+        if f["type"] != "q20"
+        else f"(w)->{f['name']} = to_q20((m)->{f['name']});"
+        for f in opts
+    )
     lines += [f"#define OT_RUN_OPTIONS_FROM_LCM(w, m, to_q20) do {{ {body} }} while (0)", ""]
     for fr in CONFIG_FRAMES:
         mine = [f for f in opts for s in f["can_signals"] if s["frame"] == fr]
         body = " ".join(f"(w)->{f['name']} = (int32_t)(m)->{f['name']};" for f in mine)
         lines.append(f"/* The options that {fr} carries, from cantools' unpacked struct. */")
         lines.append(f"#define OT_RUN_OPTIONS_FROM_{fr}(w, m) do {{ {body} }} while (0)")
-    lines += ["", "/* For the tests: each option at a value other than its default, set in the frame that",
-              " * carries it, and the check that a record holds them all. */",
-              f"#define OT_RUN_OPTIONS_COUNT {len(opts)}u"]
+    lines += [
+        "",
+        "/* For the tests: each option at a value other than its default, set in the frame that",
+        " * carries it, and the check that a record holds them all. */",
+        f"#define OT_RUN_OPTIONS_COUNT {len(opts)}u",
+    ]
     for fr in CONFIG_FRAMES:
         mine = [f for f in opts for s in f["can_signals"] if s["frame"] == fr]
         body = " ".join(f"(m)->{f['name']} = {_sample(f)};" for f in mine)
         lines.append(f"#define OT_RUN_OPTIONS_SAMPLE_{fr}(m) do {{ {body} }} while (0)")
     check = " && ".join(f"((w)->{f['name']} == {_sample(f)})" for f in opts) or "1"
-    lines += [f"#define OT_RUN_OPTIONS_SAMPLE_IS(w) ({check})", "", "#endif /* OT_RUN_FIELDS_H */", ""]
+    lines += [
+        f"#define OT_RUN_OPTIONS_SAMPLE_IS(w) ({check})",
+        "",
+        "#endif /* OT_RUN_FIELDS_H */",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -289,8 +324,14 @@ def _sample(f: dict) -> str:
 
 
 def _doc_carriers(f: dict) -> str:
-    can = ", ".join(f"{s['frame']}.{s['signal']} {s['start']}\\|{s['bits']}{' signed' if s['signed'] else ''}"
-                    + (f" {s['unit']}" if s["unit"] else "") for s in f["can_signals"]) or "—"
+    can = (
+        ", ".join(
+            f"{s['frame']}.{s['signal']} {s['start']}\\|{s['bits']}{' signed' if s['signed'] else ''}"
+            + (f" {s['unit']}" if s["unit"] else "")
+            for s in f["can_signals"]
+        )
+        or "—"
+    )
     return can
 
 
@@ -365,7 +406,10 @@ def main(argv=None) -> int:
             new = doc(fields, old, args.doc, name, params)
             if args.check:
                 if new != old:
-                    print(f"{args.doc}: its table of run fields is stale; run `make docs`", file=sys.stderr)
+                    print(
+                        f"{args.doc}: its table of run fields is stale; run `make docs`",
+                        file=sys.stderr,
+                    )
                     return 1
             else:
                 outputs.append((args.doc, new))

@@ -19,12 +19,27 @@ TYPES = {
     "pose": ("double", None, None),
 }
 OPTION_TYPES = ("bool", "int", "q20")
-KEYS = {"name", "kind", "type", "doc", "unit", "range", "default", "c", "can", "scenario", "cli",
-        "campaign", "log"}
+KEYS = {
+    "name",
+    "kind",
+    "type",
+    "doc",
+    "unit",
+    "range",
+    "default",
+    "c",
+    "can",
+    "scenario",
+    "cli",
+    "campaign",
+    "log",
+}
 CAN_KEYS = {"frame", "signal", "start", "bits", "signed", "unit"}
 CONFIG_FRAMES = ("CONFIG_A", "CONFIG_B", "CONFIG_C", "CONFIG_D")
 # Q11.20's fraction bits, from protocol.toml's [format] beside this schema's home
-PROTOCOL = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "hil", "msg", "protocol.toml")
+PROTOCOL = os.path.join(
+    os.path.dirname(os.path.abspath(__file__)), "..", "hil", "msg", "protocol.toml"
+)
 
 
 def _q20() -> int:
@@ -72,7 +87,10 @@ def _check_field(f: dict, where: str) -> None:
         raise SchemaError(f"{where}: type must be one of {', '.join(TYPES)}")
     rng = f.get("range")
     if rng is not None and not (
-        isinstance(rng, list) and len(rng) == 2 and all(_is_num(v) for v in rng) and rng[0] <= rng[1]
+        isinstance(rng, list)
+        and len(rng) == 2
+        and all(_is_num(v) for v in rng)
+        and rng[0] <= rng[1]
     ):
         raise SchemaError(f"{where}: range must be [lo, hi] with lo <= hi")
     if f["kind"] == "option":
@@ -138,8 +156,16 @@ def _check_can(f: dict, where: str) -> list[dict]:
         signed = s.get("signed", False)
         if not isinstance(signed, bool):
             raise SchemaError(f"{w}: signed must be true or false")
-        out.append({"frame": s["frame"], "signal": sig, "start": start, "bits": bits,
-                    "signed": signed, "unit": s.get("unit", "")})
+        out.append(
+            {
+                "frame": s["frame"],
+                "signal": sig,
+                "start": start,
+                "bits": bits,
+                "signed": signed,
+                "unit": s.get("unit", ""),
+            }
+        )
     if f["kind"] == "option":
         if not out:
             raise SchemaError(f"{where}: an option names its CAN signal: every link carries it")
@@ -164,9 +190,13 @@ def wire_range(f: dict) -> tuple[int, int]:
 def _check_option_fits(f: dict, sig: dict, where: str) -> None:
     lo, hi = wire_range(f)
     bits = sig["bits"]
-    smin, smax = (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if sig["signed"] else (0, (1 << bits) - 1)
+    smin, smax = (
+        (-(1 << (bits - 1)), (1 << (bits - 1)) - 1) if sig["signed"] else (0, (1 << bits) - 1)
+    )
     if not (smin <= lo and hi <= smax):
-        raise SchemaError(f"{where}: its range does not fit {bits} {'signed ' if sig['signed'] else ''}bits")
+        raise SchemaError(
+            f"{where}: its range does not fit {bits} {'signed ' if sig['signed'] else ''}bits"
+        )
 
 
 def load_all(path: str) -> tuple[list[dict], list[dict]]:
@@ -240,7 +270,10 @@ def _check_param(p: dict, where: str) -> None:
         raise SchemaError(f"{where}: default is no {t}")
     rng = p.get("range")
     if rng is not None and not (
-        isinstance(rng, list) and len(rng) == 2 and all(_is_num(v) for v in rng) and rng[0] <= rng[1]
+        isinstance(rng, list)
+        and len(rng) == 2
+        and all(_is_num(v) for v in rng)
+        and rng[0] <= rng[1]
     ):
         raise SchemaError(f"{where}: range must be [lo, hi] with lo <= hi")
     if rng is not None and _violates(p["check"], rng[0]):
@@ -258,13 +291,17 @@ def _check_param(p: dict, where: str) -> None:
         and re.match(r"^[a-z_]+\.[a-z0-9_]+$", robot["key"])
         and robot["check"] in ROBOT_CHECKS
     ):
-        raise SchemaError(f"{where}: robot is {{ key = \"table.key\", check = one of {', '.join(ROBOT_CHECKS)} }}")
+        raise SchemaError(
+            f'{where}: robot is {{ key = "table.key", check = one of {", ".join(ROBOT_CHECKS)} }}'
+        )
     if robot is not None and rng is None:
         raise SchemaError(f"{where}: a robot file's value needs its range")
 
 
 def _violates(check: str, low) -> bool:
-    return {"positive": low <= 0, "non_negative": low < 0, "at_least_one": low < 1}.get(check, False)
+    return {"positive": low <= 0, "non_negative": low < 0, "at_least_one": low < 1}.get(
+        check, False
+    )
 
 
 def options(fields) -> list[dict]:

@@ -14,6 +14,7 @@
 #include "plant/lockstep.hpp"
 #include "plant/open_loop.hpp"
 #include "plant/session.hpp"
+#include "plant/replay.hpp"
 #include "plant/sil.hpp"
 
 namespace
@@ -30,6 +31,7 @@ const char *kUsage =
     "       omnitrack-plant --open-loop U1,U2,U3 [--open-loop-hz F] [--open-loop-trace] [--set "
     "KEY=VALUE]...\n"
     "                       [--fault SPEC]...\n"
+    "       omnitrack-plant --sil [firmware options] --replay RUN.lcmlog --log OUT\n"
     "       omnitrack-plant --derivative U1,U2,U3 [--set KEY=VALUE]... [--fault SPEC]...\n"
     "\n"
     "  --pace N    N times real time, 0..1000 (0: as fast as lock-step allows; --realtime is 1)\n"
@@ -44,6 +46,8 @@ const char *kUsage =
     "  --sil       the firmware runs in this process (no firmware process): the plant hands it each\n"
     "              sample and the bench's RUN and PATH, and logs its replies; the options after it are\n"
     "              the firmware's (omnitrack-fw --help). Without --log nothing is written.\n"
+    "  --replay RUN.lcmlog   no plant: the in-process firmware is handed the RUN, PATH and SENSORS\n"
+    "              of the log's run (its first bench_info_t's) in order; its replies go to --log\n"
     "  The session comes from $" OT_ENV_SESSION " (1 to 16 hex digits; unset: 0).\n";
 
 // One line naming the cause: the bench reports a plant's last stderr line as why it did not start.
@@ -84,6 +88,7 @@ int main(int argc, char **argv)
     double hz = 0.0;
     bool trace = false;
     std::vector<plant::FaultSpec> faults;
+    std::string replay;
     // Read before the options, as the firmware does: a bench that sets a bad one fails at once.
     const char *session_text = std::getenv(plant::kSessionEnv);
     if (!plant::parse_session(session_text, opt.session)) {
@@ -126,6 +131,8 @@ int main(int argc, char **argv)
             opt.lcm_url = value;
         } else if (arg == "--log") {
             opt.log_path = value;
+        } else if (arg == "--replay") {
+            replay = value;
         } else if (arg == "--prefix") {
             opt.prefix = value;
         } else if (arg == "--can") {
@@ -191,6 +198,11 @@ int main(int argc, char **argv)
             if (plant::fault_on_link(f.kind))
                 return fault_error(f.text,
                                    "a link fault needs the lock-step, not --open-loop or --derivative");
+    if (!replay.empty()) {
+        if (!opt.sil || opt.log_path.empty())
+            return usage_error("--replay needs --sil and --log");
+        return plant::run_replay(replay, opt.log_path);
+    }
     if (!open_loop && !derivative && opt.lcm_url.empty())
         return usage_error("--lcm-url is required");
     if (opt.sil && (open_loop || derivative || !opt.can.empty()))

@@ -54,6 +54,13 @@ bool session()
     return true;
 }
 
+void pin_session(std::uint64_t session)
+{
+    g_loop.session = session;
+    g_loop.session_given = 1;
+    ot_link_sil_set_session(session);
+}
+
 bool start(Sink sink)
 {
     g_sink = std::move(sink);

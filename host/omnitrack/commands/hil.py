@@ -329,7 +329,7 @@ def run_one(args):
     if args.bench and result.metrics is not None:
         print(
             f"bench-hil: {result.metrics['simulated_s']:.1f} s simulated at "
-            f"{result.metrics['realtime_factor']:.1f}x real time"
+            f"{result.metrics['link']['realtime_factor']:.1f}x real time"
         )
     return 0
 

@@ -32,7 +32,7 @@ def summary(metrics: dict, out_dir: Path, plot: bool = True) -> str:
         lines.append(f"  fault {f['kind']} at {f['start_s']:g} s: {fault_outcome(f)}")
     if metrics.get("failsafe", {}).get("tripped") and not metrics.get("faults"):
         lines.append(f"  failsafe tripped (causes 0x{metrics['failsafe']['causes']:05x})")
-    lines.append(f"  real-time factor {metrics['realtime_factor']:.1f}x")
+    lines.append(f"  real-time factor {metrics['link']['realtime_factor']:.1f}x")
     files = [f"{out_dir}/metrics.json"] + ([f"{out_dir}/tracking.png"] if plot else [])
     # the bench's verdict (logs/verdict.py), with the faults' outcomes and what the plant saw
     lines.append(f"  {'ok' if metrics['ok'] else 'NOT OK'}: {', '.join(files)}")

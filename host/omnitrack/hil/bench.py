@@ -519,7 +519,8 @@ def _score(run: _Run, procs: _Processes, log_path: Path, wall: float) -> tuple[d
     sc = run.req.scenario
     scoring = time.monotonic()
     robot, unknown = compiled.design_robot(run.design, sc.robot)
-    metrics = compute_metrics(log_path, design=robot, design_unknown=unknown)
+    replay = run.tgt.replay(run.plant_exe, sc.failsafe.firmware_args())
+    metrics = compute_metrics(log_path, design=robot, design_unknown=unknown, replay=replay)
     if sc.faults:
         metrics["faults"] = outcomes(
             log_path, sc.faults, board_pwm_period(run.params), run.session.session
@@ -542,7 +543,7 @@ def _score(run: _Run, procs: _Processes, log_path: Path, wall: float) -> tuple[d
         **({"plant_loop": plant_result["loop"]} if "loop" in plant_result else {}),
         **({"firmware_usage": procs.fw_usage} if procs.fw_usage is not None else {}),
         "simulated_s": metrics["simulated_s"],
-        "realtime_factor": metrics["realtime_factor"],
+        "realtime_factor": metrics["link"]["realtime_factor"],
         "stale_commands": plant_result.get("stale_commands"),
         "plant_saw": plant_saw,
         "cpu": run.cpu,
@@ -551,6 +552,14 @@ def _score(run: _Run, procs: _Processes, log_path: Path, wall: float) -> tuple[d
     }
     # the log does not carry the design: metrics.json has it beside what the log gives
     metrics["design"] = run.design
+    # what describes the link, not the run: the score is the rest (logs/metric_registry.py)
+    metrics["link"].update(
+        name=run.link.name,
+        wall_s=wall,
+        stale_commands=plant_result.get("stale_commands"),
+        plant_saw=plant_saw,
+        **run.link.report(),
+    )
     return metrics, timing
 
 

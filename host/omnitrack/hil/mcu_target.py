@@ -56,6 +56,7 @@ class _ImageTarget(Target):
 
     variants = ("posix-can",)  # the CAN transport's build: these targets speak its frames
     default_transport: ClassVar[str | None] = "can"
+    replay_plant = "omnitrack-plant-stm32f405-pwm"  # the bridges count in the image's PWM period
 
     @classmethod
     def default_executable(cls, variant: str = "posix") -> Path:

@@ -33,6 +33,10 @@ class Target(abc.ABC):
     # runs on the plant's core (processes.CpuPool): a process that hands control back and forth
     # with the plant every step does; an emulator with threads of its own does better unpinned
     share_core: ClassVar[bool] = True
+    # The plant build beside the run's whose SIL firmware, at this target's PWM period, replays
+    # its runs for the score and the back-to-back check (logs/replay.py, mk/hil.mk); None: the
+    # control is not the firmware's portable core, and the log's own telemetry is scored.
+    replay_plant: ClassVar[str | None] = "omnitrack-plant"
 
     def __init__(self, executable: Path | None = None, variant: str = "posix"):
         if variant not in self.variants:
@@ -72,6 +76,14 @@ class Target(abc.ABC):
         """The firmware's options for one run: the supervisor's settings (the posix build's
         ot_run_options); a target without them takes none."""
         return []
+
+    def replay(self, plant_exe: Path, failsafe_args: list[str]) -> list[str] | None:
+        """The argv of the host build that replays this target's runs, with the run's firmware
+        options; None if there is none (replay_plant)."""
+        if self.replay_plant is None:
+            return None
+        exe = Path(plant_exe).with_name(self.replay_plant)
+        return [str(exe), "--sil", *self.run_args(failsafe_args)]
 
     def check_link(self, link) -> None:  # noqa: B027 (most targets take any variant's link)
         """Refuses, before anything starts, a transport's options this target cannot use."""
@@ -121,6 +133,7 @@ class StandinTarget(Target):
     on the posix board's values."""
 
     name = "standin"
+    replay_plant = None  # double precision: no build of the core gives its commands
 
     @classmethod
     def default_executable(cls, variant: str = "posix") -> Path:

@@ -67,7 +67,7 @@ class Variant:
     sha256: str  # of the robot file's bytes
     directory: Path
     firmware: Path | None  # the target's executable; None: SIL, the plant runs it
-    plant: Path | None  # the plant with the design's SIL firmware; None: the main build's
+    plant: Path | None  # the plant with the design's SIL firmware (SIL, and every run's replay)
     robot: Robot | None = None  # loaded when the variant was prepared
     warning: str | None = None  # the design's sampling warning (omnitrack gains build's)
 
@@ -98,8 +98,10 @@ def directory(robot_file: str, sha256: str) -> Path:
     return builddir.path(VARIANTS_DIR, f"{stem}-{sha256[:12]}")
 
 
-def _artefacts(root: Path, target_name: str, link: str) -> tuple[Path | None, Path | None]:
-    """(firmware, plant) that a run of `target_name` over `link` takes from the build tree."""
+def _artefacts(root: Path, target_name: str, link: str) -> tuple[Path | None, Path]:
+    """(firmware, plant) that a run of `target_name` over `link` takes from the build tree: the
+    plant is the tree's for every link, since its SIL firmware, built with the design's gains,
+    replays the run (logs/replay.py)."""
     backend = transport.backend(link)
     if backend.in_process_target:
         if target_name != "posix":
@@ -112,7 +114,13 @@ def _artefacts(root: Path, target_name: str, link: str) -> tuple[Path | None, Pa
             f"--design builds the firmware of --target {' or '.join(built)}, "
             f"not of --target {target_name}"
         )
-    return exe, None
+    return exe, plant_executable(root)
+
+
+def _replay_plant(plant: Path, target_name: str) -> list[Path]:
+    """The tree's plant that replays the runs of `target_name`, if not `plant` itself."""
+    name = target.lookup(target_name).replay_plant
+    return [] if name is None or name == plant.name else [plant.with_name(name)]
 
 
 def locate(robot_file: str, sha256: str, target_name: str, link: str) -> Variant:
@@ -245,7 +253,7 @@ def prepare(
     text = header.generate(gs)
     vdir = directory(robot_file, robot.sha256)
     firmware, plant = _artefacts(vdir, target_name, link)
-    goals = [p for p in (firmware, plant) if p is not None]
+    goals = [p for p in (firmware, plant) if p is not None] + _replay_plant(plant, target_name)
     if firmware is not None:
         goals.append(firmware.parent / "board.json")  # where the bench reads the PWM period
     argv = _make_argv(source_root(), vdir, goals)

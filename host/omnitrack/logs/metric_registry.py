@@ -25,6 +25,10 @@ from omnitrack.messages import protocol
 SATURATION_EPS = 1e-6
 AXES = ("x", "y", "theta")  # the parts of a pose metric, as runs.parquet names its columns
 
+# metrics.json's section of the facts that describe the link, not the run: the rest, the score,
+# is the same on every link (logs/replay.py).
+LINK = "link"
+
 # How a campaign reduces a metric over its runs (campaign/engine.py summarize).
 REDUCTIONS = {
     "percentiles": "p50, p95, p99 and max of each numeric column, over the runs that have it",
@@ -47,14 +51,20 @@ class Metric:
     limit: tuple[str, ...] = ()  # the columns a campaign may limit ("" is the metric itself)
     when: Callable[["RunArrays"], bool] | None = None  # whether a run has it (None: every run)
     by: tuple[str, ...] = ("logs/metric_registry.py",)  # its modules, under host/omnitrack
+    link: bool = False  # a fact of the link, in metrics.json's `link` section, not of the score
+
+    @property
+    def key(self) -> str:
+        """Its dotted place in metrics.json ("link.realtime_factor")."""
+        return f"{LINK}.{self.name}" if self.link else self.name
 
     def columns(self) -> list[str]:
         """Its columns in a campaign's runs.parquet, without the "m." prefix."""
         if self.parts:
-            return [f"{self.name}.{p}" for p in self.parts]
+            return [f"{self.key}.{p}" for p in self.parts]
         if self.keys:
-            return [f"{self.name}.{k}" for k in self.keys]
-        return [self.name]
+            return [f"{self.key}.{k}" for k in self.keys]
+        return [self.key]
 
 
 def _fsum(a) -> float:
@@ -79,11 +89,14 @@ class RunArrays:
 
     def __init__(self, run, info):
         self.run, self.info = run, info
+        # the log's own record: a replayed run's link facts are its
+        self.recorded = run.recorded if run.recorded is not None else run
         self.tel, self.plant = run.telemetry, run.plant
         self.steps = len(self.tel)
         self.path: tuple[float, float, int] = (0.0, 0.0, 0)
         self.bound: Any = None
         self.why_not: str | None = None
+        self.back_to_back: dict | None = None  # logs/replay.py's check, for a replayed run
         self.metrics: dict = {}  # the metrics computed so far, in METRICS' order
 
     @functools.cached_property
@@ -190,9 +203,15 @@ def _status_errors(c: RunArrays) -> int:
 
 def _realtime_factor(c: RunArrays) -> float:
     # From the first answered step to the last: start-up and shut-down are not stepping.
-    utime = c.run.utime
-    wall = (int(utime[-1]) - int(utime[0])) / 1e6 if c.steps > 1 else 0.0
-    return (c.steps - 1) * c.info.control_period_s / wall if wall > 0 else 0.0
+    utime = c.recorded.utime
+    steps = len(utime)
+    wall = (int(utime[-1]) - int(utime[0])) / 1e6 if steps > 1 else 0.0
+    return (steps - 1) * c.info.control_period_s / wall if wall > 0 else 0.0
+
+
+def _foreign_reported(c: RunArrays) -> int:
+    status = c.recorded.telemetry["status"].astype(np.int64)
+    return int(np.count_nonzero(status & protocol.STATUS_FOREIGN))
 
 
 def _mean_path_error(c: RunArrays) -> float | None:
@@ -387,8 +406,9 @@ METRICS: tuple[Metric, ...] = (
     M(
         "realtime_factor",
         "",
-        "simulated seconds per second of the logger's clock: the one machine-dependent figure",
+        "simulated seconds per second of the logger's clock, over the recorded steps",
         _realtime_factor,
+        link=True,
     ),
     M(
         "mean_path_error_m",
@@ -443,24 +463,38 @@ METRICS: tuple[Metric, ...] = (
         "",
         "messages of another session, counted and ignored",
         lambda c: c.run.foreign,
+        link=True,
     ),
     M(
         "conflicting_messages",
         "",
         "second messages for a step whose bytes differ from the first's (a second sender)",
         lambda c: c.run.conflicts,
+        link=True,
     ),
     M(
         "foreign_reported_steps",
         "",
-        "the steps whose reply says the firmware refused a foreign message",
-        _count("STATUS_FOREIGN"),
+        "the steps whose recorded reply says the firmware refused a foreign message",
+        _foreign_reported,
+        link=True,
     ),
     M(
         "malformed_messages",
         "",
         "messages of a run's type whose body is not one message of it",
         lambda c: c.run.malformed.count,
+        link=True,
+    ),
+    M(
+        "back_to_back",
+        "",
+        "the target's bridges of each step against the host build's replay (logs/replay.py)",
+        lambda c: c.back_to_back,
+        "none",
+        keys=("steps", "differ", "target_only", "host_only", "first_difference"),
+        when=lambda c: c.back_to_back is not None,
+        by=("logs/replay.py",),
     ),
     M(
         "ok",
@@ -495,7 +529,11 @@ def compute(c: RunArrays) -> dict:
     run has."""
     for m in METRICS:
         if m.compute is not None and (m.when is None or m.when(c)):
-            c.metrics[m.name] = m.compute(c)
+            value = m.compute(c)
+            if m.link:
+                c.metrics.setdefault(LINK, {})[m.name] = value
+            else:
+                c.metrics[m.name] = value
     return c.metrics
 
 
@@ -503,7 +541,12 @@ def metric_of(column: str) -> Metric | None:
     """The metric of a column of runs.parquet ("m.theorem1.lhs"), or None."""
     if not column.startswith("m."):
         return None
-    return BY_NAME.get(column[2:].partition(".")[0])
+    name = column[2:]
+    if name.startswith(LINK + "."):
+        m = BY_NAME.get(name[len(LINK) + 1 :].partition(".")[0])
+        return m if m is not None and m.link else None
+    m = BY_NAME.get(name.partition(".")[0])
+    return m if m is not None and not m.link else None
 
 
 def reduced(column: str, reduction: str) -> bool:
@@ -521,7 +564,7 @@ def table_columns() -> tuple[str, ...]:
 
 def limit_columns() -> tuple[str, ...]:
     """The columns a campaign may state a limit on (campaign.limits)."""
-    return tuple(f"{m.name}.{p}" if p else m.name for m in METRICS for p in m.limit)
+    return tuple(f"{m.key}.{p}" if p else m.key for m in METRICS for p in m.limit)
 
 
 def _cell(text: str) -> str:
@@ -549,7 +592,7 @@ def markdown() -> str:
         "|---|---|---|---|---|",
     ]
     for m in METRICS:
-        name = f"`{m.name}`"
+        name = f"`{m.key}`"
         if m.parts:
             name += f" [{', '.join(m.parts)}]"
         if m.keys:

@@ -5,6 +5,12 @@ two that take longest, Theorem 1's design and the path error's local search, run
 Errors are those of the TRUE pose (plant_state_t) against X_d (telemetry_t), theta wrapped to
 [-pi, pi). Sums are correctly rounded (math.fsum): the same log always gives the same bits,
 whatever the order they are taken in.
+
+Given the replay's command (`replay`: the plant executable with the SIL firmware, and the
+firmware's options), the telemetry scored is the host build's replay of the run's recorded inputs
+(logs/replay.py), the same on every link, and the target's commands are checked against it; the
+log's own telemetry then only gives the link's facts. Without it (a stand-in's log, a log made
+by hand) the log's telemetry is scored.
 """
 
 import concurrent.futures
@@ -15,6 +21,7 @@ import numpy as np
 
 from omnitrack.errors import InputError
 from omnitrack.logs import metric_registry, path_error, theorem1
+from omnitrack.logs.replay import Replay, back_to_back, scored_run
 from omnitrack.logs.run_record import read_run, require_info
 
 # The design of a scenario, by its name: (Robot, None), or (None, why not). The bench's layer
@@ -44,21 +51,35 @@ def _theorem1(info, design, types, design_unknown=None, steps=1, design_of=None)
 
 
 def compute_metrics(
-    log_path, on_log=None, design=None, design_unknown=None, design_of: DesignOf | None = None
+    log_path,
+    on_log=None,
+    design=None,
+    design_unknown=None,
+    design_of: DesignOf | None = None,
+    replay=None,
 ) -> dict:
     """Returns the metrics dict of the run recorded in `log_path`. `design` is the robot file
     (Robot) the firmware was built with, for Theorem 1; None: design_of(the log's scenario),
-    unless `design_unknown` says why there is none."""
+    unless `design_unknown` says why there is none. `replay`: the argv of the replay's
+    executable (logs/replay.py), or None to score the log's telemetry."""
+    replaying = Replay(replay, log_path) if replay is not None else None  # beside the reading
     run = read_run(log_path)
     if on_log is not None:
         on_log(run)  # the caller can read run.events.truncated_at and run.malformed
+    if replaying is not None:
+        require_info(run, log_path)
+        return score(run, log_path, design, design_unknown, design_of, replaying.result())
     return score(run, log_path, design, design_unknown, design_of)
 
 
-def score(run, log_path, design=None, design_unknown=None, design_of=None) -> dict:
-    """The metrics dict of a run's arrays (run_record.RunRecord)."""
+def score(run, log_path, design=None, design_unknown=None, design_of=None, replayed=None) -> dict:
+    """The metrics dict of a run's arrays (run_record.RunRecord); with `replayed`
+    (replay.Replayed), of the run as the replay gives its telemetry."""
     info = require_info(run, log_path)
-    c = metric_registry.RunArrays(run, info)
+    scored = run if replayed is None else scored_run(run, replayed)
+    c = metric_registry.RunArrays(scored, info)
+    if replayed is not None:
+        c.back_to_back = back_to_back(run.commands, replayed.actuators)
     # Theorem 1's design is synthesised beside the path search, in a thread: the one holds the
     # interpreter while the other's array operations let it go.
     with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:

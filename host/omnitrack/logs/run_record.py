@@ -39,6 +39,11 @@ class RunRecord:
     info_first: bool  # whether the bench's message came before the first step paired
     types: object  # the lcm-gen module
     events: object = None  # the log read (lcmlog.LcmLog: truncated_at, warning()), if any
+    # The bench's session's own, whatever was paired: the first plant_state_t and the first
+    # actuators_t (seq >= 0) of each step, in seq order (logs/replay.py scores and checks them).
+    states: Any = None
+    commands: Any = None
+    recorded: Any = None  # a replayed run's RunRecord as the log has it; None: this is it
 
 
 @dataclasses.dataclass
@@ -80,6 +85,7 @@ def read_run(path, data=None) -> RunRecord:
     paired = _pair_at_once(kinds) or _pair_in_order(kinds)
     t_rows, p_rows, done_at, foreign, conflicts, unsolicited, final, info_first = paired
     info = benches[0] if benches else None
+    own = None if info is None else info.session
     return RunRecord(
         info=info,
         telemetry=_rows(kinds.tel, t_rows),
@@ -93,7 +99,19 @@ def read_run(path, data=None) -> RunRecord:
         info_first=info_first,
         types=t,
         events=log,
+        states=_own_firsts(kinds.plant, own),
+        commands=_own_firsts(kinds.act, own),
     )
+
+
+def _own_firsts(records: np.ndarray, session) -> np.ndarray:
+    """The first record of the session for each seq >= 0, in seq order."""
+    if session is None:
+        return records[:0]
+    seq = records["seq"].astype(np.int64)
+    keep = np.flatnonzero((records["session"] == session) & (seq >= 0))
+    _, first = np.unique(seq[keep], return_index=True)
+    return records[keep[first]]
 
 
 def _rows(records: np.ndarray, rows: np.ndarray) -> np.ndarray:

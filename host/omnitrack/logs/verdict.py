@@ -2,7 +2,9 @@
 bench, `omnitrack hil`'s printout, `omnitrack log metrics`, campaigns and `make demo` all ask
 judge(); none decides on its own.
 
-A run passes when every message on its channels was its own, it has every step, and then:
+A run passes when the target sent the bridges the host build of the core gives for its inputs
+(the back-to-back check, logs/replay.py), no second sender spoke for it, it has every step, and
+then:
 - with faults injected, each fault had its stated outcome (the steps lost and disarmed that a
   fault causes are expected);
 - without, the failsafe never tripped, the bridges were never disarmed, it did not diverge and
@@ -53,20 +55,39 @@ def path_failure(metrics: dict) -> str | None:
     return None
 
 
-def _strangers(metrics: dict, plant_saw: dict) -> str | None:
-    foreign = (
-        metrics["foreign_messages"]
-        + metrics["foreign_reported_steps"]
-        + plant_saw.get("foreign", 0)
-    )
-    conflicts = metrics["conflicting_messages"] + plant_saw.get("conflicts", 0)
-    malformed = metrics["malformed_messages"] + plant_saw.get("malformed", 0)
-    if foreign or conflicts or malformed:
+def strangers(metrics: dict, plant_saw: dict | None = None) -> str | None:
+    """The messages on the run's channels that failed their check (another session, a body
+    that is not one message), named in the run's line; None if there were none. They fail no
+    run: none of them reaches the score."""
+    link, saw = metrics["link"], plant_saw or {}
+    foreign = link["foreign_messages"] + link["foreign_reported_steps"] + saw.get("foreign", 0)
+    malformed = link["malformed_messages"] + saw.get("malformed", 0)
+    if foreign or malformed:
         return (
-            f"not this run's messages on its channels: {foreign} of another session, "
-            f"{conflicts} from a second sender, {malformed} malformed (docs/security.md)"
+            f"refused on the run's channels: {foreign} of another session, {malformed} "
+            f"malformed (docs/security.md)"
         )
     return None
+
+
+def _second_sender(metrics: dict, plant_saw: dict) -> str | None:
+    conflicts = metrics["link"]["conflicting_messages"] + plant_saw.get("conflicts", 0)
+    if conflicts:
+        return (
+            f"a second sender on the run's channels: {conflicts} messages of the run's session "
+            f"for a step, unlike the first (docs/security.md)"
+        )
+    return None
+
+
+def _back_to_back(metrics: dict) -> str | None:
+    check = metrics.get("back_to_back")
+    if check is None or not check["differ"]:
+        return None
+    return (
+        f"back-to-back: the target's bridges differ from the host build's in {check['differ']} "
+        f"of {check['steps']} steps, first at {check['first_difference']}"
+    )
 
 
 def _fault_missed(faults: list) -> str | None:
@@ -89,9 +110,9 @@ def judge(metrics: dict, plant_saw: dict | None = None) -> str | None:
     """None if the run passed; else why not, in one line. `metrics` is metrics.json's dict (with
     its faults' outcomes, if any were injected); `plant_saw`, what the plant counted of strange
     messages (timing.json's plant_saw)."""
-    strangers = _strangers(metrics, plant_saw or {})
-    if strangers is not None:
-        return strangers
+    failed = _back_to_back(metrics) or _second_sender(metrics, plant_saw or {})
+    if failed is not None:
+        return failed
     if metrics.get("faults"):
         return _fault_missed(metrics["faults"])
     if metrics["steps"] == 0:

@@ -23,6 +23,8 @@ bool begin();
 int option(const char *flag, const char *value);
 // The session from $OMNITRACK_SESSION (OT_ENV_SESSION), pinned on the firmware's replies: false if malformed.
 bool session();
+// The session pinned on the firmware's replies, as sil::session would take it from the environment.
+void pin_session(std::uint64_t session);
 // Brings the firmware up with its replies going to sink: false (one line on stderr) if it fails.
 bool start(Sink sink);
 // One raw message; true once the firmware has handled a stop.

@@ -1,0 +1,20 @@
+// Replay: the host build of the firmware's portable core (the SIL's, plant/sil.hpp) handed a
+// recorded run's inputs again, in the log's order: the bench's RUN and PATH, the plant's SENSORS
+// and clock ticks, of the run's session only. Its replies are what the target should have sent.
+#pragma once
+
+#include <string>
+
+namespace plant
+{
+
+// Replays the LCM log `in` for the run of its first well-formed bench_info_t (its channels'
+// prefix and its session), and writes the firmware's replies, as
+// <prefix>ACTUATORS and <prefix>TELEMETRY events stamped with their input's log time, to the LCM
+// log `out` (which may be /dev/stdout). sil::begin and sil::option come first;
+// on success it prints `replayed PREFIX SESSION` (16 hex digits) on stderr.
+// A firmware_kill fault's start (<prefix>FAULT) ends the replay there: the SIL firmware stays
+// down. Returns an exit status of plant/lockstep.hpp, with one line on stderr when it fails.
+int run_replay(const std::string &in, const std::string &out);
+
+} // namespace plant

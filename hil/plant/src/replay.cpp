@@ -1,0 +1,191 @@
+#include "plant/replay.hpp"
+
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <fcntl.h>
+#include <lcm/lcm-cpp.hpp>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+#include <vector>
+
+#include "omnitrack/bench_info_t.hpp"
+#include "omnitrack/fault_t.hpp"
+#include "plant/lockstep.hpp"
+#include "plant/sil.hpp"
+
+namespace plant
+{
+
+namespace
+{
+
+constexpr std::uint32_t kSync = 0xEDA1DA01u; // an LCM log event's first word
+constexpr std::size_t kHead = 28;            // sync, eventnum, timestamp, channel and data lengths
+// Every message of the run's channels opens with its fingerprint, utime and session (hil/msg).
+constexpr std::size_t kSessionAt = 16;
+
+std::uint64_t be(const std::uint8_t *p, int bytes)
+{
+    std::uint64_t v = 0;
+    for (int i = 0; i < bytes; ++i)
+        v = (v << 8) | p[i];
+    return v;
+}
+
+struct Event {
+    std::int64_t timestamp;
+    std::string_view channel;
+    const std::uint8_t *data;
+    std::uint32_t size;
+};
+
+// The log's events, read from a read-only map: lcm::LogFile copies every event, and a run's log
+// holds four times the events the replay takes. A header that does not fit ends the walk, as it
+// ends logs/lcmlog.py's.
+class MappedLog
+{
+  public:
+    explicit MappedLog(const std::string &path)
+    {
+        const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+        struct stat st {};
+        if (fd < 0 || ::fstat(fd, &st) != 0) {
+            if (fd >= 0)
+                ::close(fd);
+            return;
+        }
+        size_ = static_cast<std::size_t>(st.st_size);
+        if (size_ > 0) {
+            void *m = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
+            if (m != MAP_FAILED) {
+                base_ = static_cast<const std::uint8_t *>(m);
+                (void)::madvise(m, size_, MADV_SEQUENTIAL);
+            }
+        }
+        ::close(fd);
+        good_ = size_ == 0 || base_ != nullptr;
+    }
+    ~MappedLog()
+    {
+        if (base_)
+            ::munmap(const_cast<std::uint8_t *>(base_), size_);
+    }
+    MappedLog(const MappedLog &) = delete;
+    MappedLog &operator=(const MappedLog &) = delete;
+
+    bool good() const { return good_; }
+    void rewind() { at_ = 0; }
+
+    // The next event, or false at the end of the log or at a header that does not fit.
+    bool next(Event &e)
+    {
+        if (size_ - at_ < kHead)
+            return false;
+        const std::uint8_t *h = base_ + at_;
+        const std::uint64_t channel_len = be(h + 20, 4), data_len = be(h + 24, 4);
+        if (be(h, 4) != kSync || channel_len > size_ - at_ - kHead || data_len > size_ - at_ - kHead - channel_len)
+            return false;
+        e.timestamp = static_cast<std::int64_t>(be(h + 12, 8));
+        e.channel = std::string_view(reinterpret_cast<const char *>(h + kHead), channel_len);
+        e.data = h + kHead + channel_len;
+        e.size = static_cast<std::uint32_t>(data_len);
+        at_ += kHead + channel_len + data_len;
+        return true;
+    }
+
+  private:
+    const std::uint8_t *base_ = nullptr;
+    std::size_t size_ = 0, at_ = 0;
+    bool good_ = false;
+};
+
+bool ends_with(std::string_view s, std::string_view tail)
+{
+    return s.size() >= tail.size() && s.substr(s.size() - tail.size()) == tail;
+}
+
+struct Reply {
+    std::string channel;
+    std::vector<std::uint8_t> bytes;
+};
+
+} // namespace
+
+int run_replay(const std::string &in, const std::string &out)
+{
+    MappedLog src(in);
+    if (!src.good()) {
+        std::fprintf(stderr, "error: cannot read the log %s\n", in.c_str());
+        return kLogError;
+    }
+    // The run is the first well-formed bench_info_t's, as logs/run_record.py takes it.
+    std::string prefix;
+    std::uint64_t session = 0;
+    Event e{};
+    while (prefix.empty() && src.next(e)) {
+        omnitrack::bench_info_t b;
+        if (ends_with(e.channel, "BENCH") && e.channel.size() > 5
+            && b.decode(e.data, 0, static_cast<int>(e.size)) == static_cast<int>(e.size)) {
+            prefix = std::string(e.channel.substr(0, e.channel.size() - 5));
+            session = static_cast<std::uint64_t>(b.session);
+        }
+    }
+    if (prefix.empty()) {
+        std::fprintf(stderr, "error: %s: no bench_info_t: no run to replay\n", in.c_str());
+        return kUsage;
+    }
+    src.rewind();
+    lcm::LogFile dst(out, "w");
+    if (!dst.good()) {
+        std::fprintf(stderr, "error: cannot write %s\n", out.c_str());
+        return kLogError;
+    }
+    std::vector<Reply> replies;
+    sil::pin_session(session);
+    if (!sil::start([&replies, &prefix](const char *suffix, const std::uint8_t *data, unsigned size) {
+            replies.push_back({ prefix + suffix, std::vector<std::uint8_t>(data, data + size) });
+        }))
+        return kSilError;
+    const std::string run = prefix + "RUN", path = prefix + "PATH", sensors = prefix + "SENSORS",
+                      fault = prefix + "FAULT";
+    bool written = true;
+    while (src.next(e)) {
+        const bool is_run = e.channel == run, is_path = e.channel == path, is_sensors = e.channel == sensors;
+        const bool is_fault = e.channel == fault;
+        if (!(is_run || is_path || is_sensors || is_fault) || e.size < kSessionAt + 8
+            || be(e.data + kSessionAt, 8) != session)
+            continue;
+        if (is_fault) {
+            omnitrack::fault_t f;
+            if (f.decode(e.data, 0, static_cast<int>(e.size)) == static_cast<int>(e.size) && f.kind == "firmware_kill"
+                && f.active)
+                break; // the SIL firmware is killed here and stays down
+            continue;
+        }
+        const sil::In kind = is_run ? sil::In::kRun : is_path ? sil::In::kPath : sil::In::kSensors;
+        const bool stopped = sil::deliver(kind, e.data, e.size);
+        for (Reply &r : replies) {
+            lcm::LogEvent o;
+            o.eventnum = 0;
+            o.timestamp = e.timestamp;
+            o.channel = r.channel;
+            o.datalen = static_cast<std::int32_t>(r.bytes.size());
+            o.data = r.bytes.data();
+            written = dst.writeEvent(&o) == 0 && written;
+        }
+        replies.clear();
+        if (stopped)
+            break;
+    }
+    sil::stop();
+    if (std::fflush(dst.getFilePtr()) != 0 || !written) {
+        std::fprintf(stderr, "error: cannot write %s\n", out.c_str());
+        return kLogError;
+    }
+    std::fprintf(stderr, "replayed %s %016llx\n", prefix.c_str(), static_cast<unsigned long long>(session));
+    return kOk;
+}
+
+} // namespace plant

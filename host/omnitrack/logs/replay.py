@@ -1,0 +1,138 @@
+"""The score's own control: the host build of the firmware's portable core (the SIL's, linked
+into the plant) replayed on a run's recorded inputs, the bench's RUN and PATH and the plant's
+SENSORS and clock ticks of the run's session, in the log's order (`omnitrack-plant --replay`).
+
+It gives X_d, u, U_H, the path clock and the status of every step, bit for bit, on any link: a
+CAN run's telemetry carries X_d and u only on some steps, in fewer bits, and no link's telemetry
+is what a score may trust. The replayed commands are also the back-to-back check of the target:
+each step's bridges (PWM compare and direction, which every link carries) must be the ones the
+target sent.
+
+The replay runs beside the reading of the log (start, then result), in a process of its own.
+"""
+
+import dataclasses
+import os
+import subprocess
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from omnitrack.errors import InputError
+from omnitrack.logs.lcmlog import LcmLog
+from omnitrack.messages import lcmtypes, protocol
+
+BRIDGE_FIELDS = ("pwm_compare", "direction")  # what every link carries of a command
+
+
+@dataclasses.dataclass
+class Replayed:
+    telemetry: np.ndarray  # telemetry_t records, the first of each step, in seq order
+    actuators: np.ndarray  # actuators_t records of the steps (seq >= 0), likewise
+    unsolicited: np.ndarray  # the supervisor's actuators_t between samples, in order
+    prefix: str
+    session: int
+
+
+def _firsts(records: np.ndarray) -> np.ndarray:
+    """The first record of each seq >= 0, in seq order."""
+    seq = records["seq"].astype(np.int64)
+    keep = np.flatnonzero(seq >= 0)
+    _, first = np.unique(seq[keep], return_index=True)
+    return records[keep[first]]
+
+
+class Replay:
+    """One replay of the log at `log_path` by the executable `argv` names (the plant, its --sil
+    and the firmware's options), started at once."""
+
+    def __init__(self, argv: Sequence, log_path):
+        self.log_path = str(log_path)
+        exe = Path(argv[0])
+        if not exe.is_file():
+            raise InputError(f"{exe}: no replay build (make builds it)")
+        self._proc = subprocess.Popen(
+            [str(a) for a in argv] + ["--replay", self.log_path, "--log", "/dev/stdout"],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            env={k: v for k, v in os.environ.items() if k != protocol.ENV_SESSION},
+        )
+
+    def result(self) -> Replayed:
+        out, err = self._proc.communicate()
+        lines = err.decode("utf-8", "replace").splitlines()
+        if self._proc.returncode != 0:
+            why = next((x for x in reversed(lines) if x.startswith("error:")), None)
+            raise InputError(
+                f"{self.log_path}: the replay failed: "
+                + (why[len("error: ") :] if why else f"exit status {self._proc.returncode}")
+            )
+        done = [x.split() for x in lines if x.startswith("replayed ")]
+        if len(done) != 1 or len(done[0]) != 3:
+            raise InputError(f"{self.log_path}: the replay did not say which run it replayed")
+        prefix, session = done[0][1], int(done[0][2], 16)
+        t = lcmtypes.load()
+        if not out:
+            empty_t = np.zeros(0, dtype=lcmtypes.record_dtype(t.telemetry_t))
+            empty_a = np.zeros(0, dtype=lcmtypes.record_dtype(t.actuators_t))
+            return Replayed(empty_t, empty_a, empty_a, prefix, session)
+        log = LcmLog(f"{self.log_path} (replayed)", data=out)
+        tel, _ = log.fixed(log.on_channel(prefix + "TELEMETRY"), t.telemetry_t)
+        act, _ = log.fixed(log.on_channel(prefix + "ACTUATORS"), t.actuators_t)
+        unsolicited = act[act["seq"] == protocol.ACTUATORS_UNSOLICITED_SEQ]
+        return Replayed(_firsts(tel), _firsts(act), unsolicited, prefix, session)
+
+
+def back_to_back(target: np.ndarray, host: np.ndarray) -> dict:
+    """The target's commands of each step (actuators_t records, first of each step, in seq
+    order) against the host build's: how many steps both answered, how many only one did, and
+    the first step whose bridges differ, with both commands."""
+    seqs, ti, hi = np.intersect1d(
+        target["seq"].astype(np.int64),
+        host["seq"].astype(np.int64),
+        assume_unique=True,
+        return_indices=True,
+    )
+    differs = np.zeros(len(seqs), dtype=bool)
+    for f in BRIDGE_FIELDS:
+        differs |= (target[f][ti].astype(np.int64) != host[f][hi].astype(np.int64)).any(axis=1)
+    where = np.flatnonzero(differs)
+    first = None
+    if len(where):
+        k = int(where[0])
+        sent = " ".join(f"{f} {target[f][ti[k]].astype(int).tolist()}" for f in BRIDGE_FIELDS)
+        host_gives = " ".join(f"{f} {host[f][hi[k]].astype(int).tolist()}" for f in BRIDGE_FIELDS)
+        first = f"step {int(seqs[k])}: the target sent {sent}, the host build {host_gives}"
+    return {
+        "steps": int(len(seqs)),  # both answered
+        "differ": int(len(where)),
+        "target_only": int(len(target) - len(seqs)),
+        "host_only": int(len(host) - len(seqs)),
+        "first_difference": first,
+    }
+
+
+def scored_run(run, replayed: Replayed):
+    """The run as the score sees it: each step that the log has the plant's state of, with the
+    replay's telemetry and the replay's unsolicited commands; the log's own record stays as
+    `recorded`, for the link's facts."""
+    if run.info is None or replayed.session != run.info.session & 0xFFFF_FFFF_FFFF_FFFF:
+        raise InputError(
+            f"the replay took the run of session {replayed.session:016x}, the log's bench "
+            f"names another"
+        )
+    seqs, pi, ti = np.intersect1d(
+        run.states["seq"].astype(np.int64),
+        replayed.telemetry["seq"].astype(np.int64),
+        assume_unique=True,
+        return_indices=True,
+    )
+    return dataclasses.replace(
+        run,
+        telemetry=replayed.telemetry[ti],
+        plant=run.states[pi],
+        unsolicited=replayed.unsolicited,
+        recorded=run,
+    )
