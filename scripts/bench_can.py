@@ -11,6 +11,10 @@ from omnitrack.hil.scenario import load_scenario
 from omnitrack.messages import busload
 
 
+def _rtf(result) -> float:
+    return result.metrics["link"]["realtime_factor"]
+
+
 def main(out: Path) -> int:
     scenario = load_scenario(Path("hil/scenarios/rose-paper.toml"))
     results = {}
@@ -33,12 +37,10 @@ def main(out: Path) -> int:
     print(f"rose-paper, robust, changed plant, {results['can'].metrics['steps']} steps at 1 kHz:")
     for link, r in results.items():
         print(
-            f"  {link:<4} real-time factor {r.metrics['link']['realtime_factor']:6.1f}x   "
+            f"  {link:<4} real-time factor {_rtf(r):6.1f}x   "
             f"(wall {r.timing['plant_loop_wall_s']:.2f} s)"
         )
-    print(
-        f"  can/lcm ratio {results['can'].metrics['link']['realtime_factor'] / results['lcm'].metrics['link']['realtime_factor']:.2f}"
-    )
+    print(f"  can/lcm ratio {_rtf(results['can']) / _rtf(results['lcm']):.2f}")
     print(f"  CAN frames on the link: {frames}, {frames / wall:,.0f} frames/s")
     print(
         f"  worst-case bus load at 1 Mbit/s (DBC, slow telemetry every 10 steps): "
