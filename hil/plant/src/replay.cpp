@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fcntl.h>
+#include <stdio_ext.h>
 #include <lcm/lcm-cpp.hpp>
 #include <sys/mman.h>
 #include <sys/stat.h>
@@ -107,7 +108,7 @@ bool ends_with(std::string_view s, std::string_view tail)
 }
 
 struct Reply {
-    std::string channel;
+    const std::string *channel;
     std::vector<std::uint8_t> bytes;
 };
 
@@ -142,10 +143,20 @@ int run_replay(const std::string &in, const std::string &out)
         std::fprintf(stderr, "error: cannot write %s\n", out.c_str());
         return kLogError;
     }
-    std::vector<Reply> replies;
+    // Large writes: lcm's writer hands the stream each event in five pieces.
+    std::vector<char> stream_buffer(1 << 22);
+    std::setvbuf(dst.getFilePtr(), stream_buffer.data(), _IOFBF, stream_buffer.size());
+    __fsetlocking(dst.getFilePtr(), FSETLOCKING_BYCALLER); // one thread writes it
+    const std::string actuators = prefix + "ACTUATORS", telemetry = prefix + "TELEMETRY";
+    std::vector<Reply> replies; // reused: a step's two replies allocate nothing once warm
+    std::size_t replied = 0;
     sil::pin_session(session);
-    if (!sil::start([&replies, &prefix](const char *suffix, const std::uint8_t *data, unsigned size) {
-            replies.push_back({ prefix + suffix, std::vector<std::uint8_t>(data, data + size) });
+    if (!sil::start([&](const char *suffix, const std::uint8_t *data, unsigned size) {
+            if (replied == replies.size())
+                replies.emplace_back();
+            Reply &r = replies[replied++];
+            r.channel = std::strcmp(suffix, "ACTUATORS") == 0 ? &actuators : &telemetry;
+            r.bytes.assign(data, data + size);
         }))
         return kSilError;
     const std::string run = prefix + "RUN", path = prefix + "PATH", sensors = prefix + "SENSORS",
@@ -166,16 +177,16 @@ int run_replay(const std::string &in, const std::string &out)
         }
         const sil::In kind = is_run ? sil::In::kRun : is_path ? sil::In::kPath : sil::In::kSensors;
         const bool stopped = sil::deliver(kind, e.data, e.size);
-        for (Reply &r : replies) {
+        for (std::size_t i = 0; i < replied; ++i) {
             lcm::LogEvent o;
             o.eventnum = 0;
             o.timestamp = e.timestamp;
-            o.channel = r.channel;
-            o.datalen = static_cast<std::int32_t>(r.bytes.size());
-            o.data = r.bytes.data();
+            o.channel = *replies[i].channel;
+            o.datalen = static_cast<std::int32_t>(replies[i].bytes.size());
+            o.data = replies[i].bytes.data();
             written = dst.writeEvent(&o) == 0 && written;
         }
-        replies.clear();
+        replied = 0;
         if (stopped)
             break;
     }

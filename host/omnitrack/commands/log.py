@@ -33,8 +33,15 @@ def add_parser(subparsers):
     p.add_argument(
         "--design",
         metavar="ROBOT.toml",
-        help="the robot file the firmware was built with, for theorem1 (default: the one "
-        "hil/scenarios/<the log's scenario>.toml names)",
+        help="the robot file the firmware was built with, for theorem1 and the replay (default: "
+        "for theorem1, the one hil/scenarios/<the log's scenario>.toml names; for the replay, "
+        "the build's gains)",
+    )
+    p.add_argument(
+        "--no-replay",
+        action="store_true",
+        help="score the log's own telemetry, not the host build's replay of the run's inputs "
+        "(a log of the double-precision stand-in)",
     )
     p.set_defaults(func=run_metrics)
 
@@ -131,22 +138,43 @@ def _can_status(can_events) -> int:
     return TRUNCATED_STATUS if can_events.damage else 0
 
 
-def _metrics(path, design=None):
+def _replay(path, design_path=None):
+    """The replay of the log's run by this build (or, given its robot file, by the design's),
+    started at once: it runs while the log is read (logs/replay.py)."""
+    from omnitrack.hil import target
+    from omnitrack.logs.replay import Replay
+
+    root = None
+    if design_path is not None:
+        from omnitrack.hil import variants
+
+        root = variants.prepare(design_path, "posix", "sil").directory  # its gains' SIL build
+
+    def argv_of(info):
+        return target.replay_of(info, root)
+
+    return Replay.for_log(path, argv_of) or argv_of
+
+
+def _metrics(path, design=None, replay=None):
     from omnitrack.hil.scenario import design_of
     from omnitrack.logs.metrics import compute_metrics
 
     logs: list = []
-    result = compute_metrics(path, on_log=logs.append, design=design, design_of=design_of)
+    result = compute_metrics(
+        path, on_log=logs.append, design=design, design_of=design_of, replay=replay
+    )
     _warn(logs[0].malformed.warning())
     return result, logs[0].events
 
 
 def run_metrics(args):
+    _check_logs(args.log)
+    replay = None if args.no_replay else _replay(args.log, args.design)
     from omnitrack.design.robot import load_robot
 
-    _check_logs(args.log)
     design = load_robot(args.design) if args.design else None
-    result, events = _metrics(args.log, design)
+    result, events = _metrics(args.log, design, replay)
     if args.json:
         print(json.dumps(result, indent=1))
     else:
@@ -244,7 +272,7 @@ def run_compare(args):
         plot.check_output(args.output)
     results, all_events, runs = [], [], []
     for path, label in zip(args.logs, labels):
-        m, events = _metrics(path)
+        m, events = _metrics(path, replay=_replay(path))
         results.append(m)
         all_events.append(events)
         if args.output:

@@ -209,7 +209,8 @@ def run(
         # Random, so that no other run's or forger's messages pass for this run's by chance.
         session_id = req.session if req.session is not None else secrets.randbits(63) or 1
         link.set_session(session_id)
-        session = Session(link, prefix, types, req, steps, seed, session_id)
+        replay = (board.pwm_period_counts, tgt.run_args(sc.failsafe.firmware_args()))
+        session = Session(link, prefix, types, req, steps, seed, session_id, replay)
         out = Path(req.out_dir)
         make_dir(out)
         if on_start is not None:

@@ -12,9 +12,13 @@ from omnitrack.messages.path_message import path_message
 RUN_REPEAT_S = 0.25
 
 
-def bench_info(types, req: Request, steps: int, seed: int):
+def bench_info(types, req: Request, steps: int, seed: int, replay=(0, ())):
+    """`replay`: the target's PWM period and firmware options, which the log keeps for the
+    run's replay."""
     sc, robot = req.scenario, req.scenario.robot
     m = types.bench_info_t()
+    m.pwm_period_counts = int(replay[0])
+    m.firmware_options = " ".join(replay[1])
     m.scenario, m.controller, m.plant = sc.name, req.controller, req.plant
     m.seed, m.steps = seed, steps
     m.control_period_s, m.u_limit = robot.control_period_s, sc.u_limit
@@ -74,6 +78,7 @@ class Session:
         steps: int,
         seed: int,
         session: int = 0,
+        replay=(0, ()),
     ):
         self.transport, self.prefix = transport, prefix
         self.session = session
@@ -82,7 +87,7 @@ class Session:
             m.session = session
             return m.encode()
 
-        self.bench = stamped(bench_info(types, req, steps, seed))
+        self.bench = stamped(bench_info(types, req, steps, seed, replay))
         self.start = stamped(run_control(types, req, steps, protocol.CMD_RUN))
         self.stop = stamped(run_control(types, req, steps, protocol.CMD_STOP))
         sc = req.scenario

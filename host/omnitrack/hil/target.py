@@ -11,7 +11,7 @@ from typing import ClassVar
 
 from omnitrack import builddir, project
 from omnitrack.errors import InputError
-from omnitrack.hil.board import Board, beside
+from omnitrack.hil.board import Board, beside, read_board
 
 
 def posix_firmware(variant: str = "posix", root: Path | None = None) -> Path:
@@ -79,11 +79,11 @@ class Target(abc.ABC):
 
     def replay(self, plant_exe: Path, failsafe_args: list[str]) -> list[str] | None:
         """The argv of the host build that replays this target's runs, with the run's firmware
-        options; None if there is none (replay_plant)."""
+        options, beside the run's plant `plant_exe`; None if there is none (replay_plant)."""
         if self.replay_plant is None:
             return None
         exe = Path(plant_exe).with_name(self.replay_plant)
-        return [str(exe), "--sil", *self.run_args(failsafe_args)]
+        return replay_argv(exe, self.run_args(failsafe_args))
 
     def check_link(self, link) -> None:  # noqa: B027 (most targets take any variant's link)
         """Refuses, before anything starts, a transport's options this target cannot use."""
@@ -172,3 +172,34 @@ def lookup(name: str) -> type[Target]:
 
 def create(name: str, executable: Path | None = None, variant: str = "posix") -> Target:
     return lookup(name)(executable, variant)
+
+
+def replay_argv(plant: Path, firmware_options: list[str]) -> list[str]:
+    return [str(plant), "--sil", *firmware_options]
+
+
+# Each replay plant of mk/hil.mk (Target.replay_plant) and the SIL port it links, whose board.json gives its period.
+REPLAY_PORTS = {
+    "omnitrack-plant": "posix-sil",
+    "omnitrack-plant-stm32f405-pwm": "posix-sil-stm32f405-pwm",
+}
+
+
+def replay_of(info, root: Path | None = None) -> list[str]:
+    """The argv of the host build that replays a logged run (its bench_info_t): the plant
+    whose SIL firmware counts in the run's PWM period, with the run's firmware options; in the
+    build directory, or in the build tree `root` (a design's)."""
+    tree = root or builddir.build_dir()
+    periods = []
+    for plant, port in REPLAY_PORTS.items():
+        try:
+            period = read_board(tree / "firmware" / port / "board.json").pwm_period_counts
+        except InputError:
+            continue  # not built
+        if period == info.pwm_period_counts:
+            return replay_argv(tree / "hil" / plant, info.firmware_options.split())
+        periods.append(str(period))
+    raise InputError(
+        f"no host build replays a run at PWM period {info.pwm_period_counts} (built: "
+        f"{', '.join(periods) or 'none'}; make builds them)"
+    )

@@ -61,15 +61,25 @@ def compute_metrics(
     """Returns the metrics dict of the run recorded in `log_path`. `design` is the robot file
     (Robot) the firmware was built with, for Theorem 1; None: design_of(the log's scenario),
     unless `design_unknown` says why there is none. `replay`: the argv of the replay's
-    executable (logs/replay.py), or None to score the log's telemetry."""
-    replaying = Replay(replay, log_path) if replay is not None else None  # beside the reading
+    executable (logs/replay.py), a function of the log's bench_info_t that gives it, a Replay
+    already started (Replay.for_log), or None to score the log's telemetry."""
+    # The replay runs beside the reading: a command that follows from the log, from its first
+    # bench_info_t, taken again if the whole log's reading names another.
+    if callable(replay) and not isinstance(replay, Replay):
+        replay = Replay.for_log(log_path, replay) or replay
+    replaying = Replay(replay, log_path) if isinstance(replay, (list, tuple)) else replay
     run = read_run(log_path)
     if on_log is not None:
         on_log(run)  # the caller can read run.events.truncated_at and run.malformed
-    if replaying is not None:
-        require_info(run, log_path)
-        return score(run, log_path, design, design_unknown, design_of, replaying.result())
-    return score(run, log_path, design, design_unknown, design_of)
+    if replaying is None:
+        return score(run, log_path, design, design_unknown, design_of)
+    info = require_info(run, log_path)
+    if not isinstance(replaying, Replay):  # a function, and a log that did not open with a bench
+        replaying = Replay(replaying(info), log_path)
+    elif replaying.argv_of is not None and replaying.argv_of(info) != replaying.argv:
+        replaying.result()
+        replaying = Replay(replaying.argv_of(info), log_path)
+    return score(run, log_path, design, design_unknown, design_of, replaying.result())
 
 
 def score(run, log_path, design=None, design_unknown=None, design_of=None, replayed=None) -> dict:
@@ -80,13 +90,18 @@ def score(run, log_path, design=None, design_unknown=None, design_of=None, repla
     c = metric_registry.RunArrays(scored, info)
     if replayed is not None:
         c.back_to_back = back_to_back(run.commands, replayed.actuators)
-    # Theorem 1's design is synthesised beside the path search, in a thread: the one holds the
-    # interpreter while the other's array operations let it go.
+
+    # Theorem 1 (its design synthesised, the run's records evaluated) beside the path search, in
+    # a thread: the one holds the interpreter while the other's array operations let it go.
+    def theorem1_of_run():
+        bound, why_not = _theorem1(info, design, run.types, design_unknown, c.steps, design_of)
+        if bound is not None:
+            bound.add_records(c.tel, c.plant)
+        return bound, why_not
+
     with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
         # no steps: nothing to evaluate, whatever the design
-        theorem = pool.submit(
-            _theorem1, info, design, run.types, design_unknown, c.steps, design_of
-        )
+        theorem = pool.submit(theorem1_of_run)
         curve = path_error.curve_of(info)
         if curve is not None and c.steps:
             # the true position's distance to the path curve
@@ -94,6 +109,4 @@ def score(run, log_path, design=None, design_unknown=None, design_of=None, repla
             search.add_rows(np.column_stack([c.x[:, :2], c.x_d[:, :2]]))
             c.path = search.result()
         c.bound, c.why_not = theorem.result()
-    if c.bound is not None:
-        c.bound.add_records(c.tel, c.plant)
     return metric_registry.compute(c)

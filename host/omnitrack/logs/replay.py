@@ -14,16 +14,19 @@ The replay runs beside the reading of the log (start, then result), in a process
 import dataclasses
 import os
 import subprocess
-from collections.abc import Sequence
+import tempfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 
 from omnitrack.errors import InputError
 from omnitrack.logs.lcmlog import LcmLog
+from omnitrack.logs.run_record import peek_info
 from omnitrack.messages import lcmtypes, protocol
 
 BRIDGE_FIELDS = ("pwm_compare", "direction")  # what every link carries of a command
+MEMORY_DIR = "/dev/shm"  # RAM-backed on Linux
 
 
 @dataclasses.dataclass
@@ -35,9 +38,18 @@ class Replayed:
     session: int
 
 
+def _take(records: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """records[rows], without a copy where rows run on one by one."""
+    if len(rows) and int(rows[-1]) - int(rows[0]) == len(rows) - 1:
+        return records[int(rows[0]) : int(rows[-1]) + 1]  # rows rise: intersect1d's are sorted
+    return records[rows]
+
+
 def _firsts(records: np.ndarray) -> np.ndarray:
     """The first record of each seq >= 0, in seq order."""
-    seq = records["seq"].astype(np.int64)
+    seq = records["seq"]
+    if len(seq) and seq[0] >= 0 and bool(np.all(seq[1:] > seq[:-1])):
+        return records  # as a replay gives them: one a step, in order
     keep = np.flatnonzero(seq >= 0)
     _, first = np.unique(seq[keep], return_index=True)
     return records[keep[first]]
@@ -45,24 +57,51 @@ def _firsts(records: np.ndarray) -> np.ndarray:
 
 class Replay:
     """One replay of the log at `log_path` by the executable `argv` names (the plant, its --sil
-    and the firmware's options), started at once."""
+    and the firmware's options), started at once. Its replies go to a file in memory where
+    there is room for them (MEMORY_DIR), which is mapped, not read through a pipe."""
+
+    @classmethod
+    def for_log(cls, log_path, argv_of: Callable) -> "Replay | None":
+        """The replay of the log's run by the command `argv_of` gives for its first bench_info_t
+        (run_record.peek_info), started before the log is read; None where the log does not
+        open with one. `argv_of` stays, for the whole log's bench_info_t (compute_metrics)."""
+        info = peek_info(log_path)
+        if info is None:
+            return None
+        replay = cls(argv_of(info), log_path)
+        replay.argv_of = argv_of
+        return replay
 
     def __init__(self, argv: Sequence, log_path):
+        self.argv = [str(a) for a in argv]
+        self.argv_of: Callable | None = None
         self.log_path = str(log_path)
         exe = Path(argv[0])
         if not exe.is_file():
             raise InputError(f"{exe}: no replay build (make builds it)")
+        memory = MEMORY_DIR if os.access(MEMORY_DIR, os.W_OK | os.X_OK) else None
+        self._dir = tempfile.TemporaryDirectory(prefix="omnitrack-replay-", dir=memory)
+        self._out = Path(self._dir.name) / "replay.lcmlog"
+        self._err = tempfile.TemporaryFile(dir=self._dir.name)
         self._proc = subprocess.Popen(
-            [str(a) for a in argv] + ["--replay", self.log_path, "--log", "/dev/stdout"],
+            [*self.argv, "--replay", self.log_path, "--log", str(self._out)],
             stdin=subprocess.DEVNULL,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
+            stdout=subprocess.DEVNULL,
+            stderr=self._err,
             env={k: v for k, v in os.environ.items() if k != protocol.ENV_SESSION},
         )
 
     def result(self) -> Replayed:
-        out, err = self._proc.communicate()
-        lines = err.decode("utf-8", "replace").splitlines()
+        try:
+            return self._result()
+        finally:
+            self._err.close()
+            self._dir.cleanup()
+
+    def _result(self) -> Replayed:
+        self._proc.wait()
+        self._err.seek(0)
+        lines = self._err.read(1 << 16).decode("utf-8", "replace").splitlines()
         if self._proc.returncode != 0:
             why = next((x for x in reversed(lines) if x.startswith("error:")), None)
             raise InputError(
@@ -74,14 +113,15 @@ class Replay:
             raise InputError(f"{self.log_path}: the replay did not say which run it replayed")
         prefix, session = done[0][1], int(done[0][2], 16)
         t = lcmtypes.load()
-        if not out:
+        if self._out.stat().st_size == 0:
             empty_t = np.zeros(0, dtype=lcmtypes.record_dtype(t.telemetry_t))
             empty_a = np.zeros(0, dtype=lcmtypes.record_dtype(t.actuators_t))
             return Replayed(empty_t, empty_a, empty_a, prefix, session)
-        log = LcmLog(f"{self.log_path} (replayed)", data=out)
+        log = LcmLog(self._out)
         tel, _ = log.fixed(log.on_channel(prefix + "TELEMETRY"), t.telemetry_t)
         act, _ = log.fixed(log.on_channel(prefix + "ACTUATORS"), t.actuators_t)
         unsolicited = act[act["seq"] == protocol.ACTUATORS_UNSOLICITED_SEQ]
+        # fixed() gathers copies: nothing refers to the map, which goes with the folder
         return Replayed(_firsts(tel), _firsts(act), unsolicited, prefix, session)
 
 
@@ -131,8 +171,8 @@ def scored_run(run, replayed: Replayed):
     )
     return dataclasses.replace(
         run,
-        telemetry=replayed.telemetry[ti],
-        plant=run.states[pi],
+        telemetry=_take(replayed.telemetry, ti),
+        plant=_take(run.states, pi),
         unsolicited=replayed.unsolicited,
         recorded=run,
     )

@@ -108,8 +108,11 @@ def _own_firsts(records: np.ndarray, session) -> np.ndarray:
     """The first record of the session for each seq >= 0, in seq order."""
     if session is None:
         return records[:0]
-    seq = records["seq"].astype(np.int64)
-    keep = np.flatnonzero((records["session"] == session) & (seq >= 0))
+    seq = records["seq"]
+    own = records["session"] == session
+    if len(seq) and seq[0] >= 0 and bool(np.all(own)) and bool(np.all(seq[1:] > seq[:-1])):
+        return records  # a bench's log: one a step, in order
+    keep = np.flatnonzero(own & (seq >= 0))
     _, first = np.unique(seq[keep], return_index=True)
     return records[keep[first]]
 
@@ -257,6 +260,38 @@ def _pair_in_order(k: _Kinds):
         final,
         info_first is not False,
     )
+
+
+PEEK_EVENTS = 64  # a bench's log has its bench_info_t among its first events
+
+
+def peek_info(path) -> Any:
+    """The first well-formed bench_info_t among the first PEEK_EVENTS events of the log at
+    `path`, read with lcm's own reader, or None: what a caller needs before the whole log is
+    read (the replay's build). read_run's info is the one that counts."""
+    import lcm
+
+    t = lcmtypes.load()
+    bench_type = MessageType(t.bench_info_t)
+    try:
+        log = lcm.EventLog(str(path), "r")
+    except (OSError, ValueError):
+        return None
+    try:
+        for _ in range(PEEK_EVENTS):
+            event = log.read_next_event()
+            if event is None:
+                return None
+            if event.data[:8] == bench_type.fingerprint:
+                try:
+                    return bench_type.decode(event.data)
+                except ValueError:  # registry.MalformedMessage
+                    continue
+    except (OSError, ValueError):
+        return None
+    finally:
+        log.close()
+    return None
 
 
 def require_info(run: RunRecord, path) -> Any:
