@@ -466,9 +466,11 @@ def reference_metrics(
         # Steps the firmware answered with its bridges off, and the union of its error bits.
         "disarmed_steps": disarmed,
         "status_errors": status_errors,
-        # Simulated seconds per second of the logger's receive clock: the one figure here that
-        # depends on the machine, left out of determinism comparisons.
-        "realtime_factor": (steps - 1) * info.control_period_s / wall if wall > 0 else 0.0,
+        # The link's facts: simulated seconds per second of the logger's receive clock, the one
+        # figure here that depends on the machine, left out of determinism comparisons.
+        "link": {
+            "realtime_factor": (steps - 1) * info.control_period_s / wall if wall > 0 else 0.0
+        },
         # The true position's distance to the path's curve (logs/path_error.py), whatever the
         # set point's progress along it; None for a path the log does not describe.
         "mean_path_error_m": path_sum / n_path if n_path else None,
@@ -503,12 +505,13 @@ def reference_metrics(
         bound.result(final) if bound is not None else theorem1.not_evaluated(why_not or "no steps")
     )
     # Messages of another session, and second messages for a step that differ from the first.
-    metrics["foreign_messages"] = log.foreign
-    metrics["conflicting_messages"] = log.conflicts
-    metrics["foreign_reported_steps"] = foreign_reported
+    link = metrics["link"]
+    link["foreign_messages"] = log.foreign
+    link["conflicting_messages"] = log.conflicts
+    link["foreign_reported_steps"] = foreign_reported
     # Messages of a run type whose body is not one message of it: no run's own process sends
     # one, so somebody else is on the bus.
-    metrics["malformed_messages"] = log.malformed.count
+    link["malformed_messages"] = log.malformed.count
     # the verdict is not the scorer's arithmetic: its one home judges both scorers' metrics
     metrics["ok"] = verdict.judge(metrics) is None
     return metrics

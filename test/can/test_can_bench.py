@@ -1,6 +1,6 @@
 """A bench run over CAN against the same run over LCM: the same physics step for step (the
-plant's true state, byte for byte), the same bridge commands, the same metrics but for the keys
-that need telemetry the bus carries only every tenth step; and the files a CAN run writes."""
+plant's true state, byte for byte), the same bridge commands, the same score (the replay's) and
+other link facts; and the files a CAN run writes."""
 
 import json
 import math
@@ -18,24 +18,6 @@ from omnitrack.hil.scenario import load_scenario
 from omnitrack.messages import lcmtypes
 
 DURATION_S = 10.0
-# The keys that depend on telemetry CAN carries only on some steps, or in fewer bits: X_d and u
-# (TEL_DESIRED, TEL_U) every tenth step, U_H in Q4.11, and the duty as the PWM compare value.
-APPROXIMATE_KEYS = {
-    "mean_abs_error",
-    "max_abs_error",
-    "mean_position_error_m",
-    "max_position_error_m",
-    "energy_uRu",
-    "energy_uhRuh",
-    "saturated_fraction",
-    "peak_abs_u",
-}
-MACHINE_KEYS = {"realtime_factor"}
-# Theorem 1 needs X_d and Xdot_d on every step, which CAN does not carry (docs/theorem1.md).
-UNSAMPLED_KEYS = {"theorem1"}
-# The path clock's lag: TEL_CLOCK carries it every tenth step, so the run's last value is that of
-# the last slow step, not of the last step.
-SLOW_ONLY = {"time_lag_s"}
 
 
 def run(scenario, link, out):
@@ -98,15 +80,18 @@ def test_the_same_physics_and_commands_over_either_link(pair):
     assert len(ca["ACTUATORS"]) == steps
 
 
-def test_the_same_metrics_but_the_named_keys(pair):
+def test_the_same_score_and_the_slow_telemetry_a_cross_check(pair):
+    """The score is the replay's (logs/replay.py): bit for bit the same over either link, though
+    CAN carries X_d, u and the path clock only every tenth step; the link's facts differ."""
     name, a, b = pair
-    ma, mb = a.metrics, b.metrics
-    for key in set(ma) - APPROXIMATE_KEYS - MACHINE_KEYS - UNSAMPLED_KEYS - SLOW_ONLY:
-        assert ma[key] == mb[key], key
-    assert ma["theorem1"]["lhs"] is not None
-    assert mb["theorem1"]["lhs"] is None and "no finite X_d, Xdot_d" in mb["theorem1"]["why"]
+    ma, mb = dict(a.metrics), dict(b.metrics)
+    link_a, link_b = ma.pop("link"), mb.pop("link")
+    assert ma == mb
+    assert (link_a["name"], link_b["name"]) == ("lcm", "can") and "can" in link_b
+    assert ma["back_to_back"]["differ"] == 0 and ma["back_to_back"]["steps"] == 10000
+    assert ma["theorem1"]["lhs"] is not None  # every step's X_d, on CAN too
     assert (ma["time_lag_s"] > 0.1) == (name == "circle-timescaled"), ma["time_lag_s"]
-    # the lag CAN carries is the firmware's on the same step, to the microsecond
+    # the lag CAN's slow telemetry carries is the firmware's on the same step, to the microsecond
     types = lcmtypes.load()
 
     def lags(out):
@@ -116,13 +101,7 @@ def test_the_same_metrics_but_the_named_keys(pair):
     full, slow = lags(a.out_dir), lags(b.out_dir)
     assert sorted(slow) == [k for k in sorted(full) if k % 10 == 0]
     assert all(slow[k] == full[k] for k in slow)
-    assert mb["time_lag_s"] == full[max(slow)] and ma["time_lag_s"] == full[max(full)]
-    # the sampled figures stay close to the full-rate ones
-    for i in range(3):
-        assert mb["mean_abs_error"][i] == pytest.approx(ma["mean_abs_error"][i], rel=0.02, abs=1e-4)
-    assert mb["energy_uRu"] == pytest.approx(ma["energy_uRu"], rel=1e-4)
-    assert mb["energy_uhRuh"] == pytest.approx(ma["energy_uhRuh"], rel=1e-2, abs=1e-5)
-    assert mb["saturated_fraction"] == pytest.approx(ma["saturated_fraction"], abs=0.02)
+    assert ma["time_lag_s"] == full[max(full)]
 
 
 def test_a_can_run_writes_its_frames_as_a_candump_log(pair):

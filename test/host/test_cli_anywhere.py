@@ -171,9 +171,14 @@ def test_the_wheel_runs_the_pure_python_commands(installed, bench_log, elsewhere
     _ok(_run([omnitrack, "gains", "check", "robot.toml", "x.h"], elsewhere))
     shutil.copy(bench_log / "run.lcmlog", elsewhere / "run.lcmlog")
     assert "telemetry_t" in _ok(_run([omnitrack, "log", "info", "run.lcmlog"], elsewhere)).stdout
-    # theorem1 finds the log's scenario, and the robot file it names, in the wheel's copy
-    metrics = _ok(_run([omnitrack, "log", "metrics", "run.lcmlog", "--json"], elsewhere))
-    assert '"applies": true' in metrics.stdout
+    # theorem1 finds the log's scenario, and the robot file it names, in the wheel's copy; the
+    # replay needs a build, which the wheel has not: the log's own telemetry is scored
+    metrics = _run([omnitrack, "log", "metrics", "run.lcmlog", "--json", "--no-replay"], elsewhere)
+    assert '"applies": true' in _ok(metrics).stdout
+    refused = _run([omnitrack, "log", "metrics", "run.lcmlog"], elsewhere)
+    assert refused.returncode == 2 and refused.stdout == ""
+    assert refused.stderr.startswith("error: no host build replays a run at PWM period 4096")
+    assert "--no-replay" in refused.stderr and len(refused.stderr.splitlines()) == 1
     assert "% of the bus" in _ok(_run([omnitrack, "can", "busload"], elsewhere)).stdout
 
 

@@ -47,8 +47,10 @@ def test_metrics_agree_with_metrics_json(bench_runs):
             assert key in got
         # the bench adds which firmware ran (the executable's design record); the log has the rest
         assert set(expected) - {"design"} <= set(got)
+        # the link's section: the log's part of it, the bench adds the rest
+        assert {k: expected["link"][k] for k in got["link"]} == got["link"]
         for key, value in expected.items():
-            if key == "design":
+            if key in ("design", "link"):
                 continue
             if isinstance(value, (int, float)) and not isinstance(value, bool):
                 assert math.isclose(got[key], value, rel_tol=0, abs_tol=1e-9), key

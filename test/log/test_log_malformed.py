@@ -17,6 +17,7 @@ from hostile_support import omnitrack_here
 from log_support import ROOT
 from omnitrack.hil import bench
 from omnitrack.hil.scenario import load_scenario
+from omnitrack.logs import verdict
 from omnitrack.logs.outcome import outcomes
 from omnitrack.messages import lcmtypes
 from omnitrack.messages.registry import MalformedMessage, decode_exact
@@ -186,8 +187,8 @@ def test_short_bodies_on_a_sil_runs_bus_do_not_stop_the_bench(tmp_path):
         forger,
     )
     assert result.metrics is not None, result.message
-    # scored, and not ok: somebody else spoke on the run's bus
-    assert result.metrics["malformed_messages"] > 0 and not result.metrics["ok"]
-    assert not result.ok and " malformed (docs/security.md)" in result.message
+    # scored, and ok: none of it reached the score, but the run's line names it
+    assert result.metrics["link"]["malformed_messages"] > 0 and result.metrics["ok"]
+    assert result.ok and " malformed (docs/security.md)" in verdict.strangers(result.metrics)
     status, _, err = omnitrack_here("log", "metrics", tmp_path / "sil" / "run.lcmlog")
     assert status == 0, err

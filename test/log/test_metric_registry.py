@@ -107,7 +107,7 @@ def test_each_metric_of_a_run_made_by_hand():
     assert not m["diverged"] and m["divergence_error_m"] == 3.0
     assert m["disarmed_steps"] == 1
     assert m["status_errors"] == protocol.STATUS_ERR_ENCODER & protocol.STATUS_ERR_MASK
-    assert m["realtime_factor"] == pytest.approx(1.0, rel=1e-12)  # 3 periods in 30 ms
+    assert m["link"]["realtime_factor"] == pytest.approx(1.0, rel=1e-12)  # 3 periods in 30 ms
     assert m["mean_path_error_m"] is None and m["max_path_error_m"] is None
     assert m["off_path"] is False
     assert m["time_lag_s"] == 0.1  # the last step that carried it
@@ -126,9 +126,10 @@ def test_each_metric_of_a_run_made_by_hand():
         "causes": protocol.STATUS_FAULT_LINK | protocol.STATUS_FAULT_STALL,
     }
     assert m["theorem1"] == theorem1.not_evaluated("made by hand")
-    assert (m["foreign_messages"], m["conflicting_messages"], m["malformed_messages"]) == (2, 1, 0)
-    assert m["foreign_reported_steps"] == 0
-    assert m["ok"] is False  # two messages of another session
+    link = m["link"]
+    assert (link["foreign_messages"], link["conflicting_messages"]) == (2, 1)
+    assert (link["malformed_messages"], link["foreign_reported_steps"]) == (0, 0)
+    assert m["ok"] is False  # a second sender
 
 
 def test_a_run_with_a_non_finite_pose_has_diverged_and_one_without_a_door_has_no_door_key():
@@ -144,17 +145,31 @@ def test_a_run_with_a_non_finite_pose_has_diverged_and_one_without_a_door_has_no
     }
 
 
+def _top_level(names_of):
+    """The registry's names as metrics.json's top level has them: the link's in one section."""
+    out: list = []
+    for x in metric_registry.METRICS:
+        if x.name in names_of:
+            name = metric_registry.LINK if x.link else x.name
+            if name not in out:
+                out.append(name)
+    return out
+
+
 def test_a_run_s_keys_are_the_registry_s_in_its_order():
     m = _score(_run(X_D, X, U, [0] * 4))
     computed = [x.name for x in metric_registry.METRICS if x.compute is not None]
-    assert list(m) == computed
-    assert [x.name for x in metric_registry.METRICS if x.compute is None] == ["faults", "design"]
+    computed.remove("back_to_back")  # a replayed run's
+    assert list(m) == _top_level(computed)
+    assert list(m["link"]) == [x.name for x in metric_registry.METRICS if x.link and x.compute]
+    by_bench = [x.name for x in metric_registry.METRICS if x.compute is None]
+    assert by_bench == ["faults", "name", "wall_s", "stale_commands", "plant_saw", "can", "design"]
     assert len(metric_registry.BY_NAME) == len(metric_registry.METRICS), "a name twice"
     for metric in metric_registry.METRICS:
         assert metric.campaign in metric_registry.REDUCTIONS, metric.name
         for module in metric.by:
             assert (ROOT / "host" / "omnitrack" / module).is_file(), metric.name
-        if metric.keys and isinstance(m.get(metric.name), dict):
+        if metric.keys and not metric.link and isinstance(m.get(metric.name), dict):
             assert tuple(m[metric.name]) == metric.keys, metric.name
 
 
@@ -175,9 +190,14 @@ def _sil_run(tmp_path, name, duration_s):
 
 
 def test_the_registry_covers_exactly_the_keys_bench_runs_write(tmp_path):
-    """A door run has every key but faults; a fault run every key but door."""
-    names = {m.name for m in metric_registry.METRICS}
-    assert set(_sil_run(tmp_path, "doorway", 2.0)) == names - {"faults"}
+    """A door run has every key but faults; a fault run every key but door; a SIL run's link
+    section every key but CAN's."""
+    names = {m.name for m in metric_registry.METRICS if not m.link} | {metric_registry.LINK}
+    link = {m.name for m in metric_registry.METRICS if m.link}
+    door = _sil_run(tmp_path, "doorway", 2.0)
+    assert set(door) == names - {"faults"}
+    assert set(door["link"]) == link - {"can"}
+    assert set(door["link"]["plant_saw"]) == set(metric_registry.BY_NAME["plant_saw"].keys)
     assert set(_sil_run(tmp_path, "faults-restart", None)) == names - {"door"}
 
 
@@ -221,7 +241,7 @@ def test_the_committed_metrics_doc_is_the_registry_s():
         "docs/metrics.md differs from the registry: run scripts/gen_metrics_doc.py"
     )
     for m in metric_registry.METRICS:
-        assert f"| `{m.name}`" in doc.read_text()
+        assert f"| `{m.key}`" in doc.read_text()
 
 
 def test_the_doc_generator_writes_the_registry_s_table(tmp_path):

@@ -71,11 +71,15 @@ def _passing(tripped_metrics) -> dict:
     return m
 
 
+def _differ(m):
+    m["back_to_back"].update(differ=2, first_difference="step 7: the target sent ...")
+
+
 @pytest.mark.parametrize(
     "change, why",
     [
-        (lambda m: m.update(foreign_messages=2), "not this run's messages on its channels: 2 of"),
-        (lambda m: m.update(malformed_messages=1), "not this run's messages on its channels: 0 of"),
+        (_differ, "back-to-back: the target's bridges differ from the host build's in 2 of"),
+        (lambda m: m["link"].update(conflicting_messages=2), "a second sender on the run's"),
         (lambda m: m.update(steps=m["steps"] - 5, missing_steps=5), "lost steps: the log holds"),
         (lambda m: m.update(disarmed_steps=3), "the firmware disarmed the bridges in 3 of"),
         (lambda m: m.update(diverged=True), "the run diverged: max position error"),
@@ -90,10 +94,21 @@ def test_each_rule_fails_a_run_with_its_line(tripped, change, why):
     assert verdict.judge(m).startswith(why), verdict.judge(m)
 
 
-def test_what_the_plant_saw_fails_a_run(tripped):
+def test_what_the_plant_saw_of_a_second_sender_fails_a_run(tripped):
     m = _passing(tripped.metrics)
     assert verdict.judge(m, {"conflicts": 1}).startswith(
-        "not this run's messages on its channels: 0 of another session, 1 from a second sender"
+        "a second sender on the run's channels: 1 messages of the run's session"
+    )
+
+
+def test_strangers_are_named_but_fail_no_run(tripped):
+    """What failed its check reaches no score (logs/replay.py): it is named, not judged."""
+    m = _passing(tripped.metrics)
+    assert verdict.strangers(m) is None
+    m["link"].update(foreign_messages=2, malformed_messages=1)
+    assert verdict.judge(m, {"foreign": 3}) is None
+    assert verdict.strangers(m, {"foreign": 3}) == (
+        "refused on the run's channels: 5 of another session, 1 malformed (docs/security.md)"
     )
 
 

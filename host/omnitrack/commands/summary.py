@@ -2,6 +2,8 @@
 
 from pathlib import Path
 
+from omnitrack.logs import verdict
+
 
 def summary(metrics: dict, out_dir: Path, plot: bool = True) -> str:
     m, x = metrics["mean_abs_error"], metrics["max_abs_error"]
@@ -33,9 +35,20 @@ def summary(metrics: dict, out_dir: Path, plot: bool = True) -> str:
     if metrics.get("failsafe", {}).get("tripped") and not metrics.get("faults"):
         lines.append(f"  failsafe tripped (causes 0x{metrics['failsafe']['causes']:05x})")
     lines.append(f"  real-time factor {metrics['link']['realtime_factor']:.1f}x")
+    check = metrics.get("back_to_back")
+    if check is not None:
+        lines.append(
+            f"  back-to-back {check['steps']} steps against the host build: "
+            + (f"{check['differ']} differ" if check["differ"] else "the same bridges")
+        )
     files = [f"{out_dir}/metrics.json"] + ([f"{out_dir}/tracking.png"] if plot else [])
     # the bench's verdict (logs/verdict.py), with the faults' outcomes and what the plant saw
-    lines.append(f"  {'ok' if metrics['ok'] else 'NOT OK'}: {', '.join(files)}")
+    # strangers fail no run, but the line names them (they reach no score)
+    strangers = verdict.strangers(metrics) if "link" in metrics else None
+    lines.append(
+        f"  {'ok' if metrics['ok'] else 'NOT OK'}: {', '.join(files)}"
+        + (f"; {strangers}" if strangers else "")
+    )
     return "\n".join(lines)
 
 

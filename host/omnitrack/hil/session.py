@@ -1,6 +1,6 @@
 """The bench's messages of one run and when it sends them (docs/interfaces.md, One run): BENCH
-once before step 0; PATH (waypoint runs) and RUN start, repeated every RUN_REPEAT_S until the
-plant reports step 0 answered; RUN stop once the plant has run the last step, while it still
+before step 0, and BENCH, PATH (waypoint runs) and RUN start, repeated every RUN_REPEAT_S until
+the plant reports step 0 answered; RUN stop once the plant has run the last step, while it still
 records, so that the log holds the end of the run."""
 
 from omnitrack.design import waypoints
@@ -110,6 +110,8 @@ class Session:
         if stepped and not self.stop_sent:
             self.end()
         if self.configuring and not started and now >= self.next_start:
+            # repeated with the start: the log needs it, and a flood may cost a datagram
+            self.transport.publish(self.prefix + "BENCH", self.bench)
             if self.path is not None:
                 self.transport.publish(self.prefix + "PATH", self.path)
             self.transport.publish(self.prefix + "RUN", self.start)

@@ -178,7 +178,8 @@ def replay_argv(plant: Path, firmware_options: list[str]) -> list[str]:
     return [str(plant), "--sil", *firmware_options]
 
 
-# Each replay plant of mk/hil.mk (Target.replay_plant) and the SIL port it links, whose board.json gives its period.
+# Each replay plant of mk/hil.mk (Target.replay_plant) and the SIL port it links, whose
+# board.json gives its period.
 REPLAY_PORTS = {
     "omnitrack-plant": "posix-sil",
     "omnitrack-plant-stm32f405-pwm": "posix-sil-stm32f405-pwm",
@@ -201,5 +202,6 @@ def replay_of(info, root: Path | None = None) -> list[str]:
         periods.append(str(period))
     raise InputError(
         f"no host build replays a run at PWM period {info.pwm_period_counts} (built: "
-        f"{', '.join(periods) or 'none'}; make builds them)"
+        f"{', '.join(periods) or 'none'}; make builds them, and --no-replay scores the log's "
+        f"own telemetry)"
     )

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from omnitrack.errors import InputError
+from omnitrack.errors import InputError, OmnitrackError
 from omnitrack.logs.lcmlog import LcmLog
 from omnitrack.logs.malformed import Malformed
 from omnitrack.messages import lcmtypes, protocol
@@ -262,35 +262,27 @@ def _pair_in_order(k: _Kinds):
     )
 
 
-PEEK_EVENTS = 64  # a bench's log has its bench_info_t among its first events
+PEEK_BYTES = 1 << 20  # a bench's log has its bench_info_t within its first events
 
 
 def peek_info(path) -> Any:
-    """The first well-formed bench_info_t among the first PEEK_EVENTS events of the log at
-    `path`, read with lcm's own reader, or None: what a caller needs before the whole log is
-    read (the replay's build). read_run's info is the one that counts."""
-    import lcm
-
+    """The first well-formed bench_info_t in the first PEEK_BYTES of the log at `path`, or None:
+    what a caller needs before the whole log is read (the replay's build). read_run's info is
+    the one that counts. (lcm's own reader is not asked: a length field of 2^31 crashes it.)"""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(PEEK_BYTES)
+        log = LcmLog(path, data=head)
+    except (OSError, OmnitrackError):
+        return None
     t = lcmtypes.load()
     bench_type = MessageType(t.bench_info_t)
-    try:
-        log = lcm.EventLog(str(path), "r")
-    except (OSError, ValueError):
-        return None
-    try:
-        for _ in range(PEEK_EVENTS):
-            event = log.read_next_event()
-            if event is None:
-                return None
-            if event.data[:8] == bench_type.fingerprint:
-                try:
-                    return bench_type.decode(event.data)
-                except ValueError:  # registry.MalformedMessage
-                    continue
-    except (OSError, ValueError):
-        return None
-    finally:
-        log.close()
+    everything = np.arange(log.events)
+    for i in np.flatnonzero(log.fingerprints(everything) == _fingerprint(t.bench_info_t)):
+        try:
+            return bench_type.decode(log.data(int(i)))
+        except ValueError:  # registry.MalformedMessage
+            continue
     return None
 
 

@@ -58,8 +58,10 @@ def path_failure(metrics: dict) -> str | None:
 def strangers(metrics: dict, plant_saw: dict | None = None) -> str | None:
     """The messages on the run's channels that failed their check (another session, a body
     that is not one message), named in the run's line; None if there were none. They fail no
-    run: none of them reaches the score."""
-    link, saw = metrics["link"], plant_saw or {}
+    run: none of them reaches the score. `plant_saw`: the plant's counts (default: those the
+    bench put in metrics.json's link section)."""
+    link = metrics["link"]
+    saw = plant_saw if plant_saw is not None else link.get("plant_saw", {})
     foreign = link["foreign_messages"] + link["foreign_reported_steps"] + saw.get("foreign", 0)
     malformed = link["malformed_messages"] + saw.get("malformed", 0)
     if foreign or malformed:
