@@ -1,5 +1,6 @@
 """Compares two sets of bench runs, run by run: the metrics.json keys both sides have, equal
-except realtime_factor, and the commands of run.lcmlog's ACTUATORS byte for byte, in order:
+except the link's facts (its section `link`, and realtime_factor of a revision from before it),
+and the commands of run.lcmlog's ACTUATORS byte for byte, in order:
 every field but the type's fingerprint and the session, which each run draws at random (a
 revision from before sessions has neither the field nor its fingerprint).
 
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import lcm
 
-IGNORED = {"realtime_factor"}
+IGNORED = {"realtime_factor", "link"}
 
 
 def runs(root: Path) -> dict:

@@ -166,13 +166,18 @@ SIL = "links/sil/link.toml"
         (POSIX, 'toolchain = "host"', 'tool_chain = "host"', "board.tool_chain: unknown key"),
         (POSIX, "[pwm]", "[pwn]", "[pwm]: a table of period_counts"),
         (POSIX, 'name = "posix"', 'name = "posix3"', "board.name: 'posix3' is not its folder's"),
-        (POSIX, '"lcm", "can", "sil"', '"lcm", "can", "usb"', "board.links: no link 'usb'"),
+        (POSIX, '"lcm", "can", "sil"', '"lcm", "can", "sil", "usb"', "board.links: no link 'usb'"),
         (POSIX, '"lcm", "can", "sil"', '"lcm", "lcm"', "board.links: a link named twice"),
         (POSIX, '"ot_run_options.c"]', '"ot_run_option.c"]', "'ot_run_option.c' is not a .c file"),
         (POSIX, '"ot_run_options.c"]', "]", "ot_run_options.c is in the folder but not declared"),
         (POSIX, '"ot_run_options.c"]', '"../lcm/main.c"]', "is not a path inside the folder"),
         (POSIX, 'pwm_of = "stm32f405"', 'pwm_of = "stm32f407"', "pwm_of: no board 'stm32f407'"),
-        (POSIX, 'links = ["can"]', 'links = ["stm32-can"]', "'stm32-can' is not in board.links"),
+        (
+            POSIX,
+            'links = ["can", "sil"]',
+            'links = ["stm32-can"]',
+            "'stm32-can' is not in board.links",
+        ),
         # a variant of the board's own link would take the folder of its second link's image
         (
             POSIX,

@@ -76,8 +76,8 @@ def _request(name, tmp_path, **fields):
 
 
 def test_the_run_configuration_goes_out_in_order_on_the_fake_transport(tmp_path):
-    """BENCH once; PATH then RUN start every RUN_REPEAT_S until step 0 is answered; RUN stop once
-    the last step is run; the same bytes on every repeat."""
+    """BENCH, then PATH and RUN start; BENCH, PATH and RUN again every RUN_REPEAT_S until step 0
+    is answered; RUN stop once the last step is run; the same bytes on every repeat."""
     types = lcmtypes.load()
     req = _request("doorway", tmp_path, seed=11)
     sender, listener = FakeTransport("session"), FakeTransport("session")
@@ -101,7 +101,10 @@ def test_the_run_configuration_goes_out_in_order_on_the_fake_transport(tmp_path)
     finally:
         sender.close()
         listener.close()
-    assert [ch for ch, _ in got] == ["T_BENCH", "T_PATH", "T_RUN", "T_PATH", "T_RUN", "T_RUN"]
+    channels = [ch for ch, _ in got]
+    assert channels == ["T_BENCH", "T_PATH", "T_RUN", "T_BENCH", "T_PATH", "T_RUN", "T_RUN"]
+    assert got[3] == got[0]
+    del got[3]
     info = types.bench_info_t.decode(got[0][1])
     assert (info.scenario, info.seed, info.steps, info.has_door) == ("doorway", 11, 500, 1)
     assert (info.trajectory, info.time_scaling) == (protocol.TRAJ_PATH, 0)
@@ -305,7 +308,7 @@ def test_a_fake_watch_sees_what_the_bus_carried():
 def test_a_log_not_kept_is_scored_in_memory_to_the_same_metrics(tmp_path, monkeypatch):
     """A run that keeps no log writes it to memory (bench.MEMORY_DIR), scores it there and
     removes it: the metrics are those of the same run with its log on disk, key for key (but
-    realtime_factor, the logger's wall clock), and no log is left anywhere."""
+    link's section: the logger's wall clock), and no log is left anywhere."""
     memory = tmp_path / "memory"
     memory.mkdir()
     monkeypatch.setattr(bench, "MEMORY_DIR", memory)
@@ -336,7 +339,7 @@ def test_a_log_not_kept_is_scored_in_memory_to_the_same_metrics(tmp_path, monkey
     assert seen[0].parent == tmp_path / "keep-True"
     assert seen[1].parent.parent == memory  # scored where it was written
     assert list(memory.iterdir()) == []
-    del metrics[True]["realtime_factor"], metrics[False]["realtime_factor"]
+    del metrics[True]["link"], metrics[False]["link"]
     assert metrics[True] == metrics[False]
 
 

@@ -294,7 +294,7 @@ def test_the_progress_line_is_drawn_on_a_terminal_only(tmp_path, target):
 
 
 def _metrics(row: dict) -> dict:
-    return {k: v for k, v in row.items() if k.startswith("m.") and k != "m.realtime_factor"}
+    return {k: v for k, v in row.items() if k.startswith("m.") and not k.startswith("m.link.")}
 
 
 def test_a_sil_campaign_scores_as_the_lcm_one_and_its_worst_runs_reproduce_alone(tmp_path, target):

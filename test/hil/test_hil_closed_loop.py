@@ -10,6 +10,7 @@ from reference_scorer import assert_same_metrics, reference_metrics
 
 from hil_support import SCENARIOS, hil_cli
 from omnitrack.hil import bench
+from omnitrack.hil import target as hil_target
 from omnitrack.hil.scenario import design_of, load_scenario
 from omnitrack.logs import metrics as run_metrics
 
@@ -101,11 +102,11 @@ def _noisy_scenario(tmp_path, seed):
 
 
 def test_same_seed_gives_identical_metrics(tmp_path, target):
-    """Every key but realtime_factor (wall-clock) must match bit for bit."""
+    """Every key but the link's (the wall clock's) must match bit for bit."""
     a, _ = run(tmp_path / "a", target, None, scenario=_noisy_scenario(tmp_path, 7), duration=4.0)
     b, _ = run(tmp_path / "b", target, None, scenario=_noisy_scenario(tmp_path, 7), duration=4.0)
     c, _ = run(tmp_path / "c", target, None, scenario=_noisy_scenario(tmp_path, 8), duration=4.0)
-    strip = lambda m: {k: v for k, v in m.items() if k != "realtime_factor"}  # noqa: E731
+    strip = lambda m: {k: v for k, v in m.items() if k != "link"}  # noqa: E731
     assert strip(a) == strip(b)
     # The seed does reach the noise: another seed gives other errors.
     assert a["mean_abs_error"] != c["mean_abs_error"]
@@ -114,15 +115,16 @@ def test_same_seed_gives_identical_metrics(tmp_path, target):
 def test_metrics_recomputed_from_the_log_agree(tmp_path, target):
     m, out = run(tmp_path, target, "circle", duration=3.0)
     saved = json.loads((out / "metrics.json").read_text())
-    again = run_metrics.compute_metrics(out / "run.lcmlog", design_of=design_of)
+    # the firmware's runs are scored on the host build's replay; the stand-in's on its own
+    replay = (lambda info: hil_target.replay_of(info)) if target == "posix" else None
+    again = run_metrics.compute_metrics(out / "run.lcmlog", design_of=design_of, replay=replay)
     # and the design, which the log does not carry: the robot file the firmware was built from
     assert saved.keys() == m.keys() == again.keys() | {"design"}
     design = saved.pop("design")
-    if target == "posix":  # the stand-in carries no gains header
-        assert design == {
-            "robot_file": "gains/paper_robot.toml",
-            "sha256": hashlib.sha256(Path("gains/paper_robot.toml").read_bytes()).hexdigest(),
-        }
+    # of the link's facts, the log gives some; the bench adds the others
+    link, again_link = saved.pop("link"), again.pop("link")
+    assert set(again_link) < set(link)
+    assert all(link[k] == v for k, v in again_link.items()), (link, again_link)
     for key in saved:
         if isinstance(saved[key], float):
             assert again[key] == pytest.approx(saved[key], rel=1e-9, abs=1e-12), key
@@ -148,7 +150,7 @@ def test_realtime_mode_paces_steps_to_the_wall_clock(tmp_path, target):
     timing = json.loads((tmp_path / "timing.json").read_text())
     # Step k is sent no earlier than k periods after step 0 was answered.
     assert timing["plant_loop_wall_s"] >= 0.499
-    assert json.loads((tmp_path / "metrics.json").read_text())["realtime_factor"] <= 1.001
+    assert json.loads((tmp_path / "metrics.json").read_text())["link"]["realtime_factor"] <= 1.001
     assert (tmp_path / "tracking.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "real-time factor" in proc.stdout and "ok:" in proc.stdout
 

@@ -1,7 +1,7 @@
 """Forged traffic during a run, from a process that reads the run's channels off the process
-list as any user can: blind forgeries (without the session) are ignored, counted and leave the
-physics exactly as in a clean run; forgeries that copy the session from the bus are caught as
-second senders; either way the run is not reported ok (docs/security.md)."""
+list as any user can: blind forgeries (without the session) are ignored, counted, named on the
+run's line and leave the physics and the score exactly as in a clean run; forgeries that copy the
+session from the bus are caught as second senders, and fail the run (docs/security.md)."""
 
 import re
 import time
@@ -12,6 +12,7 @@ from bus_attack import run_under_attack
 from hil_support import ROOT
 from omnitrack.hil import bench
 from omnitrack.hil.scenario import load_scenario
+from omnitrack.logs import verdict
 from omnitrack.messages import lcmtypes, protocol
 
 SCENARIO = ROOT / "hil" / "scenarios" / "rose-feasible.toml"
@@ -40,6 +41,11 @@ def plant_states(out):
         for e in lcm.EventLog(str(out / "run.lcmlog"), "r")
         if e.channel.endswith("_PLANT")
     ]
+
+
+def score(result) -> dict:
+    """metrics.json but its link section: what no link and no stranger changes."""
+    return {k: v for k, v in result.metrics.items() if k != "link"}
 
 
 def sniff_session(lc, prefix, done):
@@ -104,11 +110,14 @@ def test_a_blind_forger_is_ignored_counted_and_reported(tmp_path):
     )
     assert clean.ok, clean.message
     forged = run_with(tmp_path, "blind", full_duty_stream(lambda s: 12345))
-    assert not forged.ok
-    assert "another session" in forged.message
-    assert forged.metrics["foreign_messages"] > 0 or forged.timing["plant_saw"]["foreign"] > 0
+    # named on the run's line, and failing nothing: none of it was acted on or scored
+    assert forged.ok, forged.message
+    assert "another session" in verdict.strangers(forged.metrics)
+    link = forged.metrics["link"]
+    assert link["foreign_messages"] > 0 or link["plant_saw"]["foreign"] > 0
     # nothing the forger sent was acted on: the physics is the clean run's, bit for bit
     assert plant_states(forged.out_dir) == plant_states(clean.out_dir)
+    assert score(forged) == score(clean)
 
 
 def test_a_forger_that_copies_the_session_is_caught_as_a_second_sender(tmp_path):
@@ -117,6 +126,6 @@ def test_a_forger_that_copies_the_session_is_caught_as_a_second_sender(tmp_path)
     # caught either way: as a second sender, or as a command ahead of its step (out of order)
     assert re.search(r"second sender|another session|out-of-order", forged.message), forged.message
     if forged.metrics is not None:
-        saw = forged.timing["plant_saw"]
-        caught = forged.metrics["conflicting_messages"] + saw.get("conflicts", 0)
-        assert caught > 0 or forged.metrics["foreign_reported_steps"] > 0, forged.metrics
+        link = forged.metrics["link"]
+        caught = link["conflicting_messages"] + link["plant_saw"].get("conflicts", 0)
+        assert caught > 0 or link["foreign_reported_steps"] > 0, forged.metrics

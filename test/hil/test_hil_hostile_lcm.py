@@ -15,6 +15,7 @@ from bus_attack import run_under_attack
 from hil_support import ROOT
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
+from omnitrack.logs import verdict
 from omnitrack.messages import lcmtypes, protocol
 
 SCENARIO = ROOT / "hil" / "scenarios" / "rose-feasible.toml"
@@ -90,23 +91,24 @@ def test_hostile_lengths_neither_crash_nor_steer_and_are_counted(tmp_path, targe
     )
     result = run_under_attack(req, attack)
     # Both survived and nothing was acted on: a forged stop or path would have ended or
-    # changed the run, a message decoded under another session would count as foreign. The
-    # run is not ok all the same: somebody else spoke on its bus, and the verdict says so.
+    # changed the run, a message decoded under another session would count as foreign. None of
+    # it reached the score: the run is ok, and its line names what was refused.
     m = result.metrics
-    assert not result.ok and not m["ok"]
-    assert result.message.startswith("not this run's messages on its channels: 0 of another")
-    assert "0 from a second sender" in result.message and " malformed" in result.message
+    assert result.ok and m["ok"], result.message
+    strangers = verdict.strangers(m)
+    assert strangers.startswith("refused on the run's channels: 0 of another session, ")
+    assert strangers.endswith(" malformed (docs/security.md)")
     assert m["missing_steps"] == 0 and m["disarmed_steps"] == 0
     assert m["steps"] == m["expected_steps"] == sc.steps(1.5)
     assert not m["failsafe"]["tripped"] and not m["diverged"]
-    assert m["foreign_messages"] == m["conflicting_messages"] == 0
+    assert m["link"]["foreign_messages"] == m["link"]["conflicting_messages"] == 0
     assert result.timing["plant_saw"]["foreign"] == 0
     to_plant = sum(ch != "SENSORS" for ch, _ in hostile(lcmtypes.load()))
     plant_refused = refused(result.out_dir / "plant.stderr.txt", "plant")
     assert plant_refused >= to_plant
     assert result.timing["plant_saw"]["malformed"] == plant_refused
     # the log holds them too (the plant logs every message on the run's channels)
-    assert m["malformed_messages"] > 0
+    assert m["link"]["malformed_messages"] > 0
     if transport == "sil":
         # the firmware in the plant's process sees the bench's RUN and PATH
         assert refused(result.out_dir / "plant.stderr.txt", "sil") >= len(COUNTS) + 1 + 3

@@ -78,6 +78,10 @@ def test_pil_commands_equal_the_posix_build_command_for_command(tmp_path, scenar
     assert first is None, f"the commands differ first at #{first}"
     assert len(a) == len(b)
     assert compare_runs.compare(posix.out_dir, pil.out_dir) == []
+    # one score: the host build's replay at the image's PWM period, bit for bit, on either target
+    score = [{k: v for k, v in r.metrics.items() if k != "link"} for r in (posix, pil)]
+    assert score[0] == score[1]
+    assert score[1]["back_to_back"]["differ"] == 0 and score[1]["back_to_back"]["steps"] >= 5_000
     # The image's own figures, read from the guest after the run.
     fig = pil.timing["pil"]
     steps = fig["instructions"]["steps"]

@@ -80,14 +80,16 @@ def test_sil_refuses_another_target(tmp_path):
 
 def test_a_blind_forger_on_the_bus_of_a_sil_run_is_ignored_counted_and_reported(tmp_path):
     """The bench's messages still travel over LCM in SIL: a forger's ACTUATORS, TELEMETRY and RUN
-    of another session, sent while the run steps, are counted as foreign and not acted on."""
+    of another session, sent while the run steps, are counted as foreign, named on the run's line,
+    and neither acted on nor scored."""
     import time
 
     import lcm
     from bus_attack import run_under_attack
 
+    from omnitrack.logs import verdict
     from omnitrack.messages import lcmtypes, protocol
-    from test_hil_forgery import plant_states
+    from test_hil_forgery import plant_states, score
 
     def attack(url, prefix, done):
         types = lcmtypes.load()
@@ -116,7 +118,9 @@ def test_a_blind_forger_on_the_bus_of_a_sil_run_is_ignored_counted_and_reported(
     forged = run_under_attack(
         _request(tmp_path / "forged", "rose-feasible", "sil", pace=1, duration_s=2.0), attack
     )
-    assert not forged.ok
-    assert "another session" in forged.message, forged.message
-    # nothing the forger sent was acted on: the physics is the clean run's, bit for bit
+    # named, and failing nothing: nothing the forger sent was acted on or scored
+    assert forged.ok, forged.message
+    assert "another session" in verdict.strangers(forged.metrics)
+    assert forged.metrics["link"]["foreign_messages"] > 0
     assert plant_states(forged.out_dir) == plant_states(clean.out_dir)
+    assert score(forged) == score(clean)

@@ -10,7 +10,7 @@ from omnitrack.commands.progress import ProgressDisplay
 from omnitrack.commands.summary import summary
 from omnitrack.design import ranges
 from omnitrack.errors import InputError, RunError
-from omnitrack.hil import bench, processes, table5, target, transport, variants
+from omnitrack.hil import bench, compiled, processes, table5, target, transport, variants
 from omnitrack.hil.request import Request, Result
 from omnitrack.hil.scenario import (
     CONTROLLERS,
@@ -269,6 +269,26 @@ def design_fields(design, target_name: str, link: str, scenarios, quiet: bool = 
     }
 
 
+def firmware_fields(firmware, scenarios, quiet: bool = False) -> dict:
+    """The Request fields of a run with --firmware built with another robot file's gains than
+    the build's (as the hash it carries says): the plant of that design's build, built first if
+    missing or stale, whose SIL firmware replays the run (logs/replay.py); none for a firmware
+    of the build's own gains, or of no robot file beside the scenarios'."""
+    if firmware is None or not scenarios:
+        return {}
+    carried = compiled.compiled_sha256(Path(firmware))
+    if carried is None or carried == compiled.compiled_sha256(bench.plant_executable()):
+        return {}
+    robots = sorted({p for sc in scenarios for p in Path(sc.robot.path).parent.glob("*.toml")})
+    robot = next((r for r in robots if compiled.file_sha256(r) == carried), None)
+    if robot is None:
+        return {}
+    variant = variants.prepare(
+        robot, "posix", "sil", scenarios, on_build=None if quiet else announce_build
+    )
+    return {"plant_executable": variant.plant}
+
+
 def _shared(args, link: str = "lcm") -> dict:
     """The Request fields that `run` and `table5` take from the same options."""
     if args.design is not None and args.firmware is not None:
@@ -305,6 +325,7 @@ def run_one(args):
         options["port"] = args.lcm_port
     shared = _shared(args, link)
     shared.update(design_fields(args.design, args.target, link, [scenario], args.quiet))
+    shared.update(firmware_fields(args.firmware, [scenario], args.quiet))
     req = Request(
         scenario=scenario,
         controller=args.controller,
@@ -370,6 +391,8 @@ def run_table5(args):
             args.design, args.target, link, [r.scenario for r in reqs], args.quiet
         )
         reqs = [dataclasses.replace(r, **fields) for r in reqs]
+    fields = firmware_fields(args.firmware, [r.scenario for r in reqs], args.quiet)
+    reqs = [dataclasses.replace(r, **fields) for r in reqs]
     jobs = args.jobs or min(len(reqs), len(processes.LOCKSTEP_CPUS.cpus))
     display = ProgressDisplay(enabled=not args.quiet)
 

@@ -68,6 +68,13 @@ def plant_executable(root: Path | None = None) -> Path:
     return (root or builddir.build_dir()).joinpath("hil", "omnitrack-plant")
 
 
+def _build_tree(plant_exe: Path) -> Path | None:
+    """The build tree whose plant `plant_exe` is (its hil/ folder's parent), or None: an
+    executable named by hand replays with the build directory's."""
+    plant_exe = Path(plant_exe)
+    return plant_exe.parent.parent if plant_exe.parent.name == "hil" else None
+
+
 def _prefix() -> str:
     return f"OT{os.getpid()}R{next(_runs)}_"
 
@@ -193,6 +200,17 @@ def run(
         None if req.plant_executable is not None else builddir.MAKE_HINT,
     )
     design = _design(req, plant_exe if link_type.in_process_target else tgt.executable)
+    # The host build that replays the run, at the target's PWM period with the design's gains
+    # (the run's plant's build tree): refused now, before anything starts, if it is not built.
+    replay = (
+        None
+        if tgt.replay_plant is None
+        else target.replay_for(
+            board.pwm_period_counts,
+            tgt.run_args(sc.failsafe.firmware_args()),
+            _build_tree(plant_exe),
+        )
+    )
     params = sc.plant_params(
         req.plant, pwm_period_counts=board.pwm_period_counts, seed=seed, overrides=overrides
     )
@@ -209,8 +227,9 @@ def run(
         # Random, so that no other run's or forger's messages pass for this run's by chance.
         session_id = req.session if req.session is not None else secrets.randbits(63) or 1
         link.set_session(session_id)
-        replay = (board.pwm_period_counts, tgt.run_args(sc.failsafe.firmware_args()))
-        session = Session(link, prefix, types, req, steps, seed, session_id, replay)
+        firmware_options = tgt.run_args(sc.failsafe.firmware_args())
+        facts = (board.pwm_period_counts, firmware_options)
+        session = Session(link, prefix, types, req, steps, seed, session_id, facts)
         out = Path(req.out_dir)
         make_dir(out)
         if on_start is not None:
@@ -219,7 +238,18 @@ def run(
         try:
             return _run(
                 _Run(
-                    req, on_progress, link, session, tgt, plant_exe, params, steps, out, cpu, design
+                    req,
+                    on_progress,
+                    link,
+                    session,
+                    tgt,
+                    plant_exe,
+                    params,
+                    steps,
+                    out,
+                    cpu,
+                    design,
+                    replay,
                 )
             )
         finally:
@@ -298,6 +328,7 @@ class _Run:
     out: Path
     cpu: int | None
     design: dict
+    replay: list | None  # the argv of the host build that replays it (logs/replay.py)
 
     def failed(self, message, metrics=None, timing=None) -> Result:
         return Result(Status.FAILED, self.req.label, self.out, message, metrics, timing, self.cpu)
@@ -520,8 +551,7 @@ def _score(run: _Run, procs: _Processes, log_path: Path, wall: float) -> tuple[d
     sc = run.req.scenario
     scoring = time.monotonic()
     robot, unknown = compiled.design_robot(run.design, sc.robot)
-    replay = run.tgt.replay(run.plant_exe, sc.failsafe.firmware_args())
-    metrics = compute_metrics(log_path, design=robot, design_unknown=unknown, replay=replay)
+    metrics = compute_metrics(log_path, design=robot, design_unknown=unknown, replay=run.replay)
     if sc.faults:
         metrics["faults"] = outcomes(
             log_path, sc.faults, board_pwm_period(run.params), run.session.session

@@ -110,8 +110,9 @@ class Session:
         if stepped and not self.stop_sent:
             self.end()
         if self.configuring and not started and now >= self.next_start:
-            # repeated with the start: the log needs it, and a flood may cost a datagram
-            self.transport.publish(self.prefix + "BENCH", self.bench)
+            if self.next_start > 0.0:
+                # repeated with the start: the log needs it, and a flood may cost a datagram
+                self.transport.publish(self.prefix + "BENCH", self.bench)
             if self.path is not None:
                 self.transport.publish(self.prefix + "PATH", self.path)
             self.transport.publish(self.prefix + "RUN", self.start)

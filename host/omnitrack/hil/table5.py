@@ -119,7 +119,8 @@ def run(
             }
         )
     first = reqs[0]
-    exe = first.plant_executable or target.create(first.target, first.firmware).executable
+    # what ran the control: the firmware, or in SIL the plant that holds it
+    exe = first.firmware or first.plant_executable or target.create(first.target).executable
     if first.design is not None:
         gains = str(first.design["robot_file"])
     else:

@@ -33,9 +33,10 @@ class Target(abc.ABC):
     # runs on the plant's core (processes.CpuPool): a process that hands control back and forth
     # with the plant every step does; an emulator with threads of its own does better unpinned
     share_core: ClassVar[bool] = True
-    # The plant build beside the run's whose SIL firmware, at this target's PWM period, replays
-    # its runs for the score and the back-to-back check (logs/replay.py, mk/hil.mk); None: the
-    # control is not the firmware's portable core, and the log's own telemetry is scored.
+    # The plant of a build tree whose SIL firmware, at this target's PWM period, replays its
+    # runs for the score and the back-to-back check (logs/replay.py, REPLAY_PORTS); a design's
+    # build makes it. None: the control is not the firmware's portable core, and the log's own
+    # telemetry is scored.
     replay_plant: ClassVar[str | None] = "omnitrack-plant"
 
     def __init__(self, executable: Path | None = None, variant: str = "posix"):
@@ -76,14 +77,6 @@ class Target(abc.ABC):
         """The firmware's options for one run: the supervisor's settings (the posix build's
         ot_run_options); a target without them takes none."""
         return []
-
-    def replay(self, plant_exe: Path, failsafe_args: list[str]) -> list[str] | None:
-        """The argv of the host build that replays this target's runs, with the run's firmware
-        options, beside the run's plant `plant_exe`; None if there is none (replay_plant)."""
-        if self.replay_plant is None:
-            return None
-        exe = Path(plant_exe).with_name(self.replay_plant)
-        return replay_argv(exe, self.run_args(failsafe_args))
 
     def check_link(self, link) -> None:  # noqa: B027 (most targets take any variant's link)
         """Refuses, before anything starts, a transport's options this target cannot use."""
@@ -178,18 +171,17 @@ def replay_argv(plant: Path, firmware_options: list[str]) -> list[str]:
     return [str(plant), "--sil", *firmware_options]
 
 
-# Each replay plant of mk/hil.mk (Target.replay_plant) and the SIL port it links, whose
-# board.json gives its period.
+# Each replay plant of mk/hil.mk and the SIL port it links, whose board.json gives its period.
 REPLAY_PORTS = {
     "omnitrack-plant": "posix-sil",
     "omnitrack-plant-stm32f405-pwm": "posix-sil-stm32f405-pwm",
 }
 
 
-def replay_of(info, root: Path | None = None) -> list[str]:
-    """The argv of the host build that replays a logged run (its bench_info_t): the plant
-    whose SIL firmware counts in the run's PWM period, with the run's firmware options; in the
-    build directory, or in the build tree `root` (a design's)."""
+def replay_for(pwm_period: int, firmware_options: list[str], root: Path | None = None) -> list:
+    """The argv of the host build that replays a run whose bridges count in `pwm_period`, with
+    the run's firmware options: the plant whose SIL firmware has that period, in the build
+    directory, or in the build tree `root` (a design's). InputError where none is built."""
     tree = root or builddir.build_dir()
     periods = []
     for plant, port in REPLAY_PORTS.items():
@@ -197,11 +189,16 @@ def replay_of(info, root: Path | None = None) -> list[str]:
             period = read_board(tree / "firmware" / port / "board.json").pwm_period_counts
         except InputError:
             continue  # not built
-        if period == info.pwm_period_counts:
-            return replay_argv(tree / "hil" / plant, info.firmware_options.split())
+        if period == pwm_period and (tree / "hil" / plant).is_file():
+            return replay_argv(tree / "hil" / plant, firmware_options)
         periods.append(str(period))
     raise InputError(
-        f"no host build replays a run at PWM period {info.pwm_period_counts} (built: "
+        f"no host build replays a run at PWM period {pwm_period} (built: "
         f"{', '.join(periods) or 'none'}; make builds them, and --no-replay scores the log's "
         f"own telemetry)"
     )
+
+
+def replay_of(info, root: Path | None = None) -> list[str]:
+    """replay_for a logged run: its bench_info_t's PWM period and firmware options."""
+    return replay_for(info.pwm_period_counts, info.firmware_options.split(), root)

@@ -118,7 +118,8 @@ def _artefacts(root: Path, target_name: str, link: str) -> tuple[Path | None, Pa
 
 
 def _replay_plant(plant: Path, target_name: str) -> list[Path]:
-    """The tree's plant that replays the runs of `target_name`, if not `plant` itself."""
+    """The tree's plant that replays the runs of `target_name` (at its board's PWM period), if
+    not `plant` itself."""
     name = target.lookup(target_name).replay_plant
     return [] if name is None or name == plant.name else [plant.with_name(name)]
 

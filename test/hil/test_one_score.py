@@ -1,0 +1,108 @@
+"""One score for one run: metrics.json outside its link section is bit-identical over SIL, LCM
+and CAN, since X_d, u and the path clock come from the host build's replay of the run's recorded
+inputs (host/omnitrack/logs/replay.py), not from the link's telemetry; every run is a
+back-to-back test of the target against that replay; and a firmware whose law differs from the
+design the bench was given fails it at the first step that differs."""
+
+import json
+import subprocess
+
+import pytest
+
+from hil_support import ROOT, SCENARIOS
+from omnitrack.hil import bench, variants
+from omnitrack.hil.request import Request
+from omnitrack.hil.scenario import load_scenario
+
+# The scenarios and durations of the acceptance (None: the scenario's own).
+RUNS = {
+    "circle": 10.0,
+    "circle-timescaled": 10.0,
+    "doorway": None,
+    "rose-feasible-onpath": 60.0,
+    "faults-cut": None,
+}
+LINKS = ("sil", "lcm", "can")
+
+
+def _run(out, scenario, link, duration_s, **kw):
+    sc = load_scenario(SCENARIOS / f"{scenario}.toml")
+    return bench.run(
+        Request(
+            scenario=sc,
+            controller="robust",
+            plant=sc.default_plant,
+            out_dir=out,
+            duration_s=duration_s,
+            seed=1,
+            transport=link,
+            plot=False,
+            **kw,
+        )
+    )
+
+
+@pytest.fixture(scope="module", params=list(RUNS))
+def runs(request, tmp_path_factory):
+    base = tmp_path_factory.mktemp(request.param)
+    return request.param, {
+        link: _run(base / link, request.param, link, RUNS[request.param]) for link in LINKS
+    }
+
+
+def test_the_score_is_bit_identical_over_every_link(runs):
+    name, by_link = runs
+    scores = {}
+    for link, result in by_link.items():
+        assert result.metrics is not None, (link, result.message)
+        # through JSON, as metrics.json has it: floats compared as written, bit for bit
+        m = json.loads((result.out_dir / "metrics.json").read_text())
+        assert m.pop("link")["name"] == link
+        scores[link] = m
+    assert scores["lcm"] == scores["sil"], name
+    assert scores["can"] == scores["sil"], name
+    check = scores["sil"]["back_to_back"]
+    assert check["differ"] == 0 and check["target_only"] == 0, check
+    assert check["steps"] == scores["sil"]["steps"] > 0
+    assert scores["sil"]["theorem1"]["lhs"] is not None or name.startswith("faults")
+    # faults-cut's trip is its stated outcome: the run passes, on each link alike
+    assert all(r.ok for r in by_link.values()), {k: r.message for k, r in by_link.items()}
+
+
+# The bit of K_P's first gain (Q4.27) flipped. Its last bit changes K_P e by under a thousandth
+# of an LSB of Q11.20, a change no bridge command shows (it counts 1/4096 of the supply): the
+# bridges of such a firmware are the design's, bit for bit, over a 20 s circle. Bit 16 changes
+# the gain by 0.04 %, which they show within the first second.
+FLIPPED_BIT = 16
+
+
+def _flipped_firmware(tmp_path, bit=FLIPPED_BIT):
+    """The posix LCM firmware built, as a design's build is (hil/variants.py), with the paper
+    robot's gains header but for one bit of K_P's first gain: it still names the paper robot's
+    file, so the bench takes it for that design."""
+    text = (ROOT / "gains" / "paper_robot_gains.h").read_text()
+    head, sep, rest = text.partition("static const int32_t OT_KP[3] = {")
+    first, comma, tail = rest.partition(",")
+    flipped = str(int(first.strip()) ^ (1 << bit))
+    vdir = tmp_path / "flipped"
+    (vdir / "gains").mkdir(parents=True)
+    (vdir / "gains" / variants.HEADER).write_text(head + sep + "\n    " + flipped + comma + tail)
+    exe = vdir / "firmware" / "posix" / "omnitrack-fw"
+    proc = subprocess.run(
+        variants._make_argv(ROOT, vdir, [exe]), capture_output=True, text=True, timeout=600
+    )
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    return exe
+
+
+def test_a_firmware_with_a_gain_s_lsb_flipped_fails_the_back_to_back_check(tmp_path):
+    """One bit of one gain changed makes another law: the bench, told the firmware is the paper
+    robot's design, catches it at the first step whose bridges differ, and says where."""
+    result = _run(tmp_path / "run", "circle", "lcm", 1.0, firmware=_flipped_firmware(tmp_path))
+    assert result.metrics is not None, result.message
+    check = result.metrics["back_to_back"]
+    assert check["differ"] > 0 and check["first_difference"].startswith("step "), check
+    assert not result.ok and not result.metrics["ok"]
+    assert result.message.startswith("back-to-back: the target's bridges differ from the host")
+    first = check["first_difference"].split(":")[0]
+    assert f"first at {first}: the target sent pwm_compare [" in result.message
