@@ -54,6 +54,17 @@ class RunLog:
         # bodies that are not one message of their fingerprint's type: skipped
         self.malformed = Malformed(self.path)
 
+    def _first_session(self, decoders):
+        """The session of the log's first well-formed bench_info_t, or None."""
+        for event in LogEvents(self.path):
+            entry = decoders.get(event.data[:8])
+            if entry is not None and entry[0] == "BENCH":
+                try:
+                    return decode_exact(entry[1], event.data).session
+                except MalformedMessage:
+                    continue
+        return None
+
     def steps(self):
         t = self.types
         unsolicited_seq = protocol.ACTUATORS_UNSOLICITED_SEQ  # read once: the loop is hot
@@ -67,6 +78,8 @@ class RunLog:
                 ("ACTUATORS", t.actuators_t),
             )
         }
+        # The bench's session tells a foreign message wherever it is in the log: found first.
+        own = self._first_session(decoders)
         pending: dict[str, dict] = {"TELEMETRY": {}, "PLANT": {}}
         paired_max = -1  # steps complete in seq order: later copies of them are repeats
         # the bytes of each step's first message per kind, for the last WINDOW steps
@@ -84,7 +97,7 @@ class RunLog:
                     self.malformed.add(event.channel)
                     continue
                 session, seq = _SESSION_SEQ.unpack_from(event.data, 16)
-                if self.info is not None and session != self.info.session:
+                if own is not None and session != own:
                     self.foreign += 1
                     continue
                 if seq == unsolicited_seq:
@@ -108,9 +121,7 @@ class RunLog:
                 elif msg.session != self.info.session:
                     self.foreign += 1
                 continue
-            # Before the bench's own message (only the plant's first state precedes it) the
-            # session is not known yet; that state is checked when it pairs.
-            if self.info is not None and msg.session != self.info.session:
+            if own is not None and msg.session != own:
                 self.foreign += 1
                 continue
             seen = first[kind]

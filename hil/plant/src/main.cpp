@@ -31,7 +31,7 @@ const char *kUsage =
     "       omnitrack-plant --open-loop U1,U2,U3 [--open-loop-hz F] [--open-loop-trace] [--set "
     "KEY=VALUE]...\n"
     "                       [--fault SPEC]...\n"
-    "       omnitrack-plant --sil [firmware options] --replay RUN.lcmlog --log OUT\n"
+    "       omnitrack-plant --sil [firmware options] --replay RUN.lcmlog --prefix PREFIX --log OUT\n"
     "       omnitrack-plant --derivative U1,U2,U3 [--set KEY=VALUE]... [--fault SPEC]...\n"
     "\n"
     "  --pace N    N times real time, 0..1000 (0: as fast as lock-step allows; --realtime is 1)\n"
@@ -47,7 +47,7 @@ const char *kUsage =
     "              sample and the bench's RUN and PATH, and logs its replies; the options after it are\n"
     "              the firmware's (omnitrack-fw --help). Without --log nothing is written.\n"
     "  --replay RUN.lcmlog   no plant: the in-process firmware is handed the RUN, PATH and SENSORS\n"
-    "              of the log's run (its first bench_info_t's) in order; its replies go to --log\n"
+    "              of the prefix's channels and the session's, in order; its replies go to --log\n"
     "  The session comes from $" OT_ENV_SESSION " (1 to 16 hex digits; unset: 0).\n";
 
 // One line naming the cause: the bench reports a plant's last stderr line as why it did not start.
@@ -199,9 +199,9 @@ int main(int argc, char **argv)
                 return fault_error(f.text,
                                    "a link fault needs the lock-step, not --open-loop or --derivative");
     if (!replay.empty()) {
-        if (!opt.sil || opt.log_path.empty())
-            return usage_error("--replay needs --sil and --log");
-        return plant::run_replay(replay, opt.log_path);
+        if (!opt.sil || opt.log_path.empty() || opt.prefix.empty() || std::getenv(plant::kSessionEnv) == nullptr)
+            return usage_error("--replay needs --sil, --prefix, --log and the run's session in $" OT_ENV_SESSION);
+        return plant::run_replay(replay, opt.log_path, opt.prefix, opt.session);
     }
     if (!open_loop && !derivative && opt.lcm_url.empty())
         return usage_error("--lcm-url is required");

@@ -11,8 +11,6 @@
 #include <unistd.h>
 #include <vector>
 
-#include "omnitrack/bench_info_t.hpp"
-#include "omnitrack/fault_t.hpp"
 #include "plant/lockstep.hpp"
 #include "plant/sil.hpp"
 
@@ -102,9 +100,18 @@ class MappedLog
     bool good_ = false;
 };
 
-bool ends_with(std::string_view s, std::string_view tail)
+// Whether a fault_t begins a firmware_kill. Read field by field within its size: lcm-gen's C++
+// decoder sizes a string from the message before it checks it against the body.
+bool firmware_killed(const Event &e)
 {
-    return s.size() >= tail.size() && s.substr(s.size() - tail.size()) == tail;
+    constexpr std::size_t kKindAt = 28; // fingerprint, utime, session, seq
+    static constexpr char kKind[] = "firmware_kill";
+    if (e.size < kKindAt + 4)
+        return false;
+    const std::uint64_t len = be(e.data + kKindAt, 4); // with its terminating NUL
+    const std::size_t end = kKindAt + 4 + sizeof kKind;
+    return len == sizeof kKind && e.size >= end + 1 && std::memcmp(e.data + kKindAt + 4, kKind, sizeof kKind) == 0
+           && e.data[end] != 0; // active
 }
 
 struct Reply {
@@ -114,30 +121,14 @@ struct Reply {
 
 } // namespace
 
-int run_replay(const std::string &in, const std::string &out)
+int run_replay(const std::string &in, const std::string &out, const std::string &prefix, std::uint64_t session)
 {
     MappedLog src(in);
     if (!src.good()) {
         std::fprintf(stderr, "error: cannot read the log %s\n", in.c_str());
         return kLogError;
     }
-    // The run is the first well-formed bench_info_t's, as logs/run_record.py takes it.
-    std::string prefix;
-    std::uint64_t session = 0;
     Event e{};
-    while (prefix.empty() && src.next(e)) {
-        omnitrack::bench_info_t b;
-        if (ends_with(e.channel, "BENCH") && e.channel.size() > 5
-            && b.decode(e.data, 0, static_cast<int>(e.size)) == static_cast<int>(e.size)) {
-            prefix = std::string(e.channel.substr(0, e.channel.size() - 5));
-            session = static_cast<std::uint64_t>(b.session);
-        }
-    }
-    if (prefix.empty()) {
-        std::fprintf(stderr, "error: %s: no bench_info_t: no run to replay\n", in.c_str());
-        return kUsage;
-    }
-    src.rewind();
     lcm::LogFile dst(out, "w");
     if (!dst.good()) {
         std::fprintf(stderr, "error: cannot write %s\n", out.c_str());
@@ -169,9 +160,7 @@ int run_replay(const std::string &in, const std::string &out)
             || be(e.data + kSessionAt, 8) != session)
             continue;
         if (is_fault) {
-            omnitrack::fault_t f;
-            if (f.decode(e.data, 0, static_cast<int>(e.size)) == static_cast<int>(e.size) && f.kind == "firmware_kill"
-                && f.active)
+            if (firmware_killed(e))
                 break; // the SIL firmware is killed here and stays down
             continue;
         }

@@ -138,11 +138,10 @@ def _can_status(can_events) -> int:
     return TRUNCATED_STATUS if can_events.damage else 0
 
 
-def _replay(path, design_path=None):
-    """The replay of the log's run by this build (or, given its robot file, by the design's),
-    started at once: it runs while the log is read (logs/replay.py)."""
+def _replay(design_path=None):
+    """The command that replays a log's run by this build (or, given its robot file, by the
+    design's): a function of the log's bench_info_t (logs/replay.py)."""
     from omnitrack.hil import target
-    from omnitrack.logs.replay import Replay
 
     root = None
     if design_path is not None:
@@ -153,7 +152,7 @@ def _replay(path, design_path=None):
     def argv_of(info):
         return target.replay_of(info, root)
 
-    return Replay.for_log(path, argv_of) or argv_of
+    return argv_of
 
 
 def _metrics(path, design=None, replay=None):
@@ -170,7 +169,7 @@ def _metrics(path, design=None, replay=None):
 
 def run_metrics(args):
     _check_logs(args.log)
-    replay = None if args.no_replay else _replay(args.log, args.design)
+    replay = None if args.no_replay else _replay(args.design)
     from omnitrack.design.robot import load_robot
 
     design = load_robot(args.design) if args.design else None
@@ -272,7 +271,7 @@ def run_compare(args):
         plot.check_output(args.output)
     results, all_events, runs = [], [], []
     for path, label in zip(args.logs, labels):
-        m, events = _metrics(path, replay=_replay(path))
+        m, events = _metrics(path, replay=_replay())
         results.append(m)
         all_events.append(events)
         if args.output:

@@ -61,24 +61,24 @@ def compute_metrics(
     """Returns the metrics dict of the run recorded in `log_path`. `design` is the robot file
     (Robot) the firmware was built with, for Theorem 1; None: design_of(the log's scenario),
     unless `design_unknown` says why there is none. `replay`: the argv of the replay's
-    executable (logs/replay.py), a function of the log's bench_info_t that gives it, a Replay
-    already started (Replay.for_log), or None to score the log's telemetry."""
-    # The replay runs beside the reading: a command that follows from the log, from its first
-    # bench_info_t, taken again if the whole log's reading names another.
-    if callable(replay) and not isinstance(replay, Replay):
-        replay = Replay.for_log(log_path, replay) or replay
-    replaying = Replay(replay, log_path) if isinstance(replay, (list, tuple)) else replay
+    executable (logs/replay.py), or a function of the log's bench_info_t that gives it, or None
+    to score the log's telemetry."""
+    # The replay runs beside the reading, of the run the log's first bench_info_t names; it is
+    # taken again if the whole log's reading names another run or another command.
+    argv_of = replay if callable(replay) else (lambda info, argv=replay: argv)
+    replaying = Replay.for_log(log_path, argv_of) if replay is not None else None
     run = read_run(log_path)
     if on_log is not None:
         on_log(run)  # the caller can read run.events.truncated_at and run.malformed
-    if replaying is None:
+    if replay is None:
         return score(run, log_path, design, design_unknown, design_of)
     info = require_info(run, log_path)
-    if not isinstance(replaying, Replay):  # a function, and a log that did not open with a bench
-        replaying = Replay(replaying(info), log_path)
-    elif replaying.argv_of is not None and replaying.argv_of(info) != replaying.argv:
-        replaying.result()
-        replaying = Replay(replaying.argv_of(info), log_path)
+    if replaying is None or not replaying.of(run) or argv_of(info) != replaying.argv:
+        if replaying is not None:
+            replaying.result()
+        if run.prefix is None:
+            raise InputError(f"{log_path}: the bench's message is on no <prefix>BENCH channel")
+        replaying = Replay(argv_of(info), log_path, run.prefix, info.session)
     return score(run, log_path, design, design_unknown, design_of, replaying.result())
 
 

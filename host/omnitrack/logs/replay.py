@@ -65,30 +65,43 @@ class Replay:
         """The replay of the log's run by the command `argv_of` gives for its first bench_info_t
         (run_record.peek_info), started before the log is read; None where the log does not
         open with one. `argv_of` stays, for the whole log's bench_info_t (compute_metrics)."""
-        info = peek_info(log_path)
-        if info is None:
+        peeked = peek_info(log_path)
+        if peeked is None or peeked[1] is None:
             return None
-        replay = cls(argv_of(info), log_path)
+        info, prefix = peeked
+        replay = cls(argv_of(info), log_path, prefix, info.session)
         replay.argv_of = argv_of
         return replay
 
-    def __init__(self, argv: Sequence, log_path):
+    def __init__(self, argv: Sequence, log_path, prefix: str, session: int):
+        """The replay of the run of channel prefix `prefix` and session `session`."""
         self.argv = [str(a) for a in argv]
         self.argv_of: Callable | None = None
-        self.log_path = str(log_path)
-        exe = Path(argv[0])
+        self.log_path, self.prefix = str(log_path), prefix
+        self.session = session & 0xFFFF_FFFF_FFFF_FFFF
+        exe = Path(self.argv[0])
         if not exe.is_file():
             raise InputError(f"{exe}: no replay build (make builds it)")
         memory = MEMORY_DIR if os.access(MEMORY_DIR, os.W_OK | os.X_OK) else None
         self._dir = tempfile.TemporaryDirectory(prefix="omnitrack-replay-", dir=memory)
         self._out = Path(self._dir.name) / "replay.lcmlog"
         self._err = tempfile.TemporaryFile(dir=self._dir.name)
+        env = dict(os.environ)
+        env[protocol.ENV_SESSION] = f"{self.session:016x}"  # as the bench gives it the firmware
         self._proc = subprocess.Popen(
-            [*self.argv, "--replay", self.log_path, "--log", str(self._out)],
+            [*self.argv, "--replay", self.log_path, "--prefix", prefix, "--log", str(self._out)],
             stdin=subprocess.DEVNULL,
             stdout=subprocess.DEVNULL,
             stderr=self._err,
-            env={k: v for k, v in os.environ.items() if k != protocol.ENV_SESSION},
+            env=env,
+        )
+
+    def of(self, run) -> bool:
+        """Whether this replays the run read_run read (its prefix and session)."""
+        return (
+            run.info is not None
+            and run.prefix == self.prefix
+            and run.info.session & 0xFFFF_FFFF_FFFF_FFFF == self.session
         )
 
     def result(self) -> Replayed:

@@ -3,7 +3,8 @@ paired by seq, with what else the score needs (the bench's message, the supervis
 commands, and the messages that make a run not ok), read from an LCM log in one pass.
 
 Messages are told apart by their type's fingerprint, on any channel. Before the bench's own
-message only the plant's first state comes; a state's session is checked when it pairs. Of two
+message only the plant's first state comes; a message of another session than the bench's is
+foreign wherever it is. Of two
 messages of one kind for one step, the first counts and the second is a repeat, or, if its bytes
 differ, a conflict (a second sender). A log as the bench writes it, one message of each kind per
 step, pairs with array operations (`_pair_at_once`); any other log goes message by message
@@ -44,6 +45,7 @@ class RunRecord:
     states: Any = None
     commands: Any = None
     recorded: Any = None  # a replayed run's RunRecord as the log has it; None: this is it
+    prefix: str | None = None  # the run's channel prefix: its bench_info_t's channel less BENCH
 
 
 @dataclasses.dataclass
@@ -86,6 +88,7 @@ def read_run(path, data=None) -> RunRecord:
     t_rows, p_rows, done_at, foreign, conflicts, unsolicited, final, info_first = paired
     info = benches[0] if benches else None
     own = None if info is None else info.session
+    prefix = None if info is None else _prefix_of(log.channels[log.channel_id[at[BENCH][0]]])
     return RunRecord(
         info=info,
         telemetry=_rows(kinds.tel, t_rows),
@@ -99,9 +102,14 @@ def read_run(path, data=None) -> RunRecord:
         info_first=info_first,
         types=t,
         events=log,
+        prefix=prefix,
         states=_own_firsts(kinds.plant, own),
         commands=_own_firsts(kinds.act, own),
     )
+
+
+def _prefix_of(channel: str) -> str | None:
+    return channel[: -len("BENCH")] if channel.endswith("BENCH") and channel != "BENCH" else None
 
 
 def _own_firsts(records: np.ndarray, session) -> np.ndarray:
@@ -138,7 +146,7 @@ def _unsolicited_and_foreign(k: _Kinds, bench_at: int, session: int):
     """Of the actuators_t: the foreign ones (after the bench's message, another session), the
     unsolicited ones (seq -1) of the others, and the rest."""
     act = k.act
-    foreign = (k.at[ACT] > bench_at) & (act["session"] != session)
+    foreign = act["session"] != session  # before the bench's message too
     unsolicited = ~foreign & (act["seq"] == protocol.ACTUATORS_UNSOLICITED_SEQ)
     return foreign, unsolicited, ~foreign & ~unsolicited
 
@@ -202,6 +210,9 @@ def _pair_in_order(k: _Kinds):
     }
     unsolicited_seq = protocol.ACTUATORS_UNSOLICITED_SEQ
     session = None  # the bench's, once its message is read
+    # Its session tells a foreign message wherever it is in the log: a forger's before the
+    # bench's message is no second sender for the steps that follow.
+    own = k.benches[0].session if k.benches else None
     info_first = None  # whether it was read before the first step paired
     pending: dict[int, dict[int, int]] = {TEL: {}, PLANT: {}}
     first: dict[int, dict[int, bytes]] = {TEL: {}, PLANT: {}, ACT: {}}
@@ -220,7 +231,7 @@ def _pair_in_order(k: _Kinds):
             continue
         seqs, sessions, records = columns[kind]
         seq = seqs[row]
-        if session is not None and sessions[row] != session:
+        if own is not None and sessions[row] != own:
             foreign += 1
             continue
         if kind == ACT and seq == unsolicited_seq:
@@ -265,10 +276,11 @@ def _pair_in_order(k: _Kinds):
 PEEK_BYTES = 1 << 20  # a bench's log has its bench_info_t within its first events
 
 
-def peek_info(path) -> Any:
-    """The first well-formed bench_info_t in the first PEEK_BYTES of the log at `path`, or None:
-    what a caller needs before the whole log is read (the replay's build). read_run's info is
-    the one that counts. (lcm's own reader is not asked: a length field of 2^31 crashes it.)"""
+def peek_info(path) -> tuple[Any, str | None] | None:
+    """(the first well-formed bench_info_t in the first PEEK_BYTES of the log at `path`, the
+    run's channel prefix), or None: what a caller needs before the whole log is read (the
+    replay). read_run's info is the one that counts. (lcm's own reader is not asked: a length
+    field of 2^31 crashes it.)"""
     try:
         with open(path, "rb") as f:
             head = f.read(PEEK_BYTES)
@@ -280,9 +292,10 @@ def peek_info(path) -> Any:
     everything = np.arange(log.events)
     for i in np.flatnonzero(log.fingerprints(everything) == _fingerprint(t.bench_info_t)):
         try:
-            return bench_type.decode(log.data(int(i)))
+            info = bench_type.decode(log.data(int(i)))
         except ValueError:  # registry.MalformedMessage
             continue
+        return info, _prefix_of(log.channels[log.channel_id[i]])
     return None
 
 

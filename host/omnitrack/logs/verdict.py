@@ -112,7 +112,8 @@ def judge(metrics: dict, plant_saw: dict | None = None) -> str | None:
     """None if the run passed; else why not, in one line. `metrics` is metrics.json's dict (with
     its faults' outcomes, if any were injected); `plant_saw`, what the plant counted of strange
     messages (timing.json's plant_saw)."""
-    failed = _back_to_back(metrics) or _second_sender(metrics, plant_saw or {})
+    # a second sender first: what it sent is what the back-to-back check then finds
+    failed = _second_sender(metrics, plant_saw or {}) or _back_to_back(metrics)
     if failed is not None:
         return failed
     if metrics.get("faults"):

@@ -3,18 +3,20 @@
 // and clock ticks, of the run's session only. Its replies are what the target should have sent.
 #pragma once
 
+#include <cstdint>
 #include <string>
 
 namespace plant
 {
 
-// Replays the LCM log `in` for the run of its first well-formed bench_info_t (its channels'
-// prefix and its session), and writes the firmware's replies, as
+// Replays the LCM log `in` for the run of channel prefix `prefix` and session `session`, and
+// writes the firmware's replies, as
 // <prefix>ACTUATORS and <prefix>TELEMETRY events stamped with their input's log time, to the LCM
 // log `out` (which may be /dev/stdout). sil::begin and sil::option come first;
-// on success it prints `replayed PREFIX SESSION` (16 hex digits) on stderr.
+// on success it prints `replayed PREFIX SESSION` (16 hex digits) on stderr. Only the message's
+// fixed head is read here: the firmware's codec checks the rest, as it does on the bus.
 // A firmware_kill fault's start (<prefix>FAULT) ends the replay there: the SIL firmware stays
 // down. Returns an exit status of plant/lockstep.hpp, with one line on stderr when it fails.
-int run_replay(const std::string &in, const std::string &out);
+int run_replay(const std::string &in, const std::string &out, const std::string &prefix, std::uint64_t session);
 
 } // namespace plant
