@@ -121,6 +121,11 @@ def test_metrics_recomputed_from_the_log_agree(tmp_path, target):
     # and the design, which the log does not carry: the robot file the firmware was built from
     assert saved.keys() == m.keys() == again.keys() | {"design"}
     design = saved.pop("design")
+    if target == "posix":  # the stand-in carries no gains header
+        assert design == {
+            "robot_file": "gains/paper_robot.toml",
+            "sha256": hashlib.sha256(Path("gains/paper_robot.toml").read_bytes()).hexdigest(),
+        }
     # of the link's facts, the log gives some; the bench adds the others
     link, again_link = saved.pop("link"), again.pop("link")
     assert set(again_link) < set(link)
