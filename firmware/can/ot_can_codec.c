@@ -372,9 +372,12 @@ static int16_t sat_i16(int64_t v)
     return (int16_t)((v > INT16_MAX) ? INT16_MAX : ((v < INT16_MIN) ? INT16_MIN : v));
 }
 
-static int32_t sat_i24(int32_t v)
+/* Rounded right shift by s, saturated to a signed field of `bits` bits. */
+static int32_t shift_sat(int32_t v, unsigned s, unsigned bits)
 {
-    return (v > 0x7FFFFF) ? 0x7FFFFF : ((v < -0x800000) ? -0x800000 : v);
+    const int64_t hi = ((int64_t)1 << (bits - 1u)) - 1;
+    const int64_t r = ((int64_t)v + ((int64_t)1 << (s - 1u))) >> s;
+    return (int32_t)((r > hi) ? hi : ((r < -hi - 1) ? (-hi - 1) : r));
 }
 
 /* Q11.20 to Q4.11 (and Q3.28 to Q3.12): rounded, saturated to the 16-bit field. */
@@ -422,40 +425,61 @@ void ot_can_encode_bridges(const ot_can_codec_t *c, const ot_msg_bridges_t *cmd,
     ot_can_e2e_seal_session(out, c->session);
 }
 
-static void pose_frame(ot_can_frame_t *f, uint8_t node, uint16_t cmd, const ot_pose_q_t *p)
+/* Each telemetry frame takes the next value of the telemetry's alive counter, and is sealed
+ * under the run's session, as the bench's frames are: a frame of no session fails the check. */
+static uint8_t tel_counter(ot_can_codec_t *c)
 {
-    frame(f, node, cmd, OT_CAN_TEL_DESIRED_LENGTH);
-    struct ot_can_tel_desired_t m = { .x = sat_i24(p->x), .y = sat_i24(p->y), .th = q28_to_q12(p->th) };
-    (void)ot_can_tel_desired_pack(f->data, &m, sizeof f->data);
+    const uint8_t now = c->tel_counter;
+    c->tel_counter = (uint8_t)((now + 1u) & 0x0Fu);
+    return now;
 }
 
-unsigned ot_can_encode_telemetry(const ot_can_codec_t *c, const ot_msg_telemetry_t *t,
+static void pose_frame(ot_can_codec_t *c, ot_can_frame_t *f, uint16_t cmd, const ot_pose_q_t *p)
+{
+    frame(f, c->node, cmd, OT_CAN_TEL_DESIRED_LENGTH);
+    struct ot_can_tel_desired_t m = { .x = shift_sat(p->x, 6u, 18u), /* Q11.20 to Q3.14 */
+                                      .y = shift_sat(p->y, 6u, 18u),
+                                      .th = q28_to_q12(p->th),
+                                      .counter = tel_counter(c),
+                                      .crc = 0u };
+    (void)ot_can_tel_desired_pack(f->data, &m, sizeof f->data);
+    ot_can_e2e_seal_session(f, c->session);
+}
+
+unsigned ot_can_encode_telemetry(ot_can_codec_t *c, const ot_msg_telemetry_t *t,
                                  ot_can_frame_t out[OT_CAN_TELEMETRY_FRAMES_MAX])
 {
     unsigned n = 0;
     if ((c->tel_every != 0u) && (t->seq >= 0) && ((t->seq % (int32_t)c->tel_every) == 0)) {
-        pose_frame(&out[n++], c->node, OT_CAN_TEL_DESIRED_FRAME_ID, &t->d.pose);
-        pose_frame(&out[n++], c->node, OT_CAN_TEL_ESTIMATE_FRAME_ID, &t->x);
+        pose_frame(c, &out[n++], OT_CAN_TEL_DESIRED_FRAME_ID, &t->d.pose);
+        pose_frame(c, &out[n++], OT_CAN_TEL_ESTIMATE_FRAME_ID, &t->x);
         frame(&out[n], c->node, OT_CAN_TEL_U_FRAME_ID, OT_CAN_TEL_U_LENGTH);
         struct ot_can_tel_u_t u = { .u0 = q20_to_q11(t->u[0]),
                                     .u1 = q20_to_q11(t->u[1]),
                                     .u2 = q20_to_q11(t->u[2]),
-                                    .step = (uint16_t)t->seq };
-        (void)ot_can_tel_u_pack(out[n++].data, &u, sizeof out[0].data);
+                                    .counter = tel_counter(c),
+                                    .crc = 0u };
+        (void)ot_can_tel_u_pack(out[n].data, &u, sizeof out[0].data);
+        ot_can_e2e_seal_session(&out[n++], c->session);
         frame(&out[n], c->node, OT_CAN_TEL_CLOCK_FRAME_ID, OT_CAN_TEL_CLOCK_LENGTH);
         const int64_t lag = t->path_lag_us;
         struct ot_can_tel_clock_t k = {
             .lag = (lag <= 0) ? 0u : ((lag >= (int64_t)UINT32_MAX) ? UINT32_MAX : (uint32_t)lag),
-            .step = (uint16_t)t->seq
+            .counter = tel_counter(c),
+            .crc = 0u
         };
-        (void)ot_can_tel_clock_pack(out[n++].data, &k, sizeof out[0].data);
+        (void)ot_can_tel_clock_pack(out[n].data, &k, sizeof out[0].data);
+        ot_can_e2e_seal_session(&out[n++], c->session);
     }
     frame(&out[n], c->node, OT_CAN_TEL_STEP_FRAME_ID, OT_CAN_TEL_STEP_LENGTH);
-    struct ot_can_tel_step_t s = { .u_h0 = q20_to_q11(t->u_h[0]),
-                                   .u_h1 = q20_to_q11(t->u_h[1]),
-                                   .u_h2 = q20_to_q11(t->u_h[2]),
-                                   .status = (uint16_t)t->status };
-    (void)ot_can_tel_step_pack(out[n++].data, &s, sizeof out[0].data);
+    struct ot_can_tel_step_t s = { .u_h0 = (int16_t)shift_sat(t->u_h[0], 10u, 12u), /* Q11.20 to Q1.10 */
+                                   .u_h1 = (int16_t)shift_sat(t->u_h[1], 10u, 12u),
+                                   .u_h2 = (int16_t)shift_sat(t->u_h[2], 10u, 12u),
+                                   .status = (uint16_t)t->status,
+                                   .counter = tel_counter(c),
+                                   .crc = 0u };
+    (void)ot_can_tel_step_pack(out[n].data, &s, sizeof out[0].data);
+    ot_can_e2e_seal_session(&out[n++], c->session);
     return n;
 }
 

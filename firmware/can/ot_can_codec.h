@@ -53,6 +53,7 @@ typedef struct {
     uint8_t last_refusal;
     /* transmit */
     uint8_t tx_counter;       /* HEARTBEAT's alive counter */
+    uint8_t tel_counter;      /* the TEL_* frames' alive counter, one a frame */
     uint8_t tx_fault_counter; /* FAULT_RECORD's */
 } ot_can_codec_t;
 
@@ -89,9 +90,10 @@ void ot_can_encode_bridges(const ot_can_codec_t *c, const ot_msg_bridges_t *cmd,
 #define OT_CAN_TELEMETRY_FRAMES_MAX 5u
 
 /* The telemetry of one step: TEL_DESIRED, TEL_ESTIMATE, TEL_U and TEL_CLOCK (the path clock's
- * lag) on every tel_every-th step, then TEL_STEP (U_H and status). Returns the number of frames
- * written to out[0..OT_CAN_TELEMETRY_FRAMES_MAX - 1]. */
-unsigned ot_can_encode_telemetry(const ot_can_codec_t *c, const ot_msg_telemetry_t *t,
+ * lag) on every tel_every-th step, then TEL_STEP (U_H and status), each with the next value of
+ * the telemetry's counter and sealed under the session. Returns the number of frames written to
+ * out[0..OT_CAN_TELEMETRY_FRAMES_MAX - 1]. */
+unsigned ot_can_encode_telemetry(ot_can_codec_t *c, const ot_msg_telemetry_t *t,
                                  ot_can_frame_t out[OT_CAN_TELEMETRY_FRAMES_MAX]);
 
 /* HEARTBEAT: state (0 idle, 1 configured, 2 running, 3 stopped), status and the refusals. */

@@ -542,7 +542,7 @@ static void test_fault_trigger_and_fault_record(void **state)
 }
 
 /* TEL_CLOCK: the path clock's lag on every tenth step beside the other slow frames, in us,
- * clamped to its 32 bits at either end, the low 16 bits of the step with it. */
+ * clamped to its 32 bits at either end. */
 static void test_slow_telemetry_carries_the_clock_lag(void **state)
 {
     (void)state;
@@ -567,12 +567,53 @@ static void test_slow_telemetry_carries_the_clock_lag(void **state)
         struct ot_can_tel_clock_t k;
         assert_int_equal(ot_can_tel_clock_unpack(&k, f[3].data, f[3].len), 0);
         assert_int_equal(k.lag, cases[i].expect);
-        assert_int_equal(k.step, (uint16_t)t.seq);
         assert_int_equal(f[4].id, ot_can_id(NODE, OT_CAN_TEL_STEP_FRAME_ID));
     }
     t.seq = 70011; /* not a slow step: TEL_STEP alone */
     assert_int_equal(ot_can_encode_telemetry(&codec, &t, f), 1);
     assert_int_equal(f[0].id, ot_can_id(NODE, OT_CAN_TEL_STEP_FRAME_ID));
+}
+
+/* Every telemetry frame is sealed under the run's session, as the bench's frames are, and takes
+ * the next value of one alive counter (bits 52-55): a frame of no session, or a repeated one,
+ * is told from the run's. */
+static void test_telemetry_frames_are_sealed_under_the_session_and_counted(void **state)
+{
+    (void)state;
+    ot_can_codec_t c;
+    ot_can_codec_init(&c, NODE, 10u, 1000u);
+    c.session = 0x5EC0DE42u;
+    ot_msg_telemetry_t t;
+    memset(&t, 0, sizeof t);
+    t.u_h[0] = 3 * OT_Q20_ONE; /* beyond Q1.10's +2: saturated */
+    t.u_h[1] = -OT_Q20_ONE / 2;
+    t.d.pose.x = 9 * OT_Q20_ONE; /* beyond Q3.14's 8 m: saturated */
+    t.d.pose.y = OT_Q20_ONE / 4;
+    ot_can_frame_t f[OT_CAN_TELEMETRY_FRAMES_MAX];
+    unsigned expect_counter = 0u;
+    for (int32_t seq = 0; seq < 40; seq++) {
+        t.seq = seq;
+        const unsigned n = ot_can_encode_telemetry(&c, &t, f);
+        assert_int_equal(n, (seq % 10 == 0) ? OT_CAN_TELEMETRY_FRAMES_MAX : 1u);
+        for (unsigned i = 0; i < n; i++) {
+            assert_int_equal(f[i].len, 8);
+            assert_true(ot_can_e2e_intact_session(&f[i], c.session));
+            /* sealed under the session: the CRC folds it in (ot_can_e2e.h) */
+            assert_int_equal(f[i].data[7], ot_can_crc8_session(c.session, f[i].id, f[i].data, 7u));
+            assert_int_equal((f[i].data[6] >> 4) & 0x0Fu, expect_counter);
+            expect_counter = (expect_counter + 1u) & 0x0Fu;
+        }
+        if (seq == 0) {
+            struct ot_can_tel_desired_t d;
+            assert_int_equal(ot_can_tel_desired_unpack(&d, f[0].data, f[0].len), 0);
+            assert_int_equal(d.x, 131071); /* Q3.14's largest */
+            assert_int_equal(d.y, 4096);   /* 0.25 m */
+        }
+        struct ot_can_tel_step_t s;
+        assert_int_equal(ot_can_tel_step_unpack(&s, f[n - 1u].data, f[n - 1u].len), 0);
+        assert_int_equal(s.u_h0, 2047); /* Q1.10's largest */
+        assert_int_equal(s.u_h1, -512);
+    }
 }
 
 static void test_receive_ids_are_exactly_the_frames_the_decoder_takes(void **state)
@@ -687,6 +728,7 @@ int main(void)
         cmocka_unit_test_setup(test_path_upload, setup),
         cmocka_unit_test_setup(test_session_frame_is_sealed_under_the_session_it_announces, setup),
         cmocka_unit_test_setup(test_fault_trigger_and_fault_record, setup),
+        cmocka_unit_test(test_telemetry_frames_are_sealed_under_the_session_and_counted),
         cmocka_unit_test_setup(test_slow_telemetry_carries_the_clock_lag, setup),
         cmocka_unit_test_setup(test_receive_ids_are_exactly_the_frames_the_decoder_takes, setup),
         cmocka_unit_test_setup(test_random_inputs_never_crash, setup),

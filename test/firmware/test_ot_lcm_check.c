@@ -167,7 +167,10 @@ static void test_bench_info_bounds_its_path_as_path_t_does(void **state)
             put(&m, 1u, 4u);
             put_zeros(&m, 1u);
         }
-        put_zeros(&m, 4u + 4u + 8u + 8u + 72u + 8u + 1u + 16u + 8u * 4u + 1u + 8u + 1u);
+        put_zeros(&m, 4u + 4u + 8u + 8u + 72u + 8u + 1u + 16u + 8u * 4u + 4u);
+        put(&m, 1u, 4u); /* firmware_options: empty */
+        put_zeros(&m, 1u);
+        put_zeros(&m, 1u + 8u + 1u);
         put(&m, (uint32_t)n, 4u);
         put_zeros(&m, (size_t)have * 8u * 13u); /* duration, then 6 x and 6 y per segment */
         const int ok = (n >= 0) && (n <= (int32_t)OT_PATH_MAX_SEGMENTS);

@@ -180,8 +180,7 @@ void CanInbox::clear_slow()
     const double nan = std::numeric_limits<double>::quiet_NaN();
     for (int i = 0; i < 3; ++i)
         x_d_[i] = x_est_[i] = u_[i] = nan;
-    slow_step_ = -1;
-    clock_step_ = -1;
+    slow_ = clock_ = false;
 }
 
 template <class Msg> void CanInbox::record(const std::string &channel, const Msg &m)
@@ -270,7 +269,7 @@ void CanInbox::on_tel_step(const ot_can_frame_t &f)
     record(ch_actuators_, actuators_of(act_.utime, inbox_->session, act_.seq, act_.command, s.status));
     omnitrack::telemetry_t t;
     const double nan = std::numeric_limits<double>::quiet_NaN();
-    const bool slow = slow_step_ == (act_.seq & 0xFFFF);
+    const bool slow = slow_;
     t.utime = act_.utime;
     t.session = inbox_->session;
     t.seq = act_.seq;
@@ -280,13 +279,13 @@ void CanInbox::on_tel_step(const ot_can_frame_t &f)
         t.x_est[i] = slow ? x_est_[i] : nan;
         t.u[i] = slow ? u_[i] : nan;
         t.v_d[i] = t.a_d[i] = t.v_est[i] = nan;
-        t.u_h[i] = uh[i] / 2048.0;
+        t.u_h[i] = uh[i] / 1024.0; // Q1.10
         t.duty[i] = act_.command.direction[i] * act_.command.compare_counts[i] / period_;
         t.e[i] = slow ? x_d_[i] - x_est_[i] : nan;
     }
     if (slow)
         t.e[2] = std::remainder(t.e[2], 2.0 * M_PI);
-    t.time_lag = clock_step_ == (act_.seq & 0xFFFF) ? lag_s_ : nan;
+    t.time_lag = clock_ ? lag_s_ : nan;
     t.status = s.status;
     record(ch_telemetry_, t);
     pending_ = false;
@@ -323,12 +322,28 @@ void CanInbox::on_frame(const ot_can_frame_t &f, std::int64_t utime)
     if (ot_can_node_of(f.id) != node_ || f.len != 8)
         return; // the bench's frames and other nodes' are in the candump log only
     const std::uint16_t cmd = ot_can_cmd_of(f.id);
-    if (cmd == OT_CAN_BRIDGES_FRAME_ID || cmd == OT_CAN_HEARTBEAT_FRAME_ID) {
-        // The run's session is folded into the CRC: another run's frame fails here.
+    const bool telemetry = cmd == OT_CAN_TEL_STEP_FRAME_ID || cmd == OT_CAN_TEL_DESIRED_FRAME_ID
+                           || cmd == OT_CAN_TEL_ESTIMATE_FRAME_ID || cmd == OT_CAN_TEL_U_FRAME_ID
+                           || cmd == OT_CAN_TEL_CLOCK_FRAME_ID;
+    if (cmd == OT_CAN_BRIDGES_FRAME_ID || cmd == OT_CAN_HEARTBEAT_FRAME_ID || telemetry) {
+        // The run's session is folded into the CRC: another run's frame fails here, and so
+        // does one from a sender that has no session.
         if (!ot_can_e2e_intact_session(&f, static_cast<std::uint32_t>(inbox_->session))) {
             ++refused;
+            ++foreign;
             return;
         }
+    }
+    if (telemetry) {
+        // the telemetry's alive counter, bits 52-55 of every TEL_* frame (hil/msg/omnitrack.dbc):
+        // a repeat is a replayed frame
+        const auto counter = static_cast<std::uint8_t>((f.data[6] >> 4) & 0x0Fu);
+        if (tel_counter_ >= 0 && !ot_can_counter_fresh(static_cast<std::uint8_t>(tel_counter_), counter)) {
+            ++refused;
+            ++foreign;
+            return;
+        }
+        tel_counter_ = counter;
     }
     ++inbox_->own;
     if (cmd != OT_CAN_HEARTBEAT_FRAME_ID)
@@ -343,21 +358,21 @@ void CanInbox::on_frame(const ot_can_frame_t &f, std::int64_t utime)
         struct ot_can_tel_desired_t p;
         ot_can_tel_desired_unpack(&p, f.data, f.len);
         double *dst = cmd == OT_CAN_TEL_DESIRED_FRAME_ID ? x_d_ : x_est_;
-        dst[0] = p.x / 1048576.0;
-        dst[1] = p.y / 1048576.0;
-        dst[2] = p.th / 4096.0;
+        dst[0] = p.x / 16384.0; // Q3.14
+        dst[1] = p.y / 16384.0;
+        dst[2] = p.th / 4096.0; // Q3.12
     } else if (cmd == OT_CAN_TEL_U_FRAME_ID) {
         struct ot_can_tel_u_t m;
         ot_can_tel_u_unpack(&m, f.data, f.len);
         u_[0] = m.u0 / 2048.0;
         u_[1] = m.u1 / 2048.0;
         u_[2] = m.u2 / 2048.0;
-        slow_step_ = m.step;
+        slow_ = pending_;
     } else if (cmd == OT_CAN_TEL_CLOCK_FRAME_ID) {
         struct ot_can_tel_clock_t c;
         ot_can_tel_clock_unpack(&c, f.data, f.len);
         lag_s_ = static_cast<double>(c.lag) * 1e-6; // as the LCM codec scales path_lag_us
-        clock_step_ = c.step;
+        clock_ = pending_;
     }
 }
 

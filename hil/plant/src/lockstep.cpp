@@ -725,7 +725,8 @@ int Lockstep::run()
         "\"energy_electrical_j\": %.17g, \"can_refused\": %d, \"foreign\": %d, \"malformed\": %d, "
         "\"conflicts\": %d, \"safe_commands\": %d, \"first_safe_utime\": %lld, \"free_run_steps\": %d, "
         "\"faults\": %s%s%s}\n",
-        steps, inbox_.stale, loop_s, sim_.state()(9 + kElectrical), can_inbox_.refused, inbox_.foreign,
+        steps, inbox_.stale, loop_s, sim_.state()(9 + kElectrical), can_inbox_.refused,
+        inbox_.foreign + can_inbox_.foreign, // LCM messages and CAN frames of no or another session
         inbox_.malformed, inbox_.conflicts, inbox_.safe_commands,
         static_cast<long long>(inbox_.first_safe_utime), free_run_steps_, faults_.result_json().c_str(),
         usage_json, sil_json);

@@ -199,8 +199,10 @@ int main(int argc, char **argv)
                 return fault_error(f.text,
                                    "a link fault needs the lock-step, not --open-loop or --derivative");
     if (!replay.empty()) {
-        if (!opt.sil || opt.log_path.empty() || opt.prefix.empty() || std::getenv(plant::kSessionEnv) == nullptr)
-            return usage_error("--replay needs --sil, --prefix, --log and the run's session in $" OT_ENV_SESSION);
+        if (!opt.sil || opt.log_path.empty() || opt.prefix.empty()
+            || std::getenv(plant::kSessionEnv) == nullptr)
+            return usage_error(
+                "--replay needs --sil, --prefix, --log and the run's session in $" OT_ENV_SESSION);
         return plant::run_replay(replay, opt.log_path, opt.prefix, opt.session);
     }
     if (!open_loop && !derivative && opt.lcm_url.empty())

@@ -49,7 +49,8 @@ class MappedLog
     explicit MappedLog(const std::string &path)
     {
         const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-        struct stat st {};
+        struct stat st {
+        };
         if (fd < 0 || ::fstat(fd, &st) != 0) {
             if (fd >= 0)
                 ::close(fd);
@@ -74,8 +75,14 @@ class MappedLog
     MappedLog(const MappedLog &) = delete;
     MappedLog &operator=(const MappedLog &) = delete;
 
-    bool good() const { return good_; }
-    void rewind() { at_ = 0; }
+    bool good() const
+    {
+        return good_;
+    }
+    void rewind()
+    {
+        at_ = 0;
+    }
 
     // The next event, or false at the end of the log or at a header that does not fit.
     bool next(Event &e)
@@ -84,7 +91,8 @@ class MappedLog
             return false;
         const std::uint8_t *h = base_ + at_;
         const std::uint64_t channel_len = be(h + 20, 4), data_len = be(h + 24, 4);
-        if (be(h, 4) != kSync || channel_len > size_ - at_ - kHead || data_len > size_ - at_ - kHead - channel_len)
+        if (be(h, 4) != kSync || channel_len > size_ - at_ - kHead
+            || data_len > size_ - at_ - kHead - channel_len)
             return false;
         e.timestamp = static_cast<std::int64_t>(be(h + 12, 8));
         e.channel = std::string_view(reinterpret_cast<const char *>(h + kHead), channel_len);
@@ -110,8 +118,8 @@ bool firmware_killed(const Event &e)
         return false;
     const std::uint64_t len = be(e.data + kKindAt, 4); // with its terminating NUL
     const std::size_t end = kKindAt + 4 + sizeof kKind;
-    return len == sizeof kKind && e.size >= end + 1 && std::memcmp(e.data + kKindAt + 4, kKind, sizeof kKind) == 0
-           && e.data[end] != 0; // active
+    return len == sizeof kKind && e.size >= end + 1
+           && std::memcmp(e.data + kKindAt + 4, kKind, sizeof kKind) == 0 && e.data[end] != 0; // active
 }
 
 struct Reply {
@@ -121,7 +129,8 @@ struct Reply {
 
 } // namespace
 
-int run_replay(const std::string &in, const std::string &out, const std::string &prefix, std::uint64_t session)
+int run_replay(const std::string &in, const std::string &out, const std::string &prefix,
+               std::uint64_t session)
 {
     MappedLog src(in);
     if (!src.good()) {

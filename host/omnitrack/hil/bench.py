@@ -71,8 +71,8 @@ def plant_executable(root: Path | None = None) -> Path:
 def _build_tree(plant_exe: Path) -> Path | None:
     """The build tree whose plant `plant_exe` is (its hil/ folder's parent), or None: an
     executable named by hand replays with the build directory's."""
-    plant_exe = Path(plant_exe)
-    return plant_exe.parent.parent if plant_exe.parent.name == "hil" else None
+    hil = Path(plant_exe).parent
+    return hil.parent if hil.name == "hil" else None
 
 
 def _prefix() -> str:

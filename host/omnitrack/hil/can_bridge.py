@@ -18,8 +18,10 @@ from omnitrack.errors import InputError
 from omnitrack.messages import can_frames, lcmtypes, protocol
 from omnitrack.messages.registry import decode_exact
 
-Q11 = 2048.0
-Q12 = 4096.0
+Q10 = 1024.0  # TEL_STEP's U_H, Q1.10
+Q11 = 2048.0  # TEL_U's u, Q4.11
+Q12 = 4096.0  # TEL_DESIRED's and TEL_ESTIMATE's theta, Q3.12
+Q14 = 16384.0  # their x and y, Q3.14
 NAN = float("nan")
 
 
@@ -146,29 +148,28 @@ class CanBridge:
             a.status = sig["status"]
             self._publish("ACTUATORS", a)
         elif name in ("TEL_DESIRED", "TEL_ESTIMATE"):
-            self._slow[name] = [sig["x"] / Q20, sig["y"] / Q20, sig["th"] / Q12]
-        elif name == "TEL_U":
+            self._slow[name] = [sig["x"] / Q14, sig["y"] / Q14, sig["th"] / Q12]
+        elif name == "TEL_U" and self._act is not None:
+            # the slow frames describe the step whose BRIDGES came, and whose TEL_STEP follows
             self._slow["u"] = [sig["u0"] / Q11, sig["u1"] / Q11, sig["u2"] / Q11]
-            self._slow["step"] = sig["step"]
-        elif name == "TEL_CLOCK":
-            self._slow["lag"] = (sig["lag"] * 1e-6, sig["step"])
+        elif name == "TEL_CLOCK" and self._act is not None:
+            self._slow["lag"] = sig["lag"] * 1e-6
         elif name == "TEL_STEP" and self._act is not None:
             a, self._act = self._act, None
             a.status = sig["status"]
             self._publish("ACTUATORS", a)
             t = self.types.telemetry_t()
             t.utime, t.seq, t.status = a.utime, a.seq, sig["status"]
-            slow = self._slow.get("step") == (a.seq & 0xFFFF)
+            slow = "u" in self._slow
             t.x_d = self._slow.get("TEL_DESIRED", [NAN] * 3) if slow else [NAN] * 3
             t.x_est = self._slow.get("TEL_ESTIMATE", [NAN] * 3) if slow else [NAN] * 3
             t.u = self._slow.get("u", [NAN] * 3) if slow else [NAN] * 3
             t.v_d = t.a_d = t.v_est = [NAN] * 3
-            lag, lag_step = self._slow.get("lag", (NAN, None))
-            t.time_lag = lag if lag_step == (a.seq & 0xFFFF) else NAN  # slow steps carry it
+            t.time_lag = self._slow.get("lag", NAN)  # slow steps carry it
             t.e = [d - x for d, x in zip(t.x_d, t.x_est)]
             if slow:
                 t.e[2] = math.remainder(t.e[2], 2 * math.pi)
-            t.u_h = [sig["u_h0"] / Q11, sig["u_h1"] / Q11, sig["u_h2"] / Q11]
+            t.u_h = [sig["u_h0"] / Q10, sig["u_h1"] / Q10, sig["u_h2"] / Q10]
             t.duty = [v / self.period for v in self._compare]
             self._publish("TELEMETRY", t)
             self._slow = {}

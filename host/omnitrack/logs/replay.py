@@ -66,9 +66,11 @@ class Replay:
         (run_record.peek_info), started before the log is read; None where the log does not
         open with one. `argv_of` stays, for the whole log's bench_info_t (compute_metrics)."""
         peeked = peek_info(log_path)
-        if peeked is None or peeked[1] is None:
+        if peeked is None:
             return None
         info, prefix = peeked
+        if prefix is None:
+            return None
         replay = cls(argv_of(info), log_path, prefix, info.session)
         replay.argv_of = argv_of
         return replay

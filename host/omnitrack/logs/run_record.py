@@ -88,7 +88,7 @@ def read_run(path, data=None) -> RunRecord:
     t_rows, p_rows, done_at, foreign, conflicts, unsolicited, final, info_first = paired
     info = benches[0] if benches else None
     own = None if info is None else info.session
-    prefix = None if info is None else _prefix_of(log.channels[log.channel_id[at[BENCH][0]]])
+    prefix = None if info is None else _prefix_of(log.channels[log.channel_id[which[ok][0]]])
     return RunRecord(
         info=info,
         telemetry=_rows(kinds.tel, t_rows),

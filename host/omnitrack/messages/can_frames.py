@@ -45,6 +45,12 @@ CONTROL = (
     "SESSION",
     "FAULT_TRIGGER",
     "FAULT_RECORD",
+    # the telemetry: sealed the same way, so that a frame of no session is told from the run's
+    "TEL_STEP",
+    "TEL_DESIRED",
+    "TEL_ESTIMATE",
+    "TEL_U",
+    "TEL_CLOCK",
 )
 _databases: dict[Path, Any] = {}
 

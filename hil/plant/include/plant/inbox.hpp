@@ -99,6 +99,8 @@ class CanInbox
     // A seq -1 command not logged yet is logged with the last status the firmware reported.
     void flush();
     int refused = 0; // frames from the firmware with a bad length or CRC (another session's fail it)
+    int foreign = 0; // of them, the node's frames whose CRC fails under the session, or whose
+                     // telemetry counter is not fresh: a sender without the session
 
   private:
     template <class Msg> void record(const std::string &channel, const Msg &m);
@@ -122,10 +124,12 @@ class CanInbox
         int seq = 0;
         Command command;
     } act_, unsolicited_act_;
-    int slow_step_ = -1;  // low 16 bits of the step the slow frames describe
-    double lag_s_ = 0.0;  // TEL_CLOCK's lag of the path clock
-    int clock_step_ = -1; // low 16 bits of the step TEL_CLOCK describes
+    // The slow frames describe the step whose TEL_STEP follows them, after its BRIDGES.
+    bool slow_ = false;  // TEL_U came for the pending step
+    bool clock_ = false; // TEL_CLOCK came for it
+    double lag_s_ = 0.0; // TEL_CLOCK's lag of the path clock
     double x_d_[3], x_est_[3], u_[3];
+    int tel_counter_ = -1; // the last accepted telemetry frame's alive counter; -1: none yet
 };
 
 } // namespace plant

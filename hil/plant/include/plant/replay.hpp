@@ -17,6 +17,7 @@ namespace plant
 // fixed head is read here: the firmware's codec checks the rest, as it does on the bus.
 // A firmware_kill fault's start (<prefix>FAULT) ends the replay there: the SIL firmware stays
 // down. Returns an exit status of plant/lockstep.hpp, with one line on stderr when it fails.
-int run_replay(const std::string &in, const std::string &out, const std::string &prefix, std::uint64_t session);
+int run_replay(const std::string &in, const std::string &out, const std::string &prefix,
+               std::uint64_t session);
 
 } // namespace plant
