@@ -32,6 +32,10 @@ def c_header(board: dict, source: str) -> str:
             "",
             f'#define OT_BOARD_NAME "{board["board"]}"',
             f"#define OT_BOARD_PWM_PERIOD {board['pwm_period_counts']}u   /* compare value at 100 % duty */",
+            "/* What an executable says of its board, found in its file by the bench, which refuses a",
+            " * run whose board.json says otherwise (host/omnitrack/hil/compiled.py). */",
+            f'#define OT_BOARD_FACTS "omnitrack-board name={board["board"]} '
+            f'pwm_period_counts={board["pwm_period_counts"]}"',
             "",
             "#endif /* OT_BOARD_CONFIG_H */",
             "",

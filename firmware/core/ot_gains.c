@@ -4,6 +4,13 @@
 
 #include OT_GAINS_HEADER
 
+#define OT_GAINS_STR_(x) #x
+#define OT_GAINS_STR(x)  OT_GAINS_STR_(x)
+/* What the executable says of its gains, found in its file by the bench, which refuses a run
+ * of another design or control period (host/omnitrack/hil/compiled.py). */
+__attribute__((used)) const char ot_gains_facts[] = "omnitrack-gains control_period_us=" OT_GAINS_STR(
+    OT_GAINS_CONTROL_PERIOD_US) " robot_sha256=" OT_GAINS_ROBOT_SHA256;
+
 const ot_gains_t ot_gains_compiled = {
     .kp = OT_KP,
     .kd = OT_KD,

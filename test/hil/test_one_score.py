@@ -4,12 +4,16 @@ inputs (host/omnitrack/logs/replay.py), not from the link's telemetry; every run
 back-to-back test of the target against that replay; and a firmware whose law differs from the
 design the bench was given fails it at the first step that differs."""
 
+import hashlib
 import json
+import shutil
 import subprocess
 
 import pytest
 
-from hil_support import ROOT, SCENARIOS
+from hil_support import ROOT, SCENARIOS, hil_cli
+from omnitrack import builddir
+from omnitrack.errors import InputError
 from omnitrack.hil import bench, variants
 from omnitrack.hil.request import Request
 from omnitrack.hil.scenario import load_scenario
@@ -23,6 +27,7 @@ RUNS = {
     "faults-cut": None,
 }
 LINKS = ("sil", "lcm", "can")
+PAPER_HEADER = ROOT / "gains" / "paper_robot_gains.h"
 
 
 def _run(out, scenario, link, duration_s, **kw):
@@ -76,23 +81,28 @@ def test_the_score_is_bit_identical_over_every_link(runs):
 FLIPPED_BIT = 16
 
 
-def _flipped_firmware(tmp_path, bit=FLIPPED_BIT):
-    """The posix LCM firmware built, as a design's build is (hil/variants.py), with the paper
-    robot's gains header but for one bit of K_P's first gain: it still names the paper robot's
-    file, so the bench takes it for that design."""
-    text = (ROOT / "gains" / "paper_robot_gains.h").read_text()
-    head, sep, rest = text.partition("static const int32_t OT_KP[3] = {")
-    first, comma, tail = rest.partition(",")
-    flipped = str(int(first.strip()) ^ (1 << bit))
-    vdir = tmp_path / "flipped"
+def _firmware_with(tmp_path, header: str):
+    """The posix LCM firmware built, as a design's build is (hil/variants.py), with `header`
+    as its gains header."""
+    vdir = tmp_path / "edited"
     (vdir / "gains").mkdir(parents=True)
-    (vdir / "gains" / variants.HEADER).write_text(head + sep + "\n    " + flipped + comma + tail)
+    (vdir / "gains" / variants.HEADER).write_text(header)
     exe = vdir / "firmware" / "posix" / "omnitrack-fw"
     proc = subprocess.run(
         variants._make_argv(ROOT, vdir, [exe]), capture_output=True, text=True, timeout=600
     )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     return exe
+
+
+def _flipped_firmware(tmp_path, bit=FLIPPED_BIT):
+    """The paper robot's gains header but for one bit of K_P's first gain: it still names the
+    paper robot's file, so the bench takes it for that design."""
+    text = PAPER_HEADER.read_text()
+    head, sep, rest = text.partition("static const int32_t OT_KP[3] = {")
+    first, comma, tail = rest.partition(",")
+    flipped = str(int(first.strip()) ^ (1 << bit))
+    return _firmware_with(tmp_path, head + sep + "\n    " + flipped + comma + tail)
 
 
 def test_a_firmware_with_a_gain_s_lsb_flipped_fails_the_back_to_back_check(tmp_path):
@@ -106,3 +116,47 @@ def test_a_firmware_with_a_gain_s_lsb_flipped_fails_the_back_to_back_check(tmp_p
     assert result.message.startswith("back-to-back: the target's bridges differ from the host")
     first = check["first_difference"].split(":")[0]
     assert f"first at {first}: the target sent pwm_compare [" in result.message
+
+
+@pytest.mark.parametrize("period", [8192, 2048, 1])
+def test_a_firmware_whose_board_description_lies_is_refused_before_the_run(tmp_path, period):
+    """The posix firmware with a board.json beside it that doubles, halves or sets its PWM
+    period to 1: the plant would apply other voltages than the firmware means. The firmware's
+    own facts (OT_BOARD_FACTS, in its file) say 4096: refused with exit 2, nothing run."""
+    exe = tmp_path / "fw" / "omnitrack-fw"
+    exe.parent.mkdir()
+    shutil.copy2(builddir.path("firmware", "posix", "omnitrack-fw"), exe)
+    (exe.parent / "board.json").write_text(f'{{"board": "posix", "pwm_period_counts": {period}}}')
+    proc = hil_cli("run", SCENARIOS / "circle.toml", "--out", tmp_path / "o", "--firmware", exe)
+    assert proc.returncode == 2 and proc.stdout == "", proc.stdout + proc.stderr
+    assert proc.stderr == (
+        f"error: {exe}: built for board posix at PWM period 4096, where its board description "
+        f"says posix at {period}: refused\n"
+    )
+    assert not (tmp_path / "o" / "metrics.json").exists()
+
+
+def test_a_firmware_of_other_gains_than_the_design_given_is_refused_before_the_run(tmp_path):
+    """A firmware whose header names another robot file than the design the bench is given."""
+    strong = ROOT / "gains" / "paper_robot_strong.toml"
+    other = hashlib.sha256(strong.read_bytes()).hexdigest()
+    paper = ROOT / "gains" / "paper_robot.toml"
+    ours = hashlib.sha256(paper.read_bytes()).hexdigest()
+    exe = _firmware_with(tmp_path, PAPER_HEADER.read_text().replace(ours, other))
+    sc = load_scenario(SCENARIOS / "circle.toml")
+    req = Request(
+        scenario=sc,
+        controller="robust",
+        plant="changed",
+        out_dir=tmp_path / "o",
+        duration_s=1.0,
+        transport="lcm",
+        firmware=exe,
+        design={"robot_file": "gains/paper_robot.toml", "sha256": ours},
+        plot=False,
+    )
+    with pytest.raises(
+        InputError, match=f"not built with the gains of gains/paper_robot.toml .*{other}"
+    ):
+        bench.run(req)
+    assert not (tmp_path / "o" / "metrics.json").exists()

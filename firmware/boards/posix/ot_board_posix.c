@@ -10,6 +10,9 @@
 #include "ot_board_config.h"
 #include "ot_board_posix.h"
 
+/* Kept in the executable, whatever refers to it: the bench reads it from the file. */
+__attribute__((used)) const char ot_board_facts[] = OT_BOARD_FACTS;
+
 ot_err_t ot_board_init(void)
 {
     return OT_OK;

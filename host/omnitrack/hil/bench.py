@@ -199,7 +199,11 @@ def run(
         "plant emulator",
         None if req.plant_executable is not None else builddir.MAKE_HINT,
     )
-    design = _design(req, plant_exe if link_type.in_process_target else tgt.executable)
+    control_exe = plant_exe if link_type.in_process_target else tgt.executable
+    design = _design(req, control_exe)
+    # What the executable says it was built for, against its board description and the design.
+    robot = compiled.design_robot(design, sc.robot)[0] or sc.robot
+    compiled.check_build_facts(control_exe, board, robot.control_period_s, design["sha256"])
     # The host build that replays the run, at the target's PWM period with the design's gains
     # (the run's plant's build tree): refused now, before anything starts, if it is not built.
     replay = (

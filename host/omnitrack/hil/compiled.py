@@ -26,6 +26,59 @@ def compiled_sha256(executable: Path) -> str | None:
     return found.pop().decode() if len(found) == 1 else None
 
 
+_BOARD = re.compile(
+    rb"omnitrack-board name=([A-Za-z0-9_.-]{1,64}) pwm_period_counts=([0-9]{1,9})\0"
+)
+_GAINS = re.compile(
+    rb"omnitrack-gains control_period_us=([0-9]{1,9}) robot_sha256=([0-9a-f]{64})\0"
+)
+
+
+def build_facts(executable: Path) -> dict | None:
+    """What the executable says it was built for (firmware/boards/posix/ot_board_posix.c,
+    firmware/core/ot_gains.c): board, PWM period, control period and robot file hash; None
+    where it says none of it, or says it twice over differently (a stand-in, an image whose
+    linker kept neither)."""
+    try:
+        data = input_files.read_bytes(executable, "executable", EXECUTABLE_MAX_BYTES)
+    except InputError:
+        return None
+    boards, gains = set(_BOARD.findall(data)), set(_GAINS.findall(data))
+    if len(boards) != 1 or len(gains) != 1:
+        return None
+    (name, pwm), (period, sha) = boards.pop(), gains.pop()
+    return {
+        "board": name.decode(),
+        "pwm_period_counts": int(pwm),
+        "control_period_us": int(period),
+        "robot_sha256": sha.decode(),
+    }
+
+
+def check_build_facts(executable: Path, board, control_period_s: float, sha256) -> None:
+    """Refuses (InputError, before the run starts) an executable whose own facts differ from
+    the board description beside it or from the design the run was given: a board.json of
+    another PWM period, another control period, another robot file's gains."""
+    facts = build_facts(executable)
+    if facts is None:
+        return
+    said = []
+    if (facts["board"], facts["pwm_period_counts"]) != (board.name, board.pwm_period_counts):
+        said.append(
+            f"board {facts['board']} at PWM period {facts['pwm_period_counts']}, where its "
+            f"board description says {board.name} at {board.pwm_period_counts}"
+        )
+    if facts["control_period_us"] != round(control_period_s * 1e6):
+        said.append(
+            f"a control period of {facts['control_period_us']} us, where the design's is "
+            f"{round(control_period_s * 1e6)} us"
+        )
+    if sha256 is not None and facts["robot_sha256"] != sha256:
+        said.append(f"the gains of robot file {facts['robot_sha256']}, not of {sha256}")
+    if said:
+        raise InputError(f"{executable}: built for " + "; and ".join(said) + ": refused")
+
+
 def file_sha256(path: Path) -> str | None:
     """The SHA-256 of a robot file; None for what cannot be one (a FIFO among the robot
     files is skipped, not waited on)."""
