@@ -14,9 +14,11 @@ import sys
 import tempfile
 import time
 
+from omnitrack.hil import target
 from omnitrack.hil.scenario import design_of
 from omnitrack.logs import info, metrics, run_record
 from omnitrack.logs.metrics import compute_metrics
+from omnitrack.logs.replay import Replay
 
 
 def _best(fn, repeats):
@@ -43,16 +45,28 @@ def main(argv):
             f"(a new process each, best of {repeats})"
         )
     t_info = _best(lambda: info.log_info(path), repeats)
-    t_metrics = _best(lambda: compute_metrics(path, design_of=design_of), repeats)
+    replay = target.replay_of  # the command's: the host build at the log's PWM period
+    t_metrics = _best(lambda: compute_metrics(path, design_of=design_of, replay=replay), repeats)
     t_read = _best(lambda: run_record.read_run(path), repeats)
     run = run_record.read_run(path)
-    t_score = _best(lambda: metrics.score(run, path, design_of=design_of), repeats)
-    steps = len(run.telemetry)
+    argv = replay(run.info)
+
+    def replayed():
+        return Replay(argv, path, run.prefix, run.info.session).result()
+
+    t_replay = _best(replayed, repeats)
+    done = replayed()
+    t_score = _best(lambda: metrics.score(run, path, design_of=design_of, replayed=done), repeats)
+    steps = len(done.telemetry)
     print(f"  log info, in process:    {t_info:6.2f} s  {n / t_info:12,.0f} events/s")
     print(f"  log metrics, in process: {t_metrics:6.2f} s  {n / t_metrics:12,.0f} events/s")
     print(f"    reading the run (logs/run_record.py): {t_read:6.2f} s")
     print(
-        f"    scoring its {steps} steps (logs/metrics.py): {t_score:6.2f} s, "
+        f"    replaying its {steps} steps on the host build (logs/replay.py, beside the "
+        f"reading): {t_replay:6.2f} s, {t_replay / max(steps, 1) * 1e6:.2f} us per step"
+    )
+    print(
+        f"    scoring them (logs/metrics.py): {t_score:6.2f} s, "
         f"{t_score / max(steps, 1) * 1e6:.2f} us per step"
     )
     from omnitrack.logs.mcap_export import export_mcap

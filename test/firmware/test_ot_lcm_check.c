@@ -168,8 +168,10 @@ static void test_bench_info_bounds_its_path_as_path_t_does(void **state)
             put_zeros(&m, 1u);
         }
         put_zeros(&m, 4u + 4u + 8u + 8u + 72u + 8u + 1u + 16u + 8u * 4u + 4u);
-        put(&m, 1u, 4u); /* firmware_options: empty */
-        put_zeros(&m, 1u);
+        for (unsigned s = 0; s < 2u; s++) { /* firmware_options, robot_sha256: empty */
+            put(&m, 1u, 4u);
+            put_zeros(&m, 1u);
+        }
         put_zeros(&m, 1u + 8u + 1u);
         put(&m, (uint32_t)n, 4u);
         put_zeros(&m, (size_t)have * 8u * 13u); /* duration, then 6 x and 6 y per segment */

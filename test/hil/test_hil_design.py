@@ -75,6 +75,32 @@ def test_a_design_runs_as_the_same_design_built_by_make_with_its_committed_heade
     assert paper["sha256"] == hashlib.sha256((ROOT / paper["robot_file"]).read_bytes()).hexdigest()
 
 
+def test_log_metrics_replays_a_design_s_log_on_that_design_s_build(runs):
+    """The log names the robot file its firmware carried (bench_info_t.robot_sha256): `log
+    metrics` replays it on that design's build, and the target's bridges are the replay's."""
+    for name in ("design", "make"):
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "omnitrack",
+                "log",
+                "metrics",
+                "--json",
+                runs[name] / "run.lcmlog",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+            cwd=ROOT,
+        )
+        assert proc.returncode == 0, proc.stderr
+        got = json.loads(proc.stdout)
+        assert got["back_to_back"]["differ"] == 0 and got["back_to_back"]["steps"] == 2000
+        saved = json.loads((runs[name] / "metrics.json").read_text())
+        assert got["mean_abs_error"] == saved["mean_abs_error"] and got["ok"]
+
+
 def test_a_design_over_sil_gives_its_lcm_commands_and_metrics(runs, strong):
     assert compare_runs.compare(runs["sil"], runs["design"]) == []
     assert strong[1].plant.parent.parent == strong[1].directory  # the design's own plant

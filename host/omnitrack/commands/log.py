@@ -139,17 +139,29 @@ def _can_status(can_events) -> int:
 
 
 def _replay(design_path=None):
-    """The command that replays a log's run by this build (or, given its robot file, by the
-    design's): a function of the log's bench_info_t (logs/replay.py)."""
-    from omnitrack.hil import target
+    """The command that replays a log's run by the build whose gains its firmware carried: a
+    function of the log's bench_info_t (logs/replay.py). Given a robot file, by its design's;
+    else, where the log names a robot file of gains/ other than the build's, by that one's."""
+    from omnitrack import project
+    from omnitrack.hil import bench, compiled, target, variants
 
-    root = None
-    if design_path is not None:
-        from omnitrack.hil import variants
+    def tree(robot_file):
+        return variants.prepare(robot_file, "posix", "sil").directory  # its gains' SIL build
 
-        root = variants.prepare(design_path, "posix", "sil").directory  # its gains' SIL build
+    chosen = tree(design_path) if design_path is not None else None
 
     def argv_of(info):
+        root = chosen
+        sha = info.robot_sha256
+        if root is None and sha and sha != compiled.compiled_sha256(bench.plant_executable()):
+            robots = sorted(project.path("gains").glob("*.toml"))
+            robot = next((r for r in robots if compiled.file_sha256(r) == sha), None)
+            if robot is None:
+                raise InputError(
+                    f"the log's firmware carries the gains of robot file {sha}, which no robot "
+                    f"file of gains/ has: give it with --design ROBOT.toml"
+                )
+            root = tree(robot)
         return target.replay_of(info, root)
 
     return argv_of

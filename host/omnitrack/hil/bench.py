@@ -232,7 +232,7 @@ def run(
         session_id = req.session if req.session is not None else secrets.randbits(63) or 1
         link.set_session(session_id)
         firmware_options = tgt.run_args(sc.failsafe.firmware_args())
-        facts = (board.pwm_period_counts, firmware_options)
+        facts = (board.pwm_period_counts, firmware_options, design["sha256"])
         session = Session(link, prefix, types, req, steps, seed, session_id, facts)
         out = Path(req.out_dir)
         make_dir(out)

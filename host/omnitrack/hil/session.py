@@ -12,13 +12,14 @@ from omnitrack.messages.path_message import path_message
 RUN_REPEAT_S = 0.25
 
 
-def bench_info(types, req: Request, steps: int, seed: int, replay=(0, ())):
-    """`replay`: the target's PWM period and firmware options, which the log keeps for the
-    run's replay."""
+def bench_info(types, req: Request, steps: int, seed: int, replay=(0, (), None)):
+    """`replay`: the target's PWM period, its firmware options and its robot file's SHA-256,
+    which the log keeps for the run's replay."""
     sc, robot = req.scenario, req.scenario.robot
     m = types.bench_info_t()
     m.pwm_period_counts = int(replay[0])
     m.firmware_options = " ".join(replay[1])
+    m.robot_sha256 = replay[2] or ""
     m.scenario, m.controller, m.plant = sc.name, req.controller, req.plant
     m.seed, m.steps = seed, steps
     m.control_period_s, m.u_limit = robot.control_period_s, sc.u_limit
@@ -78,7 +79,7 @@ class Session:
         steps: int,
         seed: int,
         session: int = 0,
-        replay=(0, ()),
+        replay=(0, (), None),
     ):
         self.transport, self.prefix = transport, prefix
         self.session = session
