@@ -9,10 +9,10 @@ import time
 from omnitrack.hil import bench
 
 
-def own_run(timeout_s: float = 20.0) -> tuple[str, str]:
-    """The plant's LCM URL and channel prefix of this process's run. Only a run of this
-    process (the bench names its prefixes OT<pid>R<n>_): other runs on the machine, such as
-    another test worker's, are not this test's to attack."""
+def own_plant(timeout_s: float = 20.0) -> list[bytes]:
+    """The command line of this process's run's plant. Only a run of this process (the bench
+    names its prefixes OT<pid>R<n>_): other runs on the machine, such as another test worker's,
+    are not this test's to attack."""
     own = f"OT{os.getpid()}R".encode()
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -23,11 +23,16 @@ def own_run(timeout_s: float = 20.0) -> tuple[str, str]:
             except OSError:
                 continue
             if argv[0].endswith(b"omnitrack-plant") and b"--prefix" in argv:
-                prefix = argv[argv.index(b"--prefix") + 1]
-                if prefix.startswith(own):
-                    return argv[argv.index(b"--lcm-url") + 1].decode(), prefix.decode()
+                if argv[argv.index(b"--prefix") + 1].startswith(own):
+                    return argv
         time.sleep(0.01)
     raise AssertionError("no run to attack")
+
+
+def own_run(timeout_s: float = 20.0) -> tuple[str, str]:
+    """The plant's LCM URL and channel prefix of this process's run."""
+    argv = own_plant(timeout_s)
+    return argv[argv.index(b"--lcm-url") + 1].decode(), argv[argv.index(b"--prefix") + 1].decode()
 
 
 def run_under_attack(req, attack):

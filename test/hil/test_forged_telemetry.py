@@ -8,7 +8,7 @@ import time
 
 import can
 import lcm
-from bus_attack import run_under_attack
+from bus_attack import own_plant, run_under_attack
 
 from hil_support import ROOT
 from omnitrack.hil import bench
@@ -42,22 +42,8 @@ def _score(result) -> dict:
 
 def _can_port() -> int:
     """The TCP port of this process's CAN run's SLCAN bus, from the plant's command line."""
-    import os
-
-    own = f"OT{os.getpid()}R".encode()
-    deadline = time.monotonic() + 20.0
-    while time.monotonic() < deadline:
-        for pid in filter(str.isdigit, os.listdir("/proc")):
-            try:
-                with open(f"/proc/{pid}/cmdline", "rb") as f:
-                    argv = f.read().split(b"\0")
-            except OSError:
-                continue
-            if argv[0].endswith(b"omnitrack-plant") and b"--can" in argv and b"--prefix" in argv:
-                if argv[argv.index(b"--prefix") + 1].startswith(own):
-                    return int(argv[argv.index(b"--can") + 1].rsplit(b":", 1)[1])
-        time.sleep(0.01)
-    raise AssertionError("no CAN run to attack")
+    argv = own_plant()
+    return int(argv[argv.index(b"--can") + 1].rsplit(b":", 1)[1])
 
 
 def _forged_frames():

@@ -143,14 +143,28 @@ def _replay(design_path=None):
     function of the log's bench_info_t (logs/replay.py). Given a robot file, by its design's;
     else, where the log names a robot file of gains/ other than the build's, by that one's."""
     from omnitrack import project
-    from omnitrack.hil import bench, compiled, target, variants
+    from omnitrack.hil import bench, compiled, target
 
-    def tree(robot_file):
-        return variants.prepare(robot_file, "posix", "sil").directory  # its gains' SIL build
+    def tree(robot_file, sha=None):
+        """The build tree of the design's gains: the one a run made, else made now."""
+        from omnitrack.hil import variants  # the design's modules: only for a design's log
+
+        if sha is not None:
+            made = variants.locate(str(robot_file), sha, "posix", "sil")
+            if made.plant is not None and made.plant.is_file():
+                return made.directory  # a run of the design built it: nothing to design again
+        return variants.prepare(robot_file, "posix", "sil").directory
 
     chosen = tree(design_path) if design_path is not None else None
+    known: dict = {}  # asked again for the whole log's bench_info_t: the same answer
 
     def argv_of(info):
+        key = (info.pwm_period_counts, info.firmware_options, info.robot_sha256)
+        if key not in known:
+            known[key] = _argv_of(info)
+        return known[key]
+
+    def _argv_of(info):
         root = chosen
         sha = info.robot_sha256
         if root is None and sha and sha != compiled.compiled_sha256(bench.plant_executable()):
@@ -161,7 +175,7 @@ def _replay(design_path=None):
                     f"the log's firmware carries the gains of robot file {sha}, which no robot "
                     f"file of gains/ has: give it with --design ROBOT.toml"
                 )
-            root = tree(robot)
+            root = tree(robot, sha)
         return target.replay_of(info, root)
 
     return argv_of
