@@ -234,6 +234,10 @@ ot_err_t ot_board_init(void)
     return OT_OK;
 }
 
+/* Kept in the image (stm32f405_sections.ld), whatever refers to it: the bench reads it from the
+ * ELF it boots. */
+__attribute__((used)) const char ot_board_facts[] = OT_BOARD_FACTS;
+
 const char *ot_board_name(void)
 {
     return OT_BOARD_NAME;

@@ -13,6 +13,9 @@ SECTIONS
     {
         . = ALIGN(4);
         *(.text .text.*)
+        /* what the image says it was built for, which nothing in it reads: the bench does */
+        KEEP(*(.rodata.ot_board_facts))
+        KEEP(*(.rodata.ot_gains_facts))
         *(.rodata .rodata.*)
         KEEP(*(.init))
         KEEP(*(.fini))
