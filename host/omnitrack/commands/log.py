@@ -167,7 +167,8 @@ def _replay(design_path=None):
     def _argv_of(info):
         root = chosen
         sha = info.robot_sha256
-        if root is None and sha and sha != compiled.compiled_sha256(bench.plant_executable()):
+        built = compiled.compiled_sha256(bench.plant_executable())  # None: no build here
+        if root is None and sha and built is not None and sha != built:
             robots = sorted(project.path("gains").glob("*.toml"))
             robot = next((r for r in robots if compiled.file_sha256(r) == sha), None)
             if robot is None:
