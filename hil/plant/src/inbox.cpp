@@ -154,7 +154,8 @@ void Inbox::on_message(const lcm::ReceiveBuffer *rbuf, const std::string &channe
             stop_seen = true;
     } else if (channel.size() > 5 && channel.compare(channel.size() - 5, 5, "BENCH") == 0) {
         omnitrack::bench_info_t msg;
-        ours(rbuf, msg);
+        if (ours(rbuf, msg))
+            bench_seen = true;
     } else {
         omnitrack::path_t msg;
         ours(rbuf, msg);

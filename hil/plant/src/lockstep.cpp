@@ -149,6 +149,12 @@ class Lockstep
     std::string ch_sensors_, ch_plant_, ch_fault_;
     Sample sample_, previous_;
     bool have_previous_ = false;
+    bool step0_sent_ = false; // step 0's sample has gone out once
+    // Whether step 0's sample may go out: at once, or once the bench's message is logged.
+    bool bench_logged() const
+    {
+        return !opt_.await_bench || inbox_.bench_seen;
+    }
     Command held_; // the command the bridges apply until another is taken
     DelayLine delay_;
     bool dead_ = false; // firmware_kill: nothing is sent to it or awaited until the end of the run
@@ -465,6 +471,14 @@ bool Lockstep::send_sample(int k, const StepFaults &sf, Due &due)
     make_sample(k);
     due = Due::kNothing;
     bool ok = true;
+    if (k == 0 && !bench_logged()) {
+        due = Due::kSampleReply; // wait_reply sends it once the bench's message is in the log
+        previous_ = sample_;
+        have_previous_ = true;
+        return true;
+    }
+    if (k == 0)
+        step0_sent_ = true;
     // A killed firmware reads nothing, and the restarted one is not configured: none is sent, so
     // that a firmware the bench has not stopped yet cannot answer past the kill.
     if (!sf.withhold && !dead_) {
@@ -527,7 +541,10 @@ int Lockstep::wait_reply(int k)
         // Until the firmware is configured nobody answers; repeat the same readings.
         // In SIL the firmware answers at once: repeated after each bench message, step 0 starts
         // as soon as the firmware can answer it.
-        if (k == 0 && (seconds_since(last_send) > opt_.startup_resend_s || (opt_.sil && handled > 0))) {
+        if (k == 0 && bench_logged()
+            && (seconds_since(last_send) > opt_.startup_resend_s || (opt_.sil && handled > 0)
+                || !step0_sent_)) {
+            step0_sent_ = true;
             transmit(sample_, true);
             flush_sensors();
             last_send = Clock::now();

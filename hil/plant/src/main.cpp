@@ -34,6 +34,7 @@ const char *kUsage =
     "       omnitrack-plant --sil [firmware options] --replay RUN.lcmlog --prefix PREFIX --log OUT\n"
     "       omnitrack-plant --derivative U1,U2,U3 [--set KEY=VALUE]... [--fault SPEC]...\n"
     "\n"
+    "  --await-bench   step 0's sample goes out once the bench's bench_info_t is logged\n"
     "  --pace N    N times real time, 0..1000 (0: as fast as lock-step allows; --realtime is 1)\n"
     "  --plant-every N   PLANT on the bus every N steps (default 10), and the first and the last;\n"
     "              the log holds every step's\n"
@@ -103,6 +104,10 @@ int main(int argc, char **argv)
         }
         if (arg == "--realtime") {
             opt.pace = 1;
+            continue;
+        }
+        if (arg == "--await-bench") {
+            opt.await_bench = true;
             continue;
         }
         if (arg == "--sil") {

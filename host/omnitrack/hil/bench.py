@@ -89,6 +89,7 @@ def _plant_argv(exe, join_args, params: dict, steps: int, log_path, req: Request
         max(1, steps // 200),
         "--step-timeout",
         req.step_timeout_s,
+        "--await-bench",  # the log holds the bench's message before step 0, however busy the bus
     ]
     for key, value in sorted(params.items()):
         text = (

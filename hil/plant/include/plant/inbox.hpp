@@ -47,6 +47,7 @@ struct Inbox {
     std::int64_t session = 0;
     std::int64_t sim_utime = 0; // simulated time now, for first_safe_utime
     bool stop_seen = false;     // the bench's stop command, which ends the run's log
+    bool bench_seen = false;    // the bench's bench_info_t of the run's session
     LogWriter *log = nullptr;
 
     int expected = 0;           // the step being waited for (or free-running)

@@ -39,6 +39,9 @@ struct LockstepOptions {
     // SIL: the firmware runs in this process (plant/sil.hpp), started by run_lockstep with
     // sil::begin and sil::option already applied; the bench's messages still arrive over LCM.
     bool sil = false;
+    // Step 0's sample goes out only once the bench's bench_info_t of the run is logged: a log
+    // must hold it before its first step (a datagram lost to a flood is sent again).
+    bool await_bench = false;
 };
 
 // Exit statuses of the plant process; the bench maps them to one-line causes.
