@@ -162,9 +162,8 @@ int run_replay(const std::string &in, const std::string &out, const std::string 
     const std::string run = prefix + "RUN", path = prefix + "PATH", sensors = prefix + "SENSORS",
                       fault = prefix + "FAULT";
     bool written = true;
-    bool run_seen = false;          // a RUN of the session was handed over
     bool answered = false;          // the firmware answered a sample
-    std::vector<std::uint8_t> held; // the last sample logged before the first RUN
+    std::vector<std::uint8_t> held; // the last sample before it did
     while (src.next(e)) {
         const bool is_run = e.channel == run, is_path = e.channel == path, is_sensors = e.channel == sensors;
         const bool is_fault = e.channel == fault;
@@ -178,20 +177,17 @@ int run_replay(const std::string &in, const std::string &out, const std::string 
         }
         // The firmware answers no sample before its configuration, and the log holds each
         // message when the plant sent or received it, not when the firmware did: the bench's
-        // RUN may reach the firmware before a step-0 sample that the log holds before it. So a
-        // sample logged before any RUN is held, and handed over after each RUN until the
-        // firmware answers a sample (a RUN it refuses configures nothing).
-        if (is_sensors && !run_seen) {
-            held.assign(e.data, e.data + e.size);
-            continue;
-        }
+        // RUN may reach the firmware before a step-0 sample that the log holds before it. So
+        // until the firmware has answered a sample, the last one is handed over again after
+        // each RUN (a RUN it refuses configures nothing).
         const sil::In kind = is_run ? sil::In::kRun : is_path ? sil::In::kPath : sil::In::kSensors;
         bool stopped = sil::deliver(kind, e.data, e.size);
-        run_seen = run_seen || is_run;
         if (is_run && !answered && !held.empty() && !stopped)
             stopped = sil::deliver(sil::In::kSensors, held.data(), static_cast<unsigned>(held.size()));
         for (std::size_t i = 0; i < replied; ++i)
             answered = answered || replies[i].channel == &actuators;
+        if (is_sensors && !answered)
+            held.assign(e.data, e.data + e.size);
         for (std::size_t i = 0; i < replied; ++i) {
             lcm::LogEvent o;
             o.eventnum = 0;

@@ -16,8 +16,8 @@ namespace plant
 // on success it prints `replayed PREFIX SESSION` (16 hex digits) on stderr. Only the message's
 // fixed head is read here: the firmware's codec checks the rest, as it does on the bus.
 // A firmware_kill fault's start (<prefix>FAULT) ends the replay there: the SIL firmware stays
-// down. A sample logged before the run's first RUN is handed over after each RUN until the
-// firmware answers one: the firmware may have taken them in that order. Returns an exit status of plant/lockstep.hpp, with one line on stderr when it fails.
+// down. Until the firmware answers a sample, the last one is handed over again after each
+// RUN: the firmware may have taken the two in that order, whatever the log's. Returns an exit status of plant/lockstep.hpp, with one line on stderr when it fails.
 int run_replay(const std::string &in, const std::string &out, const std::string &prefix,
                std::uint64_t session);
 
