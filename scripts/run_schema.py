@@ -79,13 +79,9 @@ def _check_entry(f: dict, where: str, keys: set, strings: tuple) -> None:
         raise SchemaError(f"{where}: name {f['name']!r}: lower-case letters, digits and _")
 
 
-def _check_field(f: dict, where: str) -> None:
-    _check_entry(f, where, KEYS, ("name", "kind", "type", "doc"))
-    if f["kind"] not in KINDS:
-        raise SchemaError(f"{where}: kind must be one of {', '.join(KINDS)}")
-    if f["type"] not in TYPES:
-        raise SchemaError(f"{where}: type must be one of {', '.join(TYPES)}")
-    rng = f.get("range")
+def _check_range(entry: dict, where: str):
+    """The entry's range, [lo, hi] with lo <= hi, or None; SchemaError for another value."""
+    rng = entry.get("range")
     if rng is not None and not (
         isinstance(rng, list)
         and len(rng) == 2
@@ -93,6 +89,16 @@ def _check_field(f: dict, where: str) -> None:
         and rng[0] <= rng[1]
     ):
         raise SchemaError(f"{where}: range must be [lo, hi] with lo <= hi")
+    return rng
+
+
+def _check_field(f: dict, where: str) -> None:
+    _check_entry(f, where, KEYS, ("name", "kind", "type", "doc"))
+    if f["kind"] not in KINDS:
+        raise SchemaError(f"{where}: kind must be one of {', '.join(KINDS)}")
+    if f["type"] not in TYPES:
+        raise SchemaError(f"{where}: type must be one of {', '.join(TYPES)}")
+    _check_range(f, where)
     if f["kind"] == "option":
         if f["type"] not in OPTION_TYPES:
             raise SchemaError(f"{where}: an option's type is one of {', '.join(OPTION_TYPES)}")
@@ -268,14 +274,7 @@ def _check_param(p: dict, where: str) -> None:
     }[t]
     if not ok:
         raise SchemaError(f"{where}: default is no {t}")
-    rng = p.get("range")
-    if rng is not None and not (
-        isinstance(rng, list)
-        and len(rng) == 2
-        and all(_is_num(v) for v in rng)
-        and rng[0] <= rng[1]
-    ):
-        raise SchemaError(f"{where}: range must be [lo, hi] with lo <= hi")
+    rng = _check_range(p, where)
     if rng is not None and _violates(p["check"], rng[0]):
         raise SchemaError(f"{where}: its range reaches values the plant refuses ({p['check']})")
     for key in ("set", "vary"):

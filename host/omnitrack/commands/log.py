@@ -156,15 +156,8 @@ def _replay(design_path=None):
         return variants.prepare(robot_file, "posix", "sil").directory
 
     chosen = tree(design_path) if design_path is not None else None
-    known: dict = {}  # asked again for the whole log's bench_info_t: the same answer
 
     def argv_of(info):
-        key = (info.pwm_period_counts, info.firmware_options, info.robot_sha256)
-        if key not in known:
-            known[key] = _argv_of(info)
-        return known[key]
-
-    def _argv_of(info):
         root = chosen
         sha = info.robot_sha256
         built = compiled.compiled_sha256(bench.plant_executable())  # None: no build here

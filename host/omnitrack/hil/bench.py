@@ -207,14 +207,11 @@ def run(
     compiled.check_build_facts(control_exe, board, robot.control_period_s, design["sha256"])
     # The host build that replays the run, at the target's PWM period with the design's gains
     # (the run's plant's build tree): refused now, before anything starts, if it is not built.
+    firmware_options = tgt.run_args(sc.failsafe.firmware_args())
     replay = (
         None
         if tgt.replay_plant is None
-        else target.replay_for(
-            board.pwm_period_counts,
-            tgt.run_args(sc.failsafe.firmware_args()),
-            _build_tree(plant_exe),
-        )
+        else target.replay_for(board.pwm_period_counts, firmware_options, _build_tree(plant_exe))
     )
     params = sc.plant_params(
         req.plant, pwm_period_counts=board.pwm_period_counts, seed=seed, overrides=overrides
@@ -232,7 +229,6 @@ def run(
         # Random, so that no other run's or forger's messages pass for this run's by chance.
         session_id = req.session if req.session is not None else secrets.randbits(63) or 1
         link.set_session(session_id)
-        firmware_options = tgt.run_args(sc.failsafe.firmware_args())
         facts = (board.pwm_period_counts, firmware_options, design["sha256"])
         session = Session(link, prefix, types, req, steps, seed, session_id, facts)
         out = Path(req.out_dir)

@@ -73,7 +73,12 @@ def compute_metrics(
     if replay is None:
         return score(run, log_path, design, design_unknown, design_of)
     info = require_info(run, log_path)
-    if replaying is None or not replaying.of(run) or argv_of(info) != replaying.argv:
+    # the command is asked again only for another bench_info_t than the one it was started for
+    if (
+        replaying is None
+        or not replaying.of(run)
+        or (info.encode() != replaying.peeked and argv_of(info) != replaying.argv)
+    ):
         if replaying is not None:
             replaying.result()
         if run.prefix is None:

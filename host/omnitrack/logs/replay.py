@@ -22,7 +22,7 @@ import numpy as np
 
 from omnitrack.errors import InputError
 from omnitrack.logs.lcmlog import LcmLog
-from omnitrack.logs.run_record import peek_info
+from omnitrack.logs.run_record import first_of_each_step, peek_info, rows_of
 from omnitrack.messages import lcmtypes, protocol
 
 BRIDGE_FIELDS = ("pwm_compare", "direction")  # what every link carries of a command
@@ -38,23 +38,6 @@ class Replayed:
     session: int
 
 
-def _take(records: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """records[rows], without a copy where rows run on one by one."""
-    if len(rows) and int(rows[-1]) - int(rows[0]) == len(rows) - 1:
-        return records[int(rows[0]) : int(rows[-1]) + 1]  # rows rise: intersect1d's are sorted
-    return records[rows]
-
-
-def _firsts(records: np.ndarray) -> np.ndarray:
-    """The first record of each seq >= 0, in seq order."""
-    seq = records["seq"]
-    if len(seq) and seq[0] >= 0 and bool(np.all(seq[1:] > seq[:-1])):
-        return records  # as a replay gives them: one a step, in order
-    keep = np.flatnonzero(seq >= 0)
-    _, first = np.unique(seq[keep], return_index=True)
-    return records[keep[first]]
-
-
 class Replay:
     """One replay of the log at `log_path` by the executable `argv` names (the plant, its --sil
     and the firmware's options), started at once. Its replies go to a file in memory where
@@ -64,7 +47,7 @@ class Replay:
     def for_log(cls, log_path, argv_of: Callable) -> "Replay | None":
         """The replay of the log's run by the command `argv_of` gives for its first bench_info_t
         (run_record.peek_info), started before the log is read; None where the log does not
-        open with one. `argv_of` stays, for the whole log's bench_info_t (compute_metrics)."""
+        open with one."""
         peeked = peek_info(log_path)
         if peeked is None:
             return None
@@ -72,13 +55,13 @@ class Replay:
         if prefix is None:
             return None
         replay = cls(argv_of(info), log_path, prefix, info.session)
-        replay.argv_of = argv_of
+        replay.peeked = info.encode()
         return replay
 
     def __init__(self, argv: Sequence, log_path, prefix: str, session: int):
         """The replay of the run of channel prefix `prefix` and session `session`."""
         self.argv = [str(a) for a in argv]
-        self.argv_of: Callable | None = None
+        self.peeked: bytes | None = None  # the bench_info_t it was started for (for_log)
         self.log_path, self.prefix = str(log_path), prefix
         self.session = session & 0xFFFF_FFFF_FFFF_FFFF
         exe = Path(self.argv[0])
@@ -137,7 +120,9 @@ class Replay:
         act, _ = log.fixed(log.on_channel(prefix + "ACTUATORS"), t.actuators_t)
         unsolicited = act[act["seq"] == protocol.ACTUATORS_UNSOLICITED_SEQ]
         # fixed() gathers copies: nothing refers to the map, which goes with the folder
-        return Replayed(_firsts(tel), _firsts(act), unsolicited, prefix, session)
+        return Replayed(
+            first_of_each_step(tel), first_of_each_step(act), unsolicited, prefix, session
+        )
 
 
 def back_to_back(target: np.ndarray, host: np.ndarray) -> dict:
@@ -186,8 +171,8 @@ def scored_run(run, replayed: Replayed):
     )
     return dataclasses.replace(
         run,
-        telemetry=_take(replayed.telemetry, ti),
-        plant=_take(run.states, pi),
+        telemetry=rows_of(replayed.telemetry, ti),
+        plant=rows_of(run.states, pi),
         unsolicited=replayed.unsolicited,
         recorded=run,
     )

@@ -91,8 +91,8 @@ def read_run(path, data=None) -> RunRecord:
     prefix = None if info is None else _prefix_of(log.channels[log.channel_id[which[ok][0]]])
     return RunRecord(
         info=info,
-        telemetry=_rows(kinds.tel, t_rows),
-        plant=_rows(kinds.plant, p_rows),
+        telemetry=rows_of(kinds.tel, t_rows),
+        plant=rows_of(kinds.plant, p_rows),
         utime=log.timestamps(done_at) if len(done_at) else np.zeros(0, dtype=np.int64),
         final_plant=None if final is None else kinds.plant.view(np.recarray)[final],
         unsolicited=kinds.act[unsolicited],
@@ -116,16 +116,22 @@ def _own_firsts(records: np.ndarray, session) -> np.ndarray:
     """The first record of the session for each seq >= 0, in seq order."""
     if session is None:
         return records[:0]
+    return first_of_each_step(records, records["session"] == session)
+
+
+def first_of_each_step(records: np.ndarray, own: np.ndarray | None = None) -> np.ndarray:
+    """The first record for each seq >= 0, in seq order, of those `own` marks (default: all);
+    without a copy where they are one a step, in order (a bench's log, a replay)."""
     seq = records["seq"]
-    own = records["session"] == session
-    if len(seq) and seq[0] >= 0 and bool(np.all(own)) and bool(np.all(seq[1:] > seq[:-1])):
-        return records  # a bench's log: one a step, in order
-    keep = np.flatnonzero(own & (seq >= 0))
+    mine = np.ones(len(seq), dtype=bool) if own is None else own
+    if len(seq) and seq[0] >= 0 and bool(np.all(mine)) and bool(np.all(seq[1:] > seq[:-1])):
+        return records
+    keep = np.flatnonzero(mine & (seq >= 0))
     _, first = np.unique(seq[keep], return_index=True)
     return records[keep[first]]
 
 
-def _rows(records: np.ndarray, rows: np.ndarray) -> np.ndarray:
+def rows_of(records: np.ndarray, rows: np.ndarray) -> np.ndarray:
     """records[rows], without a copy where rows run on one by one (a bench's log)."""
     if len(rows) and int(rows[-1]) - int(rows[0]) == len(rows) - 1 and np.all(np.diff(rows) == 1):
         return records[int(rows[0]) : int(rows[0]) + len(rows)]
