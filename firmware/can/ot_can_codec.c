@@ -483,6 +483,30 @@ unsigned ot_can_encode_telemetry(ot_can_codec_t *c, const ot_msg_telemetry_t *t,
     return n;
 }
 
+unsigned ot_can_encode_facts(ot_can_codec_t *c, const ot_msg_facts_t *f,
+                             ot_can_frame_t out[OT_CAN_FACTS_FRAMES])
+{
+    frame(&out[0], c->node, OT_CAN_FACTS_A_FRAME_ID, OT_CAN_FACTS_A_LENGTH);
+    struct ot_can_facts_a_t a = {
+        .board_id = f->board_id,
+        .pwm_period = (uint16_t)((f->pwm_period_counts > 0xFFFFu) ? 0xFFFFu : f->pwm_period_counts),
+        .counter = tel_counter(c),
+        .crc = 0u
+    };
+    (void)ot_can_facts_a_pack(out[0].data, &a, sizeof out[0].data);
+    ot_can_e2e_seal_session(&out[0], c->session);
+    frame(&out[1], c->node, OT_CAN_FACTS_B_FRAME_ID, OT_CAN_FACTS_B_LENGTH);
+    struct ot_can_facts_b_t b = {
+        .control_period = (uint16_t)((f->control_period_us > 0xFFFFu) ? 0xFFFFu : f->control_period_us),
+        .robot_sha32 = f->robot_sha32,
+        .counter = tel_counter(c),
+        .crc = 0u
+    };
+    (void)ot_can_facts_b_pack(out[1].data, &b, sizeof out[1].data);
+    ot_can_e2e_seal_session(&out[1], c->session);
+    return OT_CAN_FACTS_FRAMES;
+}
+
 void ot_can_encode_heartbeat(ot_can_codec_t *c, uint8_t state, uint32_t status, ot_can_frame_t *out)
 {
     frame(out, c->node, OT_CAN_HEARTBEAT_FRAME_ID, OT_CAN_HEARTBEAT_LENGTH);

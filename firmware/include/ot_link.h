@@ -12,10 +12,13 @@ ot_err_t ot_link_receive(
     ot_msg_t *msg,
     uint32_t wait_us); /* the next message; OT_MSG_NONE if none came within wait_us of board time */
 void ot_link_send_bridges(const ot_msg_bridges_t *cmd); /* the command that answers cmd->seq */
-void ot_link_send_telemetry(
-    const ot_msg_telemetry_t *t);       /* one step's report; may drop it, must not block long */
-void ot_link_session(uint64_t session); /* the protocol adopted this session: a link whose frames
-                                           carry it implicitly (CAN's CRCs) checks and seals with it */
-void ot_link_deinit(void);              /* release the transport */
+/* One step's report; may drop it, must not block long. */
+void ot_link_send_telemetry(const ot_msg_telemetry_t *t);
+/* What the firmware was built for, in answer to each configuration while disarmed. */
+void ot_link_send_facts(const ot_msg_facts_t *f);
+/* The protocol adopted this session: a link whose frames carry it implicitly (CAN's CRCs)
+ * checks and seals with it. */
+void ot_link_session(uint64_t session);
+void ot_link_deinit(void); /* release the transport */
 
 #endif /* OT_LINK_H */

@@ -108,4 +108,14 @@ typedef struct {
     int64_t path_lag_us; /* how far the path's clock lags the wall clock (time scaling; else 0) */
 } ot_msg_telemetry_t;
 
+/* What the firmware was built for, reported when a run is configured (ot_facts.h). */
+typedef struct {
+    const char *board;          /* the board's name */
+    uint32_t board_id;          /* FNV-1a of it, for a link that cannot carry the name */
+    uint32_t pwm_period_counts; /* the compare value at 100 % duty */
+    uint32_t control_period_us; /* the gains' control period */
+    const char *robot_sha256;   /* the robot file of the gains, SHA-256 in hex */
+    uint32_t robot_sha32;       /* its first eight digits as a number */
+} ot_msg_facts_t;
+
 #endif /* OT_MSG_H */

@@ -2,6 +2,7 @@
 #include "ot_proto.h"
 
 #include "ot_board.h"
+#include "ot_facts.h"
 #include "ot_link.h"
 #include "ot_trig.h"
 #include "ot_verify.h"
@@ -72,14 +73,27 @@ static int same_config(const ot_msg_config_t *a, const ot_msg_config_t *b)
            && (a->x0.th == b->x0.th) && ot_run_options_same(&a->options, &b->options);
 }
 
+/* Each configuration of the run's session while disarmed is answered with the build's facts,
+ * which the bench checks against the board and the design it was given before it starts the
+ * run; the bench repeats its configuration until then, so a lost answer is sent again. */
+static void send_facts(void)
+{
+    ot_msg_facts_t f;
+    ot_facts_get(&f);
+    ot_link_send_facts(&f);
+}
+
 static void on_config(ot_proto_t *p, const ot_msg_config_t *m)
 {
+    if (live(p)) {
+        if (!(p->have_config && same_config(m, &p->last_config))) {
+            count_foreign(p); /* a run is changed only while disarmed */
+        }
+        return;
+    }
+    send_facts();
     if (p->have_config && same_config(m, &p->last_config)) {
         return; /* the bench repeats its configuration until the run starts */
-    }
-    if (live(p)) {
-        count_foreign(p); /* a run is changed only while disarmed */
-        return;
     }
     p->last_config = *m;
     p->have_config = 1;

@@ -119,6 +119,11 @@ void ot_link_send_telemetry(const ot_msg_telemetry_t *t)
     assert_true(tp.n_tel < TP_MAX_OUT);
     tp.tel[tp.n_tel++] = *t;
 }
+void ot_link_send_facts(const ot_msg_facts_t *f)
+{
+    tp.facts = *f;
+    tp.n_facts++;
+}
 void ot_link_session(uint64_t session)
 {
     tp.link_session = session;

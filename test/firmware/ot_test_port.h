@@ -34,6 +34,8 @@ typedef struct {
     int n_cmd, n_tel, n_link_init, n_link_deinit;
     uint64_t link_session; /* the last session the protocol passed down (ot_link_session) */
     int n_link_session;
+    ot_msg_facts_t facts; /* the last facts the protocol reported (ot_link_send_facts) */
+    int n_facts;
 } tp_state_t;
 
 extern tp_state_t tp;

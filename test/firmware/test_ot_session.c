@@ -8,6 +8,8 @@
 #include "ot_can.h"
 #include "ot_can_codec.h"
 #include "ot_can_e2e.h"
+#include "ot_facts.h"
+#include "ot_gains.h"
 #include "ot_loop.h"
 #include "ot_test_port.h"
 
@@ -216,6 +218,44 @@ static void test_a_session_frame_through_the_codec(void **state)
     assert_true(ot_can_e2e_intact_session(&out, 0xC0FFEE01u));
 }
 
+/* Each configuration of the run's session while disarmed is answered with the build's facts (a
+ * lost answer is sent again with the bench's next repeat); none once the run is live. */
+static void test_a_configuration_is_answered_with_the_build_s_facts_while_disarmed(void **state)
+{
+    (void)state;
+    tp.pwm_period = 8400u;
+    handle(announce(0x99u));
+    assert_int_equal(tp.n_facts, 0);
+    handle(config(0x99u));
+    assert_int_equal(tp.n_facts, 1);
+    assert_string_equal(tp.facts.board, "test");
+    assert_int_equal(tp.facts.board_id, 0xafd071e5u); /* FNV-1a of "test", computed apart */
+    assert_int_equal(tp.facts.pwm_period_counts, 8400u);
+    assert_int_equal(tp.facts.control_period_us, ot_gains_compiled.control_period_us);
+    assert_string_equal(tp.facts.robot_sha256, ot_gains_compiled.robot_sha256);
+    handle(config(0x99u)); /* the bench's repeat */
+    assert_int_equal(tp.n_facts, 2);
+    handle(sample(0x99u, 0, 0u));
+    handle(sample(0x99u, 1, 3u));
+    assert_false(tp.cmd[1].status & OT_STATUS_DISARMED); /* live */
+    handle(config(0x99u));
+    handle(config(0x98u)); /* another session's: foreign while live */
+    assert_int_equal(tp.n_facts, 2);
+}
+
+static void test_the_facts_hash_is_read_from_hex_digits_only(void **state)
+{
+    (void)state;
+    assert_int_equal(ot_facts_sha32("254535f86d8d3129"), 0x254535f8u);
+    assert_int_equal(ot_facts_sha32("0000000a"), 0x0000000au);
+    assert_int_equal(ot_facts_sha32("2545"), 0u);     /* too short: it stops at the NUL */
+    assert_int_equal(ot_facts_sha32("2545G5f8"), 0u); /* not hex */
+    assert_int_equal(ot_facts_sha32("254535F8"), 0u); /* the header writes lower case */
+    assert_int_equal(ot_facts_sha32(NULL), 0u);
+    assert_int_equal(ot_facts_board_id(""), 0x811c9dc5u); /* FNV-1a's offset basis */
+    assert_int_equal(ot_facts_board_id("posix"), 0x48e77808u);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -223,6 +263,8 @@ int main(void)
         cmocka_unit_test_setup(test_an_announced_session_is_refused_while_live, setup),
         cmocka_unit_test_setup(test_a_pinned_session_is_never_replaced, setup),
         cmocka_unit_test_setup(test_a_session_frame_through_the_codec, setup),
+        cmocka_unit_test_setup(test_a_configuration_is_answered_with_the_build_s_facts_while_disarmed, setup),
+        cmocka_unit_test_setup(test_the_facts_hash_is_read_from_hex_digits_only, setup),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

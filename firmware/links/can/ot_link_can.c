@@ -411,6 +411,13 @@ void ot_link_send_bridges(const ot_msg_bridges_t *cmd)
     }
 }
 
+void ot_link_send_facts(const ot_msg_facts_t *f)
+{
+    ot_can_frame_t out[OT_CAN_FACTS_FRAMES];
+    const unsigned n = ot_can_encode_facts(&g.codec, f, out);
+    send_frames(out, n, NULL);
+}
+
 void ot_link_send_telemetry(const ot_msg_telemetry_t *t)
 {
     ot_msg_telemetry_t tel = *t;

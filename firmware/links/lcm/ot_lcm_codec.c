@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "omnitrack_actuators_t.h"
+#include "omnitrack_firmware_facts_t.h"
 #include "omnitrack_path_t.h"
 #include "omnitrack_run_control_t.h"
 #include "omnitrack_sensors_t.h"
@@ -263,4 +264,18 @@ int ot_lcm_codec_telemetry(const ot_lcm_codec_t *c, const ot_msg_telemetry_t *t,
     m.status = (int32_t)t->status;
     m.time_lag = (double)t->path_lag_us * 1e-6;
     return omnitrack_telemetry_t_encode(buf, 0, max, &m);
+}
+
+int ot_lcm_codec_facts(const ot_lcm_codec_t *c, const ot_msg_facts_t *f, int64_t utime_us, uint8_t *buf,
+                       int max)
+{
+    omnitrack_firmware_facts_t m;
+    m.utime = utime_us;
+    m.session = (int64_t)c->session;
+    m.board = (char *)(uintptr_t)f->board; /* lcm-gen's struct is not const-correct; encode only reads */
+    m.board_id = (int32_t)f->board_id;
+    m.pwm_period_counts = (int32_t)f->pwm_period_counts;
+    m.control_period_us = (int32_t)f->control_period_us;
+    m.robot_sha256 = (char *)(uintptr_t)f->robot_sha256;
+    return omnitrack_firmware_facts_t_encode(buf, 0, max, &m);
 }

@@ -1,5 +1,5 @@
 /* ot_lcm_codec.h: the LCM messages of the bench as the records of ot_msg.h and back, without a
- * bus: sensors_t, run_control_t and path_t in; actuators_t and telemetry_t out. The LCM link and
+ * bus: sensors_t, run_control_t and path_t in; actuators_t, telemetry_t and firmware_facts_t out. The LCM link and
  * the SIL link (the firmware in the plant's process) share it, so both convert alike.
  * Formats: the messages' SI doubles and Q11.20 fields, rounded to the records' integers. */
 #ifndef OT_LCM_CODEC_H
@@ -43,5 +43,8 @@ int ot_lcm_codec_take(ot_lcm_codec_t *c, ot_msg_t *msg);
 /* Encodes the reply into buf (at most max bytes): its size, or a negative number on failure. */
 int ot_lcm_codec_actuators(const ot_lcm_codec_t *c, const ot_msg_bridges_t *cmd, uint8_t *buf, int max);
 int ot_lcm_codec_telemetry(const ot_lcm_codec_t *c, const ot_msg_telemetry_t *t, uint8_t *buf, int max);
+/* firmware_facts_t, stamped with the board's time. */
+int ot_lcm_codec_facts(const ot_lcm_codec_t *c, const ot_msg_facts_t *f, int64_t utime_us, uint8_t *buf,
+                       int max);
 
 #endif /* OT_LCM_CODEC_H */

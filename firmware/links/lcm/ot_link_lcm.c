@@ -1,5 +1,5 @@
 /* ot_link_lcm.c: ot_link.h over LCM for the bench. Samples and commands arrive as sensors_t,
- * run_control_t and path_t; the replies leave as actuators_t and telemetry_t. This is a host
+ * run_control_t and path_t; the replies leave as actuators_t and telemetry_t, the build's facts as firmware_facts_t. This is a host
  * process; the conversions between the bench's messages and the records of ot_msg.h are
  * ot_lcm_codec.c's, shared with the SIL link. */
 #define _POSIX_C_SOURCE 200809L
@@ -10,6 +10,7 @@
 
 #include <lcm/lcm.h>
 
+#include "ot_board.h"
 #include "ot_lcm_codec.h"
 #include "ot_link.h"
 #include "ot_verify.h"
@@ -19,7 +20,7 @@
 
 static struct {
     lcm_t *lcm;
-    char ch_sensors[CHANNEL_MAX], ch_actuators[CHANNEL_MAX], ch_telemetry[CHANNEL_MAX];
+    char ch_sensors[CHANNEL_MAX], ch_actuators[CHANNEL_MAX], ch_telemetry[CHANNEL_MAX], ch_facts[CHANNEL_MAX];
     char ch_run[CHANNEL_MAX], ch_path[CHANNEL_MAX];
     ot_lcm_codec_t codec;
     int codec_ready;
@@ -87,7 +88,7 @@ ot_err_t ot_link_init(void)
     OT_VERIFY_PTR(g_url);
     OT_VERIFY_PTR(g_prefix);
     if (!(channel(g.ch_sensors, "SENSORS") && channel(g.ch_actuators, "ACTUATORS")
-          && channel(g.ch_telemetry, "TELEMETRY") && channel(g.ch_run, "RUN")
+          && channel(g.ch_telemetry, "TELEMETRY") && channel(g.ch_facts, "FACTS") && channel(g.ch_run, "RUN")
           && channel(g.ch_path, "PATH"))) {
         fprintf(stderr, "error: --prefix is too long: channel names hold %d characters\n", CHANNEL_MAX - 1);
         return OT_ERR_ARG;
@@ -140,6 +141,11 @@ void ot_link_send_bridges(const ot_msg_bridges_t *cmd)
 void ot_link_send_telemetry(const ot_msg_telemetry_t *t)
 {
     publish(g.ch_telemetry, ot_lcm_codec_telemetry(codec(), t, g.tx, TX_MAX));
+}
+
+void ot_link_send_facts(const ot_msg_facts_t *f)
+{
+    publish(g.ch_facts, ot_lcm_codec_facts(codec(), f, (int64_t)ot_board_time_us(), g.tx, TX_MAX));
 }
 
 void ot_link_session(uint64_t session)

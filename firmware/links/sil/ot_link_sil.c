@@ -78,6 +78,11 @@ void ot_link_send_telemetry(const ot_msg_telemetry_t *t)
     emit("TELEMETRY", ot_lcm_codec_telemetry(codec(), t, g.tx, TX_MAX));
 }
 
+void ot_link_send_facts(const ot_msg_facts_t *f)
+{
+    emit("FACTS", ot_lcm_codec_facts(codec(), f, (int64_t)ot_board_time_us(), g.tx, TX_MAX));
+}
+
 void ot_link_session(uint64_t session)
 {
     (void)session; /* every LCM message carries its session: nothing is implied */

@@ -11,7 +11,7 @@
 #include "ot_lcm_codec.h"
 #include "ot_loop.h"
 
-/* Where a reply goes: the channel suffix (ACTUATORS or TELEMETRY) and the encoded message. */
+/* Where a reply goes: the channel suffix (ACTUATORS, TELEMETRY or FACTS) and the encoded message. */
 typedef void (*ot_link_sil_sink_fn)(void *ctx, const char *suffix, const uint8_t *data, uint32_t size);
 
 /* Before ot_link_sil_start: the sink of the replies; ctx is passed back to it. */
