@@ -1,3 +1,4 @@
+#include <cstdio>
 #include "plant/inbox.hpp"
 
 #include <chrono>
@@ -6,6 +7,7 @@
 
 #include "omnitrack/actuators_t.hpp"
 #include "omnitrack/bench_info_t.hpp"
+#include "omnitrack/firmware_facts_t.hpp"
 #include "omnitrack/path_t.hpp"
 #include "omnitrack/run_control_t.hpp"
 #include "omnitrack/telemetry_t.hpp"
@@ -152,6 +154,16 @@ void Inbox::on_message(const lcm::ReceiveBuffer *rbuf, const std::string &channe
         omnitrack::run_control_t msg;
         if (ours(rbuf, msg) && msg.command == OT_CMD_STOP)
             stop_seen = true;
+    } else if (channel == facts_channel) {
+        omnitrack::firmware_facts_t msg;
+        if (ours(rbuf, msg)) {
+            facts.board = msg.board;
+            facts.board_id = static_cast<std::uint32_t>(msg.board_id);
+            facts.pwm_period_counts = msg.pwm_period_counts;
+            facts.control_period_us = msg.control_period_us;
+            facts.robot_sha256 = msg.robot_sha256;
+            facts_seen = true;
+        }
     } else if (channel.size() > 5 && channel.compare(channel.size() - 5, 5, "BENCH") == 0) {
         omnitrack::bench_info_t msg;
         if (ours(rbuf, msg))
@@ -174,6 +186,7 @@ void CanInbox::bind(Inbox *inbox, int node, double period, const std::string &pr
     period_ = period;
     ch_actuators_ = prefix + "ACTUATORS";
     ch_telemetry_ = prefix + "TELEMETRY";
+    ch_facts_ = prefix + "FACTS";
 }
 
 void CanInbox::clear_slow()
@@ -313,6 +326,42 @@ void CanInbox::on_heartbeat(const ot_can_frame_t &f)
     flush_unsolicited(h.status);
 }
 
+// FACTS_B completes the FACTS_A before it: the firmware's facts, logged as firmware_facts_t.
+void CanInbox::on_facts(const ot_can_frame_t &f)
+{
+    if (ot_can_cmd_of(f.id) == OT_CAN_FACTS_A_FRAME_ID) {
+        struct ot_can_facts_a_t a;
+        ot_can_facts_a_unpack(&a, f.data, f.len);
+        board_id_ = a.board_id;
+        pwm_period_ = a.pwm_period;
+        facts_a_ = true;
+        return;
+    }
+    if (!facts_a_)
+        return;
+    facts_a_ = false;
+    struct ot_can_facts_b_t b;
+    ot_can_facts_b_unpack(&b, f.data, f.len);
+    char sha[9];
+    std::snprintf(sha, sizeof sha, "%08x", static_cast<unsigned>(b.robot_sha32));
+    FirmwareFacts &got = inbox_->facts;
+    got.board.clear();
+    got.board_id = board_id_;
+    got.pwm_period_counts = pwm_period_;
+    got.control_period_us = b.control_period;
+    got.robot_sha256 = sha;
+    inbox_->facts_seen = true;
+    omnitrack::firmware_facts_t m;
+    m.utime = inbox_->sim_utime;
+    m.session = inbox_->session;
+    m.board = "";
+    m.board_id = static_cast<std::int32_t>(board_id_);
+    m.pwm_period_counts = static_cast<std::int32_t>(pwm_period_);
+    m.control_period_us = b.control_period;
+    m.robot_sha256 = sha;
+    record(ch_facts_, m);
+}
+
 void CanInbox::flush()
 {
     flush_unsolicited(last_status_);
@@ -325,7 +374,8 @@ void CanInbox::on_frame(const ot_can_frame_t &f, std::int64_t utime)
     const std::uint16_t cmd = ot_can_cmd_of(f.id);
     const bool telemetry = cmd == OT_CAN_TEL_STEP_FRAME_ID || cmd == OT_CAN_TEL_DESIRED_FRAME_ID
                            || cmd == OT_CAN_TEL_ESTIMATE_FRAME_ID || cmd == OT_CAN_TEL_U_FRAME_ID
-                           || cmd == OT_CAN_TEL_CLOCK_FRAME_ID;
+                           || cmd == OT_CAN_TEL_CLOCK_FRAME_ID || cmd == OT_CAN_FACTS_A_FRAME_ID
+                           || cmd == OT_CAN_FACTS_B_FRAME_ID;
     if (cmd == OT_CAN_BRIDGES_FRAME_ID || cmd == OT_CAN_HEARTBEAT_FRAME_ID || telemetry) {
         // The run's session is folded into the CRC: another run's frame fails here, and so
         // does one from a sender that has no session.
@@ -349,7 +399,9 @@ void CanInbox::on_frame(const ot_can_frame_t &f, std::int64_t utime)
     ++inbox_->own;
     if (cmd != OT_CAN_HEARTBEAT_FRAME_ID)
         flush_unsolicited(last_status_);
-    if (cmd == OT_CAN_BRIDGES_FRAME_ID) {
+    if (cmd == OT_CAN_FACTS_A_FRAME_ID || cmd == OT_CAN_FACTS_B_FRAME_ID) {
+        on_facts(f);
+    } else if (cmd == OT_CAN_BRIDGES_FRAME_ID) {
         on_bridges(f, utime);
     } else if (cmd == OT_CAN_HEARTBEAT_FRAME_ID) {
         on_heartbeat(f);

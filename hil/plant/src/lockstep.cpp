@@ -150,11 +150,13 @@ class Lockstep
     Sample sample_, previous_;
     bool have_previous_ = false;
     bool step0_sent_ = false; // step 0's sample has gone out once
-    // Whether step 0's sample may go out: at once, or once the bench's message is logged.
+    // Whether step 0's sample may go out: at once, or once the bench's message is logged, and
+    // once the firmware has said what it was built for.
     bool bench_logged() const
     {
-        return !opt_.await_bench || inbox_.bench_seen;
+        return (!opt_.await_bench || inbox_.bench_seen) && (!opt_.expect_facts.set || inbox_.facts_seen);
     }
+    int refuse_facts();
     Command held_; // the command the bridges apply until another is taken
     DelayLine delay_;
     bool dead_ = false; // firmware_kill: nothing is sent to it or awaited until the end of the run
@@ -162,11 +164,12 @@ class Lockstep
     int last_free_step_ = -2;      // the free-running step before, if it was k - 1
     Clock::time_point free_until_; // the wall-clock end of the last free-running step
     unsigned ticks_ = 0;           // clock ticks sent: the CAN TICK frame's alive counter
-    std::string ch_run_, ch_path_, ch_actuators_, ch_telemetry_;
+    std::string ch_run_, ch_path_, ch_actuators_, ch_telemetry_, ch_facts_;
     std::vector<std::vector<std::uint8_t>> queue_; // SIL: the step's sensors messages, in order
     std::size_t queued_ = 0;
+    enum class ReplyKind { kActuators, kTelemetry, kFacts };
     struct Reply {
-        bool actuators;
+        ReplyKind kind;
         std::vector<std::uint8_t> bytes;
     };
     std::vector<Reply> replies_; // SIL: the firmware's replies to the delivery, in order
@@ -244,8 +247,10 @@ void Lockstep::take_replies(Clock::time_point received)
         rb.data_size = static_cast<std::uint32_t>(replies_[i].bytes.size());
         // The in-process firmware's telemetry is only logged: it did not come over the bus, so
         // no stranger can have sent it, and the plant acts on none of it.
-        if (replies_[i].actuators)
+        if (replies_[i].kind == ReplyKind::kActuators)
             inbox_.on_message(&rb, ch_actuators_);
+        else if (replies_[i].kind == ReplyKind::kFacts)
+            inbox_.on_message(&rb, ch_facts_);
         else
             inbox_.record(rb.recv_utime, ch_telemetry_, rb.data, rb.data_size);
     }
@@ -258,7 +263,9 @@ void Lockstep::on_reply(const char *suffix, const std::uint8_t *data, unsigned s
     if (replied_ == replies_.size())
         replies_.emplace_back();
     Reply &r = replies_[replied_++];
-    r.actuators = std::strcmp(suffix, "ACTUATORS") == 0;
+    r.kind = std::strcmp(suffix, "ACTUATORS") == 0 ? ReplyKind::kActuators
+             : std::strcmp(suffix, "FACTS") == 0   ? ReplyKind::kFacts
+                                                   : ReplyKind::kTelemetry;
     r.bytes.assign(data, data + size);
 }
 
@@ -279,6 +286,7 @@ int Lockstep::open()
     inbox_.actuators_channel = opt_.prefix + "ACTUATORS";
     inbox_.telemetry_channel = opt_.prefix + "TELEMETRY";
     inbox_.run_channel = opt_.prefix + "RUN";
+    inbox_.facts_channel = opt_.prefix + "FACTS";
     inbox_.session = static_cast<std::int64_t>(opt_.session);
     inbox_.log = log_.get();
     if (!opt_.can.empty()) {
@@ -291,15 +299,17 @@ int Lockstep::open()
         can_inbox_.bind(&inbox_, opt_.can_node, sim_.dynamics().params().pwm_period_counts, opt_.prefix);
     }
     // Every channel of the run except the plant's own (docs/interfaces.md).
-    lcm::Subscription *sub = opt_.sil ? lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|RUN|BENCH|PATH)",
-                                                       &Lockstep::on_bus, this)
-                                      : lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|RUN|BENCH|PATH)",
-                                                       &Inbox::on_message, &inbox_);
+    lcm::Subscription *sub = opt_.sil
+                                 ? lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|FACTS|RUN|BENCH|PATH)",
+                                                  &Lockstep::on_bus, this)
+                                 : lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|FACTS|RUN|BENCH|PATH)",
+                                                  &Inbox::on_message, &inbox_);
     sub->setQueueCapacity(1 << 20); // never drop a message the log should hold
     ch_run_ = opt_.prefix + "RUN";
     ch_path_ = opt_.prefix + "PATH";
     ch_actuators_ = opt_.prefix + "ACTUATORS";
     ch_telemetry_ = opt_.prefix + "TELEMETRY";
+    ch_facts_ = opt_.prefix + "FACTS";
     if (opt_.sil && !sil::start([this](const char *suffix, const std::uint8_t *data, unsigned size) {
             on_reply(suffix, data, size);
         }))
@@ -523,6 +533,14 @@ int Lockstep::check(int k)
     return kOk;
 }
 
+int Lockstep::refuse_facts()
+{
+    std::fprintf(stderr, "error: the firmware says it was built for %s: refused before its first sample\n",
+                 facts_mismatch(inbox_.facts, opt_.expect_facts).c_str());
+    std::fflush(stderr);
+    return kFactsRefused;
+}
+
 int Lockstep::wait_reply(int k)
 {
     const int steps = sim_.dynamics().params().steps;
@@ -541,6 +559,9 @@ int Lockstep::wait_reply(int k)
         // Until the firmware is configured nobody answers; repeat the same readings.
         // In SIL the firmware answers at once: repeated after each bench message, step 0 starts
         // as soon as the firmware can answer it.
+        if (k == 0 && opt_.expect_facts.set && inbox_.facts_seen
+            && !facts_mismatch(inbox_.facts, opt_.expect_facts).empty())
+            return refuse_facts();
         if (k == 0 && bench_logged()
             && (seconds_since(last_send) > opt_.startup_resend_s || (opt_.sil && handled > 0)
                 || !step0_sent_)) {

@@ -35,6 +35,8 @@ const char *kUsage =
     "       omnitrack-plant --derivative U1,U2,U3 [--set KEY=VALUE]... [--fault SPEC]...\n"
     "\n"
     "  --await-bench   step 0's sample goes out once the bench's bench_info_t is logged\n"
+    "  --expect-facts board=NAME,pwm_period_counts=N,control_period_us=N,robot_sha256=HEX\n"
+    "                  and once the firmware's facts are these; other facts: exit 11\n"
     "  --pace N    N times real time, 0..1000 (0: as fast as lock-step allows; --realtime is 1)\n"
     "  --plant-every N   PLANT on the bus every N steps (default 10), and the first and the last;\n"
     "              the log holds every step's\n"
@@ -136,6 +138,10 @@ int main(int argc, char **argv)
             opt.lcm_url = value;
         } else if (arg == "--log") {
             opt.log_path = value;
+        } else if (arg == "--expect-facts") {
+            const std::string err = plant::parse_expected_facts(value, opt.expect_facts);
+            if (!err.empty())
+                return usage_error(err);
         } else if (arg == "--replay") {
             replay = value;
         } else if (arg == "--prefix") {

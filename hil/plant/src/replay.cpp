@@ -152,6 +152,8 @@ int run_replay(const std::string &in, const std::string &out, const std::string 
     std::size_t replied = 0;
     sil::pin_session(session);
     if (!sil::start([&](const char *suffix, const std::uint8_t *data, unsigned size) {
+            if (std::strcmp(suffix, "FACTS") == 0)
+                return; // the build's facts: the bench checked them before the run
             if (replied == replies.size())
                 replies.emplace_back();
             Reply &r = replies[replied++];

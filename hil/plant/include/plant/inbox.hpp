@@ -11,6 +11,7 @@
 
 #include <lcm/lcm-cpp.hpp>
 
+#include "plant/facts.hpp"
 #include "plant/log_writer.hpp"
 #include "plant/simulator.hpp"
 
@@ -43,11 +44,13 @@ class CommandHistory
 };
 
 struct Inbox {
-    std::string actuators_channel, telemetry_channel, run_channel;
+    std::string actuators_channel, telemetry_channel, run_channel, facts_channel;
     std::int64_t session = 0;
     std::int64_t sim_utime = 0; // simulated time now, for first_safe_utime
     bool stop_seen = false;     // the bench's stop command, which ends the run's log
     bool bench_seen = false;    // the bench's bench_info_t of the run's session
+    bool facts_seen = false;    // the firmware's facts of the run's session (the last in `facts`)
+    FirmwareFacts facts;
     LogWriter *log = nullptr;
 
     int expected = 0;           // the step being waited for (or free-running)
@@ -108,13 +111,18 @@ class CanInbox
     void on_bridges(const ot_can_frame_t &f, std::int64_t utime);
     void on_tel_step(const ot_can_frame_t &f);
     void on_heartbeat(const ot_can_frame_t &f);
+    void on_facts(const ot_can_frame_t &f);
     void flush_unsolicited(std::uint32_t status);
     void clear_slow();
 
     Inbox *inbox_ = nullptr;
     int node_ = 1;
     double period_ = 4096.0;
-    std::string ch_actuators_, ch_telemetry_;
+    std::string ch_actuators_, ch_telemetry_, ch_facts_;
+    // FACTS_A, whose FACTS_B completes the firmware's facts
+    bool facts_a_ = false;
+    std::uint32_t board_id_ = 0;
+    long pwm_period_ = 0;
     bool pending_ = false; // a step's BRIDGES waits for its TEL_STEP
     // BRIDGES with step 0xFF (seq -1) carries no status: it is logged with the HEARTBEAT that
     // follows a trip, or else with the status of the last one.

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <string>
 
+#include "plant/facts.hpp"
 #include "plant/faults.hpp"
 #include "plant/simulator.hpp"
 
@@ -42,6 +43,9 @@ struct LockstepOptions {
     // Step 0's sample goes out only once the bench's bench_info_t of the run is logged: a log
     // must hold it before its first step (a datagram lost to a flood is sent again).
     bool await_bench = false;
+    // And once the firmware's facts (its answer to the configuration) are those expected; a
+    // firmware that says otherwise is refused (kFactsRefused) before its first sample.
+    ExpectedFacts expect_facts;
 };
 
 // Exit statuses of the plant process; the bench maps them to one-line causes.
@@ -55,7 +59,8 @@ enum Status {
     kStopped = 7, // SIGTERM or SIGINT: the log is closed cleanly first
     kLogError = 8,
     kCanError = 9,
-    kSilError = 10, // the in-process firmware did not start
+    kSilError = 10,     // the in-process firmware did not start
+    kFactsRefused = 11, // the firmware is not built for the board and design the bench was given
 };
 
 // Runs all steps with the faults' schedule; prints progress and a final `result {...}` JSON
