@@ -160,3 +160,75 @@ def test_a_firmware_of_other_gains_than_the_design_given_is_refused_before_the_r
     ):
         bench.run(req)
     assert not (tmp_path / "o" / "metrics.json").exists()
+
+
+def _lying_copy(tmp_path, variant: str, old: bytes, new: bytes):
+    """The variant's posix firmware with one of the facts in its file rewritten (same length),
+    so that the file agrees with what the bench is given and only the firmware's own report,
+    from the code it runs, can tell."""
+    exe = tmp_path / variant / "omnitrack-fw"
+    exe.parent.mkdir()
+    data = builddir.path("firmware", variant, "omnitrack-fw").read_bytes()
+    assert data.count(old) == 1 and len(old) == len(new)
+    exe.write_bytes(data.replace(old, new))
+    exe.chmod(0o755)
+    return exe
+
+
+@pytest.mark.parametrize("link,variant", [("lcm", "posix"), ("can", "posix-can")])
+def test_a_firmware_is_refused_on_the_pwm_period_it_reports_when_configured(
+    tmp_path, link, variant
+):
+    """Its file says PWM period 8400, as its board.json does, but the code it runs counts 4096:
+    what it reports over the link, answering the configuration, refuses the run with exit 2
+    before step 0's sample."""
+    exe = _lying_copy(tmp_path, variant, b"pwm_period_counts=4096\0", b"pwm_period_counts=8400\0")
+    (exe.parent / "board.json").write_text('{"board": "posix", "pwm_period_counts": 8400}')
+    out = tmp_path / "o"
+    proc = hil_cli(
+        "run", SCENARIOS / "circle.toml", "--link", link, "--duration", "1", "--out", out,
+        "--firmware", exe,
+    )  # fmt: skip
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert proc.stderr.splitlines()[-1] == (
+        f"error: {exe}: the firmware says it was built for PWM period 4096, not 8400: "
+        "refused before its first sample"
+    )
+    assert not (out / "metrics.json").exists()
+    steps = subprocess.run(
+        [ROOT / ".venv" / "bin" / "omnitrack", "log", "info", out / "run.lcmlog"],
+        capture_output=True, text=True, check=False,
+    )  # fmt: skip
+    assert "PLANT" in steps.stdout and "SENSORS" not in steps.stdout, steps.stdout
+
+
+@pytest.mark.parametrize("link,variant", [("lcm", "posix"), ("can", "posix-can")])
+def test_a_firmware_is_refused_on_the_gains_it_reports_when_configured(tmp_path, link, variant):
+    """Its file names the strong robot's gains, as the design given does, but it was built with
+    the paper robot's: refused with exit 2 on what it reports (over CAN, the hash's first 8
+    digits)."""
+    strong = ROOT / "gains" / "paper_robot_strong.toml"
+    other = hashlib.sha256(strong.read_bytes()).hexdigest()
+    ours = hashlib.sha256((ROOT / "gains" / "paper_robot.toml").read_bytes()).hexdigest()
+    exe = _lying_copy(
+        tmp_path,
+        variant,
+        b"robot_sha256=" + ours.encode() + b"\0",
+        b"robot_sha256=" + other.encode() + b"\0",
+    )
+    shutil.copy2(builddir.path("firmware", variant, "board.json"), exe.parent / "board.json")
+    req = Request(
+        scenario=load_scenario(SCENARIOS / "circle.toml"),
+        controller="robust",
+        plant="changed",
+        out_dir=tmp_path / "o",
+        duration_s=1.0,
+        transport=link,
+        firmware=exe,
+        design={"robot_file": "gains/paper_robot_strong.toml", "sha256": other},
+        plot=False,
+    )
+    said = ours if link == "lcm" else ours[:8]
+    with pytest.raises(InputError, match=f"the gains of robot file {said}, not {other}: refused"):
+        bench.run(req)
+    assert not (tmp_path / "o" / "metrics.json").exists()

@@ -58,6 +58,9 @@ def _fault_text(fault: dict) -> str:
     return ", ".join(f"{k} {v}" for k, v in shown.items()) or "no detail"
 
 
+PLANT_FACTS_REFUSED = 11  # the plant's exit status (hil/plant/include/plant/lockstep.hpp)
+
+
 def board_pwm_period(params: dict) -> int:
     return int(params["pwm_period_counts"])
 
@@ -205,6 +208,12 @@ def run(
     # What the executable says it was built for, against its board description and the design.
     robot = compiled.design_robot(design, sc.robot)[0] or sc.robot
     compiled.check_build_facts(control_exe, board, robot.control_period_s, design["sha256"])
+    # and what it says over the link when configured, which the plant checks before step 0
+    expect_facts = (
+        compiled.expect_facts_args(board, robot.control_period_s, design["sha256"])
+        if tgt.reports_facts and design["sha256"] is not None
+        else []
+    )
     # The host build that replays the run, at the target's PWM period with the design's gains
     # (the run's plant's build tree): refused now, before anything starts, if it is not built.
     firmware_options = tgt.run_args(sc.failsafe.firmware_args())
@@ -251,6 +260,7 @@ def run(
                     cpu,
                     design,
                     replay,
+                    expect_facts,
                 )
             )
         finally:
@@ -330,6 +340,7 @@ class _Run:
     cpu: int | None
     design: dict
     replay: list | None  # the argv of the host build that replays it (logs/replay.py)
+    expect_facts: list  # the plant's --expect-facts, or nothing for a target that reports none
 
     def failed(self, message, metrics=None, timing=None) -> Result:
         return Result(Status.FAILED, self.req.label, self.out, message, metrics, timing, self.cpu)
@@ -437,6 +448,7 @@ def _start(run: _Run, procs: _Processes, log_part: Path) -> None:
     procs.target_args = [*link.target_args(run.session.prefix), *_firmware_args(run)]
     if link.in_process_target:
         plant_args = [*plant_args, *_firmware_args(run)]
+    plant_args = [*plant_args, *run.expect_facts]
     if link.target_first and not link.in_process_target:
         procs.fw = _start_target(run, procs, env)
     # The plant records the log, so it listens first and sees every message of the run. It
@@ -526,6 +538,9 @@ def _supervise(run: _Run, procs: _Processes, wall0: float) -> None:
         code = plant.poll()
         if code is not None:
             reader.join(timeout=2.0)
+            if code == PLANT_FACTS_REFUSED:
+                # the firmware is not what the bench was given: bad input, before step 0
+                raise InputError(f"{run.tgt.executable}: {plant.last_error_line()}")
             if code != 0:
                 why = plant.last_error_line()
                 raise RunError(

@@ -16,8 +16,11 @@ _SHA256 = re.compile(rb"(?<![0-9a-f])[0-9a-f]{64}(?![0-9a-f])")
 
 
 def compiled_sha256(executable: Path) -> str | None:
-    """The one robot file hash the executable carries; None if it carries none or several, or
-    cannot be read."""
+    """The robot file hash the executable says it carries: that of its build facts, or else the
+    one hash found in it; None if it carries none or several, or cannot be read."""
+    facts = build_facts(executable)
+    if facts is not None:
+        return facts["robot_sha256"]
     try:
         data = input_files.read_bytes(executable, "executable", EXECUTABLE_MAX_BYTES)
     except InputError:
@@ -77,6 +80,17 @@ def check_build_facts(executable: Path, board, control_period_s: float, sha256) 
         said.append(f"the gains of robot file {facts['robot_sha256']}, not of {sha256}")
     if said:
         raise InputError(f"{executable}: built for " + "; and ".join(said) + ": refused")
+
+
+def expect_facts_args(board, control_period_s: float, sha256: str) -> list[str]:
+    """The plant's --expect-facts: what the firmware must say over the link, when configured,
+    that it was built for (firmware/proto/ot_facts.h); the plant refuses the run before its
+    first sample otherwise."""
+    return [
+        "--expect-facts",
+        f"board={board.name},pwm_period_counts={board.pwm_period_counts},"
+        f"control_period_us={round(control_period_s * 1e6)},robot_sha256={sha256}",
+    ]
 
 
 def file_sha256(path: Path) -> str | None:

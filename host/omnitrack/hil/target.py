@@ -38,6 +38,9 @@ class Target(abc.ABC):
     # build makes it. None: the control is not the firmware's portable core, and the log's own
     # telemetry is scored.
     replay_plant: ClassVar[str | None] = "omnitrack-plant"
+    # answers each configuration with what it was built for (firmware/proto/ot_facts.h), which
+    # the plant checks against the board and the design before step 0 (--expect-facts)
+    reports_facts: ClassVar[bool] = True
 
     def __init__(self, executable: Path | None = None, variant: str = "posix"):
         if variant not in self.variants:
@@ -127,6 +130,7 @@ class StandinTarget(Target):
 
     name = "standin"
     replay_plant = None  # double precision: no build of the core gives its commands
+    reports_facts = False
 
     @classmethod
     def default_executable(cls, variant: str = "posix") -> Path:

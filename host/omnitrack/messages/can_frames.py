@@ -51,6 +51,8 @@ CONTROL = (
     "TEL_ESTIMATE",
     "TEL_U",
     "TEL_CLOCK",
+    "FACTS_A",
+    "FACTS_B",
 )
 _databases: dict[Path, Any] = {}
 
