@@ -11,6 +11,7 @@
 #include <lcm/lcm.h>
 
 #include "ot_board.h"
+#include "ot_facts.h"
 #include "ot_lcm_codec.h"
 #include "ot_link.h"
 #include "ot_verify.h"
@@ -101,6 +102,11 @@ ot_err_t ot_link_init(void)
     lcm_subscribe(g.lcm, g.ch_sensors, on_sensors, NULL);
     lcm_subscribe(g.lcm, g.ch_run, on_run, NULL);
     lcm_subscribe(g.lcm, g.ch_path, on_path, NULL);
+    /* Once subscribed (LCM's self-test, which drops what arrives meanwhile, is over), the build's
+     * facts: the bench sends the run's first messages only once it has heard them. */
+    ot_msg_facts_t f;
+    ot_facts_get(&f);
+    ot_link_send_facts(&f);
     return OT_OK;
 }
 

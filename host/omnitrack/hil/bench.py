@@ -6,6 +6,7 @@ DIR/timing.json and DIR/tracking.png. bench.run prints nothing and raises only f
 before anything starts: a run that starts comes back as a Result with a status.
 """
 
+import contextlib
 import dataclasses
 import itertools
 import json
@@ -422,9 +423,18 @@ def _firmware_args(run: _Run) -> list:
 def _start_target(run: _Run, procs: _Processes, env: dict, restart: bool = False):
     err = run.out / ("firmware-restarted.stderr.txt" if restart else "firmware.stderr.txt")
     where = run.cpu if run.tgt.share_core else None
-    child = processes.Child("firmware", run.tgt.command(procs.target_args), err, cpu=where, env=env)
-    procs.children.append(child)
-    if not run.link.wait_target_joined(child.proc, LISTEN_TIMEOUT_S) and child.poll() is not None:
+    # An LCM firmware says what it is once subscribed: before, its LCM instance may be in the
+    # self-test that drops every other message (a PATH sent then would be lost to it).
+    heard = run.link.name == "lcm" and run.tgt.reports_facts
+    with run.link.watch(run.session.prefix + "FACTS") if heard else contextlib.nullcontext() as facts:
+        child = processes.Child(
+            "firmware", run.tgt.command(procs.target_args), err, cpu=where, env=env
+        )
+        procs.children.append(child)
+        joined = run.link.wait_target_joined(child.proc, LISTEN_TIMEOUT_S)
+        if joined and facts is not None:
+            joined = facts.wait(child.proc, LISTEN_TIMEOUT_S)
+    if not joined and child.poll() is not None:
         raise RunError(
             f"the firmware {processes.describe_exit(child.poll())} at start: "
             f"{child.last_error_line()}"
