@@ -29,6 +29,7 @@ LAYERS = [
     ("logs and metrics", ["omnitrack.logs"]),
     ("bench", ["omnitrack.hil"]),
     ("campaign", ["omnitrack.campaign"]),
+    ("planning", ["omnitrack.planning"]),
     ("commands", ["omnitrack.commands"]),
     ("cli", ["omnitrack.cli", "omnitrack.__main__"]),
 ]

@@ -21,6 +21,17 @@ def positive(text):
     return value
 
 
+def finite(text):
+    """A finite number (its range is the command's to check)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be a finite number, got {text}")
+    return value
+
+
 def _bounded(text, top):
     if not text.isdigit() or not 1 <= int(text) <= top:
         raise argparse.ArgumentTypeError(f"must be a positive integer, at most {top}, got {text!r}")

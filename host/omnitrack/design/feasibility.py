@@ -19,7 +19,7 @@ from omnitrack.design import model, trajectories
 from omnitrack.design.robot import Robot
 
 # The plant's parameters that are the robot file's own (the rest are the plant's alone).
-_ROBOT_FIELDS = {f.name for f in dataclasses.fields(Robot)}
+ROBOT_FIELDS = {f.name for f in dataclasses.fields(Robot)}
 _COULOMB_SMOOTHING_MPS = 1e-3  # the plant's default (hil/plant/include/plant/params.hpp)
 
 SAMPLES = 30001
@@ -48,7 +48,7 @@ def feedforward(robot, X, V, A) -> np.ndarray:
     )
 
 
-def _rim_speeds(theta, l, vel):
+def rim_speeds(theta, l, vel):
     """K_C^T(theta) Xdot of Eq. (1), row-wise: the wheels' rim speeds (N, 3)."""
     out = np.empty_like(vel)
     for i, phase in enumerate((math.pi / 3, 0.0, -math.pi / 3)):
@@ -60,7 +60,7 @@ def _rim_speeds(theta, l, vel):
 
 def _rim_rates(theta, l, vel, acc):
     """d/dt of the rim speeds: K_C^T(theta) Xdd + thetadot dK_C^T/dtheta Xdot."""
-    out = _rim_speeds(theta, l, acc)
+    out = rim_speeds(theta, l, acc)
     for i, phase in enumerate((math.pi / 3, 0.0, -math.pi / 3)):
         sign = -1.0 if i != 1 else 1.0
         s, c = np.sin(theta + phase), np.cos(theta + phase)
@@ -68,14 +68,19 @@ def _rim_rates(theta, l, vel, acc):
     return out
 
 
+def true_robot(robot, plant: Mapping):
+    """The robot file's values overridden by those of `plant` that a robot file holds."""
+    own = {k: float(v) for k, v in plant.items() if k in ROBOT_FIELDS}
+    own.pop("encoder_counts_per_rev", None)  # an integer, and no part of the dynamics
+    return robot.replace(**own)
+
+
 def true_feedforward(robot, plant: Mapping, X, V, A) -> np.ndarray:
     """U (N, 3) that drives the true plant along (X, V, A): the robot file's values overridden by
     `plant` (the plant's parameters by name, as a run sets them), with the rims' Coulomb
     friction F_c tanh(v / smoothing) and, where include_wheel_inertia is set, the wheels'
     inertia J vdot / r^2 added as the wheel forces they take (u = input gain times force)."""
-    own = {k: float(v) for k, v in plant.items() if k in _ROBOT_FIELDS}
-    own.pop("encoder_counts_per_rev", None)  # an integer, and no part of the dynamics
-    true = robot.replace(**own)
+    true = true_robot(robot, plant)
     X, V, A = (np.atleast_2d(np.asarray(a, dtype=float)) for a in (X, V, A))
     u = feedforward(true, X, V, A)
     gain = model.input_gain(true)
@@ -83,7 +88,7 @@ def true_feedforward(robot, plant: Mapping, X, V, A) -> np.ndarray:
     coulomb = np.asarray(plant.get("coulomb_friction_n", (0.0, 0.0, 0.0)), dtype=float)
     smoothing = float(plant.get("coulomb_smoothing_mps", _COULOMB_SMOOTHING_MPS))
     if np.any(coulomb != 0.0):
-        u = u + gain * coulomb * np.tanh(_rim_speeds(theta, l, V) / smoothing)
+        u = u + gain * coulomb * np.tanh(rim_speeds(theta, l, V) / smoothing)
     if plant.get("include_wheel_inertia"):
         jr2 = true.wheel_inertia_kgm2 / true.wheel_radius_m**2
         u = u + gain * jr2 * _rim_rates(theta, l, V, A)

@@ -197,3 +197,28 @@ def _u_limits(u, limit):
     peak = max(float(np.nanmax(np.abs(u))) if np.isfinite(u).any() else 0.0, 1e-3)
     top = 1.1 * (max(peak, limit) if limit < 3 * peak else peak)
     return -top, top
+
+
+# DIR/plan.png of `omnitrack path plan`
+
+
+def plan_png(s, rate, abs_u, u_max: float, out_path: Path, title: str = "") -> None:
+    """The planned clock rate and the largest |u_i| along the path's nominal time, the input
+    limit drawn."""
+    step = max(1, len(s) // MAX_POINTS)
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), dpi=100, sharex=True)
+    top.plot(s[::step], rate[::step], lw=1.0)
+    top.set_ylabel("clock rate r = ds/dt")
+    top.set_ylim(bottom=0.0)
+    top.grid(True, alpha=0.3)
+    bottom.plot(s[::step], abs_u[::step], lw=1.0, label="max |u_i|")
+    bottom.axhline(u_max, color="r", ls="--", lw=1.0, label=f"limit {u_max:g}")
+    bottom.set_xlabel("path time s (the nominal path's clock), s")
+    bottom.set_ylabel("|u|")
+    bottom.set_ylim(bottom=0.0)
+    bottom.grid(True, alpha=0.3)
+    bottom.legend(loc="lower right")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    save(fig, out_path)

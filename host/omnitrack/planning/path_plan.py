@@ -1,0 +1,220 @@
+"""`omnitrack path plan`: the timing of a scenario's path for a robot model, as fast as the
+supply allows (design/topp.py), or feasible on every plant of an uncertainty box; with the same
+bound on the scenario's true plant beside it, so that what not knowing the plant costs is a
+figure.
+
+The plan is the clock rate r(s) of the path's own nominal time s: the firmware evaluates the path
+at its clock tau, with d tau / dt = r(tau) (ot_timescale.h's chain rule gives the feedforward).
+Its timing table holds r at uniform knots of s in Q2.30, each knot the least rate within one
+knot spacing of it, so that the linear interpolation between knots stays at or below the profile.
+"""
+
+import dataclasses
+import itertools
+import math
+import zlib
+from pathlib import Path
+
+import numpy as np
+
+from omnitrack.atomic_files import make_dir, write_json_atomic
+from omnitrack.campaign.spec import VARIABLE, load_campaign
+from omnitrack.design import path_dynamics, topp
+from omnitrack.design.robot import Robot
+from omnitrack.errors import InputError
+from omnitrack.hil.scenario import Scenario
+
+GRID_POINTS = 16000
+TABLE_KNOTS_MAX = 2048
+Q30 = 1 << 30
+BOX_DRAWS = 16
+OBJECTIVES = ("time",)
+ENDS = ("rest", "free")
+HEADROOM_MAX = 0.5
+RATE_MAX_MAX = 4.0
+
+
+@dataclasses.dataclass(frozen=True)
+class Options:
+    objective: str = "time"
+    headroom: float = 0.1  # the share of the input limit left to the feedback
+    rate_max: float = 1.0  # the clock never runs faster than this times the nominal path
+    ends: str = "rest"
+    grid_points: int = GRID_POINTS
+    uncertainty: Path | None = None  # a campaign file whose [vary] is the box
+    plant: str | None = None  # the scenario's plant set for the true bound; None: its default
+
+    def check(self) -> None:
+        if self.objective not in OBJECTIVES:
+            raise InputError(f"--objective: one of {', '.join(OBJECTIVES)}, got {self.objective!r}")
+        if not (math.isfinite(self.headroom) and 0.0 <= self.headroom <= HEADROOM_MAX):
+            raise InputError(f"--headroom: 0..{HEADROOM_MAX}, got {self.headroom!r}")
+        if not (math.isfinite(self.rate_max) and 0.05 <= self.rate_max <= RATE_MAX_MAX):
+            raise InputError(f"--rate-max: 0.05..{RATE_MAX_MAX}, got {self.rate_max!r}")
+        if self.ends not in ENDS:
+            raise InputError(f"--ends: one of {', '.join(ENDS)}, got {self.ends!r}")
+        if not 100 <= self.grid_points <= 200000:
+            raise InputError(f"--grid: 100..200000 points, got {self.grid_points!r}")
+
+
+def _box_plants(box: Path, base: dict, seed: int) -> list[dict]:
+    """The plants of an uncertainty box: its corners (each varied parameter at its low and
+    high end, a per-wheel one for all wheels at once) and BOX_DRAWS draws."""
+    campaign = load_campaign(box)
+    if not campaign.vary:
+        raise InputError(f"{box}: no [vary] table: not an uncertainty box")
+    names = sorted(campaign.vary)
+    ends = []
+    for name in names:
+        dist = campaign.vary[name]
+        if dist.kind != "uniform":
+            raise InputError(
+                f"{box}: vary.{name}: the planner takes uniform ranges, not {dist.kind}"
+            )
+        lo, hi = dist.args["low"], dist.args["high"]
+        ends.append([[lo] * 3, [hi] * 3] if dist.width else [lo, hi])
+    plants = [
+        dict(base, **dict(zip(names, corner, strict=True))) for corner in itertools.product(*ends)
+    ]
+    rng = np.random.default_rng(seed)
+    for _ in range(BOX_DRAWS):
+        plants.append(dict(base, **{n: campaign.vary[n].draw(rng, VARIABLE[n]) for n in names}))
+    return plants
+
+
+def _dynamics(robot: Robot, plants: list[dict], s, X, V, A) -> path_dynamics.PathDynamics:
+    dyn = None
+    for plant in plants:
+        one = path_dynamics.coefficients(robot, plant, s, X, V, A)
+        dyn = one if dyn is None else dyn.stack(one)
+    assert dyn is not None
+    return dyn
+
+
+def _robot_plant(robot: Robot) -> dict:
+    """The robot file's own model as a run's parameters: no Coulomb friction (it holds none)."""
+    return {"coulomb_friction_n": (0.0, 0.0, 0.0)}
+
+
+def _binding(profile: topp.Profile, u: np.ndarray, u_max: float, rate_max: float) -> dict:
+    """Where the profile is limited: by the input (within 0.5 % of u_max) or by the rate cap."""
+    by_u = np.abs(u).max(axis=1) >= u_max * 0.995
+    by_rate = profile.rate >= rate_max * 0.9999
+    intervals, start = [], None
+    for i, b in enumerate(by_u):
+        if b and start is None:
+            start = i
+        if (not b or i == len(by_u) - 1) and start is not None:
+            end = i if b else i - 1
+            intervals.append([round(float(profile.s[start]), 3), round(float(profile.s[end]), 3)])
+            start = None
+    return {
+        "input_fraction": float(by_u.mean()),
+        "rate_cap_fraction": float(by_rate.mean()),
+        "input_intervals_s": intervals,
+    }
+
+
+def timing_table(profile: topp.Profile) -> dict:
+    """r at uniform knots of s, Q2.30: each knot the least rate within one knot spacing of it,
+    so that both ends of every chord, and so the chord, lie at or below the profile between."""
+    span = float(profile.s[-1] - profile.s[0])
+    knot_us = max(1, math.ceil(span * 1e6 / (TABLE_KNOTS_MAX - 1)))
+    n = min(TABLE_KNOTS_MAX, math.floor(span * 1e6 / knot_us) + 1)
+    if (n - 1) * knot_us < span * 1e6:
+        n = min(TABLE_KNOTS_MAX, n + 1)
+    knots = profile.s[0] + np.arange(n) * knot_us * 1e-6
+    rates = []
+    for k in knots:
+        window = (profile.s >= k - knot_us * 1e-6) & (profile.s <= k + knot_us * 1e-6)
+        r = (
+            float(profile.rate[window].min())
+            if window.any()
+            else float(np.interp(k, profile.s, profile.rate))
+        )
+        rates.append(min(Q30, max(0, math.floor(r * Q30))))
+    raw = b"".join(int(r).to_bytes(4, "little") for r in rates)
+    return {
+        "format": "rate r(s), Q2.30 (2^30 = the nominal rate), at s = k * knot_us, linear between",
+        "knot_us": knot_us,
+        "rates_q30": rates,
+        "crc32": zlib.crc32(raw),
+    }
+
+
+def plan(sc: Scenario, robot: Robot, opt: Options) -> dict:
+    """The plan of sc's path for `robot` (and the box), with the true plant's bound."""
+    opt.check()
+    plant_name = opt.plant or sc.default_plant
+    true_params = sc.true_parameters(plant_name)
+    s = np.linspace(0.0, sc.duration_s, opt.grid_points + 1)
+    X, V, A = sc.desired(s)
+    u_max = sc.u_limit * (1.0 - opt.headroom)
+    start = 0.0 if opt.ends == "rest" else None
+    model = _robot_plant(robot)
+    plants = [model] if opt.uncertainty is None else _box_plants(opt.uncertainty, model, sc.seed)
+    dyn = _dynamics(robot, plants, s, X, V, A)
+    profile = topp.plan(dyn, u_max, opt.rate_max, start, start)
+    if not profile.feasible:
+        raise InputError(
+            f"{sc.path}: no timing keeps |u| <= {u_max:g} on "
+            + ("every plant of the box" if opt.uncertainty else "the robot file's model")
+        )
+    u = dyn.u(profile.rate, profile.accel)
+    true_dyn = path_dynamics.coefficients(sc.robot, true_params, s, X, V, A)
+    bound = topp.plan(true_dyn, sc.u_limit, opt.rate_max, start, start)
+    model_u = u[:, :3]
+    power = path_dynamics.power_w(robot, model, X, V, model_u, profile.rate)
+    dt = topp.duration_steps(s, profile.rate)
+    mid = (power[:-1] + power[1:]) / 2
+    return {
+        "scenario": str(sc.path),
+        "path": sc.kind,
+        "robot_file": robot.path,
+        "robot_sha256": robot.sha256,
+        "uncertainty": None if opt.uncertainty is None else str(opt.uncertainty),
+        "plants_planned_for": len(plants),
+        "objective": opt.objective,
+        "headroom": opt.headroom,
+        "u_max": u_max,
+        "rate_max": opt.rate_max,
+        "ends": opt.ends,
+        "grid_points": len(s),
+        "nominal_duration_s": float(sc.duration_s),
+        "duration_s": profile.duration_s,
+        "time_lost_s": profile.duration_s - float(sc.duration_s),
+        "min_rate": float(profile.rate[1:-1].min()),
+        "peak_abs_u": float(np.abs(u).max()),
+        "energy_j": {
+            "with_regeneration": float(np.sum(mid.sum(axis=1) * dt)),
+            "without_regeneration": float(np.sum(np.maximum(mid, 0.0).sum(axis=1) * dt)),
+        },
+        "limit_binds": _binding(profile, u, u_max, opt.rate_max),
+        "true_plant_bound": {
+            "plant": plant_name,
+            "u_max": sc.u_limit,
+            "duration_s": bound.duration_s,
+            "time_lost_s": bound.duration_s - float(sc.duration_s),
+        },
+        "cost_of_the_model_s": profile.duration_s - bound.duration_s,
+        "timing_table": timing_table(profile),
+        "_profile": profile,
+        "_u": u,
+    }
+
+
+def write(result: dict, out: Path) -> None:
+    """plan.json and plan.png in out."""
+    make_dir(out)
+    profile, u = result.pop("_profile"), result.pop("_u")
+    from omnitrack.logs import plot  # matplotlib loads only here
+
+    plot.plan_png(
+        profile.s,
+        profile.rate,
+        np.abs(u).max(axis=1),
+        result["u_max"],
+        out / "plan.png",
+        title=f"{Path(result['scenario']).stem}: {result['duration_s']:.1f} s",
+    )
+    write_json_atomic(out / "plan.json", result)
