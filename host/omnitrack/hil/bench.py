@@ -36,7 +36,7 @@ from omnitrack.hil.session import Session
 from omnitrack.logs import verdict
 from omnitrack.logs.metrics import compute_metrics
 from omnitrack.logs.outcome import outcomes
-from omnitrack.messages import lcmtypes, run_fields
+from omnitrack.messages import lcmtypes, plan_message, run_fields
 
 __all__ = ["Progress", "Request", "Result", "Status", "plant_executable", "run"]
 
@@ -191,6 +191,12 @@ def run(
     run_s = sc.duration_s if req.duration_s is None else float(req.duration_s)
     check_windows(sc.path, sc.faults, run_s, sc.robot.control_period_s)
     types = lcmtypes.load()
+    plan = None
+    if req.plan is not None:
+        plan = plan_message.load_plan(req.plan)
+        plan_message.check_for(plan, sc)
+        if not link_type.carries_plans:
+            raise InputError(f"--plan: a timing plan travels over LCM and SIL, not {req.transport}")
     if link_type.in_process_target and (req.target != "posix" or req.firmware is not None):
         raise InputError(
             f"transport {req.transport} runs the posix firmware inside the plant: "
@@ -240,7 +246,7 @@ def run(
         session_id = req.session if req.session is not None else secrets.randbits(63) or 1
         link.set_session(session_id)
         facts = (board.pwm_period_counts, firmware_options, design["sha256"])
-        session = Session(link, prefix, types, req, steps, seed, session_id, facts)
+        session = Session(link, prefix, types, req, steps, seed, session_id, facts, plan)
         out = Path(req.out_dir)
         make_dir(out)
         if on_start is not None:
@@ -426,7 +432,8 @@ def _start_target(run: _Run, procs: _Processes, env: dict, restart: bool = False
     # An LCM firmware says what it is once subscribed: before, its LCM instance may be in the
     # self-test that drops every other message (a PATH sent then would be lost to it).
     heard = run.link.name == "lcm" and run.tgt.reports_facts
-    with run.link.watch(run.session.prefix + "FACTS") if heard else contextlib.nullcontext() as facts:
+    watch = run.link.watch(run.session.prefix + "FACTS") if heard else contextlib.nullcontext()
+    with watch as facts:
         child = processes.Child(
             "firmware", run.tgt.command(procs.target_args), err, cpu=where, env=env
         )
