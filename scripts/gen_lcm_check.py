@@ -29,6 +29,7 @@ from genio import write_atomic
 # generated name). A length field not named here is bounded by the bytes left in the message.
 BOUNDS = {
     ("path_t", "n_segments"): "PATH_MAX_SEGMENTS",  # the segments the firmware holds
+    ("plan_t", "n_knots"): "PLAN_MAX_KNOTS",  # the knots the firmware holds
     ("bench_info_t", "path_segments"): "PATH_MAX_SEGMENTS",  # the same path, in SI units
 }
 

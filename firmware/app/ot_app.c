@@ -11,6 +11,8 @@ ot_err_t ot_app_init(ot_app_t *app)
     OT_VERIFY_OK(ot_odom_init(&app->odom, &ot_gains_compiled, OT_APP_VEL_WINDOW));
     OT_VERIFY_OK(ot_control_init_q20(&app->ctl, &ot_gains_compiled));
     ot_path_clear(&app->path);
+    ot_plan_clear(&app->plan);
+    app->plan_refused = 0u;
     app->configured = 0;
     app->config_error = 0;
     /* counts = rim travel in one period / travel per count, rounded up.
@@ -69,6 +71,15 @@ static void select_traj(ot_app_t *app)
     }
 }
 
+/* The clock of a planned run starts at the plan's first rate (a plan from rest starts at the
+ * slowest rate the clock takes). */
+static void start_plan_clock(ot_app_t *app)
+{
+    if (app->plan.n > 0u) {
+        ot_timescale_start(&app->timescale, ot_plan_rate_q30(&app->plan, 0));
+    }
+}
+
 void ot_app_configure(ot_app_t *app, const ot_app_config_t *cfg)
 {
     app->config = *cfg;
@@ -86,8 +97,29 @@ void ot_app_configure(ot_app_t *app, const ot_app_config_t *cfg)
         && cfg->options.time_scaling) {
         app->config_error |= OT_STATUS_ERR_ARG;
     }
+    start_plan_clock(app);
     select_traj(app);
     app->configured = 1;
+}
+
+void ot_app_set_plan(ot_app_t *app, const ot_plan_t *plan)
+{
+    if (ot_plan_check(plan) != OT_OK) {
+        ot_app_refuse_plan(app);
+        return;
+    }
+    app->plan = *plan;
+    app->plan_refused = 0u;
+    if (app->configured) {
+        ot_timescale_reset(&app->timescale);
+        start_plan_clock(app);
+    }
+}
+
+void ot_app_refuse_plan(ot_app_t *app)
+{
+    ot_plan_clear(&app->plan);
+    app->plan_refused = 1u;
 }
 
 void ot_app_set_path(ot_app_t *app, const ot_path_t *path)
@@ -177,11 +209,13 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
     } else if (ot_odom_update_u32(&app->odom, encoder) != OT_OK) {
         flags |= OT_STATUS_ERR_ODOMETRY;
     }
-    flags |= app->config_error;
+    flags |= app->config_error | (app->plan_refused ? OT_STATUS_ERR_ARG : 0u);
     ot_odom_pose_q20(&app->odom, &in.x);
     ot_odom_velocity_q20(&app->odom, in.v);
     ot_board_mark(OT_BOARD_MARK_ODOMETRY);
-    const int scaled = (app->config.options.time_scaling != 0u);
+    const int reactive = (app->config.options.time_scaling != 0u);
+    const int planned = (app->plan.n > 0u);
+    const int scaled = reactive || planned;
     const int64_t path_us = scaled ? ot_timescale_clock(&app->timescale, now_us) : now_us;
     if (ot_traj_eval_q20(&app->traj, path_us, &in.d) != OT_OK) {
         flags |= OT_STATUS_ERR_TRAJ;
@@ -212,7 +246,16 @@ const ot_app_out_t *ot_app_step(ot_app_t *app, const uint32_t encoder[3], int64_
     const int tripped = (s->tripped != 0u);
     const int holding = ot_safety_holding(s);
     if (scaled && (flags == 0u) && !tripped && ((out.status & OT_STATUS_DISARMED) == 0u)) {
-        ot_timescale_update(&app->timescale, out.u); /* u of the path: the next step's rate */
+        if (reactive) {
+            ot_timescale_update(&app->timescale, out.u); /* u of the path: the next step's rate */
+        }
+        if (planned) {
+            /* the plan's rate where the next step will be (a period on, at the most) caps it */
+            const int64_t next_us = (path_us > INT64_MAX - (int64_t)app->ctl.g->control_period_us)
+                                        ? INT64_MAX
+                                        : path_us + (int64_t)app->ctl.g->control_period_us;
+            ot_timescale_follow(&app->timescale, ot_plan_rate_q30(&app->plan, next_us), reactive);
+        }
     }
     ot_msg_bridges_t *cmd = &o->cmd;
     ot_msg_telemetry_t *tel = &o->tel;

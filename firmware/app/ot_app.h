@@ -54,6 +54,8 @@ typedef struct {
     ot_timescale_t timescale; /* the path's clock of a time-scaled run */
     ot_control_q20_t ctl;
     ot_path_t path;
+    ot_plan_t plan;       /* the planned timing of the path (n = 0: none) */
+    uint8_t plan_refused; /* the last plan upload failed its checks: the run is refused */
     ot_app_config_t config;
     uint32_t config_error;    /* OT_STATUS_* bits that keep the bridges off for this run */
     ot_safety_t safety;       /* faults latch here until the next configuration */
@@ -84,6 +86,14 @@ void ot_app_configure(ot_app_t *app, const ot_app_config_t *cfg);
 
 /* Replaces the waypoint path (empty: no path); a configured path run re-selects its trajectory. */
 void ot_app_set_path(ot_app_t *app, const ot_path_t *path);
+
+/* Replaces the planned timing (n = 0: none): its rates cap the path clock's, which follows them
+ * alone without time scaling; a configured run starts its clock at the plan's first rate. A plan
+ * that fails ot_plan_check is none, and keeps the bridges off (OT_STATUS_ERR_ARG) until another. */
+void ot_app_set_plan(ot_app_t *app, const ot_plan_t *plan);
+
+/* A plan upload that failed (lost part, bad CRC): no plan, and the bridges off until another. */
+void ot_app_refuse_plan(ot_app_t *app);
 
 /* One control period from the encoder counts at now_us: writes the bridges through ot_board.h
  * and returns the step's result. With time scaling the path is evaluated on its own clock and its

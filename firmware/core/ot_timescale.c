@@ -146,3 +146,26 @@ int64_t ot_timescale_lag_us(const ot_timescale_t *ts)
 {
     return ((ts == 0) || !ts->valid) ? 0 : lag_whole_us(ts);
 }
+
+static q1_30_t within_rates(const ot_timescale_t *ts, int64_t s)
+{
+    return (q1_30_t)((s < ts->s_min) ? ts->s_min : ((s > OT_Q30_ONE) ? OT_Q30_ONE : s));
+}
+
+void ot_timescale_follow(ot_timescale_t *ts, q1_30_t cap, int reactive)
+{
+    if ((ts == 0) || !ts->valid) {
+        return;
+    }
+    const int64_t next = (reactive && (ts->s < cap)) ? (int64_t)ts->s : (int64_t)cap;
+    ts->s = within_rates(ts, next);
+}
+
+void ot_timescale_start(ot_timescale_t *ts, q1_30_t rate)
+{
+    if ((ts == 0) || !ts->valid) {
+        return;
+    }
+    ts->s = within_rates(ts, rate);
+    ts->s_prev = ts->s;
+}

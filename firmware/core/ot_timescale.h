@@ -81,6 +81,14 @@ void ot_timescale_scale(const ot_timescale_t *ts, ot_traj_point_t *d);
 void ot_timescale_update(ot_timescale_t *ts, const q11_20_t u[3]);
 
 /* How far the path clock lags the wall clock, us, rounded; 0 for an invalid instance. */
+/* A planned rate (Q2.30) for the next step: with reactive scaling it can only slow the clock further
+ * (s = min(s, cap)); without, the clock follows it (s = cap). Either way s stays within [s_min, 1], so a
+ * plan from rest still moves the clock. */
+void ot_timescale_follow(ot_timescale_t *ts, q1_30_t cap, int reactive);
+
+/* The clock's rate before the first step, within [s_min, 1]: a planned run's first rate. */
+void ot_timescale_start(ot_timescale_t *ts, q1_30_t rate);
+
 int64_t ot_timescale_lag_us(const ot_timescale_t *ts);
 
 #endif /* OT_TIMESCALE_H */

@@ -4,22 +4,26 @@
 #define OT_MSG_H
 
 #include "ot_board.h"
+#include "ot_plan.h"
 #include "ot_run_fields.h"
 #include "ot_traj.h"
 #include "ot_types.h"
 
 typedef enum {
-    OT_MSG_NONE = 0,     /* nothing arrived before the link's wait ended */
-    OT_MSG_CONFIG,       /* u.config: configure a run (repeats are filtered by the protocol) */
-    OT_MSG_PATH_BEGIN,   /* u.path_begin: a path upload of n segments starts */
-    OT_MSG_PATH_SEGMENT, /* u.path_segment: segment `index` of the upload */
-    OT_MSG_PATH_END,     /* u.path_end: the upload is complete; it becomes the path, all or nothing */
-    OT_MSG_SAMPLE,       /* u.sample: one control period's measurement (lock-step links) */
-    OT_MSG_STOP,         /* the run is over: bridges off, the loop returns */
-    OT_MSG_HEARTBEAT,    /* the bench is alive (timer-driven boards: the link watchdog's contact) */
-    OT_MSG_TICK,         /* u.tick: a lock-step board's clock reached utime_us; no readings */
-    OT_MSG_SESSION,      /* u.session: the bench announces the run's session (the protocol decides) */
-    OT_MSG_FAULT_TRIGGER /* u.fault_trigger: provoke a fault (the link asks its board; most refuse) */
+    OT_MSG_NONE = 0,      /* nothing arrived before the link's wait ended */
+    OT_MSG_CONFIG,        /* u.config: configure a run (repeats are filtered by the protocol) */
+    OT_MSG_PATH_BEGIN,    /* u.path_begin: a path upload of n segments starts */
+    OT_MSG_PATH_SEGMENT,  /* u.path_segment: segment `index` of the upload */
+    OT_MSG_PATH_END,      /* u.path_end: the upload is complete; it becomes the path, all or nothing */
+    OT_MSG_SAMPLE,        /* u.sample: one control period's measurement (lock-step links) */
+    OT_MSG_STOP,          /* the run is over: bridges off, the loop returns */
+    OT_MSG_HEARTBEAT,     /* the bench is alive (timer-driven boards: the link watchdog's contact) */
+    OT_MSG_TICK,          /* u.tick: a lock-step board's clock reached utime_us; no readings */
+    OT_MSG_SESSION,       /* u.session: the bench announces the run's session (the protocol decides) */
+    OT_MSG_FAULT_TRIGGER, /* u.fault_trigger: provoke a fault (the link asks its board; most refuse) */
+    OT_MSG_PLAN_BEGIN,    /* u.plan_begin: a timing plan of n knots starts */
+    OT_MSG_PLAN_CHUNK,    /* u.plan_chunk: the rates of knots index..index+count-1, in order */
+    OT_MSG_PLAN_END       /* u.plan_end: the upload is complete; it becomes the plan, all or nothing */
 } ot_msg_kind_t;
 
 /* A run's configuration, unvalidated: the protocol checks every field. */
@@ -64,6 +68,23 @@ typedef struct {
 } ot_msg_session_t;
 
 typedef struct {
+    int32_t n_knots; /* 0 (no plan) or 2..OT_PLAN_MAX_KNOTS */
+    int64_t knot_us; /* OT_PLAN_MIN_KNOT_US..OT_PLAN_MAX_KNOT_US */
+    uint32_t crc32;  /* of the rates, ot_plan_crc32 */
+} ot_msg_plan_begin_t;
+
+#define OT_PLAN_CHUNK_RATES 8u
+typedef struct {
+    int32_t index;                     /* the first knot, in order */
+    uint32_t count;                    /* 1..OT_PLAN_CHUNK_RATES */
+    int32_t rate[OT_PLAN_CHUNK_RATES]; /* Q2.14, unchecked */
+} ot_msg_plan_chunk_t;
+
+typedef struct {
+    uint8_t intact; /* 0: the link saw a part lost: the upload is void */
+} ot_msg_plan_end_t;
+
+typedef struct {
     uint32_t kind; /* the exception to provoke: OT_MCU_FAULT_* (3..6) */
 } ot_msg_fault_trigger_t;
 
@@ -80,6 +101,9 @@ typedef struct {
         ot_msg_tick_t tick;
         ot_msg_session_t session;
         ot_msg_fault_trigger_t fault_trigger;
+        ot_msg_plan_begin_t plan_begin;
+        ot_msg_plan_chunk_t plan_chunk;
+        ot_msg_plan_end_t plan_end;
     } u;
 } ot_msg_t;
 

@@ -18,6 +18,12 @@ ot_err_t ot_proto_init(ot_proto_t *p, ot_app_t *app)
     p->staged_n = 0;
     p->staged_next = 0;
     ot_path_clear(&p->staged);
+    ot_plan_clear(&p->plan_staged);
+    p->plan_crc = 0u;
+    p->plan_n = 0;
+    p->plan_next = 0;
+    p->plan_staging = 0;
+    p->plan_bad = 0;
     p->have_last = 0;
     p->last_seq = 0;
     p->last_utime_us = 0;
@@ -156,6 +162,67 @@ static void on_path_end(ot_proto_t *p, const ot_msg_path_end_t *m)
     if (ot_app_runs_path(p->app)) {
         p->have_last = 0; /* a repeated sample is computed afresh with the new path */
     }
+}
+
+/* A timing plan, like a path: only while no run is live, in order, whole or not at all. */
+static void on_plan_begin(ot_proto_t *p, const ot_msg_plan_begin_t *m)
+{
+    if (live(p)) {
+        count_foreign(p); /* the timing of a live run is not replaced */
+        p->plan_staging = 0;
+        return;
+    }
+    ot_plan_clear(&p->plan_staged);
+    p->plan_staging = 1;
+    p->plan_next = 0;
+    p->plan_n = m->n_knots;
+    p->plan_crc = m->crc32;
+    const int count_ok =
+        (m->n_knots == 0) || ((m->n_knots >= 2) && (m->n_knots <= (int32_t)OT_PLAN_MAX_KNOTS));
+    const int knot_ok =
+        (m->n_knots == 0)
+        || ((m->knot_us >= (int64_t)OT_PLAN_MIN_KNOT_US) && (m->knot_us <= (int64_t)OT_PLAN_MAX_KNOT_US));
+    p->plan_bad = (count_ok && knot_ok) ? 0u : 1u;
+    if (!p->plan_bad) {
+        p->plan_staged.knot_us = (uint32_t)m->knot_us;
+    }
+}
+
+static void on_plan_chunk(ot_proto_t *p, const ot_msg_plan_chunk_t *m)
+{
+    if (!p->plan_staging || p->plan_bad) {
+        return;
+    }
+    if ((m->index != p->plan_next) || (m->count < 1u) || (m->count > OT_PLAN_CHUNK_RATES)
+        || ((int64_t)m->index + (int64_t)m->count > (int64_t)p->plan_n)) {
+        p->plan_bad = 1;
+        return;
+    }
+    for (uint32_t k = 0; k < m->count; k++) {
+        const int32_t r = m->rate[k];
+        if ((r < 0) || (r > (int32_t)OT_PLAN_RATE_ONE)) {
+            p->plan_bad = 1;
+            return;
+        }
+        p->plan_staged.rate[(uint32_t)m->index + k] = (uint16_t)r;
+    }
+    p->plan_next += (int32_t)m->count;
+}
+
+static void on_plan_end(ot_proto_t *p, const ot_msg_plan_end_t *m)
+{
+    if (!p->plan_staging) {
+        return;
+    }
+    p->plan_staging = 0;
+    p->plan_staged.n = (uint32_t)((p->plan_bad || (p->plan_n < 0)) ? 0 : p->plan_n);
+    if (p->plan_bad || !m->intact || (p->plan_next != p->plan_n)
+        || (ot_plan_crc32(&p->plan_staged) != p->plan_crc)) {
+        ot_app_refuse_plan(p->app); /* all or nothing: a damaged plan is no plan, and no run */
+    } else {
+        ot_app_set_plan(p->app, &p->plan_staged);
+    }
+    p->have_last = 0; /* a repeated sample is computed afresh with the new timing */
 }
 
 static int same_counters(const uint32_t a[3], const uint32_t b[3])
@@ -351,6 +418,15 @@ ot_proto_result_t ot_proto_handle(ot_proto_t *p, const ot_msg_t *m)
         break;
     case OT_MSG_PATH_END:
         on_path_end(p, &m->u.path_end);
+        break;
+    case OT_MSG_PLAN_BEGIN:
+        on_plan_begin(p, &m->u.plan_begin);
+        break;
+    case OT_MSG_PLAN_CHUNK:
+        on_plan_chunk(p, &m->u.plan_chunk);
+        break;
+    case OT_MSG_PLAN_END:
+        on_plan_end(p, &m->u.plan_end);
         break;
     case OT_MSG_SAMPLE:
         if (p->samples_refused) {

@@ -1,5 +1,5 @@
 /* ot_proto.h: the protocol every link shares: validation into the core's formats, the repeat
- * filter, all-or-nothing path assembly, sequence checks and replay. Formats: those of ot_msg.h. */
+ * filter, all-or-nothing path and plan assembly, sequence checks and replay. Formats: those of ot_msg.h. */
 #ifndef OT_PROTO_H
 #define OT_PROTO_H
 
@@ -15,6 +15,12 @@ typedef struct {
     int32_t staged_next;       /* index of the next expected segment */
     uint8_t staging;           /* an upload is open */
     uint8_t staged_bad;        /* a segment was refused or out of order: the upload is void */
+    ot_plan_t plan_staged;     /* the timing plan being uploaded */
+    uint32_t plan_crc;         /* its announced CRC-32 */
+    int32_t plan_n;            /* knots announced */
+    int32_t plan_next;         /* the next expected knot */
+    uint8_t plan_staging;      /* a plan upload is open */
+    uint8_t plan_bad;          /* a part was refused or out of order: the upload is void */
     ot_msg_bridges_t last_cmd; /* the last reply, for a repeated sample */
     ot_msg_telemetry_t last_tel;
     uint32_t last_encoder[3]; /* the answered sample's counters: a different repeat is a second sender */

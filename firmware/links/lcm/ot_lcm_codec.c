@@ -9,6 +9,7 @@
 #include "omnitrack_actuators_t.h"
 #include "omnitrack_firmware_facts_t.h"
 #include "omnitrack_path_t.h"
+#include "omnitrack_plan_t.h"
 #include "omnitrack_run_control_t.h"
 #include "omnitrack_sensors_t.h"
 #include "omnitrack_telemetry_t.h"
@@ -184,10 +185,61 @@ static int next_path_record(ot_lcm_codec_t *c, ot_msg_t *msg)
     return 1;
 }
 
+static void on_plan(ot_lcm_codec_t *c, const raw_t *rbuf)
+{
+    omnitrack_plan_t m;
+    if (!shaped(c, ot_lcm_check_plan_t(rbuf->data, rbuf->data_size))
+        || (omnitrack_plan_t_decode(rbuf->data, 0, (int)rbuf->data_size, &m) < 0)) {
+        return;
+    }
+    /* the shape check holds n_knots within 0..OT_PLAN_MAX_KNOTS; the protocol checks the rest */
+    c->plan_n = m.n_knots;
+    for (int k = 0; k < m.n_knots; k++) {
+        c->plan_rate[k] = m.rate_q14[k];
+    }
+    c->plan_knot_us = m.knot_us;
+    c->plan_crc = (uint32_t)m.crc32;
+    c->plan_session = (uint64_t)m.session;
+    omnitrack_plan_t_decode_cleanup(&m);
+    c->plan_next = -1;
+}
+
+/* The next record of a pending plan upload, if any. */
+static int next_plan_record(ot_lcm_codec_t *c, ot_msg_t *msg)
+{
+    if (c->plan_next == -2) {
+        return 0;
+    }
+    msg->session = c->plan_session;
+    if (c->plan_next == -1) {
+        msg->kind = OT_MSG_PLAN_BEGIN;
+        msg->u.plan_begin.n_knots = c->plan_n;
+        msg->u.plan_begin.knot_us = c->plan_knot_us;
+        msg->u.plan_begin.crc32 = c->plan_crc;
+        c->plan_next = 0;
+    } else if (c->plan_next < c->plan_n) {
+        const int32_t left = c->plan_n - c->plan_next;
+        const uint32_t count = (left > (int32_t)OT_PLAN_CHUNK_RATES) ? OT_PLAN_CHUNK_RATES : (uint32_t)left;
+        msg->kind = OT_MSG_PLAN_CHUNK;
+        msg->u.plan_chunk.index = c->plan_next;
+        msg->u.plan_chunk.count = count;
+        for (uint32_t k = 0; k < OT_PLAN_CHUNK_RATES; k++) {
+            msg->u.plan_chunk.rate[k] = (k < count) ? c->plan_rate[c->plan_next + (int32_t)k] : 0;
+        }
+        c->plan_next += (int32_t)count;
+    } else {
+        msg->kind = OT_MSG_PLAN_END;
+        msg->u.plan_end.intact = 1u;
+        c->plan_next = -2;
+    }
+    return 1;
+}
+
 void ot_lcm_codec_init(ot_lcm_codec_t *c)
 {
     memset(c, 0, sizeof *c);
     c->path_next = -2;
+    c->plan_next = -2;
 }
 
 void ot_lcm_codec_pin_session(ot_lcm_codec_t *c, uint64_t session)
@@ -209,12 +261,14 @@ void ot_lcm_codec_put(ot_lcm_codec_t *c, ot_lcm_in_t in, const void *data, uint3
         on_run(c, &rbuf);
     } else if (in == OT_LCM_PATH) {
         on_path(c, &rbuf);
+    } else if (in == OT_LCM_PLAN) {
+        on_plan(c, &rbuf);
     }
 }
 
 int ot_lcm_codec_take(ot_lcm_codec_t *c, ot_msg_t *msg)
 {
-    if (next_path_record(c, msg)) {
+    if (next_path_record(c, msg) || next_plan_record(c, msg)) {
         return 1;
     }
     if (c->have_msg) {

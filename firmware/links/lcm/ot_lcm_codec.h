@@ -1,5 +1,5 @@
 /* ot_lcm_codec.h: the LCM messages of the bench as the records of ot_msg.h and back, without a
- * bus: sensors_t, run_control_t and path_t in; actuators_t, telemetry_t and firmware_facts_t out. The LCM link and
+ * bus: sensors_t, run_control_t, path_t and plan_t in; actuators_t, telemetry_t and firmware_facts_t out. The LCM link and
  * the SIL link (the firmware in the plant's process) share it, so both convert alike.
  * Formats: the messages' SI doubles and Q11.20 fields, rounded to the records' integers. */
 #ifndef OT_LCM_CODEC_H
@@ -11,7 +11,7 @@
 #include "ot_protocol.h"
 
 /* The channels a codec takes, by the suffix after the run's prefix. */
-typedef enum { OT_LCM_SENSORS = 0, OT_LCM_RUN, OT_LCM_PATH } ot_lcm_in_t;
+typedef enum { OT_LCM_SENSORS = 0, OT_LCM_RUN, OT_LCM_PATH, OT_LCM_PLAN } ot_lcm_in_t;
 
 typedef struct {
     ot_msg_t msg; /* the message the last ot_lcm_codec_put produced */
@@ -22,6 +22,13 @@ typedef struct {
     int32_t path_n;    /* segments held in seg[] */
     int32_t path_next; /* -1: begin is due; path_n: end is due; -2: nothing pending */
     uint64_t path_session;
+    /* A plan_t becomes PLAN_BEGIN, chunks of OT_PLAN_CHUNK_RATES rates, PLAN_END, in turn. */
+    int32_t plan_rate[OT_PLAN_MAX_KNOTS];
+    int32_t plan_n; /* knots announced */
+    int64_t plan_knot_us;
+    uint32_t plan_crc;
+    int32_t plan_next; /* -1: begin is due; >= 0: the next knot; -2: nothing pending */
+    uint64_t plan_session;
     uint64_t session;   /* stamped on every message encoded */
     int session_pinned; /* else the session of the last run_control_t is stamped */
 } ot_lcm_codec_t;

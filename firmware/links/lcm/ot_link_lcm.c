@@ -1,5 +1,5 @@
 /* ot_link_lcm.c: ot_link.h over LCM for the bench. Samples and commands arrive as sensors_t,
- * run_control_t and path_t; the replies leave as actuators_t and telemetry_t, the build's facts as firmware_facts_t. This is a host
+ * run_control_t, path_t and plan_t; the replies leave as actuators_t and telemetry_t, the build's facts as firmware_facts_t. This is a host
  * process; the conversions between the bench's messages and the records of ot_msg.h are
  * ot_lcm_codec.c's, shared with the SIL link. */
 #define _POSIX_C_SOURCE 200809L
@@ -22,7 +22,7 @@
 static struct {
     lcm_t *lcm;
     char ch_sensors[CHANNEL_MAX], ch_actuators[CHANNEL_MAX], ch_telemetry[CHANNEL_MAX], ch_facts[CHANNEL_MAX];
-    char ch_run[CHANNEL_MAX], ch_path[CHANNEL_MAX];
+    char ch_run[CHANNEL_MAX], ch_path[CHANNEL_MAX], ch_plan[CHANNEL_MAX];
     ot_lcm_codec_t codec;
     int codec_ready;
     int failed;
@@ -84,13 +84,20 @@ static void on_path(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
     ot_lcm_codec_put(codec(), OT_LCM_PATH, rbuf->data, rbuf->data_size);
 }
 
+static void on_plan(const lcm_recv_buf_t *rbuf, const char *ch, void *user)
+{
+    (void)ch;
+    (void)user;
+    ot_lcm_codec_put(codec(), OT_LCM_PLAN, rbuf->data, rbuf->data_size);
+}
+
 ot_err_t ot_link_init(void)
 {
     OT_VERIFY_PTR(g_url);
     OT_VERIFY_PTR(g_prefix);
     if (!(channel(g.ch_sensors, "SENSORS") && channel(g.ch_actuators, "ACTUATORS")
           && channel(g.ch_telemetry, "TELEMETRY") && channel(g.ch_facts, "FACTS") && channel(g.ch_run, "RUN")
-          && channel(g.ch_path, "PATH"))) {
+          && channel(g.ch_path, "PATH") && channel(g.ch_plan, "PLAN"))) {
         fprintf(stderr, "error: --prefix is too long: channel names hold %d characters\n", CHANNEL_MAX - 1);
         return OT_ERR_ARG;
     }
@@ -102,6 +109,7 @@ ot_err_t ot_link_init(void)
     lcm_subscribe(g.lcm, g.ch_sensors, on_sensors, NULL);
     lcm_subscribe(g.lcm, g.ch_run, on_run, NULL);
     lcm_subscribe(g.lcm, g.ch_path, on_path, NULL);
+    lcm_subscribe(g.lcm, g.ch_plan, on_plan, NULL);
     /* Once subscribed (LCM's self-test, which drops what arrives meanwhile, is over), the build's
      * facts: the bench sends the run's first messages only once it has heard them. */
     ot_msg_facts_t f;
@@ -187,6 +195,8 @@ void ot_link_lcm_inject(const char *suffix, const void *data, uint32_t size)
         ot_lcm_codec_put(c, OT_LCM_RUN, data, size);
     } else if (strcmp(suffix, "PATH") == 0) {
         ot_lcm_codec_put(c, OT_LCM_PATH, data, size);
+    } else if (strcmp(suffix, "PLAN") == 0) {
+        ot_lcm_codec_put(c, OT_LCM_PLAN, data, size);
     }
 }
 
