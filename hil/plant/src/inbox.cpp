@@ -9,6 +9,7 @@
 #include "omnitrack/bench_info_t.hpp"
 #include "omnitrack/firmware_facts_t.hpp"
 #include "omnitrack/path_t.hpp"
+#include "omnitrack/plan_t.hpp"
 #include "omnitrack/run_control_t.hpp"
 #include "omnitrack/telemetry_t.hpp"
 #include "ot_lcm_check.h"
@@ -168,6 +169,9 @@ void Inbox::on_message(const lcm::ReceiveBuffer *rbuf, const std::string &channe
         omnitrack::bench_info_t msg;
         if (ours(rbuf, msg))
             bench_seen = true;
+    } else if (channel.size() > 4 && channel.compare(channel.size() - 4, 4, "PLAN") == 0) {
+        omnitrack::plan_t msg;
+        ours(rbuf, msg);
     } else {
         omnitrack::path_t msg;
         ours(rbuf, msg);

@@ -164,7 +164,7 @@ class Lockstep
     int last_free_step_ = -2;      // the free-running step before, if it was k - 1
     Clock::time_point free_until_; // the wall-clock end of the last free-running step
     unsigned ticks_ = 0;           // clock ticks sent: the CAN TICK frame's alive counter
-    std::string ch_run_, ch_path_, ch_actuators_, ch_telemetry_, ch_facts_;
+    std::string ch_run_, ch_path_, ch_plan_, ch_actuators_, ch_telemetry_, ch_facts_;
     std::vector<std::vector<std::uint8_t>> queue_; // SIL: the step's sensors messages, in order
     std::size_t queued_ = 0;
     enum class ReplyKind { kActuators, kTelemetry, kFacts };
@@ -199,6 +199,8 @@ void Lockstep::on_bus(const lcm::ReceiveBuffer *rbuf, const std::string &channel
         to_firmware(sil::In::kRun, static_cast<const std::uint8_t *>(rbuf->data), rbuf->data_size);
     else if (channel == ch_path_)
         to_firmware(sil::In::kPath, static_cast<const std::uint8_t *>(rbuf->data), rbuf->data_size);
+    else if (channel == ch_plan_)
+        to_firmware(sil::In::kPlan, static_cast<const std::uint8_t *>(rbuf->data), rbuf->data_size);
     take_replies(Clock::now()); // what the firmware answered to it
 }
 
@@ -299,14 +301,15 @@ int Lockstep::open()
         can_inbox_.bind(&inbox_, opt_.can_node, sim_.dynamics().params().pwm_period_counts, opt_.prefix);
     }
     // Every channel of the run except the plant's own (docs/interfaces.md).
-    lcm::Subscription *sub = opt_.sil
-                                 ? lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|FACTS|RUN|BENCH|PATH)",
-                                                  &Lockstep::on_bus, this)
-                                 : lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|FACTS|RUN|BENCH|PATH)",
-                                                  &Inbox::on_message, &inbox_);
+    lcm::Subscription *sub =
+        opt_.sil ? lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|FACTS|RUN|BENCH|PATH|PLAN)",
+                                  &Lockstep::on_bus, this)
+                 : lcm_.subscribe(opt_.prefix + "(ACTUATORS|TELEMETRY|FACTS|RUN|BENCH|PATH|PLAN)",
+                                  &Inbox::on_message, &inbox_);
     sub->setQueueCapacity(1 << 20); // never drop a message the log should hold
     ch_run_ = opt_.prefix + "RUN";
     ch_path_ = opt_.prefix + "PATH";
+    ch_plan_ = opt_.prefix + "PLAN";
     ch_actuators_ = opt_.prefix + "ACTUATORS";
     ch_telemetry_ = opt_.prefix + "TELEMETRY";
     ch_facts_ = opt_.prefix + "FACTS";

@@ -161,15 +161,16 @@ int run_replay(const std::string &in, const std::string &out, const std::string 
             r.bytes.assign(data, data + size);
         }))
         return kSilError;
-    const std::string run = prefix + "RUN", path = prefix + "PATH", sensors = prefix + "SENSORS",
-                      fault = prefix + "FAULT";
+    const std::string run = prefix + "RUN", path = prefix + "PATH", plan = prefix + "PLAN",
+                      sensors = prefix + "SENSORS", fault = prefix + "FAULT";
     bool written = true;
     bool answered = false;          // the firmware answered a sample
     std::vector<std::uint8_t> held; // the last sample before it did
     while (src.next(e)) {
         const bool is_run = e.channel == run, is_path = e.channel == path, is_sensors = e.channel == sensors;
+        const bool is_plan = e.channel == plan;
         const bool is_fault = e.channel == fault;
-        if (!(is_run || is_path || is_sensors || is_fault) || e.size < kSessionAt + 8
+        if (!(is_run || is_path || is_plan || is_sensors || is_fault) || e.size < kSessionAt + 8
             || be(e.data + kSessionAt, 8) != session)
             continue;
         if (is_fault) {
@@ -182,7 +183,10 @@ int run_replay(const std::string &in, const std::string &out, const std::string 
         // RUN may reach the firmware before a step-0 sample that the log holds before it. So
         // until the firmware has answered a sample, the last one is handed over again after
         // each RUN (a RUN it refuses configures nothing).
-        const sil::In kind = is_run ? sil::In::kRun : is_path ? sil::In::kPath : sil::In::kSensors;
+        const sil::In kind = is_run    ? sil::In::kRun
+                             : is_path ? sil::In::kPath
+                             : is_plan ? sil::In::kPlan
+                                       : sil::In::kSensors;
         bool stopped = sil::deliver(kind, e.data, e.size);
         if (is_run && !answered && !held.empty() && !stopped)
             stopped = sil::deliver(sil::In::kSensors, held.data(), static_cast<unsigned>(held.size()));

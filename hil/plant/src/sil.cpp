@@ -29,7 +29,10 @@ void on_reply(void *ctx, const char *suffix, const std::uint8_t *data, std::uint
 
 ot_lcm_in_t to_c(In in)
 {
-    return in == In::kSensors ? OT_LCM_SENSORS : in == In::kRun ? OT_LCM_RUN : OT_LCM_PATH;
+    return in == In::kSensors ? OT_LCM_SENSORS
+           : in == In::kRun   ? OT_LCM_RUN
+           : in == In::kPath  ? OT_LCM_PATH
+                              : OT_LCM_PLAN;
 }
 
 } // namespace

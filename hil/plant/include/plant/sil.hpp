@@ -13,7 +13,7 @@ namespace plant
 namespace sil
 {
 
-enum class In { kSensors, kRun, kPath };
+enum class In { kSensors, kRun, kPath, kPlan };
 using Sink = std::function<void(const char *suffix, const std::uint8_t *data, unsigned size)>;
 
 // The supervisor's defaults; false if the compiled gains fail their check.
