@@ -107,7 +107,7 @@ def test_the_timing_table_stays_below_the_profile():
     _, _, _, dyn = _dynamics("circle", grid=6000)
     profile = topp.plan(dyn, 0.9, 1.0, 0.0, 0.0)
     table = path_plan.timing_table(profile)
-    rates = np.asarray(table["rates_q30"]) / 2**30
+    rates = np.asarray(table["rates_q14"]) / path_plan.RATE_ONE
     knots = np.arange(len(rates)) * table["knot_us"] * 1e-6
     assert len(rates) <= path_plan.TABLE_KNOTS_MAX and knots[-1] >= profile.s[-1]
     assert np.all(np.interp(profile.s, knots, rates) <= profile.rate + 1e-9)
@@ -135,7 +135,7 @@ def test_the_command_writes_plan_json_and_png(tmp_path):
     [
         (["--headroom", "0.9"], "--headroom: 0..0.5"),
         (["--headroom", "nan"], "--headroom"),
-        (["--rate-max", "0"], "--rate-max: 0.05..4"),
+        (["--rate-max", "0"], "--rate-max: 0.05..1"),
         (["--uncertainty", ROOT / "gains" / "paper_robot.toml"], "paper_robot.toml"),
         (["--plant", "nosuch"], "unknown plant 'nosuch'"),
     ],

@@ -114,6 +114,13 @@ def _common(p):
         "beside it (default: the target's own, build/firmware/posix/omnitrack-fw for posix)",
     )
     p.add_argument(
+        "--plan",
+        metavar="DIR",
+        type=Path,
+        help="follow the timing plan of `omnitrack path plan --out DIR` (its plan.json): the "
+        "path's clock runs at the plan's rates, and reactive time scaling, if on, only slows it",
+    )
+    p.add_argument(
         "--design",
         metavar="ROBOT.toml",
         help="run the firmware built with this robot file's gains, built first into "
@@ -336,6 +343,7 @@ def run_one(args):
         transport_options=options,
         options=run_fields.from_args(args),
         plot=not args.bench,
+        plan=args.plan,
         **shared,
     )
     display = ProgressDisplay(enabled=not args.quiet)

@@ -48,6 +48,11 @@ def add_parser(subparsers):
         "--plant", help="the scenario's plant set for the true bound (default: its default plant)"
     )
     p.add_argument(
+        "--model-is-plant",
+        action="store_true",
+        help="plan on the true plant set's parameters (--plant), not the robot file's: a reference",
+    )
+    p.add_argument(
         "--grid", type=count, default=16000, help="grid points along the path (100..200000)"
     )
     p.set_defaults(func=run_plan)
@@ -70,6 +75,7 @@ def run_plan(args):
         grid_points=args.grid,
         uncertainty=None if args.uncertainty is None else Path(args.uncertainty),
         plant=args.plant,
+        model_is_plant=args.model_is_plant,
     )
     result = path_plan.plan(sc, robot, opt)
     path_plan.write(result, Path(args.out))

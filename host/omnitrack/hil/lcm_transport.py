@@ -128,6 +128,7 @@ class _LcmWatch(Watch):
 
 
 class LcmTransport(Transport):
+    carries_plans = True
     name = "lcm"
 
     def __init__(self, port: int | None = None):

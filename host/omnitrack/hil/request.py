@@ -39,6 +39,8 @@ class Request:
     # the run's own run options (hil/msg/run.toml), by name; one not named is the scenario's
     options: Mapping[str, Any] = dataclasses.field(default_factory=dict)
     plot: bool = True
+    # a timing plan (omnitrack path plan's folder or plan.json): the firmware follows its rates
+    plan: Path | None = None
     keep_log: bool = True  # False: run.lcmlog is removed once scored (and plotted)
 
     @property

@@ -8,6 +8,7 @@ from omnitrack.hil.request import Request
 from omnitrack.hil.transport import Transport
 from omnitrack.messages import protocol, run_fields
 from omnitrack.messages.path_message import path_message
+from omnitrack.messages.plan_message import plan_message
 
 RUN_REPEAT_S = 0.25
 
@@ -80,6 +81,7 @@ class Session:
         seed: int,
         session: int = 0,
         replay=(0, (), None),
+        plan=None,
     ):
         self.transport, self.prefix = transport, prefix
         self.session = session
@@ -98,6 +100,8 @@ class Session:
             if sc.kind == "waypoints"
             else None
         )
+        # the timing plan goes with the path, before each start
+        self.plan = None if plan is None else stamped(plan_message(types, plan))
         self.next_start = 0.0
         self.configuring = False  # between begin() and the plant's first step
         self.stop_sent = False
@@ -116,6 +120,8 @@ class Session:
                 self.transport.publish(self.prefix + "BENCH", self.bench)
             if self.path is not None:
                 self.transport.publish(self.prefix + "PATH", self.path)
+            if self.plan is not None:
+                self.transport.publish(self.prefix + "PLAN", self.plan)
             self.transport.publish(self.prefix + "RUN", self.start)
             self.next_start = now + RUN_REPEAT_S
         if self.configuring and started:

@@ -66,6 +66,8 @@ class Transport(abc.ABC):
     # the target runs inside the plant's process (SIL): no target process is started, and the
     # target's run options go to the plant
     in_process_target: ClassVar[bool] = False
+    # a timing plan (plan_t) reaches the firmware over it
+    carries_plans: ClassVar[bool] = False
 
     def prepare(self, out_dir) -> None:  # noqa: B027 (most transports write no file of their own)
         """Told the run's output folder before anything starts."""

@@ -5,8 +5,9 @@ figure.
 
 The plan is the clock rate r(s) of the path's own nominal time s: the firmware evaluates the path
 at its clock tau, with d tau / dt = r(tau) (ot_timescale.h's chain rule gives the feedforward).
-Its timing table holds r at uniform knots of s in Q2.30, each knot the least rate within one
-knot spacing of it, so that the linear interpolation between knots stays at or below the profile.
+Its timing table holds r at uniform knots of s in Q2.14 (hil/msg/plan_t.lcm), each knot the
+least rate within one knot spacing of it, so that the linear interpolation between knots stays
+at or below the profile.
 """
 
 import dataclasses
@@ -23,15 +24,16 @@ from omnitrack.design import path_dynamics, topp
 from omnitrack.design.robot import Robot
 from omnitrack.errors import InputError
 from omnitrack.hil.scenario import Scenario
+from omnitrack.messages import protocol
 
 GRID_POINTS = 16000
-TABLE_KNOTS_MAX = 2048
-Q30 = 1 << 30
+TABLE_KNOTS_MAX = protocol.PLAN_MAX_KNOTS
+RATE_ONE = protocol.PLAN_RATE_ONE  # the knots' Q2.14
 BOX_DRAWS = 16
 OBJECTIVES = ("time",)
 ENDS = ("rest", "free")
 HEADROOM_MAX = 0.5
-RATE_MAX_MAX = 4.0
+RATE_MAX_MAX = 1.0  # the firmware's clock never runs ahead of the nominal path
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,6 +45,9 @@ class Options:
     grid_points: int = GRID_POINTS
     uncertainty: Path | None = None  # a campaign file whose [vary] is the box
     plant: str | None = None  # the scenario's plant set for the true bound; None: its default
+    # plan on that plant set's own parameters instead of the robot file's (a reference: what a
+    # plan could do if the plant were known)
+    model_is_plant: bool = False
 
     def check(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -116,30 +121,30 @@ def _binding(profile: topp.Profile, u: np.ndarray, u_max: float, rate_max: float
 
 
 def timing_table(profile: topp.Profile) -> dict:
-    """r at uniform knots of s, Q2.30: each knot the least rate within one knot spacing of it,
+    """r at uniform knots of s, Q2.14: each knot the least rate within one knot spacing of it,
     so that both ends of every chord, and so the chord, lie at or below the profile between."""
-    span = float(profile.s[-1] - profile.s[0])
-    knot_us = max(1, math.ceil(span * 1e6 / (TABLE_KNOTS_MAX - 1)))
-    n = min(TABLE_KNOTS_MAX, math.floor(span * 1e6 / knot_us) + 1)
-    if (n - 1) * knot_us < span * 1e6:
-        n = min(TABLE_KNOTS_MAX, n + 1)
+    span_us = float(profile.s[-1] - profile.s[0]) * 1e6
+    knot_us = max(protocol.PLAN_MIN_KNOT_US, math.ceil(span_us / (TABLE_KNOTS_MAX - 1)))
+    if knot_us > protocol.PLAN_MAX_KNOT_US:
+        raise InputError(f"a path of {span_us / 1e6:g} s is longer than a plan spans")
+    n = min(TABLE_KNOTS_MAX, math.ceil(span_us / knot_us) + 1)
     knots = profile.s[0] + np.arange(n) * knot_us * 1e-6
     rates = []
     for k in knots:
         window = (profile.s >= k - knot_us * 1e-6) & (profile.s <= k + knot_us * 1e-6)
-        r = (
-            float(profile.rate[window].min())
-            if window.any()
-            else float(np.interp(k, profile.s, profile.rate))
-        )
-        rates.append(min(Q30, max(0, math.floor(r * Q30))))
-    raw = b"".join(int(r).to_bytes(4, "little") for r in rates)
+        r = float(profile.rate[window].min()) if window.any() else float(profile.rate[-1])
+        rates.append(min(RATE_ONE, max(0, math.floor(r * RATE_ONE))))
     return {
-        "format": "rate r(s), Q2.30 (2^30 = the nominal rate), at s = k * knot_us, linear between",
+        "format": "rate r(s), Q2.14 (16384 = the nominal rate), at s = k * knot_us, linear between",
         "knot_us": knot_us,
-        "rates_q30": rates,
-        "crc32": zlib.crc32(raw),
+        "rates_q14": rates,
+        "crc32": crc32(rates),
     }
+
+
+def crc32(rates) -> int:
+    """CRC-32 (IEEE) of the rates as little-endian 16-bit words (firmware/core/ot_plan.h)."""
+    return zlib.crc32(b"".join(int(r).to_bytes(2, "little") for r in rates))
 
 
 def plan(sc: Scenario, robot: Robot, opt: Options) -> dict:
@@ -151,7 +156,9 @@ def plan(sc: Scenario, robot: Robot, opt: Options) -> dict:
     X, V, A = sc.desired(s)
     u_max = sc.u_limit * (1.0 - opt.headroom)
     start = 0.0 if opt.ends == "rest" else None
-    model = _robot_plant(robot)
+    model = true_params if opt.model_is_plant else _robot_plant(robot)
+    if opt.model_is_plant:
+        robot = sc.robot
     plants = [model] if opt.uncertainty is None else _box_plants(opt.uncertainty, model, sc.seed)
     dyn = _dynamics(robot, plants, s, X, V, A)
     profile = topp.plan(dyn, u_max, opt.rate_max, start, start)
@@ -171,6 +178,7 @@ def plan(sc: Scenario, robot: Robot, opt: Options) -> dict:
         "scenario": str(sc.path),
         "path": sc.kind,
         "robot_file": robot.path,
+        "model": f"plant {plant_name}" if opt.model_is_plant else "the robot file",
         "robot_sha256": robot.sha256,
         "uncertainty": None if opt.uncertainty is None else str(opt.uncertainty),
         "plants_planned_for": len(plants),

@@ -1,0 +1,110 @@
+"""A run on a timing plan (`hil run --plan`): the firmware's path clock follows the plan's rates,
+the same on every link that carries a plan, and as the plan's own table predicts; a plan that
+is not whole, or not for the scenario, is refused before the run."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from hil_support import ROOT, SCENARIOS, hil_cli
+from omnitrack.messages import protocol
+
+DURATION = "6"
+
+
+@pytest.fixture(scope="module")
+def circle_plan(tmp_path_factory):
+    out = tmp_path_factory.mktemp("plan")
+    proc = subprocess.run(
+        [sys.executable, "-m", "omnitrack", "path", "plan", SCENARIOS / "circle.toml",
+         "--model-is-plant", "--grid", "3000", "--out", out],
+        capture_output=True, text=True, check=False, cwd=ROOT,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+def _run(tmp_path, plan, link, *extra):
+    out = tmp_path / link
+    proc = hil_cli(
+        "run", SCENARIOS / "circle.toml", "--link", link, "--duration", DURATION,
+        "--plan", plan, "--out", out, *extra,
+    )  # fmt: skip
+    return proc, out
+
+
+def _score(out):
+    m = json.loads((out / "metrics.json").read_text())
+    m.pop("link")
+    return m
+
+
+def test_a_planned_run_scores_the_same_over_sil_and_lcm(tmp_path, circle_plan):
+    runs = {}
+    for link in ("sil", "lcm"):
+        proc, out = _run(tmp_path, circle_plan, link)
+        assert proc.returncode == 0, proc.stdout + proc.stderr
+        runs[link] = _score(out)
+    assert runs["sil"] == runs["lcm"]
+    assert runs["sil"]["back_to_back"]["differ"] == 0
+
+
+def _predicted_lag_s(plan_dir, duration_s):
+    """The path clock's lag after duration_s on the plan alone, in double precision: tau' =
+    r(tau), r the table's linear interpolation, never below the clock's slowest rate (1/16)."""
+    table = json.loads((plan_dir / "plan.json").read_text())["timing_table"]
+    knots = np.arange(len(table["rates_q14"])) * table["knot_us"] * 1e-6
+    rates = np.asarray(table["rates_q14"], dtype=float) / protocol.PLAN_RATE_ONE
+    tau, dt = 0.0, 1e-3
+    rate = max(1 / 16, float(np.interp(0.0, knots, rates)))
+    for _ in range(round(duration_s / dt)):
+        nxt = max(1 / 16, float(np.interp(tau + dt, knots, rates)))
+        tau += (rate + nxt) / 2 * dt
+        rate = nxt
+    return duration_s - tau
+
+
+def test_the_path_clock_is_as_late_as_the_plan_makes_it(tmp_path, circle_plan):
+    proc, out = _run(tmp_path, circle_plan, "sil")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lag = json.loads((out / "metrics.json").read_text())["time_lag_s"]
+    predicted = _predicted_lag_s(circle_plan, float(DURATION))
+    assert predicted > 0.5  # the plan starts the circle from rest: it is behind
+    assert abs(lag - predicted) < 0.01 * float(DURATION), (lag, predicted)
+
+
+def _tampered(tmp_path, circle_plan, change):
+    plan = json.loads((circle_plan / "plan.json").read_text())
+    change(plan)
+    path = tmp_path / "bad" / "plan.json"
+    path.parent.mkdir()
+    path.write_text(json.dumps(plan))
+    return path.parent
+
+
+@pytest.mark.parametrize(
+    "change,why",
+    [
+        (lambda p: p["timing_table"]["rates_q14"].__setitem__(5, 3), "the rates' CRC-32 is"),
+        (lambda p: p["timing_table"].__setitem__("knot_us", 10), "timing_table.knot_us: 1000.."),
+        (lambda p: p["timing_table"].__setitem__("rates_q14", [1] * 2000), "a list of 2..1024"),
+        (lambda p: p["timing_table"]["rates_q14"].__setitem__(0, 99999), "rates_q14[0]"),
+        (lambda p: p.__setitem__("path", "rose"), "planned for a rose path"),
+        (lambda p: p.__setitem__("timing_table", []), "timing_table: missing"),
+    ],
+)
+def test_a_bad_plan_is_refused_before_the_run(tmp_path, circle_plan, change, why):
+    bad = _tampered(tmp_path, circle_plan, change)
+    proc, out = _run(tmp_path, bad, "sil")
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert why in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert not (out / "metrics.json").exists()
+
+
+def test_a_plan_over_can_is_refused(tmp_path, circle_plan):
+    proc, out = _run(tmp_path, circle_plan, "can")
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert "--plan: a timing plan travels over LCM and SIL, not can" in proc.stderr
