@@ -47,7 +47,15 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message} (see {self.prog} --help)")
 
 
-COMMANDS = ("gains", "hil", "path", "campaign", "log", "can")  # the modules of omnitrack.commands
+COMMANDS = (
+    "gains",
+    "hil",
+    "path",
+    "identify",
+    "campaign",
+    "log",
+    "can",
+)  # the modules of omnitrack.commands
 
 
 def _named_command(argv) -> str | None:

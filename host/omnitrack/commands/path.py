@@ -25,7 +25,10 @@ def add_parser(subparsers):
     p.add_argument("--out", required=True, metavar="DIR")
     p.add_argument("--objective", default="time", choices=("time",))
     p.add_argument(
-        "--headroom", type=finite, default=0.1, help="share of the input limit left to the feedback"
+        "--headroom",
+        type=finite,
+        default=0.05,
+        help="share of the input limit left to the feedback",
     )
     p.add_argument(
         "--rate-max",

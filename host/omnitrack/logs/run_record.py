@@ -68,11 +68,11 @@ def read_run(path, data=None) -> RunRecord:
     malformed = Malformed(log.path)
     recs, at, benches = {}, [None] * 4, []
     for kind, cls in ((TEL, t.telemetry_t), (PLANT, t.plant_state_t), (ACT, t.actuators_t)):
-        which = np.flatnonzero(fingerprints == _fingerprint(cls))
+        which = np.flatnonzero(fingerprints == fingerprint(cls))
         records, ok = log.fixed(which, cls)
         _count_malformed(log, malformed, which[~ok])
         recs[kind], at[kind] = records, which[ok]
-    which = np.flatnonzero(fingerprints == _fingerprint(t.bench_info_t))
+    which = np.flatnonzero(fingerprints == fingerprint(t.bench_info_t))
     bench_type = MessageType(t.bench_info_t)
     ok = np.zeros(len(which), dtype=bool)
     for j, i in enumerate(which.tolist()):
@@ -138,7 +138,7 @@ def rows_of(records: np.ndarray, rows: np.ndarray) -> np.ndarray:
     return records[rows]
 
 
-def _fingerprint(cls) -> np.uint64:
+def fingerprint(cls) -> np.uint64:
     return np.uint64(int.from_bytes(cls._get_packed_fingerprint(), "big"))
 
 
@@ -296,7 +296,7 @@ def peek_info(path) -> tuple[Any, str | None] | None:
     t = lcmtypes.load()
     bench_type = MessageType(t.bench_info_t)
     everything = np.arange(log.events)
-    for i in np.flatnonzero(log.fingerprints(everything) == _fingerprint(t.bench_info_t)):
+    for i in np.flatnonzero(log.fingerprints(everything) == fingerprint(t.bench_info_t)):
         try:
             info = bench_type.decode(log.data(int(i)))
         except ValueError:  # registry.MalformedMessage

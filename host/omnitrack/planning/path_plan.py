@@ -39,7 +39,7 @@ RATE_MAX_MAX = 1.0  # the firmware's clock never runs ahead of the nominal path
 @dataclasses.dataclass(frozen=True)
 class Options:
     objective: str = "time"
-    headroom: float = 0.1  # the share of the input limit left to the feedback
+    headroom: float = 0.05  # the share of the input limit left to the feedback
     rate_max: float = 1.0  # the clock never runs faster than this times the nominal path
     ends: str = "rest"
     grid_points: int = GRID_POINTS
