@@ -382,3 +382,45 @@ def test_keep_logs_on_the_command_line_overrides_the_campaign_file(monkeypatch):
         with pytest.raises(Sent) as sent:
             args.func(args)
         assert sent.value.args == (want,), extra
+
+
+def test_a_plan_is_part_of_its_scenario_s_runs_and_their_identity(tmp_path):
+    """[campaign.plans] names a timing plan for a scenario: its runs carry it (and its CRC) in
+    their identity, the command that reproduces one passes it, and a plan for another path, or
+    for a scenario the campaign does not run, is refused."""
+    from omnitrack import cli
+    from omnitrack.campaign import engine
+
+    plan = tmp_path / "plan"
+    proc = subprocess.run(
+        [sys.executable, "-m", "omnitrack", "path", "plan", "hil/scenarios/circle.toml",
+         "--grid", "400", "--out", plan],
+        capture_output=True, text=True, check=False, cwd=ROOT,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    plain = load_campaign(_write(tmp_path, GOOD)).expand()
+    text = GOOD.replace(
+        "duration_s = 1.0",
+        f'duration_s = 1.0\nplans = {{ "hil/scenarios/circle.toml" = "{plan}" }}',
+    )
+    planned = load_campaign(_write(tmp_path, text)).expand()
+    assert all(r.plan == str(plan / "plan.json") and r.plan_crc32 for r in planned)
+    assert [r.overrides for r in planned] == [r.overrides for r in plain]
+    assert not {r.run_id for r in planned} & {r.run_id for r in plain}
+    row = {**_row("r", "robust", "ok", 0.01), "plan": planned[0].plan}
+    args = cli.build_parser().parse_args(shlex.split(engine.reproduce_command(row))[1:])
+    assert str(args.plan) == planned[0].plan
+    other = text.replace(
+        'plans = { "hil/scenarios/circle.toml"', 'plans = { "hil/scenarios/rose-feasible.toml"'
+    )
+    with pytest.raises(InputError, match="not one of campaign.scenarios"):
+        load_campaign(_write(tmp_path, other))
+    rose = text.replace(
+        'scenarios = ["hil/scenarios/circle.toml"]',
+        'scenarios = ["hil/scenarios/circle.toml", "hil/scenarios/rose-feasible.toml"]',
+    )
+    rose = rose.replace(
+        'plans = { "hil/scenarios/circle.toml"', 'plans = { "hil/scenarios/rose-feasible.toml"'
+    )
+    with pytest.raises(InputError, match="planned for a circle path"):
+        load_campaign(_write(tmp_path, rose))

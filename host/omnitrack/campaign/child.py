@@ -72,6 +72,7 @@ def main(argv) -> int:
                 if spec.get(o.name) is not None
             },
             timeout_s=spec.get("timeout_s"),
+            plan=None if spec.get("plan") is None else Path(spec["plan"]),
         )
         result = bench.run(req)
         outcome = {

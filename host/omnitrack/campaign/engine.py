@@ -248,6 +248,7 @@ def run(
             "pass": campaign.must_pass,
             "design": campaign.design,
             "design_sha256": runs[0].design_sha256 if runs else None,
+            "plans": {s: str(p.path) for s, p in campaign.plans.items()},
         }
         write_parquet(out / "runs.parquet", rows)
         write_json_atomic(out / "summary.json", _finite(summary))
@@ -352,6 +353,8 @@ def _row(record: dict) -> dict:
         # the design the campaign asked for; m.design.* is the one the run's executable carried
         "design": record.get("design"),
         "design_sha256": record.get("design_sha256"),
+        "plan": record.get("plan"),
+        "plan_crc32": record.get("plan_crc32"),
         **{o.name: record.get(o.name) for o in run_fields.campaign_options()},
         "status": record["status"],
         "message": record.get("message"),
@@ -550,6 +553,8 @@ def reproduce_command(row: dict) -> str:
         args.append("--start-pose=" + ",".join(_number(v) for v in pose))
     if row.get("design") is not None:
         args += ["--design", row["design"]]
+    if row.get("plan") is not None:
+        args += ["--plan", row["plan"]]
     args += run_fields.to_argv({o.name: row.get(o.name) for o in run_fields.campaign_options()})
     if row["link"] == "qemu":
         args += ["--target", "qemu"]

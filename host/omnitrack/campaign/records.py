@@ -68,7 +68,13 @@ def read_record(path, run) -> dict:
             _fail(path, key, "missing")
         if record[key] != value:
             _fail(path, key, f"{record[key]!r}, not this run's {value!r}")
-    for key in ("design", "design_sha256", *(o.name for o in run_fields.campaign_options())):
+    for key in (
+        "design",
+        "design_sha256",
+        "plan",
+        "plan_crc32",
+        *(o.name for o in run_fields.campaign_options()),
+    ):
         # set only for a run that has them
         if key not in expected and record.get(key) is not None:
             _fail(path, key, f"{record[key]!r}, but this run has none")
@@ -102,6 +108,8 @@ COLUMNS = {
     "link": ("string", False),
     "design": ("string", True),
     "design_sha256": ("string", True),
+    "plan": ("string", True),
+    "plan_crc32": ("integer", True),
     **{o.name: (_KIND[o.type], True) for o in run_fields.campaign_options()},
     "status": ("string", False),
     "message": ("string", True),

@@ -35,7 +35,7 @@ from omnitrack.hil.scenario import (
 )
 from omnitrack.hil.scenario_path import check_duration
 from omnitrack.logs import metric_registry
-from omnitrack.messages import run_fields
+from omnitrack.messages import plan_message, run_fields
 
 # sil: the firmware inside the plant's process; lcm and can: the posix firmware as a process of
 # its own; qemu: the STM32F405 image in QEMU, over CAN (SLCAN).
@@ -55,6 +55,7 @@ POSE_RANGES = dict(zip(POSE_AXES, ranges.POSE.values()))
 # inside its parameter's range there (beyond 10 std a draw has a chance of about 1e-23).
 NORMAL_REACH = 10.0
 CAMPAIGN_KEYS = {
+    "plans",
     "name",
     "seed",
     "runs",
@@ -115,6 +116,8 @@ class RunSpec:
     design_sha256: str | None = None
     # the run options the campaign sets (hil/msg/run.toml); one it does not: the scenario's
     options: dict = dataclasses.field(default_factory=dict)
+    plan: str | None = None  # a timing plan's plan.json for the scenario (hil run --plan)
+    plan_crc32: int | None = None  # its timing table's CRC: part of the run's identity
 
     def params(self) -> dict:
         params = {
@@ -134,6 +137,9 @@ class RunSpec:
             params["design_sha256"] = self.design_sha256
         # only those the campaign sets, for the same reason
         params.update(self.options)
+        if self.plan is not None:
+            params["plan"] = self.plan
+            params["plan_crc32"] = self.plan_crc32
         return params
 
     @property
@@ -162,6 +168,7 @@ class Campaign:
     pose: dict  # {axis: Dist}
     design: str | None = None  # a robot file: the firmware built with its gains (--design)
     options: dict = dataclasses.field(default_factory=dict)  # run options for every run
+    plans: dict = dataclasses.field(default_factory=dict)  # scenario file -> plan.json
 
     def with_design(self, design: str | None) -> "Campaign":
         """The campaign with another design (`campaign run --design`)."""
@@ -215,6 +222,8 @@ class Campaign:
                             design=self.design,
                             design_sha256=design_sha,
                             options=dict(self.options),
+                            plan=None if s not in self.plans else str(self.plans[s].path),
+                            plan_crc32=None if s not in self.plans else self.plans[s].crc32,
                         )
                     )
         return out
@@ -347,6 +356,28 @@ def _dist(path, where, table, width, within: ranges.Range):
     return Dist(kind, args, width)
 
 
+def _plans(path, table, scenarios, loaded) -> dict:
+    """[campaign.plans]: scenario file = an `omnitrack path plan` folder or plan.json, each
+    checked to be a whole plan for that scenario's path."""
+    if not isinstance(table, dict):
+        _fail(path, "campaign.plans", "must be a table of scenario file = plan folder")
+    by_file = dict(zip(scenarios, loaded, strict=True))
+    plans = {}
+    for name, where in table.items():
+        s = project.named_in(name, path)
+        if s not in by_file:
+            _fail(path, f"campaign.plans.{name}", "not one of campaign.scenarios")
+        if not isinstance(where, str) or not where:
+            _fail(path, f"campaign.plans.{name}", "must be a plan folder")
+        try:
+            plan = plan_message.load_plan(project.named_in(where, path))
+            plan_message.check_for(plan, by_file[s])
+        except InputError as exc:
+            _fail(path, f"campaign.plans.{name}", str(exc))
+        plans[s] = plan
+    return plans
+
+
 def check_design(path, key: str, design) -> str:
     """A design must be a robot file that loads; its gains are checked when it is built."""
     if not isinstance(design, str) or not design or "\0" in design:
@@ -452,6 +483,7 @@ def load_campaign(path) -> Campaign:
         "a metric with a limit",
     )
     must_pass = _must_pass(path, head.get("pass"), controllers)
+    plans = _plans(path, head.get("plans", {}), scenarios, loaded)
 
     vary_table = data.get("vary", {})
     if not isinstance(vary_table, dict):
@@ -488,6 +520,7 @@ def load_campaign(path) -> Campaign:
         pose=pose,
         design=design,
         options=options,
+        plans=plans,
     )
     # the bench's own check of the first draw's values: a key it refuses is refused here
     for run in campaign.expand(1):
