@@ -216,12 +216,48 @@ for dest, flag, value in (
     flag_cases("hil run", dest, RUN_OK, flag, (value,))
 case("hil run", "firmware", "fifo", [*RUN_OK, "--firmware", "@IN/fw"], fw=FIFO)
 case("hil run", "design", "fifo", [*RUN_OK, "--design", "@IN/robot.toml"], **{"robot.toml": FIFO})
+case("hil run", "plan", "fifo", [*RUN_OK, "--plan", "@IN/p"], p={"plan.json": FIFO})
+case("hil run", "plan", "deep", [*RUN_OK, "--plan", "@IN/p"], p={"plan.json": DEEP_JSON})
+case("hil run", "plan", "random", [*RUN_OK, "--plan", "@IN/p"], p={"plan.json": RANDOM})
 T5 = ["--out", "out", "--quiet"]
 case("hil table5", "scenarios", "file", [*T5, "--scenarios", "@IN/sc"], sc=RANDOM)
 both = {"rose-paper.toml": FIFO, "astroid-paper.toml": FIFO}
 case("hil table5", "scenarios", "files-fifo", [*T5, "--scenarios", "@IN/sc"], sc=both)
 case("hil table5", "firmware", "fifo", [*T5, "--firmware", "@IN/fw"], fw=FIFO)
 flag_cases("hil table5", "jobs", T5, "--jobs", (TWO_63,))
+
+# path plan: the scenario as hil run reads it, the robot file as gains build does, the box as a
+# campaign file
+PLAN = ["@IN/s.toml", "--out", "out", "--grid", "300"]
+PLAN_OK = [str(ROOT / "hil" / "scenarios" / "circle.toml"), "--out", "out", "--grid", "300"]
+file_cases("path plan", "scenario", PLAN, "s.toml")
+file_cases("path plan", "robot", [*PLAN_OK, "--robot", "@IN/robot.toml"], "robot.toml")
+file_cases(
+    "path plan", "uncertainty", [*PLAN_OK, "--uncertainty", "@IN/box.toml"], "box.toml",
+    ("fifo", "devzero", "deep"),
+)  # fmt: skip
+flag_cases("path plan", "headroom", PLAN_OK, "--headroom", ("nan", "1e308"))
+flag_cases("path plan", "rate_max", PLAN_OK, "--rate-max", ("nan", "-1"))
+flag_cases("path plan", "grid", PLAN_OK, "--grid", (TWO_63,))
+flag_cases(
+    "path plan", "duration", [*PLAN_OK, "--objective", "energy"], "--duration", ("1e308", "nan")
+)
+flag_cases("path plan", "plant", PLAN_OK, "--plant", ("no-such-plant",))
+
+# identify: the log through logs/lcmlog.py, the robot file as gains build reads it
+IDENTIFY = ["@IN/run.lcmlog", "--robot", PAPER, "-o", "out.toml"]
+file_cases("identify", "run", IDENTIFY, "run.lcmlog", ("devzero", "fifo", "dir", "empty", "random"))
+file_cases(
+    "identify", "robot", ["@IN/x.lcmlog", "--robot", "@IN/robot.toml", "-o", "out.toml"],
+    "robot.toml", ("fifo", "random", "deep"), **{"x.lcmlog": RANDOM},
+)  # fmt: skip
+case(
+    "identify",
+    "output",
+    "not-toml",
+    ["@IN/x.lcmlog", "--robot", PAPER, "-o", "out.txt"],
+    **{"x.lcmlog": RANDOM},
+)
 
 # campaign: the campaign file is read by campaign/spec.py, runs.parquet by campaign/engine.py
 CAMP = ["@IN/c.toml", "--out", "out", "--quiet", "--runs", "1", "--workers", "1"]

@@ -145,3 +145,33 @@ def test_bad_options_get_one_line_and_exit_2(tmp_path, args, why):
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert why in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert not (tmp_path / "o" / "plan.json").exists()
+
+
+def test_the_energy_plan_at_one_and_a_half_times_the_minimum_uses_less_energy():
+    """For a duration of 1.5 times the minimum, the least-energy timing lasts that long, keeps
+    the limit (within the fine grid's interpolation) and takes less electrical energy than the
+    time-optimal one, on the same model."""
+    from omnitrack.design import topp_energy
+
+    sc, params, (X, V, A), dyn = _dynamics("circle", grid=1500)
+    fastest = topp.plan(dyn, 0.95, 1.0, 0.0, 0.0)
+    slow = topp_energy.plan(dyn, sc.robot, params, X, V, 0.95, 1.5 * fastest.duration_s, fastest)
+    assert slow.feasible
+    assert abs(slow.duration_s - 1.5 * fastest.duration_s) < 0.01 * fastest.duration_s
+    assert np.abs(dyn.u(slow.rate, slow.accel))[:-1].max() <= 0.95 + 1e-6
+    energy = topp_energy.Energy(dyn, sc.robot, params, X, V)
+    assert energy.joules(slow.rate)[1] < 0.9 * energy.joules(fastest.rate)[1]
+
+
+@pytest.mark.parametrize(
+    "args,why",
+    [
+        (["--objective", "energy"], "--duration goes with --objective energy"),
+        (["--duration", "100"], "--duration goes with --objective energy"),
+        (["--objective", "energy", "--duration", "10"], "the minimum time is"),
+    ],
+)
+def test_bad_energy_options_get_one_line_and_exit_2(tmp_path, args, why):
+    proc = _plan_cli(SCENARIOS / "circle.toml", "--out", tmp_path / "o", "--grid", "500", *args)
+    assert proc.returncode == 2, proc.stdout + proc.stderr
+    assert why in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr

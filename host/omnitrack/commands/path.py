@@ -23,7 +23,20 @@ def add_parser(subparsers):
         help="the model planned for (default: the scenario's robot file)",
     )
     p.add_argument("--out", required=True, metavar="DIR")
-    p.add_argument("--objective", default="time", choices=("time",))
+    p.add_argument(
+        "--objective",
+        default="time",
+        choices=("time", "energy"),
+        help="the minimum duration, or the least electrical energy for --duration",
+    )
+    p.add_argument(
+        "--duration", type=finite, metavar="T", help="--objective energy: the run's duration, s"
+    )
+    p.add_argument(
+        "--front",
+        action="store_true",
+        help="also the least energy at 1, 1.25, ... 2 times the minimum time (front.png)",
+    )
     p.add_argument(
         "--headroom",
         type=finite,
@@ -79,6 +92,8 @@ def run_plan(args):
         uncertainty=None if args.uncertainty is None else Path(args.uncertainty),
         plant=args.plant,
         model_is_plant=args.model_is_plant,
+        duration_s=args.duration,
+        front=args.front,
     )
     result = path_plan.plan(sc, robot, opt)
     path_plan.write(result, Path(args.out))

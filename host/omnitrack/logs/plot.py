@@ -222,3 +222,23 @@ def plan_png(s, rate, abs_u, u_max: float, out_path: Path, title: str = "") -> N
         fig.suptitle(title)
     fig.tight_layout()
     save(fig, out_path)
+
+
+def front_png(front, length_m: float, out_path: Path, points=(), title: str = "") -> None:
+    """The least electrical energy per metre against the duration (the front of `path plan
+    --front`), with runs as labelled points: (label, duration_s, energy_j)."""
+    fig, ax = plt.subplots(figsize=(8, 5), dpi=100)
+    d = [p["duration_s"] for p in front]
+    e = [p["energy_j_without_regeneration"] / length_m for p in front]
+    ax.plot(d, e, "o-", label="least energy (plan)")
+    for label, duration, energy in points:
+        ax.plot([duration], [energy / length_m], "s")
+        ax.annotate(label, (duration, energy / length_m), textcoords="offset points", xytext=(5, 5))
+    ax.set_xlabel("duration, s")
+    ax.set_ylabel("electrical energy per metre of path, J/m")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="upper right")
+    if title:
+        ax.set_title(title)
+    fig.tight_layout()
+    save(fig, out_path)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from omnitrack import input_files
 from omnitrack.design import feasibility, model
 from omnitrack.design.robot import Robot
 from omnitrack.errors import InputError
@@ -63,6 +64,9 @@ def _session_rows(log, cls, session):
 
 def motion_of(log_path: Path, robot: Robot) -> Motion:
     """The applied inputs and the encoders' motion of a bench run's log."""
+    if not Path(log_path).exists():
+        raise InputError(f"{log_path}: no such log")
+    input_files.check_regular(log_path, "log", None)  # a FIFO would block, a device not end
     peek = peek_info(log_path)
     if peek is None or peek[0] is None:
         raise InputError(f"{log_path}: no bench_info_t: not a bench run's log")

@@ -20,7 +20,7 @@ import numpy as np
 
 from omnitrack.atomic_files import make_dir, write_json_atomic
 from omnitrack.campaign.spec import VARIABLE, load_campaign
-from omnitrack.design import path_dynamics, topp
+from omnitrack.design import path_dynamics, topp, topp_energy
 from omnitrack.design.robot import Robot
 from omnitrack.errors import InputError
 from omnitrack.hil.scenario import Scenario
@@ -30,7 +30,10 @@ GRID_POINTS = 16000
 TABLE_KNOTS_MAX = protocol.PLAN_MAX_KNOTS
 RATE_ONE = protocol.PLAN_RATE_ONE  # the knots' Q2.14
 BOX_DRAWS = 16
-OBJECTIVES = ("time",)
+OBJECTIVES = ("time", "energy")
+ENERGY_GRID = 3000  # the energy objective's grid, at most: SLSQP differentiates on it
+FRONT = (1.0, 1.25, 1.5, 1.75, 2.0)  # --front: durations, times the minimum
+LONGEST = 4.0  # --duration: at most this times the minimum
 ENDS = ("rest", "free")
 HEADROOM_MAX = 0.5
 RATE_MAX_MAX = 1.0  # the firmware's clock never runs ahead of the nominal path
@@ -48,10 +51,18 @@ class Options:
     # plan on that plant set's own parameters instead of the robot file's (a reference: what a
     # plan could do if the plant were known)
     model_is_plant: bool = False
+    duration_s: float | None = None  # --objective energy: the duration to plan for
+    front: bool = False  # also the least energy from the minimum time to twice it
 
     def check(self) -> None:
         if self.objective not in OBJECTIVES:
             raise InputError(f"--objective: one of {', '.join(OBJECTIVES)}, got {self.objective!r}")
+        if (self.objective == "energy") != (self.duration_s is not None):
+            raise InputError("--duration goes with --objective energy, and only with it")
+        if self.duration_s is not None and not (
+            math.isfinite(self.duration_s) and self.duration_s > 0
+        ):
+            raise InputError(f"--duration: a duration > 0 s, got {self.duration_s!r}")
         if not (math.isfinite(self.headroom) and 0.0 <= self.headroom <= HEADROOM_MAX):
             raise InputError(f"--headroom: 0..{HEADROOM_MAX}, got {self.headroom!r}")
         if not (math.isfinite(self.rate_max) and 0.05 <= self.rate_max <= RATE_MAX_MAX):
@@ -147,6 +158,40 @@ def crc32(rates) -> int:
     return zlib.crc32(b"".join(int(r).to_bytes(2, "little") for r in rates))
 
 
+def _energy_planner(robot, model, dyn, model_dyn, X, V, u_max, opt, fastest):
+    """duration -> (the least-energy profile on the fine grid, its point on the front), planned
+    on a grid of at most ENERGY_GRID points, under the constraints of every plant in dyn; the
+    energy is the model's (model_dyn)."""
+    s = dyn.s
+    step = max(1, (len(s) - 1) // ENERGY_GRID)
+    pick = np.arange(0, len(s), step)
+    if pick[-1] != len(s) - 1:
+        pick = np.append(pick, len(s) - 1)
+    coarse = path_dynamics.PathDynamics(s[pick], dyn.A[pick], dyn.B[pick], dyn.C[pick], dyn.D[pick])
+    start = topp.Profile(s[pick], fastest.rate[pick], fastest.accel[pick], True)
+    energy = topp_energy.Energy(model_dyn, robot, model, X, V)
+
+    def energy_of(duration):
+        p = topp_energy.plan(
+            coarse, robot, model, X[pick], V[pick], u_max, duration, start, opt.rate_max,
+            opt.ends == "rest",
+        )  # fmt: skip
+        if not p.feasible:
+            raise InputError(f"no timing of {duration:.2f} s keeps |u| <= {u_max:g}")
+        rate = np.sqrt(np.interp(s, p.s, p.rate**2))  # as the planner interpolates it
+        accel = np.append(np.diff(rate**2) / (2 * np.diff(s)), 0.0)
+        fine = topp.Profile(s, rate, accel, True)
+        regen, without = energy.joules(rate)
+        point = {
+            "duration_s": fine.duration_s,
+            "energy_j_with_regeneration": regen,
+            "energy_j_without_regeneration": without,
+        }
+        return fine, point
+
+    return energy_of
+
+
 def plan(sc: Scenario, robot: Robot, opt: Options) -> dict:
     """The plan of sc's path for `robot` (and the box), with the true plant's bound."""
     opt.check()
@@ -167,13 +212,29 @@ def plan(sc: Scenario, robot: Robot, opt: Options) -> dict:
             f"{sc.path}: no timing keeps |u| <= {u_max:g} on "
             + ("every plant of the box" if opt.uncertainty else "the robot file's model")
         )
+    minimum_s = profile.duration_s
+    model_dyn = path_dynamics.coefficients(robot, model, s, X, V, A)
+    energy_of = _energy_planner(robot, model, dyn, model_dyn, X, V, u_max, opt, profile)
+    fastest = topp_energy.Energy(model_dyn, robot, model, X, V).joules(profile.rate)
+    # the front's first point is the time-optimal plan itself
+    first = {
+        "duration_s": minimum_s,
+        "energy_j_with_regeneration": fastest[0],
+        "energy_j_without_regeneration": fastest[1],
+    }
+    front = [first] + [energy_of(f * minimum_s)[1] for f in FRONT[1:]] if opt.front else None
+    if opt.duration_s is not None:  # the energy objective (Options.check)
+        if not minimum_s <= opt.duration_s <= LONGEST * minimum_s:
+            raise InputError(
+                f"--duration {opt.duration_s:g} s: the minimum time is {minimum_s:.2f} s, and a "
+                f"plan lasts at most {LONGEST:g} times it"
+            )
+        profile, _ = energy_of(opt.duration_s)
     u = dyn.u(profile.rate, profile.accel)
     true_dyn = path_dynamics.coefficients(sc.robot, true_params, s, X, V, A)
     bound = topp.plan(true_dyn, sc.u_limit, opt.rate_max, start, start)
-    model_u = u[:, :3]
-    power = path_dynamics.power_w(robot, model, X, V, model_u, profile.rate)
-    dt = topp.duration_steps(s, profile.rate)
-    mid = (power[:-1] + power[1:]) / 2
+    with_regen, without = topp_energy.Energy(model_dyn, robot, model, X, V).joules(profile.rate)
+    length = float(np.sum(np.hypot(np.diff(X[:, 0]), np.diff(X[:, 1]))))
     return {
         "scenario": str(sc.path),
         "path": sc.kind,
@@ -193,10 +254,14 @@ def plan(sc: Scenario, robot: Robot, opt: Options) -> dict:
         "time_lost_s": profile.duration_s - float(sc.duration_s),
         "min_rate": float(profile.rate[1:-1].min()),
         "peak_abs_u": float(np.abs(u).max()),
-        "energy_j": {
-            "with_regeneration": float(np.sum(mid.sum(axis=1) * dt)),
-            "without_regeneration": float(np.sum(np.maximum(mid, 0.0).sum(axis=1) * dt)),
+        "minimum_duration_s": minimum_s,
+        "path_length_m": length,
+        "energy_j": {"with_regeneration": with_regen, "without_regeneration": without},
+        "energy_j_per_m": {
+            "with_regeneration": with_regen / length,
+            "without_regeneration": without / length,
         },
+        "front": front,
         "limit_binds": _binding(profile, u, u_max, opt.rate_max),
         "true_plant_bound": {
             "plant": plant_name,
@@ -212,17 +277,22 @@ def plan(sc: Scenario, robot: Robot, opt: Options) -> dict:
 
 
 def write(result: dict, out: Path) -> None:
-    """plan.json and plan.png in out."""
+    """plan.json, plan.png and, with a front, front.png in out."""
     make_dir(out)
     profile, u = result.pop("_profile"), result.pop("_u")
     from omnitrack.logs import plot  # matplotlib loads only here
 
+    title = f"{Path(result['scenario']).stem}: {result['duration_s']:.1f} s"
     plot.plan_png(
         profile.s,
         profile.rate,
         np.abs(u).max(axis=1),
         result["u_max"],
         out / "plan.png",
-        title=f"{Path(result['scenario']).stem}: {result['duration_s']:.1f} s",
+        title=title,
     )
+    if result["front"]:
+        plot.front_png(
+            result["front"], result["path_length_m"], out / "front.png", points=[], title=title
+        )
     write_json_atomic(out / "plan.json", result)
