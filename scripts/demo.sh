@@ -1,27 +1,45 @@
 #!/usr/bin/env bash
-# The main job: design the default robot's gains, then run the paper's design and the tuned one
-# with time scaling on the same scenario, and show both.
+# The main job: design the default robot's gains; run the paper's design, and the tuned one with
+# reactive time scaling, on the rose; identify the loaded robot from an excitation run, plan the
+# rose's timing for it, and run the tuned design on the identified robot along that plan; show
+# the three side by side.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=.venv/bin/python
-mkdir -p build/demo
+OUT=build/demo
+mkdir -p $OUT
+RUN=(hil run hil/scenarios/rose-feasible.toml --controller robust --plant changed --link sil)
 echo "== gain design: gains/paper_robot.toml"
-$PY -m omnitrack gains build gains/paper_robot.toml -o build/demo/paper_robot_gains.h \
-    --report build/demo/paper_robot_report.json
+$PY -m omnitrack gains build gains/paper_robot.toml -o $OUT/paper_robot_gains.h \
+    --report $OUT/paper_robot_report.json
 
 echo
-echo "== closed loop: rose-feasible, changed plant, 12 V, firmware in the loop: the paper's design"
-$PY -m omnitrack hil run hil/scenarios/rose-feasible.toml --controller robust --plant changed \
-    --out build/demo/rose-feasible
+echo "== 1. rose-feasible, changed plant, 12 V, the firmware in the loop: the paper's design"
+$PY -m omnitrack "${RUN[@]}" --out $OUT/rose-feasible
 echo
-echo "== the same run: the tuned design (gains/paper_robot_tuned.toml) with time scaling"
-$PY -m omnitrack hil run hil/scenarios/rose-feasible.toml --controller robust --plant changed \
-    --design gains/paper_robot_tuned.toml --time-scaling --out build/demo/rose-feasible-tuned
+echo "== 2. the same: the tuned design (gains/paper_robot_tuned.toml) with reactive time scaling"
+$PY -m omnitrack "${RUN[@]}" --design gains/paper_robot_tuned.toml --time-scaling \
+    --out $OUT/rose-feasible-tuned
 echo
-$PY -m omnitrack log compare build/demo/rose-feasible/run.lcmlog \
-    build/demo/rose-feasible-tuned/run.lcmlog --labels "paper's design,tuned + time scaling" \
-    -o build/demo/overlay.png > /dev/null
-echo "== what differs (build/demo/*/metrics.json)"
-$PY scripts/demo_summary.py build/demo/rose-feasible/metrics.json \
-    build/demo/rose-feasible-tuned/metrics.json
-echo "plots: $(pwd)/build/demo/overlay.png, $(pwd)/build/demo/rose-feasible*/tracking.png"
+echo "== 3a. identify the loaded robot from an excitation run (hil/scenarios/identify.toml)"
+$PY -m omnitrack hil run hil/scenarios/identify.toml --plant changed --link sil --quiet \
+    --out $OUT/identify-run
+$PY -m omnitrack identify $OUT/identify-run --robot gains/paper_robot_tuned.toml \
+    -o $OUT/identified.toml
+echo "== 3b. plan the rose's timing for the identified robot (and the front of energy against time)"
+$PY -m omnitrack path plan hil/scenarios/rose-feasible.toml --robot $OUT/identified.toml \
+    --front --out $OUT/plan-rose
+echo "== 3c. the tuned design on the identified robot, along the plan"
+$PY -m omnitrack "${RUN[@]}" --design $OUT/identified.toml --plan $OUT/plan-rose \
+    --out $OUT/rose-feasible-planned
+echo
+$PY -m omnitrack log compare $OUT/rose-feasible/run.lcmlog $OUT/rose-feasible-tuned/run.lcmlog \
+    $OUT/rose-feasible-planned/run.lcmlog \
+    --labels "paper's design,tuned + reactive time scaling,identified + planned" \
+    -o $OUT/overlay.png > /dev/null
+echo "== side by side (build/demo/*/metrics.json)"
+$PY scripts/demo_summary.py --front $OUT/plan-rose --png $OUT/front.png \
+    "paper's design=$OUT/rose-feasible/metrics.json" \
+    "tuned + reactive time scaling=$OUT/rose-feasible-tuned/metrics.json" \
+    "identified + planned=$OUT/rose-feasible-planned/metrics.json"
+echo "plots: $(pwd)/$OUT/overlay.png, $(pwd)/$OUT/front.png, $(pwd)/$OUT/plan-rose/plan.png"

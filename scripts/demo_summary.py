@@ -1,48 +1,79 @@
-"""`make demo`'s last words: three lines on what differs between two runs' metrics.json (the
-paper's design, then the tuned design with time scaling) on the same scenario and plant."""
+"""`make demo`'s last words: the runs side by side (their metrics.json, on one scenario and
+plant): path error, time lost, electrical energy per metre of the path driven; and, given a
+plan with a front, the front with the runs on it as points.
 
+usage: demo_summary.py [--front PLAN_DIR --png OUT.png] LABEL=RUN/metrics.json ...
+"""
+
+import argparse
 import json
 import sys
 from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "host"))
+
+from omnitrack.hil.scenario import load_scenario  # noqa: E402
 
 
 def _load(path: Path) -> dict:
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError) as exc:
-        sys.exit(f"error: {path}: cannot read the run's metrics: {exc}")
+        sys.exit(f"error: {path}: cannot read: {exc}")
 
 
-def main(paper_path: Path, tuned_path: Path) -> int:
-    paper, tuned = _load(paper_path), _load(tuned_path)
-    path_error = "mean_path_error_m" in paper and "mean_path_error_m" in tuned
-    if path_error:
+def driven_m(metrics: dict) -> float:
+    """The length of the path up to where the run's path clock ended."""
+    sc = load_scenario(ROOT / "hil" / "scenarios" / f"{metrics['scenario']}.toml")
+    end = metrics["simulated_s"] - (metrics.get("time_lag_s") or 0.0)
+    t = np.linspace(0.0, max(end, 0.0), 20001)
+    X, _, _ = sc.desired(t)
+    return float(np.sum(np.hypot(np.diff(X[:, 0]), np.diff(X[:, 1]))))
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="+", metavar="LABEL=METRICS")
+    parser.add_argument("--front", type=Path, help="a plan folder whose plan.json has a front")
+    parser.add_argument("--png", type=Path, help="where the front with the runs goes")
+    args = parser.parse_args(argv)
+    rows = []
+    for item in args.runs:
+        label, _, path = item.partition("=")
+        m = _load(Path(path))
+        length = driven_m(m)
+        rows.append((label, m, length))
+    print(f"{'':34s} {'mean path':>10s} {'max path':>9s} {'time lost':>10s} {'energy':>9s}")
+    print(f"{'':34s} {'error, mm':>10s} {'error, mm':>9s} {'s':>10s} {'J/m':>9s}")
+    for label, m, length in rows:
         print(
-            f"distance to the path, mean: {1e3 * paper['mean_path_error_m']:.1f} mm with the "
-            f"paper's design, {1e3 * tuned['mean_path_error_m']:.1f} mm tuned with time scaling "
-            f"(max {1e3 * paper['max_path_error_m']:.0f} and {1e3 * tuned['max_path_error_m']:.0f} mm)"
+            f"{label:34s} {1e3 * m['mean_path_error_m']:10.2f} {1e3 * m['max_path_error_m']:9.2f} "
+            f"{m.get('time_lag_s') or 0.0:10.1f} {m['energy_electrical_J'] / length:9.0f}"
         )
-    else:
-        print(
-            f"mean position error: {1e3 * paper['mean_position_error_m']:.1f} mm with the paper's design, "
-            f"{1e3 * tuned['mean_position_error_m']:.1f} mm tuned"
+    if args.front is not None and args.png is not None:
+        from omnitrack.logs import plot
+
+        plan = _load(args.front / "plan.json")
+        if not plan.get("front"):
+            sys.exit(f"error: {args.front}/plan.json: no front (path plan --front)")
+        # a run's point: the time it would take to drive the whole path at its pace, and its
+        # energy per metre driven, times the plan's path length (front_png divides by it)
+        points = []
+        for label, m, length in rows:
+            pace = (m["simulated_s"] - (m.get("time_lag_s") or 0.0)) / m["simulated_s"]
+            duration = plan["nominal_duration_s"] / pace if pace > 0 else float("inf")
+            points.append(
+                (label, duration, m["energy_electrical_J"] / length * plan["path_length_m"])
+            )
+        plot.front_png(
+            plan["front"], plan["path_length_m"], args.png, points, title=plan["scenario"]
         )
-    print(
-        f"saturated steps: {100 * paper['saturated_fraction']:.1f} % against "
-        f"{100 * tuned['saturated_fraction']:.1f} %; electrical energy "
-        f"{paper['energy_electrical_J'] / 1e3:.1f} kJ against {tuned['energy_electrical_J'] / 1e3:.1f} kJ"
-    )
-    lag = tuned.get("time_lag_s")
-    print(
-        "the tuned run slowed its path clock where the supply could not follow and ended "
-        f"{lag:.1f} s behind the wall clock"
-        if lag is not None
-        else "the tuned run kept the path's own clock"
-    )
+        print(f"front: {args.png}")
     return 0
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 3:
-        sys.exit("usage: demo_summary.py PAPER/metrics.json TUNED/metrics.json")
-    sys.exit(main(Path(sys.argv[1]), Path(sys.argv[2])))
+    sys.exit(main())

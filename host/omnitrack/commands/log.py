@@ -138,6 +138,19 @@ def _can_status(can_events) -> int:
     return TRUNCATED_STATUS if can_events.damage else 0
 
 
+def _built_variant(sha: str):
+    """The build tree of build/variants/ whose plant carries the gains of robot file `sha` (a
+    run with --design of a robot file outside gains/ made it), or None."""
+    from omnitrack import builddir
+    from omnitrack.hil import bench, compiled, variants
+
+    for vdir in sorted(builddir.path(variants.VARIANTS_DIR).glob(f"*-{sha[:12]}")):
+        plant = bench.plant_executable(vdir)
+        if plant.is_file() and compiled.compiled_sha256(plant) == sha:
+            return vdir
+    return None
+
+
 def _replay(design_path=None):
     """The command that replays a log's run by the build whose gains its firmware carried: a
     function of the log's bench_info_t (logs/replay.py). Given a robot file, by its design's;
@@ -164,12 +177,16 @@ def _replay(design_path=None):
         if root is None and sha and built is not None and sha != built:
             robots = sorted(project.path("gains").glob("*.toml"))
             robot = next((r for r in robots if compiled.file_sha256(r) == sha), None)
-            if robot is None:
+            if robot is not None:
+                root = tree(robot, sha)
+            else:
+                root = _built_variant(sha)  # the run's own design's build (a robot file elsewhere)
+            if root is None:
                 raise InputError(
                     f"the log's firmware carries the gains of robot file {sha}, which no robot "
-                    f"file of gains/ has: give it with --design ROBOT.toml"
+                    f"file of gains/ has and no build of build/variants/ carries: give it with "
+                    f"--design ROBOT.toml"
                 )
-            root = tree(robot, sha)
         return target.replay_of(info, root)
 
     return argv_of
