@@ -39,6 +39,9 @@ WRITTEN = {
     "ot_lcm_check.h",
     "ot_board_config.h",
     "omnitrack_sensors_t.h",
+    "plan.json",
+    "identified.toml",
+    "identified.json",
 }
 # A header of the LCM library (its checks are what the shape check guards).
 OUTSIDE = {"lcm_coretypes.h"}
