@@ -113,6 +113,11 @@ bench-sil: deps $(BUILD_TARGETS)
 bench-campaign: deps $(BUILD_TARGETS)
 	$(Q)$(BENCH_RESULTS) $(PY) scripts/bench_campaign.py $(BUILD)/bench-campaign $(or $(CAMPAIGN_DRAWS),10)
 
+# The tuned design on plans made for every plant of the paper-uncertainty box, over its draws.
+.PHONY: bench-plan
+bench-plan: deps $(BUILD_TARGETS)
+	$(Q)$(BENCH_RESULTS) $(PY) scripts/bench_plan.py $(BUILD)/bench-plan $(or $(PLAN_DRAWS),25)
+
 # The STM32F405 image in QEMU: instructions per step on the Cortex-M4, stack, real-time factor.
 .PHONY: bench-pil
 bench-pil: deps $(BUILD_TARGETS)

@@ -53,6 +53,9 @@ static const struct {
     { OT_CAN_PATH_BEGIN_FRAME_ID, OT_CAN_PATH_BEGIN_LENGTH },
     { OT_CAN_PATH_DATA_FRAME_ID, OT_CAN_PATH_DATA_LENGTH },
     { OT_CAN_PATH_END_FRAME_ID, OT_CAN_PATH_END_LENGTH },
+    { OT_CAN_PLAN_BEGIN_FRAME_ID, OT_CAN_PLAN_BEGIN_LENGTH },
+    { OT_CAN_PLAN_DATA_FRAME_ID, OT_CAN_PLAN_DATA_LENGTH },
+    { OT_CAN_PLAN_END_FRAME_ID, OT_CAN_PLAN_END_LENGTH },
     { OT_CAN_SESSION_FRAME_ID, OT_CAN_SESSION_LENGTH },
     { OT_CAN_FAULT_TRIGGER_FRAME_ID, OT_CAN_FAULT_TRIGGER_LENGTH },
 };
@@ -295,6 +298,56 @@ static int on_path(ot_can_codec_t *c, uint16_t cmd, const ot_can_frame_t *f, ot_
     return 0;
 }
 
+/* A timing plan: PLAN_BEGIN, PLAN_DATA two knots at a time in order, PLAN_END with the rates'
+ * CRC-32, which the protocol checks; a lost or repeated frame voids the upload. */
+static int on_plan(ot_can_codec_t *c, uint16_t cmd, const ot_can_frame_t *f, ot_msg_t *msg)
+{
+    if (cmd == OT_CAN_PLAN_BEGIN_FRAME_ID) {
+        struct ot_can_plan_begin_t m;
+        (void)ot_can_plan_begin_unpack(&m, f->data, f->len);
+        c->plan_open = 1;
+        c->plan_broken = 0;
+        c->plan_n = (int32_t)m.n_knots;
+        c->plan_next = 0;
+        msg->kind = OT_MSG_PLAN_BEGIN;
+        msg->u.plan_begin.n_knots = (int32_t)m.n_knots;
+        msg->u.plan_begin.knot_us = (int64_t)m.knot_us;
+        return 1;
+    }
+    if (!c->plan_open) {
+        return refuse(c, OT_CAN_REFUSED_RANGE);
+    }
+    if (cmd == OT_CAN_PLAN_END_FRAME_ID) {
+        struct ot_can_plan_end_t m;
+        (void)ot_can_plan_end_unpack(&m, f->data, f->len);
+        c->plan_open = 0;
+        msg->kind = OT_MSG_PLAN_END;
+        msg->u.plan_end.intact = ((!c->plan_broken) && (c->plan_next == c->plan_n)) ? 1u : 0u;
+        msg->u.plan_end.crc32 = m.plan_crc;
+        return 1;
+    }
+    struct ot_can_plan_data_t m;
+    (void)ot_can_plan_data_unpack(&m, f->data, f->len);
+    if (c->plan_broken) {
+        return 0;
+    }
+    if (((int32_t)m.index != c->plan_next) || (c->plan_next >= c->plan_n)) {
+        c->plan_broken = 1;
+        return refuse(c, OT_CAN_REFUSED_RANGE);
+    }
+    const int32_t left = c->plan_n - c->plan_next;
+    msg->kind = OT_MSG_PLAN_CHUNK;
+    msg->u.plan_chunk.index = c->plan_next;
+    msg->u.plan_chunk.count = (left >= 2) ? 2u : 1u;
+    for (unsigned k = 0; k < OT_PLAN_CHUNK_RATES; k++) {
+        msg->u.plan_chunk.rate[k] = 0;
+    }
+    msg->u.plan_chunk.rate[0] = (int32_t)m.rate0;
+    msg->u.plan_chunk.rate[1] = (int32_t)m.rate1;
+    c->plan_next += (int32_t)msg->u.plan_chunk.count;
+    return 1;
+}
+
 /* The session a SESSION frame announces; its CRC is sealed under that session. */
 static uint32_t announced_session(const ot_can_frame_t *f)
 {
@@ -362,6 +415,10 @@ int ot_can_decode(ot_can_codec_t *c, const ot_can_frame_t *f, ot_msg_t *msg)
     case OT_CAN_PATH_DATA_FRAME_ID:
     case OT_CAN_PATH_END_FRAME_ID:
         return on_path(c, cmd, f, msg);
+    case OT_CAN_PLAN_BEGIN_FRAME_ID:
+    case OT_CAN_PLAN_DATA_FRAME_ID:
+    case OT_CAN_PLAN_END_FRAME_ID:
+        return on_plan(c, cmd, f, msg);
     default:
         return on_config(c, cmd, f);
     }

@@ -35,6 +35,10 @@ typedef struct {
     uint16_t cfg_tag;
     uint16_t armed_tag;
     uint8_t armed;
+    uint8_t plan_open;
+    uint8_t plan_broken; /* a frame was lost or out of order: the plan ends void */
+    int32_t plan_n;      /* knots announced */
+    int32_t plan_next;   /* the next expected knot */
     uint8_t path_open;
     uint8_t path_broken; /* a chunk was lost or refused: the upload ends void */
     int32_t path_n;
@@ -66,7 +70,7 @@ void ot_can_codec_refuse(ot_can_codec_t *c, ot_can_refusal_t why);
 /* The identifiers of every frame this node receives (node_id << 5 | command, in command order),
  * for a controller's hardware filters: at most cap written; returns how many. Any other
  * identifier of the node is refused by ot_can_decode as OT_CAN_REFUSED_ID. */
-#define OT_CAN_RECEIVE_IDS_MAX 16u
+#define OT_CAN_RECEIVE_IDS_MAX 20u
 unsigned ot_can_codec_receive_ids(const ot_can_codec_t *c, uint16_t *ids, unsigned cap);
 
 /* A frame from the bus. Returns 1 with *msg when the frame completes a message, else 0: another

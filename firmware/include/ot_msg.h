@@ -70,7 +70,6 @@ typedef struct {
 typedef struct {
     int32_t n_knots; /* 0 (no plan) or 2..OT_PLAN_MAX_KNOTS */
     int64_t knot_us; /* OT_PLAN_MIN_KNOT_US..OT_PLAN_MAX_KNOT_US */
-    uint32_t crc32;  /* of the rates, ot_plan_crc32 */
 } ot_msg_plan_begin_t;
 
 #define OT_PLAN_CHUNK_RATES 8u
@@ -82,6 +81,7 @@ typedef struct {
 
 typedef struct {
     uint8_t intact; /* 0: the link saw a part lost: the upload is void */
+    uint32_t crc32; /* of the rates, ot_plan_crc32: the protocol checks it */
 } ot_msg_plan_end_t;
 
 typedef struct {

@@ -19,7 +19,6 @@ ot_err_t ot_proto_init(ot_proto_t *p, ot_app_t *app)
     p->staged_next = 0;
     ot_path_clear(&p->staged);
     ot_plan_clear(&p->plan_staged);
-    p->plan_crc = 0u;
     p->plan_n = 0;
     p->plan_next = 0;
     p->plan_staging = 0;
@@ -176,7 +175,6 @@ static void on_plan_begin(ot_proto_t *p, const ot_msg_plan_begin_t *m)
     p->plan_staging = 1;
     p->plan_next = 0;
     p->plan_n = m->n_knots;
-    p->plan_crc = m->crc32;
     const int count_ok =
         (m->n_knots == 0) || ((m->n_knots >= 2) && (m->n_knots <= (int32_t)OT_PLAN_MAX_KNOTS));
     const int knot_ok =
@@ -217,7 +215,7 @@ static void on_plan_end(ot_proto_t *p, const ot_msg_plan_end_t *m)
     p->plan_staging = 0;
     p->plan_staged.n = (uint32_t)((p->plan_bad || (p->plan_n < 0)) ? 0 : p->plan_n);
     if (p->plan_bad || !m->intact || (p->plan_next != p->plan_n)
-        || (ot_plan_crc32(&p->plan_staged) != p->plan_crc)) {
+        || (ot_plan_crc32(&p->plan_staged) != m->crc32)) {
         ot_app_refuse_plan(p->app); /* all or nothing: a damaged plan is no plan, and no run */
     } else {
         ot_app_set_plan(p->app, &p->plan_staged);

@@ -16,7 +16,6 @@ typedef struct {
     uint8_t staging;           /* an upload is open */
     uint8_t staged_bad;        /* a segment was refused or out of order: the upload is void */
     ot_plan_t plan_staged;     /* the timing plan being uploaded */
-    uint32_t plan_crc;         /* its announced CRC-32 */
     int32_t plan_n;            /* knots announced */
     int32_t plan_next;         /* the next expected knot */
     uint8_t plan_staging;      /* a plan upload is open */

@@ -141,7 +141,6 @@ static void upload(uint32_t knot_us, uint32_t n, const uint16_t *rates, uint32_t
     m.kind = OT_MSG_PLAN_BEGIN;
     m.u.plan_begin.n_knots = (int32_t)n;
     m.u.plan_begin.knot_us = knot_us;
-    m.u.plan_begin.crc32 = crc;
     handle(m);
     for (uint32_t k = 0; k < n; k += OT_PLAN_CHUNK_RATES) {
         memset(&m, 0, sizeof m);
@@ -158,6 +157,7 @@ static void upload(uint32_t knot_us, uint32_t n, const uint16_t *rates, uint32_t
     memset(&m, 0, sizeof m);
     m.kind = OT_MSG_PLAN_END;
     m.u.plan_end.intact = 1u;
+    m.u.plan_end.crc32 = crc;
     handle(m);
 }
 

@@ -42,13 +42,13 @@ def _score(out):
     return m
 
 
-def test_a_planned_run_scores_the_same_over_sil_and_lcm(tmp_path, circle_plan):
+def test_a_planned_run_scores_the_same_over_sil_lcm_and_can(tmp_path, circle_plan):
     runs = {}
-    for link in ("sil", "lcm"):
+    for link in ("sil", "lcm", "can"):
         proc, out = _run(tmp_path, circle_plan, link)
         assert proc.returncode == 0, proc.stdout + proc.stderr
         runs[link] = _score(out)
-    assert runs["sil"] == runs["lcm"]
+    assert runs["sil"] == runs["lcm"] == runs["can"]
     assert runs["sil"]["back_to_back"]["differ"] == 0
 
 
@@ -104,7 +104,12 @@ def test_a_bad_plan_is_refused_before_the_run(tmp_path, circle_plan, change, why
     assert not (out / "metrics.json").exists()
 
 
-def test_a_plan_over_can_is_refused(tmp_path, circle_plan):
-    proc, out = _run(tmp_path, circle_plan, "can")
+def test_a_plan_for_the_stm32_image_is_refused(tmp_path, circle_plan):
+    out = tmp_path / "qemu"
+    proc = hil_cli(
+        "run", SCENARIOS / "circle.toml", "--target", "qemu", "--duration", "1",
+        "--plan", circle_plan, "--out", out,
+    )  # fmt: skip
     assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert "--plan: a timing plan travels over LCM and SIL, not can" in proc.stderr
+    assert "--plan: not for target qemu: in QEMU the image did not take a plan" in proc.stderr
+    assert not (out / "metrics.json").exists()

@@ -215,7 +215,6 @@ static int next_plan_record(ot_lcm_codec_t *c, ot_msg_t *msg)
         msg->kind = OT_MSG_PLAN_BEGIN;
         msg->u.plan_begin.n_knots = c->plan_n;
         msg->u.plan_begin.knot_us = c->plan_knot_us;
-        msg->u.plan_begin.crc32 = c->plan_crc;
         c->plan_next = 0;
     } else if (c->plan_next < c->plan_n) {
         const int32_t left = c->plan_n - c->plan_next;
@@ -230,6 +229,7 @@ static int next_plan_record(ot_lcm_codec_t *c, ot_msg_t *msg)
     } else {
         msg->kind = OT_MSG_PLAN_END;
         msg->u.plan_end.intact = 1u;
+        msg->u.plan_end.crc32 = c->plan_crc;
         c->plan_next = -2;
     }
     return 1;

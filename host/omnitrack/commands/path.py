@@ -64,6 +64,12 @@ def add_parser(subparsers):
         "--plant", help="the scenario's plant set for the true bound (default: its default plant)"
     )
     p.add_argument(
+        "--knots",
+        type=count,
+        default=1024,
+        help="the timing table's knots, at most (2..1024; fewer travel faster over CAN)",
+    )
+    p.add_argument(
         "--model-is-plant",
         action="store_true",
         help="plan on the true plant set's parameters (--plant), not the robot file's: a reference",
@@ -94,6 +100,7 @@ def run_plan(args):
         model_is_plant=args.model_is_plant,
         duration_s=args.duration,
         front=args.front,
+        knots=args.knots,
     )
     result = path_plan.plan(sc, robot, opt)
     path_plan.write(result, Path(args.out))

@@ -196,13 +196,15 @@ def run(
         plan = plan_message.load_plan(req.plan)
         plan_message.check_for(plan, sc)
         if not link_type.carries_plans:
-            raise InputError(f"--plan: a timing plan travels over LCM and SIL, not {req.transport}")
+            raise InputError(f"--plan: a timing plan does not travel over {req.transport}")
     if link_type.in_process_target and (req.target != "posix" or req.firmware is not None):
         raise InputError(
             f"transport {req.transport} runs the posix firmware inside the plant: "
             f"not --target {req.target}" + (" or --firmware" if req.firmware is not None else "")
         )
     tgt = target.create(req.target, req.firmware, variant=link_type.firmware_variant)
+    if plan is not None and tgt.refuses_plans:
+        raise InputError(f"--plan: not for target {req.target}: {tgt.refuses_plans}")
     tgt.check()
     board = tgt.board()
     plant_exe = builddir.require_executable(

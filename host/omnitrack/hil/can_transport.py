@@ -52,6 +52,7 @@ def _listening_on(pid: int, port: int) -> bool:
 
 
 class CanTransport(Transport):
+    carries_plans = True
     name = "can"
     firmware_variant = "posix-can"
     target_first = True
@@ -229,6 +230,8 @@ class CanTransport(Transport):
             m = self._types.run_control_t.decode(data)
             tag = zlib.crc32(channel.encode()) & 0xFFFF
             self._send(self.encoder.run_control(m, tag))
+        elif channel.endswith("PLAN"):
+            self._send(self.encoder.plan(self._types.plan_t.decode(data)))
         elif channel.endswith("PATH"):
             # the session first: a board that learns it from the bus checks the path's CRCs with it
             path = self._types.path_t.decode(data)

@@ -57,6 +57,9 @@ class _ImageTarget(Target):
     variants = ("posix-can",)  # the CAN transport's build: these targets speak its frames
     default_transport: ClassVar[str | None] = "can"
     replay_plant = "omnitrack-plant-stm32f405-pwm"  # the bridges count in the image's PWM period
+    # in QEMU the image ran a planned circle unplanned from step 0 (its bridges were not the
+    # replay's), so that the plan did not reach it whole over its serial SLCAN link
+    refuses_plans = "in QEMU the image did not take a plan over its serial SLCAN link"
 
     @classmethod
     def default_executable(cls, variant: str = "posix") -> Path:

@@ -41,6 +41,8 @@ class Target(abc.ABC):
     # answers each configuration with what it was built for (firmware/proto/ot_facts.h), which
     # the plant checks against the board and the design before step 0 (--expect-facts)
     reports_facts: ClassVar[bool] = True
+    # takes a timing plan (plan_t, CAN's PLAN_*): None, or why not
+    refuses_plans: ClassVar[str | None] = None
 
     def __init__(self, executable: Path | None = None, variant: str = "posix"):
         if variant not in self.variants:

@@ -1,6 +1,7 @@
 """The CAN frames of hil/msg/omnitrack.dbc as the bench builds and reads them, through cantools'
 database: the run's SESSION, its configuration (CONFIG_A..D, then ARM), a waypoint path
-(PATH_BEGIN, PATH_DATA, PATH_END), STOP, FAULT_TRIGGER, and the decoding of any frame (a
+(PATH_BEGIN, PATH_DATA, PATH_END), a timing plan (PLAN_BEGIN, PLAN_DATA, PLAN_END), STOP,
+FAULT_TRIGGER, and the decoding of any frame (a
 FAULT_RECORD's fields named by fault_record). Control frames get their alive counter and their
 CRC-8 (SAE J1850, over the identifier's two bytes and the payload) here; no bit is packed by hand.
 
@@ -41,6 +42,9 @@ CONTROL = (
     "PATH_BEGIN",
     "PATH_DATA",
     "PATH_END",
+    "PLAN_BEGIN",
+    "PLAN_DATA",
+    "PLAN_END",
     "HEARTBEAT",
     "SESSION",
     "FAULT_TRIGGER",
@@ -216,6 +220,17 @@ class Encoder:
         frames = [self.frame("PATH_BEGIN", n_segments=path_msg.n_segments, path_crc=crc)]
         frames += [self.frame("PATH_DATA", chunk=i, word=w) for i, w in enumerate(words)]
         frames.append(self.frame("PATH_END", n_chunks=len(words)))
+        return frames
+
+    def plan(self, plan_msg) -> list[tuple[int, bytes]]:
+        """PLAN_BEGIN, PLAN_DATA with two knots each (the last of an odd count with one), and
+        PLAN_END with the rates' CRC-32, for a plan_t."""
+        rates = list(plan_msg.rate_q14)
+        frames = [self.frame("PLAN_BEGIN", n_knots=plan_msg.n_knots, knot_us=plan_msg.knot_us)]
+        for i in range(0, len(rates), 2):
+            pair = rates[i : i + 2] + [0]
+            frames.append(self.frame("PLAN_DATA", index=i, rate0=pair[0], rate1=pair[1]))
+        frames.append(self.frame("PLAN_END", plan_crc=plan_msg.crc32 & 0xFFFFFFFF))
         return frames
 
     def stop(self) -> tuple[int, bytes]:

@@ -53,6 +53,7 @@ class Options:
     model_is_plant: bool = False
     duration_s: float | None = None  # --objective energy: the duration to plan for
     front: bool = False  # also the least energy from the minimum time to twice it
+    knots: int = TABLE_KNOTS_MAX  # the timing table's knots, at most
 
     def check(self) -> None:
         if self.objective not in OBJECTIVES:
@@ -69,6 +70,8 @@ class Options:
             raise InputError(f"--rate-max: 0.05..{RATE_MAX_MAX}, got {self.rate_max!r}")
         if self.ends not in ENDS:
             raise InputError(f"--ends: one of {', '.join(ENDS)}, got {self.ends!r}")
+        if not 2 <= self.knots <= TABLE_KNOTS_MAX:
+            raise InputError(f"--knots: 2..{TABLE_KNOTS_MAX}, got {self.knots!r}")
         if not 100 <= self.grid_points <= 200000:
             raise InputError(f"--grid: 100..200000 points, got {self.grid_points!r}")
 
@@ -131,14 +134,14 @@ def _binding(profile: topp.Profile, u: np.ndarray, u_max: float, rate_max: float
     }
 
 
-def timing_table(profile: topp.Profile) -> dict:
+def timing_table(profile: topp.Profile, knots_max: int = TABLE_KNOTS_MAX) -> dict:
     """r at uniform knots of s, Q2.14: each knot the least rate within one knot spacing of it,
     so that both ends of every chord, and so the chord, lie at or below the profile between."""
     span_us = float(profile.s[-1] - profile.s[0]) * 1e6
-    knot_us = max(protocol.PLAN_MIN_KNOT_US, math.ceil(span_us / (TABLE_KNOTS_MAX - 1)))
+    knot_us = max(protocol.PLAN_MIN_KNOT_US, math.ceil(span_us / (knots_max - 1)))
     if knot_us > protocol.PLAN_MAX_KNOT_US:
         raise InputError(f"a path of {span_us / 1e6:g} s is longer than a plan spans")
-    n = min(TABLE_KNOTS_MAX, math.ceil(span_us / knot_us) + 1)
+    n = min(knots_max, math.ceil(span_us / knot_us) + 1)
     knots = profile.s[0] + np.arange(n) * knot_us * 1e-6
     rates = []
     for k in knots:
@@ -270,7 +273,7 @@ def plan(sc: Scenario, robot: Robot, opt: Options) -> dict:
             "time_lost_s": bound.duration_s - float(sc.duration_s),
         },
         "cost_of_the_model_s": profile.duration_s - bound.duration_s,
-        "timing_table": timing_table(profile),
+        "timing_table": timing_table(profile, opt.knots),
         "_profile": profile,
         "_u": u,
     }

@@ -1,0 +1,84 @@
+"""`make bench-plan`: the tuned design on plans made for every plant of the paper-uncertainty box,
+from the nominal robot file (not identified), over the first draws of the box (SIL): the p95 of
+the mean path error, the p95 of the rose's time lost, and how many diverged."""
+
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from omnitrack.campaign import engine
+from omnitrack.campaign.spec import load_campaign
+from omnitrack.design.robot import load_robot
+from omnitrack.hil.scenario import load_scenario
+from omnitrack.planning import path_plan
+
+ROBOT = "gains/paper_robot_tuned.toml"
+BOX = "hil/campaigns/paper-uncertainty.toml"
+ROSE, CIRCLE = "hil/scenarios/rose-feasible-onpath.toml", "hil/scenarios/circle.toml"
+WORKERS = 2
+
+
+def main(out: Path, draws: int) -> int:
+    shutil.rmtree(out, ignore_errors=True)
+    out.mkdir(parents=True)
+    robot = load_robot(ROBOT)
+    plans = {}
+    for scenario in (ROSE, CIRCLE):
+        sc = load_scenario(scenario)
+        result = path_plan.plan(sc, robot, path_plan.Options(uncertainty=Path(BOX)))
+        where = out / f"plan-{sc.name}"
+        path_plan.write(result, where)
+        plans[scenario] = where.resolve()
+        print(
+            f"plan of {sc.name} for every plant of the box: {result['duration_s']:.1f} s for a "
+            f"{result['nominal_duration_s']:g} s path ({result['plants_planned_for']} plants)"
+        )
+    box = Path(BOX).read_text()
+    vary = box[box.index("[vary.") :]
+    table = ", ".join(f'"{s}" = "{p}"' for s, p in plans.items())
+    text = f"""[campaign]
+name = "plan-uncertainty"
+seed = 20261213
+runs = {draws}
+scenarios = ["{ROSE}", "{CIRCLE}"]
+controllers = ["robust"]
+plant = "changed"
+link = "sil"
+design = "{ROBOT}"
+plans = {{ {table} }}
+
+{vary}"""
+    (out / "campaign.toml").write_text(text)
+    campaign = load_campaign(out / "campaign.toml")
+    outcome = engine.run(campaign, out / "runs", draws=draws, workers=WORKERS)
+    rows = outcome.rows
+    bad = [r for r in rows if r["status"] != "ok"]
+    errors = np.array([r.get("m.mean_path_error_m") for r in rows], dtype=float)
+    rose = np.array(
+        [r.get("m.time_lag_s") for r in rows if r["scenario"] == ROSE], dtype=float
+    )
+    diverged = sum(bool(r.get("m.diverged")) for r in rows)
+    print(f"{campaign.name}: {draws} draws, {len(rows)} runs ({len(bad)} not ok), on plans of the box")
+    print(f"  mean path error, p95     {1e3 * np.nanpercentile(errors, 95):7.2f} mm   (max {1e3 * np.nanmax(errors):.2f} mm)")
+    print(f"  rose time lost, p95      {np.nanpercentile(rose, 95):7.1f} s")
+    print(f"  diverged                 {diverged:7d}")
+    for r in bad[:5]:
+        print(f"  not ok: {r['scenario']} draw {r['index']}: {r.get('message')}")
+    json.dump(
+        {
+            "p95_mean_path_error_m": float(np.nanpercentile(errors, 95)),
+            "p95_rose_time_lost_s": float(np.nanpercentile(rose, 95)),
+            "diverged": diverged,
+            "not_ok": len(bad),
+        },
+        open(out / "bench-plan.json", "w"),
+        indent=1,
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(Path(sys.argv[1]), int(sys.argv[2]) if len(sys.argv) > 2 else 25))
