@@ -111,5 +111,5 @@ def test_a_plan_for_the_stm32_image_is_refused(tmp_path, circle_plan):
         "--plan", circle_plan, "--out", out,
     )  # fmt: skip
     assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert "--plan: not for target qemu: in QEMU the image did not take a plan" in proc.stderr
+    assert "target qemu takes at most 0: over its serial SLCAN link" in proc.stderr
     assert not (out / "metrics.json").exists()

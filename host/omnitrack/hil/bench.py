@@ -203,8 +203,11 @@ def run(
             f"not --target {req.target}" + (" or --firmware" if req.firmware is not None else "")
         )
     tgt = target.create(req.target, req.firmware, variant=link_type.firmware_variant)
-    if plan is not None and tgt.refuses_plans:
-        raise InputError(f"--plan: not for target {req.target}: {tgt.refuses_plans}")
+    if plan is not None and len(plan.rates_q14) > tgt.plan_knots_max:
+        raise InputError(
+            f"--plan: {len(plan.rates_q14)} knots; target {req.target} takes at most "
+            f"{tgt.plan_knots_max}: {tgt.plan_knots_why}"
+        )
     tgt.check()
     board = tgt.board()
     plant_exe = builddir.require_executable(

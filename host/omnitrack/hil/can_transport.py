@@ -51,6 +51,12 @@ def _listening_on(pid: int, port: int) -> bool:
     return False
 
 
+# A plan's hundreds of frames go in bursts of PLAN_BURST with a pause between: the STM32 image's
+# receive ring holds 32 frames (firmware/boards/stm32f405/ot_stm32_can.c).
+PLAN_BURST = 16
+BURST_PAUSE_S = 0.004
+
+
 class CanTransport(Transport):
     carries_plans = True
     name = "can"
@@ -215,11 +221,15 @@ class CanTransport(Transport):
                     # whether the last bridge command heard before it had every bridge off
                     self.seen["fault_record"] = {**record, "bridges_off": self._bridges_off}
 
-    def _send(self, frames) -> None:
+    def _send(self, frames, burst: int | None = None) -> None:
+        """The frames in order; with `burst`, a pause of BURST_PAUSE_S after each `burst` of them,
+        so that a controller whose receive ring holds a few dozen frames drains it between."""
         import can
 
         bus = self._open_bus()
-        for fid, data in frames:
+        for i, (fid, data) in enumerate(frames):
+            if burst is not None and i and i % burst == 0:
+                time.sleep(BURST_PAUSE_S)
             bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
 
     def publish(self, channel: str, data: bytes) -> None:
@@ -231,7 +241,7 @@ class CanTransport(Transport):
             tag = zlib.crc32(channel.encode()) & 0xFFFF
             self._send(self.encoder.run_control(m, tag))
         elif channel.endswith("PLAN"):
-            self._send(self.encoder.plan(self._types.plan_t.decode(data)))
+            self._send(self.encoder.plan(self._types.plan_t.decode(data)), burst=PLAN_BURST)
         elif channel.endswith("PATH"):
             # the session first: a board that learns it from the bus checks the path's CRCs with it
             path = self._types.path_t.decode(data)

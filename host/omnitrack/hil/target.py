@@ -41,8 +41,9 @@ class Target(abc.ABC):
     # answers each configuration with what it was built for (firmware/proto/ot_facts.h), which
     # the plant checks against the board and the design before step 0 (--expect-facts)
     reports_facts: ClassVar[bool] = True
-    # takes a timing plan (plan_t, CAN's PLAN_*): None, or why not
-    refuses_plans: ClassVar[str | None] = None
+    # the most knots of a timing plan it takes (plan_t, CAN's PLAN_*), and why no more
+    plan_knots_max: ClassVar[int] = 1024
+    plan_knots_why: ClassVar[str] = ""
 
     def __init__(self, executable: Path | None = None, variant: str = "posix"):
         if variant not in self.variants:
