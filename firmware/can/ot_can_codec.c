@@ -53,11 +53,11 @@ static const struct {
     { OT_CAN_PATH_BEGIN_FRAME_ID, OT_CAN_PATH_BEGIN_LENGTH },
     { OT_CAN_PATH_DATA_FRAME_ID, OT_CAN_PATH_DATA_LENGTH },
     { OT_CAN_PATH_END_FRAME_ID, OT_CAN_PATH_END_LENGTH },
+    { OT_CAN_SESSION_FRAME_ID, OT_CAN_SESSION_LENGTH },
+    { OT_CAN_FAULT_TRIGGER_FRAME_ID, OT_CAN_FAULT_TRIGGER_LENGTH },
     { OT_CAN_PLAN_BEGIN_FRAME_ID, OT_CAN_PLAN_BEGIN_LENGTH },
     { OT_CAN_PLAN_DATA_FRAME_ID, OT_CAN_PLAN_DATA_LENGTH },
     { OT_CAN_PLAN_END_FRAME_ID, OT_CAN_PLAN_END_LENGTH },
-    { OT_CAN_SESSION_FRAME_ID, OT_CAN_SESSION_LENGTH },
-    { OT_CAN_FAULT_TRIGGER_FRAME_ID, OT_CAN_FAULT_TRIGGER_LENGTH },
 };
 #define N_RECEIVED (sizeof RECEIVED / sizeof RECEIVED[0])
 _Static_assert(N_RECEIVED <= OT_CAN_RECEIVE_IDS_MAX, "OT_CAN_RECEIVE_IDS_MAX holds every received frame");
@@ -561,6 +561,13 @@ unsigned ot_can_encode_facts(ot_can_codec_t *c, const ot_msg_facts_t *f,
     };
     (void)ot_can_facts_b_pack(out[1].data, &b, sizeof out[1].data);
     ot_can_e2e_seal_session(&out[1], c->session);
+    frame(&out[2], c->node, OT_CAN_FACTS_C_FRAME_ID, OT_CAN_FACTS_C_LENGTH);
+    struct ot_can_facts_c_t p = { .plan_knots = (uint16_t)(f->plan_refused ? 0xFFFFu : f->plan_knots),
+                                  .plan_crc = f->plan_crc32,
+                                  .counter = tel_counter(c),
+                                  .crc = 0u };
+    (void)ot_can_facts_c_pack(out[2].data, &p, sizeof out[2].data);
+    ot_can_e2e_seal_session(&out[2], c->session);
     return OT_CAN_FACTS_FRAMES;
 }
 

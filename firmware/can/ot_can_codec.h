@@ -100,9 +100,9 @@ void ot_can_encode_bridges(const ot_can_codec_t *c, const ot_msg_bridges_t *cmd,
 unsigned ot_can_encode_telemetry(ot_can_codec_t *c, const ot_msg_telemetry_t *t,
                                  ot_can_frame_t out[OT_CAN_TELEMETRY_FRAMES_MAX]);
 
-/* FACTS_A and FACTS_B: what the firmware was built for (ot_facts.h), each with the next value of
+/* FACTS_A, FACTS_B and FACTS_C (the plan it holds): what the firmware was built for (ot_facts.h), each with the next value of
  * the telemetry's counter and sealed under the session; the periods saturate to 16 bits. */
-#define OT_CAN_FACTS_FRAMES 2u
+#define OT_CAN_FACTS_FRAMES 3u
 unsigned ot_can_encode_facts(ot_can_codec_t *c, const ot_msg_facts_t *f,
                              ot_can_frame_t out[OT_CAN_FACTS_FRAMES]);
 

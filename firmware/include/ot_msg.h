@@ -140,6 +140,9 @@ typedef struct {
     uint32_t control_period_us; /* the gains' control period */
     const char *robot_sha256;   /* the robot file of the gains, SHA-256 in hex */
     uint32_t robot_sha32;       /* its first eight digits as a number */
+    uint32_t plan_knots;        /* the timing plan it holds: its knots (0: none), */
+    uint32_t plan_crc32;        /* and their CRC-32 (ot_plan_crc32) */
+    uint8_t plan_refused;       /* the last plan upload failed its checks */
 } ot_msg_facts_t;
 
 #endif /* OT_MSG_H */

@@ -46,4 +46,7 @@ void ot_facts_get(ot_msg_facts_t *f)
     f->control_period_us = ot_gains_compiled.control_period_us;
     f->robot_sha256 = ot_gains_compiled.robot_sha256;
     f->robot_sha32 = ot_facts_sha32(f->robot_sha256);
+    f->plan_knots = 0u; /* the protocol adds the run's plan */
+    f->plan_crc32 = 0u;
+    f->plan_refused = 0u;
 }

@@ -78,13 +78,18 @@ static int same_config(const ot_msg_config_t *a, const ot_msg_config_t *b)
            && (a->x0.th == b->x0.th) && ot_run_options_same(&a->options, &b->options);
 }
 
-/* Each configuration of the run's session while disarmed is answered with the build's facts,
- * which the bench checks against the board and the design it was given before it starts the
- * run; the bench repeats its configuration until then, so a lost answer is sent again. */
-static void send_facts(void)
+/* Each configuration of the run's session while disarmed is answered with the build's facts and
+ * the timing plan it holds, which the bench checks against the board, the design and the plan it
+ * was given before it starts the run; the bench repeats its configuration until then, so a lost
+ * answer is sent again, and a plan that arrives later is reported with the next. */
+static void send_facts(const ot_proto_t *p)
 {
     ot_msg_facts_t f;
     ot_facts_get(&f);
+    const ot_plan_t *plan = &p->app->plan;
+    f.plan_knots = plan->n;
+    f.plan_crc32 = (plan->n > 0u) ? ot_plan_crc32(plan) : 0u;
+    f.plan_refused = p->app->plan_refused;
     ot_link_send_facts(&f);
 }
 
@@ -96,7 +101,7 @@ static void on_config(ot_proto_t *p, const ot_msg_config_t *m)
         }
         return;
     }
-    send_facts();
+    send_facts(p);
     if (p->have_config && same_config(m, &p->last_config)) {
         return; /* the bench repeats its configuration until the run starts */
     }

@@ -622,7 +622,8 @@ static void test_receive_ids_are_exactly_the_frames_the_decoder_takes(void **sta
     uint16_t ids[OT_CAN_RECEIVE_IDS_MAX];
     ot_can_codec_init(&codec, 9u, 10u, 1000u);
     const unsigned n = ot_can_codec_receive_ids(&codec, ids, OT_CAN_RECEIVE_IDS_MAX);
-    assert_int_equal(n, 14); /* STOP ARM SENSORS BENCH_ALIVE TICK CONFIG_A..D PATH_* SESSION FAULT_TRIGGER */
+    assert_int_equal(n, 17); /* STOP ARM SENSORS BENCH_ALIVE TICK CONFIG_A..D PATH_* SESSION FAULT_TRIGGER
+                                PLAN_* */
     for (unsigned k = 0; k < n; k++) {
         assert_int_equal(ot_can_node_of(ids[k]), 9);
         if (k > 0u) {

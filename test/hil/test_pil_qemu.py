@@ -218,3 +218,25 @@ def test_the_qemu_target_refuses_what_the_image_cannot_do(tmp_path):
         )
         with pytest.raises(InputError, match=why):
             bench.run(req)
+
+
+def test_a_planned_run_in_qemu_equals_the_posix_build_command_for_command(tmp_path):
+    """The circle on a timing plan of 1,024 knots: step 0 waits until the image reports holding
+    it, and the image then follows it as the posix build at the same PWM period does, bridge for
+    bridge, with the same score."""
+    plan = tmp_path / "plan"
+    proc = subprocess.run(
+        [sys.executable, "-m", "omnitrack", "path", "plan", SCENARIOS / "circle.toml",
+         "--model-is-plant", "--grid", "3000", "--out", plan],
+        capture_output=True, text=True, check=False, cwd=ROOT,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    posix = _run(tmp_path, "circle", "posix", firmware=POSIX_SAME_PWM, plan=plan)
+    assert posix.ok, posix.message
+    pil = _run(tmp_path, "circle", "qemu", plan=plan)
+    assert pil.ok, pil.message
+    a, b = _bridges(posix.out_dir / "run.lcmlog"), _bridges(pil.out_dir / "run.lcmlog")
+    assert len(a) == len(b) >= 5_000 and a == b
+    score = [{k: v for k, v in r.metrics.items() if k != "link"} for r in (posix, pil)]
+    assert score[0] == score[1]
+    assert score[0]["time_lag_s"] > 0.5  # the plan starts the circle from rest

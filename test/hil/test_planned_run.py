@@ -102,14 +102,3 @@ def test_a_bad_plan_is_refused_before_the_run(tmp_path, circle_plan, change, why
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert why in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert not (out / "metrics.json").exists()
-
-
-def test_a_plan_for_the_stm32_image_is_refused(tmp_path, circle_plan):
-    out = tmp_path / "qemu"
-    proc = hil_cli(
-        "run", SCENARIOS / "circle.toml", "--target", "qemu", "--duration", "1",
-        "--plan", circle_plan, "--out", out,
-    )  # fmt: skip
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert "target qemu takes at most 0: over its serial SLCAN link" in proc.stderr
-    assert not (out / "metrics.json").exists()

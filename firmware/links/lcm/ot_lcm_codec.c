@@ -331,5 +331,7 @@ int ot_lcm_codec_facts(const ot_lcm_codec_t *c, const ot_msg_facts_t *f, int64_t
     m.pwm_period_counts = (int32_t)f->pwm_period_counts;
     m.control_period_us = (int32_t)f->control_period_us;
     m.robot_sha256 = (char *)(uintptr_t)f->robot_sha256;
+    m.plan_knots = f->plan_refused ? -1 : (int32_t)f->plan_knots;
+    m.plan_crc32 = (int64_t)f->plan_crc32;
     return omnitrack_firmware_facts_t_encode(buf, 0, max, &m);
 }

@@ -20,7 +20,7 @@ namespace
 
 bool whole(const std::string &text, long lo, long hi, long &out)
 {
-    if (text.empty() || text.size() > 9 || text.find_first_not_of("0123456789") != std::string::npos)
+    if (text.empty() || text.size() > 10 || text.find_first_not_of("0123456789") != std::string::npos)
         return false;
     out = std::strtol(text.c_str(), nullptr, 10);
     return out >= lo && out <= hi;
@@ -44,6 +44,7 @@ std::string parse_expected_facts(const std::string &text, ExpectedFacts &out)
 {
     ExpectedFacts e;
     unsigned seen = 0;
+    long crc = 0;
     std::size_t at = 0;
     while (at <= text.size()) {
         const std::size_t end = std::min(text.find(',', at), text.size());
@@ -61,10 +62,13 @@ std::string parse_expected_facts(const std::string &text, ExpectedFacts &out)
         } else if (key == "robot_sha256" && hex64(value)) {
             e.robot_sha256 = value;
             seen |= 8u;
+        } else if (key == "plan_knots" && whole(value, 0, 65535, e.plan_knots)) {
+        } else if (key == "plan_crc32" && whole(value, 0, 4294967295L, crc)) {
+            e.plan_crc32 = static_cast<std::uint32_t>(crc);
         } else {
             return "--expect-facts: bad item '" + item
                    + "' (board=NAME,pwm_period_counts=1..65535,control_period_us=1..65535,robot_sha256=64 "
-                     "hex digits)";
+                     "hex digits,plan_knots=0..65535,plan_crc32=0..2^32-1)";
         }
         at = end + 1;
     }
@@ -102,7 +106,14 @@ std::string facts_mismatch(const FirmwareFacts &got, const ExpectedFacts &want)
     if (!sha_ok)
         add("the gains of robot file " + (printable ? sha : std::string("(not a hash)")) + ", not "
             + want.robot_sha256);
+    if (got.plan_knots < 0)
+        add("a timing plan it refused (not whole, or out of range, when it came)");
     return said;
+}
+
+bool plan_ready(const FirmwareFacts &got, const ExpectedFacts &want)
+{
+    return got.plan_knots == want.plan_knots && got.plan_crc32 == want.plan_crc32;
 }
 
 } // namespace plant

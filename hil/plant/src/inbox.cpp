@@ -163,6 +163,8 @@ void Inbox::on_message(const lcm::ReceiveBuffer *rbuf, const std::string &channe
             facts.pwm_period_counts = msg.pwm_period_counts;
             facts.control_period_us = msg.control_period_us;
             facts.robot_sha256 = msg.robot_sha256;
+            facts.plan_knots = msg.plan_knots;
+            facts.plan_crc32 = static_cast<std::uint32_t>(msg.plan_crc32);
             facts_seen = true;
         }
     } else if (channel.size() > 5 && channel.compare(channel.size() - 5, 5, "BENCH") == 0) {
@@ -330,30 +332,43 @@ void CanInbox::on_heartbeat(const ot_can_frame_t &f)
     flush_unsolicited(h.status);
 }
 
-// FACTS_B completes the FACTS_A before it: the firmware's facts, logged as firmware_facts_t.
+// FACTS_C completes the FACTS_A and FACTS_B before it: the firmware's facts, logged as
+// firmware_facts_t.
 void CanInbox::on_facts(const ot_can_frame_t &f)
 {
-    if (ot_can_cmd_of(f.id) == OT_CAN_FACTS_A_FRAME_ID) {
+    const std::uint16_t cmd = ot_can_cmd_of(f.id);
+    if (cmd == OT_CAN_FACTS_A_FRAME_ID) {
         struct ot_can_facts_a_t a;
         ot_can_facts_a_unpack(&a, f.data, f.len);
         board_id_ = a.board_id;
         pwm_period_ = a.pwm_period;
         facts_a_ = true;
+        facts_b_ = false;
         return;
     }
-    if (!facts_a_)
+    if (cmd == OT_CAN_FACTS_B_FRAME_ID) {
+        struct ot_can_facts_b_t b;
+        ot_can_facts_b_unpack(&b, f.data, f.len);
+        control_period_ = b.control_period;
+        sha32_ = b.robot_sha32;
+        facts_b_ = facts_a_;
         return;
-    facts_a_ = false;
-    struct ot_can_facts_b_t b;
-    ot_can_facts_b_unpack(&b, f.data, f.len);
+    }
+    if (!facts_b_)
+        return;
+    facts_a_ = facts_b_ = false;
+    struct ot_can_facts_c_t c;
+    ot_can_facts_c_unpack(&c, f.data, f.len);
     char sha[9];
-    std::snprintf(sha, sizeof sha, "%08x", static_cast<unsigned>(b.robot_sha32));
+    std::snprintf(sha, sizeof sha, "%08x", static_cast<unsigned>(sha32_));
     FirmwareFacts &got = inbox_->facts;
     got.board.clear();
     got.board_id = board_id_;
     got.pwm_period_counts = pwm_period_;
-    got.control_period_us = b.control_period;
+    got.control_period_us = control_period_;
     got.robot_sha256 = sha;
+    got.plan_knots = c.plan_knots == 0xFFFFu ? -1 : static_cast<long>(c.plan_knots);
+    got.plan_crc32 = c.plan_crc;
     inbox_->facts_seen = true;
     omnitrack::firmware_facts_t m;
     m.utime = inbox_->sim_utime;
@@ -361,8 +376,10 @@ void CanInbox::on_facts(const ot_can_frame_t &f)
     m.board = "";
     m.board_id = static_cast<std::int32_t>(board_id_);
     m.pwm_period_counts = static_cast<std::int32_t>(pwm_period_);
-    m.control_period_us = b.control_period;
+    m.control_period_us = static_cast<std::int32_t>(control_period_);
     m.robot_sha256 = sha;
+    m.plan_knots = static_cast<std::int32_t>(got.plan_knots);
+    m.plan_crc32 = got.plan_crc32;
     record(ch_facts_, m);
 }
 
@@ -379,7 +396,7 @@ void CanInbox::on_frame(const ot_can_frame_t &f, std::int64_t utime)
     const bool telemetry = cmd == OT_CAN_TEL_STEP_FRAME_ID || cmd == OT_CAN_TEL_DESIRED_FRAME_ID
                            || cmd == OT_CAN_TEL_ESTIMATE_FRAME_ID || cmd == OT_CAN_TEL_U_FRAME_ID
                            || cmd == OT_CAN_TEL_CLOCK_FRAME_ID || cmd == OT_CAN_FACTS_A_FRAME_ID
-                           || cmd == OT_CAN_FACTS_B_FRAME_ID;
+                           || cmd == OT_CAN_FACTS_B_FRAME_ID || cmd == OT_CAN_FACTS_C_FRAME_ID;
     if (cmd == OT_CAN_BRIDGES_FRAME_ID || cmd == OT_CAN_HEARTBEAT_FRAME_ID || telemetry) {
         // The run's session is folded into the CRC: another run's frame fails here, and so
         // does one from a sender that has no session.
@@ -403,7 +420,7 @@ void CanInbox::on_frame(const ot_can_frame_t &f, std::int64_t utime)
     ++inbox_->own;
     if (cmd != OT_CAN_HEARTBEAT_FRAME_ID)
         flush_unsolicited(last_status_);
-    if (cmd == OT_CAN_FACTS_A_FRAME_ID || cmd == OT_CAN_FACTS_B_FRAME_ID) {
+    if (cmd == OT_CAN_FACTS_A_FRAME_ID || cmd == OT_CAN_FACTS_B_FRAME_ID || cmd == OT_CAN_FACTS_C_FRAME_ID) {
         on_facts(f);
     } else if (cmd == OT_CAN_BRIDGES_FRAME_ID) {
         on_bridges(f, utime);

@@ -154,7 +154,9 @@ class Lockstep
     // once the firmware has said what it was built for.
     bool bench_logged() const
     {
-        return (!opt_.await_bench || inbox_.bench_seen) && (!opt_.expect_facts.set || inbox_.facts_seen);
+        return (!opt_.await_bench || inbox_.bench_seen)
+               && (!opt_.expect_facts.set
+                   || (inbox_.facts_seen && plan_ready(inbox_.facts, opt_.expect_facts)));
     }
     int refuse_facts();
     Command held_; // the command the bridges apply until another is taken

@@ -222,7 +222,7 @@ def run(
     compiled.check_build_facts(control_exe, board, robot.control_period_s, design["sha256"])
     # and what it says over the link when configured, which the plant checks before step 0
     expect_facts = (
-        compiled.expect_facts_args(board, robot.control_period_s, design["sha256"])
+        compiled.expect_facts_args(board, robot.control_period_s, design["sha256"], plan)
         if tgt.reports_facts and design["sha256"] is not None
         else []
     )

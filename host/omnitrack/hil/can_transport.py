@@ -55,6 +55,7 @@ def _listening_on(pid: int, port: int) -> bool:
 # receive ring holds 32 frames (firmware/boards/stm32f405/ot_stm32_can.c).
 PLAN_BURST = 16
 BURST_PAUSE_S = 0.004
+PLAN_RESEND_S = 2.0
 
 
 class CanTransport(Transport):
@@ -115,6 +116,7 @@ class CanTransport(Transport):
             "bad_frames": 0,
         }
         self._types: Any = None
+        self._plan_due = 0.0  # when a plan's frames may go out again
         self._bridges_off: bool | None = None  # the last BRIDGES of the node heard: all off
 
     def set_session(self, session: int) -> None:
@@ -240,8 +242,12 @@ class CanTransport(Transport):
             m = self._types.run_control_t.decode(data)
             tag = zlib.crc32(channel.encode()) & 0xFFFF
             self._send(self.encoder.run_control(m, tag))
-        elif channel.endswith("PLAN"):
+        elif channel.endswith("PLAN") and time.monotonic() >= self._plan_due:
+            # Its hundreds of frames take a serial SLCAN link (the image's) longer than the
+            # bench's repeats come, so it goes again only every PLAN_RESEND_S: the firmware
+            # reports the plan it holds, and step 0 waits for it (hil/plant/src/facts.cpp).
             self._send(self.encoder.plan(self._types.plan_t.decode(data)), burst=PLAN_BURST)
+            self._plan_due = time.monotonic() + PLAN_RESEND_S
         elif channel.endswith("PATH"):
             # the session first: a board that learns it from the bus checks the path's CRCs with it
             path = self._types.path_t.decode(data)

@@ -82,14 +82,17 @@ def check_build_facts(executable: Path, board, control_period_s: float, sha256) 
         raise InputError(f"{executable}: built for " + "; and ".join(said) + ": refused")
 
 
-def expect_facts_args(board, control_period_s: float, sha256: str) -> list[str]:
+def expect_facts_args(board, control_period_s: float, sha256: str, plan=None) -> list[str]:
     """The plant's --expect-facts: what the firmware must say over the link, when configured,
-    that it was built for (firmware/proto/ot_facts.h); the plant refuses the run before its
-    first sample otherwise."""
+    that it was built for (firmware/proto/ot_facts.h), which the plant refuses the run before
+    its first sample otherwise; and the timing plan (messages/plan_message.Plan) it must hold,
+    which step 0 waits for."""
+    knots, crc = (0, 0) if plan is None else (len(plan.rates_q14), plan.crc32)
     return [
         "--expect-facts",
         f"board={board.name},pwm_period_counts={board.pwm_period_counts},"
-        f"control_period_us={round(control_period_s * 1e6)},robot_sha256={sha256}",
+        f"control_period_us={round(control_period_s * 1e6)},robot_sha256={sha256},"
+        f"plan_knots={knots},plan_crc32={crc}",
     ]
 
 

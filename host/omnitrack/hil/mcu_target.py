@@ -57,11 +57,6 @@ class _ImageTarget(Target):
     variants = ("posix-can",)  # the CAN transport's build: these targets speak its frames
     default_transport: ClassVar[str | None] = "can"
     replay_plant = "omnitrack-plant-stm32f405-pwm"  # the bridges count in the image's PWM period
-    # In QEMU the image ran a 64-knot plan's circle as if unplanned from step 0 in some runs (its
-    # bridges were not the replay's), and a 1024-knot plan's repeats outlasted its serial SLCAN
-    # link: a plan does not reach it whole, so it takes none.
-    plan_knots_max = 0
-    plan_knots_why = "over its serial SLCAN link a plan did not reach it whole in QEMU"
 
     @classmethod
     def default_executable(cls, variant: str = "posix") -> Path:

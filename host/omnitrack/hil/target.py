@@ -134,6 +134,8 @@ class StandinTarget(Target):
     name = "standin"
     replay_plant = None  # double precision: no build of the core gives its commands
     reports_facts = False
+    plan_knots_max = 0
+    plan_knots_why = "the stand-in follows no timing plan"
 
     @classmethod
     def default_executable(cls, variant: str = "posix") -> Path:

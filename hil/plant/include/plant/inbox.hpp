@@ -119,10 +119,10 @@ class CanInbox
     int node_ = 1;
     double period_ = 4096.0;
     std::string ch_actuators_, ch_telemetry_, ch_facts_;
-    // FACTS_A, whose FACTS_B completes the firmware's facts
-    bool facts_a_ = false;
-    std::uint32_t board_id_ = 0;
-    long pwm_period_ = 0;
+    // FACTS_A and FACTS_B, which FACTS_C completes
+    bool facts_a_ = false, facts_b_ = false;
+    std::uint32_t board_id_ = 0, sha32_ = 0;
+    long pwm_period_ = 0, control_period_ = 0;
     bool pending_ = false; // a step's BRIDGES waits for its TEL_STEP
     // BRIDGES with step 0xFF (seq -1) carries no status: it is logged with the HEARTBEAT that
     // follows a trip, or else with the status of the last one.
