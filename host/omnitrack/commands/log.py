@@ -4,13 +4,12 @@ Every command reads the log once. A log that stops mid-event is read up to that 
 the command reports what it read, prints a warning with the byte offset, and exits 3.
 """
 
-import argparse
 import json
-import math
 import os
 import sys
 
 from omnitrack import input_files
+from omnitrack.commands.options import finite
 from omnitrack.errors import InputError
 
 TRUNCATED_STATUS = 3
@@ -51,8 +50,8 @@ def add_parser(subparsers):
     p.add_argument(
         "--channels", help="comma-separated channels to show (default: all telemetry and plant)"
     )
-    p.add_argument("--t0", type=_seconds, help="start time, s")
-    p.add_argument("--t1", type=_seconds, help="end time, s")
+    p.add_argument("--t0", type=finite, help="start time, s")
+    p.add_argument("--t1", type=finite, help="end time, s")
     p.set_defaults(func=run_plot)
 
     p = sub.add_parser("export", help="one table per channel, one column per field")
@@ -75,16 +74,6 @@ def add_parser(subparsers):
     p.add_argument("--labels", help="comma-separated labels, one per log")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=run_compare)
-
-
-def _seconds(text):
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be a finite time in s, got {text}")
-    return value
 
 
 def _finish(events_list):
