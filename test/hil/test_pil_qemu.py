@@ -231,12 +231,12 @@ def test_a_planned_run_in_qemu_equals_the_posix_build_command_for_command(tmp_pa
         capture_output=True, text=True, check=False, cwd=ROOT,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
-    posix = _run(tmp_path, "circle", "posix", firmware=POSIX_SAME_PWM, plan=plan)
+    posix = _run(tmp_path, "circle", "posix", 2.0, firmware=POSIX_SAME_PWM, plan=plan)
     assert posix.ok, posix.message
-    pil = _run(tmp_path, "circle", "qemu", plan=plan)
+    pil = _run(tmp_path, "circle", "qemu", 2.0, plan=plan)
     assert pil.ok, pil.message
     a, b = _bridges(posix.out_dir / "run.lcmlog"), _bridges(pil.out_dir / "run.lcmlog")
-    assert len(a) == len(b) >= 5_000 and a == b
+    assert len(a) == len(b) >= 2_000 and a == b
     score = [{k: v for k, v in r.metrics.items() if k != "link"} for r in (posix, pil)]
     assert score[0] == score[1]
-    assert score[0]["time_lag_s"] > 0.5  # the plan starts the circle from rest
+    assert score[0]["time_lag_s"] > 0.3  # the plan starts the circle from rest

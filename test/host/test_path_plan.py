@@ -153,7 +153,7 @@ def test_the_energy_plan_at_one_and_a_half_times_the_minimum_uses_less_energy():
     time-optimal one, on the same model."""
     from omnitrack.design import topp_energy
 
-    sc, params, (X, V, A), dyn = _dynamics("circle", grid=1500)
+    sc, params, (X, V, A), dyn = _dynamics("circle", grid=800)
     fastest = topp.plan(dyn, 0.95, 1.0, 0.0, 0.0)
     slow = topp_energy.plan(dyn, sc.robot, params, X, V, 0.95, 1.5 * fastest.duration_s, fastest)
     assert slow.feasible

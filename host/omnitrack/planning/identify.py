@@ -30,7 +30,7 @@ from omnitrack.messages import lcmtypes
 WINDOW_S = 0.251  # the smoothing window, for the motion and the commands alike
 EDGE_S = 0.5  # left out at each end, where the filter sees one side only
 SATURATED = 0.98  # a step whose command reaches this share of the limit is left out
-STRIDE = 4  # every STRIDE-th step is fitted: neighbours add little but time
+STRIDE = 8  # every STRIDE-th step is fitted: after the filter, neighbours add little but time
 MIN_STEPS = 2000
 NAMES = (
     "load_mass_kg",
