@@ -3,6 +3,7 @@ the same on every link that carries a plan, and as the plan's own table predicts
 is not whole, or not for the scenario, is refused before the run."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -10,7 +11,9 @@ import numpy as np
 import pytest
 
 from hil_support import ROOT, SCENARIOS, hil_cli
-from omnitrack.messages import protocol
+from omnitrack.errors import InputError
+from omnitrack.hil.scenario import load_scenario
+from omnitrack.messages import plan_message, protocol
 
 DURATION = "6"
 
@@ -96,9 +99,19 @@ def _tampered(tmp_path, circle_plan, change):
         (lambda p: p.__setitem__("timing_table", []), "timing_table: missing"),
     ],
 )
-def test_a_bad_plan_is_refused_before_the_run(tmp_path, circle_plan, change, why):
+def test_a_bad_plan_is_refused(tmp_path, circle_plan, change, why):
     bad = _tampered(tmp_path, circle_plan, change)
+    with pytest.raises(InputError, match=re.escape(why)):
+        plan_message.check_for(
+            plan_message.load_plan(bad), load_scenario(SCENARIOS / "circle.toml")
+        )
+
+
+def test_a_bad_plan_gets_one_line_and_exit_2_before_the_run(tmp_path, circle_plan):
+    bad = _tampered(
+        tmp_path, circle_plan, lambda p: p["timing_table"]["rates_q14"].__setitem__(5, 3)
+    )
     proc, out = _run(tmp_path, bad, "sil")
     assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert why in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert "the rates' CRC-32 is" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert not (out / "metrics.json").exists()

@@ -6,6 +6,7 @@ the plant's equations evaluated directly (feasibility.true_feedforward); and its
 against the fastest uniform slowdown, which is a feasible timing too."""
 
 import json
+import re
 import subprocess
 import sys
 
@@ -14,6 +15,7 @@ import pytest
 
 from host_support import ROOT
 from omnitrack.design import feasibility, path_dynamics, topp, topp_toppra
+from omnitrack.errors import InputError
 from omnitrack.hil.scenario import load_scenario
 from omnitrack.planning import path_plan
 
@@ -133,10 +135,7 @@ def test_the_command_writes_plan_json_and_png(tmp_path):
 @pytest.mark.parametrize(
     "args,why",
     [
-        (["--headroom", "0.9"], "--headroom: 0..0.5"),
         (["--headroom", "nan"], "--headroom"),
-        (["--rate-max", "0"], "--rate-max: 0.05..1"),
-        (["--uncertainty", ROOT / "gains" / "paper_robot.toml"], "paper_robot.toml"),
         (["--plant", "nosuch"], "unknown plant 'nosuch'"),
     ],
 )
@@ -145,6 +144,23 @@ def test_bad_options_get_one_line_and_exit_2(tmp_path, args, why):
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert why in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert not (tmp_path / "o" / "plan.json").exists()
+
+
+@pytest.mark.parametrize(
+    "options,why",
+    [
+        ({"headroom": 0.9}, "--headroom: 0..0.5"),
+        ({"rate_max": 0.0}, "--rate-max: 0.05..1"),
+        ({"uncertainty": ROOT / "gains" / "paper_robot.toml"}, "paper_robot.toml"),
+        ({"objective": "energy"}, "--duration goes with --objective energy"),
+        ({"duration_s": 100.0}, "--duration goes with --objective energy"),
+        ({"objective": "energy", "duration_s": 10.0}, "the minimum time is"),
+    ],
+)
+def test_bad_options_are_refused(options, why):
+    sc = load_scenario(SCENARIOS / "circle.toml")
+    with pytest.raises(InputError, match=re.escape(why)):
+        path_plan.plan(sc, sc.robot, path_plan.Options(grid_points=500, **options))
 
 
 def test_the_energy_plan_at_one_and_a_half_times_the_minimum_uses_less_energy():
@@ -161,17 +177,3 @@ def test_the_energy_plan_at_one_and_a_half_times_the_minimum_uses_less_energy():
     assert np.abs(dyn.u(slow.rate, slow.accel))[:-1].max() <= 0.95 + 1e-6
     energy = topp_energy.Energy(dyn, sc.robot, params, X, V)
     assert energy.joules(slow.rate)[1] < 0.9 * energy.joules(fastest.rate)[1]
-
-
-@pytest.mark.parametrize(
-    "args,why",
-    [
-        (["--objective", "energy"], "--duration goes with --objective energy"),
-        (["--duration", "100"], "--duration goes with --objective energy"),
-        (["--objective", "energy", "--duration", "10"], "the minimum time is"),
-    ],
-)
-def test_bad_energy_options_get_one_line_and_exit_2(tmp_path, args, why):
-    proc = _plan_cli(SCENARIOS / "circle.toml", "--out", tmp_path / "o", "--grid", "500", *args)
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert why in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
