@@ -161,10 +161,10 @@ def crc32(rates) -> int:
     return zlib.crc32(b"".join(int(r).to_bytes(2, "little") for r in rates))
 
 
-def _energy_planner(robot, model, dyn, model_dyn, X, V, u_max, opt, fastest):
+def _energy_planner(robot, model, dyn, energy, X, V, u_max, opt, fastest):
     """duration -> (the least-energy profile on the fine grid, its point on the front), planned
     on a grid of at most ENERGY_GRID points, under the constraints of every plant in dyn; the
-    energy is the model's (model_dyn)."""
+    energy is the model's (`energy`, a topp_energy.Energy on it)."""
     s = dyn.s
     step = max(1, (len(s) - 1) // ENERGY_GRID)
     pick = np.arange(0, len(s), step)
@@ -172,7 +172,6 @@ def _energy_planner(robot, model, dyn, model_dyn, X, V, u_max, opt, fastest):
         pick = np.append(pick, len(s) - 1)
     coarse = path_dynamics.PathDynamics(s[pick], dyn.A[pick], dyn.B[pick], dyn.C[pick], dyn.D[pick])
     start = topp.Profile(s[pick], fastest.rate[pick], fastest.accel[pick], True)
-    energy = topp_energy.Energy(model_dyn, robot, model, X, V)
 
     def energy_of(duration):
         p = topp_energy.plan(
@@ -217,8 +216,9 @@ def plan(sc: Scenario, robot: Robot, opt: Options) -> dict:
         )
     minimum_s = profile.duration_s
     model_dyn = path_dynamics.coefficients(robot, model, s, X, V, A)
-    energy_of = _energy_planner(robot, model, dyn, model_dyn, X, V, u_max, opt, profile)
-    fastest = topp_energy.Energy(model_dyn, robot, model, X, V).joules(profile.rate)
+    energy = topp_energy.Energy(model_dyn, robot, model, X, V)
+    energy_of = _energy_planner(robot, model, dyn, energy, X, V, u_max, opt, profile)
+    fastest = energy.joules(profile.rate)
     # the front's first point is the time-optimal plan itself
     first = {
         "duration_s": minimum_s,
@@ -236,7 +236,8 @@ def plan(sc: Scenario, robot: Robot, opt: Options) -> dict:
     u = dyn.u(profile.rate, profile.accel)
     true_dyn = path_dynamics.coefficients(sc.robot, true_params, s, X, V, A)
     bound = topp.plan(true_dyn, sc.u_limit, opt.rate_max, start, start)
-    with_regen, without = topp_energy.Energy(model_dyn, robot, model, X, V).joules(profile.rate)
+    # the time-optimal plan's energy is the front's first point, already computed
+    with_regen, without = energy.joules(profile.rate) if opt.duration_s is not None else fastest
     length = float(np.sum(np.hypot(np.diff(X[:, 0]), np.diff(X[:, 1]))))
     return {
         "scenario": str(sc.path),
