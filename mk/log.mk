@@ -17,7 +17,7 @@ $(PYC_STAMP): $(shell git ls-files 'host/omnitrack/*.py' 2>/dev/null) | $(VENV_S
 # path search must give numpy's bits.
 LOGS_NATIVE_LIB := $(BUILD)/host/libomnitrack_logs.so
 BUILD_TARGETS += $(LOGS_NATIVE_LIB)
-$(LOGS_NATIVE_LIB): host/native/lcmlog_walk.c host/native/path_search.c
+$(LOGS_NATIVE_LIB): host/native/lcmlog_walk.c host/native/path_search.c host/native/exact_sum.c
 	@mkdir -p $(@D)
 	@echo "  CC      $@"
 	$(Q)$(CC) -std=c11 -O2 -ffp-contract=off -fno-fast-math -Wall -Wextra -Werror -Wshadow -Wconversion \
@@ -31,7 +31,7 @@ bench-log: deps $(BUILD_TARGETS)
 # The compiled log tools under ASan and UBSan: the tests that hold them to numpy's code (every cut
 # and bit flip of a small log, the path search's restarts), with the sanitised library loaded.
 LOGS_NATIVE_SAN := $(BUILD)/host/san/libomnitrack_logs.so
-$(LOGS_NATIVE_SAN): host/native/lcmlog_walk.c host/native/path_search.c
+$(LOGS_NATIVE_SAN): host/native/lcmlog_walk.c host/native/path_search.c host/native/exact_sum.c
 	@mkdir -p $(@D)
 	@echo "  CC      $@ (ASan, UBSan)"
 	$(Q)$(CC) -std=c11 -O1 -g -ffp-contract=off -fsanitize=address,undefined -fno-sanitize-recover=undefined \
@@ -41,4 +41,5 @@ $(LOGS_NATIVE_SAN): host/native/lcmlog_walk.c host/native/path_search.c
 test-native-san: deps $(BUILD_TARGETS) $(LOGS_NATIVE_SAN)
 	$(Q)LD_PRELOAD="$$($(CC) -print-file-name=libasan.so) $$($(CC) -print-file-name=libubsan.so)" \
 		ASAN_OPTIONS=detect_leaks=0 OMNITRACK_LOGS_LIBRARY=$(abspath $(LOGS_NATIVE_SAN)) \
-		$(PY) -m pytest -q -p no:xdist -p no:cacheprovider -k compiled test/log/test_lcm_reader.py test/log/test_path_error.py
+		$(PY) -m pytest -q -p no:xdist -p no:cacheprovider -k compiled test/log/test_lcm_reader.py test/log/test_path_error.py \
+		test/log/test_exact_sum.py

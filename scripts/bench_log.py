@@ -18,7 +18,8 @@ from omnitrack.hil import target
 from omnitrack.hil.scenario import design_of
 from omnitrack.logs import info, metrics, run_record
 from omnitrack.logs.metrics import compute_metrics
-from omnitrack.logs.replay import Replay
+from omnitrack.logs.replay import result as replay_result
+from omnitrack.logs.replay_process import Replay
 
 
 def _best(fn, repeats):
@@ -52,7 +53,7 @@ def main(argv):
     argv = replay(run.info)
 
     def replayed():
-        return Replay(argv, path, run.prefix, run.info.session).result()
+        return replay_result(Replay(argv, path, run.prefix, run.info.session))
 
     t_replay = _best(replayed, repeats)
     done = replayed()

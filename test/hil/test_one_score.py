@@ -232,3 +232,80 @@ def test_a_firmware_is_refused_on_the_gains_it_reports_when_configured(tmp_path,
     with pytest.raises(InputError, match=f"the gains of robot file {said}, not {other}: refused"):
         bench.run(req)
     assert not (tmp_path / "o" / "metrics.json").exists()
+
+
+@pytest.mark.parametrize(
+    "args, why",
+    [
+        (["--replay", "LOG", "--prefix", "OT_"], "--replay needs --sil, --prefix, --records"),
+        (["--records", "DIR"], "--records is the output of --replay"),
+        (["--replay", "LOG", "--prefix", "OT_", "--records", "DIR", "--log", "X"], "(not --log)"),
+    ],
+)
+def test_the_plants_replay_refuses_what_it_cannot_do_in_one_line(tmp_path, args, why):
+    log = tmp_path / "run.lcmlog"
+    log.write_bytes(b"")
+    argv = [str(a).replace("LOG", str(log)).replace("DIR", str(tmp_path)) for a in args]
+    done = subprocess.run(
+        [bench.plant_executable(), "--sil", *argv],
+        capture_output=True,
+        text=True,
+        env={"OMNITRACK_SESSION": "1"},
+    )
+    assert done.returncode == 2
+    lines = done.stderr.splitlines()
+    assert len(lines) == 1 and why in lines[0]
+
+
+def test_a_replay_into_a_folder_that_is_not_there_fails_in_one_line(tmp_path):
+    log = tmp_path / "run.lcmlog"
+    log.write_bytes(b"")
+    done = subprocess.run(
+        [bench.plant_executable(), "--sil", "--replay", log, "--prefix", "OT_",
+         "--records", tmp_path / "absent"],
+        capture_output=True,
+        text=True,
+        env={"OMNITRACK_SESSION": "1"},
+    )  # fmt: skip
+    assert done.returncode == 8
+    assert done.stderr.splitlines() == [
+        f"error: cannot write the replay's records in {tmp_path / 'absent'}"
+    ]
+
+
+@pytest.mark.parametrize(
+    "telemetry, why",
+    [
+        (b"\0" * 100, "the replay's telemetry holds no whole messages"),
+        (None, "the replay's telemetry holds no whole messages"),
+        ("other", "the replay's telemetry holds other messages"),
+    ],
+)
+def test_replay_records_that_are_not_whole_messages_of_their_type_are_refused(
+    tmp_path, telemetry, why
+):
+    """The scorer reads the replay's files as arrays only where they hold whole messages of
+    their type: a cut file, a missing one, or messages of another type are refused in one line."""
+    from omnitrack.logs import replay
+    from omnitrack.logs.replay_process import Replay
+    from omnitrack.messages import lcmtypes
+
+    t = lcmtypes.load()
+    size = lcmtypes.record_dtype(t.telemetry_t).itemsize
+    if telemetry == "other":  # actuators' bytes, as many as a whole telemetry_t
+        telemetry = (t.actuators_t().encode() * size)[:size]
+    # a stand-in for the plant: its records folder is its sixth argument (replay_process.py)
+    script = tmp_path / "fake-replay.sh"
+    body = ""
+    if telemetry is not None:
+        source = tmp_path / "telemetry"
+        source.write_bytes(telemetry)
+        body = f"cp '{source}' \"$6/telemetry\"\n"
+    script.write_text(
+        '#!/bin/sh\n: > "$6/actuators"\n' + body + "echo 'replayed OT_ 0000000000000001' >&2\n"
+    )
+    script.chmod(0o755)
+    log = tmp_path / "run.lcmlog"
+    log.write_bytes(b"")
+    with pytest.raises(InputError, match=why):
+        replay.result(Replay([script], log, "OT_", 1))

@@ -31,7 +31,7 @@ const char *kUsage =
     "       omnitrack-plant --open-loop U1,U2,U3 [--open-loop-hz F] [--open-loop-trace] [--set "
     "KEY=VALUE]...\n"
     "                       [--fault SPEC]...\n"
-    "       omnitrack-plant --sil [firmware options] --replay RUN.lcmlog --prefix PREFIX --log OUT\n"
+    "       omnitrack-plant --sil [firmware options] --replay RUN.lcmlog --prefix PREFIX --records DIR\n"
     "       omnitrack-plant --derivative U1,U2,U3 [--set KEY=VALUE]... [--fault SPEC]...\n"
     "\n"
     "  --await-bench   step 0's sample goes out once the bench's bench_info_t is logged\n"
@@ -50,7 +50,8 @@ const char *kUsage =
     "              sample and the bench's RUN and PATH, and logs its replies; the options after it are\n"
     "              the firmware's (omnitrack-fw --help). Without --log nothing is written.\n"
     "  --replay RUN.lcmlog   no plant: the in-process firmware is handed the RUN, PATH and SENSORS\n"
-    "              of the prefix's channels and the session's, in order; its replies go to --log\n"
+    "              of the prefix's channels and the session's, in order; its replies go to the files\n"
+    "              telemetry and actuators of the folder DIR, each its messages one after another\n"
     "  The session comes from $" OT_ENV_SESSION " (1 to 16 hex digits; unset: 0).\n";
 
 // One line naming the cause: the bench reports a plant's last stderr line as why it did not start.
@@ -91,7 +92,7 @@ int main(int argc, char **argv)
     double hz = 0.0;
     bool trace = false;
     std::vector<plant::FaultSpec> faults;
-    std::string replay;
+    std::string replay, records;
     // Read before the options, as the firmware does: a bench that sets a bad one fails at once.
     const char *session_text = std::getenv(plant::kSessionEnv);
     if (!plant::parse_session(session_text, opt.session)) {
@@ -136,6 +137,8 @@ int main(int argc, char **argv)
             continue;
         if (arg == "--lcm-url") {
             opt.lcm_url = value;
+        } else if (arg == "--records") {
+            records = value;
         } else if (arg == "--log") {
             opt.log_path = value;
         } else if (arg == "--expect-facts") {
@@ -209,12 +212,14 @@ int main(int argc, char **argv)
             if (plant::fault_on_link(f.kind))
                 return fault_error(f.text,
                                    "a link fault needs the lock-step, not --open-loop or --derivative");
+    if (!records.empty() && replay.empty())
+        return usage_error("--records is the output of --replay");
     if (!replay.empty()) {
-        if (!opt.sil || opt.log_path.empty() || opt.prefix.empty()
+        if (!opt.sil || records.empty() || opt.prefix.empty() || !opt.log_path.empty()
             || std::getenv(plant::kSessionEnv) == nullptr)
-            return usage_error(
-                "--replay needs --sil, --prefix, --log and the run's session in $" OT_ENV_SESSION);
-        return plant::run_replay(replay, opt.log_path, opt.prefix, opt.session);
+            return usage_error("--replay needs --sil, --prefix, --records (not --log) and the run's "
+                               "session in $" OT_ENV_SESSION);
+        return plant::run_replay(replay, records, opt.prefix, opt.session);
     }
     if (!open_loop && !derivative && opt.lcm_url.empty())
         return usage_error("--lcm-url is required");

@@ -5,12 +5,13 @@
 #include <cstring>
 #include <fcntl.h>
 #include <stdio_ext.h>
-#include <lcm/lcm-cpp.hpp>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
 #include <vector>
 
+#include "omnitrack/actuators_t.hpp"
+#include "omnitrack/telemetry_t.hpp"
 #include "plant/lockstep.hpp"
 #include "plant/sil.hpp"
 
@@ -58,7 +59,8 @@ class MappedLog
         }
         size_ = static_cast<std::size_t>(st.st_size);
         if (size_ > 0) {
-            void *m = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE, fd, 0);
+            // mapped in whole up front: a fault per page costs more than the walk
+            void *m = ::mmap(nullptr, size_, PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
             if (m != MAP_FAILED) {
                 base_ = static_cast<const std::uint8_t *>(m);
                 (void)::madvise(m, size_, MADV_SEQUENTIAL);
@@ -122,9 +124,50 @@ bool firmware_killed(const Event &e)
            && std::memcmp(e.data + kKindAt + 4, kKind, sizeof kKind) == 0 && e.data[end] != 0; // active
 }
 
-struct Reply {
-    const std::string *channel;
-    std::vector<std::uint8_t> bytes;
+// One kind of reply, as a file of its messages one after another, each as it was encoded (all
+// of one fixed size): the scorer reads the file as one array, with no walk of a log.
+class Records
+{
+  public:
+    Records(const std::string &path, int size) : size_(static_cast<unsigned>(size))
+    {
+        file_ = std::fopen(path.c_str(), "wbe");
+        if (file_ == nullptr)
+            return;
+        buffer_.resize(1 << 22);
+        std::setvbuf(file_, buffer_.data(), _IOFBF, buffer_.size());
+        __fsetlocking(file_, FSETLOCKING_BYCALLER); // one thread writes it
+    }
+    ~Records()
+    {
+        (void)close();
+    }
+    Records(const Records &) = delete;
+    Records &operator=(const Records &) = delete;
+
+    bool good() const
+    {
+        return file_ != nullptr && good_;
+    }
+    // A message of another size than the type's is no message of it: the replay fails.
+    void write(const std::uint8_t *data, unsigned size)
+    {
+        good_ = good_ && size == size_ && std::fwrite(data, 1, size, file_) == size;
+    }
+    bool close()
+    {
+        if (file_ == nullptr)
+            return false;
+        good_ = std::fclose(file_) == 0 && good_;
+        file_ = nullptr;
+        return good_;
+    }
+
+  private:
+    std::FILE *file_ = nullptr;
+    std::vector<char> buffer_;
+    unsigned size_;
+    bool good_ = true;
 };
 
 } // namespace
@@ -138,32 +181,27 @@ int run_replay(const std::string &in, const std::string &out, const std::string 
         return kLogError;
     }
     Event e{};
-    lcm::LogFile dst(out, "w");
-    if (!dst.good()) {
-        std::fprintf(stderr, "error: cannot write %s\n", out.c_str());
+    Records telemetry(out + "/" + kTelemetryFile, omnitrack::telemetry_t().getEncodedSize());
+    Records actuators(out + "/" + kActuatorsFile, omnitrack::actuators_t().getEncodedSize());
+    if (!telemetry.good() || !actuators.good()) {
+        std::fprintf(stderr, "error: cannot write the replay's records in %s\n", out.c_str());
         return kLogError;
     }
-    // Large writes: lcm's writer hands the stream each event in five pieces.
-    std::vector<char> stream_buffer(1 << 22);
-    std::setvbuf(dst.getFilePtr(), stream_buffer.data(), _IOFBF, stream_buffer.size());
-    __fsetlocking(dst.getFilePtr(), FSETLOCKING_BYCALLER); // one thread writes it
-    const std::string actuators = prefix + "ACTUATORS", telemetry = prefix + "TELEMETRY";
-    std::vector<Reply> replies; // reused: a step's two replies allocate nothing once warm
-    std::size_t replied = 0;
+    bool replied = false; // the firmware answered the input just handed over
     sil::pin_session(session);
     if (!sil::start([&](const char *suffix, const std::uint8_t *data, unsigned size) {
             if (std::strcmp(suffix, "FACTS") == 0)
                 return; // the build's facts: the bench checked them before the run
-            if (replied == replies.size())
-                replies.emplace_back();
-            Reply &r = replies[replied++];
-            r.channel = std::strcmp(suffix, "ACTUATORS") == 0 ? &actuators : &telemetry;
-            r.bytes.assign(data, data + size);
+            if (std::strcmp(suffix, "ACTUATORS") == 0) {
+                replied = true;
+                actuators.write(data, size);
+            } else {
+                telemetry.write(data, size);
+            }
         }))
         return kSilError;
     const std::string run = prefix + "RUN", path = prefix + "PATH", plan = prefix + "PLAN",
                       sensors = prefix + "SENSORS", fault = prefix + "FAULT";
-    bool written = true;
     bool answered = false;          // the firmware answered a sample
     std::vector<std::uint8_t> held; // the last sample before it did
     while (src.next(e)) {
@@ -187,29 +225,19 @@ int run_replay(const std::string &in, const std::string &out, const std::string 
                              : is_path ? sil::In::kPath
                              : is_plan ? sil::In::kPlan
                                        : sil::In::kSensors;
+        replied = false;
         bool stopped = sil::deliver(kind, e.data, e.size);
         if (is_run && !answered && !held.empty() && !stopped)
             stopped = sil::deliver(sil::In::kSensors, held.data(), static_cast<unsigned>(held.size()));
-        for (std::size_t i = 0; i < replied; ++i)
-            answered = answered || replies[i].channel == &actuators;
+        answered = answered || replied;
         if (is_sensors && !answered)
             held.assign(e.data, e.data + e.size);
-        for (std::size_t i = 0; i < replied; ++i) {
-            lcm::LogEvent o;
-            o.eventnum = 0;
-            o.timestamp = e.timestamp;
-            o.channel = *replies[i].channel;
-            o.datalen = static_cast<std::int32_t>(replies[i].bytes.size());
-            o.data = replies[i].bytes.data();
-            written = dst.writeEvent(&o) == 0 && written;
-        }
-        replied = 0;
         if (stopped)
             break;
     }
     sil::stop();
-    if (std::fflush(dst.getFilePtr()) != 0 || !written) {
-        std::fprintf(stderr, "error: cannot write %s\n", out.c_str());
+    if (!telemetry.close() || !actuators.close()) {
+        std::fprintf(stderr, "error: cannot write the replay's records in %s\n", out.c_str());
         return kLogError;
     }
     std::fprintf(stderr, "replayed %s %016llx\n", prefix.c_str(), static_cast<unsigned long long>(session));

@@ -131,10 +131,10 @@ def _built_variant(sha: str):
     """The build tree of build/variants/ whose plant carries the gains of robot file `sha` (a
     run with --design of a robot file outside gains/ made it), or None."""
     from omnitrack import builddir
-    from omnitrack.hil import bench, compiled, variants
+    from omnitrack.hil import compiled, target, variants
 
     for vdir in sorted(builddir.path(variants.VARIANTS_DIR).glob(f"*-{sha[:12]}")):
-        plant = bench.plant_executable(vdir)
+        plant = target.plant_executable(vdir)
         if plant.is_file() and compiled.compiled_sha256(plant) == sha:
             return vdir
     return None
@@ -145,7 +145,7 @@ def _replay(design_path=None):
     function of the log's bench_info_t (logs/replay.py). Given a robot file, by its design's;
     else, where the log names a robot file of gains/ other than the build's, by that one's."""
     from omnitrack import project
-    from omnitrack.hil import bench, compiled, target
+    from omnitrack.hil import compiled, target
 
     def tree(robot_file, sha=None):
         """The build tree of the design's gains: the one a run made, else made now."""
@@ -162,7 +162,7 @@ def _replay(design_path=None):
     def argv_of(info):
         root = chosen
         sha = info.robot_sha256
-        built = compiled.compiled_sha256(bench.plant_executable())  # None: no build here
+        built = compiled.compiled_sha256(target.plant_executable())  # None: no build here
         if root is None and sha and built is not None and sha != built:
             robots = sorted(project.path("gains").glob("*.toml"))
             robot = next((r for r in robots if compiled.file_sha256(r) == sha), None)
@@ -181,13 +181,18 @@ def _replay(design_path=None):
     return argv_of
 
 
-def _metrics(path, design=None, replay=None):
+def _metrics(path, design=None, replay=None, started=None):
     from omnitrack.hil.scenario import design_of
     from omnitrack.logs.metrics import compute_metrics
 
     logs: list = []
     result = compute_metrics(
-        path, on_log=logs.append, design=design, design_of=design_of, replay=replay
+        path,
+        on_log=logs.append,
+        design=design,
+        design_of=design_of,
+        replay=replay,
+        started=started,
     )
     _warn(logs[0].malformed.warning())
     return result, logs[0].events
@@ -196,10 +201,19 @@ def _metrics(path, design=None, replay=None):
 def run_metrics(args):
     _check_logs(args.log)
     replay = None if args.no_replay else _replay(args.design)
-    from omnitrack.design.robot import load_robot
+    # The replay starts before the scoring's modules load: it takes longest.
+    from omnitrack.logs.replay_process import Replay
 
-    design = load_robot(args.design) if args.design else None
-    result, events = _metrics(args.log, design, replay)
+    started = Replay.for_log(args.log, replay) if replay is not None else None
+    try:
+        from omnitrack.design.robot import load_robot
+
+        design = load_robot(args.design) if args.design else None
+    except BaseException:
+        if started is not None:
+            started.stop()
+        raise
+    result, events = _metrics(args.log, design, replay, started)
     if args.json:
         print(json.dumps(result, indent=1))
     else:

@@ -33,6 +33,7 @@ from omnitrack.hil.faults import check_windows
 from omnitrack.hil.request import Progress, Request, Result, Status
 from omnitrack.hil.scenario import CONTROLLERS, DURATION_MAX_S, check_overrides, check_seed
 from omnitrack.hil.session import Session
+from omnitrack.hil.target import plant_executable
 from omnitrack.logs import verdict
 from omnitrack.logs.metrics import compute_metrics
 from omnitrack.logs.outcome import outcomes
@@ -64,12 +65,6 @@ PLANT_FACTS_REFUSED = 11  # the plant's exit status (hil/plant/include/plant/loc
 
 def board_pwm_period(params: dict) -> int:
     return int(params["pwm_period_counts"])
-
-
-def plant_executable(root: Path | None = None) -> Path:
-    """The plant emulator (with the SIL firmware linked in) in the build directory, or in the
-    build tree `root` (a design's, omnitrack.hil.variants)."""
-    return (root or builddir.build_dir()).joinpath("hil", "omnitrack-plant")
 
 
 def _build_tree(plant_exe: Path) -> Path | None:

@@ -5,10 +5,13 @@ a string. metrics.json records it as the run's design."""
 import hashlib
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from omnitrack import input_files
-from omnitrack.design.robot import Robot, load_robot
 from omnitrack.errors import InputError
+
+if TYPE_CHECKING:  # the design's modules are loaded only where a robot file is read
+    from omnitrack.design.robot import Robot
 
 EXECUTABLE_MAX_BYTES = 256 * 2**20  # far above any firmware or plant build
 
@@ -123,7 +126,7 @@ def compiled_design(executable: Path, robot_files) -> dict:
     return record(None, sha)
 
 
-def design_robot(design: dict, scenario_robot: Robot):
+def design_robot(design: dict, scenario_robot: "Robot"):
     """The robot file of a run's design record, loaded for Theorem 1: (Robot, None), or (None,
     why not). An executable that carries no hash (the stand-in) runs the scenario's."""
     if design["sha256"] is None:
@@ -133,6 +136,8 @@ def design_robot(design: dict, scenario_robot: Robot):
             None,
             f"the controller's gains (SHA-256 {design['sha256']}) are no known robot file's",
         )
+    from omnitrack.design.robot import load_robot
+
     try:
         robot = load_robot(design["robot_file"])
     except InputError as exc:

@@ -187,6 +187,12 @@ REPLAY_PORTS = {
 }
 
 
+def plant_executable(root: Path | None = None) -> Path:
+    """The plant emulator (with the SIL firmware linked in) in the build directory, or in the
+    build tree `root` (a design's, omnitrack.hil.variants)."""
+    return (root or builddir.build_dir()).joinpath("hil", "omnitrack-plant")
+
+
 def replay_for(pwm_period: int, firmware_options: list[str], root: Path | None = None) -> list:
     """The argv of the host build that replays a run whose bridges count in `pwm_period`, with
     the run's firmware options: the plant whose SIL firmware has that period, in the build

@@ -24,14 +24,17 @@ import subprocess
 import sys
 from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from omnitrack import builddir, project
 from omnitrack.atomic_files import make_dir, write_text_atomic
-from omnitrack.design import gains, header
-from omnitrack.design.robot import Robot, load_robot
 from omnitrack.errors import InputError, RunError
 from omnitrack.hil import compiled, target, transport
-from omnitrack.hil.bench import plant_executable
+from omnitrack.hil.target import plant_executable
+
+if TYPE_CHECKING:  # the design's modules load only where a variant is prepared (the log tools
+    # locate one, which needs none of them)
+    from omnitrack.design.robot import Robot
 
 VARIANTS_DIR = "variants"
 HEADER = "design_gains.h"
@@ -68,7 +71,7 @@ class Variant:
     directory: Path
     firmware: Path | None  # the target's executable; None: SIL, the plant runs it
     plant: Path | None  # the plant with the design's SIL firmware (SIL, and every run's replay)
-    robot: Robot | None = None  # loaded when the variant was prepared
+    robot: "Robot | None" = None  # loaded when the variant was prepared
     warning: str | None = None  # the design's sampling warning (omnitrack gains build's)
 
     @property
@@ -249,6 +252,9 @@ def prepare(
     `scenarios` (Variant.check_scenario); a failed build RunError, naming the log.
     `on_build` is called, under the lock, before make builds anything."""
     robot_file = str(robot_file)
+    from omnitrack.design import gains, header
+    from omnitrack.design.robot import load_robot
+
     robot = load_robot(robot_file)
     gs = gains.build(robot)
     text = header.generate(gs)

@@ -11,22 +11,16 @@ inside some data, or the first bad header) are followed one by one.
 
 import mmap
 import os
-import struct
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from omnitrack import input_files
 from omnitrack.logs import native
+from omnitrack.logs.log_head import HEADER, HEADER_BYTES, MAX_CHANNEL, MAX_DATA, SYNC  # noqa: F401
 
-SYNC = 0xEDA1DA01
 _SYNC_BYTES = SYNC.to_bytes(4, "big")
 _NONE = np.zeros(0, dtype=np.int64)
-HEADER = struct.Struct(">IqqII")
-HEADER_BYTES = HEADER.size
-MAX_CHANNEL = 256  # bytes of a channel name; lcm refuses an empty one, printing a line of its own
-# lcm keeps the data length in an int32 and allocates a byte more; a log over 2 GiB has room
-MAX_DATA = 2**31 - 2
 CHUNK = 1 << 22  # bytes searched for the sync word at a time: small temporaries
 
 

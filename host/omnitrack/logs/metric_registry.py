@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from omnitrack.design.control import wrap_angles
-from omnitrack.logs import theorem1, verdict
+from omnitrack.logs import native, theorem1, verdict
 from omnitrack.messages import protocol
 
 # |u_i| above u_limit by more than this counts as saturated (one Q11.20 LSB is 1e-6).
@@ -69,7 +69,9 @@ class Metric:
 
 def _fsum(a) -> float:
     """The correctly rounded sum: the same bits whatever the order of the terms."""
-    return math.fsum(np.asarray(a, dtype=np.float64).tolist())
+    a = np.asarray(a, dtype=np.float64).ravel()
+    compiled = native.exact_sum(a)
+    return compiled if compiled is not None else math.fsum(a.tolist())
 
 
 def _max(a) -> float:

@@ -22,6 +22,7 @@ import numpy as np
 from omnitrack.errors import InputError
 from omnitrack.logs import metric_registry, path_error, theorem1
 from omnitrack.logs.replay import Replay, back_to_back, scored_run
+from omnitrack.logs.replay import result as replay_result
 from omnitrack.logs.run_record import read_run, require_info
 
 # The design of a scenario, by its name: (Robot, None), or (None, why not). The bench's layer
@@ -57,16 +58,30 @@ def compute_metrics(
     design_unknown=None,
     design_of: DesignOf | None = None,
     replay=None,
+    started: Replay | None = None,
 ) -> dict:
     """Returns the metrics dict of the run recorded in `log_path`. `design` is the robot file
     (Robot) the firmware was built with, for Theorem 1; None: design_of(the log's scenario),
     unless `design_unknown` says why there is none. `replay`: the argv of the replay's
     executable (logs/replay.py), or a function of the log's bench_info_t that gives it, or None
-    to score the log's telemetry."""
+    to score the log's telemetry; `started`, that replay already started (Replay.for_log) by
+    a caller that had more to do before the log is read."""
     # The replay runs beside the reading, of the run the log's first bench_info_t names; it is
     # taken again if the whole log's reading names another run or another command.
     argv_of = replay if callable(replay) else (lambda info, argv=replay: argv)
-    replaying = Replay.for_log(log_path, argv_of) if replay is not None else None
+    replaying = started
+    try:
+        if replaying is None and replay is not None:
+            replaying = Replay.for_log(log_path, argv_of)
+        return _scored(log_path, on_log, design, design_unknown, design_of, replay, replaying)
+    except BaseException:
+        if replaying is not None:
+            replaying.stop()  # a log that cannot be scored: no replay left running
+        raise
+
+
+def _scored(log_path, on_log, design, design_unknown, design_of, replay, replaying) -> dict:
+    argv_of = replay if callable(replay) else (lambda info, argv=replay: argv)
     run = read_run(log_path)
     if on_log is not None:
         on_log(run)  # the caller can read run.events.truncated_at and run.malformed
@@ -80,16 +95,29 @@ def compute_metrics(
         or (info.encode() != replaying.peeked and argv_of(info) != replaying.argv)
     ):
         if replaying is not None:
-            replaying.result()
+            replaying.stop()
         if run.prefix is None:
             raise InputError(f"{log_path}: the bench's message is on no <prefix>BENCH channel")
         replaying = Replay(argv_of(info), log_path, run.prefix, info.session)
-    return score(run, log_path, design, design_unknown, design_of, replaying.result())
+    curve = path_error.curve_of(info)  # while the replay runs
+    return score(run, log_path, design, design_unknown, design_of, replay_result(replaying), curve)
 
 
-def score(run, log_path, design=None, design_unknown=None, design_of=None, replayed=None) -> dict:
+_CURVE_OF_INFO = object()  # score's default: the curve of the run's bench_info_t
+
+
+def score(
+    run,
+    log_path,
+    design=None,
+    design_unknown=None,
+    design_of=None,
+    replayed=None,
+    curve=_CURVE_OF_INFO,
+) -> dict:
     """The metrics dict of a run's arrays (run_record.RunRecord); with `replayed`
-    (replay.Replayed), of the run as the replay gives its telemetry."""
+    (replay.Replayed), of the run as the replay gives its telemetry; `curve`, the path curve of
+    the run's bench_info_t (path_error.curve_of) where the caller made it already."""
     info = require_info(run, log_path)
     scored = run if replayed is None else scored_run(run, replayed)
     c = metric_registry.RunArrays(scored, info)
@@ -107,7 +135,8 @@ def score(run, log_path, design=None, design_unknown=None, design_of=None, repla
     with concurrent.futures.ThreadPoolExecutor(max_workers=1) as pool:
         # no steps: nothing to evaluate, whatever the design
         theorem = pool.submit(theorem1_of_run)
-        curve = path_error.curve_of(info)
+        if curve is _CURVE_OF_INFO:
+            curve = path_error.curve_of(info)
         if curve is not None and c.steps:
             # the true position's distance to the path curve
             search = path_error.LocalSearch(curve, path_error.window_segments())

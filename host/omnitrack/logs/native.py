@@ -2,7 +2,8 @@
 build/host/libomnitrack_logs.so, loaded with ctypes. The walk of an LCM log's events
 (lcmlog_walk.c) gives the same walk as headers' numpy one, in one pass and about ten times
 sooner; the path search (path_search.c) the same distances as path_error.LocalSearch's numpy
-one. Without the library (a wheel installed without a build) numpy's serve.
+one; the exact sum (exact_sum.c) the bits of math.fsum, without a Python float per term.
+Without the library (a wheel installed without a build) numpy's and math.fsum serve.
 OMNITRACK_NUMPY_WALK=1 asks for numpy's (the tests compare the two), OMNITRACK_LOGS_LIBRARY=PATH
 for another build of the library (`make test-native-san` gives the sanitisers' one)."""
 
@@ -115,11 +116,27 @@ def library():
         ctypes.POINTER(Curve), ctypes.POINTER(Search), ctypes.c_void_p, ctypes.c_int64,
         ctypes.c_void_p,
     ]  # fmt: skip
+    lib.ot_exact_sum.restype = ctypes.c_int
+    lib.ot_exact_sum.argtypes = [ctypes.c_void_p, ctypes.c_int64, _F64]
     lib.ot_lcmlog_gather_rows.restype = ctypes.c_int
     lib.ot_lcmlog_gather_rows.argtypes = [
         ctypes.c_void_p, ctypes.c_int64, _I64, ctypes.c_int64, ctypes.c_int64, ctypes.c_void_p,
     ]  # fmt: skip
     return lib
+
+
+def exact_sum(a: np.ndarray) -> float | None:
+    """The correctly rounded sum of the doubles `a` (exact_sum.c), the bits math.fsum gives;
+    None without the library, or where math.fsum's own rules are needed (a term that is not
+    finite, an overflow)."""
+    lib = library()
+    if lib is None:
+        return None
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    out = ctypes.c_double()
+    if lib.ot_exact_sum(a.ctypes.data, len(a), ctypes.byref(out)):
+        return None
+    return out.value
 
 
 def gather_rows(u8: np.ndarray, dtype: np.dtype, at: np.ndarray):

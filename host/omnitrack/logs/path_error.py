@@ -170,7 +170,8 @@ class LocalSearch:
         self._flush()
         d = np.concatenate(self.distances_kept) if self.distances_kept else np.zeros(0)
         worst = float(np.max(d[~np.isnan(d)], initial=0.0))
-        return math.fsum(d.tolist()), worst, len(d)
+        total = native.exact_sum(d)
+        return (math.fsum(d.tolist()) if total is None else total), worst, len(d)
 
     def window_of(self) -> tuple[int, int]:
         """The segment numbers [a, b) the next position is searched in."""

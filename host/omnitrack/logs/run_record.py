@@ -16,8 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from omnitrack.errors import InputError, OmnitrackError
+from omnitrack.errors import InputError
 from omnitrack.logs.lcmlog import LcmLog
+from omnitrack.logs.log_head import prefix_of
 from omnitrack.logs.malformed import Malformed
 from omnitrack.messages import lcmtypes, protocol
 from omnitrack.messages.registry import MessageType
@@ -88,7 +89,7 @@ def read_run(path, data=None) -> RunRecord:
     t_rows, p_rows, done_at, foreign, conflicts, unsolicited, final, info_first = paired
     info = benches[0] if benches else None
     own = None if info is None else info.session
-    prefix = None if info is None else _prefix_of(log.channels[log.channel_id[which[ok][0]]])
+    prefix = None if info is None else prefix_of(log.channels[log.channel_id[which[ok][0]]])
     return RunRecord(
         info=info,
         telemetry=rows_of(kinds.tel, t_rows),
@@ -106,10 +107,6 @@ def read_run(path, data=None) -> RunRecord:
         states=_own_firsts(kinds.plant, own),
         commands=_own_firsts(kinds.act, own),
     )
-
-
-def _prefix_of(channel: str) -> str | None:
-    return channel[: -len("BENCH")] if channel.endswith("BENCH") and channel != "BENCH" else None
 
 
 def _own_firsts(records: np.ndarray, session) -> np.ndarray:
@@ -277,32 +274,6 @@ def _pair_in_order(k: _Kinds):
         final,
         info_first is not False,
     )
-
-
-PEEK_BYTES = 1 << 20  # a bench's log has its bench_info_t within its first events
-
-
-def peek_info(path) -> tuple[Any, str | None] | None:
-    """(the first well-formed bench_info_t in the first PEEK_BYTES of the log at `path`, the
-    run's channel prefix), or None: what a caller needs before the whole log is read (the
-    replay). read_run's info is the one that counts. (lcm's own reader is not asked: a length
-    field of 2^31 crashes it.)"""
-    try:
-        with open(path, "rb") as f:
-            head = f.read(PEEK_BYTES)
-        log = LcmLog(path, data=head)
-    except (OSError, OmnitrackError):
-        return None
-    t = lcmtypes.load()
-    bench_type = MessageType(t.bench_info_t)
-    everything = np.arange(log.events)
-    for i in np.flatnonzero(log.fingerprints(everything) == fingerprint(t.bench_info_t)):
-        try:
-            info = bench_type.decode(log.data(int(i)))
-        except ValueError:  # registry.MalformedMessage
-            continue
-        return info, _prefix_of(log.channels[log.channel_id[i]])
-    return None
 
 
 def require_info(run: RunRecord, path) -> Any:

@@ -4,8 +4,6 @@ import importlib
 import sys
 from types import ModuleType
 
-import numpy as np
-
 from omnitrack import builddir
 from omnitrack.errors import InputError
 
@@ -26,6 +24,8 @@ _SCALARS = {"int8_t": "i1", "int16_t": "i2", "int32_t": "i4", "int64_t": "i8", "
 def record_dtype(cls):
     """The numpy dtype of a fixed-size type's encoding, fingerprint first (big-endian): a run of
     encoded messages is then one array, read without decoding each."""
+    import numpy as np  # here: a log's head is read before numpy loads (logs/log_head.py)
+
     fields: list[tuple] = [("fingerprint", ">u8")]
     for name, kind, dims in zip(cls.__slots__, cls.__typenames__, cls.__dimensions__):
         if kind not in _SCALARS or not all(isinstance(d, int) for d in dims or ()):

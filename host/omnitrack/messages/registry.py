@@ -4,9 +4,8 @@ short body and ignore bytes past the end, and a log or a bus may carry either.""
 
 import functools
 import io
+import itertools
 import struct
-
-import numpy as np
 
 from omnitrack.messages import lcmtypes
 
@@ -40,6 +39,14 @@ def decode_exact(cls, data: bytes):
     if buf.tell() != len(data):
         raise MalformedMessage(f"{len(data) - buf.tell()} bytes past the end of a {cls.__name__}")
     return msg
+
+
+def _flat(value, depth: int) -> list:
+    """A fixed-size array's items in row-major order (lcm-gen gives nested lists)."""
+    items = list(value)
+    for _ in range(depth - 1):
+        items = [x for inner in items for x in inner]
+    return items
 
 
 class MessageType:
@@ -81,7 +88,9 @@ class MessageType:
             if dims is None:
                 names.append(name)
             elif all(isinstance(d, int) for d in dims):
-                names.extend(f"{name}_{'_'.join(map(str, i))}" for i in np.ndindex(*dims))
+                names.extend(
+                    f"{name}_{'_'.join(map(str, i))}" for i in itertools.product(*map(range, dims))
+                )
             else:
                 names.append(name)  # variable length: one column holding the list
         return names
@@ -93,7 +102,7 @@ class MessageType:
             if dims is None:
                 values.append(value)
             elif all(isinstance(d, int) for d in dims):
-                values.extend(np.asarray(value).ravel().tolist())
+                values.extend(_flat(value, len(dims)))
             else:
                 values.append(str(list(value)))
         return values

@@ -24,7 +24,8 @@ from omnitrack.design import feasibility, model
 from omnitrack.design.robot import Robot
 from omnitrack.errors import InputError
 from omnitrack.logs.lcmlog import LcmLog
-from omnitrack.logs.run_record import fingerprint, first_of_each_step, peek_info
+from omnitrack.logs.log_head import peek_info
+from omnitrack.logs.run_record import fingerprint, first_of_each_step
 from omnitrack.messages import lcmtypes
 
 WINDOW_S = 0.251  # the smoothing window, for the motion and the commands alike

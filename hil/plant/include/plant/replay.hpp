@@ -9,10 +9,14 @@
 namespace plant
 {
 
+// The files of the folder `out` that run_replay writes: the firmware's actuators_t and
+// telemetry_t replies, each file the messages of its type one after another, as encoded.
+inline constexpr const char *kTelemetryFile = "telemetry";
+inline constexpr const char *kActuatorsFile = "actuators";
+
 // Replays the LCM log `in` for the run of channel prefix `prefix` and session `session`, and
-// writes the firmware's replies, as
-// <prefix>ACTUATORS and <prefix>TELEMETRY events stamped with their input's log time, to the LCM
-// log `out` (which may be /dev/stdout). sil::begin and sil::option come first;
+// writes the firmware's replies, in the order it gave them, to the two files of the existing
+// folder `out` (kTelemetryFile, kActuatorsFile). sil::begin and sil::option come first;
 // on success it prints `replayed PREFIX SESSION` (16 hex digits) on stderr. Only the message's
 // fixed head is read here: the firmware's codec checks the rest, as it does on the bus.
 // A firmware_kill fault's start (<prefix>FAULT) ends the replay there: the SIL firmware stays
