@@ -268,6 +268,13 @@ class LcmLog(Stops):
         at = self.data_at[which][ok]
         if self.size < dtype.itemsize:
             return np.zeros(0, dtype=dtype), ok
+        if len(at) > 1:
+            # A bench's log comes round in turns of the same events, so one type's messages lie
+            # evenly spaced: a strided view of the file is their array, with nothing copied.
+            spacing = int(at[1] - at[0])
+            if spacing >= dtype.itemsize and bool(np.all(np.diff(at) == spacing)):
+                view = np.ndarray((len(at),), dtype, self._buf, int(at[0]), (spacing,))
+                return view, ok
         compiled = native.gather_rows(self._u8, dtype, at)
         if compiled is not None:
             return compiled, ok

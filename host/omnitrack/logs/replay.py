@@ -13,6 +13,7 @@ start it, then take its result here).
 """
 
 import dataclasses
+import mmap
 
 import numpy as np
 
@@ -55,11 +56,20 @@ def _records(replay: Replay, name: str, cls) -> np.ndarray:
     size = path.stat().st_size if path.is_file() else -1
     if size < 0 or size % dtype.itemsize:
         raise InputError(f"{replay.log_path}: the replay's {name} holds no whole messages")
-    records = np.fromfile(path, dtype=dtype)
+    records = _mapped(path, dtype) if size else np.zeros(0, dtype=dtype)
     fingerprint = np.uint64(int.from_bytes(cls._get_packed_fingerprint(), "big"))
     if not bool(np.all(records["fingerprint"] == fingerprint)):
         raise InputError(f"{replay.log_path}: the replay's {name} holds other messages")
     return records
+
+
+def _mapped(path, dtype) -> np.ndarray:
+    """The file's records, mapped read-only: the pages the replay wrote are the array's (the
+    mapping outlives the file's removal)."""
+    with open(path, "rb") as f:
+        flags = mmap.MAP_PRIVATE | getattr(mmap, "MAP_POPULATE", 0)
+        buf = mmap.mmap(f.fileno(), 0, flags=flags, prot=mmap.PROT_READ)
+    return np.frombuffer(buf, dtype=dtype)
 
 
 def _common_steps(a: np.ndarray, b: np.ndarray):
