@@ -1,6 +1,7 @@
-"""`omnitrack identify` against the plant's known parameters, and the tuned design on a plan made
-from the identified robot file (not from the plant's true parameters), in SIL on the changed
-plant at 12 V: the figures the planned-timing issue asks for."""
+"""`omnitrack identify` against the plant's known parameters, and the design for planned runs
+(gains/paper_robot_planned.toml) on a plan made from the identified robot file (not from the
+plant's true parameters), in SIL on the changed plant at 12 V: the figures the planned-timing
+issue asks for, the electrical energy per metre of path driven among them."""
 
 import json
 import math
@@ -14,6 +15,8 @@ from hil_support import ROOT, SCENARIOS, hil_cli
 from omnitrack.hil.scenario import load_scenario
 
 TUNED = ROOT / "gains" / "paper_robot_tuned.toml"
+PLANNED = ROOT / "gains" / "paper_robot_planned.toml"
+ROSE = "rose-feasible-onpath"
 # three draws of paper-uncertainty's box besides the changed plant
 DRAWS = [
     {"load_mass_kg": 12.0, "load_offset_m": 0.1, "load_angle_rad": 4.0,
@@ -45,8 +48,8 @@ def _text(v):
     return ",".join(repr(float(x)) for x in v) if isinstance(v, list) else repr(float(v))
 
 
-def _identified(run, out):
-    proc = _omnitrack("identify", run, "--robot", TUNED, "-o", out)
+def _identified(run, out, robot=TUNED):
+    proc = _omnitrack("identify", run, "--robot", robot, "-o", out)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return json.loads(out.with_suffix(".json").read_text())["estimates"]
 
@@ -99,15 +102,16 @@ def test_a_log_that_is_no_bench_run_is_refused(tmp_path):
 @pytest.fixture(scope="module")
 def identified(tmp_path_factory):
     out = tmp_path_factory.mktemp("identified")
-    _identified(_excite(out / "run"), out / "identified.toml")
+    _identified(_excite(out / "run"), out / "identified.toml", PLANNED)
     return out / "identified.toml"
 
 
-def _planned_run(tmp_path, identified, scenario):
+def _planned_run(tmp_path, identified, scenario, *plan_options):
     plan = tmp_path / "plan"
     proc = _omnitrack(
-        "path", "plan", SCENARIOS / f"{scenario}.toml", "--robot", identified, "--out", plan
-    )
+        "path", "plan", SCENARIOS / f"{scenario}.toml", "--robot", identified, "--out", plan,
+        *plan_options,
+    )  # fmt: skip
     assert proc.returncode == 0, proc.stdout + proc.stderr
     out = tmp_path / "run"
     proc = hil_cli(
@@ -120,8 +124,13 @@ def _planned_run(tmp_path, identified, scenario):
     )
 
 
-def test_the_rose_on_the_identified_plan_within_2_mm_and_20_s(tmp_path, identified):
-    plan, m = _planned_run(tmp_path, identified, "rose-feasible-onpath")
+@pytest.fixture(scope="module")
+def rose_on_time_plan(tmp_path_factory, identified):
+    return _planned_run(tmp_path_factory.mktemp("rose-time"), identified, ROSE)
+
+
+def test_the_rose_on_the_identified_plan_within_2_mm_and_20_s(rose_on_time_plan):
+    plan, m = rose_on_time_plan
     assert m["mean_path_error_m"] <= 0.002
     assert m["mean_abs_error"][2] <= 0.01
     assert m["time_lag_s"] <= 20.0
@@ -134,3 +143,36 @@ def test_the_circle_on_the_identified_plan_within_1_cm_and_12_s(tmp_path, identi
     _, m = _planned_run(tmp_path, identified, "circle")
     assert m["max_path_error_m"] <= 0.01
     assert m["time_lag_s"] <= 12.0
+
+
+def _joules_per_metre(m) -> float:
+    """The run's electrical energy per metre of the path it drove: up to where its path clock
+    ended (the scenario's time less the time lost)."""
+    sc = load_scenario(SCENARIOS / f"{m['scenario']}.toml")
+    t = np.linspace(0.0, m["simulated_s"] - m["time_lag_s"], 20001)
+    xy = sc.desired(t)[0][:, :2]
+    return m["energy_electrical_J"] / float(np.sum(np.hypot(*np.diff(xy, axis=0).T)))
+
+
+def test_the_energy_plan_at_one_and_a_half_times_the_minimum_uses_less_per_metre(
+    tmp_path, identified, rose_on_time_plan
+):
+    """Per metre driven, the energy-optimal plan at 1.5 times the plan's minimum time uses less
+    electrical energy than the time-optimal plan, and less than the tuned design with reactive
+    time scaling alone."""
+    time_plan, on_time = rose_on_time_plan
+    duration = 1.5 * time_plan["duration_s"]
+    plan, on_energy = _planned_run(
+        tmp_path / "energy", identified, ROSE, "--objective", "energy", "--duration", repr(duration)
+    )
+    assert plan["objective"] == "energy"
+    assert math.isclose(plan["duration_s"], duration, rel_tol=1e-6)
+    out = tmp_path / "reactive"
+    proc = hil_cli(
+        "run", SCENARIOS / f"{ROSE}.toml", "--link", "sil", "--design", TUNED, "--time-scaling",
+        "--out", out, "--quiet",
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    reactive = json.loads((out / "metrics.json").read_text())
+    energy, timed, scaled = map(_joules_per_metre, (on_energy, on_time, reactive))
+    assert energy < timed and energy < scaled, (energy, timed, scaled)

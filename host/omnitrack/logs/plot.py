@@ -231,13 +231,12 @@ def front_png(front, length_m: float, out_path: Path, points=(), title: str = ""
     d = [p["duration_s"] for p in front]
     e = [p["energy_j_without_regeneration"] / length_m for p in front]
     ax.plot(d, e, "o-", label="least energy (plan)")
-    for label, duration, energy in points:
-        ax.plot([duration], [energy / length_m], "s")
-        ax.annotate(label, (duration, energy / length_m), textcoords="offset points", xytext=(5, 5))
+    for label, duration, energy in points:  # named in the legend: a label beside a point may
+        ax.plot([duration], [energy / length_m], "s", label=label)  # leave the axes
     ax.set_xlabel("duration, s")
     ax.set_ylabel("electrical energy per metre of path, J/m")
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right")
+    ax.legend(loc="best")
     if title:
         ax.set_title(title)
     fig.tight_layout()
