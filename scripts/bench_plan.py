@@ -12,6 +12,7 @@ import numpy as np
 from omnitrack.campaign import engine
 from omnitrack.campaign.spec import load_campaign
 from omnitrack.design.robot import load_robot
+from omnitrack.errors import InputError
 from omnitrack.hil.scenario import load_scenario
 from omnitrack.planning import path_plan
 
@@ -21,20 +22,22 @@ ROSE, CIRCLE = "hil/scenarios/rose-feasible-onpath.toml", "hil/scenarios/circle.
 WORKERS = 2
 
 
-def main(out: Path, draws: int) -> int:
+def main(out: Path, draws: int, headroom: float) -> int:
     shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True)
     robot = load_robot(ROBOT)
     plans = {}
+    options = path_plan.Options(uncertainty=Path(BOX), headroom=headroom)
     for scenario in (ROSE, CIRCLE):
         sc = load_scenario(scenario)
-        result = path_plan.plan(sc, robot, path_plan.Options(uncertainty=Path(BOX)))
+        result = path_plan.plan(sc, robot, options)
         where = out / f"plan-{sc.name}"
         path_plan.write(result, where)
         plans[scenario] = where.resolve()
         print(
             f"plan of {sc.name} for every plant of the box: {result['duration_s']:.1f} s for a "
-            f"{result['nominal_duration_s']:g} s path ({result['plants_planned_for']} plants)"
+            f"{result['nominal_duration_s']:g} s path ({result['plants_planned_for']} plants, "
+            f"headroom {headroom:g})"
         )
     box = Path(BOX).read_text()
     vary = box[box.index("[vary.") :]
@@ -57,12 +60,14 @@ plans = {{ {table} }}
     rows = outcome.rows
     bad = [r for r in rows if r["status"] != "ok"]
     errors = np.array([r.get("m.mean_path_error_m") for r in rows], dtype=float)
-    rose = np.array(
-        [r.get("m.time_lag_s") for r in rows if r["scenario"] == ROSE], dtype=float
-    )
+    rose = np.array([r.get("m.time_lag_s") for r in rows if r["scenario"] == ROSE], dtype=float)
     diverged = sum(bool(r.get("m.diverged")) for r in rows)
-    print(f"{campaign.name}: {draws} draws, {len(rows)} runs ({len(bad)} not ok), on plans of the box")
-    print(f"  mean path error, p95     {1e3 * np.nanpercentile(errors, 95):7.2f} mm   (max {1e3 * np.nanmax(errors):.2f} mm)")
+    print(
+        f"{campaign.name}: {draws} draws, {len(rows)} runs ({len(bad)} not ok), on plans of the box"
+    )
+    print(
+        f"  mean path error, p95     {1e3 * np.nanpercentile(errors, 95):7.2f} mm   (max {1e3 * np.nanmax(errors):.2f} mm)"
+    )
     print(f"  rose time lost, p95      {np.nanpercentile(rose, 95):7.1f} s")
     print(f"  diverged                 {diverged:7d}")
     for r in bad[:5]:
@@ -81,4 +86,14 @@ plans = {{ {table} }}
 
 
 if __name__ == "__main__":
-    sys.exit(main(Path(sys.argv[1]), int(sys.argv[2]) if len(sys.argv) > 2 else 25))
+    # out, draws (25), the plans' headroom (path plan's default)
+    try:
+        draws = int(sys.argv[2]) if len(sys.argv) > 2 else 25
+        headroom = float(sys.argv[3]) if len(sys.argv) > 3 else path_plan.Options().headroom
+        if draws < 1:
+            raise ValueError(f"draws: at least 1, got {draws}")
+        path_plan.Options(headroom=headroom).check()
+    except (ValueError, InputError) as exc:
+        print(f"error: bench_plan.py OUT [DRAWS [HEADROOM]]: {exc}", file=sys.stderr)
+        sys.exit(2)
+    sys.exit(main(Path(sys.argv[1]), draws, headroom))
