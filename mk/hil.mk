@@ -116,7 +116,8 @@ bench-campaign: deps $(BUILD_TARGETS)
 # The tuned design on plans made for every plant of the paper-uncertainty box, over its draws.
 .PHONY: bench-plan
 bench-plan: deps $(BUILD_TARGETS)
-	$(Q)$(BENCH_RESULTS) $(PY) scripts/bench_plan.py $(BUILD)/bench-plan $(or $(PLAN_DRAWS),25) $(PLAN_HEADROOM)
+	$(Q)$(BENCH_RESULTS) $(PY) scripts/bench_plan.py $(BUILD)/bench-plan --draws $(or $(PLAN_DRAWS),25) \
+		$(if $(PLAN_HEADROOM),--headroom $(PLAN_HEADROOM)) $(if $(PLAN_DESIGN),--design $(PLAN_DESIGN))
 
 # The STM32F405 image in QEMU: instructions per step on the Cortex-M4, stack, real-time factor.
 .PHONY: bench-pil

@@ -2,6 +2,7 @@
 from the nominal robot file (not identified), over the first draws of the box (SIL): the p95 of
 the mean path error, the p95 of the rose's time lost, and how many diverged."""
 
+import argparse
 import json
 import shutil
 import sys
@@ -22,10 +23,10 @@ ROSE, CIRCLE = "hil/scenarios/rose-feasible-onpath.toml", "hil/scenarios/circle.
 WORKERS = 2
 
 
-def main(out: Path, draws: int, headroom: float) -> int:
+def main(out: Path, draws: int, headroom: float, design: str = ROBOT) -> int:
     shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True)
-    robot = load_robot(ROBOT)
+    robot = load_robot(design)
     plans = {}
     options = path_plan.Options(uncertainty=Path(BOX), headroom=headroom)
     for scenario in (ROSE, CIRCLE):
@@ -50,7 +51,7 @@ scenarios = ["{ROSE}", "{CIRCLE}"]
 controllers = ["robust"]
 plant = "changed"
 link = "sil"
-design = "{ROBOT}"
+design = "{design}"
 plans = {{ {table} }}
 
 {vary}"""
@@ -85,15 +86,23 @@ plans = {{ {table} }}
     return 0
 
 
-if __name__ == "__main__":
-    # out, draws (25), the plans' headroom (path plan's default)
+def _arguments(argv):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("out", type=Path)
+    parser.add_argument("--draws", type=int, default=25)
+    parser.add_argument("--headroom", type=float, default=path_plan.Options().headroom)
+    parser.add_argument("--design", default=ROBOT, help="the robot file planned from and run")
+    args = parser.parse_args(argv)
     try:
-        draws = int(sys.argv[2]) if len(sys.argv) > 2 else 25
-        headroom = float(sys.argv[3]) if len(sys.argv) > 3 else path_plan.Options().headroom
-        if draws < 1:
-            raise ValueError(f"draws: at least 1, got {draws}")
-        path_plan.Options(headroom=headroom).check()
+        if args.draws < 1:
+            raise ValueError(f"--draws: at least 1, got {args.draws}")
+        path_plan.Options(headroom=args.headroom).check()
+        load_robot(args.design)  # a robot file that loads and passes the design checks
     except (ValueError, InputError) as exc:
-        print(f"error: bench_plan.py OUT [DRAWS [HEADROOM]]: {exc}", file=sys.stderr)
-        sys.exit(2)
-    sys.exit(main(Path(sys.argv[1]), draws, headroom))
+        parser.exit(2, f"error: {exc}\n")
+    return args
+
+
+if __name__ == "__main__":
+    a = _arguments(sys.argv[1:])
+    sys.exit(main(a.out, a.draws, a.headroom, a.design))
