@@ -7,6 +7,7 @@
 
 #include "ot_test_util.h"
 #include "ot_loop.h"
+#include "ot_test_loop.h"
 #include "ot_test_port.h"
 
 #define DISARMED(s) (((s)&OT_STATUS_DISARMED) != 0u)
@@ -18,12 +19,7 @@ static ot_loop_t loop;
 static int setup(void **state)
 {
     (void)state;
-    tp_reset();
-    memset(&loop, 0, sizeof loop);
-    if ((ot_app_init(&loop.app) != OT_OK) || (ot_proto_init(&loop.proto, &loop.app) != OT_OK)) {
-        return -1;
-    }
-    return 0;
+    return tl_init(&loop);
 }
 
 static ot_msg_t msg(ot_msg_kind_t kind)

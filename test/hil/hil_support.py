@@ -45,14 +45,30 @@ def run_plant(*args, check=True):
     return proc
 
 
-def hil_cli(*args, timeout=600):
+def omnitrack_cli(*args, timeout=600):
+    """`omnitrack ARGS...` in a process of its own, from the checkout, its output kept."""
     return subprocess.run(
-        [sys.executable, "-m", "omnitrack", "hil", *map(str, args)],
+        [sys.executable, "-m", "omnitrack", *map(str, args)],
         capture_output=True,
         text=True,
         timeout=timeout,
         cwd=ROOT,
     )
+
+
+def hil_cli(*args, timeout=600):
+    return omnitrack_cli("hil", *args, timeout=timeout)
+
+
+def circle_plan(out):
+    """A timing plan of the circle on its default plant's own parameters (a small grid), in
+    `out`: the planned runs' tests' plan."""
+    proc = omnitrack_cli(
+        "path", "plan", SCENARIOS / "circle.toml", "--model-is-plant", "--grid", "3000",
+        "--out", out,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    return out
 
 
 def children(pid):

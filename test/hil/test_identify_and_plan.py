@@ -5,13 +5,11 @@ issue asks for, the electrical energy per metre of path driven among them."""
 
 import json
 import math
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from hil_support import ROOT, SCENARIOS, hil_cli
+from hil_support import ROOT, SCENARIOS, hil_cli, omnitrack_cli
 from omnitrack.hil.scenario import load_scenario
 
 TUNED = ROOT / "gains" / "paper_robot_tuned.toml"
@@ -28,13 +26,6 @@ DRAWS = [
 ]  # fmt: skip
 
 
-def _omnitrack(*args):
-    return subprocess.run(
-        [sys.executable, "-m", "omnitrack", *map(str, args)],
-        capture_output=True, text=True, check=False, cwd=ROOT,
-    )  # fmt: skip
-
-
 def _excite(out, draw=None):
     sets = (
         [] if draw is None else [a for k, v in draw.items() for a in ("--set", f"{k}={_text(v)}")]
@@ -49,7 +40,7 @@ def _text(v):
 
 
 def _identified(run, out, robot=TUNED):
-    proc = _omnitrack("identify", run, "--robot", robot, "-o", out)
+    proc = omnitrack_cli("identify", run, "--robot", robot, "-o", out)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return json.loads(out.with_suffix(".json").read_text())["estimates"]
 
@@ -86,7 +77,7 @@ def test_bad_identify_input_gets_one_line_and_exit_2(tmp_path, args, why):
     base = {"--robot": TUNED, "-o": tmp_path / "x.toml"}
     for i in range(0, len(args), 2):
         base[args[i]] = args[i + 1]
-    proc = _omnitrack("identify", log, *[a for kv in base.items() for a in kv])
+    proc = omnitrack_cli("identify", log, *[a for kv in base.items() for a in kv])
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert why in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
 
@@ -94,7 +85,7 @@ def test_bad_identify_input_gets_one_line_and_exit_2(tmp_path, args, why):
 def test_a_log_that_is_no_bench_run_is_refused(tmp_path):
     log = tmp_path / "empty.lcmlog"
     log.write_bytes(b"")
-    proc = _omnitrack("identify", log, "--robot", TUNED, "-o", tmp_path / "x.toml")
+    proc = omnitrack_cli("identify", log, "--robot", TUNED, "-o", tmp_path / "x.toml")
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
     assert not (tmp_path / "x.toml").exists()
 
@@ -108,7 +99,7 @@ def identified(tmp_path_factory):
 
 def _planned_run(tmp_path, identified, scenario, *plan_options):
     plan = tmp_path / "plan"
-    proc = _omnitrack(
+    proc = omnitrack_cli(
         "path", "plan", SCENARIOS / f"{scenario}.toml", "--robot", identified, "--out", plan,
         *plan_options,
     )  # fmt: skip

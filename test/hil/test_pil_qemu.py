@@ -19,7 +19,7 @@ from pathlib import Path
 import lcm
 import pytest
 
-from hil_support import ROOT, SCENARIOS
+from hil_support import ROOT, SCENARIOS, circle_plan
 from omnitrack import builddir
 from omnitrack.hil import bench, mcu_target
 from omnitrack.hil.request import Request
@@ -224,13 +224,7 @@ def test_a_planned_run_in_qemu_equals_the_posix_build_command_for_command(tmp_pa
     """The circle on a timing plan of 1,024 knots: step 0 waits until the image reports holding
     it, and the image then follows it as the posix build at the same PWM period does, bridge for
     bridge, with the same score."""
-    plan = tmp_path / "plan"
-    proc = subprocess.run(
-        [sys.executable, "-m", "omnitrack", "path", "plan", SCENARIOS / "circle.toml",
-         "--model-is-plant", "--grid", "3000", "--out", plan],
-        capture_output=True, text=True, check=False, cwd=ROOT,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
+    plan = circle_plan(tmp_path / "plan")
     posix = _run(tmp_path, "circle", "posix", 2.0, firmware=POSIX_SAME_PWM, plan=plan)
     assert posix.ok, posix.message
     pil = _run(tmp_path, "circle", "qemu", 2.0, plan=plan)

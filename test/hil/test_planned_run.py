@@ -4,13 +4,12 @@ is not whole, or not for the scenario, is refused before the run."""
 
 import json
 import re
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from hil_support import ROOT, SCENARIOS, hil_cli
+import hil_support
+from hil_support import SCENARIOS, hil_cli
 from omnitrack.errors import InputError
 from omnitrack.hil.scenario import load_scenario
 from omnitrack.messages import plan_message, protocol
@@ -20,14 +19,7 @@ DURATION = "6"
 
 @pytest.fixture(scope="module")
 def circle_plan(tmp_path_factory):
-    out = tmp_path_factory.mktemp("plan")
-    proc = subprocess.run(
-        [sys.executable, "-m", "omnitrack", "path", "plan", SCENARIOS / "circle.toml",
-         "--model-is-plant", "--grid", "3000", "--out", out],
-        capture_output=True, text=True, check=False, cwd=ROOT,
-    )  # fmt: skip
-    assert proc.returncode == 0, proc.stderr
-    return out
+    return hil_support.circle_plan(tmp_path_factory.mktemp("plan"))
 
 
 def _run(tmp_path, plan, link, *extra):

@@ -68,24 +68,27 @@ def compute_metrics(
     a caller that had more to do before the log is read."""
     # The replay runs beside the reading, of the run the log's first bench_info_t names; it is
     # taken again if the whole log's reading names another run or another command.
-    argv_of = replay if callable(replay) else (lambda info, argv=replay: argv)
+    argv_of = None
+    if replay is not None:
+        argv_of = replay if callable(replay) else (lambda info, argv=replay: argv)
     replaying = started
     try:
-        if replaying is None and replay is not None:
+        if replaying is None and argv_of is not None:
             replaying = Replay.for_log(log_path, argv_of)
-        return _scored(log_path, on_log, design, design_unknown, design_of, replay, replaying)
+        return _scored(log_path, on_log, design, design_unknown, design_of, argv_of, replaying)
     except BaseException:
         if replaying is not None:
             replaying.stop()  # a log that cannot be scored: no replay left running
         raise
 
 
-def _scored(log_path, on_log, design, design_unknown, design_of, replay, replaying) -> dict:
-    argv_of = replay if callable(replay) else (lambda info, argv=replay: argv)
+def _scored(log_path, on_log, design, design_unknown, design_of, argv_of, replaying) -> dict:
+    """compute_metrics' reading and scoring; argv_of: the replay's command for a bench_info_t,
+    or None to score the log's telemetry."""
     run = read_run(log_path)
     if on_log is not None:
         on_log(run)  # the caller can read run.events.truncated_at and run.malformed
-    if replay is None:
+    if argv_of is None:
         return score(run, log_path, design, design_unknown, design_of)
     info = require_info(run, log_path)
     # the command is asked again only for another bench_info_t than the one it was started for
