@@ -107,3 +107,51 @@ def test_a_bad_plan_gets_one_line_and_exit_2_before_the_run(tmp_path, circle_pla
     assert proc.returncode == 2, proc.stdout + proc.stderr
     assert "the rates' CRC-32 is" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
     assert not (out / "metrics.json").exists()
+
+
+def _moved(log, out, moves):
+    """The log `log` rewritten to `out` with the session's first PLAN and RUN taken out and put
+    back after the SENSORS of the steps `moves` names ({"PLAN": k, "RUN": k}), as a plant whose
+    LCM socket fell behind the bus would have logged them."""
+    import lcm
+
+    events = [(e.timestamp, e.channel, e.data) for e in lcm.EventLog(str(log), "r")]
+    first = {}
+    for i, (_, channel, _) in enumerate(events):
+        kind = channel.rsplit("_", 1)[-1]
+        if kind in moves and kind not in first:
+            first[kind] = i
+    assert set(first) == set(moves)
+    w = lcm.EventLog(str(out), "w", overwrite=True)
+    step = 0
+    for i, event in enumerate(events):
+        if i in first.values():
+            continue
+        w.write_event(*event)
+        if event[1].endswith("_SENSORS"):
+            step += 1
+            for kind in sorted(moves, key=lambda k: k != "PLAN"):  # the bench's order
+                if moves[kind] == step:
+                    w.write_event(event[0], *events[first[kind]][1:])
+    w.close()
+
+
+@pytest.mark.parametrize(
+    "moves", [{"PLAN": 42, "RUN": 42}, {"RUN": 42, "PLAN": 100}], ids=["both-late", "plan-later"]
+)
+def test_a_configuration_logged_late_replays_as_the_firmware_held_it(tmp_path, circle_plan, moves):
+    """The plant steps once the firmware reports holding the plan, but it may read the bench's
+    PLAN and RUN from its own socket only steps later (seen on a loaded machine over CAN): the
+    replay still takes them as the firmware held them at step 0, and scores the run as it was."""
+    proc, out = _run(tmp_path, circle_plan, "sil")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    moved = tmp_path / "moved.lcmlog"
+    _moved(out / "run.lcmlog", moved, moves)
+    scores = []
+    for log in (out / "run.lcmlog", moved):
+        got = hil_support.omnitrack_cli("log", "metrics", "--json", log)
+        assert got.returncode == 0, got.stderr
+        scores.append(json.loads(got.stdout))
+    assert scores[1]["back_to_back"] == scores[0]["back_to_back"]
+    assert scores[0]["back_to_back"]["differ"] == 0 and scores[0]["back_to_back"]["host_only"] == 0
+    assert scores[1] == scores[0]

@@ -170,6 +170,37 @@ class Records
     bool good_ = true;
 };
 
+// The bench's configuration of a run: its first RUN, PATH and PLAN of the session, wherever the
+// log holds them (data nullptr where it holds none). The bench sends the same bytes again until
+// step 0 is answered, and the plant steps only once the firmware holds them (its FACTS), so they
+// are what the firmware held at step 0, whatever the log's order. A message that the plant read
+// late (its LCM socket behind the bus, a datagram lost) is still found.
+struct Configuration {
+    Event run{}, path{}, plan{};
+};
+
+template <class Ours>
+Configuration first_configuration(MappedLog &src, const Ours &ours, const std::string &path,
+                                  const std::string &plan, const std::string &run)
+{
+    Configuration c;
+    Event e{};
+    while ((c.run.data == nullptr || c.path.data == nullptr || c.plan.data == nullptr) && src.next(e)) {
+        Event *slot = e.channel == run    ? &c.run
+                      : e.channel == path ? &c.path
+                      : e.channel == plan ? &c.plan
+                                          : nullptr;
+        if (slot != nullptr && slot->data == nullptr && ours(e))
+            *slot = e;
+    }
+    return c;
+}
+
+bool same(const Event &a, const Event &b)
+{
+    return b.data != nullptr && a.size == b.size && std::memcmp(a.data, b.data, a.size) == 0;
+}
+
 } // namespace
 
 int run_replay(const std::string &in, const std::string &out, const std::string &prefix,
@@ -202,15 +233,31 @@ int run_replay(const std::string &in, const std::string &out, const std::string 
         return kSilError;
     const std::string run = prefix + "RUN", path = prefix + "PATH", plan = prefix + "PLAN",
                       sensors = prefix + "SENSORS", fault = prefix + "FAULT";
+    const auto ours = [&](const Event &ev) {
+        return ev.size >= kSessionAt + 8 && be(ev.data + kSessionAt, 8) == session;
+    };
+    // The configuration the firmware held at step 0 goes first (plant/replay.hpp).
+    const Configuration config = first_configuration(src, ours, path, plan, run);
+    src.rewind();
+    for (const Event &c : { config.path, config.plan, config.run }) {
+        if (c.data != nullptr) {
+            const sil::In kind = c.data == config.run.data    ? sil::In::kRun
+                                 : c.data == config.plan.data ? sil::In::kPlan
+                                                              : sil::In::kPath;
+            (void)sil::deliver(kind, c.data, c.size);
+        }
+    }
     bool answered = false;          // the firmware answered a sample
     std::vector<std::uint8_t> held; // the last sample before it did
     while (src.next(e)) {
         const bool is_run = e.channel == run, is_path = e.channel == path, is_sensors = e.channel == sensors;
         const bool is_plan = e.channel == plan;
         const bool is_fault = e.channel == fault;
-        if (!(is_run || is_path || is_plan || is_sensors || is_fault) || e.size < kSessionAt + 8
-            || be(e.data + kSessionAt, 8) != session)
+        if (!(is_run || is_path || is_plan || is_sensors || is_fault) || !ours(e))
             continue;
+        if ((is_run && same(e, config.run)) || (is_path && same(e, config.path))
+            || (is_plan && same(e, config.plan)))
+            continue; // a repeat of what the firmware holds: the bench's, until the run started
         if (is_fault) {
             if (firmware_killed(e))
                 break; // the SIL firmware is killed here and stays down

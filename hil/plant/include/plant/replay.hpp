@@ -20,8 +20,10 @@ inline constexpr const char *kActuatorsFile = "actuators";
 // on success it prints `replayed PREFIX SESSION` (16 hex digits) on stderr. Only the message's
 // fixed head is read here: the firmware's codec checks the rest, as it does on the bus.
 // A firmware_kill fault's start (<prefix>FAULT) ends the replay there: the SIL firmware stays
-// down. Until the firmware answers a sample, the last one is handed over again after each
-// RUN: the firmware may have taken the two in that order, whatever the log's. Returns an exit status of plant/lockstep.hpp, with one line on stderr when it fails.
+// down. The session's first PATH, PLAN and RUN are handed over before anything else, wherever
+// the log holds them, and their repeats not at all: the firmware held them at step 0 (the plant
+// steps once its FACTS say so), and the plant may have read them late. Until the firmware
+// answers a sample, the last one is handed over again after each other RUN. Returns an exit status of plant/lockstep.hpp, with one line on stderr when it fails.
 int run_replay(const std::string &in, const std::string &out, const std::string &prefix,
                std::uint64_t session);
 
