@@ -26,7 +26,7 @@ WORKERS = 2
 def main(out: Path, draws: int, headroom: float, design: str = ROBOT) -> int:
     shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True)
-    robot = load_robot(design)
+    robot = load_robot(ROBOT)  # the nominal robot file, whatever design runs the plans
     plans = {}
     options = path_plan.Options(uncertainty=Path(BOX), headroom=headroom)
     for scenario in (ROSE, CIRCLE):
@@ -66,9 +66,8 @@ plans = {{ {table} }}
     print(
         f"{campaign.name}: {draws} draws, {len(rows)} runs ({len(bad)} not ok), on plans of the box"
     )
-    print(
-        f"  mean path error, p95     {1e3 * np.nanpercentile(errors, 95):7.2f} mm   (max {1e3 * np.nanmax(errors):.2f} mm)"
-    )
+    p95, worst = 1e3 * np.nanpercentile(errors, 95), 1e3 * np.nanmax(errors)
+    print(f"  mean path error, p95     {p95:7.2f} mm   (max {worst:.2f} mm)")
     print(f"  rose time lost, p95      {np.nanpercentile(rose, 95):7.1f} s")
     print(f"  diverged                 {diverged:7d}")
     for r in bad[:5]:
@@ -91,7 +90,11 @@ def _arguments(argv):
     parser.add_argument("out", type=Path)
     parser.add_argument("--draws", type=int, default=25)
     parser.add_argument("--headroom", type=float, default=path_plan.Options().headroom)
-    parser.add_argument("--design", default=ROBOT, help="the robot file planned from and run")
+    parser.add_argument(
+        "--design",
+        default=ROBOT,
+        help="the design that runs the plans (they are made from the nominal robot file)",
+    )
     args = parser.parse_args(argv)
     try:
         if args.draws < 1:
