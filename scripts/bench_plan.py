@@ -1,6 +1,7 @@
-"""`make bench-plan`: the tuned design on plans made for every plant of the paper-uncertainty box,
-from the nominal robot file (not identified), over the first draws of the box (SIL): the p95 of
-the mean path error, the p95 of the rose's time lost, and how many diverged."""
+"""`make bench-plan`: plans made for every plant of the paper-uncertainty box from the nominal
+robot file (not identified), at no headroom, run by the design centred on the box over the box's
+first draws (SIL): the p95 of the mean path error, the p95 of the rose's time lost, and how many
+diverged."""
 
 import argparse
 import json
@@ -17,13 +18,15 @@ from omnitrack.errors import InputError
 from omnitrack.hil.scenario import load_scenario
 from omnitrack.planning import path_plan
 
-ROBOT = "gains/paper_robot_tuned.toml"
+ROBOT = "gains/paper_robot_tuned.toml"  # the nominal robot file, planned from
+DESIGN = "gains/paper_robot_centred.toml"  # runs the plans: its model is the box's centre
+HEADROOM = 0.0  # the time lost stays within the 40 s only with the whole supply planned
 BOX = "hil/campaigns/paper-uncertainty.toml"
 ROSE, CIRCLE = "hil/scenarios/rose-feasible-onpath.toml", "hil/scenarios/circle.toml"
 WORKERS = 2
 
 
-def main(out: Path, draws: int, headroom: float, design: str = ROBOT) -> int:
+def main(out: Path, draws: int, headroom: float, design: str = DESIGN) -> int:
     shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True)
     robot = load_robot(ROBOT)  # the nominal robot file, whatever design runs the plans
@@ -68,6 +71,17 @@ plans = {{ {table} }}
     )
     p95, worst = 1e3 * np.nanpercentile(errors, 95), 1e3 * np.nanmax(errors)
     print(f"  mean path error, p95     {p95:7.2f} mm   (max {worst:.2f} mm)")
+    for scenario in (ROSE, CIRCLE):
+        mine = np.array([r.get("m.mean_path_error_m") for r in rows if r["scenario"] == scenario])
+        name = Path(scenario).stem
+        print(f"    {name:22s} {1e3 * np.nanpercentile(mine, 95):7.2f} mm   (p95 of its runs)")
+    w = max(rows, key=lambda r: r.get("m.mean_path_error_m") or 0.0)
+    print(
+        f"    the worst: {Path(w['scenario']).stem} draw {w['index']}, "
+        f"{w['p.load_mass_kg']:.1f} kg at {w['p.armature_resistance_ohm']:.2f} ohm, "
+        f"mean theta error {w.get('m.mean_abs_error.theta', float('nan')):.3f} rad, "
+        f"saturated on {100 * (w.get('m.saturated_fraction') or 0.0):.0f} % of its steps"
+    )
     print(f"  rose time lost, p95      {np.nanpercentile(rose, 95):7.1f} s")
     print(f"  diverged                 {diverged:7d}")
     for r in bad[:5]:
@@ -89,10 +103,10 @@ def _arguments(argv):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("out", type=Path)
     parser.add_argument("--draws", type=int, default=25)
-    parser.add_argument("--headroom", type=float, default=path_plan.Options().headroom)
+    parser.add_argument("--headroom", type=float, default=HEADROOM)
     parser.add_argument(
         "--design",
-        default=ROBOT,
+        default=DESIGN,
         help="the design that runs the plans (they are made from the nominal robot file)",
     )
     args = parser.parse_args(argv)
