@@ -7,9 +7,11 @@ What the log gives is what a real robot's controller has: the bridge commands it
 step (SENSORS). The rims' travel, smoothed and differentiated (Savitzky-Golay), gives the body's
 velocity and acceleration in its own frame (Eq. (1) is a rotation of K_C^T(0)), so no pose is
 needed. The unknowns are the load's mass and offset (as r0 cos alpha, r0 sin alpha, which keep
-the fit away from the angle's wrap), the armature resistance, the back-EMF constant and each
-rim's Coulomb friction; the robot's own mass and inertia, the viscous friction and the wheel
-geometry are the robot file's. Every force term scales with the armature resistance, so it is
+the fit away from the angle's wrap), the armature resistance and each rim's Coulomb friction;
+the robot's own mass and inertia, the viscous friction, the back-EMF constant and the wheel
+geometry are the robot file's. The back-EMF constant and the viscous friction act only through
+one sum, R_a F_v / k_t + k_e, on the wheel speed, so no run of commands and encoder counts tells
+them apart; k_e is 2 % of that sum. Every force term scales with the armature resistance, so it is
 told from the load's mass by the robot's own known mass and inertia, which the fit keeps fixed.
 """
 
