@@ -55,7 +55,12 @@ def test_identify_finds_the_load_the_resistance_and_the_friction_within_5_percen
     draw = None if which is None else DRAWS[which]
     est = _identified(_excite(tmp_path / "run", draw), tmp_path / "identified.toml")
     truth = _truth(draw)
-    for key in ("load_mass_kg", "load_offset_m", "armature_resistance_ohm"):
+    for key in (
+        "load_mass_kg",
+        "load_offset_m",
+        "armature_resistance_ohm",
+        "viscous_friction_nm_s_per_rad",
+    ):
         assert abs(est[key] - truth[key]) <= 0.05 * truth[key], (key, est[key], truth[key])
     # the angle within 5 % of a turn; each rim's friction within 5 % of the largest
     gap = (est["load_angle_rad"] - truth["load_angle_rad"] + math.pi) % (2 * math.pi) - math.pi

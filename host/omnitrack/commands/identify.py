@@ -40,11 +40,13 @@ def run_identify(args):
     text = identify.robot_text(Path(args.robot), report["estimates"], name)
     report.update(log=str(log), robot_file=str(args.robot), identified=str(out))
     report["not_identified"] = {
-        "back_emf_v_s_per_rad": "kept from the robot file: on this drive the back-EMF is under 2 % "
-        "of the velocity term, the rest the viscous friction, so a run cannot tell them apart"
+        "back_emf_v_s_per_rad": "kept from the robot file: it and the viscous friction act only "
+        "through one sum on the wheel speed (R_a F_v / k_t + k_e), which the fit finds; the "
+        "viscous friction is that sum less the robot file's k_e"
     }
     header = (
-        f"# {name}: {args.robot} with the load, the armature resistance identified by "
+        f"# {name}: {args.robot} with the load, the armature resistance and the viscous "
+        f"friction identified by "
         f"`omnitrack identify` from {log}\n# (report: {out.with_suffix('.json').name})\n"
     )
     write_text_atomic(out, header + text)
@@ -53,12 +55,12 @@ def run_identify(args):
     est, sd = report["estimates"], report["standard_errors"]
     for key in identify.NAMES:
         if key not in sd:
-            print(f"  {key:26s} {est[key]} (the robot file's)")
+            print(f"  {key:30s} {est[key]} (the robot file's)")
         elif isinstance(est[key], list):
             pairs = ", ".join(f"{e:.4g} ± {s:.2g}" for e, s in zip(est[key], sd[key], strict=True))
-            print(f"  {key:26s} {pairs}")
+            print(f"  {key:30s} {pairs}")
         else:
-            print(f"  {key:26s} {est[key]:.5g} ± {sd[key]:.2g}")
+            print(f"  {key:30s} {est[key]:.5g} ± {sd[key]:.2g}")
     print(f"  fit: {report['samples']} steps, rms residual {report['rms_residual_u']:.4f} in u")
     print(f"  {out}, {out.with_suffix('.json')}")
     return 0

@@ -7,12 +7,13 @@ What the log gives is what a real robot's controller has: the bridge commands it
 step (SENSORS). The rims' travel, smoothed and differentiated (Savitzky-Golay), gives the body's
 velocity and acceleration in its own frame (Eq. (1) is a rotation of K_C^T(0)), so no pose is
 needed. The unknowns are the load's mass and offset (as r0 cos alpha, r0 sin alpha, which keep
-the fit away from the angle's wrap), the armature resistance and each rim's Coulomb friction;
-the robot's own mass and inertia, the viscous friction, the back-EMF constant and the wheel
+the fit away from the angle's wrap), the armature resistance, the viscous friction and each
+rim's Coulomb friction; the robot's own mass and inertia, the back-EMF constant and the wheel
 geometry are the robot file's. The back-EMF constant and the viscous friction act only through
 one sum, R_a F_v / k_t + k_e, on the wheel speed, so no run of commands and encoder counts tells
-them apart; k_e is 2 % of that sum. Every force term scales with the armature resistance, so it is
-told from the load's mass by the robot's own known mass and inertia, which the fit keeps fixed.
+them apart: the fit finds the sum, and with k_e the robot file's (2 % of it), F_v. Every force
+term scales with the armature resistance, so it is told from the load's mass by the robot's own
+known mass and inertia, which the fit keeps fixed.
 """
 
 import dataclasses
@@ -40,6 +41,7 @@ NAMES = (
     "load_offset_m",
     "load_angle_rad",
     "armature_resistance_ohm",
+    "viscous_friction_nm_s_per_rad",
     "back_emf_v_s_per_rad",
     "coulomb_friction_n",
 )
@@ -123,14 +125,16 @@ def motion_of(log_path: Path, robot: Robot) -> Motion:
     return Motion(u[keep], X[keep], V[keep], A[keep])
 
 
-def _params(p: np.ndarray, ke: float) -> dict:
-    m, b, c, r, f1, f2, f3 = (float(x) for x in p)
+def _params(p: np.ndarray, robot: Robot) -> dict:
+    m, b, c, r, f1, f2, f3, fv = (float(x) for x in p)
     return {
         "load_mass_kg": m,
         "load_offset_m": math.hypot(b, c),
         "load_angle_rad": math.atan2(c, b) % (2 * math.pi),
         "armature_resistance_ohm": r,
-        "back_emf_v_s_per_rad": ke,
+        # the fit's unknown is the ratio to the robot file's, which keeps it near 1
+        "viscous_friction_nm_s_per_rad": fv * robot.viscous_friction_nm_s_per_rad,
+        "back_emf_v_s_per_rad": robot.back_emf_v_s_per_rad,
         "coulomb_friction_n": [f1, f2, f3],
     }
 
@@ -140,10 +144,8 @@ def fit(motion: Motion, robot: Robot) -> dict:
     residuals were independent) and the fit's RMS residual in |u|."""
     from scipy.optimize import least_squares
 
-    ke = robot.back_emf_v_s_per_rad
-
     def residual(p):
-        u = feasibility.true_feedforward(robot, _params(p, ke), motion.X, motion.V, motion.A)
+        u = feasibility.true_feedforward(robot, _params(p, robot), motion.X, motion.V, motion.A)
         return (u - motion.u).ravel()
 
     x0 = np.array(
@@ -155,10 +157,11 @@ def fit(motion: Motion, robot: Robot) -> dict:
             0.1,
             0.1,
             0.1,
+            1.0,
         ]
     )
-    lo = [0.0, -1.0, -1.0, 1e-3, 0.0, 0.0, 0.0]
-    hi = [200.0, 1.0, 1.0, 10.0, 20.0, 20.0, 20.0]
+    lo = [0.0, -1.0, -1.0, 1e-3, 0.0, 0.0, 0.0, 0.0]
+    hi = [200.0, 1.0, 1.0, 10.0, 20.0, 20.0, 20.0, 100.0]
     sol = least_squares(residual, x0, bounds=(lo, hi), x_scale="jac")
     n, k = sol.fun.size, sol.x.size
     s2 = float(sol.fun @ sol.fun) / max(1, n - k)
@@ -166,7 +169,7 @@ def fit(motion: Motion, robot: Robot) -> dict:
         cov = np.linalg.inv(sol.jac.T @ sol.jac) * s2
     except np.linalg.LinAlgError:
         raise InputError("the run does not make the parameters observable") from None
-    est = _params(sol.x, ke)
+    est = _params(sol.x, robot)
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     b, c = sol.x[1], sol.x[2]
     r0 = math.hypot(b, c)
@@ -182,6 +185,7 @@ def fit(motion: Motion, robot: Robot) -> dict:
             "load_angle_rad": float(math.sqrt(max(0.0, grad_a @ bc @ grad_a))),
             "armature_resistance_ohm": float(sd[3]),
             "coulomb_friction_n": [float(x) for x in sd[4:7]],
+            "viscous_friction_nm_s_per_rad": float(sd[7]) * robot.viscous_friction_nm_s_per_rad,
         },
         "rms_residual_u": math.sqrt(float(sol.fun @ sol.fun) / n),
         "samples": n // 3,
