@@ -126,17 +126,23 @@ def motion_of(log_path: Path, robot: Robot) -> Motion:
 
 
 def _params(p: np.ndarray, robot: Robot) -> dict:
-    m, b, c, r, f1, f2, f3, fv = (float(x) for x in p)
+    m, b, c, r, f1, f2, f3, q = (float(x) for x in p)
     return {
         "load_mass_kg": m,
         "load_offset_m": math.hypot(b, c),
         "load_angle_rad": math.atan2(c, b) % (2 * math.pi),
         "armature_resistance_ohm": r,
-        # the fit's unknown is the ratio to the robot file's, which keeps it near 1
-        "viscous_friction_nm_s_per_rad": fv * robot.viscous_friction_nm_s_per_rad,
+        "viscous_friction_nm_s_per_rad": q * _viscous_part(robot) / r,
         "back_emf_v_s_per_rad": robot.back_emf_v_s_per_rad,
         "coulomb_friction_n": [f1, f2, f3],
     }
+
+
+def _viscous_part(robot: Robot) -> float:
+    """R_a F_v of the robot file: the fit's unknown for the viscous friction is the speed term's
+    R_a F_v as a ratio to it, which the force terms' R_a does not move (F_v itself would be
+    correlated with R_a, and the fit would crawl)."""
+    return robot.armature_resistance_ohm * robot.viscous_friction_nm_s_per_rad
 
 
 def fit(motion: Motion, robot: Robot) -> dict:
@@ -185,12 +191,21 @@ def fit(motion: Motion, robot: Robot) -> dict:
             "load_angle_rad": float(math.sqrt(max(0.0, grad_a @ bc @ grad_a))),
             "armature_resistance_ohm": float(sd[3]),
             "coulomb_friction_n": [float(x) for x in sd[4:7]],
-            "viscous_friction_nm_s_per_rad": float(sd[7]) * robot.viscous_friction_nm_s_per_rad,
+            "viscous_friction_nm_s_per_rad": _viscous_error(sol.x, cov, robot),
         },
         "rms_residual_u": math.sqrt(float(sol.fun @ sol.fun) / n),
         "samples": n // 3,
         "converged": bool(sol.success),
     }
+
+
+def _viscous_error(x: np.ndarray, cov: np.ndarray, robot: Robot) -> float:
+    """The standard error of F_v = q R_a F_v(file) / R_a, to first order in (R_a, q)."""
+    r, q = x[3], x[7]
+    c = _viscous_part(robot)
+    grad = np.array([-q * c / r**2, c / r])
+    block = cov[np.ix_([3, 7], [3, 7])]
+    return float(math.sqrt(max(0.0, grad @ block @ grad)))
 
 
 def robot_text(robot_path: Path, estimates: dict, name: str) -> str:
