@@ -34,9 +34,14 @@ all: deps $(BUILD_TARGETS)
 demo: deps $(BUILD_TARGETS)
 	$(Q)scripts/demo.sh
 
-# pytest runs last, over the whole of test/, against the built artifacts.
-test: deps $(BUILD_TARGETS) $(TEST_STEPS)
-	$(Q)$(MAKE) --no-print-directory test-python
+# The build, then the steps before pytest (independent of one another), each TEST_JOBS at a
+# time with each target's output kept together; pytest runs last, over the whole of test/,
+# against the built artifacts.
+TEST_JOBS ?= $(shell nproc)
+test: deps
+	$(Q)$(MAKE) --no-print-directory DEPS_DONE=1 -j$(TEST_JOBS) --output-sync=target all
+	$(Q)$(MAKE) --no-print-directory DEPS_DONE=1 -j$(TEST_JOBS) --output-sync=target $(TEST_STEPS)
+	$(Q)$(MAKE) --no-print-directory DEPS_DONE=1 test-python
 
 # Two pytest workers (pytest-xdist), each taking whole files, so that a module's shared runs
 # (module-scoped fixtures) are made once; PYTEST_WORKERS=0 runs them in this process.

@@ -31,7 +31,8 @@ deps-apt:
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
 	fi
 
-$(VENV_STAMP): host/requirements.lock pyproject.toml
+# After the system packages: the venv needs python3-venv (order only: apt does not date it).
+$(VENV_STAMP): host/requirements.lock pyproject.toml | deps-apt
 	@[ -x $(PY) ] || /usr/bin/python3 -m venv $(VENV)
 	@echo "deps: installing pinned Python packages into $(VENV)"
 	@$(PY) -m pip install -q --disable-pip-version-check -r host/requirements.lock
