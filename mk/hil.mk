@@ -113,7 +113,7 @@ bench-sil: deps $(BUILD_TARGETS)
 bench-campaign: deps $(BUILD_TARGETS)
 	$(Q)$(BENCH_RESULTS) $(PY) scripts/bench_campaign.py $(BUILD)/bench-campaign $(or $(CAMPAIGN_DRAWS),10)
 
-# The tuned design on plans made for every plant of the paper-uncertainty box, over its draws.
+# Plans made for every plant of the paper-uncertainty box, run by the design centred on it over its draws.
 .PHONY: bench-plan
 bench-plan: deps $(BUILD_TARGETS)
 	$(Q)$(BENCH_RESULTS) $(PY) scripts/bench_plan.py $(BUILD)/bench-plan --draws $(or $(PLAN_DRAWS),25) \

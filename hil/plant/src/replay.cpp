@@ -5,6 +5,7 @@
 #include <cstring>
 #include <fcntl.h>
 #include <stdio_ext.h>
+#include <string_view>
 #include <sys/mman.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -176,20 +177,37 @@ class Records
 // are what the firmware held at step 0, whatever the log's order. A message that the plant read
 // late (its LCM socket behind the bus, a datagram lost) is still found.
 struct Configuration {
-    Event run{}, path{}, plan{};
+    Event path{}, plan{}, run{};
+
+    // The message of an input's kind; nullptr for the samples, which configure nothing.
+    Event *of(sil::In kind)
+    {
+        switch (kind) {
+        case sil::In::kRun:
+            return &run;
+        case sil::In::kPath:
+            return &path;
+        case sil::In::kPlan:
+            return &plan;
+        case sil::In::kSensors:
+            break;
+        }
+        return nullptr;
+    }
+    bool whole() const
+    {
+        return run.data != nullptr && path.data != nullptr && plan.data != nullptr;
+    }
 };
 
-template <class Ours>
-Configuration first_configuration(MappedLog &src, const Ours &ours, const std::string &path,
-                                  const std::string &plan, const std::string &run)
+template <class Ours, class InputOf>
+Configuration first_configuration(MappedLog &src, const Ours &ours, const InputOf &input_of)
 {
     Configuration c;
     Event e{};
-    while ((c.run.data == nullptr || c.path.data == nullptr || c.plan.data == nullptr) && src.next(e)) {
-        Event *slot = e.channel == run    ? &c.run
-                      : e.channel == path ? &c.path
-                      : e.channel == plan ? &c.plan
-                                          : nullptr;
+    sil::In kind{};
+    while (!c.whole() && src.next(e)) {
+        Event *slot = input_of(e.channel, kind) ? c.of(kind) : nullptr;
         if (slot != nullptr && slot->data == nullptr && ours(e))
             *slot = e;
     }
@@ -233,51 +251,57 @@ int run_replay(const std::string &in, const std::string &out, const std::string 
         return kSilError;
     const std::string run = prefix + "RUN", path = prefix + "PATH", plan = prefix + "PLAN",
                       sensors = prefix + "SENSORS", fault = prefix + "FAULT";
+    // The input a channel carries to the firmware; false for one the replay does not hand over.
+    const auto input_of = [&](std::string_view channel, sil::In &kind) {
+        if (channel == run)
+            kind = sil::In::kRun;
+        else if (channel == path)
+            kind = sil::In::kPath;
+        else if (channel == plan)
+            kind = sil::In::kPlan;
+        else if (channel == sensors)
+            kind = sil::In::kSensors;
+        else
+            return false;
+        return true;
+    };
     const auto ours = [&](const Event &ev) {
         return ev.size >= kSessionAt + 8 && be(ev.data + kSessionAt, 8) == session;
     };
     // The configuration the firmware held at step 0 goes first (plant/replay.hpp).
-    const Configuration config = first_configuration(src, ours, path, plan, run);
+    Configuration config = first_configuration(src, ours, input_of);
     src.rewind();
-    for (const Event &c : { config.path, config.plan, config.run }) {
-        if (c.data != nullptr) {
-            const sil::In kind = c.data == config.run.data    ? sil::In::kRun
-                                 : c.data == config.plan.data ? sil::In::kPlan
-                                                              : sil::In::kPath;
-            (void)sil::deliver(kind, c.data, c.size);
-        }
+    for (const sil::In kind : { sil::In::kPath, sil::In::kPlan, sil::In::kRun }) {
+        const Event *c = config.of(kind);
+        if (c->data != nullptr)
+            (void)sil::deliver(kind, c->data, c->size);
     }
     bool answered = false;          // the firmware answered a sample
     std::vector<std::uint8_t> held; // the last sample before it did
+    sil::In kind{};
     while (src.next(e)) {
-        const bool is_run = e.channel == run, is_path = e.channel == path, is_sensors = e.channel == sensors;
-        const bool is_plan = e.channel == plan;
         const bool is_fault = e.channel == fault;
-        if (!(is_run || is_path || is_plan || is_sensors || is_fault) || !ours(e))
+        if (!(is_fault || input_of(e.channel, kind)) || !ours(e))
             continue;
-        if ((is_run && same(e, config.run)) || (is_path && same(e, config.path))
-            || (is_plan && same(e, config.plan)))
-            continue; // a repeat of what the firmware holds: the bench's, until the run started
         if (is_fault) {
             if (firmware_killed(e))
                 break; // the SIL firmware is killed here and stays down
             continue;
         }
+        const Event *first = config.of(kind);
+        if (first != nullptr && same(e, *first))
+            continue; // a repeat of what the firmware holds: the bench's, until the run started
         // The firmware answers no sample before its configuration, and the log holds each
         // message when the plant sent or received it, not when the firmware did: the bench's
         // RUN may reach the firmware before a step-0 sample that the log holds before it. So
         // until the firmware has answered a sample, the last one is handed over again after
         // each RUN (a RUN it refuses configures nothing).
-        const sil::In kind = is_run    ? sil::In::kRun
-                             : is_path ? sil::In::kPath
-                             : is_plan ? sil::In::kPlan
-                                       : sil::In::kSensors;
         replied = false;
         bool stopped = sil::deliver(kind, e.data, e.size);
-        if (is_run && !answered && !held.empty() && !stopped)
+        if (kind == sil::In::kRun && !answered && !held.empty() && !stopped)
             stopped = sil::deliver(sil::In::kSensors, held.data(), static_cast<unsigned>(held.size()));
         answered = answered || replied;
-        if (is_sensors && !answered)
+        if (kind == sil::In::kSensors && !answered)
             held.assign(e.data, e.data + e.size);
         if (stopped)
             break;
